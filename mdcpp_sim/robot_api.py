@@ -1,0 +1,156 @@
+"""The small interfaces through which robot logic reaches the world.
+
+An agent (see the ``agents`` package) is constructed with a :class:`RobotContext` and exposes
+``run()``, a generator that the kernel runs as a SimPy process. It yields only events obtained
+from these interfaces:
+
+- :class:`Clock`: simulated time, timeouts, and combinations of events;
+- :class:`Body`: the robot's own position and the one physical act, covering a cell;
+- :class:`Radio`: messages to and from other robots, over the bus (never direct calls);
+- :class:`Telemetry`: what the robot reports about itself for the kernel's records (the cells
+  it claims to own, trace events). Telemetry is not communication: other robots never see it.
+
+Agents never import anything else from ``mdcpp_sim`` except :mod:`mdcpp_sim.grid` (geometry)
+and this module, so that the same agent runs in-process or in a process of its own, where these
+interfaces are proxies over the wire.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Generator, Iterable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from mdcpp_sim.grid import Cell, Grid, Point
+
+# A SimPy event (or a proxy with the same behaviour); typed loosely so agents need not import simpy.
+Event = Any
+AgentProcess = Generator[Event, Any, Any]
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """A robot's capability and mean speeds (MODEL.md section 2)."""
+
+    id: int
+    alpha: float
+    v_max: float
+    v_det: float
+    v_int: float
+
+
+@dataclass(frozen=True)
+class TaskInfo:
+    """What every robot knows before the run starts."""
+
+    grid: Grid
+    team: tuple[RobotSpec, ...]
+    start: Point
+    algorithm: str
+    params: dict[str, Any] = field(default_factory=dict)
+
+    def spec(self, robot_id: int) -> RobotSpec:
+        for s in self.team:
+            if s.id == robot_id:
+                return s
+        raise KeyError(robot_id)
+
+
+@dataclass(frozen=True)
+class CoverResult:
+    """What a robot learns when the in-cell part of a leg ends."""
+
+    cell: Cell
+    targets: bool  # the cell held targets (the robot interacted with them)
+    t: float  # simulated time at which the cell became covered
+
+
+@dataclass(frozen=True)
+class Message:
+    """A message as delivered to a robot."""
+
+    src: int
+    dst: int | None  # None for a broadcast
+    seq: int
+    sent_at: float
+    kind: str
+    body: Any
+
+
+class Clock(Protocol):
+    """Simulated time, in seconds."""
+
+    @property
+    def now(self) -> float: ...
+
+    def timeout(self, delay: float) -> Event:
+        """An event that fires ``delay`` seconds from now."""
+
+    def event(self) -> Event:
+        """A fresh event the agent may succeed itself."""
+
+    def any_of(self, events: Iterable[Event]) -> Event:
+        """An event that fires when the first of ``events`` does."""
+
+
+class Body(Protocol):
+    """The robot's own body."""
+
+    @property
+    def id(self) -> int: ...
+
+    @property
+    def spec(self) -> RobotSpec: ...
+
+    def position(self) -> Point:
+        """Where the robot is now (interpolated while it moves)."""
+
+    def cover(self, cell: Cell) -> Event:
+        """Drive a leg to ``cell``'s centroid and sense it (MODEL.md section 3).
+
+        The event's value is a :class:`CoverResult`. A body runs one leg at a time; a leg once
+        started is never abandoned.
+        """
+
+
+class Radio(Protocol):
+    """The robot's radio. Delivery is decided by the router (range, latency, loss)."""
+
+    def send(self, dst: int, kind: str, body: Any) -> None:
+        """Send one message to robot ``dst``."""
+
+    def broadcast(self, kind: str, body: Any) -> None:
+        """Send one message to every robot that can hear it."""
+
+    def receive(self) -> Event:
+        """An event whose value is the next delivered :class:`Message`."""
+
+
+class Telemetry(Protocol):
+    """Reports for the kernel's records; never seen by other robots."""
+
+    def owned(self, cells: Iterable[Cell]) -> None:
+        """The robot's set of owned uncovered cells is now ``cells`` (checked for safety)."""
+
+    def trace(self, type: str, **fields: Any) -> None:
+        """Append an event to the run's trace (``t`` and ``robot`` are added)."""
+
+
+@dataclass
+class RobotContext:
+    """Everything an agent is given: its view of the task and its interfaces to the world."""
+
+    task: TaskInfo
+    body: Body
+    clock: Clock
+    radio: Radio
+    telemetry: Telemetry
+    rng: np.random.Generator  # the agent's own random stream (e.g. random deals)
+
+
+class Agent(Protocol):
+    """Robot logic: built from a :class:`RobotContext`, run as a process."""
+
+    def run(self) -> AgentProcess: ...
