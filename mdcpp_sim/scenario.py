@@ -240,7 +240,9 @@ class Scenario(_Strict):
             )
         x, y = self.robots.start
         if not (0 <= x <= nx * c and 0 <= y <= ny * c):
-            raise _FieldError("robots.start", f"({x}, {y}) is outside E0 [0, {nx * c}] x [0, {ny * c}]")
+            raise _FieldError(
+                "robots.start", f"({x}, {y}) is outside E0 [0, {nx * c}] x [0, {ny * c}]"
+            )
         ids = {r.id for r in self.robots.team}
         for k, b in enumerate(self.comm.blackouts):
             for rid in [b.robot] if b.robot is not None else list(b.link or ()):
@@ -300,11 +302,15 @@ def apply_override(data: dict[str, Any], path: list[str | int], value: Any) -> N
         nxt = path[depth + 1]
         if isinstance(key, int):
             if not isinstance(node, list) or key >= len(node):
-                raise ScenarioError(f"--set {_fmt_path(path)}: no element {_fmt_path(path[:depth + 1])}")
+                raise ScenarioError(
+                    f"--set {_fmt_path(path)}: no element {_fmt_path(path[: depth + 1])}"
+                )
             node = node[key]
         else:
             if not isinstance(node, dict):
-                raise ScenarioError(f"--set {_fmt_path(path)}: {_fmt_path(path[:depth])} is not a mapping")
+                raise ScenarioError(
+                    f"--set {_fmt_path(path)}: {_fmt_path(path[:depth])} is not a mapping"
+                )
             if key not in node or node[key] is None:
                 node[key] = [] if isinstance(nxt, int) else {}
             node = node[key]
@@ -403,9 +409,13 @@ def _clean_loc(loc: tuple[Any, ...], data: Any) -> list[str | int]:
 
 
 def _looks_like_type_name(part: str) -> bool:
-    return part in {"float", "int", "str", "literal['unlimited']", "tuple[int, int]"} or part.startswith(
-        ("literal[", "tuple[", "list[", "function-")
-    )
+    return part in {
+        "float",
+        "int",
+        "str",
+        "literal['unlimited']",
+        "tuple[int, int]",
+    } or part.startswith(("literal[", "tuple[", "list[", "function-"))
 
 
 def _fields_at(path: list[str | int]) -> list[str]:
@@ -445,8 +455,12 @@ def _message(err: dict[str, Any], path: list[str | int]) -> str:
         suggestion = f" (did you mean '{hint[0]}'?)" if hint else ""
         return f"unknown key{suggestion}"
     if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
-        op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<",
-              "less_than_equal": "<="}[kind]
+        op = {
+            "greater_than": ">",
+            "greater_than_equal": ">=",
+            "less_than": "<",
+            "less_than_equal": "<=",
+        }[kind]
         bound = next(iter(ctx.values()), "")
         return f"must be {op} {bound} (got {err.get('input')!r})"
     if kind == "literal_error":

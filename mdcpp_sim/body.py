@@ -1,0 +1,132 @@
+"""A robot's body in the simulated world: it runs legs and reports coverage.
+
+The body is the kernel's side of :class:`mdcpp_sim.robot_api.Body`. It draws one jitter factor per
+leg part from the robot's own streams, ``jitter/<id>/transit`` (parts of positive length only) and
+``jitter/<id>/in_cell`` (every leg). Two streams keep common random numbers across algorithms:
+the k-th cell a robot covers always gets the same in-cell factor, whatever its path.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Generator
+from typing import Any
+
+import numpy as np
+import simpy
+
+from mdcpp_sim.grid import Cell, Point
+from mdcpp_sim.motion import LegPart, in_cell_part, split_leg, transit_part
+from mdcpp_sim.robot_api import CoverResult, RobotSpec
+from mdcpp_sim.world import World
+
+
+class KernelBody:
+    """One robot's position, motion and bookkeeping (distance, busy time)."""
+
+    def __init__(
+        self,
+        env: simpy.Environment,
+        spec: RobotSpec,
+        world: World,
+        start: Point,
+        jitter: float,
+        transit_rng: np.random.Generator,
+        in_cell_rng: np.random.Generator,
+    ) -> None:
+        self.env = env
+        self._spec = spec
+        self.world = world
+        self.jitter = jitter
+        self._transit_rng = transit_rng
+        self._in_cell_rng = in_cell_rng
+        self._pos: Point = start
+        self._part: LegPart | None = None
+        self._part_started = 0.0
+        self.distance = 0.0
+        self.busy_time = 0.0
+        self.cells_covered = 0
+        self.target_cells_covered = 0
+        self.waypoints: list[tuple[float, Point]] = [(env.now, start)]
+        self.alive = True
+
+    @property
+    def id(self) -> int:
+        return self._spec.id
+
+    @property
+    def spec(self) -> RobotSpec:
+        return self._spec
+
+    @property
+    def moving(self) -> bool:
+        return self._part is not None
+
+    def busy_time_at(self, now: float) -> float:
+        """Time spent moving up to ``now``, counting a part still in progress."""
+        if self._part is None:
+            return self.busy_time
+        return self.busy_time + min(self._part.duration, now - self._part_started)
+
+    def position(self) -> Point:
+        if self._part is None:
+            return self._pos
+        return self._part.position(self.env.now - self._part_started)
+
+    def cover(self, cell: Cell) -> simpy.Process:
+        if self._part is not None:
+            raise RuntimeError(f"robot {self.id}: cover({cell}) while a leg is in progress")
+        if not self.world.grid.contains(cell):
+            raise ValueError(f"robot {self.id}: cell {cell} is outside the grid")
+        return self.env.process(self._leg(cell))
+
+    def _factor(self, rng: np.random.Generator) -> float:
+        return float(rng.uniform(1.0 - self.jitter, 1.0 + self.jitter))
+
+    def _leg(self, cell: Cell) -> Generator[simpy.Event, Any, CoverResult]:
+        grid = self.world.grid
+        goal = grid.centroid(cell)
+        spec = self._spec
+        targets = cell in self.world.targets  # sensed only once inside: it sets the in-cell speed
+        self._part = None
+        boundary, transit_len = split_leg(self._pos, goal, grid.cell)
+        if boundary is not None:
+            part = transit_part(
+                self._pos, boundary, transit_len, spec.v_max, self._factor(self._transit_rng)
+            )
+            yield from self._run(part)
+        part = in_cell_part(
+            self._pos,
+            goal,
+            grid.cell,
+            targets,
+            spec.v_det,
+            spec.v_int,
+            self._factor(self._in_cell_rng),
+        )
+        yield from self._run(part)
+        now = self.env.now
+        self.world.cover(self.id, cell, now)
+        self.cells_covered += 1
+        self.target_cells_covered += int(targets)
+        return CoverResult(cell=cell, targets=targets, t=now)
+
+    def _run(self, part: LegPart) -> Generator[simpy.Event, Any, None]:
+        self._part, self._part_started = part, self.env.now
+        self.world.emit(
+            {
+                "t": self.env.now,
+                "type": "move",
+                "robot": self.id,
+                "mode": part.mode,
+                "from": list(part.start),
+                "to": list(part.end),
+                "speed": part.speed,
+                "until": self.env.now + part.duration,
+            }
+        )
+        yield self.env.timeout(part.duration)
+        self._part = None
+        self._pos = part.end
+        self.distance += part.travelled
+        self.busy_time += part.duration
+        self.waypoints.append((self.env.now, part.end))

@@ -1,0 +1,142 @@
+"""The ``mdcpp`` command line: ``mdcpp run`` and ``mdcpp validate``.
+
+Exit status: 0 on success, 2 on bad input (the message names the file and the field), 1 on a run
+that failed or did not cover every cell (its records are still written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import sys
+import traceback
+from pathlib import Path
+
+from mdcpp_sim.results import TraceWriter, write_json
+from mdcpp_sim.scenario import ALGORITHMS, Scenario, ScenarioError, load_scenario
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # usage errors are bad input: exit 2, no traceback
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_BAD_INPUT, f"mdcpp: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="mdcpp", description="Multi-robot dynamic coverage simulator.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    run = sub.add_parser("run", help="run one scenario")
+    _scenario_args(run)
+    run.add_argument("--out", type=Path, help="output folder (default: a fresh one under runs/)")
+    run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+
+    val = sub.add_parser("validate", help="check a scenario file and its overrides")
+    _scenario_args(val)
+    return p
+
+
+def _scenario_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("--seed", type=int, help="override the scenario's seed")
+    p.add_argument("--algorithm", choices=ALGORITHMS, help="override algorithm.name")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override one field, VALUE in YAML (e.g. --set comm.range=80); repeatable",
+    )
+
+
+def _load(args: argparse.Namespace) -> Scenario:
+    overrides = list(args.overrides)
+    if args.algorithm:
+        overrides.append(f"algorithm.name={args.algorithm}")
+    return load_scenario(args.scenario, overrides, seed=args.seed)
+
+
+def fresh_out_dir(scenario: Scenario, root: Path = Path("runs")) -> Path:
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    base = f"{scenario.name}-{scenario.algorithm.name}-s{scenario.seed}-{stamp}"
+    for k in range(1000):
+        out = root / (base if k == 0 else f"{base}-{k}")
+        try:
+            out.mkdir(parents=True)
+            return out
+        except FileExistsError:
+            continue
+    raise ScenarioError(f"cannot make a fresh folder under {root}")
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    sc = _load(args)
+    print(
+        f"{args.scenario}: ok ({sc.name}: {sc.grid.nx} x {sc.grid.ny} cells, "
+        f"{len(sc.robots.team)} robots, algorithm {sc.algorithm.name}, seed {sc.seed})"
+    )
+    return EXIT_OK
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from mdcpp_sim.simulation import RunError, Simulation  # keeps `validate` light
+
+    sc = _load(args)
+    out = args.out if args.out is not None else fresh_out_dir(sc)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ScenarioError(f"--out {out}: cannot create folder: {e}") from None
+    trace = TraceWriter(out / "trace.jsonl")
+    try:
+        outcome = Simulation(sc, trace=trace).run()
+    except RunError as e:
+        trace.close()
+        (out / "error.txt").write_text(traceback.format_exc(), encoding="utf-8")
+        print(f"mdcpp: run failed: {e} (details in {out / 'error.txt'})", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        trace.close()
+        print(f"mdcpp: interrupted; partial trace in {out / 'trace.jsonl'}", file=sys.stderr)
+        return 130
+    trace.close()
+    r = outcome.result
+    write_json(out / "result.json", r)
+    write_json(out / "timing.json", outcome.timing)
+    if not args.no_figures:
+        from mdcpp_sim.figures import write_run_figures
+
+        write_run_figures(out, outcome)
+    print(summary_line(r, out))
+    return EXIT_OK if r["completed"] else EXIT_FAILED
+
+
+def summary_line(r: dict, out: Path) -> str:
+    head = f"{r['scenario']} {r['algorithm']} seed={r['seed']}:"
+    if r["completed"]:
+        ratio = r["ratio_to_lower_bound"]
+        return (
+            f"{head} covered {r['cells_covered']}/{r['cells_total']} cells in "
+            f"{r['coverage_time_s']:.1f} s (lower bound {r['lower_bound_s']:.1f} s, "
+            f"x{ratio:.2f}), distance {r['total_distance_m']:.0f} m -> {out}"
+        )
+    return (
+        f"{head} INCOMPLETE: {r['cells_covered']}/{r['cells_total']} cells covered by "
+        f"t={r['end_time_s']:.1f} s ({r['reason']}) -> {out}"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return {"run": cmd_run, "validate": cmd_validate}[args.command](args)
+    except ScenarioError as e:
+        print(f"mdcpp: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

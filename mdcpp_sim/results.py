@@ -1,0 +1,55 @@
+"""Writing a run's records: ``result.json``, ``trace.jsonl``, ``timing.json``.
+
+``result.json`` holds only what the scenario and seed determine, serialised with fixed key order
+and indentation, so that identical runs give identical bytes. Wall-clock figures go to
+``timing.json``. Files are written to a temporary name and renamed, so an interrupted run never
+leaves a half-written record behind.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import IO, Any
+
+
+def dumps_result(result: dict[str, Any]) -> str:
+    return json.dumps(result, indent=2, sort_keys=False, allow_nan=False) + "\n"
+
+
+def write_json(path: Path, data: dict[str, Any]) -> None:
+    """Write ``data`` as JSON to ``path`` atomically."""
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_text(dumps_result(data), encoding="utf-8")
+    os.replace(tmp, path)
+
+
+class TraceWriter:
+    """Streams trace events to ``trace.jsonl`` (via ``trace.jsonl.part`` until closed)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._tmp = path.with_name(path.name + ".part")
+        self._file: IO[str] | None = self._tmp.open("w", encoding="utf-8")
+        self.events = 0
+
+    def __call__(self, event: dict[str, Any]) -> None:
+        assert self._file is not None
+        self._file.write(json.dumps(event, separators=(",", ":")) + "\n")
+        self.events += 1
+
+    def close(self, keep: bool = True) -> None:
+        """Finish the file; with ``keep`` it takes its final name (a failed run keeps it too)."""
+        if self._file is None:
+            return
+        self._file.close()
+        self._file = None
+        if keep:
+            os.replace(self._tmp, self.path)
+
+
+def read_trace(path: str | Path) -> list[dict[str, Any]]:
+    """All events of a ``trace.jsonl``."""
+    with open(path, encoding="utf-8") as f:
+        return [json.loads(line) for line in f if line.strip()]

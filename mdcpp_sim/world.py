@@ -1,0 +1,134 @@
+"""The world's records: which cells are covered, who owns what, and the run's trace.
+
+The :class:`World` is the kernel's ground truth. Bodies report coverage to it; agents report the
+cells they claim through telemetry; it checks the ownership rule (MODEL.md section 5) on every
+change and writes every event to the trace.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from typing import Any
+
+from mdcpp_sim.grid import Cell, Grid
+
+TraceSink = Callable[[dict[str, Any]], None]
+
+
+class OwnershipLedger:
+    """Checks that each uncovered cell is owned by exactly one live robot.
+
+    A cell may be owned by nobody, or by two robots, while a hand-over is in flight; it is a
+    violation when that lasts longer than ``bound`` simulated seconds. Covering a cell one does
+    not own is a violation at once.
+    """
+
+    def __init__(self, cells: Iterable[Cell], bound: float) -> None:
+        self.bound = bound
+        self.owners: dict[Cell, set[int]] = {c: set() for c in cells}
+        self.claims: dict[int, frozenset[Cell]] = {}
+        self._since: dict[Cell, float] = {c: 0.0 for c in self.owners}  # cells not owned by one
+        self.violations = 0
+        self.violation_log: list[dict[str, Any]] = []
+
+    def declare(self, robot: int, cells: Iterable[Cell], now: float, covered: set[Cell]) -> None:
+        new = frozenset(cells) - covered
+        old = self.claims.get(robot, frozenset())
+        self.claims[robot] = new
+        for c in old - new:
+            self.owners[c].discard(robot)
+            self._update(c, now)
+        for c in new - old:
+            self.owners[c].add(robot)
+            self._update(c, now)
+
+    def retire(self, robot: int, now: float) -> None:
+        """A robot that died owns nothing any more."""
+        self.declare(robot, (), now, set())
+
+    def on_covered(self, robot: int, cell: Cell, now: float) -> None:
+        owners = self.owners.get(cell, set())
+        if robot not in owners:
+            self._violate(cell, now, f"robot {robot} covered a cell it did not own")
+        self._resolve(cell, now)
+        for r in owners:
+            self.claims[r] = self.claims[r] - {cell}
+        owners.clear()
+
+    def finish(self, now: float, covered: set[Cell]) -> None:
+        """Count the anomalies still open at the end of the run."""
+        for c in list(self._since):
+            if c not in covered:
+                self._resolve(c, now)
+
+    def _update(self, cell: Cell, now: float) -> None:
+        if len(self.owners[cell]) == 1:
+            self._resolve(cell, now)
+        elif cell not in self._since:
+            self._since[cell] = now
+
+    def _resolve(self, cell: Cell, now: float) -> None:
+        since = self._since.pop(cell, None)
+        if since is not None and now - since > self.bound:
+            self._violate(
+                cell, now, f"owned by {len(self.owners[cell])} robots for {now - since:.3f} s"
+            )
+
+    def _violate(self, cell: Cell, now: float, why: str) -> None:
+        self.violations += 1
+        self.violation_log.append({"t": now, "cell": list(cell), "why": why})
+
+
+class World:
+    """Coverage map, ownership ledger and trace of one run."""
+
+    def __init__(
+        self, grid: Grid, targets: frozenset[Cell], handover_bound: float, trace: TraceSink | None
+    ) -> None:
+        self.grid = grid
+        self.targets = targets
+        self.covered: set[Cell] = set()
+        self.covered_by: dict[Cell, int] = {}
+        self.double_covered = 0
+        self.last_covered_at: float | None = None
+        self.ledger = OwnershipLedger(grid.cells(), handover_bound)
+        self._trace = trace
+        self.on_all_covered: Callable[[], None] | None = None
+
+    @property
+    def all_covered(self) -> bool:
+        return len(self.covered) == self.grid.n_cells
+
+    def emit(self, event: dict[str, Any]) -> None:
+        """Append an event (which starts with ``t`` and ``type``) to the trace."""
+        if self._trace is not None:
+            self._trace(event)
+
+    def cover(self, robot: int, cell: Cell, now: float) -> bool:
+        """Record that ``robot`` finished sensing ``cell``; returns whether it held targets."""
+        targets = cell in self.targets
+        self.emit(
+            {"t": now, "type": "covered", "robot": robot, "cell": list(cell), "targets": targets}
+        )
+        if cell in self.covered:
+            self.double_covered += 1
+            self.emit(
+                {
+                    "t": now,
+                    "type": "double_covered",
+                    "robot": robot,
+                    "cell": list(cell),
+                    "first": self.covered_by[cell],
+                }
+            )
+            return targets
+        self.ledger.on_covered(robot, cell, now)
+        self.covered.add(cell)
+        self.covered_by[cell] = robot
+        self.last_covered_at = now
+        if self.all_covered and self.on_all_covered is not None:
+            self.on_all_covered()
+        return targets
+
+    def declare_owned(self, robot: int, cells: Iterable[Cell], now: float) -> None:
+        self.ledger.declare(robot, cells, now, self.covered)
