@@ -1,0 +1,189 @@
+"""Algorithm 2's pure parts: the random deal and the pairwise heap swap (MODEL.md section 5).
+
+The distributed protocol agent runs these over the radio; :func:`ccvt_partition` runs them
+centrally (deal, then pairwise swaps over every pair until no pair changes) and is the oracle
+the protocol is tested against. Cells are ``(i, j)`` tuples, positions ``(x, y)`` points, and
+distances are Euclidean between a cell's centroid (:meth:`Grid.centroid`) and a position.
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from itertools import combinations
+
+import numpy as np
+
+from agents.mdcpp.capacity import capacity_shares
+from mdcpp_sim.grid import Cell, Grid, Point
+
+SWAP_TOL = 1e-9
+"""A swap is made only if it lowers the summed distance by more than this (metres)."""
+
+
+@dataclass(frozen=True)
+class PairSwap:
+    """The outcome of :func:`swap_pair`: the pair's new cell sets (sorted) and what happened."""
+
+    cells_i: list[Cell]
+    cells_j: list[Cell]
+    changed: bool
+    swaps: int
+
+
+@dataclass(frozen=True)
+class Partition:
+    """The outcome of :func:`swap_until_stable`: one sorted cell list per robot, and counts."""
+
+    parts: list[list[Cell]]
+    sweeps: int
+    swaps: int
+
+
+def canonical(cells: Iterable[Cell]) -> list[Cell]:
+    """``cells`` as a sorted list, lower-left first (smallest x, then smallest y), no repeats.
+
+    Raises ``ValueError`` on a repeated cell: a cell dealt twice is a bug upstream.
+    """
+    cs = [(int(c[0]), int(c[1])) for c in cells]
+    out = sorted(set(cs))
+    if len(out) != len(cs):
+        raise ValueError("a cell appears more than once")
+    return out
+
+
+def random_deal(
+    cells: Iterable[Cell], alphas: Sequence[float], rng: np.random.Generator
+) -> list[list[Cell]]:
+    """Pool ``cells``, shuffle them with ``rng`` and deal them in capacity shares.
+
+    The pool is put in canonical order (:func:`canonical`) before the shuffle, so the deal
+    depends only on the set of cells, the alphas and the state of ``rng``, never on the order the
+    caller listed the cells in. Robot ``k`` (``alphas[k]``, robots in increasing id order) gets
+    the next ``capacity_shares(...)[k]`` cells of the shuffled pool. One ``rng.permutation``
+    draw is made. Each part is returned sorted.
+    """
+    pool = canonical(cells)
+    shares = capacity_shares(alphas, len(pool))
+    perm = rng.permutation(len(pool))
+    parts: list[list[Cell]] = []
+    start = 0
+    for share in shares:
+        parts.append(sorted(pool[int(p)] for p in perm[start : start + share]))
+        start += share
+    return parts
+
+
+def _dist(grid: Grid, cells: Sequence[Cell], q: Point) -> np.ndarray:
+    """Distances from the centroids of ``cells`` to the point ``q``."""
+    g = grid.centroids(cells)
+    if len(g) == 0:
+        return np.zeros(0)
+    return np.hypot(g[:, 0] - q[0], g[:, 1] - q[1])
+
+
+def swap_pair(
+    grid: Grid,
+    cells_i: Iterable[Cell],
+    cells_j: Iterable[Cell],
+    q_i: Point,
+    q_j: Point,
+    tol: float = SWAP_TOL,
+) -> PairSwap:
+    """The swap step of Algorithm 2 for one pair of robots (i, j) with heap keys ``q_i``, ``q_j``.
+
+    ``H_i`` holds the cells ``g`` of ``i`` keyed by ``||g - q_i|| - ||g - q_j||`` (what ``i``'s
+    summed distance drops by if ``g`` goes to ``j``), ``H_j`` the cells of ``j`` keyed by
+    ``||g - q_j|| - ||g - q_i||``. While ``max(H_i) + max(H_j) > tol`` the two maxima are swapped
+    and each is pushed onto its new owner's heap with its new key (the negated old one), so a
+    swapped cell can be swapped on again. Each swap lowers the pair's summed distance by more
+    than ``tol``, so the loop ends; when it ends no one-for-one swap between the pair lowers
+    that sum by more than ``tol``. Swaps are one-for-one, so both set sizes are kept.
+
+    Ties between equal keys pop the lower-left cell first (smallest x, then smallest y).
+    """
+    ci = canonical(cells_i)
+    cj = canonical(cells_j)
+    if set(ci) & set(cj):
+        raise ValueError("the two robots' cell sets overlap")
+    if not ci or not cj:
+        return PairSwap(ci, cj, False, 0)
+    ki = (_dist(grid, ci, q_i) - _dist(grid, ci, q_j)).tolist()
+    kj = (_dist(grid, cj, q_j) - _dist(grid, cj, q_i)).tolist()
+    # heapq is a min-heap: store negated keys; the cell tuple breaks ties lower-left first.
+    hi = [(-k, c) for k, c in zip(ki, ci, strict=True)]
+    hj = [(-k, c) for k, c in zip(kj, cj, strict=True)]
+    heapq.heapify(hi)
+    heapq.heapify(hj)
+    swaps = 0
+    while -hi[0][0] - hj[0][0] > tol:
+        nki, g = heapq.heappop(hi)
+        nkj, h = heapq.heappop(hj)
+        # g moves to j: its key there is ||g - q_j|| - ||g - q_i|| = -key_i(g), stored negated.
+        heapq.heappush(hj, (-nki, g))
+        heapq.heappush(hi, (-nkj, h))
+        swaps += 1
+    if not swaps:
+        return PairSwap(ci, cj, False, 0)
+    return PairSwap(sorted(c for _, c in hi), sorted(c for _, c in hj), True, swaps)
+
+
+def swap_until_stable(
+    grid: Grid,
+    parts: Sequence[Iterable[Cell]],
+    positions: Sequence[Point],
+    pairs: Iterable[tuple[int, int]] | None = None,
+    tol: float = SWAP_TOL,
+) -> Partition:
+    """Repeat :func:`swap_pair` over ``pairs`` (default: every pair ``i < j``) until none changes.
+
+    Pairs are visited in the given order (default: lexicographic) in sweeps; the loop stops after
+    the first sweep in which no pair changed. It ends because every swap lowers the total
+    distance by more than ``tol``. ``positions[k]`` is robot ``k``'s heap key for the whole run,
+    as in one round of Algorithm 2.
+    """
+    cur = [canonical(p) for p in parts]
+    if len(positions) != len(cur):
+        raise ValueError("one position per part is needed")
+    seen: set[Cell] = set()
+    for p in cur:
+        if not seen.isdisjoint(p):
+            raise ValueError("the parts overlap")
+        seen.update(p)
+    pair_list = list(combinations(range(len(cur)), 2)) if pairs is None else list(pairs)
+    for i, j in pair_list:
+        if not (0 <= i < len(cur) and 0 <= j < len(cur) and i != j):
+            raise ValueError(f"bad pair {(i, j)}")
+    sweeps = swaps = 0
+    while True:
+        sweeps += 1
+        changed = False
+        for i, j in pair_list:
+            r = swap_pair(grid, cur[i], cur[j], positions[i], positions[j], tol)
+            if r.changed:
+                cur[i], cur[j] = r.cells_i, r.cells_j
+                swaps += r.swaps
+                changed = True
+        if not changed:
+            return Partition(cur, sweeps, swaps)
+
+
+def ccvt_partition(
+    grid: Grid,
+    cells: Iterable[Cell],
+    positions: Sequence[Point],
+    alphas: Sequence[float],
+    rng: np.random.Generator,
+    tol: float = SWAP_TOL,
+) -> list[list[Cell]]:
+    """Centralised Algorithm 2, full connectivity: :func:`random_deal`, then swaps to a fixpoint.
+
+    The result is a capacity-constrained Voronoi partition of ``cells`` for the generators
+    ``positions``: robot ``k`` owns exactly ``capacity_shares(alphas, n)[k]`` cells and no pair
+    has a one-for-one swap that lowers their summed distance by more than ``tol``.
+    """
+    if len(positions) != len(alphas):
+        raise ValueError("one position per alpha is needed")
+    parts = random_deal(cells, alphas, rng)
+    return swap_until_stable(grid, parts, positions, None, tol).parts

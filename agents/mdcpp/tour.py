@@ -1,0 +1,97 @@
+"""Algorithm 3's path: the order in which a robot covers its cells (MODEL.md section 5).
+
+A path is an open route: it starts at the robot's position, visits each cell's centroid once
+and ends at the last cell (it never returns). Its length is the sum of the straight legs. The
+paper's default is the nearest-neighbour heuristic; :func:`two_opt` is an optional improvement
+that never lengthens the path it is given.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+from agents.mdcpp.ccvt_swap import canonical
+from mdcpp_sim.grid import Cell, Grid, Point
+
+TIE_REL = 1e-9
+"""Distances within ``TIE_REL * cell`` tie; a move must gain more than that to be taken."""
+
+
+def path_length(grid: Grid, start: Point, path: Sequence[Cell]) -> float:
+    """Length of the open path from ``start`` through the centroids of ``path`` in order."""
+    if not path:
+        return 0.0
+    p = np.vstack([np.asarray(start, dtype=float)[None, :], grid.centroids(path)])
+    return float(np.sum(np.hypot(*np.diff(p, axis=0).T)))
+
+
+def nearest_neighbour_tour(grid: Grid, start: Point, cells: Iterable[Cell]) -> list[Cell]:
+    """The paper's path: from ``start``, repeatedly go to the nearest cell not yet visited.
+
+    "Nearest" compares the distance from the current point (``start``, then the centroid of the
+    last cell chosen) to each centroid; distances within ``TIE_REL * cell`` tie and go to the
+    lower-left cell (smallest x, then smallest y of the centroid, i.e. smallest ``i`` then
+    ``j``). The result depends only on the set of cells, not on the order they were given in.
+    """
+    cs = canonical(cells)
+    if not cs:
+        return []
+    g = grid.centroids(cs)
+    left = np.ones(len(cs), dtype=bool)
+    cur = np.asarray(start, dtype=float)
+    tie = TIE_REL * grid.cell
+    out: list[Cell] = []
+    for _ in range(len(cs)):
+        d = np.hypot(g[:, 0] - cur[0], g[:, 1] - cur[1])
+        d[~left] = np.inf
+        k = int(np.argmax(d <= d.min() + tie))  # first in canonical order = lower-left
+        left[k] = False
+        out.append(cs[k])
+        cur = g[k]
+    return out
+
+
+def two_opt(grid: Grid, start: Point, path: Sequence[Cell]) -> list[Cell]:
+    """Improve an open path by 2-opt moves, the start fixed and the end free.
+
+    A move reverses ``path[a..b]``; because the path is open, reversing a tail (``b`` = last)
+    replaces one edge only. Handled by a virtual end node at distance 0 from every point.
+    For each ``a`` in order the best ``b`` is taken if it shortens the path by more than
+    ``TIE_REL * cell``; passes repeat until one makes no move. Each move strictly shortens the
+    path, so it ends, and the result is never longer than ``path``.
+    """
+    cells = list(path)
+    n = len(cells)
+    if n < 2:
+        return cells
+    if len(set(cells)) != n:
+        raise ValueError("a cell appears more than once in the path")
+    pts = np.vstack([np.asarray(start, dtype=float)[None, :], grid.centroids(cells)])
+    d = np.zeros((n + 2, n + 2))  # node n + 1 is the virtual end, at distance 0 from all
+    d[: n + 1, : n + 1] = np.hypot(
+        pts[:, None, 0] - pts[None, :, 0], pts[:, None, 1] - pts[None, :, 1]
+    )
+    route = np.arange(n + 2)  # route[0] = start, route[n + 1] = virtual end; both fixed
+    tie = TIE_REL * grid.cell
+    improved = True
+    while improved:
+        improved = False
+        for a in range(1, n):
+            bs = np.arange(a + 1, n + 1)
+            ra0, ra = route[a - 1], route[a]
+            rb, rb1 = route[bs], route[bs + 1]
+            delta = d[ra0, rb] + d[ra, rb1] - d[ra0, ra] - d[rb, rb1]
+            k = int(np.argmin(delta))
+            if delta[k] < -tie:
+                b = int(bs[k])
+                route[a : b + 1] = route[a : b + 1][::-1]
+                improved = True
+    return [cells[int(r) - 1] for r in route[1 : n + 1]]
+
+
+def plan_path(grid: Grid, start: Point, cells: Iterable[Cell], improve: bool = False) -> list[Cell]:
+    """A robot's path over ``cells`` from ``start``: nearest neighbour, 2-opt if ``improve``."""
+    path = nearest_neighbour_tour(grid, start, cells)
+    return two_opt(grid, start, path) if improve else path
