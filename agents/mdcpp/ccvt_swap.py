@@ -96,10 +96,12 @@ def swap_pair(
     ``H_i`` holds the cells ``g`` of ``i`` keyed by ``||g - q_i|| - ||g - q_j||`` (what ``i``'s
     summed distance drops by if ``g`` goes to ``j``), ``H_j`` the cells of ``j`` keyed by
     ``||g - q_j|| - ||g - q_i||``. While ``max(H_i) + max(H_j) > tol`` the two maxima are swapped
-    and each is pushed onto its new owner's heap with its new key (the negated old one), so a
-    swapped cell can be swapped on again. Each swap lowers the pair's summed distance by more
-    than ``tol``, so the loop ends; when it ends no one-for-one swap between the pair lowers
-    that sum by more than ``tol``. Swaps are one-for-one, so both set sizes are kept.
+    and each is pushed onto its new owner's heap with its new key (the negated old one), so the
+    heaps always hold exactly the current sets and the exit test is the pair's optimality
+    condition: when the loop ends no one-for-one swap between the pair lowers the summed
+    distance by more than ``tol``. Each swap lowers it by more than ``tol``, so the loop ends.
+    (A swapped cell never rises to the top of its new heap before the loop ends, so cells never
+    travel back.) Swaps are one-for-one, so both set sizes are kept.
 
     Ties between equal keys pop the lower-left cell first (smallest x, then smallest y).
     """
