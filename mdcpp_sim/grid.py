@@ -58,7 +58,7 @@ class Grid:
         return (index % self.nx, index // self.nx)
 
     def centroids(self, cells: Iterable[Cell] | None = None) -> np.ndarray:
-        """Centroids as an ``(n, 2)`` array: of ``cells``, or of the whole grid in ``cells()`` order."""
+        """Centroids as an ``(n, 2)`` array, of ``cells`` or of all cells in ``cells()`` order."""
         cs = list(self.cells()) if cells is None else list(cells)
         if not cs:
             return np.zeros((0, 2))

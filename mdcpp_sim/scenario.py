@@ -317,7 +317,7 @@ def apply_override(data: dict[str, Any], path: list[str | int], value: Any) -> N
     last = path[-1]
     if isinstance(last, int):
         if not isinstance(node, list) or last >= len(node):
-            raise ScenarioError(f"--set {_fmt_path(path)}: no such list element")
+            raise ScenarioError(f"--set {_fmt_path(path)}: no element {_fmt_path(path)}")
         node[last] = value
     else:
         if not isinstance(node, dict):

@@ -222,6 +222,7 @@ class Simulation:
             "cells_total": self.grid.n_cells,
             "cells_covered": len(w.covered),
             "target_cells": n_targets,
+            "targets": [list(c) for c in sorted(self.targets, key=lambda c: (c[1], c[0]))],
             "total_distance_m": _r(sum(b.distance for b in self.bodies.values())),
             "lower_bound_s": _r(bound),
             "ratio_to_lower_bound": _r(coverage_time / bound) if coverage_time and bound else None,

@@ -1,0 +1,44 @@
+"""Shared helpers: small scenarios built in code, and running them in-process."""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import pytest
+
+from mdcpp_sim.scenario import validate_scenario
+from mdcpp_sim.simulation import RunOutcome, Simulation
+
+TABLE1 = [
+    {"id": 1, "alpha": 1.0, "v_max": 3.0, "v_det": 1.0, "v_int": 0.10},
+    {"id": 2, "alpha": 1.0, "v_max": 2.0, "v_det": 0.8, "v_int": 0.12},
+    {"id": 3, "alpha": 1.0, "v_max": 5.0, "v_det": 0.6, "v_int": 0.08},
+    {"id": 4, "alpha": 1.0, "v_max": 4.0, "v_det": 0.12, "v_int": 0.06},
+]
+
+
+def scenario_dict(**changes: Any) -> dict[str, Any]:
+    """A small valid scenario (4 x 4 cells, two Table 1 robots, sweeping) with top-level changes."""
+    base: dict[str, Any] = {
+        "name": "test",
+        "seed": 1,
+        "grid": {"nx": 4, "ny": 4, "cell": 10.0},
+        "targets": {"cells": [[0, 0], [3, 3]]},
+        "robots": {"start": [0.0, 0.0], "jitter": 0.0, "team": copy.deepcopy(TABLE1[:2])},
+        "algorithm": {"name": "sweeping"},
+    }
+    base.update(copy.deepcopy(changes))
+    return base
+
+
+def run_dict(data: dict[str, Any], trace: list | None = None) -> RunOutcome:
+    """Validate and run a scenario given as plain data; trace events go into ``trace``."""
+    sc = validate_scenario(data, "<test>")
+    return Simulation(sc, trace=trace.append if trace is not None else None).run()
+
+
+@pytest.fixture
+def tmp_cwd(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    return tmp_path

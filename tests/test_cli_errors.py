@@ -1,0 +1,158 @@
+"""Bad input gets exit status 2 and one clear message naming the file and the field."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import scenario_dict
+
+from mdcpp_sim.cli import main
+
+
+def write(tmp_path: Path, data: dict | str, name: str = "s.yaml") -> Path:
+    p = tmp_path / name
+    p.write_text(data if isinstance(data, str) else yaml.safe_dump(data), encoding="utf-8")
+    return p
+
+
+def run_cli(args: list[str], capsys) -> tuple[int, str, str]:
+    code = main(args)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def without(data: dict, *path: str) -> dict:
+    node = data
+    for k in path[:-1]:
+        node = node[k]
+    del node[path[-1]]
+    return data
+
+
+BAD = {
+    "missing required key": (
+        without(scenario_dict(), "grid", "nx"), "grid.nx: required key is missing"),
+    "missing section": (
+        without(scenario_dict(), "algorithm"), "algorithm: required key is missing"),
+    "unknown key": (
+        scenario_dict(robots={"start": [0, 0], "jiter": 0.5, "team": [
+            {"id": 1, "v_max": 1, "v_det": 1, "v_int": 1}]}),
+        "robots.jiter: unknown key (did you mean 'jitter'?)",
+    ),
+    "negative speed": (
+        scenario_dict(robots={"team": [{"id": 1, "v_max": 1, "v_det": 1, "v_int": 1},
+                                       {"id": 2, "v_max": 1, "v_det": -0.5, "v_int": 1}]}),
+        "robots.team[1].v_det: must be > 0",
+    ),
+    "zero speed": (
+        scenario_dict(robots={"team": [{"id": 1, "v_max": 0, "v_det": 1, "v_int": 1}]}),
+        "robots.team[0].v_max: must be > 0",
+    ),
+    "target outside grid": (
+        scenario_dict(targets={"cells": [[0, 0], [4, 1]]}),
+        "targets.cells[1]: cell [4, 1] is outside the 4 x 4 grid",
+    ),
+    "duplicate robot ids": (
+        scenario_dict(robots={"team": [{"id": 3, "v_max": 1, "v_det": 1, "v_int": 1},
+                                       {"id": 3, "v_max": 2, "v_det": 1, "v_int": 1}]}),
+        "robots.team: duplicate robot id 3",
+    ),
+    "unknown algorithm": (
+        scenario_dict(algorithm={"name": "swept"}),
+        "algorithm.name: must be one of 'sweeping' or 'mdcpp' (got 'swept')",
+    ),
+    "unknown latency model": (
+        scenario_dict(comm={"latency": {"model": "gaussian", "value": 1}}),
+        "comm.latency: unknown model 'gaussian'",
+    ),
+    "bad latency value": (
+        scenario_dict(comm={"latency": {"model": "constant", "value": 0}}),
+        "comm.latency.value: must be > 0",
+    ),
+    "jitter 1": (
+        scenario_dict(robots={"jitter": 1.0, "team": [{"id": 1, "v_max": 1, "v_det": 1,
+                                                       "v_int": 1}]}),
+        "robots.jitter: must be < 1",
+    ),
+    "both target sources": (
+        scenario_dict(targets={"cells": [], "random": {"count": 3}}),
+        "targets: give exactly one of 'cells' or 'random'",
+    ),
+    "too many random targets": (
+        scenario_dict(targets={"random": {"count": 17}}),
+        "targets.random.count: 17 > 16 cells in the grid",
+    ),
+    "bad range": (scenario_dict(comm={"range": -5}), "comm.range:"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_scenario_exits_2_naming_the_field(case, tmp_path, capsys):
+    data, expected = BAD[case]
+    path = write(tmp_path, data)
+    for command in ("validate", "run"):
+        code, out, err = run_cli([command, str(path), "--out", str(tmp_path / "o")]
+                                 if command == "run" else [command, str(path)], capsys)
+        assert code == 2, err
+        assert f"{path}: {expected}" in err
+        assert "Traceback" not in err and out == ""
+
+
+def test_yaml_syntax_error(tmp_path, capsys):
+    path = write(tmp_path, "name: x\ngrid: {nx: 4, ny: 4\nrobots: [\n")
+    code, _, err = run_cli(["validate", str(path)], capsys)
+    assert code == 2
+    assert f"{path}: YAML syntax error (line" in err
+
+
+def test_missing_file(tmp_path, capsys):
+    code, _, err = run_cli(["run", str(tmp_path / "nope.yaml")], capsys)
+    assert code == 2
+    assert f"{tmp_path / 'nope.yaml'}: no such file" in err
+
+
+def test_not_a_mapping(tmp_path, capsys):
+    code, _, err = run_cli(["validate", str(write(tmp_path, "- 1\n- 2\n"))], capsys)
+    assert code == 2 and "a scenario must be a YAML mapping" in err
+
+
+@pytest.mark.parametrize(
+    ("override", "expected"),
+    [("robots.team[0].v_det=0", "robots.team[0].v_det: must be > 0"),
+     ("comm.range=[1", "--set 'comm.range=[1': value is not valid YAML"),
+     ("gridnx", "--set 'gridnx': expected KEY=VALUE"),
+     ("robots.team[5].v_det=1", "--set robots.team[5].v_det: no element robots.team[5]"),
+     ("algorithm.nam=mdcpp", "algorithm.nam: unknown key (did you mean 'name'?)")],
+)
+def test_bad_override(override, expected, tmp_path, capsys):
+    path = write(tmp_path, scenario_dict())
+    code, _, err = run_cli(["validate", str(path), "--set", override], capsys)
+    assert code == 2
+    assert expected in err
+
+
+def test_overrides_apply(tmp_path, capsys):
+    path = write(tmp_path, scenario_dict())
+    code, out, _ = run_cli(["validate", str(path), "--set", "grid.nx=6", "--seed", "9",
+                            "--set", "robots.team.1.v_det=2"], capsys)
+    assert code == 0
+    assert "6 x 4 cells" in out and "seed 9" in out
+
+
+def test_console_script_prints_no_traceback(tmp_path):
+    path = write(tmp_path, scenario_dict(algorithm={"name": "swept"}))
+    proc = subprocess.run([sys.executable, "-m", "mdcpp_sim.cli", "run", str(path)],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert proc.returncode == 2
+    assert "algorithm.name" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "runs").exists()  # nothing written for a scenario that is not valid
+
+
+def test_unknown_command_is_exit_2(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["fly"])
+    assert e.value.code == 2

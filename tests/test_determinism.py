@@ -1,0 +1,78 @@
+"""Same scenario and seed: the same result.json, byte for byte; common random numbers across
+algorithms (MODEL.md section 6)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from conftest import scenario_dict
+
+from mdcpp_sim.cli import main
+from mdcpp_sim.scenario import load_scenario, validate_scenario
+from mdcpp_sim.simulation import Simulation
+
+FIG3 = Path(__file__).resolve().parents[1] / "scenarios" / "paper_fig3.yaml"
+
+
+def run_to(tmp_path: Path, name: str, *args: str) -> bytes:
+    out = tmp_path / name
+    assert main(["run", str(FIG3), "--out", str(out), "--no-figures", *args]) == 0
+    return (out / "result.json").read_bytes()
+
+
+def test_same_seed_same_bytes_other_seed_differs(tmp_path, capsys):
+    a = run_to(tmp_path, "a", "--seed", "3")
+    b = run_to(tmp_path, "b", "--seed", "3")
+    c = run_to(tmp_path, "c", "--seed", "4")
+    assert a == b
+    assert a != c
+    z1 = run_to(tmp_path, "z1", "--seed", "3", "--set", "robots.jitter=0")
+    z2 = run_to(tmp_path, "z2", "--seed", "4", "--set", "robots.jitter=0")
+    # with no jitter and explicit targets the seed changes nothing but the seed field itself
+    assert z1.replace(b'"seed": 3', b'"seed": 4') == z2
+
+
+def test_same_seed_same_targets_whatever_the_algorithm():
+    data = scenario_dict(grid={"nx": 10, "ny": 10, "cell": 10.0},
+                         targets={"random": {"count": 30, "layout": "clustered"}})
+    for seed in range(10):
+        sims = []
+        for alg in ("sweeping", "mdcpp"):
+            sc = validate_scenario({**data, "seed": seed, "algorithm": {"name": alg}})
+            sims.append(Simulation(sc))
+        assert sims[0].targets == sims[1].targets and len(sims[0].targets) == 30
+        for rid in (1, 2):  # jitter streams are the robot's own, named, and algorithm-blind
+            a = sims[0].streams.get(f"jitter/{rid}/in_cell").uniform(size=5)
+            b = sims[1].streams.get(f"jitter/{rid}/in_cell").uniform(size=5)
+            assert (a == b).all()
+    seeds = {seed: Simulation(validate_scenario({**data, "seed": seed})).targets
+             for seed in range(5)}
+    assert len(set(seeds.values())) == 5
+
+
+def test_trace_and_result_written_for_a_run(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["run", str(FIG3), "--out", str(out)]) == 0
+    line = capsys.readouterr().out
+    assert line.startswith("paper-fig3 sweeping seed=7: covered 400/400 cells in ")
+    for name in ("result.json", "trace.jsonl", "timing.json", "coverage.png"):
+        assert (out / name).stat().st_size > 0
+    assert not list(out.glob("*.part*"))
+
+
+def test_default_out_is_a_fresh_folder_under_runs(tmp_cwd, capsys):
+    assert main(["run", str(FIG3), "--no-figures"]) == 0
+    assert main(["run", str(FIG3), "--no-figures"]) == 0
+    made = sorted((tmp_cwd / "runs").iterdir())
+    assert len(made) == 2 and all((d / "result.json").exists() for d in made)
+
+
+def test_loaded_fig3_matches_the_paper_setup():
+    sc = load_scenario(FIG3)
+    cells = {tuple(c) for c in sc.targets.cells}
+    assert len(cells) == 100
+    assert not any(i >= 10 and j < 10 for i, j in cells)  # none in the lower-right quarter
+    ll = sum(1 for i, j in cells if i < 10 and j < 10)
+    ur = sum(1 for i, j in cells if i >= 10 and j >= 10)
+    assert ll + ur > 70
+    assert sc.robots.jitter == 0.5 and sc.algorithm.control_hz == 10 and sc.algorithm.n0 == 2
