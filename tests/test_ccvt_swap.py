@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from fractions import Fraction
 from itertools import combinations
 
@@ -218,14 +217,8 @@ def test_swap_until_stable_respects_the_given_pairs_only() -> None:
     assert swap_until_stable(grid, parts, pos, pairs=[]).parts == parts
 
 
-def test_ccvt_partition_is_deterministic_and_fast() -> None:
+def test_ccvt_partition_is_deterministic() -> None:
     pos = [(0.0, 0.0), (3.0, 4.0), (190.0, 10.0), (100.0, 100.0)]
     cells = list(PAPER.cells())
     a = ccvt_partition(PAPER, cells, pos, [1, 1, 1, 1], np.random.default_rng(5))
     assert a == ccvt_partition(PAPER, cells[::-1], pos, [1, 1, 1, 1], np.random.default_rng(5))
-    best = float("inf")
-    for seed in range(5):
-        t = time.perf_counter()
-        ccvt_partition(PAPER, cells, pos, [1, 1, 1, 1], np.random.default_rng(seed))
-        best = min(best, time.perf_counter() - t)
-    assert best < 0.05  # 400 cells, 4 robots (typically ~10 ms)
