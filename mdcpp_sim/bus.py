@@ -1,0 +1,679 @@
+"""The message bus: robots' radios over real zenoh, made repeatable under SimPy's clock.
+
+A robot's :class:`BusRadio` publishes each message as an envelope (:mod:`mdcpp_sim.envelope`) on
+``mdcpp/<run>/radio/<src>/<dst|all>``. The kernel's zenoh session subscribes to every radio key;
+the :class:`~mdcpp_sim.router.Router` decides who hears each message and when, and at delivery
+time the bus publishes the copy on ``mdcpp/<run>/robot/<dst>/inbox``. A local robot's inbox is
+subscribed by the same session, and :meth:`Bus.settle` turns what arrived into SimPy events.
+
+Determinism (docs/bus.md has the full argument): zenoh callbacks only append raw samples to a
+list under a condition variable. :meth:`Bus.settle`, called by the kernel before the clock
+advances, blocks until every publication made so far has arrived where it was sent (it knows
+each local radio's pending ``(src, seq)`` and each pending inbox copy, and what each remote
+party reported), then routes the radio batch in canonical order and hands inbox copies to the
+radios in (time, src, seq) order. Nothing depends on thread timing or zenoh's arrival order.
+
+Remote parties (a robot whose logic runs in another OS process, with its own zenoh session) use
+:class:`RemoteParty`. They are reactive for now: a remote party acts only when copies are
+delivered to it, at their delivery time, and after handling them reports
+``{"t", "handled", "sent", "bye"}`` on ``mdcpp/<run>/kernel/party/<id>/report``. ``settle`` waits
+until every copy delivered to the party is reported handled and every envelope it reported sent
+has arrived. The full time-grant protocol (remote timers) is issue 6.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import msgpack
+import simpy
+import zenoh
+
+from mdcpp_sim.envelope import EnvelopeError, decode, encode
+from mdcpp_sim.grid import Point
+from mdcpp_sim.random_streams import RandomStreams
+from mdcpp_sim.robot_api import Message
+from mdcpp_sim.router import Delivery, Router
+from mdcpp_sim.scenario import CommConfig
+from mdcpp_sim.zenoh_session import KeySpace, listen_endpoints, open_session
+
+BLOCK = zenoh.CongestionControl.BLOCK
+
+_RADIO, _INBOX, _REPORT = "radio", "inbox", "report"
+REPORT_KEYS = frozenset({"t", "handled", "sent", "bye"})
+
+
+class BusError(RuntimeError):
+    """The bus cannot keep its contract (a message never arrived, a party broke the protocol)."""
+
+
+# --- the inbox attachment --------------------------------------------------------------------
+
+
+def pack_delivery_tag(t: float, index: int, count: int) -> bytes:
+    """The attachment of an inbox copy: msgpack ``[t, index, count]``.
+
+    ``t`` is the simulated delivery time; the copy is the ``index``-th (0-based) of ``count``
+    copies delivered to this robot at ``t``, numbered in (src, seq) order, so a receiver can
+    handle them in canonical order whatever order zenoh hands them over in.
+    """
+    return msgpack.packb([float(t), index, count])
+
+
+def unpack_delivery_tag(data: bytes | None) -> tuple[float, int, int]:
+    """Inverse of :func:`pack_delivery_tag`; raises :class:`EnvelopeError` if malformed."""
+    if data is None:
+        raise EnvelopeError("inbox copy without delivery tag attachment")
+    try:
+        obj = msgpack.unpackb(data)
+    except Exception as e:
+        raise EnvelopeError(f"bad delivery tag: {e}") from None
+    if (
+        not isinstance(obj, list)
+        or len(obj) != 3
+        or type(obj[0]) is not float
+        or not math.isfinite(obj[0])
+        or type(obj[1]) is not int
+        or type(obj[2]) is not int
+        or not 0 <= obj[1] < obj[2]
+    ):
+        raise EnvelopeError(f"bad delivery tag {obj!r}")
+    return obj[0], obj[1], obj[2]
+
+
+def pack_report(t: float | None, handled: int, sent: int, bye: bool = False) -> bytes:
+    """A remote party's accounting report (see the module docstring)."""
+    return msgpack.packb(
+        {"t": None if t is None else float(t), "handled": handled, "sent": sent, "bye": bye}
+    )
+
+
+def unpack_report(data: bytes) -> tuple[float | None, int, int, bool]:
+    """Inverse of :func:`pack_report`; raises :class:`EnvelopeError` if malformed."""
+    try:
+        obj = msgpack.unpackb(data)
+    except Exception as e:
+        raise EnvelopeError(f"bad report: {e}") from None
+    if not isinstance(obj, dict) or obj.keys() != REPORT_KEYS:
+        raise EnvelopeError(f"bad report {obj!r}")
+    t, handled, sent, bye = obj["t"], obj["handled"], obj["sent"], obj["bye"]
+    if (
+        (t is not None and type(t) is not float)
+        or type(handled) is not int
+        or type(sent) is not int
+        or handled < 0
+        or sent < 0
+        or type(bye) is not bool
+    ):
+        raise EnvelopeError(f"bad report {obj!r}")
+    return t, handled, sent, bye
+
+
+# --- the local radio -------------------------------------------------------------------------
+
+
+class BusRadio:
+    """A local robot's :class:`~mdcpp_sim.robot_api.Radio`: real zenoh puts, SimPy receives."""
+
+    def __init__(self, bus: Bus, robot_id: int) -> None:
+        self._bus = bus
+        self.id = robot_id
+        self._seq = 0
+        self._store = simpy.Store(bus.env)
+        self._get: simpy.Event | None = None
+
+    @property
+    def sent(self) -> int:
+        """Envelopes this radio has published (its next ``seq``)."""
+        return self._seq
+
+    def send(self, dst: int, kind: str, body: Any) -> None:
+        """Publish one message to robot ``dst`` (raises ValueError for an unknown or own id)."""
+        if dst == self.id or dst not in self._bus._ids:
+            raise ValueError(f"robot {self.id} cannot send to {dst!r}: not another robot")
+        self._publish(dst, kind, body)
+
+    def broadcast(self, kind: str, body: Any) -> None:
+        """Publish one message that every other robot in range may hear."""
+        self._publish(None, kind, body)
+
+    def receive(self) -> simpy.Event:
+        """An event whose value is the next delivered :class:`Message`.
+
+        While an earlier receive event is still pending, the same event is returned, so an agent
+        that waits on ``any_of([radio.receive(), timeout])`` and times out loses no message.
+        """
+        ev = self._get
+        if ev is None or ev.triggered:
+            ev = self._get = self._store.get()
+        return ev
+
+    def _publish(self, dst: int | None, kind: str, body: Any) -> None:
+        bus = self._bus
+        if bus._closed:
+            raise BusError("the bus is closed")
+        seq = self._seq
+        payload = encode(Message(self.id, dst, seq, float(bus.env.now), kind, body))
+        self._seq = seq + 1
+        bus._radio_pending[(self.id, seq)] = payload
+        bus._radio_publisher(self.id, dst).put(payload)
+
+
+# --- remote party accounting (kernel side) ---------------------------------------------------
+
+
+class _Party:
+    """What the kernel knows about one remote party."""
+
+    def __init__(self, robot_id: int, publisher: zenoh.Publisher) -> None:
+        self.id = robot_id
+        self.publisher = publisher  # its inbox, remote destinations only
+        self.hello = False
+        self.matched = False
+        self.bye = False
+        self.handled = 0  # copies it reports handled
+        self.sent = 0  # envelopes it reports published (seqs 0 .. sent-1)
+        self.delivered = 0  # copies published to its inbox
+        self.watermark = 0  # every seq < watermark has arrived
+        self.ahead: set[int] = set()  # arrived seqs >= watermark
+
+    @property
+    def ready(self) -> bool:
+        if not self.matched and self.hello:
+            self.matched = bool(self.publisher.matching_status.matching)
+        return self.hello and self.matched
+
+    def accept(self, seq: int) -> bool:
+        """Record an arrived ``seq``; False if it is a duplicate."""
+        if seq < self.watermark or seq in self.ahead:
+            return False
+        self.ahead.add(seq)
+        while self.watermark in self.ahead:
+            self.ahead.discard(self.watermark)
+            self.watermark += 1
+        return True
+
+    def settled(self) -> bool:
+        return self.ready and self.handled >= self.delivered and self.watermark >= self.sent
+
+
+# --- the bus ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Handover:
+    t: float
+    src: int
+    seq: int
+    dst: int
+    msg: Message
+
+
+class Bus:
+    """The run's message bus (the kernel/bus contract of ``docs/architecture.md``).
+
+    ``robot_ids`` are all robots; those in ``remote_ids`` have no local radio and are reached
+    through :class:`RemoteParty` in another process. ``settle_timeout`` (wall-clock seconds) only
+    bounds how long :meth:`settle` waits for a message that never comes before raising
+    :class:`BusError`; it never affects results. ``callback_hook(plane)`` runs at the start of
+    every zenoh callback; tests use it to perturb thread timing.
+    """
+
+    def __init__(
+        self,
+        env: simpy.Environment,
+        comm: CommConfig,
+        streams: RandomStreams,
+        run_id: str,
+        position_of: Callable[[int], Point],
+        robot_ids: Sequence[int],
+        *,
+        remote_ids: Sequence[int] = (),
+        settle_timeout: float = 10.0,
+        callback_hook: Callable[[str], None] | None = None,
+    ) -> None:
+        self.env = env
+        self.comm = comm
+        self.keys = KeySpace(run_id)
+        self.router = Router(env, comm, streams, position_of, robot_ids, self._deliver)
+        if not self.router.latency.minimum > 0:
+            raise BusError("latency must be > 0: it is the bus's lookahead")
+        self._ids = frozenset(self.router.robot_ids)
+        unknown = set(remote_ids) - self._ids
+        if unknown:
+            raise ValueError(f"remote ids {sorted(unknown)} are not robot ids")
+        self._remote_ids = frozenset(remote_ids)
+        self._local_ids = tuple(r for r in self.router.robot_ids if r not in self._remote_ids)
+        self.settle_timeout = float(settle_timeout)
+        self._hook = callback_hook
+        self._closed = False
+
+        # filled by zenoh callback threads, drained by the kernel thread
+        self._cond = threading.Condition()
+        self._arrivals: list[tuple[str, str, bytes, bytes | None]] = []
+        self._waiting = False
+
+        # kernel-thread state
+        self._radio_pending: dict[tuple[int, int], bytes] = {}
+        self._inbox_pending: dict[tuple[int, int, int], tuple[float, bytes]] = {}
+        self._batch: list[tuple[Message, bytes]] = []
+        self._handover: list[_Handover] = []
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._subscribers: list[zenoh.Subscriber] = []
+
+        self.session = open_session(comm.zenoh)
+        try:
+            self._radios = {r: BusRadio(self, r) for r in self._local_ids}
+            self._inbox_pub = {
+                r: self.session.declare_publisher(self.keys.inbox(r), congestion_control=BLOCK)
+                for r in self._local_ids
+            }
+            self._parties = {
+                r: _Party(
+                    r,
+                    self.session.declare_publisher(
+                        self.keys.inbox(r),
+                        congestion_control=BLOCK,
+                        allowed_destination=zenoh.Locality.REMOTE,
+                    ),
+                )
+                for r in sorted(self._remote_ids)
+            }
+            for plane, key in (
+                (_RADIO, self.keys.radio_wildcard),
+                (_INBOX, self.keys.inbox_wildcard),
+                (_REPORT, self.keys.report_wildcard),
+            ):
+                self._subscribers.append(
+                    self.session.declare_subscriber(key, self._callback(plane))
+                )
+        except BaseException:
+            self.session.close()
+            raise
+
+    # --- the contract ------------------------------------------------------------------------
+
+    def radio(self, robot_id: int) -> BusRadio:
+        """The radio of local robot ``robot_id``."""
+        try:
+            return self._radios[robot_id]
+        except KeyError:
+            where = "remote" if robot_id in self._remote_ids else "unknown"
+            raise ValueError(f"no local radio for {where} robot {robot_id!r}") from None
+
+    def settle(self) -> None:
+        """Wait until everything published so far has arrived, then make it SimPy events.
+
+        Routes the radio messages that arrived (all sent at ``env.now``) in canonical order and
+        hands the inbox copies due at ``env.now`` to their radios in (src, seq) order, as events
+        at ``env.now``. Raises :class:`BusError` if something published has not arrived within
+        ``settle_timeout`` wall-clock seconds.
+        """
+        if self._closed:
+            raise BusError("the bus is closed")
+        deadline: float | None = None
+        while True:
+            self._drain()
+            if self._settled():
+                break
+            if deadline is None:
+                deadline = time.monotonic() + self.settle_timeout
+            with self._cond:
+                if not self._arrivals:
+                    remaining = deadline - time.monotonic()
+                    if remaining <= 0:
+                        raise BusError(self._describe_missing())
+                    self._waiting = True
+                    try:
+                        self._cond.wait(remaining)
+                    finally:
+                        self._waiting = False
+        if self._batch:
+            batch, self._batch = self._batch, []
+            self.router.route(batch)
+        if self._handover:
+            hand, self._handover = self._handover, []
+            hand.sort(key=lambda h: (h.t, h.src, h.seq, h.dst))
+            for h in hand:
+                self._radios[h.dst]._store.put(h.msg)
+
+    def stats(self) -> dict[str, Any]:
+        """The ``messages`` section of ``result.json`` (fields in docs/bus.md)."""
+        return self.router.stats()
+
+    @property
+    def delivery_log(self) -> list[tuple[float, int, int, int]]:
+        """Every delivered copy as ``(t, src, dst, seq)``, in delivery order."""
+        return self.router.delivery_log
+
+    def endpoints(self) -> list[str]:
+        """Where another process's zenoh session can connect to reach this bus."""
+        return listen_endpoints(self.session)
+
+    def close(self) -> None:
+        """Tell remote parties to stop, then close the zenoh session (idempotent, never hangs)."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            if self._parties:
+                self._say_goodbye()
+        finally:
+            try:
+                for sub in self._subscribers:
+                    sub.undeclare()
+            finally:
+                self.session.close()
+
+    def __enter__(self) -> Bus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # --- zenoh side --------------------------------------------------------------------------
+
+    def _callback(self, plane: str) -> Callable[[zenoh.Sample], None]:
+        cond = self._cond
+        hook = self._hook
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            if hook is not None:
+                hook(plane)
+            att = sample.attachment
+            item = (
+                plane,
+                str(sample.key_expr),
+                sample.payload.to_bytes(),
+                None if att is None else att.to_bytes(),
+            )
+            with cond:
+                self._arrivals.append(item)
+                if self._waiting:
+                    cond.notify()
+
+        return on_sample
+
+    def _radio_publisher(self, src: int, dst: int | None) -> zenoh.Publisher:
+        key = self.keys.radio(src, dst)
+        pub = self._publishers.get(key)
+        if pub is None:
+            pub = self._publishers[key] = self.session.declare_publisher(
+                key, congestion_control=BLOCK
+            )
+        return pub
+
+    def _deliver(self, batch: list[Delivery]) -> None:
+        """Router callback at delivery time: publish every copy on its receiver's inbox."""
+        by_dst: dict[int, list[Delivery]] = {}
+        for d in batch:
+            by_dst.setdefault(d.dst, []).append(d)
+        for dst, copies in by_dst.items():
+            party = self._parties.get(dst)
+            if party is None:
+                pub = self._inbox_pub[dst]
+                for d in copies:
+                    self._inbox_pending[(dst, d.src, d.seq)] = (d.t, d.payload)
+            else:
+                if not party.ready:
+                    raise BusError(f"remote party {dst} is not connected (no hello report)")
+                party.delivered += len(copies)
+                pub = party.publisher
+            n = len(copies)
+            for i, d in enumerate(copies):
+                pub.put(d.payload, attachment=pack_delivery_tag(d.t, i, n))
+
+    # --- the kernel thread's side of arrivals ------------------------------------------------
+
+    def _drain(self) -> None:
+        with self._cond:
+            items, self._arrivals = self._arrivals, []
+        for plane, key, payload, att in items:
+            if plane == _RADIO:
+                self._on_radio(key, payload)
+            elif plane == _INBOX:
+                self._on_inbox(key, payload, att)
+            else:
+                self._on_report(key, payload)
+
+    def _malformed(self) -> None:
+        self.router.count_malformed()
+
+    def _on_radio(self, key: str, payload: bytes) -> None:
+        try:
+            src, dst = self.keys.parse_radio(key)
+            msg = decode(payload)
+        except ValueError:  # EnvelopeError is a ValueError
+            return self._malformed()
+        if msg.src != src or msg.dst != dst:
+            return self._malformed()
+        party = self._parties.get(src)
+        if party is not None:
+            if not party.accept(msg.seq):
+                return self._malformed()
+        elif self._radio_pending.get((src, msg.seq)) == payload:
+            del self._radio_pending[(src, msg.seq)]
+        else:  # unknown sender, or not what the local radio published (forged, duplicate)
+            return self._malformed()
+        self._batch.append((msg, payload))
+
+    def _on_inbox(self, key: str, payload: bytes, att: bytes | None) -> None:
+        try:
+            dst = self.keys.parse_robot(key, "inbox")
+            msg = decode(payload)
+            t, _, _ = unpack_delivery_tag(att)
+        except ValueError:
+            return self._malformed()
+        expected = self._inbox_pending.get((dst, msg.src, msg.seq))
+        if expected is None or expected != (t, payload):
+            return self._malformed()  # not a copy the router delivered (forged, duplicate)
+        del self._inbox_pending[(dst, msg.src, msg.seq)]
+        self._handover.append(_Handover(t, msg.src, msg.seq, dst, msg))
+
+    def _on_report(self, key: str, payload: bytes) -> None:
+        try:
+            rid = self.keys.parse_report(key)
+            t, handled, sent, bye = unpack_report(payload)
+        except ValueError:
+            return self._malformed()
+        party = self._parties.get(rid)
+        if party is None:
+            return self._malformed()
+        party.hello = True
+        party.handled = max(party.handled, handled)
+        party.sent = max(party.sent, sent)
+        party.bye = party.bye or bye
+
+    def _settled(self) -> bool:
+        if self._radio_pending or self._inbox_pending:
+            return False
+        for party in self._parties.values():
+            if not party.settled():
+                return False
+        return True
+
+    def _describe_missing(self) -> str:
+        parts = []
+        if self._radio_pending:
+            keys = sorted(self._radio_pending)[:5]
+            parts.append(f"{len(self._radio_pending)} radio publication(s) never reached the "
+                         f"router, e.g. (src, seq) {keys}")
+        if self._inbox_pending:
+            keys = sorted(self._inbox_pending)[:5]
+            parts.append(f"{len(self._inbox_pending)} inbox copies never arrived, e.g. "
+                         f"(dst, src, seq) {keys}")
+        for p in self._parties.values():
+            if not p.hello:
+                parts.append(f"remote party {p.id} never said hello on {self.keys.report(p.id)}")
+            elif not p.ready:
+                parts.append(f"remote party {p.id} has no subscriber on {self.keys.inbox(p.id)}")
+            else:
+                if p.handled < p.delivered:
+                    parts.append(f"remote party {p.id} reported {p.handled} of {p.delivered} "
+                                 f"delivered copies handled")
+                if p.watermark < p.sent:
+                    parts.append(f"remote party {p.id} reported {p.sent} envelopes sent, only "
+                                 f"seqs < {p.watermark} arrived")
+        return (f"bus.settle() timed out after {self.settle_timeout:g} s at t={self.env.now}: "
+                + "; ".join(parts))
+
+    def _say_goodbye(self, timeout: float = 2.0) -> None:
+        """Publish ``kernel/stop`` and wait briefly for every remote party's ``bye`` report."""
+        self.session.put(self.keys.stop, b"", congestion_control=BLOCK)
+        deadline = time.monotonic() + timeout
+        while True:
+            self._drain()
+            if all(p.bye or not p.hello for p in self._parties.values()):
+                return
+            if time.monotonic() > deadline:
+                return
+            with self._cond:
+                if not self._arrivals:
+                    self._waiting = True
+                    try:
+                        self._cond.wait(0.05)
+                    finally:
+                        self._waiting = False
+
+
+# --- the remote side -------------------------------------------------------------------------
+
+
+class RemoteParty:
+    """The far end of the bus for one robot whose logic runs in this (other) process.
+
+    Usage, with a session connected to the kernel's :meth:`Bus.endpoints`::
+
+        party = RemoteParty(session, run_id, robot_id)
+        party.connect()
+        for msg in party.deliveries():       # canonical order; ends when the kernel stops
+            party.send(msg.src, "echo", msg.body)   # sent_at = the delivery time
+        party.close()
+
+    A copy is reported handled (with the count of envelopes sent so far) when the caller asks
+    for the next one, so everything sent in response to a copy is accounted for before the
+    kernel's clock moves on.
+    """
+
+    def __init__(self, session: zenoh.Session, run_id: str, robot_id: int) -> None:
+        self.session = session
+        self.keys = KeySpace(run_id)
+        self.id = robot_id
+        self.now = 0.0
+        self._seq = 0
+        self._handled = 0
+        self._unreported = False
+        self._queue: queue.Queue[tuple[str, bytes, bytes | None]] = queue.Queue()
+        self._partial: dict[float, dict[int, Message]] = {}  # copies of a time, by index
+        self._ready: deque[tuple[float, Message]] = deque()
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._subscribers: list[zenoh.Subscriber] = []
+        self._stopped = False
+
+    def _publisher(self, key: str) -> zenoh.Publisher:
+        pub = self._publishers.get(key)
+        if pub is None:
+            pub = self._publishers[key] = self.session.declare_publisher(
+                key, congestion_control=BLOCK
+            )
+        return pub
+
+    def connect(self, timeout: float = 10.0) -> None:
+        """Wait until the kernel's subscribers are known, subscribe, and say hello."""
+        report = self._publisher(self.keys.report(self.id))
+        radio = self._publisher(self.keys.radio(self.id, None))
+        deadline = time.monotonic() + timeout
+        while not (report.matching_status.matching and radio.matching_status.matching):
+            if time.monotonic() > deadline:
+                raise BusError(f"no kernel bus found for run {self.keys.run_id}")
+            time.sleep(0.002)
+        q = self._queue
+        self._subscribers.append(self.session.declare_subscriber(
+            self.keys.inbox(self.id),
+            lambda s: q.put(("inbox", s.payload.to_bytes(),
+                             None if s.attachment is None else s.attachment.to_bytes())),
+        ))
+        self._subscribers.append(self.session.declare_subscriber(
+            self.keys.stop, lambda s: q.put(("stop", b"", None))
+        ))
+        report.put(pack_report(None, 0, 0))
+
+    def send(self, dst: int, kind: str, body: Any) -> None:
+        """Publish one message to ``dst``, sent at the current delivery time."""
+        if dst == self.id:
+            raise ValueError(f"robot {self.id} cannot send to itself")
+        self._publish(dst, kind, body)
+
+    def broadcast(self, kind: str, body: Any) -> None:
+        """Publish one broadcast, sent at the current delivery time."""
+        self._publish(None, kind, body)
+
+    def _publish(self, dst: int | None, kind: str, body: Any) -> None:
+        payload = encode(Message(self.id, dst, self._seq, self.now, kind, body))
+        self._seq += 1
+        self._publisher(self.keys.radio(self.id, dst)).put(payload)
+
+    def done(self) -> None:
+        """Report every copy taken so far as handled (idempotent)."""
+        if self._unreported:
+            self._unreported = False
+            self._publisher(self.keys.report(self.id)).put(
+                pack_report(self.now, self._handled, self._seq)
+            )
+
+    def deliveries(self, idle_timeout: float = 0.2) -> Iterator[Message]:
+        """Delivered copies in (time, src, seq) order, until the kernel says stop or leaves."""
+        while True:
+            self.done()
+            msg = self._next(idle_timeout)
+            if msg is None:
+                return
+            self._handled += 1
+            self._unreported = True
+            yield msg
+
+    def _next(self, idle_timeout: float) -> Message | None:
+        while not self._ready:
+            if self._stopped:
+                return None
+            try:
+                kind, payload, att = self._queue.get(timeout=idle_timeout)
+            except queue.Empty:
+                if not self.session.info.peers_zid() and not self.session.info.routers_zid():
+                    return None  # the kernel's session is gone
+                continue
+            if kind == "stop":
+                self._stopped = True
+                continue
+            try:
+                msg = decode(payload)
+                t, index, count = unpack_delivery_tag(att)
+            except ValueError:
+                continue  # not from the router; the kernel counts such things, we ignore them
+            batch = self._partial.setdefault(t, {})
+            batch[index] = msg
+            if len(batch) == count:  # all copies due at t are here: hand them out in order
+                del self._partial[t]
+                self._ready.extend((t, batch[i]) for i in range(count))
+        t, msg = self._ready.popleft()
+        self.now = t
+        return msg
+
+    def close(self) -> None:
+        """Say bye to the kernel and undeclare; the caller closes its session."""
+        try:
+            self._publisher(self.keys.report(self.id)).put(
+                pack_report(self.now, self._handled, self._seq, bye=True)
+            )
+        finally:
+            for sub in self._subscribers:
+                sub.undeclare()
+            for pub in self._publishers.values():
+                pub.undeclare()

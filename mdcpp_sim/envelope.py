@@ -1,0 +1,109 @@
+"""The wire format of a robot-to-robot message: a msgpack map, validated strictly on decode.
+
+Every publication on a robot key (``mdcpp/<run>/radio/...`` and ``mdcpp/<run>/robot/<id>/inbox``,
+see ``docs/bus.md``) carries exactly one envelope::
+
+    {"v": 1, "src": 3, "dst": 1 | nil, "seq": 17, "sent_at": 12.5, "kind": "request", "body": ...}
+
+``v`` is the schema version, ``dst`` is nil for a broadcast, ``seq`` counts the sender's messages
+from 0, ``sent_at`` is the *simulated* send time (zenoh's own timestamps are wall-clock and are not
+used), ``kind`` names the message type (stats are broken down by it) and ``body`` is any msgpack
+value. Anything else on a robot key is *malformed*: :func:`decode` raises
+:class:`EnvelopeError`, which the bus counts and drops, so a stray publisher can never crash a run.
+
+A decoded envelope is a :class:`mdcpp_sim.robot_api.Message`, the same object agents receive.
+Bodies travel as msgpack: tuples come back as lists, maps may have str or int keys, and values
+must be plain Python (no numpy scalars, no msgpack extension types).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import msgpack
+
+from mdcpp_sim.robot_api import Message
+
+SCHEMA_VERSION = 1
+KEYS = frozenset({"v", "src", "dst", "seq", "sent_at", "kind", "body"})
+_INT64_MAX = 2**63 - 1
+_MAX_KIND_LEN = 256
+
+
+class EnvelopeError(ValueError):
+    """Bytes that are not a valid envelope (undecodable, wrong schema, wrong types or values)."""
+
+
+def encode(msg: Message) -> bytes:
+    """The envelope bytes for ``msg``; raises :class:`EnvelopeError` if it cannot be encoded.
+
+    Validation happens here too, so that a sender learns about a bad message at once instead of
+    the receiver silently counting it as malformed.
+    """
+    _check_fields(msg.src, msg.dst, msg.seq, msg.sent_at, msg.kind)
+    try:
+        return msgpack.packb(
+            {
+                "v": SCHEMA_VERSION,
+                "src": msg.src,
+                "dst": msg.dst,
+                "seq": msg.seq,
+                "sent_at": float(msg.sent_at),
+                "kind": msg.kind,
+                "body": msg.body,
+            },
+            use_bin_type=True,
+        )
+    except (TypeError, ValueError, OverflowError) as e:
+        raise EnvelopeError(f"message body cannot be encoded as msgpack: {e}") from None
+
+
+def _no_ext(code: int, data: bytes) -> Any:
+    raise EnvelopeError(f"msgpack extension type {code} is not allowed in an envelope")
+
+
+def decode(data: bytes) -> Message:
+    """Parse and validate envelope bytes; raises :class:`EnvelopeError` on any deviation.
+
+    Strict means: exactly one msgpack map (no trailing bytes) with exactly the schema's keys,
+    ``v == 1``, integer ``src`` >= 0, ``dst`` an integer >= 0 or nil, integer ``seq`` >= 0 (booleans
+    are not integers here), finite ``sent_at`` >= 0, non-empty ``kind`` string.
+    """
+    try:
+        obj = msgpack.unpackb(
+            data, raw=False, strict_map_key=False, ext_hook=_no_ext, use_list=True
+        )
+    except EnvelopeError:
+        raise
+    except Exception as e:  # msgpack raises many types: ExtraData, FormatError, Unicode...
+        raise EnvelopeError(f"not a msgpack document: {type(e).__name__}: {e}") from None
+    if not isinstance(obj, dict):
+        raise EnvelopeError(f"envelope must be a map, got {type(obj).__name__}")
+    if obj.keys() != KEYS:
+        keys = sorted(map(str, obj.keys()))
+        raise EnvelopeError(f"envelope keys must be {sorted(KEYS)}, got {keys}")
+    if obj["v"] != SCHEMA_VERSION or type(obj["v"]) is not int:
+        raise EnvelopeError(f"unsupported envelope schema version {obj['v']!r}")
+    sent_at = obj["sent_at"]
+    if type(sent_at) is int:
+        sent_at = float(sent_at)
+    _check_fields(obj["src"], obj["dst"], obj["seq"], sent_at, obj["kind"])
+    return Message(obj["src"], obj["dst"], obj["seq"], sent_at, obj["kind"], obj["body"])
+
+
+def _is_id(x: Any) -> bool:
+    return type(x) is int and 0 <= x <= _INT64_MAX
+
+
+def _check_fields(src: Any, dst: Any, seq: Any, sent_at: Any, kind: Any) -> None:
+    if not _is_id(src):
+        raise EnvelopeError(f"'src' must be an integer >= 0, got {src!r}")
+    if dst is not None and not _is_id(dst):
+        raise EnvelopeError(f"'dst' must be an integer >= 0 or nil, got {dst!r}")
+    if not _is_id(seq):
+        raise EnvelopeError(f"'seq' must be an integer >= 0, got {seq!r}")
+    if type(sent_at) not in (float, int) or not math.isfinite(sent_at) or sent_at < 0:
+        raise EnvelopeError(f"'sent_at' must be a finite number >= 0, got {sent_at!r}")
+    if type(kind) is not str or not kind or len(kind) > _MAX_KIND_LEN:
+        raise EnvelopeError(f"'kind' must be a non-empty string of <= {_MAX_KIND_LEN} chars")

@@ -1,0 +1,221 @@
+"""The distance-aware router: who hears a message, and when (MODEL.md section 6).
+
+The router is pure SimPy and knows nothing of zenoh: the bus (:mod:`mdcpp_sim.bus`) hands it
+batches of decoded envelopes that were *sent at the current simulated time*, and gives it a
+``deliver`` callback that publishes a copy to the receiver's inbox. For every message, in the
+canonical order (sent_at, src, seq), and for every receiver (the one ``dst``, or every other robot
+in increasing id order for a broadcast) it decides, in this order:
+
+1. **range**: the distance between sender and receiver at ``sent_at`` is <= ``comm.range``
+   (exactly at range is delivered; ``unlimited`` skips the test);
+2. **blackout**: a robot or link blackout whose closed window holds ``sent_at`` drops the copy;
+3. **loss**: the loss model (one or two draws on the link's streams);
+4. **latency**: one draw on the link's stream; the copy is queued for ``sent_at + latency``.
+
+Copies dropped at one stage take no draws at the later ones. Queued copies are delivered when
+SimPy's clock reaches their time, in (time, src, seq, dst) order, whatever order they were queued
+in; each delivery is appended to :attr:`Router.delivery_log`, and the copies due at one time are
+passed to ``deliver`` together.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import simpy
+
+from mdcpp_sim.grid import Point
+from mdcpp_sim.link_models import Blackouts, make_latency, make_loss
+from mdcpp_sim.random_streams import RandomStreams
+from mdcpp_sim.robot_api import Message
+from mdcpp_sim.scenario import CommConfig
+
+DROP_CAUSES = ("range", "loss", "blackout", "malformed")
+
+
+@dataclass(frozen=True)
+class Delivery:
+    """One copy of a message, due at its receiver at simulated time ``t``."""
+
+    t: float
+    src: int
+    dst: int
+    seq: int
+    kind: str
+    payload: bytes  # the sender's envelope bytes, forwarded unchanged
+
+
+class _KindStats:
+    __slots__ = ("sent", "copies", "delivered", "range", "loss", "blackout")
+
+    def __init__(self) -> None:
+        self.sent = self.copies = self.delivered = 0
+        self.range = self.loss = self.blackout = 0
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "sent": self.sent,
+            "copies": self.copies,
+            "delivered": self.delivered,
+            "in_flight": self.copies - self.delivered - self.range - self.loss - self.blackout,
+            "dropped": {"range": self.range, "loss": self.loss, "blackout": self.blackout},
+        }
+
+
+class Router:
+    """Decides range, blackout, loss and latency per copy, and delivers on SimPy's clock.
+
+    ``position_of(robot_id)`` must give the robot's position at ``env.now``; the router only ever
+    asks for it while routing messages sent at ``env.now``, so this is the position at
+    ``sent_at``. ``deliver`` is called on the kernel thread, from inside ``env.step()``, once per
+    delivery time with all the copies due then, in (src, seq, dst) order.
+    """
+
+    def __init__(
+        self,
+        env: simpy.Environment,
+        comm: CommConfig,
+        streams: RandomStreams,
+        position_of: Callable[[int], Point],
+        robot_ids: Sequence[int],
+        deliver: Callable[[list[Delivery]], None],
+    ) -> None:
+        self.env = env
+        self.range_m = comm.range_m
+        self.latency = make_latency(comm.latency, streams)
+        self.loss = make_loss(comm.loss, streams)
+        self.blackouts = Blackouts(comm.blackouts)
+        self.position_of = position_of
+        self.robot_ids = tuple(sorted(set(robot_ids)))
+        if len(self.robot_ids) != len(robot_ids):
+            raise ValueError(f"duplicate robot ids in {list(robot_ids)}")
+        self._ids = frozenset(self.robot_ids)
+        self._others = {r: tuple(o for o in self.robot_ids if o != r) for r in self.robot_ids}
+        self.deliver = deliver
+        self.delivery_log: list[tuple[float, int, int, int]] = []
+        self._queue: list[tuple[float, int, int, int, str, bytes]] = []
+        self._timers: set[float] = set()
+        self._by_kind: dict[str, _KindStats] = {}
+        self.sent = 0
+        self.broadcasts = 0
+        self.copies = 0
+        self.delivered = 0
+        self.dropped = dict.fromkeys(DROP_CAUSES, 0)
+
+    # --- routing -----------------------------------------------------------------------------
+
+    def count_malformed(self, n: int = 1) -> None:
+        """Record ``n`` publications that were dropped before routing (see docs/bus.md)."""
+        self.dropped["malformed"] += n
+
+    def route(self, batch: Iterable[tuple[Message, bytes]]) -> None:
+        """Route messages sent at ``env.now``, each given with its envelope bytes.
+
+        The batch is sorted canonically first, so the caller may pass it in arrival order. A
+        message that names an unknown robot, addresses its own sender, or was not sent at
+        ``env.now`` (the router cannot know where robots were at another time) is counted as
+        malformed and dropped.
+        """
+        now = self.env.now
+        items = sorted(batch, key=lambda it: (it[0].sent_at, it[0].src, it[0].seq))
+        if not items:
+            return
+        ids = self._ids
+        positions: dict[int, Point] = {}
+        unlimited = math.isinf(self.range_m)
+        blackouts = self.blackouts if self.blackouts else None
+        latency = self.latency
+        loss = self.loss
+        queue = self._queue
+        for msg, payload in items:
+            src, dst = msg.src, msg.dst
+            if msg.sent_at != now or src not in ids or (
+                dst is not None and (dst not in ids or dst == src)
+            ):
+                self.dropped["malformed"] += 1
+                continue
+            ks = self._by_kind.get(msg.kind)
+            if ks is None:
+                ks = self._by_kind[msg.kind] = _KindStats()
+            self.sent += 1
+            ks.sent += 1
+            if dst is None:
+                self.broadcasts += 1
+                targets: Sequence[int] = self._others[src]
+            else:
+                targets = (dst,)
+            self.copies += len(targets)
+            ks.copies += len(targets)
+            for d in targets:
+                if not unlimited:
+                    ps = positions.get(src)
+                    if ps is None:
+                        ps = positions[src] = self.position_of(src)
+                    pd = positions.get(d)
+                    if pd is None:
+                        pd = positions[d] = self.position_of(d)
+                    if math.hypot(ps[0] - pd[0], ps[1] - pd[1]) > self.range_m:
+                        self.dropped["range"] += 1
+                        ks.range += 1
+                        continue
+                if blackouts is not None and blackouts.covers(src, d, now):
+                    self.dropped["blackout"] += 1
+                    ks.blackout += 1
+                    continue
+                if loss.lost(src, d):
+                    self.dropped["loss"] += 1
+                    ks.loss += 1
+                    continue
+                delay = latency.draw(src, d)
+                t = now + delay  # exactly the time SimPy computes for timeout(delay)
+                if not t > now:  # latency below the clock's resolution at this time
+                    t = math.nextafter(now, math.inf)
+                    delay = t - now
+                heapq.heappush(queue, (t, src, msg.seq, d, msg.kind, payload))
+                if t not in self._timers:
+                    self._timers.add(t)
+                    ev = self.env.timeout(delay, value=t)
+                    ev.callbacks.append(self._fire)
+
+    def _fire(self, ev: simpy.Event) -> None:
+        t = ev.value
+        self._timers.discard(t)
+        queue = self._queue
+        batch: list[Delivery] = []
+        log = self.delivery_log
+        by_kind = self._by_kind
+        while queue and queue[0][0] <= t:
+            tt, src, seq, dst, kind, payload = heapq.heappop(queue)
+            log.append((tt, src, dst, seq))
+            by_kind[kind].delivered += 1
+            batch.append(Delivery(tt, src, dst, seq, kind, payload))
+        self.delivered += len(batch)
+        if batch:
+            self.deliver(batch)
+
+    # --- accounting --------------------------------------------------------------------------
+
+    @property
+    def in_flight(self) -> int:
+        """Copies queued for delivery and not delivered yet."""
+        return len(self._queue)
+
+    def next_delivery(self) -> float:
+        """The time of the earliest queued copy, or ``inf``."""
+        return self._queue[0][0] if self._queue else math.inf
+
+    def stats(self) -> dict[str, Any]:
+        """Counts for ``result.json`` ``messages`` (see docs/bus.md for the fields)."""
+        return {
+            "sent": self.sent,
+            "broadcast": self.broadcasts,
+            "copies": self.copies,
+            "delivered": self.delivered,
+            "in_flight": self.in_flight,
+            "dropped": dict(self.dropped),
+            "by_kind": {k: self._by_kind[k].as_dict() for k in sorted(self._by_kind)},
+        }
