@@ -50,6 +50,7 @@ class TaskInfo:
     start: Point
     algorithm: str
     params: dict[str, Any] = field(default_factory=dict)
+    seed: int = 0  # the mission's seed, shared by every robot for offline planning (Algorithm 1)
 
     def spec(self, robot_id: int) -> RobotSpec:
         for s in self.team:

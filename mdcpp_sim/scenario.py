@@ -243,6 +243,8 @@ class Scenario(_Strict):
             raise _FieldError(
                 "robots.start", f"({x}, {y}) is outside E0 [0, {nx * c}] x [0, {ny * c}]"
             )
+        if len(self.robots.team) > nx * ny:
+            raise _FieldError("robots.team", f"{len(self.robots.team)} robots for {nx * ny} cells")
         ids = {r.id for r in self.robots.team}
         for k, b in enumerate(self.comm.blackouts):
             for rid in [b.robot] if b.robot is not None else list(b.link or ()):

@@ -20,6 +20,7 @@ import simpy
 
 from mdcpp_sim import __version__
 from mdcpp_sim.body import KernelBody
+from mdcpp_sim.bus import Bus
 from mdcpp_sim.grid import Cell, Grid
 from mdcpp_sim.lower_bound import fluid_lower_bound
 from mdcpp_sim.random_streams import RandomStreams
@@ -118,6 +119,7 @@ class Simulation:
             start=tuple(scenario.robots.start),
             algorithm=scenario.algorithm.name,
             params=scenario.algorithm.model_dump(mode="json"),
+            seed=scenario.seed,
         )
         jitter = scenario.robots.jitter
         self.bodies = {
@@ -132,7 +134,9 @@ class Simulation:
             )
             for s in self.team
         }
-        self.bus = _open_bus(self)
+        bodies = self.bodies
+        self.bus = Bus(self.env, scenario.comm, self.streams, self.run_id,
+                       lambda rid: bodies[rid].position(), [s.id for s in self.team])
         self._setup_s = time.perf_counter() - t0
 
     def _context(self, spec: RobotSpec) -> RobotContext:
@@ -252,21 +256,3 @@ def _guarded(robot: int, process: Generator[Any, Any, Any]) -> Generator[Any, An
         raise AgentCrash(f"robot {robot}'s agent crashed: {type(e).__name__}: {e}") from e
 
 
-class _SilentBus:
-    """Until the zenoh bus is wired in: a radio that refuses to send."""
-
-    def radio(self, robot_id: int) -> Any:
-        return None
-
-    def settle(self) -> None:
-        pass
-
-    def stats(self) -> dict[str, Any]:
-        return {"sent": 0, "delivered": 0}
-
-    def close(self) -> None:
-        pass
-
-
-def _open_bus(sim: Simulation) -> Any:
-    return _SilentBus()
