@@ -29,14 +29,13 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import msgpack
 import simpy
 import zenoh
 
-from mdcpp_sim.envelope import EnvelopeError, decode, encode
+from mdcpp_sim.envelope import EnvelopeError, decode, encode, pack
 from mdcpp_sim.grid import Point
 from mdcpp_sim.random_streams import RandomStreams
 from mdcpp_sim.robot_api import Message
@@ -126,13 +125,18 @@ class BusRadio:
         self._bus = bus
         self.id = robot_id
         self._seq = 0
-        self._store = simpy.Store(bus.env)
-        self._get: simpy.Event | None = None
+        self._items: deque[Message] = deque()  # delivered, not yet received
+        self._getter: simpy.Event | None = None
 
     @property
     def sent(self) -> int:
         """Envelopes this radio has published (its next ``seq``)."""
         return self._seq
+
+    @property
+    def waiting(self) -> int:
+        """Messages delivered to this robot that it has not received yet."""
+        return len(self._items)
 
     def send(self, dst: int, kind: str, body: Any) -> None:
         """Publish one message to robot ``dst`` (raises ValueError for an unknown or own id)."""
@@ -149,21 +153,35 @@ class BusRadio:
 
         While an earlier receive event is still pending, the same event is returned, so an agent
         that waits on ``any_of([radio.receive(), timeout])`` and times out loses no message.
+        An event that has fired holds its message.
         """
-        ev = self._get
-        if ev is None or ev.triggered:
-            ev = self._get = self._store.get()
+        getter = self._getter
+        if getter is not None and not getter.triggered:
+            return getter
+        ev = self._bus.env.event()
+        if self._items:
+            ev.succeed(self._items.popleft())
+        else:
+            self._getter = ev
         return ev
+
+    def _hand_over(self, msg: Message) -> None:
+        getter = self._getter
+        if getter is not None and not getter.triggered:
+            self._getter = None
+            getter.succeed(msg)
+        else:
+            self._items.append(msg)
 
     def _publish(self, dst: int | None, kind: str, body: Any) -> None:
         bus = self._bus
         if bus._closed:
             raise BusError("the bus is closed")
         seq = self._seq
-        payload = encode(Message(self.id, dst, seq, float(bus.env.now), kind, body))
+        payload = pack(self.id, dst, seq, bus.env.now, kind, body)
         self._seq = seq + 1
         bus._radio_pending[(self.id, seq)] = payload
-        bus._radio_publisher(self.id, dst).put(payload)
+        bus._put(bus._radio_publisher(self.id, dst), payload)
 
 
 # --- remote party accounting (kernel side) ---------------------------------------------------
@@ -204,16 +222,113 @@ class _Party:
         return self.ready and self.handled >= self.delivered and self.watermark >= self.sent
 
 
+# --- how samples get from zenoh to the kernel thread -----------------------------------------
+
+Item = tuple[str, str, bytes, "bytes | None"]  # plane, key, payload, attachment
+Hook = Callable[[str], None]
+
+
+class _CallbackIntake:
+    """Python callback subscribers; a callback only appends the raw sample under a condition."""
+
+    def __init__(self, session: zenoh.Session, planes: Sequence[tuple[str, str]],
+                 hook: Hook | None) -> None:
+        self._cond = threading.Condition()
+        self._items: list[Item] = []
+        self._waiting = False
+        self._subs = [session.declare_subscriber(key, self._callback(plane, hook))
+                      for plane, key in planes]
+
+    def _callback(self, plane: str, hook: Hook | None) -> Callable[[zenoh.Sample], None]:
+        cond = self._cond
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            if hook is not None:
+                hook(plane)
+            att = sample.attachment
+            item = (plane, str(sample.key_expr), sample.payload.to_bytes(),
+                    None if att is None else att.to_bytes())
+            with cond:
+                self._items.append(item)
+                if self._waiting:
+                    cond.notify()
+
+        return on_sample
+
+    def drain(self) -> list[Item]:
+        with self._cond:
+            items, self._items = self._items, []
+        return items
+
+    def wait(self, timeout: float) -> None:
+        """Return when a sample may have arrived, or after ``timeout`` seconds."""
+        with self._cond:
+            if self._items:
+                return
+            self._waiting = True
+            try:
+                self._cond.wait(timeout)
+            finally:
+                self._waiting = False
+
+    def close(self) -> None:
+        for sub in self._subs:
+            sub.undeclare()
+
+
+class _ChannelIntake:
+    """zenoh FIFO channels, drained by the kernel thread: no Python thread per sample.
+
+    A session's own puts reach its channels synchronously, so local traffic never waits; only
+    remote parties' samples do, and waiting polls with short sleeps. A full channel would block
+    the publisher, so channels are large and the bus drains them every ``DRAIN_EVERY`` own puts.
+    """
+
+    CAPACITY = 1 << 20
+    DRAIN_EVERY = 1 << 14
+
+    def __init__(self, session: zenoh.Session, planes: Sequence[tuple[str, str]],
+                 hook: Hook | None) -> None:
+        self._hook = hook
+        self._subs = [
+            (plane, session.declare_subscriber(key, zenoh.handlers.FifoChannel(self.CAPACITY)))
+            for plane, key in planes
+        ]
+        self._sleep = 0.0
+
+    def drain(self) -> list[Item]:
+        items: list[Item] = []
+        hook = self._hook
+        for plane, sub in self._subs:
+            recv = sub.try_recv
+            while (sample := recv()) is not None:
+                if hook is not None:
+                    hook(plane)
+                att = sample.attachment
+                items.append((plane, str(sample.key_expr), sample.payload.to_bytes(),
+                              None if att is None else att.to_bytes()))
+        self._sleep = 0.0 if items else self._sleep
+        return items
+
+    def wait(self, timeout: float) -> None:
+        self._sleep = min(max(self._sleep * 2, 5e-5), 2e-3)
+        time.sleep(min(self._sleep, timeout))
+
+    def close(self) -> None:
+        for _, sub in self._subs:
+            sub.undeclare()
+
+
 # --- the bus ---------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class _Handover:
-    t: float
-    src: int
-    seq: int
-    dst: int
-    msg: Message
+class _Pending:
+    """A copy published on a local robot's inbox, not arrived yet."""
+
+    __slots__ = ("t", "src", "seq", "tag", "msg")
+
+    def __init__(self, t: float, src: int, seq: int, tag: bytes, msg: Message | None) -> None:
+        self.t, self.src, self.seq, self.tag, self.msg = t, src, seq, tag, msg
 
 
 class Bus:
@@ -222,8 +337,11 @@ class Bus:
     ``robot_ids`` are all robots; those in ``remote_ids`` have no local radio and are reached
     through :class:`RemoteParty` in another process. ``settle_timeout`` (wall-clock seconds) only
     bounds how long :meth:`settle` waits for a message that never comes before raising
-    :class:`BusError`; it never affects results. ``callback_hook(plane)`` runs at the start of
-    every zenoh callback; tests use it to perturb thread timing.
+    :class:`BusError`; it never affects results. ``intake`` chooses how samples reach the kernel
+    thread: ``"channel"`` (zenoh FIFO channels, the fast default) or ``"callback"`` (Python
+    callbacks that append under a condition variable). ``callback_hook(plane)`` runs for every
+    sample before it is queued (in the zenoh callback thread with ``"callback"``); tests use it to
+    perturb thread timing.
     """
 
     def __init__(
@@ -237,36 +355,37 @@ class Bus:
         *,
         remote_ids: Sequence[int] = (),
         settle_timeout: float = 10.0,
-        callback_hook: Callable[[str], None] | None = None,
+        intake: str = "channel",
+        callback_hook: Hook | None = None,
     ) -> None:
         self.env = env
         self.comm = comm
         self.keys = KeySpace(run_id)
-        self.router = Router(env, comm, streams, position_of, robot_ids, self._deliver)
+        self.router = Router(
+            env, comm, streams, position_of, robot_ids, self._deliver, self._queued
+        )
         if not self.router.latency.minimum > 0:
             raise BusError("latency must be > 0: it is the bus's lookahead")
         self._ids = frozenset(self.router.robot_ids)
         unknown = set(remote_ids) - self._ids
         if unknown:
             raise ValueError(f"remote ids {sorted(unknown)} are not robot ids")
+        if intake not in ("channel", "callback"):
+            raise ValueError(f"intake must be 'channel' or 'callback', not {intake!r}")
         self._remote_ids = frozenset(remote_ids)
         self._local_ids = tuple(r for r in self.router.robot_ids if r not in self._remote_ids)
         self.settle_timeout = float(settle_timeout)
-        self._hook = callback_hook
         self._closed = False
-
-        # filled by zenoh callback threads, drained by the kernel thread
-        self._cond = threading.Condition()
-        self._arrivals: list[tuple[str, str, bytes, bytes | None]] = []
-        self._waiting = False
 
         # kernel-thread state
         self._radio_pending: dict[tuple[int, int], bytes] = {}
-        self._inbox_pending: dict[tuple[int, int, int], tuple[float, bytes]] = {}
+        self._inbox_pending: dict[tuple[int, bytes], _Pending] = {}
+        self._inbox_arrived: dict[tuple[int, int, int], Message] = {}
         self._batch: list[tuple[Message, bytes]] = []
-        self._handover: list[_Handover] = []
-        self._publishers: dict[str, zenoh.Publisher] = {}
-        self._subscribers: list[zenoh.Subscriber] = []
+        self._publishers: dict[tuple[int, int | None], zenoh.Publisher] = {}
+        self._puts = 0
+        self._radio_keys: dict[str, tuple[int, int | None]] = {}  # parsed radio keys
+        self._inbox_keys = {self.keys.inbox(r): r for r in self._local_ids}
 
         self.session = open_session(comm.zenoh)
         try:
@@ -286,14 +405,15 @@ class Bus:
                 )
                 for r in sorted(self._remote_ids)
             }
-            for plane, key in (
+            planes = [
                 (_RADIO, self.keys.radio_wildcard),
                 (_INBOX, self.keys.inbox_wildcard),
                 (_REPORT, self.keys.report_wildcard),
-            ):
-                self._subscribers.append(
-                    self.session.declare_subscriber(key, self._callback(plane))
-                )
+            ]
+            intake_cls = _ChannelIntake if intake == "channel" else _CallbackIntake
+            self._intake: _ChannelIntake | _CallbackIntake = intake_cls(
+                self.session, planes, callback_hook
+            )
         except BaseException:
             self.session.close()
             raise
@@ -309,40 +429,24 @@ class Bus:
             raise ValueError(f"no local radio for {where} robot {robot_id!r}") from None
 
     def settle(self) -> None:
-        """Wait until everything published so far has arrived, then make it SimPy events.
+        """Wait until everything published so far has arrived, then route it.
 
-        Routes the radio messages that arrived (all sent at ``env.now``) in canonical order and
-        hands the inbox copies due at ``env.now`` to their radios in (src, seq) order, as events
-        at ``env.now``. Raises :class:`BusError` if something published has not arrived within
-        ``settle_timeout`` wall-clock seconds.
+        Routes the radio messages that arrived (all sent at ``env.now``) in canonical order. The
+        copies for local robots are published on their inboxes at once and ``settle`` waits for
+        them too, so that when SimPy's clock reaches a copy's delivery time the copy is already
+        here and is handed to the radio (an event at that time) in (src, seq) order. Copies for
+        remote parties are published at their delivery time. Raises :class:`BusError` if
+        something published has not arrived within ``settle_timeout`` wall-clock seconds.
         """
         if self._closed:
             raise BusError("the bus is closed")
-        deadline: float | None = None
-        while True:
-            self._drain()
-            if self._settled():
-                break
-            if deadline is None:
-                deadline = time.monotonic() + self.settle_timeout
-            with self._cond:
-                if not self._arrivals:
-                    remaining = deadline - time.monotonic()
-                    if remaining <= 0:
-                        raise BusError(self._describe_missing())
-                    self._waiting = True
-                    try:
-                        self._cond.wait(remaining)
-                    finally:
-                        self._waiting = False
+        if not (self._radio_pending or self._inbox_pending or self._parties or self._batch):
+            return  # nothing in flight (stray samples wait in the intake until the next drain)
+        self._wait()
         if self._batch:
             batch, self._batch = self._batch, []
-            self.router.route(batch)
-        if self._handover:
-            hand, self._handover = self._handover, []
-            hand.sort(key=lambda h: (h.t, h.src, h.seq, h.dst))
-            for h in hand:
-                self._radios[h.dst]._store.put(h.msg)
+            self.router.route(batch)  # publishes local inbox copies (self._queued)
+            self._wait()
 
     def stats(self) -> dict[str, Any]:
         """The ``messages`` section of ``result.json`` (fields in docs/bus.md)."""
@@ -357,6 +461,10 @@ class Bus:
         """Where another process's zenoh session can connect to reach this bus."""
         return listen_endpoints(self.session)
 
+    def poll(self) -> None:
+        """Account for whatever has arrived, without waiting (e.g. stray malformed samples)."""
+        self._drain()
+
     def close(self) -> None:
         """Tell remote parties to stop, then close the zenoh session (idempotent, never hangs)."""
         if self._closed:
@@ -367,8 +475,7 @@ class Bus:
                 self._say_goodbye()
         finally:
             try:
-                for sub in self._subscribers:
-                    sub.undeclare()
+                self._intake.close()
             finally:
                 self.session.close()
 
@@ -378,64 +485,80 @@ class Bus:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    # --- zenoh side --------------------------------------------------------------------------
-
-    def _callback(self, plane: str) -> Callable[[zenoh.Sample], None]:
-        cond = self._cond
-        hook = self._hook
-
-        def on_sample(sample: zenoh.Sample) -> None:
-            if hook is not None:
-                hook(plane)
-            att = sample.attachment
-            item = (
-                plane,
-                str(sample.key_expr),
-                sample.payload.to_bytes(),
-                None if att is None else att.to_bytes(),
-            )
-            with cond:
-                self._arrivals.append(item)
-                if self._waiting:
-                    cond.notify()
-
-        return on_sample
+    # --- publishing --------------------------------------------------------------------------
 
     def _radio_publisher(self, src: int, dst: int | None) -> zenoh.Publisher:
-        key = self.keys.radio(src, dst)
-        pub = self._publishers.get(key)
+        pub = self._publishers.get((src, dst))
         if pub is None:
-            pub = self._publishers[key] = self.session.declare_publisher(
-                key, congestion_control=BLOCK
+            pub = self._publishers[(src, dst)] = self.session.declare_publisher(
+                self.keys.radio(src, dst), congestion_control=BLOCK
             )
         return pub
 
+    def _put(self, pub: zenoh.Publisher, payload: bytes, attachment: bytes | None = None) -> None:
+        pub.put(payload, attachment=attachment)
+        self._puts += 1
+        if self._puts >= _ChannelIntake.DRAIN_EVERY:  # keep our own channels from filling up
+            self._puts = 0
+            self._drain()
+
+    def _queued(self, copies: list[Delivery]) -> None:
+        """Router callback after routing: publish local robots' copies on their inboxes now."""
+        groups: dict[tuple[int, float], list[Delivery]] = {}
+        parties = self._parties
+        for d in copies:
+            if d.dst not in parties:
+                groups.setdefault((d.dst, d.t), []).append(d)
+        pending = self._inbox_pending
+        for (dst, t), group in groups.items():
+            pub = self._inbox_pub[dst]
+            n = len(group)
+            for i, d in enumerate(group):
+                tag = pack_delivery_tag(t, i, n)
+                pending[(dst, d.payload)] = _Pending(t, d.src, d.seq, tag, d.msg)
+                self._put(pub, d.payload, tag)
+
     def _deliver(self, batch: list[Delivery]) -> None:
-        """Router callback at delivery time: publish every copy on its receiver's inbox."""
-        by_dst: dict[int, list[Delivery]] = {}
+        """Router callback at delivery time: hand local copies over, publish remote ones."""
+        remote: dict[int, list[Delivery]] = {}
+        arrived = self._inbox_arrived
+        radios = self._radios
         for d in batch:
-            by_dst.setdefault(d.dst, []).append(d)
-        for dst, copies in by_dst.items():
-            party = self._parties.get(dst)
-            if party is None:
-                pub = self._inbox_pub[dst]
-                for d in copies:
-                    self._inbox_pending[(dst, d.src, d.seq)] = (d.t, d.payload)
-            else:
-                if not party.ready:
-                    raise BusError(f"remote party {dst} is not connected (no hello report)")
-                party.delivered += len(copies)
-                pub = party.publisher
-            n = len(copies)
-            for i, d in enumerate(copies):
-                pub.put(d.payload, attachment=pack_delivery_tag(d.t, i, n))
+            radio = radios.get(d.dst)
+            if radio is None:
+                remote.setdefault(d.dst, []).append(d)
+                continue
+            msg = arrived.pop((d.dst, d.src, d.seq), None)
+            if msg is None:  # settle() waited for it, so this is a bug, not a timing problem
+                raise BusError(f"inbox copy (dst, src, seq) {(d.dst, d.src, d.seq)} is missing")
+            radio._hand_over(msg)
+        for dst, group in remote.items():
+            party = self._parties[dst]
+            if not party.ready:
+                raise BusError(f"remote party {dst} is not connected (no hello report)")
+            party.delivered += len(group)
+            n = len(group)
+            for i, d in enumerate(group):
+                self._put(party.publisher, d.payload, pack_delivery_tag(d.t, i, n))
 
     # --- the kernel thread's side of arrivals ------------------------------------------------
 
+    def _wait(self) -> None:
+        """Block until every publication made so far has arrived and been accounted for."""
+        deadline: float | None = None
+        while True:
+            self._drain()
+            if self._settled():
+                return
+            now = time.monotonic()
+            if deadline is None:
+                deadline = now + self.settle_timeout
+            elif now >= deadline:
+                raise BusError(self._describe_missing())
+            self._intake.wait(deadline - now)
+
     def _drain(self) -> None:
-        with self._cond:
-            items, self._arrivals = self._arrivals, []
-        for plane, key, payload, att in items:
+        for plane, key, payload, att in self._intake.drain():
             if plane == _RADIO:
                 self._on_radio(key, payload)
             elif plane == _INBOX:
@@ -448,7 +571,12 @@ class Bus:
 
     def _on_radio(self, key: str, payload: bytes) -> None:
         try:
-            src, dst = self.keys.parse_radio(key)
+            parsed = self._radio_keys.get(key)
+            if parsed is None:
+                parsed = self.keys.parse_radio(key)
+                if len(self._radio_keys) < 100_000:
+                    self._radio_keys[key] = parsed
+            src, dst = parsed
             msg = decode(payload)
         except ValueError:  # EnvelopeError is a ValueError
             return self._malformed()
@@ -465,17 +593,18 @@ class Bus:
         self._batch.append((msg, payload))
 
     def _on_inbox(self, key: str, payload: bytes, att: bytes | None) -> None:
-        try:
-            dst = self.keys.parse_robot(key, "inbox")
-            msg = decode(payload)
-            t, _, _ = unpack_delivery_tag(att)
-        except ValueError:
-            return self._malformed()
-        expected = self._inbox_pending.get((dst, msg.src, msg.seq))
-        if expected is None or expected != (t, payload):
-            return self._malformed()  # not a copy the router delivered (forged, duplicate)
-        del self._inbox_pending[(dst, msg.src, msg.seq)]
-        self._handover.append(_Handover(t, msg.src, msg.seq, dst, msg))
+        dst = self._inbox_keys.get(key)
+        if dst is None:
+            try:
+                dst = self.keys.parse_robot(key, "inbox")
+            except ValueError:
+                return self._malformed()
+        entry = self._inbox_pending.get((dst, payload))
+        if entry is None or entry.tag != att:
+            return self._malformed()  # not a copy the router published (forged, duplicate)
+        del self._inbox_pending[(dst, payload)]
+        msg = entry.msg if entry.msg is not None else decode(payload)
+        self._inbox_arrived[(dst, entry.src, entry.seq)] = msg
 
     def _on_report(self, key: str, payload: bytes) -> None:
         try:
@@ -490,6 +619,9 @@ class Bus:
         party.handled = max(party.handled, handled)
         party.sent = max(party.sent, sent)
         party.bye = party.bye or bye
+        if party.handled > party.delivered:
+            raise BusError(f"remote party {rid} reports {party.handled} copies handled, "
+                           f"but only {party.delivered} were delivered to it")
 
     def _settled(self) -> bool:
         if self._radio_pending or self._inbox_pending:
@@ -506,9 +638,9 @@ class Bus:
             parts.append(f"{len(self._radio_pending)} radio publication(s) never reached the "
                          f"router, e.g. (src, seq) {keys}")
         if self._inbox_pending:
-            keys = sorted(self._inbox_pending)[:5]
+            keys = sorted((dst, p.src, p.seq) for (dst, _), p in self._inbox_pending.items())
             parts.append(f"{len(self._inbox_pending)} inbox copies never arrived, e.g. "
-                         f"(dst, src, seq) {keys}")
+                         f"(dst, src, seq) {keys[:5]}")
         for p in self._parties.values():
             if not p.hello:
                 parts.append(f"remote party {p.id} never said hello on {self.keys.report(p.id)}")
@@ -532,15 +664,10 @@ class Bus:
             self._drain()
             if all(p.bye or not p.hello for p in self._parties.values()):
                 return
-            if time.monotonic() > deadline:
+            now = time.monotonic()
+            if now > deadline:
                 return
-            with self._cond:
-                if not self._arrivals:
-                    self._waiting = True
-                    try:
-                        self._cond.wait(0.05)
-                    finally:
-                        self._waiting = False
+            self._intake.wait(min(0.05, deadline - now))
 
 
 # --- the remote side -------------------------------------------------------------------------

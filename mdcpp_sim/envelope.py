@@ -36,22 +36,29 @@ class EnvelopeError(ValueError):
 
 
 def encode(msg: Message) -> bytes:
-    """The envelope bytes for ``msg``; raises :class:`EnvelopeError` if it cannot be encoded.
+    """The envelope bytes for ``msg``; raises :class:`EnvelopeError` if it cannot be encoded."""
+    return pack(msg.src, msg.dst, msg.seq, msg.sent_at, msg.kind, msg.body)
+
+
+def pack(src: int, dst: int | None, seq: int, sent_at: float, kind: str, body: Any) -> bytes:
+    """The envelope bytes for these fields (what :func:`encode` does, without a Message).
 
     Validation happens here too, so that a sender learns about a bad message at once instead of
     the receiver silently counting it as malformed.
     """
-    _check_fields(msg.src, msg.dst, msg.seq, msg.sent_at, msg.kind)
+    sent_at = float(sent_at)
+    if not _fields_ok(src, dst, seq, sent_at, kind):
+        _check_fields(src, dst, seq, sent_at, kind)
     try:
         return msgpack.packb(
             {
                 "v": SCHEMA_VERSION,
-                "src": msg.src,
-                "dst": msg.dst,
-                "seq": msg.seq,
-                "sent_at": float(msg.sent_at),
-                "kind": msg.kind,
-                "body": msg.body,
+                "src": src,
+                "dst": dst,
+                "seq": seq,
+                "sent_at": sent_at,
+                "kind": kind,
+                "body": body,
             },
             use_bin_type=True,
         )
@@ -71,25 +78,40 @@ def decode(data: bytes) -> Message:
     are not integers here), finite ``sent_at`` >= 0, non-empty ``kind`` string.
     """
     try:
-        obj = msgpack.unpackb(
-            data, raw=False, strict_map_key=False, ext_hook=_no_ext, use_list=True
-        )
+        obj = msgpack.unpackb(data, raw=False, strict_map_key=False, ext_hook=_no_ext)
     except EnvelopeError:
         raise
     except Exception as e:  # msgpack raises many types: ExtraData, FormatError, Unicode...
         raise EnvelopeError(f"not a msgpack document: {type(e).__name__}: {e}") from None
-    if not isinstance(obj, dict):
+    if type(obj) is not dict:
         raise EnvelopeError(f"envelope must be a map, got {type(obj).__name__}")
     if obj.keys() != KEYS:
         keys = sorted(map(str, obj.keys()))
         raise EnvelopeError(f"envelope keys must be {sorted(KEYS)}, got {keys}")
-    if obj["v"] != SCHEMA_VERSION or type(obj["v"]) is not int:
-        raise EnvelopeError(f"unsupported envelope schema version {obj['v']!r}")
-    sent_at = obj["sent_at"]
+    v = obj["v"]
+    if type(v) is not int or v != SCHEMA_VERSION:
+        raise EnvelopeError(f"unsupported envelope schema version {v!r}")
+    src, dst, seq, sent_at, kind = obj["src"], obj["dst"], obj["seq"], obj["sent_at"], obj["kind"]
     if type(sent_at) is int:
         sent_at = float(sent_at)
-    _check_fields(obj["src"], obj["dst"], obj["seq"], sent_at, obj["kind"])
-    return Message(obj["src"], obj["dst"], obj["seq"], sent_at, obj["kind"], obj["body"])
+    if not _fields_ok(src, dst, seq, sent_at, kind):
+        _check_fields(src, dst, seq, sent_at, kind)
+    return Message(src, dst, seq, sent_at, kind, obj["body"])
+
+
+def _fields_ok(src: Any, dst: Any, seq: Any, sent_at: Any, kind: Any) -> bool:
+    """The fast path of :func:`_check_fields`: True iff all fields are valid."""
+    return (
+        type(src) is int
+        and 0 <= src <= _INT64_MAX
+        and (dst is None or (type(dst) is int and 0 <= dst <= _INT64_MAX))
+        and type(seq) is int
+        and 0 <= seq <= _INT64_MAX
+        and type(sent_at) is float
+        and 0.0 <= sent_at < math.inf
+        and type(kind) is str
+        and 0 < len(kind) <= _MAX_KIND_LEN
+    )
 
 
 def _is_id(x: Any) -> bool:
@@ -97,13 +119,15 @@ def _is_id(x: Any) -> bool:
 
 
 def _check_fields(src: Any, dst: Any, seq: Any, sent_at: Any, kind: Any) -> None:
+    """Raise :class:`EnvelopeError` naming the first invalid field."""
     if not _is_id(src):
         raise EnvelopeError(f"'src' must be an integer >= 0, got {src!r}")
     if dst is not None and not _is_id(dst):
         raise EnvelopeError(f"'dst' must be an integer >= 0 or nil, got {dst!r}")
     if not _is_id(seq):
         raise EnvelopeError(f"'seq' must be an integer >= 0, got {seq!r}")
-    if type(sent_at) not in (float, int) or not math.isfinite(sent_at) or sent_at < 0:
+    if type(sent_at) is not float or not math.isfinite(sent_at) or sent_at < 0:
         raise EnvelopeError(f"'sent_at' must be a finite number >= 0, got {sent_at!r}")
     if type(kind) is not str or not kind or len(kind) > _MAX_KIND_LEN:
         raise EnvelopeError(f"'kind' must be a non-empty string of <= {_MAX_KIND_LEN} chars")
+    raise EnvelopeError("invalid envelope field")  # pragma: no cover (fast path disagreed)

@@ -1,8 +1,9 @@
 """The distance-aware router: who hears a message, and when (MODEL.md section 6).
 
 The router is pure SimPy and knows nothing of zenoh: the bus (:mod:`mdcpp_sim.bus`) hands it
-batches of decoded envelopes that were *sent at the current simulated time*, and gives it a
-``deliver`` callback that publishes a copy to the receiver's inbox. For every message, in the
+batches of decoded envelopes that were *sent at the current simulated time*, and gives it two
+callbacks: ``queued`` (the copies a batch produced, as soon as they are decided) and ``deliver``
+(the copies due now, when SimPy's clock reaches their time). For every message, in the
 canonical order (sent_at, src, seq), and for every receiver (the one ``dst``, or every other robot
 in increasing id order for a broadcast) it decides, in this order:
 
@@ -37,7 +38,7 @@ from mdcpp_sim.scenario import CommConfig
 DROP_CAUSES = ("range", "loss", "blackout", "malformed")
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Delivery:
     """One copy of a message, due at its receiver at simulated time ``t``."""
 
@@ -47,6 +48,10 @@ class Delivery:
     seq: int
     kind: str
     payload: bytes  # the sender's envelope bytes, forwarded unchanged
+    # The router's decoded message, given with the first queued copy of each message only: it may
+    # be handed to that receiver as is; other copies are decoded afresh, so that receivers never
+    # share a mutable body.
+    msg: Message | None = None
 
 
 class _KindStats:
@@ -71,8 +76,9 @@ class Router:
 
     ``position_of(robot_id)`` must give the robot's position at ``env.now``; the router only ever
     asks for it while routing messages sent at ``env.now``, so this is the position at
-    ``sent_at``. ``deliver`` is called on the kernel thread, from inside ``env.step()``, once per
-    delivery time with all the copies due then, in (src, seq, dst) order.
+    ``sent_at``. ``queued`` is called at the end of :meth:`route` with the copies it queued, in
+    canonical order. ``deliver`` is called on the kernel thread, from inside ``env.step()``, once
+    per delivery time with all the copies due then, in (src, seq, dst) order.
     """
 
     def __init__(
@@ -83,6 +89,7 @@ class Router:
         position_of: Callable[[int], Point],
         robot_ids: Sequence[int],
         deliver: Callable[[list[Delivery]], None],
+        queued: Callable[[list[Delivery]], None] | None = None,
     ) -> None:
         self.env = env
         self.range_m = comm.range_m
@@ -96,8 +103,9 @@ class Router:
         self._ids = frozenset(self.robot_ids)
         self._others = {r: tuple(o for o in self.robot_ids if o != r) for r in self.robot_ids}
         self.deliver = deliver
+        self.queued = queued
         self.delivery_log: list[tuple[float, int, int, int]] = []
-        self._queue: list[tuple[float, int, int, int, str, bytes]] = []
+        self._queue: list[tuple[float, int, int, int, Delivery]] = []
         self._timers: set[float] = set()
         self._by_kind: dict[str, _KindStats] = {}
         self.sent = 0
@@ -131,6 +139,7 @@ class Router:
         latency = self.latency
         loss = self.loss
         queue = self._queue
+        new: list[Delivery] = []
         for msg, payload in items:
             src, dst = msg.src, msg.dst
             if msg.sent_at != now or src not in ids or (
@@ -150,6 +159,7 @@ class Router:
                 targets = (dst,)
             self.copies += len(targets)
             ks.copies += len(targets)
+            first: Message | None = msg
             for d in targets:
                 if not unlimited:
                     ps = positions.get(src)
@@ -175,11 +185,16 @@ class Router:
                 if not t > now:  # latency below the clock's resolution at this time
                     t = math.nextafter(now, math.inf)
                     delay = t - now
-                heapq.heappush(queue, (t, src, msg.seq, d, msg.kind, payload))
+                copy = Delivery(t, src, d, msg.seq, msg.kind, payload, first)
+                first = None
+                new.append(copy)
+                heapq.heappush(queue, (t, src, msg.seq, d, copy))
                 if t not in self._timers:
                     self._timers.add(t)
                     ev = self.env.timeout(delay, value=t)
                     ev.callbacks.append(self._fire)
+        if new and self.queued is not None:
+            self.queued(new)
 
     def _fire(self, ev: simpy.Event) -> None:
         t = ev.value
@@ -189,10 +204,10 @@ class Router:
         log = self.delivery_log
         by_kind = self._by_kind
         while queue and queue[0][0] <= t:
-            tt, src, seq, dst, kind, payload = heapq.heappop(queue)
-            log.append((tt, src, dst, seq))
-            by_kind[kind].delivered += 1
-            batch.append(Delivery(tt, src, dst, seq, kind, payload))
+            copy = heapq.heappop(queue)[4]
+            log.append((copy.t, copy.src, copy.dst, copy.seq))
+            by_kind[copy.kind].delivered += 1
+            batch.append(copy)
         self.delivered += len(batch)
         if batch:
             self.deliver(batch)
