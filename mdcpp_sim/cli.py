@@ -32,6 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
     _scenario_args(run)
     run.add_argument("--out", type=Path, help="output folder (default: a fresh one under runs/)")
     run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    run.add_argument("--snapshots", default="24", metavar="N|all",
+                     help="partition snapshots to draw (default 24; 'all' for every round)")
 
     val = sub.add_parser("validate", help="check a scenario file and its overrides")
     _scenario_args(val)
@@ -84,6 +86,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     from mdcpp_sim.simulation import RunError, Simulation  # keeps `validate` light
 
+    if args.snapshots != "all" and not args.snapshots.isdigit():
+        raise ScenarioError(f"--snapshots {args.snapshots!r}: give a count or 'all'")
     sc = _load(args)
     out = args.out if args.out is not None else fresh_out_dir(sc)
     try:
@@ -109,7 +113,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not args.no_figures:
         from mdcpp_sim.figures import write_run_figures
 
-        write_run_figures(out, outcome)
+        write_run_figures(out, outcome, None if args.snapshots == "all" else int(args.snapshots))
     print(summary_line(r, out))
     return EXIT_OK if r["completed"] else EXIT_FAILED
 

@@ -13,7 +13,8 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.patches import Rectangle  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.colors import to_rgb  # noqa: E402
 
 from mdcpp_sim.grid import Cell, Grid, Point  # noqa: E402
 
@@ -50,9 +51,13 @@ def draw_map(
     c = grid.cell
     order = sorted(set(cells_by_robot) | set(paths))
     colour = {rid: robot_colour(k) for k, rid in enumerate(order)}
+    image = np.ones((grid.ny, grid.nx, 3))  # white, then each robot's cells in a light tint
     for rid, cells in cells_by_robot.items():
+        tint = 1.0 - 0.3 * (1.0 - np.array(to_rgb(colour[rid])))
         for i, j in cells:
-            ax.add_patch(Rectangle((i * c, j * c), c, c, facecolor=colour[rid], alpha=0.28, lw=0))
+            image[j, i] = tint
+    ax.imshow(image, origin="lower", extent=(0, grid.width, 0, grid.height),
+              interpolation="nearest", zorder=0)
     if targets:
         tx, ty = zip(*[((i + 0.5) * c, (j + 0.5) * c) for i, j in sorted(targets)], strict=True)
         ax.scatter(tx, ty, marker="o", s=9, color="black", zorder=3, label="target cell")
@@ -65,10 +70,9 @@ def draw_map(
         ax.plot((i + 0.5) * c, (j + 0.5) * c, marker="s", color="black", ms=7)
     ax.set_xlim(0, grid.width)
     ax.set_ylim(0, grid.height)
-    ax.set_xticks([k * c for k in range(grid.nx + 1)], minor=True)
-    ax.set_yticks([k * c for k in range(grid.ny + 1)], minor=True)
-    ax.grid(which="minor", color="#bbbbbb", lw=0.4)
-    ax.set_axisbelow(False)
+    xs, ys = [k * c for k in range(grid.nx + 1)], [k * c for k in range(grid.ny + 1)]
+    ax.vlines(xs, 0, grid.height, colors="#bbbbbb", lw=0.4, zorder=1)
+    ax.hlines(ys, 0, grid.width, colors="#bbbbbb", lw=0.4, zorder=1)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -90,7 +94,7 @@ def save_coverage_figure(
     try:
         draw_map(ax, grid, targets, cells_by_robot, paths, goals)
         ax.set_title(title, fontsize=10)
-        fig.tight_layout()
+        fig.subplots_adjust(left=0.09, right=0.80, bottom=0.09, top=0.93)
         tmp = path.with_name(path.name + ".part.png")
         fig.savefig(tmp)
         tmp.replace(path)
@@ -98,16 +102,42 @@ def save_coverage_figure(
         plt.close(fig)
 
 
-def write_run_figures(out: Path, outcome: RunOutcome) -> None:
-    """``coverage.png``: each robot's covered cells in its colour and its trajectory."""
+def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None = 24) -> None:
+    """``coverage.png`` at the end, and one partition snapshot per round of Algorithm 2 (the
+    first ``snapshots`` of them; None for all) under ``partitions/``."""
     w, r = outcome.world, outcome.result
     by_robot: dict[int, list] = {rid: [] for rid in outcome.bodies}
     for cell, rid in w.covered_by.items():
         by_robot[rid].append(cell)
-    paths = {rid: [p for _, p in b.waypoints] for rid, b in outcome.bodies.items()}
     if r["completed"]:
         status = f"covered in {r['coverage_time_s']:.0f} s"
     else:
         status = f"incomplete: {r['cells_covered']}/{r['cells_total']} cells"
-    title = f"{r['scenario']} - {r['algorithm']} - seed {r['seed']}: {status}"
-    save_coverage_figure(out / "coverage.png", w.grid, w.targets, by_robot, paths, title)
+    head = f"{r['scenario']} - {r['algorithm']} - seed {r['seed']}"
+    save_coverage_figure(out / "coverage.png", w.grid, w.targets, by_robot,
+                         trajectories(outcome), f"{head}: {status}")
+    shots = w.partitions if snapshots is None else w.partitions[:snapshots]
+    if shots:
+        (out / "partitions").mkdir(exist_ok=True)
+    goals: dict[int, Cell] = {}
+    for k, snap in enumerate(shots):
+        e = snap.event
+        goals.update({int(i): tuple(g) for i, g in e.get("goals", {}).items()})
+        owners = {rid: [c for c in cells if c not in snap.covered]
+                  for rid, cells in snap.owners.items()}
+        for rid, cells in e["cells"].items():  # the round's result, as its leader decided it
+            mine = set(owners.get(int(rid), ())) | {tuple(c) for c in cells}
+            if e.get("initial"):
+                mine.add(goals[int(rid)])  # the goal is the first leg's cell, locked
+            owners[int(rid)] = sorted(mine)
+        what = "first partition" if e.get("initial") else f"re-partition {k}"
+        title = (f"{head}: {what} at t = {e['t']:.1f} s, members "
+                 f"{', '.join(str(m) for m in e['members'])}")
+        save_coverage_figure(out / "partitions" / f"partition_{k:03d}.png", w.grid, w.targets,
+                             owners, trajectories(outcome, until=e["t"]), title, goals)
+
+
+def trajectories(outcome: RunOutcome, until: float | None = None) -> dict[int, list[Point]]:
+    """Each robot's waypoints (leg-part ends), up to time ``until``."""
+    return {rid: [p for t, p in b.waypoints if until is None or t <= until]
+            for rid, b in outcome.bodies.items()}

@@ -235,6 +235,7 @@ class Simulation:
                 "double_covered_cells": w.double_covered,
                 "ownership_violations": w.ledger.violations,
             },
+            "repartitions": w.repartitions,
             "messages": self.bus.stats(),
             "config": sc.to_dict(),
         }

@@ -8,6 +8,7 @@ change and writes every event to the trace.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from typing import Any
 
 from mdcpp_sim.grid import Cell, Grid
@@ -79,6 +80,15 @@ class OwnershipLedger:
         self.violation_log.append({"t": now, "cell": list(cell), "why": why})
 
 
+@dataclass(frozen=True)
+class PartitionSnapshot:
+    """A ``partition`` trace event with who owned what when it was recorded (for figures)."""
+
+    event: dict[str, Any]
+    owners: dict[int, list[Cell]]
+    covered: frozenset[Cell]
+
+
 class World:
     """Coverage map, ownership ledger and trace of one run."""
 
@@ -94,13 +104,22 @@ class World:
         self.ledger = OwnershipLedger(grid.cells(), handover_bound)
         self._trace = trace
         self.on_all_covered: Callable[[], None] | None = None
+        self.partitions: list[PartitionSnapshot] = []
 
     @property
     def all_covered(self) -> bool:
         return len(self.covered) == self.grid.n_cells
 
+    @property
+    def repartitions(self) -> int:
+        """Rounds of Algorithm 2 run online (the offline first partition is not one)."""
+        return sum(1 for p in self.partitions if not p.event.get("initial"))
+
     def emit(self, event: dict[str, Any]) -> None:
         """Append an event (which starts with ``t`` and ``type``) to the trace."""
+        if event["type"] == "partition":
+            owners = {r: sorted(c) for r, c in self.ledger.claims.items()}
+            self.partitions.append(PartitionSnapshot(event, owners, frozenset(self.covered)))
         if self._trace is not None:
             self._trace(event)
 

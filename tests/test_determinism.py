@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 from conftest import scenario_dict
 
 from mdcpp_sim.cli import main
@@ -20,14 +21,20 @@ def run_to(tmp_path: Path, name: str, *args: str) -> bytes:
     return (out / "result.json").read_bytes()
 
 
-def test_same_seed_same_bytes_other_seed_differs(tmp_path, capsys):
-    a = run_to(tmp_path, "a", "--seed", "3")
-    b = run_to(tmp_path, "b", "--seed", "3")
-    c = run_to(tmp_path, "c", "--seed", "4")
+@pytest.mark.parametrize("algorithm", ["sweeping", "mdcpp"])
+def test_same_seed_same_bytes_other_seed_differs(algorithm, tmp_path, capsys):
+    lossy = ["--set", "comm.loss={model: bernoulli, p: 0.2}",
+             "--set", "comm.latency={model: exponential, min: 0.01, mean: 0.1}"]
+    a = run_to(tmp_path, "a", "--seed", "3", "--algorithm", algorithm, *lossy)
+    b = run_to(tmp_path, "b", "--seed", "3", "--algorithm", algorithm, *lossy)
+    c = run_to(tmp_path, "c", "--seed", "4", "--algorithm", algorithm, *lossy)
     assert a == b
     assert a != c
-    z1 = run_to(tmp_path, "z1", "--seed", "3", "--set", "robots.jitter=0")
-    z2 = run_to(tmp_path, "z2", "--seed", "4", "--set", "robots.jitter=0")
+
+
+def test_sweeping_without_jitter_does_not_depend_on_the_seed(tmp_path, capsys):
+    z1 = run_to(tmp_path, "z1", "--seed", "3", "--algorithm", "sweeping", "--set", "robots.jitter=0")
+    z2 = run_to(tmp_path, "z2", "--seed", "4", "--algorithm", "sweeping", "--set", "robots.jitter=0")
     # with no jitter and explicit targets the seed changes nothing but the seed field itself
     assert z1.replace(b'"seed": 3', b'"seed": 4') == z2
 
@@ -54,8 +61,9 @@ def test_trace_and_result_written_for_a_run(tmp_path, capsys):
     out = tmp_path / "r"
     assert main(["run", str(FIG3), "--out", str(out)]) == 0
     line = capsys.readouterr().out
-    assert line.startswith("paper-fig3 sweeping seed=7: covered 400/400 cells in ")
-    for name in ("result.json", "trace.jsonl", "timing.json", "coverage.png"):
+    assert line.startswith("paper-fig3 mdcpp seed=7: covered 400/400 cells in ")
+    for name in ("result.json", "trace.jsonl", "timing.json", "coverage.png",
+                 "partitions/partition_000.png"):
         assert (out / name).stat().st_size > 0
     assert not list(out.glob("*.part*"))
 
