@@ -33,8 +33,9 @@ def test_same_seed_same_bytes_other_seed_differs(algorithm, tmp_path, capsys):
 
 
 def test_sweeping_without_jitter_does_not_depend_on_the_seed(tmp_path, capsys):
-    z1 = run_to(tmp_path, "z1", "--seed", "3", "--algorithm", "sweeping", "--set", "robots.jitter=0")
-    z2 = run_to(tmp_path, "z2", "--seed", "4", "--algorithm", "sweeping", "--set", "robots.jitter=0")
+    fixed = ["--algorithm", "sweeping", "--set", "robots.jitter=0"]
+    z1 = run_to(tmp_path, "z1", "--seed", "3", *fixed)
+    z2 = run_to(tmp_path, "z2", "--seed", "4", *fixed)
     # with no jitter and explicit targets the seed changes nothing but the seed field itself
     assert z1.replace(b'"seed": 3', b'"seed": 4') == z2
 
