@@ -305,7 +305,7 @@ class MdcppAgent:
         parts = {self.id: (mine.position, self.alpha, mine.swappable), **lead.replies}
         ids = sorted(parts)
         if len(ids) == 1:
-            self._unlock(rid)
+            self._unlock(rid, "alone")
             if rid[0] == self.id:
                 self._failed(rid)
             return
@@ -349,6 +349,7 @@ class MdcppAgent:
         reserved &= self.owned | {self.leg_cell}
         self.lock = Lock(rid, leader, frozenset(reserved), frozenset(self.owned - reserved),
                          self.ctx.body.position(), self.ctx.clock.now)
+        self.ctx.telemetry.trace("lock", rid=list(rid), leader=leader)
         if leader != self.id:
             self._after(2 * self.latency.timeout(), lambda: self._lock_check(rid))
 
@@ -358,7 +359,7 @@ class MdcppAgent:
         if lock is None or lock.rid != rid:
             return
         if self.ctx.clock.now - lock.since > self.give_up_s:
-            self._unlock(rid)  # the leader is gone: keep what we had (see docs)
+            self._unlock(rid, "gave_up")  # the leader is gone: keep what we had (see docs)
             return
         lock.queries += 1
         self.ctx.radio.send(lock.leader, "status", {"rid": list(rid)})
@@ -369,16 +370,17 @@ class MdcppAgent:
         lock = self.lock
         assert lock is not None and lock.rid == rid
         kept = self.owned & lock.reserved
-        self._unlock(rid)
+        self._unlock(rid, "assigned")
         self._set_owned(kept | set(share))
         if len(self.owned - {self.leg_cell}) >= self.n0:
             self.failures, self.next_try = 0, 0.0
         else:  # the neighbourhood has little left to share: do not ask again at once
             self._back_off()
 
-    def _unlock(self, rid: RoundId) -> None:
+    def _unlock(self, rid: RoundId, how: str) -> None:
         self.lock = None
         self.finished.add(rid)
+        self.ctx.telemetry.trace("unlock", rid=list(rid), how=how)
 
     # --- messages --------------------------------------------------------------------------
 
@@ -466,4 +468,4 @@ class MdcppAgent:
 
     def _on_release(self, src: int, rid: RoundId, body: dict) -> None:
         if self.lock is not None and self.lock.rid == rid:
-            self._unlock(rid)
+            self._unlock(rid, "released")

@@ -1,0 +1,212 @@
+"""MDCPP as a distributed protocol: safety and completion under faults, and the quality of each
+round's partition, checked from the trace of real runs over the zenoh bus."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from pathlib import Path
+from typing import Any
+
+import pytest
+from conftest import TABLE1
+
+from agents.mdcpp.capacity import capacity_shares
+from mdcpp_sim.grid import Grid
+from mdcpp_sim.scenario import load_scenario, validate_scenario
+from mdcpp_sim.simulation import Simulation
+
+FIG3 = Path(__file__).resolve().parents[1] / "scenarios" / "paper_fig3.yaml"
+LOSSY = ["comm.loss={model: bernoulli, p: 0.3}",
+         "comm.latency={model: exponential, min: 0.01, mean: 0.3}"]
+
+
+def small(seed: int, **comm: Any) -> dict[str, Any]:
+    """10 x 10 cells, Table 1's team, 25 random target cells, jitter 0.5."""
+    return {
+        "name": "small", "seed": seed, "grid": {"nx": 10, "ny": 10, "cell": 10.0},
+        "targets": {"random": {"count": 25, "layout": "clustered"}},
+        "robots": {"start": [0.0, 0.0], "jitter": 0.5, "team": TABLE1},
+        "comm": comm, "algorithm": {"name": "mdcpp"},
+    }
+
+
+def run(data_or_scenario: Any) -> tuple[dict, list[dict]]:
+    sc = (validate_scenario(data_or_scenario) if isinstance(data_or_scenario, dict)
+          else data_or_scenario)
+    trace: list[dict] = []
+    return Simulation(sc, trace=trace.append).run().result, trace
+
+
+def assert_complete_and_safe(r: dict, trace: list[dict]) -> None:
+    assert r["completed"], r["reason"]
+    assert r["cells_covered"] == r["cells_total"]
+    assert r["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0}
+    covered = [tuple(e["cell"]) for e in trace if e["type"] == "covered"]
+    assert len(covered) == len(set(covered)) == r["cells_total"]
+
+
+@pytest.mark.parametrize("seed", range(100))
+def test_lossy_reordering_bus_every_run_completes_safely(seed):
+    # 30 % loss, exponential latency (so messages on one link overtake each other)
+    r, trace = run(small(seed, loss={"model": "bernoulli", "p": 0.3},
+                         latency={"model": "exponential", "min": 0.01, "mean": 0.3}))
+    assert_complete_and_safe(r, trace)
+    assert r["messages"]["dropped"]["loss"] > 0
+    assert r["repartitions"] > 0
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_fig3_with_bursty_loss_and_blackouts(seed):
+    sc = load_scenario(FIG3, [
+        "comm.loss={model: gilbert_elliott, p_gb: 0.1, p_bg: 0.3}",
+        "comm.latency={model: uniform, low: 0.01, high: 1.0}",
+        "comm.blackouts=[{robot: 3, from: 500, to: 900}, {link: [1, 2], from: 0, to: 3000}]",
+    ], seed=seed)
+    r, trace = run(sc)
+    assert_complete_and_safe(r, trace)
+    assert r["messages"]["dropped"]["blackout"] > 0
+
+
+def check_round(event: dict, grid: Grid, alphas: dict[int, float]) -> None:
+    """One online round: shares are exact capacity shares of the pool, and no pair of members
+    has a one-for-one swap that lowers their summed distance to the heap keys."""
+    ids = sorted(int(i) for i in event["cells"])
+    assert ids == event["members"]
+    cells = {i: [tuple(c) for c in event["cells"][str(i)]] for i in ids}
+    pool = [c for i in ids for c in cells[i]]
+    assert len(pool) == len(set(pool))
+    want = capacity_shares([alphas[i] for i in ids], len(pool))
+    assert [len(cells[i]) for i in ids] == want
+    pos = {i: tuple(event["positions"][str(i)]) for i in ids}
+    for a, b in itertools.combinations(ids, 2):
+        for g in cells[a]:
+            ga = math.dist(grid.centroid(g), pos[a])
+            gb = math.dist(grid.centroid(g), pos[b])
+            for h in cells[b]:
+                ha = math.dist(grid.centroid(h), pos[a])
+                hb = math.dist(grid.centroid(h), pos[b])
+                assert ga + hb <= gb + ha + 1e-6, (event["t"], a, b, g, h)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_every_round_is_a_capacity_constrained_voronoi_partition(seed):
+    sc = load_scenario(FIG3, seed=seed)
+    r, trace = run(sc)
+    grid = Grid(20, 20, 10.0)
+    rounds = [e for e in trace if e["type"] == "partition"]
+    assert rounds[0].get("initial") and rounds[0]["t"] == 0
+    online = rounds[1:]
+    assert len(online) == r["repartitions"] > 5
+    for e in online:
+        check_round(e, grid, {i: 1.0 for i in range(1, 5)})
+    check_round({**rounds[0], "cells": rounds[0]["cells"]}, grid, {i: 1.0 for i in range(1, 5)})
+
+
+def test_unequal_alphas_get_proportional_shares():
+    team = [dict(t, alpha=a) for t, a in zip(TABLE1, [1.0, 2.0, 1.0, 3.0], strict=True)]
+    data = small(4)
+    data["robots"]["team"] = team
+    r, trace = run(data)
+    assert_complete_and_safe(r, trace)
+    alphas = {t["id"]: t["alpha"] for t in team}
+    for e in (e for e in trace if e["type"] == "partition"):
+        check_round(e, Grid(10, 10, 10.0), alphas)
+
+
+def test_no_range_no_rounds_each_robot_covers_its_first_share():
+    # range 1 mm: once the robots leave the start point no message reaches anyone, so each
+    # neighbourhood is the robot alone and no cell ever changes hands.
+    r, trace = run(small(2, range=0.001))
+    assert_complete_and_safe(r, trace)
+    first = next(e for e in trace if e["type"] == "partition")
+    goals = {int(i): tuple(g) for i, g in first["goals"].items()}
+    share = {int(i): {tuple(c) for c in cs} | {goals[int(i)]} for i, cs in first["cells"].items()}
+    by_robot: dict[int, set] = {}
+    for e in trace:
+        if e["type"] == "covered":
+            by_robot.setdefault(e["robot"], set()).add(tuple(e["cell"]))
+    assert by_robot == share
+    assert r["repartitions"] == 0
+    assert r["messages"]["delivered"] == 0 and r["messages"]["dropped"]["range"] > 0
+
+
+def test_limited_range_rounds_only_join_robots_in_reach():
+    r, trace = run(load_scenario(FIG3, ["comm.range=80"], seed=1))
+    assert_complete_and_safe(r, trace)
+    assert r["messages"]["dropped"]["range"] > 0
+    for e in (e for e in trace if e["type"] == "partition" and not e.get("initial")):
+        lead = e["positions"][str(e["leader"])]
+        for m in e["members"]:
+            # each member locked on the leader's message, which reached it within 80 m; both
+            # may have moved a little while it was in flight (v_max 5 m/s, latency 0.05 s)
+            assert math.dist(lead, e["positions"][str(m)]) <= 80 + 2 * 5 * 0.05 * 4
+
+
+def test_mdcpp_beats_sweeping_on_the_same_seed():
+    ratios = []
+    for seed in range(20):
+        times = {}
+        for alg in ("sweeping", "mdcpp"):
+            r, _ = run(load_scenario(FIG3, [f"algorithm.name={alg}"], seed=seed))
+            times[alg] = r["coverage_time_s"]
+        assert times["mdcpp"] < times["sweeping"], seed
+        ratios.append((times["mdcpp"], times["sweeping"]))
+    mean_m = sum(m for m, _ in ratios) / len(ratios)
+    mean_s = sum(s for _, s in ratios) / len(ratios)
+    assert mean_m <= 0.7 * mean_s
+
+
+class DuplicatingRadio:
+    """Sends every message twice: the protocol must treat the copies as one."""
+
+    def __init__(self, radio: Any) -> None:
+        self._radio = radio
+
+    def send(self, dst: int, kind: str, body: Any) -> None:
+        self._radio.send(dst, kind, body)
+        self._radio.send(dst, kind, body)
+
+    def broadcast(self, kind: str, body: Any) -> None:
+        self._radio.broadcast(kind, body)
+        self._radio.broadcast(kind, body)
+
+    def receive(self) -> Any:
+        return self._radio.receive()
+
+
+class DuplicatingSimulation(Simulation):
+    def _context(self, spec):  # noqa: ANN001, ANN202 - test double
+        ctx = super()._context(spec)
+        ctx.radio = DuplicatingRadio(ctx.radio)
+        return ctx
+
+
+def check_locks(trace: list[dict]) -> None:
+    """No robot is ever in two rounds at once; no lock is ever given up."""
+    open_lock: dict[int, list] = {}
+    for e in trace:
+        if e["type"] == "lock":
+            assert e["robot"] not in open_lock, e
+            open_lock[e["robot"]] = e["rid"]
+        elif e["type"] == "unlock":
+            assert open_lock.pop(e["robot"]) == e["rid"]
+            assert e["how"] != "gave_up"
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_duplicated_lossy_messages_change_nothing_unsafe(seed):
+    sc = validate_scenario(small(seed, loss={"model": "bernoulli", "p": 0.3},
+                                 latency={"model": "exponential", "min": 0.01, "mean": 0.3}))
+    trace: list[dict] = []
+    r = DuplicatingSimulation(sc, trace=trace.append).run().result
+    assert_complete_and_safe(r, trace)
+    check_locks(trace)
+    assert r["messages"]["sent"] % 2 == 0
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_locks_never_overlap(seed):
+    r, trace = run(small(seed, loss={"model": "bernoulli", "p": 0.3},
+                         latency={"model": "exponential", "min": 0.01, "mean": 0.3}))
+    check_locks(trace)
