@@ -203,6 +203,9 @@ class AlgorithmConfig(_Strict):
     n0: Annotated[int, Field(ge=1)] = 2
     control_hz: PosFloat = 10.0
     tour: Literal["nearest_neighbour", "two_opt"] = "nearest_neighbour"
+    reserve: Annotated[int, Field(ge=0)] = 1  # path cells kept out of a round beyond the leg's
+    give_up_s: PosFloat = 120.0  # a locked robot that hears nothing this long unlocks
+    backoff_max_s: PosFloat = 10.0  # longest wait before retrying a round
 
 
 class LimitsConfig(_Strict):
