@@ -35,6 +35,17 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--snapshots", default="24", metavar="N|all",
                      help="partition snapshots to draw (default 24; 'all' for every round)")
 
+    run.add_argument("--animate", action="store_true", help="also write coverage.gif")
+
+    study = sub.add_parser("study", help="run many seeded trials across arms (docs/studies.md)")
+    study.add_argument("study", help="study YAML file")
+    study.add_argument("--out", type=Path, help="output folder (default: runs/study-<name>)")
+    study.add_argument("--workers", type=int, help="worker processes (default: CPU count)")
+    study.add_argument("--trials", type=int, help="override the study's trial count")
+    study.add_argument("--executor", choices=("local", "dask"), default="local",
+                       help="local process pool (default) or a dask.distributed cluster")
+    study.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address")
+
     val = sub.add_parser("validate", help="check a scenario file and its overrides")
     _scenario_args(val)
     return p
@@ -114,6 +125,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         from mdcpp_sim.figures import write_run_figures
 
         write_run_figures(out, outcome, None if args.snapshots == "all" else int(args.snapshots))
+    if args.animate:
+        from mdcpp_sim.animation import write_animation
+
+        write_animation(out / "coverage.gif", outcome)
     print(summary_line(r, out))
     return EXIT_OK if r["completed"] else EXIT_FAILED
 
@@ -133,10 +148,16 @@ def summary_line(r: dict, out: Path) -> str:
     )
 
 
+def cmd_study(args: argparse.Namespace) -> int:
+    from mdcpp_sim.study import run_study_command
+
+    return run_study_command(args)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return {"run": cmd_run, "validate": cmd_validate}[args.command](args)
+        return {"run": cmd_run, "validate": cmd_validate, "study": cmd_study}[args.command](args)
     except ScenarioError as e:
         print(f"mdcpp: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT

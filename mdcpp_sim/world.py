@@ -99,6 +99,7 @@ class World:
         self.targets = targets
         self.covered: set[Cell] = set()
         self.covered_by: dict[Cell, int] = {}
+        self.covered_at: dict[Cell, float] = {}
         self.double_covered = 0
         self.last_covered_at: float | None = None
         self.ledger = OwnershipLedger(grid.cells(), handover_bound)
@@ -144,6 +145,7 @@ class World:
         self.ledger.on_covered(robot, cell, now)
         self.covered.add(cell)
         self.covered_by[cell] = robot
+        self.covered_at[cell] = now
         self.last_covered_at = now
         if self.all_covered and self.on_all_covered is not None:
             self.on_all_covered()
