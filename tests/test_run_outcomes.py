@@ -1,0 +1,61 @@
+"""Runs that stop short or fail: exit status, records kept, reasons given."""
+
+from __future__ import annotations
+
+import json
+
+import yaml
+from conftest import scenario_dict
+
+import agents.sweeping
+from mdcpp_sim.cli import main
+
+
+def write(tmp_path, data):
+    p = tmp_path / "s.yaml"
+    p.write_text(yaml.safe_dump(data), encoding="utf-8")
+    return p
+
+
+def test_time_limit_gives_incomplete_result_and_exit_1(tmp_path, capsys):
+    path = write(tmp_path, scenario_dict(limits={"max_time_s": 50.0}))
+    out = tmp_path / "o"
+    assert main(["run", str(path), "--out", str(out)]) == 1
+    r = json.loads((out / "result.json").read_text())
+    assert r["completed"] is False and r["coverage_time_s"] is None
+    assert r["reason"] == "time limit of 50 s reached"
+    assert r["end_time_s"] == 50.0
+    assert 0 < r["cells_covered"] < 16
+    assert "INCOMPLETE" in capsys.readouterr().out
+    # busy time counts the leg in progress at the cut-off: nobody idles before the limit
+    assert all(x["busy_time_s"] == 50.0 for x in r["robots"])
+    assert (out / "coverage.png").exists()
+
+
+def test_an_agent_that_crashes_fails_the_run_with_its_id(tmp_path, capsys, monkeypatch):
+    def broken(self):
+        yield self.ctx.clock.timeout(3.0)
+        raise ZeroDivisionError("bug in robot logic")
+
+    monkeypatch.setattr(agents.sweeping.SweepingAgent, "run", broken)
+    out = tmp_path / "o"
+    assert main(["run", str(write(tmp_path, scenario_dict())), "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "robot 1's agent crashed: ZeroDivisionError: bug in robot logic" in err
+    assert "Traceback" not in err
+    details = (out / "error.txt").read_text()
+    assert "ZeroDivisionError" in details and "Traceback" in details
+    assert (out / "trace.jsonl").exists() and not (out / "result.json").exists()
+
+
+def test_robots_with_nothing_left_to_do_end_the_run(tmp_path, capsys, monkeypatch):
+    def lazy(self):
+        self.ctx.telemetry.owned(self.path)
+        yield self.ctx.body.cover(self.path[0])  # one cell, then stop
+
+    monkeypatch.setattr(agents.sweeping.SweepingAgent, "run", lazy)
+    out = tmp_path / "o"
+    assert main(["run", str(write(tmp_path, scenario_dict())), "--out", str(out)]) == 1
+    r = json.loads((out / "result.json").read_text())
+    assert r["reason"] == "no robot has anything left to do, 14 cells uncovered"
+    assert r["cells_covered"] == 2
