@@ -35,7 +35,7 @@ import msgpack
 import simpy
 import zenoh
 
-from mdcpp_sim.envelope import EnvelopeError, decode, encode, pack
+from mdcpp_sim.envelope import EnvelopeError, decode, pack
 from mdcpp_sim.grid import Point
 from mdcpp_sim.random_streams import RandomStreams
 from mdcpp_sim.robot_api import Message
@@ -450,7 +450,13 @@ class Bus:
 
     def stats(self) -> dict[str, Any]:
         """The ``messages`` section of ``result.json`` (fields in docs/bus.md)."""
-        return self.router.stats()
+        stats = self.router.stats()
+        # published by local radios since the last settle, so not routed (yet): e.g. sent at the
+        # instant the run ended
+        stats["unrouted"] = len(self._radio_pending) + sum(
+            1 for m, _ in self._batch if m.src not in self._parties
+        )
+        return stats
 
     @property
     def delivery_log(self) -> list[tuple[float, int, int, int]]:
@@ -742,8 +748,13 @@ class RemoteParty:
         """Publish one broadcast, sent at the current delivery time."""
         self._publish(None, kind, body)
 
+    @property
+    def sent(self) -> int:
+        """Envelopes published so far (the next ``seq``)."""
+        return self._seq
+
     def _publish(self, dst: int | None, kind: str, body: Any) -> None:
-        payload = encode(Message(self.id, dst, self._seq, self.now, kind, body))
+        payload = pack(self.id, dst, self._seq, self.now, kind, body)
         self._seq += 1
         self._publisher(self.keys.radio(self.id, dst)).put(payload)
 

@@ -1,0 +1,113 @@
+"""The bus's API as the kernel and agents use it: radios, receive events, stats, closing."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+import simpy
+from bus_harness import open_bus, run_kernel
+
+from mdcpp_sim.bus import Bus, BusError
+from mdcpp_sim.random_streams import RandomStreams
+from mdcpp_sim.scenario import CommConfig
+
+
+def test_a_local_radio_refuses_bad_sends():
+    with open_bus(ids=(1, 2)) as (env, bus):
+        radio = bus.radio(1)
+        with pytest.raises(ValueError):
+            radio.send(1, "self", None)
+        with pytest.raises(ValueError):
+            radio.send(7, "nobody", None)
+        with pytest.raises(ValueError):  # EnvelopeError: not msgpack-able
+            radio.send(2, "k", object())
+        with pytest.raises(ValueError):
+            bus.radio(3)
+        assert radio.sent == 0
+        bus.settle()
+    with pytest.raises(BusError):
+        bus.settle()  # closed
+
+
+def test_a_pending_receive_is_reused_so_timeouts_lose_no_message():
+    got = []
+    with open_bus(ids=(1, 2)) as (env, bus):
+
+        def impatient():
+            radio = bus.radio(2)
+            while len(got) < 3:
+                ev = radio.receive()
+                assert radio.receive() is ev
+                res = yield env.any_of([ev, env.timeout(0.01)])
+                if ev in res:
+                    got.append(res[ev].body)
+
+        def sender():
+            for k in range(3):
+                yield env.timeout(0.5)
+                bus.radio(1).send(2, "k", k)
+
+        env.process(impatient())
+        env.process(sender())
+        run_kernel(env, bus)
+    assert got == [0, 1, 2]
+
+
+def test_stats_count_what_was_published_but_not_routed_yet():
+    with open_bus(ids=(1, 2)) as (env, bus):
+        bus.radio(1).send(2, "k", None)
+        bus.radio(2).broadcast("k", None)
+        s = bus.stats()
+        assert (s["sent"], s["unrouted"]) == (0, 2)
+        bus.settle()
+        s = bus.stats()
+        assert (s["sent"], s["copies"], s["in_flight"], s["unrouted"]) == (2, 2, 2, 0)
+        run_kernel(env, bus)
+        s = bus.stats()
+        assert (s["delivered"], s["in_flight"]) == (2, 0)
+        assert set(s) == {"sent", "broadcast", "copies", "delivered", "in_flight", "dropped",
+                          "by_kind", "unrouted"}
+        assert set(s["dropped"]) == {"range", "loss", "blackout", "malformed"}
+
+
+def test_close_is_idempotent_and_the_bus_refuses_work_after_it():
+    with open_bus(ids=(1, 2)) as (env, bus):
+        pass
+    bus.close()
+    with pytest.raises(BusError):
+        bus.radio(1).send(2, "k", None)
+
+
+def test_bad_configuration_is_refused():
+    env = simpy.Environment()
+    comm = CommConfig()
+    with pytest.raises(ValueError):
+        Bus(env, comm, RandomStreams(0), "run", lambda r: (0.0, 0.0), [1, 2], remote_ids=[3])
+    with pytest.raises(ValueError):
+        Bus(env, comm, RandomStreams(0), "run/with/slash", lambda r: (0.0, 0.0), [1, 2])
+    with pytest.raises(ValueError):
+        Bus(env, comm, RandomStreams(0), "run", lambda r: (0.0, 0.0), [1, 2], intake="magic")
+
+
+def test_a_process_that_closes_its_bus_exits_promptly():
+    """Open a bus with traffic in flight and close it: the interpreter must exit (no hang)."""
+    code = (
+        "import simpy\n"
+        "from mdcpp_sim.bus import Bus\n"
+        "from mdcpp_sim.random_streams import RandomStreams\n"
+        "from mdcpp_sim.scenario import CommConfig\n"
+        "env = simpy.Environment()\n"
+        "bus = Bus(env, CommConfig(), RandomStreams(0), 'exit', lambda r: (0.0, 0.0), [1, 2],\n"
+        "          intake='callback')\n"
+        "for k in range(1000):\n"
+        "    bus.radio(1).broadcast('k', k)\n"
+        "bus.settle()\n"
+        "bus.close()\n"
+        "print('closed')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=30)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "closed"
