@@ -1,36 +1,44 @@
 """Router throughput beside raw zenoh pub/sub throughput, measured in the same run.
 
-Raw: one publisher puts N envelope-sized payloads (congestion control BLOCK) to one callback
-subscriber in the same session; the rate is N over the time until the last one arrived.
+Raw: one publisher puts N envelope-sized payloads (congestion control BLOCK) to one subscriber in
+the same session, either a Python callback (the usual pattern) or a zenoh FIFO channel drained by
+the publishing thread; the rate is N over the time until the last one has been taken.
 
-Router: ``robots`` robots, each sending ``N / robots`` unicast messages per burst through a
+Router: ``robots`` robots send N unicast messages in ``bursts`` bursts through a
 :class:`~mdcpp_sim.bus.Bus`: radio put -> router subscriber -> decode, range filter, loss and
-latency draws, latency queue -> SimPy delivery -> inbox put -> inbox subscriber -> settle ->
-the receiving agent's SimPy event. The rate is N over the wall time of the simulation loop.
-Every router message crosses zenoh twice (radio and inbox), raw messages once.
+latency draws, latency queue -> inbox put -> inbox subscriber -> SimPy delivery at the delivery
+time -> the receiving agent's event. The rate is N over the wall time of the simulation loop.
+Every router message crosses zenoh twice (radio and inbox), a raw message once.
 
-    python benchmarks/bench_router.py [--messages 50000] [--robots 8] [--latency uniform]
+    python benchmarks/bench_router.py [--messages 50000] [--robots 8] [--bursts 10] [--repeat 3]
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import threading
 import time
+from typing import Any
 
 import simpy
 import zenoh
 
 from mdcpp_sim.bus import Bus
-from mdcpp_sim.envelope import encode
+from mdcpp_sim.envelope import pack
 from mdcpp_sim.random_streams import RandomStreams
-from mdcpp_sim.robot_api import Message
 from mdcpp_sim.scenario import CommConfig
 from mdcpp_sim.zenoh_session import open_session
 
+BLOCK = zenoh.CongestionControl.BLOCK
+LATENCIES: dict[str, dict[str, Any]] = {
+    "constant": {"model": "constant", "value": 0.05},
+    "uniform": {"model": "uniform", "low": 0.01, "high": 0.1},
+}
 
-def raw_rate(n: int, payload: bytes) -> float:
-    """Messages per second through one zenoh put -> callback hop."""
+
+def raw_callback_rate(n: int, payload: bytes) -> float:
+    """Messages per second through one put -> Python callback hop."""
     session = open_session()
     try:
         done = threading.Event()
@@ -45,7 +53,7 @@ def raw_rate(n: int, payload: bytes) -> float:
                     done.set()
 
         sub = session.declare_subscriber("bench/raw/**", on_sample)
-        pub = session.declare_publisher("bench/raw/1/2", congestion_control=zenoh.CongestionControl.BLOCK)
+        pub = session.declare_publisher("bench/raw/1/2", congestion_control=BLOCK)
         t0 = time.perf_counter()
         for _ in range(n):
             pub.put(payload)
@@ -58,29 +66,47 @@ def raw_rate(n: int, payload: bytes) -> float:
         session.close()
 
 
-def router_rate(n: int, robots: int, latency: str, bursts: int) -> tuple[float, dict]:
-    """Messages per second through the whole bus (send to agent's receive event)."""
+def raw_channel_rate(n: int, payload: bytes, chunk: int = 1000) -> float:
+    """Messages per second through one put -> FIFO channel hop (drained every ``chunk``)."""
+    session = open_session()
+    try:
+        sub = session.declare_subscriber("bench/raw/**", zenoh.handlers.FifoChannel(1 << 20))
+        pub = session.declare_publisher("bench/raw/1/2", congestion_control=BLOCK)
+        got = 0
+        t0 = time.perf_counter()
+        for k in range(n):
+            pub.put(payload)
+            if k % chunk == chunk - 1 or k == n - 1:
+                while got < k + 1:
+                    sample = sub.try_recv()
+                    if sample is not None and sample.payload.to_bytes():
+                        got += 1
+        dt = time.perf_counter() - t0
+        sub.undeclare()
+        return n / dt
+    finally:
+        session.close()
+
+
+def router_rate(n: int, robots: int, bursts: int, latency: str, intake: str) -> float:
+    """Messages per second through the whole bus, from send to the receiver's event."""
     env = simpy.Environment()
-    lat = {
-        "constant": {"model": "constant", "value": 0.05},
-        "uniform": {"model": "uniform", "low": 0.01, "high": 0.1},
-        "exponential": {"model": "exponential", "min": 0.01, "mean": 0.05},
-    }[latency]
     comm = CommConfig.model_validate(
-        {"range": 1000.0, "latency": lat, "loss": {"model": "bernoulli", "p": 0.0}}
+        {"range": 1000.0, "latency": LATENCIES[latency], "loss": {"model": "bernoulli", "p": 0.0}}
     )
     ids = list(range(1, robots + 1))
     positions = {r: (float(r), 0.0) for r in ids}
     bus = Bus(env, comm, RandomStreams(7), "bench", positions.__getitem__, ids,
-              settle_timeout=60)
-    per_robot = n // (robots * bursts)
+              settle_timeout=60, intake=intake)
+    per_burst = n // (robots * bursts)
+    total = per_burst * robots * bursts
     received = [0]
 
     def sender(r: int):
         radio = bus.radio(r)
         others = [o for o in ids if o != r]
         for _ in range(bursts):
-            for k in range(per_robot):
+            for k in range(per_burst):
                 radio.send(others[k % len(others)], "bench", {"k": k, "pad": "x" * 16})
             yield env.timeout(1.0)
 
@@ -98,16 +124,15 @@ def router_rate(n: int, robots: int, latency: str, bursts: int) -> tuple[float, 
         while True:
             if env.peek() > env.now:
                 bus.settle()
-            if env.peek() == float("inf"):
+            if env.peek() == math.inf:
                 break
             env.step()
         dt = time.perf_counter() - t0
-        total = per_robot * robots * bursts
-        if received[0] != total:
-            raise RuntimeError(f"router: {received[0]} of {total} received")
-        return total / dt, bus.stats()
     finally:
         bus.close()
+    if received[0] != total:
+        raise RuntimeError(f"router: {received[0]} of {total} received")
+    return total / dt
 
 
 def main() -> None:
@@ -115,18 +140,23 @@ def main() -> None:
     ap.add_argument("--messages", type=int, default=50_000)
     ap.add_argument("--robots", type=int, default=8)
     ap.add_argument("--bursts", type=int, default=10)
-    ap.add_argument("--latency", choices=["constant", "uniform", "exponential"], default="uniform")
+    ap.add_argument("--repeat", type=int, default=3, help="best of this many runs each")
     args = ap.parse_args()
-    payload = encode(Message(3, 5, 12345, 12.5, "bench", {"k": 7, "pad": "x" * 16}))
-    raw_rate(2000, payload)  # warm-up
-    raw = raw_rate(args.messages, payload)
-    router, stats = router_rate(args.messages, args.robots, args.latency, args.bursts)
-    print(f"payload               {len(payload)} bytes, {args.messages} messages")
-    print(f"raw zenoh pub/sub     {raw:12,.0f} msg/s  (one hop)")
-    print(f"router ({args.latency:>11}) {router:12,.0f} msg/s  "
-          f"(two hops, {args.robots} robots, {args.bursts} bursts)")
-    print(f"ratio router / raw    {router / raw:12.1%}")
-    print(f"delivered {stats['delivered']}, dropped {stats['dropped']}")
+    payload = pack(3, 5, 12345, 12.5, "bench", {"k": 7, "pad": "x" * 16})
+    n = args.messages
+    best = range(args.repeat)
+    raw_callback_rate(2000, payload)  # warm-up
+    raw = max(raw_callback_rate(n, payload) for _ in best)
+    raw_ch = max(raw_channel_rate(n, payload) for _ in best)
+    print(f"{n} messages of {len(payload)} bytes, best of {args.repeat}; router: "
+          f"{args.robots} robots, {args.bursts} bursts, two zenoh hops per message")
+    print(f"  raw zenoh pub/sub, callback subscriber   {raw:10,.0f} msg/s")
+    print(f"  raw zenoh pub/sub, FIFO channel          {raw_ch:10,.0f} msg/s")
+    for intake in ("channel", "callback"):
+        for latency in LATENCIES:
+            rate = max(router_rate(n, args.robots, args.bursts, latency, intake) for _ in best)
+            print(f"  router, {intake:8} intake, {latency:8} latency {rate:10,.0f} msg/s"
+                  f"   {rate / raw:6.1%} of raw callback, {rate / raw_ch:6.1%} of raw channel")
 
 
 if __name__ == "__main__":

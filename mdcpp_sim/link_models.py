@@ -16,7 +16,7 @@ whatever the batching. See ``docs/bus.md``.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Protocol
 
 import numpy as np
@@ -35,20 +35,47 @@ from mdcpp_sim.scenario import (
 Link = tuple[int, int]
 
 
-class _LinkStreams:
-    """One numpy Generator per directed link, for one purpose (``latency``, ``loss`` ...)."""
+class _LinkDraws:
+    """Successive draws of one distribution from one named stream per directed link.
 
-    def __init__(self, streams: RandomStreams, fmt: str) -> None:
+    Draws are taken from the Generator in blocks (numpy gives exactly the values that as many
+    one-at-a-time calls would), which is several times cheaper per draw. Each stream belongs to
+    this object alone, so drawing ahead never shifts anything else.
+    """
+
+    BLOCK = 64
+
+    def __init__(
+        self,
+        streams: RandomStreams,
+        fmt: str,
+        block: Callable[[np.random.Generator, int], np.ndarray],
+    ) -> None:
         self._streams = streams
         self._fmt = fmt
-        self._by_link: dict[Link, np.random.Generator] = {}
+        self._block = block
+        self._gens: dict[Link, np.random.Generator] = {}
+        self._bufs: dict[Link, list[float]] = {}
 
-    def get(self, src: int, dst: int) -> np.random.Generator:
-        gen = self._by_link.get((src, dst))
+    def stream(self, src: int, dst: int) -> np.random.Generator:
+        """The Generator of link ``src -> dst`` (named ``fmt`` with src and dst filled in)."""
+        gen = self._gens.get((src, dst))
         if gen is None:
-            gen = self._streams.get(self._fmt.format(src=src, dst=dst))
-            self._by_link[(src, dst)] = gen
+            gen = self._gens[(src, dst)] = self._streams.get(self._fmt.format(src=src, dst=dst))
         return gen
+
+    def next(self, src: int, dst: int) -> float:
+        """The link's next value."""
+        buf = self._bufs.get((src, dst))
+        if not buf:
+            buf = self._block(self.stream(src, dst), self.BLOCK).tolist()
+            buf.reverse()
+            self._bufs[(src, dst)] = buf
+        return buf.pop()
+
+
+def _uniform01(gen: np.random.Generator, n: int) -> np.ndarray:
+    return gen.random(n)
 
 
 # --- latency ---------------------------------------------------------------------------------
@@ -88,14 +115,16 @@ class UniformLatencyModel:
         if high < low:
             raise ValueError("latency high must be >= low")
         self.low, self.high = float(low), float(high)
-        self._rng = _LinkStreams(streams, "latency/{src}->{dst}")
+        self._rng = _LinkDraws(
+            streams, "latency/{src}->{dst}", lambda g, n: g.uniform(self.low, self.high, n)
+        )
 
     @property
     def minimum(self) -> float:
         return self.low
 
     def draw(self, src: int, dst: int) -> float:
-        return float(self._rng.get(src, dst).uniform(self.low, self.high))
+        return self._rng.next(src, dst)
 
 
 class ExponentialLatencyModel:
@@ -105,14 +134,16 @@ class ExponentialLatencyModel:
         _positive(minimum, "latency min")
         _positive(mean, "latency mean")
         self.min, self.mean = float(minimum), float(mean)
-        self._rng = _LinkStreams(streams, "latency/{src}->{dst}")
+        self._rng = _LinkDraws(
+            streams, "latency/{src}->{dst}", lambda g, n: g.exponential(self.mean, n)
+        )
 
     @property
     def minimum(self) -> float:
         return self.min
 
     def draw(self, src: int, dst: int) -> float:
-        return self.min + float(self._rng.get(src, dst).exponential(self.mean))
+        return self.min + self._rng.next(src, dst)
 
 
 def make_latency(
@@ -151,10 +182,10 @@ class BernoulliLossModel:
     def __init__(self, p: float, streams: RandomStreams) -> None:
         _probability(p, "loss p")
         self.p = float(p)
-        self._rng = _LinkStreams(streams, "loss/{src}->{dst}")
+        self._rng = _LinkDraws(streams, "loss/{src}->{dst}", _uniform01)
 
     def lost(self, src: int, dst: int) -> bool:
-        return bool(self._rng.get(src, dst).random() < self.p)
+        return self._rng.next(src, dst) < self.p
 
 
 class GilbertElliottLossModel:
@@ -183,8 +214,8 @@ class GilbertElliottLossModel:
             raise ValueError("p_bg must be > 0 (else a link stays bad for ever)")
         self.p_gb, self.p_bg = float(p_gb), float(p_bg)
         self.loss_good, self.loss_bad = float(loss_good), float(loss_bad)
-        self._loss_rng = _LinkStreams(streams, "loss/{src}->{dst}")
-        self._state_rng = _LinkStreams(streams, "loss/{src}->{dst}/state")
+        self._loss_rng = _LinkDraws(streams, "loss/{src}->{dst}", _uniform01)
+        self._state_rng = _LinkDraws(streams, "loss/{src}->{dst}/state", _uniform01)
         self._bad: dict[Link, bool] = {}
 
     def state_bad(self, src: int, dst: int) -> bool:
@@ -193,11 +224,11 @@ class GilbertElliottLossModel:
 
     def lost(self, src: int, dst: int) -> bool:
         bad = self._bad.get((src, dst), False)
-        u = self._state_rng.get(src, dst).random()
+        u = self._state_rng.next(src, dst)
         bad = (u >= self.p_bg) if bad else (u < self.p_gb)
         self._bad[(src, dst)] = bad
         p = self.loss_bad if bad else self.loss_good
-        return bool(self._loss_rng.get(src, dst).random() < p)
+        return self._loss_rng.next(src, dst) < p
 
 
 def make_loss(

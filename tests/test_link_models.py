@@ -105,7 +105,7 @@ def test_stream_names_are_per_link():
     assert "loss/3->1" in streams._streams
     ref = RandomStreams(4).get("loss/3->1")
     ref.random()
-    assert m._rng.get(3, 1).random() == ref.random()
+    assert m._rng.next(3, 1) == ref.random()
 
 
 def test_bernoulli_loss_rate_within_three_sigma():
