@@ -1,0 +1,240 @@
+"""Statistics of a study: ``summary.json`` from the rows of ``runs.csv``.
+
+Per arm (and sweep value), over the runs that covered every cell:
+
+- coverage time and total distance: mean, sample standard deviation (n - 1), median, first and
+  third quartiles (numpy's default linear interpolation), min, max, and a 95 % t-interval of the
+  mean, ``mean +- t(0.975, n-1) * sd / sqrt(n)``;
+- the mean ratio of coverage time to the lower bound (the mean of the per-run ratios);
+- against the study's baseline arm, paired by trial (common random numbers make trial k of two
+  arms a matched pair): over the trials K where both runs completed, ``d_k = T_base,k - T_arm,k``,
+  ``reduction = mean(d) / mean(T_base over K)`` and its 95 % interval
+  ``(mean(d) +- t(0.975, |K|-1) * sd(d) / sqrt(|K|)) / mean(T_base over K)``. The interval treats
+  the baseline mean as fixed (its own sampling error is ignored), which is what "a fraction of the
+  baseline mean" means here; a positive reduction means the arm is faster than the baseline.
+
+Runs that did not complete (or raised) count in ``n`` but not in any of the figures above. The
+means of repartitions and message counts and the totals of ownership violations and double
+covered cells are over every run with a result, complete or not (not over runs that raised).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+CONFIDENCE = 0.95
+
+
+def sweep_label(value: Any) -> str:
+    """The text of a sweep value in ``runs.csv`` (compact JSON; "" for no sweep value)."""
+    if value is None:
+        return ""
+    return json.dumps(value, separators=(",", ":"), sort_keys=True)
+
+
+@dataclass(frozen=True)
+class Layout:
+    """The shape of a study, as the statistics and figures need it."""
+
+    arms: tuple[str, ...]
+    swept: frozenset[str] = frozenset()  # arms crossed with the sweep
+    sweep_key: str | None = None
+    sweep_values: tuple[Any, ...] = ()
+    sweep_axis: str | None = None  # axis label of the sweep figure
+    baseline: str | None = None
+
+    def groups(self) -> list[tuple[str, str]]:
+        """(arm, sweep label) of every group, in the study's order."""
+        out = []
+        for arm in self.arms:
+            if arm in self.swept:
+                out.extend((arm, sweep_label(v)) for v in self.sweep_values)
+            else:
+                out.append((arm, ""))
+        return out
+
+    def value_of(self, label: str) -> Any:
+        """The sweep value whose label is ``label`` (None for "")."""
+        for v in self.sweep_values:
+            if sweep_label(v) == label:
+                return v
+        return None
+
+    def baseline_of(self, arm: str, label: str) -> tuple[str, str] | None:
+        """The baseline group an (arm, sweep label) group is compared with, if any."""
+        b = self.baseline
+        if b is None or b == arm:
+            return None
+        if b not in self.swept:
+            return (b, "")
+        return (b, label) if label else None
+
+
+@dataclass
+class Group:
+    """The runs of one (arm, sweep value): per-trial figures of the completed ones."""
+
+    n: int = 0
+    failed: int = 0  # runs that raised
+    time: dict[int, float] = field(default_factory=dict)
+    distance: dict[int, float] = field(default_factory=dict)
+    ratio: dict[int, float] = field(default_factory=dict)
+    counts: dict[str, list[float]] = field(default_factory=dict)
+
+    @property
+    def completed(self) -> int:
+        return len(self.time)
+
+
+COUNTED = ("repartitions", "messages_sent", "messages_delivered", "messages_dropped",
+           "ownership_violations", "double_covered_cells")
+
+
+def collect(rows: Iterable[Mapping[str, str]], layout: Layout) -> dict[tuple[str, str], Group]:
+    """Group ``runs.csv`` rows by (arm, sweep label), in the layout's order."""
+    groups = {g: Group() for g in layout.groups()}
+    for row in rows:
+        g = groups.setdefault((row["arm"], row["sweep_value"]), Group())
+        trial = int(row["trial"])
+        g.n += 1
+        if row.get("error"):
+            g.failed += 1
+            continue
+        for c in COUNTED:  # over every run with a result, complete or not
+            v = _num(row.get(c))
+            if v is not None:
+                g.counts.setdefault(c, []).append(v)
+        if row["completed"] != "true":
+            continue
+        t, lb = float(row["coverage_time_s"]), _num(row.get("lower_bound_s"))
+        g.time[trial] = t
+        g.distance[trial] = float(row["total_distance_m"])
+        if lb:
+            g.ratio[trial] = t / lb
+    return groups
+
+
+def _num(text: str | None) -> float | None:
+    return float(text) if text not in (None, "") else None
+
+
+def _t(n: int) -> float:
+    return float(stats.t.ppf(0.5 + CONFIDENCE / 2, n - 1))
+
+
+def describe(values: Sequence[float]) -> dict[str, Any] | None:
+    """n, mean, std (n - 1), median, q1, q3, min, max and the t-interval of the mean."""
+    if not values:
+        return None
+    x = np.asarray(values, dtype=float)
+    n = len(x)
+    mean = float(x.mean())
+    std = float(x.std(ddof=1)) if n > 1 else None
+    half = _t(n) * std / math.sqrt(n) if std is not None else None
+    q1, med, q3 = (float(q) for q in np.percentile(x, [25, 50, 75]))
+    return {
+        "n": n, "mean": _r(mean), "std": _r(std), "median": _r(med), "q1": _r(q1),
+        "q3": _r(q3), "min": _r(float(x.min())), "max": _r(float(x.max())),
+        "ci95": [_r(mean - half), _r(mean + half)] if half is not None else None,
+    }
+
+
+def paired_reduction(base: Mapping[int, float], arm: Mapping[int, float],
+                     baseline: str) -> dict[str, Any] | None:
+    """Reduction of mean coverage time against the baseline, paired by trial (module doc)."""
+    trials = sorted(set(base) & set(arm))
+    if not trials:
+        return None
+    b = np.array([base[k] for k in trials])
+    d = b - np.array([arm[k] for k in trials])
+    m, mean_d, mean_b = len(trials), float(d.mean()), float(b.mean())
+    out: dict[str, Any] = {"baseline": baseline, "pairs": m, "baseline_mean_s": _r(mean_b),
+                           "mean_difference_s": _r(mean_d), "reduction": _r(mean_d / mean_b),
+                           "difference_ci95_s": None, "ci95": None}
+    if m > 1:
+        half = _t(m) * float(d.std(ddof=1)) / math.sqrt(m)
+        out["difference_ci95_s"] = [_r(mean_d - half), _r(mean_d + half)]
+        out["ci95"] = [_r((mean_d - half) / mean_b), _r((mean_d + half) / mean_b)]
+    return out
+
+
+def summarise(rows: Iterable[Mapping[str, str]], layout: Layout, name: str,
+              trials: int) -> dict[str, Any]:
+    """The content of ``summary.json``."""
+    groups = collect(rows, layout)
+    out = []
+    for (arm, label), g in groups.items():
+        ref = layout.baseline_of(arm, label)
+        red = None
+        if ref is not None and ref in groups:
+            red = paired_reduction(groups[ref].time, g.time, ref[0])
+        out.append({
+            "arm": arm,
+            "sweep_value": layout.value_of(label) if label else None,
+            "n": g.n,
+            "completed": g.completed,
+            "failed": g.failed,
+            "coverage_time_s": describe(list(g.time.values())),
+            "total_distance_m": describe(list(g.distance.values())),
+            "ratio_to_lower_bound_mean": _r(float(np.mean(list(g.ratio.values()))))
+            if g.ratio else None,
+            "reduction_vs_baseline": red,
+            "means": {c: _r(float(np.mean(v))) for c, v in g.counts.items()},
+            "totals": {c: int(sum(v)) for c, v in g.counts.items()
+                       if c in ("ownership_violations", "double_covered_cells")},
+        })
+    return {
+        "study": name,
+        "trials": trials,
+        "confidence": CONFIDENCE,
+        "baseline": layout.baseline,
+        "sweep": ({"key": layout.sweep_key, "values": list(layout.sweep_values),
+                   "arms": [a for a in layout.arms if a in layout.swept]}
+                  if layout.sweep_key else None),
+        "groups": out,
+    }
+
+
+def _r(x: float | None) -> float | None:
+    return None if x is None else round(float(x), 9)
+
+
+def markdown_table(summary: Mapping[str, Any]) -> str:
+    """The summary as a Markdown table (printed at the end of a study, kept as summary.md)."""
+    sweep = summary.get("sweep")
+    head = ["arm"] + (["value"] if sweep else []) + [
+        "completed", "coverage time mean +- std (s)", "reduction vs baseline [95% CI]",
+        "total distance mean (m)", "ratio to lower bound"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for g in summary["groups"]:
+        ct, dist, red = g["coverage_time_s"], g["total_distance_m"], g["reduction_vs_baseline"]
+        time_txt = "-" if ct is None else f"{ct['mean']:.0f}"
+        if ct is not None and ct["std"] is not None:
+            time_txt += f" +- {ct['std']:.0f}"
+        if g["arm"] == summary.get("baseline"):
+            red_txt = "(baseline)"
+        elif red is None:
+            red_txt = "-"
+        else:
+            red_txt = f"{100 * red['reduction']:+.1f} %"
+            if red["ci95"] is not None:
+                lo, hi = red["ci95"]
+                red_txt += f" [{100 * lo:+.1f}, {100 * hi:+.1f}]"
+        cells = [g["arm"]] + ([_value_text(g["sweep_value"])] if sweep else []) + [
+            f"{g['completed']}/{g['n']}", time_txt, red_txt,
+            "-" if dist is None else f"{dist['mean']:.0f}",
+            "-" if g["ratio_to_lower_bound_mean"] is None
+            else f"{g['ratio_to_lower_bound_mean']:.2f}"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _value_text(v: Any) -> str:
+    return "-" if v is None else (str(v) if isinstance(v, int | float | str) else sweep_label(v))

@@ -1,0 +1,25 @@
+# The base scenario of the paper's Fig. 4 batch (scenarios/paper_fig4.yaml): paper_fig3's field
+# and Table 1 team with 100 target cells drawn at random, clustered, from the run's seed, so
+# each trial of a study gets its own target distribution (the same one in every arm).
+name: paper-fig4
+seed: 0                          # a study replaces it with each trial's seed
+grid: {nx: 20, ny: 20, cell: 10.0}
+targets:
+  random: {count: 100, layout: clustered}   # 3 clusters, spread 2 cells (the defaults)
+robots:
+  start: [0.0, 0.0]
+  jitter: 0.5
+  team:
+    - {id: 1, alpha: 1.0, v_max: 3.0, v_det: 1.0, v_int: 0.10}
+    - {id: 2, alpha: 1.0, v_max: 2.0, v_det: 0.8, v_int: 0.12}
+    - {id: 3, alpha: 1.0, v_max: 5.0, v_det: 0.6, v_int: 0.08}
+    - {id: 4, alpha: 1.0, v_max: 4.0, v_det: 0.12, v_int: 0.06}
+comm:
+  range: unlimited
+  latency: {model: constant, value: 0.05}
+  loss: {model: bernoulli, p: 0.0}
+algorithm: {name: mdcpp, n0: 2, control_hz: 10}
+# A run still going at 20000 simulated s (10x the lower bound of about 2000 s, 2.5x the slowest
+# sweeping run) stops and is recorded as incomplete. Without the cap, an MDCPP run in which some
+# cells have lost every owner keeps re-partitioning nothing until 1e6 s (minutes of wall time).
+limits: {max_time_s: 20000}
