@@ -1,0 +1,106 @@
+"""An animated GIF of one run's coverage (``mdcpp run ... --animate`` writes ``coverage.gif``).
+
+Frames are evenly spaced in simulated time from 0 to the end of the run. A cell fills in with
+its covering robot's colour at the moment it was covered (``World.covered_at``), target cells are
+dots, each robot is a marker trailing its path so far, and a label gives the simulated time.
+
+Robot positions are interpolated linearly between the body's waypoints (the ends of its leg
+parts). A robot that waited before a part is drawn as moving slowly over the wait instead of
+standing still and then moving; the cells' colours, which carry the result, are exact.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.animation import PillowWriter  # noqa: E402
+from matplotlib.colors import to_rgb  # noqa: E402
+
+from mdcpp_sim.figures import robot_colour  # noqa: E402
+
+if TYPE_CHECKING:
+    from mdcpp_sim.simulation import RunOutcome
+
+FRAMES = 80  # frames in motion, plus HOLD copies of the last one
+HOLD = 10
+FPS = 15
+
+
+def robot_positions(waypoints: list[tuple[float, tuple[float, float]]],
+                    times: np.ndarray) -> np.ndarray:
+    """Positions (len(times) x 2) interpolated between waypoints, held before and after."""
+    ts = np.array([t for t, _ in waypoints], dtype=float)
+    ps = np.array([p for _, p in waypoints], dtype=float)
+    return np.column_stack([np.interp(times, ts, ps[:, 0]), np.interp(times, ts, ps[:, 1])])
+
+
+def frame_times(end: float, frames: int = FRAMES) -> np.ndarray:
+    """``frames`` simulated times from 0 to ``end`` inclusive."""
+    return np.linspace(0.0, max(end, 0.0), frames)
+
+
+def write_animation(path: Path, outcome: RunOutcome, frames: int = FRAMES) -> None:
+    """Write the run's coverage over time as a GIF at ``path`` (via a temporary name)."""
+    world, r = outcome.world, outcome.result
+    grid = world.grid
+    ids = sorted(outcome.bodies)
+    colour = {rid: robot_colour(k) for k, rid in enumerate(ids)}
+    tint = {rid: 1.0 - 0.45 * (1.0 - np.array(to_rgb(colour[rid]))) for rid in ids}
+    end = float(r["coverage_time_s"] if r["completed"] else r["end_time_s"])
+    times = frame_times(end, frames)
+    order = sorted(world.covered_at.items(), key=lambda kv: kv[1])
+    pos = {rid: robot_positions(outcome.bodies[rid].waypoints, times) for rid in ids}
+
+    fig, ax = plt.subplots(figsize=(5.6, 5.0), dpi=80)
+    image = np.ones((grid.ny, grid.nx, 3))
+    shown = ax.imshow(image, origin="lower", extent=(0, grid.width, 0, grid.height),
+                      interpolation="nearest", zorder=0)
+    c = grid.cell
+    ax.vlines([k * c for k in range(grid.nx + 1)], 0, grid.height, colors="#cccccc", lw=0.3)
+    ax.hlines([k * c for k in range(grid.ny + 1)], 0, grid.width, colors="#cccccc", lw=0.3)
+    if world.targets:
+        tx, ty = zip(*[((i + 0.5) * c, (j + 0.5) * c) for i, j in sorted(world.targets)],
+                     strict=True)
+        ax.scatter(tx, ty, marker="o", s=4, color="black", zorder=2)
+    trails = {rid: ax.plot([], [], color=colour[rid], lw=1.0, zorder=3)[0] for rid in ids}
+    marks = {rid: ax.plot([], [], "o", color=colour[rid], mec="black", ms=7, zorder=4,
+                          label=f"robot {rid}")[0] for rid in ids}
+    ax.set_xlim(0, grid.width)
+    ax.set_ylim(0, grid.height)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7, frameon=False)
+    label = ax.set_title("", fontsize=9)
+    fig.subplots_adjust(left=0.02, right=0.80, bottom=0.03, top=0.92)
+
+    head = f"{r['scenario']} - {r['algorithm']} - seed {r['seed']}"
+    tmp = path.with_name(path.name + ".part.gif")
+    writer = PillowWriter(fps=FPS)
+    try:
+        with writer.saving(fig, str(tmp), dpi=80):
+            filled = 0
+            for k, t in enumerate(times):
+                while filled < len(order) and order[filled][1] <= t + 1e-9:
+                    (i, j), _ = order[filled]
+                    image[j, i] = tint[world.covered_by[(i, j)]]
+                    filled += 1
+                shown.set_data(image)
+                for rid in ids:
+                    p = pos[rid]
+                    trails[rid].set_data(p[: k + 1, 0], p[: k + 1, 1])
+                    marks[rid].set_data([p[k, 0]], [p[k, 1]])
+                label.set_text(f"{head}\nt = {t:7.1f} s, {filled}/{grid.n_cells} cells covered")
+                writer.grab_frame()
+            for _ in range(HOLD):
+                writer.grab_frame()
+        tmp.replace(path)
+    finally:
+        plt.close(fig)
+        tmp.unlink(missing_ok=True)
