@@ -2,20 +2,21 @@
 
 A robot's :class:`BusRadio` publishes each message as an envelope (:mod:`mdcpp_sim.envelope`) on
 ``mdcpp/<run>/radio/<src>/<dst|all>``. The kernel's zenoh session subscribes to every radio key;
-the :class:`~mdcpp_sim.router.Router` decides who hears each message and when, and at delivery
-time the bus publishes the copy on ``mdcpp/<run>/robot/<dst>/inbox``. A local robot's inbox is
-subscribed by the same session, and :meth:`Bus.settle` turns what arrived into SimPy events.
+the :class:`~mdcpp_sim.router.Router` decides who hears each message and when, and the bus
+publishes each copy on ``mdcpp/<run>/robot/<dst>/inbox``. The same session subscribes to the
+inboxes of local robots; a copy is handed to its robot's radio (a SimPy event) when the clock
+reaches its delivery time.
 
-Determinism (docs/bus.md has the full argument): zenoh callbacks only append raw samples to a
-list under a condition variable. :meth:`Bus.settle`, called by the kernel before the clock
-advances, blocks until every publication made so far has arrived where it was sent (it knows
-each local radio's pending ``(src, seq)`` and each pending inbox copy, and what each remote
-party reported), then routes the radio batch in canonical order and hands inbox copies to the
-radios in (time, src, seq) order. Nothing depends on thread timing or zenoh's arrival order.
+Determinism (docs/bus.md has the full argument): zenoh threads only queue raw samples.
+:meth:`Bus.settle`, called by the kernel before the clock advances, blocks until every
+publication made so far has arrived where it was sent (it knows each local radio's pending
+``(src, seq)``, each pending inbox copy, and what each remote party reported), then routes the
+radio batch in canonical order. Routing, draws and deliveries are ordered by (t, src, seq, dst)
+only, so nothing depends on thread timing or on zenoh's arrival order.
 
 Remote parties (a robot whose logic runs in another OS process, with its own zenoh session) use
 :class:`RemoteParty`. They are reactive for now: a remote party acts only when copies are
-delivered to it, at their delivery time, and after handling them reports
+delivered to it, at their delivery time, and after handling each it reports
 ``{"t", "handled", "sent", "bye"}`` on ``mdcpp/<run>/kernel/party/<id>/report``. ``settle`` waits
 until every copy delivered to the party is reported handled and every envelope it reported sent
 has arrived. The full time-grant protocol (remote timers) is issue 6.
@@ -224,7 +225,7 @@ class _Party:
 
 # --- how samples get from zenoh to the kernel thread -----------------------------------------
 
-Item = tuple[str, str, bytes, "bytes | None"]  # plane, key, payload, attachment
+Item = tuple[str, str, bytes, bytes | None]  # plane, key, payload, attachment
 Hook = Callable[[str], None]
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -11,7 +12,8 @@ from bus_harness import open_bus, run_kernel
 
 from mdcpp_sim.bus import Bus, BusError
 from mdcpp_sim.random_streams import RandomStreams
-from mdcpp_sim.scenario import CommConfig
+from mdcpp_sim.scenario import CommConfig, ZenohConfig
+from mdcpp_sim.zenoh_session import KeySpace, ZenohSetupError, make_config
 
 
 def test_a_local_radio_refuses_bad_sends():
@@ -111,3 +113,37 @@ def test_a_process_that_closes_its_bus_exits_promptly():
                          timeout=30)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "closed"
+
+
+def test_zenoh_config_is_loopback_and_quiet_by_default_and_takes_a_file(tmp_path):
+    conf = make_config(ZenohConfig())
+    assert json.loads(conf.get_json("listen/endpoints")) == ["tcp/127.0.0.1:0"]
+    assert json.loads(conf.get_json("scouting/multicast/enabled")) is False
+    assert json.loads(conf.get_json("scouting/gossip/enabled")) is False
+    f = tmp_path / "z.json5"
+    f.write_text('{ transport: { link: { tx: { lease: 2000 } } }, mode: "client" }')
+    conf = make_config(ZenohConfig(config_file=str(f)))
+    assert json.loads(conf.get_json("transport/link/tx/lease")) == 2000
+    assert json.loads(conf.get_json("mode")) == "peer"  # the scenario's keys win
+    with pytest.raises(ZenohSetupError, match="config_file"):
+        make_config(ZenohConfig(config_file=str(tmp_path / "missing.json5")))
+
+
+def test_keys_are_namespaced_by_run_and_parsed_strictly():
+    k = KeySpace("r1")
+    assert k.radio(3, None) == "mdcpp/r1/radio/3/all"
+    assert k.radio(3, 4) == "mdcpp/r1/radio/3/4"
+    assert k.inbox(2) == "mdcpp/r1/robot/2/inbox"
+    assert k.report(2) == "mdcpp/r1/kernel/party/2/report"
+    assert k.parse_radio("mdcpp/r1/radio/3/all") == (3, None)
+    assert k.parse_radio("mdcpp/r1/radio/3/12") == (3, 12)
+    assert k.parse_robot("mdcpp/r1/robot/7/inbox", "inbox") == 7
+    assert k.parse_report("mdcpp/r1/kernel/party/7/report") == 7
+    for bad in ("mdcpp/r2/radio/3/4", "mdcpp/r1/radio/3", "mdcpp/r1/radio/3/4/5",
+                "mdcpp/r1/radio/x/4", "mdcpp/r1/radio/03/4", "mdcpp/r1/radio/-1/4",
+                "mdcpp/r1/radio/3/ALL", "mdcpp/r1/radio/\u00b2/4"):
+        with pytest.raises(ValueError):
+            k.parse_radio(bad)
+    for bad_run in ("", "a/b", "a*", "$x", "a" * 65):
+        with pytest.raises(ValueError):
+            KeySpace(bad_run)
