@@ -62,6 +62,8 @@ def test_fig3_with_bursty_loss_and_blackouts(seed):
         "comm.loss={model: gilbert_elliott, p_gb: 0.1, p_bg: 0.3}",
         "comm.latency={model: uniform, low: 0.01, high: 1.0}",
         "comm.blackouts=[{robot: 3, from: 500, to: 900}, {link: [1, 2], from: 0, to: 3000}]",
+        # a robot silenced mid-round cannot hear its round's outcome before the blackout ends
+        "limits.handover_bound_s=450",
     ], seed=seed)
     r, trace = run(sc)
     assert_complete_and_safe(r, trace)

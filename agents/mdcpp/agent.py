@@ -60,16 +60,19 @@ def wire(cells: Iterable[Cell]) -> list[list[int]]:
     return [[i, j] for i, j in sorted(cells)]
 
 
+COMMIT, ABORT = "commit", "abort"
+
+
 @dataclass
 class Lock:
-    """This robot's part in one round: what it froze and where it was."""
+    """This robot's part in one round: what it froze, where it was, what it was offered."""
 
     rid: RoundId
     leader: int
     reserved: frozenset[Cell]
     swappable: frozenset[Cell]
     position: Point
-    since: float
+    share: list[Cell] | None = None  # set once prepared
     queries: int = 0
 
 
@@ -86,14 +89,21 @@ class Leading:
     members: list[int]
     replies: dict[int, tuple[Point, float, frozenset[Cell]]] = field(default_factory=dict)
     refused: set[int] = field(default_factory=set)
-    started: float = 0.0
 
 
 @dataclass
 class Decision:
+    """A round this robot leads, from the deal to the last member's ``done``."""
+
     shares: dict[int, list[Cell]]
-    unacked: set[int]
+    positions: dict[int, Point]
+    verdict: str | None = None  # COMMIT or ABORT once concluded
+    ready: set[int] = field(default_factory=set)
+    done: set[int] = field(default_factory=set)
     tries: int = 0
+
+    def members(self) -> list[int]:
+        return sorted(self.shares)
 
 
 class LatencyEstimate:
@@ -123,6 +133,8 @@ class MdcppAgent:
         self.n0 = int(p.get("n0", 2))
         self.reserve = int(p.get("reserve", 1))
         self.give_up_s = float(p.get("give_up_s", 120.0))
+        self.prepare_tries = int(p.get("prepare_tries", 6))
+        self.patience = 8  # timeouts a locked member waits for its offer before it leaves
         self.backoff_max_s = float(p.get("backoff_max_s", 10.0))
         self.improve = p.get("tour", "nearest_neighbour") == "two_opt"
         self.alpha = ctx.body.spec.alpha
@@ -134,6 +146,7 @@ class MdcppAgent:
         self.discovery: Discovery | None = None
         self.leading: Leading | None = None
         self.decisions: dict[RoundId, Decision] = {}
+        self.outcomes: dict[RoundId, str] = {}  # rounds whose verdict this robot knows
         self.finished: set[RoundId] = set()
         self.counter = 0
         self.failures = 0
@@ -238,7 +251,7 @@ class MdcppAgent:
         self.counter += 1
         rid = (self.id, self.counter)
         self.discovery = Discovery(rid)
-        self.ctx.radio.broadcast("discover", {"rid": list(rid)})
+        self._broadcast("discover", rid)
         self._after(self.latency.timeout(), lambda: self._end_discovery(rid))
 
     def _end_discovery(self, rid: RoundId) -> None:
@@ -255,7 +268,7 @@ class MdcppAgent:
             self._lead(rid, members)
         else:
             d.called = leader
-            self.ctx.radio.send(leader, "call", {"rid": list(rid), "members": members})
+            self._send(leader, "call", rid, members=members)
             self._after(3 * self.latency.timeout(), lambda: self._call_expired(rid))
 
     def _call_expired(self, rid: RoundId) -> None:
@@ -275,14 +288,19 @@ class MdcppAgent:
         self.next_try = self.ctx.clock.now + base * float(self.ctx.rng.uniform(0.5, 1.5))
         self._after(self.next_try - self.ctx.clock.now, lambda: None)  # wake up to retry
 
-    # --- leading a round -------------------------------------------------------------------
+    def _retry_delay(self) -> float:
+        """How often a round's messages are repeated until answered: every timeout, without
+        growing, so that a hand-over settles quickly even under heavy loss."""
+        return min(self.backoff_max_s, self.latency.timeout())
+
+    # --- leading a round: collect, prepare, commit or abort --------------------------------
 
     def _lead(self, rid: RoundId, members: list[int]) -> None:
-        self.leading = Leading(rid, members, started=self.ctx.clock.now)
+        self.leading = Leading(rid, members)
         self._take_lock(rid, self.id)
         for m in members:
             if m != self.id:
-                self.ctx.radio.send(m, "lock", {"rid": list(rid), "members": members})
+                self._send(m, "lock", rid, members=members)
         t = self.latency.timeout()
         self._after(t, lambda: self._resend_locks(rid))
         self._after(2 * t, lambda: self._decide(rid))
@@ -293,53 +311,72 @@ class MdcppAgent:
             return
         for m in lead.members:
             if m != self.id and m not in lead.replies and m not in lead.refused:
-                self.ctx.radio.send(m, "lock", {"rid": list(rid), "members": lead.members})
+                self._send(m, "lock", rid, members=lead.members)
+
+    def _collected(self, lead: Leading) -> bool:
+        return all(m in lead.replies or m in lead.refused for m in lead.members if m != self.id)
 
     def _decide(self, rid: RoundId) -> None:
+        """Pool the locked cells, deal and swap them, and offer each member its share."""
         lead = self.leading
         if lead is None or lead.rid != rid:
             return
         self.leading = None
-        assert self.lock is not None and self.lock.rid == rid
         mine = self.lock
+        assert mine is not None and mine.rid == rid
         parts = {self.id: (mine.position, self.alpha, mine.swappable), **lead.replies}
         ids = sorted(parts)
         if len(ids) == 1:
-            self._unlock(rid, "alone")
-            if rid[0] == self.id:
-                self._failed(rid)
+            self._finish(rid, "alone", None)
             return
         pool = set().union(*(parts[i][2] for i in ids))
         keys = [parts[i][0] for i in ids]
         dealt = random_deal(pool, [parts[i][1] for i in ids], self.ctx.rng)
-        result = swap_until_stable(self.grid, dealt, keys)
-        shares = dict(zip(ids, result.parts, strict=True))
-        self.decisions[rid] = Decision(shares, set(ids) - {self.id})
-        self.ctx.telemetry.trace(
-            "partition", rid=list(rid), leader=self.id, members=ids,
-            positions={str(i): list(parts[i][0]) for i in ids},
-            cells={str(i): wire(shares[i]) for i in ids})
-        for i in ids:
-            if i != self.id:
-                self._send_assign(rid, i)
-        self._apply_share(rid, shares[self.id])
-        self._after(self.latency.timeout(), lambda: self._resend_assigns(rid))
+        shares = dict(zip(ids, swap_until_stable(self.grid, dealt, keys).parts, strict=True))
+        dec = Decision(shares, {i: parts[i][0] for i in ids})
+        self.decisions[rid] = dec
+        mine.share = shares[self.id]
+        self._prepare(rid)
 
-    def _send_assign(self, rid: RoundId, member: int) -> None:
-        shares = self.decisions[rid].shares
-        self.ctx.radio.send(member, "assign", {"rid": list(rid), "cells": wire(shares[member])})
-
-    def _resend_assigns(self, rid: RoundId) -> None:
-        dec = self.decisions.get(rid)
-        if dec is None or not dec.unacked:
+    def _prepare(self, rid: RoundId) -> None:
+        dec = self.decisions[rid]
+        if dec.verdict is not None:
             return
+        if dec.tries > self.prepare_tries:
+            self._conclude(rid, ABORT)
+            return
+        for m in dec.members():
+            if m != self.id and m not in dec.ready:
+                self._send(m, "prepare", rid, cells=wire(dec.shares[m]))
         dec.tries += 1
-        for m in sorted(dec.unacked):
-            self._send_assign(rid, m)
-        delay = min(self.backoff_max_s, self.latency.timeout() * 2 ** min(dec.tries, 6))
-        self._after(delay, lambda: self._resend_assigns(rid))
+        self._after(self._retry_delay(), lambda: self._prepare(rid))
 
-    # --- being a member --------------------------------------------------------------------
+    def _conclude(self, rid: RoundId, verdict: str) -> None:
+        """The round's outcome, final once taken: every member learns it, until it says done."""
+        dec = self.decisions[rid]
+        dec.verdict = verdict
+        dec.tries = 0
+        self.outcomes[rid] = verdict
+        ids = dec.members()
+        if verdict == COMMIT:
+            self.ctx.telemetry.trace(
+                "partition", rid=list(rid), leader=self.id, members=ids,
+                positions={str(i): list(dec.positions[i]) for i in ids},
+                cells={str(i): wire(dec.shares[i]) for i in ids})
+        self._finish(rid, verdict, dec.shares[self.id] if verdict == COMMIT else None)
+        self._announce(rid)
+
+    def _announce(self, rid: RoundId) -> None:
+        dec = self.decisions[rid]
+        pending = [m for m in dec.members() if m != self.id and m not in dec.done]
+        if not pending or dec.tries * self._retry_delay() > self.give_up_s:
+            return  # members still unsure can ask anyone who knows (status/outcome)
+        for m in pending:
+            self._send(m, dec.verdict, rid)
+        dec.tries += 1
+        self._after(self._retry_delay(), lambda: self._announce(rid))
+
+    # --- being in a round ------------------------------------------------------------------
 
     def _take_lock(self, rid: RoundId, leader: int) -> None:
         reserved = set()
@@ -348,41 +385,48 @@ class MdcppAgent:
         reserved.update(self.plan[: self.reserve])
         reserved &= self.owned | {self.leg_cell}
         self.lock = Lock(rid, leader, frozenset(reserved), frozenset(self.owned - reserved),
-                         self.ctx.body.position(), self.ctx.clock.now)
+                         self.ctx.body.position())
         self.ctx.telemetry.trace("lock", rid=list(rid), leader=leader)
         if leader != self.id:
-            self._after(2 * self.latency.timeout(), lambda: self._lock_check(rid))
+            self._after(self.patience * self.latency.timeout(), lambda: self._lock_expired(rid))
 
-    def _lock_check(self, rid: RoundId) -> None:
-        """Still locked with no word from the leader: ask it, less often each time."""
+    def _lock_expired(self, rid: RoundId) -> None:
+        """Locked but never offered a share: leave. Safe, since nothing was prepared; a late
+        ``prepare`` is refused and the leader aborts."""
+        lock = self.lock
+        if lock is not None and lock.rid == rid and lock.share is None:
+            self._finish(rid, "left", None)
+
+    def _ask_outcome(self, rid: RoundId) -> None:
+        """Prepared, and the outcome is late: ask everyone in reach (any member may know)."""
         lock = self.lock
         if lock is None or lock.rid != rid:
             return
-        if self.ctx.clock.now - lock.since > self.give_up_s:
-            self._unlock(rid, "gave_up")  # the leader is gone: keep what we had (see docs)
-            return
         lock.queries += 1
-        self.ctx.radio.send(lock.leader, "status", {"rid": list(rid)})
-        delay = min(self.backoff_max_s, 2 * self.latency.timeout() * 2 ** min(lock.queries, 6))
-        self._after(delay, lambda: self._lock_check(rid))
+        self._broadcast("status", rid)
+        self._after(self._retry_delay(), lambda: self._ask_outcome(rid))
 
-    def _apply_share(self, rid: RoundId, share: Iterable[Cell]) -> None:
+    def _finish(self, rid: RoundId, how: str, share: Iterable[Cell] | None) -> None:
+        """Leave round ``rid``: with ``share``, the round's cells replace the frozen ones."""
         lock = self.lock
         assert lock is not None and lock.rid == rid
-        kept = self.owned & lock.reserved
-        self._unlock(rid, "assigned")
-        self._set_owned(kept | set(share))
-        if len(self.owned - {self.leg_cell}) >= self.n0:
-            self.failures, self.next_try = 0, 0.0
-        else:  # the neighbourhood has little left to share: do not ask again at once
-            self._back_off()
-
-    def _unlock(self, rid: RoundId, how: str) -> None:
         self.lock = None
         self.finished.add(rid)
         self.ctx.telemetry.trace("unlock", rid=list(rid), how=how)
+        if share is not None:
+            self._set_owned((self.owned & lock.reserved) | set(share))
+        if len(self.owned - {self.leg_cell}) >= self.n0:
+            self.failures, self.next_try = 0, 0.0
+        elif share is not None or rid[0] == self.id:
+            self._back_off()  # the neighbourhood has little to share: do not ask again at once
 
     # --- messages --------------------------------------------------------------------------
+
+    def _send(self, dst: int, kind: str, rid: RoundId, **body: Any) -> None:
+        self.ctx.radio.send(dst, kind, {"rid": list(rid), **body})
+
+    def _broadcast(self, kind: str, rid: RoundId) -> None:
+        self.ctx.radio.broadcast(kind, {"rid": list(rid)})
 
     def _on_message(self, msg: Message) -> None:
         self.latency.observe(self.ctx.clock.now - msg.sent_at)
@@ -397,7 +441,7 @@ class MdcppAgent:
 
     def _on_discover(self, src: int, rid: RoundId, body: dict) -> None:
         if self._free() and rid not in self.finished:
-            self.ctx.radio.send(src, "here", {"rid": list(rid)})
+            self._send(src, "here", rid)
 
     def _on_here(self, src: int, rid: RoundId, body: dict) -> None:
         if self.discovery is not None and self.discovery.rid == rid:
@@ -417,11 +461,10 @@ class MdcppAgent:
             self._take_lock(rid, src)
         lock = self.lock
         if lock is not None and lock.rid == rid:
-            self.ctx.radio.send(src, "locked", {
-                "rid": list(rid), "position": list(lock.position), "alpha": self.alpha,
-                "cells": wire(lock.swappable)})
+            self._send(src, "locked", rid, position=list(lock.position), alpha=self.alpha,
+                       cells=wire(lock.swappable))
         else:
-            self.ctx.radio.send(src, "busy", {"rid": list(rid)})
+            self._send(src, "busy", rid)
 
     def _on_locked(self, src: int, rid: RoundId, body: dict) -> None:
         lead = self.leading
@@ -429,43 +472,76 @@ class MdcppAgent:
             pos = body["position"]
             lead.replies[src] = ((float(pos[0]), float(pos[1])), float(body["alpha"]),
                                  frozenset(cells_of(body["cells"])))
-            if all(m in lead.replies or m in lead.refused for m in lead.members if m != self.id):
+            if self._collected(lead):
                 self._decide(rid)
-            return
-        self._answer_late(src, rid)
+        elif rid in self.decisions and src not in self.decisions[rid].shares:
+            self._send(src, ABORT, rid)  # locked too late: not in this round
 
     def _on_busy(self, src: int, rid: RoundId, body: dict) -> None:
         lead = self.leading
         if lead is not None and lead.rid == rid:
             lead.refused.add(src)
-            if all(m in lead.replies or m in lead.refused for m in lead.members if m != self.id):
+            if self._collected(lead):
                 self._decide(rid)
 
-    def _on_status(self, src: int, rid: RoundId, body: dict) -> None:
-        if self.leading is not None and self.leading.rid == rid:
-            return  # still collecting: the answer comes with the decision
-        self._answer_late(src, rid)
-
-    def _answer_late(self, src: int, rid: RoundId) -> None:
-        """A member asks about (or locked late for) a round this robot led and has decided."""
-        dec = self.decisions.get(rid)
-        if dec is not None and src in dec.shares:
-            self._send_assign(rid, src)
-        else:
-            self.ctx.radio.send(src, "release", {"rid": list(rid)})
-
-    def _on_assign(self, src: int, rid: RoundId, body: dict) -> None:
+    def _on_prepare(self, src: int, rid: RoundId, body: dict) -> None:
         lock = self.lock
         if lock is not None and lock.rid == rid:
-            self._apply_share(rid, cells_of(body["cells"]))
-        if rid in self.finished:
-            self.ctx.radio.send(src, "ack", {"rid": list(rid)})
+            if lock.share is None:
+                lock.share = cells_of(body["cells"])
+                self._after(2 * self._retry_delay(), lambda: self._ask_outcome(rid))
+            self._send(src, "ready", rid)
+        elif rid in self.outcomes:
+            self._send(src, "done", rid)
+        else:
+            self._send(src, "refuse", rid)  # left, or never locked: the round must abort
 
-    def _on_ack(self, src: int, rid: RoundId, body: dict) -> None:
+    def _on_ready(self, src: int, rid: RoundId, body: dict) -> None:
+        dec = self.decisions.get(rid)
+        if dec is None or dec.verdict is not None:
+            return
+        dec.ready.add(src)
+        if all(m in dec.ready for m in dec.members() if m != self.id):
+            self._conclude(rid, COMMIT)
+
+    def _on_refuse(self, src: int, rid: RoundId, body: dict) -> None:
+        dec = self.decisions.get(rid)
+        if dec is not None and dec.verdict is None:
+            self._conclude(rid, ABORT)
+
+    def _on_commit(self, src: int, rid: RoundId, body: dict) -> None:
+        self._learn(rid, COMMIT)
+        if rid in self.outcomes:
+            self._send(src, "done", rid)
+
+    def _on_abort(self, src: int, rid: RoundId, body: dict) -> None:
+        self._learn(rid, ABORT)
+        if rid in self.outcomes or rid in self.finished:
+            self._send(src, "done", rid)
+
+    def _on_outcome(self, src: int, rid: RoundId, body: dict) -> None:
+        verdict = body.get("verdict")
+        if verdict in (COMMIT, ABORT):
+            lock = self.lock
+            self._learn(rid, verdict)
+            if lock is not None and lock.rid == rid and self.lock is None:
+                self._send(lock.leader, "done", rid)
+
+    def _learn(self, rid: RoundId, verdict: str) -> None:
+        """Apply a round's outcome if this robot is in that round."""
+        lock = self.lock
+        if lock is None or lock.rid != rid:
+            return
+        if verdict == COMMIT and lock.share is None:
+            return  # cannot happen: the leader commits only when every member is prepared
+        self.outcomes[rid] = verdict
+        self._finish(rid, verdict, lock.share if verdict == COMMIT else None)
+
+    def _on_status(self, src: int, rid: RoundId, body: dict) -> None:
+        if rid in self.outcomes:
+            self._send(src, "outcome", rid, verdict=self.outcomes[rid])
+
+    def _on_done(self, src: int, rid: RoundId, body: dict) -> None:
         dec = self.decisions.get(rid)
         if dec is not None:
-            dec.unacked.discard(src)
-
-    def _on_release(self, src: int, rid: RoundId, body: dict) -> None:
-        if self.lock is not None and self.lock.rid == rid:
-            self._unlock(rid, "released")
+            dec.done.add(src)
