@@ -204,7 +204,7 @@ class AlgorithmConfig(_Strict):
     control_hz: PosFloat = 10.0
     tour: Literal["nearest_neighbour", "two_opt"] = "nearest_neighbour"
     reserve: Annotated[int, Field(ge=0)] = 1  # path cells kept out of a round beyond the leg's
-    give_up_s: PosFloat = 120.0  # a locked robot that hears nothing this long unlocks
+    give_up_s: PosFloat = 120.0  # how long a leader repeats a verdict not yet confirmed
     backoff_max_s: PosFloat = 10.0  # longest wait before retrying a round
 
 

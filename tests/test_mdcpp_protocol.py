@@ -185,7 +185,7 @@ class DuplicatingSimulation(Simulation):
 
 
 def check_locks(trace: list[dict]) -> None:
-    """No robot is ever in two rounds at once; no lock is ever given up."""
+    """No robot is ever in two rounds at once, and every lock ends in a known way."""
     open_lock: dict[int, list] = {}
     for e in trace:
         if e["type"] == "lock":
@@ -193,7 +193,7 @@ def check_locks(trace: list[dict]) -> None:
             open_lock[e["robot"]] = e["rid"]
         elif e["type"] == "unlock":
             assert open_lock.pop(e["robot"]) == e["rid"]
-            assert e["how"] != "gave_up"
+            assert e["how"] in ("commit", "abort", "alone", "left")
 
 
 @pytest.mark.parametrize("seed", range(20))

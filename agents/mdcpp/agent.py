@@ -11,9 +11,10 @@ the protocol's specification; in brief:
   neighbourhood leads the round (``call`` hands it over): it sends ``lock`` to each member, which
   freezes its swappable cells (all but the current leg's cell and ``reserve`` more) and answers
   ``locked`` with them and its position. The leader pools the cells, deals them at random in
-  capacity shares, runs the pairwise heap swaps to a fixpoint and sends each member its share in
-  ``assign``, retransmitted until ``ack``. Members that did not lock in time are left out
-  (``release``). A locked member that hears nothing asks the leader (``status``).
+  capacity shares and runs the pairwise heap swaps to a fixpoint. Then a two-phase commit:
+  ``prepare`` offers each member its share (``ready``), and once all are ready the leader
+  ``commit``s (else ``abort``s), repeating the verdict until ``done``. A prepared member that
+  hears nothing asks everyone in reach (``status``); anyone who knows answers (``outcome``).
 - **Paths (Algorithm 3).** After every change of its cells a robot replans a nearest-neighbour
   (optionally 2-opt) path from where its current leg ends.
 """
