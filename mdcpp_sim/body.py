@@ -8,7 +8,7 @@ the k-th cell a robot covers always gets the same in-cell factor, whatever its p
 
 from __future__ import annotations
 
-from collections.abc import Generator
+from collections.abc import Callable, Generator
 from typing import Any
 
 import numpy as np
@@ -48,6 +48,7 @@ class KernelBody:
         self.target_cells_covered = 0
         self.waypoints: list[tuple[float, Point]] = [(env.now, start)]
         self.alive = True
+        self.on_part: Callable[[LegPart, float], None] | None = None  # told of each part started
 
     @property
     def id(self) -> int:
@@ -82,7 +83,7 @@ class KernelBody:
     def _factor(self, rng: np.random.Generator) -> float:
         return float(rng.uniform(1.0 - self.jitter, 1.0 + self.jitter))
 
-    def _leg(self, cell: Cell) -> Generator[simpy.Event, Any, CoverResult]:
+    def _leg(self, cell: Cell) -> Generator[simpy.Event, Any, CoverResult | None]:
         grid = self.world.grid
         goal = grid.centroid(cell)
         spec = self._spec
@@ -94,6 +95,8 @@ class KernelBody:
                 self._pos, boundary, transit_len, spec.v_max, self._factor(self._transit_rng)
             )
             yield from self._run(part)
+            if not self.alive:
+                return None
         part = in_cell_part(
             self._pos,
             goal,
@@ -104,6 +107,8 @@ class KernelBody:
             self._factor(self._in_cell_rng),
         )
         yield from self._run(part)
+        if not self.alive:  # its agent was lost: the body stops where it is, covering nothing
+            return None
         now = self.env.now
         self.world.cover(self.id, cell, now)
         self.cells_covered += 1
@@ -112,6 +117,8 @@ class KernelBody:
 
     def _run(self, part: LegPart) -> Generator[simpy.Event, Any, None]:
         self._part, self._part_started = part, self.env.now
+        if self.on_part is not None:
+            self.on_part(part, self.env.now)
         self.world.emit(
             {
                 "t": self.env.now,

@@ -189,11 +189,12 @@ class BusRadio:
 
 
 class _Party:
-    """What the kernel knows about one remote party."""
+    """What the kernel knows about one remote party, or one agent host (``host=True``)."""
 
-    def __init__(self, robot_id: int, publisher: zenoh.Publisher) -> None:
+    def __init__(self, robot_id: int, publisher: zenoh.Publisher, host: bool = False) -> None:
         self.id = robot_id
-        self.publisher = publisher  # its inbox, remote destinations only
+        self.host = host  # stepped by the kernel, which reports what it sent (agent_host.py)
+        self.publisher = publisher  # its inbox (remote destinations only, unless a host)
         self.hello = False
         self.matched = False
         self.bye = False
@@ -205,6 +206,8 @@ class _Party:
 
     @property
     def ready(self) -> bool:
+        if self.host:
+            return True
         if not self.matched and self.hello:
             self.matched = bool(self.publisher.matching_status.matching)
         return self.hello and self.matched
@@ -220,6 +223,8 @@ class _Party:
         return True
 
     def settled(self) -> bool:
+        if self.host:
+            return self.watermark >= self.sent
         return self.ready and self.handled >= self.delivered and self.watermark >= self.sent
 
 
@@ -355,6 +360,8 @@ class Bus:
         robot_ids: Sequence[int],
         *,
         remote_ids: Sequence[int] = (),
+        host_ids: Sequence[int] = (),
+        on_due: Callable[[int, list[tuple[int, int]]], None] | None = None,
         settle_timeout: float = 10.0,
         intake: str = "channel",
         callback_hook: Hook | None = None,
@@ -373,7 +380,13 @@ class Bus:
             raise ValueError(f"remote ids {sorted(unknown)} are not robot ids")
         if intake not in ("channel", "callback"):
             raise ValueError(f"intake must be 'channel' or 'callback', not {intake!r}")
-        self._remote_ids = frozenset(remote_ids)
+        if set(host_ids) - self._ids or set(host_ids) & set(remote_ids):
+            raise ValueError(f"host ids {sorted(host_ids)} must be robot ids, none of them remote")
+        if host_ids and on_due is None:
+            raise ValueError("agent hosts need an on_due callback")
+        self._remote_ids = frozenset(remote_ids) | frozenset(host_ids)
+        self._host_ids = frozenset(host_ids)
+        self._on_due = on_due
         self._local_ids = tuple(r for r in self.router.robot_ids if r not in self._remote_ids)
         self.settle_timeout = float(settle_timeout)
         self._closed = False
@@ -404,13 +417,14 @@ class Bus:
                         allowed_destination=zenoh.Locality.REMOTE,
                     ),
                 )
-                for r in sorted(self._remote_ids)
+                for r in sorted(self._remote_ids - self._host_ids)
             }
-            planes = [
-                (_RADIO, self.keys.radio_wildcard),
-                (_INBOX, self.keys.inbox_wildcard),
-                (_REPORT, self.keys.report_wildcard),
-            ]
+            for r in sorted(self._host_ids):  # a host in this process shares the session
+                pub = self.session.declare_publisher(self.keys.inbox(r), congestion_control=BLOCK)
+                self._parties[r] = _Party(r, pub, host=True)
+            planes = [(_RADIO, self.keys.radio_wildcard), (_REPORT, self.keys.report_wildcard)]
+            if self._local_ids:  # hosts take their inbox copies themselves
+                planes.append((_INBOX, self.keys.inbox_wildcard))
             intake_cls = _ChannelIntake if intake == "channel" else _CallbackIntake
             self._intake: _ChannelIntake | _CallbackIntake = intake_cls(
                 self.session, planes, callback_hook
@@ -448,6 +462,12 @@ class Bus:
             batch, self._batch = self._batch, []
             self.router.route(batch)  # publishes local inbox copies (self._queued)
             self._wait()
+
+    def expect_sent(self, robot_id: int, sent: int) -> None:
+        """An agent host reports that its radio has published ``sent`` envelopes in all."""
+        party = self._parties[robot_id]
+        assert party.host
+        party.sent = max(party.sent, sent)
 
     def stats(self) -> dict[str, Any]:
         """The ``messages`` section of ``result.json`` (fields in docs/bus.md)."""
@@ -512,9 +532,11 @@ class Bus:
     def _queued(self, copies: list[Delivery]) -> None:
         """Router callback after routing: publish local robots' copies on their inboxes now."""
         groups: dict[tuple[int, float], list[Delivery]] = {}
-        parties = self._parties
+        parties, host_ids = self._parties, self._host_ids
         for d in copies:
-            if d.dst not in parties:
+            if d.dst in host_ids:  # the host takes it, by (src, seq), when the kernel says
+                self._put(parties[d.dst].publisher, d.payload)
+            elif d.dst not in parties:
                 groups.setdefault((d.dst, d.t), []).append(d)
         pending = self._inbox_pending
         for (dst, t), group in groups.items():
@@ -541,6 +563,10 @@ class Bus:
             radio._hand_over(msg)
         for dst, group in remote.items():
             party = self._parties[dst]
+            if party.host:
+                assert self._on_due is not None
+                self._on_due(dst, [(d.src, d.seq) for d in group])
+                continue
             if not party.ready:
                 raise BusError(f"remote party {dst} is not connected (no hello report)")
             party.delivered += len(group)
@@ -606,6 +632,8 @@ class Bus:
                 dst = self.keys.parse_robot(key, "inbox")
             except ValueError:
                 return self._malformed()
+            if dst in self._host_ids:
+                return  # a host's own copy, seen because the host shares this session
         entry = self._inbox_pending.get((dst, payload))
         if entry is None or entry.tag != att:
             return self._malformed()  # not a copy the router published (forged, duplicate)

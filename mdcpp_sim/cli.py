@@ -110,7 +110,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         outcome = Simulation(sc, trace=trace).run()
     except RunError as e:
         trace.close()
-        (out / "error.txt").write_text(traceback.format_exc(), encoding="utf-8")
+        (out / "error.txt").write_text(f"{e}\n\n{e.details}\n{traceback.format_exc()}",
+                                       encoding="utf-8")
         print(f"mdcpp: run failed: {e} (details in {out / 'error.txt'})", file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:

@@ -1,81 +1,42 @@
-"""One run: build the world from a scenario, step the clock, collect the result.
+"""One run: build the world from a scenario, step kernel and agents together, collect the result.
 
 :class:`Simulation` is the kernel's top level. It owns the SimPy environment, the bodies, the
-world's records and the bus, runs one agent process per robot, and steps the clock until every
-cell is covered, nothing is left to happen, or the time limit is reached (see
-``docs/architecture.md`` for how stepping and the bus fit together).
+world's records and the bus, and steps a *team* of agent hosts (:mod:`mdcpp_sim.teams`) until
+every cell is covered, nothing is left to happen, or the time limit is reached
+(``docs/architecture.md`` explains the stepping).
 """
 
 from __future__ import annotations
 
-import importlib
 import math
 import time
-import uuid
-from collections.abc import Generator, Iterable
+import traceback
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import simpy
 
 from mdcpp_sim import __version__
+from mdcpp_sim.agent_host import Report, part_input, task_info
 from mdcpp_sim.body import KernelBody
-from mdcpp_sim.bus import Bus
-from mdcpp_sim.grid import Cell, Grid
+from mdcpp_sim.bus import Bus, BusError
 from mdcpp_sim.lower_bound import fluid_lower_bound
+from mdcpp_sim.motion import LegPart
 from mdcpp_sim.random_streams import RandomStreams
-from mdcpp_sim.robot_api import Agent, RobotContext, RobotSpec, TaskInfo
 from mdcpp_sim.scenario import Scenario
 from mdcpp_sim.targets import make_targets
+from mdcpp_sim.teams import LocalTeam, Team
 from mdcpp_sim.world import TraceSink, World
-
-AGENT_CLASSES = {
-    "sweeping": "agents.sweeping:SweepingAgent",
-    "mdcpp": "agents.mdcpp.agent:MdcppAgent",
-}
+from mdcpp_sim.zenoh_session import new_run_id
 
 
 class RunError(Exception):
     """A run that could not be carried out (an agent crashed, the bus failed)."""
 
-
-def agent_class(algorithm: str) -> type:
-    """The agent class that implements ``algorithm``."""
-    module, _, name = AGENT_CLASSES[algorithm].partition(":")
-    return getattr(importlib.import_module(module), name)
-
-
-class KernelClock:
-    """The :class:`robot_api.Clock` of in-process agents: SimPy's own clock."""
-
-    def __init__(self, env: simpy.Environment) -> None:
-        self._env = env
-
-    @property
-    def now(self) -> float:
-        return self._env.now
-
-    def timeout(self, delay: float) -> simpy.Event:
-        return self._env.timeout(delay)
-
-    def event(self) -> simpy.Event:
-        return self._env.event()
-
-    def any_of(self, events: Iterable[simpy.Event]) -> simpy.Event:
-        return self._env.any_of(list(events))
-
-
-class KernelTelemetry:
-    """The :class:`robot_api.Telemetry` of in-process agents."""
-
-    def __init__(self, env: simpy.Environment, world: World, robot: int) -> None:
-        self._env, self._world, self._robot = env, world, robot
-
-    def owned(self, cells: Iterable[Cell]) -> None:
-        self._world.declare_owned(self._robot, cells, self._env.now)
-
-    def trace(self, type: str, **fields: Any) -> None:
-        self._world.emit({"t": self._env.now, "type": type, "robot": self._robot, **fields})
+    def __init__(self, message: str, details: str = "") -> None:
+        super().__init__(message)
+        self.details = details
 
 
 @dataclass
@@ -90,77 +51,106 @@ class RunOutcome:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
-def team_specs(scenario: Scenario) -> tuple[RobotSpec, ...]:
-    return tuple(
-        RobotSpec(id=r.id, alpha=r.alpha, v_max=r.v_max, v_det=r.v_det, v_int=r.v_int)
-        for r in sorted(scenario.robots.team, key=lambda r: r.id)
-    )
+TeamFactory = Callable[["Simulation"], Team]
+
+
+def local_team(sim: Simulation) -> Team:
+    """The default: every agent host in the kernel's process, on the kernel's zenoh session."""
+    return LocalTeam(sim.scenario, sim.bus.session, sim.run_id)
 
 
 class Simulation:
-    """One run of one scenario."""
+    """One run of one scenario.
 
-    def __init__(
-        self, scenario: Scenario, trace: TraceSink | None = None, run_id: str | None = None
-    ) -> None:
+    ``team`` says where the agents run (default :func:`local_team`); it is called once the bus
+    is open, with this simulation.
+    """
+
+    def __init__(self, scenario: Scenario, trace: TraceSink | None = None,
+                 run_id: str | None = None, team: TeamFactory = local_team) -> None:
         t0 = time.perf_counter()
         self.scenario = scenario
-        self.run_id = run_id or uuid.uuid4().hex[:12]
+        self.run_id = run_id or new_run_id()
         self.env = simpy.Environment()
         self.streams = RandomStreams(scenario.seed)
-        g = scenario.grid
-        self.grid = Grid(g.nx, g.ny, g.cell)
-        self.team = team_specs(scenario)
+        self.task = task_info(scenario)
+        self.grid = self.task.grid
         self.targets = make_targets(scenario.targets, self.grid, self.streams.get("targets"))
         self.world = World(self.grid, self.targets, scenario.limits.handover_bound_s, trace)
-        self.task = TaskInfo(
-            grid=self.grid,
-            team=self.team,
-            start=tuple(scenario.robots.start),
-            algorithm=scenario.algorithm.name,
-            params=scenario.algorithm.model_dump(mode="json"),
-            seed=scenario.seed,
-        )
         jitter = scenario.robots.jitter
         self.bodies = {
-            s.id: KernelBody(
-                self.env,
-                s,
-                self.world,
-                self.task.start,
-                jitter,
-                self.streams.get(f"jitter/{s.id}/transit"),
-                self.streams.get(f"jitter/{s.id}/in_cell"),
-            )
-            for s in self.team
+            s.id: KernelBody(self.env, s, self.world, self.task.start, jitter,
+                             self.streams.get(f"jitter/{s.id}/transit"),
+                             self.streams.get(f"jitter/{s.id}/in_cell"))
+            for s in self.task.team
         }
-        bodies = self.bodies
+        self.failures: list[dict[str, Any]] = []
+        self._inputs: dict[int, list[list[Any]]] = {rid: [] for rid in self.bodies}
+        self._due: set[int] = set()
+        self._steps = 0
+        for rid, body in self.bodies.items():
+            body.on_part = self._part_listener(rid)
+        bodies, ids = self.bodies, sorted(self.bodies)
         self.bus = Bus(self.env, scenario.comm, self.streams, self.run_id,
-                       lambda rid: bodies[rid].position(), [s.id for s in self.team])
+                       lambda rid: bodies[rid].position(), ids, host_ids=ids,
+                       on_due=self._on_due)
+        try:
+            self.team = team(self)
+        except BaseException:
+            self.bus.close()
+            raise
         self._setup_s = time.perf_counter() - t0
 
-    def _context(self, spec: RobotSpec) -> RobotContext:
-        return RobotContext(
-            task=self.task,
-            body=self.bodies[spec.id],
-            clock=KernelClock(self.env),
-            radio=self.bus.radio(spec.id),
-            telemetry=KernelTelemetry(self.env, self.world, spec.id),
-            rng=self.streams.get(f"agent/{spec.id}"),
-        )
+    # --- what the hosts are told ------------------------------------------------------------
+
+    def _part_listener(self, rid: int) -> Callable[[LegPart, float], None]:
+        inputs = self._inputs[rid]
+        return lambda part, t0: inputs.append(part_input(part, t0))
+
+    def _on_due(self, rid: int, copies: list[tuple[int, int]]) -> None:
+        if self.bodies[rid].alive:
+            self._inputs[rid].append(["deliver", [list(c) for c in copies]])
+            self._due.add(rid)
+
+    def _on_leg_done(self, rid: int, proc: simpy.Process) -> None:
+        res = proc.value
+        if res is not None and self.bodies[rid].alive:
+            self._inputs[rid].append(["covered", res.cell[0], res.cell[1], res.targets, res.t])
+            self._due.add(rid)
+
+    # --- what the hosts ask for -------------------------------------------------------------
+
+    def _apply(self, rid: int, report: Report) -> None:
+        now = self.env.now
+        for cmd in report.commands:
+            kind = cmd[0]
+            if kind == "cover":
+                proc = self.bodies[rid].cover((cmd[1], cmd[2]))
+                proc.callbacks.append(lambda p, rid=rid: self._on_leg_done(rid, p))
+            elif kind == "owned":
+                self.world.declare_owned(rid, [(i, j) for i, j in cmd[1]], now)
+            elif kind == "trace":
+                self.world.emit({"t": now, "type": cmd[1], "robot": rid, **cmd[2]})
+            else:
+                raise RunError(f"robot {rid}'s host sent an unknown command {kind!r}")
+        self.bus.expect_sent(rid, report.sent)
+
+    # --- the run ----------------------------------------------------------------------------
 
     def run(self) -> RunOutcome:
-        """Run to the end and return the outcome; the bus is closed whatever happens."""
+        """Run to the end; the team and the bus are closed whatever happens."""
         try:
             t0 = time.perf_counter()
-            cls = agent_class(self.scenario.algorithm.name)
-            for spec in self.team:
-                agent: Agent = cls(self._context(spec))
-                self.env.process(_guarded(spec.id, agent.run()))
-            reason = self._step()
+            try:
+                reason = self._step()
+            except (BusError, ValueError, RuntimeError) as e:
+                raise RunError(f"{type(e).__name__}: {e}", traceback.format_exc()) from e
             wall = time.perf_counter() - t0
         finally:
-            self.bus.close()
+            try:
+                self.team.close()
+            finally:
+                self.bus.close()
         result = self._result(reason)
         end = self.env.now
         timing = {
@@ -168,26 +158,78 @@ class Simulation:
             "run_s": wall,
             "simulated_s": end,
             "sim_per_wall": end / wall if wall > 0 else math.inf,
+            "steps": self._steps,
         }
         return RunOutcome(result=result, timing=timing, world=self.world, bodies=self.bodies)
 
     def _step(self) -> str | None:
-        """Step the clock; returns why the run stopped short, or None when every cell is covered."""
+        """Step kernel and hosts together; returns why the run stopped short, or None when every
+        cell is covered.
+
+        Each step is one simulated time ``t``: the earliest of the kernel's next event and the
+        hosts' next local events. The kernel runs its events at ``t`` (leg parts, deliveries);
+        then every host due at ``t`` (it has inputs, or a local event at ``t``) runs its events
+        at ``t`` and reports its commands, which the kernel applies at ``t``, in id order; then
+        the bus routes what the hosts sent.
+        """
         env, world, limit = self.env, self.world, self.scenario.limits.max_time_s
+        next_at = {rid: 0.0 for rid in self.bodies}
         while not world.all_covered:
-            if env.peek() > env.now:
-                self.bus.settle()
-            nxt = env.peek()
-            if nxt == math.inf:
+            t = env.now if self._due else min(env.peek(), min(next_at.values(), default=math.inf))
+            if t == math.inf:
                 left = self.grid.n_cells - len(world.covered)
                 return f"no robot has anything left to do, {left} cells uncovered"
-            if nxt > limit:
+            if t > limit:
                 env.run(until=limit)
                 return f"time limit of {limit:g} s reached"
-            try:
+            if t > env.now:
+                env.run(until=t)
+            while env.peek() <= t:
                 env.step()
-            except AgentCrash as e:
-                raise RunError(str(e)) from e.__cause__
+            if world.all_covered:
+                break
+            due = sorted(self._due | {rid for rid, at in next_at.items() if at <= t})
+            if not due:
+                continue
+            self._steps += 1
+            self._due.clear()
+            reports = self.team.step({rid: (t, self._take_inputs(rid)) for rid in due})
+            for rid in sorted(reports):
+                report = reports[rid]
+                if report.error:
+                    message, _, details = report.error.partition("\n")
+                    raise RunError(message, details)
+                self._apply(rid, report)
+                next_at[rid] = report.next
+            for rid, why in self.team.failures():
+                stop = self._lose(rid, why, next_at)
+                if stop:
+                    return stop
+            self.bus.settle()
+        return None
+
+    def _take_inputs(self, rid: int) -> list[list[Any]]:
+        inputs = self._inputs[rid]
+        taken = list(inputs)
+        inputs.clear()
+        return taken
+
+    def _lose(self, rid: int, why: str, next_at: dict[int, float]) -> str | None:
+        """Robot ``rid``'s agent is gone: its body stops and it owns nothing. Returns why the run
+        must stop, if that leaves cells that nobody will cover."""
+        now = self.env.now
+        self.failures.append({"robot": rid, "t": _r(now), "reason": why})
+        self.bodies[rid].alive = False
+        next_at.pop(rid, None)
+        self._due.discard(rid)
+        self.world.ledger.retire(rid, now)
+        if not next_at:
+            return f"every robot failed (the last, robot {rid}, at t={now:g} s: {why})"
+        orphans = sum(1 for c, owners in self.world.ledger.owners.items()
+                      if not owners and c not in self.world.covered)
+        if orphans:
+            return (f"robot {rid} failed at t={now:g} s ({why}), leaving {orphans} uncovered "
+                    f"cells with no owner; robots do not take over a lost robot's cells")
         return None
 
     def _result(self, reason: str | None) -> dict[str, Any]:
@@ -197,23 +239,20 @@ class Simulation:
         coverage_time = w.last_covered_at if completed else None
         w.ledger.finish(end, w.covered)
         n_targets = len(self.targets)
-        bound = fluid_lower_bound(
-            self.team, self.grid.cell, self.grid.n_cells - n_targets, n_targets, sc.robots.jitter
-        )
+        bound = fluid_lower_bound(self.task.team, self.grid.cell, self.grid.n_cells - n_targets,
+                                  n_targets, sc.robots.jitter)
         robots = []
-        for s in self.team:
+        for s in self.task.team:
             b = self.bodies[s.id]
             busy = b.busy_time_at(end)
-            robots.append(
-                {
-                    "id": s.id,
-                    "distance_m": _r(b.distance),
-                    "cells_covered": b.cells_covered,
-                    "target_cells_covered": b.target_cells_covered,
-                    "busy_time_s": _r(busy),
-                    "idle_time_s": _r(end - busy),
-                }
-            )
+            robots.append({
+                "id": s.id,
+                "distance_m": _r(b.distance),
+                "cells_covered": b.cells_covered,
+                "target_cells_covered": b.target_cells_covered,
+                "busy_time_s": _r(busy),
+                "idle_time_s": _r(end - busy),
+            })
         return {
             "mdcpp_sim": __version__,
             "scenario": sc.name,
@@ -236,6 +275,7 @@ class Simulation:
                 "ownership_violations": w.ledger.violations,
             },
             "repartitions": w.repartitions,
+            "failures": self.failures,
             "messages": self.bus.stats(),
             "config": sc.to_dict(),
         }
@@ -244,16 +284,3 @@ class Simulation:
 def _r(x: float | None) -> float | None:
     """Round for the record: 9 decimals keeps microsecond detail and readable JSON."""
     return None if x is None else round(float(x), 9)
-
-
-class AgentCrash(Exception):
-    """An agent's process raised: a bug in robot logic, reported with the robot's id."""
-
-
-def _guarded(robot: int, process: Generator[Any, Any, Any]) -> Generator[Any, Any, Any]:
-    try:
-        return (yield from process)
-    except Exception as e:
-        raise AgentCrash(f"robot {robot}'s agent crashed: {type(e).__name__}: {e}") from e
-
-

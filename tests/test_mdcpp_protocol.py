@@ -15,6 +15,7 @@ from agents.mdcpp.capacity import capacity_shares
 from mdcpp_sim.grid import Grid
 from mdcpp_sim.scenario import load_scenario, validate_scenario
 from mdcpp_sim.simulation import Simulation
+from mdcpp_sim.teams import LocalTeam
 
 FIG3 = Path(__file__).resolve().parents[1] / "scenarios" / "paper_fig3.yaml"
 LOSSY = ["comm.loss={model: bernoulli, p: 0.3}",
@@ -177,11 +178,8 @@ class DuplicatingRadio:
         return self._radio.receive()
 
 
-class DuplicatingSimulation(Simulation):
-    def _context(self, spec):  # noqa: ANN001, ANN202 - test double
-        ctx = super()._context(spec)
-        ctx.radio = DuplicatingRadio(ctx.radio)
-        return ctx
+def duplicating_team(sim: Simulation) -> LocalTeam:
+    return LocalTeam(sim.scenario, sim.bus.session, sim.run_id, wrap_radio=DuplicatingRadio)
 
 
 def check_locks(trace: list[dict]) -> None:
@@ -201,7 +199,7 @@ def test_duplicated_lossy_messages_change_nothing_unsafe(seed):
     sc = validate_scenario(small(seed, loss={"model": "bernoulli", "p": 0.3},
                                  latency={"model": "exponential", "min": 0.01, "mean": 0.3}))
     trace: list[dict] = []
-    r = DuplicatingSimulation(sc, trace=trace.append).run().result
+    r = Simulation(sc, trace=trace.append, team=duplicating_team).run().result
     assert_complete_and_safe(r, trace)
     check_locks(trace)
     assert r["messages"]["sent"] % 2 == 0

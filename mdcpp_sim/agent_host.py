@@ -1,0 +1,334 @@
+"""The agent host: one robot's logic in a SimPy world of its own, stepped by the kernel.
+
+Every agent runs in an :class:`AgentHost`, whether in the kernel's process or in a process of its
+own (``mdcpp agent``): that is what makes a separate-process run give the same ``result.json``
+as an in-process one. The host owns a local ``simpy.Environment`` and the proxies the agent sees
+(:mod:`mdcpp_sim.robot_api`):
+
+- :class:`HostClock`: the local clock;
+- :class:`HostBody`: the robot's position, interpolated from the leg parts the kernel reports,
+  and ``cover(cell)``, a command whose event fires when the kernel reports the cell covered;
+- :class:`HostRadio`: real zenoh publications on the robot's radio key, and the copies the router
+  published on its inbox, handed over when the kernel says they are due;
+- :class:`HostTelemetry`: ownership claims and trace events, sent to the kernel as commands.
+
+The kernel drives the host with :meth:`AgentHost.step`: "it is time T; here is what happened to
+your body and how many messages are due". The host runs every local event at T and answers
+with a :class:`Report`: its commands, how many envelopes it has published, and the time of its
+next local event (so an idle agent costs nothing until then). ``docs/agents.md`` has the wire
+format and the argument for determinism.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import queue
+import time
+import traceback
+from collections import deque
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+import msgpack
+import simpy
+import zenoh
+
+from mdcpp_sim.bus import BusError
+from mdcpp_sim.envelope import decode, pack
+from mdcpp_sim.grid import Cell, Grid, Point
+from mdcpp_sim.motion import LegPart
+from mdcpp_sim.random_streams import RandomStreams
+from mdcpp_sim.robot_api import CoverResult, Message, RobotContext, RobotSpec, TaskInfo
+from mdcpp_sim.scenario import Scenario
+from mdcpp_sim.zenoh_session import KeySpace
+
+BLOCK = zenoh.CongestionControl.BLOCK
+
+AGENT_CLASSES = {
+    "sweeping": "agents.sweeping:SweepingAgent",
+    "mdcpp": "agents.mdcpp.agent:MdcppAgent",
+}
+
+
+def agent_class(algorithm: str) -> type:
+    """The agent class that implements ``algorithm``."""
+    module, _, name = AGENT_CLASSES[algorithm].partition(":")
+    return getattr(importlib.import_module(module), name)
+
+
+def team_specs(scenario: Scenario) -> tuple[RobotSpec, ...]:
+    return tuple(
+        RobotSpec(id=r.id, alpha=r.alpha, v_max=r.v_max, v_det=r.v_det, v_int=r.v_int)
+        for r in sorted(scenario.robots.team, key=lambda r: r.id)
+    )
+
+
+def task_info(scenario: Scenario) -> TaskInfo:
+    """What every robot knows before the run starts."""
+    g = scenario.grid
+    return TaskInfo(
+        grid=Grid(g.nx, g.ny, g.cell), team=team_specs(scenario),
+        start=tuple(scenario.robots.start), algorithm=scenario.algorithm.name,
+        params=scenario.algorithm.model_dump(mode="json"), seed=scenario.seed,
+    )
+
+
+# --- what travels between kernel and host ----------------------------------------------------
+
+
+@dataclass
+class Report:
+    """A host's answer to one step."""
+
+    commands: list[list[Any]]  # ["cover", i, j] | ["owned", [[i, j], ...]] | ["trace", type, {}]
+    sent: int  # envelopes published by the robot's radio so far
+    next: float  # time of the next local event (inf: none)
+    error: str | None = None  # the agent crashed
+
+    def pack(self) -> bytes:
+        return msgpack.packb([self.commands, self.sent,
+                              None if math.isinf(self.next) else self.next, self.error])
+
+    @classmethod
+    def unpack(cls, data: bytes) -> Report:
+        commands, sent, nxt, error = msgpack.unpackb(data)
+        return cls(commands, sent, math.inf if nxt is None else nxt, error)
+
+
+def part_input(part: LegPart, t0: float) -> list[Any]:
+    """The ``part`` input: a leg part the body started at ``t0``."""
+    return ["part", part.mode, list(part.start), list(part.end), part.length, part.speed,
+            part.duration, t0]
+
+
+# --- the proxies -----------------------------------------------------------------------------
+
+
+class HostClock:
+    """The agent's clock: the host's local SimPy clock, which the kernel keeps in step."""
+
+    def __init__(self, env: simpy.Environment) -> None:
+        self._env = env
+
+    @property
+    def now(self) -> float:
+        return self._env.now
+
+    def timeout(self, delay: float) -> simpy.Event:
+        return self._env.timeout(delay)
+
+    def event(self) -> simpy.Event:
+        return self._env.event()
+
+    def any_of(self, events: Iterable[simpy.Event]) -> simpy.Event:
+        return self._env.any_of(list(events))
+
+
+class HostBody:
+    """The agent's view of its body: the kernel moves it; the host mirrors where it is."""
+
+    def __init__(self, host: AgentHost, spec: RobotSpec, grid: Grid, start: Point) -> None:
+        self._host, self._spec, self._grid = host, spec, grid
+        self._pos: Point = start
+        self._part: LegPart | None = None
+        self._t0 = 0.0
+        self._pending: tuple[Cell, simpy.Event] | None = None
+
+    @property
+    def id(self) -> int:
+        return self._spec.id
+
+    @property
+    def spec(self) -> RobotSpec:
+        return self._spec
+
+    def position(self) -> Point:
+        if self._part is None:
+            return self._pos
+        return self._part.position(self._host.env.now - self._t0)
+
+    def cover(self, cell: Cell) -> simpy.Event:
+        if self._pending is not None:
+            raise RuntimeError(f"robot {self.id}: cover({cell}) while a leg is in progress")
+        if not self._grid.contains(cell):
+            raise ValueError(f"robot {self.id}: cell {cell} is outside the grid")
+        ev = self._host.env.event()
+        self._pending = (cell, ev)
+        self._host.commands.append(["cover", int(cell[0]), int(cell[1])])
+        return ev
+
+    def _on_part(self, mode: str, start: list, end: list, length: float, speed: float,
+                 duration: float, t0: float) -> None:
+        self._part = LegPart(mode, (start[0], start[1]), (end[0], end[1]), length, speed, duration)
+        self._t0 = t0
+
+    def _on_covered(self, i: int, j: int, targets: bool, t: float) -> None:
+        assert self._pending is not None and self._pending[0] == (i, j)
+        if self._part is not None:
+            self._pos = self._part.end
+        self._part = None
+        ev = self._pending[1]
+        self._pending = None
+        ev.succeed(CoverResult(cell=(i, j), targets=targets, t=t))
+
+
+class HostTelemetry:
+    """Claims and trace events, sent to the kernel with the step's report."""
+
+    def __init__(self, host: AgentHost) -> None:
+        self._host = host
+
+    def owned(self, cells: Iterable[Cell]) -> None:
+        self._host.commands.append(["owned", [[int(i), int(j)] for i, j in cells]])
+
+    def trace(self, type: str, **fields: Any) -> None:
+        self._host.commands.append(["trace", type, fields])
+
+
+class HostRadio:
+    """The robot's radio: zenoh puts on its radio key; router copies from its inbox key."""
+
+    def __init__(self, host: AgentHost, session: zenoh.Session, keys: KeySpace,
+                 robot_id: int, team: Iterable[int], wait_timeout: float) -> None:
+        self._host = host
+        self.id = robot_id
+        self._team = frozenset(team)
+        self._session, self._keys = session, keys
+        self._seq = 0
+        self._publishers: dict[int | None, zenoh.Publisher] = {}
+        self._items: deque[Message] = deque()
+        self._getter: simpy.Event | None = None
+        self._arrived: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+        self._copies: dict[tuple[int, int], Message] = {}  # arrived, not due yet: by (src, seq)
+        self._wait_timeout = wait_timeout
+        arrived = self._arrived
+        self._subscriber = session.declare_subscriber(
+            keys.inbox(robot_id), lambda s: arrived.put(s.payload.to_bytes()))
+
+    @property
+    def sent(self) -> int:
+        return self._seq
+
+    def send(self, dst: int, kind: str, body: Any) -> None:
+        if dst == self.id or dst not in self._team:
+            raise ValueError(f"robot {self.id} cannot send to {dst!r}: not another robot")
+        self._publish(dst, kind, body)
+
+    def broadcast(self, kind: str, body: Any) -> None:
+        self._publish(None, kind, body)
+
+    def receive(self) -> simpy.Event:
+        getter = self._getter
+        if getter is not None and not getter.triggered:
+            return getter
+        ev = self._host.env.event()
+        if self._items:
+            ev.succeed(self._items.popleft())
+        else:
+            self._getter = ev
+        return ev
+
+    def _publish(self, dst: int | None, kind: str, body: Any) -> None:
+        payload = pack(self.id, dst, self._seq, self._host.env.now, kind, body)
+        self._seq += 1
+        pub = self._publishers.get(dst)
+        if pub is None:
+            pub = self._publishers[dst] = self._session.declare_publisher(
+                self._keys.radio(self.id, dst), congestion_control=BLOCK)
+        pub.put(payload)
+
+    def _deliver_due(self, due: list[list[int]]) -> None:
+        """Hand over the copies due now, given as ``(src, seq)`` in the router's order."""
+        copies = self._copies
+        deadline = time.monotonic() + self._wait_timeout
+        for src, seq in due:
+            while (src, seq) not in copies:
+                try:
+                    payload = self._arrived.get(timeout=max(0.0, deadline - time.monotonic()))
+                except queue.Empty:
+                    raise BusError(f"robot {self.id}: inbox copy (src, seq) {(src, seq)} due at "
+                                   f"t={self._host.env.now} never arrived") from None
+                try:
+                    msg = decode(payload)
+                except ValueError:
+                    continue  # not from the router: the kernel counts such samples
+                copies.setdefault((msg.src, msg.seq), msg)  # a repeat never replaces the first
+            self._hand_over(copies.pop((src, seq)))
+
+    def _hand_over(self, msg: Message) -> None:
+        getter = self._getter
+        if getter is not None and not getter.triggered:
+            self._getter = None
+            getter.succeed(msg)
+        else:
+            self._items.append(msg)
+
+    def close(self) -> None:
+        self._subscriber.undeclare()
+        for pub in self._publishers.values():
+            pub.undeclare()
+
+
+# --- the host --------------------------------------------------------------------------------
+
+
+@dataclass
+class AgentHost:
+    """One robot's agent in its own local SimPy world."""
+
+    scenario: Scenario
+    robot_id: int
+    session: zenoh.Session
+    run_id: str
+    wait_timeout: float = 10.0
+    wrap_radio: Callable[[Any], Any] | None = None  # tests: e.g. a radio that duplicates
+    env: simpy.Environment = field(init=False)
+    commands: list[list[Any]] = field(init=False, default_factory=list)
+
+    def __post_init__(self) -> None:
+        task = task_info(self.scenario)
+        self.env = simpy.Environment()
+        spec = task.spec(self.robot_id)
+        self.body = HostBody(self, spec, task.grid, task.start)
+        self.radio = HostRadio(self, self.session, KeySpace(self.run_id), self.robot_id,
+                               [s.id for s in task.team], self.wait_timeout)
+        radio = self.radio if self.wrap_radio is None else self.wrap_radio(self.radio)
+        ctx = RobotContext(
+            task=task, body=self.body, clock=HostClock(self.env), radio=radio,
+            telemetry=HostTelemetry(self),
+            rng=RandomStreams(self.scenario.seed).get(f"agent/{self.robot_id}"),
+        )
+        self.agent = agent_class(task.algorithm)(ctx)
+        self.process = self.env.process(self.agent.run())
+        self.error: str | None = None
+
+    def step(self, t: float, inputs: Iterable[list[Any]]) -> Report:
+        """Bring the local clock to ``t``, take the inputs, run every local event at ``t``."""
+        env = self.env
+        if t > env.now:
+            env.run(until=t)  # nothing is scheduled before t: the kernel steps at every event
+        self.commands = []
+        for item in inputs:
+            kind = item[0]
+            if kind == "part":
+                self.body._on_part(*item[1:])
+            elif kind == "covered":
+                self.body._on_covered(*item[1:])
+            elif kind == "deliver":
+                self.radio._deliver_due(item[1])
+            else:
+                raise ValueError(f"unknown host input {kind!r}")
+        if self.error is None:
+            try:
+                while env.peek() <= t:
+                    env.step()
+            except Exception as e:  # a bug in robot logic: the kernel fails the run
+                self.error = (f"robot {self.robot_id}'s agent crashed: {type(e).__name__}: {e}"
+                              f"\n{traceback.format_exc()}")
+        nxt = math.inf if self.error else env.peek()
+        return Report(self.commands, self.radio.sent, nxt, self.error)
+
+    def close(self) -> None:
+        self.radio.close()

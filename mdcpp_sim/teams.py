@@ -1,0 +1,52 @@
+"""Where the robots' agents run: in this process, or in processes of their own.
+
+The kernel steps a *team* (``docs/architecture.md``): it tells each agent host that is due what
+happened and what time it is, and collects their reports. :class:`LocalTeam` keeps the hosts
+in the kernel's process (the default); the remote team, for agents in other processes or on
+other machines, lives in :mod:`mdcpp_sim.remote_team`. Both step the same
+:class:`~mdcpp_sim.agent_host.AgentHost`, so both give the same result.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any, Protocol
+
+import zenoh
+
+from mdcpp_sim.agent_host import AgentHost, Report
+from mdcpp_sim.scenario import Scenario
+
+
+class Team(Protocol):
+    """The kernel's handle on the robots' agents."""
+
+    def step(self, due: Mapping[int, tuple[float, list[list[Any]]]]) -> dict[int, Report]:
+        """Step each due robot's host at its time with its inputs; their reports by id."""
+
+    def failures(self) -> list[tuple[int, str]]:
+        """Robots whose agents were lost since the last call, with the reason."""
+
+    def close(self) -> None:
+        """Stop the agents and release what the team holds."""
+
+
+class LocalTeam:
+    """Agent hosts in the kernel's process, sharing the kernel's zenoh session."""
+
+    def __init__(self, scenario: Scenario, session: zenoh.Session, run_id: str,
+                 wrap_radio: Callable[[Any], Any] | None = None) -> None:
+        self.hosts = {
+            r.id: AgentHost(scenario, r.id, session, run_id, wrap_radio=wrap_radio)
+            for r in sorted(scenario.robots.team, key=lambda r: r.id)
+        }
+
+    def step(self, due: Mapping[int, tuple[float, list[list[Any]]]]) -> dict[int, Report]:
+        return {rid: self.hosts[rid].step(t, inputs) for rid, (t, inputs) in sorted(due.items())}
+
+    def failures(self) -> list[tuple[int, str]]:
+        return []
+
+    def close(self) -> None:
+        for host in self.hosts.values():
+            host.close()
