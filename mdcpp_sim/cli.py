@@ -36,6 +36,27 @@ def build_parser() -> argparse.ArgumentParser:
                      help="partition snapshots to draw (default 24; 'all' for every round)")
 
     run.add_argument("--animate", action="store_true", help="also write coverage.gif")
+    run.add_argument("--agents", choices=("inprocess", "spawn", "external"), default="inprocess",
+                     help="where the robots' agents run: in this process (default), in local "
+                          "subprocesses, or in processes you start (docs/agents.md)")
+    run.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
+                     help="zenoh endpoint the kernel listens on (e.g. tcp/0.0.0.0:7447)")
+    run.add_argument("--run", dest="run_id", metavar="RUN_ID",
+                     help="the run id that namespaces its keys (default: a fresh one)")
+    run.add_argument("--join-timeout", type=float, default=60.0, metavar="S",
+                     help="how long to wait for external agents to join (default 60 s)")
+    run.add_argument("--zenoh-config", metavar="FILE",
+                     help="a zenoh JSON5 config file (overrides comm.zenoh.config_file)")
+
+    agent = sub.add_parser("agent", help="run one robot's agent for a kernel elsewhere")
+    agent.add_argument("--scenario", help="scenario file (its comm.zenoh settings are used)")
+    agent.add_argument("--id", type=int, required=True, help="the robot's id")
+    agent.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                       help="the kernel's zenoh endpoint, e.g. tcp/192.0.2.10:7447")
+    agent.add_argument("--run", dest="run_id", required=True, metavar="RUN_ID",
+                       help="the run id the kernel printed")
+    agent.add_argument("--zenoh-config", metavar="FILE", help="a zenoh JSON5 config file")
+    agent.add_argument("--join-timeout", type=float, default=60.0, metavar="S")
 
     study = sub.add_parser("study", help="run many seeded trials across arms (docs/studies.md)")
     study.add_argument("study", help="study YAML file")
@@ -95,6 +116,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from mdcpp_sim.remote_team import TeamError
     from mdcpp_sim.simulation import RunError, Simulation  # keeps `validate` light
 
     if args.snapshots != "all" and not args.snapshots.isdigit():
@@ -105,9 +127,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise ScenarioError(f"--out {out}: cannot create folder: {e}") from None
+    sc = _with_zenoh_overrides(sc, args.listen, args.zenoh_config)
+    team = _team_factory(args, sc, out)
     trace = TraceWriter(out / "trace.jsonl")
     try:
-        outcome = Simulation(sc, trace=trace).run()
+        outcome = Simulation(sc, trace=trace, run_id=args.run_id, team=team).run()
+    except TeamError as e:
+        trace.close()
+        print(f"mdcpp: {e}", file=sys.stderr)
+        return EXIT_FAILED
     except RunError as e:
         trace.close()
         (out / "error.txt").write_text(f"{e}\n\n{e.details}\n{traceback.format_exc()}",
@@ -149,6 +177,65 @@ def summary_line(r: dict, out: Path) -> str:
     )
 
 
+def _with_zenoh_overrides(sc: Scenario, listen: list[str], config_file: str | None) -> Scenario:
+    """The scenario with the command line's zenoh settings (not part of the run's meaning)."""
+    z = sc.comm.zenoh
+    update: dict = {}
+    if listen:
+        update["listen"] = list(listen)
+    if config_file:
+        if not Path(config_file).is_file():
+            raise ScenarioError(f"--zenoh-config {config_file}: no such file")
+        update["config_file"] = config_file
+    if not update:
+        return sc
+    return sc.model_copy(update={"comm": sc.comm.model_copy(
+        update={"zenoh": z.model_copy(update=update)})})
+
+
+def _team_factory(args: argparse.Namespace, sc: Scenario, out: Path):  # noqa: ANN202
+    """Where the agents run, as a factory for :class:`Simulation`."""
+    from mdcpp_sim.remote_team import RemoteTeam, spawn_agents
+    from mdcpp_sim.simulation import local_team
+
+    if args.agents == "inprocess":
+        return local_team
+    ids = sorted(r.id for r in sc.robots.team)
+
+    def remote(sim):  # noqa: ANN001, ANN202
+        endpoints = sim.bus.endpoints()
+        procs = []
+        if args.agents == "spawn":
+            procs = spawn_agents(args.scenario, ids, endpoints, sim.run_id, out)
+            hint = f"see the agents' logs in {out}"
+        else:
+            hint = (f"start each with: mdcpp agent --scenario {args.scenario} --id K "
+                    f"--connect {endpoints[0]} --run {sim.run_id}")
+            print(f"mdcpp: run {sim.run_id} waiting for agents {', '.join(map(str, ids))} on "
+                  f"{', '.join(endpoints)}; {hint}", file=sys.stderr, flush=True)
+        return RemoteTeam(sim.bus.session, sim.run_id, sc.to_dict(), ids,
+                          join_timeout=args.join_timeout, hint=hint, processes=procs)
+
+    return remote
+
+
+def cmd_agent(args: argparse.Namespace) -> int:
+    from mdcpp_sim.remote_team import TeamError, agent_zenoh_config, serve_agent
+    from mdcpp_sim.scenario import ZenohConfig
+
+    base = load_scenario(args.scenario).comm.zenoh if args.scenario else ZenohConfig()
+    if args.zenoh_config:
+        if not Path(args.zenoh_config).is_file():
+            raise ScenarioError(f"--zenoh-config {args.zenoh_config}: no such file")
+        base = base.model_copy(update={"config_file": args.zenoh_config})
+    try:
+        return serve_agent(args.id, args.run_id, agent_zenoh_config(base, args.connect),
+                           join_timeout=args.join_timeout)
+    except TeamError as e:
+        print(f"mdcpp agent: {e}", file=sys.stderr)
+        return EXIT_FAILED
+
+
 def cmd_study(args: argparse.Namespace) -> int:
     from mdcpp_sim.study import run_study_command
 
@@ -158,7 +245,9 @@ def cmd_study(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return {"run": cmd_run, "validate": cmd_validate, "study": cmd_study}[args.command](args)
+        commands = {"run": cmd_run, "validate": cmd_validate, "study": cmd_study,
+                    "agent": cmd_agent}
+        return commands[args.command](args)
     except ScenarioError as e:
         print(f"mdcpp: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -174,6 +174,8 @@ class ZenohConfig(_Strict):
     connect: list[str] = Field(default_factory=list)
     multicast_scouting: bool = False
     config_file: str | None = None  # a zenoh JSON5 file, applied before the keys above
+    lease_ms: Annotated[int, Field(ge=100)] | None = None  # link lease: how fast a frozen
+    # peer is noticed (zenoh's default: 10000 ms)
 
 
 class CommConfig(_Strict):
@@ -256,8 +258,15 @@ class Scenario(_Strict):
         return self
 
     def to_dict(self) -> dict[str, Any]:
-        """The resolved scenario as plain data (as written into ``result.json``)."""
+        """The resolved scenario as plain data."""
         return self.model_dump(mode="json", by_alias=True)
+
+    def meaning(self) -> dict[str, Any]:
+        """What determines a run's result: the resolved scenario without ``comm.zenoh``, which
+        only says how the bus is deployed (as written into ``result.json``)."""
+        data = self.to_dict()
+        del data["comm"]["zenoh"]
+        return data
 
 
 class _FieldError(ValueError):

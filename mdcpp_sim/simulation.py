@@ -159,6 +159,7 @@ class Simulation:
             "simulated_s": end,
             "sim_per_wall": end / wall if wall > 0 else math.inf,
             "steps": self._steps,
+            "zenoh": self.scenario.comm.zenoh.model_dump(mode="json"),
         }
         return RunOutcome(result=result, timing=timing, world=self.world, bodies=self.bodies)
 
@@ -277,7 +278,7 @@ class Simulation:
             "repartitions": w.repartitions,
             "failures": self.failures,
             "messages": self.bus.stats(),
-            "config": sc.to_dict(),
+            "config": sc.meaning(),
         }
 
 

@@ -64,6 +64,8 @@ def make_config(cfg: ZenohConfig) -> zenoh.Config:
     put("connect/endpoints", list(cfg.connect))
     put("scouting/multicast/enabled", bool(cfg.multicast_scouting))
     put("scouting/gossip/enabled", bool(cfg.multicast_scouting))
+    if cfg.lease_ms is not None:
+        put("transport/link/tx/lease", cfg.lease_ms)
     put("adminspace/enabled", True)
     put("adminspace/permissions/read", True)
     put("adminspace/permissions/write", False)

@@ -1,0 +1,341 @@
+"""Agents in other processes, on this machine or across a LAN, stepped over zenoh.
+
+The kernel side is :class:`RemoteTeam`; the agent side is :func:`serve_agent` (``mdcpp agent``).
+They speak on the run's kernel plane (``docs/agents.md``)::
+
+    mdcpp/<run>/kernel/host/<id>/up      agent -> kernel: join, ready, report, bye
+    mdcpp/<run>/kernel/host/<id>/down    kernel -> agent: welcome, step, stop
+    mdcpp/<run>/kernel/alive/<id>        the agent's liveliness token
+
+An agent joins; the kernel welcomes it with the resolved scenario (so every process runs the same
+one); the agent builds its :class:`~mdcpp_sim.agent_host.AgentHost` and says ready. From then on
+the kernel sends ``step`` messages and waits for the reports, exactly as it calls a local host.
+An agent whose liveliness token disappears (its process died, or froze for longer than the zenoh
+lease) or that does not answer within ``step_timeout`` is reported lost.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import msgpack
+import zenoh
+
+from mdcpp_sim.agent_host import AgentHost, Report
+from mdcpp_sim.scenario import ScenarioError, ZenohConfig, validate_scenario
+from mdcpp_sim.zenoh_session import KeySpace, open_session
+
+BLOCK = zenoh.CongestionControl.BLOCK
+
+
+class TeamError(RuntimeError):
+    """The team could not be assembled (agents missing, refused, or broken)."""
+
+
+def up_key(keys: KeySpace, robot_id: int | str) -> str:
+    return keys.kernel("host", robot_id, "up")
+
+
+def down_key(keys: KeySpace, robot_id: int | str) -> str:
+    return keys.kernel("host", robot_id, "down")
+
+
+def alive_key(keys: KeySpace, robot_id: int | str) -> str:
+    return keys.kernel("alive", robot_id)
+
+
+def _robot_of(key: str, keys: KeySpace, leaf: str | None) -> int | None:
+    parts = key[len(keys.kernel_prefix):].split("/")
+    try:
+        if leaf is None and len(parts) == 2 and parts[0] == "alive":
+            return int(parts[1])
+        if leaf is not None and len(parts) == 3 and parts[0] == "host" and parts[2] == leaf:
+            return int(parts[1])
+    except ValueError:
+        pass
+    return None
+
+
+class RemoteTeam:
+    """The kernel's handle on agents in other processes (see the module docstring)."""
+
+    def __init__(self, session: zenoh.Session, run_id: str, scenario_data: dict[str, Any],
+                 robot_ids: Sequence[int], *, join_timeout: float = 60.0,
+                 step_timeout: float = 60.0, hint: str = "",
+                 processes: Sequence[subprocess.Popen] = ()) -> None:
+        self.session = session
+        self.processes = list(processes)  # spawned agents, stopped with the team
+        self.keys = KeySpace(run_id)
+        self.ids = sorted(robot_ids)
+        self.step_timeout = step_timeout
+        self._scenario = scenario_data
+        self._events: queue.SimpleQueue[tuple[str, int, Any]] = queue.SimpleQueue()
+        self._lost: dict[int, str] = {}
+        self._reported_lost: set[int] = set()
+        self._alive: set[int] = set()
+        self._joined: dict[int, dict[str, Any]] = {}
+        self._down = {r: session.declare_publisher(down_key(self.keys, r), congestion_control=BLOCK)
+                      for r in self.ids}
+        events, keys = self._events, self.keys
+
+        def on_up(sample: zenoh.Sample) -> None:
+            rid = _robot_of(str(sample.key_expr), keys, "up")
+            if rid is not None:
+                try:
+                    events.put(("up", rid, msgpack.unpackb(sample.payload.to_bytes())))
+                except Exception:  # noqa: BLE001 - garbage on a kernel key: ignore it
+                    pass
+
+        def on_alive(sample: zenoh.Sample) -> None:
+            rid = _robot_of(str(sample.key_expr), keys, None)
+            if rid is not None:
+                events.put(("alive", rid, sample.kind == zenoh.SampleKind.PUT))
+
+        self._subs = [
+            session.declare_subscriber(up_key(self.keys, "*"), on_up),
+            session.liveliness().declare_subscriber(alive_key(self.keys, "*"), on_alive,
+                                                    history=True),
+        ]
+        try:
+            self._assemble(join_timeout, hint)
+        except BaseException:
+            self.close()
+            raise
+
+    # --- joining ----------------------------------------------------------------------------
+
+    def _assemble(self, timeout: float, hint: str) -> None:
+        """Wait until every robot's agent has joined and is ready."""
+        ready: set[int] = set()
+        deadline = time.monotonic() + timeout
+        while len(ready) < len(self.ids):
+            left = deadline - time.monotonic()
+            if left <= 0:
+                missing = [r for r in self.ids if r not in ready]
+                raise TeamError(
+                    f"agents for robots {', '.join(map(str, missing))} did not join within "
+                    f"{timeout:g} s" + (f"; {hint}" if hint else ""))
+            try:
+                kind, rid, msg = self._events.get(timeout=min(left, 0.5))
+            except queue.Empty:
+                continue
+            if kind == "alive":
+                self._on_alive(rid, msg)
+                continue
+            what = msg.get("kind") if isinstance(msg, dict) else None
+            if what == "join":
+                self._welcome(rid, msg)
+            elif what == "ready" and rid in self._joined:
+                ready.add(rid)
+            elif what == "error":
+                raise TeamError(f"the agent for robot {rid} failed to start: {msg.get('error')}")
+
+    def _welcome(self, rid: int, msg: dict[str, Any]) -> None:
+        if rid not in self._down:
+            return  # not a robot of this run: nobody to answer on
+        token = msg.get("token")
+        if rid in self._joined and self._joined[rid].get("token") != token:
+            self._down[rid].put(msgpack.packb(
+                {"kind": "refuse", "why": f"robot {rid} already has an agent "
+                                          f"(pid {self._joined[rid].get('pid')})",
+                 "token": token}))
+            return
+        self._joined[rid] = msg
+        self._down[rid].put(msgpack.packb(
+            {"kind": "welcome", "scenario": self._scenario, "token": token}))
+
+    def _on_alive(self, rid: int, present: bool) -> None:
+        if present:
+            self._alive.add(rid)
+        elif rid in self._alive:
+            self._alive.discard(rid)
+            self._lost.setdefault(rid, "its agent process was lost (liveliness token gone)")
+
+    # --- the Team protocol ------------------------------------------------------------------
+
+    def step(self, due: Mapping[int, tuple[float, list[list[Any]]]]) -> dict[int, Report]:
+        waiting = {rid for rid in due if rid not in self._lost}
+        for rid in sorted(waiting):
+            t, inputs = due[rid]
+            self._down[rid].put(msgpack.packb({"kind": "step", "t": t, "inputs": inputs}))
+        reports: dict[int, Report] = {}
+        deadline = time.monotonic() + self.step_timeout
+        while waiting:
+            for rid in [r for r in waiting if r in self._lost]:
+                waiting.discard(rid)
+            if not waiting:
+                break
+            left = deadline - time.monotonic()
+            if left <= 0:
+                for rid in waiting:
+                    self._lost.setdefault(rid, f"its agent did not answer within "
+                                               f"{self.step_timeout:g} s")
+                break
+            try:
+                kind, rid, msg = self._events.get(timeout=min(left, 0.05))
+            except queue.Empty:
+                continue
+            if kind == "alive":
+                self._on_alive(rid, msg)
+            elif isinstance(msg, dict) and msg.get("kind") == "join":
+                self._welcome(rid, msg)  # a latecomer for a robot that has an agent: refused
+            elif isinstance(msg, dict) and msg.get("kind") == "report" and rid in waiting:
+                if msg.get("t") == due[rid][0]:
+                    reports[rid] = Report.unpack(msg["report"])
+                    waiting.discard(rid)
+        return reports
+
+    def failures(self) -> list[tuple[int, str]]:
+        new = [(r, why) for r, why in sorted(self._lost.items()) if r not in self._reported_lost]
+        self._reported_lost.update(r for r, _ in new)
+        return new
+
+    def close(self) -> None:
+        """Tell every agent to stop; wait briefly for their goodbyes."""
+        for rid, pub in self._down.items():
+            if rid not in self._lost:
+                pub.put(msgpack.packb({"kind": "stop"}))
+        pending = {r for r in self._joined if r not in self._lost}
+        deadline = time.monotonic() + 2.0
+        while pending and time.monotonic() < deadline:
+            try:
+                kind, rid, msg = self._events.get(timeout=0.05)
+            except queue.Empty:
+                continue
+            if kind == "up" and isinstance(msg, dict) and msg.get("kind") == "bye":
+                pending.discard(rid)
+            elif kind == "alive" and not msg:
+                pending.discard(rid)
+        for sub in self._subs:
+            sub.undeclare()
+        for pub in self._down.values():
+            pub.undeclare()
+        stop_processes(self.processes)
+
+
+# --- spawning local agent processes ----------------------------------------------------------
+
+
+def spawn_agents(scenario_path: str, robot_ids: Sequence[int], connect: Sequence[str],
+                 run_id: str, log_dir: Path) -> list[subprocess.Popen]:
+    """Start one ``mdcpp agent`` process per robot (``--agents spawn``), logs in ``log_dir``."""
+    procs = []
+    for rid in robot_ids:
+        log = (log_dir / f"agent-{rid}.log").open("w", encoding="utf-8")
+        cmd = [sys.executable, "-m", "mdcpp_sim.cli", "agent", "--scenario", scenario_path,
+               "--id", str(rid), "--run", run_id]
+        for ep in connect:
+            cmd += ["--connect", ep]
+        procs.append(subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
+                                      stdin=subprocess.DEVNULL))
+        log.close()
+    return procs
+
+
+def stop_processes(procs: Sequence[subprocess.Popen], timeout: float = 5.0) -> None:
+    """Wait for spawned agents to exit; kill any that do not."""
+    deadline = time.monotonic() + timeout
+    for p in procs:
+        try:
+            p.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+# --- the agent's side -------------------------------------------------------------------------
+
+
+def agent_zenoh_config(base: ZenohConfig, connect: Sequence[str]) -> ZenohConfig:
+    """The agent process's session: the scenario's zenoh settings, connecting to the kernel,
+    listening nowhere (a peer that only dials out), scouting as the scenario says."""
+    return base.model_copy(update={"connect": list(connect) or list(base.connect),
+                                   "listen": []})
+
+
+def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
+                join_timeout: float = 60.0, idle_timeout: float = 10.0) -> int:
+    """Run robot ``robot_id``'s agent for run ``run_id`` until the kernel stops it.
+
+    Returns an exit status: 0 when the kernel stopped the run, 1 when the kernel was lost,
+    2 when the kernel refused this agent.
+    """
+    keys = KeySpace(run_id)
+    session = open_session(zenoh_cfg)
+    host: AgentHost | None = None
+    inbox: queue.SimpleQueue[Any] = queue.SimpleQueue()
+    token_value = f"{socket.gethostname()}:{os.getpid()}:{time.monotonic_ns()}"
+    try:
+        # keep references: a token or subscriber that is garbage-collected is undeclared
+        token = session.liveliness().declare_token(alive_key(keys, robot_id))  # noqa: F841
+        up = session.declare_publisher(up_key(keys, robot_id), congestion_control=BLOCK)
+        sub = session.declare_subscriber(  # noqa: F841
+            down_key(keys, robot_id), lambda s: inbox.put(msgpack.unpackb(s.payload.to_bytes())))
+        welcome = _join(up, inbox, robot_id, token_value, join_timeout)
+        if welcome.get("kind") == "refuse":
+            print(f"mdcpp agent: the kernel refused robot {robot_id}: {welcome.get('why')}",
+                  file=sys.stderr)
+            return 2
+        try:
+            scenario = validate_scenario(welcome["scenario"], "<scenario from the kernel>")
+            host = AgentHost(scenario, robot_id, session, run_id)
+        except (ScenarioError, KeyError, ValueError) as e:
+            up.put(msgpack.packb({"kind": "error", "error": str(e)}))
+            print(f"mdcpp agent: cannot start robot {robot_id}: {e}", file=sys.stderr)
+            return 2
+        up.put(msgpack.packb({"kind": "ready"}))
+        return _serve(host, up, inbox, session, idle_timeout)
+    finally:
+        if host is not None:
+            host.close()
+        session.close()  # undeclares the token, the subscriber and the publisher
+
+
+def _join(up: zenoh.Publisher, inbox: queue.SimpleQueue, robot_id: int, token: str,
+          timeout: float) -> dict[str, Any]:
+    """Say join until the kernel answers (it may not be listening yet)."""
+    deadline = time.monotonic() + timeout
+    hello = msgpack.packb({"kind": "join", "pid": os.getpid(), "host": socket.gethostname(),
+                           "token": token})
+    while time.monotonic() < deadline:
+        up.put(hello)
+        try:
+            msg = inbox.get(timeout=0.25)
+        except queue.Empty:
+            continue
+        if isinstance(msg, dict) and msg.get("token") == token and msg.get("kind") in (
+            "welcome", "refuse"
+        ):
+            return msg
+    raise TeamError(f"robot {robot_id}: no kernel answered within {timeout:g} s")
+
+
+def _serve(host: AgentHost, up: zenoh.Publisher, inbox: queue.SimpleQueue,
+           session: zenoh.Session, idle_timeout: float) -> int:
+    quiet_since = time.monotonic()
+    while True:
+        try:
+            msg = inbox.get(timeout=0.5)
+        except queue.Empty:
+            alone = not session.info.peers_zid() and not session.info.routers_zid()
+            if alone and time.monotonic() - quiet_since > idle_timeout:
+                print(f"mdcpp agent: robot {host.robot_id}: lost the kernel", file=sys.stderr)
+                return 1
+            continue
+        quiet_since = time.monotonic()
+        kind = msg.get("kind") if isinstance(msg, dict) else None
+        if kind == "step":
+            report = host.step(msg["t"], msg["inputs"])
+            up.put(msgpack.packb({"kind": "report", "t": msg["t"], "report": report.pack()}))
+        elif kind == "stop":
+            up.put(msgpack.packb({"kind": "bye"}))
+            return 0
+
