@@ -26,7 +26,6 @@ import math
 import queue
 import time
 import traceback
-from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
@@ -35,7 +34,7 @@ import msgpack
 import simpy
 import zenoh
 
-from mdcpp_sim.bus import BusError
+from mdcpp_sim.bus import BusError, Mailbox
 from mdcpp_sim.envelope import decode, pack
 from mdcpp_sim.grid import Cell, Grid, Point
 from mdcpp_sim.motion import LegPart
@@ -198,8 +197,7 @@ class HostRadio:
         self._session, self._keys = session, keys
         self._seq = 0
         self._publishers: dict[int | None, zenoh.Publisher] = {}
-        self._items: deque[Message] = deque()
-        self._getter: simpy.Event | None = None
+        self._mailbox = Mailbox(host.env)
         self._arrived: queue.SimpleQueue[bytes] = queue.SimpleQueue()
         self._copies: dict[tuple[int, int], Message] = {}  # arrived, not due yet: by (src, seq)
         self._wait_timeout = wait_timeout
@@ -220,15 +218,7 @@ class HostRadio:
         self._publish(None, kind, body)
 
     def receive(self) -> simpy.Event:
-        getter = self._getter
-        if getter is not None and not getter.triggered:
-            return getter
-        ev = self._host.env.event()
-        if self._items:
-            ev.succeed(self._items.popleft())
-        else:
-            self._getter = ev
-        return ev
+        return self._mailbox.receive()
 
     def _publish(self, dst: int | None, kind: str, body: Any) -> None:
         payload = pack(self.id, dst, self._seq, self._host.env.now, kind, body)
@@ -255,15 +245,7 @@ class HostRadio:
                 except ValueError:
                     continue  # not from the router: the kernel counts such samples
                 copies.setdefault((msg.src, msg.seq), msg)  # a repeat never replaces the first
-            self._hand_over(copies.pop((src, seq)))
-
-    def _hand_over(self, msg: Message) -> None:
-        getter = self._getter
-        if getter is not None and not getter.triggered:
-            self._getter = None
-            getter.succeed(msg)
-        else:
-            self._items.append(msg)
+            self._mailbox.put(copies.pop((src, seq)))
 
     def close(self) -> None:
         self._subscriber.undeclare()

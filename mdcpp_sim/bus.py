@@ -119,6 +119,42 @@ def unpack_report(data: bytes) -> tuple[float | None, int, int, bool]:
 # --- the local radio -------------------------------------------------------------------------
 
 
+class Mailbox:
+    """Delivered messages a robot has not received yet, and its one pending receive event.
+
+    While a receive event is pending, :meth:`receive` returns that same event, so an agent that
+    waits on ``any_of([radio.receive(), timeout])`` and times out loses no message. An event that
+    has fired holds its message.
+    """
+
+    def __init__(self, env: simpy.Environment) -> None:
+        self._env = env
+        self._items: deque[Message] = deque()
+        self._getter: simpy.Event | None = None
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def receive(self) -> simpy.Event:
+        getter = self._getter
+        if getter is not None and not getter.triggered:
+            return getter
+        ev = self._env.event()
+        if self._items:
+            ev.succeed(self._items.popleft())
+        else:
+            self._getter = ev
+        return ev
+
+    def put(self, msg: Message) -> None:
+        getter = self._getter
+        if getter is not None and not getter.triggered:
+            self._getter = None
+            getter.succeed(msg)
+        else:
+            self._items.append(msg)
+
+
 class BusRadio:
     """A local robot's :class:`~mdcpp_sim.robot_api.Radio`: real zenoh puts, SimPy receives."""
 
@@ -126,8 +162,7 @@ class BusRadio:
         self._bus = bus
         self.id = robot_id
         self._seq = 0
-        self._items: deque[Message] = deque()  # delivered, not yet received
-        self._getter: simpy.Event | None = None
+        self._mailbox = Mailbox(bus.env)
 
     @property
     def sent(self) -> int:
@@ -137,7 +172,7 @@ class BusRadio:
     @property
     def waiting(self) -> int:
         """Messages delivered to this robot that it has not received yet."""
-        return len(self._items)
+        return len(self._mailbox)
 
     def send(self, dst: int, kind: str, body: Any) -> None:
         """Publish one message to robot ``dst`` (raises ValueError for an unknown or own id)."""
@@ -150,29 +185,11 @@ class BusRadio:
         self._publish(None, kind, body)
 
     def receive(self) -> simpy.Event:
-        """An event whose value is the next delivered :class:`Message`.
-
-        While an earlier receive event is still pending, the same event is returned, so an agent
-        that waits on ``any_of([radio.receive(), timeout])`` and times out loses no message.
-        An event that has fired holds its message.
-        """
-        getter = self._getter
-        if getter is not None and not getter.triggered:
-            return getter
-        ev = self._bus.env.event()
-        if self._items:
-            ev.succeed(self._items.popleft())
-        else:
-            self._getter = ev
-        return ev
+        """An event whose value is the next delivered :class:`Message` (see :class:`Mailbox`)."""
+        return self._mailbox.receive()
 
     def _hand_over(self, msg: Message) -> None:
-        getter = self._getter
-        if getter is not None and not getter.triggered:
-            self._getter = None
-            getter.succeed(msg)
-        else:
-            self._items.append(msg)
+        self._mailbox.put(msg)
 
     def _publish(self, dst: int | None, kind: str, body: Any) -> None:
         bus = self._bus
