@@ -133,7 +133,7 @@ class HostBody:
         self._pos: Point = start
         self._part: LegPart | None = None
         self._t0 = 0.0
-        self._pending: tuple[Cell, simpy.Event] | None = None
+        self._pending: tuple[Any, simpy.Event] | None = None  # (cell or point, its event)
 
     @property
     def id(self) -> int:
@@ -158,6 +158,17 @@ class HostBody:
         self._host.commands.append(["cover", int(cell[0]), int(cell[1])])
         return ev
 
+    def move_to(self, point: Point) -> simpy.Event:
+        if self._pending is not None:
+            raise RuntimeError(f"robot {self.id}: move_to({point}) while a leg is in progress")
+        g = self._grid
+        if not (0 <= point[0] <= g.width and 0 <= point[1] <= g.height):
+            raise ValueError(f"robot {self.id}: point {point} is outside E0")
+        ev = self._host.env.event()
+        self._pending = ("move", ev)
+        self._host.commands.append(["move", float(point[0]), float(point[1])])
+        return ev
+
     def _on_part(self, mode: str, start: list, end: list, length: float, speed: float,
                  duration: float, t0: float) -> None:
         self._part = LegPart(mode, (start[0], start[1]), (end[0], end[1]), length, speed, duration)
@@ -165,12 +176,21 @@ class HostBody:
 
     def _on_covered(self, i: int, j: int, targets: bool, t: float) -> None:
         assert self._pending is not None and self._pending[0] == (i, j)
+        self._arrive().succeed(CoverResult(cell=(i, j), targets=targets, t=t))
+
+    def _on_moved(self, t: float) -> None:
+        assert self._pending is not None and self._pending[0] == "move"
+        self._arrive().succeed(t)
+
+    def _arrive(self) -> simpy.Event:
+        """The leg or move ended: the body stands at its end; returns the agent's event."""
+        assert self._pending is not None
         if self._part is not None:
             self._pos = self._part.end
         self._part = None
         ev = self._pending[1]
         self._pending = None
-        ev.succeed(CoverResult(cell=(i, j), targets=targets, t=t))
+        return ev
 
 
 class HostTelemetry:
@@ -298,6 +318,8 @@ class AgentHost:
                 self.body._on_part(*item[1:])
             elif kind == "covered":
                 self.body._on_covered(*item[1:])
+            elif kind == "moved":
+                self.body._on_moved(*item[1:])
             elif kind == "deliver":
                 self.radio._deliver_due(item[1])
             else:

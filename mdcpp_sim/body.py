@@ -3,7 +3,8 @@
 The body is the kernel's side of :class:`mdcpp_sim.robot_api.Body`. It draws one jitter factor per
 leg part from the robot's own streams, ``jitter/<id>/transit`` (parts of positive length only) and
 ``jitter/<id>/in_cell`` (every leg). Two streams keep common random numbers across algorithms:
-the k-th cell a robot covers always gets the same in-cell factor, whatever its path.
+the k-th cell a robot covers always gets the same in-cell factor, whatever its path. Moves that
+cover nothing (``move_to``) draw from ``jitter/<id>/reposition``, so they shift neither.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from typing import Any
 import numpy as np
 import simpy
 
-from mdcpp_sim.grid import Cell, Point
+from mdcpp_sim.grid import Cell, Point, distance
 from mdcpp_sim.motion import LegPart, in_cell_part, split_leg, transit_part
 from mdcpp_sim.robot_api import CoverResult, RobotSpec
 from mdcpp_sim.world import World
@@ -32,6 +33,7 @@ class KernelBody:
         jitter: float,
         transit_rng: np.random.Generator,
         in_cell_rng: np.random.Generator,
+        reposition_rng: np.random.Generator | None = None,
     ) -> None:
         self.env = env
         self._spec = spec
@@ -39,6 +41,7 @@ class KernelBody:
         self.jitter = jitter
         self._transit_rng = transit_rng
         self._in_cell_rng = in_cell_rng
+        self._reposition_rng = reposition_rng if reposition_rng is not None else transit_rng
         self._pos: Point = start
         self._part: LegPart | None = None
         self._part_started = 0.0
@@ -79,6 +82,21 @@ class KernelBody:
         if not self.world.grid.contains(cell):
             raise ValueError(f"robot {self.id}: cell {cell} is outside the grid")
         return self.env.process(self._leg(cell))
+
+    def move_to(self, point: Point) -> simpy.Process:
+        if self._part is not None:
+            raise RuntimeError(f"robot {self.id}: move_to({point}) while a leg is in progress")
+        w = self.world.grid
+        if not (0 <= point[0] <= w.width and 0 <= point[1] <= w.height):
+            raise ValueError(f"robot {self.id}: point {point} is outside E0")
+        return self.env.process(self._reposition((float(point[0]), float(point[1]))))
+
+    def _reposition(self, point: Point) -> Generator[simpy.Event, Any, float]:
+        length = distance(self._pos, point)
+        if length > 0:
+            factor = self._factor(self._reposition_rng)
+            yield from self._run(transit_part(self._pos, point, length, self._spec.v_max, factor))
+        return self.env.now
 
     def _factor(self, rng: np.random.Generator) -> float:
         return float(rng.uniform(1.0 - self.jitter, 1.0 + self.jitter))

@@ -115,6 +115,11 @@ class Body(Protocol):
         started is never abandoned.
         """
 
+    def move_to(self, point: Point) -> Event:
+        """Drive straight to ``point`` at ``v_max`` without sensing (repositioning; nothing is
+        covered). Like a leg, it runs alone and is never abandoned; the event's value is the
+        arrival time."""
+
 
 class Radio(Protocol):
     """The robot's radio. Delivery is decided by the router (range, latency, loss)."""

@@ -208,6 +208,8 @@ class AlgorithmConfig(_Strict):
     reserve: Annotated[int, Field(ge=0)] = 1  # path cells kept out of a round beyond the leg's
     give_up_s: PosFloat = 120.0  # how long a leader repeats a verdict not yet confirmed
     backoff_max_s: PosFloat = 10.0  # longest wait before retrying a round
+    idle: Literal["wait", "seek"] = "wait"  # a robot with no cells and nobody in reach
+    seek_hop_m: PosFloat = 20.0  # idle: seek moves this far at a time towards the next goal
 
 
 class LimitsConfig(_Strict):

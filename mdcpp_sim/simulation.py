@@ -81,7 +81,8 @@ class Simulation:
         self.bodies = {
             s.id: KernelBody(self.env, s, self.world, self.task.start, jitter,
                              self.streams.get(f"jitter/{s.id}/transit"),
-                             self.streams.get(f"jitter/{s.id}/in_cell"))
+                             self.streams.get(f"jitter/{s.id}/in_cell"),
+                             self.streams.get(f"jitter/{s.id}/reposition"))
             for s in self.task.team
         }
         self.failures: list[dict[str, Any]] = []
@@ -118,6 +119,11 @@ class Simulation:
             self._inputs[rid].append(["covered", res.cell[0], res.cell[1], res.targets, res.t])
             self._due.add(rid)
 
+    def _on_moved(self, rid: int, proc: simpy.Process) -> None:
+        if self.bodies[rid].alive:
+            self._inputs[rid].append(["moved", proc.value])
+            self._due.add(rid)
+
     # --- what the hosts ask for -------------------------------------------------------------
 
     def _apply(self, rid: int, report: Report) -> None:
@@ -127,6 +133,9 @@ class Simulation:
             if kind == "cover":
                 proc = self.bodies[rid].cover((cmd[1], cmd[2]))
                 proc.callbacks.append(lambda p, rid=rid: self._on_leg_done(rid, p))
+            elif kind == "move":
+                proc = self.bodies[rid].move_to((cmd[1], cmd[2]))
+                proc.callbacks.append(lambda p, rid=rid: self._on_moved(rid, p))
             elif kind == "owned":
                 self.world.declare_owned(rid, [(i, j) for i, j in cmd[1]], now)
             elif kind == "trace":

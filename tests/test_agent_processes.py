@@ -46,10 +46,13 @@ def reference(tmp_path: Path, name: str, *args: str) -> bytes:
     return (out / "result.json").read_bytes()
 
 
-@pytest.mark.parametrize("seed", ["1", "2", "3"])
-def test_spawned_agents_give_the_in_process_result(seed, tmp_path):
-    inproc = reference(tmp_path, "in", "--seed", seed, *LOSSY)
-    spawned = reference(tmp_path, "sp", "--seed", seed, *LOSSY, "--agents", "spawn")
+@pytest.mark.parametrize(("seed", "extra"), [
+    ("1", []), ("2", []),
+    ("3", ["--set", "comm.range=80", "--set", "algorithm.idle=seek"]),
+])
+def test_spawned_agents_give_the_in_process_result(seed, extra, tmp_path):
+    inproc = reference(tmp_path, "in", "--seed", seed, *LOSSY, *extra)
+    spawned = reference(tmp_path, "sp", "--seed", seed, *LOSSY, *extra, "--agents", "spawn")
     assert spawned == inproc
     r = json.loads(spawned)
     assert r["completed"] and r["messages"]["dropped"]["loss"] > 0

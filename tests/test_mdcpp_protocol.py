@@ -210,3 +210,25 @@ def test_locks_never_overlap(seed):
     r, trace = run(small(seed, loss={"model": "bernoulli", "p": 0.3},
                          latency={"model": "exponential", "min": 0.01, "mean": 0.3}))
     check_locks(trace)
+
+
+def test_seeking_idle_robots_find_work_out_of_range():
+    # Lloyd's goals are the quadrant centres, 100 m apart; at 80 m robots that wait where they
+    # run out of cells never hear each other in this trial (no re-partition at all), while
+    # robots that seek move towards the others' goals and re-balance.
+    base = str(Path(__file__).resolve().parents[1] / "scenarios" / "paper_fig4_base.yaml")
+    waited, _ = run(load_scenario(base, ["comm.range=80"], seed=977108092))
+    sought, trace = run(load_scenario(base, ["comm.range=80", "algorithm.idle=seek"],
+                                      seed=977108092))
+    assert waited["repartitions"] == 0
+    assert [x["cells_covered"] for x in waited["robots"]] == [100, 100, 100, 100]
+    assert_complete_and_safe(sought, trace)
+    check_locks(trace)
+    assert sought["repartitions"] > 10
+    assert sought["coverage_time_s"] < 0.5 * waited["coverage_time_s"]
+    # a seeking hop is a transit part that ends nowhere near a covered cell's centroid
+    hops = [e for e in trace if e["type"] == "move" and e["mode"] == "transit"]
+    ends = {tuple(e["to"]) for e in hops}
+    centroids = {((c[0] + 0.5) * 10, (c[1] + 0.5) * 10) for c in
+                 (e["cell"] for e in trace if e["type"] == "covered")}
+    assert ends - {pt for pt in ends if any(math.dist(pt, q) <= 5.0 for q in centroids)}

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import json
 
+import pytest
 import yaml
-from conftest import scenario_dict
+from conftest import run_dict, scenario_dict
 
 import agents.sweeping
 from mdcpp_sim.cli import main
@@ -59,3 +60,27 @@ def test_robots_with_nothing_left_to_do_end_the_run(tmp_path, capsys, monkeypatc
     r = json.loads((out / "result.json").read_text())
     assert r["reason"] == "no robot has anything left to do, 14 cells uncovered"
     assert r["cells_covered"] == 2
+
+
+def test_move_to_repositions_without_covering(tmp_path, capsys, monkeypatch):
+    # robot 1 (v_max 3, v_det 1): (0, 0) -> (35, 5) without sensing: sqrt(1250) / 3 s; then
+    # cover (3, 0), whose centroid it stands on: the whole leg is in-cell, 5 m at 1 m/s.
+    def detour(self):
+        self.ctx.telemetry.owned(self.path)
+        if self.ctx.body.id == 1:
+            arrived = yield self.ctx.body.move_to((35.0, 5.0))
+            assert arrived == pytest.approx(1250 ** 0.5 / 3)
+            yield self.ctx.body.cover((3, 0))
+        else:
+            yield self.ctx.clock.timeout(1.0)
+
+    monkeypatch.setattr(agents.sweeping.SweepingAgent, "run", detour)
+    data = scenario_dict(targets={"cells": [[0, 0]]})
+    data["robots"]["team"] = data["robots"]["team"][:1]
+    trace: list[dict] = []
+    r = run_dict(data, trace).result
+    covered = [e for e in trace if e["type"] == "covered"]
+    assert [(e["cell"], e["robot"]) for e in covered] == [([3, 0], 1)]
+    assert covered[0]["t"] == pytest.approx(1250 ** 0.5 / 3 + 5.0)
+    assert r["robots"][0]["distance_m"] == pytest.approx(1250 ** 0.5)
+    assert r["invariants"]["double_covered_cells"] == 0

@@ -138,6 +138,10 @@ class MdcppAgent:
         self.patience = 8  # timeouts a locked member waits for its offer before it leaves
         self.backoff_max_s = float(p.get("backoff_max_s", 10.0))
         self.improve = p.get("tour", "nearest_neighbour") == "two_opt"
+        self.seek = p.get("idle", "wait") == "seek"
+        self.seek_hop = float(p.get("seek_hop_m", 20.0))
+        self.waypoints: list[Point] = []  # seek: other robots' goals, nearest first
+        self.leg_kind = "cover"
         self.alpha = ctx.body.spec.alpha
         self.owned: set[Cell] = set()
         self.plan: list[Cell] = []
@@ -162,6 +166,9 @@ class MdcppAgent:
         clock, radio = self.ctx.clock, self.ctx.radio
         goals, shares = offline_plan(self.ctx)
         self.goal = goals[self.id]
+        mine = self.grid.centroid(self.goal)
+        self.waypoints = sorted((self.grid.centroid(g) for r, g in goals.items() if r != self.id),
+                                key=lambda q: (math.dist(q, mine), q))
         self.owned = set(shares[self.id]) | {self.goal}
         self.ctx.telemetry.owned(self.owned)
         if self.id == min(goals):
@@ -185,7 +192,10 @@ class MdcppAgent:
             if self.leg is not None and self.leg.processed:
                 result: CoverResult = self.leg.value
                 self.leg = None
-                self._on_covered(result.cell)
+                if self.leg_kind == "move":
+                    self.next_try = clock.now  # somewhere new: ask again at once
+                else:
+                    self._on_covered(result.cell)
             while recv.processed:
                 self._on_message(recv.value)
                 recv = radio.receive()
@@ -196,8 +206,25 @@ class MdcppAgent:
     # --- driving and planning --------------------------------------------------------------
 
     def _start_leg(self, cell: Cell) -> None:
-        self.leg_cell = cell
+        self.leg_cell, self.leg_kind = cell, "cover"
         self.leg = self.ctx.body.cover(cell)
+
+    def _maybe_seek(self) -> None:
+        """``idle: seek``: a robot with no cells and nobody to share with moves a hop towards the
+        next other robot's goal, where work is likely, instead of waiting where it is."""
+        if not self.seek or self.owned or self.leg is not None or not self.waypoints:
+            return
+        here = self.ctx.body.position()
+        target = self.waypoints[0]
+        d = math.dist(here, target)
+        if d < 1.0:  # nobody here: on to the next goal
+            self.waypoints.append(self.waypoints.pop(0))
+            target = self.waypoints[0]
+            d = math.dist(here, target)
+        s = min(1.0, self.seek_hop / d) if d > 0 else 0.0
+        point = (here[0] + s * (target[0] - here[0]), here[1] + s * (target[1] - here[1]))
+        self.leg_cell, self.leg_kind = None, "move"
+        self.leg = self.ctx.body.move_to(point)
 
     def _drive(self) -> None:
         """Start the next leg if idle; a locked robot only covers its reserved cells."""
@@ -288,6 +315,7 @@ class MdcppAgent:
         base = min(self.backoff_max_s, self.latency.timeout() * 2 ** min(self.failures, 12))
         self.next_try = self.ctx.clock.now + base * float(self.ctx.rng.uniform(0.5, 1.5))
         self._after(self.next_try - self.ctx.clock.now, lambda: None)  # wake up to retry
+        self._maybe_seek()
 
     def _retry_delay(self) -> float:
         """How often a round's messages are repeated until answered: every timeout, without
