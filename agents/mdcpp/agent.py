@@ -141,6 +141,7 @@ class MdcppAgent:
         self.seek = p.get("idle", "wait") == "seek"
         self.seek_hop = float(p.get("seek_hop_m", 20.0))
         self.waypoints: list[Point] = []  # seek: other robots' goals, nearest first
+        self.in_reach = len(ctx.task.team)  # robots in this robot's last neighbourhood
         self.leg_kind = "cover"
         self.alpha = ctx.body.spec.alpha
         self.owned: set[Cell] = set()
@@ -210,9 +211,11 @@ class MdcppAgent:
         self.leg = self.ctx.body.cover(cell)
 
     def _maybe_seek(self) -> None:
-        """``idle: seek``: a robot with no cells and nobody to share with moves a hop towards the
-        next other robot's goal, where work is likely, instead of waiting where it is."""
-        if not self.seek or self.owned or self.leg is not None or not self.waypoints:
+        """``idle: seek``: a robot with no cells, whose last neighbourhood was not the whole team,
+        moves a hop towards the next other robot's goal instead of waiting where it is (with the
+        whole team in reach there is nowhere better to be)."""
+        if (not self.seek or self.owned or self.leg is not None or not self.waypoints
+                or self.in_reach >= len(self.ctx.task.team)):
             return
         here = self.ctx.body.position()
         target = self.waypoints[0]
@@ -306,6 +309,7 @@ class MdcppAgent:
     def _failed(self, rid: RoundId) -> None:
         """A round that never got going: back off and try again later."""
         if self.discovery is not None and self.discovery.rid == rid:
+            self.in_reach = 1 + len(self.discovery.responders)
             self.discovery = None
         self._back_off()
 
@@ -326,6 +330,7 @@ class MdcppAgent:
 
     def _lead(self, rid: RoundId, members: list[int]) -> None:
         self.leading = Leading(rid, members)
+        self.in_reach = len(members)
         self._take_lock(rid, self.id)
         for m in members:
             if m != self.id:
@@ -487,6 +492,7 @@ class MdcppAgent:
             self.discovery is None or self.discovery.rid == rid
         ):
             self.discovery = None
+            self.in_reach = len(body.get("members", ()))
             self._take_lock(rid, src)
         lock = self.lock
         if lock is not None and lock.rid == rid:
