@@ -33,7 +33,7 @@ from agents.mdcpp.ccvt_swap import ccvt_partition, random_deal, swap_until_stabl
 from agents.mdcpp.lloyd import lloyd
 from agents.mdcpp.tour import plan_path
 from mdcpp_sim.grid import Cell, Point
-from mdcpp_sim.robot_api import AgentProcess, CoverResult, Message, RobotContext
+from mdcpp_sim.robot_api import AgentProcess, Message, RobotContext
 
 RoundId = tuple[int, int]  # (robot that started it, its counter)
 
@@ -191,7 +191,7 @@ class MdcppAgent:
             events = [recv] + [e for e in (self.leg, wake) if e is not None]
             yield clock.any_of(events)
             if self.leg is not None and self.leg.processed:
-                result: CoverResult = self.leg.value
+                result = self.leg.value  # CoverResult, or the arrival time of a move
                 self.leg = None
                 if self.leg_kind == "move":
                     self.next_try = clock.now  # somewhere new: ask again at once
