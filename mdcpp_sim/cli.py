@@ -206,7 +206,8 @@ def _team_factory(args: argparse.Namespace, sc: Scenario, out: Path):  # noqa: A
         endpoints = sim.bus.endpoints()
         procs = []
         if args.agents == "spawn":
-            procs = spawn_agents(args.scenario, ids, endpoints, sim.run_id, out)
+            procs = spawn_agents(args.scenario, ids, endpoints, sim.run_id, out,
+                                 args.zenoh_config)
             hint = f"see the agents' logs in {out}"
         else:
             hint = (f"start each with: mdcpp agent --scenario {args.scenario} --id K "

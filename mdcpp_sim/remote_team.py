@@ -225,7 +225,8 @@ class RemoteTeam:
 
 
 def spawn_agents(scenario_path: str, robot_ids: Sequence[int], connect: Sequence[str],
-                 run_id: str, log_dir: Path) -> list[subprocess.Popen]:
+                 run_id: str, log_dir: Path, zenoh_config: str | None = None,
+                 ) -> list[subprocess.Popen]:
     """Start one ``mdcpp agent`` process per robot (``--agents spawn``), logs in ``log_dir``."""
     procs = []
     for rid in robot_ids:
@@ -234,6 +235,8 @@ def spawn_agents(scenario_path: str, robot_ids: Sequence[int], connect: Sequence
                "--id", str(rid), "--run", run_id]
         for ep in connect:
             cmd += ["--connect", ep]
+        if zenoh_config:
+            cmd += ["--zenoh-config", zenoh_config]
         procs.append(subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
                                       stdin=subprocess.DEVNULL))
         log.close()
