@@ -219,3 +219,16 @@ def test_kernel_and_agents_in_separate_network_namespaces(tmp_path):
     finally:
         for ns in made:
             subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=30)
+
+
+def test_a_zenoh_config_file_is_passed_through(tmp_path):
+    conf = tmp_path / "zenoh.json5"
+    conf.write_text('{ mode: "peer", transport: { link: { tx: { lease: 3000 } } } }\n')
+    plain = reference(tmp_path, "plain", "--seed", "8")
+    configured = reference(tmp_path, "conf", "--seed", "8", "--agents", "spawn",
+                           "--zenoh-config", str(conf))
+    assert configured == plain
+    timing = json.loads((tmp_path / "conf" / "timing.json").read_text())
+    assert timing["zenoh"]["config_file"] == str(conf)
+    bad = run(["run", FIG3, "--zenoh-config", str(tmp_path / "missing.json5")])
+    assert bad.returncode == 2 and "missing.json5: no such file" in bad.stderr
