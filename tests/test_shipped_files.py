@@ -1,0 +1,42 @@
+"""Every scenario and study file the project ships is valid, and the studies plan what they say."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from mdcpp_sim.scenario import load_scenario
+from mdcpp_sim.study import load_study, make_plan
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+FILES = sorted(SCENARIOS.glob("*.yaml"))
+
+
+def is_study(path: Path) -> bool:
+    return "arms" in (yaml.safe_load(path.read_text()) or {})
+
+
+@pytest.mark.parametrize("path", [p for p in FILES if not is_study(p)], ids=lambda p: p.name)
+def test_scenario_files_validate(path):
+    sc = load_scenario(path)
+    assert sc.name
+
+
+@pytest.mark.parametrize("path", [p for p in FILES if is_study(p)], ids=lambda p: p.name)
+def test_study_files_validate_and_plan(path):
+    study = load_study(path)
+    spec = study.spec
+    plan = make_plan(study, spec.trials)
+    per_trial = sum(len(spec.sweep.values) if spec.sweep and a.sweep else 1 for a in spec.arms)
+    assert len(plan) == per_trial * spec.trials
+    assert len({(t.arm, t.sweep_value, t.trial) for t in plan}) == len(plan)
+
+
+def test_fig4_studies_have_the_papers_arms():
+    for name in ("paper_fig4.yaml", "paper_fig4_seek.yaml"):
+        spec = load_study(SCENARIOS / name).spec
+        assert [a.label for a in spec.arms] == ["Sweeping", "MDCPP80", "MDCPP100", "MDCPP120",
+                                                 "MDCPP150", "MDCPP"]
+        assert spec.trials == 100 and spec.baseline == "Sweeping"
