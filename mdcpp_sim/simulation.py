@@ -12,7 +12,7 @@ import math
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import simpy
@@ -48,7 +48,6 @@ class RunOutcome:
     timing: dict[str, float]
     world: World
     bodies: dict[int, KernelBody]
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 TeamFactory = Callable[["Simulation"], Team]
