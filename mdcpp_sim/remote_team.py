@@ -139,9 +139,13 @@ class RemoteTeam:
                 raise TeamError(f"the agent for robot {rid} failed to start: {msg.get('error')}")
 
     def _welcome(self, rid: int, msg: dict[str, Any]) -> None:
-        if rid not in self._down:
-            return  # not a robot of this run: nobody to answer on
         token = msg.get("token")
+        if rid not in self._down:
+            team = ", ".join(map(str, self.ids))
+            self.session.put(down_key(self.keys, rid), msgpack.packb(
+                {"kind": "refuse", "why": f"robot {rid} is not in this run's team ({team})",
+                 "token": token}), congestion_control=BLOCK)
+            return
         if rid in self._joined and self._joined[rid].get("token") != token:
             self._down[rid].put(msgpack.packb(
                 {"kind": "refuse", "why": f"robot {rid} already has an agent "

@@ -232,3 +232,15 @@ def test_a_zenoh_config_file_is_passed_through(tmp_path):
     assert timing["zenoh"]["config_file"] == str(conf)
     bad = run(["run", FIG3, "--zenoh-config", str(tmp_path / "missing.json5")])
     assert bad.returncode == 2 and "missing.json5: no such file" in bad.stderr
+
+
+def test_an_agent_for_a_robot_not_in_the_team_is_refused(tmp_path):
+    port, run_id = free_port(), "stranger"
+    kernel = start_external(tmp_path / "o", port, run_id, "--join-timeout", "20")
+    stranger = start_agents(port, run_id, ids=(9,))[0]
+    try:
+        _, err = stranger.communicate(timeout=30)
+        assert stranger.returncode == 2
+        assert "robot 9 is not in this run's team (1, 2, 3, 4)" in err
+    finally:
+        stop_all([kernel, stranger])
