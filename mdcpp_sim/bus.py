@@ -19,7 +19,8 @@ Remote parties (a robot whose logic runs in another OS process, with its own zen
 delivered to it, at their delivery time, and after handling each it reports
 ``{"t", "handled", "sent", "bye"}`` on ``mdcpp/<run>/kernel/party/<id>/report``. ``settle`` waits
 until every copy delivered to the party is reported handled and every envelope it reported sent
-has arrived. The full time-grant protocol (remote timers) is issue 6.
+has arrived. Agents with timers of their own run in agent hosts instead (``host_ids``; see
+``agent_host.py`` and ``docs/agents.md``), which the kernel steps in virtual time.
 """
 
 from __future__ import annotations

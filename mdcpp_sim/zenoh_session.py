@@ -9,7 +9,8 @@ cross-talk (see ``docs/bus.md``)::
     mdcpp/<run>/kernel/...             the kernel's own plane, never range-filtered:
         kernel/party/<id>/report       a remote party's accounting report (bus.py)
         kernel/stop                    the kernel is closing; remote parties may leave
-        (everything else under kernel/ is reserved for the time-grant protocol, issue 6)
+        kernel/host/<id>/up|down       the stepping protocol of agent hosts (remote_team.py)
+        kernel/alive/<id>              an agent process's liveliness token
 
 The embedded default (:class:`~mdcpp_sim.scenario.ZenohConfig` defaults) is a zenoh peer that
 listens on ``tcp/127.0.0.1:0`` (loopback, a free port), with multicast and gossip scouting off,
