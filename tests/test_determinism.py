@@ -3,11 +3,16 @@ algorithms (MODEL.md section 6)."""
 
 from __future__ import annotations
 
+import queue
+import random
+import time
+import types
 from pathlib import Path
 
 import pytest
 from conftest import scenario_dict
 
+import mdcpp_sim.agent_host
 from mdcpp_sim.cli import main
 from mdcpp_sim.scenario import load_scenario, validate_scenario
 from mdcpp_sim.simulation import Simulation
@@ -85,3 +90,26 @@ def test_loaded_fig3_matches_the_paper_setup():
     ur = sum(1 for i, j in cells if i >= 10 and j >= 10)
     assert ll + ur > 70
     assert sc.robots.jitter == 0.5 and sc.algorithm.control_hz == 10 and sc.algorithm.n0 == 2
+
+
+class SlowQueue(queue.SimpleQueue):
+    """A host's inbox queue whose producer (a zenoh callback thread) sleeps at random first."""
+
+    puts = 0
+
+    def put(self, item, block=True, timeout=None):  # noqa: ANN001, ANN201 - queue signature
+        SlowQueue.puts += 1
+        time.sleep(random.random() * 0.002)
+        super().put(item, block, timeout)
+
+
+def test_results_do_not_depend_on_zenoh_thread_timing(tmp_path, capsys, monkeypatch):
+    lossy = ["--set", "comm.loss={model: bernoulli, p: 0.2}",
+             "--set", "comm.latency={model: exponential, min: 0.01, mean: 0.1}"]
+    calm = run_to(tmp_path, "calm", "--seed", "11", *lossy)
+    fake_queue = types.SimpleNamespace(SimpleQueue=SlowQueue, Empty=queue.Empty)
+    monkeypatch.setattr(mdcpp_sim.agent_host, "queue", fake_queue)
+    random.seed(1)
+    shaken = run_to(tmp_path, "shaken", "--seed", "11", *lossy)
+    assert SlowQueue.puts > 500  # every inbox copy went through a delayed callback
+    assert shaken == calm
