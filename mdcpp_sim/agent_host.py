@@ -34,7 +34,7 @@ import msgpack
 import simpy
 import zenoh
 
-from mdcpp_sim.bus import BusError, Mailbox
+from mdcpp_sim.bus import BusError, Mailbox, check_destination
 from mdcpp_sim.envelope import decode, pack
 from mdcpp_sim.grid import Cell, Grid, Point
 from mdcpp_sim.motion import LegPart
@@ -230,8 +230,7 @@ class HostRadio:
         return self._seq
 
     def send(self, dst: int, kind: str, body: Any) -> None:
-        if dst == self.id or dst not in self._team:
-            raise ValueError(f"robot {self.id} cannot send to {dst!r}: not another robot")
+        check_destination(self.id, dst, self._team)
         self._publish(dst, kind, body)
 
     def broadcast(self, kind: str, body: Any) -> None:

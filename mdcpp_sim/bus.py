@@ -120,6 +120,12 @@ def unpack_report(data: bytes) -> tuple[float | None, int, int, bool]:
 # --- the local radio -------------------------------------------------------------------------
 
 
+def check_destination(src: int, dst: int, team: frozenset[int]) -> None:
+    """A unicast must go to another robot of the team (ValueError otherwise)."""
+    if dst == src or dst not in team:
+        raise ValueError(f"robot {src} cannot send to {dst!r}: not another robot")
+
+
 class Mailbox:
     """Delivered messages a robot has not received yet, and its one pending receive event.
 
@@ -177,8 +183,7 @@ class BusRadio:
 
     def send(self, dst: int, kind: str, body: Any) -> None:
         """Publish one message to robot ``dst`` (raises ValueError for an unknown or own id)."""
-        if dst == self.id or dst not in self._bus._ids:
-            raise ValueError(f"robot {self.id} cannot send to {dst!r}: not another robot")
+        check_destination(self.id, dst, self._bus._ids)
         self._publish(dst, kind, body)
 
     def broadcast(self, kind: str, body: Any) -> None:
