@@ -123,20 +123,32 @@ class RemoteTeam:
                 raise TeamError(
                     f"agents for robots {', '.join(map(str, missing))} did not join within "
                     f"{timeout:g} s" + (f"; {hint}" if hint else ""))
-            try:
-                kind, rid, msg = self._events.get(timeout=min(left, 0.5))
-            except queue.Empty:
+            got = self._next_message(min(left, 0.5))
+            if got is None:
                 continue
-            if kind == "alive":
-                self._on_alive(rid, msg)
-                continue
-            what = msg.get("kind") if isinstance(msg, dict) else None
-            if what == "join":
-                self._welcome(rid, msg)
-            elif what == "ready" and rid in self._joined:
+            rid, msg = got
+            what = msg.get("kind")
+            if what == "ready" and rid in self._joined:
                 ready.add(rid)
             elif what == "error":
                 raise TeamError(f"the agent for robot {rid} failed to start: {msg.get('error')}")
+
+    def _next_message(self, timeout: float) -> tuple[int, dict[str, Any]] | None:
+        """The next message from an agent, or None; liveliness changes and joins (a latecomer is
+        welcomed or refused) are handled here, whatever the caller is waiting for."""
+        try:
+            kind, rid, msg = self._events.get(timeout=timeout)
+        except queue.Empty:
+            return None
+        if kind == "alive":
+            self._on_alive(rid, msg)
+            return None
+        if not isinstance(msg, dict):
+            return None
+        if msg.get("kind") == "join":
+            self._welcome(rid, msg)
+            return None
+        return rid, msg
 
     def _welcome(self, rid: int, msg: dict[str, Any]) -> None:
         token = msg.get("token")
@@ -183,15 +195,11 @@ class RemoteTeam:
                     self._lost.setdefault(rid, f"its agent did not answer within "
                                                f"{self.step_timeout:g} s")
                 break
-            try:
-                kind, rid, msg = self._events.get(timeout=min(left, 0.05))
-            except queue.Empty:
+            got = self._next_message(min(left, 0.05))
+            if got is None:
                 continue
-            if kind == "alive":
-                self._on_alive(rid, msg)
-            elif isinstance(msg, dict) and msg.get("kind") == "join":
-                self._welcome(rid, msg)  # a latecomer for a robot that has an agent: refused
-            elif isinstance(msg, dict) and msg.get("kind") == "report" and rid in waiting:
+            rid, msg = got
+            if msg.get("kind") == "report" and rid in waiting:
                 if msg.get("t") == due[rid][0]:
                     reports[rid] = Report.unpack(msg["report"])
                     waiting.discard(rid)
@@ -210,14 +218,10 @@ class RemoteTeam:
         pending = {r for r in self._joined if r not in self._lost}
         deadline = time.monotonic() + 2.0
         while pending and time.monotonic() < deadline:
-            try:
-                kind, rid, msg = self._events.get(timeout=0.05)
-            except queue.Empty:
-                continue
-            if kind == "up" and isinstance(msg, dict) and msg.get("kind") == "bye":
-                pending.discard(rid)
-            elif kind == "alive" and not msg:
-                pending.discard(rid)
+            got = self._next_message(0.05)
+            if got is not None and got[1].get("kind") == "bye":
+                pending.discard(got[0])
+            pending -= self._lost.keys()  # gone without a goodbye
         for sub in self._subs:
             sub.undeclare()
         for pub in self._down.values():
