@@ -61,10 +61,6 @@ class KernelBody:
     def spec(self) -> RobotSpec:
         return self._spec
 
-    @property
-    def moving(self) -> bool:
-        return self._part is not None
-
     def busy_time_at(self, now: float) -> float:
         """Time spent moving up to ``now``, counting a part still in progress."""
         if self._part is None:

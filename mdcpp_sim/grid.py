@@ -50,10 +50,6 @@ class Grid:
             for i in range(self.nx):
                 yield (i, j)
 
-    def index(self, cell: Cell) -> int:
-        """Flat index of a cell in :meth:`cells` order."""
-        return cell[1] * self.nx + cell[0]
-
     def cell_of(self, index: int) -> Cell:
         return (index % self.nx, index // self.nx)
 
@@ -65,11 +61,6 @@ class Grid:
         a = np.asarray(cs, dtype=float)
         return (a + 0.5) * self.cell
 
-    def cell_at(self, point: Point) -> Cell:
-        """The cell that holds ``point`` (points on the far edges belong to the last cell)."""
-        i = min(self.nx - 1, max(0, math.floor(point[0] / self.cell)))
-        j = min(self.ny - 1, max(0, math.floor(point[1] / self.cell)))
-        return (i, j)
 
 
 def distance(a: Point, b: Point) -> float:

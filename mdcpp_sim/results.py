@@ -48,8 +48,3 @@ class TraceWriter:
         if keep:
             os.replace(self._tmp, self.path)
 
-
-def read_trace(path: str | Path) -> list[dict[str, Any]]:
-    """All events of a ``trace.jsonl``."""
-    with open(path, encoding="utf-8") as f:
-        return [json.loads(line) for line in f if line.strip()]

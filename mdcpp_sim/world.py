@@ -104,7 +104,6 @@ class World:
         self.last_covered_at: float | None = None
         self.ledger = OwnershipLedger(grid.cells(), handover_bound)
         self._trace = trace
-        self.on_all_covered: Callable[[], None] | None = None
         self.partitions: list[PartitionSnapshot] = []
 
     @property
@@ -147,8 +146,6 @@ class World:
         self.covered_by[cell] = robot
         self.covered_at[cell] = now
         self.last_covered_at = now
-        if self.all_covered and self.on_all_covered is not None:
-            self.on_all_covered()
         return targets
 
     def declare_owned(self, robot: int, cells: Iterable[Cell], now: float) -> None:
