@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import math
 
-from mdcpp_sim.grid import Cell, Grid
-from mdcpp_sim.robot_api import AgentProcess, RobotContext
+from mdcpp_sim.api.grid import Cell, Grid
+from mdcpp_sim.api.robot import AgentProcess, RobotContext
 
 
 def choose_layout(n: int, width: float, height: float) -> tuple[int, int]:

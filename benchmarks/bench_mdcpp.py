@@ -16,9 +16,9 @@ from collections import defaultdict
 from pathlib import Path
 
 import agents.mdcpp.agent as agent_module
-from mdcpp_sim.bus import Bus
+from mdcpp_sim.comm.bus import Bus
+from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import load_scenario
-from mdcpp_sim.simulation import Simulation
 
 FIG3 = Path(__file__).resolve().parents[1] / "scenarios" / "paper_fig3.yaml"
 SPENT: dict[str, float] = defaultdict(float)

@@ -5,7 +5,7 @@ the same session, either a Python callback (the usual pattern) or a zenoh FIFO c
 the publishing thread; the rate is N over the time until the last one has been taken.
 
 Router: ``robots`` robots send N unicast messages in ``bursts`` bursts through a
-:class:`~mdcpp_sim.bus.Bus`: radio put -> router subscriber -> decode, range filter, loss and
+:class:`~mdcpp_sim.comm.bus.Bus`: radio put -> router subscriber -> decode, range filter, loss and
 latency draws, latency queue -> inbox put -> inbox subscriber -> SimPy delivery at the delivery
 time -> the receiving agent's event. The rate is N over the wall time of the simulation loop.
 Every router message crosses zenoh twice (radio and inbox), a raw message once.
@@ -24,11 +24,11 @@ from typing import Any
 import simpy
 import zenoh
 
-from mdcpp_sim.bus import Bus
-from mdcpp_sim.envelope import pack
-from mdcpp_sim.random_streams import RandomStreams
+from mdcpp_sim.api.random_streams import RandomStreams
+from mdcpp_sim.comm.bus import Bus
+from mdcpp_sim.comm.envelope import pack
+from mdcpp_sim.comm.zenoh_session import open_session
 from mdcpp_sim.scenario import CommConfig
-from mdcpp_sim.zenoh_session import open_session
 
 BLOCK = zenoh.CongestionControl.BLOCK
 LATENCIES: dict[str, dict[str, Any]] = {

@@ -11,8 +11,8 @@ import statistics
 import time
 from pathlib import Path
 
+from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import load_scenario
-from mdcpp_sim.simulation import Simulation
 
 FIG3 = Path(__file__).resolve().parents[1] / "scenarios" / "paper_fig3.yaml"
 

@@ -2,7 +2,7 @@
 
 The kernel (this package) owns the world: the grid and its targets, the robots' bodies and their
 motion, the simulated clock, the message router and the records of a run. Robot logic lives in the
-separate ``agents`` package and reaches the world only through :mod:`mdcpp_sim.robot_api`.
+separate ``agents`` package and reaches the world only through :mod:`mdcpp_sim.api.robot`.
 """
 
 __version__ = "0.1.0"

@@ -12,7 +12,7 @@ import sys
 import traceback
 from pathlib import Path
 
-from mdcpp_sim.results import TraceWriter, write_json
+from mdcpp_sim.output.records import TraceWriter, write_json
 from mdcpp_sim.scenario import ALGORITHMS, Scenario, ScenarioError, load_scenario
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -116,8 +116,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from mdcpp_sim.remote_team import TeamError
-    from mdcpp_sim.simulation import RunError, Simulation  # keeps `validate` light
+    from mdcpp_sim.deploy.remote_team import TeamError
+    from mdcpp_sim.kernel.simulation import RunError, Simulation  # keeps `validate` light
 
     if args.snapshots != "all" and not args.snapshots.isdigit():
         raise ScenarioError(f"--snapshots {args.snapshots!r}: give a count or 'all'")
@@ -151,11 +151,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     write_json(out / "result.json", r)
     write_json(out / "timing.json", outcome.timing)
     if not args.no_figures:
-        from mdcpp_sim.figures import write_run_figures
+        from mdcpp_sim.output.figures import write_run_figures
 
         write_run_figures(out, outcome, None if args.snapshots == "all" else int(args.snapshots))
     if args.animate:
-        from mdcpp_sim.animation import write_animation
+        from mdcpp_sim.output.animation import write_animation
 
         write_animation(out / "coverage.gif", outcome)
     print(summary_line(r, out))
@@ -195,8 +195,8 @@ def _with_zenoh_overrides(sc: Scenario, listen: list[str], config_file: str | No
 
 def _team_factory(args: argparse.Namespace, sc: Scenario, out: Path):  # noqa: ANN202
     """Where the agents run, as a factory for :class:`Simulation`."""
-    from mdcpp_sim.remote_team import RemoteTeam, spawn_agents
-    from mdcpp_sim.simulation import local_team
+    from mdcpp_sim.deploy.remote_team import RemoteTeam, spawn_agents
+    from mdcpp_sim.kernel.simulation import local_team
 
     if args.agents == "inprocess":
         return local_team
@@ -221,7 +221,7 @@ def _team_factory(args: argparse.Namespace, sc: Scenario, out: Path):  # noqa: A
 
 
 def cmd_agent(args: argparse.Namespace) -> int:
-    from mdcpp_sim.remote_team import TeamError, agent_zenoh_config, serve_agent
+    from mdcpp_sim.deploy.remote_team import TeamError, agent_zenoh_config, serve_agent
     from mdcpp_sim.scenario import ZenohConfig
 
     base = load_scenario(args.scenario).comm.zenoh if args.scenario else ZenohConfig()
@@ -238,7 +238,7 @@ def cmd_agent(args: argparse.Namespace) -> int:
 
 
 def cmd_study(args: argparse.Namespace) -> int:
-    from mdcpp_sim.study import run_study_command
+    from mdcpp_sim.studies.study import run_study_command
 
     return run_study_command(args)
 

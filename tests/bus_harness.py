@@ -12,12 +12,12 @@ from typing import Any
 
 import simpy
 
-from mdcpp_sim.bus import Bus
-from mdcpp_sim.grid import Point
-from mdcpp_sim.random_streams import RandomStreams
-from mdcpp_sim.robot_api import Message
+from mdcpp_sim.api.grid import Point
+from mdcpp_sim.api.random_streams import RandomStreams
+from mdcpp_sim.api.robot import Message
+from mdcpp_sim.comm.bus import Bus
+from mdcpp_sim.comm.keys import new_run_id
 from mdcpp_sim.scenario import CommConfig
-from mdcpp_sim.zenoh_session import new_run_id
 
 Positions = Mapping[int, Point] | Callable[[int], Point]
 

@@ -7,8 +7,8 @@ from typing import Any
 
 import pytest
 
+from mdcpp_sim.kernel.simulation import RunOutcome, Simulation
 from mdcpp_sim.scenario import validate_scenario
-from mdcpp_sim.simulation import RunOutcome, Simulation
 
 TABLE1 = [
     {"id": 1, "alpha": 1.0, "v_max": 3.0, "v_det": 1.0, "v_int": 0.10},

@@ -5,19 +5,18 @@ Run by ``tests/test_bus_remote.py``::
     python tests/echo_agent.py --connect tcp/127.0.0.1:PORT --run RUN_ID --id 4
 
 It opens its own zenoh session connected to the kernel's, and talks to the bus only through
-:class:`mdcpp_sim.bus.RemoteParty`. :func:`replies` is also used by the in-process echo, so both
-behave alike. On exit it prints ``handled=<n> sent=<m>``.
-"""
+:class:`mdcpp_sim.comm.bus.RemoteParty`. :func:`replies` is also used by the in-process echo, so
+both behave alike. On exit it prints ``handled=<n> sent=<m>``."""
 
 from __future__ import annotations
 
 import argparse
 from typing import Any
 
-from mdcpp_sim.bus import RemoteParty
-from mdcpp_sim.robot_api import Message
+from mdcpp_sim.api.robot import Message
+from mdcpp_sim.comm.bus import RemoteParty
+from mdcpp_sim.comm.zenoh_session import open_session
 from mdcpp_sim.scenario import ZenohConfig
-from mdcpp_sim.zenoh_session import open_session
 
 
 def replies(me: int, msg: Message) -> list[tuple[int | None, str, Any]]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-ALLOWED = {"mdcpp_sim.grid", "mdcpp_sim.robot_api"}
+ALLOWED = {"mdcpp_sim.api.grid", "mdcpp_sim.api.robot"}
 AGENTS = Path(__file__).resolve().parents[1] / "agents"
 
 

@@ -8,8 +8,8 @@ import yaml
 from conftest import run_dict, scenario_dict
 from PIL import Image
 
-from mdcpp_sim.animation import FRAMES, HOLD, robot_positions, write_animation
 from mdcpp_sim.cli import main
+from mdcpp_sim.output.animation import FRAMES, HOLD, robot_positions, write_animation
 
 
 def test_positions_interpolate_between_waypoints_and_hold_after():

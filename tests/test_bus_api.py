@@ -10,10 +10,11 @@ import pytest
 import simpy
 from bus_harness import open_bus, run_kernel
 
-from mdcpp_sim.bus import Bus, BusError
-from mdcpp_sim.random_streams import RandomStreams
+from mdcpp_sim.api.random_streams import RandomStreams
+from mdcpp_sim.comm.bus import Bus, BusError
+from mdcpp_sim.comm.keys import KeySpace
+from mdcpp_sim.comm.zenoh_session import ZenohSetupError, make_config
 from mdcpp_sim.scenario import CommConfig, ZenohConfig
-from mdcpp_sim.zenoh_session import KeySpace, ZenohSetupError, make_config
 
 
 def test_a_local_radio_refuses_bad_sends():
@@ -97,8 +98,8 @@ def test_a_process_that_closes_its_bus_exits_promptly():
     """Open a bus with traffic in flight and close it: the interpreter must exit (no hang)."""
     code = (
         "import simpy\n"
-        "from mdcpp_sim.bus import Bus\n"
-        "from mdcpp_sim.random_streams import RandomStreams\n"
+        "from mdcpp_sim.comm.bus import Bus\n"
+        "from mdcpp_sim.api.random_streams import RandomStreams\n"
         "from mdcpp_sim.scenario import CommConfig\n"
         "env = simpy.Environment()\n"
         "bus = Bus(env, CommConfig(), RandomStreams(0), 'exit', lambda r: (0.0, 0.0), [1, 2],\n"

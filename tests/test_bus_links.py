@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from bus_harness import collector, open_bus, run_kernel
 
-from mdcpp_sim.link_models import GilbertElliottLossModel
-from mdcpp_sim.random_streams import RandomStreams
+from mdcpp_sim.api.random_streams import RandomStreams
+from mdcpp_sim.comm.link_models import GilbertElliottLossModel
 
 
 def test_range_is_decided_at_send_time_and_exact_range_is_delivered():

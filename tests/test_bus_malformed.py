@@ -15,10 +15,10 @@ import msgpack
 import pytest
 from bus_harness import collector, open_bus, run_kernel
 
-from mdcpp_sim.bus import pack_delivery_tag, pack_report
-from mdcpp_sim.envelope import pack
+from mdcpp_sim.comm.bus import pack_delivery_tag, pack_report
+from mdcpp_sim.comm.envelope import pack
+from mdcpp_sim.comm.zenoh_session import open_session
 from mdcpp_sim.scenario import ZenohConfig
-from mdcpp_sim.zenoh_session import open_session
 
 COMM = {"latency": {"model": "uniform", "low": 0.05, "high": 0.3},
         "loss": {"model": "bernoulli", "p": 0.1}}

@@ -17,9 +17,9 @@ import pytest
 from bus_harness import collector, open_bus, run_kernel
 from echo_agent import replies
 
-from mdcpp_sim.bus import BusError, pack_report
+from mdcpp_sim.comm.bus import BusError, pack_report
+from mdcpp_sim.comm.zenoh_session import open_session
 from mdcpp_sim.scenario import ZenohConfig
-from mdcpp_sim.zenoh_session import open_session
 
 ECHO = Path(__file__).with_name("echo_agent.py")
 IDS = (1, 2, 3, 4)

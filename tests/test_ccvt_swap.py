@@ -16,7 +16,7 @@ from agents.mdcpp.ccvt_swap import (
     swap_pair,
     swap_until_stable,
 )
-from mdcpp_sim.grid import Cell, Grid, Point
+from mdcpp_sim.api.grid import Cell, Grid, Point
 
 PAPER = Grid(20, 20, 10.0)
 STRIP = Grid(4, 1, 10.0)  # centroids x = 5, 15, 25, 35

@@ -12,10 +12,10 @@ from pathlib import Path
 import pytest
 from conftest import scenario_dict
 
-import mdcpp_sim.agent_host
+import mdcpp_sim.deploy.agent_host
 from mdcpp_sim.cli import main
+from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import load_scenario, validate_scenario
-from mdcpp_sim.simulation import Simulation
 
 FIG3 = Path(__file__).resolve().parents[1] / "scenarios" / "paper_fig3.yaml"
 
@@ -108,7 +108,7 @@ def test_results_do_not_depend_on_zenoh_thread_timing(tmp_path, capsys, monkeypa
              "--set", "comm.latency={model: exponential, min: 0.01, mean: 0.1}"]
     calm = run_to(tmp_path, "calm", "--seed", "11", *lossy)
     fake_queue = types.SimpleNamespace(SimpleQueue=SlowQueue, Empty=queue.Empty)
-    monkeypatch.setattr(mdcpp_sim.agent_host, "queue", fake_queue)
+    monkeypatch.setattr(mdcpp_sim.deploy.agent_host, "queue", fake_queue)
     random.seed(1)
     shaken = run_to(tmp_path, "shaken", "--seed", "11", *lossy)
     assert SlowQueue.puts > 500  # every inbox copy went through a delayed callback

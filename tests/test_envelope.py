@@ -8,8 +8,8 @@ import random
 import msgpack
 import pytest
 
-from mdcpp_sim.envelope import SCHEMA_VERSION, EnvelopeError, decode, encode, pack
-from mdcpp_sim.robot_api import Message
+from mdcpp_sim.api.robot import Message
+from mdcpp_sim.comm.envelope import SCHEMA_VERSION, EnvelopeError, decode, encode, pack
 
 
 def _raw(**changes):

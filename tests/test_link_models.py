@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from mdcpp_sim.link_models import (
+from mdcpp_sim.api.random_streams import RandomStreams
+from mdcpp_sim.comm.link_models import (
     BernoulliLossModel,
     Blackouts,
     ConstantLatencyModel,
@@ -18,7 +19,6 @@ from mdcpp_sim.link_models import (
     make_latency,
     make_loss,
 )
-from mdcpp_sim.random_streams import RandomStreams
 from mdcpp_sim.scenario import Blackout, CommConfig
 
 

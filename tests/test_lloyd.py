@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from agents.mdcpp.lloyd import kmeanspp_seeds, lloyd, power_regions, snap_goals
-from mdcpp_sim.grid import Grid
+from mdcpp_sim.api.grid import Grid
 
 PAPER = Grid(20, 20, 10.0)
 QUADRANT_CORNERS = [(20.0, 20.0), (180.0, 20.0), (20.0, 180.0), (180.0, 180.0)]

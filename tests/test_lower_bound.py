@@ -6,9 +6,9 @@ import math
 
 import pytest
 
-from mdcpp_sim.lower_bound import fluid_lower_bound
-from mdcpp_sim.motion import mean_inverse_factor
-from mdcpp_sim.robot_api import RobotSpec
+from mdcpp_sim.api.robot import RobotSpec
+from mdcpp_sim.kernel.lower_bound import fluid_lower_bound
+from mdcpp_sim.kernel.motion import mean_inverse_factor
 
 
 def spec(i: int, v_det: float, v_int: float) -> RobotSpec:

@@ -12,10 +12,10 @@ import pytest
 from conftest import TABLE1
 
 from agents.mdcpp.capacity import capacity_shares
-from mdcpp_sim.grid import Grid
+from mdcpp_sim.api.grid import Grid
+from mdcpp_sim.deploy.local_team import LocalTeam
+from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import load_scenario, validate_scenario
-from mdcpp_sim.simulation import Simulation
-from mdcpp_sim.teams import LocalTeam
 
 FIG3 = Path(__file__).resolve().parents[1] / "scenarios" / "paper_fig3.yaml"
 LOSSY = ["comm.loss={model: bernoulli, p: 0.3}",

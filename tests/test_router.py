@@ -7,10 +7,10 @@ import random
 
 import simpy
 
-from mdcpp_sim.envelope import encode
-from mdcpp_sim.random_streams import RandomStreams
-from mdcpp_sim.robot_api import Message
-from mdcpp_sim.router import Delivery, Router
+from mdcpp_sim.api.random_streams import RandomStreams
+from mdcpp_sim.api.robot import Message
+from mdcpp_sim.comm.envelope import encode
+from mdcpp_sim.comm.router import Delivery, Router
 from mdcpp_sim.scenario import CommConfig
 
 

@@ -9,7 +9,7 @@ import yaml
 from conftest import scenario_dict
 
 from mdcpp_sim.cli import main
-from mdcpp_sim.study import load_study, make_plan, trial_seed
+from mdcpp_sim.studies.study import load_study, make_plan, trial_seed
 
 
 def write_study(tmp_path: Path, study: dict | str, base: dict | None = None) -> Path:

@@ -17,9 +17,9 @@ import yaml
 from conftest import scenario_dict
 
 from mdcpp_sim.cli import main
+from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import validate_scenario
-from mdcpp_sim.simulation import Simulation
-from mdcpp_sim.study import (
+from mdcpp_sim.studies.study import (
     COLUMNS,
     RunStore,
     execute_run,

@@ -13,7 +13,7 @@ import pytest
 from conftest import run_dict, scenario_dict
 
 from agents.sweeping import boustrophedon, choose_layout, rectangles, split, sweep_paths
-from mdcpp_sim.grid import Grid
+from mdcpp_sim.api.grid import Grid
 
 
 def covered_order(trace: list[dict]) -> dict[int, list[tuple[tuple[int, int], float]]]:

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from mdcpp_sim.grid import Grid
-from mdcpp_sim.motion import in_cell_part, split_leg
+from mdcpp_sim.api.grid import Grid
+from mdcpp_sim.kernel.motion import in_cell_part, split_leg
+from mdcpp_sim.kernel.targets import random_targets
 from mdcpp_sim.scenario import RandomTargets
-from mdcpp_sim.targets import random_targets
 
 
 @pytest.mark.parametrize("layout", ["uniform", "clustered"])

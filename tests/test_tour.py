@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from agents.mdcpp.tour import nearest_neighbour_tour, path_length, plan_path, two_opt
-from mdcpp_sim.grid import Cell, Grid
+from mdcpp_sim.api.grid import Cell, Grid
 
 G3 = Grid(3, 3, 10.0)
 STRIP = Grid(4, 1, 10.0)  # centroids x = 5, 15, 25, 35

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from mdcpp_sim.grid import Grid
-from mdcpp_sim.world import OwnershipLedger, World
+from mdcpp_sim.api.grid import Grid
+from mdcpp_sim.kernel.world import OwnershipLedger, World
 
 CELLS = [(0, 0), (1, 0), (2, 0)]
 

@@ -32,8 +32,8 @@ import numpy as np
 from agents.mdcpp.ccvt_swap import ccvt_partition, random_deal, swap_until_stable
 from agents.mdcpp.lloyd import lloyd
 from agents.mdcpp.tour import plan_path
-from mdcpp_sim.grid import Cell, Point
-from mdcpp_sim.robot_api import AgentProcess, Message, RobotContext
+from mdcpp_sim.api.grid import Cell, Point
+from mdcpp_sim.api.robot import AgentProcess, Message, RobotContext
 
 RoundId = tuple[int, int]  # (robot that started it, its counter)
 

@@ -16,7 +16,7 @@ from itertools import combinations
 import numpy as np
 
 from agents.mdcpp.capacity import capacity_shares
-from mdcpp_sim.grid import Cell, Grid, Point
+from mdcpp_sim.api.grid import Cell, Grid, Point
 
 SWAP_TOL = 1e-9
 """A swap is made only if it lowers the summed distance by more than this (metres)."""

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from agents.mdcpp.ccvt_swap import canonical
-from mdcpp_sim.grid import Cell, Grid, Point
+from mdcpp_sim.api.grid import Cell, Grid, Point
 
 TIE_REL = 1e-9
 """Two (squared) distances within ``TIE_REL * cell`` (``TIE_REL * cell**2``) of each other tie."""

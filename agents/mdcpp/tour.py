@@ -13,7 +13,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 from agents.mdcpp.ccvt_swap import canonical
-from mdcpp_sim.grid import Cell, Grid, Point
+from mdcpp_sim.api.grid import Cell, Grid, Point
 
 TIE_REL = 1e-9
 """Distances within ``TIE_REL * cell`` tie; a move must gain more than that to be taken."""

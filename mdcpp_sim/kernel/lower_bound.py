@@ -16,8 +16,8 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.optimize import linprog
 
-from mdcpp_sim.motion import mean_inverse_factor
-from mdcpp_sim.robot_api import RobotSpec
+from mdcpp_sim.api.robot import RobotSpec
+from mdcpp_sim.kernel.motion import mean_inverse_factor
 
 
 def fluid_lower_bound(

@@ -7,12 +7,11 @@ They speak on the run's kernel plane (``docs/agents.md``)::
     mdcpp/<run>/kernel/host/<id>/down    kernel -> agent: welcome, step, stop
     mdcpp/<run>/kernel/alive/<id>        the agent's liveliness token
 
-An agent joins; the kernel welcomes it with the resolved scenario (so every process runs the same
-one); the agent builds its :class:`~mdcpp_sim.agent_host.AgentHost` and says ready. From then on
-the kernel sends ``step`` messages and waits for the reports, exactly as it calls a local host.
-An agent whose liveliness token disappears (its process died, or froze for longer than the zenoh
-lease) or that does not answer within ``step_timeout`` is reported lost.
-"""
+An agent joins; the kernel welcomes it with the resolved scenario (so every process runs the
+same one); the agent builds its :class:`~mdcpp_sim.deploy.agent_host.AgentHost` and says ready.
+From then on the kernel sends ``step`` messages and waits for the reports, exactly as it calls a
+local host. An agent whose liveliness token disappears (its process died, or froze for longer
+than the zenoh lease) or that does not answer within ``step_timeout`` is reported lost."""
 
 from __future__ import annotations
 
@@ -29,9 +28,11 @@ from typing import Any
 import msgpack
 import zenoh
 
-from mdcpp_sim.agent_host import AgentHost, Report
+from mdcpp_sim.comm.keys import KeySpace
+from mdcpp_sim.comm.zenoh_session import open_session
+from mdcpp_sim.deploy.agent_host import AgentHost
+from mdcpp_sim.deploy.stepping import Report
 from mdcpp_sim.scenario import ScenarioError, ZenohConfig, validate_scenario
-from mdcpp_sim.zenoh_session import KeySpace, open_session
 
 BLOCK = zenoh.CongestionControl.BLOCK
 

@@ -1,6 +1,6 @@
 """A robot's body in the simulated world: it runs legs and reports coverage.
 
-The body is the kernel's side of :class:`mdcpp_sim.robot_api.Body`. It draws one jitter factor per
+The body is the kernel's side of :class:`mdcpp_sim.api.robot.Body`. It draws one jitter factor per
 leg part from the robot's own streams, ``jitter/<id>/transit`` (parts of positive length only) and
 ``jitter/<id>/in_cell`` (every leg). Two streams keep common random numbers across algorithms:
 the k-th cell a robot covers always gets the same in-cell factor, whatever its path. Moves that
@@ -15,10 +15,11 @@ from typing import Any
 import numpy as np
 import simpy
 
-from mdcpp_sim.grid import Cell, Point, distance
-from mdcpp_sim.motion import LegPart, in_cell_part, split_leg, transit_part
-from mdcpp_sim.robot_api import CoverResult, RobotSpec
-from mdcpp_sim.world import World
+from mdcpp_sim.api.grid import Cell, Point, distance
+from mdcpp_sim.api.motion import LegPart
+from mdcpp_sim.api.robot import CoverResult, RobotSpec
+from mdcpp_sim.kernel.motion import in_cell_part, split_leg, transit_part
+from mdcpp_sim.kernel.world import World
 
 
 class KernelBody:

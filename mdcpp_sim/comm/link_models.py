@@ -1,18 +1,17 @@
 """Latency, loss and blackout models of the radio links (MODEL.md section 6).
 
 Built from the scenario's ``comm`` models. Every random draw comes from a stream of
-:class:`~mdcpp_sim.random_streams.RandomStreams` named after its purpose *and its directed link*,
-so that traffic on one link never shifts the draws of another:
+:class:`~mdcpp_sim.api.random_streams.RandomStreams` named after its purpose *and its directed
+link*, so that traffic on one link never shifts the draws of another:
 
 - ``latency/<src>-><dst>``: one draw per delivered copy (uniform and exponential models);
 - ``loss/<src>-><dst>``: one uniform per copy that reaches the loss stage (Bernoulli and
   Gilbert-Elliott);
 - ``loss/<src>-><dst>/state``: one uniform per such copy, the Gilbert-Elliott state transition.
 
-The router calls these in canonical order (sent_at, src, seq, dst), never in arrival order; since
-a sender's ``seq`` grows with time, the draws of each stream are taken in the link's message order
-whatever the batching. See ``docs/bus.md``.
-"""
+The router calls these in canonical order (sent_at, src, seq, dst), never in arrival order;
+since a sender's ``seq`` grows with time, the draws of each stream are taken in the link's
+message order whatever the batching. See ``docs/bus.md``."""
 
 from __future__ import annotations
 
@@ -21,7 +20,7 @@ from typing import Protocol
 
 import numpy as np
 
-from mdcpp_sim.random_streams import RandomStreams
+from mdcpp_sim.api.random_streams import RandomStreams
 from mdcpp_sim.scenario import (
     BernoulliLoss,
     Blackout,

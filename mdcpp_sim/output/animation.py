@@ -22,10 +22,10 @@ import numpy as np  # noqa: E402
 from matplotlib.animation import PillowWriter  # noqa: E402
 from matplotlib.colors import to_rgb  # noqa: E402
 
-from mdcpp_sim.figures import robot_colour  # noqa: E402
+from mdcpp_sim.output.figures import robot_colour  # noqa: E402
 
 if TYPE_CHECKING:
-    from mdcpp_sim.simulation import RunOutcome
+    from mdcpp_sim.kernel.simulation import RunOutcome
 
 FRAMES = 80  # frames in motion, plus HOLD copies of the last one
 HOLD = 10

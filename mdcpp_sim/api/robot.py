@@ -10,7 +10,7 @@ from these interfaces:
 - :class:`Telemetry`: what the robot reports about itself for the kernel's records (the cells
   it claims to own, trace events). Telemetry is not communication: other robots never see it.
 
-Agents never import anything else from ``mdcpp_sim`` except :mod:`mdcpp_sim.grid` (geometry)
+Agents never import anything else from ``mdcpp_sim`` except :mod:`mdcpp_sim.api.grid` (geometry)
 and this module, so that the same agent runs in-process or in a process of its own, where these
 interfaces are proxies over the wire.
 """
@@ -23,7 +23,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from mdcpp_sim.grid import Cell, Grid, Point
+from mdcpp_sim.api.grid import Cell, Grid, Point
 
 # A SimPy event (or a proxy with the same behaviour); typed loosely so agents need not import simpy.
 Event = Any

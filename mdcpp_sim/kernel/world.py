@@ -11,7 +11,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
-from mdcpp_sim.grid import Cell, Grid
+from mdcpp_sim.api.grid import Cell, Grid
 
 TraceSink = Callable[[dict[str, Any]], None]
 

@@ -44,7 +44,7 @@ from mdcpp_sim.scenario import (
     read_yaml,
     validate_scenario,
 )
-from mdcpp_sim.study_stats import Layout, sweep_label
+from mdcpp_sim.studies.stats import Layout, sweep_label
 
 # --- the study file ---------------------------------------------------------------------------
 
@@ -308,7 +308,7 @@ def execute_run(task: RunTask) -> dict[str, str]:
     row: dict[str, Any] = {"arm": task.arm, "sweep_value": task.sweep_value,
                            "trial": task.trial, "seed": task.seed, "algorithm": task.algorithm}
     try:
-        from mdcpp_sim.simulation import Simulation
+        from mdcpp_sim.kernel.simulation import Simulation
 
         sc = validate_scenario(task.scenario, f"<{task.arm} trial {task.trial}>")
         r = Simulation(sc).run().result
@@ -448,7 +448,7 @@ def prepare_out(out: Path, study: Study, trials: int) -> None:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise ScenarioError(f"--out {out}: cannot create folder: {e}") from None
-    from mdcpp_sim.results import write_json
+    from mdcpp_sim.output.records import write_json
 
     write_json(record, {
         "mdcpp_sim": __version__,
@@ -585,13 +585,13 @@ def run_study_command(args: Any) -> int:
         print(f"mdcpp study: {failure}; {len(rows)} of {len(plan)} runs are recorded in "
               f"{out / 'runs.csv'}: run the same command again to resume", file=sys.stderr)
         return 130 if failure == "interrupted" else 1
-    from mdcpp_sim.results import write_json
-    from mdcpp_sim.study_stats import markdown_table, summarise
+    from mdcpp_sim.output.records import write_json
+    from mdcpp_sim.studies.stats import markdown_table, summarise
 
     summary = summarise(rows, study.layout(), study.name, trials)
     write_json(out / "summary.json", summary)
     (out / "summary.md").write_text(markdown_table(summary), encoding="utf-8")
-    from mdcpp_sim.study_figures import write_study_figures
+    from mdcpp_sim.studies.figures import write_study_figures
 
     figures = write_study_figures(out, summary, rows, study.layout())
     errors = sum(1 for r in rows if r["error"])

@@ -3,7 +3,7 @@
 Every agent runs in an :class:`AgentHost`, whether in the kernel's process or in a process of its
 own (``mdcpp agent``): that is what makes a separate-process run give the same ``result.json``
 as an in-process one. The host owns a local ``simpy.Environment`` and the proxies the agent sees
-(:mod:`mdcpp_sim.robot_api`):
+(:mod:`mdcpp_sim.api.robot`):
 
 - :class:`HostClock`: the local clock;
 - :class:`HostBody`: the robot's position, interpolated from the leg parts the kernel reports,
@@ -30,18 +30,18 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-import msgpack
 import simpy
 import zenoh
 
-from mdcpp_sim.bus import BusError, Mailbox, check_destination
-from mdcpp_sim.envelope import decode, pack
-from mdcpp_sim.grid import Cell, Grid, Point
-from mdcpp_sim.motion import LegPart
-from mdcpp_sim.random_streams import RandomStreams
-from mdcpp_sim.robot_api import CoverResult, Message, RobotContext, RobotSpec, TaskInfo
+from mdcpp_sim.api.grid import Cell, Grid, Point
+from mdcpp_sim.api.motion import LegPart
+from mdcpp_sim.api.random_streams import RandomStreams
+from mdcpp_sim.api.robot import CoverResult, Message, RobotContext, RobotSpec
+from mdcpp_sim.comm.bus import BusError, Mailbox, check_destination
+from mdcpp_sim.comm.envelope import decode, pack
+from mdcpp_sim.comm.keys import KeySpace
+from mdcpp_sim.deploy.stepping import Report, task_info
 from mdcpp_sim.scenario import Scenario
-from mdcpp_sim.zenoh_session import KeySpace
 
 BLOCK = zenoh.CongestionControl.BLOCK
 
@@ -55,51 +55,6 @@ def agent_class(algorithm: str) -> type:
     """The agent class that implements ``algorithm``."""
     module, _, name = AGENT_CLASSES[algorithm].partition(":")
     return getattr(importlib.import_module(module), name)
-
-
-def team_specs(scenario: Scenario) -> tuple[RobotSpec, ...]:
-    return tuple(
-        RobotSpec(id=r.id, alpha=r.alpha, v_max=r.v_max, v_det=r.v_det, v_int=r.v_int)
-        for r in sorted(scenario.robots.team, key=lambda r: r.id)
-    )
-
-
-def task_info(scenario: Scenario) -> TaskInfo:
-    """What every robot knows before the run starts."""
-    g = scenario.grid
-    return TaskInfo(
-        grid=Grid(g.nx, g.ny, g.cell), team=team_specs(scenario),
-        start=tuple(scenario.robots.start), algorithm=scenario.algorithm.name,
-        params=scenario.algorithm.model_dump(mode="json"), seed=scenario.seed,
-    )
-
-
-# --- what travels between kernel and host ----------------------------------------------------
-
-
-@dataclass
-class Report:
-    """A host's answer to one step."""
-
-    commands: list[list[Any]]  # ["cover", i, j] | ["owned", [[i, j], ...]] | ["trace", type, {}]
-    sent: int  # envelopes published by the robot's radio so far
-    next: float  # time of the next local event (inf: none)
-    error: str | None = None  # the agent crashed
-
-    def pack(self) -> bytes:
-        return msgpack.packb([self.commands, self.sent,
-                              None if math.isinf(self.next) else self.next, self.error])
-
-    @classmethod
-    def unpack(cls, data: bytes) -> Report:
-        commands, sent, nxt, error = msgpack.unpackb(data)
-        return cls(commands, sent, math.inf if nxt is None else nxt, error)
-
-
-def part_input(part: LegPart, t0: float) -> list[Any]:
-    """The ``part`` input: a leg part the body started at ``t0``."""
-    return ["part", part.mode, list(part.start), list(part.end), part.length, part.speed,
-            part.duration, t0]
 
 
 # --- the proxies -----------------------------------------------------------------------------

@@ -11,7 +11,7 @@ used), ``kind`` names the message type (stats are broken down by it) and ``body`
 value. Anything else on a robot key is *malformed*: :func:`decode` raises
 :class:`EnvelopeError`, which the bus counts and drops, so a stray publisher can never crash a run.
 
-A decoded envelope is a :class:`mdcpp_sim.robot_api.Message`, the same object agents receive.
+A decoded envelope is a :class:`mdcpp_sim.api.robot.Message`, the same object agents receive.
 Bodies travel as msgpack: tuples come back as lists, maps may have str or int keys, and values
 must be plain Python (no numpy scalars, no msgpack extension types).
 """
@@ -23,7 +23,7 @@ from typing import Any
 
 import msgpack
 
-from mdcpp_sim.robot_api import Message
+from mdcpp_sim.api.robot import Message
 
 SCHEMA_VERSION = 1
 KEYS = frozenset({"v", "src", "dst", "seq", "sent_at", "kind", "body"})

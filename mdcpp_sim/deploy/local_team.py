@@ -3,32 +3,20 @@
 The kernel steps a *team* (``docs/architecture.md``): it tells each agent host that is due what
 happened and what time it is, and collects their reports. :class:`LocalTeam` keeps the hosts
 in the kernel's process (the default); the remote team, for agents in other processes or on
-other machines, lives in :mod:`mdcpp_sim.remote_team`. Both step the same
-:class:`~mdcpp_sim.agent_host.AgentHost`, so both give the same result.
+other machines, lives in :mod:`mdcpp_sim.deploy.remote_team`. Both step the same
+:class:`~mdcpp_sim.deploy.agent_host.AgentHost`, so both give the same result.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import Any, Protocol
+from typing import Any
 
 import zenoh
 
-from mdcpp_sim.agent_host import AgentHost, Report
+from mdcpp_sim.deploy.agent_host import AgentHost
+from mdcpp_sim.deploy.stepping import Report
 from mdcpp_sim.scenario import Scenario
-
-
-class Team(Protocol):
-    """The kernel's handle on the robots' agents."""
-
-    def step(self, due: Mapping[int, tuple[float, list[list[Any]]]]) -> dict[int, Report]:
-        """Step each due robot's host at its time with its inputs; their reports by id."""
-
-    def failures(self) -> list[tuple[int, str]]:
-        """Robots whose agents were lost since the last call, with the reason."""
-
-    def close(self) -> None:
-        """Stop the agents and release what the team holds."""
 
 
 class LocalTeam:

@@ -1,10 +1,9 @@
 """One run: build the world from a scenario, step kernel and agents together, collect the result.
 
 :class:`Simulation` is the kernel's top level. It owns the SimPy environment, the bodies, the
-world's records and the bus, and steps a *team* of agent hosts (:mod:`mdcpp_sim.teams`) until
-every cell is covered, nothing is left to happen, or the time limit is reached
-(``docs/architecture.md`` explains the stepping).
-"""
+world's records and the bus, and steps a *team* of agent hosts
+(:mod:`mdcpp_sim.deploy.local_team`) until every cell is covered, nothing is left to happen, or
+the time limit is reached (``docs/architecture.md`` explains the stepping)."""
 
 from __future__ import annotations
 
@@ -18,17 +17,17 @@ from typing import Any
 import simpy
 
 from mdcpp_sim import __version__
-from mdcpp_sim.agent_host import Report, part_input, task_info
-from mdcpp_sim.body import KernelBody
-from mdcpp_sim.bus import Bus, BusError
-from mdcpp_sim.lower_bound import fluid_lower_bound
-from mdcpp_sim.motion import LegPart
-from mdcpp_sim.random_streams import RandomStreams
+from mdcpp_sim.api.motion import LegPart
+from mdcpp_sim.api.random_streams import RandomStreams
+from mdcpp_sim.comm.bus import Bus, BusError
+from mdcpp_sim.comm.keys import new_run_id
+from mdcpp_sim.deploy.local_team import LocalTeam
+from mdcpp_sim.deploy.stepping import Report, Team, part_input, task_info
+from mdcpp_sim.kernel.body import KernelBody
+from mdcpp_sim.kernel.lower_bound import fluid_lower_bound
+from mdcpp_sim.kernel.targets import make_targets
+from mdcpp_sim.kernel.world import TraceSink, World
 from mdcpp_sim.scenario import Scenario
-from mdcpp_sim.targets import make_targets
-from mdcpp_sim.teams import LocalTeam, Team
-from mdcpp_sim.world import TraceSink, World
-from mdcpp_sim.zenoh_session import new_run_id
 
 
 class RunError(Exception):

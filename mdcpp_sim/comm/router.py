@@ -1,6 +1,6 @@
 """The distance-aware router: who hears a message, and when (MODEL.md section 6).
 
-The router is pure SimPy and knows nothing of zenoh: the bus (:mod:`mdcpp_sim.bus`) hands it
+The router is pure SimPy and knows nothing of zenoh: the bus (:mod:`mdcpp_sim.comm.bus`) hands it
 batches of decoded envelopes that were *sent at the current simulated time*, and gives it two
 callbacks: ``queued`` (the copies a batch produced, as soon as they are decided) and ``deliver``
 (the copies due now, when SimPy's clock reaches their time). For every message, in the
@@ -29,10 +29,10 @@ from typing import Any
 
 import simpy
 
-from mdcpp_sim.grid import Point
-from mdcpp_sim.link_models import Blackouts, make_latency, make_loss
-from mdcpp_sim.random_streams import RandomStreams
-from mdcpp_sim.robot_api import Message
+from mdcpp_sim.api.grid import Point
+from mdcpp_sim.api.random_streams import RandomStreams
+from mdcpp_sim.api.robot import Message
+from mdcpp_sim.comm.link_models import Blackouts, make_latency, make_loss
 from mdcpp_sim.scenario import CommConfig
 
 DROP_CAUSES = ("range", "loss", "blackout", "malformed")

@@ -13,38 +13,11 @@ Pure functions: no SimPy here, so that the timing can be checked by hand.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
-from mdcpp_sim.grid import Point, distance
+from mdcpp_sim.api.grid import Point, distance
+from mdcpp_sim.api.motion import LegPart
 
 TRANSIT, DETECT, INTERACT = "transit", "detect", "interact"
-
-
-@dataclass(frozen=True)
-class LegPart:
-    """One straight, constant-speed stretch of a leg."""
-
-    mode: str  # TRANSIT, DETECT or INTERACT
-    start: Point
-    end: Point
-    length: float  # the part's nominal length: d - c/2 for transit, c/2 in-cell
-    speed: float  # the jittered speed, m/s
-    duration: float  # length / speed, s
-
-    @property
-    def travelled(self) -> float:
-        """Distance actually moved (an in-cell part of a short leg moves less than its length)."""
-        return distance(self.start, self.end)
-
-    def position(self, elapsed: float) -> Point:
-        """Where the robot is ``elapsed`` seconds into this part."""
-        if self.duration <= 0 or elapsed >= self.duration:
-            return self.end
-        s = max(0.0, elapsed) / self.duration
-        return (
-            self.start[0] + s * (self.end[0] - self.start[0]),
-            self.start[1] + s * (self.end[1] - self.start[1]),
-        )
 
 
 def split_leg(start: Point, goal: Point, cell_size: float) -> tuple[Point | None, float]:

@@ -1,4 +1,4 @@
-"""Opening the run's zenoh session, and the key expressions of the bus.
+"""The key expressions of a run.
 
 Every key of a run lives under ``mdcpp/<run>/`` so that two runs on one machine or one LAN never
 cross-talk (see ``docs/bus.md``)::
@@ -11,104 +11,20 @@ cross-talk (see ``docs/bus.md``)::
         kernel/stop                    the kernel is closing; remote parties may leave
         kernel/host/<id>/up|down       the stepping protocol of agent hosts (remote_team.py)
         kernel/alive/<id>              an agent process's liveliness token
-
-The embedded default (:class:`~mdcpp_sim.scenario.ZenohConfig` defaults) is a zenoh peer that
-listens on ``tcp/127.0.0.1:0`` (loopback, a free port), with multicast and gossip scouting off,
-so a run never talks to anything but its own processes.
 """
 
 from __future__ import annotations
 
-import json
 import re
-import time
 import uuid
-from typing import Any
-
-import zenoh
-
-from mdcpp_sim.scenario import ZenohConfig
 
 ROOT = "mdcpp"
 _RUN_ID = re.compile(r"^[A-Za-z0-9_.\-]{1,64}$")
 
 
-class ZenohSetupError(RuntimeError):
-    """The zenoh session could not be configured or opened."""
-
-
 def new_run_id() -> str:
     """A fresh run id (random; it names keys only and never affects results)."""
     return uuid.uuid4().hex[:16]
-
-
-def make_config(cfg: ZenohConfig) -> zenoh.Config:
-    """The zenoh ``Config`` for ``cfg``: its JSON5 file first, then the scenario's keys.
-
-    Gossip scouting follows ``multicast_scouting`` (both off by default). The admin space is
-    enabled read-only so that :func:`listen_endpoints` can tell which port a ``:0`` endpoint got.
-    """
-    try:
-        conf = zenoh.Config.from_file(cfg.config_file) if cfg.config_file else zenoh.Config()
-    except Exception as e:
-        raise ZenohSetupError(f"comm.zenoh.config_file {cfg.config_file!r}: {e}") from None
-
-    def put(key: str, value: Any) -> None:
-        try:
-            conf.insert_json5(key, json.dumps(value))
-        except Exception as e:
-            raise ZenohSetupError(f"zenoh config {key} = {value!r}: {e}") from None
-
-    put("mode", cfg.mode)
-    if cfg.mode == "peer":
-        put("listen/endpoints", list(cfg.listen))
-    put("connect/endpoints", list(cfg.connect))
-    put("scouting/multicast/enabled", bool(cfg.multicast_scouting))
-    put("scouting/gossip/enabled", bool(cfg.multicast_scouting))
-    if cfg.lease_ms is not None:
-        put("transport/link/tx/lease", cfg.lease_ms)
-    put("adminspace/enabled", True)
-    put("adminspace/permissions/read", True)
-    put("adminspace/permissions/write", False)
-    return conf
-
-
-def open_session(cfg: ZenohConfig | None = None) -> zenoh.Session:
-    """Open a zenoh session for ``cfg`` (the embedded loopback default if None).
-
-    The caller owns the session and must ``close()`` it (a session left open at interpreter exit
-    with callback subscribers hangs the exit).
-    """
-    conf = make_config(cfg if cfg is not None else ZenohConfig())
-    try:
-        return zenoh.open(conf)
-    except Exception as e:
-        raise ZenohSetupError(f"cannot open zenoh session: {e}") from None
-
-
-def listen_endpoints(session: zenoh.Session, timeout: float = 5.0) -> list[str]:
-    """The endpoints the session actually listens on (e.g. ``tcp/127.0.0.1:40233``).
-
-    Read from the session's own admin space, so a ``:0`` port is resolved to the real one;
-    another process connects to one of these.
-    """
-    zid = str(session.zid())
-    deadline = time.monotonic() + timeout
-    while True:
-        for key in (f"@/{zid}/peer", f"@/{zid}/router", f"@/{zid}/client"):
-            for reply in session.get(key, timeout=min(timeout, 2.0)):
-                if reply.ok is None:
-                    continue
-                try:
-                    info = json.loads(reply.ok.payload.to_string())
-                except (ValueError, UnicodeDecodeError):
-                    continue
-                locators = info.get("locators") if isinstance(info, dict) else None
-                if locators:
-                    return [str(loc) for loc in locators]
-        if time.monotonic() > deadline:
-            raise ZenohSetupError("the zenoh session reports no listen endpoint")
-        time.sleep(0.01)
 
 
 class KeySpace:

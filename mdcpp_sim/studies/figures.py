@@ -19,8 +19,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from mdcpp_sim.figures import robot_colour  # noqa: E402
-from mdcpp_sim.study_stats import Group, Layout, collect  # noqa: E402
+from mdcpp_sim.output.figures import robot_colour  # noqa: E402
+from mdcpp_sim.studies.stats import Group, Layout, collect  # noqa: E402
 
 _METRICS = (("coverage_time_s", "time", "coverage time (s)"),
             ("total_distance_m", "distance", "total distance (m)"))

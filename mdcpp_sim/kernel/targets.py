@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mdcpp_sim.grid import Cell, Grid
+from mdcpp_sim.api.grid import Cell, Grid
 from mdcpp_sim.scenario import RandomTargets, TargetsConfig
 
 

@@ -1,11 +1,11 @@
 """The message bus: robots' radios over real zenoh, made repeatable under SimPy's clock.
 
-A robot's :class:`BusRadio` publishes each message as an envelope (:mod:`mdcpp_sim.envelope`) on
-``mdcpp/<run>/radio/<src>/<dst|all>``. The kernel's zenoh session subscribes to every radio key;
-the :class:`~mdcpp_sim.router.Router` decides who hears each message and when, and the bus
-publishes each copy on ``mdcpp/<run>/robot/<dst>/inbox``. The same session subscribes to the
-inboxes of local robots; a copy is handed to its robot's radio (a SimPy event) when the clock
-reaches its delivery time.
+A robot's :class:`BusRadio` publishes each message as an envelope
+(:mod:`mdcpp_sim.comm.envelope`) on ``mdcpp/<run>/radio/<src>/<dst|all>``. The kernel's zenoh
+session subscribes to every radio key; the :class:`~mdcpp_sim.comm.router.Router` decides who
+hears each message and when, and the bus publishes each copy on
+``mdcpp/<run>/robot/<dst>/inbox``. The same session subscribes to the inboxes of local robots; a
+copy is handed to its robot's radio (a SimPy event) when the clock reaches its delivery time.
 
 Determinism (docs/bus.md has the full argument): zenoh threads only queue raw samples.
 :meth:`Bus.settle`, called by the kernel before the clock advances, blocks until every
@@ -16,12 +16,11 @@ only, so nothing depends on thread timing or on zenoh's arrival order.
 
 Remote parties (a robot whose logic runs in another OS process, with its own zenoh session) use
 :class:`RemoteParty`. They are reactive for now: a remote party acts only when copies are
-delivered to it, at their delivery time, and after handling each it reports
-``{"t", "handled", "sent", "bye"}`` on ``mdcpp/<run>/kernel/party/<id>/report``. ``settle`` waits
-until every copy delivered to the party is reported handled and every envelope it reported sent
-has arrived. Agents with timers of their own run in agent hosts instead (``host_ids``; see
-``agent_host.py`` and ``docs/agents.md``), which the kernel steps in virtual time.
-"""
+delivered to it, at their delivery time, and after handling each it reports ``{"t", "handled",
+"sent", "bye"}`` on ``mdcpp/<run>/kernel/party/<id>/report``. ``settle`` waits until every copy
+delivered to the party is reported handled and every envelope it reported sent has arrived.
+Agents with timers of their own run in agent hosts instead (``host_ids``; see ``agent_host.py``
+and ``docs/agents.md``), which the kernel steps in virtual time."""
 
 from __future__ import annotations
 
@@ -37,13 +36,14 @@ import msgpack
 import simpy
 import zenoh
 
-from mdcpp_sim.envelope import EnvelopeError, decode, pack
-from mdcpp_sim.grid import Point
-from mdcpp_sim.random_streams import RandomStreams
-from mdcpp_sim.robot_api import Message
-from mdcpp_sim.router import Delivery, Router
+from mdcpp_sim.api.grid import Point
+from mdcpp_sim.api.random_streams import RandomStreams
+from mdcpp_sim.api.robot import Message
+from mdcpp_sim.comm.envelope import EnvelopeError, decode, pack
+from mdcpp_sim.comm.keys import KeySpace
+from mdcpp_sim.comm.router import Delivery, Router
+from mdcpp_sim.comm.zenoh_session import listen_endpoints, open_session
 from mdcpp_sim.scenario import CommConfig
-from mdcpp_sim.zenoh_session import KeySpace, listen_endpoints, open_session
 
 BLOCK = zenoh.CongestionControl.BLOCK
 
@@ -163,7 +163,7 @@ class Mailbox:
 
 
 class BusRadio:
-    """A local robot's :class:`~mdcpp_sim.robot_api.Radio`: real zenoh puts, SimPy receives."""
+    """A local robot's :class:`~mdcpp_sim.api.robot.Radio`: real zenoh puts, SimPy receives."""
 
     def __init__(self, bus: Bus, robot_id: int) -> None:
         self._bus = bus

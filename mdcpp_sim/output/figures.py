@@ -16,10 +16,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import to_rgb  # noqa: E402
 
-from mdcpp_sim.grid import Cell, Grid, Point  # noqa: E402
+from mdcpp_sim.api.grid import Cell, Grid, Point  # noqa: E402
 
 if TYPE_CHECKING:
-    from mdcpp_sim.simulation import RunOutcome
+    from mdcpp_sim.kernel.simulation import RunOutcome
 
 ROBOT_COLOURS = [
     "#1f77b4",
