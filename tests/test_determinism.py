@@ -1,5 +1,5 @@
 """Same scenario and seed: the same result.json, byte for byte; common random numbers across
-algorithms (MODEL.md section 6)."""
+algorithms (docs/model.md, "Random streams and determinism")."""
 
 from __future__ import annotations
 

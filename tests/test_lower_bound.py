@@ -1,4 +1,4 @@
-"""The fluid lower bound (MODEL.md section 8) against hand-solved cases."""
+"""The fluid lower bound (docs/model.md, "The lower bound") against hand-solved cases."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Sweeping runs on small grids with jitter 0, against times worked out by hand from MODEL.md.
+"""Sweeping runs on small grids with jitter 0, against times worked out by hand from docs/model.md.
 
 A leg of length d costs (d - c/2)/v_max of transit (when d > c/2) plus (c/2)/v of sensing, v being
 v_int in a target cell and v_det elsewhere. Cells are 10 m, so c/2 = 5 m.

@@ -1,4 +1,4 @@
-"""The ownership ledger and coverage records (MODEL.md sections 3 and 5)."""
+"""The ownership ledger and coverage records (docs/model.md, "Motion and its cost" and "Ownership")."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""MDCPP's pure algorithms (MODEL.md section 5): no SimPy, no messaging.
+"""MDCPP's pure algorithms (docs/algorithms.md): no SimPy, no messaging.
 
 - :mod:`agents.mdcpp.lloyd`: Algorithm 1, Lloyd's algorithm over cell centroids (initial goals);
 - :mod:`agents.mdcpp.capacity`: capacity shares proportional to alpha;

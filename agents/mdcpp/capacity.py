@@ -1,4 +1,4 @@
-"""Capacity shares: how many of the cells being dealt each robot gets (MODEL.md section 5).
+"""Capacity shares: how many of the cells being dealt each robot gets (docs/algorithms.md).
 
 A robot's share is proportional to its coverage capability alpha, rounded by the largest
 remainder method so that the shares sum exactly to the number of cells dealt.

@@ -1,4 +1,4 @@
-"""Algorithm 2's pure parts: the random deal and the pairwise heap swap (MODEL.md section 5).
+"""Algorithm 2's pure parts: the random deal and the pairwise heap swap (docs/algorithms.md).
 
 The distributed protocol agent runs these over the radio; :func:`ccvt_partition` runs them
 centrally (deal, then pairwise swaps over every pair until no pair changes) and is the oracle

@@ -1,4 +1,4 @@
-"""Algorithm 1: initial goals by Lloyd's algorithm over the cell centroids (MODEL.md section 5).
+"""Algorithm 1: initial goals by Lloyd's algorithm over the cell centroids (docs/algorithms.md).
 
 Discrete and uniform: the "space" is the set of cell centroids, each of weight one. Each robot
 ``k`` has a generator ``q_k``; a cell belongs to the generator of least power distance

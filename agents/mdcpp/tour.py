@@ -1,4 +1,4 @@
-"""Algorithm 3's path: the order in which a robot covers its cells (MODEL.md section 5).
+"""Algorithm 3's path: the order in which a robot covers its cells (docs/algorithms.md).
 
 A path is an open route: it starts at the robot's position, visits each cell's centroid once
 and ends at the last cell (it never returns). Its length is the sum of the straight legs. The

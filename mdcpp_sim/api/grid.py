@@ -1,4 +1,4 @@
-"""The task space E0 as a grid of square cells (MODEL.md section 1).
+"""The task space E0 as a grid of square cells (docs/model.md, "Space and targets").
 
 Cell ``(i, j)`` is column ``i``, row ``j``, 0-based; its centroid is ``((i + .5) c, (j + .5) c)``.
 This module is pure geometry, shared by the kernel and by robot logic.

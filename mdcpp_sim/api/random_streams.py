@@ -1,4 +1,4 @@
-"""Named random streams derived from a run's seed (MODEL.md section 6).
+"""Named random streams derived from a run's seed (docs/model.md, "Random streams and determinism").
 
 Every random draw in a run comes from ``streams.get(name)``: a numpy Generator seeded from the
 run seed and a fixed name. Streams are independent of one another and of the order in which they

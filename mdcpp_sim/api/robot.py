@@ -32,7 +32,7 @@ AgentProcess = Generator[Event, Any, Any]
 
 @dataclass(frozen=True)
 class RobotSpec:
-    """A robot's capability and mean speeds (MODEL.md section 2)."""
+    """A robot's capability and mean speeds (docs/model.md, "Motion and its cost")."""
 
     id: int
     alpha: float
@@ -109,7 +109,7 @@ class Body(Protocol):
         """Where the robot is now (interpolated while it moves)."""
 
     def cover(self, cell: Cell) -> Event:
-        """Drive a leg to ``cell``'s centroid and sense it (MODEL.md section 3).
+        """Drive a leg to ``cell``'s centroid and sense it (docs/model.md, "Motion and its cost").
 
         The event's value is a :class:`CoverResult`. A body runs one leg at a time; a leg once
         started is never abandoned.

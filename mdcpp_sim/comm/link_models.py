@@ -1,4 +1,4 @@
-"""Latency, loss and blackout models of the radio links (MODEL.md section 6).
+"""Latency, loss and blackout models of the radio links (docs/bus.md, "The router").
 
 Built from the scenario's ``comm`` models. Every random draw comes from a stream of
 :class:`~mdcpp_sim.api.random_streams.RandomStreams` named after its purpose *and its directed

@@ -1,4 +1,4 @@
-"""The distance-aware router: who hears a message, and when (MODEL.md section 6).
+"""The distance-aware router: who hears a message, and when (docs/bus.md, "The router").
 
 The router is pure SimPy and knows nothing of zenoh: the bus (:mod:`mdcpp_sim.comm.bus`) hands it
 batches of decoded envelopes that were *sent at the current simulated time*, and gives it two

@@ -1,4 +1,4 @@
-"""The fluid lower bound on coverage time (MODEL.md section 8).
+"""The fluid lower bound on coverage time (docs/model.md, "The lower bound").
 
 Ignore travel; split the detect-only cells and the target cells among the robots fractionally
 so that the last robot finishes as early as possible. Robot i covers a cell of mode m in
