@@ -1,4 +1,6 @@
-"""The paper's baseline: fixed rectangles swept in boustrophedon order (docs/model.md, "The sweeping baseline").
+"""The paper's baseline: fixed rectangles swept in boustrophedon order.
+
+Semantics: docs/model.md, "The sweeping baseline".
 
 E0 is split into ``rows`` x ``cols`` = n rectangles, the factorisation whose rectangles are
 nearest to square (on a tie, fewer rows). Where cells do not divide evenly, the first (leftmost,

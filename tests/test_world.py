@@ -1,4 +1,4 @@
-"""The ownership ledger and coverage records (docs/model.md, "Motion and its cost" and "Ownership")."""
+"""The ownership ledger and coverage records (docs/model.md, "Ownership")."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""Legs and their parts: what moving to a cell and covering it costs (docs/model.md, "Motion and its cost").
+"""Legs and their parts: what moving to a cell and covering it costs.
+
+Semantics: docs/model.md, "Motion and its cost".
 
 A leg goes from the robot's position ``p`` to the centroid ``g`` of its next path cell, at
 distance ``d``. It has a *transit* part of length ``max(0, d - c/2)`` at ``v_max``, then an

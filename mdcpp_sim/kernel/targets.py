@@ -1,4 +1,6 @@
-"""Target cells: given explicitly or drawn by a seeded generator (docs/model.md, "Space and targets").
+"""Target cells: given explicitly or drawn by a seeded generator.
+
+Semantics: docs/model.md, "Space and targets".
 
 Generators always produce exactly ``count`` distinct cells, from the run's ``targets`` stream,
 so the same seed gives the same targets whichever algorithm runs.

@@ -1,8 +1,8 @@
 """The world's records: which cells are covered, who owns what, and the run's trace.
 
 The :class:`World` is the kernel's ground truth. Bodies report coverage to it; agents report the
-cells they claim through telemetry; it checks the ownership rule (docs/model.md, "Ownership") on every
-change and writes every event to the trace.
+cells they claim through telemetry; it checks the ownership rule (docs/model.md, "Ownership") on
+every change and writes every event to the trace.
 """
 
 from __future__ import annotations
