@@ -155,8 +155,3 @@ class RobotContext:
     telemetry: Telemetry
     rng: np.random.Generator  # the agent's own random stream (e.g. random deals)
 
-
-class Agent(Protocol):
-    """Robot logic: built from a :class:`RobotContext`, run as a process."""
-
-    def run(self) -> AgentProcess: ...

@@ -35,13 +35,8 @@ class EnvelopeError(ValueError):
     """Bytes that are not a valid envelope (undecodable, wrong schema, wrong types or values)."""
 
 
-def encode(msg: Message) -> bytes:
-    """The envelope bytes for ``msg``; raises :class:`EnvelopeError` if it cannot be encoded."""
-    return pack(msg.src, msg.dst, msg.seq, msg.sent_at, msg.kind, msg.body)
-
-
 def pack(src: int, dst: int | None, seq: int, sent_at: float, kind: str, body: Any) -> bytes:
-    """The envelope bytes for these fields (what :func:`encode` does, without a Message).
+    """The envelope bytes for these fields; raises :class:`EnvelopeError` if they are invalid.
 
     Validation happens here too, so that a sender learns about a bad message at once instead of
     the receiver silently counting it as malformed.

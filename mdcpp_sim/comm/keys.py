@@ -5,10 +5,8 @@ cross-talk (see ``docs/bus.md``)::
 
     mdcpp/<run>/radio/<src>/<dst>      what robot <src> sends to robot <dst>
     mdcpp/<run>/radio/<src>/all        what robot <src> broadcasts
-    mdcpp/<run>/robot/<id>/inbox       what the router delivers to robot <id>
+    mdcpp/<run>/robot/<id>/inbox       the copies the router delivers to robot <id>
     mdcpp/<run>/kernel/...             the kernel's own plane, never range-filtered:
-        kernel/party/<id>/report       a remote party's accounting report (bus.py)
-        kernel/stop                    the kernel is closing; remote parties may leave
         kernel/host/<id>/up|down       the stepping protocol of agent hosts (remote_team.py)
         kernel/alive/<id>              an agent process's liveliness token
 """
@@ -55,28 +53,12 @@ class KeySpace:
         """The key the router delivers robot ``robot_id``'s copies on."""
         return f"{self.robot_prefix}{robot_id}/inbox"
 
-    @property
-    def inbox_wildcard(self) -> str:
-        return f"{self.prefix}/robot/*/inbox"
-
     # the kernel plane
     def kernel(self, *parts: str | int) -> str:
         """A key on the kernel plane, ``mdcpp/<run>/kernel/<parts...>`` (never range-filtered)."""
         if not parts:
             raise ValueError("a kernel key needs at least one part")
         return self.kernel_prefix + "/".join(str(p) for p in parts)
-
-    def report(self, robot_id: int) -> str:
-        """Where the remote party of robot ``robot_id`` sends its accounting reports."""
-        return self.kernel("party", robot_id, "report")
-
-    @property
-    def report_wildcard(self) -> str:
-        return self.kernel("party", "*", "report")
-
-    @property
-    def stop(self) -> str:
-        return self.kernel("stop")
 
     # parsing
     def parse_radio(self, key: str) -> tuple[int, int | None]:
@@ -89,22 +71,6 @@ class KeySpace:
         src = _parse_id(parts[0])
         dst = None if parts[1] == "all" else _parse_id(parts[1])
         return src, dst
-
-    def parse_robot(self, key: str, leaf: str) -> int:
-        """The id in ``mdcpp/<run>/robot/<id>/<leaf>``; raises ``ValueError`` otherwise."""
-        if not key.startswith(self.robot_prefix):
-            raise ValueError(f"not a robot key of run {self.run_id}: {key!r}")
-        parts = key[len(self.robot_prefix):].split("/")
-        if len(parts) != 2 or parts[1] != leaf:
-            raise ValueError(f"expected .../robot/<id>/{leaf}: {key!r}")
-        return _parse_id(parts[0])
-
-    def parse_report(self, key: str) -> int:
-        """The id in a report key; raises ``ValueError`` otherwise."""
-        prefix = self.kernel_prefix + "party/"
-        if not key.startswith(prefix) or not key.endswith("/report"):
-            raise ValueError(f"not a report key of run {self.run_id}: {key!r}")
-        return _parse_id(key[len(prefix):-len("/report")])
 
 
 def _parse_id(text: str) -> int:

@@ -217,10 +217,6 @@ class GilbertElliottLossModel:
         self._state_rng = _LinkDraws(streams, "loss/{src}->{dst}/state", _uniform01)
         self._bad: dict[Link, bool] = {}
 
-    def state_bad(self, src: int, dst: int) -> bool:
-        """Whether the chain of ``src -> dst`` is in the bad state now (good before any copy)."""
-        return self._bad.get((src, dst), False)
-
     def lost(self, src: int, dst: int) -> bool:
         bad = self._bad.get((src, dst), False)
         u = self._state_rng.next(src, dst)

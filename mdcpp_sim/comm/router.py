@@ -48,10 +48,6 @@ class Delivery:
     seq: int
     kind: str
     payload: bytes  # the sender's envelope bytes, forwarded unchanged
-    # The router's decoded message, given with the first queued copy of each message only: it may
-    # be handed to that receiver as is; other copies are decoded afresh, so that receivers never
-    # share a mutable body.
-    msg: Message | None = None
 
 
 class _KindStats:
@@ -159,7 +155,6 @@ class Router:
                 targets = (dst,)
             self.copies += len(targets)
             ks.copies += len(targets)
-            first: Message | None = msg
             for d in targets:
                 if not unlimited:
                     ps = positions.get(src)
@@ -185,8 +180,7 @@ class Router:
                 if not t > now:  # latency below the clock's resolution at this time
                     t = math.nextafter(now, math.inf)
                     delay = t - now
-                copy = Delivery(t, src, d, msg.seq, msg.kind, payload, first)
-                first = None
+                copy = Delivery(t, src, d, msg.seq, msg.kind, payload)
                 new.append(copy)
                 heapq.heappush(queue, (t, src, msg.seq, d, copy))
                 if t not in self._timers:
@@ -218,10 +212,6 @@ class Router:
     def in_flight(self) -> int:
         """Copies queued for delivery and not delivered yet."""
         return len(self._queue)
-
-    def next_delivery(self) -> float:
-        """The time of the earliest queued copy, or ``inf``."""
-        return self._queue[0][0] if self._queue else math.inf
 
     def stats(self) -> dict[str, Any]:
         """Counts for ``result.json`` ``messages`` (see docs/bus.md for the fields)."""

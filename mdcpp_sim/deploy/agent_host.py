@@ -26,7 +26,8 @@ import math
 import queue
 import time
 import traceback
-from collections.abc import Callable, Iterable
+from collections import deque
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -37,7 +38,6 @@ from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.motion import LegPart
 from mdcpp_sim.api.random_streams import RandomStreams
 from mdcpp_sim.api.robot import CoverResult, Message, RobotContext, RobotSpec
-from mdcpp_sim.comm.bus import BusError, Mailbox, check_destination
 from mdcpp_sim.comm.envelope import decode, pack
 from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.deploy.stepping import Report, task_info
@@ -49,6 +49,10 @@ AGENT_CLASSES = {
     "sweeping": "agents.sweeping:SweepingAgent",
     "mdcpp": "agents.mdcpp.agent:MdcppAgent",
 }
+
+
+class HostError(RuntimeError):
+    """The host cannot keep its side of the step protocol (a copy due now never arrived)."""
 
 
 def agent_class(algorithm: str) -> type:
@@ -161,18 +165,60 @@ class HostTelemetry:
         self._host.commands.append(["trace", type, fields])
 
 
-class HostRadio:
-    """The robot's radio: zenoh puts on its radio key; router copies from its inbox key."""
+class Mailbox:
+    """Delivered messages a robot has not received yet, and its one pending receive event.
 
-    def __init__(self, host: AgentHost, session: zenoh.Session, keys: KeySpace,
+    While a receive event is pending, :meth:`receive` returns that same event, so an agent that
+    waits on ``any_of([radio.receive(), timeout])`` and times out loses no message. An event that
+    has fired holds its message.
+    """
+
+    def __init__(self, env: simpy.Environment) -> None:
+        self._env = env
+        self._items: deque[Message] = deque()
+        self._getter: simpy.Event | None = None
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def receive(self) -> simpy.Event:
+        """The pending receive event, or a new one (already fired if a message is waiting)."""
+        getter = self._getter
+        if getter is not None and not getter.triggered:
+            return getter
+        ev = self._env.event()
+        if self._items:
+            ev.succeed(self._items.popleft())
+        else:
+            self._getter = ev
+        return ev
+
+    def put(self, msg: Message) -> None:
+        """A message is delivered: it fires the pending receive event, or waits its turn."""
+        getter = self._getter
+        if getter is not None and not getter.triggered:
+            self._getter = None
+            getter.succeed(msg)
+        else:
+            self._items.append(msg)
+
+
+class HostRadio:
+    """The robot's radio: zenoh puts on its radio keys; router copies from its inbox key.
+
+    ``env`` is the host's clock (the ``sent_at`` of what it sends, the events it receives on);
+    ``team`` the ids a unicast may go to (the robot's own excepted).
+    """
+
+    def __init__(self, env: simpy.Environment, session: zenoh.Session, keys: KeySpace,
                  robot_id: int, team: Iterable[int], wait_timeout: float) -> None:
-        self._host = host
+        self._env = env
         self.id = robot_id
         self._team = frozenset(team)
         self._session, self._keys = session, keys
         self._seq = 0
         self._publishers: dict[int | None, zenoh.Publisher] = {}
-        self._mailbox = Mailbox(host.env)
+        self._mailbox = Mailbox(env)
         self._arrived: queue.SimpleQueue[bytes] = queue.SimpleQueue()
         self._copies: dict[tuple[int, int], Message] = {}  # arrived, not due yet: by (src, seq)
         self._wait_timeout = wait_timeout
@@ -185,7 +231,8 @@ class HostRadio:
         return self._seq
 
     def send(self, dst: int, kind: str, body: Any) -> None:
-        check_destination(self.id, dst, self._team)
+        if dst == self.id or dst not in self._team:
+            raise ValueError(f"robot {self.id} cannot send to {dst!r}: not another robot")
         self._publish(dst, kind, body)
 
     def broadcast(self, kind: str, body: Any) -> None:
@@ -195,7 +242,7 @@ class HostRadio:
         return self._mailbox.receive()
 
     def _publish(self, dst: int | None, kind: str, body: Any) -> None:
-        payload = pack(self.id, dst, self._seq, self._host.env.now, kind, body)
+        payload = pack(self.id, dst, self._seq, self._env.now, kind, body)
         self._seq += 1
         pub = self._publishers.get(dst)
         if pub is None:
@@ -212,12 +259,12 @@ class HostRadio:
                 try:
                     payload = self._arrived.get(timeout=max(0.0, deadline - time.monotonic()))
                 except queue.Empty:
-                    raise BusError(f"robot {self.id}: inbox copy (src, seq) {(src, seq)} due at "
-                                   f"t={self._host.env.now} never arrived") from None
+                    raise HostError(f"robot {self.id}: inbox copy (src, seq) {(src, seq)} due at "
+                                    f"t={self._env.now} never arrived") from None
                 try:
                     msg = decode(payload)
                 except ValueError:
-                    continue  # not from the router: the kernel counts such samples
+                    continue  # not an envelope, so not from the router: ignore it
                 copies.setdefault((msg.src, msg.seq), msg)  # a repeat never replaces the first
             self._mailbox.put(copies.pop((src, seq)))
 
@@ -239,7 +286,6 @@ class AgentHost:
     session: zenoh.Session
     run_id: str
     wait_timeout: float = 10.0
-    wrap_radio: Callable[[Any], Any] | None = None  # tests: e.g. a radio that duplicates
     env: simpy.Environment = field(init=False)
     commands: list[list[Any]] = field(init=False, default_factory=list)
 
@@ -248,11 +294,10 @@ class AgentHost:
         self.env = simpy.Environment()
         spec = task.spec(self.robot_id)
         self.body = HostBody(self, spec, task.grid, task.start)
-        self.radio = HostRadio(self, self.session, KeySpace(self.run_id), self.robot_id,
+        self.radio = HostRadio(self.env, self.session, KeySpace(self.run_id), self.robot_id,
                                [s.id for s in task.team], self.wait_timeout)
-        radio = self.radio if self.wrap_radio is None else self.wrap_radio(self.radio)
         ctx = RobotContext(
-            task=task, body=self.body, clock=HostClock(self.env), radio=radio,
+            task=task, body=self.body, clock=HostClock(self.env), radio=self.radio,
             telemetry=HostTelemetry(self),
             rng=RandomStreams(self.scenario.seed).get(f"agent/{self.robot_id}"),
         )

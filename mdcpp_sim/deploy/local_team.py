@@ -9,7 +9,7 @@ other machines, lives in :mod:`mdcpp_sim.deploy.remote_team`. Both step the same
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any
 
 import zenoh
@@ -22,10 +22,9 @@ from mdcpp_sim.scenario import Scenario
 class LocalTeam:
     """Agent hosts in the kernel's process, sharing the kernel's zenoh session."""
 
-    def __init__(self, scenario: Scenario, session: zenoh.Session, run_id: str,
-                 wrap_radio: Callable[[Any], Any] | None = None) -> None:
+    def __init__(self, scenario: Scenario, session: zenoh.Session, run_id: str) -> None:
         self.hosts = {
-            r.id: AgentHost(scenario, r.id, session, run_id, wrap_radio=wrap_radio)
+            r.id: AgentHost(scenario, r.id, session, run_id)
             for r in sorted(scenario.robots.team, key=lambda r: r.id)
         }
 

@@ -91,8 +91,7 @@ class Simulation:
             body.on_part = self._part_listener(rid)
         bodies, ids = self.bodies, sorted(self.bodies)
         self.bus = Bus(self.env, scenario.comm, self.streams, self.run_id,
-                       lambda rid: bodies[rid].position(), ids, host_ids=ids,
-                       on_due=self._on_due)
+                       lambda rid: bodies[rid].position(), ids, self._on_due)
         try:
             self.team = team(self)
         except BaseException:
