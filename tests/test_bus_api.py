@@ -1,4 +1,4 @@
-"""The bus's API as the kernel and agents use it: radios, receive events, stats, closing."""
+"""The bus's API as the kernel and the agent hosts use it: radios, receive events, stats, closing."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import sys
 
 import pytest
 import simpy
-from bus_harness import open_bus, run_kernel
+from bus_harness import open_kernel
 
 from mdcpp_sim.api.random_streams import RandomStreams
 from mdcpp_sim.comm.bus import Bus, BusError
@@ -17,29 +17,29 @@ from mdcpp_sim.comm.zenoh_session import ZenohSetupError, make_config
 from mdcpp_sim.scenario import CommConfig, ZenohConfig
 
 
-def test_a_local_radio_refuses_bad_sends():
-    with open_bus(ids=(1, 2)) as (env, bus):
-        radio = bus.radio(1)
+def test_a_host_radio_refuses_bad_sends():
+    with open_kernel(ids=(1, 2)) as k:
+        radio = k.radio(1)
         with pytest.raises(ValueError):
             radio.send(1, "self", None)
         with pytest.raises(ValueError):
             radio.send(7, "nobody", None)
         with pytest.raises(ValueError):  # EnvelopeError: not msgpack-able
             radio.send(2, "k", object())
-        with pytest.raises(ValueError):
-            bus.radio(3)
         assert radio.sent == 0
-        bus.settle()
+        k.run()
+        assert k.bus.stats()["sent"] == 0
     with pytest.raises(BusError):
-        bus.settle()  # closed
+        k.bus.settle()  # closed
 
 
 def test_a_pending_receive_is_reused_so_timeouts_lose_no_message():
     got = []
-    with open_bus(ids=(1, 2)) as (env, bus):
+    with open_kernel(ids=(1, 2)) as k:
+        env = k.env
 
         def impatient():
-            radio = bus.radio(2)
+            radio = k.radio(2)
             while len(got) < 3:
                 ev = radio.receive()
                 assert radio.receive() is ev
@@ -48,26 +48,28 @@ def test_a_pending_receive_is_reused_so_timeouts_lose_no_message():
                     got.append(res[ev].body)
 
         def sender():
-            for k in range(3):
+            for n in range(3):
                 yield env.timeout(0.5)
-                bus.radio(1).send(2, "k", k)
+                k.radio(1).send(2, "k", n)
 
         env.process(impatient())
         env.process(sender())
-        run_kernel(env, bus)
+        k.run()
     assert got == [0, 1, 2]
 
 
-def test_stats_count_what_was_published_but_not_routed_yet():
-    with open_bus(ids=(1, 2)) as (env, bus):
-        bus.radio(1).send(2, "k", None)
-        bus.radio(2).broadcast("k", None)
+def test_stats_count_what_hosts_reported_sent_but_was_not_routed_yet():
+    with open_kernel(ids=(1, 2)) as k:
+        bus = k.bus
+        k.radio(1).send(2, "k", None)
+        k.radio(2).broadcast("k", None)
+        k.report_sent()
         s = bus.stats()
         assert (s["sent"], s["unrouted"]) == (0, 2)
         bus.settle()
         s = bus.stats()
         assert (s["sent"], s["copies"], s["in_flight"], s["unrouted"]) == (2, 2, 2, 0)
-        run_kernel(env, bus)
+        k.run()
         s = bus.stats()
         assert (s["delivered"], s["in_flight"]) == (2, 0)
         assert set(s) == {"sent", "broadcast", "copies", "delivered", "in_flight", "dropped",
@@ -75,23 +77,44 @@ def test_stats_count_what_was_published_but_not_routed_yet():
         assert set(s["dropped"]) == {"range", "loss", "blackout", "malformed"}
 
 
+def test_copies_reach_the_host_only_when_due():
+    got = []
+    with open_kernel({"latency": {"model": "constant", "value": 0.25}}, ids=(1, 2)) as k:
+        k.radio(1).send(2, "k", "x")
+        k.report_sent()
+        k.bus.settle()  # routed: the copy is on its way to 2's inbox, due at 0.25
+        assert k.radio(2).receive().triggered is False
+        k.env.process(iter_receive(k, 2, got))
+        k.run(until=0.2)
+        assert got == []
+        k.run()
+    assert got == [(0.25, "x")]
+
+
+def iter_receive(k, robot_id, got):
+    msg = yield k.radio(robot_id).receive()
+    got.append((k.env.now, msg.body))
+
+
 def test_close_is_idempotent_and_the_bus_refuses_work_after_it():
-    with open_bus(ids=(1, 2)) as (env, bus):
+    with open_kernel(ids=(1, 2)) as k:
         pass
-    bus.close()
-    with pytest.raises(BusError):
-        bus.radio(1).send(2, "k", None)
+    k.bus.close()
+    with pytest.raises(BusError, match="closed"):
+        k.bus.settle()
 
 
 def test_bad_configuration_is_refused():
     env = simpy.Environment()
     comm = CommConfig()
+
+    def on_due(robot, copies):
+        raise AssertionError("nothing is due")
+
     with pytest.raises(ValueError):
-        Bus(env, comm, RandomStreams(0), "run", lambda r: (0.0, 0.0), [1, 2], remote_ids=[3])
-    with pytest.raises(ValueError):
-        Bus(env, comm, RandomStreams(0), "run/with/slash", lambda r: (0.0, 0.0), [1, 2])
-    with pytest.raises(ValueError):
-        Bus(env, comm, RandomStreams(0), "run", lambda r: (0.0, 0.0), [1, 2], intake="magic")
+        Bus(env, comm, RandomStreams(0), "run/with/slash", lambda r: (0.0, 0.0), [1, 2], on_due)
+    with pytest.raises(ValueError, match="duplicate"):
+        Bus(env, comm, RandomStreams(0), "run", lambda r: (0.0, 0.0), [1, 2, 2], on_due)
 
 
 def test_a_process_that_closes_its_bus_exits_promptly():
@@ -99,21 +122,25 @@ def test_a_process_that_closes_its_bus_exits_promptly():
     code = (
         "import simpy\n"
         "from mdcpp_sim.comm.bus import Bus\n"
+        "from mdcpp_sim.deploy.agent_host import HostRadio\n"
         "from mdcpp_sim.api.random_streams import RandomStreams\n"
         "from mdcpp_sim.scenario import CommConfig\n"
         "env = simpy.Environment()\n"
         "bus = Bus(env, CommConfig(), RandomStreams(0), 'exit', lambda r: (0.0, 0.0), [1, 2],\n"
-        "          intake='callback')\n"
+        "          lambda r, c: None)\n"
+        "radio = HostRadio(env, bus.session, bus.keys, 1, [1, 2], 1.0)\n"
         "for k in range(1000):\n"
-        "    bus.radio(1).broadcast('k', k)\n"
+        "    radio.broadcast('k', k)\n"
+        "bus.expect_sent(1, radio.sent)\n"
         "bus.settle()\n"
+        "radio.close()\n"
         "bus.close()\n"
-        "print('closed')\n"
+        "print('closed', bus.stats()['copies'])\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=30)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "closed"
+    assert out.stdout.strip() == "closed 1000"
 
 
 def test_zenoh_config_is_loopback_and_quiet_by_default_and_takes_a_file(tmp_path):
@@ -135,11 +162,9 @@ def test_keys_are_namespaced_by_run_and_parsed_strictly():
     assert k.radio(3, None) == "mdcpp/r1/radio/3/all"
     assert k.radio(3, 4) == "mdcpp/r1/radio/3/4"
     assert k.inbox(2) == "mdcpp/r1/robot/2/inbox"
-    assert k.report(2) == "mdcpp/r1/kernel/party/2/report"
+    assert k.kernel("host", 2, "up") == "mdcpp/r1/kernel/host/2/up"
     assert k.parse_radio("mdcpp/r1/radio/3/all") == (3, None)
     assert k.parse_radio("mdcpp/r1/radio/3/12") == (3, 12)
-    assert k.parse_robot("mdcpp/r1/robot/7/inbox", "inbox") == 7
-    assert k.parse_report("mdcpp/r1/kernel/party/7/report") == 7
     for bad in ("mdcpp/r2/radio/3/4", "mdcpp/r1/radio/3", "mdcpp/r1/radio/3/4/5",
                 "mdcpp/r1/radio/x/4", "mdcpp/r1/radio/03/4", "mdcpp/r1/radio/-1/4",
                 "mdcpp/r1/radio/3/ALL", "mdcpp/r1/radio/\u00b2/4"):

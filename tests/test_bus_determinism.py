@@ -1,20 +1,29 @@
 """A busy many-robot exchange over real zenoh gives the same delivery log on every run.
 
-Eight robots move on circles (range-limited links come and go), broadcast pings at times that
+Eight hosts move on circles (range-limited links come and go), broadcast pings at times that
 often coincide, answer pings with pongs and forward some pongs; latency, loss and blackouts all
-act. The run is repeated 20 times with random sleeps injected into the zenoh callback threads,
-and with the channel intake; every delivery log, receive log and stats dict must be identical.
+act. The reference run has every host on the kernel's zenoh session. Each perturbed run puts
+half of the hosts on a second session (their envelopes reach the kernel over TCP, whenever
+zenoh's threads get to them, and the copies for them come back the same way), makes the
+zenoh callback thread that hands each inbox copy to its host sleep at random first, and makes
+the kernel's radio subscriber give up its samples a random few at a time, in random order.
+Every delivery log, receive log and stats dict must be identical to the reference.
 """
 
 from __future__ import annotations
 
 import math
+import queue
 import random
 import time
+import types
 
 import numpy as np
 import pytest
-from bus_harness import open_bus, run_kernel
+from bus_harness import open_kernel
+
+import mdcpp_sim.deploy.agent_host
+from mdcpp_sim.comm import bus as bus_module
 
 IDS = tuple(range(1, 9))
 COMM = {
@@ -25,10 +34,11 @@ COMM = {
 }
 
 
-def busy_exchange(comm=COMM, seed=7, until=8.0, **bus_kw):
+def busy_exchange(comm=COMM, seed=7, until=8.0, away=()):
     pos = {r: (0.0, 0.0) for r in IDS}
     receive_log = []
-    with open_bus(comm, pos, ids=IDS, seed=seed, **bus_kw) as (env, bus):
+    with open_kernel(comm, pos, ids=IDS, seed=seed, away=away) as k:
+        env = k.env
 
         def mover():
             while env.now < until + 1.0:
@@ -38,7 +48,7 @@ def busy_exchange(comm=COMM, seed=7, until=8.0, **bus_kw):
                 yield env.timeout(0.25)
 
         def chatter(r, rng):
-            radio = bus.radio(r)
+            radio = k.radio(r)
             n = 0
             while env.now < until:
                 yield env.timeout(0.05 * int(rng.integers(1, 6)))
@@ -46,7 +56,7 @@ def busy_exchange(comm=COMM, seed=7, until=8.0, **bus_kw):
                 n += 1
 
         def responder(r, rng):
-            radio = bus.radio(r)
+            radio = k.radio(r)
             while True:
                 msg = yield radio.receive()
                 receive_log.append((env.now, r, msg.src, msg.seq, msg.kind, msg.body))
@@ -60,13 +70,51 @@ def busy_exchange(comm=COMM, seed=7, until=8.0, **bus_kw):
         for r in IDS:
             env.process(chatter(r, np.random.default_rng([seed, r, 0])))
             env.process(responder(r, np.random.default_rng([seed, r, 1])))
-        run_kernel(env, bus)
-        return list(bus.delivery_log), receive_log, bus.stats()
+        k.run()
+        return list(k.bus.delivery_log), receive_log, k.bus.stats()
+
+
+class Perturbation:
+    """Random sleeps in the zenoh threads that hand inbox copies to hosts, and a kernel radio
+    subscriber that gives up a random nonempty part of what has arrived, shuffled."""
+
+    def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        self.rnd = random.Random(0)
+        self.puts = self.drains = self.held_back = 0
+        perturbation = self
+
+        class SlowQueue(queue.SimpleQueue):
+            def put(self, item, block=True, timeout=None):  # noqa: ANN001, ANN201
+                perturbation.puts += 1
+                if perturbation.rnd.random() < 0.3:
+                    time.sleep(perturbation.rnd.random() * 2e-4)
+                super().put(item, block, timeout)
+
+        monkeypatch.setattr(mdcpp_sim.deploy.agent_host, "queue",
+                            types.SimpleNamespace(SimpleQueue=SlowQueue, Empty=queue.Empty))
+        real_drain = bus_module._ChannelIntake.drain
+        held: dict[int, list] = {}  # by intake
+
+        def drain(intake):  # noqa: ANN001, ANN202
+            items = held.pop(id(intake), []) + real_drain(intake)
+            if not items:
+                return items
+            perturbation.rnd.shuffle(items)
+            n = perturbation.rnd.randint(1, len(items))
+            held[id(intake)] = items[n:]
+            perturbation.drains += 1
+            perturbation.held_back += len(items) - n
+            return items[:n]
+
+        monkeypatch.setattr(bus_module._ChannelIntake, "drain", drain)
+
+    def reseed(self, seed: int) -> None:
+        self.rnd.seed(seed)
 
 
 @pytest.fixture(scope="module")
 def reference():
-    return busy_exchange(intake="channel")
+    return busy_exchange()
 
 
 def test_the_exchange_is_busy(reference):
@@ -80,30 +128,23 @@ def test_the_exchange_is_busy(reference):
     assert log == sorted(log, key=lambda e: (e[0], e[1], e[3], e[2]))
 
 
-def test_identical_over_20_runs_with_perturbed_callback_threads(reference):
+def test_identical_over_20_perturbed_runs_with_hosts_on_two_sessions(reference, monkeypatch):
+    shake = Perturbation(monkeypatch)
     for i in range(20):
-        rnd = random.Random(i)
-
-        def hook(plane, rnd=rnd):
-            if rnd.random() < 0.3:
-                time.sleep(rnd.random() * 2e-4)
-
-        assert busy_exchange(intake="callback", callback_hook=hook) == reference, f"run {i}"
-
-
-def test_identical_with_the_channel_intake_and_a_perturbed_drain(reference):
-    for i in range(3):
-        rnd = random.Random(100 + i)
-        assert busy_exchange(intake="channel",
-                             callback_hook=lambda _, rnd=rnd: time.sleep(rnd.random() * 1e-5)
-                             ) == reference
+        shake.reseed(i)
+        away = tuple(r for r in IDS if (r + i) % 2)
+        assert busy_exchange(away=away) == reference, f"run {i}"
+    # the perturbation really acted: every copy went through a slowed thread, and the kernel
+    # often took arrivals out of order and late
+    assert shake.puts >= 20 * len(reference[0])
+    assert shake.held_back > 20 * 1000
 
 
-def test_random_latency_is_repeatable_too():
+def test_random_latency_is_repeatable_too(monkeypatch):
     comm = {**COMM, "latency": {"model": "uniform", "low": 0.01, "high": 0.2}}
-    first = busy_exchange(comm, seed=3, until=4.0, intake="callback")
-    rnd = random.Random(0)
-    again = busy_exchange(comm, seed=3, until=4.0, intake="callback",
-                          callback_hook=lambda _: time.sleep(rnd.random() * 1e-4))
+    first = busy_exchange(comm, seed=3, until=4.0)
+    shake = Perturbation(monkeypatch)
+    again = busy_exchange(comm, seed=3, until=4.0, away=(1, 2, 3, 4))
+    assert shake.held_back > 0
     assert first == again
     assert busy_exchange(comm, seed=4, until=4.0)[0] != first[0]  # the seed matters

@@ -1,4 +1,5 @@
-"""Range, latency, loss and blackouts, through a real zenoh session (loopback, scouting off)."""
+"""Range, latency, loss and blackouts through the production bus and the hosts' radios, over a
+real zenoh session (loopback, scouting off)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from bus_harness import collector, open_bus, run_kernel
+from bus_harness import collector, open_kernel
 
 from mdcpp_sim.api.random_streams import RandomStreams
 from mdcpp_sim.comm.link_models import GilbertElliottLossModel
@@ -16,7 +17,8 @@ def test_range_is_decided_at_send_time_and_exact_range_is_delivered():
     """Robot 2 moves away from robot 1 at 1 m/s; robot 1 sends every second; range 10 m."""
     pos = {1: (0.0, 0.0), 2: (0.0, 0.0), 3: (6.0, 8.0 + 1e-9)}  # 3 sits just beyond range
     received = []
-    with open_bus({"range": 10.0}, pos) as (env, bus):
+    with open_kernel({"range": 10.0}, pos) as k:
+        env = k.env
 
         def mover():
             while True:
@@ -24,7 +26,7 @@ def test_range_is_decided_at_send_time_and_exact_range_is_delivered():
                 pos[2] = (env.now, 0.0)
 
         def sender():
-            radio = bus.radio(1)
+            radio = k.radio(1)
             for _ in range(16):
                 radio.send(2, "u", None)
                 radio.broadcast("b", None)
@@ -32,10 +34,10 @@ def test_range_is_decided_at_send_time_and_exact_range_is_delivered():
 
         env.process(mover())
         env.process(sender())
-        env.process(collector(env, bus, 2, received))
-        env.process(collector(env, bus, 3, received))
-        run_kernel(env, bus, until=30)
-        stats = bus.stats()
+        env.process(collector(k, 2, received))
+        env.process(collector(k, 3, received))
+        k.run(until=30)
+        stats = k.bus.stats()
     # the router reads positions when it routes what was sent at t, after everything else that
     # happens at t (the mover included), so a message sent at t sees robot 2 at x = t
     got = sorted({round(m.sent_at) for _, r, m in received if r == 2})
@@ -47,17 +49,18 @@ def test_range_is_decided_at_send_time_and_exact_range_is_delivered():
 
 def test_constant_latency_is_exact():
     received = []
-    with open_bus({"latency": {"model": "constant", "value": 0.125}}) as (env, bus):
+    with open_kernel({"latency": {"model": "constant", "value": 0.125}}) as k:
+        env = k.env
 
         def sender():
-            radio = bus.radio(1)
-            for k in range(200):
-                radio.send(2, "u", k)
-                yield env.timeout(0.01 * (k % 7) + 0.003)
+            radio = k.radio(1)
+            for i in range(200):
+                radio.send(2, "u", i)
+                yield env.timeout(0.01 * (i % 7) + 0.003)
 
         env.process(sender())
-        env.process(collector(env, bus, 2, received))
-        run_kernel(env, bus)
+        env.process(collector(k, 2, received))
+        k.run()
     assert len(received) == 200
     assert all(t == m.sent_at + 0.125 for t, _, m in received)
     assert [m.body for _, _, m in received] == list(range(200))
@@ -65,18 +68,19 @@ def test_constant_latency_is_exact():
 
 def _latencies(latency: dict, n: int = 3000, seed: int = 5) -> list[tuple[float, float]]:
     received = []
-    with open_bus({"latency": latency}, seed=seed) as (env, bus):
+    with open_kernel({"latency": latency}, seed=seed) as k:
+        env = k.env
 
         def sender():
-            radio = bus.radio(1)
-            for k in range(n):
-                radio.send(2, "u", k)
-                if k % 10 == 9:
+            radio = k.radio(1)
+            for i in range(n):
+                radio.send(2, "u", i)
+                if i % 10 == 9:
                     yield env.timeout(0.5)
 
         env.process(sender())
-        env.process(collector(env, bus, 2, received))
-        run_kernel(env, bus)
+        env.process(collector(k, 2, received))
+        k.run()
     assert len(received) == n
     by_seq = sorted(received, key=lambda r: r[2].seq)
     return [(m.sent_at, t - m.sent_at) for t, _, m in by_seq]
@@ -103,19 +107,20 @@ def test_exponential_latency_within_bounds():
 def _loss_pattern(loss: dict, n: int, seed: int = 3) -> tuple[list[bool], dict]:
     """Send ``n`` messages 1 -> 2 in bursts; which seqs were lost, and the stats."""
     received = []
-    with open_bus({"loss": loss}, ids=(1, 2), seed=seed) as (env, bus):
+    with open_kernel({"loss": loss}, ids=(1, 2), seed=seed) as k:
+        env = k.env
 
         def sender():
-            radio = bus.radio(1)
-            for k in range(n):
+            radio = k.radio(1)
+            for i in range(n):
                 radio.send(2, "u", None)
-                if k % 100 == 99:
+                if i % 100 == 99:
                     yield env.timeout(1.0)
 
         env.process(sender())
-        env.process(collector(env, bus, 2, received))
-        run_kernel(env, bus)
-        stats = bus.stats()
+        env.process(collector(k, 2, received))
+        k.run()
+        stats = k.bus.stats()
     got = {m.seq for _, _, m in received}
     return [k not in got for k in range(n)], stats
 
@@ -157,10 +162,11 @@ def test_blackouts_drop_exactly_the_messages_sent_inside_their_windows():
                                                             "to": 6.0}],
     }
     received = []
-    with open_bus(comm, ids=(1, 2, 3)) as (env, bus):
+    with open_kernel(comm, ids=(1, 2, 3)) as k:
+        env = k.env
 
         def sender(me):
-            radio = bus.radio(me)
+            radio = k.radio(me)
             while env.now <= 8.0:
                 for other in (1, 2, 3):
                     if other != me:
@@ -169,9 +175,9 @@ def test_blackouts_drop_exactly_the_messages_sent_inside_their_windows():
 
         for r in (1, 2, 3):
             env.process(sender(r))
-            env.process(collector(env, bus, r, received))
-        run_kernel(env, bus)
-        stats = bus.stats()
+            env.process(collector(k, r, received))
+        k.run()
+        stats = k.bus.stats()
 
     def blacked(src, dst, t):
         return (3 in (src, dst) and 2.0 <= t <= 4.0) or ({src, dst} == {1, 2} and 5 <= t <= 6)
