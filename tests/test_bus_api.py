@@ -1,4 +1,4 @@
-"""The bus's API as the kernel and the agent hosts use it: radios, receive events, stats, closing."""
+"""The bus's API as the kernel and the agent hosts use it: radios, receive events, stats."""
 
 from __future__ import annotations
 

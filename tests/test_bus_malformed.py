@@ -10,6 +10,7 @@ envelope the router sent, and the kernel does not listen there).
 
 from __future__ import annotations
 
+import itertools
 import random
 import time
 
@@ -55,7 +56,7 @@ def injections(run: str) -> tuple[list[tuple[str, bytes | None]], int]:
     inbox = [(f"{p}/robot/2/inbox", j) for j in junk[10:]]
     inbox += [(f"{p}/robot/3/inbox", pack(1, 3, 0, 0.0, "ping", 1)),  # (1, 0) never goes to 3
               (f"{p}/robot/9/inbox", pack(1, 9, 0, 0.0, "ping", 1))]
-    mixed = [x for pair in zip(radio, inbox + [None] * len(radio)) for x in pair if x is not None]
+    mixed = [x for pair in itertools.zip_longest(radio, inbox) for x in pair if x is not None]
     return mixed, len(radio)
 
 

@@ -9,7 +9,12 @@ import msgpack
 import pytest
 
 from mdcpp_sim.api.robot import Message
-from mdcpp_sim.comm.envelope import SCHEMA_VERSION, EnvelopeError, decode, encode, pack
+from mdcpp_sim.comm.envelope import SCHEMA_VERSION, EnvelopeError, decode, pack
+
+
+def encode(msg: Message) -> bytes:
+    """What a host's radio publishes for ``msg``."""
+    return pack(msg.src, msg.dst, msg.seq, msg.sent_at, msg.kind, msg.body)
 
 
 def _raw(**changes):
@@ -114,7 +119,7 @@ def test_extension_types_and_bad_utf8_are_rejected():
         decode(bad_utf8)
 
 
-def test_encode_refuses_what_decode_would_refuse():
+def test_pack_refuses_what_decode_would_refuse():
     with pytest.raises(EnvelopeError, match="body"):
         encode(Message(1, 2, 0, 0.0, "k", object()))
     with pytest.raises(EnvelopeError, match="kind"):

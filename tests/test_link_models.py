@@ -137,7 +137,8 @@ def test_gilbert_elliott_state_per_directed_link():
     m = GilbertElliottLossModel(1.0, 1.0, 0.0, 1.0, RandomStreams(2))  # flips every copy
     assert [m.lost(1, 2) for _ in range(4)] == [True, False, True, False]
     assert m.lost(2, 1) is True  # the reverse link starts good, then steps to bad
-    assert m.state_bad(2, 1) and not m.state_bad(1, 2)
+    assert m.lost(1, 2) is True  # 1 -> 2 was good after its fourth copy: its own chain
+    assert [m.lost(2, 1) for _ in range(3)] == [False, True, False]
 
 
 def test_gilbert_elliott_loss_probabilities_within_states():

@@ -13,7 +13,7 @@ from conftest import TABLE1
 
 from agents.mdcpp.capacity import capacity_shares
 from mdcpp_sim.api.grid import Grid
-from mdcpp_sim.deploy.local_team import LocalTeam
+from mdcpp_sim.deploy.agent_host import HostRadio
 from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import load_scenario, validate_scenario
 
@@ -160,26 +160,20 @@ def test_mdcpp_beats_sweeping_on_the_same_seed():
     assert mean_m <= 0.7 * mean_s
 
 
-class DuplicatingRadio:
-    """Sends every message twice: the protocol must treat the copies as one."""
+def publish_twice(monkeypatch: pytest.MonkeyPatch) -> list[tuple[int, int, int | None, str]]:
+    """Make every host radio publish each message twice, as two envelopes over zenoh (seqs 2k
+    and 2k + 1, the same content): the protocol must treat the copies as one. Returns the log
+    of publications, ``(src, seq, dst, kind)``."""
+    published: list[tuple[int, int, int | None, str]] = []
+    real = HostRadio._publish
 
-    def __init__(self, radio: Any) -> None:
-        self._radio = radio
+    def twice(radio: HostRadio, dst: int | None, kind: str, body: Any) -> None:
+        for _ in range(2):
+            published.append((radio.id, radio.sent, dst, kind))
+            real(radio, dst, kind, body)
 
-    def send(self, dst: int, kind: str, body: Any) -> None:
-        self._radio.send(dst, kind, body)
-        self._radio.send(dst, kind, body)
-
-    def broadcast(self, kind: str, body: Any) -> None:
-        self._radio.broadcast(kind, body)
-        self._radio.broadcast(kind, body)
-
-    def receive(self) -> Any:
-        return self._radio.receive()
-
-
-def duplicating_team(sim: Simulation) -> LocalTeam:
-    return LocalTeam(sim.scenario, sim.bus.session, sim.run_id, wrap_radio=DuplicatingRadio)
+    monkeypatch.setattr(HostRadio, "_publish", twice)
+    return published
 
 
 def check_locks(trace: list[dict]) -> None:
@@ -195,14 +189,23 @@ def check_locks(trace: list[dict]) -> None:
 
 
 @pytest.mark.parametrize("seed", range(20))
-def test_duplicated_lossy_messages_change_nothing_unsafe(seed):
+def test_duplicated_lossy_messages_change_nothing_unsafe(seed, monkeypatch):
+    published = publish_twice(monkeypatch)
     sc = validate_scenario(small(seed, loss={"model": "bernoulli", "p": 0.3},
                                  latency={"model": "exponential", "min": 0.01, "mean": 0.3}))
     trace: list[dict] = []
-    r = Simulation(sc, trace=trace.append, team=duplicating_team).run().result
+    sim = Simulation(sc, trace=trace.append)
+    r = sim.run().result
     assert_complete_and_safe(r, trace)
     check_locks(trace)
-    assert r["messages"]["sent"] % 2 == 0
+    # every envelope published was routed, and each message went out as a pair
+    assert r["messages"]["sent"] == len(published) > 0 and r["messages"]["unrouted"] == 0
+    assert all(a[1] % 2 == 0 and b[1] == a[1] + 1 and a[0] == b[0] and a[2:] == b[2:]
+               for a, b in zip(published[::2], published[1::2], strict=True))
+    # and receivers really got both envelopes of many pairs
+    delivered = {(src, dst, seq) for _, src, dst, seq in sim.bus.delivery_log}
+    doubles = [c for c in delivered if c[2] % 2 == 0 and (c[0], c[1], c[2] + 1) in delivered]
+    assert len(doubles) >= 5
 
 
 @pytest.mark.parametrize("seed", range(10))

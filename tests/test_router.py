@@ -9,7 +9,7 @@ import simpy
 
 from mdcpp_sim.api.random_streams import RandomStreams
 from mdcpp_sim.api.robot import Message
-from mdcpp_sim.comm.envelope import encode
+from mdcpp_sim.comm.envelope import pack
 from mdcpp_sim.comm.router import Delivery, Router
 from mdcpp_sim.scenario import CommConfig
 
@@ -26,7 +26,7 @@ def make(comm: dict | None = None, positions: dict | None = None, ids=(1, 2, 3, 
 
 def item(src, dst, seq, t=0.0, kind="k", body=None):
     msg = Message(src, dst, seq, t, kind, body)
-    return msg, encode(msg)
+    return msg, pack(src, dst, seq, t, kind, body)
 
 
 def test_range_is_inclusive_at_the_exact_distance():
@@ -150,13 +150,16 @@ def test_each_copy_of_a_broadcast_draws_on_its_own_link():
         assert t == 0.01 + float(ref.get(f"latency/1->{dst}").exponential(1.0))
 
 
-def test_queued_callback_sees_copies_and_one_decoded_message_per_message():
-    env, r, _, queued = make()
-    r.route([item(1, None, 0), item(2, 3, 0)])
+def test_queued_callback_sees_every_copy_at_once_with_the_senders_bytes():
+    env, r, delivered, queued = make()
+    batch = [item(1, None, 0), item(2, 3, 0)]
+    r.route(batch)
     copies = queued[0]
     assert [(c.src, c.dst) for c in copies] == [(1, 2), (1, 3), (1, 4), (2, 3)]
-    assert [c.msg is not None for c in copies] == [True, False, False, True]
+    assert [c.payload for c in copies] == [batch[0][1]] * 3 + [batch[1][1]]
+    assert delivered == []
     env.run()
+    assert [(c.src, c.dst) for c in delivered[0]] == [(1, 2), (1, 3), (1, 4), (2, 3)]
 
 
 def test_latency_below_clock_resolution_still_moves_time_forward():
