@@ -4,11 +4,13 @@ Raw: one publisher puts N envelope-sized payloads (congestion control BLOCK) to 
 the same session, either a Python callback (the usual pattern) or a zenoh FIFO channel drained by
 the publishing thread; the rate is N over the time until the last one has been taken.
 
-Router: ``robots`` robots send N unicast messages in ``bursts`` bursts through a
-:class:`~mdcpp_sim.comm.bus.Bus`: radio put -> router subscriber -> decode, range filter, loss and
-latency draws, latency queue -> inbox put -> inbox subscriber -> SimPy delivery at the delivery
-time -> the receiving agent's event. The rate is N over the wall time of the simulation loop.
-Every router message crosses zenoh twice (radio and inbox), a raw message once.
+Router: ``robots`` robots send N unicast messages in ``bursts`` bursts through the production
+path, the agent hosts' radios (:class:`~mdcpp_sim.deploy.agent_host.HostRadio`) on the kernel's
+session and the :class:`~mdcpp_sim.comm.bus.Bus`: radio put -> the kernel's radio subscriber ->
+decode, range filter, loss and latency draws, latency queue -> inbox put -> the host's inbox
+subscriber -> handed over when due -> the receiving agent's event. The rate is N over the wall
+time of the simulation loop. Every router message crosses zenoh twice (radio and inbox), a raw
+message once.
 
     python benchmarks/bench_router.py [--messages 50000] [--robots 8] [--bursts 10] [--repeat 3]
 """
@@ -28,6 +30,7 @@ from mdcpp_sim.api.random_streams import RandomStreams
 from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.comm.envelope import pack
 from mdcpp_sim.comm.zenoh_session import open_session
+from mdcpp_sim.deploy.agent_host import HostRadio
 from mdcpp_sim.scenario import CommConfig
 
 BLOCK = zenoh.CongestionControl.BLOCK
@@ -88,7 +91,7 @@ def raw_channel_rate(n: int, payload: bytes, chunk: int = 1000) -> float:
         session.close()
 
 
-def router_rate(n: int, robots: int, bursts: int, latency: str, intake: str) -> float:
+def router_rate(n: int, robots: int, bursts: int, latency: str) -> float:
     """Messages per second through the whole bus, from send to the receiver's event."""
     env = simpy.Environment()
     comm = CommConfig.model_validate(
@@ -96,22 +99,28 @@ def router_rate(n: int, robots: int, bursts: int, latency: str, intake: str) -> 
     )
     ids = list(range(1, robots + 1))
     positions = {r: (float(r), 0.0) for r in ids}
-    bus = Bus(env, comm, RandomStreams(7), "bench", positions.__getitem__, ids,
-              settle_timeout=60, intake=intake)
+    radios: dict[int, HostRadio] = {}
+
+    def on_due(r: int, copies: list[tuple[int, int]]) -> None:
+        radios[r]._deliver_due([list(c) for c in copies])  # what AgentHost.step does
+
+    bus = Bus(env, comm, RandomStreams(7), "bench", positions.__getitem__, ids, on_due,
+              settle_timeout=60)
+    radios.update({r: HostRadio(env, bus.session, bus.keys, r, ids, 60.0) for r in ids})
     per_burst = n // (robots * bursts)
     total = per_burst * robots * bursts
     received = [0]
 
-    def sender(r: int):
-        radio = bus.radio(r)
+    def sender(r: int):  # noqa: ANN202
+        radio = radios[r]
         others = [o for o in ids if o != r]
         for _ in range(bursts):
             for k in range(per_burst):
                 radio.send(others[k % len(others)], "bench", {"k": k, "pad": "x" * 16})
             yield env.timeout(1.0)
 
-    def receiver(r: int):
-        radio = bus.radio(r)
+    def receiver(r: int):  # noqa: ANN202
+        radio = radios[r]
         while True:
             yield radio.receive()
             received[0] += 1
@@ -121,7 +130,9 @@ def router_rate(n: int, robots: int, bursts: int, latency: str, intake: str) -> 
         env.process(receiver(r))
     try:
         t0 = time.perf_counter()
-        while True:
+        while True:  # the kernel's loop: hosts report what they sent; settle before time moves
+            for r, radio in radios.items():
+                bus.expect_sent(r, radio.sent)
             if env.peek() > env.now:
                 bus.settle()
             if env.peek() == math.inf:
@@ -129,6 +140,8 @@ def router_rate(n: int, robots: int, bursts: int, latency: str, intake: str) -> 
             env.step()
         dt = time.perf_counter() - t0
     finally:
+        for radio in radios.values():
+            radio.close()
         bus.close()
     if received[0] != total:
         raise RuntimeError(f"router: {received[0]} of {total} received")
@@ -152,11 +165,10 @@ def main() -> None:
           f"{args.robots} robots, {args.bursts} bursts, two zenoh hops per message")
     print(f"  raw zenoh pub/sub, callback subscriber   {raw:10,.0f} msg/s")
     print(f"  raw zenoh pub/sub, FIFO channel          {raw_ch:10,.0f} msg/s")
-    for intake in ("channel", "callback"):
-        for latency in LATENCIES:
-            rate = max(router_rate(n, args.robots, args.bursts, latency, intake) for _ in best)
-            print(f"  router, {intake:8} intake, {latency:8} latency {rate:10,.0f} msg/s"
-                  f"   {rate / raw:6.1%} of raw callback, {rate / raw_ch:6.1%} of raw channel")
+    for latency in LATENCIES:
+        rate = max(router_rate(n, args.robots, args.bursts, latency) for _ in best)
+        print(f"  router, {latency:8} latency                {rate:10,.0f} msg/s"
+              f"   {rate / raw:6.1%} of raw callback, {rate / raw_ch:6.1%} of raw channel")
 
 
 if __name__ == "__main__":
