@@ -173,3 +173,17 @@ def test_keys_are_namespaced_by_run_and_parsed_strictly():
     for bad_run in ("", "a/b", "a*", "$x", "a" * 65):
         with pytest.raises(ValueError):
             KeySpace(bad_run)
+
+
+def test_the_agent_side_loads_neither_the_bus_nor_the_router():
+    """An ``mdcpp agent`` process needs the envelope and the keys, not the kernel's bus."""
+    code = (
+        "import sys\n"
+        "import mdcpp_sim.deploy.remote_team, mdcpp_sim.deploy.agent_host\n"
+        "print(sorted(m for m in sys.modules if m.startswith('mdcpp_sim.comm.')))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == str(["mdcpp_sim.comm.envelope", "mdcpp_sim.comm.keys",
+                                      "mdcpp_sim.comm.zenoh_session"])
