@@ -29,6 +29,7 @@ from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.comm.keys import new_run_id
 from mdcpp_sim.comm.zenoh_session import open_session
 from mdcpp_sim.deploy.agent_host import HostRadio
+from mdcpp_sim.kernel.simulation import Simulation, TeamFactory, local_team
 from mdcpp_sim.scenario import CommConfig, ZenohConfig
 
 Positions = Mapping[int, Point] | Callable[[int], Point]
@@ -47,6 +48,7 @@ class Kernel:
         self.bus = Bus(self.env, CommConfig.model_validate(comm or {}), RandomStreams(seed),
                        new_run_id(), pos, list(ids), self._on_due,
                        settle_timeout=settle_timeout)
+        self.log: list[tuple[float, int, int, int]] = []  # (t, src, dst, seq) per due copy
         self.away: zenoh.Session | None = None
         self.radios: dict[int, HostRadio] = {}
         self.away_ids = tuple(away)
@@ -68,6 +70,7 @@ class Kernel:
         return self.radios[robot_id]
 
     def _on_due(self, robot_id: int, copies: list[tuple[int, int]]) -> None:
+        self.log.extend((self.env.now, src, robot_id, seq) for src, seq in copies)
         self.radios[robot_id]._deliver_due([list(c) for c in copies])  # what step() does
 
     def report_sent(self) -> None:
@@ -107,6 +110,28 @@ class Kernel:
         if self.away is not None:
             self.away.close()
         self.bus.close()
+
+
+def logging_team(log: list[tuple[float, int, int, int]],
+                 factory: TeamFactory = local_team) -> TeamFactory:
+    """``factory``'s team, recording every copy the kernel hands to a host (its ``deliver``
+    inputs) as ``(t, src, dst, seq)``: a run's delivery log, seen through the Team interface."""
+
+    def make(sim: Simulation) -> Any:
+        team = factory(sim)
+        step = team.step
+
+        def logged_step(due: Mapping[int, tuple[float, list[list[Any]]]]) -> Any:
+            for rid, (t, inputs) in sorted(due.items()):
+                for item in inputs:
+                    if item[0] == "deliver":
+                        log.extend((t, src, rid, seq) for src, seq in item[1])
+            return step(due)
+
+        team.step = logged_step  # type: ignore[method-assign]
+        return team
+
+    return make
 
 
 @contextmanager

@@ -71,7 +71,7 @@ def busy_exchange(comm=COMM, seed=7, until=8.0, away=()):
             env.process(chatter(r, np.random.default_rng([seed, r, 0])))
             env.process(responder(r, np.random.default_rng([seed, r, 1])))
         k.run()
-        return list(k.bus.delivery_log), receive_log, k.bus.stats()
+        return list(k.log), receive_log, k.bus.stats()
 
 
 class Perturbation:
@@ -125,7 +125,12 @@ def test_the_exchange_is_busy(reference):
     # many deliveries share a time: the (time, src, seq, dst) order is really exercised
     times = [t for t, *_ in log]
     assert len(set(times)) < len(times) / 3
-    assert log == sorted(log, key=lambda e: (e[0], e[1], e[3], e[2]))
+    assert times == sorted(times)
+    by_time_and_dst: dict = {}
+    for t, src, dst, seq in log:
+        by_time_and_dst.setdefault((t, dst), []).append((src, seq))
+    assert all(c == sorted(c) for c in by_time_and_dst.values())  # canonical order per host
+    assert max(len(c) for c in by_time_and_dst.values()) > 1
 
 
 def test_identical_over_20_perturbed_runs_with_hosts_on_two_sessions(reference, monkeypatch):

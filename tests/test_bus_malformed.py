@@ -102,7 +102,7 @@ def exchange(intruder_key: bool):
                 assert time.monotonic() < deadline, bus.stats()["dropped"]
                 bus.settle()  # drains the radio subscriber
                 time.sleep(0.005)
-            return list(bus.delivery_log), received, bus.stats()
+            return list(k.log), received, bus.stats()
         finally:
             if intruder is not None:
                 intruder.close()

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from bus_harness import collector, open_kernel
+from bus_harness import collector, logging_team, open_kernel
 from conftest import TABLE1, scenario_dict
 
 from mdcpp_sim.api.robot import Message
@@ -78,7 +78,7 @@ def echo_exchange(comm, away=()):
             env.process(collector(k, me, received))
         env.process(echo(4))
         k.run()
-        return list(k.bus.delivery_log), received, k.bus.stats(), handled[0], k.radio(4).sent
+        return list(k.log), received, k.bus.stats(), handled[0], k.radio(4).sent
 
 
 @pytest.mark.parametrize("comm", [CONSTANT, EXPONENTIAL], ids=["constant", "exponential"])
@@ -122,19 +122,19 @@ def test_agents_in_other_processes_give_the_in_process_delivery_log(tmp_path):
     scenario_file = tmp_path / "scenario.json"  # the agents read only its zenoh settings
     scenario_file.write_text(json.dumps(data))
 
-    def spawned(sim: Simulation) -> RemoteTeam:
+    def spawned(sim: Simulation) -> RemoteTeam:  # what `mdcpp run --agents spawn` does
         ids = [r.id for r in sc.robots.team]
         procs = spawn_agents(str(scenario_file), ids, sim.bus.endpoints(), sim.run_id, tmp_path)
         return RemoteTeam(sim.bus.session, sim.run_id, sc.to_dict(), ids, join_timeout=60,
                           processes=procs)
 
-    local = Simulation(sc)
-    local_result = local.run().result
-    remote = Simulation(sc, team=spawned)
-    remote_result = remote.run().result
-    assert remote.bus.delivery_log == local.bus.delivery_log
+    local_log: list = []
+    local_result = Simulation(sc, team=logging_team(local_log)).run().result
+    remote_log: list = []
+    remote_result = Simulation(sc, team=logging_team(remote_log, spawned)).run().result
+    assert remote_log == local_log
     assert remote_result == local_result
-    assert local_result["completed"] and len(local.bus.delivery_log) > 100
+    assert local_result["completed"] and len(local_log) > 100
     assert local_result["messages"]["dropped"]["loss"] > 0
     assert local_result["messages"]["dropped"]["range"] > 0
     logs = sorted(Path(tmp_path).glob("agent-*.log"))

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from bus_harness import logging_team
 from conftest import TABLE1
 
 from agents.mdcpp.capacity import capacity_shares
@@ -194,8 +195,8 @@ def test_duplicated_lossy_messages_change_nothing_unsafe(seed, monkeypatch):
     sc = validate_scenario(small(seed, loss={"model": "bernoulli", "p": 0.3},
                                  latency={"model": "exponential", "min": 0.01, "mean": 0.3}))
     trace: list[dict] = []
-    sim = Simulation(sc, trace=trace.append)
-    r = sim.run().result
+    log: list[tuple[float, int, int, int]] = []
+    r = Simulation(sc, trace=trace.append, team=logging_team(log)).run().result
     assert_complete_and_safe(r, trace)
     check_locks(trace)
     # every envelope published was routed, and each message went out as a pair
@@ -203,7 +204,7 @@ def test_duplicated_lossy_messages_change_nothing_unsafe(seed, monkeypatch):
     assert all(a[1] % 2 == 0 and b[1] == a[1] + 1 and a[0] == b[0] and a[2:] == b[2:]
                for a, b in zip(published[::2], published[1::2], strict=True))
     # and receivers really got both envelopes of many pairs
-    delivered = {(src, dst, seq) for _, src, dst, seq in sim.bus.delivery_log}
+    delivered = {(src, dst, seq) for _, src, dst, seq in log}
     doubles = [c for c in delivered if c[2] % 2 == 0 and (c[0], c[1], c[2] + 1) in delivered]
     assert len(doubles) >= 5
 

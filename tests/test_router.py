@@ -24,6 +24,11 @@ def make(comm: dict | None = None, positions: dict | None = None, ids=(1, 2, 3, 
     return env, router, delivered, queued
 
 
+def log_of(delivered: list[list[Delivery]]) -> list[tuple[float, int, int, int]]:
+    """The delivery log: every delivered copy as ``(t, src, dst, seq)``, in delivery order."""
+    return [(d.t, d.src, d.dst, d.seq) for batch in delivered for d in batch]
+
+
 def item(src, dst, seq, t=0.0, kind="k", body=None):
     msg = Message(src, dst, seq, t, kind, body)
     return msg, pack(src, dst, seq, t, kind, body)
@@ -47,12 +52,12 @@ def test_batch_order_does_not_matter():
     batch = [item(m.src, m.dst, i) for i, (m, _) in enumerate(batch)]  # unique (src, seq)
     logs = []
     for shuffle_seed in range(5):
-        env, r, _, _ = make(comm)
+        env, r, delivered, _ = make(comm)
         b = list(batch)
         random.Random(shuffle_seed).shuffle(b)
         r.route(b)
         env.run()
-        logs.append(r.delivery_log)
+        logs.append(log_of(delivered))
     assert all(log == logs[0] for log in logs)
     assert len(logs[0]) > 0
 
@@ -61,7 +66,7 @@ def test_equal_delivery_times_go_in_src_seq_dst_order():
     env, r, delivered, _ = make({"latency": {"model": "constant", "value": 0.5}})
     r.route([item(3, 1, 0), item(2, None, 5), item(1, 2, 9)])
     env.run()
-    assert r.delivery_log == [
+    assert log_of(delivered) == [
         (0.5, 1, 2, 9), (0.5, 2, 1, 5), (0.5, 2, 3, 5), (0.5, 2, 4, 5), (0.5, 3, 1, 0)
     ]
     assert len(delivered) == 1  # one delivery callback for the one delivery time
@@ -69,15 +74,15 @@ def test_equal_delivery_times_go_in_src_seq_dst_order():
 
 def test_copies_routed_in_separate_batches_still_deliver_canonically():
     """A later batch's earlier-keyed copy due at the same time goes first."""
-    env, r, _, _ = make({"latency": {"model": "constant", "value": 1.0}})
+    env, r, delivered, _ = make({"latency": {"model": "constant", "value": 1.0}})
     r.route([item(2, 1, 0)])
     r.route([item(1, 2, 0)])
     env.run()
-    assert r.delivery_log == [(1.0, 1, 2, 0), (1.0, 2, 1, 0)]
+    assert log_of(delivered) == [(1.0, 1, 2, 0), (1.0, 2, 1, 0)]
 
 
 def test_constant_latency_delivers_at_exact_time():
-    env, r, _, _ = make({"latency": {"model": "constant", "value": 0.1}})
+    env, r, delivered, _ = make({"latency": {"model": "constant", "value": 0.1}})
     sent = []
 
     def sender():
@@ -88,11 +93,11 @@ def test_constant_latency_delivers_at_exact_time():
 
     env.process(sender())
     env.run()
-    assert [t for t, *_ in r.delivery_log] == [t + 0.1 for t in sent]
+    assert [t for t, *_ in log_of(delivered)] == [t + 0.1 for t in sent]
 
 
 def test_malformed_routing_requests_are_counted():
-    env, r, _, _ = make()
+    env, r, delivered, _ = make()
     r.route([item(1, 1, 0), item(1, 9, 1), item(9, 1, 0), item(2, 1, 0, t=1.0)])
     env.run()
     s = r.stats()
@@ -103,7 +108,7 @@ def test_stats_add_up_and_are_broken_down_by_kind():
     comm = {"range": 10.0, "loss": {"model": "bernoulli", "p": 0.5},
             "blackouts": [{"robot": 4, "from": 0.0, "to": 0.0}]}
     pos = {1: (0.0, 0.0), 2: (5.0, 0.0), 3: (50.0, 0.0), 4: (1.0, 0.0)}
-    env, r, _, _ = make(comm, pos)
+    env, r, delivered, _ = make(comm, pos)
     r.route([item(1, None, k, kind="b") for k in range(200)]
             + [item(2, 1, k, kind="u") for k in range(100)])
     s = r.stats()
@@ -131,19 +136,19 @@ def test_drops_take_no_later_draws():
     far = {**near, 3: (100.0, 0.0)}
     logs = []
     for pos in (near, far):
-        env, r, _, _ = make(comm, pos)
+        env, r, delivered, _ = make(comm, pos)
         r.route([item(1, 3, k) for k in range(30)] + [item(1, 2, 100 + k) for k in range(30)])
         env.run()
-        logs.append([e for e in r.delivery_log if e[2] == 2])
+        logs.append([e for e in log_of(delivered) if e[2] == 2])
     assert logs[0] == logs[1] and logs[0]
 
 
 def test_each_copy_of_a_broadcast_draws_on_its_own_link():
     comm = {"latency": {"model": "exponential", "min": 0.01, "mean": 1.0}}
-    env, r, _, _ = make(comm)
+    env, r, delivered, _ = make(comm)
     r.route([item(1, None, 0)])
     env.run()
-    times = {dst: t for t, _, dst, _ in r.delivery_log}
+    times = {dst: t for t, _, dst, _ in log_of(delivered)}
     assert len(set(times.values())) == 3
     ref = RandomStreams(1)
     for dst, t in times.items():
@@ -164,8 +169,9 @@ def test_queued_callback_sees_every_copy_at_once_with_the_senders_bytes():
 
 def test_latency_below_clock_resolution_still_moves_time_forward():
     env = simpy.Environment(initial_time=1e9)
+    delivered: list[list[Delivery]] = []
     r = Router(env, CommConfig.model_validate({"latency": {"model": "constant", "value": 1e-9}}),
-               RandomStreams(0), lambda _: (0.0, 0.0), [1, 2], lambda b: None)
+               RandomStreams(0), lambda _: (0.0, 0.0), [1, 2], delivered.append, lambda q: None)
     r.route([item(1, 2, 0, t=1e9)])
     env.run()
-    assert r.delivery_log[0][0] == math.nextafter(1e9, math.inf)
+    assert log_of(delivered)[0][0] == math.nextafter(1e9, math.inf)

@@ -122,7 +122,6 @@ class Bus:
         settle_timeout: float = 10.0,
     ) -> None:
         self.env = env
-        self.comm = comm
         self.keys = KeySpace(run_id)
         self.router = Router(
             env, comm, streams, position_of, robot_ids, self._deliver, self._queued
@@ -175,11 +174,6 @@ class Bus:
         # reported sent but not routed: e.g. a run that stopped between a step and its settle
         stats["unrouted"] = sum(s.missing() for s in self._senders.values()) + len(self._batch)
         return stats
-
-    @property
-    def delivery_log(self) -> list[tuple[float, int, int, int]]:
-        """Every delivered copy as ``(t, src, dst, seq)``, in delivery order."""
-        return self.router.delivery_log
 
     def endpoints(self) -> list[str]:
         """Where another process's zenoh session can connect to reach this bus."""

@@ -15,8 +15,7 @@ in increasing id order for a broadcast) it decides, in this order:
 
 Copies dropped at one stage take no draws at the later ones. Queued copies are delivered when
 SimPy's clock reaches their time, in (time, src, seq, dst) order, whatever order they were queued
-in; each delivery is appended to :attr:`Router.delivery_log`, and the copies due at one time are
-passed to ``deliver`` together.
+in; the copies due at one time are passed to ``deliver`` together.
 """
 
 from __future__ import annotations
@@ -85,7 +84,7 @@ class Router:
         position_of: Callable[[int], Point],
         robot_ids: Sequence[int],
         deliver: Callable[[list[Delivery]], None],
-        queued: Callable[[list[Delivery]], None] | None = None,
+        queued: Callable[[list[Delivery]], None],
     ) -> None:
         self.env = env
         self.range_m = comm.range_m
@@ -100,7 +99,6 @@ class Router:
         self._others = {r: tuple(o for o in self.robot_ids if o != r) for r in self.robot_ids}
         self.deliver = deliver
         self.queued = queued
-        self.delivery_log: list[tuple[float, int, int, int]] = []
         self._queue: list[tuple[float, int, int, int, Delivery]] = []
         self._timers: set[float] = set()
         self._by_kind: dict[str, _KindStats] = {}
@@ -187,7 +185,7 @@ class Router:
                     self._timers.add(t)
                     ev = self.env.timeout(delay, value=t)
                     ev.callbacks.append(self._fire)
-        if new and self.queued is not None:
+        if new:
             self.queued(new)
 
     def _fire(self, ev: simpy.Event) -> None:
@@ -195,11 +193,9 @@ class Router:
         self._timers.discard(t)
         queue = self._queue
         batch: list[Delivery] = []
-        log = self.delivery_log
         by_kind = self._by_kind
         while queue and queue[0][0] <= t:
             copy = heapq.heappop(queue)[4]
-            log.append((copy.t, copy.src, copy.dst, copy.seq))
             by_kind[copy.kind].delivered += 1
             batch.append(copy)
         self.delivered += len(batch)

@@ -178,9 +178,6 @@ class Mailbox:
         self._items: deque[Message] = deque()
         self._getter: simpy.Event | None = None
 
-    def __len__(self) -> int:
-        return len(self._items)
-
     def receive(self) -> simpy.Event:
         """The pending receive event, or a new one (already fired if a message is waiting)."""
         getter = self._getter
