@@ -29,4 +29,4 @@ comm:
   range: unlimited
   latency: {model: constant, value: 0.05}
   loss: {model: bernoulli, p: 0.0}
-algorithm: {name: mdcpp, n0: 2, control_hz: 10}
+algorithm: {name: mdcpp, n0: 2}

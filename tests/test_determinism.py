@@ -89,7 +89,7 @@ def test_loaded_fig3_matches_the_paper_setup():
     ll = sum(1 for i, j in cells if i < 10 and j < 10)
     ur = sum(1 for i, j in cells if i >= 10 and j >= 10)
     assert ll + ur > 70
-    assert sc.robots.jitter == 0.5 and sc.algorithm.control_hz == 10 and sc.algorithm.n0 == 2
+    assert sc.robots.jitter == 0.5 and sc.algorithm.control == "event" and sc.algorithm.n0 == 2
 
 
 class SlowQueue(queue.SimpleQueue):

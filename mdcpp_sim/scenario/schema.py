@@ -21,6 +21,7 @@ from pydantic import (
     ConfigDict,
     Field,
     ValidationError,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
@@ -203,13 +204,30 @@ class CommConfig(_Strict):
 class AlgorithmConfig(_Strict):
     name: Literal["sweeping", "mdcpp"]
     n0: Annotated[int, Field(ge=1)] = 2
-    control_hz: PosFloat = 10.0
+    control: Literal["event", "periodic"] = "event"  # decide at every event, or at ticks
+    control_hz: PosFloat | None = Field(default=None, validate_default=True)  # periodic only
     tour: Literal["nearest_neighbour", "two_opt"] = "nearest_neighbour"
     reserve: Annotated[int, Field(ge=0)] = 1  # path cells kept out of a round beyond the leg's
     give_up_s: PosFloat = 120.0  # how long a leader repeats a verdict not yet confirmed
+    prepare_tries: Annotated[int, Field(ge=0)] = 6  # repeats of prepare before a leader aborts
     backoff_max_s: PosFloat = 10.0  # longest wait before retrying a round
     idle: Literal["wait", "seek"] = "wait"  # a robot with no cells and nobody in reach
     seek_hop_m: PosFloat = 20.0  # idle: seek moves this far at a time towards the next goal
+    rho_scale: NonNegFloat = 1.0  # Lloyd's power weights: rho_k = rho_scale * alpha_k
+
+    @field_validator("control_hz")
+    @classmethod
+    def _rate_of_periodic_control(cls, hz: float | None, info: ValidationInfo) -> float | None:
+        """``control_hz`` is the rate of ``control: periodic`` (10 unless given) and means
+        nothing to event-driven control, so setting it there is an error, not a silent no-op."""
+        if "control" not in info.data:
+            return hz  # ``control`` itself is invalid: that is the error to report
+        if info.data["control"] == "periodic":
+            return 10.0 if hz is None else hz
+        if hz is not None:
+            raise ValueError("only used with algorithm.control: periodic (the default, event, "
+                             "decides at every event); set control: periodic or drop control_hz")
+        return None
 
 
 class LimitsConfig(_Strict):

@@ -1,0 +1,102 @@
+"""Driving and path planning (Algorithm 3): the robot's cells, its path over them, its legs.
+
+The robot covers its cells one leg at a time in the order of its path, a nearest-neighbour tour
+(optionally improved by 2-opt) replanned from the current leg's end whenever its cells change.
+A robot with nothing to cover either waits or, with ``idle: seek``, moves towards the other
+robots' goals (``docs/protocol.md``, "Idle robots").
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from agents.mdcpp.settings import Settings
+from agents.mdcpp.tour import plan_path
+from mdcpp_sim.api.grid import Cell, Point
+from mdcpp_sim.api.robot import RobotContext
+
+COVER, MOVE = "cover", "move"
+
+
+class Driver:
+    """The robot's owned cells, its planned path and the leg its body is driving."""
+
+    def __init__(self, ctx: RobotContext, settings: Settings) -> None:
+        self.ctx = ctx
+        self.grid = ctx.task.grid
+        self.two_opt = settings.two_opt
+        self.seeking = settings.seek
+        self.seek_hop_m = settings.seek_hop_m
+        self.owned: set[Cell] = set()
+        self.plan: list[Cell] = []
+        self.leg_cell: Cell | None = None  # the cell the current leg covers
+        self.leg: Any = None  # the body's event for the current leg or move
+        self.leg_kind = COVER
+        self.waypoints: list[Point] = []  # seek: other robots' goals, nearest first
+
+    def spare(self) -> int:
+        """Cells owned beyond the one on the current leg."""
+        return len(self.owned - {self.leg_cell})
+
+    def claim(self, cells: set[Cell]) -> None:
+        """Own ``cells`` (and say so to telemetry), without replanning."""
+        self.owned = cells
+        self.ctx.telemetry.owned(self.owned)
+
+    def set_owned(self, cells: set[Cell]) -> None:
+        """Own ``cells`` and replan the path over them."""
+        self.claim(cells)
+        self.replan()
+
+    def replan(self) -> None:
+        """Plan the path over the owned cells from where the current leg ends."""
+        if self.leg_cell is not None:
+            start = self.grid.centroid(self.leg_cell)
+        else:
+            start = self.ctx.body.position()
+        rest = self.owned - {self.leg_cell}
+        self.plan = plan_path(self.grid, start, rest, improve=self.two_opt)
+
+    def start_leg(self, cell: Cell) -> None:
+        """Drive to ``cell`` and cover it."""
+        self.leg_cell, self.leg_kind = cell, COVER
+        self.leg = self.ctx.body.cover(cell)
+
+    def next_leg(self, allowed: frozenset[Cell] | None) -> None:
+        """If idle, start the path's next leg, unless its cell is not in ``allowed`` (a locked
+        robot covers only its reserved cells; None allows every cell)."""
+        if self.leg is None and self.plan:
+            nxt = self.plan[0]
+            if allowed is None or nxt in allowed:
+                self.plan.pop(0)
+                self.start_leg(nxt)
+
+    def end_leg(self) -> str:
+        """The body's leg or move has ended: take its result; returns its kind."""
+        result = self.leg.value  # CoverResult, or the arrival time of a move
+        self.leg = None
+        if self.leg_kind == COVER:
+            self.owned.discard(result.cell)
+            self.leg_cell = None
+            self.ctx.telemetry.owned(self.owned)
+        return self.leg_kind
+
+    def seek(self, in_reach: int) -> None:
+        """``idle: seek``: a robot with no cells, whose last neighbourhood (``in_reach`` robots)
+        was not the whole team, moves a hop towards the next other robot's goal instead of
+        waiting where it is (with the whole team in reach there is nowhere better to be)."""
+        if (not self.seeking or self.owned or self.leg is not None or not self.waypoints
+                or in_reach >= len(self.ctx.task.team)):
+            return
+        here = self.ctx.body.position()
+        target = self.waypoints[0]
+        d = math.dist(here, target)
+        if d < 1.0:  # nobody here: on to the next goal
+            self.waypoints.append(self.waypoints.pop(0))
+            target = self.waypoints[0]
+            d = math.dist(here, target)
+        s = min(1.0, self.seek_hop_m / d) if d > 0 else 0.0
+        point = (here[0] + s * (target[0] - here[0]), here[1] + s * (target[1] - here[1]))
+        self.leg_cell, self.leg_kind = None, MOVE
+        self.leg = self.ctx.body.move_to(point)

@@ -1,0 +1,147 @@
+"""The leader's side of a round: collect, deal, prepare, then commit or abort
+(``docs/protocol.md``, "States of one robot" and "The decision").
+
+The smallest id of a neighbourhood leads. It locks itself and sends ``lock`` to the others,
+pools the swappable cells of those that answer ``locked``, deals them at random in capacity
+shares and runs the pairwise heap swaps to a fixpoint. Then a two-phase commit: ``prepare``
+offers each member its share; once all are ``ready`` it commits (else aborts), and repeats the
+verdict until every member says ``done``.
+"""
+
+from __future__ import annotations
+
+from agents.mdcpp.ccvt_swap import random_deal, swap_until_stable
+from agents.mdcpp.member import Member
+from agents.mdcpp.messages import ABORT, COMMIT, LOCK, PREPARE, RoundId, RoundMessage, wire
+from agents.mdcpp.robot import Robot
+from agents.mdcpp.rounds import Decision, Leading
+
+
+class Leader:
+    """Leading rounds, from the first ``lock`` to the last member's ``done``."""
+
+    def __init__(self, robot: Robot, member: Member) -> None:
+        self.robot, self.member = robot, member
+        self.id = robot.id
+        self.rounds, self.outbox, self.timers = robot.rounds, robot.outbox, robot.timers
+
+    def lead(self, rid: RoundId, members: list[int]) -> None:
+        """Lead round ``rid`` over ``members`` (this robot among them)."""
+        self.rounds.leading = Leading(rid, members)
+        self.rounds.in_reach = len(members)
+        self.member.take_lock(rid, self.id)
+        for m in members:
+            if m != self.id:
+                self.outbox.send(m, LOCK, rid, members=members)
+        t = self.robot.latency.timeout()
+        self.timers.after(t, lambda: self._resend_locks(rid))
+        self.timers.after(2 * t, lambda: self._decide(rid))
+
+    def _resend_locks(self, rid: RoundId) -> None:
+        lead = self.rounds.leading
+        if lead is None or lead.rid != rid:
+            return
+        for m in lead.members:
+            if m != self.id and m not in lead.replies and m not in lead.refused:
+                self.outbox.send(m, LOCK, rid, members=lead.members)
+
+    def _decide(self, rid: RoundId) -> None:
+        """Pool the locked cells, deal and swap them, and offer each member its share."""
+        lead = self.rounds.leading
+        if lead is None or lead.rid != rid:
+            return
+        self.rounds.leading = None
+        mine = self.rounds.lock
+        assert mine is not None and mine.rid == rid
+        ctx = self.robot.ctx
+        parts = {self.id: (mine.position, ctx.body.spec.alpha, mine.swappable), **lead.replies}
+        ids = sorted(parts)
+        if len(ids) == 1:
+            self.member.finish(rid, "alone", None)
+            return
+        pool = set().union(*(parts[i][2] for i in ids))
+        keys = [parts[i][0] for i in ids]
+        dealt = random_deal(pool, [parts[i][1] for i in ids], ctx.rng)
+        grid = ctx.task.grid
+        shares = dict(zip(ids, swap_until_stable(grid, dealt, keys).parts, strict=True))
+        self.rounds.decisions[rid] = Decision(shares, {i: parts[i][0] for i in ids})
+        mine.share = shares[self.id]
+        self._prepare(rid)
+
+    def _prepare(self, rid: RoundId) -> None:
+        """Offer each member not yet ready its share, every retry delay, at most
+        ``prepare_tries`` times after the first; then abort."""
+        dec = self.rounds.decisions[rid]
+        if dec.verdict is not None:
+            return
+        if dec.tries > self.robot.settings.prepare_tries:
+            self._conclude(rid, ABORT)
+            return
+        for m in dec.members():
+            if m != self.id and m not in dec.ready:
+                self.outbox.send(m, PREPARE, rid, cells=wire(dec.shares[m]))
+        dec.tries += 1
+        self.timers.after(self.robot.backoff.retry_delay(), lambda: self._prepare(rid))
+
+    def _conclude(self, rid: RoundId, verdict: str) -> None:
+        """The round's outcome, final once taken: every member learns it, until it says done."""
+        dec = self.rounds.decisions[rid]
+        dec.verdict = verdict
+        dec.tries = 0
+        self.rounds.outcomes[rid] = verdict
+        ids = dec.members()
+        if verdict == COMMIT:
+            self.robot.ctx.telemetry.trace(
+                "partition", rid=list(rid), leader=self.id, members=ids,
+                positions={str(i): list(dec.positions[i]) for i in ids},
+                cells={str(i): wire(dec.shares[i]) for i in ids})
+        self.member.finish(rid, verdict, dec.shares[self.id] if verdict == COMMIT else None)
+        self._announce(rid)
+
+    def _announce(self, rid: RoundId) -> None:
+        dec = self.rounds.decisions[rid]
+        pending = [m for m in dec.members() if m != self.id and m not in dec.done]
+        retry = self.robot.backoff.retry_delay()
+        if not pending or dec.tries * retry > self.robot.settings.give_up_s:
+            return  # members still unsure can ask anyone who knows (status/outcome)
+        assert dec.verdict is not None
+        for m in pending:
+            self.outbox.send(m, dec.verdict, rid)
+        dec.tries += 1
+        self.timers.after(retry, lambda: self._announce(rid))
+
+    # --- messages ------------------------------------------------------------------------
+
+    def on_locked(self, msg: RoundMessage) -> None:
+        lead, rid = self.rounds.leading, msg.rid
+        if lead is not None and lead.rid == rid:
+            lead.replies[msg.src] = (msg.position, msg.alpha, frozenset(msg.cells))
+            if lead.collected(self.id):
+                self._decide(rid)
+        elif rid in self.rounds.decisions and msg.src not in self.rounds.decisions[rid].shares:
+            self.outbox.send(msg.src, ABORT, rid)  # locked too late: not in this round
+
+    def on_busy(self, msg: RoundMessage) -> None:
+        lead = self.rounds.leading
+        if lead is not None and lead.rid == msg.rid:
+            lead.refused.add(msg.src)
+            if lead.collected(self.id):
+                self._decide(msg.rid)
+
+    def on_ready(self, msg: RoundMessage) -> None:
+        dec = self.rounds.decisions.get(msg.rid)
+        if dec is None or dec.verdict is not None:
+            return
+        dec.ready.add(msg.src)
+        if all(m in dec.ready for m in dec.members() if m != self.id):
+            self._conclude(msg.rid, COMMIT)
+
+    def on_refuse(self, msg: RoundMessage) -> None:
+        dec = self.rounds.decisions.get(msg.rid)
+        if dec is not None and dec.verdict is None:
+            self._conclude(msg.rid, ABORT)
+
+    def on_done(self, msg: RoundMessage) -> None:
+        dec = self.rounds.decisions.get(msg.rid)
+        if dec is not None:
+            dec.done.add(msg.src)

@@ -1,0 +1,147 @@
+"""The member's side of a round (``docs/protocol.md``, "States of one robot").
+
+A locked robot freezes its swappable cells (all but its current leg's and ``reserve`` more) and
+tells the leader them; once offered a share (``prepare``) it holds it, still frozen, until it
+learns the verdict, from the leader (``commit``/``abort``) or, if that is late, from anyone who
+knows (``status``/``outcome``). A leader is a member of its own round too: it locks and finishes
+through this side.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+from agents.mdcpp.messages import (
+    ABORT,
+    BUSY,
+    COMMIT,
+    DONE,
+    LOCKED,
+    OUTCOME,
+    READY,
+    REFUSE,
+    STATUS,
+    RoundId,
+    RoundMessage,
+    wire,
+)
+from agents.mdcpp.robot import Robot
+from agents.mdcpp.rounds import Lock
+from mdcpp_sim.api.grid import Cell
+
+
+class Member:
+    """Taking part in a round: lock, hold the offer, apply the verdict, leave."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+        self.id = robot.id
+        self.rounds, self.driver, self.outbox = robot.rounds, robot.driver, robot.outbox
+        self.timers, self.latency, self.backoff = robot.timers, robot.latency, robot.backoff
+
+    def take_lock(self, rid: RoundId, leader: int) -> None:
+        """Freeze the swappable cells for round ``rid``, led by ``leader`` (maybe this robot)."""
+        d = self.driver
+        reserved = set()
+        if d.leg_cell is not None:
+            reserved.add(d.leg_cell)
+        reserved.update(d.plan[: self.robot.settings.reserve])
+        reserved &= d.owned | {d.leg_cell}
+        self.rounds.lock = Lock(rid, leader, frozenset(reserved), frozenset(d.owned - reserved),
+                                self.robot.ctx.body.position())
+        self.robot.ctx.telemetry.trace("lock", rid=list(rid), leader=leader)
+        if leader != self.id:
+            patience = self.robot.settings.patience * self.latency.timeout()
+            self.timers.after(patience, lambda: self._lock_expired(rid))
+
+    def finish(self, rid: RoundId, how: str, share: Iterable[Cell] | None) -> None:
+        """Leave round ``rid``: with ``share``, the round's cells replace the frozen ones."""
+        lock = self.rounds.lock
+        assert lock is not None and lock.rid == rid
+        self.rounds.lock = None
+        self.rounds.finished.add(rid)
+        self.robot.ctx.telemetry.trace("unlock", rid=list(rid), how=how)
+        if share is not None:
+            self.driver.set_owned((self.driver.owned & lock.reserved) | set(share))
+        if self.driver.spare() >= self.robot.settings.n0:
+            self.backoff.reset()
+        elif share is not None or rid[0] == self.id:
+            self.backoff.back_off()  # the neighbourhood has little to share: do not ask at once
+
+    def _lock_expired(self, rid: RoundId) -> None:
+        """Locked but never offered a share: leave. Safe, since nothing was prepared; a late
+        ``prepare`` is refused and the leader aborts."""
+        lock = self.rounds.lock
+        if lock is not None and lock.rid == rid and lock.share is None:
+            self.finish(rid, "left", None)
+
+    def _ask_outcome(self, rid: RoundId) -> None:
+        """Prepared, and the outcome is late: ask everyone in reach (any member may know)."""
+        lock = self.rounds.lock
+        if lock is None or lock.rid != rid:
+            return
+        lock.queries += 1
+        self.outbox.broadcast(STATUS, rid)
+        self.timers.after(self.backoff.retry_delay(), lambda: self._ask_outcome(rid))
+
+    def _learn(self, rid: RoundId, verdict: str) -> None:
+        """Apply a round's outcome if this robot is in that round."""
+        lock = self.rounds.lock
+        if lock is None or lock.rid != rid:
+            return
+        if verdict == COMMIT and lock.share is None:
+            return  # cannot happen: the leader commits only when every member is prepared
+        self.rounds.outcomes[rid] = verdict
+        self.finish(rid, verdict, lock.share if verdict == COMMIT else None)
+
+    # --- messages ------------------------------------------------------------------------
+
+    def on_lock(self, msg: RoundMessage) -> None:
+        rounds, rid, src = self.rounds, msg.rid, msg.src
+        if rid in rounds.finished:
+            return
+        if rounds.lock is None and rounds.leading is None and (
+            rounds.discovery is None or rounds.discovery.rid == rid
+        ):
+            rounds.discovery = None
+            rounds.in_reach = len(msg.members)
+            self.take_lock(rid, src)
+        lock = rounds.lock
+        if lock is not None and lock.rid == rid:
+            self.outbox.send(src, LOCKED, rid, position=list(lock.position),
+                             alpha=self.robot.ctx.body.spec.alpha, cells=wire(lock.swappable))
+        else:
+            self.outbox.send(src, BUSY, rid)
+
+    def on_prepare(self, msg: RoundMessage) -> None:
+        lock, rid = self.rounds.lock, msg.rid
+        if lock is not None and lock.rid == rid:
+            if lock.share is None:
+                lock.share = list(msg.cells)
+                self.timers.after(2 * self.backoff.retry_delay(), lambda: self._ask_outcome(rid))
+            self.outbox.send(msg.src, READY, rid)
+        elif rid in self.rounds.outcomes:
+            self.outbox.send(msg.src, DONE, rid)
+        else:
+            self.outbox.send(msg.src, REFUSE, rid)  # left, or never locked: the round must abort
+
+    def on_commit(self, msg: RoundMessage) -> None:
+        self._learn(msg.rid, COMMIT)
+        if msg.rid in self.rounds.outcomes:
+            self.outbox.send(msg.src, DONE, msg.rid)
+
+    def on_abort(self, msg: RoundMessage) -> None:
+        self._learn(msg.rid, ABORT)
+        if msg.rid in self.rounds.outcomes or msg.rid in self.rounds.finished:
+            self.outbox.send(msg.src, DONE, msg.rid)
+
+    def on_outcome(self, msg: RoundMessage) -> None:
+        lock = self.rounds.lock
+        self._learn(msg.rid, msg.verdict)
+        if lock is not None and lock.rid == msg.rid and self.rounds.lock is None:
+            self.outbox.send(lock.leader, DONE, msg.rid)
+
+    def on_status(self, msg: RoundMessage) -> None:
+        """Anyone who knows a round's verdict (its leader, or a member that applied it) tells."""
+        if msg.rid in self.rounds.outcomes:
+            self.outbox.send(msg.src, OUTCOME, msg.rid, verdict=self.rounds.outcomes[msg.rid])

@@ -1,0 +1,178 @@
+"""The MDCPP protocol's messages: every kind, the fields its body carries, and how a received
+message is checked before any handler sees it (``docs/protocol.md``, "Online rounds").
+
+The kinds live here, with the robot logic, rather than in :mod:`mdcpp_sim.api`: they are this
+algorithm's protocol, not the kernel's. The bus carries any kind as an opaque string (it counts
+messages by kind and nothing more), and another algorithm would have kinds of its own.
+
+Every body is a map with the round's ``rid`` (``[trigger id, trigger's counter]``) and the fields
+its kind lists in :data:`FIELDS`. :func:`read` turns a delivered :class:`Message` into a
+:class:`RoundMessage` or raises :class:`Malformed`: a kind that is not in the protocol, a sender
+that is not a teammate, a body of the wrong type or shape, an id that is not a teammate's, a cell
+outside the grid. A robot ignores (and reports) such a message; it never reaches a handler.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import Any
+
+from mdcpp_sim.api.grid import Cell, Grid, Point
+from mdcpp_sim.api.robot import Message, Radio
+
+RoundId = tuple[int, int]  # (robot that started it, its counter)
+
+# --- the kinds, in the order a round uses them --------------------------------------------
+
+DISCOVER = "discover"  # trigger -> all: who can hear me and is free?
+HERE = "here"  # free robot -> trigger: I can take part
+CALL = "call"  # trigger -> smallest id: you lead this round
+LOCK = "lock"  # leader -> member: freeze your swappable cells and tell me them
+LOCKED = "locked"  # member -> leader: my heap key, my capacity, my swappable cells
+BUSY = "busy"  # member -> leader: I am in another round
+PREPARE = "prepare"  # leader -> member: your share if the round commits
+READY = "ready"  # member -> leader: I hold my share and stay frozen
+REFUSE = "refuse"  # member -> leader: I am not locked for this round: abort
+COMMIT = "commit"  # leader -> member: the outcome: take your share
+ABORT = "abort"  # leader -> member: the outcome: keep your cells
+DONE = "done"  # member -> leader: outcome applied
+STATUS = "status"  # member -> all: I am prepared and the outcome is late: who knows it?
+OUTCOME = "outcome"  # anyone who knows -> member: the round's outcome
+
+VERDICTS = (COMMIT, ABORT)
+
+FIELDS: dict[str, tuple[str, ...]] = {
+    DISCOVER: (),
+    HERE: (),
+    CALL: ("members",),
+    LOCK: ("members",),
+    LOCKED: ("position", "alpha", "cells"),
+    BUSY: (),
+    PREPARE: ("cells",),
+    READY: (),
+    REFUSE: (),
+    COMMIT: (),
+    ABORT: (),
+    DONE: (),
+    STATUS: (),
+    OUTCOME: ("verdict",),
+}
+"""Every kind of the protocol and the body fields it carries besides ``rid``."""
+
+KINDS = tuple(FIELDS)
+
+
+@dataclass(frozen=True)
+class RoundMessage:
+    """A checked message of this protocol. Fields its kind does not carry keep their defaults."""
+
+    src: int
+    kind: str
+    rid: RoundId
+    members: tuple[int, ...] = ()  # call, lock: the round's neighbourhood
+    position: Point = (0.0, 0.0)  # locked: the member's heap key
+    alpha: float = 0.0  # locked: the member's capability
+    cells: tuple[Cell, ...] = ()  # locked: swappable cells; prepare: the offered share
+    verdict: str = ""  # outcome: COMMIT or ABORT
+
+
+class Malformed(ValueError):
+    """A delivered message that is not a message of this protocol (the text says why)."""
+
+
+def read(msg: Message, grid: Grid, team: frozenset[int], me: int) -> RoundMessage:
+    """Check ``msg`` against the protocol and return its fields; raises :class:`Malformed`."""
+    kind = msg.kind
+    if not isinstance(kind, str) or kind not in FIELDS:
+        raise Malformed("not a kind of this protocol")
+    if not _int(msg.src) or msg.src not in team or msg.src == me:
+        raise Malformed(f"sender {msg.src!r} is not a teammate")
+    body = msg.body
+    if not isinstance(body, dict):
+        raise Malformed(f"body must be a map, got {type(body).__name__}")
+    fields: dict[str, Any] = {"rid": _rid(body.get("rid"))}
+    for name in FIELDS[kind]:
+        if name not in body:
+            raise Malformed(f"body has no {name!r}")
+        fields[name] = _READERS[name](body[name], grid, team)
+    return RoundMessage(src=msg.src, kind=kind, **fields)
+
+
+def _int(x: Any) -> bool:
+    return type(x) is int
+
+
+def _number(x: Any) -> bool:
+    return type(x) in (int, float) and math.isfinite(x)
+
+
+def _rid(value: Any) -> RoundId:
+    if not (isinstance(value, list | tuple) and len(value) == 2 and all(map(_int, value))):
+        raise Malformed(f"'rid' must be [robot id, counter], got {value!r}")
+    return (value[0], value[1])
+
+
+def _members(value: Any, grid: Grid, team: frozenset[int]) -> tuple[int, ...]:
+    if not (isinstance(value, list | tuple) and value and all(map(_int, value))
+            and all(m in team for m in value) and len(set(value)) == len(value)):
+        raise Malformed(f"'members' must be distinct teammates' ids, got {value!r}")
+    return tuple(value)
+
+
+def _position(value: Any, grid: Grid, team: frozenset[int]) -> Point:
+    if not (isinstance(value, list | tuple) and len(value) == 2 and all(map(_number, value))):
+        raise Malformed(f"'position' must be [x, y], got {value!r}")
+    return (float(value[0]), float(value[1]))
+
+
+def _alpha(value: Any, grid: Grid, team: frozenset[int]) -> float:
+    if not (_number(value) and value > 0):
+        raise Malformed(f"'alpha' must be a number > 0, got {value!r}")
+    return float(value)
+
+
+def _cells(value: Any, grid: Grid, team: frozenset[int]) -> tuple[Cell, ...]:
+    if not isinstance(value, list | tuple):
+        raise Malformed(f"'cells' must be a list of [i, j], got {type(value).__name__}")
+    for c in value:
+        if not (isinstance(c, list | tuple) and len(c) == 2 and all(map(_int, c))
+                and grid.contains((c[0], c[1]))):
+            raise Malformed(f"'cells' holds {c!r}, not a cell of the grid")
+    return tuple((c[0], c[1]) for c in value)
+
+
+def _verdict(value: Any, grid: Grid, team: frozenset[int]) -> str:
+    if value not in VERDICTS:
+        raise Malformed(f"'verdict' must be one of {list(VERDICTS)}, got {value!r}")
+    return str(value)
+
+
+_READERS: dict[str, Callable[[Any, Grid, frozenset[int]], Any]] = {
+    "members": _members,
+    "position": _position,
+    "alpha": _alpha,
+    "cells": _cells,
+    "verdict": _verdict,
+}
+
+
+def wire(cells: Iterable[Cell]) -> list[list[int]]:
+    """Cells as a body carries them: sorted ``[i, j]`` lists."""
+    return [[i, j] for i, j in sorted(cells)]
+
+
+class Outbox:
+    """Sends this protocol's messages: every body is the round's ``rid`` and the kind's fields."""
+
+    def __init__(self, radio: Radio) -> None:
+        self._radio = radio
+
+    def send(self, dst: int, kind: str, rid: RoundId, **body: Any) -> None:
+        """Send ``kind`` about round ``rid`` to robot ``dst``."""
+        self._radio.send(dst, kind, {"rid": list(rid), **body})
+
+    def broadcast(self, kind: str, rid: RoundId) -> None:
+        """Send ``kind`` about round ``rid`` to every robot in reach."""
+        self._radio.broadcast(kind, {"rid": list(rid)})

@@ -1,0 +1,34 @@
+"""The parts of one MDCPP robot that every side of the protocol works with."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from agents.mdcpp.backoff import Backoff
+from agents.mdcpp.driving import Driver
+from agents.mdcpp.latency import LatencyEstimate
+from agents.mdcpp.messages import Outbox
+from agents.mdcpp.rounds import Rounds
+from agents.mdcpp.settings import Settings
+from agents.mdcpp.timers import Timers
+from mdcpp_sim.api.robot import RobotContext
+
+
+@dataclass
+class Robot:
+    """One robot's context, knobs, state and services, shared by its protocol's sides
+    (:class:`~agents.mdcpp.discovery.Trigger`, :class:`~agents.mdcpp.leader.Leader`,
+    :class:`~agents.mdcpp.member.Member`); built by :class:`~agents.mdcpp.agent.MdcppAgent`."""
+
+    ctx: RobotContext
+    settings: Settings
+    driver: Driver  # its cells, path and legs
+    rounds: Rounds  # the rounds it is in and knows of
+    timers: Timers
+    latency: LatencyEstimate  # its timeouts
+    backoff: Backoff  # when it may start its next round, how often it repeats messages
+    outbox: Outbox  # sends the protocol's messages
+
+    @property
+    def id(self) -> int:
+        return self.ctx.body.id

@@ -1,0 +1,82 @@
+"""What one robot knows about rounds (Algorithm 2): the state the protocol's sides share.
+
+Plain data; the behaviour is in :mod:`agents.mdcpp.discovery` (starting a round),
+:mod:`agents.mdcpp.leader` (leading one) and :mod:`agents.mdcpp.member` (taking part).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from agents.mdcpp.messages import RoundId
+from mdcpp_sim.api.grid import Cell, Point
+
+
+@dataclass
+class Discovery:
+    """A round this robot started: who answered its ``discover``, whom it called to lead."""
+
+    rid: RoundId
+    responders: set[int] = field(default_factory=set)
+    called: int | None = None  # the leader this robot handed the round to
+
+
+@dataclass
+class Lock:
+    """This robot's part in one round: what it froze, where it was, what it was offered."""
+
+    rid: RoundId
+    leader: int
+    reserved: frozenset[Cell]
+    swappable: frozenset[Cell]
+    position: Point
+    share: list[Cell] | None = None  # set once prepared
+    queries: int = 0
+
+
+@dataclass
+class Leading:
+    """A round this robot leads, while it collects its members' ``locked`` answers."""
+
+    rid: RoundId
+    members: list[int]
+    replies: dict[int, tuple[Point, float, frozenset[Cell]]] = field(default_factory=dict)
+    refused: set[int] = field(default_factory=set)
+
+    def collected(self, me: int) -> bool:
+        """Has every other member answered (``locked`` or ``busy``)?"""
+        return all(m in self.replies or m in self.refused for m in self.members if m != me)
+
+
+@dataclass
+class Decision:
+    """A round this robot leads, from the deal to the last member's ``done``."""
+
+    shares: dict[int, list[Cell]]
+    positions: dict[int, Point]
+    verdict: str | None = None  # COMMIT or ABORT once concluded
+    ready: set[int] = field(default_factory=set)
+    done: set[int] = field(default_factory=set)
+    tries: int = 0
+
+    def members(self) -> list[int]:
+        return sorted(self.shares)
+
+
+@dataclass
+class Rounds:
+    """The robot's round state: at most one of discovering, leading and locked-as-a-member
+    at a time (a leader is also locked, in its own round), and the rounds it has seen end."""
+
+    in_reach: int  # robots in this robot's last neighbourhood
+    discovery: Discovery | None = None
+    leading: Leading | None = None
+    lock: Lock | None = None
+    decisions: dict[RoundId, Decision] = field(default_factory=dict)  # rounds it led
+    outcomes: dict[RoundId, str] = field(default_factory=dict)  # verdicts it knows
+    finished: set[RoundId] = field(default_factory=set)  # rounds it has left
+    counter: int = 0  # rounds it has started
+
+    def free(self) -> bool:
+        """In no round at all: may answer ``discover`` and take a ``call``."""
+        return self.lock is None and self.discovery is None and self.leading is None
