@@ -15,7 +15,9 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-import agents.mdcpp.agent as agent_module
+import agents.mdcpp.driving
+import agents.mdcpp.leader
+import agents.mdcpp.offline
 from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import load_scenario
@@ -41,8 +43,10 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=10)
     ap.add_argument("--set", dest="overrides", action="append", default=[])
     args = ap.parse_args()
-    for name in ("lloyd", "ccvt_partition", "swap_until_stable", "random_deal", "plan_path"):
-        setattr(agent_module, name, timed("planning", getattr(agent_module, name)))
+    for module, name in ((agents.mdcpp.offline, "lloyd"), (agents.mdcpp.offline, "ccvt_partition"),
+                         (agents.mdcpp.leader, "swap_until_stable"),
+                         (agents.mdcpp.leader, "random_deal"), (agents.mdcpp.driving, "plan_path")):
+        setattr(module, name, timed("planning", getattr(module, name)))
     Bus.settle = timed("bus", Bus.settle)
     rates, walls, msgs, plan, bus = [], [], [], [], []
     for seed in range(args.repeats):

@@ -210,6 +210,13 @@ def test_locks_never_overlap(seed):
     r, trace = run(small(seed, loss={"model": "bernoulli", "p": 0.3},
                          latency={"model": "exponential", "min": 0.01, "mean": 0.3}))
     check_locks(trace)
+    locks = [e for e in trace if e["type"] == "lock"]
+    unlocks = [e for e in trace if e["type"] == "unlock"]
+    # rounds happened; at the end each robot may still hold one lock
+    assert len(locks) > 10 and 0 <= len(locks) - len(unlocks) <= len(TABLE1)
+    commits = {tuple(e["rid"]) for e in unlocks if e["how"] == "commit"}
+    rounds = {tuple(e["rid"]) for e in trace if e["type"] == "partition" and "rid" in e}
+    assert commits == rounds and len(rounds) > 0  # some committed, each with its partition
 
 
 def test_seeking_idle_robots_find_work_out_of_range():
