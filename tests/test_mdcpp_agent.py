@@ -15,6 +15,7 @@ import simpy
 from conftest import TABLE1
 
 from agents.mdcpp.agent import MdcppAgent
+from agents.mdcpp.control import ControlRate
 from agents.mdcpp.messages import KINDS
 from agents.mdcpp.offline import offline_plan
 from mdcpp_sim.api.grid import Cell, Grid, Point
@@ -210,6 +211,17 @@ def decisions(trace: list[dict]) -> list[float]:
 
 def on_tick(t: float, hz: float) -> bool:
     return abs(t * hz - round(t * hz)) < 1e-6
+
+
+def test_control_rate_waits_for_the_next_tick():
+    assert ControlRate().wait(3.3) == 0.0  # event: act at once
+    ten = ControlRate("periodic", 10.0)
+    assert ten.wait(0.0) == 0.0 and ten.wait(0.3) == 0.0  # on a tick
+    assert ten.wait(0.1 + 0.2) == 0.0  # 0.30000000000000004: on the tick, despite float sums
+    assert math.isclose(ten.wait(0.31), 0.09)
+    assert math.isclose(ControlRate("periodic", 1.0).wait(12.0001), 0.9999)
+    with pytest.raises(ValueError):
+        ControlRate("periodic", None)
 
 
 def test_periodic_control_decides_only_at_ticks():

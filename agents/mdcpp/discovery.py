@@ -67,14 +67,17 @@ class Trigger:
     # --- messages ------------------------------------------------------------------------
 
     def on_discover(self, msg: RoundMessage) -> None:
+        """A robot short of cells asks who is free: answer if free and the round is new."""
         if self.rounds.free() and msg.rid not in self.rounds.finished:
             self.outbox.send(msg.src, HERE, msg.rid)
 
     def on_here(self, msg: RoundMessage) -> None:
+        """A free robot answered this robot's ``discover``."""
         d = self.rounds.discovery
         if d is not None and d.rid == msg.rid:
             d.responders.add(msg.src)
 
     def on_call(self, msg: RoundMessage) -> None:
+        """The trigger hands this robot (the smallest id) its round to lead."""
         if self.rounds.free() and msg.rid not in self.rounds.finished:
             self.leader.lead(msg.rid, sorted(msg.members))

@@ -113,6 +113,7 @@ class Leader:
     # --- messages ------------------------------------------------------------------------
 
     def on_locked(self, msg: RoundMessage) -> None:
+        """A member froze its cells for this round (or locked too late: abort it)."""
         lead, rid = self.rounds.leading, msg.rid
         if lead is not None and lead.rid == rid:
             lead.replies[msg.src] = (msg.position, msg.alpha, frozenset(msg.cells))
@@ -122,6 +123,7 @@ class Leader:
             self.outbox.send(msg.src, ABORT, rid)  # locked too late: not in this round
 
     def on_busy(self, msg: RoundMessage) -> None:
+        """A member is in another round: decide without it."""
         lead = self.rounds.leading
         if lead is not None and lead.rid == msg.rid:
             lead.refused.add(msg.src)
@@ -129,6 +131,7 @@ class Leader:
                 self._decide(msg.rid)
 
     def on_ready(self, msg: RoundMessage) -> None:
+        """A member holds its share: once all do, commit."""
         dec = self.rounds.decisions.get(msg.rid)
         if dec is None or dec.verdict is not None:
             return
@@ -137,11 +140,13 @@ class Leader:
             self._conclude(msg.rid, COMMIT)
 
     def on_refuse(self, msg: RoundMessage) -> None:
+        """A member left the round: abort."""
         dec = self.rounds.decisions.get(msg.rid)
         if dec is not None and dec.verdict is None:
             self._conclude(msg.rid, ABORT)
 
     def on_done(self, msg: RoundMessage) -> None:
+        """A member applied the verdict: stop repeating it to that member."""
         dec = self.rounds.decisions.get(msg.rid)
         if dec is not None:
             dec.done.add(msg.src)

@@ -97,6 +97,7 @@ class Member:
     # --- messages ------------------------------------------------------------------------
 
     def on_lock(self, msg: RoundMessage) -> None:
+        """A leader asks this robot to freeze its cells: lock (if free) and say which, else busy."""
         rounds, rid, src = self.rounds, msg.rid, msg.src
         if rid in rounds.finished:
             return
@@ -114,6 +115,7 @@ class Member:
             self.outbox.send(src, BUSY, rid)
 
     def on_prepare(self, msg: RoundMessage) -> None:
+        """The leader offers a share: hold it and say ready (or refuse, if not locked for it)."""
         lock, rid = self.rounds.lock, msg.rid
         if lock is not None and lock.rid == rid:
             if lock.share is None:
@@ -126,16 +128,19 @@ class Member:
             self.outbox.send(msg.src, REFUSE, rid)  # left, or never locked: the round must abort
 
     def on_commit(self, msg: RoundMessage) -> None:
+        """The round committed: take the share, and confirm."""
         self._learn(msg.rid, COMMIT)
         if msg.rid in self.rounds.outcomes:
             self.outbox.send(msg.src, DONE, msg.rid)
 
     def on_abort(self, msg: RoundMessage) -> None:
+        """The round aborted: keep the cells, and confirm."""
         self._learn(msg.rid, ABORT)
         if msg.rid in self.rounds.outcomes or msg.rid in self.rounds.finished:
             self.outbox.send(msg.src, DONE, msg.rid)
 
     def on_outcome(self, msg: RoundMessage) -> None:
+        """Someone who knows tells the verdict this prepared robot asked for."""
         lock = self.rounds.lock
         self._learn(msg.rid, msg.verdict)
         if lock is not None and lock.rid == msg.rid and self.rounds.lock is None:
