@@ -77,6 +77,7 @@ class MdcppAgent:
         self.member = Member(self.robot)
         self.leader = Leader(self.robot, self.member)
         self.trigger = Trigger(self.robot, self.leader)
+        # every kind of agents.mdcpp.messages.KINDS, and the side that handles it
         self.handlers: dict[str, Callable[[RoundMessage], None]] = {
             DISCOVER: self.trigger.on_discover,
             HERE: self.trigger.on_here,
@@ -93,7 +94,6 @@ class MdcppAgent:
             STATUS: self.member.on_status,
             OUTCOME: self.member.on_outcome,
         }
-        """Every kind of :data:`agents.mdcpp.messages.KINDS` and the side that handles it."""
 
     def run(self) -> AgentProcess:
         """Plan offline, then act on every leg end, message and timer, at the control rate."""
