@@ -22,12 +22,13 @@ from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.robot import CoverResult, Message, RobotContext, RobotSpec, TaskInfo
 from mdcpp_sim.deploy.stepping import task_info
 from mdcpp_sim.kernel.simulation import Simulation
-from mdcpp_sim.scenario import ScenarioError, validate_scenario
+from mdcpp_sim.scenario import AlgorithmConfig, ScenarioError, validate_scenario
 
 GRID = Grid(6, 6, 10.0)
 TEAM = tuple(RobotSpec(id=t["id"], alpha=t["alpha"], v_max=t["v_max"], v_det=t["v_det"],
                        v_int=t["v_int"]) for t in TABLE1[:2])
 LEG_S = 5.0  # every leg of the test's body takes this long
+PARAMS = AlgorithmConfig(name="mdcpp").model_dump(mode="json")  # as a run resolves them
 
 
 class Clock:
@@ -108,15 +109,14 @@ class Telemetry:
         self.log.append(("trace", self.env.now, type, fields))
 
 
-def run_robot(inject: list[tuple[float, Message]], until: float = 60.0,
-              params: dict[str, Any] | None = None) -> list:
+def run_robot(inject: list[tuple[float, Message]], until: float = 60.0) -> list:
     """Robot 1 of a two-robot team on a 6 x 6 grid, with messages delivered at given times;
     returns everything it did (body, radio, telemetry), in order."""
     env = simpy.Environment()
     log: list = []
     radio = Radio(env, log)
     task = TaskInfo(grid=GRID, team=TEAM, start=(0.0, 0.0), algorithm="mdcpp",
-                    params=params or {}, seed=3)
+                    params=PARAMS, seed=3)
     ctx = RobotContext(task=task, body=Body(env, TEAM[0], log), clock=Clock(env), radio=radio,
                        telemetry=Telemetry(env, log), rng=np.random.default_rng(5))
     env.process(MdcppAgent(ctx).run())
@@ -174,7 +174,8 @@ def test_messages_of_no_protocol_kind_or_malformed_bodies_change_nothing():
 
 def test_every_protocol_kind_has_a_handler_and_nothing_else_does():
     env = simpy.Environment()
-    task = TaskInfo(grid=GRID, team=TEAM, start=(0.0, 0.0), algorithm="mdcpp", seed=3)
+    task = TaskInfo(grid=GRID, team=TEAM, start=(0.0, 0.0), algorithm="mdcpp", params=PARAMS,
+                    seed=3)
     log: list = []
     ctx = RobotContext(task=task, body=Body(env, TEAM[0], log), clock=Clock(env),
                        radio=Radio(env, log), telemetry=Telemetry(env, log),
