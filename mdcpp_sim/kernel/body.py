@@ -23,7 +23,10 @@ from mdcpp_sim.kernel.world import World
 
 
 class KernelBody:
-    """One robot's position, motion and bookkeeping (distance, busy time)."""
+    """One robot's position, motion and bookkeeping (distance, busy time).
+
+    ``distance`` and ``busy_time`` sum the finished leg parts; :meth:`distance_at` and
+    :meth:`busy_time_at` add the part in progress, as the run's result reports them."""
 
     def __init__(
         self,
@@ -67,6 +70,16 @@ class KernelBody:
         if self._part is None:
             return self.busy_time
         return self.busy_time + min(self._part.duration, now - self._part_started)
+
+    def distance_at(self, now: float) -> float:
+        """Distance travelled up to ``now``, counting a part still in progress as far as the
+        robot has got along it (so that it agrees with :meth:`busy_time_at`)."""
+        part = self._part
+        if part is None:
+            return self.distance
+        if part.duration <= 0 or now - self._part_started >= part.duration:
+            return self.distance + part.travelled
+        return self.distance + part.travelled * max(0.0, now - self._part_started) / part.duration
 
     def position(self) -> Point:
         if self._part is None:

@@ -255,7 +255,7 @@ class Simulation:
             busy = b.busy_time_at(end)
             robots.append({
                 "id": s.id,
-                "distance_m": _r(b.distance),
+                "distance_m": _r(b.distance_at(end)),
                 "cells_covered": b.cells_covered,
                 "target_cells_covered": b.target_cells_covered,
                 "busy_time_s": _r(busy),
@@ -274,7 +274,7 @@ class Simulation:
             "cells_covered": len(w.covered),
             "target_cells": n_targets,
             "targets": [list(c) for c in sorted(self.targets, key=lambda c: (c[1], c[0]))],
-            "total_distance_m": _r(sum(b.distance for b in self.bodies.values())),
+            "total_distance_m": _r(sum(b.distance_at(end) for b in self.bodies.values())),
             "lower_bound_s": _r(bound),
             "ratio_to_lower_bound": _r(coverage_time / bound) if coverage_time and bound else None,
             "robots": robots,
