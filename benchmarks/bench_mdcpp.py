@@ -59,7 +59,7 @@ def main() -> None:
         bus.append(SPENT["bus"])
         print(f"seed {seed:3d}: {r['end_time_s']:8.1f} simulated s in {wall * 1e3:7.1f} ms "
               f"= {rates[-1]:9,.0f}x; {r['messages']['sent']:5d} messages, "
-              f"{r['repartitions']:3d} rounds; planning {SPENT['planning'] * 1e3:6.1f} ms, "
+              f"{r['rounds']:3d} rounds; planning {SPENT['planning'] * 1e3:6.1f} ms, "
               f"bus {SPENT['bus'] * 1e3:6.1f} ms")
     med = statistics.median
     print(f"median: {med(rates):,.0f} simulated s per wall s; {med(msgs):.0f} messages; "

@@ -9,7 +9,7 @@ A maintainer's check for changes that must not move results:
 `record` runs each single-run scenario under `scenarios/` with both algorithms on a few seeds
 (`result.json`, `trace.jsonl`) and each study with a few trials (`runs.csv`), through the CLI,
 so that it works across refactors. `compare` reports every file that differs; `--ignore` names
-a dotted `result.json` field (`robots.*.distance_m`, `repartitions`) or a `runs.csv` column
+a dotted `result.json` field (`robots.*.distance_m`, `rounds`) or a `runs.csv` column
 that a change is meant to move, and the rest must be identical.
 """
 

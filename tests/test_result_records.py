@@ -4,9 +4,15 @@ progress at the end, the rounds of Algorithm 2, and the lower bound on the expec
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 from conftest import run_dict, scenario_dict
+
+from mdcpp_sim.kernel.simulation import Simulation
+from mdcpp_sim.scenario import load_scenario
+
+FIG3 = str(Path(__file__).resolve().parents[1] / "scenarios" / "paper_fig3.yaml")
 
 
 def test_distance_and_busy_time_both_count_the_part_in_progress():
@@ -29,3 +35,57 @@ def test_distance_and_busy_time_both_count_the_part_in_progress():
     assert r["total_distance_m"] == pytest.approx(d1 + d2, abs=1e-9)
     assert robots[1]["busy_time_s"] == robots[2]["busy_time_s"] == 18.0
     assert robots[1]["idle_time_s"] == robots[2]["idle_time_s"] == 0.0
+
+
+def replay_rounds(trace: list[dict]) -> tuple[int, int, int]:
+    """``rounds``, ``rounds_moving_cells`` and ``cells_moved`` recomputed from the trace alone:
+    the first partition gives each robot its share and goal; each committed round's event gives
+    each member's share of the pooled cells, and a cell moved if its last owner was another."""
+    owner: dict[tuple[int, int], int] = {}
+    rounds = moving = moved = 0
+    for e in trace:
+        if e["type"] != "partition":
+            continue
+        if e.get("initial"):
+            for i, cells in e["cells"].items():
+                owner.update({(c[0], c[1]): int(i) for c in cells})
+            owner.update({(g[0], g[1]): int(i) for i, g in e["goals"].items()})
+            continue
+        n = 0
+        for i, cells in e["cells"].items():
+            for c in cells:
+                n += owner.get((c[0], c[1])) != int(i)
+                owner[(c[0], c[1])] = int(i)
+        rounds, moving, moved = rounds + 1, moving + (n > 0), moved + n
+    return rounds, moving, moved
+
+
+def test_rounds_count_the_cells_that_change_owner():
+    # MDCPP, two robots on 4 x 4 cells, jitter 0. The first partition gives robot 2 the bottom
+    # half but (1, 0), its goal; robot 1, left with fewer than n0 = 2 cells beyond its leg, starts
+    # a round at 48.1 s: robot 2 pools (1,1), (2,0), (2,1), (3,0), (3,1) and robot 1 gets three
+    # of them. In the ten rounds after, each member gets back only cells it already had.
+    trace: list[dict] = []
+    r = run_dict(scenario_dict(algorithm={"name": "mdcpp"}), trace).result
+    assert r["completed"] is True
+    parts = [e for e in trace if e["type"] == "partition"]
+    first, second = parts[0], parts[1]
+    assert sorted(map(tuple, first["cells"]["2"])) == [
+        (0, 0), (0, 1), (1, 1), (2, 0), (2, 1), (3, 0), (3, 1)]
+    assert second["t"] == pytest.approx(48.105, abs=1e-3)
+    assert second["cells"] == {"1": [[2, 1], [3, 0], [3, 1]], "2": [[1, 1], [2, 0]]}
+    assert (r["rounds"], r["rounds_moving_cells"], r["cells_moved"]) == (11, 1, 3)
+    assert replay_rounds(trace) == (11, 1, 3)
+    assert "repartitions" not in r
+
+
+def test_rounds_on_paper_fig3_seed_7():
+    # 49 committed rounds; 25 of them pool no cell at all and 16 more give every pooled cell back
+    # to the robot that had it: 8 rounds move 161 cells.
+    trace: list[dict] = []
+    sc = load_scenario(FIG3, seed=7)
+    r = Simulation(sc, trace=trace.append).run().result
+    assert (r["rounds"], r["rounds_moving_cells"], r["cells_moved"]) == (49, 8, 161)
+    assert replay_rounds(trace) == (49, 8, 161)
+    online = [e for e in trace if e["type"] == "partition" and not e.get("initial")]
+    assert sum(1 for e in online if not any(e["cells"].values())) == 25

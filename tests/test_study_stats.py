@@ -32,8 +32,8 @@ def rows(tmp_path):
             row("B", 3, 130.0, 230.0), row("B", 4, 140.0, 240.0),
             row("A", 0, 70.0, 300.0), row("A", 1, 84.0, 310.0), row("A", 2, 88.0, 320.0),
             row("A", 3, 91.0, 330.0), row("A", 4, None), row("A", 5, None, error="Boom: x")]
-    made[9].update(ownership_violations="3", repartitions="8")  # the incomplete run's records
-    made[5].update(ownership_violations="1", repartitions="4")
+    made[9].update(ownership_violations="3", rounds="8", cells_moved="5")  # the incomplete run's records
+    made[5].update(ownership_violations="1", rounds="4", cells_moved="2")
     store = RunStore.open(tmp_path / "runs.csv")
     for r in made:
         assert store.append(r)
@@ -63,7 +63,8 @@ def test_summary_matches_hand_computation(rows):
     assert a["ratio_to_lower_bound_mean"] == pytest.approx(1.665)
     # counts are over the 5 runs of A with a result (the incomplete one too, not the failed)
     assert a["totals"]["ownership_violations"] == 4
-    assert a["means"]["repartitions"] == pytest.approx((4 + 0 + 0 + 0 + 8) / 5)
+    assert a["means"]["rounds"] == pytest.approx((4 + 0 + 0 + 0 + 8) / 5)
+    assert a["means"]["cells_moved"] == pytest.approx((2 + 0 + 0 + 0 + 5) / 5)
     assert b["totals"] == {"ownership_violations": 0, "double_covered_cells": 0}
 
 

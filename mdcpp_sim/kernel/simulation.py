@@ -247,6 +247,7 @@ class Simulation:
         coverage_time = w.last_covered_at if completed else None
         w.ledger.finish(end, w.covered)
         n_targets = len(self.targets)
+        rounds = w.rounds
         bound = fluid_lower_bound(self.task.team, self.grid.cell, self.grid.n_cells - n_targets,
                                   n_targets, sc.robots.jitter)
         robots = []
@@ -282,7 +283,9 @@ class Simulation:
                 "double_covered_cells": w.double_covered,
                 "ownership_violations": w.ledger.violations,
             },
-            "repartitions": w.repartitions,
+            "rounds": len(rounds),
+            "rounds_moving_cells": sum(1 for p in rounds if p.cells_moved),
+            "cells_moved": sum(p.cells_moved for p in rounds),
             "failures": self.failures,
             "messages": self.bus.stats(),
             "config": sc.meaning(),

@@ -82,11 +82,16 @@ class OwnershipLedger:
 
 @dataclass(frozen=True)
 class PartitionSnapshot:
-    """A ``partition`` trace event with who owned what when it was recorded (for figures)."""
+    """A ``partition`` trace event with who owned what when it was recorded (for figures).
+
+    The event is recorded when its leader commits, before any member declares its new cells, so
+    ``owners`` is the ownership before the round and ``cells_moved`` counts the cells of the
+    event whose owner the round changes."""
 
     event: dict[str, Any]
     owners: dict[int, list[Cell]]
     covered: frozenset[Cell]
+    cells_moved: int
 
 
 class World:
@@ -111,15 +116,18 @@ class World:
         return len(self.covered) == self.grid.n_cells
 
     @property
-    def repartitions(self) -> int:
-        """Rounds of Algorithm 2 run online (the offline first partition is not one)."""
-        return sum(1 for p in self.partitions if not p.event.get("initial"))
+    def rounds(self) -> list[PartitionSnapshot]:
+        """The committed rounds of Algorithm 2 (the offline first partition is not one)."""
+        return [p for p in self.partitions if not p.event.get("initial")]
 
     def emit(self, event: dict[str, Any]) -> None:
         """Append an event (which starts with ``t`` and ``type``) to the trace."""
         if event["type"] == "partition":
             owners = {r: sorted(c) for r, c in self.ledger.claims.items()}
-            self.partitions.append(PartitionSnapshot(event, owners, frozenset(self.covered)))
+            moved = sum(1 for rid, cells in event.get("cells", {}).items() for i, j in cells
+                        if self.ledger.owners.get((i, j)) != {int(rid)})
+            self.partitions.append(
+                PartitionSnapshot(event, owners, frozenset(self.covered), moved))
         if self._trace is not None:
             self._trace(event)
 

@@ -103,8 +103,9 @@ def save_coverage_figure(
 
 
 def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None = 24) -> None:
-    """``coverage.png`` at the end, and one partition snapshot per round of Algorithm 2 (the
-    first ``snapshots`` of them; None for all) under ``partitions/``."""
+    """``coverage.png`` at the end, and the first partition and one snapshot per committed round
+    of Algorithm 2 (the first ``snapshots`` of them; None for all) under ``partitions/``; a
+    round's title says how many cells changed owner in it."""
     w, r = outcome.world, outcome.result
     by_robot: dict[int, list] = {rid: [] for rid in outcome.bodies}
     for cell, rid in w.covered_by.items():
@@ -130,7 +131,8 @@ def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None = 24
             if e.get("initial"):
                 mine.add(goals[int(rid)])  # the goal is the first leg's cell, locked
             owners[int(rid)] = sorted(mine)
-        what = "first partition" if e.get("initial") else f"re-partition {k}"
+        what = ("first partition" if e.get("initial")
+                else f"round {k} ({snap.cells_moved} cells moved)")
         title = (f"{head}: {what} at t = {e['t']:.1f} s, members "
                  f"{', '.join(str(m) for m in e['members'])}")
         save_coverage_figure(out / "partitions" / f"partition_{k:03d}.png", w.grid, w.targets,

@@ -14,8 +14,9 @@ Per arm (and sweep value), over the runs that covered every cell:
   baseline mean" means here; a positive reduction means the arm is faster than the baseline.
 
 Runs that did not complete (or raised) count in ``n`` but not in any of the figures above. The
-means of repartitions and message counts and the totals of ownership violations and double
-covered cells are over every run with a result, complete or not (not over runs that raised).
+means of the rounds of Algorithm 2 (``rounds``, ``rounds_moving_cells``, ``cells_moved``) and of
+the message counts, and the totals of ownership violations and double covered cells, are over
+every run with a result, complete or not (not over runs that raised).
 """
 
 from __future__ import annotations
@@ -93,7 +94,8 @@ class Group:
         return len(self.time)
 
 
-COUNTED = ("repartitions", "messages_sent", "messages_delivered", "messages_dropped",
+COUNTED = ("rounds", "rounds_moving_cells", "cells_moved",
+           "messages_sent", "messages_delivered", "messages_dropped",
            "ownership_violations", "double_covered_cells")
 
 

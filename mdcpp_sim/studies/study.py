@@ -286,9 +286,9 @@ def make_plan(study: Study, trials: int) -> list[RunTask]:
 COLUMNS = (
     "arm", "sweep_value", "trial", "seed", "algorithm", "completed", "reason",
     "coverage_time_s", "end_time_s", "total_distance_m", "lower_bound_s", "ratio_to_lower_bound",
-    "repartitions", "messages_sent", "messages_delivered", "messages_dropped",
-    "ownership_violations", "double_covered_cells", "cells_covered", "cells_total",
-    "targets_sha", "error", "wall_s",
+    "rounds", "rounds_moving_cells", "cells_moved", "messages_sent", "messages_delivered",
+    "messages_dropped", "ownership_violations", "double_covered_cells", "cells_covered",
+    "cells_total", "targets_sha", "error", "wall_s",
 )
 """``runs.csv``'s columns. All but ``wall_s`` are determined by the study and the trial."""
 
@@ -317,7 +317,8 @@ def execute_run(task: RunTask) -> dict[str, str]:
             completed=r["completed"], reason=r["reason"], coverage_time_s=r["coverage_time_s"],
             end_time_s=r["end_time_s"], total_distance_m=r["total_distance_m"],
             lower_bound_s=r["lower_bound_s"], ratio_to_lower_bound=r["ratio_to_lower_bound"],
-            repartitions=r["repartitions"], messages_sent=msgs.get("sent", 0),
+            rounds=r["rounds"], rounds_moving_cells=r["rounds_moving_cells"],
+            cells_moved=r["cells_moved"], messages_sent=msgs.get("sent", 0),
             messages_delivered=msgs.get("delivered", 0),
             messages_dropped=sum((msgs.get("dropped") or {}).values()),
             ownership_violations=r["invariants"]["ownership_violations"],
