@@ -168,7 +168,7 @@ def summary_line(r: dict, out: Path) -> str:
         ratio = r["ratio_to_lower_bound"]
         return (
             f"{head} covered {r['cells_covered']}/{r['cells_total']} cells in "
-            f"{r['coverage_time_s']:.1f} s (lower bound {r['lower_bound_s']:.1f} s, "
+            f"{r['coverage_time_s']:.1f} s (expected-time lower bound {r['lower_bound_s']:.1f} s, "
             f"x{ratio:.2f}), distance {r['total_distance_m']:.0f} m -> {out}"
         )
     return (

@@ -89,3 +89,29 @@ def test_rounds_on_paper_fig3_seed_7():
     assert replay_rounds(trace) == (49, 8, 161)
     online = [e for e in trace if e["type"] == "partition" and not e.get("initial")]
     assert sum(1 for e in online if not any(e["cells"].values())) == 25
+
+
+def test_one_run_can_beat_the_lower_bound_on_the_expected_time():
+    # One robot (Table 1's robot 3: v_max 5, v_det 0.6, v_int 0.08) sweeps the 4 x 4 grid: 14
+    # detect cells and 2 target cells of 10 m. The bound charges each cell its mean in-cell time,
+    # (c/2) / v * E[1/f] with E[1/f] = ln 3 at jitter 0.5: 5 ln 3 (14 / 0.6 + 2 / 0.08) s. With
+    # seed 0 the robot's in-cell factors are fast enough on average that its whole run, travel
+    # included, is shorter: the bound holds for the mean over runs, not for each run.
+    bound = 5 * math.log(3) * (14 / 0.6 + 2 / 0.08)
+    robot = {"id": 1, "alpha": 1.0, "v_max": 5.0, "v_det": 0.6, "v_int": 0.08}
+    data = scenario_dict(seed=0)
+    data["robots"].update(jitter=0.5, team=[robot])
+    trace: list[dict] = []
+    r = run_dict(data, trace).result
+    assert r["completed"] is True
+    assert r["lower_bound_s"] == pytest.approx(bound, abs=1e-6)
+    sensing = sum(e["until"] - e["t"] for e in trace
+                  if e["type"] == "move" and e["mode"] in ("detect", "interact"))
+    assert sensing < r["coverage_time_s"] < bound
+    assert r["ratio_to_lower_bound"] == pytest.approx(0.908, abs=1e-3)
+    # Without jitter every part takes its mean time: sensing alone is the bound, and travel
+    # comes on top, so no run can be below it.
+    data["robots"]["jitter"] = 0.0
+    r0 = run_dict(data).result
+    assert r0["lower_bound_s"] == pytest.approx(5 * (14 / 0.6 + 2 / 0.08), abs=1e-6)
+    assert r0["coverage_time_s"] > r0["lower_bound_s"]

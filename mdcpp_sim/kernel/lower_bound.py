@@ -1,4 +1,4 @@
-"""The fluid lower bound on coverage time (docs/model.md, "The lower bound").
+"""The fluid lower bound on the expected coverage time (docs/model.md, "The lower bound").
 
 Ignore travel; split the detect-only cells and the target cells among the robots fractionally
 so that the last robot finishes as early as possible. Robot i covers a cell of mode m in
@@ -6,7 +6,10 @@ so that the last robot finishes as early as possible. Robot i covers a cell of m
 
     minimise T  subject to  a_i x_i + b_i y_i <= T,  sum x_i = N_det,  sum y_i = N_int,  x, y >= 0
 
-with ``a_i``, ``b_i`` the per-cell times of detecting and interacting. No algorithm can beat it.
+with ``a_i``, ``b_i`` the mean per-cell times of detecting and interacting. It bounds the
+*expected* coverage time: no algorithm's mean over runs can beat it, because a cell's speed factor
+is drawn only once its robot has started the cell. A single run can be shorter when its draws are
+fast (one robot on few cells, say); with jitter 0 it bounds every run.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from mdcpp_sim.kernel.motion import mean_inverse_factor
 def fluid_lower_bound(
     team: Sequence[RobotSpec], cell_size: float, detect_cells: int, target_cells: int, jitter: float
 ) -> float:
-    """The least possible time for ``team`` to sense the given numbers of cells."""
+    """The least expected time in which ``team`` can sense the given numbers of cells."""
     if detect_cells == 0 and target_cells == 0:
         return 0.0
     n = len(team)

@@ -5,7 +5,8 @@ Per arm (and sweep value), over the runs that covered every cell:
 - coverage time and total distance: mean, sample standard deviation (n - 1), median, first and
   third quartiles (numpy's default linear interpolation), min, max, and a 95 % t-interval of the
   mean, ``mean +- t(0.975, n-1) * sd / sqrt(n)``;
-- the mean ratio of coverage time to the lower bound (the mean of the per-run ratios);
+- the mean ratio of coverage time to the lower bound on the expected coverage time (the mean of
+  the per-run ratios; one run can be below 1, the mean over many should not be);
 - against the study's baseline arm, paired by trial (common random numbers make trial k of two
   arms a matched pair): over the trials K where both runs completed, ``d_k = T_base,k - T_arm,k``,
   ``reduction = mean(d) / mean(T_base over K)`` and its 95 % interval
@@ -213,7 +214,7 @@ def markdown_table(summary: Mapping[str, Any]) -> str:
     sweep = summary.get("sweep")
     head = ["arm"] + (["value"] if sweep else []) + [
         "completed", "coverage time mean +- std (s)", "reduction vs baseline [95% CI]",
-        "total distance mean (m)", "ratio to lower bound"]
+        "total distance mean (m)", "ratio to lower bound (expected time)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for g in summary["groups"]:
         ct, dist, red = g["coverage_time_s"], g["total_distance_m"], g["reduction_vs_baseline"]
