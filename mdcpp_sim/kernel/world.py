@@ -94,6 +94,17 @@ class PartitionSnapshot:
     cells_moved: int
 
 
+def _shares(event: dict[str, Any]) -> list[tuple[int, Cell]]:
+    """The (member, cell) pairs of a ``partition`` event's ``cells``; a ValueError (a failed run)
+    if an agent wrote them in another shape."""
+    try:
+        return [(int(rid), (int(c[0]), int(c[1])))
+                for rid, cells in event.get("cells", {}).items() for c in cells]
+    except (AttributeError, TypeError, ValueError, IndexError) as e:
+        raise ValueError(f"partition event at t={event.get('t')}: 'cells' must map robot ids "
+                         f"to lists of [i, j] cells ({e})") from None
+
+
 class World:
     """Coverage map, ownership ledger and trace of one run."""
 
@@ -124,8 +135,7 @@ class World:
         """Append an event (which starts with ``t`` and ``type``) to the trace."""
         if event["type"] == "partition":
             owners = {r: sorted(c) for r, c in self.ledger.claims.items()}
-            moved = sum(1 for rid, cells in event.get("cells", {}).items() for i, j in cells
-                        if self.ledger.owners.get((i, j)) != {int(rid)})
+            moved = sum(1 for rid, cell in _shares(event) if self.ledger.owners.get(cell) != {rid})
             self.partitions.append(
                 PartitionSnapshot(event, owners, frozenset(self.covered), moved))
         if self._trace is not None:
