@@ -32,7 +32,7 @@ def rows(tmp_path):
             row("B", 3, 130.0, 230.0), row("B", 4, 140.0, 240.0),
             row("A", 0, 70.0, 300.0), row("A", 1, 84.0, 310.0), row("A", 2, 88.0, 320.0),
             row("A", 3, 91.0, 330.0), row("A", 4, None), row("A", 5, None, error="Boom: x")]
-    made[9].update(ownership_violations="3", rounds="8", cells_moved="5")  # the incomplete run's records
+    made[9].update(ownership_violations="3", rounds="8", cells_moved="5")  # the incomplete run
     made[5].update(ownership_violations="1", rounds="4", cells_moved="2")
     store = RunStore.open(tmp_path / "runs.csv")
     for r in made:
