@@ -246,6 +246,7 @@ class Simulation:
         coverage_time = w.last_covered_at if completed else None
         w.ledger.finish(end, w.covered)
         n_targets = len(self.targets)
+        rounds = w.rounds
         bound = fluid_lower_bound(self.task.team, self.grid.cell, self.grid.n_cells - n_targets,
                                   n_targets, sc.robots.jitter)
         robots = []
@@ -254,7 +255,7 @@ class Simulation:
             busy = b.busy_time_at(end)
             robots.append({
                 "id": s.id,
-                "distance_m": _r(b.distance),
+                "distance_m": _r(b.distance_at(end)),
                 "cells_covered": b.cells_covered,
                 "target_cells_covered": b.target_cells_covered,
                 "busy_time_s": _r(busy),
@@ -273,7 +274,7 @@ class Simulation:
             "cells_covered": len(w.covered),
             "target_cells": n_targets,
             "targets": [list(c) for c in sorted(self.targets, key=lambda c: (c[1], c[0]))],
-            "total_distance_m": _r(sum(b.distance for b in self.bodies.values())),
+            "total_distance_m": _r(sum(b.distance_at(end) for b in self.bodies.values())),
             "lower_bound_s": _r(bound),
             "ratio_to_lower_bound": _r(coverage_time / bound) if coverage_time and bound else None,
             "robots": robots,
@@ -281,7 +282,9 @@ class Simulation:
                 "double_covered_cells": w.double_covered,
                 "ownership_violations": w.ledger.violations,
             },
-            "repartitions": w.repartitions,
+            "rounds": len(rounds),
+            "rounds_moving_cells": sum(1 for p in rounds if p.cells_moved),
+            "cells_moved": sum(p.cells_moved for p in rounds),
             "failures": self.failures,
             "messages": self.bus.stats(),
             "config": sc.meaning(),

@@ -82,11 +82,27 @@ class OwnershipLedger:
 
 @dataclass(frozen=True)
 class PartitionSnapshot:
-    """A ``partition`` trace event with who owned what when it was recorded (for figures)."""
+    """A ``partition`` trace event with who owned what when it was recorded (for figures).
+
+    The event is recorded when its leader commits, before any member declares its new cells, so
+    ``owners`` is the ownership before the round and ``cells_moved`` counts the cells of the
+    event whose owner the round changes."""
 
     event: dict[str, Any]
     owners: dict[int, list[Cell]]
     covered: frozenset[Cell]
+    cells_moved: int
+
+
+def _shares(event: dict[str, Any]) -> list[tuple[int, Cell]]:
+    """The (member, cell) pairs of a ``partition`` event's ``cells``; a ValueError (a failed run)
+    if an agent wrote them in another shape."""
+    try:
+        return [(int(rid), (int(c[0]), int(c[1])))
+                for rid, cells in event.get("cells", {}).items() for c in cells]
+    except (AttributeError, TypeError, ValueError, IndexError) as e:
+        raise ValueError(f"partition event at t={event.get('t')}: 'cells' must map robot ids "
+                         f"to lists of [i, j] cells ({e})") from None
 
 
 class World:
@@ -111,15 +127,17 @@ class World:
         return len(self.covered) == self.grid.n_cells
 
     @property
-    def repartitions(self) -> int:
-        """Rounds of Algorithm 2 run online (the offline first partition is not one)."""
-        return sum(1 for p in self.partitions if not p.event.get("initial"))
+    def rounds(self) -> list[PartitionSnapshot]:
+        """The committed rounds of Algorithm 2 (the offline first partition is not one)."""
+        return [p for p in self.partitions if not p.event.get("initial")]
 
     def emit(self, event: dict[str, Any]) -> None:
         """Append an event (which starts with ``t`` and ``type``) to the trace."""
         if event["type"] == "partition":
             owners = {r: sorted(c) for r, c in self.ledger.claims.items()}
-            self.partitions.append(PartitionSnapshot(event, owners, frozenset(self.covered)))
+            moved = sum(1 for rid, cell in _shares(event) if self.ledger.owners.get(cell) != {rid})
+            self.partitions.append(
+                PartitionSnapshot(event, owners, frozenset(self.covered), moved))
         if self._trace is not None:
             self._trace(event)
 
