@@ -1,23 +1,37 @@
 """Robot agents as separate processes: same result as in-process, failures noticed, runs apart.
 
 These tests start real OS processes (``python -m mdcpp_sim.cli ...``) that talk over zenoh on
-loopback, or across network namespaces the test makes itself.
+loopback, or across network namespaces the test makes itself. A kernel listens on a port the OS
+assigns (``tcp/127.0.0.1:0``) and the test reads the endpoint back from the kernel's own
+announcement; the test waits for events (a line, a zenoh sample), never for an amount of time.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import queue
+import re
 import shutil
 import signal
-import socket
 import subprocess
 import sys
+import threading
 import time
 import uuid
+from dataclasses import dataclass
 from pathlib import Path
+from typing import IO
 
+import msgpack
 import pytest
+
+from mdcpp_sim.comm.keys import KeySpace
+from mdcpp_sim.comm.zenoh_session import open_session
+from mdcpp_sim.deploy.remote_team import agent_zenoh_config, down_key
+from mdcpp_sim.scenario import ZenohConfig
+
+pytestmark = [pytest.mark.slow, pytest.mark.processes]
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG3 = str(ROOT / "scenarios" / "paper_fig3.yaml")
@@ -27,12 +41,6 @@ LOSSY = ["--set", "comm.loss={model: bernoulli, p: 0.2}",
 
 def cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "mdcpp_sim.cli", *args]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def run(args: list[str], timeout: float = 120) -> subprocess.CompletedProcess:
@@ -60,26 +68,100 @@ def test_spawned_agents_give_the_in_process_result(seed, extra, tmp_path):
         f"agent-{k}.log" for k in (1, 2, 3, 4)]
 
 
-def wait_for(predicate, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.02)
+class Lines:
+    """A stream read line by line on a thread of its own, so that a test can wait for a line."""
+
+    def __init__(self, stream: IO[str]) -> None:
+        self._lines: list[str] = []
+        self._queue: queue.SimpleQueue[str | None] = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._read, args=(stream,), daemon=True)
+        self._thread.start()
+
+    def _read(self, stream: IO[str]) -> None:
+        for line in stream:
+            self._lines.append(line)
+            self._queue.put(line)
+        self._queue.put(None)
+
+    def wait_for(self, pattern: str, timeout: float) -> re.Match:
+        """The first line from now on that matches ``pattern``; fails at the stream's end."""
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                line = self._queue.get(timeout=max(deadline - time.monotonic(), 0))
+            except queue.Empty:
+                raise AssertionError(f"no line matching {pattern!r} in {timeout:g} s; "
+                                     f"so far: {''.join(self._lines)}") from None
+            if line is None:
+                raise AssertionError(f"the stream ended before a line matching {pattern!r}: "
+                                     f"{''.join(self._lines)}")
+            if m := re.search(pattern, line):
+                return m
+
+    def text(self, timeout: float = 30) -> str:
+        """Everything read, once the stream has ended."""
+        self._thread.join(timeout)
+        assert not self._thread.is_alive(), "the stream did not end"
+        return "".join(self._lines)
 
 
-def start_external(out: Path, port: int, run_id: str, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen(
-        cli("run", FIG3, "--agents", "external", "--listen", f"tcp/127.0.0.1:{port}",
+@dataclass
+class Kernel:
+    """An ``mdcpp run --agents external`` process and the endpoint it announced."""
+
+    proc: subprocess.Popen
+    stderr: Lines
+    endpoint: str
+
+    def finish(self, timeout: float = 120) -> str:
+        """Wait for the kernel to exit; its stderr."""
+        self.proc.wait(timeout=timeout)
+        return self.stderr.text()
+
+
+def start_external(out: Path, run_id: str, *extra: str) -> Kernel:
+    """A kernel listening on a port the OS assigns; its endpoint as the kernel announces it."""
+    proc = subprocess.Popen(
+        cli("run", FIG3, "--agents", "external", "--listen", "tcp/127.0.0.1:0",
             "--run", run_id, "--out", str(out), "--no-figures", *extra),
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    stderr = Lines(proc.stderr)
+    m = stderr.wait_for(rf"run {run_id} waiting for agents [\d, ]+ on (tcp/127\.0\.0\.1:\d+)",
+                        60)
+    return Kernel(proc, stderr, m.group(1))
 
 
-def start_agents(port: int, run_id: str, ids=(1, 2, 3, 4), prefix=()) -> list[subprocess.Popen]:
-    return [subprocess.Popen([*prefix, *cli("agent", "--scenario", FIG3, "--id", str(k),
-                                            "--connect", f"tcp/127.0.0.1:{port}",
-                                            "--run", run_id)],
+def start_agents(endpoint: str, run_id: str, ids=(1, 2, 3, 4),
+                 extra: tuple[str, ...] = ()) -> list[subprocess.Popen]:
+    return [subprocess.Popen(cli("agent", "--scenario", FIG3, "--id", str(k),
+                                 "--connect", endpoint, "--run", run_id, *extra),
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             for k in ids]
+
+
+class StepWatch:
+    """A zenoh subscriber on the kernel's step messages to one robot's agent.
+
+    ``reached`` is set when the kernel sends that agent a step at simulated time ``after`` or
+    later: the run is under way, that agent is in it, and the run has not ended.
+    """
+
+    def __init__(self, endpoint: str, run_id: str, robot_id: int, after: float) -> None:
+        self.reached = threading.Event()
+        self.t: float | None = None
+        self._after = after
+        self.session = open_session(agent_zenoh_config(ZenohConfig(), [endpoint]))
+        self._sub = self.session.declare_subscriber(down_key(KeySpace(run_id), robot_id),
+                                                    self._on_sample)
+
+    def _on_sample(self, sample) -> None:  # noqa: ANN001
+        msg = msgpack.unpackb(sample.payload.to_bytes())
+        if msg.get("kind") == "step" and msg["t"] >= self._after and not self.reached.is_set():
+            self.t = msg["t"]
+            self.reached.set()
+
+    def close(self) -> None:
+        self.session.close()
 
 
 def stop_all(procs: list[subprocess.Popen]) -> None:
@@ -90,77 +172,86 @@ def stop_all(procs: list[subprocess.Popen]) -> None:
         p.wait(timeout=10)
 
 
+# paper_fig3 seed 7 covers every cell at t = 2677.9 s; robot 3 is lost well before that.
+LOST_AFTER = 100.0
+
+
 @pytest.mark.parametrize("how", ["kill", "freeze"])
 def test_a_lost_agent_is_recorded_and_the_run_ends(how, tmp_path):
-    port, run_id, out = free_port(), f"lost-{how}", tmp_path / "o"
-    kernel = start_external(out, port, run_id, "--set", "comm.zenoh.lease_ms=1000")
-    agents = start_agents(port, run_id)
+    run_id, out = f"lost-{how}", tmp_path / "o"
+    lease = tmp_path / "lease.json5"  # the agents' link lease: a frozen agent is lost in ~1 s
+    lease.write_text("{ transport: { link: { tx: { lease: 1000 } } } }\n")
+    kernel = start_external(out, run_id, "--set", "comm.zenoh.lease_ms=1000")
+    watch = StepWatch(kernel.endpoint, run_id, 3, after=LOST_AFTER)
+    agents = start_agents(kernel.endpoint, run_id, extra=("--zenoh-config", str(lease)))
     try:
-        trace = out / "trace.jsonl.part"
-        wait_for(lambda: trace.exists() and trace.stat().st_size > 60_000, 60, "the run to start")
+        # the run is under way (t >= 100 s of its 2677.9 s): the signal lands mid-run, which
+        # the failure's time below confirms
+        assert watch.reached.wait(timeout=60), "the kernel never stepped robot 3 that far"
         t0 = time.monotonic()
         agents[2].send_signal(signal.SIGKILL if how == "kill" else signal.SIGSTOP)
-        _, err = kernel.communicate(timeout=60)
+        err = kernel.finish(timeout=60)
         noticed = time.monotonic() - t0
-        assert kernel.returncode == 1, err
+        assert kernel.proc.returncode == 1, err
         r = json.loads((out / "result.json").read_text())
         assert r["completed"] is False
         assert [f["robot"] for f in r["failures"]] == [3]
         assert "liveliness token gone" in r["failures"][0]["reason"]
         assert r["reason"].startswith(f"robot 3 failed at t={r['failures'][0]['t']:g} s")
-        assert 0 < r["failures"][0]["t"] < 2700
+        assert watch.t <= r["failures"][0]["t"] < 2677.9
         assert noticed < 30  # within the lease (1 s) and its slack, not a hang
         for k in (0, 1, 3):  # the others are told to stop and exit cleanly
             assert agents[k].wait(timeout=15) == 0
     finally:
-        stop_all([kernel, *agents])
+        watch.close()
+        stop_all([kernel.proc, *agents])
 
 
 def test_join_timeout_names_the_missing_agents(tmp_path):
-    port = free_port()
-    proc = subprocess.run(
-        cli("run", FIG3, "--agents", "external", "--listen", f"tcp/127.0.0.1:{port}",
-            "--run", "nobody", "--join-timeout", "1", "--out", str(tmp_path / "o")),
-        capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 1
-    assert "agents for robots 1, 2, 3, 4 did not join within 1 s" in proc.stderr
-    assert f"--connect tcp/127.0.0.1:{port} --run nobody" in proc.stderr
+    kernel = start_external(tmp_path / "o", "nobody", "--join-timeout", "1")
+    try:
+        err = kernel.finish(timeout=60)
+        assert kernel.proc.returncode == 1
+        assert "agents for robots 1, 2, 3, 4 did not join within 1 s" in err
+        assert f"--connect {kernel.endpoint} --run nobody" in err
+    finally:
+        stop_all([kernel.proc])
 
 
 def test_a_second_agent_for_one_robot_is_refused(tmp_path):
-    port, run_id, out = free_port(), "dup", tmp_path / "o"
-    kernel = start_external(out, port, run_id)
-    agents = start_agents(port, run_id, ids=(1, 2, 2, 3, 4))
+    run_id, out = "dup", tmp_path / "o"
+    kernel = start_external(out, run_id)
+    agents = start_agents(kernel.endpoint, run_id, ids=(1, 2, 2, 3, 4))
     try:
-        _, err = kernel.communicate(timeout=120)
-        assert kernel.returncode == 0, err
+        err = kernel.finish(timeout=120)
+        assert kernel.proc.returncode == 0, err
         codes = sorted(a.wait(timeout=30) for a in agents)
         assert codes == [0, 0, 0, 0, 2]
         refused = next(a for a in agents if a.returncode == 2)
         assert "the kernel refused robot 2: robot 2 already has an agent" in refused.stderr.read()
     finally:
-        stop_all([kernel, *agents])
+        stop_all([kernel.proc, *agents])
 
 
 def test_two_runs_on_the_same_endpoint_do_not_disturb_each_other(tmp_path):
     ref_a = reference(tmp_path, "ref-a", "--seed", "5", *LOSSY)
     ref_b = reference(tmp_path, "ref-b", "--seed", "6")
-    port = free_port()
-    kernel_a = start_external(tmp_path / "a", port, "run-a", "--seed", "5", *LOSSY)
-    agents_a = start_agents(port, "run-a")
+    kernel_a = start_external(tmp_path / "a", "run-a", "--seed", "5", *LOSSY)
+    agents_a = start_agents(kernel_a.endpoint, "run-a")
     # run B's kernel joins run A's zenoh endpoint; its agents are its own subprocesses
     kernel_b = subprocess.Popen(
         cli("run", FIG3, "--seed", "6", "--agents", "spawn", "--run", "run-b", "--no-figures",
-            "--out", str(tmp_path / "b"), "--set", f"comm.zenoh.connect=[tcp/127.0.0.1:{port}]"),
+            "--out", str(tmp_path / "b"), "--set", f"comm.zenoh.connect=[{kernel_a.endpoint}]"),
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        for k in (kernel_a, kernel_b):
-            _, err = k.communicate(timeout=120)
-            assert k.returncode == 0, err
+        err = kernel_a.finish(timeout=120)
+        assert kernel_a.proc.returncode == 0, err
+        _, err = kernel_b.communicate(timeout=120)
+        assert kernel_b.returncode == 0, err
         assert (tmp_path / "a" / "result.json").read_bytes() == ref_a
         assert (tmp_path / "b" / "result.json").read_bytes() == ref_b
     finally:
-        stop_all([kernel_a, kernel_b, *agents_a])
+        stop_all([kernel_a.proc, kernel_b, *agents_a])
 
 
 # --- across network namespaces ---------------------------------------------------------------
@@ -235,12 +326,12 @@ def test_a_zenoh_config_file_is_passed_through(tmp_path):
 
 
 def test_an_agent_for_a_robot_not_in_the_team_is_refused(tmp_path):
-    port, run_id = free_port(), "stranger"
-    kernel = start_external(tmp_path / "o", port, run_id, "--join-timeout", "20")
-    stranger = start_agents(port, run_id, ids=(9,))[0]
+    run_id = "stranger"
+    kernel = start_external(tmp_path / "o", run_id, "--join-timeout", "20")
+    stranger = start_agents(kernel.endpoint, run_id, ids=(9,))[0]
     try:
         _, err = stranger.communicate(timeout=30)
         assert stranger.returncode == 2
         assert "robot 9 is not in this run's team (1, 2, 3, 4)" in err
     finally:
-        stop_all([kernel, stranger])
+        stop_all([kernel.proc, stranger])
