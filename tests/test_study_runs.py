@@ -106,16 +106,32 @@ def _start(path: Path, out: Path, log: Path) -> subprocess.Popen:
         start_new_session=True)
 
 
-def _wait_rows(out: Path, at_least: int, proc: subprocess.Popen, timeout: float = 90) -> int:
+def _rows_on_disk(out: Path) -> int:
+    """Rows in ``runs.csv`` so far (0 before it exists)."""
+    try:
+        return (out / "runs.csv").read_bytes().count(b"\n") - 1
+    except FileNotFoundError:
+        return 0
+
+
+def _wait_rows(out: Path, at_least: int, proc: subprocess.Popen, timeout: float = 90) -> None:
+    """Wait for the study to record its ``at_least``-th row (the study appends and fsyncs each
+    row, so the file is the event); fails if the study exits first."""
     end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if (out / "runs.csv").exists():
-            n = (out / "runs.csv").read_bytes().count(b"\n") - 1
-            if n >= at_least:
-                return n
+    while _rows_on_disk(out) < at_least:
         assert proc.poll() is None, "the study ended before it could be interrupted"
-        time.sleep(0.02)
-    raise AssertionError(f"fewer than {at_least} rows after {timeout} s")
+        assert time.monotonic() < end, f"fewer than {at_least} rows after {timeout} s"
+        time.sleep(0.01)  # a poll interval, not a wait for luck
+
+
+def _freeze(proc: subprocess.Popen, total: int, out: Path) -> int:
+    """Stop the whole study (main process and pool) where it is, and check it had not finished:
+    still running, fewer than ``total`` rows. Returns the rows recorded at that moment."""
+    os.killpg(proc.pid, signal.SIGSTOP)
+    assert proc.poll() is None, "the study had finished before it was frozen"
+    n = _rows_on_disk(out)
+    assert n < total, "the study had recorded every run before it was frozen"
+    return n
 
 
 def _workers(pid: int) -> list[int]:
@@ -134,22 +150,25 @@ def test_resume_after_killed_worker_and_killed_study(tmp_path, capsys):
 
     # 1. kill one worker of the pool: the study stops (exit 1), keeping every finished run
     proc = _start(path, out, tmp_path / "log1")
-    _wait_rows(out, 4, proc)
+    _wait_rows(out, 1, proc)
+    frozen = _freeze(proc, total, out)
     victims = _workers(proc.pid)
     assert victims, "no worker process found"
     os.kill(victims[0], signal.SIGKILL)
+    os.killpg(proc.pid, signal.SIGCONT)
     assert proc.wait(timeout=60) == 1
     assert "run the same command again to resume" in (tmp_path / "log1").read_text()
     first = read_rows(out)
-    assert 4 <= len(first) < total
+    assert 1 <= frozen <= len(first) < total
 
     # 2. resume, then kill the whole study (main process and pool) mid-way
     proc = _start(path, out, tmp_path / "log2")
-    _wait_rows(out, len(first) + 4, proc)
+    _wait_rows(out, len(first) + 1, proc)
+    frozen = _freeze(proc, total, out)
     os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait(timeout=30)
+    assert proc.wait(timeout=30) == -signal.SIGKILL
     second = read_rows(out)
-    assert len(first) < len(second) < total
+    assert len(first) < frozen == len(second) < total
     with (out / "runs.csv").open("ab") as f:  # what a kill in the middle of a write leaves
         f.write(b"MDCPP,,59,123,mdcpp,tr")
 
