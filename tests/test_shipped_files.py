@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from mdcpp_sim.scenario import load_scenario
+from mdcpp_sim.scenario import load_scenario, validate_scenario
 from mdcpp_sim.studies.study import load_study, make_plan
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
@@ -18,10 +18,29 @@ def is_study(path: Path) -> bool:
     return "arms" in (yaml.safe_load(path.read_text()) or {})
 
 
+def differences(given: object, got: object, where: str = "") -> list[str]:
+    """Where ``got`` does not hold what ``given`` sets (keys ``given`` leaves out are defaults)."""
+    if isinstance(given, dict):
+        if not isinstance(got, dict):
+            return [f"{where}: {given!r} became {got!r}"]
+        return [d for k, v in given.items()
+                for d in (differences(v, got[k], f"{where}.{k}") if k in got
+                          else [f"{where}.{k}: dropped"])]
+    if isinstance(given, list):
+        if not isinstance(got, list | tuple) or len(got) != len(given):
+            return [f"{where}: {given!r} became {got!r}"]
+        return [d for i, (a, b) in enumerate(zip(given, got, strict=True))
+                for d in differences(a, b, f"{where}[{i}]")]
+    return [] if given == got else [f"{where}: {given!r} became {got!r}"]
+
+
 @pytest.mark.parametrize("path", [p for p in FILES if not is_study(p)], ids=lambda p: p.name)
 def test_scenario_files_validate(path):
     sc = load_scenario(path)
-    assert sc.name
+    # every value the file sets is the scenario's value, and the scenario's plain form
+    # validates back to the same scenario
+    assert differences(yaml.safe_load(path.read_text()), sc.to_dict()) == []
+    assert validate_scenario(sc.to_dict(), "<round trip>") == sc
 
 
 @pytest.mark.parametrize("path", [p for p in FILES if is_study(p)], ids=lambda p: p.name)
