@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from mdcpp_sim.scenario import load_scenario, validate_scenario
+from mdcpp_sim.scenario import load_scenario
 from mdcpp_sim.studies.study import load_study, make_plan
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
@@ -40,7 +40,7 @@ def test_scenario_files_validate(path):
     # every value the file sets is the scenario's value, and the scenario's plain form
     # validates back to the same scenario
     assert differences(yaml.safe_load(path.read_text()), sc.to_dict()) == []
-    assert validate_scenario(sc.to_dict(), "<round trip>") == sc
+    assert type(sc).model_validate(sc.to_dict()) == sc
 
 
 @pytest.mark.parametrize("path", [p for p in FILES if is_study(p)], ids=lambda p: p.name)
