@@ -59,7 +59,9 @@ def test_the_forbidden_list_names_every_part_of_mdcpp_sim_but_the_api(contract_i
 
 def test_the_layers_name_every_part_of_mdcpp_sim():
     parts = grimp.build_graph("mdcpp_sim").find_children("mdcpp_sim")
-    assert set(contract("layers")["layers"]) == parts
+    layers = contract("layers")["layers"]
+    assert {name for name in layers if not name.startswith("(")} <= parts
+    assert parts <= {name.strip("()") for name in layers}  # "(name)": a layer that may be absent
 
 
 # A forbidden import added to a copy of the packages breaks the named contract.
