@@ -42,3 +42,28 @@ def run_dict(data: dict[str, Any], trace: list | None = None) -> RunOutcome:
 def tmp_cwd(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     return tmp_path
+
+
+# --- markers: `pytest -m "not slow"` is the inner loop; plain `pytest` runs everything --------
+
+# Heavy tests in files that other work owns, marked here rather than in those files.
+SLOW_TESTS = (
+    "test_mdcpp_protocol.py::test_mdcpp_beats_sweeping_on_the_same_seed",
+    "test_bus_determinism.py::test_identical_over_20",
+)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark slow: a property checked over many seeds beyond its first seed (the inner loop
+    checks it once, the full suite on every seed), tests that start processes, and SLOW_TESTS."""
+    seen: set[tuple[str, str]] = set()
+    for item in items:
+        callspec = getattr(item, "callspec", None)
+        if callspec is not None and "seed" in callspec.params:
+            key = (item.path.name, getattr(item, "originalname", item.name))
+            if key in seen:
+                item.add_marker(pytest.mark.slow)
+            seen.add(key)
+        if (item.get_closest_marker("processes")
+                or f"{item.path.name}::{item.name}".startswith(SLOW_TESTS)):
+            item.add_marker(pytest.mark.slow)

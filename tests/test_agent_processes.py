@@ -31,7 +31,7 @@ from mdcpp_sim.comm.zenoh_session import open_session
 from mdcpp_sim.deploy.remote_team import agent_zenoh_config, down_key
 from mdcpp_sim.scenario import ZenohConfig
 
-pytestmark = [pytest.mark.slow, pytest.mark.processes]
+pytestmark = pytest.mark.processes
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG3 = str(ROOT / "scenarios" / "paper_fig3.yaml")

@@ -23,6 +23,7 @@ def _white_share(frame: Image.Image) -> float:
     return float((rgb.min(axis=2) >= 250).mean())
 
 
+@pytest.mark.slow
 def test_gif_fills_in(tmp_path):
     outcome = run_dict(scenario_dict(grid={"nx": 6, "ny": 6, "cell": 10.0}))
     path = tmp_path / "coverage.gif"
@@ -39,6 +40,7 @@ def test_gif_fills_in(tmp_path):
     assert first - last > 0.2  # the covered cells took their robots' colours
 
 
+@pytest.mark.slow
 def test_run_animate_writes_coverage_gif(tmp_path, capsys):
     path = tmp_path / "s.yaml"
     path.write_text(yaml.safe_dump(scenario_dict()), encoding="utf-8")
@@ -47,6 +49,7 @@ def test_run_animate_writes_coverage_gif(tmp_path, capsys):
     assert (out / "coverage.gif").stat().st_size > 1000
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algorithm", ["mdcpp"])
 def test_gif_of_an_mdcpp_run(tmp_path, algorithm):
     outcome = run_dict(scenario_dict(grid={"nx": 5, "ny": 5, "cell": 10.0},

@@ -63,6 +63,7 @@ def test_same_seed_same_targets_whatever_the_algorithm():
     assert len(set(seeds.values())) == 5
 
 
+@pytest.mark.slow
 def test_trace_and_result_written_for_a_run(tmp_path, capsys):
     out = tmp_path / "r"
     assert main(["run", str(FIG3), "--out", str(out)]) == 0
@@ -74,6 +75,7 @@ def test_trace_and_result_written_for_a_run(tmp_path, capsys):
     assert not list(out.glob("*.part*"))
 
 
+@pytest.mark.slow
 def test_default_out_is_a_fresh_folder_under_runs(tmp_cwd, capsys):
     assert main(["run", str(FIG3), "--no-figures"]) == 0
     assert main(["run", str(FIG3), "--no-figures"]) == 0

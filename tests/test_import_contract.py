@@ -67,11 +67,13 @@ def test_the_layers_name_every_part_of_mdcpp_sim():
 # A forbidden import added to a copy of the packages breaks the named contract.
 BREAKS = [
     ("agents/sweeping.py", "import mdcpp_sim.kernel.world", "agents"),
-    ("agents/mdcpp/tour.py", "import simpy", "agents"),
-    ("mdcpp_sim/api/grid.py", "from mdcpp_sim.scenario import Scenario", "api"),
-    ("mdcpp_sim/deploy/remote_team.py", "import mdcpp_sim.comm.router", "agent-side"),
-    ("mdcpp_sim/deploy/agent_host.py", "from mdcpp_sim.kernel import world", "agent-side"),
-    ("mdcpp_sim/comm/keys.py", "import mdcpp_sim.deploy.stepping", "layers"),
+    *(pytest.param(*case, marks=pytest.mark.slow) for case in [  # the inner loop tries one
+        ("agents/mdcpp/tour.py", "import simpy", "agents"),
+        ("mdcpp_sim/api/grid.py", "from mdcpp_sim.scenario import Scenario", "api"),
+        ("mdcpp_sim/deploy/remote_team.py", "import mdcpp_sim.comm.router", "agent-side"),
+        ("mdcpp_sim/deploy/agent_host.py", "from mdcpp_sim.kernel import world", "agent-side"),
+        ("mdcpp_sim/comm/keys.py", "import mdcpp_sim.deploy.stepping", "layers"),
+    ]),
 ]
 
 

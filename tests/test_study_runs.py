@@ -64,6 +64,7 @@ def deterministic(rows: list[dict[str, str]]) -> set[tuple[str, ...]]:
     return {tuple(r[c] for c in COLUMNS if c != "wall_s") for r in rows}
 
 
+@pytest.mark.processes
 def test_common_random_numbers_across_arms(tmp_path, capsys):
     arms = [{"label": "Sweeping", "algorithm": "sweeping"},
             {"label": "Sweeping-r30", "algorithm": "sweeping", "set": ["comm.range=30"]},
@@ -141,6 +142,7 @@ def _workers(pid: int) -> list[int]:
             if b"spawn_main" in Path(f"/proc/{k}/cmdline").read_bytes()]
 
 
+@pytest.mark.processes
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc to find workers")
 def test_resume_after_killed_worker_and_killed_study(tmp_path, capsys):
     trials = 60
@@ -193,6 +195,7 @@ def test_resume_after_killed_worker_and_killed_study(tmp_path, capsys):
     assert len(read_rows(out)) == total
 
 
+@pytest.mark.slow
 def test_refuses_a_folder_of_another_study_and_extends_trials(tmp_path, capsys):
     path = make_study(tmp_path, trials=2, arms=[{"label": "Sweeping", "algorithm": "sweeping"}])
     out = tmp_path / "out"
@@ -239,6 +242,7 @@ def test_a_run_that_raises_is_a_failed_row(tmp_path, monkeypatch):
     assert list(again.rows.values()) == [row]  # one line per row, even with a newline in it
 
 
+@pytest.mark.processes
 def test_dask_executor_gives_the_local_pool_rows(tmp_path, capsys):
     pytest.importorskip("distributed", reason="dask[distributed] is not installed: pip install "
                                               "-e '.[dask]' (CI installs it with '.[test]')")
