@@ -46,10 +46,13 @@ def tmp_cwd(tmp_path, monkeypatch):
 
 # --- markers: `pytest -m "not slow"` is the inner loop; plain `pytest` runs everything --------
 
-# Heavy tests in files that other work owns, marked here rather than in those files.
+# Heavy tests, and tests that start agent processes, in files that other work owns: marked
+# here rather than in those files (names as prefixes).
 SLOW_TESTS = (
     "test_mdcpp_protocol.py::test_mdcpp_beats_sweeping_on_the_same_seed",
     "test_bus_determinism.py::test_identical_over_20",
+    "test_bus_remote.py::test_echo_in_another_process",
+    "test_bus_remote.py::test_agents_in_other_processes",
 )
 
 

@@ -143,6 +143,7 @@ def test_overrides_apply(tmp_path, capsys):
     assert "6 x 4 cells" in out and "seed 9" in out
 
 
+@pytest.mark.processes
 def test_console_script_prints_no_traceback(tmp_path):
     path = write(tmp_path, scenario_dict(algorithm={"name": "swept"}))
     proc = subprocess.run([sys.executable, "-m", "mdcpp_sim.cli", "run", str(path)],
