@@ -126,9 +126,13 @@ def start_external(out: Path, run_id: str, *extra: str) -> Kernel:
             "--run", run_id, "--out", str(out), "--no-figures", *extra),
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     stderr = Lines(proc.stderr)
-    m = stderr.wait_for(rf"run {run_id} waiting for agents [\d, ]+ on (tcp/127\.0\.0\.1:\d+)",
-                        60)
-    return Kernel(proc, stderr, m.group(1))
+    return Kernel(proc, stderr, announced(stderr, run_id)[0])
+
+
+def announced(stderr: Lines, run_id: str) -> list[str]:
+    """The endpoints a kernel says it waits on (``mdcpp: run R waiting for agents ... on E``)."""
+    m = stderr.wait_for(rf"run {run_id} waiting for agents [\d, ]+ on (\S+(?:, \S+)*); ", 60)
+    return m.group(1).split(", ")
 
 
 def start_agents(endpoint: str, run_id: str, ids=(1, 2, 3, 4),
@@ -289,20 +293,23 @@ def test_kernel_and_agents_in_separate_network_namespaces(tmp_path):
         kernel = subprocess.Popen(
             ["ip", "netns", "exec", nk, *cli(
                 "run", FIG3, "--seed", "4", *LOSSY, "--agents", "external", "--run", "netns",
-                "--listen", "tcp/198.18.0.1:7447", "--listen", "tcp/198.18.0.5:7447",
+                "--listen", "tcp/198.18.0.1:0", "--listen", "tcp/198.18.0.5:0",
                 "--out", str(out), "--no-figures")],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        stderr = Lines(kernel.stderr)
+        endpoints = announced(stderr, "netns")
         agents = []
         for ns, addr, ids in ((na, "198.18.0.1", (1, 2)), (nb, "198.18.0.5", (3, 4))):
+            endpoint = next(e for e in endpoints if e.startswith(f"tcp/{addr}:"))
             for k in ids:
                 agents.append(subprocess.Popen(
                     ["ip", "netns", "exec", ns, *cli(
                         "agent", "--scenario", FIG3, "--id", str(k),
-                        "--connect", f"tcp/{addr}:7447", "--run", "netns")],
+                        "--connect", endpoint, "--run", "netns")],
                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
         try:
-            _, err = kernel.communicate(timeout=120)
-            assert kernel.returncode == 0, err
+            kernel.wait(timeout=120)
+            assert kernel.returncode == 0, stderr.text()
             assert (out / "result.json").read_bytes() == ref
             assert all(a.wait(timeout=15) == 0 for a in agents)
         finally:
