@@ -49,7 +49,8 @@ def main() -> None:
         SPENT.clear()
         sc = load_scenario(FIG3, ["algorithm.name=mdcpp", *args.overrides], seed=seed)
         t0 = time.perf_counter()
-        out = Simulation(sc).run()
+        with Simulation(sc) as simulation:
+            out = simulation.run()
         wall = time.perf_counter() - t0
         r = out.result
         rates.append(r["end_time_s"] / wall)

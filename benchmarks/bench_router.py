@@ -27,10 +27,9 @@ import zenoh
 from mdcpp_sim.api.random_streams import RandomStreams
 from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.comm.envelope import pack
-from mdcpp_sim.comm.zenoh_session import open_session
+from mdcpp_sim.comm.zenoh_session import BLOCK, open_session
 from mdcpp_sim.scenario import CommConfig
 
-BLOCK = zenoh.CongestionControl.BLOCK
 LATENCIES: dict[str, dict[str, Any]] = {
     "constant": {"model": "constant", "value": 0.05},
     "uniform": {"model": "uniform", "low": 0.01, "high": 0.1},

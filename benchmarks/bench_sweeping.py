@@ -27,7 +27,8 @@ def main() -> None:
         sc = load_scenario(FIG3, ["algorithm.name=sweeping"], seed=seed)
         events: list = []
         t0 = time.perf_counter()
-        out = Simulation(sc, trace=events.append if args.trace else None).run()
+        with Simulation(sc, trace=events.append if args.trace else None) as simulation:
+            out = simulation.run()
         wall = time.perf_counter() - t0
         sim = out.result["coverage_time_s"]
         rates.append(sim / wall)

@@ -1,21 +1,36 @@
-"""The ``mdcpp`` command line: ``mdcpp run`` and ``mdcpp validate``.
+"""The ``mdcpp`` command line: ``mdcpp run``, ``validate``, ``agent`` and ``study``.
 
-Exit status: 0 on success, 2 on bad input (the message names the file and the field), 1 on a run
-that failed or did not cover every cell (its records are still written).
+Exit status, decided in one place (:func:`main`, from the classes of :mod:`mdcpp_sim.errors`):
+0 on success; 2 on input the user can fix (:class:`InputError`: the message names the file and
+the field, or the setting); 1 when the run could not start (:class:`SetupError`: nothing is
+written), when it started and failed (:class:`RunError`: ``error.txt`` has the details), or when
+it did not cover every cell (its records are written); 130 when interrupted. Never a traceback
+for any of these.
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import os
 import sys
 import traceback
+from collections.abc import Callable
 from pathlib import Path
 
+from mdcpp_sim.errors import InputError, RunError, SetupError
 from mdcpp_sim.output.records import TraceWriter, write_json
-from mdcpp_sim.scenario import ALGORITHMS, Scenario, ScenarioError, load_scenario
+from mdcpp_sim.scenario import ALGORITHMS, Scenario, load_scenario
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+EXIT_STATUS: tuple[tuple[type[BaseException], int, str], ...] = (
+    (InputError, EXIT_BAD_INPUT, "error: "),
+    (SetupError, EXIT_FAILED, "error: "),
+    (RunError, EXIT_FAILED, ""),
+    (KeyboardInterrupt, EXIT_INTERRUPTED, "interrupted"),
+)
+"""Each error class, its exit status and the prefix of its one-line message."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -94,6 +109,7 @@ def _load(args: argparse.Namespace) -> Scenario:
 
 
 def fresh_out_dir(scenario: Scenario, root: Path = Path("runs")) -> Path:
+    """Create and return a new folder ``root/<name>-<algorithm>-s<seed>-<date>-<time>``."""
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     base = f"{scenario.name}-{scenario.algorithm.name}-s{scenario.seed}-{stamp}"
     for k in range(1000):
@@ -103,7 +119,41 @@ def fresh_out_dir(scenario: Scenario, root: Path = Path("runs")) -> Path:
             return out
         except FileExistsError:
             continue
-    raise ScenarioError(f"cannot make a fresh folder under {root}")
+        except OSError as e:
+            raise InputError(f"cannot create a folder under {root}: {e.strerror or e}; "
+                             f"give one with --out") from None
+    raise InputError(f"cannot make a fresh folder under {root}; give one with --out")
+
+
+def missing_folders(path: Path) -> list[Path]:
+    """``path`` and its ancestors that do not exist yet, deepest first."""
+    missing = []
+    while not path.exists() and path != path.parent:
+        missing.append(path)
+        path = path.parent
+    return missing
+
+
+def make_out_dir(out: Path, option: str = "--out") -> list[Path]:
+    """Create ``out`` (and missing parents); returns the folders this call created, deepest
+    first, so that a command that could not start can remove them again."""
+    made = missing_folders(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"{option} {out}: cannot create folder: {e.strerror or e}") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise InputError(f"{option} {out}: folder is not writable")
+    return made
+
+
+def remove_empty(folders: list[Path]) -> None:
+    """Remove the folders a command created, deepest first, as long as they are empty."""
+    for folder in folders:
+        try:
+            folder.rmdir()
+        except OSError:
+            return
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
@@ -116,36 +166,40 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from mdcpp_sim.deploy.remote_team import TeamError
-    from mdcpp_sim.kernel.simulation import RunError, Simulation  # keeps `validate` light
+    """``mdcpp run``: every check that can fail on the user's input comes before anything is
+    written; a run that then cannot start removes what it wrote (keeping spawned agents' logs)."""
+    from mdcpp_sim.comm.zenoh_session import make_config
+    from mdcpp_sim.kernel.simulation import Simulation  # keeps `validate` light
 
     if args.snapshots != "all" and not args.snapshots.isdigit():
-        raise ScenarioError(f"--snapshots {args.snapshots!r}: give a count or 'all'")
-    sc = _load(args)
-    out = args.out if args.out is not None else fresh_out_dir(sc)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise ScenarioError(f"--out {out}: cannot create folder: {e}") from None
-    sc = _with_zenoh_overrides(sc, args.listen, args.zenoh_config)
-    team = _team_factory(args, sc, out)
+        raise InputError(f"--snapshots {args.snapshots!r}: give a count or 'all'")
+    sc = _with_zenoh_overrides(_load(args), args.listen, args.zenoh_config)
+    make_config(sc.comm.zenoh)  # a zenoh configuration zenoh rejects is bad input
+    if args.out is not None:
+        out, made = args.out, make_out_dir(args.out)
+    else:
+        made = missing_folders(Path("runs"))
+        out = fresh_out_dir(sc)
+        made.insert(0, out)
     trace = TraceWriter(out / "trace.jsonl")
     try:
-        outcome = Simulation(sc, trace=trace, run_id=args.run_id, team=team).run()
-    except TeamError as e:
-        trace.close()
-        print(f"mdcpp: {e}", file=sys.stderr)
-        return EXIT_FAILED
+        sim = Simulation(sc, trace=trace, run_id=args.run_id, team=_team_factory(args, sc, out))
+    except BaseException:
+        trace.close(keep=False)
+        remove_empty(made)
+        raise
+    try:
+        with sim:
+            outcome = sim.run()
     except RunError as e:
         trace.close()
         (out / "error.txt").write_text(f"{e}\n\n{e.details}\n{traceback.format_exc()}",
                                        encoding="utf-8")
-        print(f"mdcpp: run failed: {e} (details in {out / 'error.txt'})", file=sys.stderr)
-        return EXIT_FAILED
+        raise RunError(f"run failed: {e} (details in {out / 'error.txt'})") from None
     except KeyboardInterrupt:
         trace.close()
-        print(f"mdcpp: interrupted; partial trace in {out / 'trace.jsonl'}", file=sys.stderr)
-        return 130
+        print(f"mdcpp: partial trace in {out / 'trace.jsonl'}", file=sys.stderr)
+        raise
     trace.close()
     r = outcome.result
     write_json(out / "result.json", r)
@@ -184,13 +238,17 @@ def _with_zenoh_overrides(sc: Scenario, listen: list[str], config_file: str | No
     if listen:
         update["listen"] = list(listen)
     if config_file:
-        if not Path(config_file).is_file():
-            raise ScenarioError(f"--zenoh-config {config_file}: no such file")
+        _check_file("--zenoh-config", config_file)
         update["config_file"] = config_file
     if not update:
         return sc
     return sc.model_copy(update={"comm": sc.comm.model_copy(
         update={"zenoh": z.model_copy(update=update)})})
+
+
+def _check_file(option: str, path: str) -> None:
+    if not Path(path).is_file():
+        raise InputError(f"{option} {path}: no such file")
 
 
 def _team_factory(args: argparse.Namespace, sc: Scenario, out: Path):  # noqa: ANN202
@@ -221,37 +279,40 @@ def _team_factory(args: argparse.Namespace, sc: Scenario, out: Path):  # noqa: A
 
 
 def cmd_agent(args: argparse.Namespace) -> int:
-    from mdcpp_sim.deploy.remote_team import TeamError, agent_zenoh_config, serve_agent
+    from mdcpp_sim.deploy.remote_team import agent_zenoh_config, serve_agent
     from mdcpp_sim.scenario import ZenohConfig
 
     base = load_scenario(args.scenario).comm.zenoh if args.scenario else ZenohConfig()
     if args.zenoh_config:
-        if not Path(args.zenoh_config).is_file():
-            raise ScenarioError(f"--zenoh-config {args.zenoh_config}: no such file")
+        _check_file("--zenoh-config", args.zenoh_config)
         base = base.model_copy(update={"config_file": args.zenoh_config})
-    try:
-        return serve_agent(args.id, args.run_id, agent_zenoh_config(base, args.connect),
-                           join_timeout=args.join_timeout)
-    except TeamError as e:
-        print(f"mdcpp agent: {e}", file=sys.stderr)
-        return EXIT_FAILED
+    serve_agent(args.id, args.run_id, agent_zenoh_config(base, args.connect),
+                join_timeout=args.join_timeout)
+    return EXIT_OK
 
 
 def cmd_study(args: argparse.Namespace) -> int:
-    from mdcpp_sim.studies.study import run_study_command
+    from mdcpp_sim.studies.command import run_study_command
 
     return run_study_command(args)
 
 
+COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "run": cmd_run, "validate": cmd_validate, "study": cmd_study, "agent": cmd_agent}
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; every error class becomes its exit status and one message here."""
     args = build_parser().parse_args(argv)
+    prog = "mdcpp" if args.command != "agent" else "mdcpp agent"
     try:
-        commands = {"run": cmd_run, "validate": cmd_validate, "study": cmd_study,
-                    "agent": cmd_agent}
-        return commands[args.command](args)
-    except ScenarioError as e:
-        print(f"mdcpp: error: {e}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return COMMANDS[args.command](args)
+    except (InputError, SetupError, RunError, KeyboardInterrupt) as e:
+        status, prefix = next((code, prefix) for cls, code, prefix in EXIT_STATUS
+                              if isinstance(e, cls))
+        message = "" if isinstance(e, KeyboardInterrupt) else str(e)
+        print(f"{prog}: {prefix}{message}", file=sys.stderr)
+        return status
 
 
 if __name__ == "__main__":

@@ -35,7 +35,8 @@ def scenario_dict(**changes: Any) -> dict[str, Any]:
 def run_dict(data: dict[str, Any], trace: list | None = None) -> RunOutcome:
     """Validate and run a scenario given as plain data; trace events go into ``trace``."""
     sc = validate_scenario(data, "<test>")
-    return Simulation(sc, trace=trace.append if trace is not None else None).run()
+    with Simulation(sc, trace=trace.append if trace is not None else None) as sim:
+        return sim.run()
 
 
 @pytest.fixture

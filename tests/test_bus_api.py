@@ -13,7 +13,8 @@ from bus_harness import open_bus, run_kernel
 from mdcpp_sim.api.random_streams import RandomStreams
 from mdcpp_sim.comm.bus import Bus, BusError
 from mdcpp_sim.comm.keys import KeySpace
-from mdcpp_sim.comm.zenoh_session import ZenohSetupError, make_config
+from mdcpp_sim.comm.zenoh_session import make_config
+from mdcpp_sim.errors import InputError
 from mdcpp_sim.scenario import CommConfig, ZenohConfig
 
 
@@ -126,7 +127,7 @@ def test_zenoh_config_is_loopback_and_quiet_by_default_and_takes_a_file(tmp_path
     conf = make_config(ZenohConfig(config_file=str(f)))
     assert json.loads(conf.get_json("transport/link/tx/lease")) == 2000
     assert json.loads(conf.get_json("mode")) == "peer"  # the scenario's keys win
-    with pytest.raises(ZenohSetupError, match="config_file"):
+    with pytest.raises(InputError, match="config_file"):
         make_config(ZenohConfig(config_file=str(tmp_path / "missing.json5")))
 
 

@@ -52,14 +52,17 @@ def test_same_seed_same_targets_whatever_the_algorithm():
         sims = []
         for alg in ("sweeping", "mdcpp"):
             sc = validate_scenario({**data, "seed": seed, "algorithm": {"name": alg}})
-            sims.append(Simulation(sc))
+            with Simulation(sc) as sim:
+                sims.append(sim)
         assert sims[0].targets == sims[1].targets and len(sims[0].targets) == 30
         for rid in (1, 2):  # jitter streams are the robot's own, named, and algorithm-blind
             a = sims[0].streams.get(f"jitter/{rid}/in_cell").uniform(size=5)
             b = sims[1].streams.get(f"jitter/{rid}/in_cell").uniform(size=5)
             assert (a == b).all()
-    seeds = {seed: Simulation(validate_scenario({**data, "seed": seed})).targets
-             for seed in range(5)}
+    seeds = {}
+    for seed in range(5):
+        with Simulation(validate_scenario({**data, "seed": seed})) as sim:
+            seeds[seed] = sim.targets
     assert len(set(seeds.values())) == 5
 
 

@@ -36,7 +36,8 @@ def run(data_or_scenario: Any) -> tuple[dict, list[dict]]:
     sc = (validate_scenario(data_or_scenario) if isinstance(data_or_scenario, dict)
           else data_or_scenario)
     trace: list[dict] = []
-    return Simulation(sc, trace=trace.append).run().result, trace
+    with Simulation(sc, trace=trace.append) as sim:
+        return sim.run().result, trace
 
 
 def assert_complete_and_safe(r: dict, trace: list[dict]) -> None:
@@ -199,7 +200,8 @@ def test_duplicated_lossy_messages_change_nothing_unsafe(seed):
     sc = validate_scenario(small(seed, loss={"model": "bernoulli", "p": 0.3},
                                  latency={"model": "exponential", "min": 0.01, "mean": 0.3}))
     trace: list[dict] = []
-    r = Simulation(sc, trace=trace.append, team=duplicating_team).run().result
+    with Simulation(sc, trace=trace.append, team=duplicating_team) as sim:
+        r = sim.run().result
     assert_complete_and_safe(r, trace)
     check_locks(trace)
     assert r["messages"]["sent"] % 2 == 0

@@ -8,7 +8,8 @@ import pytest
 import yaml
 
 from mdcpp_sim.scenario import load_scenario
-from mdcpp_sim.studies.study import load_study, make_plan
+from mdcpp_sim.studies.plan import make_plan
+from mdcpp_sim.studies.spec import load_study
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 FILES = sorted(SCENARIOS.glob("*.yaml"))

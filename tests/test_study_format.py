@@ -9,7 +9,8 @@ import yaml
 from conftest import scenario_dict
 
 from mdcpp_sim.cli import main
-from mdcpp_sim.studies.study import load_study, make_plan, trial_seed
+from mdcpp_sim.studies.plan import make_plan, trial_seed
+from mdcpp_sim.studies.spec import load_study
 
 
 def write_study(tmp_path: Path, study: dict | str, base: dict | None = None) -> Path:

@@ -19,15 +19,10 @@ from conftest import scenario_dict
 from mdcpp_sim.cli import main
 from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import validate_scenario
-from mdcpp_sim.studies.study import (
-    COLUMNS,
-    RunStore,
-    execute_run,
-    load_study,
-    make_plan,
-    targets_digest,
-    trial_seed,
-)
+from mdcpp_sim.studies.plan import make_plan, trial_seed
+from mdcpp_sim.studies.spec import load_study
+from mdcpp_sim.studies.store import COLUMNS, RunStore
+from mdcpp_sim.studies.trial import execute_run, targets_digest
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -86,11 +81,8 @@ def test_common_random_numbers_across_arms(tmp_path, capsys):
     assert len({by[("Sweeping", k)]["coverage_time_s"] for k in range(3)}) == 3
     # the recorded digest is that of the cells the kernel draws for the trial's seed
     task = next(t for t in make_plan(load_study(path), 3) if t.key == ("MDCPP", "", 2))
-    sim = Simulation(validate_scenario(task.scenario))
-    try:
+    with Simulation(validate_scenario(task.scenario)) as sim:
         assert targets_digest(sim.targets) == by[("MDCPP", 2)]["targets_sha"]
-    finally:
-        sim.bus.close()
     summary = json.loads((out / "summary.json").read_text())
     assert [g["arm"] for g in summary["groups"]] == ["Sweeping", "Sweeping-r30", "MDCPP"]
     assert summary["groups"][1]["reduction_vs_baseline"]["reduction"] == 0.0

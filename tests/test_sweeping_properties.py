@@ -41,7 +41,8 @@ def check_trace(trace: list[dict], n_cells: int) -> None:
 def test_fig3_sweeping_covers_every_cell_once(seed):
     sc = load_scenario(FIG3, ["algorithm.name=sweeping"], seed=seed)
     trace: list[dict] = []
-    r = Simulation(sc, trace=trace.append).run().result
+    with Simulation(sc, trace=trace.append) as sim:
+        r = sim.run().result
     check_trace(trace, 400)
     assert r["completed"] and r["cells_covered"] == 400
     assert r["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0}

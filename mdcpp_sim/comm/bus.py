@@ -42,17 +42,12 @@ from mdcpp_sim.api.robot import Message
 from mdcpp_sim.comm.envelope import EnvelopeError, decode, pack
 from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.comm.router import Delivery, Router
-from mdcpp_sim.comm.zenoh_session import listen_endpoints, open_session
+from mdcpp_sim.comm.zenoh_session import BLOCK, listen_endpoints, open_session
+from mdcpp_sim.errors import BusError
 from mdcpp_sim.scenario import CommConfig
-
-BLOCK = zenoh.CongestionControl.BLOCK
 
 _RADIO, _INBOX, _REPORT = "radio", "inbox", "report"
 REPORT_KEYS = frozenset({"t", "handled", "sent", "bye"})
-
-
-class BusError(RuntimeError):
-    """The bus cannot keep its contract (a message never arrived, a party broke the protocol)."""
 
 
 # --- the inbox attachment --------------------------------------------------------------------

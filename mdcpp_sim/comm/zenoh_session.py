@@ -1,5 +1,10 @@
 """Opening the run's zenoh session.
 
+Errors: a configuration zenoh rejects is an :class:`~mdcpp_sim.errors.InputError` naming the
+file or the setting; a valid configuration whose session cannot be opened (a port in use) is a
+:class:`~mdcpp_sim.errors.SetupError`. :data:`BLOCK` is the congestion control every publisher
+of a run uses (a run must never drop a message at the transport).
+
 The embedded default (:class:`~mdcpp_sim.scenario.ZenohConfig` defaults) is a zenoh peer that
 listens on ``tcp/127.0.0.1:0`` (loopback, a free port), with multicast and gossip scouting off,
 so a run never talks to anything but its own processes. The keys a run uses are in
@@ -9,16 +14,31 @@ so a run never talks to anything but its own processes. The keys a run uses are 
 from __future__ import annotations
 
 import json
+import re
 import time
 from typing import Any
 
 import zenoh
 
+from mdcpp_sim.errors import InputError, SetupError
 from mdcpp_sim.scenario import ZenohConfig
 
+BLOCK = zenoh.CongestionControl.BLOCK
 
-class ZenohSetupError(RuntimeError):
-    """The zenoh session could not be configured or opened."""
+_SETTINGS = {"mode": "comm.zenoh.mode", "listen/endpoints": "comm.zenoh.listen",
+             "connect/endpoints": "comm.zenoh.connect",
+             "transport/link/tx/lease": "comm.zenoh.lease_ms"}
+"""The scenario setting behind each zenoh key the scenario sets (for error messages)."""
+
+
+def zenoh_message(e: Exception) -> str:
+    """Zenoh's error text without its Rust wrapping and source locations."""
+    text = str(e)
+    m = re.search(r'msg: "(.*?)", location', text, re.S)
+    if m:
+        text = m.group(1)
+    text = re.sub(r"\s+at \S+\.rs:\d+\.?", "", text)
+    return " ".join(text.split())
 
 
 def make_config(cfg: ZenohConfig) -> zenoh.Config:
@@ -30,13 +50,15 @@ def make_config(cfg: ZenohConfig) -> zenoh.Config:
     try:
         conf = zenoh.Config.from_file(cfg.config_file) if cfg.config_file else zenoh.Config()
     except Exception as e:
-        raise ZenohSetupError(f"comm.zenoh.config_file {cfg.config_file!r}: {e}") from None
+        raise InputError(f"{cfg.config_file}: not a zenoh JSON5 config (comm.zenoh.config_file): "
+                         f"{zenoh_message(e)}") from None
 
     def put(key: str, value: Any) -> None:
         try:
             conf.insert_json5(key, json.dumps(value))
         except Exception as e:
-            raise ZenohSetupError(f"zenoh config {key} = {value!r}: {e}") from None
+            setting = _SETTINGS.get(key, f"zenoh key {key}")
+            raise InputError(f"{setting} = {value!r}: {zenoh_message(e)}") from None
 
     put("mode", cfg.mode)
     if cfg.mode == "peer":
@@ -55,14 +77,18 @@ def make_config(cfg: ZenohConfig) -> zenoh.Config:
 def open_session(cfg: ZenohConfig | None = None) -> zenoh.Session:
     """Open a zenoh session for ``cfg`` (the embedded loopback default if None).
 
-    The caller owns the session and must ``close()`` it (a session left open at interpreter exit
-    with callback subscribers hangs the exit).
+    The caller owns the session and must close it, best with ``with open_session(cfg) as s:``
+    (a session left open at interpreter exit with callback subscribers hangs the exit).
     """
-    conf = make_config(cfg if cfg is not None else ZenohConfig())
+    cfg = cfg if cfg is not None else ZenohConfig()
+    conf = make_config(cfg)
     try:
         return zenoh.open(conf)
     except Exception as e:
-        raise ZenohSetupError(f"cannot open zenoh session: {e}") from None
+        where = f"listening on {', '.join(cfg.listen)}" if cfg.mode == "peer" and cfg.listen \
+            else f"in {cfg.mode} mode"
+        raise SetupError(f"cannot open a zenoh session {where} (comm.zenoh): "
+                         f"{zenoh_message(e)}") from None
 
 
 def listen_endpoints(session: zenoh.Session, timeout: float = 5.0) -> list[str]:
@@ -86,5 +112,5 @@ def listen_endpoints(session: zenoh.Session, timeout: float = 5.0) -> list[str]:
                 if locators:
                     return [str(loc) for loc in locators]
         if time.monotonic() > deadline:
-            raise ZenohSetupError("the zenoh session reports no listen endpoint")
+            raise SetupError("the zenoh session reports no listen endpoint")
         time.sleep(0.01)

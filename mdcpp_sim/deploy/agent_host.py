@@ -37,18 +37,13 @@ from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.motion import LegPart
 from mdcpp_sim.api.random_streams import RandomStreams
 from mdcpp_sim.api.robot import CoverResult, Message, RobotContext, RobotSpec
-from mdcpp_sim.comm.bus import BusError, Mailbox, check_destination
+from mdcpp_sim.comm.bus import Mailbox, check_destination
 from mdcpp_sim.comm.envelope import decode, pack
 from mdcpp_sim.comm.keys import KeySpace
+from mdcpp_sim.comm.zenoh_session import BLOCK
 from mdcpp_sim.deploy.stepping import Report, task_info
-from mdcpp_sim.scenario import Scenario
-
-BLOCK = zenoh.CongestionControl.BLOCK
-
-AGENT_CLASSES = {
-    "sweeping": "agents.sweeping:SweepingAgent",
-    "mdcpp": "agents.mdcpp.agent:MdcppAgent",
-}
+from mdcpp_sim.errors import BusError
+from mdcpp_sim.scenario import AGENT_CLASSES, Scenario
 
 
 def agent_class(algorithm: str) -> type:

@@ -29,16 +29,11 @@ import msgpack
 import zenoh
 
 from mdcpp_sim.comm.keys import KeySpace
-from mdcpp_sim.comm.zenoh_session import open_session
+from mdcpp_sim.comm.zenoh_session import BLOCK, open_session
 from mdcpp_sim.deploy.agent_host import AgentHost
 from mdcpp_sim.deploy.stepping import Report
-from mdcpp_sim.scenario import ScenarioError, ZenohConfig, validate_scenario
-
-BLOCK = zenoh.CongestionControl.BLOCK
-
-
-class TeamError(RuntimeError):
-    """The team could not be assembled (agents missing, refused, or broken)."""
+from mdcpp_sim.errors import InputError, RunError, SetupError, TeamError
+from mdcpp_sim.scenario import ZenohConfig, validate_scenario
 
 
 def up_key(keys: KeySpace, robot_id: int | str) -> str:
@@ -274,11 +269,13 @@ def agent_zenoh_config(base: ZenohConfig, connect: Sequence[str]) -> ZenohConfig
 
 
 def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
-                join_timeout: float = 60.0, idle_timeout: float = 10.0) -> int:
+                join_timeout: float = 60.0, idle_timeout: float = 10.0) -> None:
     """Run robot ``robot_id``'s agent for run ``run_id`` until the kernel stops it.
 
-    Returns an exit status: 0 when the kernel stopped the run, 1 when the kernel was lost,
-    2 when the kernel refused this agent.
+    Returns when the kernel stopped the run. Raises :class:`InputError` when the kernel refused
+    this agent (the robot is not in the team, or has an agent already), :class:`SetupError` when
+    the agent could not start (no kernel answered, the kernel's scenario cannot be run here),
+    :class:`RunError` when the kernel was lost during the run.
     """
     keys = KeySpace(run_id)
     session = open_session(zenoh_cfg)
@@ -293,18 +290,15 @@ def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
             down_key(keys, robot_id), lambda s: inbox.put(msgpack.unpackb(s.payload.to_bytes())))
         welcome = _join(up, inbox, robot_id, token_value, join_timeout)
         if welcome.get("kind") == "refuse":
-            print(f"mdcpp agent: the kernel refused robot {robot_id}: {welcome.get('why')}",
-                  file=sys.stderr)
-            return 2
+            raise InputError(f"the kernel refused robot {robot_id}: {welcome.get('why')}")
         try:
             scenario = validate_scenario(welcome["scenario"], "<scenario from the kernel>")
             host = AgentHost(scenario, robot_id, session, run_id)
-        except (ScenarioError, KeyError, ValueError) as e:
+        except (InputError, KeyError, ValueError) as e:
             up.put(msgpack.packb({"kind": "error", "error": str(e)}))
-            print(f"mdcpp agent: cannot start robot {robot_id}: {e}", file=sys.stderr)
-            return 2
+            raise SetupError(f"cannot start robot {robot_id}: {e}") from None
         up.put(msgpack.packb({"kind": "ready"}))
-        return _serve(host, up, inbox, session, idle_timeout)
+        _serve(host, up, inbox, session, idle_timeout)
     finally:
         if host is not None:
             host.close()
@@ -331,7 +325,7 @@ def _join(up: zenoh.Publisher, inbox: queue.SimpleQueue, robot_id: int, token: s
 
 
 def _serve(host: AgentHost, up: zenoh.Publisher, inbox: queue.SimpleQueue,
-           session: zenoh.Session, idle_timeout: float) -> int:
+           session: zenoh.Session, idle_timeout: float) -> None:
     quiet_since = time.monotonic()
     while True:
         try:
@@ -339,8 +333,7 @@ def _serve(host: AgentHost, up: zenoh.Publisher, inbox: queue.SimpleQueue,
         except queue.Empty:
             alone = not session.info.peers_zid() and not session.info.routers_zid()
             if alone and time.monotonic() - quiet_since > idle_timeout:
-                print(f"mdcpp agent: robot {host.robot_id}: lost the kernel", file=sys.stderr)
-                return 1
+                raise RunError(f"robot {host.robot_id}: lost the kernel") from None
             continue
         quiet_since = time.monotonic()
         kind = msg.get("kind") if isinstance(msg, dict) else None
@@ -349,5 +342,5 @@ def _serve(host: AgentHost, up: zenoh.Publisher, inbox: queue.SimpleQueue,
             up.put(msgpack.packb({"kind": "report", "t": msg["t"], "report": report.pack()}))
         elif kind == "stop":
             up.put(msgpack.packb({"kind": "bye"}))
-            return 0
+            return
 

@@ -3,7 +3,14 @@
 :class:`Simulation` is the kernel's top level. It owns the SimPy environment, the bodies, the
 world's records and the bus, and steps a *team* of agent hosts
 (:mod:`mdcpp_sim.deploy.local_team`) until every cell is covered, nothing is left to happen, or
-the time limit is reached (``docs/architecture.md`` explains the stepping)."""
+the time limit is reached (``docs/architecture.md`` explains the stepping).
+
+A simulation holds a zenoh session from construction on; use it as a context manager, which
+closes the team and the bus on every path (``run`` closes them too)::
+
+    with Simulation(scenario) as sim:
+        outcome = sim.run()
+"""
 
 from __future__ import annotations
 
@@ -19,23 +26,16 @@ import simpy
 from mdcpp_sim import __version__
 from mdcpp_sim.api.motion import LegPart
 from mdcpp_sim.api.random_streams import RandomStreams
-from mdcpp_sim.comm.bus import Bus, BusError
+from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.comm.keys import new_run_id
 from mdcpp_sim.deploy.local_team import LocalTeam
 from mdcpp_sim.deploy.stepping import Report, Team, part_input, task_info
+from mdcpp_sim.errors import BusError, RunError
 from mdcpp_sim.kernel.body import KernelBody
 from mdcpp_sim.kernel.lower_bound import fluid_lower_bound
 from mdcpp_sim.kernel.targets import make_targets
 from mdcpp_sim.kernel.world import TraceSink, World
 from mdcpp_sim.scenario import Scenario
-
-
-class RunError(Exception):
-    """A run that could not be carried out (an agent crashed, the bus failed)."""
-
-    def __init__(self, message: str, details: str = "") -> None:
-        super().__init__(message)
-        self.details = details
 
 
 @dataclass
@@ -61,7 +61,9 @@ class Simulation:
     """One run of one scenario.
 
     ``team`` says where the agents run (default :func:`local_team`); it is called once the bus
-    is open, with this simulation.
+    is open, with this simulation. If construction fails, whatever it opened is closed before
+    the error propagates; after construction, :meth:`close` (or leaving a ``with`` block, or
+    :meth:`run`) closes the team and the bus.
     """
 
     def __init__(self, scenario: Scenario, trace: TraceSink | None = None,
@@ -84,6 +86,7 @@ class Simulation:
             for s in self.task.team
         }
         self.failures: list[dict[str, Any]] = []
+        self._closed = False
         self._inputs: dict[int, list[list[Any]]] = {rid: [] for rid in self.bodies}
         self._due: set[int] = set()
         self._steps = 0
@@ -99,6 +102,22 @@ class Simulation:
             self.bus.close()
             raise
         self._setup_s = time.perf_counter() - t0
+
+    def __enter__(self) -> Simulation:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close the team, then the bus and its zenoh session (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self.team.close()
+        finally:
+            self.bus.close()
 
     # --- what the hosts are told ------------------------------------------------------------
 
@@ -154,10 +173,7 @@ class Simulation:
                 raise RunError(f"{type(e).__name__}: {e}", traceback.format_exc()) from e
             wall = time.perf_counter() - t0
         finally:
-            try:
-                self.team.close()
-            finally:
-                self.bus.close()
+            self.close()
         result = self._result(reason)
         end = self.env.now
         timing = {

@@ -40,11 +40,14 @@ class TraceWriter:
         self.events += 1
 
     def close(self, keep: bool = True) -> None:
-        """Finish the file; with ``keep`` it takes its final name (a failed run keeps it too)."""
+        """Finish the file; with ``keep`` it takes its final name (a failed run keeps it too),
+        without it is removed (a run that could not start leaves no trace file)."""
         if self._file is None:
             return
         self._file.close()
         self._file = None
         if keep:
             os.replace(self._tmp, self.path)
+        else:
+            self._tmp.unlink(missing_ok=True)
 

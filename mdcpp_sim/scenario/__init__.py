@@ -1,11 +1,17 @@
 """Scenario files: the schema every run is described by, overrides, and loading with clear errors.
 
 The rule: this package knows nothing of how a run is carried out; it only says what a valid
-scenario is (``docs/scenario.md`` lists every field).
+scenario is (``docs/scenario.md`` lists every field). :mod:`.schema` holds the models,
+:mod:`.loading` reads files, :mod:`.overrides` applies ``--set``, :mod:`.validation` turns
+pydantic's errors into messages naming the file and field, and :mod:`.algorithms` is the one
+registry of algorithm names.
 """
 
+from mdcpp_sim.errors import ScenarioError
+from mdcpp_sim.scenario.algorithms import AGENT_CLASSES, ALGORITHMS, AlgorithmName
+from mdcpp_sim.scenario.loading import load_scenario, read_yaml, validate_scenario
+from mdcpp_sim.scenario.overrides import apply_override, apply_overrides, parse_override
 from mdcpp_sim.scenario.schema import (
-    ALGORITHMS,
     AlgorithmConfig,
     BernoulliLoss,
     Blackout,
@@ -20,21 +26,17 @@ from mdcpp_sim.scenario.schema import (
     RobotConfig,
     RobotsConfig,
     Scenario,
-    ScenarioError,
     TargetsConfig,
     UniformLatency,
     ZenohConfig,
-    apply_override,
-    load_scenario,
-    parse_override,
-    read_yaml,
-    validate_scenario,
 )
+from mdcpp_sim.scenario.validation import FieldError, StrictModel, format_errors, validate
 
 __all__ = [
-    "ALGORITHMS", "AlgorithmConfig", "BernoulliLoss", "Blackout", "CommConfig", "ConstantLatency",
-    "ExponentialLatency", "GilbertElliottLoss", "GridConfig", "LimitsConfig", "NoLoss",
-    "RandomTargets", "RobotConfig", "RobotsConfig", "Scenario", "ScenarioError", "TargetsConfig",
-    "UniformLatency", "ZenohConfig", "apply_override", "load_scenario", "parse_override",
-    "read_yaml", "validate_scenario",
+    "AGENT_CLASSES", "ALGORITHMS", "AlgorithmConfig", "AlgorithmName", "BernoulliLoss",
+    "Blackout", "CommConfig", "ConstantLatency", "ExponentialLatency", "FieldError",
+    "GilbertElliottLoss", "GridConfig", "LimitsConfig", "NoLoss", "RandomTargets", "RobotConfig",
+    "RobotsConfig", "Scenario", "ScenarioError", "StrictModel", "TargetsConfig",
+    "UniformLatency", "ZenohConfig", "apply_override", "apply_overrides", "format_errors",
+    "load_scenario", "parse_override", "read_yaml", "validate", "validate_scenario",
 ]

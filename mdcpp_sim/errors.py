@@ -1,0 +1,56 @@
+"""The errors mdcpp raises on purpose, and what each means for the user.
+
+One small hierarchy; :func:`mdcpp_sim.cli.main` maps each class to an exit status in one place
+(``docs/architecture.md``, "Errors"):
+
+- :class:`InputError` (exit 2): the command's input is wrong as written: a scenario or study
+  file, an override, a command-line argument, an output folder, a zenoh configuration, a dask
+  scheduler address. The same command fails the same way anywhere; the message names the file
+  and the field, or the setting. :class:`ScenarioError` is the kind raised for scenario and
+  study files and ``--set`` overrides.
+- :class:`SetupError` (exit 1): the input is valid but the run could not start: a zenoh session
+  could not be opened with a valid configuration (a port in use, no such interface), the agents
+  did not join or failed to start, the dask scheduler cannot be reached. Nothing is written.
+- :class:`RunError` (exit 1): a run that started and then failed (an agent crashed, the bus
+  broke its contract). ``mdcpp run`` writes ``error.txt`` with :attr:`RunError.details`.
+
+Every message is meant for the user, without a traceback.
+"""
+
+from __future__ import annotations
+
+
+class MdcppError(Exception):
+    """Base of the errors mdcpp raises on purpose; the message is meant for the user."""
+
+
+class InputError(MdcppError):
+    """Input the user can fix (exit 2); the message names the file and field, or the setting."""
+
+
+class ScenarioError(InputError):
+    """A scenario or study file, or an override of one, that cannot be used."""
+
+
+class SetupError(MdcppError):
+    """Valid input, but the run could not start (exit 1); nothing is written."""
+
+
+class TeamError(SetupError):
+    """The agents could not be assembled: missing, refused, or failed to start."""
+
+
+class RunError(MdcppError):
+    """A run that started and failed (exit 1); ``details`` go into ``error.txt``."""
+
+    def __init__(self, message: str, details: str = "") -> None:
+        super().__init__(message)
+        self.details = details
+
+
+class BusError(RunError):
+    """The bus cannot keep its contract (a message never arrived, a party broke the protocol)."""
+
+
+class ExecutorError(RunError):
+    """A study's executor failed (a worker process died, the cluster went away)."""

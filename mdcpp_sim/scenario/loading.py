@@ -1,0 +1,60 @@
+"""Reading scenario files: YAML, then overrides, then validation.
+
+:func:`load_scenario` reads a file, applies dotted overrides and validates every field; a user's
+mistake becomes a :class:`~mdcpp_sim.errors.ScenarioError` whose message names the file and the
+field path, e.g. ``scenarios/x.yaml: robots.team[2].v_det: must be > 0``.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from mdcpp_sim.errors import ScenarioError
+from mdcpp_sim.scenario.overrides import apply_overrides
+from mdcpp_sim.scenario.schema import Scenario
+from mdcpp_sim.scenario.validation import validate
+
+
+def read_yaml(path: str | Path) -> dict[str, Any]:
+    """Read a YAML mapping from ``path``, as a :class:`ScenarioError` on any problem."""
+    p = Path(path)
+    if not p.exists():
+        raise ScenarioError(f"{path}: no such file")
+    if not p.is_file():
+        raise ScenarioError(f"{path}: not a file")
+    try:
+        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except yaml.YAMLError as e:
+        where = ""
+        mark = getattr(e, "problem_mark", None)
+        if mark is not None:
+            where = f" (line {mark.line + 1}, column {mark.column + 1})"
+        problem = getattr(e, "problem", None) or str(e)
+        raise ScenarioError(f"{path}: YAML syntax error{where}: {problem}") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"{path}: cannot read: {e}") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{path}: a scenario must be a YAML mapping, not {type(data).__name__}")
+    return data
+
+
+def validate_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
+    """Validate plain data as a :class:`Scenario`; errors name ``source`` and the field path."""
+    return validate(Scenario, data, source)
+
+
+def load_scenario(
+    path: str | Path, overrides: list[str] | None = None, seed: int | None = None
+) -> Scenario:
+    """Read, override and validate a scenario file."""
+    data = copy.deepcopy(read_yaml(path))
+    apply_overrides(data, overrides or [])
+    if seed is not None:
+        data["seed"] = seed
+    return validate_scenario(data, str(path))

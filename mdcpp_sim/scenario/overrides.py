@@ -1,0 +1,81 @@
+"""``--set KEY=VALUE`` overrides: parsing them and applying them to a file's plain data.
+
+Keys are dotted paths; list elements are addressed as ``robots.team[2].v_det`` or
+``robots.team.2.v_det``; values are YAML. Problems are :class:`~mdcpp_sim.errors.ScenarioError`
+naming the override.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+import yaml
+
+from mdcpp_sim.errors import ScenarioError
+from mdcpp_sim.scenario.validation import fmt_path
+
+_INDEX = re.compile(r"^(.*)\[(\d+)\]$")
+
+
+def parse_override(text: str) -> tuple[list[str | int], Any]:
+    """Parse ``dotted.key=value`` (value in YAML) into a key path and a value.
+
+    List elements are addressed as ``robots.team[2].v_det`` or ``robots.team.2.v_det``.
+    """
+    if "=" not in text:
+        raise ScenarioError(f"--set {text!r}: expected KEY=VALUE, e.g. comm.range=80")
+    key, raw = text.split("=", 1)
+    path: list[str | int] = []
+    for part in key.strip().split("."):
+        indices: list[int] = []
+        while (m := _INDEX.match(part)) is not None:
+            part, idx = m.group(1), int(m.group(2))
+            indices.insert(0, idx)
+        if part:
+            path.append(int(part) if part.isdigit() else part)
+        path.extend(indices)
+    if not path:
+        raise ScenarioError(f"--set {text!r}: empty key")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError as e:
+        raise ScenarioError(f"--set {text!r}: value is not valid YAML ({e})") from None
+    return path, value
+
+
+def apply_override(data: dict[str, Any], path: list[str | int], value: Any) -> None:
+    """Set ``data[path] = value`` in place, creating mappings on the way."""
+    node: Any = data
+    for depth, key in enumerate(path[:-1]):
+        nxt = path[depth + 1]
+        if isinstance(key, int):
+            if not isinstance(node, list) or key >= len(node):
+                raise ScenarioError(
+                    f"--set {fmt_path(path)}: no element {fmt_path(path[: depth + 1])}"
+                )
+            node = node[key]
+        else:
+            if not isinstance(node, dict):
+                raise ScenarioError(
+                    f"--set {fmt_path(path)}: {fmt_path(path[:depth])} is not a mapping"
+                )
+            if key not in node or node[key] is None:
+                node[key] = [] if isinstance(nxt, int) else {}
+            node = node[key]
+    last = path[-1]
+    if isinstance(last, int):
+        if not isinstance(node, list) or last >= len(node):
+            raise ScenarioError(f"--set {fmt_path(path)}: no element {fmt_path(path)}")
+        node[last] = value
+    else:
+        if not isinstance(node, dict):
+            raise ScenarioError(f"--set {fmt_path(path)}: parent is not a mapping")
+        node[last] = value
+
+
+def apply_overrides(data: dict[str, Any], texts: list[str]) -> None:
+    """Parse and apply each ``KEY=VALUE`` of ``texts`` to ``data``, in order."""
+    for text in texts:
+        key_path, value = parse_override(text)
+        apply_override(data, key_path, value)

@@ -1,0 +1,170 @@
+"""The study file: its schema, loading it, and the scenario of each of its runs.
+
+A study file (``docs/studies.md``) names a base scenario, arms (a label, an algorithm and
+``--set``-style overrides), a trial count, a study seed and optionally a sweep (one override key
+over a list of values, crossed with the arms that do not opt out). Problems are
+:class:`~mdcpp_sim.errors.ScenarioError` naming the file and the field path, as for scenarios.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import hashlib
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any
+
+from pydantic import Field, model_validator
+
+from mdcpp_sim.errors import ScenarioError
+from mdcpp_sim.scenario import (
+    AlgorithmName,
+    FieldError,
+    StrictModel,
+    apply_overrides,
+    read_yaml,
+    validate,
+    validate_scenario,
+)
+from mdcpp_sim.studies.stats import Layout, sweep_label
+
+_NAME = re.compile(r"^[A-Za-z0-9_.\-]{1,80}$")
+
+
+class ArmSpec(StrictModel):
+    """One arm: a label, the robots' algorithm and overrides of the base scenario."""
+
+    label: Annotated[str, Field(min_length=1, max_length=80)]
+    algorithm: AlgorithmName
+    overrides: list[str] = Field(default_factory=list, alias="set")
+    sweep: bool = True  # false: run once per trial, outside the sweep (e.g. a baseline floor)
+
+
+class SweepSpec(StrictModel):
+    """One override key over a list of values, crossed with the swept arms."""
+
+    key: Annotated[str, Field(min_length=1)]
+    values: Annotated[list[Any], Field(min_length=1)]
+    label: str | None = None  # axis label of the sweep figure (default: the key)
+
+    @model_validator(mode="after")
+    def _distinct(self) -> SweepSpec:
+        labels = [sweep_label(v) for v in self.values]
+        for k, lab in enumerate(labels):
+            if lab in labels[:k]:
+                raise FieldError(f"sweep.values[{k}]", f"{lab} is listed twice")
+        return self
+
+
+class StudySpec(StrictModel):
+    """A study file, validated."""
+
+    name: Annotated[str, Field(min_length=1)]
+    base: Annotated[str, Field(min_length=1)]  # the base scenario, relative to the study file
+    seed: Annotated[int, Field(ge=0)] = 0
+    trials: Annotated[int, Field(ge=1, le=1_000_000)]
+    baseline: str | None = None  # the arm the others are compared with
+    overrides: list[str] = Field(default_factory=list, alias="set")  # applied to every arm first
+    arms: Annotated[list[ArmSpec], Field(min_length=1)]
+    sweep: SweepSpec | None = None
+
+    @model_validator(mode="after")
+    def _cross_checks(self) -> StudySpec:
+        if not _NAME.match(self.name):
+            raise FieldError("name", "use letters, digits, '.', '_' and '-' only (it names the "
+                                     "out folder)")
+        labels = [a.label for a in self.arms]
+        for k, lab in enumerate(labels):
+            if lab in labels[:k]:
+                raise FieldError(f"arms[{k}].label", f"{lab!r} is used by another arm")
+        if self.baseline is not None and self.baseline not in labels:
+            hint = difflib.get_close_matches(self.baseline, labels, n=1)
+            more = f" (did you mean {hint[0]!r}?)" if hint else f"; arms are {labels}"
+            raise FieldError("baseline", f"no arm labelled {self.baseline!r}{more}")
+        if self.sweep is not None and not any(a.sweep for a in self.arms):
+            raise FieldError("arms", "every arm opts out of the sweep (sweep: false)")
+        return self
+
+    def definition(self) -> dict[str, Any]:
+        """The definition as plain data, without ``trials`` (which may change on a resume)."""
+        d = self.model_dump(mode="json", by_alias=True)
+        d.pop("trials")
+        return d
+
+
+@dataclass(frozen=True)
+class Study:
+    """A loaded study: its validated spec, where it came from, and its base scenario's data."""
+
+    spec: StudySpec
+    path: Path
+    base_path: Path
+    base_data: dict[str, Any]
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    def layout(self) -> Layout:
+        """What the statistics and figures need to know about the study's shape."""
+        s = self.spec
+        return Layout(
+            arms=tuple(a.label for a in s.arms),
+            swept=frozenset(a.label for a in s.arms if s.sweep is not None and a.sweep),
+            sweep_key=s.sweep.key if s.sweep else None,
+            sweep_values=tuple(s.sweep.values) if s.sweep else (),
+            sweep_axis=(s.sweep.label or s.sweep.key) if s.sweep else None,
+            baseline=s.baseline,
+        )
+
+    def fingerprint(self) -> str:
+        """A hash of the definition and of the base scenario's content (not of ``trials``)."""
+        blob = json.dumps({"study": self.spec.definition(), "base_scenario": self.base_data},
+                          sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def load_study(path: str | Path) -> Study:
+    """Read and validate a study file and its base scenario; errors are :class:`ScenarioError`
+    naming the file and the field path."""
+    data = read_yaml(path)
+    spec = validate(StudySpec, data, str(path))
+    base_path = Path(path).parent / spec.base
+    if not base_path.is_file():
+        raise ScenarioError(f"{path}: base: no scenario file {base_path}")
+    base_data = read_yaml(base_path)
+    study = Study(spec=spec, path=Path(path), base_path=base_path, base_data=base_data)
+    for arm in spec.arms:  # every arm and sweep value must make a valid scenario before any run
+        for value in arm_values(spec, arm):
+            study_scenario(study, arm, value, seed=0)
+    return study
+
+
+def arm_values(spec: StudySpec, arm: ArmSpec) -> list[Any]:
+    """The sweep values an arm runs at ([None]: once per trial, outside any sweep)."""
+    return list(spec.sweep.values) if spec.sweep is not None and arm.sweep else [None]
+
+
+def study_scenario(study: Study, arm: ArmSpec, value: Any, seed: int) -> dict[str, Any]:
+    """The validated scenario data of one run: the base, the study's and the arm's overrides, the
+    sweep value (None: no sweep) and the run seed."""
+    spec = study.spec
+    k = spec.arms.index(arm)
+    data = copy.deepcopy(study.base_data)
+    texts = [*spec.overrides, f"algorithm.name={arm.algorithm}", *arm.overrides]
+    if value is not None:
+        assert spec.sweep is not None
+        texts.append(f"{spec.sweep.key}={json.dumps(value)}")
+    where = f"{study.path}: arms[{k}] ({arm.label})"
+    if value is not None:
+        where += f" at sweep value {sweep_label(value)}"
+    try:
+        apply_overrides(data, texts)
+        data["seed"] = seed
+        sc = validate_scenario(data, str(study.base_path))
+    except ScenarioError as e:
+        raise ScenarioError(f"{where}: {e}") from None
+    return sc.to_dict()

@@ -1,0 +1,56 @@
+"""One run of a study, in a worker process: the scenario in, a ``runs.csv`` row out."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+import traceback
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+from mdcpp_sim.scenario import validate_scenario
+from mdcpp_sim.studies.plan import RunTask
+from mdcpp_sim.studies.store import Row, make_row
+
+
+def targets_digest(cells: Iterable[Sequence[int]]) -> str:
+    """A short hash of a set of target cells (equal across the arms of one trial: CRN)."""
+    blob = json.dumps(sorted([int(i), int(j)] for i, j in cells), separators=(",", ":"))
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def execute_run(task: RunTask) -> Row:
+    """Run one task in this process (no trace, no figures) and return its ``runs.csv`` row.
+
+    An exception from the run becomes a row with ``completed`` false and the error, so that one
+    failing run does not stop the study."""
+    t0 = time.perf_counter()
+    row: dict[str, Any] = {"arm": task.arm, "sweep_value": task.sweep_value,
+                           "trial": task.trial, "seed": task.seed, "algorithm": task.algorithm}
+    try:
+        from mdcpp_sim.kernel.simulation import Simulation
+
+        sc = validate_scenario(task.scenario, f"<{task.arm} trial {task.trial}>")
+        with Simulation(sc) as sim:
+            r = sim.run().result
+        msgs = r.get("messages") or {}
+        row.update(
+            completed=r["completed"], reason=r["reason"], coverage_time_s=r["coverage_time_s"],
+            end_time_s=r["end_time_s"], total_distance_m=r["total_distance_m"],
+            lower_bound_s=r["lower_bound_s"], ratio_to_lower_bound=r["ratio_to_lower_bound"],
+            repartitions=r["repartitions"], messages_sent=msgs.get("sent", 0),
+            messages_delivered=msgs.get("delivered", 0),
+            messages_dropped=sum((msgs.get("dropped") or {}).values()),
+            ownership_violations=r["invariants"]["ownership_violations"],
+            double_covered_cells=r["invariants"]["double_covered_cells"],
+            cells_covered=r["cells_covered"], cells_total=r["cells_total"],
+            targets_sha=targets_digest(r["targets"]),
+        )
+    except Exception as e:  # recorded, not raised: the study goes on
+        tb = traceback.extract_tb(e.__traceback__)
+        where = f" at {Path(tb[-1].filename).name}:{tb[-1].lineno}" if tb else ""
+        row.update(completed=False, reason="error", error=f"{type(e).__name__}: {e}{where}")
+    row["wall_s"] = round(time.perf_counter() - t0, 4)
+    return make_row(row)
