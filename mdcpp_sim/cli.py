@@ -12,14 +12,19 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import os
 import sys
 import traceback
 from collections.abc import Callable
 from pathlib import Path
 
 from mdcpp_sim.errors import InputError, RunError, SetupError
-from mdcpp_sim.output.records import TraceWriter, write_json
+from mdcpp_sim.output.records import (
+    TraceWriter,
+    make_out_dir,
+    missing_folders,
+    remove_empty,
+    write_json,
+)
 from mdcpp_sim.scenario import ALGORITHMS, Scenario, load_scenario
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -123,37 +128,6 @@ def fresh_out_dir(scenario: Scenario, root: Path = Path("runs")) -> Path:
             raise InputError(f"cannot create a folder under {root}: {e.strerror or e}; "
                              f"give one with --out") from None
     raise InputError(f"cannot make a fresh folder under {root}; give one with --out")
-
-
-def missing_folders(path: Path) -> list[Path]:
-    """``path`` and its ancestors that do not exist yet, deepest first."""
-    missing = []
-    while not path.exists() and path != path.parent:
-        missing.append(path)
-        path = path.parent
-    return missing
-
-
-def make_out_dir(out: Path, option: str = "--out") -> list[Path]:
-    """Create ``out`` (and missing parents); returns the folders this call created, deepest
-    first, so that a command that could not start can remove them again."""
-    made = missing_folders(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise InputError(f"{option} {out}: cannot create folder: {e.strerror or e}") from None
-    if not os.access(out, os.W_OK | os.X_OK):
-        raise InputError(f"{option} {out}: folder is not writable")
-    return made
-
-
-def remove_empty(folders: list[Path]) -> None:
-    """Remove the folders a command created, deepest first, as long as they are empty."""
-    for folder in folders:
-        try:
-            folder.rmdir()
-        except OSError:
-            return
 
 
 def cmd_validate(args: argparse.Namespace) -> int:

@@ -156,3 +156,102 @@ def test_unknown_command_is_exit_2(capsys):
     with pytest.raises(SystemExit) as e:
         main(["fly"])
     assert e.value.code == 2
+
+
+# --- no traceback and no partial files for a run that cannot start ---------------------------
+
+
+def assert_clean_failure(code: int, err: str, expected_code: int, expected: str) -> None:
+    assert code == expected_code, err
+    assert expected in err
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("out_exists", [False, True])
+def test_a_zenoh_config_zenoh_rejects_is_bad_input_and_leaves_nothing(out_exists, tmp_path,
+                                                                      capsys):
+    bad = tmp_path / "bad.json5"
+    bad.write_text("{ this is: not [ json5\n", encoding="utf-8")
+    out = tmp_path / "o"
+    if out_exists:
+        out.mkdir()
+    code, _, err = run_cli(["run", str(write(tmp_path, scenario_dict())), "--zenoh-config",
+                            str(bad), "--out", str(out)], capsys)
+    assert_clean_failure(code, err, 2, f"{bad}: not a usable zenoh JSON5 config (--zenoh-config")
+    assert out.exists() == out_exists  # a folder the command made is removed again
+    assert not out.exists() or list(out.iterdir()) == []
+
+
+def test_a_zenoh_setting_zenoh_rejects_names_the_setting(tmp_path, capsys):
+    out = tmp_path / "o"
+    code, _, err = run_cli(["run", str(write(tmp_path, scenario_dict())), "--listen", "nowhere",
+                            "--out", str(out)], capsys)
+    assert_clean_failure(code, err, 2, "comm.zenoh.listen (--listen) = ['nowhere']: Endpoints "
+                                       "must be of the form")
+    assert not out.exists()
+
+
+def test_a_session_that_cannot_open_is_a_setup_error_and_writes_nothing(tmp_path, capsys):
+    from mdcpp_sim.comm.zenoh_session import listen_endpoints, open_session
+
+    with open_session() as holder:  # holds the port the run is asked to listen on
+        taken = listen_endpoints(holder)[0]
+        out = tmp_path / "deep" / "o"
+        code, _, err = run_cli(["run", str(write(tmp_path, scenario_dict())), "--listen", taken,
+                                "--out", str(out)], capsys)
+    assert_clean_failure(code, err, 1, f"cannot open a zenoh session listening on {taken}")
+    assert "Address already in use" in err
+    assert not (tmp_path / "deep").exists()
+
+
+def test_agents_that_do_not_join_leave_no_partial_trace(tmp_path, capsys):
+    out = tmp_path / "o"
+    code, _, err = run_cli(["run", str(write(tmp_path, scenario_dict())), "--agents", "external",
+                            "--join-timeout", "0.2", "--out", str(out)], capsys)
+    assert_clean_failure(code, err, 1, "agents for robots 1, 2 did not join within 0.2 s")
+    assert not out.exists()  # it held only the trace of a run that never started
+
+
+def test_no_folder_can_be_made_for_the_run(tmp_cwd, capsys):
+    (tmp_cwd / "runs").write_text("a file where the default out folders go\n")
+    code, _, err = run_cli(["run", str(write(tmp_cwd, scenario_dict()))], capsys)
+    assert_clean_failure(code, err, 2, "cannot create a folder under runs: Not a directory; "
+                                       "give one with --out")
+    code, _, err = run_cli(["run", str(write(tmp_cwd, scenario_dict())), "--out", "runs"],
+                           capsys)
+    assert_clean_failure(code, err, 2, "--out runs: not a folder")
+
+
+@pytest.mark.parametrize(("args", "expected"), [
+    (["--zenoh-config", "BAD"], "bad.json5: not a usable zenoh JSON5 config"),
+    (["--connect", "nowhere"], "comm.zenoh.connect (--connect) = ['nowhere']"),
+])
+def test_agent_bad_zenoh_input_is_exit_2(args, expected, tmp_path, capsys):
+    bad = tmp_path / "bad.json5"
+    bad.write_text("[1, 2\n", encoding="utf-8")
+    args = [str(bad) if a == "BAD" else a for a in args]
+    code, _, err = run_cli(["agent", "--id", "1", "--run", "r", "--join-timeout", "0.2", *args],
+                           capsys)
+    assert_clean_failure(code, err, 2, expected)
+    assert err.startswith("mdcpp agent: error: ")
+
+
+@pytest.mark.parametrize(("address", "expected"), [
+    ("nonsense", "missing port number"),
+    ("foo://host:8786", "unknown address scheme 'foo'"),
+])
+def test_a_malformed_scheduler_address_is_bad_input_and_writes_nothing(address, expected,
+                                                                       tmp_path):
+    pytest.importorskip("distributed")
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(scenario_dict()), encoding="utf-8")
+    study = write(tmp_path, {"name": "t", "base": "base.yaml", "trials": 1,
+                             "arms": [{"label": "S", "algorithm": "sweeping"}]}, "study.yaml")
+    out = tmp_path / "o"
+    # in a process of its own: a dask Client left half-made prints a traceback at exit
+    proc = subprocess.run([sys.executable, "-m", "mdcpp_sim.cli", "study", str(study), "--out",
+                           str(out), "--executor", "dask", "--scheduler", address],
+                          capture_output=True, text=True, timeout=120)
+    assert_clean_failure(proc.returncode, proc.stderr, 2,
+                         f"--scheduler {address}: not a scheduler address")
+    assert expected in proc.stderr
+    assert not out.exists()

@@ -25,8 +25,8 @@ from mdcpp_sim.scenario import ZenohConfig
 
 BLOCK = zenoh.CongestionControl.BLOCK
 
-_SETTINGS = {"mode": "comm.zenoh.mode", "listen/endpoints": "comm.zenoh.listen",
-             "connect/endpoints": "comm.zenoh.connect",
+_SETTINGS = {"mode": "comm.zenoh.mode", "listen/endpoints": "comm.zenoh.listen (--listen)",
+             "connect/endpoints": "comm.zenoh.connect (--connect)",
              "transport/link/tx/lease": "comm.zenoh.lease_ms"}
 """The scenario setting behind each zenoh key the scenario sets (for error messages)."""
 
@@ -50,8 +50,8 @@ def make_config(cfg: ZenohConfig) -> zenoh.Config:
     try:
         conf = zenoh.Config.from_file(cfg.config_file) if cfg.config_file else zenoh.Config()
     except Exception as e:
-        raise InputError(f"{cfg.config_file}: not a zenoh JSON5 config (comm.zenoh.config_file): "
-                         f"{zenoh_message(e)}") from None
+        raise InputError(f"{cfg.config_file}: not a usable zenoh JSON5 config "
+                         f"(--zenoh-config, comm.zenoh.config_file): {zenoh_message(e)}") from None
 
     def put(key: str, value: Any) -> None:
         try:

@@ -13,6 +13,8 @@ import os
 from pathlib import Path
 from typing import IO, Any
 
+from mdcpp_sim.errors import InputError
+
 
 def dumps_result(result: dict[str, Any]) -> str:
     return json.dumps(result, indent=2, sort_keys=False, allow_nan=False) + "\n"
@@ -51,3 +53,37 @@ class TraceWriter:
         else:
             self._tmp.unlink(missing_ok=True)
 
+
+
+def missing_folders(path: Path) -> list[Path]:
+    """``path`` and its ancestors that do not exist yet, deepest first."""
+    missing = []
+    while not path.exists() and path != path.parent:
+        missing.append(path)
+        path = path.parent
+    return missing
+
+
+def make_out_dir(out: Path, option: str = "--out") -> list[Path]:
+    """Create the output folder ``out`` (and missing parents), as an :class:`InputError` naming
+    ``option`` if it cannot be; returns the folders this call created, deepest first, so that a
+    command that could not start can remove them again (:func:`remove_empty`)."""
+    made = missing_folders(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{option} {out}: not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"{option} {out}: cannot create folder: {e.strerror or e}") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise InputError(f"{option} {out}: folder is not writable")
+    return made
+
+
+def remove_empty(folders: list[Path]) -> None:
+    """Remove the folders a command created, deepest first, as long as they are empty."""
+    for folder in folders:
+        try:
+            folder.rmdir()
+        except OSError:
+            return

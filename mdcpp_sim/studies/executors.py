@@ -47,13 +47,17 @@ def connect_dask(scheduler: str) -> Any:
     reached is a :class:`SetupError`. Connect before writing anything to the out folder."""
     try:
         from dask.distributed import Client
+        from distributed.comm import get_address_host_port
     except ImportError:
         raise InputError("--executor dask needs dask.distributed: pip install "
                          "'mdcpp-sim[dask]' (or 'dask[distributed]')") from None
+    try:  # checked first: a Client given a malformed address hangs when it is collected
+        get_address_host_port(scheduler)
+    except ValueError as e:
+        raise InputError(f"--scheduler {scheduler}: not a scheduler address "
+                         f"(e.g. tcp://host:8786): {e}") from None
     try:
         return Client(scheduler, timeout="20s", set_as_default=False)
-    except (ValueError, TypeError) as e:
-        raise InputError(f"--scheduler {scheduler}: not a scheduler address: {e}") from None
     except Exception as e:  # OSError, TimeoutError
         raise SetupError(f"--scheduler {scheduler}: cannot connect: {e}") from None
 

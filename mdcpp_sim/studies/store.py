@@ -20,6 +20,7 @@ from typing import Any
 
 from mdcpp_sim import __version__
 from mdcpp_sim.errors import InputError
+from mdcpp_sim.output.records import make_out_dir, write_json
 from mdcpp_sim.studies.spec import Study
 
 COLUMNS = (
@@ -143,12 +144,7 @@ def prepare_out(out: Path, study: Study, trials: int) -> None:
     elif (out / "runs.csv").exists():
         raise InputError(f"{out}: has a runs.csv but no study.json, so it cannot be checked "
                          f"against this study; give another --out")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise InputError(f"--out {out}: cannot create folder: {e.strerror or e}") from None
-    from mdcpp_sim.output.records import write_json
-
+    make_out_dir(out)
     write_json(record, {
         "mdcpp_sim": __version__,
         "study_file": str(study.path),
