@@ -166,15 +166,14 @@ def cmd_run(args: argparse.Namespace) -> int:
         with sim:
             outcome = sim.run()
     except RunError as e:
-        trace.close()
         (out / "error.txt").write_text(f"{e}\n\n{e.details}\n{traceback.format_exc()}",
                                        encoding="utf-8")
         raise RunError(f"run failed: {e} (details in {out / 'error.txt'})") from None
     except KeyboardInterrupt:
-        trace.close()
         print(f"mdcpp: partial trace in {out / 'trace.jsonl'}", file=sys.stderr)
         raise
-    trace.close()
+    finally:
+        trace.close()  # a run that started keeps its trace, whatever happened
     r = outcome.result
     write_json(out / "result.json", r)
     write_json(out / "timing.json", outcome.timing)

@@ -61,31 +61,24 @@ def run_study_command(args: Any) -> int:
           file=sys.stderr)
     t0 = time.perf_counter()
     if todo:
-        bar = tqdm(total=len(plan), initial=len(plan) - len(todo), unit="run", desc=study.name,
-                   file=sys.stderr, smoothing=0.05, mininterval=0.5, dynamic_ncols=True)
+        with tqdm(total=len(plan), initial=len(plan) - len(todo), unit="run", desc=study.name,
+                  file=sys.stderr, smoothing=0.05, mininterval=0.5, dynamic_ncols=True) as bar:
 
-        def on_row(row: Row) -> None:
-            store.append(row)
-            bar.update(1)
+            def on_row(row: Row) -> None:
+                store.append(row)
+                bar.update(1)
 
-        def resume_hint() -> str:
-            done = sum(1 for t in plan if t.key in store.rows)
-            return (f"{done} of {len(plan)} runs are recorded in {out / 'runs.csv'}: run the "
-                    f"same command again to resume")
-
-        try:
-            if client is not None:
-                run_dask(todo, client, on_row)
-            else:
-                run_local(todo, workers, on_row)
-        except ExecutorError as e:
-            bar.close()
-            raise ExecutorError(f"{e}; {resume_hint()}") from None
-        except KeyboardInterrupt:
-            bar.close()
-            print(f"mdcpp study: {resume_hint()}", file=sys.stderr)
-            raise
-        bar.close()
+            try:
+                if client is not None:
+                    run_dask(todo, client, on_row)
+                else:
+                    run_local(todo, workers, on_row)
+            except (ExecutorError, KeyboardInterrupt):
+                done = sum(1 for t in plan if t.key in store.rows)
+                print(f"mdcpp study: {done} of {len(plan)} runs are recorded in "
+                      f"{out / 'runs.csv'}: run the same command again to resume",
+                      file=sys.stderr)
+                raise
     elif client is not None:
         client.close()
     wall = time.perf_counter() - t0
