@@ -130,8 +130,17 @@ def fresh_out_dir(scenario: Scenario, root: Path = Path("runs")) -> Path:
     raise InputError(f"cannot make a fresh folder under {root}; give one with --out")
 
 
+def _check_zenoh(sc: Scenario) -> None:
+    """A zenoh configuration zenoh rejects is bad input, found before anything is written."""
+    from mdcpp_sim.comm.zenoh_session import make_config
+
+    make_config(sc.comm.zenoh)
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     sc = _load(args)
+    if sc.comm.zenoh.config_file:
+        _check_zenoh(sc)
     print(
         f"{args.scenario}: ok ({sc.name}: {sc.grid.nx} x {sc.grid.ny} cells, "
         f"{len(sc.robots.team)} robots, algorithm {sc.algorithm.name}, seed {sc.seed})"
@@ -142,13 +151,12 @@ def cmd_validate(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     """``mdcpp run``: every check that can fail on the user's input comes before anything is
     written; a run that then cannot start removes what it wrote (keeping spawned agents' logs)."""
-    from mdcpp_sim.comm.zenoh_session import make_config
     from mdcpp_sim.kernel.simulation import Simulation  # keeps `validate` light
 
     if args.snapshots != "all" and not args.snapshots.isdigit():
         raise InputError(f"--snapshots {args.snapshots!r}: give a count or 'all'")
     sc = _with_zenoh_overrides(_load(args), args.listen, args.zenoh_config)
-    make_config(sc.comm.zenoh)  # a zenoh configuration zenoh rejects is bad input
+    _check_zenoh(sc)
     if args.out is not None:
         out, made = args.out, make_out_dir(args.out)
     else:

@@ -255,3 +255,12 @@ def test_a_malformed_scheduler_address_is_bad_input_and_writes_nothing(address, 
                          f"--scheduler {address}: not a scheduler address")
     assert expected in proc.stderr
     assert not out.exists()
+
+
+def test_validate_checks_the_scenarios_zenoh_config_file(tmp_path, capsys):
+    bad = tmp_path / "bad.json5"
+    bad.write_text("{ mode: \n", encoding="utf-8")
+    path = write(tmp_path, scenario_dict(comm={"zenoh": {"config_file": str(bad)}}))
+    code, out, err = run_cli(["validate", str(path)], capsys)
+    assert_clean_failure(code, err, 2, f"{bad}: not a usable zenoh JSON5 config")
+    assert out == ""
