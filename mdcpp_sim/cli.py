@@ -163,7 +163,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         made = missing_folders(Path("runs"))
         out = fresh_out_dir(sc)
         made.insert(0, out)
-    trace = TraceWriter(out / "trace.jsonl")
+    try:
+        trace = TraceWriter(out / "trace.jsonl")
+    except OSError as e:
+        remove_empty(made)
+        raise InputError(f"--out {out}: cannot write {out / 'trace.jsonl.part'}: "
+                         f"{e.strerror or e}") from None
     try:
         sim = Simulation(sc, trace=trace, run_id=args.run_id, team=_team_factory(args, sc, out))
     except BaseException:

@@ -264,3 +264,25 @@ def test_validate_checks_the_scenarios_zenoh_config_file(tmp_path, capsys):
     code, out, err = run_cli(["validate", str(path)], capsys)
     assert_clean_failure(code, err, 2, f"{bad}: not a usable zenoh JSON5 config")
     assert out == ""
+
+
+def test_an_out_folder_the_run_cannot_write_in(tmp_path, capsys):
+    out = tmp_path / "o"
+    (out / "trace.jsonl.part").mkdir(parents=True)  # in the way of the trace file
+    code, _, err = run_cli(["run", str(write(tmp_path, scenario_dict())), "--out", str(out)],
+                           capsys)
+    assert_clean_failure(code, err, 2, f"--out {out}: cannot write {out / 'trace.jsonl.part'}")
+
+
+def test_a_study_folder_whose_runs_csv_cannot_be_read(tmp_path, capsys):
+    from mdcpp_sim.studies.spec import load_study
+    from mdcpp_sim.studies.store import prepare_out
+
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(scenario_dict()), encoding="utf-8")
+    study = write(tmp_path, {"name": "t", "base": "base.yaml", "trials": 1,
+                             "arms": [{"label": "S", "algorithm": "sweeping"}]}, "study.yaml")
+    out = tmp_path / "o"
+    prepare_out(out, load_study(study), 1)  # the folder of this very study ...
+    (out / "runs.csv").mkdir()  # ... with something in the way of its runs.csv
+    code, _, err = run_cli(["study", str(study), "--out", str(out)], capsys)
+    assert_clean_failure(code, err, 2, f"{out / 'runs.csv'}: cannot read: Is a directory")

@@ -31,7 +31,7 @@ _SETTINGS = {"mode": "comm.zenoh.mode", "listen/endpoints": "comm.zenoh.listen (
 """The scenario setting behind each zenoh key the scenario sets (for error messages)."""
 
 
-def zenoh_message(e: Exception) -> str:
+def _zenoh_message(e: Exception) -> str:
     """Zenoh's error text without its Rust wrapping and source locations."""
     text = str(e)
     m = re.search(r'msg: "(.*?)", location', text, re.S)
@@ -51,14 +51,14 @@ def make_config(cfg: ZenohConfig) -> zenoh.Config:
         conf = zenoh.Config.from_file(cfg.config_file) if cfg.config_file else zenoh.Config()
     except Exception as e:
         raise InputError(f"{cfg.config_file}: not a usable zenoh JSON5 config "
-                         f"(--zenoh-config, comm.zenoh.config_file): {zenoh_message(e)}") from None
+                         f"(--zenoh-config, comm.zenoh.config_file): {_zenoh_message(e)}") from None
 
     def put(key: str, value: Any) -> None:
         try:
             conf.insert_json5(key, json.dumps(value))
         except Exception as e:
             setting = _SETTINGS.get(key, f"zenoh key {key}")
-            raise InputError(f"{setting} = {value!r}: {zenoh_message(e)}") from None
+            raise InputError(f"{setting} = {value!r}: {_zenoh_message(e)}") from None
 
     put("mode", cfg.mode)
     if cfg.mode == "peer":
@@ -88,7 +88,7 @@ def open_session(cfg: ZenohConfig | None = None) -> zenoh.Session:
         where = f"listening on {', '.join(cfg.listen)}" if cfg.mode == "peer" and cfg.listen \
             else f"in {cfg.mode} mode"
         raise SetupError(f"cannot open a zenoh session {where} (comm.zenoh): "
-                         f"{zenoh_message(e)}") from None
+                         f"{_zenoh_message(e)}") from None
 
 
 def listen_endpoints(session: zenoh.Session, timeout: float = 5.0) -> list[str]:

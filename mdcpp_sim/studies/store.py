@@ -63,7 +63,10 @@ class RunStore:
     def open(cls, path: Path) -> RunStore:
         """Read ``path`` (creating it with its header if missing), dropping a torn last line."""
         notes: list[str] = []
-        data = path.read_bytes() if path.exists() else b""
+        try:
+            data = path.read_bytes() if path.exists() else b""
+        except OSError as e:
+            raise InputError(f"{path}: cannot read: {e.strerror or e}; use another --out") from None
         if data and not data.endswith(b"\n"):
             cut = data.rfind(b"\n") + 1
             with path.open("r+b") as f:
@@ -72,10 +75,14 @@ class RunStore:
                 os.fsync(f.fileno())
             notes.append(f"dropped a torn last line of {path} (an interrupted write)")
             data = data[:cut]
-        if not data:
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError as e:
+            raise InputError(f"{path}: not a runs.csv ({e}); use another --out") from None
+        if not text:
             _append_line(path, _csv_line(COLUMNS))
             return cls(path, {}, notes)
-        reader = csv.reader(io.StringIO(data.decode("utf-8")))
+        reader = csv.reader(io.StringIO(text))
         header = tuple(next(reader))
         if header != COLUMNS:
             raise InputError(f"{path}: unexpected columns {list(header)}; it was not written "
