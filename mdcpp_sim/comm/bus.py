@@ -30,15 +30,9 @@ from mdcpp_sim.api.robot import Message
 from mdcpp_sim.comm.envelope import decode
 from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.comm.router import Delivery, Router
-from mdcpp_sim.comm.zenoh_session import listen_endpoints, open_session
+from mdcpp_sim.comm.zenoh_session import BLOCK, listen_endpoints, open_session
+from mdcpp_sim.errors import BusError
 from mdcpp_sim.scenario import CommConfig
-
-BLOCK = zenoh.CongestionControl.BLOCK
-
-
-class BusError(RuntimeError):
-    """The bus cannot keep its contract (an envelope a host reported sent never arrived)."""
-
 
 class _Sender:
     """What the kernel knows about one robot's radio traffic: what it sent, what has arrived."""

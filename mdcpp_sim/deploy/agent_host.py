@@ -40,20 +40,10 @@ from mdcpp_sim.api.random_streams import RandomStreams
 from mdcpp_sim.api.robot import CoverResult, Message, RobotContext, RobotSpec
 from mdcpp_sim.comm.envelope import decode, pack
 from mdcpp_sim.comm.keys import KeySpace
+from mdcpp_sim.comm.zenoh_session import BLOCK
 from mdcpp_sim.deploy.stepping import Report, task_info
-from mdcpp_sim.scenario import Scenario
-
-BLOCK = zenoh.CongestionControl.BLOCK
-
-AGENT_CLASSES = {
-    "sweeping": "agents.sweeping:SweepingAgent",
-    "mdcpp": "agents.mdcpp.agent:MdcppAgent",
-}
-
-
-class HostError(RuntimeError):
-    """The host cannot keep its side of the step protocol (a copy due now never arrived)."""
-
+from mdcpp_sim.errors import HostError
+from mdcpp_sim.scenario import AGENT_CLASSES, Scenario
 
 def agent_class(algorithm: str) -> type:
     """The agent class that implements ``algorithm``."""
