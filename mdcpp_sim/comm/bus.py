@@ -34,6 +34,7 @@ from mdcpp_sim.comm.zenoh_session import BLOCK, listen_endpoints, open_session
 from mdcpp_sim.errors import BusError
 from mdcpp_sim.scenario import CommConfig
 
+
 class _Sender:
     """What the kernel knows about one robot's radio traffic: what it sent, what has arrived."""
 

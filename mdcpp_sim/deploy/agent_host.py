@@ -45,6 +45,7 @@ from mdcpp_sim.deploy.stepping import Report, task_info
 from mdcpp_sim.errors import HostError
 from mdcpp_sim.scenario import AGENT_CLASSES, Scenario
 
+
 def agent_class(algorithm: str) -> type:
     """The agent class that implements ``algorithm``."""
     module, _, name = AGENT_CLASSES[algorithm].partition(":")
