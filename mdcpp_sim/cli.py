@@ -265,7 +265,7 @@ def _team_factory(args: argparse.Namespace, sc: Scenario, out: Path):  # noqa: A
 
 
 def cmd_agent(args: argparse.Namespace) -> int:
-    from mdcpp_sim.deploy.remote_team import agent_zenoh_config, serve_agent
+    from mdcpp_sim.deploy.agent_process import agent_zenoh_config, serve_agent
     from mdcpp_sim.scenario import ZenohConfig
 
     base = load_scenario(args.scenario).comm.zenoh if args.scenario else ZenohConfig()

@@ -28,7 +28,7 @@ import pytest
 
 from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.comm.zenoh_session import open_session
-from mdcpp_sim.deploy.remote_team import agent_zenoh_config, down_key
+from mdcpp_sim.deploy.agent_process import agent_zenoh_config
 from mdcpp_sim.scenario import ZenohConfig
 
 pytestmark = pytest.mark.processes
@@ -155,7 +155,7 @@ class StepWatch:
         self.t: float | None = None
         self._after = after
         self.session = open_session(agent_zenoh_config(ZenohConfig(), [endpoint]))
-        self._sub = self.session.declare_subscriber(down_key(KeySpace(run_id), robot_id),
+        self._sub = self.session.declare_subscriber(KeySpace(run_id).host_down(robot_id),
                                                     self._on_sample)
 
     def _on_sample(self, sample) -> None:  # noqa: ANN001

@@ -180,7 +180,7 @@ def test_the_agent_side_loads_neither_the_bus_nor_the_router():
     """An ``mdcpp agent`` process needs the envelope and the keys, not the kernel's bus."""
     code = (
         "import sys\n"
-        "import mdcpp_sim.deploy.remote_team, mdcpp_sim.deploy.agent_host\n"
+        "import mdcpp_sim.deploy.agent_process, mdcpp_sim.deploy.agent_host\n"
         "print(sorted(m for m in sys.modules if m.startswith('mdcpp_sim.comm.')))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -188,3 +188,15 @@ def test_the_agent_side_loads_neither_the_bus_nor_the_router():
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == str(["mdcpp_sim.comm.envelope", "mdcpp_sim.comm.keys",
                                       "mdcpp_sim.comm.zenoh_session"])
+
+
+def test_kernel_plane_keys_of_agent_processes_parse_back():
+    k = KeySpace("r1")
+    assert k.host_up(3) == "mdcpp/r1/kernel/host/3/up"
+    assert k.host_down(3) == "mdcpp/r1/kernel/host/3/down"
+    assert k.alive("*") == "mdcpp/r1/kernel/alive/*"
+    assert k.parse_host_up(k.host_up(12)) == 12
+    assert k.parse_alive(k.alive(7)) == 7
+    for bad in (k.host_down(3), "mdcpp/r2/kernel/host/3/up", "mdcpp/r1/kernel/host/x/up",
+                "mdcpp/r1/kernel/host/03/up", "mdcpp/r1/kernel/alive/3/x", "mdcpp/r1/radio/3/4"):
+        assert k.parse_host_up(bad) is None and k.parse_alive(bad) is None

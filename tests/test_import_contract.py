@@ -70,7 +70,7 @@ BREAKS = [
     *(pytest.param(*case, marks=pytest.mark.slow) for case in [  # the inner loop tries one
         ("agents/mdcpp/tour.py", "import simpy", "agents"),
         ("mdcpp_sim/api/grid.py", "from mdcpp_sim.scenario import Scenario", "api"),
-        ("mdcpp_sim/deploy/remote_team.py", "import mdcpp_sim.comm.router", "agent-side"),
+        ("mdcpp_sim/deploy/agent_process.py", "import mdcpp_sim.comm.router", "agent-side"),
         ("mdcpp_sim/deploy/agent_host.py", "from mdcpp_sim.kernel import world", "agent-side"),
         ("mdcpp_sim/comm/keys.py", "import mdcpp_sim.deploy.stepping", "layers"),
     ]),

@@ -7,7 +7,7 @@ cross-talk (see ``docs/bus.md``)::
     mdcpp/<run>/radio/<src>/all        what robot <src> broadcasts
     mdcpp/<run>/robot/<id>/inbox       the copies the router delivers to robot <id>
     mdcpp/<run>/kernel/...             the kernel's own plane, never range-filtered:
-        kernel/host/<id>/up|down       the stepping protocol of agent hosts (remote_team.py)
+        kernel/host/<id>/up|down       agent processes' step protocol (deploy/remote_team.py)
         kernel/alive/<id>              an agent process's liveliness token
 """
 
@@ -60,7 +60,39 @@ class KeySpace:
             raise ValueError("a kernel key needs at least one part")
         return self.kernel_prefix + "/".join(str(p) for p in parts)
 
+    # the kernel plane of agent processes (mdcpp_sim.deploy.remote_team, .agent_process)
+    def host_up(self, robot_id: int | str) -> str:
+        """Agent -> kernel messages of robot ``robot_id``'s agent (``"*"``: every robot)."""
+        return self.kernel("host", robot_id, "up")
+
+    def host_down(self, robot_id: int | str) -> str:
+        """Kernel -> agent messages for robot ``robot_id``'s agent."""
+        return self.kernel("host", robot_id, "down")
+
+    def alive(self, robot_id: int | str) -> str:
+        """Robot ``robot_id``'s agent process's liveliness token (``"*"``: every robot)."""
+        return self.kernel("alive", robot_id)
+
     # parsing
+    def parse_host_up(self, key: str) -> int | None:
+        """The robot id of a :meth:`host_up` key, or None if ``key`` is not one."""
+        parts = self._kernel_parts(key)
+        if len(parts) == 3 and parts[0] == "host" and parts[2] == "up":
+            return _id_or_none(parts[1])
+        return None
+
+    def parse_alive(self, key: str) -> int | None:
+        """The robot id of an :meth:`alive` key, or None if ``key`` is not one."""
+        parts = self._kernel_parts(key)
+        if len(parts) == 2 and parts[0] == "alive":
+            return _id_or_none(parts[1])
+        return None
+
+    def _kernel_parts(self, key: str) -> list[str]:
+        if not key.startswith(self.kernel_prefix):
+            return []
+        return key[len(self.kernel_prefix):].split("/")
+
     def parse_radio(self, key: str) -> tuple[int, int | None]:
         """``(src, dst)`` of a radio key; raises ``ValueError`` if ``key`` is not one."""
         if not key.startswith(self.radio_prefix):
@@ -71,6 +103,13 @@ class KeySpace:
         src = _parse_id(parts[0])
         dst = None if parts[1] == "all" else _parse_id(parts[1])
         return src, dst
+
+
+def _id_or_none(text: str) -> int | None:
+    try:
+        return _parse_id(text)
+    except ValueError:
+        return None
 
 
 def _parse_id(text: str) -> int:

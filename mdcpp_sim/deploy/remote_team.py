@@ -1,6 +1,7 @@
 """Agents in other processes, on this machine or across a LAN, stepped over zenoh.
 
-The kernel side is :class:`RemoteTeam`; the agent side is :func:`serve_agent` (``mdcpp agent``).
+This is the kernel side, :class:`RemoteTeam` (and :func:`spawn_agents` for ``--agents spawn``); the
+agent side is :func:`mdcpp_sim.deploy.agent_process.serve_agent` (``mdcpp agent``).
 They speak on the run's kernel plane (``docs/agents.md``)::
 
     mdcpp/<run>/kernel/host/<id>/up      agent -> kernel: join, ready, report, bye
@@ -15,9 +16,7 @@ than the zenoh lease) or that does not answer within ``step_timeout`` is reporte
 
 from __future__ import annotations
 
-import os
 import queue
-import socket
 import subprocess
 import sys
 import time
@@ -29,35 +28,9 @@ import msgpack
 import zenoh
 
 from mdcpp_sim.comm.keys import KeySpace
-from mdcpp_sim.comm.zenoh_session import BLOCK, open_session
-from mdcpp_sim.deploy.agent_host import AgentHost
+from mdcpp_sim.comm.zenoh_session import BLOCK
 from mdcpp_sim.deploy.stepping import Report
-from mdcpp_sim.errors import InputError, RunError, SetupError, TeamError
-from mdcpp_sim.scenario import ZenohConfig, validate_scenario
-
-
-def up_key(keys: KeySpace, robot_id: int | str) -> str:
-    return keys.kernel("host", robot_id, "up")
-
-
-def down_key(keys: KeySpace, robot_id: int | str) -> str:
-    return keys.kernel("host", robot_id, "down")
-
-
-def alive_key(keys: KeySpace, robot_id: int | str) -> str:
-    return keys.kernel("alive", robot_id)
-
-
-def _robot_of(key: str, keys: KeySpace, leaf: str | None) -> int | None:
-    parts = key[len(keys.kernel_prefix):].split("/")
-    try:
-        if leaf is None and len(parts) == 2 and parts[0] == "alive":
-            return int(parts[1])
-        if leaf is not None and len(parts) == 3 and parts[0] == "host" and parts[2] == leaf:
-            return int(parts[1])
-    except ValueError:
-        pass
-    return None
+from mdcpp_sim.errors import TeamError
 
 
 class RemoteTeam:
@@ -78,12 +51,12 @@ class RemoteTeam:
         self._reported_lost: set[int] = set()
         self._alive: set[int] = set()
         self._joined: dict[int, dict[str, Any]] = {}
-        self._down = {r: session.declare_publisher(down_key(self.keys, r), congestion_control=BLOCK)
+        self._down = {r: session.declare_publisher(self.keys.host_down(r), congestion_control=BLOCK)
                       for r in self.ids}
         events, keys = self._events, self.keys
 
         def on_up(sample: zenoh.Sample) -> None:
-            rid = _robot_of(str(sample.key_expr), keys, "up")
+            rid = keys.parse_host_up(str(sample.key_expr))
             if rid is not None:
                 try:
                     events.put(("up", rid, msgpack.unpackb(sample.payload.to_bytes())))
@@ -91,13 +64,13 @@ class RemoteTeam:
                     pass
 
         def on_alive(sample: zenoh.Sample) -> None:
-            rid = _robot_of(str(sample.key_expr), keys, None)
+            rid = keys.parse_alive(str(sample.key_expr))
             if rid is not None:
                 events.put(("alive", rid, sample.kind == zenoh.SampleKind.PUT))
 
         self._subs = [
-            session.declare_subscriber(up_key(self.keys, "*"), on_up),
-            session.liveliness().declare_subscriber(alive_key(self.keys, "*"), on_alive,
+            session.declare_subscriber(self.keys.host_up("*"), on_up),
+            session.liveliness().declare_subscriber(self.keys.alive("*"), on_alive,
                                                     history=True),
         ]
         try:
@@ -150,7 +123,7 @@ class RemoteTeam:
         token = msg.get("token")
         if rid not in self._down:
             team = ", ".join(map(str, self.ids))
-            self.session.put(down_key(self.keys, rid), msgpack.packb(
+            self.session.put(self.keys.host_down(rid), msgpack.packb(
                 {"kind": "refuse", "why": f"robot {rid} is not in this run's team ({team})",
                  "token": token}), congestion_control=BLOCK)
             return
@@ -256,91 +229,3 @@ def stop_processes(procs: Sequence[subprocess.Popen], timeout: float = 5.0) -> N
         except subprocess.TimeoutExpired:
             p.kill()
             p.wait()
-
-
-# --- the agent's side -------------------------------------------------------------------------
-
-
-def agent_zenoh_config(base: ZenohConfig, connect: Sequence[str]) -> ZenohConfig:
-    """The agent process's session: the scenario's zenoh settings, connecting to the kernel,
-    listening nowhere (a peer that only dials out), scouting as the scenario says."""
-    return base.model_copy(update={"connect": list(connect) or list(base.connect),
-                                   "listen": []})
-
-
-def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
-                join_timeout: float = 60.0, idle_timeout: float = 10.0) -> None:
-    """Run robot ``robot_id``'s agent for run ``run_id`` until the kernel stops it.
-
-    Returns when the kernel stopped the run. Raises :class:`InputError` when the kernel refused
-    this agent (the robot is not in the team, or has an agent already), :class:`SetupError` when
-    the agent could not start (no kernel answered, the kernel's scenario cannot be run here),
-    :class:`RunError` when the kernel was lost during the run.
-    """
-    keys = KeySpace(run_id)
-    session = open_session(zenoh_cfg)
-    host: AgentHost | None = None
-    inbox: queue.SimpleQueue[Any] = queue.SimpleQueue()
-    token_value = f"{socket.gethostname()}:{os.getpid()}:{time.monotonic_ns()}"
-    try:
-        # keep references: a token or subscriber that is garbage-collected is undeclared
-        token = session.liveliness().declare_token(alive_key(keys, robot_id))  # noqa: F841
-        up = session.declare_publisher(up_key(keys, robot_id), congestion_control=BLOCK)
-        sub = session.declare_subscriber(  # noqa: F841
-            down_key(keys, robot_id), lambda s: inbox.put(msgpack.unpackb(s.payload.to_bytes())))
-        welcome = _join(up, inbox, robot_id, token_value, join_timeout)
-        if welcome.get("kind") == "refuse":
-            raise InputError(f"the kernel refused robot {robot_id}: {welcome.get('why')}")
-        try:
-            scenario = validate_scenario(welcome["scenario"], "<scenario from the kernel>")
-            host = AgentHost(scenario, robot_id, session, run_id)
-        except (InputError, KeyError, ValueError) as e:
-            up.put(msgpack.packb({"kind": "error", "error": str(e)}))
-            raise SetupError(f"cannot start robot {robot_id}: {e}") from None
-        up.put(msgpack.packb({"kind": "ready"}))
-        _serve(host, up, inbox, session, idle_timeout)
-    finally:
-        if host is not None:
-            host.close()
-        session.close()  # undeclares the token, the subscriber and the publisher
-
-
-def _join(up: zenoh.Publisher, inbox: queue.SimpleQueue, robot_id: int, token: str,
-          timeout: float) -> dict[str, Any]:
-    """Say join until the kernel answers (it may not be listening yet)."""
-    deadline = time.monotonic() + timeout
-    hello = msgpack.packb({"kind": "join", "pid": os.getpid(), "host": socket.gethostname(),
-                           "token": token})
-    while time.monotonic() < deadline:
-        up.put(hello)
-        try:
-            msg = inbox.get(timeout=0.25)
-        except queue.Empty:
-            continue
-        if isinstance(msg, dict) and msg.get("token") == token and msg.get("kind") in (
-            "welcome", "refuse"
-        ):
-            return msg
-    raise TeamError(f"robot {robot_id}: no kernel answered within {timeout:g} s")
-
-
-def _serve(host: AgentHost, up: zenoh.Publisher, inbox: queue.SimpleQueue,
-           session: zenoh.Session, idle_timeout: float) -> None:
-    quiet_since = time.monotonic()
-    while True:
-        try:
-            msg = inbox.get(timeout=0.5)
-        except queue.Empty:
-            alone = not session.info.peers_zid() and not session.info.routers_zid()
-            if alone and time.monotonic() - quiet_since > idle_timeout:
-                raise RunError(f"robot {host.robot_id}: lost the kernel") from None
-            continue
-        quiet_since = time.monotonic()
-        kind = msg.get("kind") if isinstance(msg, dict) else None
-        if kind == "step":
-            report = host.step(msg["t"], msg["inputs"])
-            up.put(msgpack.packb({"kind": "report", "t": msg["t"], "report": report.pack()}))
-        elif kind == "stop":
-            up.put(msgpack.packb({"kind": "bye"}))
-            return
-
