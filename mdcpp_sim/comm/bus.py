@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
+from contextlib import AbstractContextManager, ExitStack
 from typing import Any
 
 import simpy
@@ -95,7 +96,7 @@ class _ChannelIntake:
         self._sub.undeclare()
 
 
-class Bus:
+class Bus(AbstractContextManager):
     """The run's message bus (the kernel/bus contract of ``docs/architecture.md``).
 
     ``robot_ids`` are all robots, each run by an agent host. ``on_due(robot, [(src, seq), ...])``
@@ -130,16 +131,16 @@ class Bus:
         self._radio_keys: dict[str, tuple[int, int | None]] = {}  # parsed radio keys
 
         self.session = open_session(comm.zenoh)
-        try:
+        with ExitStack() as opening:  # if the rest fails, what was opened is closed
+            opening.callback(self.session.close)
             self._senders = {
                 r: _Sender(r, self.session.declare_publisher(self.keys.inbox(r),
                                                              congestion_control=BLOCK))
                 for r in self.router.robot_ids
             }
             self._intake = _ChannelIntake(self.session, self.keys.radio_wildcard)
-        except BaseException:
-            self.session.close()
-            raise
+            opening.callback(self._intake.close)
+            self._resources = opening.pop_all()  # closed by close(), last opened first
 
     # --- the contract ------------------------------------------------------------------------
 
@@ -176,16 +177,8 @@ class Bus:
 
     def close(self) -> None:
         """Close the zenoh session (idempotent, never hangs)."""
-        if self._closed:
-            return
         self._closed = True
-        try:
-            self._intake.close()
-        finally:
-            self.session.close()
-
-    def __enter__(self) -> Bus:
-        return self
+        self._resources.close()
 
     def __exit__(self, *exc: object) -> None:
         self.close()

@@ -79,19 +79,12 @@ class HostBody:
     """The agent's view of its body: the kernel moves it; the host mirrors where it is."""
 
     def __init__(self, host: AgentHost, spec: RobotSpec, grid: Grid, start: Point) -> None:
-        self._host, self._spec, self._grid = host, spec, grid
+        self._host, self._grid = host, grid
+        self.id, self.spec = spec.id, spec
         self._pos: Point = start
         self._part: LegPart | None = None
         self._t0 = 0.0
         self._pending: tuple[Any, simpy.Event] | None = None  # (cell or point, its event)
-
-    @property
-    def id(self) -> int:
-        return self._spec.id
-
-    @property
-    def spec(self) -> RobotSpec:
-        return self._spec
 
     def position(self) -> Point:
         if self._part is None:

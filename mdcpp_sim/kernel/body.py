@@ -40,7 +40,7 @@ class KernelBody:
         reposition_rng: np.random.Generator | None = None,
     ) -> None:
         self.env = env
-        self._spec = spec
+        self.id, self.spec = spec.id, spec
         self.world = world
         self.jitter = jitter
         self._transit_rng = transit_rng
@@ -56,14 +56,6 @@ class KernelBody:
         self.waypoints: list[tuple[float, Point]] = [(env.now, start)]
         self.alive = True
         self.on_part: Callable[[LegPart, float], None] | None = None  # told of each part started
-
-    @property
-    def id(self) -> int:
-        return self._spec.id
-
-    @property
-    def spec(self) -> RobotSpec:
-        return self._spec
 
     def busy_time_at(self, now: float) -> float:
         """Time spent moving up to ``now``, counting a part still in progress."""
@@ -105,7 +97,7 @@ class KernelBody:
         length = distance(self._pos, point)
         if length > 0:
             factor = self._factor(self._reposition_rng)
-            yield from self._run(transit_part(self._pos, point, length, self._spec.v_max, factor))
+            yield from self._run(transit_part(self._pos, point, length, self.spec.v_max, factor))
         return self.env.now
 
     def _factor(self, rng: np.random.Generator) -> float:
@@ -114,7 +106,7 @@ class KernelBody:
     def _leg(self, cell: Cell) -> Generator[simpy.Event, Any, CoverResult | None]:
         grid = self.world.grid
         goal = grid.centroid(cell)
-        spec = self._spec
+        spec = self.spec
         targets = cell in self.world.targets  # sensed only once inside: it sets the in-cell speed
         self._part = None
         boundary, transit_len = split_leg(self._pos, goal, grid.cell)

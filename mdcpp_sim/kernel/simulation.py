@@ -18,6 +18,7 @@ import math
 import time
 import traceback
 from collections.abc import Callable
+from contextlib import AbstractContextManager, ExitStack
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,7 +58,7 @@ def local_team(sim: Simulation) -> Team:
     return LocalTeam(sim.scenario, sim.bus.session, sim.run_id)
 
 
-class Simulation:
+class Simulation(AbstractContextManager):
     """One run of one scenario.
 
     ``team`` says where the agents run (default :func:`local_team`); it is called once the bus
@@ -86,37 +87,27 @@ class Simulation:
             for s in self.task.team
         }
         self.failures: list[dict[str, Any]] = []
-        self._closed = False
         self._inputs: dict[int, list[list[Any]]] = {rid: [] for rid in self.bodies}
         self._due: set[int] = set()
         self._steps = 0
         for rid, body in self.bodies.items():
             body.on_part = self._part_listener(rid)
         bodies, ids = self.bodies, sorted(self.bodies)
-        self.bus = Bus(self.env, scenario.comm, self.streams, self.run_id,
-                       lambda rid: bodies[rid].position(), ids, self._on_due)
-        try:
+        with ExitStack() as opening:  # if the team cannot be made, the bus is closed
+            self.bus = Bus(self.env, scenario.comm, self.streams, self.run_id,
+                           lambda rid: bodies[rid].position(), ids, self._on_due)
+            opening.callback(self.bus.close)
             self.team = team(self)
-        except BaseException:
-            self.bus.close()
-            raise
+            opening.callback(self.team.close)
+            self._resources = opening.pop_all()  # closed by close(), team first
         self._setup_s = time.perf_counter() - t0
-
-    def __enter__(self) -> Simulation:
-        return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
 
     def close(self) -> None:
         """Close the team, then the bus and its zenoh session (idempotent)."""
-        if self._closed:
-            return
-        self._closed = True
-        try:
-            self.team.close()
-        finally:
-            self.bus.close()
+        self._resources.close()
 
     # --- what the hosts are told ------------------------------------------------------------
 
