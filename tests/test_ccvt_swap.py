@@ -8,9 +8,11 @@ from itertools import combinations
 import numpy as np
 import pytest
 
+import agents.mdcpp.ccvt_swap
 from agents.mdcpp.capacity import capacity_shares
 from agents.mdcpp.ccvt_swap import (
     SWAP_TOL,
+    PairSwap,
     ccvt_partition,
     random_deal,
     swap_pair,
@@ -108,7 +110,8 @@ def test_swap_pair_hand_computed_strip() -> None:
     r = swap_pair(STRIP, [(2, 0), (3, 0)], [(0, 0), (1, 0)], *ENDS)
     assert r.cells_i == [(0, 0), (1, 0)]
     assert r.cells_j == [(2, 0), (3, 0)]
-    assert r.changed and r.swaps == 2
+    assert r.changed
+    assert improving_swaps(STRIP, r.cells_i, r.cells_j, *ENDS) == 0
 
 
 def test_swap_pair_hand_computed_unequal_sizes() -> None:
@@ -116,12 +119,13 @@ def test_swap_pair_hand_computed_unequal_sizes() -> None:
     r = swap_pair(STRIP, [(3, 0)], [(0, 0), (1, 0), (2, 0)], *ENDS)
     assert r.cells_i == [(0, 0)]
     assert r.cells_j == [(1, 0), (2, 0), (3, 0)]
-    assert r.swaps == 1
+    assert r.changed
+    assert improving_swaps(STRIP, r.cells_i, r.cells_j, *ENDS) == 0
 
 
 def test_swap_pair_no_gain_no_change() -> None:
     r = swap_pair(STRIP, [(0, 0), (1, 0)], [(2, 0), (3, 0)], *ENDS)
-    assert not r.changed and r.swaps == 0
+    assert not r.changed and (r.cells_i, r.cells_j) == ([(0, 0), (1, 0)], [(2, 0), (3, 0)])
     # Same heap key for both: every key is 0, nothing beats the tolerance.
     r = swap_pair(STRIP, [(3, 0)], [(0, 0)], (20.0, 5.0), (20.0, 5.0))
     assert not r.changed
@@ -201,20 +205,31 @@ def test_ccvt_partition_capacity_overrides_voronoi() -> None:
     assert improving_swaps(PAPER, parts[0], parts[1], *pos) == 0
 
 
-def test_swap_until_stable_respects_the_given_pairs_only() -> None:
+def test_pairwise_stable_is_not_optimal_and_every_pair_untangles_it(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     # Robots at x = 5, 15, 25 hold the cells at 25, 15, 5: a 3-cycle. Pairs (0, 1) and (1, 2)
-    # gain nothing by a one-for-one swap (20 + 0 = 10 + 10), so over a chain that leaves out
-    # (0, 2) nothing moves; with every pair, (0, 2) swaps and the result is optimal.
+    # gain nothing by a one-for-one swap (20 + 0 = 10 + 10), so a neighbourhood graph that
+    # leaves out (0, 2) would keep it; over every pair (0, 2) swaps and the result is optimal.
     grid = Grid(3, 1, 10.0)
     parts = [[(2, 0)], [(1, 0)], [(0, 0)]]
     pos = [(5.0, 5.0), (15.0, 5.0), (25.0, 5.0)]
-    r = swap_until_stable(grid, parts, pos, pairs=[(0, 1), (1, 2)])
-    assert r.parts == parts and r.swaps == 0 and r.sweeps == 1
-    full = swap_until_stable(grid, parts, pos)
-    assert full.parts == [[(0, 0)], [(1, 0)], [(2, 0)]]
-    assert full.swaps == 1 and full.sweeps == 2
-    # With no pairs at all nothing moves.
-    assert swap_until_stable(grid, parts, pos, pairs=[]).parts == parts
+    for i, j in [(0, 1), (1, 2)]:
+        assert not swap_pair(grid, parts[i], parts[j], pos[i], pos[j]).changed
+        assert improving_swaps(grid, parts[i], parts[j], pos[i], pos[j]) == 0
+    assert improving_swaps(grid, parts[0], parts[2], pos[0], pos[2]) == 1
+    calls: list[tuple[list[Cell], list[Cell]]] = []
+
+    def counted(grid: Grid, ci: list[Cell], cj: list[Cell], qi: Point, qj: Point) -> PairSwap:
+        calls.append((ci, cj))
+        return swap_pair(grid, ci, cj, qi, qj)
+
+    monkeypatch.setattr(agents.mdcpp.ccvt_swap, "swap_pair", counted)
+    assert swap_until_stable(grid, parts, pos) == [[(0, 0)], [(1, 0)], [(2, 0)]]
+    # One sweep over the three pairs in lexicographic order changes (0, 2) only; the second
+    # changes nothing, and the loop stops after it.
+    assert calls == [([(2, 0)], [(1, 0)]), ([(2, 0)], [(0, 0)]), ([(1, 0)], [(2, 0)]),
+                     ([(0, 0)], [(1, 0)]), ([(0, 0)], [(2, 0)]), ([(1, 0)], [(2, 0)])]
 
 
 def test_ccvt_partition_is_deterministic() -> None:

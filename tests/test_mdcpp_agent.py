@@ -15,8 +15,8 @@ import simpy
 from conftest import TABLE1
 
 from agents.mdcpp.agent import MdcppAgent
-from agents.mdcpp.control import ControlRate
-from agents.mdcpp.messages import KINDS
+from agents.mdcpp.control import EVENT, PERIODIC, ControlRate
+from agents.mdcpp.messages import FIELDS
 from agents.mdcpp.offline import offline_plan
 from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.robot import CoverResult, Message, RobotContext, RobotSpec, TaskInfo
@@ -180,8 +180,8 @@ def test_every_protocol_kind_has_a_handler_and_nothing_else_does():
     ctx = RobotContext(task=task, body=Body(env, TEAM[0], log), clock=Clock(env),
                        radio=Radio(env, log), telemetry=Telemetry(env, log),
                        rng=np.random.default_rng(5))
-    assert list(MdcppAgent(ctx).handlers) == list(KINDS)
-    assert len(KINDS) == 14 and "covered" not in KINDS
+    assert list(MdcppAgent(ctx).handlers) == list(FIELDS)
+    assert len(FIELDS) == 14 and "covered" not in FIELDS
 
 
 # --- the knobs -----------------------------------------------------------------------------
@@ -215,14 +215,14 @@ def on_tick(t: float, hz: float) -> bool:
 
 
 def test_control_rate_waits_for_the_next_tick():
-    assert ControlRate().wait(3.3) == 0.0  # event: act at once
-    ten = ControlRate("periodic", 10.0)
+    assert ControlRate(EVENT, None).wait(3.3) == 0.0  # event: act at once
+    ten = ControlRate(PERIODIC, 10.0)
     assert ten.wait(0.0) == 0.0 and ten.wait(0.3) == 0.0  # on a tick
     assert ten.wait(0.1 + 0.2) == 0.0  # 0.30000000000000004: on the tick, despite float sums
     assert math.isclose(ten.wait(0.31), 0.09)
-    assert math.isclose(ControlRate("periodic", 1.0).wait(12.0001), 0.9999)
+    assert math.isclose(ControlRate(PERIODIC, 1.0).wait(12.0001), 0.9999)
     with pytest.raises(ValueError):
-        ControlRate("periodic", None)
+        ControlRate(PERIODIC, None)
 
 
 def test_periodic_control_decides_only_at_ticks():
@@ -281,7 +281,7 @@ def test_rho_scale_moves_the_offline_goals():
     data["algorithm"]["rho_scale"] = 20.0
     scaled = validate_scenario(data)
     goals = offline_plan(task_info(scaled), 20.0)[0]
-    assert goals != offline_plan(task_info(plain))[0]
+    assert goals != offline_plan(task_info(plain), 1.0)[0]
     r, trace = run(data)
     first = next(e for e in trace if e["type"] == "partition")
     assert {int(i): tuple(g) for i, g in first["goals"].items()} == goals

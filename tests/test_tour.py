@@ -2,16 +2,25 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from itertools import permutations
 
 import numpy as np
 import pytest
 
-from agents.mdcpp.tour import nearest_neighbour_tour, path_length, plan_path, two_opt
-from mdcpp_sim.api.grid import Cell, Grid
+from agents.mdcpp.tour import nearest_neighbour_tour, plan_path, two_opt
+from mdcpp_sim.api.grid import Cell, Grid, Point
 
 G3 = Grid(3, 3, 10.0)
 STRIP = Grid(4, 1, 10.0)  # centroids x = 5, 15, 25, 35
+
+
+def path_length(grid: Grid, start: Point, path: Sequence[Cell]) -> float:
+    """Length of the open path from ``start`` through the centroids of ``path`` in order."""
+    if not path:
+        return 0.0
+    p = np.vstack([np.asarray(start, dtype=float)[None, :], grid.centroids(path)])
+    return float(np.sum(np.hypot(*np.diff(p, axis=0).T)))
 
 
 def test_nn_hand_computed_with_a_tie() -> None:

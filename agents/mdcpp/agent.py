@@ -77,7 +77,7 @@ class MdcppAgent:
         self.member = Member(self.robot)
         self.leader = Leader(self.robot, self.member)
         self.trigger = Trigger(self.robot, self.leader)
-        # every kind of agents.mdcpp.messages.KINDS, and the side that handles it
+        # every kind of agents.mdcpp.messages.FIELDS, and the side that handles it
         self.handlers: dict[str, Callable[[RoundMessage], None]] = {
             DISCOVER: self.trigger.on_discover,
             HERE: self.trigger.on_here,
@@ -102,8 +102,8 @@ class MdcppAgent:
         goals, shares = offline_plan(ctx.task, r.settings.rho_scale)
         goal = goals[self.id]
         mine = grid.centroid(goal)
-        driver.waypoints = sorted((grid.centroid(g) for i, g in goals.items() if i != self.id),
-                                  key=lambda q: (math.dist(q, mine), q))
+        driver.seek_goals = sorted((grid.centroid(g) for i, g in goals.items() if i != self.id),
+                                   key=lambda q: (math.dist(q, mine), q))
         driver.claim(set(shares[self.id]) | {goal})
         if self.id == min(goals):
             ctx.telemetry.trace(

@@ -16,6 +16,7 @@ from itertools import combinations
 import numpy as np
 
 from agents.mdcpp.capacity import capacity_shares
+from agents.mdcpp.cells import canonical
 from mdcpp_sim.api.grid import Cell, Grid, Point
 
 SWAP_TOL = 1e-9
@@ -24,33 +25,12 @@ SWAP_TOL = 1e-9
 
 @dataclass(frozen=True)
 class PairSwap:
-    """The outcome of :func:`swap_pair`: the pair's new cell sets (sorted) and what happened."""
+    """The outcome of :func:`swap_pair`: the pair's new cell sets (sorted), and whether any
+    cell changed hands."""
 
     cells_i: list[Cell]
     cells_j: list[Cell]
     changed: bool
-    swaps: int
-
-
-@dataclass(frozen=True)
-class Partition:
-    """The outcome of :func:`swap_until_stable`: one sorted cell list per robot, and counts."""
-
-    parts: list[list[Cell]]
-    sweeps: int
-    swaps: int
-
-
-def canonical(cells: Iterable[Cell]) -> list[Cell]:
-    """``cells`` as a sorted list, lower-left first (smallest x, then smallest y), no repeats.
-
-    Raises ``ValueError`` on a repeated cell: a cell dealt twice is a bug upstream.
-    """
-    cs = [(int(c[0]), int(c[1])) for c in cells]
-    out = sorted(set(cs))
-    if len(out) != len(cs):
-        raise ValueError("a cell appears more than once")
-    return out
 
 
 def random_deal(
@@ -89,17 +69,16 @@ def swap_pair(
     cells_j: Iterable[Cell],
     q_i: Point,
     q_j: Point,
-    tol: float = SWAP_TOL,
 ) -> PairSwap:
     """The swap step of Algorithm 2 for one pair of robots (i, j) with heap keys ``q_i``, ``q_j``.
 
     ``H_i`` holds the cells ``g`` of ``i`` keyed by ``||g - q_i|| - ||g - q_j||`` (what ``i``'s
     summed distance drops by if ``g`` goes to ``j``), ``H_j`` the cells of ``j`` keyed by
-    ``||g - q_j|| - ||g - q_i||``. While ``max(H_i) + max(H_j) > tol`` the two maxima are swapped
-    and each is pushed onto its new owner's heap with its new key (the negated old one), so the
-    heaps always hold exactly the current sets and the exit test is the pair's optimality
+    ``||g - q_j|| - ||g - q_i||``. While ``max(H_i) + max(H_j) > SWAP_TOL`` the two maxima are
+    swapped and each is pushed onto its new owner's heap with its new key (the negated old one),
+    so the heaps always hold exactly the current sets and the exit test is the pair's optimality
     condition: when the loop ends no one-for-one swap between the pair lowers the summed
-    distance by more than ``tol``. Each swap lowers it by more than ``tol``, so the loop ends.
+    distance by more than ``SWAP_TOL``. Each swap lowers it by more than that, so the loop ends.
     (A swapped cell never rises to the top of its new heap before the loop ends, so cells never
     travel back.) Swaps are one-for-one, so both set sizes are kept.
 
@@ -110,7 +89,7 @@ def swap_pair(
     if set(ci) & set(cj):
         raise ValueError("the two robots' cell sets overlap")
     if not ci or not cj:
-        return PairSwap(ci, cj, False, 0)
+        return PairSwap(ci, cj, False)
     ki = (_dist(grid, ci, q_i) - _dist(grid, ci, q_j)).tolist()
     kj = (_dist(grid, cj, q_j) - _dist(grid, cj, q_i)).tolist()
     # heapq is a min-heap: store negated keys; the cell tuple breaks ties lower-left first.
@@ -118,32 +97,30 @@ def swap_pair(
     hj = [(-k, c) for k, c in zip(kj, cj, strict=True)]
     heapq.heapify(hi)
     heapq.heapify(hj)
-    swaps = 0
-    while -hi[0][0] - hj[0][0] > tol:
+    changed = False
+    while -hi[0][0] - hj[0][0] > SWAP_TOL:
         nki, g = heapq.heappop(hi)
         nkj, h = heapq.heappop(hj)
         # g moves to j: its key there is ||g - q_j|| - ||g - q_i|| = -key_i(g), stored negated.
         heapq.heappush(hj, (-nki, g))
         heapq.heappush(hi, (-nkj, h))
-        swaps += 1
-    if not swaps:
-        return PairSwap(ci, cj, False, 0)
-    return PairSwap(sorted(c for _, c in hi), sorted(c for _, c in hj), True, swaps)
+        changed = True
+    if not changed:
+        return PairSwap(ci, cj, False)
+    return PairSwap(sorted(c for _, c in hi), sorted(c for _, c in hj), True)
 
 
 def swap_until_stable(
     grid: Grid,
     parts: Sequence[Iterable[Cell]],
     positions: Sequence[Point],
-    pairs: Iterable[tuple[int, int]] | None = None,
-    tol: float = SWAP_TOL,
-) -> Partition:
-    """Repeat :func:`swap_pair` over ``pairs`` (default: every pair ``i < j``) until none changes.
+) -> list[list[Cell]]:
+    """Repeat :func:`swap_pair` over every pair ``i < j`` until none changes; the new parts.
 
-    Pairs are visited in the given order (default: lexicographic) in sweeps; the loop stops after
-    the first sweep in which no pair changed. It ends because every swap lowers the total
-    distance by more than ``tol``. ``positions[k]`` is robot ``k``'s heap key for the whole run,
-    as in one round of Algorithm 2.
+    Pairs are visited in lexicographic order in sweeps; the loop stops after the first sweep in
+    which no pair changed. It ends because every swap lowers the total distance by more than
+    ``SWAP_TOL``. ``positions[k]`` is robot ``k``'s heap key for the whole run, as in one round
+    of Algorithm 2. Each part comes back sorted.
     """
     cur = [canonical(p) for p in parts]
     if len(positions) != len(cur):
@@ -153,22 +130,16 @@ def swap_until_stable(
         if not seen.isdisjoint(p):
             raise ValueError("the parts overlap")
         seen.update(p)
-    pair_list = list(combinations(range(len(cur)), 2)) if pairs is None else list(pairs)
-    for i, j in pair_list:
-        if not (0 <= i < len(cur) and 0 <= j < len(cur) and i != j):
-            raise ValueError(f"bad pair {(i, j)}")
-    sweeps = swaps = 0
+    pairs = list(combinations(range(len(cur)), 2))
     while True:
-        sweeps += 1
         changed = False
-        for i, j in pair_list:
-            r = swap_pair(grid, cur[i], cur[j], positions[i], positions[j], tol)
+        for i, j in pairs:
+            r = swap_pair(grid, cur[i], cur[j], positions[i], positions[j])
             if r.changed:
                 cur[i], cur[j] = r.cells_i, r.cells_j
-                swaps += r.swaps
                 changed = True
         if not changed:
-            return Partition(cur, sweeps, swaps)
+            return cur
 
 
 def ccvt_partition(
@@ -177,15 +148,14 @@ def ccvt_partition(
     positions: Sequence[Point],
     alphas: Sequence[float],
     rng: np.random.Generator,
-    tol: float = SWAP_TOL,
 ) -> list[list[Cell]]:
     """Centralised Algorithm 2, full connectivity: :func:`random_deal`, then swaps to a fixpoint.
 
     The result is a capacity-constrained Voronoi partition of ``cells`` for the generators
     ``positions``: robot ``k`` owns exactly ``capacity_shares(alphas, n)[k]`` cells and no pair
-    has a one-for-one swap that lowers their summed distance by more than ``tol``.
+    has a one-for-one swap that lowers their summed distance by more than ``SWAP_TOL``.
     """
     if len(positions) != len(alphas):
         raise ValueError("one position per alpha is needed")
     parts = random_deal(cells, alphas, rng)
-    return swap_until_stable(grid, parts, positions, None, tol).parts
+    return swap_until_stable(grid, parts, positions)

@@ -18,7 +18,9 @@ _ON_TICK = 1e-6  # a wake-up this close to a tick (in periods) is on it: float s
 class ControlRate:
     """The instants at which a robot may act."""
 
-    def __init__(self, mode: str = EVENT, hz: float | None = None) -> None:
+    def __init__(self, mode: str, hz: float | None) -> None:
+        """``mode`` is ``algorithm.control``; ``hz``, ``algorithm.control_hz``, is needed for
+        periodic control only."""
         if mode not in (EVENT, PERIODIC):
             raise ValueError(f"control must be {EVENT!r} or {PERIODIC!r}, got {mode!r}")
         if mode == PERIODIC and not (hz is not None and hz > 0 and math.isfinite(hz)):

@@ -33,7 +33,7 @@ class Driver:
         self.leg_cell: Cell | None = None  # the cell the current leg covers
         self.leg: Any = None  # the body's event for the current leg or move
         self.leg_kind = COVER
-        self.waypoints: list[Point] = []  # seek: other robots' goals, nearest first
+        self.seek_goals: list[Point] = []  # seek: other robots' goals, nearest first
 
     def spare(self) -> int:
         """Cells owned beyond the one on the current leg."""
@@ -86,15 +86,15 @@ class Driver:
         """``idle: seek``: a robot with no cells, whose last neighbourhood (``in_reach`` robots)
         was not the whole team, moves a hop towards the next other robot's goal instead of
         waiting where it is (with the whole team in reach there is nowhere better to be)."""
-        if (not self.seeking or self.owned or self.leg is not None or not self.waypoints
+        if (not self.seeking or self.owned or self.leg is not None or not self.seek_goals
                 or in_reach >= len(self.ctx.task.team)):
             return
         here = self.ctx.body.position()
-        target = self.waypoints[0]
+        target = self.seek_goals[0]
         d = math.dist(here, target)
         if d < 1.0:  # nobody here: on to the next goal
-            self.waypoints.append(self.waypoints.pop(0))
-            target = self.waypoints[0]
+            self.seek_goals.append(self.seek_goals.pop(0))
+            target = self.seek_goals[0]
             d = math.dist(here, target)
         s = min(1.0, self.seek_hop_m / d) if d > 0 else 0.0
         point = (here[0] + s * (target[0] - here[0]), here[1] + s * (target[1] - here[1]))

@@ -63,7 +63,7 @@ class Leader:
         keys = [parts[i][0] for i in ids]
         dealt = random_deal(pool, [parts[i][1] for i in ids], ctx.rng)
         grid = ctx.task.grid
-        shares = dict(zip(ids, swap_until_stable(grid, dealt, keys).parts, strict=True))
+        shares = dict(zip(ids, swap_until_stable(grid, dealt, keys), strict=True))
         self.rounds.decisions[rid] = Decision(shares, {i: parts[i][0] for i in ids})
         mine.share = shares[self.id]
         self._prepare(rid)

@@ -1,63 +1,43 @@
 """Algorithm 1: initial goals by Lloyd's algorithm over the cell centroids (docs/algorithms.md).
 
-Discrete and uniform: the "space" is the set of cell centroids, each of weight one. Each robot
-``k`` has a generator ``q_k``; a cell belongs to the generator of least power distance
+Discrete and uniform: the "space" is the set of the grid's cell centroids, each of weight one.
+Each robot ``k`` has a generator ``q_k``; a cell belongs to the generator of least power distance
 ``||g - q_k||^2 - rho_k^2`` with ``rho_k = rho_scale * alpha_k`` (equal alphas: plain Voronoi);
 each generator then moves to the mean of its cells' centroids; repeat until every generator
-moves less than ``epsilon``. Robots are indexed by their position in ``alphas``: list them in
-increasing id order, so that "lower index" means "lower robot id" in every tie-break.
+moves less than :data:`EPSILON_M`. Robots are indexed by their position in ``alphas``: list them
+in increasing id order, so that "lower index" means "lower robot id" in every tie-break.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 
 import numpy as np
 
-from agents.mdcpp.ccvt_swap import canonical
+from agents.mdcpp.cells import canonical
 from mdcpp_sim.api.grid import Cell, Grid, Point
 
 TIE_REL = 1e-9
 """Two (squared) distances within ``TIE_REL * cell`` (``TIE_REL * cell**2``) of each other tie."""
 
+EPSILON_M = 1e-3
+"""Lloyd has converged when every generator moved less than this (metres) in one iteration."""
 
-@dataclass(frozen=True)
-class LloydResult:
-    """Goals and what produced them.
-
-    ``goals[k]`` is robot ``k``'s goal cell (all distinct), ``generators[k]`` its converged
-    generator, ``regions[k]`` its power cell at those generators (sorted cells, possibly empty).
-    """
-
-    goals: list[Cell]
-    generators: list[Point]
-    regions: list[list[Cell]]
-    iterations: int
-    converged: bool
+MAX_ITER = 1000
+"""Lloyd stops after this many iterations even if it has not converged."""
 
 
-def _cell_list(grid: Grid, cells: Iterable[Cell] | None) -> list[Cell]:
-    cs = canonical(grid.cells() if cells is None else cells)
-    for c in cs:
-        if not grid.contains(c):
-            raise ValueError(f"cell {c} is outside the grid")
-    return cs
-
-
-def kmeanspp_seeds(
-    grid: Grid, n: int, rng: np.random.Generator, cells: Iterable[Cell] | None = None
-) -> list[Point]:
+def kmeanspp_seeds(grid: Grid, n: int, rng: np.random.Generator) -> list[Point]:
     """``n`` distinct initial generators: centroids of cells picked by k-means++ with ``rng``.
 
     The first cell is uniform; each next one is drawn with probability proportional to its
     squared distance to the nearest cell already picked, so a picked cell (distance 0) is never
     picked again and the generators are distinct even when every robot starts at one point.
     Cells are considered in canonical (lower-left first) order, so the result depends only on
-    the set of cells and ``rng``. Draws: one ``rng.integers`` and ``n - 1`` ``rng.random``.
+    the grid and ``rng``. Draws: one ``rng.integers`` and ``n - 1`` ``rng.random``.
     """
-    cs = _cell_list(grid, cells)
+    cs = canonical(grid.cells())
     if not 0 < n <= len(cs):
         raise ValueError(f"need 1 <= n <= {len(cs)} cells, got n = {n}")
     g = grid.centroids(cs)
@@ -88,37 +68,12 @@ def _rho(alphas: Sequence[float], rho_scale: float) -> np.ndarray:
 
 
 def _assign(g: np.ndarray, q: np.ndarray, rho: np.ndarray, tie: float) -> np.ndarray:
+    """Per centroid (row of ``g``), the index of its generator of least power distance."""
     p = np.sum((g[:, None, :] - q[None, :, :]) ** 2, axis=2) - rho[None, :] ** 2
     return _first_min(p, tie)
 
 
-def power_regions(
-    grid: Grid,
-    generators: Sequence[Point],
-    alphas: Sequence[float],
-    cells: Iterable[Cell] | None = None,
-    rho_scale: float = 1.0,
-) -> list[list[Cell]]:
-    """The discrete power diagram: each cell to the generator of least power distance.
-
-    Power distance ``||g - q_k||^2 - rho_k^2``, ``rho_k = rho_scale * alpha_k``; ties within
-    ``TIE_REL * cell**2`` go to the lower index. Returns one sorted cell list per generator.
-    """
-    cs = _cell_list(grid, cells)
-    rho = _rho(alphas, rho_scale)
-    q = np.asarray(generators, dtype=float).reshape(-1, 2)
-    if len(q) != len(rho):
-        raise ValueError("one generator per alpha is needed")
-    owner = _assign(grid.centroids(cs), q, rho, TIE_REL * grid.cell**2)
-    regions: list[list[Cell]] = [[] for _ in range(len(q))]
-    for c, k in zip(cs, owner.tolist(), strict=True):
-        regions[k].append(c)
-    return regions
-
-
-def snap_goals(
-    grid: Grid, generators: Sequence[Point], cells: Iterable[Cell] | None = None
-) -> list[Cell]:
+def snap_goals(grid: Grid, generators: Sequence[Point]) -> list[Cell]:
     """One distinct goal cell per generator: the free cell whose centroid is nearest to it.
 
     Robots are served in index order; each takes the nearest cell not taken by a lower index,
@@ -126,7 +81,7 @@ def snap_goals(
     ``TIE_REL * cell``) go lower-left first: smallest x, then smallest y. A generator on a cell
     corner, e.g. (50, 50) with 10 m cells, thus snaps to the cell below-left of it, (4, 4).
     """
-    cs = _cell_list(grid, cells)
+    cs = canonical(grid.cells())
     if len(generators) > len(cs):
         raise ValueError("more generators than cells")
     g = grid.centroids(cs)
@@ -142,50 +97,31 @@ def snap_goals(
     return goals
 
 
-def lloyd(
-    grid: Grid,
-    alphas: Sequence[float],
-    rng: np.random.Generator | None = None,
-    *,
-    cells: Iterable[Cell] | None = None,
-    initial: Sequence[Point] | None = None,
-    epsilon: float = 1e-3,
-    max_iter: int = 1000,
-    rho_scale: float = 1.0,
-) -> LloydResult:
-    """Algorithm 1: Lloyd's algorithm over the centroids of ``cells`` (default: the whole grid).
+def lloyd_generators(
+    grid: Grid, initial: Sequence[Point], alphas: Sequence[float], rho_scale: float
+) -> list[Point]:
+    """Lloyd's iteration over the grid's centroids from the distinct generators ``initial``.
 
-    Generators start at ``initial`` (must be distinct) or, if it is None, at
-    :func:`kmeanspp_seeds` drawn from ``rng``. Each iteration assigns cells by power distance
-    (:func:`power_regions`) and moves each generator to the mean centroid of its cells (a
-    generator whose power cell is empty stays put). Stops when every generator moved less than
-    ``epsilon`` metres (``converged``) or after ``max_iter`` iterations. Goals are the snapped
-    generators (:func:`snap_goals`). With fixed rho the power energy never rises, and with
-    finitely many assignments the discrete iteration reaches an exact fixpoint.
+    Each iteration assigns every cell to the generator of least power distance (ties within
+    ``TIE_REL * cell**2`` to the lower index) and moves each generator to the mean centroid of
+    its cells (a generator whose power cell is empty stays put). Stops when every generator
+    moved less than :data:`EPSILON_M` or after :data:`MAX_ITER` iterations; returns the last
+    generators. With fixed rho the power energy never rises, and with finitely many assignments
+    the discrete iteration reaches an exact fixpoint.
     """
-    cs = _cell_list(grid, cells)
+    cs = canonical(grid.cells())
     rho = _rho(alphas, rho_scale)
     n = len(rho)
     if n > len(cs):
         raise ValueError(f"{n} robots but only {len(cs)} cells")
-    if not epsilon > 0 or max_iter < 1:
-        raise ValueError("epsilon must be > 0 and max_iter >= 1")
-    if initial is None:
-        if rng is None:
-            raise ValueError("give either initial generators or an rng to seed them")
-        q = np.asarray(kmeanspp_seeds(grid, n, rng, cs), dtype=float)
-    else:
-        q = np.asarray(initial, dtype=float).reshape(-1, 2)
-        if len(q) != n:
-            raise ValueError("one initial generator per alpha is needed")
-        if len({(float(x), float(y)) for x, y in q}) != n:
-            raise ValueError("initial generators must be distinct")
+    q = np.asarray(initial, dtype=float).reshape(-1, 2)
+    if len(q) != n:
+        raise ValueError("one initial generator per alpha is needed")
+    if len({(float(x), float(y)) for x, y in q}) != n:
+        raise ValueError("initial generators must be distinct")
     g = grid.centroids(cs)
     tie = TIE_REL * grid.cell**2
-    converged = False
-    iterations = 0
-    while iterations < max_iter:
-        iterations += 1
+    for _ in range(MAX_ITER):
         owner = _assign(g, q, rho, tie)
         count = np.bincount(owner, minlength=n)
         sx = np.bincount(owner, weights=g[:, 0], minlength=n)
@@ -196,14 +132,18 @@ def lloyd(
         new[has, 1] = sy[has] / count[has]
         move = float(np.max(np.hypot(*(new - q).T)))
         q = new
-        if move < epsilon:
-            converged = True
+        if move < EPSILON_M:
             break
-    gens = [(float(x), float(y)) for x, y in q]
-    return LloydResult(
-        goals=snap_goals(grid, gens, cs),
-        generators=gens,
-        regions=power_regions(grid, gens, alphas, cs, rho_scale),
-        iterations=iterations,
-        converged=converged,
-    )
+    return [(float(x), float(y)) for x, y in q]
+
+
+def lloyd(
+    grid: Grid, alphas: Sequence[float], rng: np.random.Generator, rho_scale: float
+) -> list[Cell]:
+    """Algorithm 1: every robot's goal cell (all distinct), robot ``k`` at ``alphas[k]``.
+
+    Generators start at :func:`kmeanspp_seeds` drawn from ``rng``, run
+    :func:`lloyd_generators` to a fixpoint, and snap to cells (:func:`snap_goals`).
+    """
+    seeds = kmeanspp_seeds(grid, len(alphas), rng)
+    return snap_goals(grid, lloyd_generators(grid, seeds, alphas, rho_scale))

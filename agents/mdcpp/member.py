@@ -29,6 +29,9 @@ from agents.mdcpp.robot import Robot
 from agents.mdcpp.rounds import Lock
 from mdcpp_sim.api.grid import Cell
 
+PATIENCE = 8
+"""How many timeouts a locked member waits for its offer before it leaves the round."""
+
 
 class Member:
     """Taking part in a round: lock, hold the offer, apply the verdict, leave."""
@@ -51,7 +54,7 @@ class Member:
                                 self.robot.ctx.body.position())
         self.robot.ctx.telemetry.trace("lock", rid=list(rid), leader=leader)
         if leader != self.id:
-            patience = self.robot.settings.patience * self.latency.timeout()
+            patience = PATIENCE * self.latency.timeout()
             self.timers.after(patience, lambda: self._lock_expired(rid))
 
     def finish(self, rid: RoundId, how: str, share: Iterable[Cell] | None) -> None:
@@ -80,7 +83,6 @@ class Member:
         lock = self.rounds.lock
         if lock is None or lock.rid != rid:
             return
-        lock.queries += 1
         self.outbox.broadcast(STATUS, rid)
         self.timers.after(self.backoff.retry_delay(), lambda: self._ask_outcome(rid))
 

@@ -61,8 +61,6 @@ FIELDS: dict[str, tuple[str, ...]] = {
 }
 """Every kind of the protocol and the body fields it carries besides ``rid``."""
 
-KINDS = tuple(FIELDS)
-
 
 @dataclass(frozen=True)
 class RoundMessage:

@@ -17,14 +17,14 @@ from mdcpp_sim.api.robot import TaskInfo
 _STREAM = 0x4D444350  # "MDCP": the offline plan's stream of the mission seed
 
 
-def offline_plan(task: TaskInfo, rho_scale: float = 1.0
+def offline_plan(task: TaskInfo, rho_scale: float
                  ) -> tuple[dict[int, Cell], dict[int, list[Cell]]]:
-    """Every robot's goal and first share of the other cells, by robot id."""
+    """Every robot's goal and first share of the other cells, by robot id; ``rho_scale`` is
+    ``algorithm.rho_scale``, the weight of the alphas in Lloyd's power diagram."""
     ids = [s.id for s in task.team]
     alphas = [s.alpha for s in task.team]
     rng = np.random.default_rng(np.random.SeedSequence([task.seed, _STREAM]))
-    result = lloyd(task.grid, alphas, rng, rho_scale=rho_scale)
-    goals = dict(zip(ids, result.goals, strict=True))
+    goals = dict(zip(ids, lloyd(task.grid, alphas, rng, rho_scale), strict=True))
     taken = set(goals.values())
     pool = [c for c in task.grid.cells() if c not in taken]
     keys = [task.grid.centroid(goals[i]) for i in ids]

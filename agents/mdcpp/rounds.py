@@ -31,7 +31,6 @@ class Lock:
     swappable: frozenset[Cell]
     position: Point
     share: list[Cell] | None = None  # set once prepared
-    queries: int = 0
 
 
 @dataclass

@@ -9,8 +9,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-PATIENCE = 8  # timeouts a locked member waits for its offer before it leaves (not a knob)
-
 
 @dataclass(frozen=True)
 class Settings:
@@ -27,7 +25,6 @@ class Settings:
     rho_scale: float  # Lloyd's power weights: rho_k = rho_scale * alpha_k
     control: str  # ``event`` or ``periodic``
     control_hz: float | None  # the rate of ``periodic`` control
-    patience: int = PATIENCE
 
     @classmethod
     def from_params(cls, p: dict[str, Any]) -> Settings:

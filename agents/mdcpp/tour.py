@@ -12,19 +12,11 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from agents.mdcpp.ccvt_swap import canonical
+from agents.mdcpp.cells import canonical
 from mdcpp_sim.api.grid import Cell, Grid, Point
 
 TIE_REL = 1e-9
 """Distances within ``TIE_REL * cell`` tie; a move must gain more than that to be taken."""
-
-
-def path_length(grid: Grid, start: Point, path: Sequence[Cell]) -> float:
-    """Length of the open path from ``start`` through the centroids of ``path`` in order."""
-    if not path:
-        return 0.0
-    p = np.vstack([np.asarray(start, dtype=float)[None, :], grid.centroids(path)])
-    return float(np.sum(np.hypot(*np.diff(p, axis=0).T)))
 
 
 def nearest_neighbour_tour(grid: Grid, start: Point, cells: Iterable[Cell]) -> list[Cell]:
