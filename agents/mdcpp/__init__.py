@@ -2,6 +2,7 @@
 
 The pure algorithms (docs/algorithms.md), no SimPy, no messaging:
 
+- :mod:`agents.mdcpp.cells`: the canonical cell order they all use;
 - :mod:`agents.mdcpp.lloyd`: Algorithm 1, Lloyd's algorithm over cell centroids (initial goals);
 - :mod:`agents.mdcpp.capacity`: capacity shares proportional to alpha;
 - :mod:`agents.mdcpp.ccvt_swap`: Algorithm 2's random deal and pairwise heap swap, and a
