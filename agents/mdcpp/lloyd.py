@@ -112,8 +112,6 @@ def lloyd_generators(
     cs = canonical(grid.cells())
     rho = _rho(alphas, rho_scale)
     n = len(rho)
-    if n > len(cs):
-        raise ValueError(f"{n} robots but only {len(cs)} cells")
     q = np.asarray(initial, dtype=float).reshape(-1, 2)
     if len(q) != n:
         raise ValueError("one initial generator per alpha is needed")
