@@ -1,4 +1,4 @@
-"""The canonical cell order every MDCPP algorithm uses (docs/algorithms.md, "Conventions").
+"""The canonical cell order every MDCPP algorithm uses (docs/algorithms.md, its conventions).
 
 Lower-left first: smallest x, then smallest y, i.e. the sorted ``(i, j)`` tuples. Each pure
 algorithm puts its input cells in this order first, so its result depends on the *set* of cells,
