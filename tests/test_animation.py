@@ -9,6 +9,7 @@ from conftest import run_dict, scenario_dict
 from PIL import Image
 
 from mdcpp_sim.cli import main
+from mdcpp_sim.output import animation
 from mdcpp_sim.output.animation import FRAMES, HOLD, robot_positions, write_animation
 
 
@@ -51,9 +52,10 @@ def test_run_animate_writes_coverage_gif(tmp_path, capsys):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("algorithm", ["mdcpp"])
-def test_gif_of_an_mdcpp_run(tmp_path, algorithm):
+def test_gif_of_an_mdcpp_run(tmp_path, algorithm, monkeypatch):
+    monkeypatch.setattr(animation, "FRAMES", 20)
     outcome = run_dict(scenario_dict(grid={"nx": 5, "ny": 5, "cell": 10.0},
                                      algorithm={"name": algorithm}))
-    write_animation(tmp_path / "m.gif", outcome, frames=20)
+    write_animation(tmp_path / "m.gif", outcome)
     with Image.open(tmp_path / "m.gif") as gif:
         assert gif.n_frames == 20

@@ -30,7 +30,6 @@ class OwnershipLedger:
         self.claims: dict[int, frozenset[Cell]] = {}
         self._since: dict[Cell, float] = {c: 0.0 for c in self.owners}  # cells not owned by one
         self.violations = 0
-        self.violation_log: list[dict[str, Any]] = []
 
     def declare(self, robot: int, cells: Iterable[Cell], now: float, covered: set[Cell]) -> None:
         new = frozenset(cells) - covered
@@ -50,7 +49,7 @@ class OwnershipLedger:
     def on_covered(self, robot: int, cell: Cell, now: float) -> None:
         owners = self.owners.get(cell, set())
         if robot not in owners:
-            self._violate(cell, now, f"robot {robot} covered a cell it did not own")
+            self.violations += 1  # covered a cell it did not own
         self._resolve(cell, now)
         for r in owners:
             self.claims[r] = self.claims[r] - {cell}
@@ -71,13 +70,7 @@ class OwnershipLedger:
     def _resolve(self, cell: Cell, now: float) -> None:
         since = self._since.pop(cell, None)
         if since is not None and now - since > self.bound:
-            self._violate(
-                cell, now, f"owned by {len(self.owners[cell])} robots for {now - since:.3f} s"
-            )
-
-    def _violate(self, cell: Cell, now: float, why: str) -> None:
-        self.violations += 1
-        self.violation_log.append({"t": now, "cell": list(cell), "why": why})
+            self.violations += 1  # owned by none or several for too long
 
 
 @dataclass(frozen=True)

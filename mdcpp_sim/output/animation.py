@@ -14,15 +14,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import matplotlib
+import numpy as np
+from matplotlib.animation import PillowWriter
+from matplotlib.colors import to_rgb
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.animation import PillowWriter  # noqa: E402
-from matplotlib.colors import to_rgb  # noqa: E402
-
-from mdcpp_sim.output.figures import robot_colour  # noqa: E402
+from mdcpp_sim.output.figures import plt, robot_colour
+from mdcpp_sim.output.records import AtomicFile
 
 if TYPE_CHECKING:
     from mdcpp_sim.kernel.simulation import RunOutcome
@@ -40,20 +37,21 @@ def robot_positions(waypoints: list[tuple[float, tuple[float, float]]],
     return np.column_stack([np.interp(times, ts, ps[:, 0]), np.interp(times, ts, ps[:, 1])])
 
 
-def frame_times(end: float, frames: int = FRAMES) -> np.ndarray:
+def frame_times(end: float, frames: int) -> np.ndarray:
     """``frames`` simulated times from 0 to ``end`` inclusive."""
     return np.linspace(0.0, max(end, 0.0), frames)
 
 
-def write_animation(path: Path, outcome: RunOutcome, frames: int = FRAMES) -> None:
-    """Write the run's coverage over time as a GIF at ``path`` (via a temporary name)."""
+def write_animation(path: Path, outcome: RunOutcome) -> None:
+    """Write the run's coverage over time as a GIF of :data:`FRAMES` frames (and :data:`HOLD`
+    copies of the last) at ``path``, via a temporary name."""
     world, r = outcome.world, outcome.result
     grid = world.grid
     ids = sorted(outcome.bodies)
     colour = {rid: robot_colour(k) for k, rid in enumerate(ids)}
     tint = {rid: 1.0 - 0.45 * (1.0 - np.array(to_rgb(colour[rid]))) for rid in ids}
     end = float(r["coverage_time_s"] if r["completed"] else r["end_time_s"])
-    times = frame_times(end, frames)
+    times = frame_times(end, FRAMES)
     order = sorted(world.covered_at.items(), key=lambda kv: kv[1])
     pos = {rid: robot_positions(outcome.bodies[rid].waypoints, times) for rid in ids}
 
@@ -81,10 +79,9 @@ def write_animation(path: Path, outcome: RunOutcome, frames: int = FRAMES) -> No
     fig.subplots_adjust(left=0.02, right=0.80, bottom=0.03, top=0.92)
 
     head = f"{r['scenario']} - {r['algorithm']} - seed {r['seed']}"
-    tmp = path.with_name(path.name + ".part.gif")
     writer = PillowWriter(fps=FPS)
     try:
-        with writer.saving(fig, str(tmp), dpi=80):
+        with AtomicFile(path, ".part.gif") as tmp, writer.saving(fig, str(tmp), dpi=80):
             filled = 0
             for k, t in enumerate(times):
                 while filled < len(order) and order[filled][1] <= t + 1e-9:
@@ -100,7 +97,5 @@ def write_animation(path: Path, outcome: RunOutcome, frames: int = FRAMES) -> No
                 writer.grab_frame()
             for _ in range(HOLD):
                 writer.grab_frame()
-        tmp.replace(path)
     finally:
         plt.close(fig)
-        tmp.unlink(missing_ok=True)

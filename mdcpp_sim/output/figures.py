@@ -1,6 +1,7 @@
 """Pictures of a run: the coverage map with trajectories (the paper's Fig. 2).
 
-Matplotlib with the non-interactive Agg backend; nothing here needs a screen.
+Matplotlib with the non-interactive Agg backend; nothing here needs a screen. This module is
+where the backend is chosen: the animation and the study figures take ``plt`` from here.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np  # noqa: E402
 from matplotlib.colors import to_rgb  # noqa: E402
 
 from mdcpp_sim.api.grid import Cell, Grid, Point  # noqa: E402
+from mdcpp_sim.output.records import AtomicFile  # noqa: E402
 
 if TYPE_CHECKING:
     from mdcpp_sim.kernel.simulation import RunOutcome
@@ -95,9 +97,8 @@ def save_coverage_figure(
         draw_map(ax, grid, targets, cells_by_robot, paths, goals)
         ax.set_title(title, fontsize=10)
         fig.subplots_adjust(left=0.09, right=0.80, bottom=0.09, top=0.93)
-        tmp = path.with_name(path.name + ".part.png")
-        fig.savefig(tmp)
-        tmp.replace(path)
+        with AtomicFile(path, ".part.png") as tmp:
+            fig.savefig(tmp)
     finally:
         plt.close(fig)
 

@@ -16,15 +16,42 @@ from typing import IO, Any
 from mdcpp_sim.errors import InputError
 
 
-def dumps_result(result: dict[str, Any]) -> str:
-    return json.dumps(result, indent=2, sort_keys=False, allow_nan=False) + "\n"
+class AtomicFile:
+    """A file written under a temporary name, ``<name><suffix>``, then renamed into place.
+
+    As a context manager it gives the temporary path, renames it when the block ends normally
+    and removes it when the block fails, so a reader never sees a half-written file. Writers that
+    outlive a block (:class:`TraceWriter`) call :meth:`commit` or :meth:`discard` themselves.
+    ``suffix`` keeps the real extension last where a writer picks the format by it
+    (``.part.png``)."""
+
+    def __init__(self, path: Path, suffix: str = ".part") -> None:
+        self.path = path
+        self.tmp = path.with_name(path.name + suffix)
+
+    def commit(self) -> None:
+        """Give the temporary file its final name."""
+        os.replace(self.tmp, self.path)
+
+    def discard(self) -> None:
+        """Remove the temporary file, if there is one."""
+        self.tmp.unlink(missing_ok=True)
+
+    def __enter__(self) -> Path:
+        return self.tmp
+
+    def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
+        if exc_type is None:
+            self.commit()
+        else:
+            self.discard()
 
 
 def write_json(path: Path, data: dict[str, Any]) -> None:
-    """Write ``data`` as JSON to ``path`` atomically."""
-    tmp = path.with_name(path.name + ".part")
-    tmp.write_text(dumps_result(data), encoding="utf-8")
-    os.replace(tmp, path)
+    """Write ``data`` as JSON to ``path`` atomically, with fixed key order and indentation."""
+    with AtomicFile(path) as tmp:
+        tmp.write_text(json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n",
+                       encoding="utf-8")
 
 
 class TraceWriter:
@@ -32,14 +59,12 @@ class TraceWriter:
 
     def __init__(self, path: Path) -> None:
         self.path = path
-        self._tmp = path.with_name(path.name + ".part")
-        self._file: IO[str] | None = self._tmp.open("w", encoding="utf-8")
-        self.events = 0
+        self._target = AtomicFile(path)
+        self._file: IO[str] | None = self._target.tmp.open("w", encoding="utf-8")
 
     def __call__(self, event: dict[str, Any]) -> None:
         assert self._file is not None
         self._file.write(json.dumps(event, separators=(",", ":")) + "\n")
-        self.events += 1
 
     def close(self, keep: bool = True) -> None:
         """Finish the file; with ``keep`` it takes its final name (a failed run keeps it too),
@@ -49,10 +74,9 @@ class TraceWriter:
         self._file.close()
         self._file = None
         if keep:
-            os.replace(self._tmp, self.path)
+            self._target.commit()
         else:
-            self._tmp.unlink(missing_ok=True)
-
+            self._target.discard()
 
 
 def missing_folders(path: Path) -> list[Path]:

@@ -14,13 +14,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from mdcpp_sim.output.figures import robot_colour  # noqa: E402
-from mdcpp_sim.studies.stats import Group, Layout, collect  # noqa: E402
+from mdcpp_sim.output.figures import plt, robot_colour
+from mdcpp_sim.output.records import AtomicFile
+from mdcpp_sim.studies.stats import Group, Layout, collect
 
 _METRICS = (("coverage_time_s", "time", "coverage time (s)"),
             ("total_distance_m", "distance", "total distance (m)"))
@@ -52,9 +48,8 @@ def _colours(layout: Layout) -> dict[str, str]:
 
 def _save(fig: plt.Figure, path: Path) -> None:
     try:
-        tmp = path.with_name(path.name + ".part.png")
-        fig.savefig(tmp)
-        tmp.replace(path)
+        with AtomicFile(path, ".part.png") as tmp:
+            fig.savefig(tmp)
     finally:
         plt.close(fig)
 
