@@ -101,7 +101,7 @@ def router_rate(n: int, robots: int, bursts: int, latency: str) -> float:
     radios: dict[int, HostRadio] = {}
 
     def on_due(r: int, copies: list[tuple[int, int]]) -> None:
-        radios[r]._deliver_due([list(c) for c in copies])  # what AgentHost.step does
+        radios[r].deliver_due([list(c) for c in copies])  # what AgentHost.step does
 
     bus = Bus(env, comm, RandomStreams(7), "bench", positions.__getitem__, ids, on_due,
               settle_timeout=60)

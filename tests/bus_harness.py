@@ -71,7 +71,7 @@ class Kernel:
 
     def _on_due(self, robot_id: int, copies: list[tuple[int, int]]) -> None:
         self.log.extend((self.env.now, src, robot_id, seq) for src, seq in copies)
-        self.radios[robot_id]._deliver_due([list(c) for c in copies])  # what step() does
+        self.radios[robot_id].deliver_due([list(c) for c in copies])  # what step() does
 
     def report_sent(self) -> None:
         """What every host's step report tells the kernel: how many envelopes it has sent."""

@@ -54,4 +54,4 @@ def test_leg_split():
     assert part.duration == pytest.approx(5.0)  # c/2 = 5 m at 2 * 0.5 m/s, however short
     assert part.travelled == pytest.approx(2.0)
     assert part.position(2.5) == pytest.approx((6.0, 5.0))
-    assert math.isclose(part.length, 5.0)
+    assert math.isclose(part.duration * part.speed, 5.0)  # the nominal length, c/2

@@ -40,6 +40,10 @@ class Grid:
         i, j = cell
         return 0 <= i < self.nx and 0 <= j < self.ny
 
+    def contains_point(self, point: Point) -> bool:
+        """Whether ``point`` lies in E0, its boundary included."""
+        return 0 <= point[0] <= self.width and 0 <= point[1] <= self.height
+
     def centroid(self, cell: Cell) -> Point:
         i, j = cell
         return ((i + 0.5) * self.cell, (j + 0.5) * self.cell)
@@ -60,7 +64,6 @@ class Grid:
             return np.zeros((0, 2))
         a = np.asarray(cs, dtype=float)
         return (a + 0.5) * self.cell
-
 
 
 def distance(a: Point, b: Point) -> float:

@@ -19,9 +19,8 @@ class LegPart:
     mode: str  # TRANSIT, DETECT or INTERACT
     start: Point
     end: Point
-    length: float  # the part's nominal length: d - c/2 for transit, c/2 in-cell
     speed: float  # the jittered speed, m/s
-    duration: float  # length / speed, s
+    duration: float  # nominal length / speed, s (d - c/2 for transit, c/2 in-cell)
 
     @property
     def travelled(self) -> float:

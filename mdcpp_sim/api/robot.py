@@ -5,14 +5,16 @@ An agent (see the ``agents`` package) is constructed with a :class:`RobotContext
 from these interfaces:
 
 - :class:`Clock`: simulated time, timeouts, and combinations of events;
-- :class:`Body`: the robot's own position and the one physical act, covering a cell;
+- :class:`Body`: the robot's own position and its two physical acts, covering a cell and
+  moving to a point;
 - :class:`Radio`: messages to and from other robots, over the bus (never direct calls);
 - :class:`Telemetry`: what the robot reports about itself for the kernel's records (the cells
   it claims to own, trace events). Telemetry is not communication: other robots never see it.
 
-Agents never import anything else from ``mdcpp_sim`` except :mod:`mdcpp_sim.api.grid` (geometry)
-and this module, so that the same agent runs in-process or in a process of its own, where these
-interfaces are proxies over the wire.
+Agents import nothing from ``mdcpp_sim`` outside :mod:`mdcpp_sim.api` (this module, geometry,
+leg parts, random streams), so that the same agent runs in the kernel's process or in a process
+of its own: either way these interfaces are the agent host's proxies
+(:mod:`mdcpp_sim.deploy.agent_host`), and the kernel's bodies carry out what they ask.
 """
 
 from __future__ import annotations
@@ -119,6 +121,30 @@ class Body(Protocol):
         """Drive straight to ``point`` at ``v_max`` without sensing (repositioning; nothing is
         covered). Like a leg, it runs alone and is never abandoned; the event's value is the
         arrival time."""
+
+
+def check_cover(grid: Grid, robot: int, cell: Cell, busy: bool) -> None:
+    """The rules of :meth:`Body.cover`: one leg at a time, a cell of the grid.
+
+    Checked by the agent's host, so that the agent gets the error where it made the call, and
+    again by the kernel's body, because the commands of a host in another process are not
+    trusted."""
+    _check_idle(robot, f"cover({cell})", busy)
+    if not grid.contains(cell):
+        raise ValueError(f"robot {robot}: cell {cell} is outside the grid")
+
+
+def check_move_to(grid: Grid, robot: int, point: Point, busy: bool) -> None:
+    """The rules of :meth:`Body.move_to`: one leg at a time, a point of E0 (checked on both sides,
+    as :func:`check_cover` is)."""
+    _check_idle(robot, f"move_to({point})", busy)
+    if not grid.contains_point(point):
+        raise ValueError(f"robot {robot}: point {point} is outside E0")
+
+
+def _check_idle(robot: int, call: str, busy: bool) -> None:
+    if busy:
+        raise RuntimeError(f"robot {robot}: {call} while a leg is in progress")
 
 
 class Radio(Protocol):

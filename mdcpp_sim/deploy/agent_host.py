@@ -37,7 +37,14 @@ import zenoh
 from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.motion import LegPart
 from mdcpp_sim.api.random_streams import RandomStreams
-from mdcpp_sim.api.robot import CoverResult, Message, RobotContext, RobotSpec
+from mdcpp_sim.api.robot import (
+    CoverResult,
+    Message,
+    RobotContext,
+    RobotSpec,
+    check_cover,
+    check_move_to,
+)
 from mdcpp_sim.comm.envelope import decode, pack
 from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.comm.zenoh_session import BLOCK
@@ -92,36 +99,32 @@ class HostBody:
         return self._part.position(self._host.env.now - self._t0)
 
     def cover(self, cell: Cell) -> simpy.Event:
-        if self._pending is not None:
-            raise RuntimeError(f"robot {self.id}: cover({cell}) while a leg is in progress")
-        if not self._grid.contains(cell):
-            raise ValueError(f"robot {self.id}: cell {cell} is outside the grid")
+        check_cover(self._grid, self.id, cell, self._pending is not None)
         ev = self._host.env.event()
         self._pending = (cell, ev)
         self._host.commands.append(["cover", int(cell[0]), int(cell[1])])
         return ev
 
     def move_to(self, point: Point) -> simpy.Event:
-        if self._pending is not None:
-            raise RuntimeError(f"robot {self.id}: move_to({point}) while a leg is in progress")
-        g = self._grid
-        if not (0 <= point[0] <= g.width and 0 <= point[1] <= g.height):
-            raise ValueError(f"robot {self.id}: point {point} is outside E0")
+        check_move_to(self._grid, self.id, point, self._pending is not None)
         ev = self._host.env.event()
         self._pending = ("move", ev)
         self._host.commands.append(["move", float(point[0]), float(point[1])])
         return ev
 
-    def _on_part(self, mode: str, start: list, end: list, length: float, speed: float,
-                 duration: float, t0: float) -> None:
-        self._part = LegPart(mode, (start[0], start[1]), (end[0], end[1]), length, speed, duration)
+    def apply_part(self, mode: str, start: list, end: list, speed: float, duration: float,
+                   t0: float) -> None:
+        """The kernel started a leg part at ``t0``: mirror it to interpolate the position."""
+        self._part = LegPart(mode, (start[0], start[1]), (end[0], end[1]), speed, duration)
         self._t0 = t0
 
-    def _on_covered(self, i: int, j: int, targets: bool, t: float) -> None:
+    def apply_covered(self, i: int, j: int, targets: bool, t: float) -> None:
+        """The kernel covered the pending leg's cell: fire the agent's event."""
         assert self._pending is not None and self._pending[0] == (i, j)
         self._arrive().succeed(CoverResult(cell=(i, j), targets=targets, t=t))
 
-    def _on_moved(self, t: float) -> None:
+    def apply_moved(self, t: float) -> None:
+        """The kernel finished the pending move: fire the agent's event."""
         assert self._pending is not None and self._pending[0] == "move"
         self._arrive().succeed(t)
 
@@ -231,7 +234,7 @@ class HostRadio:
                 self._keys.radio(self.id, dst), congestion_control=BLOCK)
         pub.put(payload)
 
-    def _deliver_due(self, due: list[list[int]]) -> None:
+    def deliver_due(self, due: list[list[int]]) -> None:
         """Hand over the copies due now, given as ``(src, seq)`` in the router's order."""
         copies = self._copies
         deadline = time.monotonic() + self._wait_timeout
@@ -295,13 +298,13 @@ class AgentHost:
         for item in inputs:
             kind = item[0]
             if kind == "part":
-                self.body._on_part(*item[1:])
+                self.body.apply_part(*item[1:])
             elif kind == "covered":
-                self.body._on_covered(*item[1:])
+                self.body.apply_covered(*item[1:])
             elif kind == "moved":
-                self.body._on_moved(*item[1:])
+                self.body.apply_moved(*item[1:])
             elif kind == "deliver":
-                self.radio._deliver_due(item[1])
+                self.radio.deliver_due(item[1])
             else:
                 raise ValueError(f"unknown host input {kind!r}")
         if self.error is None:

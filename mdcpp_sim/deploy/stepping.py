@@ -42,7 +42,7 @@ def task_info(scenario: Scenario) -> TaskInfo:
 class Report:
     """A host's answer to one step."""
 
-    commands: list[list[Any]]  # ["cover", i, j] | ["owned", [[i, j], ...]] | ["trace", type, {}]
+    commands: list[list[Any]]  # ["cover", i, j], ["move", x, y], ["owned", cells], ["trace", ...]
     sent: int  # envelopes published by the robot's radio so far
     next: float  # time of the next local event (inf: none)
     error: str | None = None  # the agent crashed
@@ -59,8 +59,7 @@ class Report:
 
 def part_input(part: LegPart, t0: float) -> list[Any]:
     """The ``part`` input: a leg part the body started at ``t0``."""
-    return ["part", part.mode, list(part.start), list(part.end), part.length, part.speed,
-            part.duration, t0]
+    return ["part", part.mode, list(part.start), list(part.end), part.speed, part.duration, t0]
 
 
 class Team(Protocol):

@@ -1,8 +1,12 @@
 """A robot's body in the simulated world: it runs legs and reports coverage.
 
-The body is the kernel's side of :class:`mdcpp_sim.api.robot.Body`. It draws one jitter factor per
-leg part from the robot's own streams, ``jitter/<id>/transit`` (parts of positive length only) and
-``jitter/<id>/in_cell`` (every leg). Two streams keep common random numbers across algorithms:
+The body is the ground truth of where a robot is and what it has done. Agents never see it: they
+hold the host's proxy (:class:`mdcpp_sim.deploy.agent_host.HostBody`), whose ``cover`` and
+``move_to`` become commands that the kernel carries out here, checking them again.
+
+The body draws one jitter factor per leg part from the robot's own streams,
+``jitter/<id>/transit`` (parts of positive length only) and ``jitter/<id>/in_cell`` (every leg).
+Two streams keep common random numbers across algorithms:
 the k-th cell a robot covers always gets the same in-cell factor, whatever its path. Moves that
 cover nothing (``move_to``) draw from ``jitter/<id>/reposition``, so they shift neither.
 """
@@ -17,7 +21,7 @@ import simpy
 
 from mdcpp_sim.api.grid import Cell, Point, distance
 from mdcpp_sim.api.motion import LegPart
-from mdcpp_sim.api.robot import CoverResult, RobotSpec
+from mdcpp_sim.api.robot import CoverResult, RobotSpec, check_cover, check_move_to
 from mdcpp_sim.kernel.motion import in_cell_part, split_leg, transit_part
 from mdcpp_sim.kernel.world import World
 
@@ -37,7 +41,7 @@ class KernelBody:
         jitter: float,
         transit_rng: np.random.Generator,
         in_cell_rng: np.random.Generator,
-        reposition_rng: np.random.Generator | None = None,
+        reposition_rng: np.random.Generator,
     ) -> None:
         self.env = env
         self.id, self.spec = spec.id, spec
@@ -45,7 +49,7 @@ class KernelBody:
         self.jitter = jitter
         self._transit_rng = transit_rng
         self._in_cell_rng = in_cell_rng
-        self._reposition_rng = reposition_rng if reposition_rng is not None else transit_rng
+        self._reposition_rng = reposition_rng
         self._pos: Point = start
         self._part: LegPart | None = None
         self._part_started = 0.0
@@ -79,18 +83,13 @@ class KernelBody:
         return self._part.position(self.env.now - self._part_started)
 
     def cover(self, cell: Cell) -> simpy.Process:
-        if self._part is not None:
-            raise RuntimeError(f"robot {self.id}: cover({cell}) while a leg is in progress")
-        if not self.world.grid.contains(cell):
-            raise ValueError(f"robot {self.id}: cell {cell} is outside the grid")
+        """Run a leg to ``cell`` and sense it, as the robot's host asked (checked again here)."""
+        check_cover(self.world.grid, self.id, cell, self._part is not None)
         return self.env.process(self._leg(cell))
 
     def move_to(self, point: Point) -> simpy.Process:
-        if self._part is not None:
-            raise RuntimeError(f"robot {self.id}: move_to({point}) while a leg is in progress")
-        w = self.world.grid
-        if not (0 <= point[0] <= w.width and 0 <= point[1] <= w.height):
-            raise ValueError(f"robot {self.id}: point {point} is outside E0")
+        """Drive straight to ``point`` without sensing, as the host asked (checked again here)."""
+        check_move_to(self.world.grid, self.id, point, self._part is not None)
         return self.env.process(self._reposition((float(point[0]), float(point[1]))))
 
     def _reposition(self, point: Point) -> Generator[simpy.Event, Any, float]:

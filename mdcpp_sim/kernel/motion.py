@@ -34,7 +34,7 @@ def split_leg(start: Point, goal: Point, cell_size: float) -> tuple[Point | None
 
 def transit_part(start: Point, end: Point, length: float, v_max: float, factor: float) -> LegPart:
     speed = v_max * factor
-    return LegPart(TRANSIT, start, end, length, speed, length / speed)
+    return LegPart(TRANSIT, start, end, speed, length / speed)
 
 
 def in_cell_part(
@@ -48,7 +48,7 @@ def in_cell_part(
 ) -> LegPart:
     speed = (v_int if targets else v_det) * factor
     length = cell_size / 2
-    return LegPart(INTERACT if targets else DETECT, start, goal, length, speed, length / speed)
+    return LegPart(INTERACT if targets else DETECT, start, goal, speed, length / speed)
 
 
 def mean_inverse_factor(jitter: float) -> float:
