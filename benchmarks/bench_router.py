@@ -27,11 +27,13 @@ import simpy
 import zenoh
 
 from mdcpp_sim.api.random_streams import RandomStreams
+from mdcpp_sim.comm import bus as bus_module
 from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.comm.envelope import pack
 from mdcpp_sim.comm.zenoh_session import BLOCK, open_session
+from mdcpp_sim.deploy import agent_host
 from mdcpp_sim.deploy.agent_host import HostRadio
-from mdcpp_sim.scenario import CommConfig
+from mdcpp_sim.scenario import CommConfig, ZenohConfig
 
 LATENCIES: dict[str, dict[str, Any]] = {
     "constant": {"model": "constant", "value": 0.05},
@@ -41,7 +43,7 @@ LATENCIES: dict[str, dict[str, Any]] = {
 
 def raw_callback_rate(n: int, payload: bytes) -> float:
     """Messages per second through one put -> Python callback hop."""
-    session = open_session()
+    session = open_session(ZenohConfig())
     try:
         done = threading.Event()
         count = [0]
@@ -70,7 +72,7 @@ def raw_callback_rate(n: int, payload: bytes) -> float:
 
 def raw_channel_rate(n: int, payload: bytes, chunk: int = 1000) -> float:
     """Messages per second through one put -> FIFO channel hop (drained every ``chunk``)."""
-    session = open_session()
+    session = open_session(ZenohConfig())
     try:
         sub = session.declare_subscriber("bench/raw/**", zenoh.handlers.FifoChannel(1 << 20))
         pub = session.declare_publisher("bench/raw/1/2", congestion_control=BLOCK)
@@ -103,9 +105,9 @@ def router_rate(n: int, robots: int, bursts: int, latency: str) -> float:
     def on_due(r: int, copies: list[tuple[int, int]]) -> None:
         radios[r].deliver_due([list(c) for c in copies])  # what AgentHost.step does
 
-    bus = Bus(env, comm, RandomStreams(7), "bench", positions.__getitem__, ids, on_due,
-              settle_timeout=60)
-    radios.update({r: HostRadio(env, bus.session, bus.keys, r, ids, 60.0) for r in ids})
+    bus_module.SETTLE_TIMEOUT_S = agent_host.WAIT_TIMEOUT_S = 60.0  # big bursts take a while
+    bus = Bus(env, comm, RandomStreams(7), "bench", positions.__getitem__, ids, on_due)
+    radios.update({r: HostRadio(env, bus.session, bus.keys, r, ids) for r in ids})
     per_burst = n // (robots * bursts)
     total = per_burst * robots * bursts
     received = [0]

@@ -39,15 +39,13 @@ class Kernel:
     """The production bus, one :class:`HostRadio` per robot, and the kernel's loop."""
 
     def __init__(self, comm: dict[str, Any] | None, positions: Positions | None,
-                 ids: Sequence[int], seed: int, away: Sequence[int] = (),
-                 settle_timeout: float = 10.0) -> None:
+                 ids: Sequence[int], seed: int, away: Sequence[int] = ()) -> None:
         self.env = simpy.Environment()
         if positions is None:
             positions = {r: (0.0, 0.0) for r in ids}
         pos = positions if callable(positions) else positions.__getitem__
         self.bus = Bus(self.env, CommConfig.model_validate(comm or {}), RandomStreams(seed),
-                       new_run_id(), pos, list(ids), self._on_due,
-                       settle_timeout=settle_timeout)
+                       new_run_id(), pos, list(ids), self._on_due)
         self.log: list[tuple[float, int, int, int]] = []  # (t, src, dst, seq) per due copy
         self.away: zenoh.Session | None = None
         self.radios: dict[int, HostRadio] = {}
@@ -59,7 +57,7 @@ class Kernel:
             for r in ids:
                 session = self.away if r in away else self.bus.session
                 assert session is not None
-                self.radios[r] = HostRadio(self.env, session, self.bus.keys, r, ids, 10.0)
+                self.radios[r] = HostRadio(self.env, session, self.bus.keys, r, ids)
             if self.away is not None:
                 self.wait_until_connected()
         except BaseException:

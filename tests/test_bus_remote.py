@@ -18,6 +18,7 @@ from bus_harness import collector, logging_team, open_kernel
 from conftest import TABLE1, scenario_dict
 
 from mdcpp_sim.api.robot import Message
+from mdcpp_sim.comm import bus
 from mdcpp_sim.comm.bus import BusError
 from mdcpp_sim.deploy.remote_team import RemoteTeam, spawn_agents
 from mdcpp_sim.kernel.simulation import Simulation
@@ -101,12 +102,14 @@ def test_constant_latency_really_batches_copies_for_the_echo():
     assert len(set(times)) < len(times)  # several copies reach robot 4 at one time
 
 
-def test_a_host_whose_reported_envelopes_never_arrive_is_a_clear_error():
-    with open_kernel(CONSTANT, ids=IDS, settle_timeout=0.3) as k:
+def test_a_host_whose_reported_envelopes_never_arrive_is_a_clear_error(monkeypatch):
+    monkeypatch.setattr(bus, "SETTLE_TIMEOUT_S", 0.3)
+    with open_kernel(CONSTANT, ids=IDS) as k:
         k.radio(1).send(4, "ping", {"n": 0})
         k.bus.expect_sent(1, 1)
         k.bus.expect_sent(2, 1)  # robot 2's host claims an envelope it never published
-        with pytest.raises(BusError, match=r"robot 2 reported 1 envelopes sent, only seqs < 0"):
+        with pytest.raises(BusError, match=r"timed out after 0.3 s .*robot 2 reported 1 "
+                                           r"envelopes sent, only seqs < 0"):
             k.bus.settle()
 
 
@@ -124,7 +127,8 @@ def test_agents_in_other_processes_give_the_in_process_delivery_log(tmp_path):
 
     def spawned(sim: Simulation) -> RemoteTeam:  # what `mdcpp run --agents spawn` does
         ids = [r.id for r in sc.robots.team]
-        procs = spawn_agents(str(scenario_file), ids, sim.bus.endpoints(), sim.run_id, tmp_path)
+        procs = spawn_agents(str(scenario_file), ids, sim.bus.endpoints(), sim.run_id, tmp_path,
+                             None)
         return RemoteTeam(sim.bus.session, sim.run_id, sc.to_dict(), ids, join_timeout=60,
                           processes=procs)
 

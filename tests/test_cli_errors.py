@@ -194,8 +194,9 @@ def test_a_zenoh_setting_zenoh_rejects_names_the_setting(tmp_path, capsys):
 
 def test_a_session_that_cannot_open_is_a_setup_error_and_writes_nothing(tmp_path, capsys):
     from mdcpp_sim.comm.zenoh_session import listen_endpoints, open_session
+    from mdcpp_sim.scenario import ZenohConfig
 
-    with open_session() as holder:  # holds the port the run is asked to listen on
+    with open_session(ZenohConfig()) as holder:  # holds the port the run is asked to listen on
         taken = listen_endpoints(holder)[0]
         out = tmp_path / "deep" / "o"
         code, _, err = run_cli(["run", str(write(tmp_path, scenario_dict())), "--listen", taken,

@@ -35,6 +35,12 @@ from mdcpp_sim.comm.zenoh_session import BLOCK, listen_endpoints, open_session
 from mdcpp_sim.errors import BusError
 from mdcpp_sim.scenario import CommConfig
 
+# How long (wall-clock seconds) settle() waits for an envelope a host reported sent before the
+# run fails with a BusError. A host publishes its envelopes before it reports, so they are on
+# the wire when the kernel waits; the limit only turns a lost one into a clear error, it never
+# affects results. Read at each wait, so a test may shorten it.
+SETTLE_TIMEOUT_S = 10.0
+
 
 class _Sender:
     """What the kernel knows about one robot's radio traffic: what it sent, what has arrived."""
@@ -101,8 +107,6 @@ class Bus(AbstractContextManager):
 
     ``robot_ids`` are all robots, each run by an agent host. ``on_due(robot, [(src, seq), ...])``
     is called at each delivery time with the copies due at that robot, in canonical order.
-    ``settle_timeout`` (wall-clock seconds) only bounds how long :meth:`settle` waits for an
-    envelope that never comes before raising :class:`BusError`; it never affects results.
     """
 
     def __init__(
@@ -114,8 +118,6 @@ class Bus(AbstractContextManager):
         position_of: Callable[[int], Point],
         robot_ids: Sequence[int],
         on_due: Callable[[int, list[tuple[int, int]]], None],
-        *,
-        settle_timeout: float = 10.0,
     ) -> None:
         self.env = env
         self.keys = KeySpace(run_id)
@@ -125,7 +127,6 @@ class Bus(AbstractContextManager):
         if not self.router.latency.minimum > 0:
             raise BusError("latency must be > 0: it is the bus's lookahead")
         self._on_due = on_due
-        self.settle_timeout = float(settle_timeout)
         self._closed = False
         self._batch: list[tuple[Message, bytes]] = []  # arrived, not routed yet
         self._radio_keys: dict[str, tuple[int, int | None]] = {}  # parsed radio keys
@@ -154,8 +155,8 @@ class Bus(AbstractContextManager):
 
         What arrived was sent at ``env.now`` (anything else is malformed); it is routed in
         canonical order, and each copy is published on its receiver's inbox at once. Raises
-        :class:`BusError` if something reported sent has not arrived within ``settle_timeout``
-        wall-clock seconds.
+        :class:`BusError` if something reported sent has not arrived within
+        :data:`SETTLE_TIMEOUT_S` wall-clock seconds.
         """
         if self._closed:
             raise BusError("the bus is closed")
@@ -205,6 +206,7 @@ class Bus(AbstractContextManager):
     def _wait(self) -> None:
         """Block until every envelope reported sent has arrived and been accounted for."""
         deadline: float | None = None
+        limit = SETTLE_TIMEOUT_S
         while True:
             for key, payload in self._intake.drain():
                 self._on_radio(key, payload)
@@ -212,9 +214,9 @@ class Bus(AbstractContextManager):
                 return
             now = time.monotonic()
             if deadline is None:
-                deadline = now + self.settle_timeout
+                deadline = now + limit
             elif now >= deadline:
-                raise BusError(self._describe_missing())
+                raise BusError(self._describe_missing(limit))
             self._intake.wait(deadline - now)
 
     def _on_radio(self, key: str, payload: bytes) -> None:
@@ -238,8 +240,8 @@ class Bus(AbstractContextManager):
             return self.router.count_malformed()
         self._batch.append((msg, payload))
 
-    def _describe_missing(self) -> str:
+    def _describe_missing(self, limit: float) -> str:
         parts = [f"robot {s.id} reported {s.sent} envelopes sent, only seqs < {s.watermark} "
                  f"arrived" for s in self._senders.values() if not s.settled()]
-        return (f"bus.settle() timed out after {self.settle_timeout:g} s at t={self.env.now}: "
+        return (f"bus.settle() timed out after {limit:g} s at t={self.env.now}: "
                 + "; ".join(parts))

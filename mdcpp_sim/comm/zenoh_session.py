@@ -74,13 +74,12 @@ def make_config(cfg: ZenohConfig) -> zenoh.Config:
     return conf
 
 
-def open_session(cfg: ZenohConfig | None = None) -> zenoh.Session:
-    """Open a zenoh session for ``cfg`` (the embedded loopback default if None).
+def open_session(cfg: ZenohConfig) -> zenoh.Session:
+    """Open a zenoh session for ``cfg`` (``ZenohConfig()`` is the embedded loopback default).
 
     The caller owns the session and must close it, best with ``with open_session(cfg) as s:``
     (a session left open at interpreter exit with callback subscribers hangs the exit).
     """
-    cfg = cfg if cfg is not None else ZenohConfig()
     conf = make_config(cfg)
     try:
         return zenoh.open(conf)

@@ -52,6 +52,11 @@ from mdcpp_sim.deploy.stepping import Report, task_info
 from mdcpp_sim.errors import HostError
 from mdcpp_sim.scenario import AGENT_CLASSES, Scenario
 
+# How long (wall-clock seconds) a host waits for an inbox copy the kernel says is due: the router
+# publishes every copy before the kernel steps its receiver, so this only turns a lost copy into
+# a clear error (a HostError, the agent's run fails); it never affects results.
+WAIT_TIMEOUT_S = 10.0
+
 
 def agent_class(algorithm: str) -> type:
     """The agent class that implements ``algorithm``."""
@@ -195,7 +200,7 @@ class HostRadio:
     """
 
     def __init__(self, env: simpy.Environment, session: zenoh.Session, keys: KeySpace,
-                 robot_id: int, team: Iterable[int], wait_timeout: float) -> None:
+                 robot_id: int, team: Iterable[int]) -> None:
         self._env = env
         self.id = robot_id
         self._team = frozenset(team)
@@ -205,7 +210,6 @@ class HostRadio:
         self._mailbox = Mailbox(env)
         self._arrived: queue.SimpleQueue[bytes] = queue.SimpleQueue()
         self._copies: dict[tuple[int, int], Message] = {}  # arrived, not due yet: by (src, seq)
-        self._wait_timeout = wait_timeout
         arrived = self._arrived
         self._subscriber = session.declare_subscriber(
             keys.inbox(robot_id), lambda s: arrived.put(s.payload.to_bytes()))
@@ -237,7 +241,7 @@ class HostRadio:
     def deliver_due(self, due: list[list[int]]) -> None:
         """Hand over the copies due now, given as ``(src, seq)`` in the router's order."""
         copies = self._copies
-        deadline = time.monotonic() + self._wait_timeout
+        deadline = time.monotonic() + WAIT_TIMEOUT_S
         for src, seq in due:
             while (src, seq) not in copies:
                 try:
@@ -269,7 +273,6 @@ class AgentHost:
     robot_id: int
     session: zenoh.Session
     run_id: str
-    wait_timeout: float = 10.0
     env: simpy.Environment = field(init=False)
     commands: list[list[Any]] = field(init=False, default_factory=list)
 
@@ -279,7 +282,7 @@ class AgentHost:
         spec = task.spec(self.robot_id)
         self.body = HostBody(self, spec, task.grid, task.start)
         self.radio = HostRadio(self.env, self.session, KeySpace(self.run_id), self.robot_id,
-                               [s.id for s in task.team], self.wait_timeout)
+                               [s.id for s in task.team])
         ctx = RobotContext(
             task=task, body=self.body, clock=HostClock(self.env), radio=self.radio,
             telemetry=HostTelemetry(self),

@@ -25,6 +25,10 @@ from mdcpp_sim.deploy.agent_host import AgentHost
 from mdcpp_sim.errors import InputError, RunError, SetupError, TeamError
 from mdcpp_sim.scenario import ZenohConfig, validate_scenario
 
+# An agent that has heard nothing for this long (wall-clock seconds) while its session has no
+# peer and no router left decides that the kernel is gone and exits with a RunError.
+IDLE_TIMEOUT_S = 10.0
+
 
 def agent_zenoh_config(base: ZenohConfig, connect: Sequence[str]) -> ZenohConfig:
     """The agent process's session: the scenario's zenoh settings, connecting to the kernel,
@@ -34,7 +38,7 @@ def agent_zenoh_config(base: ZenohConfig, connect: Sequence[str]) -> ZenohConfig
 
 
 def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
-                join_timeout: float = 60.0, idle_timeout: float = 10.0) -> None:
+                join_timeout: float = 60.0) -> None:
     """Run robot ``robot_id``'s agent for run ``run_id`` until the kernel stops it.
 
     Returns when the kernel stopped the run. Raises :class:`InputError` when the kernel refused
@@ -63,7 +67,7 @@ def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
             up.put(msgpack.packb({"kind": "error", "error": str(e)}))
             raise SetupError(f"cannot start robot {robot_id}: {e}") from None
         up.put(msgpack.packb({"kind": "ready"}))
-        _serve(host, up, inbox, session, idle_timeout)
+        _serve(host, up, inbox, session)
     finally:
         if host is not None:
             host.close()
@@ -90,14 +94,14 @@ def _join(up: zenoh.Publisher, inbox: queue.SimpleQueue, robot_id: int, token: s
 
 
 def _serve(host: AgentHost, up: zenoh.Publisher, inbox: queue.SimpleQueue,
-           session: zenoh.Session, idle_timeout: float) -> None:
+           session: zenoh.Session) -> None:
     quiet_since = time.monotonic()
     while True:
         try:
             msg = inbox.get(timeout=0.5)
         except queue.Empty:
             alone = not session.info.peers_zid() and not session.info.routers_zid()
-            if alone and time.monotonic() - quiet_since > idle_timeout:
+            if alone and time.monotonic() - quiet_since > IDLE_TIMEOUT_S:
                 raise RunError(f"robot {host.robot_id}: lost the kernel") from None
             continue
         quiet_since = time.monotonic()

@@ -12,7 +12,8 @@ An agent joins; the kernel welcomes it with the resolved scenario (so every proc
 same one); the agent builds its :class:`~mdcpp_sim.deploy.agent_host.AgentHost` and says ready.
 From then on the kernel sends ``step`` messages and waits for the reports, exactly as it calls a
 local host. An agent whose liveliness token disappears (its process died, or froze for longer
-than the zenoh lease) or that does not answer within ``step_timeout`` is reported lost."""
+than the zenoh lease) or that does not answer a step within :data:`STEP_TIMEOUT_S` is reported
+lost."""
 
 from __future__ import annotations
 
@@ -32,19 +33,23 @@ from mdcpp_sim.comm.zenoh_session import BLOCK
 from mdcpp_sim.deploy.stepping import Report
 from mdcpp_sim.errors import TeamError
 
+# The longest (wall-clock seconds) an agent may take to answer one step before it is reported
+# lost (docs/agents.md). A fixed limit, not a knob: a step is one simulated instant of one
+# robot's logic (a partition round's planning at most), far below it on any machine that can run
+# the agent at all.
+STEP_TIMEOUT_S = 60.0
+
 
 class RemoteTeam:
     """The kernel's handle on agents in other processes (see the module docstring)."""
 
     def __init__(self, session: zenoh.Session, run_id: str, scenario_data: dict[str, Any],
-                 robot_ids: Sequence[int], *, join_timeout: float = 60.0,
-                 step_timeout: float = 60.0, hint: str = "",
+                 robot_ids: Sequence[int], *, join_timeout: float = 60.0, hint: str = "",
                  processes: Sequence[subprocess.Popen] = ()) -> None:
         self.session = session
         self.processes = list(processes)  # spawned agents, stopped with the team
         self.keys = KeySpace(run_id)
         self.ids = sorted(robot_ids)
-        self.step_timeout = step_timeout
         self._scenario = scenario_data
         self._events: queue.SimpleQueue[tuple[str, int, Any]] = queue.SimpleQueue()
         self._lost: dict[int, str] = {}
@@ -152,7 +157,7 @@ class RemoteTeam:
             t, inputs = due[rid]
             self._down[rid].put(msgpack.packb({"kind": "step", "t": t, "inputs": inputs}))
         reports: dict[int, Report] = {}
-        deadline = time.monotonic() + self.step_timeout
+        deadline = time.monotonic() + STEP_TIMEOUT_S
         while waiting:
             for rid in [r for r in waiting if r in self._lost]:
                 waiting.discard(rid)
@@ -162,7 +167,7 @@ class RemoteTeam:
             if left <= 0:
                 for rid in waiting:
                     self._lost.setdefault(rid, f"its agent did not answer within "
-                                               f"{self.step_timeout:g} s")
+                                               f"{STEP_TIMEOUT_S:g} s")
                 break
             got = self._next_message(min(left, 0.05))
             if got is None:
@@ -202,9 +207,9 @@ class RemoteTeam:
 
 
 def spawn_agents(scenario_path: str, robot_ids: Sequence[int], connect: Sequence[str],
-                 run_id: str, log_dir: Path, zenoh_config: str | None = None,
-                 ) -> list[subprocess.Popen]:
-    """Start one ``mdcpp agent`` process per robot (``--agents spawn``), logs in ``log_dir``."""
+                 run_id: str, log_dir: Path, zenoh_config: str | None) -> list[subprocess.Popen]:
+    """Start one ``mdcpp agent`` process per robot (``--agents spawn``), logs in ``log_dir``;
+    each reads the JSON5 file ``zenoh_config`` too, if one is given (``--zenoh-config``)."""
     procs = []
     for rid in robot_ids:
         log = (log_dir / f"agent-{rid}.log").open("w", encoding="utf-8")
