@@ -113,8 +113,12 @@ def _load(args: argparse.Namespace) -> Scenario:
     return load_scenario(args.scenario, overrides, seed=args.seed)
 
 
-def fresh_out_dir(scenario: Scenario, root: Path = Path("runs")) -> Path:
-    """Create and return a new folder ``root/<name>-<algorithm>-s<seed>-<date>-<time>``."""
+RUNS_ROOT = Path("runs")  # where a run without --out gets a fresh folder
+
+
+def fresh_out_dir(scenario: Scenario) -> Path:
+    """Create and return a new folder ``runs/<name>-<algorithm>-s<seed>-<date>-<time>``."""
+    root = RUNS_ROOT
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     base = f"{scenario.name}-{scenario.algorithm.name}-s{scenario.seed}-{stamp}"
     for k in range(1000):
@@ -239,8 +243,8 @@ def _check_file(option: str, path: str) -> None:
 
 def _team_factory(args: argparse.Namespace, sc: Scenario, out: Path):  # noqa: ANN202
     """Where the agents run, as a factory for :class:`Simulation`."""
+    from mdcpp_sim.deploy.local_team import local_team
     from mdcpp_sim.deploy.remote_team import RemoteTeam, spawn_agents
-    from mdcpp_sim.kernel.simulation import local_team
 
     if args.agents == "inprocess":
         return local_team

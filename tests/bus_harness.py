@@ -29,7 +29,8 @@ from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.comm.keys import new_run_id
 from mdcpp_sim.comm.zenoh_session import open_session
 from mdcpp_sim.deploy.agent_host import HostRadio
-from mdcpp_sim.kernel.simulation import Simulation, TeamFactory, local_team
+from mdcpp_sim.deploy.local_team import TeamFactory, local_team
+from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import CommConfig, ZenohConfig
 
 Positions = Mapping[int, Point] | Callable[[int], Point]

@@ -6,8 +6,9 @@ from __future__ import annotations
 import pytest
 from conftest import scenario_dict
 
+from mdcpp_sim.deploy.local_team import local_team
 from mdcpp_sim.errors import RunError, TeamError
-from mdcpp_sim.kernel.simulation import Simulation, local_team
+from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import validate_scenario
 
 

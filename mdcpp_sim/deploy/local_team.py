@@ -5,18 +5,39 @@ happened and what time it is, and collects their reports. :class:`LocalTeam` kee
 in the kernel's process (the default); the remote team, for agents in other processes or on
 other machines, lives in :mod:`mdcpp_sim.deploy.remote_team`. Both step the same
 :class:`~mdcpp_sim.deploy.agent_host.AgentHost`, so both give the same result.
+
+The kernel makes its team with a :data:`TeamFactory`, once its bus is open; :func:`local_team`
+is the default, and ``mdcpp run --agents spawn|external`` gives one that builds a
+:class:`~mdcpp_sim.deploy.remote_team.RemoteTeam`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any
+from collections.abc import Callable, Mapping
+from typing import Any, Protocol
 
 import zenoh
 
+from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.deploy.agent_host import AgentHost
-from mdcpp_sim.deploy.stepping import Report
+from mdcpp_sim.deploy.stepping import Report, Team
 from mdcpp_sim.scenario import Scenario
+
+
+class KernelView(Protocol):
+    """What a team factory is given: the run being set up (the kernel's ``Simulation``)."""
+
+    scenario: Scenario
+    run_id: str
+    bus: Bus
+
+
+TeamFactory = Callable[[KernelView], Team]
+
+
+def local_team(kernel: KernelView) -> Team:
+    """The default: every agent host in the kernel's process, on the kernel's zenoh session."""
+    return LocalTeam(kernel.scenario, kernel.bus.session, kernel.run_id)
 
 
 class LocalTeam:

@@ -29,8 +29,8 @@ from mdcpp_sim.api.motion import LegPart
 from mdcpp_sim.api.random_streams import RandomStreams
 from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.comm.keys import new_run_id
-from mdcpp_sim.deploy.local_team import LocalTeam
-from mdcpp_sim.deploy.stepping import Report, Team, part_input, task_info
+from mdcpp_sim.deploy.local_team import TeamFactory, local_team
+from mdcpp_sim.deploy.stepping import Report, part_input, task_info
 from mdcpp_sim.errors import BusError, RunError
 from mdcpp_sim.kernel.body import KernelBody
 from mdcpp_sim.kernel.lower_bound import fluid_lower_bound
@@ -50,18 +50,11 @@ class RunOutcome:
     bodies: dict[int, KernelBody]
 
 
-TeamFactory = Callable[["Simulation"], Team]
-
-
-def local_team(sim: Simulation) -> Team:
-    """The default: every agent host in the kernel's process, on the kernel's zenoh session."""
-    return LocalTeam(sim.scenario, sim.bus.session, sim.run_id)
-
-
 class Simulation(AbstractContextManager):
     """One run of one scenario.
 
-    ``team`` says where the agents run (default :func:`local_team`); it is called once the bus
+    ``team`` says where the agents run (default
+    :func:`~mdcpp_sim.deploy.local_team.local_team`); it is called once the bus
     is open, with this simulation. If construction fails, whatever it opened is closed before
     the error propagates; after construction, :meth:`close` (or leaving a ``with`` block, or
     :meth:`run`) closes the team and the bus.

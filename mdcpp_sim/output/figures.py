@@ -103,7 +103,7 @@ def save_coverage_figure(
         plt.close(fig)
 
 
-def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None = 24) -> None:
+def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None) -> None:
     """``coverage.png`` at the end, and the first partition and one snapshot per committed round
     of Algorithm 2 (the first ``snapshots`` of them; None for all) under ``partitions/``; a
     round's title says how many cells changed owner in it."""

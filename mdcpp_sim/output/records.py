@@ -88,19 +88,19 @@ def missing_folders(path: Path) -> list[Path]:
     return missing
 
 
-def make_out_dir(out: Path, option: str = "--out") -> list[Path]:
+def make_out_dir(out: Path) -> list[Path]:
     """Create the output folder ``out`` (and missing parents), as an :class:`InputError` naming
-    ``option`` if it cannot be; returns the folders this call created, deepest first, so that a
+    ``--out`` if it cannot be; returns the folders this call created, deepest first, so that a
     command that could not start can remove them again (:func:`remove_empty`)."""
     made = missing_folders(out)
     if out.exists() and not out.is_dir():
-        raise InputError(f"{option} {out}: not a folder")
+        raise InputError(f"--out {out}: not a folder")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        raise InputError(f"{option} {out}: cannot create folder: {e.strerror or e}") from None
+        raise InputError(f"--out {out}: cannot create folder: {e.strerror or e}") from None
     if not os.access(out, os.W_OK | os.X_OK):
-        raise InputError(f"{option} {out}: folder is not writable")
+        raise InputError(f"--out {out}: folder is not writable")
     return made
 
 
