@@ -6,7 +6,8 @@ import math
 
 import pytest
 
-from mdcpp_sim.studies.stats import Layout, markdown_table, summarise
+from mdcpp_sim.studies.layout import Layout
+from mdcpp_sim.studies.stats import markdown_table, summarise
 from mdcpp_sim.studies.store import COLUMNS, RunStore
 
 T_975_DF3 = 3.182446305284263  # Student's t, 97.5 % quantile, 3 degrees of freedom (tables)

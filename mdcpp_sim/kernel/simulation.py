@@ -225,7 +225,7 @@ class Simulation(AbstractContextManager):
         """Robot ``rid``'s agent is gone: its body stops and it owns nothing. Returns why the run
         must stop, if that leaves cells that nobody will cover."""
         now = self.env.now
-        self.failures.append({"robot": rid, "t": _r(now), "reason": why})
+        self.failures.append({"robot": rid, "t": round_record(now), "reason": why})
         self.bodies[rid].alive = False
         next_at.pop(rid, None)
         self._due.discard(rid)
@@ -255,11 +255,11 @@ class Simulation(AbstractContextManager):
             busy = b.busy_time_at(end)
             robots.append({
                 "id": s.id,
-                "distance_m": _r(b.distance_at(end)),
+                "distance_m": round_record(b.distance_at(end)),
                 "cells_covered": b.cells_covered,
                 "target_cells_covered": b.target_cells_covered,
-                "busy_time_s": _r(busy),
-                "idle_time_s": _r(end - busy),
+                "busy_time_s": round_record(busy),
+                "idle_time_s": round_record(end - busy),
             })
         return {
             "mdcpp_sim": __version__,
@@ -268,15 +268,17 @@ class Simulation(AbstractContextManager):
             "seed": sc.seed,
             "completed": completed,
             "reason": reason,
-            "coverage_time_s": _r(coverage_time),
-            "end_time_s": _r(end),
+            "coverage_time_s": round_record(coverage_time),
+            "end_time_s": round_record(end),
             "cells_total": self.grid.n_cells,
             "cells_covered": len(w.covered),
             "target_cells": n_targets,
             "targets": [list(c) for c in sorted(self.targets, key=lambda c: (c[1], c[0]))],
-            "total_distance_m": _r(sum(b.distance_at(end) for b in self.bodies.values())),
-            "lower_bound_s": _r(bound),
-            "ratio_to_lower_bound": _r(coverage_time / bound) if coverage_time and bound else None,
+            "total_distance_m": round_record(sum(b.distance_at(end)
+                                                 for b in self.bodies.values())),
+            "lower_bound_s": round_record(bound),
+            "ratio_to_lower_bound": (round_record(coverage_time / bound)
+                                     if coverage_time and bound else None),
             "robots": robots,
             "invariants": {
                 "double_covered_cells": w.double_covered,
@@ -291,6 +293,7 @@ class Simulation(AbstractContextManager):
         }
 
 
-def _r(x: float | None) -> float | None:
-    """Round for the record: 9 decimals keeps microsecond detail and readable JSON."""
+def round_record(x: float | None) -> float | None:
+    """Round a figure for the records (``result.json``, ``summary.json``): 9 decimals keeps
+    microsecond detail and readable JSON."""
     return None if x is None else round(float(x), 9)

@@ -16,7 +16,8 @@ from typing import Any
 
 from mdcpp_sim.output.figures import plt, robot_colour
 from mdcpp_sim.output.records import AtomicFile
-from mdcpp_sim.studies.stats import Group, Layout, collect
+from mdcpp_sim.studies.layout import Layout
+from mdcpp_sim.studies.stats import Group, collect
 
 _METRICS = (("coverage_time_s", "time", "coverage time (s)"),
             ("total_distance_m", "distance", "total distance (m)"))

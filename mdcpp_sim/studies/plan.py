@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from mdcpp_sim.studies.layout import sweep_label
 from mdcpp_sim.studies.spec import Study, arm_values, study_scenario
-from mdcpp_sim.studies.stats import sweep_label
 
 
 @dataclass(frozen=True)

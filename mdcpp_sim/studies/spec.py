@@ -29,7 +29,7 @@ from mdcpp_sim.scenario import (
     validate,
     validate_scenario,
 )
-from mdcpp_sim.studies.stats import Layout, sweep_label
+from mdcpp_sim.studies.layout import Layout, sweep_label
 
 _NAME = re.compile(r"^[A-Za-z0-9_.\-]{1,80}$")
 

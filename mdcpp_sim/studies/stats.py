@@ -22,7 +22,6 @@ every run with a result, complete or not (not over runs that raised).
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -31,52 +30,10 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
+from mdcpp_sim.kernel.simulation import round_record
+from mdcpp_sim.studies.layout import Layout, sweep_label
+
 CONFIDENCE = 0.95
-
-
-def sweep_label(value: Any) -> str:
-    """The text of a sweep value in ``runs.csv`` (compact JSON; "" for no sweep value)."""
-    if value is None:
-        return ""
-    return json.dumps(value, separators=(",", ":"), sort_keys=True)
-
-
-@dataclass(frozen=True)
-class Layout:
-    """The shape of a study, as the statistics and figures need it."""
-
-    arms: tuple[str, ...]
-    swept: frozenset[str] = frozenset()  # arms crossed with the sweep
-    sweep_key: str | None = None
-    sweep_values: tuple[Any, ...] = ()
-    sweep_axis: str | None = None  # axis label of the sweep figure
-    baseline: str | None = None
-
-    def groups(self) -> list[tuple[str, str]]:
-        """(arm, sweep label) of every group, in the study's order."""
-        out = []
-        for arm in self.arms:
-            if arm in self.swept:
-                out.extend((arm, sweep_label(v)) for v in self.sweep_values)
-            else:
-                out.append((arm, ""))
-        return out
-
-    def value_of(self, label: str) -> Any:
-        """The sweep value whose label is ``label`` (None for "")."""
-        for v in self.sweep_values:
-            if sweep_label(v) == label:
-                return v
-        return None
-
-    def baseline_of(self, arm: str, label: str) -> tuple[str, str] | None:
-        """The baseline group an (arm, sweep label) group is compared with, if any."""
-        b = self.baseline
-        if b is None or b == arm:
-            return None
-        if b not in self.swept:
-            return (b, "")
-        return (b, label) if label else None
 
 
 @dataclass
@@ -142,10 +99,11 @@ def describe(values: Sequence[float]) -> dict[str, Any] | None:
     std = float(x.std(ddof=1)) if n > 1 else None
     half = _t(n) * std / math.sqrt(n) if std is not None else None
     q1, med, q3 = (float(q) for q in np.percentile(x, [25, 50, 75]))
+    r = round_record
     return {
-        "n": n, "mean": _r(mean), "std": _r(std), "median": _r(med), "q1": _r(q1),
-        "q3": _r(q3), "min": _r(float(x.min())), "max": _r(float(x.max())),
-        "ci95": [_r(mean - half), _r(mean + half)] if half is not None else None,
+        "n": n, "mean": r(mean), "std": r(std), "median": r(med), "q1": r(q1),
+        "q3": r(q3), "min": r(float(x.min())), "max": r(float(x.max())),
+        "ci95": [r(mean - half), r(mean + half)] if half is not None else None,
     }
 
 
@@ -158,13 +116,14 @@ def paired_reduction(base: Mapping[int, float], arm: Mapping[int, float],
     b = np.array([base[k] for k in trials])
     d = b - np.array([arm[k] for k in trials])
     m, mean_d, mean_b = len(trials), float(d.mean()), float(b.mean())
-    out: dict[str, Any] = {"baseline": baseline, "pairs": m, "baseline_mean_s": _r(mean_b),
-                           "mean_difference_s": _r(mean_d), "reduction": _r(mean_d / mean_b),
+    r = round_record
+    out: dict[str, Any] = {"baseline": baseline, "pairs": m, "baseline_mean_s": r(mean_b),
+                           "mean_difference_s": r(mean_d), "reduction": r(mean_d / mean_b),
                            "difference_ci95_s": None, "ci95": None}
     if m > 1:
         half = _t(m) * float(d.std(ddof=1)) / math.sqrt(m)
-        out["difference_ci95_s"] = [_r(mean_d - half), _r(mean_d + half)]
-        out["ci95"] = [_r((mean_d - half) / mean_b), _r((mean_d + half) / mean_b)]
+        out["difference_ci95_s"] = [r(mean_d - half), r(mean_d + half)]
+        out["ci95"] = [r((mean_d - half) / mean_b), r((mean_d + half) / mean_b)]
     return out
 
 
@@ -186,10 +145,10 @@ def summarise(rows: Iterable[Mapping[str, str]], layout: Layout, name: str,
             "failed": g.failed,
             "coverage_time_s": describe(list(g.time.values())),
             "total_distance_m": describe(list(g.distance.values())),
-            "ratio_to_lower_bound_mean": _r(float(np.mean(list(g.ratio.values()))))
+            "ratio_to_lower_bound_mean": round_record(float(np.mean(list(g.ratio.values()))))
             if g.ratio else None,
             "reduction_vs_baseline": red,
-            "means": {c: _r(float(np.mean(v))) for c, v in g.counts.items()},
+            "means": {c: round_record(float(np.mean(v))) for c, v in g.counts.items()},
             "totals": {c: int(sum(v)) for c, v in g.counts.items()
                        if c in ("ownership_violations", "double_covered_cells")},
         })
@@ -203,10 +162,6 @@ def summarise(rows: Iterable[Mapping[str, str]], layout: Layout, name: str,
                   if layout.sweep_key else None),
         "groups": out,
     }
-
-
-def _r(x: float | None) -> float | None:
-    return None if x is None else round(float(x), 9)
 
 
 def markdown_table(summary: Mapping[str, Any]) -> str:
