@@ -42,7 +42,7 @@ class _LinkDraws:
     this object alone, so drawing ahead never shifts anything else.
     """
 
-    BLOCK = 64
+    DRAWS_PER_REFILL = 64  # values taken from a link's stream at a time
 
     def __init__(
         self,
@@ -67,7 +67,7 @@ class _LinkDraws:
         """The link's next value."""
         buf = self._bufs.get((src, dst))
         if not buf:
-            buf = self._block(self.stream(src, dst), self.BLOCK).tolist()
+            buf = self._block(self.stream(src, dst), self.DRAWS_PER_REFILL).tolist()
             buf.reverse()
             self._bufs[(src, dst)] = buf
         return buf.pop()

@@ -5,12 +5,17 @@ scenario is (``docs/scenario.md`` lists every field). :mod:`.schema` holds the m
 :mod:`.loading` reads files, :mod:`.overrides` applies ``--set``, :mod:`.validation` turns
 pydantic's errors into messages naming the file and field, and :mod:`.algorithms` is the one
 registry of algorithm names.
+
+What this package exports is its public API: the schema's models (one per section of a scenario
+file), loading and validating, the algorithm registry, and what the study file builds on
+(:class:`StrictModel`, :func:`validate`, :class:`FieldError`, :func:`apply_overrides`). The
+helpers behind them (one ``--set`` at a time, error formatting) stay in their modules.
 """
 
 from mdcpp_sim.errors import ScenarioError
 from mdcpp_sim.scenario.algorithms import AGENT_CLASSES, ALGORITHMS, AlgorithmName
 from mdcpp_sim.scenario.loading import load_scenario, read_yaml, validate_scenario
-from mdcpp_sim.scenario.overrides import apply_override, apply_overrides, parse_override
+from mdcpp_sim.scenario.overrides import apply_overrides
 from mdcpp_sim.scenario.schema import (
     AlgorithmConfig,
     BernoulliLoss,
@@ -30,13 +35,13 @@ from mdcpp_sim.scenario.schema import (
     UniformLatency,
     ZenohConfig,
 )
-from mdcpp_sim.scenario.validation import FieldError, StrictModel, format_errors, validate
+from mdcpp_sim.scenario.validation import FieldError, StrictModel, validate
 
 __all__ = [
     "AGENT_CLASSES", "ALGORITHMS", "AlgorithmConfig", "AlgorithmName", "BernoulliLoss",
     "Blackout", "CommConfig", "ConstantLatency", "ExponentialLatency", "FieldError",
     "GilbertElliottLoss", "GridConfig", "LimitsConfig", "NoLoss", "RandomTargets", "RobotConfig",
     "RobotsConfig", "Scenario", "ScenarioError", "StrictModel", "TargetsConfig",
-    "UniformLatency", "ZenohConfig", "apply_override", "apply_overrides", "format_errors",
-    "load_scenario", "parse_override", "read_yaml", "validate", "validate_scenario",
+    "UniformLatency", "ZenohConfig", "apply_overrides", "load_scenario", "read_yaml", "validate",
+    "validate_scenario",
 ]
