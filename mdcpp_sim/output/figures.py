@@ -97,6 +97,15 @@ def save_coverage_figure(
         draw_map(ax, grid, targets, cells_by_robot, paths, goals)
         ax.set_title(title, fontsize=10)
         fig.subplots_adjust(left=0.09, right=0.80, bottom=0.09, top=0.93)
+    except BaseException:
+        plt.close(fig)
+        raise
+    save_png(fig, path)
+
+
+def save_png(fig: plt.Figure, path: Path) -> None:
+    """Save ``fig`` as a PNG at ``path`` (via a temporary name), then close it."""
+    try:
         with AtomicFile(path, ".part.png") as tmp:
             fig.savefig(tmp)
     finally:

@@ -14,8 +14,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from mdcpp_sim.output.figures import plt, robot_colour
-from mdcpp_sim.output.records import AtomicFile
+from mdcpp_sim.output.figures import plt, robot_colour, save_png
 from mdcpp_sim.studies.layout import Layout
 from mdcpp_sim.studies.stats import Group, collect
 
@@ -45,14 +44,6 @@ def _colours(layout: Layout) -> dict[str, str]:
             out[arm] = robot_colour(k)
             k += 1
     return out
-
-
-def _save(fig: plt.Figure, path: Path) -> None:
-    try:
-        with AtomicFile(path, ".part.png") as tmp:
-            fig.savefig(tmp)
-    finally:
-        plt.close(fig)
 
 
 def write_fig4(path: Path, summary: Mapping[str, Any], groups: Mapping[tuple[str, str], Group],
@@ -90,7 +81,7 @@ def write_fig4(path: Path, summary: Mapping[str, Any], groups: Mapping[tuple[str
     fig.suptitle(f"{summary['study']}: {n} trials per arm (bars: mean, boxes: trials{base})",
                  fontsize=10)
     fig.tight_layout()
-    _save(fig, path)
+    save_png(fig, path)
 
 
 def _numeric(values: Sequence[Any]) -> bool:
@@ -138,4 +129,4 @@ def write_sweep_figure(path: Path, summary: Mapping[str, Any], layout: Layout) -
     fig.suptitle(f"{summary['study']}: mean over {n} trials, bands: 95 % t-interval of the mean",
                  fontsize=10)
     fig.tight_layout()
-    _save(fig, path)
+    save_png(fig, path)
