@@ -129,7 +129,7 @@ def test_a_process_that_closes_its_bus_exits_promptly():
         "env = simpy.Environment()\n"
         "bus = Bus(env, CommConfig(), RandomStreams(0), 'exit', lambda r: (0.0, 0.0), [1, 2],\n"
         "          lambda r, c: None)\n"
-        "radio = HostRadio(env, bus.session, bus.keys, 1, [1, 2], 1.0)\n"
+        "radio = HostRadio(env, bus.session, bus.keys, 1, [1, 2])\n"
         "for k in range(1000):\n"
         "    radio.broadcast('k', k)\n"
         "bus.expect_sent(1, radio.sent)\n"
