@@ -37,13 +37,25 @@ import zenoh
 from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.motion import LegPart
 from mdcpp_sim.api.random_streams import RandomStreams
-from mdcpp_sim.api.robot import CoverResult, Message, RobotContext, RobotSpec
+from mdcpp_sim.api.robot import (
+    CoverResult,
+    Message,
+    RobotContext,
+    RobotSpec,
+    check_cover,
+    check_move_to,
+)
 from mdcpp_sim.comm.envelope import decode, pack
 from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.comm.zenoh_session import BLOCK
 from mdcpp_sim.deploy.stepping import Report, task_info
 from mdcpp_sim.errors import HostError
 from mdcpp_sim.scenario import AGENT_CLASSES, Scenario
+
+# How long (wall-clock seconds) a host waits for an inbox copy the kernel says is due: the router
+# publishes every copy before the kernel steps its receiver, so this only turns a lost copy into
+# a clear error (a HostError, the agent's run fails); it never affects results.
+WAIT_TIMEOUT_S = 10.0
 
 
 def agent_class(algorithm: str) -> type:
@@ -92,36 +104,32 @@ class HostBody:
         return self._part.position(self._host.env.now - self._t0)
 
     def cover(self, cell: Cell) -> simpy.Event:
-        if self._pending is not None:
-            raise RuntimeError(f"robot {self.id}: cover({cell}) while a leg is in progress")
-        if not self._grid.contains(cell):
-            raise ValueError(f"robot {self.id}: cell {cell} is outside the grid")
+        check_cover(self._grid, self.id, cell, self._pending is not None)
         ev = self._host.env.event()
         self._pending = (cell, ev)
         self._host.commands.append(["cover", int(cell[0]), int(cell[1])])
         return ev
 
     def move_to(self, point: Point) -> simpy.Event:
-        if self._pending is not None:
-            raise RuntimeError(f"robot {self.id}: move_to({point}) while a leg is in progress")
-        g = self._grid
-        if not (0 <= point[0] <= g.width and 0 <= point[1] <= g.height):
-            raise ValueError(f"robot {self.id}: point {point} is outside E0")
+        check_move_to(self._grid, self.id, point, self._pending is not None)
         ev = self._host.env.event()
         self._pending = ("move", ev)
         self._host.commands.append(["move", float(point[0]), float(point[1])])
         return ev
 
-    def _on_part(self, mode: str, start: list, end: list, length: float, speed: float,
-                 duration: float, t0: float) -> None:
-        self._part = LegPart(mode, (start[0], start[1]), (end[0], end[1]), length, speed, duration)
+    def apply_part(self, mode: str, start: list, end: list, speed: float, duration: float,
+                   t0: float) -> None:
+        """The kernel started a leg part at ``t0``: mirror it to interpolate the position."""
+        self._part = LegPart(mode, (start[0], start[1]), (end[0], end[1]), speed, duration)
         self._t0 = t0
 
-    def _on_covered(self, i: int, j: int, targets: bool, t: float) -> None:
+    def apply_covered(self, i: int, j: int, targets: bool, t: float) -> None:
+        """The kernel covered the pending leg's cell: fire the agent's event."""
         assert self._pending is not None and self._pending[0] == (i, j)
         self._arrive().succeed(CoverResult(cell=(i, j), targets=targets, t=t))
 
-    def _on_moved(self, t: float) -> None:
+    def apply_moved(self, t: float) -> None:
+        """The kernel finished the pending move: fire the agent's event."""
         assert self._pending is not None and self._pending[0] == "move"
         self._arrive().succeed(t)
 
@@ -192,7 +200,7 @@ class HostRadio:
     """
 
     def __init__(self, env: simpy.Environment, session: zenoh.Session, keys: KeySpace,
-                 robot_id: int, team: Iterable[int], wait_timeout: float) -> None:
+                 robot_id: int, team: Iterable[int]) -> None:
         self._env = env
         self.id = robot_id
         self._team = frozenset(team)
@@ -202,7 +210,6 @@ class HostRadio:
         self._mailbox = Mailbox(env)
         self._arrived: queue.SimpleQueue[bytes] = queue.SimpleQueue()
         self._copies: dict[tuple[int, int], Message] = {}  # arrived, not due yet: by (src, seq)
-        self._wait_timeout = wait_timeout
         arrived = self._arrived
         self._subscriber = session.declare_subscriber(
             keys.inbox(robot_id), lambda s: arrived.put(s.payload.to_bytes()))
@@ -231,10 +238,10 @@ class HostRadio:
                 self._keys.radio(self.id, dst), congestion_control=BLOCK)
         pub.put(payload)
 
-    def _deliver_due(self, due: list[list[int]]) -> None:
+    def deliver_due(self, due: list[list[int]]) -> None:
         """Hand over the copies due now, given as ``(src, seq)`` in the router's order."""
         copies = self._copies
-        deadline = time.monotonic() + self._wait_timeout
+        deadline = time.monotonic() + WAIT_TIMEOUT_S
         for src, seq in due:
             while (src, seq) not in copies:
                 try:
@@ -266,7 +273,6 @@ class AgentHost:
     robot_id: int
     session: zenoh.Session
     run_id: str
-    wait_timeout: float = 10.0
     env: simpy.Environment = field(init=False)
     commands: list[list[Any]] = field(init=False, default_factory=list)
 
@@ -276,7 +282,7 @@ class AgentHost:
         spec = task.spec(self.robot_id)
         self.body = HostBody(self, spec, task.grid, task.start)
         self.radio = HostRadio(self.env, self.session, KeySpace(self.run_id), self.robot_id,
-                               [s.id for s in task.team], self.wait_timeout)
+                               [s.id for s in task.team])
         ctx = RobotContext(
             task=task, body=self.body, clock=HostClock(self.env), radio=self.radio,
             telemetry=HostTelemetry(self),
@@ -295,13 +301,13 @@ class AgentHost:
         for item in inputs:
             kind = item[0]
             if kind == "part":
-                self.body._on_part(*item[1:])
+                self.body.apply_part(*item[1:])
             elif kind == "covered":
-                self.body._on_covered(*item[1:])
+                self.body.apply_covered(*item[1:])
             elif kind == "moved":
-                self.body._on_moved(*item[1:])
+                self.body.apply_moved(*item[1:])
             elif kind == "deliver":
-                self.radio._deliver_due(item[1])
+                self.radio.deliver_due(item[1])
             else:
                 raise ValueError(f"unknown host input {kind!r}")
         if self.error is None:

@@ -1,6 +1,7 @@
 """Pictures of a run: the coverage map with trajectories (the paper's Fig. 2).
 
-Matplotlib with the non-interactive Agg backend; nothing here needs a screen.
+Matplotlib with the non-interactive Agg backend; nothing here needs a screen. This module is
+where the backend is chosen: the animation and the study figures take ``plt`` from here.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np  # noqa: E402
 from matplotlib.colors import to_rgb  # noqa: E402
 
 from mdcpp_sim.api.grid import Cell, Grid, Point  # noqa: E402
+from mdcpp_sim.output.records import AtomicFile  # noqa: E402
 
 if TYPE_CHECKING:
     from mdcpp_sim.kernel.simulation import RunOutcome
@@ -95,14 +97,22 @@ def save_coverage_figure(
         draw_map(ax, grid, targets, cells_by_robot, paths, goals)
         ax.set_title(title, fontsize=10)
         fig.subplots_adjust(left=0.09, right=0.80, bottom=0.09, top=0.93)
-        tmp = path.with_name(path.name + ".part.png")
-        fig.savefig(tmp)
-        tmp.replace(path)
+    except BaseException:
+        plt.close(fig)
+        raise
+    save_png(fig, path)
+
+
+def save_png(fig: plt.Figure, path: Path) -> None:
+    """Save ``fig`` as a PNG at ``path`` (via a temporary name), then close it."""
+    try:
+        with AtomicFile(path, ".part.png") as tmp:
+            fig.savefig(tmp)
     finally:
         plt.close(fig)
 
 
-def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None = 24) -> None:
+def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None) -> None:
     """``coverage.png`` at the end, and the first partition and one snapshot per committed round
     of Algorithm 2 (the first ``snapshots`` of them; None for all) under ``partitions/``; a
     round's title says how many cells changed owner in it."""
