@@ -4,19 +4,23 @@ Exit status, decided in one place (:func:`main`, from the classes of :mod:`mdcpp
 0 on success; 2 on input the user can fix (:class:`InputError`: the message names the file and
 the field, or the setting); 1 when the run could not start (:class:`SetupError`: nothing is
 written), when it started and failed (:class:`RunError`: ``error.txt`` has the details), or when
-it did not cover every cell (its records are written); 130 when interrupted. Never a traceback
-for any of these.
+it did not cover every cell (its records are written); 130 when interrupted (Ctrl-C), 143
+when terminated (SIGTERM), after the same clean-up. Never a traceback for any of these.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime as _dt
+import math
+import signal
 import sys
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
+from mdcpp_sim.comm.keys import check_run_id
 from mdcpp_sim.errors import InputError, RunError, SetupError
 from mdcpp_sim.output.records import (
     TraceWriter,
@@ -25,14 +29,19 @@ from mdcpp_sim.output.records import (
     remove_empty,
     write_json,
 )
-from mdcpp_sim.scenario import ALGORITHMS, Scenario, load_scenario
+from mdcpp_sim.scenario import ALGORITHMS, ROBOT_ID_MAX, Scenario, load_scenario
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that it is cleaned up exactly like Ctrl-C."""
 
 EXIT_STATUS: tuple[tuple[type[BaseException], int, str], ...] = (
     (InputError, EXIT_BAD_INPUT, "error: "),
     (SetupError, EXIT_FAILED, "error: "),
     (RunError, EXIT_FAILED, ""),
+    (Terminated, EXIT_TERMINATED, "terminated"),
     (KeyboardInterrupt, EXIT_INTERRUPTED, "interrupted"),
 )
 """Each error class, its exit status and the prefix of its one-line message."""
@@ -42,6 +51,37 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # usage errors are bad input: exit 2, no traceback
         self.print_usage(sys.stderr)
         self.exit(EXIT_BAD_INPUT, f"mdcpp: error: {message}\n")
+
+
+def _run_id(text: str) -> str:
+    """``--run``: a run id keys can carry (checked before anything is written)."""
+    try:
+        return check_run_id(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _seconds(text: str) -> float:
+    """``--join-timeout``: a positive, finite number of seconds."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: give a positive number of seconds")
+    return value
+
+
+def _robot_id(text: str) -> int:
+    """``mdcpp agent --id``: a robot id as a scenario's ``robots.team[*].id`` may be."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if not 1 <= value <= ROBOT_ID_MAX:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: a robot id is a whole number from 1 to {ROBOT_ID_MAX}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -61,22 +101,25 @@ def build_parser() -> argparse.ArgumentParser:
                           "subprocesses, or in processes you start (docs/agents.md)")
     run.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
                      help="zenoh endpoint the kernel listens on (e.g. tcp/0.0.0.0:7447)")
-    run.add_argument("--run", dest="run_id", metavar="RUN_ID",
-                     help="the run id that namespaces its keys (default: a fresh one)")
-    run.add_argument("--join-timeout", type=float, default=60.0, metavar="S",
+    run.add_argument("--run", dest="run_id", type=_run_id, metavar="RUN_ID",
+                     help="the run id that namespaces its keys (default: a fresh one); "
+                          "1-64 letters, digits, '_', '-' or '.'")
+    run.add_argument("--join-timeout", type=_seconds, default=60.0, metavar="S",
                      help="how long to wait for external agents to join (default 60 s)")
     run.add_argument("--zenoh-config", metavar="FILE",
                      help="a zenoh JSON5 config file (overrides comm.zenoh.config_file)")
 
     agent = sub.add_parser("agent", help="run one robot's agent for a kernel elsewhere")
     agent.add_argument("--scenario", help="scenario file (its comm.zenoh settings are used)")
-    agent.add_argument("--id", type=int, required=True, help="the robot's id")
+    agent.add_argument("--id", type=_robot_id, required=True, help="the robot's id")
     agent.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
                        help="the kernel's zenoh endpoint, e.g. tcp/192.0.2.10:7447")
-    agent.add_argument("--run", dest="run_id", required=True, metavar="RUN_ID",
+    agent.add_argument("--run", dest="run_id", type=_run_id, required=True, metavar="RUN_ID",
                        help="the run id the kernel printed")
     agent.add_argument("--zenoh-config", metavar="FILE", help="a zenoh JSON5 config file")
-    agent.add_argument("--join-timeout", type=float, default=60.0, metavar="S")
+    agent.add_argument("--join-timeout", type=_seconds, default=60.0, metavar="S",
+                       help="how long to keep asking the kernel to let this agent join "
+                            "(default 60 s)")
 
     study = sub.add_parser("study", help="run many seeded trials across arms (docs/studies.md)")
     study.add_argument("study", help="study YAML file")
@@ -292,13 +335,35 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     prog = "mdcpp" if args.command != "agent" else "mdcpp agent"
     try:
-        return COMMANDS[args.command](args)
+        with _sigterm_as_terminated():
+            return COMMANDS[args.command](args)
     except (InputError, SetupError, RunError, KeyboardInterrupt) as e:
         status, prefix = next((code, prefix) for cls, code, prefix in EXIT_STATUS
                               if isinstance(e, cls))
         message = "" if isinstance(e, KeyboardInterrupt) else str(e)
         print(f"{prog}: {prefix}{message}", file=sys.stderr)
         return status
+
+
+@contextlib.contextmanager
+def _sigterm_as_terminated() -> Iterator[None]:
+    """While a command runs, SIGTERM raises :class:`Terminated` in the main thread, so that
+    a run killed politely removes or keeps its files as Ctrl-C does; a repeat while cleaning up
+    is ignored (the clean-up is bounded). Off the main thread (a library caller) nothing changes.
+    """
+    def on_term(signum: int, frame: object) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        raise Terminated
+
+    try:
+        previous = signal.signal(signal.SIGTERM, on_term)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

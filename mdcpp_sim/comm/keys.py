@@ -17,7 +17,7 @@ import re
 import uuid
 
 ROOT = "mdcpp"
-_RUN_ID = re.compile(r"^[A-Za-z0-9_.\-]{1,64}$")
+_RUN_ID = re.compile(r"[A-Za-z0-9_.\-]{1,64}")
 
 
 def new_run_id() -> str:
@@ -25,15 +25,21 @@ def new_run_id() -> str:
     return uuid.uuid4().hex[:16]
 
 
+def check_run_id(run_id: str) -> str:
+    """``run_id`` if it can name a run's keys (1-64 letters, digits, ``_``, ``-``, ``.``: no
+    ``/`` or wildcard), else ``ValueError``. The command line checks ``--run`` with it."""
+    if not _RUN_ID.fullmatch(run_id):
+        raise ValueError(
+            f"run id {run_id!r} must be 1-64 characters of letters, digits, '_', '-', '.'"
+        )
+    return run_id
+
+
 class KeySpace:
     """The key expressions of one run (see the module docstring)."""
 
     def __init__(self, run_id: str) -> None:
-        if not _RUN_ID.match(run_id):
-            raise ValueError(
-                f"run id {run_id!r} must be 1-64 characters of letters, digits, '_', '-', '.'"
-            )
-        self.run_id = run_id
+        self.run_id = check_run_id(run_id)
         self.prefix = f"{ROOT}/{run_id}"
         self.radio_prefix = f"{self.prefix}/radio/"
         self.robot_prefix = f"{self.prefix}/robot/"

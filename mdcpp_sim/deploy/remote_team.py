@@ -102,9 +102,11 @@ class RemoteTeam:
             elif what == "error":
                 raise TeamError(f"the agent for robot {rid} failed to start: {msg.get('error')}")
 
-    def _next_message(self, timeout: float) -> tuple[int, dict[str, Any]] | None:
+    def _next_message(self, timeout: float, *, admit: bool = True,
+                      ) -> tuple[int, dict[str, Any]] | None:
         """The next message from an agent, or None; liveliness changes and joins (a latecomer is
-        welcomed or refused) are handled here, whatever the caller is waiting for."""
+        welcomed or refused) are handled here, whatever the caller is waiting for. With
+        ``admit=False`` (closing) a join is dropped unanswered: closing never starts anything."""
         try:
             kind, rid, msg = self._events.get(timeout=timeout)
         except queue.Empty:
@@ -115,7 +117,8 @@ class RemoteTeam:
         if not isinstance(msg, dict):
             return None
         if msg.get("kind") == "join":
-            self._welcome(rid, msg)
+            if admit:
+                self._welcome(rid, msg)
             return None
         return rid, msg
 
@@ -187,7 +190,7 @@ class RemoteTeam:
         pending = {r for r in self._joined if r not in self._lost}
         deadline = time.monotonic() + 2.0
         while pending and time.monotonic() < deadline:
-            got = self._next_message(0.05)
+            got = self._next_message(0.05, admit=False)
             if got is not None and got[1].get("kind") == "bye":
                 pending.discard(got[0])
             pending -= self._lost.keys()  # gone without a goodbye

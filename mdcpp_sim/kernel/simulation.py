@@ -121,13 +121,13 @@ class Simulation(AbstractContextManager):
             self._due.add(rid)
 
     def _on_leg_done(self, rid: int, proc: simpy.Process) -> None:
-        res = proc.value
+        res = proc.value if proc.ok else None  # failed (Ctrl-C, SIGTERM): SimPy re-raises it
         if res is not None and self.bodies[rid].alive:
             self._inputs[rid].append(["covered", res.cell[0], res.cell[1], res.targets, res.t])
             self._due.add(rid)
 
     def _on_moved(self, rid: int, proc: simpy.Process) -> None:
-        if self.bodies[rid].alive:
+        if proc.ok and self.bodies[rid].alive:
             self._inputs[rid].append(["moved", proc.value])
             self._due.add(rid)
 

@@ -24,6 +24,7 @@ from mdcpp_sim.scenario.schema import (
     NoLoss,
     RandomTargets,
     RobotConfig,
+    ROBOT_ID_MAX,
     RobotsConfig,
     Scenario,
     TargetsConfig,
@@ -35,8 +36,8 @@ from mdcpp_sim.scenario.validation import FieldError, StrictModel, format_errors
 __all__ = [
     "AGENT_CLASSES", "ALGORITHMS", "AlgorithmConfig", "AlgorithmName", "BernoulliLoss",
     "Blackout", "CommConfig", "ConstantLatency", "ExponentialLatency", "FieldError",
-    "GilbertElliottLoss", "GridConfig", "LimitsConfig", "NoLoss", "RandomTargets", "RobotConfig",
-    "RobotsConfig", "Scenario", "ScenarioError", "StrictModel", "TargetsConfig",
+    "GilbertElliottLoss", "GridConfig", "LimitsConfig", "NoLoss", "ROBOT_ID_MAX", "RandomTargets",
+    "RobotConfig", "RobotsConfig", "Scenario", "ScenarioError", "StrictModel", "TargetsConfig",
     "UniformLatency", "ZenohConfig", "apply_override", "apply_overrides", "format_errors",
     "load_scenario", "parse_override", "read_yaml", "validate", "validate_scenario",
 ]

@@ -16,7 +16,7 @@ import yaml
 from mdcpp_sim.errors import ScenarioError
 from mdcpp_sim.scenario.overrides import apply_overrides
 from mdcpp_sim.scenario.schema import Scenario
-from mdcpp_sim.scenario.validation import validate
+from mdcpp_sim.scenario.validation import validate, yaml_problem
 
 
 def read_yaml(path: str | Path) -> dict[str, Any]:
@@ -29,11 +29,7 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     try:
         data = yaml.safe_load(p.read_text(encoding="utf-8"))
     except yaml.YAMLError as e:
-        where = ""
-        mark = getattr(e, "problem_mark", None)
-        if mark is not None:
-            where = f" (line {mark.line + 1}, column {mark.column + 1})"
-        problem = getattr(e, "problem", None) or str(e)
+        problem, where = yaml_problem(e)
         raise ScenarioError(f"{path}: YAML syntax error{where}: {problem}") from None
     except (OSError, UnicodeDecodeError) as e:
         raise ScenarioError(f"{path}: cannot read: {e}") from None

@@ -13,7 +13,7 @@ from typing import Any
 import yaml
 
 from mdcpp_sim.errors import ScenarioError
-from mdcpp_sim.scenario.validation import fmt_path
+from mdcpp_sim.scenario.validation import fmt_path, yaml_problem
 
 _INDEX = re.compile(r"^(.*)\[(\d+)\]$")
 
@@ -40,7 +40,8 @@ def parse_override(text: str) -> tuple[list[str | int], Any]:
     try:
         value = yaml.safe_load(raw) if raw.strip() else ""
     except yaml.YAMLError as e:
-        raise ScenarioError(f"--set {text!r}: value is not valid YAML ({e})") from None
+        problem, where = yaml_problem(e)
+        raise ScenarioError(f"--set {text!r}: value is not valid YAML{where}: {problem}") from None
     return path, value
 
 

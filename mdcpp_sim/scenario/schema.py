@@ -15,6 +15,14 @@ from pydantic import Field, ValidationInfo, field_validator, model_validator
 from mdcpp_sim.scenario.algorithms import AlgorithmName
 from mdcpp_sim.scenario.validation import FieldError, StrictModel
 
+ROBOT_ID_MAX = 999_999_999
+"""The largest robot id (nine digits): ids name zenoh keys and travel in every message."""
+SEED_MAX = 2**63 - 1
+"""The largest seed: a signed 64-bit integer, as every reader of the records can hold it, and
+as every deployment (in-process, spawned, external agents) can send it."""
+CELL_MAX_M = 1.0e6
+"""The largest cell side in metres (1000 km): beyond it squared distances lose all precision."""
+
 PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Prob = Annotated[float, Field(ge=0, le=1)]
@@ -26,7 +34,7 @@ Prob = Annotated[float, Field(ge=0, le=1)]
 class GridConfig(StrictModel):
     nx: Annotated[int, Field(ge=1, le=10_000)]
     ny: Annotated[int, Field(ge=1, le=10_000)]
-    cell: PosFloat
+    cell: Annotated[float, Field(gt=0, le=CELL_MAX_M, allow_inf_nan=False)]
 
 
 class RandomTargets(StrictModel):
@@ -48,7 +56,7 @@ class TargetsConfig(StrictModel):
 
 
 class RobotConfig(StrictModel):
-    id: Annotated[int, Field(ge=1)]
+    id: Annotated[int, Field(ge=1, le=ROBOT_ID_MAX)]
     alpha: PosFloat = 1.0
     v_max: PosFloat
     v_det: PosFloat
@@ -214,7 +222,7 @@ class LimitsConfig(StrictModel):
 
 class Scenario(StrictModel):
     name: Annotated[str, Field(min_length=1)]
-    seed: Annotated[int, Field(ge=0)] = 0
+    seed: Annotated[int, Field(ge=0, le=SEED_MAX)] = 0
     grid: GridConfig
     targets: TargetsConfig
     robots: RobotsConfig

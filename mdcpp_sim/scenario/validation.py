@@ -13,15 +13,19 @@ import difflib
 from collections.abc import Sequence
 from typing import Any, TypeVar
 
+import yaml
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from mdcpp_sim.errors import ScenarioError
 
 
 class StrictModel(BaseModel):
-    """A model of a file's section: unknown keys are errors, and validated values are frozen."""
+    """A model of a file's section: unknown keys are errors, and validated values are frozen.
 
-    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    A field with an alias (``from``, ``set``) is read by its alias only: a file has one spelling
+    of each key, and errors name the spelling the user wrote."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 class FieldError(ValueError):
@@ -58,6 +62,15 @@ def format_errors(e: ValidationError, data: Any, source: str, model: type[BaseMo
         else:
             lines.append(f"{source}: {fmt_path(path)}: {_message(err, path, model)}")
     return "\n".join(dict.fromkeys(lines))
+
+
+def yaml_problem(e: yaml.YAMLError) -> tuple[str, str]:
+    """PyYAML's complaint as one line, without its caret drawing: the problem, and where it
+    is as `` (line L, column C)`` (empty when PyYAML does not say)."""
+    problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+    mark = getattr(e, "problem_mark", None)
+    where = "" if mark is None else f" (line {mark.line + 1}, column {mark.column + 1})"
+    return problem, where
 
 
 def fmt_path(path: Sequence[Any]) -> str:
@@ -129,6 +142,10 @@ def _model_in(ann: Any) -> Any:
     return None
 
 
+_KINDS = {"model_type": "a mapping", "dict_type": "a mapping",
+          "model_attributes_type": "a mapping"}
+"""Plain words for the pydantic error kinds whose messages name a class."""
+
 _BOUNDS = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<",
            "less_than_equal": "<="}
 
@@ -153,4 +170,6 @@ def _message(err: dict[str, Any], path: list[str | int], model: type[BaseModel])
         return f"missing '{ctx.get('discriminator', 'model').strip(chr(39))}' key"
     if kind == "value_error":
         return str(ctx.get("error", err["msg"]))
+    if kind in _KINDS:
+        return f"must be {_KINDS[kind]} (got {err.get('input')!r})"
     return err["msg"][0].lower() + err["msg"][1:]
