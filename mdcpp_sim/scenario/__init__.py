@@ -12,6 +12,7 @@ from mdcpp_sim.scenario.algorithms import AGENT_CLASSES, ALGORITHMS, AlgorithmNa
 from mdcpp_sim.scenario.loading import load_scenario, read_yaml, validate_scenario
 from mdcpp_sim.scenario.overrides import apply_override, apply_overrides, parse_override
 from mdcpp_sim.scenario.schema import (
+    ROBOT_ID_MAX,
     AlgorithmConfig,
     BernoulliLoss,
     Blackout,
@@ -24,7 +25,6 @@ from mdcpp_sim.scenario.schema import (
     NoLoss,
     RandomTargets,
     RobotConfig,
-    ROBOT_ID_MAX,
     RobotsConfig,
     Scenario,
     TargetsConfig,
