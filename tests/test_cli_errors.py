@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -87,6 +89,26 @@ BAD = {
         "targets.random.count: 17 > 16 cells in the grid",
     ),
     "bad range": (scenario_dict(comm={"range": -5}), "comm.range:"),
+    # bounds every deployment can carry (msgpack, zenoh keys), so all modes agree
+    "seed of 2^64": (scenario_dict(seed=2**64), "seed: must be <= 9223372036854775807"),
+    "robot id of 2^64": (
+        scenario_dict(robots={"team": [{"id": 1, "v_max": 1, "v_det": 1, "v_int": 1},
+                                       {"id": 2**64, "v_max": 1, "v_det": 1, "v_int": 1}]}),
+        "robots.team[1].id: must be <= 999999999",
+    ),
+    "huge cell": (scenario_dict(grid={"nx": 4, "ny": 4, "cell": 1.0e300}),
+                  "grid.cell: must be <= 1000000.0"),
+    "a section that is not a mapping": (scenario_dict(robots=3),
+                                        "robots: must be a mapping (got 3)"),
+    # a blackout is spelt from/to only (the field names start/end are not a second spelling)
+    "blackout with start/end": (
+        scenario_dict(comm={"blackouts": [{"robot": 1, "start": 5, "end": 2}]}),
+        "comm.blackouts[0].start: unknown key",
+    ),
+    "blackout to before from": (
+        scenario_dict(comm={"blackouts": [{"robot": 1, "from": 5, "to": 2}]}),
+        "comm.blackouts[0]: 'to' must be >= 'from'",
+    ),
 }
 
 
@@ -123,7 +145,8 @@ def test_not_a_mapping(tmp_path, capsys):
 @pytest.mark.parametrize(
     ("override", "expected"),
     [("robots.team[0].v_det=0", "robots.team[0].v_det: must be > 0"),
-     ("comm.range=[1", "--set 'comm.range=[1': value is not valid YAML"),
+     ("comm.range=[1", "--set 'comm.range=[1': value is not valid YAML (line 1, column 3): "
+                       "expected ',' or ']', but got '<stream end>'"),
      ("gridnx", "--set 'gridnx': expected KEY=VALUE"),
      ("robots.team[5].v_det=1", "--set robots.team[5].v_det: no element robots.team[5]"),
      ("algorithm.nam=mdcpp", "algorithm.nam: unknown key (did you mean 'name'?)")],
@@ -133,6 +156,7 @@ def test_bad_override(override, expected, tmp_path, capsys):
     code, _, err = run_cli(["validate", str(path), "--set", override], capsys)
     assert code == 2
     assert expected in err
+    assert err.count("\n") == 1  # one line: no caret drawing
 
 
 def test_overrides_apply(tmp_path, capsys):
@@ -287,3 +311,148 @@ def test_a_study_folder_whose_runs_csv_cannot_be_read(tmp_path, capsys):
     (out / "runs.csv").mkdir()  # ... with something in the way of its runs.csv
     code, _, err = run_cli(["study", str(study), "--out", str(out)], capsys)
     assert_clean_failure(code, err, 2, f"{out / 'runs.csv'}: cannot read: Is a directory")
+
+
+# --- command-line arguments checked before anything is written ------------------------------
+
+
+def usage_error(args: list[str], capsys) -> str:
+    """The last stderr line of a command argparse rejects (exit 2, no traceback)."""
+    with pytest.raises(SystemExit) as e:
+        main(args)
+    err = capsys.readouterr().err
+    assert e.value.code == 2, err
+    assert "Traceback" not in err
+    return err.splitlines()[-1]
+
+
+RUN_IDS = {"a slash": "bad/id", "empty": "", "65 characters": "x" * 65, "a wildcard": "a*",
+           "a trailing newline": "ab\n"}
+
+
+@pytest.mark.parametrize("command", ["run", "agent"])
+@pytest.mark.parametrize("case", sorted(RUN_IDS))
+def test_a_bad_run_id_is_exit_2_naming_run(command, case, tmp_path, capsys):
+    run_id = RUN_IDS[case]
+    out = tmp_path / "o"
+    args = (["run", str(write(tmp_path, scenario_dict())), "--out", str(out)]
+            if command == "run" else ["agent", "--id", "1", "--join-timeout", "0.2"])
+    err = usage_error([*args, "--run", run_id], capsys)
+    assert err == (f"mdcpp: error: argument --run: run id {run_id!r} must be 1-64 characters "
+                   "of letters, digits, '_', '-', '.'")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("command", ["run", "agent"])
+@pytest.mark.parametrize("value", ["nan", "-1", "0", "inf", "soon"])
+def test_a_join_timeout_must_be_positive_finite_seconds(command, value, tmp_path, capsys):
+    out = tmp_path / "o"
+    args = (["run", str(write(tmp_path, scenario_dict())), "--agents", "external", "--out",
+             str(out)] if command == "run" else ["agent", "--id", "1", "--run", "r"])
+    err = usage_error([*args, f"--join-timeout={value}"], capsys)
+    assert err == (f"mdcpp: error: argument --join-timeout: {value!r}: give a positive number "
+                   "of seconds")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("value", ["-5", "0", "1000000000", "one"])
+def test_an_agent_id_is_a_robot_id(value, capsys):
+    err = usage_error(["agent", f"--id={value}", "--run", "r", "--join-timeout", "0.2"], capsys)
+    assert err == (f"mdcpp: error: argument --id: {value!r}: a robot id is a whole number from "
+                   "1 to 999999999")
+
+
+def test_agent_join_timeout_has_help(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["agent", "--help"])
+    assert e.value.code == 0
+    help_text = " ".join(capsys.readouterr().out.split())
+    assert "--join-timeout S how long to keep asking the kernel to let this agent join" in help_text
+
+
+def test_a_seed_no_deployment_can_send_is_exit_2_before_spawning(tmp_path, capsys):
+    out = tmp_path / "o"
+    code, _, err = run_cli(["run", str(write(tmp_path, scenario_dict())), "--agents", "spawn",
+                            "--seed", str(10**23), "--out", str(out)], capsys)
+    assert_clean_failure(code, err, 2, "seed: must be <= 9223372036854775807")
+    assert not out.exists()
+
+
+def test_a_study_arm_is_spelt_set_only(tmp_path, capsys):
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(scenario_dict()), encoding="utf-8")
+    study = write(tmp_path, {"name": "t", "base": "base.yaml", "trials": 1, "arms": [
+        {"label": "S", "algorithm": "sweeping", "overrides": ["comm.range=50"]}]}, "study.yaml")
+    out = tmp_path / "o"
+    code, _, err = run_cli(["study", str(study), "--out", str(out)], capsys)
+    assert_clean_failure(code, err, 2, f"{study}: arms[0].overrides: unknown key")
+    assert not out.exists()
+
+
+def test_closing_a_remote_team_admits_no_latecomer():
+    """A join that arrives while the team closes is not answered, so closing cannot raise a
+    second error that hides the first (here: a welcome that cannot be packed)."""
+    import threading
+
+    from mdcpp_sim.comm.zenoh_session import listen_endpoints, open_session
+    from mdcpp_sim.deploy.agent_process import agent_zenoh_config, serve_agent
+    from mdcpp_sim.deploy.remote_team import RemoteTeam
+    from mdcpp_sim.errors import TeamError
+    from mdcpp_sim.scenario import ZenohConfig
+
+    agent_failed: list[BaseException] = []
+
+    def agent(endpoints: list[str]) -> None:
+        try:
+            serve_agent(1, "close-test", agent_zenoh_config(ZenohConfig(), endpoints),
+                        join_timeout=4.0)
+        except TeamError as e:  # nobody welcomes it: it gives up after its join timeout
+            agent_failed.append(e)
+
+    with open_session(ZenohConfig()) as session:
+        thread = threading.Thread(target=agent, args=(listen_endpoints(session),))
+        thread.start()
+        with pytest.raises(OverflowError) as e:
+            RemoteTeam(session, "close-test", {"seed": 2**64}, [1], join_timeout=30.0)
+        thread.join()
+    assert "close" not in [entry.name for entry in e.traceback]  # the first error, not one
+    # raised again while closing
+    assert [str(x) for x in agent_failed] == ["robot 1: no kernel answered within 4 s"]
+
+
+# --- SIGTERM is cleaned up like Ctrl-C ------------------------------------------------------
+
+
+def start_run(tmp_path: Path, data: dict, *args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "mdcpp_sim.cli", "run",
+                             str(write(tmp_path, data)), "--no-figures", *args],
+                            stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+
+
+@pytest.mark.processes
+def test_sigterm_while_waiting_for_agents_leaves_nothing(tmp_path):
+    out = tmp_path / "o"
+    proc = start_run(tmp_path, scenario_dict(), "--agents", "external", "--out", str(out))
+    first = proc.stderr.readline()  # the kernel is waiting for its agents
+    assert "waiting for agents 1, 2" in first
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 143
+    assert proc.stderr.read() == "mdcpp: terminated\n"
+    assert not out.exists()  # it held only the trace of a run that never started
+
+
+@pytest.mark.processes
+@pytest.mark.parametrize(("sig", "status", "word"), [(signal.SIGTERM, 143, "terminated"),
+                                                     (signal.SIGINT, 130, "interrupted")])
+def test_a_signal_mid_run_keeps_the_partial_trace(sig, status, word, tmp_path):
+    out = tmp_path / "o"
+    big = scenario_dict(grid={"nx": 200, "ny": 200, "cell": 10.0},
+                        targets={"random": {"count": 40000}})  # minutes of work
+    proc = start_run(tmp_path, big, "--out", str(out))
+    part = out / "trace.jsonl.part"
+    while not (part.exists() and part.stat().st_size > 0):  # the run has written events
+        assert proc.poll() is None, proc.stderr.read()
+        time.sleep(0.05)
+    proc.send_signal(sig)
+    assert proc.wait(timeout=60) == status
+    assert proc.stderr.read() == f"mdcpp: partial trace in {out / 'trace.jsonl'}\nmdcpp: {word}\n"
+    assert sorted(p.name for p in out.iterdir()) == ["trace.jsonl"]
