@@ -17,6 +17,7 @@ from mdcpp_sim.scenario.algorithms import AGENT_CLASSES, ALGORITHMS, AlgorithmNa
 from mdcpp_sim.scenario.loading import load_scenario, read_yaml, validate_scenario
 from mdcpp_sim.scenario.overrides import apply_overrides
 from mdcpp_sim.scenario.schema import (
+    ROBOT_ID_MAX,
     AlgorithmConfig,
     BernoulliLoss,
     Blackout,
@@ -40,8 +41,8 @@ from mdcpp_sim.scenario.validation import FieldError, StrictModel, validate
 __all__ = [
     "AGENT_CLASSES", "ALGORITHMS", "AlgorithmConfig", "AlgorithmName", "BernoulliLoss",
     "Blackout", "CommConfig", "ConstantLatency", "ExponentialLatency", "FieldError",
-    "GilbertElliottLoss", "GridConfig", "LimitsConfig", "NoLoss", "RandomTargets", "RobotConfig",
-    "RobotsConfig", "Scenario", "ScenarioError", "StrictModel", "TargetsConfig",
+    "GilbertElliottLoss", "GridConfig", "LimitsConfig", "NoLoss", "ROBOT_ID_MAX", "RandomTargets",
+    "RobotConfig", "RobotsConfig", "Scenario", "ScenarioError", "StrictModel", "TargetsConfig",
     "UniformLatency", "ZenohConfig", "apply_overrides", "load_scenario", "read_yaml", "validate",
     "validate_scenario",
 ]
