@@ -108,7 +108,8 @@ def _serve(host: AgentHost, up: zenoh.Publisher, inbox: queue.SimpleQueue,
         kind = msg.get("kind") if isinstance(msg, dict) else None
         if kind == "step":
             report = host.step(msg["t"], msg["inputs"])
-            up.put(msgpack.packb({"kind": "report", "t": msg["t"], "report": report.pack()}))
+            up.put(msgpack.packb({"kind": "report", "t": msg["t"], "nonce": msg.get("nonce"),
+                                  "report": report.pack()}))
         elif kind == "stop":
             up.put(msgpack.packb({"kind": "bye"}))
             return

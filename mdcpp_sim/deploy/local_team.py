@@ -20,7 +20,7 @@ import zenoh
 
 from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.deploy.agent_host import AgentHost
-from mdcpp_sim.deploy.stepping import Report, Team
+from mdcpp_sim.deploy.stepping import Report, Team, no_rejections
 from mdcpp_sim.scenario import Scenario
 
 
@@ -54,6 +54,9 @@ class LocalTeam:
 
     def failures(self) -> list[tuple[int, str]]:
         return []
+
+    def rejected(self) -> dict[str, int]:
+        return no_rejections()  # nothing reaches these hosts' steps from the network
 
     def close(self) -> None:
         for host in self.hosts.values():

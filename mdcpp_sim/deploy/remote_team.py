@@ -13,11 +13,20 @@ same one); the agent builds its :class:`~mdcpp_sim.deploy.agent_host.AgentHost` 
 From then on the kernel sends ``step`` messages and waits for the reports, exactly as it calls a
 local host. An agent whose liveliness token disappears (its process died, or froze for longer
 than the zenoh lease) or that does not answer a step within :data:`STEP_TIMEOUT_S` is reported
-lost."""
+lost.
+
+Nothing that arrives on the plane can raise here: each ``step`` carries a fresh random ``nonce``,
+and the kernel takes a report only on the stepped robot's own key, for the step it is waiting
+for (its ``t`` and ``nonce``), once, well formed; anything else (and any liveliness token for an
+id not in the team) is counted by reason (:meth:`RemoteTeam.rejected`, ``result.json``
+``kernel.rejected``) and ignored. Without TLS this stops a peer that cannot read the steps (it
+cannot guess the nonce) and any malformed or replayed message; a peer that reads the steps can
+still copy the nonce and answer first: only zenoh's TLS and access control stop that."""
 
 from __future__ import annotations
 
 import queue
+import secrets
 import subprocess
 import sys
 import time
@@ -30,7 +39,7 @@ import zenoh
 
 from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.comm.zenoh_session import BLOCK
-from mdcpp_sim.deploy.stepping import Report
+from mdcpp_sim.deploy.stepping import Report, ReportError, no_rejections
 from mdcpp_sim.errors import TeamError
 
 # The longest (wall-clock seconds) an agent may take to answer one step before it is reported
@@ -56,6 +65,8 @@ class RemoteTeam:
         self._reported_lost: set[int] = set()
         self._alive: set[int] = set()
         self._joined: dict[int, dict[str, Any]] = {}
+        self._rejected = no_rejections()
+        self._answered: dict[int, int] = {}  # robot -> nonce of the last step it answered
         self._down = {r: session.declare_publisher(self.keys.host_down(r), congestion_control=BLOCK)
                       for r in self.ids}
         events, keys = self._events, self.keys
@@ -64,9 +75,10 @@ class RemoteTeam:
             rid = keys.parse_host_up(str(sample.key_expr))
             if rid is not None:
                 try:
-                    events.put(("up", rid, msgpack.unpackb(sample.payload.to_bytes())))
-                except Exception:  # noqa: BLE001 - garbage on a kernel key: ignore it
-                    pass
+                    msg = msgpack.unpackb(sample.payload.to_bytes())
+                except Exception:  # noqa: BLE001 - garbage on a kernel key: count it, below
+                    msg = None
+                events.put(("up", rid, msg if isinstance(msg, dict) else None))
 
         def on_alive(sample: zenoh.Sample) -> None:
             rid = keys.parse_alive(str(sample.key_expr))
@@ -104,8 +116,10 @@ class RemoteTeam:
             what = msg.get("kind")
             if what == "ready" and rid in self._joined:
                 ready.add(rid)
-            elif what == "error":
+            elif what == "error" and rid in self._joined:
                 raise TeamError(f"the agent for robot {rid} failed to start: {msg.get('error')}")
+            else:
+                self._reject("unexpected")
 
     def _next_message(self, timeout: float, *, admit: bool = True,
                       ) -> tuple[int, dict[str, Any]] | None:
@@ -119,13 +133,20 @@ class RemoteTeam:
         if kind == "alive":
             self._on_alive(rid, msg)
             return None
-        if not isinstance(msg, dict):
+        if msg is None:  # not msgpack, or not a map
+            self._reject("malformed")
             return None
         if msg.get("kind") == "join":
             if admit:
                 self._welcome(rid, msg)
             return None
+        if rid not in self._down:
+            self._reject("unknown_robot")
+            return None
         return rid, msg
+
+    def _reject(self, reason: str) -> None:
+        self._rejected[reason] += 1
 
     def _welcome(self, rid: int, msg: dict[str, Any]) -> None:
         token = msg.get("token")
@@ -146,6 +167,10 @@ class RemoteTeam:
             {"kind": "welcome", "scenario": self._scenario, "token": token}))
 
     def _on_alive(self, rid: int, present: bool) -> None:
+        if rid not in self._down:  # a refused agent's token, or a stranger's
+            if present:
+                self._reject("unknown_robot")
+            return
         if present:
             self._alive.add(rid)
         elif rid in self._alive:
@@ -156,9 +181,12 @@ class RemoteTeam:
 
     def step(self, due: Mapping[int, tuple[float, list[list[Any]]]]) -> dict[int, Report]:
         waiting = {rid for rid in due if rid not in self._lost}
+        nonces: dict[int, int] = {}
         for rid in sorted(waiting):
             t, inputs = due[rid]
-            self._down[rid].put(msgpack.packb({"kind": "step", "t": t, "inputs": inputs}))
+            nonces[rid] = secrets.randbits(63)  # not guessable by a peer that cannot read it
+            self._down[rid].put(msgpack.packb({"kind": "step", "t": t, "nonce": nonces[rid],
+                                               "inputs": inputs}))
         reports: dict[int, Report] = {}
         deadline = time.monotonic() + STEP_TIMEOUT_S
         while waiting:
@@ -176,16 +204,40 @@ class RemoteTeam:
             if got is None:
                 continue
             rid, msg = got
-            if msg.get("kind") == "report" and rid in waiting:
-                if msg.get("t") == due[rid][0]:
-                    reports[rid] = Report.unpack(msg["report"])
-                    waiting.discard(rid)
+            report = self._accept(rid, msg, waiting, due, nonces)
+            if report is not None:
+                reports[rid] = report
+                waiting.discard(rid)
+                self._answered[rid] = nonces[rid]
         return reports
+
+    def _accept(self, rid: int, msg: dict[str, Any], waiting: set[int],
+                due: Mapping[int, tuple[float, list[list[Any]]]],
+                nonces: Mapping[int, int]) -> Report | None:
+        """The report in ``msg`` if it answers the step robot ``rid`` is waited on for (its
+        t and nonce) and is well formed; otherwise None, and the rejection is counted."""
+        if msg.get("kind") != "report":
+            self._reject("unexpected")
+            return None
+        nonce = msg.get("nonce")
+        if rid not in waiting or msg.get("t") != due[rid][0] or nonce != nonces[rid]:
+            stale = nonce is not None and nonce == self._answered.get(rid)
+            self._reject("duplicate" if stale or (rid in nonces and nonce == nonces[rid])
+                         else "unexpected")
+            return None
+        try:
+            return Report.unpack(msg.get("report"))
+        except ReportError:
+            self._reject("malformed")
+            return None
 
     def failures(self) -> list[tuple[int, str]]:
         new = [(r, why) for r, why in sorted(self._lost.items()) if r not in self._reported_lost]
         self._reported_lost.update(r for r, _ in new)
         return new
+
+    def rejected(self) -> dict[str, int]:
+        return dict(self._rejected)
 
     def close(self) -> None:
         """Tell every agent to stop; wait briefly for their goodbyes."""
@@ -198,6 +250,10 @@ class RemoteTeam:
             got = self._next_message(0.05, admit=False)
             if got is not None and got[1].get("kind") == "bye":
                 pending.discard(got[0])
+            elif got is not None:
+                self._reject("duplicate" if got[1].get("nonce") is not None
+                             and got[1].get("nonce") == self._answered.get(got[0])
+                             else "unexpected")
             pending -= self._lost.keys()  # gone without a goodbye
         for sub in self._subs:
             sub.undeclare()

@@ -30,7 +30,7 @@ from mdcpp_sim.api.random_streams import RandomStreams
 from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.comm.keys import new_run_id
 from mdcpp_sim.deploy.local_team import TeamFactory, local_team
-from mdcpp_sim.deploy.stepping import Report, part_input, task_info
+from mdcpp_sim.deploy.stepping import Report, no_rejections, part_input, task_info
 from mdcpp_sim.errors import BusError, RunError
 from mdcpp_sim.kernel.body import KernelBody
 from mdcpp_sim.kernel.lower_bound import fluid_lower_bound
@@ -83,6 +83,7 @@ class Simulation(AbstractContextManager):
         self._inputs: dict[int, list[list[Any]]] = {rid: [] for rid in self.bodies}
         self._due: set[int] = set()
         self._steps = 0
+        self._rejected = no_rejections()  # the kernel's own; the team's are added in the result
         for rid, body in self.bodies.items():
             body.on_part = self._part_listener(rid)
         bodies, ids = self.bodies, sorted(self.bodies)
@@ -223,7 +224,12 @@ class Simulation(AbstractContextManager):
 
     def _lose(self, rid: int, why: str, next_at: dict[int, float]) -> str | None:
         """Robot ``rid``'s agent is gone: its body stops and it owns nothing. Returns why the run
-        must stop, if that leaves cells that nobody will cover."""
+        must stop, if that leaves cells that nobody will cover. An id that is not a live robot
+        of the team (a team must not report one, but it came from the network) is counted and
+        ignored."""
+        if rid not in self.bodies or not self.bodies[rid].alive:
+            self._rejected["unknown_robot"] += 1
+            return None
         now = self.env.now
         self.failures.append({"robot": rid, "t": round_record(now), "reason": why})
         self.bodies[rid].alive = False
@@ -289,6 +295,8 @@ class Simulation(AbstractContextManager):
             "cells_moved": sum(p.cells_moved for p in rounds),
             "failures": self.failures,
             "messages": self.bus.stats(),
+            "kernel": {"rejected": {k: n + self._rejected[k]
+                                    for k, n in self.team.rejected().items()}},
             "config": sc.meaning(),
         }
 
