@@ -258,3 +258,58 @@ def test_dask_executor_gives_the_local_pool_rows(tmp_path, capsys):
     assert json.loads((dask / "summary.json").read_text()) == json.loads(
         (local / "summary.json").read_text())
     assert (dask / "sweep.png").exists()
+
+
+@pytest.mark.slow
+def test_resume_moves_bad_and_duplicated_rows_aside_and_runs_them_again(tmp_path, capsys):
+    path = make_study(tmp_path, trials=3)
+    out = tmp_path / "out"
+    assert main(["study", str(path), "--out", str(out), "--workers", "2"]) == 0
+    good = read_rows(out)
+    summary = (out / "summary.json").read_bytes()
+    capsys.readouterr()
+    lines = (out / "runs.csv").read_text(encoding="utf-8").splitlines(keepends=True)
+    bad = {2: ("completed", "maybe"), 3: ("coverage_time_s", "abc"), 4: ("arm", "Ghost"),
+           5: ("seed", "12345")}
+    corrupt = list(lines)
+    for n, (col, value) in bad.items():
+        fields = next(csv.reader([lines[n - 1]]))
+        fields[COLUMNS.index(col)] = value
+        corrupt[n - 1] = ",".join(fields) + "\n"
+    corrupt.append(lines[6])  # a duplicate of line 7: line 8
+    (out / "runs.csv").write_text("".join(corrupt), encoding="utf-8")
+
+    assert main(["study", str(path), "--out", str(out), "--workers", "2"]) == 0
+    err = capsys.readouterr().err
+    assert "line 2: column completed: 'maybe' is not true or false" in err
+    assert "line 3: column coverage_time_s: 'abc' is not a number" in err
+    assert "line 4: columns arm, sweep_value: ('Ghost', '') is not a run of this study" in err
+    assert "line 5: column seed: 12345 is not trial" in err
+    assert "line 8: a duplicate of line 7" in err
+    assert "Traceback" not in err and f"{len(good) - 4} already in" in err
+    # the bad rows ran again: the same rows and the same summary as the undisturbed study
+    assert len(read_rows(out)) == len(good)
+    assert deterministic(read_rows(out)) == deterministic(good)
+    assert (out / "summary.json").read_bytes() == summary
+    # nothing is lost: the rejected lines, as they were, with their line numbers
+    with (out / "runs.rejected.csv").open(encoding="utf-8", newline="") as f:
+        rejected = list(csv.DictReader(f))
+    assert [int(r["line"]) for r in rejected] == [2, 3, 4, 5, 8]
+    assert [r["text"] + "\n" for r in rejected] == [corrupt[n - 1] for n in (2, 3, 4, 5, 8)]
+
+
+@pytest.mark.processes
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc to find workers")
+def test_a_terminated_study_reaps_its_workers(tmp_path):
+    path = make_study(tmp_path, trials=60)
+    out = tmp_path / "out"
+    proc = _start(path, out, tmp_path / "log")
+    _wait_rows(out, 1, proc)
+    workers = _workers(proc.pid)
+    assert workers, "no worker process found"
+    os.kill(workers[0], signal.SIGSTOP)  # a worker that will not end its run by itself
+    os.kill(proc.pid, signal.SIGTERM)  # the main process only, as `kill PID` does
+    assert proc.wait(timeout=60) == 143
+    for pid in workers:  # terminated, killed if need be, and reaped by the study
+        assert not Path(f"/proc/{pid}").exists(), f"worker {pid} was left behind"
+    assert "run the same command again to resume" in (tmp_path / "log").read_text()

@@ -17,9 +17,9 @@ from typing import Any
 
 from mdcpp_sim.errors import ExecutorError, InputError
 from mdcpp_sim.studies.executors import connect_dask, run_dask, run_local
-from mdcpp_sim.studies.plan import make_plan
+from mdcpp_sim.studies.plan import make_plan, trial_seed
 from mdcpp_sim.studies.spec import load_study
-from mdcpp_sim.studies.store import Row, RunStore, prepare_out
+from mdcpp_sim.studies.store import PlanCheck, Row, RunStore, prepare_out
 
 
 def run_study_command(args: Any) -> int:
@@ -47,7 +47,7 @@ def run_study_command(args: Any) -> int:
     client = connect_dask(args.scheduler) if args.executor == "dask" else None
     try:
         prepare_out(out, study, trials)
-        store = RunStore.open(out / "runs.csv")
+        store = RunStore.open(out / "runs.csv", plan_check(study, plan))
     except BaseException:
         if client is not None:
             client.close()
@@ -84,6 +84,12 @@ def run_study_command(args: Any) -> int:
     wall = time.perf_counter() - t0
     rows = [store.rows[t.key] for t in plan if t.key in store.rows]
     return _summarise(study, trials, out, rows, ran=len(todo), wall=wall)
+
+
+def plan_check(study: Any, plan: list[Any]) -> PlanCheck:
+    """What a row of ``study`` may hold: the plan's (arm, sweep value) pairs and trial seeds."""
+    return PlanCheck({(t.arm, t.sweep_value): t.algorithm for t in plan},
+                     lambda k: trial_seed(study.spec.seed, k))
 
 
 def _summarise(study: Any, trials: int, out: Path, rows: list[Row], ran: int, wall: float) -> int:

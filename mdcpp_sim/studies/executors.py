@@ -23,9 +23,13 @@ OnRow = Callable[[Row], None]
 
 def run_local(tasks: Sequence[RunTask], workers: int, on_row: OnRow) -> None:
     """Run ``tasks`` on a pool of ``workers`` processes started with ``spawn`` (never ``fork``:
-    a forked child inherits zenoh's runtime threads in a broken state)."""
+    a forked child inherits zenoh's runtime threads in a broken state).
+
+    If it stops early (Ctrl-C, SIGTERM, a failed worker), the workers are terminated and
+    reaped before it returns, so none is left running its run or waited on at exit."""
     ctx = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(max_workers=max(1, min(workers, len(tasks))), mp_context=ctx)
+    finished = False
     try:
         pending: set[Future[Row]] = {pool.submit(execute_run, t) for t in tasks}
         while pending:
@@ -36,8 +40,25 @@ def run_local(tasks: Sequence[RunTask], workers: int, on_row: OnRow) -> None:
                 except Exception as e:  # execute_run catches run errors: this is the pool's
                     raise ExecutorError(f"the worker pool failed: {type(e).__name__}: {e}") from e
                 on_row(row)
+        finished = True
     finally:
+        procs = list((pool._processes or {}).values())  # noqa: SLF001 (no public accessor)
         pool.shutdown(wait=False, cancel_futures=True)
+        if not finished:
+            _reap(procs)
+
+
+def _reap(procs: list[Any], grace_s: float = 5.0) -> None:
+    """Terminate the pool's worker processes and join them: SIGTERM, then SIGKILL after
+    ``grace_s`` for one that does not end (e.g. a stopped one)."""
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(grace_s)
+        if p.is_alive():
+            p.kill()
+            p.join()
 
 
 def connect_dask(scheduler: str) -> Any:

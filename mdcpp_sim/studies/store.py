@@ -2,10 +2,12 @@
 
 Resume rules: a folder is resumed only by the study that made it (same fingerprint: the
 definition and the base scenario's content, not ``trials``); rows already in ``runs.csv`` are not
-run again; the first row of a key wins. Rows are written only by the study's process, one whole
-line per ``write`` followed by flush and fsync, so a kill can at worst leave a last line without
-its newline, which :meth:`RunStore.open` drops. Problems with the folder are
-:class:`~mdcpp_sim.errors.InputError` naming the file and what to do.
+run again. Every row is checked on resume (types, a key and seed of the study's plan, no
+duplicate): a bad row is moved to ``runs.rejected.csv`` and its run runs again. Rows are
+written only by the study's process, one whole line per ``write`` followed by flush and fsync,
+so a kill can at worst leave a last line without its newline, which :meth:`RunStore.open`
+drops. Problems with the folder are :class:`~mdcpp_sim.errors.InputError` naming the file and
+what to do.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import csv
 import io
 import json
 import os
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -60,8 +62,13 @@ class RunStore:
         self.notes = notes
 
     @classmethod
-    def open(cls, path: Path) -> RunStore:
-        """Read ``path`` (creating it with its header if missing), dropping a torn last line."""
+    def open(cls, path: Path, plan: PlanCheck | None = None) -> RunStore:
+        """Read ``path`` (creating it with its header if missing), dropping a torn last line.
+
+        Every row is checked (:func:`row_problem`, and against ``plan`` when given); a bad or
+        duplicated row is moved, with its line number and what is wrong, to
+        ``runs.rejected.csv`` beside ``path``, and ``path`` is rewritten atomically without it,
+        so that its run is run again and nothing is lost."""
         notes: list[str] = []
         try:
             data = path.read_bytes() if path.exists() else b""
@@ -82,29 +89,40 @@ class RunStore:
         if not text:
             _append_line(path, _csv_line(COLUMNS))
             return cls(path, {}, notes)
-        reader = csv.reader(io.StringIO(text))
-        header = tuple(next(reader))
+        lines = text.splitlines(keepends=True)
+        header = tuple(next(csv.reader([lines[0]]), []))
         if header != COLUMNS:
             raise InputError(f"{path}: unexpected columns {list(header)}; it was not written "
                              f"by this version of mdcpp study (use another --out)")
         rows: dict[Key, Row] = {}
-        dups = 0
-        for n, fields in enumerate(reader, start=2):
+        first: dict[Key, int] = {}
+        kept = [lines[0]]
+        rejected: list[tuple[int, str, str]] = []
+        for n, line in enumerate(lines[1:], start=2):
+            fields = next(csv.reader([line]), [])
+            problem = None
             if len(fields) != len(COLUMNS):
-                raise InputError(f"{path}: line {n} has {len(fields)} fields, expected "
-                                 f"{len(COLUMNS)}; fix or remove that line to resume")
-            row = dict(zip(COLUMNS, fields, strict=True))
-            try:
-                key = (row["arm"], row["sweep_value"], int(row["trial"]))
-            except ValueError:
-                raise InputError(f"{path}: line {n}: trial {row['trial']!r} is not an "
-                                 f"integer") from None
-            if key in rows:
-                dups += 1
+                problem = f"{len(fields)} fields, expected {len(COLUMNS)}"
+            else:
+                row = dict(zip(COLUMNS, fields, strict=True))
+                problem = row_problem(row) or (plan.problem(row) if plan else None)
+                if problem is None:
+                    key = (row["arm"], row["sweep_value"], int(row["trial"]))
+                    if key in rows:
+                        problem = f"a duplicate of line {first[key]} (the first is kept)"
+            if problem is not None:
+                rejected.append((n, problem, line.rstrip("\r\n")))
                 continue
             rows[key] = row
-        if dups:
-            notes.append(f"{path}: ignored {dups} duplicate rows (the first of each is kept)")
+            first[key] = n
+            kept.append(line)
+        if rejected:
+            side = path.with_name(REJECTED)
+            _reject(side, rejected)
+            _replace(path, "".join(kept))
+            for n, problem, _ in rejected:
+                notes.append(f"{path}: line {n}: {problem}; moved to {side.name}, its run "
+                             f"runs again")
         return cls(path, rows, notes)
 
     def append(self, row: Row) -> bool:
@@ -115,6 +133,102 @@ class RunStore:
         _append_line(self.path, _csv_line([row[c] for c in COLUMNS]))
         self.rows[key] = row
         return True
+
+
+REJECTED = "runs.rejected.csv"
+"""Beside ``runs.csv``: the rows taken out of it on resume (columns ``line``, ``problem``,
+``text``: the line's number in ``runs.csv`` then, what was wrong, and the line as it was)."""
+
+_INTS = ("rounds", "rounds_moving_cells", "cells_moved", "messages_sent", "messages_delivered",
+         "messages_dropped", "ownership_violations", "double_covered_cells", "cells_covered",
+         "cells_total")
+_FLOATS = ("coverage_time_s", "end_time_s", "total_distance_m", "lower_bound_s",
+           "ratio_to_lower_bound", "wall_s")
+
+
+def row_problem(row: Row) -> str | None:
+    """What is wrong with the types of ``row`` (naming the column), or None.
+
+    ``trial`` and ``seed`` are integers (``trial`` >= 0), ``completed`` is ``true`` or
+    ``false``, the counts are integers and the times floats (or empty), and a completed run has
+    the coverage time and distance the summary reads."""
+    for c in ("trial", "seed"):
+        if not _is_int(row[c]) or (c == "trial" and int(row[c]) < 0):
+            what = "a trial number (an integer >= 0)" if c == "trial" else "an integer"
+            return f"column {c}: {row[c]!r} is not {what}"
+    if row["completed"] not in ("true", "false"):
+        return f"column completed: {row['completed']!r} is not true or false"
+    for c in _INTS:
+        if row[c] and not _is_int(row[c]):
+            return f"column {c}: {row[c]!r} is not an integer"
+    for c in _FLOATS:
+        if row[c] and not _is_float(row[c]):
+            return f"column {c}: {row[c]!r} is not a number"
+    if row["completed"] == "true":
+        for c in ("coverage_time_s", "total_distance_m"):
+            if not row[c]:
+                return f"column {c}: empty in a completed run"
+    return None
+
+
+class PlanCheck:
+    """What a study allows in a row: its (arm, sweep value) pairs with their algorithm, and each
+    trial's seed (any trial >= 0: rows of trials beyond ``--trials`` are kept, not run)."""
+
+    def __init__(self, algorithms: dict[tuple[str, str], str],
+                 seed: Callable[[int], int]) -> None:
+        self.algorithms = algorithms
+        self.seed = seed
+
+    def problem(self, row: Row) -> str | None:
+        """What in a well-typed ``row`` does not belong to the study, or None."""
+        algorithm = self.algorithms.get((row["arm"], row["sweep_value"]))
+        if algorithm is None:
+            return (f"columns arm, sweep_value: ({row['arm']!r}, {row['sweep_value']!r}) is "
+                    f"not a run of this study")
+        if row["algorithm"] != algorithm:
+            return f"column algorithm: {row['algorithm']!r}, the arm runs {algorithm!r}"
+        if int(row["seed"]) != self.seed(int(row["trial"])):
+            return f"column seed: {row['seed']} is not trial {row['trial']}'s seed"
+        return None
+
+
+def _is_int(text: str) -> bool:
+    try:
+        int(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _reject(side: Path, rejected: list[tuple[int, str, str]]) -> None:
+    """Append ``rejected`` (line, problem, text) to the side file, durably, header first."""
+    lines = [] if side.exists() else [_csv_line(("line", "problem", "text"))]
+    lines += [_csv_line((str(n), problem, text)) for n, problem, text in rejected]
+    _append_line(side, "".join(lines))
+
+
+def _replace(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically: a temporary file, fsynced, then renamed over it."""
+    tmp = path.with_name(path.name + ".part")
+    with tmp.open("w", encoding="utf-8", newline="") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    fd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def _csv_line(fields: Iterable[str]) -> str:
