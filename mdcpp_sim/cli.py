@@ -224,12 +224,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise
     try:
         with sim:
-            outcome = sim.run()
+            outcome = sim.run(keep_interrupted=True)
     except RunError as e:
         (out / "error.txt").write_text(f"{e}\n\n{e.details}\n{traceback.format_exc()}",
                                        encoding="utf-8")
         raise RunError(f"run failed: {e} (details in {out / 'error.txt'})") from None
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # outside the run's steps (e.g. while closing): the trace only
         print(f"mdcpp: partial trace in {out / 'trace.jsonl'}", file=sys.stderr)
         raise
     finally:
@@ -237,6 +237,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     r = outcome.result
     write_json(out / "result.json", r)
     write_json(out / "timing.json", outcome.timing)
+    if outcome.interrupted is not None:  # the records as of the time reached, no figures
+        print(f"mdcpp: interrupted at t={r['end_time_s']:.1f} s: partial result in "
+              f"{out / 'result.json'}, trace in {out / 'trace.jsonl'}", file=sys.stderr)
+        raise outcome.interrupted
     if not args.no_figures:
         from mdcpp_sim.output.figures import write_run_figures
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import sys
@@ -444,7 +445,7 @@ def test_sigterm_while_waiting_for_agents_leaves_nothing(tmp_path):
 @pytest.mark.processes
 @pytest.mark.parametrize(("sig", "status", "word"), [(signal.SIGTERM, 143, "terminated"),
                                                      (signal.SIGINT, 130, "interrupted")])
-def test_a_signal_mid_run_keeps_the_partial_trace(sig, status, word, tmp_path):
+def test_a_signal_mid_run_keeps_its_records_so_far(sig, status, word, tmp_path):
     out = tmp_path / "o"
     big = scenario_dict(grid={"nx": 200, "ny": 200, "cell": 10.0},
                         targets={"random": {"count": 40000}})  # minutes of work
@@ -455,5 +456,12 @@ def test_a_signal_mid_run_keeps_the_partial_trace(sig, status, word, tmp_path):
         time.sleep(0.05)
     proc.send_signal(sig)
     assert proc.wait(timeout=60) == status
-    assert proc.stderr.read() == f"mdcpp: partial trace in {out / 'trace.jsonl'}\nmdcpp: {word}\n"
-    assert sorted(p.name for p in out.iterdir()) == ["trace.jsonl"]
+    r = json.loads((out / "result.json").read_text())
+    assert proc.stderr.read() == (
+        f"mdcpp: interrupted at t={r['end_time_s']:.1f} s: partial result in "
+        f"{out / 'result.json'}, trace in {out / 'trace.jsonl'}\nmdcpp: {word}\n")
+    assert sorted(p.name for p in out.iterdir()) == ["result.json", "timing.json", "trace.jsonl"]
+    assert (r["completed"], r["reason"], r["coverage_time_s"]) == (False, "interrupted", None)
+    assert 0 < r["cells_covered"] < r["cells_total"] and r["end_time_s"] > 0
+    events = [json.loads(line) for line in (out / "trace.jsonl").read_text().splitlines()]
+    assert events and max(e["t"] for e in events) <= r["end_time_s"]  # the trace up to there

@@ -48,6 +48,9 @@ class RunOutcome:
     timing: dict[str, float]
     world: World
     bodies: dict[int, KernelBody]
+    interrupted: KeyboardInterrupt | None = None
+    """With ``run(keep_interrupted=True)``: the Ctrl-C (or SIGTERM) that stopped the run, which
+    the caller re-raises after writing the records of the result as of the time reached."""
 
 
 class Simulation(AbstractContextManager):
@@ -147,14 +150,24 @@ class Simulation(AbstractContextManager):
 
     # --- the run ----------------------------------------------------------------------------
 
-    def run(self) -> RunOutcome:
-        """Run to the end; the team and the bus are closed whatever happens."""
+    def run(self, keep_interrupted: bool = False) -> RunOutcome:
+        """Run to the end; the team and the bus are closed whatever happens.
+
+        A ``KeyboardInterrupt`` (Ctrl-C, or the CLI's SIGTERM) propagates, unless
+        ``keep_interrupted``: then the run stops where it is and the outcome is the result as of
+        the simulated time reached, ``completed`` false and ``reason`` ``"interrupted"``, with
+        the interrupt in :attr:`RunOutcome.interrupted` for the caller to re-raise."""
+        interrupted: KeyboardInterrupt | None = None
         try:
             t0 = time.perf_counter()
             try:
                 reason = self._step()
             except (BusError, ValueError, RuntimeError) as e:
                 raise RunError(f"{type(e).__name__}: {e}", traceback.format_exc()) from e
+            except KeyboardInterrupt as e:
+                if not keep_interrupted:
+                    raise
+                interrupted, reason = e, "interrupted"
             wall = time.perf_counter() - t0
         finally:
             self.close()
@@ -168,7 +181,8 @@ class Simulation(AbstractContextManager):
             "steps": self._steps,
             "zenoh": self.scenario.comm.zenoh.model_dump(mode="json"),
         }
-        return RunOutcome(result=result, timing=timing, world=self.world, bodies=self.bodies)
+        return RunOutcome(result=result, timing=timing, world=self.world, bodies=self.bodies,
+                          interrupted=interrupted)
 
     def _step(self) -> str | None:
         """Step kernel and hosts together; returns why the run stopped short, or None when every
