@@ -465,3 +465,26 @@ def test_a_signal_mid_run_keeps_its_records_so_far(sig, status, word, tmp_path):
     assert 0 < r["cells_covered"] < r["cells_total"] and r["end_time_s"] > 0
     events = [json.loads(line) for line in (out / "trace.jsonl").read_text().splitlines()]
     assert events and max(e["t"] for e in events) <= r["end_time_s"]  # the trace up to there
+
+
+@pytest.mark.processes
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc to find agents")
+def test_sigterm_mid_run_stops_spawned_agents_and_keeps_the_records(tmp_path):
+    out = tmp_path / "o"
+    big = scenario_dict(grid={"nx": 200, "ny": 200, "cell": 10.0},
+                        targets={"random": {"count": 40000}})
+    proc = start_run(tmp_path, big, "--agents", "spawn", "--out", str(out))
+    part = out / "trace.jsonl.part"
+    while not (part.exists() and part.stat().st_size > 0):  # the agents joined, the run steps
+        assert proc.poll() is None, proc.stderr.read()
+        time.sleep(0.05)
+    kids = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
+    agents = [int(k) for k in kids if b"agent" in Path(f"/proc/{k}/cmdline").read_bytes()]
+    assert len(agents) == 2
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 143
+    for pid in agents:  # stopped and reaped by the kernel's process
+        assert not Path(f"/proc/{pid}").exists(), f"agent {pid} was left running"
+    r = json.loads((out / "result.json").read_text())
+    assert (r["completed"], r["reason"]) == (False, "interrupted")
+    assert (out / "trace.jsonl").stat().st_size > 0 and not part.exists()
