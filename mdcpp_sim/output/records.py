@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from pathlib import Path
 from typing import IO, Any
 
@@ -55,16 +56,27 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
 
 
 class TraceWriter:
-    """Streams trace events to ``trace.jsonl`` (via ``trace.jsonl.part`` until closed)."""
+    """Streams trace events to ``trace.jsonl`` (via ``trace.jsonl.part`` until closed).
+
+    The file is flushed at least every ``FLUSH_S`` seconds of wall time, so that the trace is on
+    disk as the run goes (a run killed with SIGKILL keeps ``trace.jsonl.part`` up to about
+    then), not only in the buffer until the end."""
+
+    FLUSH_S = 1.0
 
     def __init__(self, path: Path) -> None:
         self.path = path
         self._target = AtomicFile(path)
         self._file: IO[str] | None = self._target.tmp.open("w", encoding="utf-8")
+        self._flushed = time.monotonic()
 
     def __call__(self, event: dict[str, Any]) -> None:
         assert self._file is not None
         self._file.write(json.dumps(event, separators=(",", ":")) + "\n")
+        now = time.monotonic()
+        if now - self._flushed >= self.FLUSH_S:
+            self._file.flush()
+            self._flushed = now
 
     def close(self, keep: bool = True) -> None:
         """Finish the file; with ``keep`` it takes its final name (a failed run keeps it too),
