@@ -16,7 +16,7 @@ import yaml
 from mdcpp_sim.errors import ScenarioError
 from mdcpp_sim.scenario.overrides import apply_overrides
 from mdcpp_sim.scenario.schema import Scenario
-from mdcpp_sim.scenario.validation import validate, yaml_problem
+from mdcpp_sim.scenario.validation import load_yaml, validate, yaml_problem
 
 
 def read_yaml(path: str | Path) -> dict[str, Any]:
@@ -27,7 +27,7 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     if not p.is_file():
         raise ScenarioError(f"{path}: not a file")
     try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+        data = load_yaml(p.read_text(encoding="utf-8"))
     except yaml.YAMLError as e:
         problem, where = yaml_problem(e)
         raise ScenarioError(f"{path}: YAML syntax error{where}: {problem}") from None

@@ -13,9 +13,10 @@ from typing import Any
 import yaml
 
 from mdcpp_sim.errors import ScenarioError
-from mdcpp_sim.scenario.validation import fmt_path, yaml_problem
+from mdcpp_sim.scenario.validation import fmt_path, load_yaml, yaml_problem
 
 _INDEX = re.compile(r"^(.*)\[(\d+)\]$")
+_BAD_INDEX = re.compile(r"\[([^\]]*)\]")
 
 
 def parse_override(text: str) -> tuple[list[str | int], Any]:
@@ -32,13 +33,17 @@ def parse_override(text: str) -> tuple[list[str | int], Any]:
         while (m := _INDEX.match(part)) is not None:
             part, idx = m.group(1), int(m.group(2))
             indices.insert(0, idx)
+        bad = _BAD_INDEX.search(part) or re.fullmatch(r"-\d+", part)
+        if bad:
+            raise ScenarioError(f"--set {key.strip()}: list index {bad.group(0)!r} must be a whole "
+                                f"number from 0 (negative indices are not supported)")
         if part:
             path.append(int(part) if part.isdigit() else part)
         path.extend(indices)
     if not path:
         raise ScenarioError(f"--set {text!r}: empty key")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else ""
+        value = load_yaml(raw) if raw.strip() else ""
     except yaml.YAMLError as e:
         problem, where = yaml_problem(e)
         raise ScenarioError(f"--set {text!r}: value is not valid YAML{where}: {problem}") from None
@@ -54,7 +59,7 @@ def apply_override(data: dict[str, Any], path: list[str | int], value: Any) -> N
             if not isinstance(node, list) or key >= len(node):
                 raise ScenarioError(
                     f"--set {fmt_path(path)}: no element {fmt_path(path[: depth + 1])}"
-                )
+                    f"{_size(node, fmt_path(path[:depth]))}")
             node = node[key]
         else:
             if not isinstance(node, dict):
@@ -67,12 +72,20 @@ def apply_override(data: dict[str, Any], path: list[str | int], value: Any) -> N
     last = path[-1]
     if isinstance(last, int):
         if not isinstance(node, list) or last >= len(node):
-            raise ScenarioError(f"--set {fmt_path(path)}: no element {fmt_path(path)}")
+            raise ScenarioError(f"--set {fmt_path(path)}: no element {fmt_path(path)}"
+                                f"{_size(node, fmt_path(path[:-1]))}")
         node[last] = value
     else:
         if not isinstance(node, dict):
             raise ScenarioError(f"--set {fmt_path(path)}: parent is not a mapping")
         node[last] = value
+
+
+def _size(node: Any, where: str) -> str:
+    """Why an index found nothing: how long the list is, or that there is no list."""
+    if isinstance(node, list):
+        return f" (out of range: {where} has {len(node)} element{'s' * (len(node) != 1)})"
+    return f" ({where} is not a list)"
 
 
 def apply_overrides(data: dict[str, Any], texts: list[str]) -> None:

@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import math
+import re
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, ValidationInfo, field_validator, model_validator
@@ -20,12 +21,22 @@ ROBOT_ID_MAX = 999_999_999
 SEED_MAX = 2**63 - 1
 """The largest seed: a signed 64-bit integer, as every reader of the records can hold it, and
 as every deployment (in-process, spawned, external agents) can send it."""
+NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,79}$"
+"""A scenario's name: it starts the name of a run's folder, so it is one plain path component."""
 CELL_MAX_M = 1.0e6
 """The largest cell side in metres (1000 km): beyond it squared distances lose all precision."""
+CELL_MIN_M = 1.0e-3
+"""The smallest cell side in metres (1 mm): below it positions no longer name their cells."""
+SPEED_MAX = 1.0e4
+"""The largest robot speed in m/s (10 km/s): beyond it a leg takes no simulated time at all."""
+BACKOFF_MIN_S = 1.0e-3
+"""The smallest ``algorithm.backoff_max_s`` (1 ms): a shorter wait retries so often that
+simulated time stops advancing."""
 
 PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Prob = Annotated[float, Field(ge=0, le=1)]
+Speed = Annotated[float, Field(gt=0, le=SPEED_MAX, allow_inf_nan=False)]
 
 
 # --- grid, targets, robots -------------------------------------------------------------------
@@ -34,13 +45,13 @@ Prob = Annotated[float, Field(ge=0, le=1)]
 class GridConfig(StrictModel):
     nx: Annotated[int, Field(ge=1, le=10_000)]
     ny: Annotated[int, Field(ge=1, le=10_000)]
-    cell: Annotated[float, Field(gt=0, le=CELL_MAX_M, allow_inf_nan=False)]
+    cell: Annotated[float, Field(ge=CELL_MIN_M, le=CELL_MAX_M, allow_inf_nan=False)]
 
 
 class RandomTargets(StrictModel):
     count: Annotated[int, Field(ge=0)]
     layout: Literal["uniform", "clustered"] = "uniform"
-    clusters: Annotated[int, Field(ge=1)] = 3  # clustered: number of cluster centres
+    clusters: Annotated[int, Field(ge=1)] = 3  # clustered: number of cluster centres (<= cells)
     spread: PosFloat = 2.0  # clustered: standard deviation around a centre, in cells
 
 
@@ -58,9 +69,9 @@ class TargetsConfig(StrictModel):
 class RobotConfig(StrictModel):
     id: Annotated[int, Field(ge=1, le=ROBOT_ID_MAX)]
     alpha: PosFloat = 1.0
-    v_max: PosFloat
-    v_det: PosFloat
-    v_int: PosFloat
+    v_max: Speed
+    v_det: Speed
+    v_int: Speed
 
 
 class RobotsConfig(StrictModel):
@@ -195,7 +206,8 @@ class AlgorithmConfig(StrictModel):
     reserve: Annotated[int, Field(ge=0)] = 1  # path cells kept out of a round beyond the leg's
     give_up_s: PosFloat = 120.0  # how long a leader repeats a verdict not yet confirmed
     prepare_tries: Annotated[int, Field(ge=0)] = 6  # repeats of prepare before a leader aborts
-    backoff_max_s: PosFloat = 10.0  # longest wait before retrying a round
+    backoff_max_s: Annotated[float, Field(ge=BACKOFF_MIN_S, allow_inf_nan=False)] = 10.0
+    # the longest wait before retrying a round
     idle: Literal["wait", "seek"] = "wait"  # a robot with no cells and nobody in reach
     seek_hop_m: PosFloat = 20.0  # idle: seek moves this far at a time towards the next goal
     rho_scale: NonNegFloat = 1.0  # Lloyd's power weights: rho_k = rho_scale * alpha_k
@@ -221,7 +233,7 @@ class LimitsConfig(StrictModel):
 
 
 class Scenario(StrictModel):
-    name: Annotated[str, Field(min_length=1)]
+    name: str
     seed: Annotated[int, Field(ge=0, le=SEED_MAX)] = 0
     grid: GridConfig
     targets: TargetsConfig
@@ -232,6 +244,9 @@ class Scenario(StrictModel):
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
+        if not re.match(NAME_PATTERN, self.name):
+            raise FieldError("name", f"{self.name!r}: use 1-80 letters, digits, '.', '_' and '-', "
+                                     "starting with a letter or digit (it names the run's folder)")
         nx, ny, c = self.grid.nx, self.grid.ny, self.grid.cell
         if self.targets.cells is not None:
             seen: set[tuple[int, int]] = set()
@@ -248,6 +263,9 @@ class Scenario(StrictModel):
             raise FieldError(
                 "targets.random.count", f"{self.targets.random.count} > {nx * ny} cells in the grid"
             )
+        elif self.targets.random is not None and self.targets.random.clusters > nx * ny:
+            raise FieldError("targets.random.clusters",
+                             f"{self.targets.random.clusters} > {nx * ny} cells in the grid")
         x, y = self.robots.start
         if not (0 <= x <= nx * c and 0 <= y <= ny * c):
             raise FieldError(

@@ -10,11 +10,12 @@ with one line per problem: ``<file>: <field path>: <what is wrong>``.
 from __future__ import annotations
 
 import difflib
+import types
 from collections.abc import Sequence
-from typing import Any, TypeVar
+from typing import Annotated, Any, Literal, TypeVar, Union, get_args, get_origin
 
 import yaml
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
 from mdcpp_sim.errors import ScenarioError
 
@@ -26,6 +27,65 @@ class StrictModel(BaseModel):
     of each key, and errors name the spelling the user wrote."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_bool_as_number(cls, data: Any) -> Any:
+        """A boolean is not a number: pydantic would read ``true`` as 1 (``comm.range: true``
+        became a 1 m range), so a boolean where a field does not take one is an error."""
+        if isinstance(data, dict):
+            for name, field in cls.model_fields.items():
+                key = field.alias or name
+                if key in data:
+                    where = _misplaced_bool(data[key], field.annotation)
+                    if where is not None:
+                        raise _KeyError([key, *where[0]],
+                                        f"must be a number, not a boolean (got {where[1]})")
+        return data
+
+
+class _KeyError(ValueError):
+    """A problem at a key path relative to the model that raised it."""
+
+    def __init__(self, rel: list[str | int], msg: str) -> None:
+        super().__init__(msg)
+        self.rel = rel
+        self.msg = msg
+
+
+def _misplaced_bool(value: Any, ann: Any) -> tuple[list[str | int], str] | None:
+    """Where in ``value`` a boolean sits that type ``ann`` does not take (a path of list
+    indices, and the value), or None. Nested models check their own fields."""
+    origin = get_origin(ann)
+    if origin is Annotated:
+        return _misplaced_bool(value, get_args(ann)[0])
+    if origin in (Union, types.UnionType):
+        arms = [a for a in get_args(ann) if isinstance(value, bool)
+                or get_origin(_bare(a)) in (list, tuple)]  # the arms a value could go to
+        found = [_misplaced_bool(value, a) for a in arms]
+        return None if not found or None in found else found[0]
+    if ann is Any or ann is bool or (isinstance(ann, type) and issubclass(ann, BaseModel)):
+        return None
+    if isinstance(value, bool):
+        if origin is Literal and value in get_args(ann):
+            return None
+        return [], repr(value).lower()
+    if isinstance(value, list | tuple) and origin in (list, tuple):
+        args = get_args(ann)
+        for k, item in enumerate(value):
+            if origin is list or (len(args) == 2 and args[1] is Ellipsis):
+                item_ann = args[0] if args else Any
+            else:
+                item_ann = args[k] if k < len(args) else Any
+            inner = _misplaced_bool(item, item_ann)
+            if inner is not None:
+                return [k, *inner[0]], inner[1]
+    return None
+
+
+def _bare(ann: Any) -> Any:
+    """``ann`` without ``Annotated`` metadata."""
+    return get_args(ann)[0] if get_origin(ann) is Annotated else ann
 
 
 class FieldError(ValueError):
@@ -59,9 +119,55 @@ def format_errors(e: ValidationError, data: Any, source: str, model: type[BaseMo
         exc = (err.get("ctx") or {}).get("error")
         if isinstance(exc, FieldError):
             lines.append(f"{source}: {exc.path}: {exc.msg}")
+        elif isinstance(exc, _KeyError):
+            lines.append(f"{source}: {fmt_path([*path, *exc.rel])}: {exc.msg}")
         else:
             lines.append(f"{source}: {fmt_path(path)}: {_message(err, path, model)}")
     return "\n".join(dict.fromkeys(lines))
+
+
+YAML_DEPTH_MAX = 64
+"""How deeply a YAML document may nest (a scenario needs 5 levels): deeper is an error, not a
+:class:`RecursionError` in the parser."""
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, with duplicate keys and deep nesting as errors with a line."""
+
+    _depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        self._depth += 1
+        try:
+            if self._depth > YAML_DEPTH_MAX:
+                raise yaml.composer.ComposerError(
+                    None, None, f"nested more than {YAML_DEPTH_MAX} levels deep",
+                    self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: dict[Any, Any] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue  # '<<' merges: explicit keys override merged ones, as YAML says
+            key = self.construct_object(key_node, deep=True)
+            try:
+                first = seen.setdefault(key, key_node.start_mark)
+            except TypeError:
+                continue  # an unhashable key: the constructor reports it
+            if first is not key_node.start_mark:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r} (first at line {first.line + 1})",
+                    key_node.start_mark)
+        return super().construct_mapping(node, deep=deep)
+
+
+def load_yaml(text: str) -> Any:
+    """``text`` parsed as YAML, safely; a duplicate key or nesting deeper than
+    :data:`YAML_DEPTH_MAX` is a :class:`yaml.YAMLError` with its line, like a syntax error."""
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
 
 
 def yaml_problem(e: yaml.YAMLError) -> tuple[str, str]:
