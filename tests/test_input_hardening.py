@@ -1,0 +1,126 @@
+"""Inputs that used to be coerced, crash, hang or blow up are exit 2 naming the field (issue 12).
+
+Each case goes through the real command line (:func:`mdcpp_sim.cli.main`) with ``validate``;
+a case that is refused there is refused by ``run`` too, before anything is written.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import scenario_dict
+
+from mdcpp_sim.cli import main
+
+
+def _scenario(tmp_path: Path, text: str | None = None) -> Path:
+    p = tmp_path / "s.yaml"
+    p.write_text(text if text is not None else yaml.safe_dump(scenario_dict()), encoding="utf-8")
+    return p
+
+
+def _validate(args: list[str], capsys) -> tuple[int, str]:
+    code = main(["validate", *args])
+    out, err = capsys.readouterr()
+    assert "Traceback" not in out + err
+    return code, err
+
+
+REFUSED = {
+    # silent coercions: booleans are not numbers
+    "range true": ("comm.range=true", "comm.range: must be a number, not a boolean (got true)"),
+    "id true": ("robots.team[0].id=true", "robots.team[0].id: must be a number, not a boolean"),
+    "backoff true": ("algorithm.backoff_max_s=true",
+                     "algorithm.backoff_max_s: must be a number, not a boolean"),
+    "start element": ("robots.start=[true, 0]", "robots.start[0]: must be a number, not a bool"),
+    "target cell element": ("targets.cells=[[0, false]]",
+                            "targets.cells[0][1]: must be a number, not a boolean (got false)"),
+    "latency value": ("comm.latency={model: constant, value: true}",
+                      "comm.latency.value: must be a number, not a boolean"),
+    # the name never reaches a path unchecked
+    "name climbs out": ("name=../../../tmp/x", "name: '../../../tmp/x': use 1-80 letters"),
+    "name with NUL": ('name="a\\0b"', "name: 'a\\x00b': use 1-80 letters"),
+    "name with slash": ("name=a/b", "name: 'a/b': use"),
+    "name too long": ("name=" + "a" * 81, "name: 'aaaa"),
+    # hangs and blow-ups
+    "backoff tiny": ("algorithm.backoff_max_s=1.0e-300", "algorithm.backoff_max_s: must be >= 0.001"),
+    "clusters huge": ("targets={random: {count: 3, layout: clustered, clusters: 1000000000}}",
+                      "targets.random.clusters: 1000000000 > 16 cells in the grid"),
+    "speed huge": ("robots.team[0].v_max=1.0e300", "robots.team[0].v_max: must be <= 10000.0"),
+    "cell tiny": ("grid.cell=1.0e-300", "grid.cell: must be >= 0.001"),
+    # --set list indices
+    "negative index": ("robots.team[-1].v_max=2",
+                       "--set robots.team[-1].v_max: list index '[-1]' must be a whole number "
+                       "from 0 (negative indices are not supported)"),
+    "dotted negative index": ("robots.team.-1.v_max=2", "list index '-1' must be a whole number"),
+    "index out of range": ("robots.team[5].v_max=2",
+                           "no element robots.team[5] (out of range: robots.team has 2 elements)"),
+    "duplicate key in a value": ("comm.latency={model: constant, model: uniform}",
+                                 "duplicate key 'model'"),
+}
+
+
+@pytest.mark.parametrize("override,expected", REFUSED.values(), ids=REFUSED.keys())
+def test_refused_with_the_field_named(tmp_path, capsys, override, expected):
+    code, err = _validate([str(_scenario(tmp_path)), "--set", override], capsys)
+    assert code == 2, err
+    assert expected in err
+
+
+ACCEPTED = ["comm.zenoh.multicast_scouting=false", "comm.range=80", "comm.range=unlimited",
+            "name=paper-fig3.v2_b", "grid.cell=0.001", "robots.team[1].v_det=10000",
+            "targets={random: {count: 3, layout: clustered, clusters: 16}}"]
+
+
+@pytest.mark.parametrize("override", ACCEPTED)
+def test_the_bounds_keep_what_is_meant(tmp_path, capsys, override):
+    code, err = _validate([str(_scenario(tmp_path)), "--set", override], capsys)
+    assert code == 0, err
+
+
+def test_a_duplicate_key_names_the_key_and_both_lines(tmp_path, capsys):
+    text = yaml.safe_dump(scenario_dict(), sort_keys=False).replace("seed: 1\n",
+                                                                    "seed: 1\nseed: 2\n")
+    code, err = _validate([str(_scenario(tmp_path, text))], capsys)
+    assert code == 2
+    assert "s.yaml: YAML syntax error (line 3, column 1): duplicate key 'seed' (first at line 2)" \
+        in err
+
+
+def test_a_merge_key_is_not_a_duplicate(tmp_path, capsys):
+    text = yaml.safe_dump(scenario_dict(), sort_keys=False) + (
+        "limits: {<<: {max_time_s: 5.0, handover_bound_s: 3.0}, max_time_s: 7.0}\n")
+    code, err = _validate([str(_scenario(tmp_path, text))], capsys)
+    assert code == 0, err
+
+
+def test_a_study_file_with_a_duplicate_key_is_refused(tmp_path, capsys):
+    _scenario(tmp_path)
+    study = tmp_path / "study.yaml"
+    study.write_text("name: st\nbase: s.yaml\ntrials: 1\ntrials: 2\n"
+                     "arms: [{label: A, algorithm: sweeping}]\n", encoding="utf-8")
+    code = main(["study", str(study), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "duplicate key 'trials' (first at line 3)" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_deep_nesting_is_an_error_not_a_recursion_error(tmp_path, capsys):
+    body = yaml.safe_dump(scenario_dict(), sort_keys=False).replace("name: test\n", "")
+    text = "name: " + "[" * 5000 + "]" * 5000 + "\n" + body
+    code, err = _validate([str(_scenario(tmp_path, text))], capsys)
+    assert code == 2
+    assert "s.yaml: YAML syntax error (line 1, column 70): nested more than 64 levels deep" in err
+
+
+def test_run_refuses_a_name_outside_runs_before_writing(tmp_cwd, capsys):
+    p = _scenario(tmp_cwd)
+    code = main(["run", str(p), "--set", "name=../escaped", "--no-figures"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "name: '../escaped'" in err
+    assert not (tmp_cwd / "runs").exists()
+    assert not list(tmp_cwd.glob("escaped*"))
