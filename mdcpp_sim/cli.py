@@ -24,6 +24,7 @@ from mdcpp_sim.comm.keys import check_run_id
 from mdcpp_sim.errors import InputError, RunError, SetupError
 from mdcpp_sim.output.records import (
     TraceWriter,
+    claim_run_folder,
     make_out_dir,
     missing_folders,
     remove_empty,
@@ -61,6 +62,13 @@ def _run_id(text: str) -> str:
         raise argparse.ArgumentTypeError(str(e)) from None
 
 
+def _out_folder(text: str) -> Path:
+    """``--out``: a folder name (an empty one would mean the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("give a folder name (not an empty string)")
+    return Path(text)
+
+
 def _seconds(text: str) -> float:
     """``--join-timeout``: a positive, finite number of seconds."""
     try:
@@ -90,7 +98,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="run one scenario")
     _scenario_args(run)
-    run.add_argument("--out", type=Path, help="output folder (default: a fresh one under runs/)")
+    run.add_argument("--out", type=_out_folder,
+                     help="output folder (default: a fresh one under runs/); refused if it "
+                          "already holds anything, unless --force")
+    run.add_argument("--force", action="store_true",
+                     help="let --out name a folder that is not empty: an earlier run's records "
+                          "there (result.json, error.txt, trace, figures, partitions/) are "
+                          "removed first")
     run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     run.add_argument("--snapshots", default="24", metavar="N|all",
                      help="partition snapshots to draw (default 24; 'all' for every round)")
@@ -206,6 +220,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     _check_zenoh(sc)
     if args.out is not None:
         out, made = args.out, make_out_dir(args.out)
+        claim_run_folder(out, args.force)
     else:
         made = missing_folders(Path("runs"))
         out = fresh_out_dir(sc)

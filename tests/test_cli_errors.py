@@ -297,7 +297,8 @@ def test_an_out_folder_the_run_cannot_write_in(tmp_path, capsys):
     (out / "trace.jsonl.part").mkdir(parents=True)  # in the way of the trace file
     code, _, err = run_cli(["run", str(write(tmp_path, scenario_dict())), "--out", str(out)],
                            capsys)
-    assert_clean_failure(code, err, 2, f"--out {out}: cannot write {out / 'trace.jsonl.part'}")
+    assert_clean_failure(code, err, 2, f"--out {out}: folder is not empty")
+    assert (out / "trace.jsonl.part").is_dir()  # refused: nothing of it was touched
 
 
 def test_a_study_folder_whose_runs_csv_cannot_be_read(tmp_path, capsys):

@@ -45,7 +45,8 @@ REFUSED = {
     "name with slash": ("name=a/b", "name: 'a/b': use"),
     "name too long": ("name=" + "a" * 81, "name: 'aaaa"),
     # hangs and blow-ups
-    "backoff tiny": ("algorithm.backoff_max_s=1.0e-300", "algorithm.backoff_max_s: must be >= 0.001"),
+    "backoff tiny": ("algorithm.backoff_max_s=1.0e-300",
+                     "algorithm.backoff_max_s: must be >= 0.001"),
     "clusters huge": ("targets={random: {count: 3, layout: clustered, clusters: 1000000000}}",
                       "targets.random.clusters: 1000000000 > 16 cells in the grid"),
     "speed huge": ("robots.team[0].v_max=1.0e300", "robots.team[0].v_max: must be <= 10000.0"),
@@ -124,3 +125,53 @@ def test_run_refuses_a_name_outside_runs_before_writing(tmp_cwd, capsys):
     assert "name: '../escaped'" in err
     assert not (tmp_cwd / "runs").exists()
     assert not list(tmp_cwd.glob("escaped*"))
+
+
+# --- --out never destroys or mixes earlier results ------------------------------------------
+
+
+def _run(args: list[str], capsys) -> tuple[int, str]:
+    code = main(["run", *args])
+    out, err = capsys.readouterr()
+    assert "Traceback" not in out + err
+    return code, err
+
+
+def test_a_second_run_into_the_same_folder_is_refused_and_keeps_the_first(tmp_path, capsys):
+    p, out = _scenario(tmp_path), tmp_path / "o"
+    assert _run([str(p), "--out", str(out), "--no-figures"], capsys)[0] == 0
+    first = (out / "result.json").read_bytes()
+    code, err = _run([str(p), "--out", str(out), "--no-figures", "--seed", "5"], capsys)
+    assert code == 2
+    assert f"--out {out}: folder is not empty" in err and "--force" in err
+    assert (out / "result.json").read_bytes() == first
+
+
+def test_force_replaces_the_earlier_records_and_keeps_other_files(tmp_path, capsys):
+    p, out = _scenario(tmp_path), tmp_path / "o"
+    assert _run([str(p), "--out", str(out)], capsys)[0] == 0
+    (out / "partitions").mkdir(exist_ok=True)
+    (out / "partitions" / "partition_999.png").write_bytes(b"old")
+    (out / "error.txt").write_text("an earlier failure\n", encoding="utf-8")
+    (out / "notes.md").write_text("mine\n", encoding="utf-8")
+    assert _run([str(p), "--out", str(out), "--force", "--no-figures"], capsys)[0] == 0
+    assert sorted(f.name for f in out.iterdir()) == [
+        "notes.md", "result.json", "timing.json", "trace.jsonl"]
+
+
+def test_force_clears_a_folder_named_like_a_record(tmp_path, capsys):
+    p, out = _scenario(tmp_path), tmp_path / "o"
+    (out / "result.json").mkdir(parents=True)
+    code, err = _run([str(p), "--out", str(out), "--no-figures"], capsys)
+    assert code == 2 and "folder is not empty" in err
+    assert _run([str(p), "--out", str(out), "--no-figures", "--force"], capsys)[0] == 0
+    assert (out / "result.json").is_file()
+
+
+def test_an_empty_out_is_an_error_not_the_current_folder(tmp_cwd, capsys):
+    p = _scenario(tmp_cwd)
+    with pytest.raises(SystemExit) as stop:
+        main(["run", str(p), "--out", "", "--no-figures"])
+    assert stop.value.code == 2
+    assert "argument --out: give a folder name" in capsys.readouterr().err
+    assert not (tmp_cwd / "result.json").exists()

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 from pathlib import Path
 from typing import IO, Any
 
@@ -88,6 +89,23 @@ def missing_folders(path: Path) -> list[Path]:
     return missing
 
 
+RECORD_PATTERNS = ("result.json", "timing.json", "error.txt", "trace.jsonl", "coverage.png",
+                   "coverage.gif", "partitions", "agent-*.log", "*.part", "*.part.png",
+                   "*.part.gif")
+"""What ``mdcpp run`` writes into its folder: what ``--force`` clears before a new run."""
+
+
+def claim_run_folder(out: Path, force: bool) -> None:
+    """A run never destroys or mixes earlier results: an ``--out`` folder of ``mdcpp run``
+    that already holds anything is refused, unless ``force``, which first removes an earlier
+    run's records (:data:`RECORD_PATTERNS`; other files stay). A missing folder is fine."""
+    if out.is_dir() and any(out.iterdir()):
+        if not force:
+            raise InputError(f"--out {out}: folder is not empty (an earlier run's records?); "
+                             f"give a new folder, or add --force to replace that run's records")
+        clear_records(out)
+
+
 def make_out_dir(out: Path) -> list[Path]:
     """Create the output folder ``out`` (and missing parents), as an :class:`InputError` naming
     ``--out`` if it cannot be; returns the folders this call created, deepest first, so that a
@@ -102,6 +120,20 @@ def make_out_dir(out: Path) -> list[Path]:
     if not os.access(out, os.W_OK | os.X_OK):
         raise InputError(f"--out {out}: folder is not writable")
     return made
+
+
+def clear_records(out: Path) -> None:
+    """Remove what an earlier run wrote into ``out`` (:data:`RECORD_PATTERNS`)."""
+    for pattern in RECORD_PATTERNS:
+        for path in out.glob(pattern):
+            try:
+                if path.is_dir() and not path.is_symlink():
+                    shutil.rmtree(path)
+                else:
+                    path.unlink()
+            except OSError as e:
+                raise InputError(f"--out {out}: --force cannot remove {path}: "
+                                 f"{e.strerror or e}") from None
 
 
 def remove_empty(folders: list[Path]) -> None:
