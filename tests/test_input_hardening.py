@@ -46,7 +46,7 @@ REFUSED = {
     "name too long": ("name=" + "a" * 81, "name: 'aaaa"),
     # hangs and blow-ups
     "backoff tiny": ("algorithm.backoff_max_s=1.0e-300",
-                     "algorithm.backoff_max_s: must be >= 0.001"),
+                     "algorithm.backoff_max_s: must be >= 0.1"),
     "clusters huge": ("targets={random: {count: 3, layout: clustered, clusters: 1000000000}}",
                       "targets.random.clusters: 1000000000 > 16 cells in the grid"),
     "speed huge": ("robots.team[0].v_max=1.0e300", "robots.team[0].v_max: must be <= 10000.0"),
@@ -78,6 +78,15 @@ ACCEPTED = ["comm.zenoh.multicast_scouting=false", "comm.range=80", "comm.range=
 @pytest.mark.parametrize("override", ACCEPTED)
 def test_the_bounds_keep_what_is_meant(tmp_path, capsys, override):
     code, err = _validate([str(_scenario(tmp_path)), "--set", override], capsys)
+    assert code == 0, err
+
+
+def test_a_run_at_the_smallest_backoff_finishes(tmp_path, capsys):
+    """The bound is enough: the Fig. 3 scenario at backoff_max_s 0.1 covers every cell quickly
+    (at 0.01 it ran for minutes, at 1e-300 for ever)."""
+    fig3 = Path(__file__).resolve().parents[1] / "scenarios" / "paper_fig3.yaml"
+    code, err = _run([str(fig3), "--set", "algorithm.backoff_max_s=0.1", "--no-figures",
+                      "--out", str(tmp_path / "o")], capsys)
     assert code == 0, err
 
 

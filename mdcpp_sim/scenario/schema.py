@@ -29,9 +29,10 @@ CELL_MIN_M = 1.0e-3
 """The smallest cell side in metres (1 mm): below it positions no longer name their cells."""
 SPEED_MAX = 1.0e4
 """The largest robot speed in m/s (10 km/s): beyond it a leg takes no simulated time at all."""
-BACKOFF_MIN_S = 1.0e-3
-"""The smallest ``algorithm.backoff_max_s`` (1 ms): a shorter wait retries so often that
-simulated time stops advancing."""
+BACKOFF_MIN_S = 0.1
+"""The smallest ``algorithm.backoff_max_s`` (0.1 s): robots with nothing to do retry a round
+at most this often, so a shorter one floods a run with retries (paper_fig3 at 0.01 s ran for
+minutes instead of 2 s, at 1e-300 for ever)."""
 
 PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
