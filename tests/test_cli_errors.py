@@ -465,7 +465,8 @@ def test_a_signal_mid_run_keeps_its_records_so_far(sig, status, word, tmp_path):
     assert (r["completed"], r["reason"], r["coverage_time_s"]) == (False, "interrupted", None)
     assert 0 < r["cells_covered"] < r["cells_total"] and r["end_time_s"] > 0
     events = [json.loads(line) for line in (out / "trace.jsonl").read_text().splitlines()]
-    assert events and max(e["t"] for e in events) <= r["end_time_s"]  # the trace up to there
+    # the trace up to there (end_time_s is rounded to 9 decimals for the record)
+    assert events and max(e["t"] for e in events) <= r["end_time_s"] + 1e-9
 
 
 @pytest.mark.processes
