@@ -153,16 +153,16 @@ def row_problem(row: Row) -> str | None:
     ``false``, the counts are integers and the times floats (or empty), and a completed run has
     the coverage time and distance the summary reads."""
     for c in ("trial", "seed"):
-        if not _is_int(row[c]) or (c == "trial" and int(row[c]) < 0):
+        if not _parses(int, row[c]) or (c == "trial" and int(row[c]) < 0):
             what = "a trial number (an integer >= 0)" if c == "trial" else "an integer"
             return f"column {c}: {row[c]!r} is not {what}"
     if row["completed"] not in ("true", "false"):
         return f"column completed: {row['completed']!r} is not true or false"
     for c in _INTS:
-        if row[c] and not _is_int(row[c]):
+        if row[c] and not _parses(int, row[c]):
             return f"column {c}: {row[c]!r} is not an integer"
     for c in _FLOATS:
-        if row[c] and not _is_float(row[c]):
+        if row[c] and not _parses(float, row[c]):
             return f"column {c}: {row[c]!r} is not a number"
     if row["completed"] == "true":
         for c in ("coverage_time_s", "total_distance_m"):
@@ -193,17 +193,10 @@ class PlanCheck:
         return None
 
 
-def _is_int(text: str) -> bool:
+def _parses(kind: type, text: str) -> bool:
+    """Whether ``kind(text)`` (int or float) reads ``text`` without error."""
     try:
-        int(text)
-    except ValueError:
-        return False
-    return True
-
-
-def _is_float(text: str) -> bool:
-    try:
-        float(text)
+        kind(text)
     except ValueError:
         return False
     return True
