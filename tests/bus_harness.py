@@ -96,12 +96,7 @@ class Kernel:
         probes = [self.away.declare_publisher(self.bus.keys.radio(0, None))] + [
             self.bus.session.declare_publisher(self.bus.keys.inbox(r))
             for r in self.away_ids]
-        deadline = time.monotonic() + timeout
-        while not all(p.matching_status.matching for p in probes):
-            assert time.monotonic() < deadline, "the two sessions never saw each other"
-            time.sleep(0.002)
-        for p in probes:
-            p.undeclare()
+        wait_matching(probes, timeout, "the two sessions never saw each other")
 
     def close(self) -> None:
         for radio in self.radios.values():
@@ -109,6 +104,16 @@ class Kernel:
         if self.away is not None:
             self.away.close()
         self.bus.close()
+
+
+def wait_matching(publishers: list[zenoh.Publisher], timeout: float, failure: str) -> None:
+    """Until every publisher has a matching subscriber (zenoh's own event), then undeclare."""
+    deadline = time.monotonic() + timeout
+    while not all(p.matching_status.matching for p in publishers):
+        assert time.monotonic() < deadline, failure
+        time.sleep(0.002)
+    for p in publishers:
+        p.undeclare()
 
 
 def logging_team(log: list[tuple[float, int, int, int]],

@@ -138,10 +138,7 @@ def test_a_process_that_closes_its_bus_exits_promptly():
         "bus.close()\n"
         "print('closed', bus.stats()['copies'])\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=30)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "closed 1000"
+    assert python_prints(code) == "closed 1000"
 
 
 def test_zenoh_config_is_loopback_and_quiet_by_default_and_takes_a_file(tmp_path):
@@ -183,10 +180,7 @@ def test_the_agent_side_loads_neither_the_bus_nor_the_router():
         "import mdcpp_sim.deploy.agent_process, mdcpp_sim.deploy.agent_host\n"
         "print(sorted(m for m in sys.modules if m.startswith('mdcpp_sim.comm.')))\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=60)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == str(["mdcpp_sim.comm.envelope", "mdcpp_sim.comm.keys",
+    assert python_prints(code) == str(["mdcpp_sim.comm.envelope", "mdcpp_sim.comm.keys",
                                       "mdcpp_sim.comm.zenoh_session"])
 
 
@@ -200,3 +194,11 @@ def test_kernel_plane_keys_of_agent_processes_parse_back():
     for bad in (k.host_down(3), "mdcpp/r2/kernel/host/3/up", "mdcpp/r1/kernel/host/x/up",
                 "mdcpp/r1/kernel/host/03/up", "mdcpp/r1/kernel/alive/3/x", "mdcpp/r1/radio/3/4"):
         assert k.parse_host_up(bad) is None and k.parse_alive(bad) is None
+
+
+def python_prints(code: str) -> str:
+    """What ``code`` prints, run by a fresh interpreter (which must exit 0)."""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0, out.stderr
+    return out.stdout.strip()

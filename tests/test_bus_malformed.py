@@ -15,7 +15,7 @@ import random
 import time
 
 import msgpack
-from bus_harness import collector, open_kernel
+from bus_harness import collector, open_kernel, wait_matching
 
 from mdcpp_sim.comm.envelope import pack
 from mdcpp_sim.comm.zenoh_session import open_session
@@ -110,13 +110,8 @@ def exchange(intruder_key: bool):
 
 def _wait_for_kernel(session, bus, timeout=5.0):
     """Until the intruder knows the kernel's subscribers (else its puts go nowhere)."""
-    pubs = [session.declare_publisher(bus.keys.radio(1, None))]
-    deadline = time.monotonic() + timeout
-    while not all(p.matching_status.matching for p in pubs):
-        assert time.monotonic() < deadline, "intruder never saw the kernel's subscribers"
-        time.sleep(0.002)
-    for p in pubs:
-        p.undeclare()
+    wait_matching([session.declare_publisher(bus.keys.radio(1, None))], timeout,
+                  "intruder never saw the kernel's subscribers")
 
 
 def test_garbage_is_counted_as_malformed_and_the_run_is_unharmed():
