@@ -20,6 +20,7 @@ from agents.mdcpp.messages import FIELDS
 from agents.mdcpp.offline import offline_plan
 from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.robot import CoverResult, Message, RobotContext, RobotSpec, TaskInfo
+from mdcpp_sim.deploy.agent_host import HostClock
 from mdcpp_sim.deploy.stepping import task_info
 from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import AlgorithmConfig, ScenarioError, validate_scenario
@@ -29,24 +30,6 @@ TEAM = tuple(RobotSpec(id=t["id"], alpha=t["alpha"], v_max=t["v_max"], v_det=t["
                        v_int=t["v_int"]) for t in TABLE1[:2])
 LEG_S = 5.0  # every leg of the test's body takes this long
 PARAMS = AlgorithmConfig(name="mdcpp").model_dump(mode="json")  # as a run resolves them
-
-
-class Clock:
-    def __init__(self, env: simpy.Environment) -> None:
-        self.env = env
-
-    @property
-    def now(self) -> float:
-        return self.env.now
-
-    def timeout(self, delay: float) -> Any:
-        return self.env.timeout(delay)
-
-    def event(self) -> Any:
-        return self.env.event()
-
-    def any_of(self, events: Iterable[Any]) -> Any:
-        return self.env.any_of(list(events))
 
 
 class Body:
@@ -117,7 +100,7 @@ def run_robot(inject: list[tuple[float, Message]], until: float = 60.0) -> list:
     radio = Radio(env, log)
     task = TaskInfo(grid=GRID, team=TEAM, start=(0.0, 0.0), algorithm="mdcpp",
                     params=PARAMS, seed=3)
-    ctx = RobotContext(task=task, body=Body(env, TEAM[0], log), clock=Clock(env), radio=radio,
+    ctx = RobotContext(task=task, body=Body(env, TEAM[0], log), clock=HostClock(env), radio=radio,
                        telemetry=Telemetry(env, log), rng=np.random.default_rng(5))
     env.process(MdcppAgent(ctx).run())
 
@@ -177,7 +160,7 @@ def test_every_protocol_kind_has_a_handler_and_nothing_else_does():
     task = TaskInfo(grid=GRID, team=TEAM, start=(0.0, 0.0), algorithm="mdcpp", params=PARAMS,
                     seed=3)
     log: list = []
-    ctx = RobotContext(task=task, body=Body(env, TEAM[0], log), clock=Clock(env),
+    ctx = RobotContext(task=task, body=Body(env, TEAM[0], log), clock=HostClock(env),
                        radio=Radio(env, log), telemetry=Telemetry(env, log),
                        rng=np.random.default_rng(5))
     assert list(MdcppAgent(ctx).handlers) == list(FIELDS)
