@@ -1,4 +1,4 @@
-"""The ``mdcpp`` command line: ``mdcpp run``, ``validate``, ``agent`` and ``study``.
+"""The ``mdcpp`` command line: ``mdcpp run``, ``validate``, ``agent``, ``certs`` and ``study``.
 
 Exit status, decided in one place (:func:`main`, from the classes of :mod:`mdcpp_sim.errors`):
 0 on success; 2 on input the user can fix (:class:`InputError`: the message names the file and
@@ -92,6 +92,26 @@ def _robot_id(text: str) -> int:
     return value
 
 
+def _robot_list(text: str) -> list[int]:
+    """``mdcpp certs --robots``: robot ids and ranges, e.g. ``1,2,3,4`` or ``1-4,7``."""
+    ids: list[int] = []
+    for item in text.split(","):
+        lo, sep, hi = item.strip().partition("-")
+        try:
+            first, last = (_robot_id(lo), _robot_id(hi)) if sep else (_robot_id(lo),) * 2
+        except argparse.ArgumentTypeError:
+            first = last = 0
+        if not first or last < first or last - first >= 10_000:
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: give robot ids from 1 to {ROBOT_ID_MAX} separated by commas, or "
+                f"ranges like 1-4 (bad item {item.strip()!r})")
+        ids.extend(range(first, last + 1))
+    twice = sorted({r for r in ids if ids.count(r) > 1})
+    if twice:
+        raise argparse.ArgumentTypeError(f"{text!r}: robot {twice[0]} is named twice")
+    return sorted(ids)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="mdcpp", description="Multi-robot dynamic coverage simulator.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -122,6 +142,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="how long to wait for external agents to join (default 60 s)")
     run.add_argument("--zenoh-config", metavar="FILE",
                      help="a zenoh JSON5 config file (overrides comm.zenoh.config_file)")
+    run.add_argument("--tls", metavar="DIR",
+                     help="secure LAN mode: mutual TLS with the certificates in DIR (made by "
+                          "mdcpp certs) and access control per robot; endpoints are "
+                          "tls/HOST:PORT (default tls/127.0.0.1:0); sets comm.zenoh.tls")
 
     agent = sub.add_parser("agent", help="run one robot's agent for a kernel elsewhere")
     agent.add_argument("--scenario", help="scenario file (its comm.zenoh settings are used)")
@@ -131,9 +155,25 @@ def build_parser() -> argparse.ArgumentParser:
     agent.add_argument("--run", dest="run_id", type=_run_id, required=True, metavar="RUN_ID",
                        help="the run id the kernel printed")
     agent.add_argument("--zenoh-config", metavar="FILE", help="a zenoh JSON5 config file")
+    agent.add_argument("--tls", metavar="DIR",
+                       help="secure LAN mode: DIR holds ca.pem and this robot's robot-K.pem and "
+                            "robot-K.key (from mdcpp certs); --connect tls/HOST:PORT")
     agent.add_argument("--join-timeout", type=_seconds, default=60.0, metavar="S",
                        help="how long to keep asking the kernel to let this agent join "
                             "(default 60 s)")
+
+    certs = sub.add_parser("certs", help="make a run CA and certificates for secure LAN mode "
+                                         "(docs/agents.md)")
+    certs.add_argument("dir", metavar="DIR", help="folder to write them into (created if missing)")
+    certs.add_argument("--robots", type=_robot_list, required=True, metavar="IDS",
+                       help="the team's robot ids, e.g. 1,2,3,4 or 1-4")
+    certs.add_argument("--hosts", default="localhost,127.0.0.1", metavar="NAMES",
+                       help="host names and IP addresses the kernel is dialled by, comma-"
+                            "separated (default localhost,127.0.0.1)")
+    certs.add_argument("--days", type=int, default=365, metavar="N",
+                       help="how long the certificates are valid (default 365 days)")
+    certs.add_argument("--force", action="store_true",
+                       help="replace certificates already in DIR (the old ones stop working)")
 
     study = sub.add_parser("study", help="run many seeded trials across arms (docs/studies.md)")
     study.add_argument("study", help="study YAML file")
@@ -216,8 +256,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     if args.snapshots != "all" and not args.snapshots.isdigit():
         raise InputError(f"--snapshots {args.snapshots!r}: give a count or 'all'")
-    sc = _with_zenoh_overrides(_load(args), args.listen, args.zenoh_config)
+    sc = _with_zenoh_overrides(_load(args), args.listen, args.zenoh_config, args.tls)
     _check_zenoh(sc)
+    if args.agents == "external":
+        _warn_if_exposed(sc)
     if args.out is not None:
         out, made = args.out, make_out_dir(args.out)
         claim_run_folder(out, args.force)
@@ -283,7 +325,8 @@ def summary_line(r: dict, out: Path) -> str:
     )
 
 
-def _with_zenoh_overrides(sc: Scenario, listen: list[str], config_file: str | None) -> Scenario:
+def _with_zenoh_overrides(sc: Scenario, listen: list[str], config_file: str | None,
+                          tls: str | None = None) -> Scenario:
     """The scenario with the command line's zenoh settings (not part of the run's meaning)."""
     z = sc.comm.zenoh
     update: dict = {}
@@ -292,10 +335,26 @@ def _with_zenoh_overrides(sc: Scenario, listen: list[str], config_file: str | No
     if config_file:
         _check_file("--zenoh-config", config_file)
         update["config_file"] = config_file
+    if tls:
+        update["tls"] = tls
     if not update:
         return sc
     return sc.model_copy(update={"comm": sc.comm.model_copy(
         update={"zenoh": z.model_copy(update=update)})})
+
+
+def _warn_if_exposed(sc: Scenario) -> None:
+    """Plain mode listening beyond loopback: anyone on the network can read and forge the run's
+    messages; say so (secure LAN mode is ``--tls``)."""
+    from mdcpp_sim.comm.security import exposed_endpoints
+
+    z = sc.comm.zenoh
+    exposed = exposed_endpoints(z.listen if z.mode == "peer" else z.connect)
+    if z.tls is None and exposed:
+        print(f"mdcpp: warning: listening on {', '.join(exposed)} without --tls: anyone who "
+              f"can reach it can read this run's messages and join or forge robots; use "
+              f"secure LAN mode (mdcpp certs, then --tls; docs/agents.md)",
+              file=sys.stderr, flush=True)
 
 
 def _check_file(option: str, path: str) -> None:
@@ -317,11 +376,13 @@ def _team_factory(args: argparse.Namespace, sc: Scenario, out: Path):  # noqa: A
         procs = []
         if args.agents == "spawn":
             procs = spawn_agents(args.scenario, ids, endpoints, sim.run_id, out,
-                                 args.zenoh_config)
+                                 args.zenoh_config, sc.comm.zenoh.tls)
             hint = f"see the agents' logs in {out}"
         else:
+            tls = (f" --tls DIR (DIR holds ca.pem, robot-K.pem and robot-K.key from "
+                   f"{sc.comm.zenoh.tls})" if sc.comm.zenoh.tls else "")
             hint = (f"start each with: mdcpp agent --scenario {args.scenario} --id K "
-                    f"--connect {endpoints[0]} --run {sim.run_id}")
+                    f"--connect {endpoints[0]} --run {sim.run_id}{tls}")
             print(f"mdcpp: run {sim.run_id} waiting for agents {', '.join(map(str, ids))} on "
                   f"{', '.join(endpoints)}; {hint}", file=sys.stderr, flush=True)
         return RemoteTeam(sim.bus.session, sim.run_id, sc.to_dict(), ids,
@@ -338,8 +399,25 @@ def cmd_agent(args: argparse.Namespace) -> int:
     if args.zenoh_config:
         _check_file("--zenoh-config", args.zenoh_config)
         base = base.model_copy(update={"config_file": args.zenoh_config})
+    if args.tls:
+        base = base.model_copy(update={"tls": args.tls})
     serve_agent(args.id, args.run_id, agent_zenoh_config(base, args.connect),
                 join_timeout=args.join_timeout)
+    return EXIT_OK
+
+
+def cmd_certs(args: argparse.Namespace) -> int:
+    """``mdcpp certs``: a run CA, the kernel's certificate and one per robot (docs/agents.md)."""
+    from mdcpp_sim.comm.certs import make_certs, parse_hosts
+
+    if not 1 <= args.days <= 36_500:
+        raise InputError(f"--days {args.days}: give a number of days from 1 to 36500")
+    made = make_certs(Path(args.dir), args.robots, parse_hosts(args.hosts), days=args.days,
+                      force=args.force)
+    robots = ", ".join(f"robot-{r}" for r in args.robots)
+    print(f"mdcpp certs: wrote {made.ca} and certificates for kernel, {robots} "
+          f"(valid {args.days} days, for hosts {args.hosts}). Keep kernel.key on the kernel's "
+          f"machine; copy ca.pem, robot-K.pem and robot-K.key to robot K's machine only.")
     return EXIT_OK
 
 
@@ -350,7 +428,8 @@ def cmd_study(args: argparse.Namespace) -> int:
 
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
-    "run": cmd_run, "validate": cmd_validate, "study": cmd_study, "agent": cmd_agent}
+    "run": cmd_run, "validate": cmd_validate, "study": cmd_study, "agent": cmd_agent,
+    "certs": cmd_certs}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -31,6 +31,7 @@ from mdcpp_sim.api.robot import Message
 from mdcpp_sim.comm.envelope import decode
 from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.comm.router import Delivery, Router
+from mdcpp_sim.comm.security import Role
 from mdcpp_sim.comm.zenoh_session import BLOCK, listen_endpoints, open_session
 from mdcpp_sim.errors import BusError
 from mdcpp_sim.scenario import CommConfig
@@ -131,7 +132,7 @@ class Bus(AbstractContextManager):
         self._batch: list[tuple[Message, bytes]] = []  # arrived, not routed yet
         self._radio_keys: dict[str, tuple[int, int | None]] = {}  # parsed radio keys
 
-        self.session = open_session(comm.zenoh)
+        self.session = open_session(comm.zenoh, Role.kernel(run_id, self.router.robot_ids))
         with ExitStack() as opening:  # if the rest fails, what was opened is closed
             opening.callback(self.session.close)
             self._senders = {

@@ -9,6 +9,11 @@ The embedded default (:class:`~mdcpp_sim.scenario.ZenohConfig` defaults) is a ze
 listens on ``tcp/127.0.0.1:0`` (loopback, a free port), with multicast and gossip scouting off,
 so a run never talks to anything but its own processes. The keys a run uses are in
 :mod:`mdcpp_sim.comm.keys`.
+
+With ``tls`` (secure LAN mode, :mod:`mdcpp_sim.comm.security`) the session is zenoh's mutual
+TLS with the :class:`~mdcpp_sim.comm.security.Role`'s certificate, every endpoint is ``tls/``
+(the embedded default becomes ``tls/127.0.0.1:0``), and the kernel's session enforces its
+access-control policy.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from typing import Any
 
 import zenoh
 
+from mdcpp_sim.comm.security import KERNEL, TLS_DEFAULT_LISTEN, Role, tls_settings
 from mdcpp_sim.errors import InputError, SetupError
 from mdcpp_sim.scenario import ZenohConfig
 
@@ -27,7 +33,9 @@ BLOCK = zenoh.CongestionControl.BLOCK
 
 _SETTINGS = {"mode": "comm.zenoh.mode", "listen/endpoints": "comm.zenoh.listen (--listen)",
              "connect/endpoints": "comm.zenoh.connect (--connect)",
-             "transport/link/tx/lease": "comm.zenoh.lease_ms"}
+             "transport/link/tx/lease": "comm.zenoh.lease_ms",
+             "transport/link/tls": "comm.zenoh.tls (--tls)",
+             "access_control": "the kernel's access control (comm.zenoh.tls)"}
 """The scenario setting behind each zenoh key the scenario sets (for error messages)."""
 
 
@@ -41,11 +49,13 @@ def _zenoh_message(e: Exception) -> str:
     return " ".join(text.split())
 
 
-def make_config(cfg: ZenohConfig) -> zenoh.Config:
+def make_config(cfg: ZenohConfig, role: Role | None = None) -> zenoh.Config:
     """The zenoh ``Config`` for ``cfg``: its JSON5 file first, then the scenario's keys.
 
     Gossip scouting follows ``multicast_scouting`` (both off by default). The admin space is
     enabled read-only so that :func:`listen_endpoints` can tell which port a ``:0`` endpoint got.
+    With ``cfg.tls``, ``role`` says whose certificate the session shows (default: the kernel's,
+    without its access control: enough to check the settings).
     """
     try:
         conf = zenoh.Config.from_file(cfg.config_file) if cfg.config_file else zenoh.Config()
@@ -60,10 +70,13 @@ def make_config(cfg: ZenohConfig) -> zenoh.Config:
             setting = _SETTINGS.get(key, f"zenoh key {key}")
             raise InputError(f"{setting} = {value!r}: {_zenoh_message(e)}") from None
 
+    listen, connect = list(cfg.listen), list(cfg.connect)
+    if cfg.tls is not None:
+        listen, connect = _tls_endpoints(cfg)
     put("mode", cfg.mode)
     if cfg.mode == "peer":
-        put("listen/endpoints", list(cfg.listen))
-    put("connect/endpoints", list(cfg.connect))
+        put("listen/endpoints", listen)
+    put("connect/endpoints", connect)
     put("scouting/multicast/enabled", bool(cfg.multicast_scouting))
     put("scouting/gossip/enabled", bool(cfg.multicast_scouting))
     if cfg.lease_ms is not None:
@@ -71,16 +84,38 @@ def make_config(cfg: ZenohConfig) -> zenoh.Config:
     put("adminspace/enabled", True)
     put("adminspace/permissions/read", True)
     put("adminspace/permissions/write", False)
+    if cfg.tls is not None:
+        put("transport/link/tls", tls_settings(cfg.tls, role.name if role else KERNEL))
+        if role is not None and role.access is not None:
+            put("access_control", role.access)
     return conf
 
 
-def open_session(cfg: ZenohConfig) -> zenoh.Session:
-    """Open a zenoh session for ``cfg`` (``ZenohConfig()`` is the embedded loopback default).
+def _tls_endpoints(cfg: ZenohConfig) -> tuple[list[str], list[str]]:
+    """Listen and connect endpoints of a TLS session: all ``tls/``, in peer mode (the kernel's
+    access control sees each robot's own certificate only on a direct link)."""
+    if cfg.mode != "peer":
+        raise InputError("comm.zenoh.tls needs comm.zenoh.mode: peer (agents connect straight "
+                         "to the kernel, whose access control checks each robot's certificate)")
+    listen = list(cfg.listen) if "listen" in cfg.model_fields_set else [TLS_DEFAULT_LISTEN]
+    for setting, endpoints in (("comm.zenoh.listen (--listen)", listen),
+                               ("comm.zenoh.connect (--connect)", cfg.connect)):
+        plain = [ep for ep in endpoints if not ep.startswith("tls/")]
+        if plain:
+            raise InputError(f"{setting} = {plain[0]!r}: with --tls (comm.zenoh.tls) every "
+                             f"endpoint must be tls/HOST:PORT")
+    return listen, list(cfg.connect)
+
+
+def open_session(cfg: ZenohConfig, role: Role | None = None) -> zenoh.Session:
+    """Open a zenoh session for ``cfg`` (``ZenohConfig()`` is the embedded loopback default) as
+    ``role`` (the kernel of a run, or a robot's agent; it matters only with ``cfg.tls``, see
+    :func:`make_config`).
 
     The caller owns the session and must close it, best with ``with open_session(cfg) as s:``
     (a session left open at interpreter exit with callback subscribers hangs the exit).
     """
-    conf = make_config(cfg)
+    conf = make_config(cfg, role)
     try:
         return zenoh.open(conf)
     except Exception as e:

@@ -20,6 +20,7 @@ import msgpack
 import zenoh
 
 from mdcpp_sim.comm.keys import KeySpace
+from mdcpp_sim.comm.security import Role
 from mdcpp_sim.comm.zenoh_session import BLOCK, open_session
 from mdcpp_sim.deploy.agent_host import AgentHost
 from mdcpp_sim.errors import InputError, RunError, SetupError, TeamError
@@ -47,7 +48,7 @@ def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
     :class:`RunError` when the kernel was lost during the run.
     """
     keys = KeySpace(run_id)
-    session = open_session(zenoh_cfg)
+    session = open_session(zenoh_cfg, Role.robot(robot_id))
     host: AgentHost | None = None
     inbox: queue.SimpleQueue[Any] = queue.SimpleQueue()
     token_value = f"{socket.gethostname()}:{os.getpid()}:{time.monotonic_ns()}"
@@ -57,7 +58,10 @@ def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
         up = session.declare_publisher(keys.host_up(robot_id), congestion_control=BLOCK)
         sub = session.declare_subscriber(  # noqa: F841
             keys.host_down(robot_id), lambda s: inbox.put(msgpack.unpackb(s.payload.to_bytes())))
-        welcome = _join(up, inbox, robot_id, token_value, join_timeout)
+        hint = "" if zenoh_cfg.tls is None else (
+            f"; over TLS only a kernel whose certificate is of the same run CA as {zenoh_cfg.tls} "
+            f"and names the host dialled (mdcpp certs --hosts) can answer")
+        welcome = _join(up, inbox, robot_id, token_value, join_timeout, hint)
         if welcome.get("kind") == "refuse":
             raise InputError(f"the kernel refused robot {robot_id}: {welcome.get('why')}")
         try:
@@ -75,7 +79,7 @@ def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
 
 
 def _join(up: zenoh.Publisher, inbox: queue.SimpleQueue, robot_id: int, token: str,
-          timeout: float) -> dict[str, Any]:
+          timeout: float, hint: str = "") -> dict[str, Any]:
     """Say join until the kernel answers (it may not be listening yet)."""
     deadline = time.monotonic() + timeout
     hello = msgpack.packb({"kind": "join", "pid": os.getpid(), "host": socket.gethostname(),
@@ -90,7 +94,7 @@ def _join(up: zenoh.Publisher, inbox: queue.SimpleQueue, robot_id: int, token: s
             "welcome", "refuse"
         ):
             return msg
-    raise TeamError(f"robot {robot_id}: no kernel answered within {timeout:g} s")
+    raise TeamError(f"robot {robot_id}: no kernel answered within {timeout:g} s{hint}")
 
 
 def _serve(host: AgentHost, up: zenoh.Publisher, inbox: queue.SimpleQueue,

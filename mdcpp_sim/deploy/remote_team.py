@@ -266,9 +266,11 @@ class RemoteTeam:
 
 
 def spawn_agents(scenario_path: str, robot_ids: Sequence[int], connect: Sequence[str],
-                 run_id: str, log_dir: Path, zenoh_config: str | None) -> list[subprocess.Popen]:
+                 run_id: str, log_dir: Path, zenoh_config: str | None,
+                 tls: str | None = None) -> list[subprocess.Popen]:
     """Start one ``mdcpp agent`` process per robot (``--agents spawn``), logs in ``log_dir``;
-    each reads the JSON5 file ``zenoh_config`` too, if one is given (``--zenoh-config``)."""
+    each reads the JSON5 file ``zenoh_config`` too, if one is given (``--zenoh-config``), and
+    shows its robot's certificate from the folder ``tls`` (``--tls``), if one is given."""
     procs = []
     for rid in robot_ids:
         log = (log_dir / f"agent-{rid}.log").open("w", encoding="utf-8")
@@ -278,6 +280,8 @@ def spawn_agents(scenario_path: str, robot_ids: Sequence[int], connect: Sequence
             cmd += ["--connect", ep]
         if zenoh_config:
             cmd += ["--zenoh-config", zenoh_config]
+        if tls:
+            cmd += ["--tls", tls]
         procs.append(subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
                                       stdin=subprocess.DEVNULL))
         log.close()

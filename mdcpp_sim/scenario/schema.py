@@ -174,6 +174,8 @@ class ZenohConfig(StrictModel):
     config_file: str | None = None  # a zenoh JSON5 file, applied before the keys above
     lease_ms: Annotated[int, Field(ge=100)] | None = None  # link lease: how fast a frozen
     # peer is noticed (zenoh's default: 10000 ms)
+    tls: str | None = None  # a folder made by `mdcpp certs`: mutual TLS and the kernel's access
+    # control (secure LAN mode, docs/agents.md)
 
 
 class CommConfig(StrictModel):
