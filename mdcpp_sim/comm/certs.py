@@ -70,13 +70,13 @@ def make_certs(directory: Path, robot_ids: Sequence[int], hosts: Sequence[x509.G
     names = [KERNEL] + [robot_identity(r) for r in robot_ids]
     files = {name: identity_files(directory, name) for name in names}
     targets = [directory / CA_FILE] + [p for pair in files.values() for p in pair]
+    if directory.exists() and not directory.is_dir():
+        raise InputError(f"{directory}: not a folder")
     try:
         directory.mkdir(mode=0o700, parents=True, exist_ok=True)
     except OSError as e:
         raise InputError(f"{directory}: cannot create the certificate folder: "
                          f"{e.strerror or e}") from None
-    if not directory.is_dir():
-        raise InputError(f"{directory}: not a folder")
     if not os.access(directory, os.W_OK | os.X_OK):
         raise InputError(f"{directory}: cannot write into this folder (permission denied)")
     there = [p for p in targets if p.exists() or p.is_symlink()]

@@ -58,9 +58,7 @@ def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
         up = session.declare_publisher(keys.host_up(robot_id), congestion_control=BLOCK)
         sub = session.declare_subscriber(  # noqa: F841
             keys.host_down(robot_id), lambda s: inbox.put(msgpack.unpackb(s.payload.to_bytes())))
-        hint = "" if zenoh_cfg.tls is None else (
-            f"; over TLS only a kernel whose certificate is of the same run CA as {zenoh_cfg.tls} "
-            f"and names the host dialled (mdcpp certs --hosts) can answer")
+        hint = _no_answer_hint(zenoh_cfg)
         welcome = _join(up, inbox, robot_id, token_value, join_timeout, hint)
         if welcome.get("kind") == "refuse":
             raise InputError(f"the kernel refused robot {robot_id}: {welcome.get('why')}")
@@ -76,6 +74,16 @@ def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
         if host is not None:
             host.close()
         session.close()  # undeclares the token, the subscriber and the publisher
+
+
+def _no_answer_hint(cfg: ZenohConfig) -> str:
+    """Why no kernel may have answered, for a TLS session (secure LAN mode, docs/agents.md)."""
+    if cfg.tls is not None:
+        return (f"; over TLS only a kernel whose certificate is of the same run CA as "
+                f"{cfg.tls} and names the host dialled (mdcpp certs --hosts) can answer")
+    if any(ep.startswith("tls/") for ep in cfg.connect):
+        return "; a tls/ endpoint needs --tls DIR with this robot's certificate (mdcpp certs)"
+    return ""
 
 
 def _join(up: zenoh.Publisher, inbox: queue.SimpleQueue, robot_id: int, token: str,
