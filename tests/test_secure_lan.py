@@ -78,7 +78,8 @@ def test_certs_names_hosts_and_key_permissions(tmp_path, capsys):
         assert san.get_values_for_type(x509.DNSName) == ["kernel.lan"]
         assert [str(ip) for ip in san.get_values_for_type(x509.IPAddress)] == ["192.0.2.10"]
         eku = cert.extensions.get_extension_for_class(x509.ExtendedKeyUsage).value
-        assert set(eku) == {ExtendedKeyUsageOID.SERVER_AUTH, ExtendedKeyUsageOID.CLIENT_AUTH}
+        serves = {ExtendedKeyUsageOID.SERVER_AUTH} if name == "kernel" else set()
+        assert set(eku) == {ExtendedKeyUsageOID.CLIENT_AUTH} | serves
         assert not cert.extensions.get_extension_for_class(x509.BasicConstraints).value.ca
         key_file = d / f"{name}.key"
         assert stat.S_IMODE(key_file.stat().st_mode) == 0o600
@@ -347,6 +348,21 @@ def test_only_a_certificate_of_the_run_ca_connects(certs, other_ca):
             assert list(k.session.info.peers_zid()) == [], label
     finally:
         k.close()
+
+
+@pytest.mark.slow  # the refused connection waits out zenoh's connect timeout (1 s)
+def test_a_robots_certificate_cannot_pose_as_the_kernel(certs):
+    """A session listening with robot 2's certificate (as if it had taken the kernel's
+    address) is refused by robot 1's agent: only the kernel's certificate may serve; the
+    kernel's is accepted (the control)."""
+    for server, ok in (("robot-2", False), ("kernel", True)):
+        with open_session(ZenohConfig(tls=str(certs)), Role(server)) as fake:
+            endpoint = listen_endpoints(fake)[0]
+            if ok:
+                robot_session(certs, 1, endpoint, 1000).close()
+            else:
+                with pytest.raises(zenoh.ZError, match="Unable to connect"):
+                    robot_session(certs, 1, endpoint, 1000).close()
 
 
 # --- whole runs ------------------------------------------------------------------------------

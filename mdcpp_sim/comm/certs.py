@@ -3,8 +3,10 @@
 One run CA signs one certificate for the kernel (``CN=kernel``) and one per robot
 (``CN=robot-<id>``); zenoh's mutual TLS checks every peer against the CA, and the kernel's
 access control (:mod:`mdcpp_sim.comm.security`) tells robots apart by these common names. Each
-certificate names the hosts it may be dialled by (subjectAltName; default ``localhost`` and
-``127.0.0.1``) and may serve and dial (extended key usage server and client auth).
+certificate names the hosts given (subjectAltName; default ``localhost`` and ``127.0.0.1``):
+the hosts the kernel is dialled by. Only the kernel's certificate may serve (extended key usage
+server and client auth); a robot's may only dial (client auth), so a robot that takes the
+kernel's address cannot pose as the kernel to another robot.
 
 The CA's private key is used once and never written: nobody, not even its maker, can sign
 another certificate of this CA, so a stolen directory cannot mint a new robot. A new team (or
@@ -106,7 +108,11 @@ def make_certs(directory: Path, robot_ids: Sequence[int], hosts: Sequence[x509.G
     _write(directory / CA_FILE, ca_cert.public_bytes(serialization.Encoding.PEM), 0o644)
     for name, (cert_path, key_path) in files.items():
         key = ec.generate_private_key(ec.SECP256R1())
-        cert = (
+        # Only the kernel's certificate may serve (TLS server auth, for the hosts it is dialled
+        # by); a robot's only dials out, so a robot cannot pose as the kernel to another robot.
+        usages = ([ExtendedKeyUsageOID.SERVER_AUTH, ExtendedKeyUsageOID.CLIENT_AUTH]
+                  if name == KERNEL else [ExtendedKeyUsageOID.CLIENT_AUTH])
+        builder = (
             x509.CertificateBuilder()
             .subject_name(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, name)]))
             .issuer_name(ca_name).public_key(key.public_key())
@@ -118,14 +124,12 @@ def make_certs(directory: Path, robot_ids: Sequence[int], hosts: Sequence[x509.G
                                          key_agreement=False, key_cert_sign=False,
                                          crl_sign=False, encipher_only=False,
                                          decipher_only=False), critical=True)
-            .add_extension(x509.ExtendedKeyUsage([ExtendedKeyUsageOID.SERVER_AUTH,
-                                                  ExtendedKeyUsageOID.CLIENT_AUTH]),
-                           critical=False)
+            .add_extension(x509.ExtendedKeyUsage(usages), critical=False)
             .add_extension(x509.SubjectAlternativeName(list(hosts)), critical=False)
             .add_extension(x509.AuthorityKeyIdentifier.from_issuer_subject_key_identifier(
                 ca_ski), critical=False)
-            .sign(ca_key, hashes.SHA256())
         )
+        cert = builder.sign(ca_key, hashes.SHA256())
         _write(key_path, key.private_bytes(serialization.Encoding.PEM,
                                            serialization.PrivateFormat.PKCS8,
                                            serialization.NoEncryption()), 0o600)
