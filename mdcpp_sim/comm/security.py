@@ -5,7 +5,7 @@ With ``comm.zenoh.tls`` (``--tls DIR``, a folder made by ``mdcpp certs``, see
 each side proves it holds a certificate of the run's CA (``DIR/ca.pem``), the kernel with
 ``kernel.pem``/``kernel.key``, robot K's agent with ``robot-K.pem``/``robot-K.key``. The kernel's
 session also enforces zenoh access control, default deny, with one subject per robot named by
-its certificate's common name (``docs/bus.md``, "Security"). Robot K's certificate may only
+its certificate's common name (docs/bus.md, "Security"). Robot K's certificate may only
 
 - put on its own radio keys (``radio/K/**``) and its own ``kernel/host/K/up``;
 - declare its own liveliness token ``kernel/alive/K``;
