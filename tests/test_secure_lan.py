@@ -216,12 +216,14 @@ class Kernelside:
         self.session.close()
 
 
-def robot_session(certs: Path, robot_id: int, endpoint: str,
-                  timeout_ms: int = 5000) -> zenoh.Session:
+def robot_session(certs: Path, robot_id: int, endpoint: str, timeout_ms: int = 5000,
+                  mode: str = "peer") -> zenoh.Session:
     """A session holding robot ``robot_id``'s certificate, dialling ``endpoint``, which must
-    connect (a refused connection is an error, after at most ``timeout_ms``)."""
+    connect (a refused connection is an error, after at most ``timeout_ms``); in zenoh mode
+    ``mode`` (``mdcpp agent`` is a peer; a hostile robot may choose client)."""
     conf = make_config(ZenohConfig(connect=[endpoint], listen=[], tls=str(certs)),
                        Role.robot(robot_id))
+    conf.insert_json5("mode", json.dumps(mode))
     conf.insert_json5("connect/exit_on_failure", "true")
     conf.insert_json5("connect/timeout_ms", str(timeout_ms))
     return zenoh.open(conf)
@@ -280,8 +282,8 @@ def _wait_matching(session: zenoh.Session, key: str) -> None:
         pub.undeclare()
 
 
-@pytest.mark.parametrize("acl", [True, False], ids=["policy", "no-policy"])
-def test_robot_2_cannot_read_robot_1s_steps_or_inbox(certs, acl):
+@pytest.mark.parametrize(("mode", "acl"), [("peer", True), ("client", True), ("peer", False)])
+def test_robot_2_cannot_read_robot_1s_steps_or_inbox(certs, mode, acl):
     """Robot 2's certificate subscribes to robot 1's down and inbox keys and its own down
     key; the kernel puts on robot 1's two, then on robot 2's: with the policy robot 2 gets only
     its own."""
@@ -289,7 +291,7 @@ def test_robot_2_cannot_read_robot_1s_steps_or_inbox(certs, acl):
     keys = k.keys
     got: queue.SimpleQueue[tuple[str, bytes]] = queue.SimpleQueue()
     try:
-        with robot_session(certs, 2, k.endpoint) as r2:
+        with robot_session(certs, 2, k.endpoint, mode=mode) as r2:
             theirs = [keys.host_down(1), keys.inbox(1)]
             for key in [*theirs, keys.host_down(2)]:  # in this order on the one link
                 r2.declare_subscriber(key, lambda s: got.put((str(s.key_expr), b"")))
@@ -298,6 +300,32 @@ def test_robot_2_cannot_read_robot_1s_steps_or_inbox(certs, acl):
                 k.session.put(key, b"step", congestion_control=zenoh.CongestionControl.BLOCK)
             keys_got = received(got, {keys.host_down(2)})
         assert keys_got == ([keys.host_down(2)] if acl else [*theirs, keys.host_down(2)])
+    finally:
+        k.close()
+
+
+@pytest.mark.parametrize(("mode", "acl", "forwarded"), [
+    ("peer", False, False), ("client", False, True), ("client", True, False)])
+def test_robots_meet_only_through_the_kernels_policy(certs, mode, acl, forwarded):
+    """Robot 2 subscribes to robot 1's radio key; robot 1 puts on it; once the kernel has it,
+    the kernel puts on robot 2's down key. A peer (what ``mdcpp agent`` is) gets only that: a
+    zenoh peer does not route between its peers. A session that connects in client mode is
+    routed to by the kernel, so without the policy it hears robot 1; the policy stops it."""
+    k = Kernelside(certs, acl)
+    keys = k.keys
+    got: queue.SimpleQueue[tuple[str, bytes]] = queue.SimpleQueue()
+    try:
+        with robot_session(certs, 1, k.endpoint) as r1, \
+                robot_session(certs, 2, k.endpoint, mode=mode) as r2:
+            for key in (keys.radio(1, 2), keys.host_down(2)):
+                r2.declare_subscriber(key, lambda s: got.put((str(s.key_expr), b"")))
+            _wait_matching(k.session, keys.host_down(2))
+            _wait_matching(r1, keys.radio(1, 2))
+            r1.put(keys.radio(1, 2), pack(1, 2, 0, 0.0, "hello", 0))
+            assert k.got.get(timeout=10)[0] == keys.radio(1, 2)
+            k.session.put(keys.host_down(2), b"marker")
+            assert sorted(received(got, {keys.host_down(2)})) == sorted(
+                [keys.host_down(2)] + ([keys.radio(1, 2)] if forwarded else []))
     finally:
         k.close()
 

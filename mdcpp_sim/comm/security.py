@@ -18,9 +18,10 @@ common name (or none, or of another CA) gets nothing. Only the kernel publishes 
 deliveries: no robot may put on a ``down`` or ``inbox`` key. Zenoh fixes the policy when the
 session opens, so it names the run and its team.
 
-Agents dial out and listen nowhere, scouting is off, and the kernel (a zenoh peer) does not
-forward one peer's traffic to another, so a robot reaches the others only through the kernel's
-policy.
+Agents dial out and listen nowhere and scouting is off, so robots never learn each other's
+addresses; the kernel (a zenoh peer) does not route between peers, and a robot that connects in
+client mode to be routed to gets only its own keys from the egress rules. Only the kernel's
+certificate may serve TLS (:mod:`mdcpp_sim.comm.certs`), so no robot can pose as the kernel.
 """
 
 from __future__ import annotations
