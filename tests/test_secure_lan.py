@@ -237,6 +237,25 @@ def received(q: queue.SimpleQueue, until: set[str]) -> list[str]:
     return keys
 
 
+def tap(session: zenoh.Session, keys: list[str]) -> dict[str, zenoh.Subscriber]:
+    """A subscriber with a FIFO channel for each key, declared in order. zenoh fills the
+    channels in the order samples arrive on the link, so once a later sample is in its channel,
+    an earlier one is in its own (no callback threads between them)."""
+    return {key: session.declare_subscriber(key, zenoh.handlers.FifoChannel(64))
+            for key in keys}
+
+
+def next_sample(sub: zenoh.Subscriber) -> zenoh.Sample:
+    """The next sample of ``sub`` (10 s at most)."""
+    wake = threading.Event()
+    for _ in range(2000):
+        sample = sub.try_recv()
+        if sample is not None:
+            return sample
+        wake.wait(0.005)
+    raise AssertionError(f"nothing arrived on {sub.key_expr}")
+
+
 def wait_peers(session: zenoh.Session, n: int) -> None:
     """Until ``session`` has ``n`` peers (a declaration made after this reaches them)."""
     done = threading.Event()
@@ -289,17 +308,16 @@ def test_robot_2_cannot_read_robot_1s_steps_or_inbox(certs, mode, acl):
     its own."""
     k = Kernelside(certs, acl)
     keys = k.keys
-    got: queue.SimpleQueue[tuple[str, bytes]] = queue.SimpleQueue()
     try:
         with robot_session(certs, 2, k.endpoint, mode=mode) as r2:
-            theirs = [keys.host_down(1), keys.inbox(1)]
-            for key in [*theirs, keys.host_down(2)]:  # in this order on the one link
-                r2.declare_subscriber(key, lambda s: got.put((str(s.key_expr), b"")))
-            _wait_matching(k.session, keys.host_down(2))
-            for key in [*theirs, keys.host_down(2)]:
-                k.session.put(key, b"step", congestion_control=zenoh.CongestionControl.BLOCK)
-            keys_got = received(got, {keys.host_down(2)})
-        assert keys_got == ([keys.host_down(2)] if acl else [*theirs, keys.host_down(2)])
+            theirs, own = [keys.host_down(1), keys.inbox(1)], keys.host_down(2)
+            taps = tap(r2, [*theirs, own])  # declared in this order on the one link
+            _wait_matching(k.session, own)
+            for key in [*theirs, own]:
+                k.session.put(key, b"step")
+            next_sample(taps[own])
+            heard = [key for key in theirs if taps[key].try_recv() is not None]
+        assert heard == ([] if acl else theirs)
     finally:
         k.close()
 
@@ -313,19 +331,18 @@ def test_robots_meet_only_through_the_kernels_policy(certs, mode, acl, forwarded
     routed to by the kernel, so without the policy it hears robot 1; the policy stops it."""
     k = Kernelside(certs, acl)
     keys = k.keys
-    got: queue.SimpleQueue[tuple[str, bytes]] = queue.SimpleQueue()
     try:
         with robot_session(certs, 1, k.endpoint) as r1, \
                 robot_session(certs, 2, k.endpoint, mode=mode) as r2:
-            for key in (keys.radio(1, 2), keys.host_down(2)):
-                r2.declare_subscriber(key, lambda s: got.put((str(s.key_expr), b"")))
+            taps = tap(r2, [keys.radio(1, 2), keys.host_down(2)])
             _wait_matching(k.session, keys.host_down(2))
             _wait_matching(r1, keys.radio(1, 2))
             r1.put(keys.radio(1, 2), pack(1, 2, 0, 0.0, "hello", 0))
             assert k.got.get(timeout=10)[0] == keys.radio(1, 2)
             k.session.put(keys.host_down(2), b"marker")
-            assert sorted(received(got, {keys.host_down(2)})) == sorted(
-                [keys.host_down(2)] + ([keys.radio(1, 2)] if forwarded else []))
+            next_sample(taps[keys.host_down(2)])
+            heard = taps[keys.radio(1, 2)].try_recv() is not None
+        assert heard == forwarded
     finally:
         k.close()
 
