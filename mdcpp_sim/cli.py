@@ -240,7 +240,7 @@ def _check_zenoh(sc: Scenario) -> None:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     sc = _load(args)
-    if sc.comm.zenoh.config_file:
+    if sc.comm.zenoh.config_file or sc.comm.zenoh.tls:
         _check_zenoh(sc)
     print(
         f"{args.scenario}: ok ({sc.name}: {sc.grid.nx} x {sc.grid.ny} cells, "

@@ -89,17 +89,12 @@ def test_certs_names_hosts_and_key_permissions(tmp_path, capsys):
 
 
 def test_certs_default_hosts_are_loopback(tmp_path):
-    made = make_certs(tmp_path, [3], parse_hosts("localhost,127.0.0.1"))
-    cert = x509.load_pem_x509_certificate(made.identities["robot-3"][0].read_bytes())
-    san = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
-    assert san.get_values_for_type(x509.DNSName) == ["localhost"]
-    assert [str(ip) for ip in san.get_values_for_type(x509.IPAddress)] == ["127.0.0.1"]
-    assert build_default_hosts() == "localhost,127.0.0.1"
-
-
-def build_default_hosts() -> str:
-    from mdcpp_sim.cli import build_parser
-    return build_parser().parse_args(["certs", "d", "--robots", "1"]).hosts
+    assert main(["certs", str(tmp_path / "c"), "--robots", "3"]) == 0
+    for name in ("kernel", "robot-3"):
+        cert = x509.load_pem_x509_certificate((tmp_path / "c" / f"{name}.pem").read_bytes())
+        san = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+        assert san.get_values_for_type(x509.DNSName) == ["localhost"]
+        assert [str(ip) for ip in san.get_values_for_type(x509.IPAddress)] == ["127.0.0.1"]
 
 
 def test_certs_refuse_to_overwrite_unless_forced(tmp_path, capsys):
@@ -167,6 +162,12 @@ def test_tls_settings_refuse_plain_endpoints_and_missing_files(certs, tmp_path):
         make_config(ZenohConfig(listen=[], tls=str(certs)), Role.robot(9))
     with pytest.raises(InputError, match="ca.pem is missing"):
         make_config(ZenohConfig(tls=str(tmp_path)))
+
+
+def test_validate_checks_a_scenarios_tls_folder(certs, tmp_path, capsys):
+    assert main(["validate", FIG3, "--set", f"comm.zenoh.tls={tmp_path}"]) == 2
+    assert f"--tls {tmp_path} (comm.zenoh.tls): ca.pem is missing" in capsys.readouterr().err
+    assert main(["validate", FIG3, "--set", f"comm.zenoh.tls={certs}"]) == 0
 
 
 def test_plain_listening_beyond_loopback_warns(capsys, tmp_path):
