@@ -71,7 +71,7 @@ class MdcppAgent:
         driver = Driver(ctx, settings)
         rounds = Rounds(in_reach=len(ctx.task.team))
         backoff = Backoff(ctx.clock, ctx.rng, latency, timers, settings.backoff_max_s,
-                          while_waiting=lambda: driver.seek(rounds.in_reach))
+                          while_waiting=self._while_waiting)
         self.robot = Robot(ctx, settings, driver, rounds, timers, latency, backoff,
                            Outbox(ctx.radio))
         self.member = Member(self.robot)
@@ -102,15 +102,21 @@ class MdcppAgent:
         goals, shares = offline_plan(ctx.task, r.settings.rho_scale)
         goal = goals[self.id]
         mine = grid.centroid(goal)
+        driver.home = mine
         driver.seek_goals = sorted((grid.centroid(g) for i, g in goals.items() if i != self.id),
                                    key=lambda q: (math.dist(q, mine), q))
         driver.claim(set(shares[self.id]) | {goal})
         if self.id == min(goals):
+            # robots that do not all start at robots.start: where each began, too
+            own = {str(s.id): list(s.start) for s in ctx.task.team}
+            starts = {} if all(tuple(p) == ctx.task.start for p in own.values()) else {
+                "starts": own}
             ctx.telemetry.trace(
                 "partition", initial=True, members=sorted(goals),
                 positions={str(i): list(grid.centroid(g)) for i, g in goals.items()},
                 cells={str(i): wire(s) for i, s in shares.items()},
-                goals={str(i): list(g) for i, g in goals.items()}, start=list(ctx.task.start))
+                goals={str(i): list(g) for i, g in goals.items()}, start=list(ctx.task.start),
+                **starts)
         driver.start_leg(goal)
         driver.replan()
         recv = radio.receive()
@@ -136,11 +142,18 @@ class MdcppAgent:
             r.timers.run_due()
 
     def _act(self) -> None:
-        """Start the next leg if idle (a locked robot only covers its reserved cells), and a
-        round if short of cells."""
+        """Start the next leg if idle (a locked robot only covers its reserved cells), else
+        look for a late outcome if prepared, and start a round if short of cells."""
         lock = self.robot.rounds.lock
         self.robot.driver.next_leg(None if lock is None else lock.reserved)
+        self.member.maybe_search()
         self.trigger.maybe_start()
+
+    def _while_waiting(self) -> None:
+        """Backing off: a leader owing a verdict goes looking for its members; else
+        ``idle: seek`` moves a hop."""
+        if not self.leader.wander():
+            self.robot.driver.seek(self.robot.rounds.in_reach)
 
     def _on_message(self, msg: Message) -> None:
         """Check ``msg`` and hand it to its kind's handler. A message that is not of this
@@ -152,4 +165,5 @@ class MdcppAgent:
                                      why=str(e)[:_WHY_MAX])
             return
         self.robot.latency.observe(self.ctx.clock.now - msg.sent_at)
+        self.leader.heard_from(checked)
         self.handlers[checked.kind](checked)

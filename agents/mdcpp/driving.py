@@ -18,6 +18,9 @@ from mdcpp_sim.api.robot import RobotContext
 
 COVER, MOVE = "cover", "move"
 
+ARRIVED_M = 1.0
+"""A robot within this distance (metres) of a point it is moving to is there."""
+
 
 class Driver:
     """The robot's owned cells, its planned path and the leg its body is driving."""
@@ -34,6 +37,7 @@ class Driver:
         self.leg: Any = None  # the body's event for the current leg or move
         self.leg_kind = COVER
         self.seek_goals: list[Point] = []  # seek: other robots' goals, nearest first
+        self.home: Point | None = None  # this robot's own goal (Algorithm 1)
 
     def spare(self) -> int:
         """Cells owned beyond the one on the current leg."""
@@ -82,20 +86,38 @@ class Driver:
             self.ctx.telemetry.owned(self.owned)
         return self.leg_kind
 
+    def idle(self) -> bool:
+        """Nothing to cover and no leg or move under way."""
+        return not self.owned and self.leg is None
+
     def seek(self, in_reach: int) -> None:
         """``idle: seek``: a robot with no cells, whose last neighbourhood (``in_reach`` robots)
         was not the whole team, moves a hop towards the next other robot's goal instead of
         waiting where it is (with the whole team in reach there is nowhere better to be)."""
-        if (not self.seeking or self.owned or self.leg is not None or not self.seek_goals
-                or in_reach >= len(self.ctx.task.team)):
+        if not self.seeking or in_reach >= len(self.ctx.task.team):
+            return
+        self.tour()
+
+    def tour(self) -> None:
+        """If idle, move a hop on the tour of the other robots' goals (in turn, nearest first):
+        what ``idle: seek`` does, and what a leader owing a verdict does whatever ``idle``
+        says (``docs/protocol.md``, "States of one robot")."""
+        if not self.idle() or not self.seek_goals:
             return
         here = self.ctx.body.position()
-        target = self.seek_goals[0]
-        d = math.dist(here, target)
-        if d < 1.0:  # nobody here: on to the next goal
+        if math.dist(here, self.seek_goals[0]) < ARRIVED_M:  # nobody here: on to the next goal
             self.seek_goals.append(self.seek_goals.pop(0))
-            target = self.seek_goals[0]
-            d = math.dist(here, target)
+        self.hop_towards(self.seek_goals[0])
+
+    def arrived(self, point: Point) -> bool:
+        """Is the robot (within :data:`ARRIVED_M`) at ``point``?"""
+        return math.dist(self.ctx.body.position(), point) < ARRIVED_M
+
+    def hop_towards(self, target: Point) -> None:
+        """Move ``seek_hop_m`` (or less, to ``target``) towards ``target``, without sensing:
+        a transit at ``v_max`` that covers nothing (``Body.move_to``)."""
+        here = self.ctx.body.position()
+        d = math.dist(here, target)
         s = min(1.0, self.seek_hop_m / d) if d > 0 else 0.0
         point = (here[0] + s * (target[0] - here[0]), here[1] + s * (target[1] - here[1]))
         self.leg_cell, self.leg_kind = None, MOVE

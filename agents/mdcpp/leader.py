@@ -12,9 +12,26 @@ from __future__ import annotations
 
 from agents.mdcpp.ccvt_swap import random_deal, swap_until_stable
 from agents.mdcpp.member import Member
-from agents.mdcpp.messages import ABORT, COMMIT, LOCK, PREPARE, RoundId, RoundMessage, wire
+from agents.mdcpp.messages import (
+    ABORT,
+    CALL,
+    COMMIT,
+    DISCOVER,
+    HERE,
+    LOCK,
+    LOCKED,
+    PREPARE,
+    RoundId,
+    RoundMessage,
+    wire,
+)
 from agents.mdcpp.robot import Robot
 from agents.mdcpp.rounds import Decision, Leading
+
+_OUT_OF_ROUND = (DISCOVER, HERE, CALL, LOCK, LOCKED)
+"""Kinds a robot sends only when free (``discover``, ``here``, ``call``, ``lock``) or for the
+round it is locked in (``locked``): from a robot the leader owes a verdict, about another round,
+each says that robot has left the owed round (a robot is in at most one round at a time)."""
 
 
 class Leader:
@@ -65,7 +82,7 @@ class Leader:
         grid = ctx.task.grid
         shares = dict(zip(ids, swap_until_stable(grid, dealt, keys), strict=True))
         self.rounds.decisions[rid] = Decision(shares, {i: parts[i][0] for i in ids})
-        mine.share = shares[self.id]
+        self.member.hold(mine, shares[self.id])
         self._prepare(rid)
 
     def _prepare(self, rid: RoundId) -> None:
@@ -77,9 +94,10 @@ class Leader:
         if dec.tries > self.robot.settings.prepare_tries:
             self._conclude(rid, ABORT)
             return
+        here = list(dec.positions[self.id])  # where a member may look for the leader later
         for m in dec.members():
             if m != self.id and m not in dec.ready:
-                self.outbox.send(m, PREPARE, rid, cells=wire(dec.shares[m]))
+                self.outbox.send(m, PREPARE, rid, cells=wire(dec.shares[m]), position=here)
         dec.tries += 1
         self.timers.after(self.robot.backoff.retry_delay(), lambda: self._prepare(rid))
 
@@ -100,15 +118,51 @@ class Leader:
 
     def _announce(self, rid: RoundId) -> None:
         dec = self.rounds.decisions[rid]
-        pending = [m for m in dec.members() if m != self.id and m not in dec.done]
+        pending = dec.pending(self.id)
         retry = self.robot.backoff.retry_delay()
-        if not pending or dec.tries * retry > self.robot.settings.give_up_s:
-            return  # members still unsure can ask anyone who knows (status/outcome)
+        if not pending:
+            return
+        if dec.tries * retry > self.robot.settings.give_up_s:
+            # members still unsure ask anyone who knows (status/outcome); this leader, which
+            # certainly knows, goes looking for them when it has nothing to cover (wander)
+            dec.owed = True
+            self.robot.ctx.telemetry.trace("owe", rid=list(rid), members=pending)
+            return
         assert dec.verdict is not None
         for m in pending:
             self.outbox.send(m, dec.verdict, rid)
         dec.tries += 1
         self.timers.after(retry, lambda: self._announce(rid))
+
+    def wander(self) -> bool:
+        """A leader owing a verdict (``owe``), with nothing to cover: a hop back to where it led
+        that round, then on the tour of the other robots' goals, where a member that waits for
+        the outcome stands (at its own goal). Returns whether it owes one."""
+        owed = [(rid, dec) for rid, dec in self.rounds.decisions.items()
+                if dec.owed and dec.pending(self.id)]
+        if not owed:
+            return False
+        d = self.robot.driver
+        if not d.idle():
+            return True
+        _, dec = owed[0]
+        home = dec.positions[self.id]
+        if not dec.home_visited and d.arrived(home):
+            dec.home_visited = True
+        if dec.home_visited:
+            d.tour()
+        else:
+            d.hop_towards(home)
+        return True
+
+    def heard_from(self, msg: RoundMessage) -> None:
+        """A message that a robot sends only when in no round, or in another round than one
+        whose verdict this leader owes it: it has left that round, so it is owed nothing."""
+        if msg.kind not in _OUT_OF_ROUND:
+            return
+        for rid, dec in self.rounds.decisions.items():
+            if dec.owed and rid != msg.rid and msg.src in dec.shares:
+                dec.done.add(msg.src)
 
     # --- messages ------------------------------------------------------------------------
 

@@ -57,6 +57,32 @@ class Member:
             patience = PATIENCE * self.latency.timeout()
             self.timers.after(patience, lambda: self._lock_expired(rid))
 
+    def hold(self, lock: Lock, share: list[Cell]) -> None:
+        """Prepared: hold ``share`` (the cells this robot takes if the round commits)."""
+        lock.share, lock.prepared_at = share, self.robot.ctx.clock.now
+        self.robot.ctx.telemetry.trace("prepared", rid=list(lock.rid))
+
+    def maybe_search(self) -> None:
+        """A prepared member whose outcome is late (``give_up_s`` after it was prepared, when
+        its leader stops repeating verdicts) and that would stand still (nothing it may cover
+        next) looks for someone who knows: a hop at a time along its route, moving without
+        sensing, which covers nothing; at the route's end (its own goal) it waits. It keeps
+        asking (``status``) all along."""
+        lock, d = self.rounds.lock, self.driver
+        if (lock is None or lock.share is None or lock.leader == self.id or d.leg is not None
+                or self.robot.ctx.clock.now < lock.prepared_at + self.robot.settings.give_up_s
+                or not lock.route):
+            return
+        if not lock.searching:
+            lock.searching = True
+            self.robot.ctx.telemetry.trace(
+                "search", rid=list(lock.rid), leader=lock.leader,
+                at=list(self.robot.ctx.body.position()), route=[list(p) for p in lock.route])
+        while len(lock.route) > 1 and d.arrived(lock.route[0]):
+            lock.route.pop(0)
+        if not d.arrived(lock.route[0]):
+            d.hop_towards(lock.route[0])
+
     def finish(self, rid: RoundId, how: str, share: Iterable[Cell] | None) -> None:
         """Leave round ``rid``: with ``share``, the round's cells replace the frozen ones."""
         lock = self.rounds.lock
@@ -121,7 +147,11 @@ class Member:
         lock, rid = self.rounds.lock, msg.rid
         if lock is not None and lock.rid == rid:
             if lock.share is None:
-                lock.share = list(msg.cells)
+                self.hold(lock, list(msg.cells))
+                # where to look if the outcome is late: where the leader led the round, then
+                # this robot's own goal, where it waits (idle seekers and owing leaders pass)
+                lock.route = [msg.position, *([] if self.driver.home is None
+                                              else [self.driver.home])]
                 self.timers.after(2 * self.backoff.retry_delay(), lambda: self._ask_outcome(rid))
             self.outbox.send(msg.src, READY, rid)
         elif rid in self.rounds.outcomes:

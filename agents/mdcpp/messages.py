@@ -32,7 +32,7 @@ CALL = "call"  # trigger -> smallest id: you lead this round
 LOCK = "lock"  # leader -> member: freeze your swappable cells and tell me them
 LOCKED = "locked"  # member -> leader: my heap key, my capacity, my swappable cells
 BUSY = "busy"  # member -> leader: I am in another round
-PREPARE = "prepare"  # leader -> member: your share if the round commits
+PREPARE = "prepare"  # leader -> member: your share if the round commits, where I led it
 READY = "ready"  # member -> leader: I hold my share and stay frozen
 REFUSE = "refuse"  # member -> leader: I am not locked for this round: abort
 COMMIT = "commit"  # leader -> member: the outcome: take your share
@@ -50,7 +50,7 @@ FIELDS: dict[str, tuple[str, ...]] = {
     LOCK: ("members",),
     LOCKED: ("position", "alpha", "cells"),
     BUSY: (),
-    PREPARE: ("cells",),
+    PREPARE: ("cells", "position"),
     READY: (),
     REFUSE: (),
     COMMIT: (),
@@ -70,7 +70,7 @@ class RoundMessage:
     kind: str
     rid: RoundId
     members: tuple[int, ...] = ()  # call, lock: the round's neighbourhood
-    position: Point = (0.0, 0.0)  # locked: the member's heap key
+    position: Point = (0.0, 0.0)  # locked: the member's heap key; prepare: the leader's
     alpha: float = 0.0  # locked: the member's capability
     cells: tuple[Cell, ...] = ()  # locked: swappable cells; prepare: the offered share
     verdict: str = ""  # outcome: COMMIT or ABORT

@@ -31,6 +31,9 @@ class Lock:
     swappable: frozenset[Cell]
     position: Point
     share: list[Cell] | None = None  # set once prepared
+    prepared_at: float = 0.0  # when the share was offered (once prepared)
+    route: list[Point] = field(default_factory=list)  # prepared: where to look for the outcome
+    searching: bool = False  # the outcome is late: the robot is looking for someone who knows
 
 
 @dataclass
@@ -57,9 +60,15 @@ class Decision:
     ready: set[int] = field(default_factory=set)
     done: set[int] = field(default_factory=set)
     tries: int = 0
+    owed: bool = False  # repeated for give_up_s and not all done: the leader goes looking
+    home_visited: bool = False  # owed: the leader has been back where it led the round
 
     def members(self) -> list[int]:
         return sorted(self.shares)
+
+    def pending(self, me: int) -> list[int]:
+        """The members (not ``me``, the leader) that have not confirmed the verdict."""
+        return [m for m in self.members() if m != me and m not in self.done]
 
 
 @dataclass

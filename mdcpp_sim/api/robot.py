@@ -34,13 +34,15 @@ AgentProcess = Generator[Event, Any, Any]
 
 @dataclass(frozen=True)
 class RobotSpec:
-    """A robot's capability and mean speeds (docs/model.md, "Motion and its cost")."""
+    """A robot's capability and mean speeds (docs/model.md, "Motion and its cost"), and where
+    it starts (``robots.team[k].start``, else ``robots.start``)."""
 
     id: int
     alpha: float
     v_max: float
     v_det: float
     v_int: float
+    start: Point = (0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -49,7 +51,7 @@ class TaskInfo:
 
     grid: Grid
     team: tuple[RobotSpec, ...]
-    start: Point
+    start: Point  # robots.start: where the robots without a start of their own begin
     algorithm: str
     params: dict[str, Any] = field(default_factory=dict)
     seed: int = 0  # the mission's seed, shared by every robot for offline planning (Algorithm 1)

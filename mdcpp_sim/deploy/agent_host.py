@@ -280,7 +280,7 @@ class AgentHost:
         task = task_info(self.scenario)
         self.env = simpy.Environment()
         spec = task.spec(self.robot_id)
-        self.body = HostBody(self, spec, task.grid, task.start)
+        self.body = HostBody(self, spec, task.grid, spec.start)
         self.radio = HostRadio(self.env, self.session, KeySpace(self.run_id), self.robot_id,
                                [s.id for s in task.team])
         ctx = RobotContext(

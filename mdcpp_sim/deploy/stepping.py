@@ -21,9 +21,12 @@ from mdcpp_sim.scenario import Scenario
 
 
 def team_specs(scenario: Scenario) -> tuple[RobotSpec, ...]:
-    """The team's specs in id order."""
+    """The team's specs in id order; a robot without a start of its own starts at
+    ``robots.start``."""
+    common = scenario.robots.start
     return tuple(
-        RobotSpec(id=r.id, alpha=r.alpha, v_max=r.v_max, v_det=r.v_det, v_int=r.v_int)
+        RobotSpec(id=r.id, alpha=r.alpha, v_max=r.v_max, v_det=r.v_det, v_int=r.v_int,
+                  start=tuple(r.start if r.start is not None else common))
         for r in sorted(scenario.robots.team, key=lambda r: r.id)
     )
 

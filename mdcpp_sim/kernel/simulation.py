@@ -35,7 +35,7 @@ from mdcpp_sim.errors import BusError, RunError
 from mdcpp_sim.kernel.body import KernelBody
 from mdcpp_sim.kernel.lower_bound import fluid_lower_bound
 from mdcpp_sim.kernel.targets import make_targets
-from mdcpp_sim.kernel.world import TraceSink, World
+from mdcpp_sim.kernel.world import RoundTimes, TraceSink, World
 from mdcpp_sim.scenario import Scenario
 
 
@@ -76,7 +76,7 @@ class Simulation(AbstractContextManager):
         self.world = World(self.grid, self.targets, scenario.limits.handover_bound_s, trace)
         jitter = scenario.robots.jitter
         self.bodies = {
-            s.id: KernelBody(self.env, s, self.world, self.task.start, jitter,
+            s.id: KernelBody(self.env, s, self.world, s.start, jitter,
                              self.streams.get(f"jitter/{s.id}/transit"),
                              self.streams.get(f"jitter/{s.id}/in_cell"),
                              self.streams.get(f"jitter/{s.id}/reposition"))
@@ -270,9 +270,12 @@ class Simulation(AbstractContextManager):
         bound = fluid_lower_bound(self.task.team, self.grid.cell, self.grid.n_cells - n_targets,
                                   n_targets, sc.robots.jitter)
         robots = []
+        for times in w.round_times.values():
+            times.close(end)  # still in a round at the end: count it up to the end
         for s in self.task.team:
             b = self.bodies[s.id]
             busy = b.busy_time_at(end)
+            times = w.round_times.get(s.id, RoundTimes())
             robots.append({
                 "id": s.id,
                 "distance_m": round_record(b.distance_at(end)),
@@ -280,6 +283,8 @@ class Simulation(AbstractContextManager):
                 "target_cells_covered": b.target_cells_covered,
                 "busy_time_s": round_record(busy),
                 "idle_time_s": round_record(end - busy),
+                "locked_s": round_record(times.locked_s),
+                "prepared_s": round_record(times.prepared_s),
             })
         return {
             "mdcpp_sim": __version__,

@@ -7,6 +7,7 @@ every change and writes every event to the trace.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
@@ -98,6 +99,45 @@ def _shares(event: dict[str, Any]) -> list[tuple[int, Cell]]:
                          f"to lists of [i, j] cells ({e})") from None
 
 
+@dataclass
+class RoundTimes:
+    """How long one robot was in rounds, from its ``lock``, ``prepared`` and ``unlock`` trace
+    events (MDCPP's; ``docs/protocol.md``, "Trace events"): ``locked_s`` from each lock to its
+    unlock, ``prepared_s`` the part of it from holding an offered share to the verdict."""
+
+    locked_s: float = 0.0
+    prepared_s: float = 0.0
+    locked_at: float | None = None
+    prepared_at: float | None = None
+
+    def on_event(self, kind: str, t: float) -> None:
+        if kind == "lock":
+            self.locked_at, self.prepared_at = t, None
+        elif kind == "prepared" and self.locked_at is not None:
+            self.prepared_at = t
+        elif kind == "unlock":
+            self.close(t)
+
+    def close(self, t: float) -> None:
+        """The robot left its round at ``t`` (or the run ended with it still in one)."""
+        if self.locked_at is not None:
+            self.locked_s += t - self.locked_at
+        if self.prepared_at is not None:
+            self.prepared_s += t - self.prepared_at
+        self.locked_at = self.prepared_at = None
+
+
+_ROUND_EVENTS = ("lock", "prepared", "unlock")
+
+
+def _int(x: Any) -> bool:
+    return type(x) is int
+
+
+def _number(x: Any) -> bool:
+    return type(x) in (int, float) and math.isfinite(x)
+
+
 class World:
     """Coverage map, ownership ledger and trace of one run."""
 
@@ -114,6 +154,7 @@ class World:
         self.ledger = OwnershipLedger(grid.cells(), handover_bound)
         self._trace = trace
         self.partitions: list[PartitionSnapshot] = []
+        self.round_times: dict[int, RoundTimes] = {}  # by robot, once it was in a round
 
     @property
     def all_covered(self) -> bool:
@@ -131,6 +172,10 @@ class World:
             moved = sum(1 for rid, cell in _shares(event) if self.ledger.owners.get(cell) != {rid})
             self.partitions.append(
                 PartitionSnapshot(event, owners, frozenset(self.covered), moved))
+        elif event["type"] in _ROUND_EVENTS and _int(event.get("robot")) and _number(
+                event.get("t")):  # an agent's fields could have replaced the kernel's
+            self.round_times.setdefault(event["robot"], RoundTimes()).on_event(
+                event["type"], event["t"])
         if self._trace is not None:
             self._trace(event)
 

@@ -11,7 +11,15 @@ import math
 import re
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, ValidationInfo, field_validator, model_validator
+from pydantic import (
+    Field,
+    SerializationInfo,
+    SerializerFunctionWrapHandler,
+    ValidationInfo,
+    field_validator,
+    model_serializer,
+    model_validator,
+)
 
 from mdcpp_sim.scenario.algorithms import AlgorithmName
 from mdcpp_sim.scenario.validation import FieldError, StrictModel
@@ -73,6 +81,18 @@ class RobotConfig(StrictModel):
     v_max: Speed
     v_det: Speed
     v_int: Speed
+    start: tuple[float, float] | None = None  # where this robot starts; None: robots.start
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler,
+              info: SerializationInfo) -> dict[str, Any]:
+        """Without ``start`` when it is not given, so that the resolved scenario (and the
+        ``config`` of ``result.json``) of a team without own start points is what it was
+        before robots had one."""
+        data = handler(self)
+        if self.start is None:
+            data.pop("start", None)
+        return data
 
 
 class RobotsConfig(StrictModel):
@@ -267,11 +287,16 @@ class Scenario(StrictModel):
         elif self.targets.random is not None and self.targets.random.clusters > nx * ny:
             raise FieldError("targets.random.clusters",
                              f"{self.targets.random.clusters} > {nx * ny} cells in the grid")
-        x, y = self.robots.start
-        if not (0 <= x <= nx * c and 0 <= y <= ny * c):
-            raise FieldError(
-                "robots.start", f"({x}, {y}) is outside E0 [0, {nx * c}] x [0, {ny * c}]"
-            )
+        starts = [("robots.start", self.robots.start)] + [
+            (f"robots.team[{k}].start", r.start)
+            for k, r in enumerate(self.robots.team) if r.start is not None]
+        for where, (x, y) in starts:
+            if not (math.isfinite(x) and math.isfinite(y)):
+                raise FieldError(where, f"({x}, {y}): the coordinates must be finite numbers")
+            if not (0 <= x <= nx * c and 0 <= y <= ny * c):
+                raise FieldError(
+                    where, f"({x}, {y}) is outside E0 [0, {nx * c}] x [0, {ny * c}]"
+                )
         if len(self.robots.team) > nx * ny:
             raise FieldError("robots.team", f"{len(self.robots.team)} robots for {nx * ny} cells")
         ids = {r.id for r in self.robots.team}
