@@ -104,9 +104,10 @@ class Driver:
         says (``docs/protocol.md``, "States of one robot")."""
         if not self.idle() or not self.seek_goals:
             return
-        here = self.ctx.body.position()
-        if math.dist(here, self.seek_goals[0]) < ARRIVED_M:  # nobody here: on to the next goal
+        if self.arrived(self.seek_goals[0]):  # nobody here: on to the next goal
             self.seek_goals.append(self.seek_goals.pop(0))
+            if self.arrived(self.seek_goals[0]):
+                return  # it is the only one (a team of two): wait here, no empty moves
         self.hop_towards(self.seek_goals[0])
 
     def arrived(self, point: Point) -> bool:

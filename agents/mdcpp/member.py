@@ -153,6 +153,7 @@ class Member:
                 lock.route = [msg.position, *([] if self.driver.home is None
                                               else [self.driver.home])]
                 self.timers.after(2 * self.backoff.retry_delay(), lambda: self._ask_outcome(rid))
+                self.timers.after(self.robot.settings.give_up_s, lambda: None)  # maybe_search
             self.outbox.send(msg.src, READY, rid)
         elif rid in self.rounds.outcomes:
             self.outbox.send(msg.src, DONE, rid)
