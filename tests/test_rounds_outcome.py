@@ -309,3 +309,13 @@ def test_a_leader_owing_a_verdict_goes_back_where_it_led_then_to_the_members_goa
     assert not [e for e in done if e[0] == "move"]
     assert not [e for e in done if e[0] == "trace" and e[2] == "owe"]
     assert [e[1] for e in freed if e[0] == "move"] == [moves[0][0]]  # the hop under way
+
+
+def test_a_prepare_naming_a_point_outside_the_field_cannot_send_the_body_outside():
+    rid = [1, 7]
+    lock = to_2("lock", {"rid": rid, "members": [1, 2]}, 7.0)
+    prepare = to_2("prepare", {"rid": rid, "cells": [], "position": [1.0e6, -5.0]}, 7.5)
+    log = drive_robot_2([lock, prepare], until=400.0)  # raises nothing
+    (search,) = [e for e in log if e[0] == "trace" and e[2] == "search"]
+    assert search[3]["route"][0] == [60.0, 0.0]
+    assert all(GRID.contains_point(e[2]) for e in log if e[0] == "move")

@@ -137,7 +137,8 @@ class Leader:
     def wander(self) -> bool:
         """A leader owing a verdict (``owe``), with nothing to cover: a hop back to where it led
         that round, then on the tour of the other robots' goals, where a member that waits for
-        the outcome stands (at its own goal). Returns whether it owes one."""
+        the outcome stands (at its own goal). Returns whether it owes one
+        (``docs/protocol.md``, "A late outcome")."""
         owed = [(rid, dec) for rid, dec in self.rounds.decisions.items()
                 if dec.owed and dec.pending(self.id)]
         if not owed:

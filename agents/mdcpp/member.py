@@ -27,7 +27,7 @@ from agents.mdcpp.messages import (
 )
 from agents.mdcpp.robot import Robot
 from agents.mdcpp.rounds import Lock
-from mdcpp_sim.api.grid import Cell
+from mdcpp_sim.api.grid import Cell, Point
 
 PATIENCE = 8
 """How many timeouts a locked member waits for its offer before it leaves the round."""
@@ -57,6 +57,12 @@ class Member:
             patience = PATIENCE * self.latency.timeout()
             self.timers.after(patience, lambda: self._lock_expired(rid))
 
+    def _inside(self, p: Point) -> Point:
+        """``p`` moved into E0 if it is not in it (a leader's heap key always is: this keeps a
+        stray ``prepare`` from sending the body outside)."""
+        g = self.robot.ctx.task.grid
+        return (min(max(p[0], 0.0), g.width), min(max(p[1], 0.0), g.height))
+
     def hold(self, lock: Lock, share: list[Cell]) -> None:
         """Prepared: hold ``share`` (the cells this robot takes if the round commits)."""
         lock.share, lock.prepared_at = share, self.robot.ctx.clock.now
@@ -67,7 +73,7 @@ class Member:
         its leader stops repeating verdicts) and that would stand still (nothing it may cover
         next) looks for someone who knows: a hop at a time along its route, moving without
         sensing, which covers nothing; at the route's end (its own goal) it waits. It keeps
-        asking (``status``) all along."""
+        asking (``status``) all along (``docs/protocol.md``, "A late outcome")."""
         lock, d = self.rounds.lock, self.driver
         if (lock is None or lock.share is None or lock.leader == self.id or d.leg is not None
                 or self.robot.ctx.clock.now < lock.prepared_at + self.robot.settings.give_up_s
@@ -150,8 +156,8 @@ class Member:
                 self.hold(lock, list(msg.cells))
                 # where to look if the outcome is late: where the leader led the round, then
                 # this robot's own goal, where it waits (idle seekers and owing leaders pass)
-                lock.route = [msg.position, *([] if self.driver.home is None
-                                              else [self.driver.home])]
+                lock.route = [self._inside(msg.position),
+                              *([] if self.driver.home is None else [self.driver.home])]
                 self.timers.after(2 * self.backoff.retry_delay(), lambda: self._ask_outcome(rid))
                 self.timers.after(self.robot.settings.give_up_s, lambda: None)  # maybe_search
             self.outbox.send(msg.src, READY, rid)
