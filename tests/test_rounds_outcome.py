@@ -240,11 +240,13 @@ SHORT = read_yaml(ROOT / "scenarios" / "short_ranges.yaml")
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("range_m", SHORT["sweep"]["values"])
-@pytest.mark.parametrize("trial", [0, 1])
+@pytest.mark.parametrize(("range_m", "trial"), [
+    *((r, k) for r in SHORT["sweep"]["values"] for k in range(8)),
+    (10, 78),  # blocked before: a member lost in a round, 371/400 cells at the 20,000 s limit
+])
 def test_short_ranges_with_seeking_robots_complete(range_m, trial):
-    """The first two trials of ``scenarios/short_ranges.yaml`` per range (the study runs 50;
-    ``docs/studies.md`` gives trial k's seed)."""
+    """Trials of ``scenarios/short_ranges.yaml`` (the study runs 50; ``docs/studies.md`` gives
+    trial k's seed)."""
     seed = int(np.random.SeedSequence([SHORT["seed"], trial]).generate_state(1)[0])
     result, _ = run(fig4(seed, *SHORT["set"], f"comm.range={range_m}"))
     assert result["completed"], result["reason"]
@@ -291,16 +293,18 @@ def test_a_leader_owing_a_verdict_goes_back_where_it_led_then_to_the_members_goa
     (lock,) = [e for e in trace if e[2] == "lock"]
     (unlock,) = [e for e in trace if e[2] == "unlock"]
     assert unlock[3]["how"] == "commit"
+    goals, _ = offline_plan(TaskInfo(grid=GRID, team=TEAM, start=(0.0, 0.0), algorithm="mdcpp",
+                                     params=PARAMS, seed=3), PARAMS["rho_scale"])
+    # where it led the round: where its body was at the lock (its heap key); at t = 1 it was on
+    # its first leg, to its goal
+    led_at = GRID.centroid(goals[1])
     (owe,) = [e for e in trace if e[2] == "owe"]
-    assert owe[3] == {"rid": rid, "members": [2]}
+    assert owe[3] == {"rid": rid, "members": [2],
+                      "route": [list(led_at), list(GRID.centroid(goals[2]))]}
     assert owe[1] - unlock[1] >= GIVE_UP_S
     covers = [e[1] for e in plain if e[0] == "cover"]
     moves = [(e[1], e[2]) for e in plain if e[0] == "move"]
     assert moves and moves[0][0] >= max(owe[1], covers[-1] + LEG_S)  # after owe, when idle
-    # where it led the round: where its body was at the lock (its heap key)
-    goals, _ = offline_plan(TaskInfo(grid=GRID, team=TEAM, start=(0.0, 0.0), algorithm="mdcpp",
-                                     params=PARAMS, seed=3), PARAMS["rho_scale"])
-    led_at = GRID.centroid(goals[1])  # at t = 1 it was on its first leg, to its goal
     points = [p for _, p in moves]
     assert led_at in points
     assert points[-1] == GRID.centroid(goals[2])  # then robot 2's goal, where it waits

@@ -102,6 +102,7 @@ class MdcppAgent:
         goals, shares = offline_plan(ctx.task, r.settings.rho_scale)
         goal = goals[self.id]
         mine = grid.centroid(goal)
+        driver.goals = {i: grid.centroid(g) for i, g in goals.items()}
         driver.home = mine
         driver.seek_goals = sorted((grid.centroid(g) for i, g in goals.items() if i != self.id),
                                    key=lambda q: (math.dist(q, mine), q))

@@ -37,7 +37,8 @@ class Driver:
         self.leg: Any = None  # the body's event for the current leg or move
         self.leg_kind = COVER
         self.seek_goals: list[Point] = []  # seek: other robots' goals, nearest first
-        self.home: Point | None = None  # this robot's own goal (Algorithm 1)
+        self.goals: dict[int, Point] = {}  # every robot's goal (Algorithm 1), by id
+        self.home: Point | None = None  # this robot's own
 
     def spare(self) -> int:
         """Cells owned beyond the one on the current leg."""

@@ -10,6 +10,8 @@ verdict until every member says ``done``.
 
 from __future__ import annotations
 
+import math
+
 from agents.mdcpp.ccvt_swap import random_deal, swap_until_stable
 from agents.mdcpp.member import Member
 from agents.mdcpp.messages import (
@@ -124,9 +126,15 @@ class Leader:
             return
         if dec.tries * retry > self.robot.settings.give_up_s:
             # members still unsure ask anyone who knows (status/outcome); this leader, which
-            # certainly knows, goes looking for them when it has nothing to cover (wander)
+            # certainly knows, goes looking for them when it has nothing to cover (wander):
+            # where it led the round, then where each waits, its own goal (nearest first)
             dec.owed = True
-            self.robot.ctx.telemetry.trace("owe", rid=list(rid), members=pending)
+            home = dec.positions[self.id]
+            goals = self.robot.driver.goals
+            dec.route = [home, *sorted((goals[m] for m in pending if m in goals),
+                                       key=lambda q: (math.dist(q, home), q))]
+            self.robot.ctx.telemetry.trace("owe", rid=list(rid), members=pending,
+                                           route=[list(p) for p in dec.route])
             return
         assert dec.verdict is not None
         for m in pending:
@@ -135,25 +143,25 @@ class Leader:
         self.timers.after(retry, lambda: self._announce(rid))
 
     def wander(self) -> bool:
-        """A leader owing a verdict (``owe``), with nothing to cover: a hop back to where it led
-        that round, then on the tour of the other robots' goals, where a member that waits for
-        the outcome stands (at its own goal). Returns whether it owes one
-        (``docs/protocol.md``, "A late outcome")."""
-        owed = [(rid, dec) for rid, dec in self.rounds.decisions.items()
-                if dec.owed and dec.pending(self.id)]
+        """A leader owing a verdict (``owe``), with nothing to cover, goes looking for its
+        members, a hop at a time: back to where it led that round, then to each silent
+        member's goal, where a member that waits for the outcome stands; it waits there up to
+        ``give_up_s`` (the member may still be on its way), then tours all the other robots'
+        goals. Returns whether it owes a verdict (``docs/protocol.md``, "A late outcome")."""
+        owed = [dec for dec in self.rounds.decisions.values() if dec.owed and dec.pending(self.id)]
         if not owed:
             return False
-        d = self.robot.driver
+        d, dec, now = self.robot.driver, owed[0], self.robot.ctx.clock.now
         if not d.idle():
             return True
-        _, dec = owed[0]
-        home = dec.positions[self.id]
-        if not dec.home_visited and d.arrived(home):
-            dec.home_visited = True
-        if dec.home_visited:
+        while dec.route and d.arrived(dec.route[0]):
+            dec.route.pop(0)
+            if not dec.route:
+                dec.arrived_at = now
+        if dec.route:
+            d.hop_towards(dec.route[0])
+        elif dec.arrived_at is not None and now >= dec.arrived_at + self.robot.settings.give_up_s:
             d.tour()
-        else:
-            d.hop_towards(home)
         return True
 
     def heard_from(self, msg: RoundMessage) -> None:

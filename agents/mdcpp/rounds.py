@@ -61,7 +61,8 @@ class Decision:
     done: set[int] = field(default_factory=set)
     tries: int = 0
     owed: bool = False  # repeated for give_up_s and not all done: the leader goes looking
-    home_visited: bool = False  # owed: the leader has been back where it led the round
+    route: list[Point] = field(default_factory=list)  # owed: where it looks, in order
+    arrived_at: float | None = None  # owed: when it reached its route's end
 
     def members(self) -> list[int]:
         return sorted(self.shares)
