@@ -10,7 +10,8 @@ A maintainer's check for changes that must not move results:
 (`result.json`, `trace.jsonl`) and each study with a few trials (`runs.csv`), through the CLI,
 so that it works across refactors. `compare` reports every file that differs; `--ignore` names
 a dotted `result.json` field (`robots.*.distance_m`, `rounds`) or a `runs.csv` column
-that a change is meant to move, and the rest must be identical.
+that a change is meant to move, and `--ignore-event` a trace event type that a change adds
+(`prepared`), and the rest must be identical.
 """
 
 from __future__ import annotations
@@ -70,7 +71,14 @@ def _drop(value: object, path: list[str]) -> object:
     return value
 
 
-def compare(a: Path, b: Path, ignore: list[str]) -> int:
+def _trace(path: Path, events: list[str]) -> list[str]:
+    lines = path.read_text().splitlines()
+    return [line for line in lines if json.loads(line).get("type") not in events] if events \
+        else lines
+
+
+def compare(a: Path, b: Path, ignore: list[str], events: list[str] | None = None) -> int:
+    events = events or []
     differing = 0
     names = sorted({p.relative_to(a) for p in a.rglob("*") if p.is_file()}
                    | {p.relative_to(b) for p in b.rglob("*") if p.is_file()})
@@ -90,6 +98,8 @@ def compare(a: Path, b: Path, ignore: list[str]) -> int:
             same = ja == jb
         elif name.suffix == ".csv":
             same = _csv(pa, ignore) == _csv(pb, ignore)
+        elif name.name == "trace.jsonl":
+            same = _trace(pa, events) == _trace(pb, events)
         else:
             same = pa.read_bytes() == pb.read_bytes()
         if not same:
@@ -115,11 +125,12 @@ def main() -> int:
     cmp_.add_argument("a", type=Path)
     cmp_.add_argument("b", type=Path)
     cmp_.add_argument("--ignore", action="append", default=[])
+    cmp_.add_argument("--ignore-event", action="append", default=[], dest="events")
     args = parser.parse_args()
     if args.command == "record":
         record(args.out)
         return 0
-    return compare(args.a, args.b, args.ignore)
+    return compare(args.a, args.b, args.ignore, args.events)
 
 
 if __name__ == "__main__":
