@@ -10,11 +10,30 @@ verdict until every member says ``done``.
 
 from __future__ import annotations
 
+import math
+
 from agents.mdcpp.ccvt_swap import random_deal, swap_until_stable
 from agents.mdcpp.member import Member
-from agents.mdcpp.messages import ABORT, COMMIT, LOCK, PREPARE, RoundId, RoundMessage, wire
+from agents.mdcpp.messages import (
+    ABORT,
+    CALL,
+    COMMIT,
+    DISCOVER,
+    HERE,
+    LOCK,
+    LOCKED,
+    PREPARE,
+    RoundId,
+    RoundMessage,
+    wire,
+)
 from agents.mdcpp.robot import Robot
 from agents.mdcpp.rounds import Decision, Leading
+
+_OUT_OF_ROUND = (DISCOVER, HERE, CALL, LOCK, LOCKED)
+"""Kinds a robot sends only when free (``discover``, ``here``, ``call``, ``lock``) or for the
+round it is locked in (``locked``): from a robot the leader owes a verdict, about another round,
+each says that robot has left the owed round (a robot is in at most one round at a time)."""
 
 
 class Leader:
@@ -65,7 +84,7 @@ class Leader:
         grid = ctx.task.grid
         shares = dict(zip(ids, swap_until_stable(grid, dealt, keys), strict=True))
         self.rounds.decisions[rid] = Decision(shares, {i: parts[i][0] for i in ids})
-        mine.share = shares[self.id]
+        self.member.hold(mine, shares[self.id])
         self._prepare(rid)
 
     def _prepare(self, rid: RoundId) -> None:
@@ -77,9 +96,10 @@ class Leader:
         if dec.tries > self.robot.settings.prepare_tries:
             self._conclude(rid, ABORT)
             return
+        here = list(dec.positions[self.id])  # where a member may look for the leader later
         for m in dec.members():
             if m != self.id and m not in dec.ready:
-                self.outbox.send(m, PREPARE, rid, cells=wire(dec.shares[m]))
+                self.outbox.send(m, PREPARE, rid, cells=wire(dec.shares[m]), position=here)
         dec.tries += 1
         self.timers.after(self.robot.backoff.retry_delay(), lambda: self._prepare(rid))
 
@@ -100,15 +120,58 @@ class Leader:
 
     def _announce(self, rid: RoundId) -> None:
         dec = self.rounds.decisions[rid]
-        pending = [m for m in dec.members() if m != self.id and m not in dec.done]
+        pending = dec.pending(self.id)
         retry = self.robot.backoff.retry_delay()
-        if not pending or dec.tries * retry > self.robot.settings.give_up_s:
-            return  # members still unsure can ask anyone who knows (status/outcome)
+        if not pending:
+            return
+        if dec.tries * retry > self.robot.settings.give_up_s:
+            # members still unsure ask anyone who knows (status/outcome); this leader, which
+            # certainly knows, goes looking for them when it has nothing to cover (wander):
+            # where it led the round, then where each waits, its own goal (nearest first)
+            dec.owed = True
+            home = dec.positions[self.id]
+            goals = self.robot.driver.goals
+            dec.route = [home, *sorted((goals[m] for m in pending if m in goals),
+                                       key=lambda q: (math.dist(q, home), q))]
+            self.robot.ctx.telemetry.trace("owe", rid=list(rid), members=pending,
+                                           route=[list(p) for p in dec.route])
+            return
         assert dec.verdict is not None
         for m in pending:
             self.outbox.send(m, dec.verdict, rid)
         dec.tries += 1
         self.timers.after(retry, lambda: self._announce(rid))
+
+    def wander(self) -> bool:
+        """A leader owing a verdict (``owe``), with nothing to cover, goes looking for its
+        members, a hop at a time: back to where it led that round, then to each silent
+        member's goal, where a member that waits for the outcome stands; it waits there up to
+        ``give_up_s`` (the member may still be on its way), then tours all the other robots'
+        goals. Returns whether it owes a verdict (``docs/protocol.md``, "A late outcome")."""
+        owed = [dec for dec in self.rounds.decisions.values() if dec.owed and dec.pending(self.id)]
+        if not owed:
+            return False
+        d, dec, now = self.robot.driver, owed[0], self.robot.ctx.clock.now
+        if not d.idle():
+            return True
+        while dec.route and d.arrived(dec.route[0]):
+            dec.route.pop(0)
+            if not dec.route:
+                dec.arrived_at = now
+        if dec.route:
+            d.hop_towards(dec.route[0])
+        elif dec.arrived_at is not None and now >= dec.arrived_at + self.robot.settings.give_up_s:
+            d.tour()
+        return True
+
+    def heard_from(self, msg: RoundMessage) -> None:
+        """A message that a robot sends only when in no round, or in another round than one
+        whose verdict this leader owes it: it has left that round, so it is owed nothing."""
+        if msg.kind not in _OUT_OF_ROUND:
+            return
+        for rid, dec in self.rounds.decisions.items():
+            if dec.owed and rid != msg.rid and msg.src in dec.shares:
+                dec.done.add(msg.src)
 
     # --- messages ------------------------------------------------------------------------
 
