@@ -159,7 +159,8 @@ class Member:
                 lock.route = [self._inside(msg.position),
                               *([] if self.driver.home is None else [self.driver.home])]
                 self.timers.after(2 * self.backoff.retry_delay(), lambda: self._ask_outcome(rid))
-                self.timers.after(self.robot.settings.give_up_s, lambda: None)  # maybe_search
+                # a bare wake-up: the agent acts after every timer (_act calls maybe_search)
+                self.timers.after(self.robot.settings.give_up_s, lambda: None)
             self.outbox.send(msg.src, READY, rid)
         elif rid in self.rounds.outcomes:
             self.outbox.send(msg.src, DONE, rid)
