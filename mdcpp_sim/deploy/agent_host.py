@@ -24,6 +24,7 @@ from __future__ import annotations
 import importlib
 import math
 import queue
+import sys
 import time
 import traceback
 from collections import deque
@@ -45,10 +46,10 @@ from mdcpp_sim.api.robot import (
     check_cover,
     check_move_to,
 )
-from mdcpp_sim.comm.envelope import decode, pack
+from mdcpp_sim.comm.envelope import EnvelopeError, decode, pack
 from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.comm.zenoh_session import BLOCK
-from mdcpp_sim.deploy.stepping import Report, task_info
+from mdcpp_sim.deploy.stepping import AGENT_REJECT_REASONS, Report, task_info
 from mdcpp_sim.errors import HostError
 from mdcpp_sim.scenario import AGENT_CLASSES, Scenario
 
@@ -62,6 +63,44 @@ def agent_class(algorithm: str) -> type:
     """The agent class that implements ``algorithm``."""
     module, _, name = AGENT_CLASSES[algorithm].partition(":")
     return getattr(importlib.import_module(module), name)
+
+
+class StepRefused(HostError):
+    """A step the kernel could not have sent to this host in its state (it is before the
+    host's clock, beyond its next local event, or its inputs do not fit the body's pending leg,
+    or its inbox copies never arrived): nothing of it was applied. ``reason`` is one of
+    :data:`~mdcpp_sim.deploy.stepping.AGENT_REJECT_REASONS`. An ``mdcpp agent`` ignores and
+    counts such a step (it came from the network); in the kernel's process it is a bug, and
+    fails the run like any :class:`HostError`."""
+
+    def __init__(self, reason: str, message: str) -> None:
+        super().__init__(message)
+        self.reason = reason
+
+
+class Ignored:
+    """What a robot's agent ignored, counted by reason (:data:`AGENT_REJECT_REASONS`); the
+    first of each reason is one line on stderr, so a log shows that something is wrong without
+    being flooded by it."""
+
+    def __init__(self, robot_id: int) -> None:
+        self.robot_id = robot_id
+        self.counts = dict.fromkeys(AGENT_REJECT_REASONS, 0)
+
+    def count(self, reason: str, what: str) -> None:
+        """One more message ignored for ``reason``; ``what`` says what it was."""
+        self.counts[reason] += 1
+        if self.counts[reason] == 1:
+            print(f"mdcpp: robot {self.robot_id} ignored a message ({reason}): {what}; "
+                  f"further ones are only counted", file=sys.stderr, flush=True)
+
+    def summary(self) -> str:
+        """``robot K ignored N messages: reason n, ...``, or "" if it ignored none."""
+        some = {r: n for r, n in self.counts.items() if n}
+        if not some:
+            return ""
+        return (f"robot {self.robot_id} ignored {sum(some.values())} messages: "
+                + ", ".join(f"{r} {n}" for r, n in some.items()))
 
 
 # --- the proxies -----------------------------------------------------------------------------
@@ -122,6 +161,15 @@ class HostBody:
         """The kernel started a leg part at ``t0``: mirror it to interpolate the position."""
         self._part = LegPart(mode, (start[0], start[1]), (end[0], end[1]), speed, duration)
         self._t0 = t0
+
+    def expects(self, kind: str, item: list[Any]) -> bool:
+        """Whether the body waits for this ``covered`` or ``moved`` input (a leg of that
+        cell, or a move, is pending)."""
+        if self._pending is None:
+            return False
+        if kind == "covered":
+            return self._pending[0] == (item[1], item[2])
+        return self._pending[0] == "move"
 
     def apply_covered(self, i: int, j: int, targets: bool, t: float) -> None:
         """The kernel covered the pending leg's cell: fire the agent's event."""
@@ -200,8 +248,9 @@ class HostRadio:
     """
 
     def __init__(self, env: simpy.Environment, session: zenoh.Session, keys: KeySpace,
-                 robot_id: int, team: Iterable[int]) -> None:
+                 robot_id: int, team: Iterable[int], ignored: Ignored | None = None) -> None:
         self._env = env
+        self._ignored = ignored if ignored is not None else Ignored(robot_id)
         self.id = robot_id
         self._team = frozenset(team)
         self._session, self._keys = session, keys
@@ -238,8 +287,10 @@ class HostRadio:
                 self._keys.radio(self.id, dst), congestion_control=BLOCK)
         pub.put(payload)
 
-    def deliver_due(self, due: list[list[int]]) -> None:
-        """Hand over the copies due now, given as ``(src, seq)`` in the router's order."""
+    def gather(self, due: list[list[int]], t: float) -> None:
+        """Wait until the copies due at ``t`` (``(src, seq)`` pairs) have arrived; raises
+        :class:`StepRefused` if one does not within :data:`WAIT_TIMEOUT_S`. What arrives that
+        is not an envelope from a teammate to this robot is ignored and counted (``inbox``)."""
         copies = self._copies
         deadline = time.monotonic() + WAIT_TIMEOUT_S
         for src, seq in due:
@@ -247,14 +298,25 @@ class HostRadio:
                 try:
                     payload = self._arrived.get(timeout=max(0.0, deadline - time.monotonic()))
                 except queue.Empty:
-                    raise HostError(f"robot {self.id}: inbox copy (src, seq) {(src, seq)} due at "
-                                    f"t={self._env.now} never arrived") from None
+                    raise StepRefused("undeliverable", f"robot {self.id}: inbox copy (src, seq) "
+                                      f"{(src, seq)} due at t={t} never arrived") from None
                 try:
                     msg = decode(payload)
-                except ValueError:
-                    continue  # not an envelope, so not from the router: ignore it
+                except EnvelopeError as e:
+                    self._ignored.count("inbox", f"not an envelope ({e})")
+                    continue
+                if msg.src == self.id or msg.src not in self._team or \
+                        msg.dst not in (None, self.id):
+                    self._ignored.count("inbox", f"an envelope from {msg.src} to {msg.dst}")
+                    continue
                 copies.setdefault((msg.src, msg.seq), msg)  # a repeat never replaces the first
-            self._mailbox.put(copies.pop((src, seq)))
+
+    def deliver_due(self, due: list[list[int]]) -> None:
+        """Hand over the copies due now, given as ``(src, seq)`` in the router's order (waiting
+        for them as :meth:`gather` does, if they have not been gathered)."""
+        self.gather(due, self._env.now)
+        for src, seq in due:
+            self._mailbox.put(self._copies.pop((src, seq)))
 
     def close(self) -> None:
         self._subscriber.undeclare()
@@ -273,16 +335,19 @@ class AgentHost:
     robot_id: int
     session: zenoh.Session
     run_id: str
+    ignored: Ignored | None = None  # what the host ignored (its inbox); a fresh count if None
     env: simpy.Environment = field(init=False)
     commands: list[list[Any]] = field(init=False, default_factory=list)
 
     def __post_init__(self) -> None:
         task = task_info(self.scenario)
         self.env = simpy.Environment()
+        if self.ignored is None:
+            self.ignored = Ignored(self.robot_id)
         spec = task.spec(self.robot_id)
         self.body = HostBody(self, spec, task.grid, task.start)
         self.radio = HostRadio(self.env, self.session, KeySpace(self.run_id), self.robot_id,
-                               [s.id for s in task.team])
+                               [s.id for s in task.team], self.ignored)
         ctx = RobotContext(
             task=task, body=self.body, clock=HostClock(self.env), radio=self.radio,
             telemetry=HostTelemetry(self),
@@ -291,9 +356,16 @@ class AgentHost:
         self.agent = agent_class(task.algorithm)(ctx)
         self.process = self.env.process(self.agent.run())
         self.error: str | None = None
+        self.next: float = self.env.peek()  # the next local event, as last reported
 
     def step(self, t: float, inputs: Iterable[list[Any]]) -> Report:
-        """Bring the local clock to ``t``, take the inputs, run every local event at ``t``."""
+        """Bring the local clock to ``t``, take the inputs, run every local event at ``t``.
+
+        The inputs have the shapes :func:`~mdcpp_sim.deploy.stepping.read_down` checks. A step
+        that does not fit the host's state raises :class:`StepRefused` before anything of it is
+        applied (see :meth:`_check`)."""
+        inputs = list(inputs)
+        self._check(t, inputs)
         env = self.env
         if t > env.now:
             env.run(until=t)  # nothing is scheduled before t: the kernel steps at every event
@@ -308,8 +380,6 @@ class AgentHost:
                 self.body.apply_moved(*item[1:])
             elif kind == "deliver":
                 self.radio.deliver_due(item[1])
-            else:
-                raise ValueError(f"unknown host input {kind!r}")
         if self.error is None:
             try:
                 while env.peek() <= t:
@@ -317,8 +387,36 @@ class AgentHost:
             except Exception as e:  # a bug in robot logic: the kernel fails the run
                 self.error = (f"robot {self.robot_id}'s agent crashed: {type(e).__name__}: {e}"
                               f"\n{traceback.format_exc()}")
-        nxt = math.inf if self.error else env.peek()
-        return Report(self.commands, self.radio.sent, nxt, self.error)
+        self.next = math.inf if self.error else env.peek()
+        return Report(self.commands, self.radio.sent, self.next, self.error)
+
+    def _check(self, t: float, inputs: list[list[Any]]) -> None:
+        """Raise :class:`StepRefused` unless the kernel could have sent this step now.
+
+        The kernel steps a host at the earliest time anything happens (``Simulation._step``):
+        never before the host's clock, never beyond the next local event the host reported,
+        and before that event only for an input that makes the host due (a ``covered``, a
+        ``moved`` or a ``deliver``); a ``covered`` or ``moved`` ends the leg the body is
+        waiting for, at most one per step; the copies a ``deliver`` names have been published
+        on the inbox before the step. An undisturbed run meets every one of these."""
+        rid = self.robot_id
+        if t < self.env.now:
+            raise StepRefused("stale", f"robot {rid}: a step at t={t} before the host's clock "
+                                       f"t={self.env.now}")
+        if t > self.next:
+            raise StepRefused("inconsistent", f"robot {rid}: a step at t={t} beyond the next "
+                                              f"local event at t={self.next}")
+        events = [item for item in inputs if item[0] in ("covered", "moved", "deliver")]
+        if t < self.next and not events:
+            raise StepRefused("inconsistent", f"robot {rid}: a step at t={t} with nothing due "
+                                              f"before the next local event at t={self.next}")
+        ends = [item for item in events if item[0] != "deliver"]
+        if len(ends) > 1 or (ends and not self.body.expects(ends[0][0], ends[0])):
+            raise StepRefused("inconsistent", f"robot {rid}: a step at t={t} whose "
+                                              f"{ends[-1][0]} the body does not wait for")
+        for item in events:
+            if item[0] == "deliver":
+                self.radio.gather(item[1], t)
 
     def close(self) -> None:
         self.radio.close()

@@ -12,16 +12,17 @@ from __future__ import annotations
 import os
 import queue
 import socket
+import sys
 import time
 from collections.abc import Sequence
-from typing import Any
 
 import msgpack
 import zenoh
 
 from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.comm.zenoh_session import BLOCK, open_session
-from mdcpp_sim.deploy.agent_host import AgentHost
+from mdcpp_sim.deploy.agent_host import AgentHost, Ignored, StepRefused
+from mdcpp_sim.deploy.stepping import Down, DownError, read_down
 from mdcpp_sim.errors import InputError, RunError, SetupError, TeamError
 from mdcpp_sim.scenario import ZenohConfig, validate_scenario
 
@@ -45,72 +46,121 @@ def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
     this agent (the robot is not in the team, or has an agent already), :class:`SetupError` when
     the agent could not start (no kernel answered, the kernel's scenario cannot be run here),
     :class:`RunError` when the kernel was lost during the run.
+
+    Everything that arrives on the down key is checked (:func:`read_down`, then the host's
+    :meth:`~AgentHost.step`); what fails is ignored and counted, and the counts are one line on
+    stderr at the end (docs/agents.md, "What an agent checks").
     """
     keys = KeySpace(run_id)
     session = open_session(zenoh_cfg)
     host: AgentHost | None = None
-    inbox: queue.SimpleQueue[Any] = queue.SimpleQueue()
+    ignored = Ignored(robot_id)
+    inbox: queue.SimpleQueue[bytes] = queue.SimpleQueue()
     token_value = f"{socket.gethostname()}:{os.getpid()}:{time.monotonic_ns()}"
+
+    def on_down(sample: zenoh.Sample) -> None:  # zenoh's thread: never raises
+        try:
+            inbox.put(sample.payload.to_bytes())
+        except Exception:  # noqa: BLE001 - nothing from the network may raise here
+            pass
+
     try:
         # keep references: a token or subscriber that is garbage-collected is undeclared
         token = session.liveliness().declare_token(keys.alive(robot_id))  # noqa: F841
         up = session.declare_publisher(keys.host_up(robot_id), congestion_control=BLOCK)
-        sub = session.declare_subscriber(  # noqa: F841
-            keys.host_down(robot_id), lambda s: inbox.put(msgpack.unpackb(s.payload.to_bytes())))
-        welcome = _join(up, inbox, robot_id, token_value, join_timeout)
-        if welcome.get("kind") == "refuse":
-            raise InputError(f"the kernel refused robot {robot_id}: {welcome.get('why')}")
-        try:
-            scenario = validate_scenario(welcome["scenario"], "<scenario from the kernel>")
-            host = AgentHost(scenario, robot_id, session, run_id)
-        except (InputError, KeyError, ValueError) as e:
-            up.put(msgpack.packb({"kind": "error", "error": str(e)}))
-            raise SetupError(f"cannot start robot {robot_id}: {e}") from None
+        sub = session.declare_subscriber(keys.host_down(robot_id), on_down)  # noqa: F841
+        host, welcome = _join(up, inbox, robot_id, token_value, join_timeout, session, run_id,
+                              ignored)
         up.put(msgpack.packb({"kind": "ready"}))
-        _serve(host, up, inbox, session)
+        _serve(host, welcome, up, inbox, session, ignored)
     finally:
         if host is not None:
             host.close()
         session.close()  # undeclares the token, the subscriber and the publisher
+        if ignored.summary():
+            print(f"mdcpp agent: {ignored.summary()}", file=sys.stderr, flush=True)
 
 
-def _join(up: zenoh.Publisher, inbox: queue.SimpleQueue, robot_id: int, token: str,
-          timeout: float) -> dict[str, Any]:
-    """Say join until the kernel answers (it may not be listening yet)."""
+def _join(up: zenoh.Publisher, inbox: queue.SimpleQueue[bytes], robot_id: int, token: str,
+          timeout: float, session: zenoh.Session, run_id: str, ignored: Ignored,
+          ) -> tuple[AgentHost, Down]:
+    """Say join until the kernel answers (it may not be listening yet) with a welcome whose
+    scenario this process can run; the host built from it, and the welcome. A refuse for this
+    join is an :class:`InputError`; anything else is ignored and counted."""
     deadline = time.monotonic() + timeout
     hello = msgpack.packb({"kind": "join", "pid": os.getpid(), "host": socket.gethostname(),
                            "token": token})
+    unusable = ""  # why the last welcome for this join could not be used
     while time.monotonic() < deadline:
         up.put(hello)
         try:
-            msg = inbox.get(timeout=0.25)
+            data = inbox.get(timeout=0.25)
         except queue.Empty:
             continue
-        if isinstance(msg, dict) and msg.get("token") == token and msg.get("kind") in (
-            "welcome", "refuse"
-        ):
-            return msg
+        try:
+            msg = read_down(data)
+        except DownError as e:
+            ignored.count(e.reason, str(e))
+            continue
+        if msg.kind not in ("welcome", "refuse") or msg.token != token:
+            ignored.count("unexpected", f"a {msg.kind} while joining"
+                          + (" (for another join)" if msg.kind in ("welcome", "refuse") else ""))
+            continue
+        if msg.kind == "refuse":
+            raise InputError(f"the kernel refused robot {robot_id}: {msg.why}")
+        try:
+            scenario = validate_scenario(msg.scenario, "<scenario from the kernel>")
+            return AgentHost(scenario, robot_id, session, run_id, ignored), msg
+        except Exception as e:  # noqa: BLE001 - the scenario came from the network
+            unusable = str(e) if isinstance(e, InputError) else f"{type(e).__name__}: {e}"
+            ignored.count("malformed", f"a welcome with a scenario this agent cannot run: "
+                                       f"{unusable.splitlines()[0] if unusable else ''}")
+    if unusable:
+        up.put(msgpack.packb({"kind": "error", "error": unusable}))
+        raise SetupError(f"cannot start robot {robot_id}: {unusable}")
     raise TeamError(f"robot {robot_id}: no kernel answered within {timeout:g} s")
 
 
-def _serve(host: AgentHost, up: zenoh.Publisher, inbox: queue.SimpleQueue,
-           session: zenoh.Session) -> None:
+def _serve(host: AgentHost, welcome: Down, up: zenoh.Publisher,
+           inbox: queue.SimpleQueue[bytes], session: zenoh.Session, ignored: Ignored) -> None:
+    """Answer the kernel's steps until it says stop. A repeat of ``welcome`` (the kernel
+    answers every join the agent sent before the first welcome arrived) is dropped silently."""
     quiet_since = time.monotonic()
+    answered: set[int] = set()  # nonces of the steps answered at the host's current time
+    answered_at = host.env.now
     while True:
         try:
-            msg = inbox.get(timeout=0.5)
+            data = inbox.get(timeout=0.5)
         except queue.Empty:
             alone = not session.info.peers_zid() and not session.info.routers_zid()
             if alone and time.monotonic() - quiet_since > IDLE_TIMEOUT_S:
                 raise RunError(f"robot {host.robot_id}: lost the kernel") from None
             continue
         quiet_since = time.monotonic()
-        kind = msg.get("kind") if isinstance(msg, dict) else None
-        if kind == "step":
-            report = host.step(msg["t"], msg["inputs"])
-            up.put(msgpack.packb({"kind": "report", "t": msg["t"], "nonce": msg.get("nonce"),
-                                  "report": report.pack()}))
-        elif kind == "stop":
+        try:
+            msg = read_down(data)
+        except DownError as e:
+            ignored.count(e.reason, str(e))
+            continue
+        if msg.kind == "stop":
             up.put(msgpack.packb({"kind": "bye"}))
             return
-
+        if msg == welcome:
+            continue
+        if msg.kind != "step":
+            ignored.count("unexpected", f"a {msg.kind} after joining")
+            continue
+        if msg.nonce in answered:
+            ignored.count("duplicate", f"a step at t={msg.t} already answered")
+            continue
+        try:
+            report = host.step(msg.t, msg.inputs)
+        except StepRefused as e:
+            ignored.count(e.reason, str(e))
+            continue
+        if host.env.now != answered_at:
+            answered.clear()
+            answered_at = host.env.now
+        answered.add(msg.nonce)
+        up.put(msgpack.packb({"kind": "report", "t": msg.t, "nonce": msg.nonce,
+                              "report": report.pack()}))

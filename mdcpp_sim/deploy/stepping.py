@@ -118,6 +118,119 @@ def _command_ok(cmd: object) -> bool:
     return False
 
 
+# --- kernel -> agent messages ----------------------------------------------------------------
+
+# Why an agent ignored a message (docs/agents.md, "What an agent checks"): on its down key
+# (malformed, unexpected, duplicate, stale, inconsistent, undeliverable) or its inbox (inbox).
+AGENT_REJECT_REASONS = ("malformed", "unexpected", "duplicate", "stale", "inconsistent",
+                        "undeliverable", "inbox")
+
+DOWN_KINDS = ("welcome", "refuse", "step", "stop")
+"""The kinds the kernel sends on ``kernel/host/<id>/down``."""
+
+_NONCE_LIMIT = 2**63  # a step's nonce is a random 63-bit integer (RemoteTeam.step)
+
+
+class DownError(ValueError):
+    """A message on an agent's down key that is not one the kernel sends; ``reason`` is one of
+    :data:`AGENT_REJECT_REASONS` (``malformed``: not a msgpack map, or a known kind of the wrong
+    shape; ``unexpected``: a kind the kernel never sends)."""
+
+    def __init__(self, reason: str, message: str) -> None:
+        super().__init__(message)
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class Down:
+    """A checked kernel -> agent message: the fields its ``kind`` carries, the rest defaults."""
+
+    kind: str  # one of DOWN_KINDS
+    token: str = ""  # welcome, refuse: the join it answers
+    scenario: dict[str, Any] | None = None  # welcome: the resolved scenario (still unvalidated)
+    why: str = ""  # refuse
+    t: float = 0.0  # step: the simulated time
+    nonce: int = 0  # step: the kernel's fresh random number for this step
+    inputs: tuple[list[Any], ...] = ()  # step: the host's inputs, each of a shape checked here
+
+
+def read_down(data: bytes) -> Down:
+    """The kernel -> agent message packed in ``data``; :class:`DownError` if it is not one.
+
+    This is the one definition of those messages' shapes (``docs/agents.md``, "The wire"):
+    ``welcome {scenario: map, token: str}``, ``refuse {why: str, token: str}``, ``step {t: time,
+    nonce: int, inputs: [input, ...]}`` and ``stop``. Whether a well-formed step fits the host's
+    state is the host's check (:meth:`~mdcpp_sim.deploy.agent_host.AgentHost.step`)."""
+    try:
+        msg = msgpack.unpackb(data, strict_map_key=False)
+    except Exception as e:  # noqa: BLE001 - msgpack raises many kinds on garbage
+        raise DownError("malformed", f"not msgpack: {type(e).__name__}") from None
+    if not isinstance(msg, dict):
+        raise DownError("malformed", f"a message is a map, not {type(msg).__name__}")
+    kind = msg.get("kind")
+    if kind not in DOWN_KINDS:
+        raise DownError("unexpected", f"unknown kind {str(kind)[:40]!r}")
+    if kind == "stop":
+        return Down("stop")
+    if kind in ("welcome", "refuse"):
+        token = msg.get("token")
+        if not isinstance(token, str):
+            raise DownError("malformed", f"a {kind} without a token")
+        if kind == "refuse":
+            why = msg.get("why")
+            if not isinstance(why, str):
+                raise DownError("malformed", "a refuse without a reason")
+            return Down("refuse", token=token, why=why)
+        scenario = msg.get("scenario")
+        if not (isinstance(scenario, dict) and all(isinstance(k, str) for k in scenario)):
+            raise DownError("malformed", "a welcome whose scenario is not a map")
+        return Down("welcome", token=token, scenario=scenario)
+    t, nonce, inputs = msg.get("t"), msg.get("nonce"), msg.get("inputs")
+    if not _is_time(t):
+        raise DownError("malformed", f"a step whose t is not a time >= 0: {str(t)[:40]}")
+    if not (_is_int(nonce) and 0 <= nonce < _NONCE_LIMIT):
+        raise DownError("malformed", "a step without a 63-bit nonce")
+    if not isinstance(inputs, list):
+        raise DownError("malformed", "a step whose inputs are not a list")
+    for item in inputs:
+        if not _input_ok(item):
+            raise DownError("malformed", f"a step with a malformed input {str(item)[:60]}")
+    return Down("step", t=t, nonce=nonce, inputs=tuple(inputs))
+
+
+def _is_time(x: object) -> bool:
+    return _is_num(x) and math.isfinite(x) and x >= 0
+
+
+def _is_point(p: object) -> bool:
+    return isinstance(p, list) and len(p) == 2 and all(_is_num(v) and math.isfinite(v) for v in p)
+
+
+def _input_ok(item: object) -> bool:
+    """Whether ``item`` has the shape of a host input (:func:`part_input` and
+    ``Simulation``'s ``covered``, ``moved`` and ``deliver``)."""
+    if not (isinstance(item, list) and item and isinstance(item[0], str)):
+        return False
+    kind, args = item[0], item[1:]
+    if kind == "part":
+        if len(args) != 6:
+            return False
+        mode, start, end, speed, duration, t0 = args
+        return (isinstance(mode, str) and _is_point(start) and _is_point(end)
+                and _is_num(speed) and math.isfinite(speed) and speed > 0
+                and _is_time(duration) and _is_time(t0))
+    if kind == "covered":
+        return (len(args) == 4 and _is_int(args[0]) and _is_int(args[1])
+                and isinstance(args[2], bool) and _is_time(args[3]))
+    if kind == "moved":
+        return len(args) == 1 and _is_time(args[0])
+    if kind == "deliver":
+        return len(args) == 1 and isinstance(args[0], list) and all(
+            isinstance(c, list) and len(c) == 2 and all(_is_int(v) and v >= 0 for v in c)
+            for c in args[0])
+    return False
+
+
 def part_input(part: LegPart, t0: float) -> list[Any]:
     """The ``part`` input: a leg part the body started at ``t0``."""
     return ["part", part.mode, list(part.start), list(part.end), part.speed, part.duration, t0]
