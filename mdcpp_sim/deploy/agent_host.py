@@ -162,14 +162,24 @@ class HostBody:
         self._part = LegPart(mode, (start[0], start[1]), (end[0], end[1]), speed, duration)
         self._t0 = t0
 
-    def expects(self, kind: str, item: list[Any]) -> bool:
-        """Whether the body waits for this ``covered`` or ``moved`` input (a leg of that
-        cell, or a move, is pending)."""
-        if self._pending is None:
-            return False
-        if kind == "covered":
-            return self._pending[0] == (item[1], item[2])
-        return self._pending[0] == "move"
+    def expects(self, item: list[Any], t: float, inputs: list[list[Any]]) -> bool:
+        """Whether ``item``, a ``covered`` or ``moved`` input among ``inputs`` of a step at
+        ``t``, ends the leg the body waits for: a leg of that cell (or a move) is pending, the
+        input's time is ``t``, and the last leg part (this step's, or the one the body
+        mirrors) ended by ``t`` (the kernel ends a leg when its last part's timeout fires, at
+        exactly ``t0 + duration``; a move of length 0 has no part)."""
+        part = self._part
+        end = None if part is None else self._t0 + part.duration
+        for other in inputs:
+            if other is item:
+                break
+            if other[0] == "part":
+                end = other[6] + other[5]
+        if item[0] == "covered":
+            return (self._pending is not None and self._pending[0] == (item[1], item[2])
+                    and item[4] == t and end is not None and end <= t)
+        return (self._pending is not None and self._pending[0] == "move" and item[1] == t
+                and (end is None or end <= t))
 
     def apply_covered(self, i: int, j: int, targets: bool, t: float) -> None:
         """The kernel covered the pending leg's cell: fire the agent's event."""
@@ -411,7 +421,7 @@ class AgentHost:
             raise StepRefused("inconsistent", f"robot {rid}: a step at t={t} with nothing due "
                                               f"before the next local event at t={self.next}")
         ends = [item for item in events if item[0] != "deliver"]
-        if len(ends) > 1 or (ends and not self.body.expects(ends[0][0], ends[0])):
+        if len(ends) > 1 or (ends and not self.body.expects(ends[0], t, inputs)):
             raise StepRefused("inconsistent", f"robot {rid}: a step at t={t} whose "
                                               f"{ends[-1][0]} the body does not wait for")
         for item in events:
