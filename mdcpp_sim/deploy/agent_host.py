@@ -59,6 +59,11 @@ from mdcpp_sim.scenario import AGENT_CLASSES, Scenario
 WAIT_TIMEOUT_S = 10.0
 
 
+# How many of the copies it handed over a host remembers, to refuse a step that names one
+# again at once (a replayed step) instead of waiting WAIT_TIMEOUT_S for it.
+RECENT = 4096
+
+
 def agent_class(algorithm: str) -> type:
     """The agent class that implements ``algorithm``."""
     module, _, name = AGENT_CLASSES[algorithm].partition(":")
@@ -135,7 +140,9 @@ class HostBody:
         self._pos: Point = start
         self._part: LegPart | None = None
         self._t0 = 0.0
-        self._pending: tuple[Any, simpy.Event] | None = None  # (cell or point, its event)
+        self._pending: tuple[Any, simpy.Event] | None = None  # (cell or "move", its event)
+        self._target: Point | None = None  # where the pending move goes
+        self._parts = 0  # leg parts the kernel reported since the pending command
 
     def position(self) -> Point:
         if self._part is None:
@@ -145,14 +152,15 @@ class HostBody:
     def cover(self, cell: Cell) -> simpy.Event:
         check_cover(self._grid, self.id, cell, self._pending is not None)
         ev = self._host.env.event()
-        self._pending = (cell, ev)
+        self._pending, self._parts = (cell, ev), 0
         self._host.commands.append(["cover", int(cell[0]), int(cell[1])])
         return ev
 
     def move_to(self, point: Point) -> simpy.Event:
         check_move_to(self._grid, self.id, point, self._pending is not None)
         ev = self._host.env.event()
-        self._pending = ("move", ev)
+        self._pending, self._parts = ("move", ev), 0
+        self._target = (float(point[0]), float(point[1]))
         self._host.commands.append(["move", float(point[0]), float(point[1])])
         return ev
 
@@ -161,25 +169,27 @@ class HostBody:
         """The kernel started a leg part at ``t0``: mirror it to interpolate the position."""
         self._part = LegPart(mode, (start[0], start[1]), (end[0], end[1]), speed, duration)
         self._t0 = t0
+        self._parts += 1
 
     def expects(self, item: list[Any], t: float, inputs: list[list[Any]]) -> bool:
         """Whether ``item``, a ``covered`` or ``moved`` input among ``inputs`` of a step at
         ``t``, ends the leg the body waits for: a leg of that cell (or a move) is pending, the
-        input's time is ``t``, and the last leg part (this step's, or the one the body
-        mirrors) ended by ``t`` (the kernel ends a leg when its last part's timeout fires, at
-        exactly ``t0 + duration``; a move of length 0 has no part)."""
-        part = self._part
+        input's time is ``t``, and a leg part started since the command (this step's, or
+        the one the body mirrors) ended by ``t`` (the kernel ends a leg when its last part's
+        timeout fires, at exactly ``t0 + duration``); only a move of length 0 has no part."""
+        part, parts = self._part, self._parts
         end = None if part is None else self._t0 + part.duration
         for other in inputs:
             if other is item:
                 break
             if other[0] == "part":
-                end = other[6] + other[5]
+                end, parts = other[6] + other[5], parts + 1
+        ended = parts > 0 and end is not None and end <= t
         if item[0] == "covered":
             return (self._pending is not None and self._pending[0] == (item[1], item[2])
-                    and item[4] == t and end is not None and end <= t)
+                    and item[4] == t and ended)
         return (self._pending is not None and self._pending[0] == "move" and item[1] == t
-                and (end is None or end <= t))
+                and (ended or (parts == 0 and self._pos == self._target)))
 
     def apply_covered(self, i: int, j: int, targets: bool, t: float) -> None:
         """The kernel covered the pending leg's cell: fire the agent's event."""
@@ -269,6 +279,8 @@ class HostRadio:
         self._mailbox = Mailbox(env)
         self._arrived: queue.SimpleQueue[bytes] = queue.SimpleQueue()
         self._copies: dict[tuple[int, int], Message] = {}  # arrived, not due yet: by (src, seq)
+        self._delivered: set[tuple[int, int]] = set()  # the last RECENT copies handed over
+        self._delivered_order: deque[tuple[int, int]] = deque()
         arrived = self._arrived
         self._subscriber = session.declare_subscriber(
             keys.inbox(robot_id), lambda s: arrived.put(s.payload.to_bytes()))
@@ -304,6 +316,9 @@ class HostRadio:
         copies = self._copies
         deadline = time.monotonic() + WAIT_TIMEOUT_S
         for src, seq in due:
+            if (src, seq) in self._delivered:
+                raise StepRefused("inconsistent", f"robot {self.id}: inbox copy (src, seq) "
+                                  f"{(src, seq)} is due again at t={t}")
             while (src, seq) not in copies:
                 try:
                     payload = self._arrived.get(timeout=max(0.0, deadline - time.monotonic()))
@@ -325,8 +340,13 @@ class HostRadio:
         """Hand over the copies due now, given as ``(src, seq)`` in the router's order (waiting
         for them as :meth:`gather` does, if they have not been gathered)."""
         self.gather(due, self._env.now)
+        delivered, order = self._delivered, self._delivered_order
         for src, seq in due:
             self._mailbox.put(self._copies.pop((src, seq)))
+            delivered.add((src, seq))
+            order.append((src, seq))
+            if len(order) > RECENT:
+                delivered.discard(order.popleft())
 
     def close(self) -> None:
         self._subscriber.undeclare()
