@@ -30,7 +30,7 @@ from mdcpp_sim.output.records import (
     remove_empty,
     write_json,
 )
-from mdcpp_sim.scenario import ALGORITHMS, ROBOT_ID_MAX, Scenario, load_scenario
+from mdcpp_sim.scenario import ALGORITHMS, ROBOT_ID_MAX, Scenario, ZenohConfig, load_scenario
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
 
@@ -192,16 +192,26 @@ def fresh_out_dir(scenario: Scenario) -> Path:
 
 
 def _check_zenoh(sc: Scenario) -> None:
-    """A zenoh configuration zenoh rejects is bad input, found before anything is written."""
+    """A zenoh configuration zenoh rejects is bad input, found before anything is written and
+    without opening a session (``run`` and ``validate`` give the same message)."""
     from mdcpp_sim.comm.zenoh_session import make_config
 
     make_config(sc.comm.zenoh)
+    _check_client(sc.comm.zenoh)
+
+
+def _check_client(z: ZenohConfig) -> None:
+    """A zenoh client with nothing to connect to cannot open (zenoh only says so then)."""
+    if z.mode == "client" and not z.connect and not z.multicast_scouting:
+        raise InputError("comm.zenoh.mode = 'client' needs a router to connect to: give "
+                         "comm.zenoh.connect (--connect) or multicast_scouting: true")
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
+    """``mdcpp validate``: every check ``run`` makes on its input before it starts, the zenoh
+    settings included (built, not opened)."""
     sc = _load(args)
-    if sc.comm.zenoh.config_file:
-        _check_zenoh(sc)
+    _check_zenoh(sc)
     print(
         f"{args.scenario}: ok ({sc.name}: {sc.grid.nx} x {sc.grid.ny} cells, "
         f"{len(sc.robots.team)} robots, algorithm {sc.algorithm.name}, seed {sc.seed})"
@@ -332,14 +342,14 @@ def _team_factory(args: argparse.Namespace, sc: Scenario, out: Path):  # noqa: A
 
 def cmd_agent(args: argparse.Namespace) -> int:
     from mdcpp_sim.deploy.agent_process import agent_zenoh_config, serve_agent
-    from mdcpp_sim.scenario import ZenohConfig
 
     base = load_scenario(args.scenario).comm.zenoh if args.scenario else ZenohConfig()
     if args.zenoh_config:
         _check_file("--zenoh-config", args.zenoh_config)
         base = base.model_copy(update={"config_file": args.zenoh_config})
-    serve_agent(args.id, args.run_id, agent_zenoh_config(base, args.connect),
-                join_timeout=args.join_timeout)
+    cfg = agent_zenoh_config(base, args.connect)
+    _check_client(cfg)
+    serve_agent(args.id, args.run_id, cfg, join_timeout=args.join_timeout)
     return EXIT_OK
 
 

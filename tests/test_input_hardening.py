@@ -184,3 +184,48 @@ def test_an_empty_out_is_an_error_not_the_current_folder(tmp_cwd, capsys):
     assert stop.value.code == 2
     assert "argument --out: give a folder name" in capsys.readouterr().err
     assert not (tmp_cwd / "result.json").exists()
+
+
+# --- zenoh settings: validate builds the zenoh configuration (without opening it), as run does
+
+ZENOH_REFUSED = {
+    "listen garbage": ("comm.zenoh.listen=[garbage]",
+                       "comm.zenoh.listen (--listen) = ['garbage']: Endpoints must be of the form"),
+    "connect garbage": ("comm.zenoh.connect=[garbage]",
+                        "comm.zenoh.connect (--connect) = ['garbage']: Endpoints must be of"),
+    "client without connect": ("comm.zenoh.mode=client",
+                               "comm.zenoh.mode = 'client' needs a router to connect to: give "
+                               "comm.zenoh.connect (--connect) or multicast_scouting: true"),
+    "config file missing": ("comm.zenoh.config_file=/nonexistent/z.json5",
+                            "/nonexistent/z.json5: not a usable zenoh JSON5 config "
+                            "(--zenoh-config, comm.zenoh.config_file): No such file"),
+}
+
+
+@pytest.mark.parametrize("override,expected", ZENOH_REFUSED.values(), ids=ZENOH_REFUSED.keys())
+def test_validate_refuses_zenoh_settings_that_run_refuses(tmp_path, capsys, override, expected):
+    """The same exit 2 and message from validate and from run (which writes nothing); validate
+    used to accept all but the missing file."""
+    p, out = _scenario(tmp_path), tmp_path / "o"
+    code, err = _validate([str(p), "--set", override], capsys)
+    assert code == 2 and expected in err, err
+    code, run_err = _run([str(p), "--set", override, "--out", str(out)], capsys)
+    assert code == 2 and run_err == err
+    assert not out.exists()
+
+
+def test_validate_accepts_a_client_with_a_router_to_connect_to(tmp_path, capsys):
+    code, err = _validate([str(_scenario(tmp_path)), "--set", "comm.zenoh.mode=client",
+                           "--set", "comm.zenoh.connect=[tcp/127.0.0.1:7447]"], capsys)
+    assert code == 0, err
+
+
+def test_an_agent_in_client_mode_needs_a_connect(tmp_path, capsys):
+    """``mdcpp agent`` with a client-mode scenario and no --connect: exit 2 before it opens
+    anything (zenoh's own refusal came at open, as exit 1)."""
+    client = _scenario(tmp_path, yaml.safe_dump(scenario_dict(comm={"zenoh": {"mode": "client"}})))
+    code = main(["agent", "--scenario", str(client), "--id", "1", "--run", "r",
+                 "--join-timeout", "0.2"])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "mdcpp agent: error: comm.zenoh.mode = 'client' needs a router" in err
