@@ -1,0 +1,488 @@
+"""What is fuzzed, and the property each input must keep (issue 12, "Fuzzing that stays").
+
+Each :class:`Target` is a hypothesis strategy of inputs and a check that puts one input through
+the production code path and returns a label for the outcome (``ok``, or the kind of refusal);
+a check raises (an ``AssertionError``, or whatever the code under test raised) only when the
+property is broken. ``tests/test_fuzz.py`` runs every target a bounded number of times in CI;
+``benchmarks/fuzz_campaign.py`` runs the same targets for as long as asked. docs/architecture.md,
+"Fuzzing", has the figures of the last long campaign.
+
+The properties: every scenario document, ``--set`` override, envelope, kernel wire message and
+MDCPP message body ends in a parsed value or the module's own error with a message (a
+:class:`~mdcpp_sim.errors.InputError`, :class:`EnvelopeError`, :class:`ReportError`,
+:class:`DownError`, :class:`Malformed`), never another exception; a parsed value survives its own
+round trip (a loaded scenario validates again to itself, a decoded envelope re-packs to itself).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import msgpack
+import yaml
+from conftest import TABLE1, scenario_dict
+from hypothesis import HealthCheck, settings
+from hypothesis import strategies as st
+
+from agents.mdcpp import messages as mdcpp_messages
+from mdcpp_sim.api.grid import Grid
+from mdcpp_sim.api.robot import Message
+from mdcpp_sim.comm.envelope import EnvelopeError, decode, pack
+from mdcpp_sim.deploy.stepping import DownError, Report, ReportError, read_down
+from mdcpp_sim.errors import InputError
+from mdcpp_sim.scenario import load_scenario, validate_scenario
+
+CI = settings(max_examples=120, deadline=None, derandomize=True, database=None,
+              suppress_health_check=list(HealthCheck), print_blob=True)
+"""The CI profile: a bounded, deterministic number of examples per target."""
+
+
+@dataclass(frozen=True)
+class Target:
+    """One fuzzed input and its property: ``check(x)`` returns the outcome's label."""
+
+    name: str
+    strategy: st.SearchStrategy[Any]
+    check: Callable[[Any], str]
+
+
+# --- values of every type --------------------------------------------------------------------
+
+HUGE_INTS = st.sampled_from([0, 1, -1, 2**31, 2**53 + 1, 2**63 - 1, 2**63, 2**64, -2**63 - 1,
+                             10**30, 10**400])
+FLOATS = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                   st.sampled_from([0.0, -0.0, 1e-300, 5e-324, 1e300, 1.7976931348623157e308,
+                                    0.001, 0.1, 1e6, 1e4, 10000.000000001]))
+TEXT = st.one_of(st.text(max_size=20), st.sampled_from(
+    ["", "unlimited", "sweeping", "mdcpp", "constant", "none", "peer", "client", "\x00",
+     "../x", "a" * 81, "é漢字🙂", "true", "1e3", "null", "~", "tcp/127.0.0.1:0", "\u2028"]))
+SCALARS = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6), HUGE_INTS, FLOATS,
+                    TEXT)
+
+
+def values(max_leaves: int = 12) -> st.SearchStrategy[Any]:
+    """Any YAML-able plain value: scalars, lists and string-keyed maps, nested."""
+    return st.recursive(SCALARS, lambda inner: st.one_of(
+        st.lists(inner, max_size=4), st.dictionaries(TEXT, inner, max_size=4)),
+        max_leaves=max_leaves)
+
+
+MSGPACK_SCALARS = st.one_of(st.none(), st.booleans(), st.integers(-2**63, 2**64 - 1),
+                            st.floats(allow_nan=True), st.text(max_size=12),
+                            st.binary(max_size=12))
+
+
+def msgpack_values(max_leaves: int = 16) -> st.SearchStrategy[Any]:
+    """Any value msgpack can pack (maps with str or int keys)."""
+    return st.recursive(MSGPACK_SCALARS, lambda inner: st.one_of(
+        st.lists(inner, max_size=5),
+        st.dictionaries(st.one_of(st.text(max_size=8), st.integers(-5, 5)), inner, max_size=5)),
+        max_leaves=max_leaves)
+
+
+def _label(e: BaseException) -> str:
+    """A short label for a refusal: its class and the field (or the first words) it names."""
+    text = str(e)
+    assert text.strip(), f"{type(e).__name__} without a message"
+    head = text.split(": ")[1] if text.count(": ") >= 2 else text.split(":")[0]
+    return f"{type(e).__name__}:{re.sub(r'[0-9]+', 'N', head)[:60]}"
+
+
+# --- scenarios: mutations around the real schema ---------------------------------------------
+
+BASE = scenario_dict(
+    comm={"range": 80.0, "latency": {"model": "uniform", "low": 0.01, "high": 0.2},
+          "loss": {"model": "gilbert_elliott", "p_gb": 0.1, "p_bg": 0.5},
+          "blackouts": [{"robot": 1, "from": 1.0, "to": 2.0}]},
+    algorithm={"name": "mdcpp", "n0": 2, "control": "periodic", "control_hz": 5.0},
+    limits={"max_time_s": 1000.0})
+"""A valid scenario that sets a field of most sections, to mutate."""
+
+
+def _paths(node: Any, prefix: tuple = ()) -> list[tuple]:
+    out = [prefix]
+    if isinstance(node, dict):
+        for k, v in node.items():
+            out += _paths(v, (*prefix, k))
+    elif isinstance(node, list):
+        for k, v in enumerate(node):
+            out += _paths(v, (*prefix, k))
+    return out
+
+
+PATHS = [p for p in _paths(BASE) if p]
+SCHEMA_KEYS = sorted({str(p[-1]) for p in PATHS if isinstance(p[-1], str)} | {
+    "random", "count", "layout", "clusters", "spread", "zenoh", "listen", "connect", "mode",
+    "multicast_scouting", "config_file", "lease_ms", "link", "tour", "reserve", "idle",
+    "seek_hop_m", "rho_scale", "backoff_max_s", "give_up_s", "prepare_tries", "handover_bound_s",
+    "value", "mean", "min", "p"})
+
+
+@st.composite
+def mutated_scenarios(draw: st.DrawFn) -> Any:
+    """The base scenario with a few random edits: a value replaced by any value, a key deleted,
+    a schema key (or junk) added somewhere, a list element duplicated; or, rarely, anything."""
+    if draw(st.integers(0, 19)) == 0:
+        return draw(values())
+    data = copy.deepcopy(BASE)
+    for _ in range(draw(st.integers(1, 4))):
+        paths = [p for p in _paths(data) if p]
+        path = draw(st.sampled_from(paths)) if paths else ()
+        if not path:
+            break
+        parent = data
+        for k in path[:-1]:
+            parent = parent[k]
+        key = path[-1]
+        action = draw(st.sampled_from(["replace", "replace", "delete", "add", "dup"]))
+        if action == "replace":
+            parent[key] = draw(st.one_of(values(), SCALARS))
+        elif action == "delete":
+            del parent[key]
+        elif action == "add" and isinstance(parent, dict):
+            parent[draw(st.one_of(st.sampled_from(SCHEMA_KEYS), TEXT))] = draw(values(6))
+        elif action == "dup" and isinstance(parent, list):
+            parent.append(copy.deepcopy(parent[key]))
+    return data
+
+
+def check_scenario_data(data: Any) -> str:
+    """Validation of plain data: a Scenario that validates again to itself, or an InputError."""
+    try:
+        sc = validate_scenario(data, "<fuzz>")
+    except InputError as e:
+        return _label(e)
+    assert validate_scenario(sc.to_dict(), "<again>") == sc
+    return "ok"
+
+
+_DIR = Path(tempfile.mkdtemp(prefix="mdcpp-fuzz-"))
+
+
+def _load_text(text: str, overrides: list[str] | None = None) -> str:
+    path = _DIR / "s.yaml"
+    path.write_text(text, encoding="utf-8")
+    try:
+        sc = load_scenario(path, overrides)
+    except InputError as e:
+        assert str(e).startswith(("--set", str(path))), str(e)
+        return _label(e)
+    assert validate_scenario(sc.to_dict(), "<again>") == sc
+    return "ok"
+
+
+@st.composite
+def yaml_documents(draw: st.DrawFn) -> str:
+    """A scenario file's text: a dumped mutated scenario, then perhaps edited as text (a line
+    dropped or repeated, which makes duplicate keys, a character inserted, tabs, anchors)."""
+    text = yaml.safe_dump(draw(mutated_scenarios()), allow_unicode=draw(st.booleans()),
+                          default_flow_style=draw(st.sampled_from([None, False, True])))
+    lines = text.splitlines()
+    for _ in range(draw(st.integers(0, 3))):
+        if not lines:
+            break
+        k = draw(st.integers(0, len(lines) - 1))
+        edit = draw(st.sampled_from(["drop", "repeat", "insert", "tab", "anchor", "junk"]))
+        if edit == "drop":
+            del lines[k]
+        elif edit == "repeat":
+            lines.insert(k, lines[k])
+        elif edit == "insert":
+            pos = draw(st.integers(0, len(lines[k])))
+            ch = draw(st.sampled_from(list(":-[]{}&*!|>'\"%@`#,?\t ") + ["\x00", "\ufeff"]))
+            lines[k] = lines[k][:pos] + ch + lines[k][pos:]
+        elif edit == "tab":
+            lines[k] = "\t" + lines[k]
+        elif edit == "anchor":
+            lines.insert(k, draw(st.sampled_from(["x: &a [1, 2]", "y: *a", "<<: {seed: 1}",
+                                                  "seed: !!python/object:os.system x",
+                                                  "--- ", "...", "%YAML 1.1"])))
+        else:
+            lines[k] = draw(st.text(max_size=30))
+    return "\n".join(lines) + "\n"
+
+
+def check_yaml_document(text: str) -> str:
+    """A file through the production loader: a Scenario or an InputError naming the file."""
+    return _load_text(text)
+
+
+BASE_TEXT = yaml.safe_dump(BASE)
+OVERRIDE_KEYS = st.one_of(
+    st.sampled_from([".".join(map(str, p)) for p in PATHS]),
+    st.builds(lambda p, i: ".".join(map(str, p)) + f"[{i}]", st.sampled_from(PATHS),
+              st.sampled_from(["0", "1", "99", "-1", "x", "", "1.5", "00"])),
+    st.builds(lambda p, k: ".".join(map(str, p)) + "." + k, st.sampled_from(PATHS),
+              st.one_of(st.sampled_from(SCHEMA_KEYS), TEXT)),
+    TEXT)
+
+
+@st.composite
+def overrides(draw: st.DrawFn) -> list[str]:
+    """One to three ``--set`` texts: a real or junk key path, ``=``, a YAML value (the text of
+    any value, or junk)."""
+    out = []
+    for _ in range(draw(st.integers(1, 3))):
+        key = draw(OVERRIDE_KEYS)
+        if draw(st.integers(0, 2)):
+            raw = yaml.safe_dump(draw(values(6)), default_flow_style=True).strip()
+            raw = raw.removesuffix("\n...").strip()
+        else:
+            raw = draw(st.text(max_size=20))
+        out.append(key + ("=" if draw(st.integers(0, 9)) else "") + raw)
+    return out
+
+
+def check_overrides(texts: list[str]) -> str:
+    """``--set`` through the production override path (load_scenario)."""
+    return _load_text(BASE_TEXT, texts)
+
+
+# --- envelopes -------------------------------------------------------------------------------
+
+VALID_ENVELOPE = {"v": 1, "src": 1, "dst": 2, "seq": 0, "sent_at": 0.5, "kind": "lock",
+                  "body": {"rid": [1, 0], "members": [1, 2]}}
+
+
+@st.composite
+def envelope_bytes(draw: st.DrawFn) -> bytes:
+    """Arbitrary bytes; a valid envelope with fields replaced, removed or added; or a valid
+    envelope's bytes with some flipped, cut or extended."""
+    how = draw(st.sampled_from(["bytes", "fields", "flip"]))
+    if how == "bytes":
+        return draw(st.binary(max_size=64))
+    env = dict(VALID_ENVELOPE)
+    if how == "fields":
+        for _ in range(draw(st.integers(1, 3))):
+            key = draw(st.sampled_from([*env, "extra"]))
+            if draw(st.integers(0, 4)) == 0:
+                env.pop(key, None)
+            else:
+                env[key] = draw(msgpack_values(6))
+        return msgpack.packb(env)
+    data = bytearray(msgpack.packb(env))
+    for _ in range(draw(st.integers(1, 3))):
+        k = draw(st.integers(0, len(data) - 1))
+        data[k] = draw(st.integers(0, 255))
+    cut = draw(st.integers(0, len(data)))
+    return bytes(data[:cut]) + draw(st.binary(max_size=4))
+
+
+def check_envelope(data: bytes) -> str:
+    """decode: an EnvelopeError, or a Message that packs back to itself."""
+    try:
+        msg = decode(data)
+    except EnvelopeError as e:
+        return _label(e)
+    try:
+        again = decode(pack(msg.src, msg.dst, msg.seq, msg.sent_at, msg.kind, msg.body))
+    except EnvelopeError as e:  # a body msgpack can read but not write back (none known)
+        raise AssertionError(f"a decoded envelope does not pack again: {e}") from None
+    assert again == msg or _nan_in(msg.body)
+    return "ok"
+
+
+def _nan_in(x: Any) -> bool:
+    if isinstance(x, float):
+        return math.isnan(x)
+    if isinstance(x, list):
+        return any(map(_nan_in, x))
+    if isinstance(x, dict):
+        return any(map(_nan_in, x.values()))
+    return False
+
+
+# --- kernel wire messages --------------------------------------------------------------------
+
+VALID_REPORT = [[["cover", 1, 2], ["move", 3.5, 4.0], ["owned", [[1, 2], [0, 0]]],
+                 ["trace", "round", {"rid": [1, 0]}]], 3, 12.5, None]
+
+
+def _mutate(draw: st.DrawFn, node: Any, depth: int = 0) -> Any:
+    """``node`` with one element somewhere replaced by any msgpack value (or unchanged)."""
+    if isinstance(node, (list, dict)) and node and depth < 4 and draw(st.integers(0, 2)):
+        keys = list(range(len(node))) if isinstance(node, list) else list(node)
+        k = draw(st.sampled_from(keys))
+        node = copy.copy(node)
+        node[k] = _mutate(draw, node[k], depth + 1)
+        return node
+    return draw(msgpack_values(6))
+
+
+@st.composite
+def report_inputs(draw: st.DrawFn) -> Any:
+    """What ``Report.unpack`` may be given: any object, the packing of any msgpack value, or a
+    valid report's fields with one element replaced."""
+    how = draw(st.sampled_from(["object", "packed", "mutated"]))
+    if how == "object":
+        return draw(msgpack_values(4))
+    if how == "packed":
+        return msgpack.packb(draw(msgpack_values()))
+    return msgpack.packb(_mutate(draw, VALID_REPORT))
+
+
+def check_report(data: Any) -> str:
+    """Report.unpack: a ReportError, or a Report that packs back to the same report."""
+    try:
+        report = Report.unpack(data)
+    except ReportError as e:
+        return _label(e)
+    assert Report.unpack(report.pack()) == report
+    return "ok"
+
+
+VALID_STEP = {"kind": "step", "t": 12.5, "nonce": 7, "inputs": [
+    ["part", "detect", [0.0, 0.0], [5.0, 5.0], 1.0, 7.0, 5.5], ["covered", 1, 2, True, 12.5],
+    ["moved", 12.5], ["deliver", [[2, 0], [3, 7]]]]}
+VALID_WELCOME = {"kind": "welcome", "scenario": scenario_dict(), "token": "h:1:2"}
+
+
+@st.composite
+def down_messages(draw: st.DrawFn) -> bytes:
+    """What may arrive on an agent's down key: any bytes, the packing of any msgpack value, or
+    a valid step, welcome, refuse or stop with one element replaced."""
+    how = draw(st.sampled_from(["bytes", "packed", "mutated", "mutated"]))
+    if how == "bytes":
+        return draw(st.binary(max_size=48))
+    if how == "packed":
+        return msgpack.packb(draw(msgpack_values()))
+    base = draw(st.sampled_from([VALID_STEP, VALID_WELCOME, {"kind": "stop"},
+                                 {"kind": "refuse", "why": "no", "token": "t"}]))
+    return msgpack.packb(_mutate(draw, base))
+
+
+def check_down(data: bytes) -> str:
+    """read_down: a DownError with a reason, or a message of a kind the kernel sends."""
+    try:
+        msg = read_down(data)
+    except DownError as e:
+        assert e.reason in ("malformed", "unexpected")
+        return _label(e)
+    assert msg.kind in ("welcome", "refuse", "step", "stop")
+    return f"ok:{msg.kind}"
+
+
+# --- the MDCPP agents' message check ---------------------------------------------------------
+
+GRID = Grid(4, 4, 10.0)
+TEAM = frozenset(r["id"] for r in TABLE1)
+KINDS = sorted(mdcpp_messages.FIELDS)
+
+
+@st.composite
+def mdcpp_bodies(draw: st.DrawFn) -> Message:
+    """A delivered message of any kind (the protocol's, mostly) from any sender, its body any
+    msgpack value or a plausible body with one field replaced."""
+    kind = draw(st.one_of(st.sampled_from(KINDS), st.text(max_size=8)))
+    src = draw(st.one_of(st.sampled_from(sorted(TEAM)), st.integers(-3, 10**10)))
+    if draw(st.booleans()):
+        body = draw(msgpack_values())
+    else:
+        body = {"rid": [1, 0], "members": [1, 2], "position": [1.0, 2.0], "alpha": 1.0,
+                "cells": [[0, 0], [1, 1]], "verdict": "commit"}
+        body = _mutate(draw, body)
+    return Message(src, 2, 0, 0.0, kind, body)
+
+
+def check_mdcpp_message(msg: Message) -> str:
+    """messages.read: a RoundMessage, or Malformed (robot 2 of the Table 1 team reading)."""
+    try:
+        got = mdcpp_messages.read(msg, GRID, TEAM, 2)
+    except mdcpp_messages.Malformed as e:
+        return _label(e)
+    assert got.kind == msg.kind and got.src == msg.src
+    return f"ok:{got.kind}"
+
+
+TARGETS: dict[str, Target] = {t.name: t for t in [
+    Target("scenario_data", mutated_scenarios(), check_scenario_data),
+    Target("scenario_yaml", yaml_documents(), check_yaml_document),
+    Target("set_overrides", overrides(), check_overrides),
+    Target("envelope", envelope_bytes(), check_envelope),
+    Target("report", report_inputs(), check_report),
+    Target("down", down_messages(), check_down),
+    Target("mdcpp_message", mdcpp_bodies(), check_mdcpp_message),
+]}
+
+
+# --- a host stepped with what arrives on its down key ----------------------------------------
+
+_HOST: dict[str, Any] = {}
+
+
+def _session() -> Any:
+    """One zenoh session for every host this process fuzzes (closed at exit by the caller's
+    fixture or script; see close_session)."""
+    if "session" not in _HOST:
+        from mdcpp_sim.comm.zenoh_session import open_session
+        from mdcpp_sim.scenario import ZenohConfig
+
+        _HOST["session"] = open_session(ZenohConfig())
+    return _HOST["session"]
+
+
+def close_session() -> None:
+    """Close the fuzzing hosts' session, if one was opened."""
+    session = _HOST.pop("session", None)
+    if session is not None:
+        session.close()
+
+
+STEP_INPUTS = st.one_of(
+    st.builds(lambda t0, d: ["part", "detect", [5.0, 5.0], [15.0, 5.0], 1.0, d, t0],
+              st.sampled_from([0.0, 1.0, 7.0]), st.sampled_from([0.0, 5.0, 7.0])),
+    st.builds(lambda i, j, t: ["covered", i, j, False, t], st.integers(-1, 4), st.integers(-1, 4),
+              st.sampled_from([0.0, 5.0, 7.0, 12.0])),
+    st.builds(lambda t: ["moved", t], st.sampled_from([0.0, 5.0, 7.0])),
+    st.builds(lambda src, seq: ["deliver", [[src, seq]]], st.integers(0, 3), st.integers(0, 2)))
+STEPS = st.lists(st.one_of(
+    st.builds(lambda t, n, inputs: msgpack.packb({"kind": "step", "t": t, "nonce": n,
+                                                  "inputs": inputs}),
+              st.sampled_from([0.0, 0, 5.0, 7.0, 12.0, 1e9]), st.integers(0, 3),
+              st.lists(STEP_INPUTS, max_size=3)),
+    down_messages()), min_size=1, max_size=6)
+
+
+def check_host_steps(steps: list[bytes]) -> str:
+    """A fresh host of robot 1 (the small test scenario, sweeping) given each message in turn
+    as ``mdcpp agent`` does: read_down, then ``AgentHost.step``. Each is a DownError, a
+    StepRefused, or a report; the host's clock never goes back."""
+    from mdcpp_sim.deploy import agent_host
+
+    wait, agent_host.WAIT_TIMEOUT_S = agent_host.WAIT_TIMEOUT_S, 0.0
+    host = agent_host.AgentHost(validate_scenario(scenario_dict(), "<fuzz>"), 1, _session(),
+                                "fuzz")
+    outcomes = []
+    try:
+        for data in steps:
+            try:
+                msg = read_down(data)
+            except DownError as e:
+                outcomes.append(e.reason)
+                continue
+            if msg.kind != "step":
+                outcomes.append(msg.kind)
+                continue
+            before = host.env.now
+            try:
+                report = host.step(msg.t, msg.inputs)
+            except agent_host.StepRefused as e:
+                outcomes.append(e.reason)
+                assert host.env.now == before
+                continue
+            assert host.env.now == msg.t >= before and report.error is None, report.error
+            outcomes.append("ok")
+    finally:
+        host.close()
+        agent_host.WAIT_TIMEOUT_S = wait
+    return ",".join(outcomes[-2:])
+
+
+TARGETS["host_steps"] = Target("host_steps", STEPS, check_host_steps)
