@@ -63,6 +63,9 @@ FLOATS = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
 TEXT = st.one_of(st.text(max_size=20), st.sampled_from(
     ["", "unlimited", "sweeping", "mdcpp", "constant", "none", "peer", "client", "\x00",
      "../x", "a" * 81, "é漢字🙂", "true", "1e3", "null", "~", "tcp/127.0.0.1:0", "\u2028"]))
+EDGES = {int: st.one_of(HUGE_INTS, st.integers(-3, 3)), float: FLOATS, bool: st.booleans(),
+         str: TEXT}
+"""Values of each type at its edges: what a careless user writes in a field of that type."""
 SCALARS = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6), HUGE_INTS, FLOATS,
                     TEXT)
 
@@ -100,10 +103,17 @@ def _label(e: BaseException) -> str:
 BASE = scenario_dict(
     comm={"range": 80.0, "latency": {"model": "uniform", "low": 0.01, "high": 0.2},
           "loss": {"model": "gilbert_elliott", "p_gb": 0.1, "p_bg": 0.5},
-          "blackouts": [{"robot": 1, "from": 1.0, "to": 2.0}]},
-    algorithm={"name": "mdcpp", "n0": 2, "control": "periodic", "control_hz": 5.0},
-    limits={"max_time_s": 1000.0})
-"""A valid scenario that sets a field of most sections, to mutate."""
+          "blackouts": [{"robot": 1, "from": 1.0, "to": 2.0}, {"link": [1, 2], "from": 0, "to": 1}],
+          "zenoh": {"mode": "peer", "listen": ["tcp/127.0.0.1:0"], "connect": [],
+                    "multicast_scouting": False, "lease_ms": 1000}},
+    algorithm={"name": "mdcpp", "n0": 2, "control": "periodic", "control_hz": 5.0,
+               "tour": "two_opt", "reserve": 1, "give_up_s": 120.0, "prepare_tries": 6,
+               "backoff_max_s": 10.0, "idle": "seek", "seek_hop_m": 20.0, "rho_scale": 1.0},
+    limits={"max_time_s": 1000.0, "handover_bound_s": 30.0})
+"""A valid scenario that sets nearly every field, to mutate."""
+BASE_RANDOM = scenario_dict(targets={"random": {"count": 3, "layout": "clustered", "clusters": 2,
+                                                "spread": 1.5}})
+"""The other source of targets."""
 
 
 def _paths(node: Any, prefix: tuple = ()) -> list[tuple]:
@@ -115,6 +125,12 @@ def _paths(node: Any, prefix: tuple = ()) -> list[tuple]:
         for k, v in enumerate(node):
             out += _paths(v, (*prefix, k))
     return out
+
+
+def _at(node: Any, path: tuple) -> Any:
+    for k in path:
+        node = node[k]
+    return node
 
 
 PATHS = [p for p in _paths(BASE) if p]
@@ -131,7 +147,13 @@ def mutated_scenarios(draw: st.DrawFn) -> Any:
     a schema key (or junk) added somewhere, a list element duplicated; or, rarely, anything."""
     if draw(st.integers(0, 19)) == 0:
         return draw(values())
-    data = copy.deepcopy(BASE)
+    data = copy.deepcopy(draw(st.sampled_from([BASE, BASE, BASE_RANDOM])))
+    if draw(st.integers(0, 2)) == 0:  # one leaf at an edge of its type, the rest valid
+        leaves = [p for p in _paths(data) if p and not isinstance(_at(data, p), (dict, list))]
+        path = draw(st.sampled_from(leaves))
+        parent = _at(data, path[:-1])
+        parent[path[-1]] = draw(EDGES.get(type(parent[path[-1]]), SCALARS))
+        return data
     for _ in range(draw(st.integers(1, 4))):
         paths = [p for p in _paths(data) if p]
         path = draw(st.sampled_from(paths)) if paths else ()
@@ -141,8 +163,11 @@ def mutated_scenarios(draw: st.DrawFn) -> Any:
         for k in path[:-1]:
             parent = parent[k]
         key = path[-1]
-        action = draw(st.sampled_from(["replace", "replace", "delete", "add", "dup"]))
-        if action == "replace":
+        action = draw(st.sampled_from(["edge", "edge", "replace", "replace", "delete", "add",
+                                       "dup"]))
+        if action == "edge":  # a value of the field's own type, at an edge
+            parent[key] = draw(EDGES.get(type(parent[key]), SCALARS))
+        elif action == "replace":
             parent[key] = draw(st.one_of(values(), SCALARS))
         elif action == "delete":
             del parent[key]
@@ -159,8 +184,15 @@ def check_scenario_data(data: Any) -> str:
         sc = validate_scenario(data, "<fuzz>")
     except InputError as e:
         return _label(e)
-    assert validate_scenario(sc.to_dict(), "<again>") == sc
+    _check_loaded(sc)
     return "ok"
+
+
+def _check_loaded(sc: Any) -> None:
+    """A loaded scenario validates again to itself, and every deployment can send it (the
+    kernel welcomes remote agents with it in msgpack)."""
+    assert validate_scenario(sc.to_dict(), "<again>") == sc
+    msgpack.packb(sc.to_dict())
 
 
 _DIR = Path(tempfile.mkdtemp(prefix="mdcpp-fuzz-"))
@@ -174,7 +206,7 @@ def _load_text(text: str, overrides: list[str] | None = None) -> str:
     except InputError as e:
         assert str(e).startswith(("--set", str(path))), str(e)
         return _label(e)
-    assert validate_scenario(sc.to_dict(), "<again>") == sc
+    _check_loaded(sc)
     return "ok"
 
 
@@ -231,7 +263,11 @@ def overrides(draw: st.DrawFn) -> list[str]:
     out = []
     for _ in range(draw(st.integers(1, 3))):
         key = draw(OVERRIDE_KEYS)
-        if draw(st.integers(0, 2)):
+        how = draw(st.integers(0, 3))
+        if how == 3:  # an edge value of any type
+            raw = yaml.safe_dump(draw(st.one_of(*EDGES.values())), default_flow_style=True)
+            raw = raw.strip().removesuffix("\n...").strip()
+        elif how:
             raw = yaml.safe_dump(draw(values(6)), default_flow_style=True).strip()
             raw = raw.removesuffix("\n...").strip()
         else:

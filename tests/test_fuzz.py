@@ -50,3 +50,46 @@ def test_validate_on_generated_files_exits_0_or_2_without_a_traceback(tmp_path_f
     assert proc.returncode in (0, 2), proc.stderr
     assert "Traceback" not in proc.stderr
     assert (proc.returncode == 0) == (proc.stderr == "")
+
+
+# --- what fuzzing found ----------------------------------------------------------------------
+
+UNBOUNDED = ["algorithm.n0", "algorithm.reserve", "algorithm.prepare_tries", "comm.zenoh.lease_ms",
+             "targets.random.clusters"]
+
+
+@pytest.mark.parametrize("field", UNBOUNDED)
+def test_an_integer_no_deployment_can_send_is_refused(field, tmp_path, capsys):
+    """These fields had no upper bound: ``algorithm.n0: 18446744073709551616`` validated and ran
+    in-process, but ``--agents spawn`` or ``external`` died with a msgpack OverflowError
+    traceback when the kernel welcomed the agents (found by the scenario_data target). Every
+    integer is now at most 2^63 - 1, and a scenario at the bound can be sent."""
+    from fuzz_targets import BASE_RANDOM, _check_loaded
+
+    from mdcpp_sim.cli import main
+    from mdcpp_sim.scenario import load_scenario
+
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(BASE_RANDOM), encoding="utf-8")
+    code = main(["validate", str(path), "--set", f"{field}={2**64}"])
+    err = capsys.readouterr().err
+    assert code == 2 and f"{field}: must be <= 9223372036854775807" in err, err
+    if field != "targets.random.clusters":  # clusters is bounded by the cells, far below
+        _check_loaded(load_scenario(path, [f"{field}={2**63 - 1}"]))
+
+
+def test_a_set_key_with_a_digit_int_cannot_read_is_an_input_error(tmp_path, capsys):
+    """``--set grid.²=3``: '²'.isdigit() is true but int('²') raises, so the override parser
+    died with a ValueError traceback (found by the set_overrides target)."""
+    from fuzz_targets import BASE_TEXT
+
+    from mdcpp_sim.cli import main
+
+    path = tmp_path / "s.yaml"
+    path.write_text(BASE_TEXT, encoding="utf-8")
+    for key, expected in [("grid.²", "grid.²: unknown key"),
+                          ("robots.team.²", "--set robots.team.²: parent is not a mapping"),
+                          ("robots.team[²]", "list index '[²]' must be a whole number")]:
+        code = main(["validate", str(path), "--set", f"{key}=3"])
+        err = capsys.readouterr().err
+        assert code == 2 and expected in err, err

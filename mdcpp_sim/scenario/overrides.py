@@ -15,7 +15,7 @@ import yaml
 from mdcpp_sim.errors import ScenarioError
 from mdcpp_sim.scenario.validation import fmt_path, load_yaml, yaml_problem
 
-_INDEX = re.compile(r"^(.*)\[(\d+)\]$")
+_INDEX = re.compile(r"^(.*)\[([0-9]+)\]$")  # ASCII digits: int() refuses some str.isdigit()
 _BAD_INDEX = re.compile(r"\[([^\]]*)\]")
 
 
@@ -33,12 +33,12 @@ def parse_override(text: str) -> tuple[list[str | int], Any]:
         while (m := _INDEX.match(part)) is not None:
             part, idx = m.group(1), int(m.group(2))
             indices.insert(0, idx)
-        bad = _BAD_INDEX.search(part) or re.fullmatch(r"-\d+", part)
+        bad = _BAD_INDEX.search(part) or re.fullmatch(r"-[0-9]+", part)
         if bad:
             raise ScenarioError(f"--set {key.strip()}: list index {bad.group(0)!r} must be a whole "
                                 f"number from 0 (negative indices are not supported)")
         if part:
-            path.append(int(part) if part.isdigit() else part)
+            path.append(int(part) if re.fullmatch(r"[0-9]+", part) else part)
         path.extend(indices)
     if not path:
         raise ScenarioError(f"--set {text!r}: empty key")

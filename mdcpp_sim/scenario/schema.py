@@ -18,9 +18,13 @@ from mdcpp_sim.scenario.validation import FieldError, StrictModel
 
 ROBOT_ID_MAX = 999_999_999
 """The largest robot id (nine digits): ids name zenoh keys and travel in every message."""
-SEED_MAX = 2**63 - 1
-"""The largest seed: a signed 64-bit integer, as every reader of the records can hold it, and
-as every deployment (in-process, spawned, external agents) can send it."""
+INT_MAX = 2**63 - 1
+"""The largest integer of any field: a signed 64-bit integer, as every reader of the records
+can hold it, and as every deployment (in-process, spawned, external agents) can send it (the
+kernel sends agents the resolved scenario in msgpack)."""
+SEED_MAX = INT_MAX
+"""The largest seed."""
+Count = Annotated[int, Field(ge=0, le=INT_MAX)]
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,79}$"
 """A scenario's name: it starts the name of a run's folder, so it is one plain path component."""
 CELL_MAX_M = 1.0e6
@@ -50,9 +54,9 @@ class GridConfig(StrictModel):
 
 
 class RandomTargets(StrictModel):
-    count: Annotated[int, Field(ge=0)]
+    count: Count
     layout: Literal["uniform", "clustered"] = "uniform"
-    clusters: Annotated[int, Field(ge=1)] = 3  # clustered: number of cluster centres (<= cells)
+    clusters: Annotated[int, Field(ge=1, le=INT_MAX)] = 3  # clustered: number of cluster centres (<= cells)
     spread: PosFloat = 2.0  # clustered: standard deviation around a centre, in cells
 
 
@@ -172,7 +176,7 @@ class ZenohConfig(StrictModel):
     connect: list[str] = Field(default_factory=list)
     multicast_scouting: bool = False
     config_file: str | None = None  # a zenoh JSON5 file, applied before the keys above
-    lease_ms: Annotated[int, Field(ge=100)] | None = None  # link lease: how fast a frozen
+    lease_ms: Annotated[int, Field(ge=100, le=INT_MAX)] | None = None  # link lease: how fast a frozen
     # peer is noticed (zenoh's default: 10000 ms)
 
 
@@ -200,13 +204,13 @@ class CommConfig(StrictModel):
 
 class AlgorithmConfig(StrictModel):
     name: AlgorithmName
-    n0: Annotated[int, Field(ge=1)] = 2
+    n0: Annotated[int, Field(ge=1, le=INT_MAX)] = 2
     control: Literal["event", "periodic"] = "event"  # decide at every event, or at ticks
     control_hz: PosFloat | None = Field(default=None, validate_default=True)  # periodic only
     tour: Literal["nearest_neighbour", "two_opt"] = "nearest_neighbour"
-    reserve: Annotated[int, Field(ge=0)] = 1  # path cells kept out of a round beyond the leg's
+    reserve: Count = 1  # path cells kept out of a round beyond the leg's
     give_up_s: PosFloat = 120.0  # how long a leader repeats a verdict not yet confirmed
-    prepare_tries: Annotated[int, Field(ge=0)] = 6  # repeats of prepare before a leader aborts
+    prepare_tries: Count = 6  # repeats of prepare before a leader aborts
     backoff_max_s: Annotated[float, Field(ge=BACKOFF_MIN_S, allow_inf_nan=False)] = 10.0
     # the longest wait before retrying a round
     idle: Literal["wait", "seek"] = "wait"  # a robot with no cells and nobody in reach
