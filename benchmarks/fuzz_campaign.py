@@ -4,7 +4,7 @@ CI runs each target's bounded, derandomized examples; this runs them for as long
 chunks of fresh random examples, and prints per target the examples run, the distinct outcomes
 reached (``ok`` and each kind of refusal, see ``tests/fuzz_targets.py``) and the failures found
 (each with hypothesis's shrunk falsifying example). A failure is a bug: fix it, and add its
-example as a regression test in ``tests/test_fuzz.py``. docs/architecture.md, "Fuzzing", has
+example as a regression test in ``tests/test_fuzz.py``. docs/testing.md, "Fuzzing", has
 the figures of the last campaign.
 
     python benchmarks/fuzz_campaign.py [--examples 20000] [--minutes 10] [--targets a,b]

@@ -4,7 +4,7 @@ Each :class:`Target` is a hypothesis strategy of inputs and a check that puts on
 the production code path and returns a label for the outcome (``ok``, or the kind of refusal);
 a check raises (an ``AssertionError``, or whatever the code under test raised) only when the
 property is broken. ``tests/test_fuzz.py`` runs every target a bounded number of times in CI;
-``benchmarks/fuzz_campaign.py`` runs the same targets for as long as asked. docs/architecture.md,
+``benchmarks/fuzz_campaign.py`` runs the same targets for as long as asked. docs/testing.md,
 "Fuzzing", has the figures of the last long campaign.
 
 The properties: every scenario document, ``--set`` override, envelope, kernel wire message and
