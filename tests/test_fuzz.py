@@ -93,3 +93,20 @@ def test_a_set_key_with_a_digit_int_cannot_read_is_an_input_error(tmp_path, caps
         code = main(["validate", str(path), "--set", f"{key}=3"])
         err = capsys.readouterr().err
         assert code == 2 and expected in err, err
+
+
+def test_a_report_whose_next_event_is_before_time_zero_is_rejected():
+    """A report with ``next = -inf`` (or any negative time) was taken: the kernel would then
+    step that robot at t = -inf (found by the report target: it did not survive its own round
+    trip, -inf packs as null, i.e. +inf)."""
+    import math
+
+    import msgpack
+
+    from mdcpp_sim.deploy.stepping import Report, ReportError
+
+    for nxt in (-math.inf, -1.0, -5e-324, math.nan):
+        with pytest.raises(ReportError, match="next is not a time >= 0"):
+            Report.unpack(msgpack.packb([[], 0, nxt, None]))
+    assert Report.unpack(msgpack.packb([[], 0, 0.0, None])).next == 0.0
+    assert Report.unpack(msgpack.packb([[], 0, math.inf, None])).next == math.inf

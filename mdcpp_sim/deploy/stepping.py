@@ -68,8 +68,8 @@ class Report:
             raise ReportError("malformed commands")
         if not _is_int(sent) or sent < 0:
             raise ReportError("sent is not a count")
-        if nxt is not None and not (_is_num(nxt) and not math.isnan(nxt)):
-            raise ReportError("next is not a time")
+        if nxt is not None and not (_is_num(nxt) and nxt >= 0):  # nan fails too
+            raise ReportError("next is not a time >= 0")
         if error is not None and not isinstance(error, str):
             raise ReportError("error is not a string")
         return cls(commands, sent, math.inf if nxt is None else float(nxt), error)

@@ -56,7 +56,7 @@ class GridConfig(StrictModel):
 class RandomTargets(StrictModel):
     count: Count
     layout: Literal["uniform", "clustered"] = "uniform"
-    clusters: Annotated[int, Field(ge=1, le=INT_MAX)] = 3  # clustered: number of cluster centres (<= cells)
+    clusters: Annotated[int, Field(ge=1, le=INT_MAX)] = 3  # clustered: cluster centres (<= cells)
     spread: PosFloat = 2.0  # clustered: standard deviation around a centre, in cells
 
 
@@ -176,8 +176,8 @@ class ZenohConfig(StrictModel):
     connect: list[str] = Field(default_factory=list)
     multicast_scouting: bool = False
     config_file: str | None = None  # a zenoh JSON5 file, applied before the keys above
-    lease_ms: Annotated[int, Field(ge=100, le=INT_MAX)] | None = None  # link lease: how fast a frozen
-    # peer is noticed (zenoh's default: 10000 ms)
+    # the link lease: how fast a frozen peer is noticed (zenoh's default: 10000 ms)
+    lease_ms: Annotated[int, Field(ge=100, le=INT_MAX)] | None = None
 
 
 class CommConfig(StrictModel):
