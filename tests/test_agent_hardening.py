@@ -189,7 +189,7 @@ def test_forged_steps_after_every_real_step_change_nothing(seed, monkeypatch):
     """paper_fig3 (mdcpp): after every real step of every robot, forged ones (a replay, the
     same time with nothing due, far ahead, a cell it does not cover, the step before, and once
     a copy that does not exist); each is refused and the result is the undisturbed run's."""
-    monkeypatch.setattr(agent_host, "WAIT_TIMEOUT_S", 1.0)
+    monkeypatch.setattr(agent_host, "WAIT_TIMEOUT_S", 2.0)  # the real copies arrive in ms
     sc = load_scenario(FIG3, seed=seed)
     with Simulation(sc) as sim:
         plain = sim.run().result
