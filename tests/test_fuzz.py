@@ -3,8 +3,9 @@
 The targets and their properties are in ``tests/fuzz_targets.py``: scenario data and files,
 ``--set`` overrides, envelopes, the kernel's wire messages both ways, an agent host stepped with
 whatever arrives, and the MDCPP agents' message check. Each runs :data:`fuzz_targets.CI`'s
-examples here (derandomized, no deadline); ``benchmarks/fuzz_campaign.py`` runs the same targets
-for as long as asked. The regression tests at the end are the bugs fuzzing found.
+examples here (derandomized, no deadline; in the full suite, not the inner loop);
+``benchmarks/fuzz_campaign.py`` runs the same targets for as long as asked. The regression
+tests at the end are the bugs fuzzing found.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ def _hosts_session():
     close_session()
 
 
+@pytest.mark.slow  # about 12 s for all targets: the full suite (CI) runs them, not the inner loop
 @pytest.mark.parametrize("name", sorted(TARGETS))
 def test_every_input_ends_in_a_value_or_its_own_error(name):
     target = TARGETS[name]
