@@ -30,6 +30,7 @@ from mdcpp_sim.deploy import agent_host
 from mdcpp_sim.deploy.agent_host import AgentHost, StepRefused
 from mdcpp_sim.deploy.local_team import LocalTeam, local_team
 from mdcpp_sim.deploy.stepping import AGENT_REJECT_REASONS, DownError, Report, read_down
+from mdcpp_sim.errors import RunError
 from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import ZenohConfig, load_scenario, validate_scenario
 
@@ -199,6 +200,29 @@ def test_forged_steps_after_every_real_step_change_nothing(seed, monkeypatch):
     assert forged == plain and plain["completed"]
     counts = teams[0].refused
     assert counts["stale"] > 0 and counts["inconsistent"] > 0 and counts["undeliverable"] > 0
+
+
+class BackdatingTeam(ForgingTeam):
+    """A team whose robot 2 once reports its next event before the step it answers (a host
+    with a valid identity that lies): the kernel must fail the run cleanly, not step back."""
+
+    backdated = False
+
+    def step(self, due: Mapping[int, tuple[float, list[list[Any]]]]) -> dict[int, Report]:
+        reports = self.inner.step(due)
+        if 2 in reports and due[2][0] > 10.0 and not self.backdated:
+            self.backdated = True
+            r = reports[2]
+            reports[2] = Report(r.commands, r.sent, due[2][0] - 5.0, r.error)
+        return reports
+
+
+def test_a_report_of_a_next_event_in_the_past_fails_the_run_cleanly():
+    sc = load_scenario(FIG3, seed=7)
+    with Simulation(sc, team=lambda k: BackdatingTeam(k)) as sim:
+        with pytest.raises(RunError, match=r"robot 2's host reported its next event at t=.* "
+                                           r"before the step at t="):
+            sim.run()
 
 
 def test_junk_on_the_inbox_is_counted_and_never_delivered(host):

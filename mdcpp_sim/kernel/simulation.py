@@ -221,6 +221,9 @@ class Simulation(AbstractContextManager):
                 if report.error:
                     message, _, details = report.error.partition("\n")
                     raise RunError(message, details)
+                if report.next < t:  # only a host that breaks the step protocol says so
+                    raise RunError(f"robot {rid}'s host reported its next event at "
+                                   f"t={report.next:g} s, before the step at t={t:g} s")
                 self._apply(rid, report)
                 next_at[rid] = report.next
             for rid, why in self.team.failures():
