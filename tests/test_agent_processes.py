@@ -268,9 +268,18 @@ def sh(*args: str) -> None:
 
 
 @pytest.mark.skipif(not NETNS_OK, reason="needs root and iproute2 (CI runs as root)")
-def test_kernel_and_agents_in_separate_network_namespaces(tmp_path):
+@pytest.mark.parametrize("link", ["tcp", "tls"])
+def test_kernel_and_agents_in_separate_network_namespaces(link, tmp_path):
     """The kernel in one namespace, two agents in each of two others, joined by veth pairs with
-    addresses from the benchmarking range 198.18.0.0/15 that exist only inside them; real TCP."""
+    addresses from the benchmarking range 198.18.0.0/15 that exist only inside them; real TCP,
+    plain or in secure LAN mode (mutual TLS, certificates naming the kernel's two addresses)."""
+    secure: list[str] = []
+    if link == "tls":
+        certs = tmp_path / "certs"
+        made_certs = run(["certs", str(certs), "--robots", "1,2,3,4",
+                          "--hosts", "198.18.0.1,198.18.0.5"])
+        assert made_certs.returncode == 0, made_certs.stderr
+        secure = ["--tls", str(certs)]
     tag = uuid.uuid4().hex[:6]
     nk, na, nb = f"mdk{tag}", f"mda{tag}", f"mdb{tag}"
     ref = reference(tmp_path, "ref", "--seed", "4", *LOSSY)
@@ -293,19 +302,19 @@ def test_kernel_and_agents_in_separate_network_namespaces(tmp_path):
         kernel = subprocess.Popen(
             ["ip", "netns", "exec", nk, *cli(
                 "run", FIG3, "--seed", "4", *LOSSY, "--agents", "external", "--run", "netns",
-                "--listen", "tcp/198.18.0.1:0", "--listen", "tcp/198.18.0.5:0",
-                "--out", str(out), "--no-figures")],
+                "--listen", f"{link}/198.18.0.1:0", "--listen", f"{link}/198.18.0.5:0",
+                "--out", str(out), "--no-figures", *secure)],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         stderr = Lines(kernel.stderr)
         endpoints = announced(stderr, "netns")
         agents = []
         for ns, addr, ids in ((na, "198.18.0.1", (1, 2)), (nb, "198.18.0.5", (3, 4))):
-            endpoint = next(e for e in endpoints if e.startswith(f"tcp/{addr}:"))
+            endpoint = next(e for e in endpoints if e.startswith(f"{link}/{addr}:"))
             for k in ids:
                 agents.append(subprocess.Popen(
                     ["ip", "netns", "exec", ns, *cli(
                         "agent", "--scenario", FIG3, "--id", str(k),
-                        "--connect", endpoint, "--run", "netns")],
+                        "--connect", endpoint, "--run", "netns", *secure)],
                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
         try:
             kernel.wait(timeout=120)
