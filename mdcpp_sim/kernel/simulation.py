@@ -86,6 +86,7 @@ class Simulation(AbstractContextManager):
         self._inputs: dict[int, list[list[Any]]] = {rid: [] for rid in self.bodies}
         self._due: set[int] = set()
         self._steps = 0
+        self._messages_traced = (0, 0, 0, 0)  # the router's totals in the last messages event
         self._rejected = no_rejections()  # the kernel's own; the team's are added in the result
         for rid, body in self.bodies.items():
             body.on_part = self._part_listener(rid)
@@ -228,7 +229,18 @@ class Simulation(AbstractContextManager):
                 if stop:
                     return stop
             self.bus.settle()
+            self._trace_messages(t)
         return None
+
+    def _trace_messages(self, t: float) -> None:
+        """A ``messages`` trace event (the router's running totals) after a step that routed
+        something new, so that a reader of the trace sees messages sent and lost over time."""
+        r = self.bus.router
+        totals = (r.sent, r.dropped["range"], r.dropped["loss"], r.dropped["blackout"])
+        if totals != self._messages_traced:
+            self._messages_traced = totals
+            self.world.emit({"t": t, "type": "messages", "sent": totals[0], "dropped": {
+                "range": totals[1], "loss": totals[2], "blackout": totals[3]}})
 
     def _take_inputs(self, rid: int) -> list[list[Any]]:
         inputs = self._inputs[rid]

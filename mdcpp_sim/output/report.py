@@ -1,0 +1,318 @@
+"""``report.html``: one self-contained page that replays a run, or shows a study.
+
+A run's page is built from its folder alone (``result.json`` and ``trace.jsonl``), so that
+``mdcpp run`` (at the end of a run) and ``mdcpp report RUN_DIR`` (again, later) are one code path:
+:func:`write_run_report`. The page is plain HTML, CSS and a small script drawing on canvases
+(``report_run.html`` beside this module), with the run's data embedded as JSON: it needs no
+server, no network and no plotting library, and stays small (a plotly page carries ~4 MB of
+script before any data). ``docs/architecture.md``, "The report page", says what it shows.
+
+What is embedded, and how big runs stay small (every size is bounded or proportional to the
+run's own record, never to frames x cells):
+
+- coverage: each cell's first covering time and robot (one entry a cell, exact);
+- ownership: the first partition and, per committed round, only the cells whose owner changed
+  (the page replays these changes up to the slider's time);
+- robots: positions at :data:`MAX_FRAMES` evenly spaced times (exact at those times: linear
+  within a leg part, still between parts), and each robot's mode in :data:`MODE_BINS` time bins
+  (the mode it spent most of the bin in; idle when it was in no leg part);
+- messages: the router's running totals (``messages`` trace events) at the same frames;
+- rounds: every committed round, with its participants and the cells it moved from whom to whom.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mdcpp_sim.errors import InputError
+from mdcpp_sim.output.animation import frame_times, robot_positions
+from mdcpp_sim.output.figures import robot_colour
+from mdcpp_sim.output.records import AtomicFile
+
+MAX_FRAMES = 400  # robot positions and message totals are sampled at this many times at most
+MODE_BINS = 600  # the timeline's time bins per robot
+MODES = ("transit", "detect", "interact")  # a leg part's modes; "idle" is none of them
+MODE_CODES = {"transit": "T", "detect": "D", "interact": "I", None: "-"}
+
+
+def read_trace(path: Path) -> Iterator[dict[str, Any]]:
+    """The events of a ``trace.jsonl``, in order; an :class:`InputError` names a bad line."""
+    try:
+        with path.open(encoding="utf-8") as f:
+            for n, line in enumerate(f, 1):
+                if not line.strip():
+                    continue
+                try:
+                    yield json.loads(line)
+                except json.JSONDecodeError as e:
+                    raise InputError(f"{path}:{n}: not a JSON trace event ({e.msg})") from None
+    except OSError as e:
+        raise InputError(f"{path}: cannot read: {e.strerror or e}") from None
+
+
+@dataclass
+class _Robot:
+    parts: list[tuple[float, float, str]] = field(default_factory=list)  # start, end, mode
+    waypoints: list[tuple[float, tuple[float, float]]] = field(default_factory=list)
+
+
+def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]]) -> dict[str, Any]:
+    """What the run page embeds, from ``result.json`` and the trace's events (module doc)."""
+    cfg = result["config"]
+    g = cfg["grid"]
+    nx, ny, side = int(g["nx"]), int(g["ny"]), float(g["cell"])
+    ids = sorted(int(r["id"]) for r in result["robots"])
+    start = cfg["robots"].get("start") or [0.0, 0.0]
+    robots = {rid: _Robot() for rid in ids}
+    for spec in cfg["robots"]["team"]:
+        p = spec.get("start") or start
+        robots[int(spec["id"])].waypoints.append((0.0, (float(p[0]), float(p[1]))))
+    cover_t: list[float | None] = [None] * (nx * ny)
+    cover_by = [0] * (nx * ny)
+    owner = [0] * (nx * ny)
+    initial: list[int] = []
+    rounds: list[dict[str, Any]] = []
+    messages: list[tuple[float, int, int]] = []  # t, sent, dropped (running totals)
+    for e in events:
+        kind, t = e.get("type"), float(e.get("t", 0.0))
+        if kind == "move":
+            r = robots.get(e.get("robot"))
+            if r is not None:
+                r.parts.append((t, float(e["until"]), e["mode"]))
+                r.waypoints.append((t, tuple(e["from"])))
+                r.waypoints.append((float(e["until"]), tuple(e["to"])))
+        elif kind == "covered":
+            k = e["cell"][1] * nx + e["cell"][0]
+            if cover_t[k] is None:
+                cover_t[k], cover_by[k] = t, int(e["robot"])
+        elif kind == "messages":
+            messages.append((t, int(e["sent"]), sum(int(v) for v in e["dropped"].values())))
+        elif kind == "partition":
+            shares = [(int(rid), c[1] * nx + c[0]) for rid, cells in e["cells"].items()
+                      for c in cells]
+            if e.get("initial"):
+                for rid, (i, j) in (e.get("goals") or {}).items():
+                    shares.append((int(rid), j * nx + i))
+                for rid, k in shares:
+                    owner[k] = rid
+                initial = list(owner)
+                continue
+            rounds.append(_round(e, t, shares, owner, cover_t))
+    end = float(result["coverage_time_s"] if result["completed"] else result["end_time_s"])
+    times = frame_times(end, min(MAX_FRAMES, max(2, int(end) + 1)))
+    positions, modes = {}, {}
+    for rid, r in robots.items():
+        pts = robot_positions(sorted(r.waypoints, key=lambda w: w[0]), times)
+        positions[rid] = [[round(float(x), 2), round(float(y), 2)] for x, y in pts]
+        modes[rid] = _mode_bins(r.parts, end, MODE_BINS)
+    msg_t = np.array([m[0] for m in messages])
+    at = np.searchsorted(msg_t, times, side="right") - 1
+    sent = [messages[k][1] if k >= 0 else 0 for k in at]
+    lost = [messages[k][2] if k >= 0 else 0 for k in at]
+    left = _cells_left(initial, rounds, cover_t, times, ids)
+    by_id = {int(r["id"]): r for r in result["robots"]}
+    msgs = result.get("messages") or {}
+    return {
+        "summary": {
+            "scenario": result["scenario"], "algorithm": result["algorithm"],
+            "seed": result["seed"], "completed": result["completed"],
+            "reason": result["reason"], "coverage_time_s": result["coverage_time_s"],
+            "end_time_s": result["end_time_s"], "cells_total": result["cells_total"],
+            "cells_covered": result["cells_covered"], "target_cells": result.get("target_cells"),
+            "total_distance_m": result["total_distance_m"],
+            "lower_bound_s": result["lower_bound_s"],
+            "ratio_to_lower_bound": result["ratio_to_lower_bound"],
+            "rounds": result["rounds"], "rounds_moving_cells": result["rounds_moving_cells"],
+            "cells_moved": result["cells_moved"], "messages_sent": msgs.get("sent", 0),
+            "messages_dropped": sum((msgs.get("dropped") or {}).values()),
+            "failures": result.get("failures") or [],
+            "double_covered_cells": result["invariants"]["double_covered_cells"],
+            "ownership_violations": result["invariants"]["ownership_violations"],
+        },
+        "grid": {"nx": nx, "ny": ny, "cell": side},
+        "targets": [c[1] * nx + c[0] for c in result["targets"]],
+        "end": end,
+        "robots": [{"id": rid, "colour": robot_colour(k),
+                    "busy_s": by_id[rid]["busy_time_s"], "idle_s": by_id[rid]["idle_time_s"],
+                    "distance_m": by_id[rid]["distance_m"],
+                    "cells_covered": by_id[rid]["cells_covered"],
+                    "locked_s": by_id[rid].get("locked_s")} for k, rid in enumerate(ids)],
+        "cover_t": [None if v is None else round(v, 3) for v in cover_t],
+        "cover_by": cover_by,
+        "owner0": initial,
+        "rounds": rounds,
+        "frames": {"t": [round(float(x), 3) for x in times],
+                   "pos": {str(rid): p for rid, p in positions.items()},
+                   "sent": sent, "lost": lost,
+                   "left": {str(rid): v for rid, v in left.items()}},
+        "modes": {str(rid): m for rid, m in modes.items()},
+    }
+
+
+def _round(e: dict[str, Any], t: float, shares: list[tuple[int, int]], owner: list[int],
+           cover_t: list[float | None]) -> dict[str, Any]:
+    """One committed round: its participants, and the cells it moved (applied to ``owner``).
+
+    A cell is moved when the round gives it to another robot than its owner so far (as the
+    world's ledger counts ``cells_moved``); ``left`` is each member's uncovered cells before it.
+    """
+    members = [int(m) for m in e["members"]]
+    own = np.array(owner)
+    open_ = np.array([c is None or c > t for c in cover_t])
+    counts = np.bincount(own[open_], minlength=max(members) + 1)
+    left = {str(m): int(counts[m]) for m in members}
+    flows: dict[tuple[int, int], int] = {}
+    changes = []
+    for rid, k in shares:
+        if owner[k] != rid:
+            flows[(owner[k], rid)] = flows.get((owner[k], rid), 0) + 1
+            changes.append([k, rid])
+            owner[k] = rid
+    rid_ = e.get("rid") or [None, None]
+    return {"t": round(t, 3), "starter": rid_[0], "n": rid_[1], "leader": e.get("leader"),
+            "members": members, "moved": len(changes), "left": left,
+            "flows": [[a, b, n] for (a, b), n in sorted(flows.items())], "changes": changes}
+
+
+def _cells_left(owner0: list[int], rounds: list[dict[str, Any]], cover_t: list[float | None],
+                times: np.ndarray, ids: list[int]) -> dict[int, list[int]]:
+    """Each robot's owned, not yet covered cells at each frame time."""
+    own = np.array(owner0 or [0] * len(cover_t))
+    covered_at = np.array([math.inf if c is None else c for c in cover_t])
+    out: dict[int, list[int]] = {rid: [] for rid in ids}
+    k = 0
+    for t in times:
+        while k < len(rounds) and rounds[k]["t"] <= t:
+            for cell, rid in rounds[k]["changes"]:
+                own[cell] = rid
+            k += 1
+        counts = np.bincount(own[covered_at > t], minlength=max(ids, default=0) + 1)
+        for rid in ids:
+            out[rid].append(int(counts[rid]))
+    return out
+
+
+def _mode_bins(parts: list[tuple[float, float, str]], end: float, bins: int) -> str:
+    """The mode a robot spent most of each of ``bins`` equal time bins of [0, end] in, one
+    letter a bin (:data:`MODE_CODES`; ``-`` for idle: in no leg part)."""
+    if end <= 0:
+        return "-" * bins
+    width = end / bins
+    spent = np.zeros((bins, len(MODES)))
+    col = {m: k for k, m in enumerate(MODES)}
+    for a, b, mode in parts:
+        b = min(b, end)
+        if b <= a or mode not in col:
+            continue
+        first, last = int(a // width), min(bins - 1, int(b // width))
+        for k in range(first, last + 1):
+            lo, hi = max(a, k * width), min(b, (k + 1) * width)
+            if hi > lo:
+                spent[k, col[mode]] += hi - lo
+    idle = width - spent.sum(axis=1)
+    codes = []
+    for k in range(bins):
+        m = int(np.argmax(spent[k]))
+        codes.append(MODE_CODES[MODES[m]] if spent[k, m] > idle[k] else "-")
+    return "".join(codes)
+
+
+def _page(template: str, title: str, data: dict[str, Any]) -> str:
+    blob = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+    text = resources.files("mdcpp_sim.output").joinpath(template).read_text(encoding="utf-8")
+    return text.replace("__TITLE__", _escape(title)).replace("__DATA__", blob)
+
+
+def _escape(text: str) -> str:
+    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+
+
+def _write(path: Path, text: str) -> Path:
+    with AtomicFile(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return path
+
+
+def _load_json(path: Path) -> dict[str, Any]:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except OSError as e:
+        raise InputError(f"{path}: cannot read: {e.strerror or e}") from None
+    except json.JSONDecodeError as e:
+        raise InputError(f"{path}: not JSON ({e.msg})") from None
+
+
+def write_run_report(run_dir: Path) -> Path:
+    """Write ``report.html`` into a run's folder from its ``result.json`` and ``trace.jsonl``."""
+    result = _load_json(run_dir / "result.json")
+    data = run_report_data(result, read_trace(run_dir / "trace.jsonl"))
+    title = f"{result['scenario']} - {result['algorithm']} - seed {result['seed']}"
+    return _write(run_dir / "report.html", _page("report_run.html", title, data))
+
+
+def study_report_data(summary: dict[str, Any], rows: list[dict[str, str]],
+                      study_dir: Path) -> dict[str, Any]:
+    """What the study page embeds: the summary's groups, and each run's row (its numbers, and
+    the relative link to its run page when the study kept one, ``RUNS_KEPT``)."""
+    def num(v: str) -> float | None:
+        try:
+            x = float(v)
+        except ValueError:
+            return None
+        return x if math.isfinite(x) else None
+
+    runs = []
+    for r in rows:
+        link = _run_page(study_dir, r)
+        runs.append({"arm": r["arm"], "sweep_value": r["sweep_value"], "trial": int(r["trial"]),
+                     "seed": int(r["seed"]), "completed": r["completed"] == "true",
+                     "coverage_time_s": num(r["coverage_time_s"]),
+                     "total_distance_m": num(r["total_distance_m"]),
+                     "ratio_to_lower_bound": num(r["ratio_to_lower_bound"]),
+                     "rounds": num(r["rounds"]), "cells_moved": num(r["cells_moved"]),
+                     "messages_sent": num(r["messages_sent"]), "error": r["error"],
+                     "page": link})
+    return {"summary": summary, "runs": runs,
+            "runs_kept": any(r["page"] for r in runs)}
+
+
+def _run_page(study_dir: Path, row: dict[str, str]) -> str | None:
+    """The relative path of a trial's run page, if the study folder holds one
+    (``runs/<arm>[-<sweep value>]-t<trial>/report.html``); studies keep no runs' records today
+    (docs/studies.md), so this is None unless someone put them there."""
+    name = row["arm"] + (f"-{row['sweep_value']}" if row["sweep_value"] else "")
+    rel = Path("runs") / f"{name}-t{row['trial']}" / "report.html"
+    return rel.as_posix() if (study_dir / rel).is_file() else None
+
+
+def write_study_report(study_dir: Path) -> Path:
+    """Write ``report.html`` into a study's folder from its ``summary.json`` and ``runs.csv``."""
+    summary = _load_json(study_dir / "summary.json")
+    try:
+        with (study_dir / "runs.csv").open(encoding="utf-8", newline="") as f:
+            rows = list(csv.DictReader(f))
+    except OSError as e:
+        raise InputError(f"{study_dir / 'runs.csv'}: cannot read: {e.strerror or e}") from None
+    data = study_report_data(summary, rows, study_dir)
+    return _write(study_dir / "report.html",
+                  _page("report_study.html", f"study {summary['study']}", data))
+
+
+def write_report(folder: Path) -> Path:
+    """``mdcpp report FOLDER``: the run page of a run folder, or the study page of a study
+    folder, told apart by what the folder holds."""
+    if (folder / "result.json").is_file() and (folder / "trace.jsonl").is_file():
+        return write_run_report(folder)
+    if (folder / "summary.json").is_file() and (folder / "runs.csv").is_file():
+        return write_study_report(folder)
+    raise InputError(f"{folder}: neither a run folder (result.json and trace.jsonl) nor a "
+                     f"study folder (summary.json and runs.csv)")
