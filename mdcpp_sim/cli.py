@@ -1,4 +1,5 @@
-"""The ``mdcpp`` command line: ``mdcpp run``, ``validate``, ``agent``, ``certs`` and ``study``.
+"""The ``mdcpp`` command line: ``mdcpp run``, ``validate``, ``agent``, ``certs``, ``study`` and
+``report``.
 
 Exit status, decided in one place (:func:`main`, from the classes of :mod:`mdcpp_sim.errors`):
 0 on success; 2 on input the user can fix (:class:`InputError`: the message names the file and
@@ -16,6 +17,7 @@ import datetime as _dt
 import math
 import signal
 import sys
+import time
 import traceback
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -129,6 +131,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--snapshots", default="24", metavar="N|all",
                      help="partition snapshots to draw (default 24; 'all' for every round)")
 
+    run.add_argument("--no-report", action="store_true",
+                     help="skip report.html, the run's replay page (mdcpp report DIR makes it "
+                          "later)")
+    run.add_argument("--quiet", action="store_true",
+                     help="no progress line on stderr (shown only on a terminal, and only once "
+                          "a run has taken 2 s)")
     run.add_argument("--animate", action="store_true", help="also write coverage.gif")
     run.add_argument("--agents", choices=("inprocess", "spawn", "external"), default="inprocess",
                      help="where the robots' agents run: in this process (default), in local "
@@ -183,6 +191,12 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--executor", choices=("local", "dask"), default="local",
                        help="local process pool (default) or a dask.distributed cluster")
     study.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address")
+
+    report = sub.add_parser("report", help="write report.html again: a run folder's replay "
+                                           "page, or a study folder's page")
+    report.add_argument("folder", type=Path, metavar="DIR",
+                        help="a run folder (result.json, trace.jsonl) or a study folder "
+                             "(summary.json, runs.csv)")
 
     val = sub.add_parser("validate", help="check a scenario file and its overrides")
     _scenario_args(val)
@@ -273,8 +287,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         remove_empty(made)
         raise InputError(f"--out {out}: cannot write {out / 'trace.jsonl.part'}: "
                          f"{e.strerror or e}") from None
+    progress = RunProgress(trace, sc.grid.nx * sc.grid.ny,
+                           enabled=not args.quiet and sys.stderr.isatty())
     try:
-        sim = Simulation(sc, trace=trace, run_id=args.run_id, team=_team_factory(args, sc, out))
+        sim = Simulation(sc, trace=progress, run_id=args.run_id,
+                         team=_team_factory(args, sc, out))
     except BaseException:
         trace.close(keep=False)
         remove_empty(made)
@@ -290,6 +307,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"mdcpp: partial trace in {out / 'trace.jsonl'}", file=sys.stderr)
         raise
     finally:
+        progress.close()
         trace.close()  # a run that started keeps its trace, whatever happened
     r = outcome.result
     write_json(out / "result.json", r)
@@ -307,7 +325,58 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         write_animation(out / "coverage.gif", outcome)
     print(summary_line(r, out))
+    if not args.no_report:
+        from mdcpp_sim.output.report import write_run_report
+
+        print(f"report: {write_run_report(out)}")
     return EXIT_OK if r["completed"] else EXIT_FAILED
+
+
+class RunProgress:
+    """A trace sink that passes every event on and, on a terminal, shows cells covered and
+    simulated time on stderr once the run has taken :data:`DELAY_S` of wall time.
+
+    Wall-clock time decides only whether and how often the line is drawn; the events, and so
+    the run, are the same with or without it."""
+
+    DELAY_S = 2.0
+    EVERY_S = 0.25  # redraw at most this often
+
+    def __init__(self, sink: Callable[[dict], None], cells: int, enabled: bool) -> None:
+        self.sink, self.cells, self.enabled = sink, cells, enabled
+        self.covered = 0
+        self._start = self._drawn = time.monotonic()
+        self._bar = None
+
+    def __call__(self, event: dict) -> None:
+        self.sink(event)
+        kind = event["type"]
+        if kind == "covered":
+            self.covered += 1
+        elif kind == "double_covered":
+            self.covered -= 1
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if now - self._drawn < self.EVERY_S or now - self._start < self.DELAY_S:
+            return
+        self._drawn = now
+        if self._bar is None:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=self.cells, unit="cell", desc="covered", file=sys.stderr,
+                             dynamic_ncols=True, leave=False,
+                             bar_format="{desc} {n}/{total} cells |{bar}| {postfix}, "
+                                        "{elapsed} wall")
+        self._bar.n = self.covered
+        self._bar.set_postfix_str(f"t = {event['t']:.0f} s simulated", refresh=False)
+        self._bar.refresh()
+
+    def close(self) -> None:
+        """Take the line off the terminal (the summary line follows)."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
 
 
 def summary_line(r: dict, out: Path) -> str:
@@ -421,6 +490,14 @@ def cmd_certs(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    """``mdcpp report DIR``: write the folder's report.html again from its records."""
+    from mdcpp_sim.output.report import write_report
+
+    print(f"report: {write_report(args.folder)}")
+    return EXIT_OK
+
+
 def cmd_study(args: argparse.Namespace) -> int:
     from mdcpp_sim.studies.command import run_study_command
 
@@ -429,7 +506,7 @@ def cmd_study(args: argparse.Namespace) -> int:
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "validate": cmd_validate, "study": cmd_study, "agent": cmd_agent,
-    "certs": cmd_certs}
+    "certs": cmd_certs, "report": cmd_report}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -102,8 +102,8 @@ def missing_folders(path: Path) -> list[Path]:
 
 
 RECORD_PATTERNS = ("result.json", "timing.json", "error.txt", "trace.jsonl", "coverage.png",
-                   "coverage.gif", "partitions", "agent-*.log", "*.part", "*.part.png",
-                   "*.part.gif")
+                   "coverage.gif", "report.html", "partitions", "agent-*.log", "*.part",
+                   "*.part.png", "*.part.gif")
 """What ``mdcpp run`` writes into its folder: what ``--force`` clears before a new run."""
 
 
