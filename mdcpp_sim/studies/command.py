@@ -3,8 +3,9 @@
 It runs the missing runs in worker processes (``spawn``: each run opens its own zenoh session,
 and zenoh does not survive ``fork``) or on a dask.distributed cluster, appends each finished run
 to ``runs.csv`` at once (flushed and fsynced), and finally writes ``summary.json``,
-``summary.md`` and the figures. Every check of the user's input (the study file, the options,
-the scheduler address) comes before anything is written to the out folder.
+``summary.md``, the figures and ``report.html`` (the study page). Every check of the user's
+input (the study file, the options, the scheduler address) comes before anything is written to
+the out folder.
 """
 
 from __future__ import annotations
@@ -95,6 +96,7 @@ def plan_check(study: Any, plan: list[Any]) -> PlanCheck:
 def _summarise(study: Any, trials: int, out: Path, rows: list[Row], ran: int, wall: float) -> int:
     """Write ``summary.json``, ``summary.md`` and the figures; print the table."""
     from mdcpp_sim.output.records import write_json
+    from mdcpp_sim.output.report import write_study_report
     from mdcpp_sim.studies.figures import write_study_figures
     from mdcpp_sim.studies.stats import markdown_table, summarise
 
@@ -102,6 +104,7 @@ def _summarise(study: Any, trials: int, out: Path, rows: list[Row], ran: int, wa
     write_json(out / "summary.json", summary)
     (out / "summary.md").write_text(markdown_table(summary), encoding="utf-8")
     figures = write_study_figures(out, summary, rows, study.layout())
+    figures.append(write_study_report(out))
     errors = sum(1 for r in rows if r["error"])
     print(markdown_table(summary), end="")
     print(f"mdcpp study {study.name}: {ran} runs in {wall:.1f} s; {len(rows)} runs in "
