@@ -15,6 +15,7 @@ import argparse
 import contextlib
 import datetime as _dt
 import math
+import shutil
 import signal
 import sys
 import time
@@ -364,12 +365,13 @@ class RunProgress:
         if self._bar is None:
             from tqdm import tqdm
 
-            self._bar = tqdm(total=self.cells, unit="cell", desc="covered", file=sys.stderr,
-                             dynamic_ncols=True, leave=False,
-                             bar_format="{desc} {n}/{total} cells |{bar}| {postfix}, "
+            size = shutil.get_terminal_size()  # 80 x 24 where the terminal says 0 x 0
+            self._bar = tqdm(total=self.cells, file=sys.stderr, leave=False, ncols=size.columns,
+                             nrows=size.lines,
+                             bar_format="covered {n}/{total} cells |{bar}| {desc}, "
                                         "{elapsed} wall")
         self._bar.n = self.covered
-        self._bar.set_postfix_str(f"t = {event['t']:.0f} s simulated", refresh=False)
+        self._bar.set_description_str(f"t = {event['t']:.0f} s simulated", refresh=False)
         self._bar.refresh()
 
     def close(self) -> None:
