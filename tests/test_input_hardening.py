@@ -165,7 +165,7 @@ def test_force_replaces_the_earlier_records_and_keeps_other_files(tmp_path, caps
     (out / "notes.md").write_text("mine\n", encoding="utf-8")
     assert _run([str(p), "--out", str(out), "--force", "--no-figures"], capsys)[0] == 0
     assert sorted(f.name for f in out.iterdir()) == [
-        "notes.md", "result.json", "timing.json", "trace.jsonl"]
+        "notes.md", "report.html", "result.json", "timing.json", "trace.jsonl"]
 
 
 def test_force_clears_a_folder_named_like_a_record(tmp_path, capsys):
