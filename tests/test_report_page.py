@@ -55,7 +55,8 @@ def test_embedded_data_is_the_run_exactly():
     d = run_report_data(result, iter(trace))
     nx = d["grid"]["nx"]
     assert d["grid"] == {"nx": 6, "ny": 6, "cell": 10.0}
-    assert d["end"] == result["coverage_time_s"]
+    assert d["end"] == round(result["coverage_time_s"], 3)
+    assert max(d["cover_t"]) == d["end"]  # the slider's end shows the last cell covered
     # coverage: each cell's first covering time and robot
     for (i, j), t in world.covered_at.items():
         assert d["cover_t"][j * nx + i] == round(t, 3)

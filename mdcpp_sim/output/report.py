@@ -140,7 +140,7 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]]) ->
         },
         "grid": {"nx": nx, "ny": ny, "cell": side},
         "targets": [c[1] * nx + c[0] for c in result["targets"]],
-        "end": end,
+        "end": round(end, 3),  # as the cover times: the last cell is covered at the end
         "robots": [{"id": rid, "colour": robot_colour(k),
                     "busy_s": by_id[rid]["busy_time_s"], "idle_s": by_id[rid]["idle_time_s"],
                     "distance_m": by_id[rid]["distance_m"],
