@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from conftest import TABLE1, run_dict, scenario_dict
 
-from mdcpp_sim.cli import main
+from mdcpp_sim.cli import RunProgress, main
 from mdcpp_sim.output.report import (
     MAX_FRAMES,
     MODE_BINS,
@@ -256,6 +256,9 @@ def test_progress_on_a_terminal_only_and_never_changes_the_result(tmp_path):
            "--set", "grid.ny=48", "--no-figures", "--no-report"]
     status, text = _run_in_pty([*big, "--out", str(tmp_path / "tty")], tmp_path)
     assert status == 0
+    timing = json.loads((tmp_path / "tty" / "timing.json").read_text())
+    if timing["setup_s"] + timing["run_s"] < RunProgress.DELAY_S + 0.5:
+        pytest.skip("this machine ran the run too fast for the progress line to be due")
     assert re.search(r"covered \d+/2304 cells .*t = \d+ s simulated", text), text
     status, quiet = _run_in_pty([*big, "--quiet", "--out", str(tmp_path / "quiet")], tmp_path)
     assert status == 0 and "simulated" not in quiet
