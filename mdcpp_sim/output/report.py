@@ -78,7 +78,8 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]]) ->
         robots[int(spec["id"])].waypoints.append((0.0, (float(p[0]), float(p[1]))))
     cover_t: list[float | None] = [None] * (nx * ny)
     cover_by = [0] * (nx * ny)
-    owner = [0] * (nx * ny)
+    owner = np.zeros(nx * ny, dtype=np.int64)
+    uncovered = np.ones(nx * ny, dtype=bool)  # so far in the trace (events come in time order)
     initial: list[int] = []
     rounds: list[dict[str, Any]] = []
     messages: list[tuple[float, int, int]] = []  # t, sent, dropped (running totals)
@@ -94,6 +95,7 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]]) ->
             k = e["cell"][1] * nx + e["cell"][0]
             if cover_t[k] is None:
                 cover_t[k], cover_by[k] = t, int(e["robot"])
+                uncovered[k] = False
         elif kind == "messages":
             messages.append((t, int(e["sent"]), sum(int(v) for v in e["dropped"].values())))
         elif kind == "partition":
@@ -104,9 +106,9 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]]) ->
                     shares.append((int(rid), j * nx + i))
                 for rid, k in shares:
                     owner[k] = rid
-                initial = list(owner)
+                initial = owner.tolist()
                 continue
-            rounds.append(_round(e, t, shares, owner, cover_t))
+            rounds.append(_round(e, t, shares, owner, uncovered))
     end = float(result["coverage_time_s"] if result["completed"] else result["end_time_s"])
     times = frame_times(end, min(MAX_FRAMES, max(2, int(end) + 1)))
     positions, modes = {}, {}
@@ -158,23 +160,22 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]]) ->
     }
 
 
-def _round(e: dict[str, Any], t: float, shares: list[tuple[int, int]], owner: list[int],
-           cover_t: list[float | None]) -> dict[str, Any]:
+def _round(e: dict[str, Any], t: float, shares: list[tuple[int, int]], owner: np.ndarray,
+           uncovered: np.ndarray) -> dict[str, Any]:
     """One committed round: its participants, and the cells it moved (applied to ``owner``).
 
     A cell is moved when the round gives it to another robot than its owner so far (as the
     world's ledger counts ``cells_moved``); ``left`` is each member's uncovered cells before it.
     """
     members = [int(m) for m in e["members"]]
-    own = np.array(owner)
-    open_ = np.array([c is None or c > t for c in cover_t])
-    counts = np.bincount(own[open_], minlength=max(members) + 1)
+    counts = np.bincount(owner[uncovered], minlength=max(members) + 1)
     left = {str(m): int(counts[m]) for m in members}
     flows: dict[tuple[int, int], int] = {}
     changes = []
     for rid, k in shares:
-        if owner[k] != rid:
-            flows[(owner[k], rid)] = flows.get((owner[k], rid), 0) + 1
+        was = int(owner[k])
+        if was != rid:
+            flows[(was, rid)] = flows.get((was, rid), 0) + 1
             changes.append([k, rid])
             owner[k] = rid
     rid_ = e.get("rid") or [None, None]
