@@ -362,16 +362,17 @@ class RunProgress:
         if now - self._drawn < self.EVERY_S or now - self._start < self.DELAY_S:
             return
         self._drawn = now
+        text = f"t = {event['t']:.0f} s simulated, {now - self._start:.0f} s wall"
         if self._bar is None:
             from tqdm import tqdm
 
             size = shutil.get_terminal_size()  # 80 x 24 where the terminal says 0 x 0
-            self._bar = tqdm(total=self.cells, file=sys.stderr, leave=False, ncols=size.columns,
-                             nrows=size.lines,
-                             bar_format="covered {n}/{total} cells |{bar}| {desc}, "
-                                        "{elapsed} wall")
+            self._bar = tqdm(total=self.cells, initial=self.covered, desc=text, file=sys.stderr,
+                             leave=False, ncols=size.columns, nrows=size.lines,
+                             bar_format="covered {n}/{total} cells |{bar}| {desc}")
+            return
         self._bar.n = self.covered
-        self._bar.set_description_str(f"t = {event['t']:.0f} s simulated", refresh=False)
+        self._bar.set_description_str(text, refresh=False)
         self._bar.refresh()
 
     def close(self) -> None:

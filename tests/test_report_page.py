@@ -252,14 +252,14 @@ def _run_in_pty(args: list[str], cwd: Path) -> tuple[int, str]:
 @pytest.mark.slow
 @pytest.mark.processes
 def test_progress_on_a_terminal_only_and_never_changes_the_result(tmp_path):
-    big = ["run", str(ROOT / "scenarios/paper_fig3.yaml"), "--set", "grid.nx=48",
-           "--set", "grid.ny=48", "--no-figures", "--no-report"]
+    big = ["run", str(ROOT / "scenarios/paper_fig3.yaml"), "--set", "grid.nx=56",
+           "--set", "grid.ny=56", "--no-figures", "--no-report"]
     status, text = _run_in_pty([*big, "--out", str(tmp_path / "tty")], tmp_path)
     assert status == 0
     timing = json.loads((tmp_path / "tty" / "timing.json").read_text())
-    if timing["setup_s"] + timing["run_s"] < RunProgress.DELAY_S + 0.5:
+    if timing["setup_s"] + timing["run_s"] < RunProgress.DELAY_S + 0.3:
         pytest.skip("this machine ran the run too fast for the progress line to be due")
-    assert re.search(r"covered \d+/2304 cells .*t = \d+ s simulated", text), text
+    assert re.search(r"covered \d+/3136 cells .*t = \d+ s simulated, \d+ s wall", text), text
     status, quiet = _run_in_pty([*big, "--quiet", "--out", str(tmp_path / "quiet")], tmp_path)
     assert status == 0 and "simulated" not in quiet
     piped = subprocess.run([sys.executable, "-m", "mdcpp_sim.cli", *big, "--out",
