@@ -166,5 +166,13 @@ class MdcppAgent:
                                      why=str(e)[:_WHY_MAX])
             return
         self.robot.latency.observe(self.ctx.clock.now - msg.sent_at)
+        if checked.forward is not None:
+            # a multi-hop round's message for another robot: pass it on, whatever this robot's
+            # own state (a relay never blocks and changes nothing of its own)
+            self.robot.outbox.forward(checked.forward, checked.kind, msg.body)
+            return
+        if checked.path and checked.kind != DISCOVER:
+            # relayed to this robot: its answers go back the way it came
+            self.robot.outbox.route(checked.rid, checked.path[::-1])
         self.leader.heard_from(checked)
         self.handlers[checked.kind](checked)

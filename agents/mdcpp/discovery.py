@@ -1,9 +1,16 @@
-"""Starting a round (``docs/protocol.md``, "Online rounds").
+"""Starting a round (``docs/protocol.md``, "Online rounds" and "Multi-hop rounds").
 
 A robot left with fewer than ``n0`` cells beyond its current leg, in no round and past its
 back-off, broadcasts ``discover``; free robots that hear it answer ``here``. After one timeout
 the neighbourhood is the trigger and those who answered. Alone, the trigger backs off. Otherwise
 the smallest id leads: the trigger itself, or the robot it hands the round to with ``call``.
+
+With ``algorithm.max_hops`` > 1 the ``discover`` floods the free robots of the trigger's
+component: each passes it on once (``relay:discover``, up to ``max_hops`` hops from the
+trigger), remembering the neighbour it first heard it from as its parent, and its ``here``
+travels back along that chain. The trigger keeps listening, a timeout at a time, while new
+robots answer; the round's members are every robot reached, and its discovery tree (each
+member's parent) gives the routes of the round's messages.
 """
 
 from __future__ import annotations
@@ -11,7 +18,7 @@ from __future__ import annotations
 from agents.mdcpp.leader import Leader
 from agents.mdcpp.messages import CALL, DISCOVER, HERE, RoundId, RoundMessage
 from agents.mdcpp.robot import Robot
-from agents.mdcpp.rounds import Discovery
+from agents.mdcpp.rounds import Discovery, tree_path
 
 
 class Trigger:
@@ -21,6 +28,7 @@ class Trigger:
         self.robot, self.leader = robot, leader
         self.id = robot.id
         self.rounds, self.outbox, self.timers = robot.rounds, robot.outbox, robot.timers
+        self._seen: set[RoundId] = set()  # multi-hop: the discovers this robot has answered
 
     def maybe_start(self) -> None:
         """Start a round if this robot is short of cells, free and past its back-off."""
@@ -38,18 +46,28 @@ class Trigger:
         d = self.rounds.discovery
         if d is None or d.rid != rid or d.called is not None:
             return
-        members = sorted(d.responders | {self.id})
+        if self.robot.settings.multihop and len(d.responders) > d.heard:
+            # robots still answering: the wave may not have reached the far end yet
+            d.heard = len(d.responders)
+            self.timers.after(self.robot.latency.timeout(), lambda: self._end_discovery(rid))
+            return
+        tree = d.tree() if self.robot.settings.multihop else {}
+        members = sorted(d.responders | set(tree) | {self.id})
         if len(members) == 1:
             self._failed(rid)
             return
         leader = members[0]
         if leader == self.id:
             self.rounds.discovery = None
-            self.leader.lead(rid, members)
+            self.leader.lead(rid, members, tree)
         else:
             d.called = leader
-            self.outbox.send(leader, CALL, rid, members=members)
-            self.timers.after(3 * self.robot.latency.timeout(), lambda: self._call_expired(rid))
+            if tree:
+                self.outbox.route(rid, tree_path(tree, self.id, leader))
+            extra = {"tree": sorted([m, p] for m, p in tree.items())} if tree else {}
+            self.outbox.send(leader, CALL, rid, members=members, **extra)
+            wait = 3 * self.robot.latency.timeout() * self.outbox.hops(rid, leader)
+            self.timers.after(wait, lambda: self._call_expired(rid))
 
     def _call_expired(self, rid: RoundId) -> None:
         """The called leader never locked this robot: give up the round."""
@@ -67,17 +85,33 @@ class Trigger:
     # --- messages ------------------------------------------------------------------------
 
     def on_discover(self, msg: RoundMessage) -> None:
-        """A robot short of cells asks who is free: answer if free and the round is new."""
-        if self.rounds.free() and msg.rid not in self.rounds.finished:
-            self.outbox.send(msg.src, HERE, msg.rid)
+        """A robot short of cells asks who is free: answer if free and the round is new. In a
+        multi-hop round, answer only the first copy (its sender is this robot's parent),
+        along the chain it came by, and pass it on if it may go further."""
+        rid = msg.rid
+        if not self.rounds.free() or rid in self.rounds.finished:
+            return
+        if not self.robot.settings.multihop:
+            self.outbox.send(msg.src, HERE, rid)
+            return
+        if rid in self._seen or rid[0] == self.id:
+            return
+        self._seen.add(rid)
+        chain = [*(msg.path or (msg.src,)), self.id]  # the trigger ... this robot
+        self.outbox.route(rid, chain[::-1])
+        self.outbox.send(rid[0], HERE, rid)
+        if len(chain) - 1 < self.robot.settings.max_hops:
+            self.outbox.rebroadcast_discover(rid, chain)
 
     def on_here(self, msg: RoundMessage) -> None:
-        """A free robot answered this robot's ``discover``."""
+        """A free robot answered this robot's ``discover`` (over ``msg.path`` if relayed)."""
         d = self.rounds.discovery
         if d is not None and d.rid == msg.rid:
             d.responders.add(msg.src)
+            if msg.path:
+                d.paths[msg.src] = msg.path[::-1]
 
     def on_call(self, msg: RoundMessage) -> None:
         """The trigger hands this robot (the smallest id) its round to lead."""
         if self.rounds.free() and msg.rid not in self.rounds.finished:
-            self.leader.lead(msg.rid, sorted(msg.members))
+            self.leader.lead(msg.rid, sorted(msg.members), dict(msg.tree))

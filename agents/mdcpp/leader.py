@@ -28,7 +28,7 @@ from agents.mdcpp.messages import (
     wire,
 )
 from agents.mdcpp.robot import Robot
-from agents.mdcpp.rounds import Decision, Leading
+from agents.mdcpp.rounds import Decision, Leading, tree_path
 
 _OUT_OF_ROUND = (DISCOVER, HERE, CALL, LOCK, LOCKED)
 """Kinds a robot sends only when free (``discover``, ``here``, ``call``, ``lock``) or for the
@@ -44,15 +44,22 @@ class Leader:
         self.id = robot.id
         self.rounds, self.outbox, self.timers = robot.rounds, robot.outbox, robot.timers
 
-    def lead(self, rid: RoundId, members: list[int]) -> None:
-        """Lead round ``rid`` over ``members`` (this robot among them)."""
-        self.rounds.leading = Leading(rid, members)
+    def lead(self, rid: RoundId, members: list[int], tree: dict[int, int]) -> None:
+        """Lead round ``rid`` over ``members`` (this robot among them). In a multi-hop round
+        ``tree`` (member -> parent, from the discovery) gives the route to every member;
+        waits for answers scale with the longest route."""
+        lead = self.rounds.leading = Leading(rid, members)
         self.rounds.in_reach = len(members)
-        self.member.take_lock(rid, self.id)
+        for m in members:
+            if m != self.id:
+                path = tree_path(tree, self.id, m) if tree else [self.id, m]
+                self.outbox.route(rid, path)
+                lead.hops[m] = len(path) - 1
+        self.member.take_lock(rid, self.id, 0)
         for m in members:
             if m != self.id:
                 self.outbox.send(m, LOCK, rid, members=members)
-        t = self.robot.latency.timeout()
+        t = self.robot.latency.timeout() * max(lead.hops.values(), default=1)
         self.timers.after(t, lambda: self._resend_locks(rid))
         self.timers.after(2 * t, lambda: self._decide(rid))
 
@@ -83,7 +90,9 @@ class Leader:
         dealt = random_deal(pool, [parts[i][1] for i in ids], ctx.rng)
         grid = ctx.task.grid
         shares = dict(zip(ids, swap_until_stable(grid, dealt, keys), strict=True))
-        self.rounds.decisions[rid] = Decision(shares, {i: parts[i][0] for i in ids})
+        self.rounds.decisions[rid] = Decision(
+            shares, {i: parts[i][0] for i in ids}, hops={i: lead.hops.get(i, 0) for i in ids},
+            reach=max((lead.hops[i] for i in ids if i != self.id), default=1))
         self.member.hold(mine, shares[self.id])
         self._prepare(rid)
 
@@ -101,7 +110,8 @@ class Leader:
             if m != self.id and m not in dec.ready:
                 self.outbox.send(m, PREPARE, rid, cells=wire(dec.shares[m]), position=here)
         dec.tries += 1
-        self.timers.after(self.robot.backoff.retry_delay(), lambda: self._prepare(rid))
+        self.timers.after(self.robot.backoff.retry_delay() * dec.reach,
+                          lambda: self._prepare(rid))
 
     def _conclude(self, rid: RoundId, verdict: str) -> None:
         """The round's outcome, final once taken: every member learns it, until it says done."""
@@ -111,17 +121,20 @@ class Leader:
         self.rounds.outcomes[rid] = verdict
         ids = dec.members()
         if verdict == COMMIT:
+            # multi-hop rounds: how many hops from the leader each member took part over
+            hops = {"hops": {str(i): dec.hops[i] for i in ids}} if self.robot.settings.multihop \
+                else {}
             self.robot.ctx.telemetry.trace(
                 "partition", rid=list(rid), leader=self.id, members=ids,
                 positions={str(i): list(dec.positions[i]) for i in ids},
-                cells={str(i): wire(dec.shares[i]) for i in ids})
+                cells={str(i): wire(dec.shares[i]) for i in ids}, **hops)
         self.member.finish(rid, verdict, dec.shares[self.id] if verdict == COMMIT else None)
         self._announce(rid)
 
     def _announce(self, rid: RoundId) -> None:
         dec = self.rounds.decisions[rid]
         pending = dec.pending(self.id)
-        retry = self.robot.backoff.retry_delay()
+        retry = self.robot.backoff.retry_delay() * dec.reach
         if not pending:
             return
         if dec.tries * retry > self.robot.settings.give_up_s:

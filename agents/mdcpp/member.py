@@ -42,8 +42,9 @@ class Member:
         self.rounds, self.driver, self.outbox = robot.rounds, robot.driver, robot.outbox
         self.timers, self.latency, self.backoff = robot.timers, robot.latency, robot.backoff
 
-    def take_lock(self, rid: RoundId, leader: int) -> None:
-        """Freeze the swappable cells for round ``rid``, led by ``leader`` (maybe this robot)."""
+    def take_lock(self, rid: RoundId, leader: int, hops: int) -> None:
+        """Freeze the swappable cells for round ``rid``, led by ``leader`` (maybe this robot,
+        0 hops away)."""
         d = self.driver
         reserved = set()
         if d.leg_cell is not None:
@@ -51,10 +52,11 @@ class Member:
         reserved.update(d.plan[: self.robot.settings.reserve])
         reserved &= d.owned | {d.leg_cell}
         self.rounds.lock = Lock(rid, leader, frozenset(reserved), frozenset(d.owned - reserved),
-                                self.robot.ctx.body.position())
-        self.robot.ctx.telemetry.trace("lock", rid=list(rid), leader=leader)
+                                self.robot.ctx.body.position(), hops=max(1, hops))
+        extra = {"hops": hops} if self.robot.settings.multihop else {}
+        self.robot.ctx.telemetry.trace("lock", rid=list(rid), leader=leader, **extra)
         if leader != self.id:
-            patience = PATIENCE * self.latency.timeout()
+            patience = PATIENCE * self.latency.timeout() * hops
             self.timers.after(patience, lambda: self._lock_expired(rid))
 
     def _inside(self, p: Point) -> Point:
@@ -140,7 +142,7 @@ class Member:
         ):
             rounds.discovery = None
             rounds.in_reach = len(msg.members)
-            self.take_lock(rid, src)
+            self.take_lock(rid, src, len(msg.path) - 1 if msg.path else 1)
         lock = rounds.lock
         if lock is not None and lock.rid == rid:
             self.outbox.send(src, LOCKED, rid, position=list(lock.position),
@@ -158,7 +160,8 @@ class Member:
                 # this robot's own goal, where it waits (idle seekers and owing leaders pass)
                 lock.route = [self._inside(msg.position),
                               *([] if self.driver.home is None else [self.driver.home])]
-                self.timers.after(2 * self.backoff.retry_delay(), lambda: self._ask_outcome(rid))
+                self.timers.after(2 * self.backoff.retry_delay() * lock.hops,
+                                  lambda: self._ask_outcome(rid))
                 self.timers.after(self.robot.settings.give_up_s, lambda: None)  # maybe_search
             self.outbox.send(msg.src, READY, rid)
         elif rid in self.rounds.outcomes:
@@ -186,6 +189,8 @@ class Member:
             self.outbox.send(lock.leader, DONE, msg.rid)
 
     def on_status(self, msg: RoundMessage) -> None:
-        """Anyone who knows a round's verdict (its leader, or a member that applied it) tells."""
+        """Anyone who knows a round's verdict (its leader, or a member that applied it) tells
+        (directly: a ``status`` is a broadcast, so its sender is in reach)."""
         if msg.rid in self.rounds.outcomes:
-            self.outbox.send(msg.src, OUTCOME, msg.rid, verdict=self.rounds.outcomes[msg.rid])
+            self.outbox.send(msg.src, OUTCOME, msg.rid, direct=True,
+                             verdict=self.rounds.outcomes[msg.rid])

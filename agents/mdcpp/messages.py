@@ -43,6 +43,11 @@ OUTCOME = "outcome"  # anyone who knows -> member: the round's outcome
 
 VERDICTS = (COMMIT, ABORT)
 
+RELAY = "relay:"
+"""A robot forwarding another robot's message publishes it as ``relay:<kind>`` with the same
+body (``docs/protocol.md``, "Multi-hop rounds"), so ``result.json`` ``messages.by_kind``
+counts relayed publications per kind apart from the originals."""
+
 FIELDS: dict[str, tuple[str, ...]] = {
     DISCOVER: (),
     HERE: (),
@@ -61,6 +66,11 @@ FIELDS: dict[str, tuple[str, ...]] = {
 }
 """Every kind of the protocol and the body fields it carries besides ``rid``."""
 
+OPTIONAL = ("path", "tree")
+"""Fields any body may carry, only in multi-hop rounds (``algorithm.max_hops`` > 1): ``path``,
+the ids a message travels through, origin first (on ``relay:discover``: the trigger to the
+relay that re-broadcast it); ``tree`` (``call``), each member's parent in the discovery tree."""
+
 
 @dataclass(frozen=True)
 class RoundMessage:
@@ -74,6 +84,9 @@ class RoundMessage:
     alpha: float = 0.0  # locked: the member's capability
     cells: tuple[Cell, ...] = ()  # locked: swappable cells; prepare: the offered share
     verdict: str = ""  # outcome: COMMIT or ABORT
+    path: tuple[int, ...] = ()  # relayed: origin ... this robot; discover: trigger ... sender
+    tree: tuple[tuple[int, int], ...] = ()  # call: (member, its parent) in the discovery tree
+    forward: int | None = None  # relayed through this robot: the next hop (no handler runs)
 
 
 class Malformed(ValueError):
@@ -81,8 +94,14 @@ class Malformed(ValueError):
 
 
 def read(msg: Message, grid: Grid, team: frozenset[int], me: int) -> RoundMessage:
-    """Check ``msg`` against the protocol and return its fields; raises :class:`Malformed`."""
+    """Check ``msg`` against the protocol and return its fields; raises :class:`Malformed`.
+
+    A relayed message (one with a ``path``) is returned with ``src`` its origin and ``kind``
+    its own kind; if this robot is not its destination, ``forward`` names the next hop."""
     kind = msg.kind
+    relayed = isinstance(kind, str) and kind.startswith(RELAY)
+    if relayed:
+        kind = kind[len(RELAY):]
     if not isinstance(kind, str) or kind not in FIELDS:
         raise Malformed("not a kind of this protocol")
     if not _int(msg.src) or msg.src not in team or msg.src == me:
@@ -95,7 +114,26 @@ def read(msg: Message, grid: Grid, team: frozenset[int], me: int) -> RoundMessag
         if name not in body:
             raise Malformed(f"body has no {name!r}")
         fields[name] = _READERS[name](body[name], grid, team)
-    return RoundMessage(src=msg.src, kind=kind, **fields)
+    for name in OPTIONAL:
+        if name in body:
+            fields[name] = _READERS[name](body[name], grid, team)
+    if relayed and "path" not in body:
+        raise Malformed(f"{msg.kind!r} has no 'path'")
+    src, path = msg.src, fields.get("path", ())
+    if kind == DISCOVER:
+        # a re-broadcast discover: the trigger (the round's first id) ... the relay that sent it
+        if path and (not relayed or path[0] != fields["rid"][0] or path[-1] != src
+                     or me in path):
+            raise Malformed(f"'path' {list(path)!r} is not a relay chain of this discover")
+    elif path:
+        if me not in path[1:] or path[path.index(me) - 1] != src or (
+                relayed == (path.index(me) == 1)):
+            raise Malformed(f"'path' {list(path)!r} does not lead from {src} to this robot")
+        at = path.index(me)
+        src = path[0]
+        if at < len(path) - 1:
+            fields["forward"] = path[at + 1]
+    return RoundMessage(src=src, kind=kind, **fields)
 
 
 def _int(x: Any) -> bool:
@@ -147,12 +185,41 @@ def _verdict(value: Any, grid: Grid, team: frozenset[int]) -> str:
     return str(value)
 
 
+def _path(value: Any, grid: Grid, team: frozenset[int]) -> tuple[int, ...]:
+    if not (isinstance(value, list | tuple) and len(value) >= 2 and all(map(_int, value))
+            and all(m in team for m in value) and len(set(value)) == len(value)):
+        raise Malformed(f"'path' must be at least two distinct teammates' ids, got {value!r}")
+    return tuple(value)
+
+
+def _tree(value: Any, grid: Grid, team: frozenset[int]) -> tuple[tuple[int, int], ...]:
+    """``[[member, parent], ...]``: every member once, and every chain of parents ends at the
+    root (no cycle), so that routes computed from it are finite paths."""
+    if not (isinstance(value, list | tuple) and all(
+            isinstance(e, list | tuple) and len(e) == 2 and all(map(_int, e))
+            and all(m in team for m in e) for e in value)):
+        raise Malformed(f"'tree' must be [[member, parent], ...] of teammates, got {value!r}")
+    parent = {e[0]: e[1] for e in value}
+    if len(parent) != len(value):
+        raise Malformed("'tree' names a member twice")
+    for m in parent:
+        seen = {m}
+        while m in parent:
+            m = parent[m]
+            if m in seen:
+                raise Malformed("'tree' has a cycle")
+            seen.add(m)
+    return tuple((e[0], e[1]) for e in value)
+
+
 _READERS: dict[str, Callable[[Any, Grid, frozenset[int]], Any]] = {
     "members": _members,
     "position": _position,
     "alpha": _alpha,
     "cells": _cells,
     "verdict": _verdict,
+    "path": _path,
+    "tree": _tree,
 }
 
 
@@ -162,15 +229,47 @@ def wire(cells: Iterable[Cell]) -> list[list[int]]:
 
 
 class Outbox:
-    """Sends this protocol's messages: every body is the round's ``rid`` and the kind's fields."""
+    """Sends this protocol's messages: every body is the round's ``rid`` and the kind's fields.
+
+    In a multi-hop round a message to a robot that is not a neighbour travels along a route
+    (:meth:`route`): it carries its ``path`` and each robot on the way forwards it
+    (:meth:`forward`), every hop a publication of its own."""
 
     def __init__(self, radio: Radio) -> None:
         self._radio = radio
+        self._routes: dict[tuple[RoundId, int], tuple[int, ...]] = {}
 
-    def send(self, dst: int, kind: str, rid: RoundId, **body: Any) -> None:
-        """Send ``kind`` about round ``rid`` to robot ``dst``."""
-        self._radio.send(dst, kind, {"rid": list(rid), **body})
+    def route(self, rid: RoundId, path: Iterable[int]) -> None:
+        """Messages of round ``rid`` to ``path[-1]`` go along ``path`` (this robot first); a
+        path of one hop means a direct send."""
+        p = tuple(path)
+        if len(p) > 2:
+            self._routes[(rid, p[-1])] = p
+        else:
+            self._routes.pop((rid, p[-1]), None)
+
+    def hops(self, rid: RoundId, dst: int) -> int:
+        """How many hops a message of round ``rid`` takes to ``dst``."""
+        p = self._routes.get((rid, dst))
+        return 1 if p is None else len(p) - 1
+
+    def send(self, dst: int, kind: str, rid: RoundId, direct: bool = False, **body: Any) -> None:
+        """Send ``kind`` about round ``rid`` to robot ``dst``: along its route, if the round has
+        one to ``dst`` and not ``direct`` (a reply to a broadcast: the sender is in reach)."""
+        path = None if direct else self._routes.get((rid, dst))
+        if path is None:
+            self._radio.send(dst, kind, {"rid": list(rid), **body})
+        else:
+            self._radio.send(path[1], kind, {"rid": list(rid), **body, "path": list(path)})
+
+    def forward(self, nxt: int, kind: str, body: Any) -> None:
+        """Relay another robot's message (``body`` unchanged) to the next hop of its path."""
+        self._radio.send(nxt, RELAY + kind, body)
 
     def broadcast(self, kind: str, rid: RoundId) -> None:
         """Send ``kind`` about round ``rid`` to every robot in reach."""
         self._radio.broadcast(kind, {"rid": list(rid)})
+
+    def rebroadcast_discover(self, rid: RoundId, path: list[int]) -> None:
+        """Pass a round's ``discover`` on (``path``: the trigger ... this robot)."""
+        self._radio.broadcast(RELAY + DISCOVER, {"rid": list(rid), "path": path})

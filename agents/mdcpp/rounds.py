@@ -19,6 +19,37 @@ class Discovery:
     rid: RoundId
     responders: set[int] = field(default_factory=set)
     called: int | None = None  # the leader this robot handed the round to
+    paths: dict[int, tuple[int, ...]] = field(default_factory=dict)  # multi-hop: me ... member
+    heard: int = 0  # multi-hop: responders when the discovery window was last extended
+
+    def tree(self) -> dict[int, int]:
+        """Each robot reached (not the trigger) and its parent: the neighbour it first heard
+        the ``discover`` from. Includes relays whose own ``here`` was lost (they relayed, so
+        they were free)."""
+        parent: dict[int, int] = {}
+        for p in self.paths.values():
+            for a, b in zip(p, p[1:], strict=False):
+                parent.setdefault(b, a)
+        for m in self.responders:
+            parent.setdefault(m, self.rid[0])
+        return parent
+
+
+def tree_path(parent: dict[int, int], a: int, b: int) -> list[int]:
+    """The path from ``a`` to ``b`` in the tree given by ``parent`` (child -> parent): up from
+    ``a`` to the lowest common ancestor, then down to ``b``; ``[a, b]`` if they are not in
+    one tree."""
+    up_a = [a]
+    while up_a[-1] in parent:
+        up_a.append(parent[up_a[-1]])
+    up_b = [b]
+    while up_b[-1] in parent:
+        up_b.append(parent[up_b[-1]])
+    on_b = {x: k for k, x in enumerate(up_b)}
+    k = next((k for k, x in enumerate(up_a) if x in on_b), None)
+    if k is None:  # not one tree (a stray call's): try the direct link
+        return [a, b]
+    return up_a[: k + 1] + up_b[: on_b[up_a[k]]][::-1]
 
 
 @dataclass
@@ -31,6 +62,7 @@ class Lock:
     swappable: frozenset[Cell]
     position: Point
     share: list[Cell] | None = None  # set once prepared
+    hops: int = 1  # how many hops this robot's messages take to the leader
     prepared_at: float = 0.0  # when the share was offered (once prepared)
     route: list[Point] = field(default_factory=list)  # prepared: where to look for the outcome
     searching: bool = False  # the outcome is late: the robot is looking for someone who knows
@@ -44,6 +76,7 @@ class Leading:
     members: list[int]
     replies: dict[int, tuple[Point, float, frozenset[Cell]]] = field(default_factory=dict)
     refused: set[int] = field(default_factory=set)
+    hops: dict[int, int] = field(default_factory=dict)  # hops from the leader, per member
 
     def collected(self, me: int) -> bool:
         """Has every other member answered (``locked`` or ``busy``)?"""
@@ -56,6 +89,7 @@ class Decision:
 
     shares: dict[int, list[Cell]]
     positions: dict[int, Point]
+    hops: dict[int, int] = field(default_factory=dict)  # from the leader (0: the leader)
     verdict: str | None = None  # COMMIT or ABORT once concluded
     ready: set[int] = field(default_factory=set)
     done: set[int] = field(default_factory=set)
@@ -63,6 +97,7 @@ class Decision:
     owed: bool = False  # repeated for give_up_s and not all done: the leader goes looking
     route: list[Point] = field(default_factory=list)  # owed: where it looks, in order
     arrived_at: float | None = None  # owed: when it reached its route's end
+    reach: int = 1  # the most hops from the leader to a member: retries wait this many delays
 
     def members(self) -> list[int]:
         return sorted(self.shares)

@@ -6,6 +6,7 @@ its default and bounds live in one place: the scenario schema (``docs/scenario.m
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,6 +26,12 @@ class Settings:
     rho_scale: float  # Lloyd's power weights: rho_k = rho_scale * alpha_k
     control: str  # ``event`` or ``periodic``
     control_hz: float | None  # the rate of ``periodic`` control
+    max_hops: float  # how far a round's discover travels (1: no relaying; inf: unlimited)
+
+    @property
+    def multihop(self) -> bool:
+        """Do robots relay round messages for each other (``max_hops`` > 1)?"""
+        return self.max_hops > 1
 
     @classmethod
     def from_params(cls, p: dict[str, Any]) -> Settings:
@@ -42,4 +49,5 @@ class Settings:
             rho_scale=float(p["rho_scale"]),
             control=str(p["control"]),
             control_hz=None if hz is None else float(hz),
+            max_hops=math.inf if p["max_hops"] == "unlimited" else int(p["max_hops"]),
         )

@@ -234,6 +234,8 @@ class AlgorithmConfig(StrictModel):
     idle: Literal["wait", "seek"] = "wait"  # a robot with no cells and nobody in reach
     seek_hop_m: PosFloat = 20.0  # idle: seek moves this far at a time towards the next goal
     rho_scale: NonNegFloat = 1.0  # Lloyd's power weights: rho_k = rho_scale * alpha_k
+    # how many hops a round's discover travels from its trigger (1: no relaying)
+    max_hops: Annotated[int, Field(ge=1)] | Literal["unlimited"] = 1
 
     @field_validator("control_hz")
     @classmethod
