@@ -235,7 +235,14 @@ class AlgorithmConfig(StrictModel):
     seek_hop_m: PosFloat = 20.0  # idle: seek moves this far at a time towards the next goal
     rho_scale: NonNegFloat = 1.0  # Lloyd's power weights: rho_k = rho_scale * alpha_k
     # how many hops a round's discover travels from its trigger (1: no relaying)
-    max_hops: Annotated[int, Field(ge=1)] | Literal["unlimited"] = 1
+    max_hops: int | Literal["unlimited"] = 1
+
+    @field_validator("max_hops", mode="before")
+    @classmethod
+    def _max_hops(cls, v: Any) -> Any:
+        if v != "unlimited" and not (type(v) is int and v >= 1):
+            raise ValueError(f"must be a whole number of hops >= 1 or 'unlimited' (got {v!r})")
+        return v
 
     @field_validator("control_hz")
     @classmethod

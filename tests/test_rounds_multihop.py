@@ -1,0 +1,219 @@
+"""Multi-hop rounds (``algorithm.max_hops``, docs/protocol.md "Multi-hop rounds"): a round spans
+the trigger's component of the communication graph, its messages relayed hop by hop through the
+router; the partition it commits is Algorithm 1's; it is safe under loss, reordering and a relay
+that goes silent mid-round; ``max_hops: 1`` is the one-hop protocol, unchanged."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+from conftest import TABLE1
+from test_mdcpp_protocol import assert_complete_and_safe, check_locks, check_round, run, small
+
+from agents.mdcpp.ccvt_swap import ccvt_partition
+from agents.mdcpp.messages import RELAY, Malformed, read
+from mdcpp_sim.api.grid import Grid
+from mdcpp_sim.api.robot import Message
+from mdcpp_sim.scenario import load_scenario, validate_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+CORRIDOR = ROOT / "scenarios" / "corridor_five.yaml"
+FIG3 = ROOT / "scenarios" / "paper_fig3.yaml"
+LOSSY = {"loss": {"model": "bernoulli", "p": 0.3},
+         "latency": {"model": "exponential", "min": 0.01, "mean": 0.3}}
+
+
+def corridor(*sets: str, seed: int = 3) -> tuple[dict, list[dict]]:
+    return run(load_scenario(CORRIDOR, ["algorithm.max_hops=unlimited", *sets], seed=seed))
+
+
+def rounds(trace: list[dict]) -> list[dict]:
+    return [e for e in trace if e["type"] == "partition" and not e.get("initial")]
+
+
+def test_the_corridor_round_spans_all_five_and_is_algorithm_1():
+    r, trace = corridor()
+    assert_complete_and_safe(r, trace)
+    check_locks(trace)
+    grid = Grid(25, 2, 10.0)
+    team = yaml.safe_load(CORRIDOR.read_text())["robots"]["team"]
+    alphas = {t["id"]: t.get("alpha", 1.0) for t in team}
+    full = [e for e in rounds(trace)
+            if e["members"] == [1, 2, 3, 4, 5] and any(e["cells"].values())]
+    assert len(full) == 1
+    e = full[0]
+    # the robots are spread over the corridor: some took part over more than one hop
+    assert e["hops"][str(e["leader"])] == 0 and max(e["hops"].values()) >= 2
+    check_round(e, grid, alphas)  # capacity shares, pairwise stable for every pair
+    ids = e["members"]
+    cells = {i: sorted(tuple(c) for c in e["cells"][str(i)]) for i in ids}
+    pool = [c for i in ids for c in cells[i]]
+    keys = [tuple(e["positions"][str(i)]) for i in ids]
+    for deal in range(5):  # Algorithm 1 offline on the same cells and heap keys, any deal
+        parts = ccvt_partition(grid, pool, keys, [alphas[i] for i in ids],
+                               np.random.default_rng(deal))
+        assert {i: sorted(p) for i, p in zip(ids, parts, strict=True)} == cells
+    # every member locked for it, with the hop count the partition records
+    locks = {x["robot"]: x["hops"] for x in trace if x["type"] == "lock" and x["rid"] == e["rid"]}
+    assert locks == {int(i): h for i, h in e["hops"].items()}
+    # and the messages of that round really were relayed, each hop a publication
+    by_kind = r["messages"]["by_kind"]
+    assert by_kind[RELAY + "discover"]["sent"] > 0
+    assert by_kind[RELAY + "lock"]["sent"] > 0 and by_kind[RELAY + "locked"]["sent"] > 0
+
+
+def test_one_hop_corridor_rounds_stay_in_the_triggers_range():
+    r, trace = run(load_scenario(CORRIDOR, seed=3))  # max_hops: 1, the default
+    assert_complete_and_safe(r, trace)
+    assert not any(k.startswith(RELAY) for k in r["messages"]["by_kind"])
+    assert all("hops" not in e for e in trace if e["type"] in ("partition", "lock"))
+    # pinned from the one-hop protocol before multi-hop rounds existed
+    assert (r["coverage_time_s"], r["messages"]["sent"], r["rounds"], r["cells_moved"]) == (
+        287.396985498, 588, 37, 16)
+    assert all(len(e["members"]) < 5 for e in rounds(trace))
+
+
+def test_max_hops_1_is_the_one_hop_protocol_under_loss_and_range():
+    sets = ["comm.range=80", "comm.loss={model: bernoulli, p: 0.3}"]
+    one, _ = run(load_scenario(FIG3, [*sets, "algorithm.max_hops=1"], seed=1))
+    default, _ = run(load_scenario(FIG3, sets, seed=1))
+    assert one == default
+    # pinned from the one-hop protocol before multi-hop rounds existed
+    assert (one["coverage_time_s"], one["messages"]["sent"], one["rounds"]) == (
+        3186.89007004, 1034, 62)
+
+
+def two_groups(seed: int) -> dict[str, Any]:
+    """Six robots, unlimited range, every link between {1, 2, 3} and {4, 5, 6} blacked out for
+    the whole run: two components of the communication graph that never meet."""
+    team = [*TABLE1, dict(TABLE1[0], id=5), dict(TABLE1[1], id=6)]
+    cut = [{"link": [a, b], "from": 0, "to": 1e6} for a in (1, 2, 3) for b in (4, 5, 6)]
+    data = small(seed, blackouts=cut, **LOSSY)
+    data["robots"]["team"] = team
+    data["algorithm"]["max_hops"] = "unlimited"
+    return data
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_two_components_that_never_meet_never_share_a_round(seed):
+    r, trace = run(two_groups(seed))
+    assert_complete_and_safe(r, trace)
+    check_locks(trace)
+    online = rounds(trace)
+    assert len(online) > 3
+    for e in online:
+        assert set(e["members"]) <= {1, 2, 3} or set(e["members"]) <= {4, 5, 6}, e
+    for e in trace:  # no robot ever locked for a round of the other group's leader
+        if e["type"] == "lock":
+            assert (e["robot"] <= 3) == (e["leader"] <= 3), e
+    assert any(len(e["members"]) == 3 for e in online)
+
+
+def full_round_events(trace: list[dict]) -> tuple[list, dict]:
+    """The corridor's all-five round: its rid and the times of its lock, prepared and
+    partition events; and its hops."""
+    e = next(e for e in rounds(trace) if e["members"] == [1, 2, 3, 4, 5])
+    times = {k: [x["t"] for x in trace if x["type"] == k and x.get("rid") == e["rid"]]
+             for k in ("lock", "prepared")}
+    times["partition"] = [e["t"]]
+    return e["rid"], {**times, "hops": e["hops"], "leader": e["leader"]}
+
+
+@pytest.mark.parametrize("when", ["locking", "prepared", "committed"])
+def test_a_relay_blacked_out_mid_round_aborts_or_commits_the_round_never_half(when):
+    _, trace = corridor()
+    rid, ev = full_round_events(trace)
+    hops = {int(i): h for i, h in ev["hops"].items()}
+    # a relay: a member next to the leader through which farther members are reached
+    relay = min(i for i, h in hops.items() if h == 1)
+    t = {"locking": min(ev["lock"]) + 0.01, "prepared": max(ev["prepared"]) - 0.01,
+         "committed": ev["partition"][0] + 0.01}[when]
+    # members cut off from the verdict keep their hand-overs open until they hear it: once
+    # robots have moved apart, only after searching for it (give_up_s, 120 s)
+    r, trace = corridor(f"comm.blackouts=[{{robot: {relay}, from: {t}, to: {t + 20}}}]",
+                        "limits.handover_bound_s=300")
+    assert_complete_and_safe(r, trace)  # no cell covered twice, none orphaned
+    check_locks(trace)
+    assert r["messages"]["dropped"]["blackout"] > 0
+    # the round committed for every robot that locked for it, or for none of them (they
+    # aborted, left it unprepared, or the leader heard nobody and ended it alone)
+    hows = {e["robot"]: e["how"] for e in trace if e["type"] == "unlock" and e["rid"] == rid}
+    locked = {e["robot"] for e in trace if e["type"] == "lock" and e["rid"] == rid}
+    assert set(hows) == locked and len(locked) == (2 if when == "locking" else 5)
+    committed = any(e["type"] == "partition" and e.get("rid") == rid for e in trace)
+    if committed:
+        assert set(hows.values()) == {"commit"}, hows
+    else:
+        assert set(hows.values()) <= {"abort", "left", "alone"}, hows
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_lossy_reordering_multihop_runs_complete_safely(seed):
+    # 30 % loss, exponential latency (reordering), a 35 m range on a 100 m field: rounds over
+    # several hops, every hop lossy
+    data = small(seed, range=35, **LOSSY)
+    data["algorithm"].update(max_hops="unlimited", idle="seek")
+    r, trace = run(data)
+    assert_complete_and_safe(r, trace)
+    check_locks(trace)
+    assert r["messages"]["dropped"]["loss"] > 0
+    multi = [e for e in rounds(trace) if max(e["hops"].values()) >= 2]
+    relayed = sum(v["sent"] for k, v in r["messages"]["by_kind"].items() if k.startswith(RELAY))
+    assert relayed > 0 and (multi or seed > 0)
+    for e in rounds(trace):
+        check_round(e, Grid(10, 10, 10.0), {t["id"]: 1.0 for t in TABLE1})
+
+
+def test_max_hops_bounds_the_discovery_wave():
+    r, trace = corridor("algorithm.max_hops=2")
+    assert_complete_and_safe(r, trace)
+    for e in trace:
+        if e["type"] == "partition" and not e.get("initial"):
+            # at most 2 hops from the trigger each way: at most 4 from the leader
+            assert max(e["hops"].values()) <= 4
+    assert any(max(e["hops"].values()) == 2 for e in rounds(trace))
+
+
+@pytest.mark.parametrize("value,why", [
+    (0, "got 0"), ("all", "got 'all'"), (True, "boolean"), (1.5, "got 1.5"),
+])
+def test_a_bad_max_hops_names_the_setting(value, why):
+    data = small(0)
+    data["algorithm"]["max_hops"] = value
+    with pytest.raises(Exception) as err:
+        validate_scenario(data)
+    assert "algorithm.max_hops" in str(err.value) and why in str(err.value)
+
+
+def _msg(src: int, kind: str, body: dict) -> Message:
+    return Message(src=src, dst=3, seq=1, sent_at=0.0, kind=kind, body=body)
+
+
+@pytest.mark.parametrize("kind,src,body,why", [
+    (RELAY + "lock", 2, {"rid": [1, 1], "members": [1, 2, 3]}, "no 'path'"),
+    ("lock", 2, {"rid": [1, 1], "members": [1, 3], "path": [1, 2, 3]}, "does not lead"),
+    (RELAY + "lock", 1, {"rid": [1, 1], "members": [1, 3], "path": [1, 2, 3]}, "does not lead"),
+    (RELAY + "lock", 2, {"rid": [1, 1], "members": [1, 3], "path": [1, 2, 1, 3]}, "distinct"),
+    (RELAY + "discover", 2, {"rid": [1, 1], "path": [1, 3, 2]}, "relay chain"),
+    (RELAY + "discover", 2, {"rid": [1, 1], "path": [4, 2]}, "relay chain"),
+    ("call", 1, {"rid": [1, 1], "members": [1, 3], "tree": [[1, 3], [3, 1]]}, "cycle"),
+    (RELAY + "nonsense", 2, {"rid": [1, 1], "path": [1, 2, 3]}, "not a kind"),
+])
+def test_a_malformed_relayed_message_is_refused(kind, src, body, why):
+    with pytest.raises(Malformed, match=why):
+        read(_msg(src, kind, body), Grid(4, 4, 10.0), frozenset({1, 2, 3, 4}), 3)
+
+
+def test_a_relayed_message_names_its_origin_and_next_hop():
+    team, grid = frozenset({1, 2, 3, 4}), Grid(4, 4, 10.0)
+    body = {"rid": [1, 1], "members": [1, 4], "path": [1, 2, 3, 4]}
+    m = read(_msg(2, RELAY + "lock", body), grid, team, 3)
+    assert (m.src, m.kind, m.forward, m.path) == (1, "lock", 4, (1, 2, 3, 4))
+    m = read(_msg(3, RELAY + "lock", body), grid, team, 4)
+    assert (m.src, m.kind, m.forward) == (1, "lock", None)
+    m = read(_msg(2, RELAY + "discover", {"rid": [1, 1], "path": [1, 2]}), grid, team, 3)
+    assert (m.src, m.kind, m.path) == (2, "discover", (1, 2))
