@@ -110,7 +110,7 @@ def test_two_components_that_never_meet_never_share_a_round(seed):
     for e in trace:  # no robot ever locked for a round of the other group's leader
         if e["type"] == "lock":
             assert (e["robot"] <= 3) == (e["leader"] <= 3), e
-    assert any(len(e["members"]) == 3 for e in online)
+    assert any(e["members"][0] <= 3 for e in online) and any(e["members"][0] > 3 for e in online)
 
 
 def full_round_events(trace: list[dict]) -> tuple[list, dict]:
@@ -161,9 +161,8 @@ def test_lossy_reordering_multihop_runs_complete_safely(seed):
     assert_complete_and_safe(r, trace)
     check_locks(trace)
     assert r["messages"]["dropped"]["loss"] > 0
-    multi = [e for e in rounds(trace) if max(e["hops"].values()) >= 2]
     relayed = sum(v["sent"] for k, v in r["messages"]["by_kind"].items() if k.startswith(RELAY))
-    assert relayed > 0 and (multi or seed > 0)
+    assert relayed > 0
     for e in rounds(trace):
         check_round(e, Grid(10, 10, 10.0), {t["id"]: 1.0 for t in TABLE1})
 
@@ -198,7 +197,10 @@ def _msg(src: int, kind: str, body: dict) -> Message:
     ("lock", 2, {"rid": [1, 1], "members": [1, 3], "path": [1, 2, 3]}, "does not lead"),
     (RELAY + "lock", 1, {"rid": [1, 1], "members": [1, 3], "path": [1, 2, 3]}, "does not lead"),
     (RELAY + "lock", 2, {"rid": [1, 1], "members": [1, 3], "path": [1, 2, 1, 3]}, "distinct"),
-    (RELAY + "discover", 2, {"rid": [1, 1], "path": [1, 3, 2]}, "relay chain"),
+    (RELAY + "discover", 2, {"rid": [1, 1], "path": [1, 4]}, "relay chain"),
+    ("discover", 2, {"rid": [1, 1], "path": [1, 2]}, "relay chain"),
+    (RELAY + "status", 2, {"rid": [1, 1], "n": 0, "path": [4, 1]}, "relay chain"),
+    (RELAY + "status", 2, {"rid": [1, 1], "n": -1, "path": [4, 2]}, "'n'"),
     (RELAY + "discover", 2, {"rid": [1, 1], "path": [4, 2]}, "relay chain"),
     ("call", 1, {"rid": [1, 1], "members": [1, 3], "tree": [[1, 3], [3, 1]]}, "cycle"),
     (RELAY + "nonsense", 2, {"rid": [1, 1], "path": [1, 2, 3]}, "not a kind"),

@@ -33,6 +33,7 @@ from agents.mdcpp.messages import (
     COMMIT,
     DISCOVER,
     DONE,
+    FLOODED,
     HERE,
     LOCK,
     LOCKED,
@@ -171,7 +172,7 @@ class MdcppAgent:
             # own state (a relay never blocks and changes nothing of its own)
             self.robot.outbox.forward(checked.forward, checked.kind, msg.body)
             return
-        if checked.path and checked.kind != DISCOVER:
+        if checked.path and checked.kind not in FLOODED:
             # relayed to this robot: its answers go back the way it came
             self.robot.outbox.route(checked.rid, checked.path[::-1])
         self.leader.heard_from(checked)

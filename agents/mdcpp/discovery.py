@@ -94,14 +94,14 @@ class Trigger:
         if not self.robot.settings.multihop:
             self.outbox.send(msg.src, HERE, rid)
             return
-        if rid in self._seen or rid[0] == self.id:
+        if rid in self._seen or rid[0] == self.id or self.id in msg.path:
             return
         self._seen.add(rid)
         chain = [*(msg.path or (msg.src,)), self.id]  # the trigger ... this robot
         self.outbox.route(rid, chain[::-1])
         self.outbox.send(rid[0], HERE, rid)
         if len(chain) - 1 < self.robot.settings.max_hops:
-            self.outbox.rebroadcast_discover(rid, chain)
+            self.outbox.rebroadcast(DISCOVER, rid, chain)
 
     def on_here(self, msg: RoundMessage) -> None:
         """A free robot answered this robot's ``discover`` (over ``msg.path`` if relayed)."""

@@ -41,6 +41,7 @@ class Member:
         self.id = robot.id
         self.rounds, self.driver, self.outbox = robot.rounds, robot.driver, robot.outbox
         self.timers, self.latency, self.backoff = robot.timers, robot.latency, robot.backoff
+        self._passed: set[tuple[RoundId, int, int]] = set()  # multi-hop: statuses passed on
 
     def take_lock(self, rid: RoundId, leader: int, hops: int) -> None:
         """Freeze the swappable cells for round ``rid``, led by ``leader`` (maybe this robot,
@@ -117,7 +118,11 @@ class Member:
         lock = self.rounds.lock
         if lock is None or lock.rid != rid:
             return
-        self.outbox.broadcast(STATUS, rid)
+        if self.robot.settings.multihop:  # numbered, so that relays pass each on once
+            lock.asked += 1
+            self.outbox.broadcast(STATUS, rid, n=lock.asked)
+        else:
+            self.outbox.broadcast(STATUS, rid)
         self.timers.after(self.backoff.retry_delay(), lambda: self._ask_outcome(rid))
 
     def _learn(self, rid: RoundId, verdict: str) -> None:
@@ -189,8 +194,25 @@ class Member:
             self.outbox.send(lock.leader, DONE, msg.rid)
 
     def on_status(self, msg: RoundMessage) -> None:
-        """Anyone who knows a round's verdict (its leader, or a member that applied it) tells
-        (directly: a ``status`` is a broadcast, so its sender is in reach)."""
-        if msg.rid in self.rounds.outcomes:
-            self.outbox.send(msg.src, OUTCOME, msg.rid, direct=True,
-                             verdict=self.rounds.outcomes[msg.rid])
+        """Anyone who knows a round's verdict (its leader, or a member that applied it) tells:
+        directly (a ``status`` is a broadcast, so its sender is in reach), or back along the
+        chain a passed-on one came by. In a multi-hop round a robot that does not know passes
+        the question on, once, up to ``max_hops`` hops from the robot asking."""
+        rid, origin = msg.rid, (msg.path[0] if msg.path else msg.src)
+        if self.id in msg.path:
+            return  # a question it asked or passed on already, back from a robot it reached
+        if rid in self.rounds.outcomes:
+            verdict = self.rounds.outcomes[rid]
+            if msg.path:
+                self.outbox.route(rid, [self.id, *msg.path[::-1]])
+                self.outbox.send(origin, OUTCOME, rid, verdict=verdict)
+            else:
+                self.outbox.send(origin, OUTCOME, rid, direct=True, verdict=verdict)
+            return
+        key = (rid, origin, msg.n)
+        if msg.n < 0 or key in self._passed:
+            return
+        self._passed.add(key)
+        chain = [*(msg.path or (msg.src,)), self.id]
+        if len(chain) - 1 < self.robot.settings.max_hops:
+            self.outbox.rebroadcast(STATUS, rid, chain, n=msg.n)

@@ -43,6 +43,9 @@ OUTCOME = "outcome"  # anyone who knows -> member: the round's outcome
 
 VERDICTS = (COMMIT, ABORT)
 
+FLOODED = (DISCOVER, STATUS)
+"""Broadcasts that robots pass on in multi-hop rounds, each copy at most once."""
+
 RELAY = "relay:"
 """A robot forwarding another robot's message publishes it as ``relay:<kind>`` with the same
 body (``docs/protocol.md``, "Multi-hop rounds"), so ``result.json`` ``messages.by_kind``
@@ -66,10 +69,12 @@ FIELDS: dict[str, tuple[str, ...]] = {
 }
 """Every kind of the protocol and the body fields it carries besides ``rid``."""
 
-OPTIONAL = ("path", "tree")
+OPTIONAL = ("path", "tree", "n")
 """Fields any body may carry, only in multi-hop rounds (``algorithm.max_hops`` > 1): ``path``,
 the ids a message travels through, origin first (on ``relay:discover``: the trigger to the
-relay that re-broadcast it); ``tree`` (``call``), each member's parent in the discovery tree."""
+relay that re-broadcast it); ``tree`` (``call``), each member's parent in the discovery tree;
+``n`` (``status``), the asking robot's count of its ``status`` messages, so relays pass each on
+once."""
 
 
 @dataclass(frozen=True)
@@ -87,6 +92,7 @@ class RoundMessage:
     path: tuple[int, ...] = ()  # relayed: origin ... this robot; discover: trigger ... sender
     tree: tuple[tuple[int, int], ...] = ()  # call: (member, its parent) in the discovery tree
     forward: int | None = None  # relayed through this robot: the next hop (no handler runs)
+    n: int = -1  # status, multi-hop: which of its origin's status messages this is
 
 
 class Malformed(ValueError):
@@ -120,11 +126,12 @@ def read(msg: Message, grid: Grid, team: frozenset[int], me: int) -> RoundMessag
     if relayed and "path" not in body:
         raise Malformed(f"{msg.kind!r} has no 'path'")
     src, path = msg.src, fields.get("path", ())
-    if kind == DISCOVER:
-        # a re-broadcast discover: the trigger (the round's first id) ... the relay that sent it
-        if path and (not relayed or path[0] != fields["rid"][0] or path[-1] != src
-                     or me in path):
-            raise Malformed(f"'path' {list(path)!r} is not a relay chain of this discover")
+    if kind in FLOODED:
+        # passed on: its origin (a discover's: the round's trigger) ... the relay that sent it;
+        # this robot may be on it (a copy back from a robot it passed it to): not malformed
+        if path and (not relayed or path[-1] != src
+                     or (kind == DISCOVER and path[0] != fields["rid"][0])):
+            raise Malformed(f"'path' {list(path)!r} is not a relay chain of this {kind}")
     elif path:
         if me not in path[1:] or path[path.index(me) - 1] != src or (
                 relayed == (path.index(me) == 1)):
@@ -192,6 +199,12 @@ def _path(value: Any, grid: Grid, team: frozenset[int]) -> tuple[int, ...]:
     return tuple(value)
 
 
+def _count(value: Any, grid: Grid, team: frozenset[int]) -> int:
+    if not (_int(value) and value >= 0):
+        raise Malformed(f"'n' must be a whole number >= 0, got {value!r}")
+    return int(value)
+
+
 def _tree(value: Any, grid: Grid, team: frozenset[int]) -> tuple[tuple[int, int], ...]:
     """``[[member, parent], ...]``: every member once, and every chain of parents ends at the
     root (no cycle), so that routes computed from it are finite paths."""
@@ -220,6 +233,7 @@ _READERS: dict[str, Callable[[Any, Grid, frozenset[int]], Any]] = {
     "verdict": _verdict,
     "path": _path,
     "tree": _tree,
+    "n": _count,
 }
 
 
@@ -266,10 +280,10 @@ class Outbox:
         """Relay another robot's message (``body`` unchanged) to the next hop of its path."""
         self._radio.send(nxt, RELAY + kind, body)
 
-    def broadcast(self, kind: str, rid: RoundId) -> None:
+    def broadcast(self, kind: str, rid: RoundId, **body: Any) -> None:
         """Send ``kind`` about round ``rid`` to every robot in reach."""
-        self._radio.broadcast(kind, {"rid": list(rid)})
+        self._radio.broadcast(kind, {"rid": list(rid), **body})
 
-    def rebroadcast_discover(self, rid: RoundId, path: list[int]) -> None:
-        """Pass a round's ``discover`` on (``path``: the trigger ... this robot)."""
-        self._radio.broadcast(RELAY + DISCOVER, {"rid": list(rid), "path": path})
+    def rebroadcast(self, kind: str, rid: RoundId, path: list[int], **body: Any) -> None:
+        """Pass a broadcast on (``path``: its origin ... this robot)."""
+        self._radio.broadcast(RELAY + kind, {"rid": list(rid), **body, "path": path})

@@ -63,6 +63,7 @@ class Lock:
     position: Point
     share: list[Cell] | None = None  # set once prepared
     hops: int = 1  # how many hops this robot's messages take to the leader
+    asked: int = 0  # prepared, multi-hop: status messages sent so far
     prepared_at: float = 0.0  # when the share was offered (once prepared)
     route: list[Point] = field(default_factory=list)  # prepared: where to look for the outcome
     searching: bool = False  # the outcome is late: the robot is looking for someone who knows
