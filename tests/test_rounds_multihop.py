@@ -219,3 +219,81 @@ def test_a_relayed_message_names_its_origin_and_next_hop():
     assert (m.src, m.kind, m.forward) == (1, "lock", None)
     m = read(_msg(2, RELAY + "discover", {"rid": [1, 1], "path": [1, 2]}), grid, team, 3)
     assert (m.src, m.kind, m.path) == (2, "discover", (1, 2))
+
+
+# --- one robot driven by hand: what a relay does ----------------------------------------------
+
+
+def drive_robot_2(inject: list[tuple[float, int, str, dict]], until: float,
+                  **params: Any) -> list:
+    """Robot 2 of a four-robot team (Table 1's) on a 6 x 6 grid, with ``(t, src, kind, body)``
+    messages delivered at given times; returns everything it did, in order."""
+    import simpy
+    from test_mdcpp_agent import GRID, PARAMS, Body, Radio, Telemetry
+
+    from agents.mdcpp.agent import MdcppAgent
+    from mdcpp_sim.api.robot import RobotContext, RobotSpec, TaskInfo
+    from mdcpp_sim.deploy.agent_host import HostClock
+
+    team = tuple(RobotSpec(id=t["id"], alpha=t["alpha"], v_max=t["v_max"], v_det=t["v_det"],
+                           v_int=t["v_int"]) for t in TABLE1)
+    env = simpy.Environment()
+    log: list = []
+    radio = Radio(env, log)
+    task = TaskInfo(grid=GRID, team=team, start=(0.0, 0.0), algorithm="mdcpp",
+                    params={**PARAMS, "max_hops": "unlimited", **params}, seed=3)
+    ctx = RobotContext(task=task, body=Body(env, team[1], log), clock=HostClock(env),
+                       radio=radio, telemetry=Telemetry(env, log), rng=np.random.default_rng(5))
+    env.process(MdcppAgent(ctx).run())
+
+    def injector() -> Any:
+        for t, src, kind, body in sorted(inject, key=lambda x: x[0]):
+            yield env.timeout(t - env.now)
+            radio.deliver(Message(src=src, dst=2, seq=0, sent_at=t - 0.05, kind=kind,
+                                  body=body))
+
+    env.process(injector())
+    env.run(until=until)
+    return log
+
+
+def test_a_relay_passes_round_messages_on_unchanged_and_takes_no_part():
+    lock = {"rid": [4, 1], "members": [1, 2, 3, 4], "path": [1, 4, 2, 3]}
+    verdict = {"rid": [4, 1], "path": [3, 2, 4, 1]}
+    # a lock relayed to it by robot 4, and robot 3's own answer (its first hop: a plain kind)
+    log = drive_robot_2([(7.0, 4, RELAY + "lock", lock), (7.2, 3, "done", verdict)],
+                        until=8.0)
+    sends = [e[2:] for e in log if e[0] == "send"]
+    assert sends == [(3, RELAY + "lock", lock), (4, RELAY + "done", verdict)]
+    traces = [e[2] for e in log if e[0] == "trace"]
+    assert "lock" not in traces and "malformed" not in traces
+
+
+def test_a_robot_that_does_not_know_passes_each_status_on_once_within_max_hops():
+    ask = {"rid": [1, 9], "n": 1}
+    again = {"rid": [1, 9], "n": 2}
+    far = {"rid": [1, 9], "n": 1, "path": [4, 1, 3]}
+    # robot 3's status, then the same one passed on by robot 1: passed on once
+    log = drive_robot_2([(7.0, 3, "status", ask),
+                         (7.1, 1, RELAY + "status", {**ask, "path": [3, 1]}),
+                         (7.2, 3, "status", again), (7.3, 3, RELAY + "status", far)], until=8.0)
+    passed = [(e[2], e[3]) for e in log if e[0] == "broadcast" and e[2] == RELAY + "status"]
+    assert passed == [(RELAY + "status", {"rid": [1, 9], "n": 1, "path": [3, 2]}),
+                      (RELAY + "status", {"rid": [1, 9], "n": 2, "path": [3, 2]}),
+                      (RELAY + "status", {"rid": [1, 9], "n": 1, "path": [4, 1, 3, 2]})]
+    log = drive_robot_2([(7.0, 3, RELAY + "status", far)], until=8.0, max_hops=3)
+    assert not [e for e in log if e[0] == "broadcast" and e[2] == RELAY + "status"]
+
+
+def test_a_robot_that_knows_answers_a_passed_on_status_back_along_its_path():
+    rid = [1, 5]
+    log = drive_robot_2([
+        (7.0, 1, "lock", {"rid": rid, "members": [1, 2, 4]}),
+        (7.2, 1, "prepare", {"rid": rid, "cells": [], "position": [5.0, 5.0]}),
+        (7.4, 1, "commit", {"rid": rid}),
+        (9.0, 3, RELAY + "status", {"rid": rid, "n": 4, "path": [4, 3]}),
+    ], until=10.0)
+    assert ("trace", "unlock") in [(e[0], e[2]) for e in log if e[0] == "trace"]
+    answers = [e[2:] for e in log if e[0] == "send" and e[3] == "outcome"]
+    assert answers == [(3, "outcome", {"rid": rid, "verdict": "commit", "path": [2, 3, 4]})]
+    assert not [e for e in log if e[0] == "broadcast" and e[2] == RELAY + "status"]
