@@ -41,9 +41,11 @@ class Member:
         self.id = robot.id
         self.rounds, self.driver, self.outbox = robot.rounds, robot.driver, robot.outbox
         self.timers, self.latency, self.backoff = robot.timers, robot.latency, robot.backoff
+        self._passed: set[tuple[RoundId, int, int]] = set()  # multi-hop: statuses passed on
 
-    def take_lock(self, rid: RoundId, leader: int) -> None:
-        """Freeze the swappable cells for round ``rid``, led by ``leader`` (maybe this robot)."""
+    def take_lock(self, rid: RoundId, leader: int, hops: int) -> None:
+        """Freeze the swappable cells for round ``rid``, led by ``leader`` (maybe this robot,
+        0 hops away)."""
         d = self.driver
         reserved = set()
         if d.leg_cell is not None:
@@ -51,10 +53,11 @@ class Member:
         reserved.update(d.plan[: self.robot.settings.reserve])
         reserved &= d.owned | {d.leg_cell}
         self.rounds.lock = Lock(rid, leader, frozenset(reserved), frozenset(d.owned - reserved),
-                                self.robot.ctx.body.position())
-        self.robot.ctx.telemetry.trace("lock", rid=list(rid), leader=leader)
+                                self.robot.ctx.body.position(), hops=max(1, hops))
+        extra = {"hops": hops} if self.robot.settings.multihop else {}
+        self.robot.ctx.telemetry.trace("lock", rid=list(rid), leader=leader, **extra)
         if leader != self.id:
-            patience = PATIENCE * self.latency.timeout()
+            patience = PATIENCE * self.latency.timeout() * hops
             self.timers.after(patience, lambda: self._lock_expired(rid))
 
     def _inside(self, p: Point) -> Point:
@@ -115,7 +118,11 @@ class Member:
         lock = self.rounds.lock
         if lock is None or lock.rid != rid:
             return
-        self.outbox.broadcast(STATUS, rid)
+        if self.robot.settings.multihop:  # numbered, so that relays pass each on once
+            lock.asked += 1
+            self.outbox.broadcast(STATUS, rid, n=lock.asked)
+        else:
+            self.outbox.broadcast(STATUS, rid)
         self.timers.after(self.backoff.retry_delay(), lambda: self._ask_outcome(rid))
 
     def _learn(self, rid: RoundId, verdict: str) -> None:
@@ -140,7 +147,7 @@ class Member:
         ):
             rounds.discovery = None
             rounds.in_reach = len(msg.members)
-            self.take_lock(rid, src)
+            self.take_lock(rid, src, len(msg.path) - 1 if msg.path else 1)
         lock = rounds.lock
         if lock is not None and lock.rid == rid:
             self.outbox.send(src, LOCKED, rid, position=list(lock.position),
@@ -158,7 +165,8 @@ class Member:
                 # this robot's own goal, where it waits (idle seekers and owing leaders pass)
                 lock.route = [self._inside(msg.position),
                               *([] if self.driver.home is None else [self.driver.home])]
-                self.timers.after(2 * self.backoff.retry_delay(), lambda: self._ask_outcome(rid))
+                self.timers.after(2 * self.backoff.retry_delay() * lock.hops,
+                                  lambda: self._ask_outcome(rid))
                 # a bare wake-up: the agent acts after every timer (_act calls maybe_search)
                 self.timers.after(self.robot.settings.give_up_s, lambda: None)
             self.outbox.send(msg.src, READY, rid)
@@ -187,6 +195,25 @@ class Member:
             self.outbox.send(lock.leader, DONE, msg.rid)
 
     def on_status(self, msg: RoundMessage) -> None:
-        """Anyone who knows a round's verdict (its leader, or a member that applied it) tells."""
-        if msg.rid in self.rounds.outcomes:
-            self.outbox.send(msg.src, OUTCOME, msg.rid, verdict=self.rounds.outcomes[msg.rid])
+        """Anyone who knows a round's verdict (its leader, or a member that applied it) tells:
+        directly (a ``status`` is a broadcast, so its sender is in reach), or back along the
+        chain a passed-on one came by. In a multi-hop round a robot that does not know passes
+        the question on, once, up to ``max_hops`` hops from the robot asking."""
+        rid, origin = msg.rid, (msg.path[0] if msg.path else msg.src)
+        if self.id in msg.path:
+            return  # a question it asked or passed on already, back from a robot it reached
+        if rid in self.rounds.outcomes:
+            verdict = self.rounds.outcomes[rid]
+            if msg.path:
+                self.outbox.route(rid, [self.id, *msg.path[::-1]])
+                self.outbox.send(origin, OUTCOME, rid, verdict=verdict)
+            else:
+                self.outbox.send(origin, OUTCOME, rid, direct=True, verdict=verdict)
+            return
+        key = (rid, origin, msg.n)
+        if msg.n < 0 or key in self._passed:
+            return
+        self._passed.add(key)
+        chain = [*(msg.path or (msg.src,)), self.id]
+        if len(chain) - 1 < self.robot.settings.max_hops:
+            self.outbox.rebroadcast(STATUS, rid, chain, n=msg.n)
