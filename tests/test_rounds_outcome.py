@@ -10,14 +10,11 @@ from typing import Any
 
 import numpy as np
 import pytest
-import simpy
 from conftest import TABLE1, run_dict
-from test_mdcpp_agent import GRID, LEG_S, PARAMS, TEAM, Body, Radio, Telemetry, msg
+from test_mdcpp_agent import GRID, LEG_S, PARAMS, TEAM, msg, run_robot
 
-from agents.mdcpp.agent import MdcppAgent
 from agents.mdcpp.offline import offline_plan
-from mdcpp_sim.api.robot import RobotContext, TaskInfo
-from mdcpp_sim.deploy.agent_host import HostClock
+from mdcpp_sim.api.robot import TaskInfo
 from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import apply_overrides, read_yaml, validate_scenario
 
@@ -67,25 +64,9 @@ def test_the_run_that_blocked_for_ever_completes():
 
 
 def drive_robot_2(inject: list, until: float) -> list:
-    """Robot 2 of the two-robot team of ``test_mdcpp_agent`` on a 6 x 6 grid, with messages
-    delivered at given times; returns everything it did, in order."""
-    env = simpy.Environment()
-    log: list = []
-    radio = Radio(env, log)
-    task = TaskInfo(grid=GRID, team=TEAM, start=(0.0, 0.0), algorithm="mdcpp", params=PARAMS,
-                    seed=3)
-    ctx = RobotContext(task=task, body=Body(env, TEAM[1], log), clock=HostClock(env),
-                       radio=radio, telemetry=Telemetry(env, log), rng=np.random.default_rng(5))
-    env.process(MdcppAgent(ctx).run())
-
-    def injector() -> Any:
-        for t, m in sorted(inject, key=lambda x: x[0]):
-            yield env.timeout(t - env.now)
-            radio.deliver(m)
-
-    env.process(injector())
-    env.run(until=until)
-    return log
+    """Robot 2 of the two-robot team of ``test_mdcpp_agent``, with messages delivered at given
+    times; returns everything it did, in order."""
+    return run_robot(inject, until, robot=2)
 
 
 def to_2(kind: str, body: Any, t: float) -> tuple[float, Any]:
@@ -255,24 +236,7 @@ def test_short_ranges_with_seeking_robots_complete(range_m, trial):
 
 def drive_robot_1(inject: list, until: float) -> list:
     """Robot 1 (``idle: wait``, the default) of the same team, with messages from robot 2."""
-    env = simpy.Environment()
-    log: list = []
-    radio = Radio(env, log)
-    task = TaskInfo(grid=GRID, team=TEAM, start=(0.0, 0.0), algorithm="mdcpp", params=PARAMS,
-                    seed=3)
-    body = Body(env, TEAM[0], log)
-    ctx = RobotContext(task=task, body=body, clock=HostClock(env), radio=radio,
-                       telemetry=Telemetry(env, log), rng=np.random.default_rng(5))
-    env.process(MdcppAgent(ctx).run())
-
-    def injector() -> Any:
-        for t, m in sorted(inject, key=lambda x: x[0]):
-            yield env.timeout(t - env.now)
-            radio.deliver(m)
-
-    env.process(injector())
-    env.run(until=until)
-    return log
+    return run_robot(inject, until)
 
 
 def test_a_leader_owing_a_verdict_goes_back_where_it_led_then_to_the_members_goal():
