@@ -30,6 +30,7 @@ from mdcpp_sim.output.records import (
     remove_empty,
     write_json,
 )
+from mdcpp_sim.output.viz import summary_text
 from mdcpp_sim.scenario import ALGORITHMS, ROBOT_ID_MAX, Scenario, load_scenario
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
@@ -78,6 +79,28 @@ def _seconds(text: str) -> float:
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"{text!r}: give a positive number of seconds")
     return value
+
+
+LIVE_SPEED = 10.0  # --live's default pace: simulated seconds per wall second
+
+
+def _speed(text: str) -> float:
+    """``--speed``: a positive, finite factor of real time."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: give a positive number (simulated seconds "
+                                         f"per wall second)")
+    return value
+
+
+def _port(text: str) -> int:
+    """``--live-port``: a TCP port, 0 for any free one."""
+    if not text.isdigit() or int(text) > 65535:
+        raise argparse.ArgumentTypeError(f"{text!r}: give a port from 0 to 65535")
+    return int(text)
 
 
 def _robot_id(text: str) -> int:
@@ -130,6 +153,23 @@ def build_parser() -> argparse.ArgumentParser:
                      help="partition snapshots to draw (default 24; 'all' for every round)")
 
     run.add_argument("--animate", action="store_true", help="also write coverage.gif")
+    run.add_argument("--mcap", action="store_true",
+                     help="also write run.mcap, the run for Foxglove (needs the viz extra; "
+                          "docs/outputs.md)")
+    run.add_argument("--live", action="store_true",
+                     help="serve the run live over the Foxglove WebSocket protocol, paced to "
+                          "--speed times real time (needs the viz extra)")
+    run.add_argument("--speed", type=_speed, metavar="X",
+                     help=f"with --live: simulated seconds per wall second (default "
+                          f"{LIVE_SPEED:g})")
+    run.add_argument("--live-host", default="127.0.0.1", metavar="HOST",
+                     help="with --live: the address to serve on (default 127.0.0.1; 0.0.0.0 "
+                          "for every interface, to watch from another machine)")
+    run.add_argument("--live-port", type=_port, default=8765, metavar="P",
+                     help="with --live: the port (default 8765, Foxglove's; 0 for any free one)")
+    run.add_argument("--live-wait", action="store_true",
+                     help="with --live: start the clock only once a Foxglove client has "
+                          "subscribed")
     run.add_argument("--agents", choices=("inprocess", "spawn", "external"), default="inprocess",
                      help="where the robots' agents run: in this process (default), in local "
                           "subprocesses, or in processes you start (docs/agents.md)")
@@ -183,6 +223,11 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--executor", choices=("local", "dask"), default="local",
                        help="local process pool (default) or a dask.distributed cluster")
     study.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address")
+
+    mcap = sub.add_parser("mcap", help="make a run folder's run.mcap (for Foxglove) again from "
+                                       "its records")
+    mcap.add_argument("run_dir", metavar="RUN_DIR", type=Path,
+                      help="a folder mdcpp run wrote (trace.jsonl, result.json)")
 
     val = sub.add_parser("validate", help="check a scenario file and its overrides")
     _scenario_args(val)
@@ -256,6 +301,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     if args.snapshots != "all" and not args.snapshots.isdigit():
         raise InputError(f"--snapshots {args.snapshots!r}: give a count or 'all'")
+    _check_views(args)
     sc = _with_zenoh_overrides(_load(args), args.listen, args.zenoh_config, args.tls)
     _check_zenoh(sc)
     if args.agents == "external":
@@ -273,15 +319,27 @@ def cmd_run(args: argparse.Namespace) -> int:
         remove_empty(made)
         raise InputError(f"--out {out}: cannot write {out / 'trace.jsonl.part'}: "
                          f"{e.strerror or e}") from None
+    sinks: list = [trace]  # the trace writer, then the views of the run (--mcap, --live)
+    views: list = []
     try:
-        sim = Simulation(sc, trace=trace, run_id=args.run_id, team=_team_factory(args, sc, out))
+        sim = Simulation(sc, trace=_tee(sinks), run_id=args.run_id,
+                         team=_team_factory(args, sc, out))
+        with contextlib.ExitStack() as opening:
+            opening.callback(sim.close)
+            views = _open_views(args, sc, sim, out)
+            opening.pop_all()
     except BaseException:
+        for view in views:
+            view.close(keep=False)
         trace.close(keep=False)
         remove_empty(made)
         raise
+    sinks.extend(views)
     try:
         with sim:
             outcome = sim.run(keep_interrupted=True)
+        for view in views:
+            view.finish(outcome.result["end_time_s"], summary_text(outcome.result))
     except RunError as e:
         (out / "error.txt").write_text(f"{e}\n\n{e.details}\n{traceback.format_exc()}",
                                        encoding="utf-8")
@@ -291,6 +349,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise
     finally:
         trace.close()  # a run that started keeps its trace, whatever happened
+        for view in views:  # and its run.mcap, like the trace
+            view.close()
     r = outcome.result
     write_json(out / "result.json", r)
     write_json(out / "timing.json", outcome.timing)
@@ -308,6 +368,70 @@ def cmd_run(args: argparse.Namespace) -> int:
         write_animation(out / "coverage.gif", outcome)
     print(summary_line(r, out))
     return EXIT_OK if r["completed"] else EXIT_FAILED
+
+
+def _check_views(args: argparse.Namespace) -> None:
+    """``--mcap`` and ``--live`` need the viz extra; the live options need ``--live``."""
+    if args.live:
+        args.speed = LIVE_SPEED if args.speed is None else args.speed
+    else:
+        given = [name for name, value in (("--speed", args.speed), ("--live-wait",
+                 args.live_wait), ("--live-port", args.live_port != 8765),
+                 ("--live-host", args.live_host != "127.0.0.1")) if value]
+        if given:
+            raise InputError(f"{given[0]} is an option of the live view: add --live")
+    if args.mcap or args.live:
+        from mdcpp_sim.output.viz import require_sdk
+
+        require_sdk("--mcap" if args.mcap else "--live")
+
+
+def _open_views(args: argparse.Namespace, sc: Scenario, sim, out: Path) -> list:  # noqa: ANN001
+    """The run's views that the command line asked for: ``run.mcap`` and the live view."""
+    if not (args.mcap or args.live):
+        return []
+    from mdcpp_sim.output.viz import McapRecorder, RunSetup
+
+    setup = RunSetup.from_config(sc.meaning(), sim.targets)
+    views: list = []
+    try:
+        if args.mcap:
+            views.append(McapRecorder(out / "run.mcap", setup))
+        if args.live:
+            from mdcpp_sim.output.live import LiveView
+
+            live = LiveView(setup, args.speed, args.live_host, args.live_port, args.live_wait)
+            views.append(live)
+            wait = "; the clock starts when a client subscribes" if args.live_wait else ""
+            print(f"mdcpp: live view on {live.url} at {args.speed:g} x real time (in Foxglove: "
+                  f"Open connection, Foxglove WebSocket, {live.url}){wait}", file=sys.stderr,
+                  flush=True)
+    except BaseException:
+        for view in views:
+            view.close(keep=False)
+        raise
+    return views
+
+
+def _tee(sinks: list) -> Callable[[dict], None]:
+    """One trace sink that hands each event to every sink of ``sinks``, in order (the list may
+    grow once the simulation exists: its views need its targets)."""
+    def sink(event: dict) -> None:
+        for s in sinks:
+            s(event)
+
+    return sink
+
+
+def cmd_mcap(args: argparse.Namespace) -> int:
+    """``mdcpp mcap RUN_DIR``: write the folder's ``run.mcap`` again from its records."""
+    from mdcpp_sim.output.viz import require_sdk, write_run_mcap
+
+    require_sdk("mdcpp mcap")
+    if not args.run_dir.is_dir():
+        raise InputError(f"{args.run_dir}: no such folder")
+    print(f"mdcpp mcap: wrote {write_run_mcap(args.run_dir)}")
+    return EXIT_OK
 
 
 def summary_line(r: dict, out: Path) -> str:
@@ -429,7 +553,7 @@ def cmd_study(args: argparse.Namespace) -> int:
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "validate": cmd_validate, "study": cmd_study, "agent": cmd_agent,
-    "certs": cmd_certs}
+    "certs": cmd_certs, "mcap": cmd_mcap}
 
 
 def main(argv: list[str] | None = None) -> int:

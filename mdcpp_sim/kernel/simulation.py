@@ -246,6 +246,7 @@ class Simulation(AbstractContextManager):
             return None
         now = self.env.now
         self.failures.append({"robot": rid, "t": round_record(now), "reason": why})
+        self.world.emit({"t": now, "type": "failed", "robot": rid, "reason": why})
         self.bodies[rid].alive = False
         next_at.pop(rid, None)
         self._due.discard(rid)

@@ -101,9 +101,9 @@ def missing_folders(path: Path) -> list[Path]:
     return missing
 
 
-RECORD_PATTERNS = ("result.json", "timing.json", "error.txt", "trace.jsonl", "coverage.png",
-                   "coverage.gif", "partitions", "agent-*.log", "*.part", "*.part.png",
-                   "*.part.gif")
+RECORD_PATTERNS = ("result.json", "timing.json", "error.txt", "trace.jsonl", "run.mcap",
+                   "coverage.png", "coverage.gif", "partitions", "agent-*.log", "*.part",
+                   "*.part.png", "*.part.gif")
 """What ``mdcpp run`` writes into its folder: what ``--force`` clears before a new run."""
 
 

@@ -1,0 +1,104 @@
+"""``mdcpp run --live``: watch a run in Foxglove while it happens.
+
+:class:`LiveView` is a trace sink, like ``trace.jsonl``'s writer and ``run.mcap``'s recorder:
+the kernel calls it with each event as the run goes (the one place where anything watches a run,
+``Simulation(trace=...)``). Before it lets an event of the kernel's clock through (a leg part
+starting, a cell covered, a robot lost) it waits until the wall clock has caught up with that
+simulated time at ``speed`` times real time, then publishes the event's messages, the same
+channels as ``run.mcap`` (:class:`~mdcpp_sim.output.viz.RunPublisher`), on Foxglove's WebSocket
+server (``foxglove-sdk``). While it waits it moves the robots along their leg parts about ten
+times a wall second and broadcasts the simulated time.
+
+Pacing only delays: the kernel steps the same events in the same order, so ``result.json`` is
+the same as without ``--live`` (agents, local or across a LAN, are stepped in simulated time
+and never see the wall clock).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+from mdcpp_sim.errors import SetupError
+from mdcpp_sim.output.replay import Replay
+from mdcpp_sim.output.viz import RunPublisher, RunSetup, ns, require_sdk
+
+TICK_S = 0.1  # wall seconds between the robots' positions while the view waits
+
+
+class _Listener:
+    """The server's callbacks (on its own thread): a client subscribed to a channel."""
+
+    def __init__(self) -> None:
+        self.subscribed = threading.Event()
+        self.resend = threading.Event()
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        self.subscribed.set()
+        self.resend.set()  # the main thread sends a late joiner the whole scene
+
+
+class LiveView:
+    """A run served live over the Foxglove WebSocket protocol at ``host:port`` (port 0: any
+    free port; :attr:`url` says which), paced to ``speed`` times real time. With ``wait``,
+    simulated time starts only once a client has subscribed to a channel."""
+
+    def __init__(self, setup: RunSetup, speed: float, host: str = "127.0.0.1", port: int = 8765,
+                 wait: bool = False) -> None:
+        require_sdk("--live")
+        import foxglove
+        from foxglove.websocket import Capability
+
+        self.publisher = RunPublisher(setup)
+        self.speed = speed
+        self.wait = wait
+        self._listener = _Listener()
+        try:
+            self.server = foxglove.start_server(
+                name=f"mdcpp {setup.title}", host=host, port=port,
+                capabilities=[Capability.Time], server_listener=self._listener,
+                context=self.publisher.context)
+        except RuntimeError as e:
+            raise SetupError(f"--live-port {port}: cannot serve the live view on {host}: "
+                             f"{e}") from None
+        self.url = f"ws://{host}:{self.server.port}"
+        self._wall0: float | None = None
+        self._shown = 0.0  # the simulated time the view has reached
+
+    def __call__(self, event: dict[str, Any]) -> None:
+        if event.get("type") in Replay.KERNEL_EVENTS:
+            self.pace(self.publisher.replay.time_of(event))
+        self.publisher(event)
+
+    def pace(self, t: float) -> None:
+        """Return once the wall clock has reached simulated time ``t`` (at :attr:`speed`),
+        moving the robots and the clock of the view meanwhile."""
+        if self._wall0 is None:
+            if self.wait:
+                while not self._listener.subscribed.wait(0.2):
+                    pass
+            self._wall0 = time.monotonic()
+        due = self._wall0 + t / self.speed
+        while True:
+            if self._listener.resend.is_set():
+                self._listener.resend.clear()
+                self.publisher.publish_state(self._shown)
+            now = time.monotonic()
+            if now >= due:
+                break
+            time.sleep(min(TICK_S, due - now))
+            self._shown = max(self._shown, min(t, (time.monotonic() - self._wall0) * self.speed))
+            self.publisher.publish_robots(self._shown)
+            self.server.broadcast_time(ns(self._shown))
+        self._shown = max(self._shown, t)
+        self.server.broadcast_time(ns(self._shown))
+
+    def finish(self, end: float, summary: str) -> None:
+        """The run ended at ``end``: wait for it, then the last grid and log line."""
+        self.pace(end)
+        self.publisher.finish(end, summary)
+
+    def close(self, keep: bool = True) -> None:
+        """Stop the server (idempotent)."""
+        self.server.stop()

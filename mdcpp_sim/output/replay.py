@@ -1,0 +1,145 @@
+"""A run's state over time, rebuilt event by event from its trace (``trace.jsonl``).
+
+The trace says everything a viewer needs: where each robot is going (``move``: a leg part),
+which cell was covered when and by whom (``covered``), who owns which cells (MDCPP's
+``partition`` events: each member's cells after the round) and which robots were lost
+(``failed``). :class:`Replay` folds those events, in trace order, into the state at the latest
+one; the MCAP file, the live view (:mod:`mdcpp_sim.output.foxglove`) and anything else that
+shows a run read it through here, from a finished run's file (:func:`read_trace`) or from the
+kernel's trace sink as the run goes.
+
+Ownership is what the trace says: a cell's owner is the member a ``partition`` event last gave
+it to (the first partition also gives each robot its goal cell, the cell of its first leg).
+Algorithms that write no partition events (sweeping) leave the owner unknown.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mdcpp_sim.api.grid import Cell, Point
+
+IDLE, FAILED = "idle", "failed"
+"""Modes besides a leg part's own (``transit``, ``detect``, ``interact``, ``reposition``)."""
+
+
+@dataclass(frozen=True)
+class Motion:
+    """One robot's latest leg part (a ``move`` event): from ``start`` at ``t0`` to ``end`` at
+    ``until``, in a straight line at constant speed."""
+
+    t0: float
+    until: float
+    mode: str
+    start: Point
+    end: Point
+
+    def position(self, t: float) -> Point:
+        """Where the robot is at ``t`` (held at the ends outside the part)."""
+        span = self.until - self.t0
+        s = 1.0 if span <= 0 else min(1.0, max(0.0, (t - self.t0) / span))
+        return (self.start[0] + s * (self.end[0] - self.start[0]),
+                self.start[1] + s * (self.end[1] - self.start[1]))
+
+
+@dataclass(frozen=True)
+class Moved:
+    """A cell that a ``partition`` event gave to a new owner (``before`` None: unknown)."""
+
+    cell: Cell
+    before: int | None
+    after: int
+
+
+def _cell(c: Any) -> Cell:
+    return (int(c[0]), int(c[1]))
+
+
+def _point(p: Any) -> Point:
+    return (float(p[0]), float(p[1]))
+
+
+def _time(x: Any) -> float | None:
+    return float(x) if type(x) in (int, float) and math.isfinite(x) else None
+
+
+class Replay:
+    """Coverage, ownership and motion as of the last event applied.
+
+    ``t`` is the simulated time of the latest event the kernel wrote (``move``, ``covered``,
+    ``failed``): the clock to pace or stamp by, never moved back by an agent's own event."""
+
+    KERNEL_EVENTS = ("move", "covered", "double_covered", "failed")
+
+    def __init__(self) -> None:
+        self.t = 0.0
+        self.owner: dict[Cell, int] = {}
+        self.covered_by: dict[Cell, int] = {}
+        self.covered_at: dict[Cell, float] = {}
+        self.motion: dict[int, Motion] = {}
+        self.failed: dict[int, float] = {}
+
+    def time_of(self, event: dict[str, Any]) -> float:
+        """The event's simulated time: its ``t`` if that is a number no earlier than the
+        clock, else the clock (an agent's event cannot carry the view back or ahead of it)."""
+        t = _time(event.get("t"))
+        return self.t if t is None or t < self.t else t
+
+    def apply(self, event: dict[str, Any]) -> list[Moved]:
+        """Fold one trace event into the state; returns the cells a ``partition`` event gave to
+        a new owner (empty for every other event)."""
+        kind = event.get("type")
+        if kind in self.KERNEL_EVENTS:
+            self.t = self.time_of(event)
+        if kind == "move":
+            self.motion[int(event["robot"])] = Motion(
+                self.t, float(event["until"]), str(event["mode"]), _point(event["from"]),
+                _point(event["to"]))
+        elif kind == "covered":
+            cell = _cell(event["cell"])
+            if cell not in self.covered_by:
+                self.covered_by[cell] = int(event["robot"])
+                self.covered_at[cell] = self.t
+        elif kind == "failed":
+            self.failed[int(event["robot"])] = self.t
+        elif kind == "partition":
+            return self._partition(event)
+        return []
+
+    def _partition(self, event: dict[str, Any]) -> list[Moved]:
+        shares = [(int(rid), _cell(c)) for rid, cells in event.get("cells", {}).items()
+                  for c in cells]
+        if event.get("initial"):
+            shares += [(int(rid), _cell(g)) for rid, g in event.get("goals", {}).items()]
+        moved = []
+        for rid, cell in shares:
+            before = self.owner.get(cell)
+            if before != rid:
+                self.owner[cell] = rid
+                moved.append(Moved(cell, before, rid))
+        return moved
+
+    def position(self, robot: int, t: float, start: Point) -> Point:
+        """Where ``robot`` is at ``t`` (``start`` before its first leg part)."""
+        m = self.motion.get(robot)
+        return start if m is None else m.position(t)
+
+    def mode(self, robot: int, t: float) -> str:
+        """``failed``, the current leg part's mode, or ``idle`` (no part under way at ``t``)."""
+        if robot in self.failed:
+            return FAILED
+        m = self.motion.get(robot)
+        return m.mode if m is not None and m.t0 <= t < m.until else IDLE
+
+
+def read_trace(path: Path) -> Iterator[dict[str, Any]]:
+    """The events of a ``trace.jsonl``, in order (blank lines skipped)."""
+    with path.open(encoding="utf-8") as f:
+        for line in f:
+            if line.strip():
+                yield json.loads(line)

@@ -1,0 +1,377 @@
+"""A run as Foxglove messages: the channels of ``run.mcap`` and of the live view.
+
+:class:`RunPublisher` is a trace sink: each event the kernel writes to the trace is folded into
+a :class:`~mdcpp_sim.output.replay.Replay` and becomes messages of Foxglove's well-known schemas
+on the channels of one ``foxglove.Context`` (``docs/outputs.md`` lists them). Whatever listens
+on that context gets them: an MCAP writer (:class:`McapRecorder`, ``run.mcap``) or the
+WebSocket server of the live view (:mod:`mdcpp_sim.output.live`). Every timestamp is simulated
+time, in nanoseconds since the run's start.
+
+The Foxglove SDK (``foxglove-sdk``) is the optional ``viz`` extra: :func:`require_sdk` turns its
+absence into an input error that names the extra.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mdcpp_sim.api.grid import Cell, Point
+from mdcpp_sim.errors import InputError
+from mdcpp_sim.output.records import AtomicFile
+from mdcpp_sim.output.replay import FAILED, Moved, Replay, read_trace
+
+WORLD = "world"  # the frame every message is in: metres, origin at the grid's lower-left corner
+GRID_COVER_STEPS = 400
+"""Between rounds, ``/grid`` is published each time ``ceil(cells / GRID_COVER_STEPS)`` more cells
+are covered: every cell up to 20 x 20, fewer grids (each one every cell) on large grids."""
+ROBOT_COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2",
+                 "#17becf", "#bcbd22", "#7f7f7f")  # as figures.ROBOT_COLOURS (no matplotlib here)
+GRID_FIELDS = (("owner", 0), ("covered_by", 2))  # uint16 each, then "covered" (uint8) at 4
+GRID_CELL_BYTES = 5
+
+
+def require_sdk(option: str) -> None:
+    """Raise an :class:`InputError` naming ``option`` and the ``viz`` extra if the Foxglove SDK
+    is not installed."""
+    try:
+        import foxglove  # noqa: F401
+    except ImportError:
+        raise InputError(f"{option} needs the Foxglove SDK, which is not installed: install "
+                         f"mdcpp-sim's viz extra (pip install -e '.[viz]', or pip install "
+                         f"foxglove-sdk)") from None
+
+
+def ns(t: float) -> int:
+    """Simulated seconds as integer nanoseconds since the run's start."""
+    return int(round(t * 1e9))
+
+
+@dataclass(frozen=True)
+class RunSetup:
+    """What a view needs before the first event: the grid, the target cells, the team and where
+    each robot starts, and a title."""
+
+    nx: int
+    ny: int
+    cell: float
+    targets: frozenset[Cell]
+    robots: tuple[int, ...]
+    start: dict[int, Point]
+    title: str
+
+    @classmethod
+    def from_config(cls, config: dict[str, Any], targets: Iterable[Any]) -> RunSetup:
+        """From a resolved scenario (``result.json``'s ``config``, or ``Scenario.meaning()``)
+        and the run's target cells (``result.json``'s ``targets``)."""
+        g, robots = config["grid"], config["robots"]
+        team = robots["team"]
+        start = {int(r["id"]): tuple(r.get("start") or robots["start"]) for r in team}
+        return cls(int(g["nx"]), int(g["ny"]), float(g["cell"]),
+                   frozenset((int(c[0]), int(c[1])) for c in targets),
+                   tuple(sorted(start)), start,
+                   f"{config['name']} - {config['algorithm']['name']} - seed {config['seed']}")
+
+    @property
+    def n_cells(self) -> int:
+        return self.nx * self.ny
+
+
+def _rgb(hex_colour: str) -> tuple[float, float, float]:
+    h = hex_colour.lstrip("#")
+    return (int(h[0:2], 16) / 255, int(h[2:4], 16) / 255, int(h[4:6], 16) / 255)
+
+
+class RunPublisher:
+    """Turns trace events into Foxglove messages on the channels of ``context`` (a new one by
+    default); call it with each event, in trace order, and :meth:`finish` once at the end.
+
+    Channels: ``/cells`` and ``/robots`` (``foxglove.SceneUpdate``: one entity per cell, one
+    per robot), ``/grid`` (``foxglove.Grid``: owner, covered_by, covered), ``/log``
+    (``foxglove.Log``: the run's start, each round, failure, double cover, and its end) and
+    ``/robot/K/pose`` (``foxglove.PoseInFrame``, one per leg part)."""
+
+    def __init__(self, setup: RunSetup, context: Any = None) -> None:
+        require_sdk("a Foxglove view")
+        import foxglove
+        from foxglove import channels as ch
+        from foxglove import messages as m
+
+        self.m = m
+        self.setup = setup
+        self.context = context if context is not None else foxglove.Context()
+        kw = {"context": self.context}
+        self.cells_channel = ch.SceneUpdateChannel("/cells", **kw)
+        self.robots_channel = ch.SceneUpdateChannel("/robots", **kw)
+        self.grid_channel = ch.GridChannel("/grid", **kw)
+        self.log_channel = ch.LogChannel("/log", **kw)
+        self.pose_channels = {rid: ch.PoseInFrameChannel(f"/robot/{rid}/pose", **kw)
+                              for rid in setup.robots}
+        self.replay = Replay()
+        self.colour = {rid: _rgb(ROBOT_COLOURS[k % len(ROBOT_COLOURS)])
+                       for k, rid in enumerate(setup.robots)}
+        self._owner = np.zeros((setup.ny, setup.nx), dtype="<u2")
+        self._covered_by = np.zeros((setup.ny, setup.nx), dtype="<u2")
+        self._since_grid = 0
+        self._grid_step = max(1, math.ceil(setup.n_cells / GRID_COVER_STEPS))
+        self._rounds = 0
+        self._started = False
+
+    # --- the sink ---------------------------------------------------------------------------
+
+    def __call__(self, event: dict[str, Any]) -> None:
+        """Publish what one trace event changed (the first call publishes the scene at t=0)."""
+        if not self._started:
+            self.publish_state(0.0)
+            self._log(0.0, "run", "Info", f"{self.setup.title}: {self.setup.n_cells} cells, "
+                      f"{len(self.setup.targets)} with targets, robots "
+                      f"{', '.join(map(str, self.setup.robots))}")
+            self._started = True
+        kind = event.get("type")
+        moved = self.replay.apply(event)
+        t = self.replay.time_of(event)
+        if kind == "move":
+            self._publish_robot(int(event["robot"]), t, at_start=True)
+        elif kind == "covered":
+            cell = (int(event["cell"][0]), int(event["cell"][1]))
+            if cell in self.replay.covered_by and self._covered_by[cell[1], cell[0]] == 0:
+                self._covered_by[cell[1], cell[0]] = self.replay.covered_by[cell]
+                self._publish_cells([cell], t)
+                self._since_grid += 1
+                if self._since_grid >= self._grid_step:
+                    self.publish_grid(t)
+        elif kind == "double_covered":
+            self._log(t, "run", "Warning", f"robot {event.get('robot')} covered cell "
+                      f"{event.get('cell')} again (first by robot {event.get('first')})")
+        elif kind == "partition":
+            self._partition(event, moved, t)
+        elif kind == "failed":
+            rid = int(event["robot"])
+            self._log(t, "failure", "Error", f"robot {rid} failed at t={t:.1f} s: "
+                      f"{event.get('reason', '')}")
+            self._publish_robot(rid, t)
+
+    def finish(self, end: float, summary: str) -> None:
+        """The run ended at ``end``: the last grid and a closing log line (``summary``)."""
+        if not self._started:
+            self.publish_state(0.0)
+            self._started = True
+        end = max(end, self.replay.t)
+        self.publish_grid(end)
+        self._log(end, "run", "Info", summary)
+
+    # --- what is published ------------------------------------------------------------------
+
+    def publish_state(self, t: float) -> None:
+        """Every cell, every robot and the grid as they are: the scene at the start, and what
+        a viewer who joins late is sent."""
+        s = self.setup
+        self._publish_cells([(i, j) for j in range(s.ny) for i in range(s.nx)], t)
+        for rid in s.robots:
+            self._publish_robot(rid, t)
+        self.publish_grid(t)
+
+    def publish_robots(self, t: float) -> None:
+        """Every robot where it is at ``t`` (between events: the live view's motion)."""
+        for rid in self.setup.robots:
+            self._publish_robot(rid, t)
+
+    def publish_grid(self, t: float) -> None:
+        """``/grid``: each cell's owner (0: unknown), covering robot (0: not yet) and whether it
+        is covered, row by row from the lower-left cell."""
+        m, s = self.m, self.setup
+        data = np.zeros((s.ny, s.nx), dtype=[("owner", "<u2"), ("covered_by", "<u2"),
+                                               ("covered", "u1")])
+        data["owner"], data["covered_by"] = self._owner, self._covered_by
+        data["covered"] = self._covered_by > 0
+        u16, u8 = m.PackedElementFieldNumericType.Uint16, m.PackedElementFieldNumericType.Uint8
+        fields = [m.PackedElementField(name=n, offset=o, type=u16) for n, o in GRID_FIELDS]
+        fields.append(m.PackedElementField(name="covered", offset=4, type=u8))
+        self.grid_channel.log(m.Grid(
+            timestamp=self._stamp(t), frame_id=WORLD, pose=self._pose(0.0, 0.0),
+            column_count=s.nx, cell_size=m.Vector2(x=s.cell, y=s.cell),
+            row_stride=s.nx * GRID_CELL_BYTES, cell_stride=GRID_CELL_BYTES, fields=fields,
+            data=data.tobytes()), log_time=ns(t))
+        self._since_grid = 0
+
+    def _partition(self, event: dict[str, Any], moved: list[Moved], t: float) -> None:
+        for mv in moved:
+            self._owner[mv.cell[1], mv.cell[0]] = mv.after
+        members = ", ".join(str(r) for r in event.get("members", []))
+        if event.get("initial"):
+            shares = ", ".join(f"robot {r} {len(c)}" for r, c in event.get("cells", {}).items())
+            text = f"first partition, members {members}: {shares} cells"
+        else:
+            self._rounds += 1
+            flows: dict[tuple[Any, int], int] = {}
+            for mv in moved:
+                key = ("?" if mv.before is None else mv.before, mv.after)
+                flows[key] = flows.get(key, 0) + 1
+            flow = "; ".join(f"{a} -> {b}: {n}" for (a, b), n in sorted(flows.items(),
+                                                                         key=str))
+            text = (f"round {self._rounds} at t={t:.1f} s, leader {event.get('leader')}, "
+                    f"members {members}: {len(moved)} cells moved" + (f" ({flow})" if flow
+                                                                      else ""))
+        self._log(t, "round", "Info", text)
+        self._publish_cells([mv.cell for mv in moved], t)
+        self.publish_grid(t)
+
+    def _publish_cells(self, cells: list[Cell], t: float) -> None:
+        if not cells:
+            return
+        m, c = self.m, self.setup.cell
+        stamp = self._stamp(t)
+        entities = []
+        for i, j in cells:
+            by = int(self._covered_by[j, i])
+            owner = int(self._owner[j, i])
+            if by:
+                rgb, alpha = self.colour.get(by, (0.5, 0.5, 0.5)), 0.9
+            elif owner:
+                rgb = tuple(1.0 - 0.35 * (1.0 - x) for x in self.colour.get(owner, (.5, .5, .5)))
+                alpha = 0.6
+            else:
+                rgb, alpha = (0.85, 0.85, 0.85), 0.4
+            x, y = (i + 0.5) * c, (j + 0.5) * c
+            spheres = ([m.SpherePrimitive(pose=self._pose(x, y, 0.2 * c),
+                                          size=m.Vector3(x=0.25 * c, y=0.25 * c, z=0.25 * c),
+                                          color=m.Color(r=0, g=0, b=0, a=1))]
+                       if (i, j) in self.setup.targets else [])
+            entities.append(m.SceneEntity(
+                timestamp=stamp, frame_id=WORLD, id=f"cell/{i}/{j}",
+                cubes=[m.CubePrimitive(pose=self._pose(x, y, 0.0),
+                                       size=m.Vector3(x=0.96 * c, y=0.96 * c, z=0.05 * c),
+                                       color=m.Color(r=rgb[0], g=rgb[1], b=rgb[2], a=alpha))],
+                spheres=spheres,
+                metadata=[m.KeyValuePair(key="owner", value=str(owner or "")),
+                          m.KeyValuePair(key="covered_by", value=str(by or ""))]))
+        self.cells_channel.log(m.SceneUpdate(entities=entities), log_time=ns(t))
+
+    def _publish_robot(self, rid: int, t: float, at_start: bool = False) -> None:
+        m, c, r = self.m, self.setup.cell, self.replay
+        x, y = r.position(rid, t, self.setup.start[rid])
+        mode = r.mode(rid, t)
+        motion = r.motion.get(rid)
+        heading = 0.0
+        if motion is not None and motion.end != motion.start:
+            heading = math.atan2(motion.end[1] - motion.start[1], motion.end[0] - motion.start[0])
+        rgb = (0.5, 0.5, 0.5) if mode == FAILED else self.colour[rid]
+        colour = m.Color(r=rgb[0], g=rgb[1], b=rgb[2], a=1.0)
+        lines = []
+        if motion is not None and mode != FAILED and t < motion.until:
+            lines.append(m.LinePrimitive(
+                thickness=0.05 * c, points=[m.Point3(x=x, y=y, z=0.3 * c),
+                                            m.Point3(x=motion.end[0], y=motion.end[1],
+                                                     z=0.3 * c)], color=colour))
+        stamp = self._stamp(t)
+        self.robots_channel.log(m.SceneUpdate(entities=[m.SceneEntity(
+            timestamp=stamp, frame_id=WORLD, id=f"robot/{rid}",
+            spheres=[m.SpherePrimitive(pose=self._pose(x, y, 0.3 * c),
+                                       size=m.Vector3(x=0.5 * c, y=0.5 * c, z=0.5 * c),
+                                       color=colour)],
+            lines=lines,
+            texts=[m.TextPrimitive(pose=self._pose(x, y, 0.9 * c), billboard=True,
+                                   font_size=14.0, scale_invariant=True, color=colour,
+                                   text=f"{rid}: {mode}")],
+            metadata=[m.KeyValuePair(key="mode", value=mode)])]), log_time=ns(t))
+        if at_start:
+            self.pose_channels[rid].log(m.PoseInFrame(
+                timestamp=stamp, frame_id=WORLD, pose=self._pose(x, y, 0.0, heading)),
+                log_time=ns(t))
+
+    def _log(self, t: float, name: str, level: str, text: str) -> None:
+        m = self.m
+        self.log_channel.log(m.Log(timestamp=self._stamp(t), level=getattr(m.LogLevel, level),
+                                   message=text, name=name), log_time=ns(t))
+
+    def _stamp(self, t: float) -> Any:
+        sec, nsec = divmod(ns(t), 1_000_000_000)
+        return self.m.Timestamp(sec=sec, nsec=nsec)
+
+    def _pose(self, x: float, y: float, z: float = 0.0, yaw: float = 0.0) -> Any:
+        m = self.m
+        return m.Pose(position=m.Vector3(x=x, y=y, z=z),
+                      orientation=m.Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2),
+                                               w=math.cos(yaw / 2)))
+
+
+class McapRecorder:
+    """``run.mcap``: a :class:`RunPublisher` whose context is written to an MCAP file (via
+    ``run.mcap.part`` until :meth:`close`). Use it as the run's trace sink."""
+
+    def __init__(self, path: Path, setup: RunSetup) -> None:
+        require_sdk("--mcap")
+        import foxglove
+
+        self.path = path
+        self._target = AtomicFile(path)
+        self._target.discard()
+        self.publisher = RunPublisher(setup)
+        self._writer = foxglove.open_mcap(self._target.tmp, context=self.publisher.context)
+        self._writer.write_metadata("mdcpp", {"title": setup.title, "time": "simulated "
+                                    "seconds since the run's start, as nanoseconds"})
+
+    def __call__(self, event: dict[str, Any]) -> None:
+        self.publisher(event)
+
+    def finish(self, end: float, summary: str) -> None:
+        self.publisher.finish(end, summary)
+
+    def close(self, keep: bool = True) -> None:
+        """Finish the file; it takes its final name with ``keep``, else it is removed."""
+        if self._writer is None:
+            return
+        self._writer.close()
+        self._writer = None
+        if keep:
+            self._target.commit()
+        else:
+            self._target.discard()
+
+
+def summary_text(result: dict[str, Any]) -> str:
+    """The closing ``/log`` line of a run, from its ``result.json``."""
+    if result["completed"]:
+        return (f"covered {result['cells_covered']}/{result['cells_total']} cells in "
+                f"{result['coverage_time_s']:.1f} s, {result['rounds']} rounds "
+                f"({result['rounds_moving_cells']} moving {result['cells_moved']} cells)")
+    return (f"stopped at t={result['end_time_s']:.1f} s with {result['cells_covered']}/"
+            f"{result['cells_total']} cells covered: {result['reason']}")
+
+
+def write_run_mcap(run_dir: Path) -> Path:
+    """``mdcpp mcap RUN_DIR``: make ``run.mcap`` again from the folder's ``trace.jsonl`` and
+    ``result.json``, by the same path a run takes; returns its path."""
+    import json
+
+    trace, result_path = run_dir / "trace.jsonl", run_dir / "result.json"
+    for need in (trace, result_path):
+        if not need.is_file():
+            raise InputError(f"{run_dir}: no {need.name} (not a run folder, or a run that did "
+                             f"not finish writing its records)")
+    try:
+        result = json.loads(result_path.read_text(encoding="utf-8"))
+        setup = RunSetup.from_config(result["config"], result["targets"])
+    except (ValueError, KeyError, TypeError, IndexError) as e:
+        raise InputError(f"{result_path}: not a result.json mdcpp wrote ({e})") from None
+    recorder = McapRecorder(run_dir / "run.mcap", setup)
+    ok = False
+    try:
+        for k, event in enumerate(read_trace(trace)):
+            try:
+                recorder(event)
+            except (KeyError, TypeError, ValueError, IndexError) as e:
+                raise InputError(f"{trace}: line {k + 1}: not an event mdcpp wrote "
+                                 f"({e!r})") from None
+        recorder.finish(float(result["end_time_s"]), summary_text(result))
+        ok = True
+    except ValueError as e:  # a line that is not JSON
+        raise InputError(f"{trace}: {e}") from None
+    finally:
+        recorder.close(keep=ok)
+    return recorder.path
