@@ -1,0 +1,238 @@
+"""``run.mcap`` (``mdcpp run --mcap``, ``mdcpp mcap RUN_DIR``), read back with the ``mcap``
+reader: channels and schemas, one message per trace event as documented, simulated timestamps,
+and a last grid with every cell covered."""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections import Counter
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import scenario_dict
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+from mdcpp_sim.cli import main
+from mdcpp_sim.deploy.local_team import local_team
+from mdcpp_sim.kernel.simulation import Simulation
+from mdcpp_sim.output.viz import McapRecorder, RunSetup, summary_text
+from mdcpp_sim.scenario import validate_scenario
+
+NS = 1e9
+
+
+def mdcpp_scenario(**changes) -> dict:
+    """6 x 6 cells, three target cells, two robots, MDCPP (``changes`` replace top-level keys)."""
+    return scenario_dict(**{"grid": {"nx": 6, "ny": 6, "cell": 10.0},
+                            "targets": {"cells": [[0, 0], [5, 5], [2, 3]]},
+                            "algorithm": {"name": "mdcpp"}, **changes})
+
+
+def run_with_mcap(tmp_path: Path, data: dict, *extra: str) -> Path:
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(data), encoding="utf-8")
+    out = tmp_path / "out"
+    status = main(["run", str(path), "--out", str(out), "--no-figures", "--mcap", *extra])
+    assert status in (0, 1)
+    return out
+
+
+def read_mcap(path: Path) -> tuple[dict, list[tuple[str, int, object]]]:
+    """The channels (topic -> (schema name, encoding)) and every message as (topic, log time,
+    decoded protobuf), in file order."""
+    with path.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        channels = {c.topic: (summary.schemas[c.schema_id].name, c.message_encoding)
+                    for c in summary.channels.values()}
+        messages = [(channel.topic, message.log_time, decoded)
+                    for _, channel, message, decoded in reader.iter_decoded_messages(
+                        log_time_order=False)]
+    return channels, messages
+
+
+def trace_of(out: Path) -> list[dict]:
+    return [json.loads(line) for line in (out / "trace.jsonl").read_text().splitlines()]
+
+
+def stamp_ns(decoded) -> int:  # noqa: ANN001
+    return decoded.timestamp.seconds * 1_000_000_000 + decoded.timestamp.nanos
+
+
+def last_grid(messages: list) -> dict[tuple[int, int], tuple[int, int, int]]:
+    """The last ``/grid`` as {cell: (owner, covered_by, covered)}."""
+    grid = [m for topic, _, m in messages if topic == "/grid"][-1]
+    fields = {f.name: f.offset for f in grid.fields}
+    assert fields == {"owner": 0, "covered_by": 2, "covered": 4}
+    data, cells = grid.data, {}
+    rows = len(data) // grid.row_stride
+    for j in range(rows):
+        for i in range(grid.column_count):
+            k = j * grid.row_stride + i * grid.cell_stride
+            cells[(i, j)] = (int.from_bytes(data[k:k + 2], "little"),
+                             int.from_bytes(data[k + 2:k + 4], "little"), data[k + 4])
+    return cells
+
+
+@pytest.mark.parametrize("algorithm", ["mdcpp", "sweeping"])
+def test_run_mcap_has_the_trace_event_by_event(tmp_path, algorithm):
+    out = run_with_mcap(tmp_path, mdcpp_scenario(algorithm={"name": algorithm}))
+    result = json.loads((out / "result.json").read_text())
+    assert result["completed"]
+    trace = trace_of(out)
+    channels, messages = read_mcap(out / "run.mcap")
+    robots = [1, 2]
+    assert channels == {
+        "/cells": ("foxglove.SceneUpdate", "protobuf"),
+        "/robots": ("foxglove.SceneUpdate", "protobuf"),
+        "/grid": ("foxglove.Grid", "protobuf"),
+        "/log": ("foxglove.Log", "protobuf"),
+        **{f"/robot/{k}/pose": ("foxglove.PoseInFrame", "protobuf") for k in robots}}
+    count = Counter(topic for topic, _, _ in messages)
+    kinds = Counter(e["type"] for e in trace)
+    moves = {k: [e for e in trace if e["type"] == "move" and e["robot"] == k] for k in robots}
+    # one pose per leg part, at its start, where it starts
+    for k in robots:
+        poses = [(t, m) for topic, t, m in messages if topic == f"/robot/{k}/pose"]
+        assert len(poses) == len(moves[k]) > 0
+        for (t, pose), e in zip(poses, moves[k], strict=True):
+            assert t == stamp_ns(pose) == round(e["t"] * NS)
+            assert (pose.pose.position.x, pose.pose.position.y) == pytest.approx(e["from"])
+    assert count["/robots"] == kinds["move"] + len(robots)  # + each robot at the start
+    # one log line per round (and the first partition), failure and double cover, + start, end
+    assert count["/log"] == kinds["partition"] + kinds["failed"] + kinds["double_covered"] + 2
+    assert (algorithm == "mdcpp") == (kinds["partition"] > 0)
+    logs = [m for topic, _, m in messages if topic == "/log"]
+    rounds = [e for e in trace if e["type"] == "partition"]
+    assert [stamp_ns(m) for m in logs if m.name == "round"] == [round(e["t"] * NS)
+                                                                for e in rounds]
+    # every cell's entity is published when it is covered, naming who covered it
+    covered = {tuple(e["cell"]): e for e in trace if e["type"] == "covered"}
+    seen = {}
+    for topic, t, update in messages:
+        if topic == "/cells":
+            for entity in update.entities:
+                meta = {kv.key: kv.value for kv in entity.metadata}
+                if meta["covered_by"] and entity.id not in seen:
+                    seen[entity.id] = (t, int(meta["covered_by"]))
+    assert seen == {f"cell/{i}/{j}": (round(e["t"] * NS), e["robot"])
+                    for (i, j), e in covered.items()}
+    # simulated time: from 0 to the end of the run, each stamp an event's time
+    end = round(result["end_time_s"] * NS)
+    times = {round(e["t"] * NS) for e in trace} | {0, end}
+    assert all(t in times for _, t, _ in messages)
+    assert min(t for _, t, _ in messages) == 0 and max(t for _, t, _ in messages) == end
+    # a grid at the start, per covered cell (a small grid), per round, and at the end
+    assert count["/grid"] == 2 + len(covered) + kinds["partition"]
+    grid = last_grid(messages)
+    assert len(grid) == 36
+    assert {c: v[1:] for c, v in grid.items()} == {c: (e["robot"], 1) for c, e in covered.items()}
+    if algorithm == "sweeping":  # it writes no partition: the owner is unknown
+        assert {v[0] for v in grid.values()} == {0}
+    else:
+        assert {v[0] for v in grid.values()} <= set(robots) and min(v[0] for v in grid.values())
+
+
+def test_mdcpp_mcap_makes_the_same_file_again(tmp_path, capsys):
+    out = run_with_mcap(tmp_path, mdcpp_scenario())
+    first = (out / "run.mcap").read_bytes()
+    (out / "run.mcap").unlink()
+    assert main(["mcap", str(out)]) == 0
+    assert (out / "run.mcap").read_bytes() == first
+    assert f"wrote {out / 'run.mcap'}" in capsys.readouterr().out
+    assert not list(out.glob("*.part"))
+
+
+def test_mdcpp_mcap_on_a_folder_that_is_not_a_run(tmp_path, capsys):
+    assert main(["mcap", str(tmp_path / "missing")]) == 2
+    assert "no such folder" in capsys.readouterr().err
+    assert main(["mcap", str(tmp_path)]) == 2
+    assert "no trace.jsonl" in capsys.readouterr().err
+    (tmp_path / "trace.jsonl").write_text("{}\n")
+    (tmp_path / "result.json").write_text("{}\n")
+    assert main(["mcap", str(tmp_path)]) == 2
+    assert "not a result.json mdcpp wrote" in capsys.readouterr().err
+    assert not (tmp_path / "run.mcap").exists()
+
+
+class LosingTeam:
+    """Local hosts, but robot 2 is reported lost at its third step (as a remote agent that dies
+    would be)."""
+
+    def __init__(self, sim: Simulation) -> None:
+        self.inner = local_team(sim)
+        self.steps = 0
+
+    def step(self, due):  # noqa: ANN001, ANN201
+        self.steps += 2 in due
+        return self.inner.step(due)
+
+    def failures(self) -> list:
+        return [(2, "agent process exited")] if self.steps == 3 else []
+
+    def rejected(self) -> dict:
+        return self.inner.rejected()
+
+    def close(self) -> None:
+        self.inner.close()
+
+
+def test_a_failure_is_a_log_line_and_a_grey_robot(tmp_path):
+    sc = validate_scenario(mdcpp_scenario())
+    trace: list = []
+    sinks = [trace.append]  # the recorder joins once the simulation knows its targets
+    with Simulation(sc, trace=lambda e: [sink(e) for sink in sinks], team=LosingTeam) as sim:
+        recorder = McapRecorder(tmp_path / "run.mcap", RunSetup.from_config(sc.meaning(),
+                                                                            sim.targets))
+        sinks.append(recorder)
+        outcome = sim.run()
+    recorder.finish(outcome.result["end_time_s"], summary_text(outcome.result))
+    recorder.close()
+    failed = [e for e in trace if e["type"] == "failed"]
+    assert [(e["robot"], e["reason"]) for e in failed] == [(2, "agent process exited")]
+    assert outcome.result["failures"] == [{"robot": 2, "t": round(failed[0]["t"], 9),
+                                           "reason": "agent process exited"}]
+    _, messages = read_mcap(tmp_path / "run.mcap")
+    errors = [(t, m.message) for topic, t, m in messages if topic == "/log" and m.level == 4]
+    assert errors == [(round(failed[0]["t"] * NS),
+                       f"robot 2 failed at t={failed[0]['t']:.1f} s: agent process exited")]
+    last = [m for topic, _, m in messages if topic == "/robots"
+            and m.entities[0].id == "robot/2"][-1].entities[0]
+    assert {kv.key: kv.value for kv in last.metadata} == {"mode": "failed"}
+    logs = [m for topic, _, m in messages if topic == "/log"]
+    assert logs[-1].message == summary_text(outcome.result)
+    assert "stopped at" in logs[-1].message
+
+
+def test_without_the_viz_extra_mcap_and_live_are_bad_input(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "foxglove", None)  # import foxglove fails
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(scenario_dict()), encoding="utf-8")
+    for flag in ("--mcap", "--live"):
+        out = tmp_path / f"out{flag}"
+        assert main(["run", str(path), "--out", str(out), flag]) == 2
+        err = capsys.readouterr().err
+        assert f"{flag} needs the Foxglove SDK" in err and "viz extra" in err
+        assert not out.exists()
+    assert main(["mcap", str(tmp_path)]) == 2
+    assert "viz extra" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args", [["--speed", "5"], ["--live-wait"], ["--live-port", "9000"],
+                                  ["--live-host", "0.0.0.0"]])
+def test_live_options_need_live(tmp_path, capsys, args):
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(scenario_dict()), encoding="utf-8")
+    assert main(["run", str(path), "--out", str(tmp_path / "o"), *args]) == 2
+    assert f"{args[0]} is an option of the live view: add --live" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args", [["--speed", "0"], ["--speed", "inf"], ["--live-port", "x"]])
+def test_bad_live_values_are_refused(tmp_path, capsys, args):
+    with pytest.raises(SystemExit) as e:
+        main(["run", "s.yaml", "--live", *args])
+    assert e.value.code == 2
+    assert args[0] in capsys.readouterr().err
