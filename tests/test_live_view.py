@@ -1,0 +1,146 @@
+"""``mdcpp run --live``: a Foxglove WebSocket client connects, reads the advertised channels,
+subscribes and receives the run's messages; pacing never changes ``result.json``."""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import scenario_dict
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from websockets.sync.client import connect
+
+from mdcpp_sim.cli import main
+from mdcpp_sim.output.viz import summary_text
+
+TOPICS = {"/cells": "foxglove.SceneUpdate", "/robots": "foxglove.SceneUpdate",
+          "/grid": "foxglove.Grid", "/log": "foxglove.Log",
+          "/robot/1/pose": "foxglove.PoseInFrame", "/robot/2/pose": "foxglove.PoseInFrame"}
+HANG_GUARD_S = 120  # only against a hang: the test waits for messages, not for time
+
+
+def scenario(tmp_path: Path) -> Path:
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(scenario_dict(
+        grid={"nx": 6, "ny": 6, "cell": 10.0}, targets={"cells": [[0, 0], [5, 5], [2, 3]]},
+        algorithm={"name": "mdcpp"})), encoding="utf-8")
+    return path
+
+
+def decoder(channel: dict):  # noqa: ANN201
+    """The protobuf class of an advertised channel, from its schema (a FileDescriptorSet)."""
+    assert channel["encoding"] == "protobuf" and channel["schemaEncoding"] == "protobuf"
+    files = descriptor_pb2.FileDescriptorSet.FromString(base64.b64decode(channel["schema"]))
+    pool = descriptor_pool.DescriptorPool()
+    for f in files.file:
+        pool.Add(f)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(channel["schemaName"]))
+
+
+def unpaced(tmp_path: Path, path: Path) -> bytes:
+    out = tmp_path / "unpaced"
+    assert main(["run", str(path), "--out", str(out), "--no-figures"]) == 0
+    return (out / "result.json").read_bytes()
+
+
+@pytest.mark.processes
+@pytest.mark.slow
+def test_a_client_subscribes_and_watches_the_run(tmp_path):
+    path = scenario(tmp_path)
+    out = tmp_path / "live"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mdcpp_sim.cli", "run", str(path), "--out", str(out),
+         "--no-figures", "--live", "--live-port", "0", "--live-wait", "--speed", "200"],
+        stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        url = None
+        for line in proc.stderr:
+            found = re.search(r"live view on (ws://127\.0\.0\.1:\d+) at 200 x real time", line)
+            if found:
+                url = found.group(1)
+                break
+        assert url, "no live view line"
+        channels: dict[str, dict] = {}
+        received: dict[str, list[tuple[int, object]]] = {t: [] for t in TOPICS}
+        times = []
+        # as the Foxglove app offers them; foxglove-sdk 0.30 serves the first only
+        offered = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+        with connect(url, subprotocols=offered, open_timeout=HANG_GUARD_S) as ws:
+            assert ws.subprotocol == "foxglove.sdk.v1"
+            info = json.loads(ws.recv(timeout=HANG_GUARD_S))
+            assert info["op"] == "serverInfo" and "time" in info["capabilities"]
+            while set(channels) != set(TOPICS):  # advertisements may come in several messages
+                msg = json.loads(ws.recv(timeout=HANG_GUARD_S))
+                if msg["op"] == "advertise":
+                    channels.update({c["topic"]: c for c in msg["channels"]})
+            assert {t: c["schemaName"] for t, c in channels.items()} == TOPICS
+            by_sub = {k: topic for k, topic in enumerate(sorted(channels))}
+            kinds = {topic: decoder(channels[topic]) for topic in channels}
+            ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                {"id": k, "channelId": channels[topic]["id"]} for k, topic in by_sub.items()]}))
+            while True:  # until the run's last log line, which ends every run's /log
+                data = ws.recv(timeout=HANG_GUARD_S)
+                if isinstance(data, str):
+                    continue
+                if data[0] == 2:  # time
+                    times.append(int.from_bytes(data[1:9], "little"))
+                    continue
+                assert data[0] == 1  # message data: subscription, log time, payload
+                topic = by_sub[int.from_bytes(data[1:5], "little")]
+                message = kinds[topic].FromString(data[13:])
+                received[topic].append((int.from_bytes(data[5:13], "little"), message))
+                if topic == "/log" and message.message.startswith("covered "):
+                    break
+        assert proc.wait(timeout=HANG_GUARD_S) == 0
+    finally:
+        proc.kill()
+        proc.wait()
+        proc.stdout.close()
+        proc.stderr.close()
+    result = json.loads((out / "result.json").read_text())
+    end = round(result["end_time_s"] * 1e9)
+    assert all(received[t] for t in TOPICS), {t: len(v) for t, v in received.items()}
+    assert received["/log"][-1][1].message == summary_text(result)
+    assert received["/log"][-1][0] == end
+    assert times == sorted(times) and times[-1] == end  # the clock of the view, simulated
+    for topic, messages in received.items():  # in simulated time, never ahead of the clock
+        assert all(0 <= t <= end for t, _ in messages), topic
+    grid = received["/grid"][-1][1]
+    assert grid.data[4::grid.cell_stride] == bytes([1]) * 36  # every cell covered at the end
+    assert (out / "result.json").read_bytes() == unpaced(tmp_path, path)
+
+
+def test_pacing_does_not_change_the_result(tmp_path, capsys):
+    """Paced at 1000 x real time (a quarter of a second for this run), with nobody
+    watching: the same result.json, byte for byte, and the sim-per-wall figure shows the
+    pace."""
+    path = scenario(tmp_path)
+    out = tmp_path / "live"
+    assert main(["run", str(path), "--out", str(out), "--no-figures", "--live", "--live-port",
+                 "0", "--speed", "1000"]) == 0
+    assert "live view on ws://127.0.0.1:" in capsys.readouterr().err
+    assert (out / "result.json").read_bytes() == unpaced(tmp_path, path)
+    timing = json.loads((out / "timing.json").read_text())
+    assert timing["sim_per_wall"] <= 1000 * 1.001
+
+
+def test_a_port_in_use_is_a_setup_error(tmp_path, capsys):
+    import socket
+
+    path = scenario(tmp_path)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        out = tmp_path / "o"
+        assert main(["run", str(path), "--out", str(out), "--live", "--live-port",
+                     str(port)]) == 1
+    err = capsys.readouterr().err
+    assert f"--live-port {port}: cannot serve the live view on 127.0.0.1" in err
+    assert not out.exists()
