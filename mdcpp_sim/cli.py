@@ -155,7 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--animate", action="store_true", help="also write coverage.gif")
     run.add_argument("--mcap", action="store_true",
                      help="also write run.mcap, the run for Foxglove (needs the viz extra; "
-                          "docs/outputs.md)")
+                          "docs/foxglove.md)")
     run.add_argument("--live", action="store_true",
                      help="serve the run live over the Foxglove WebSocket protocol, paced to "
                           "--speed times real time (needs the viz extra)")

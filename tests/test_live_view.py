@@ -144,3 +144,21 @@ def test_a_port_in_use_is_a_setup_error(tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"--live-port {port}: cannot serve the live view on 127.0.0.1" in err
     assert not out.exists()
+
+
+@pytest.mark.processes
+@pytest.mark.slow
+def test_agents_in_other_processes_watched_live_give_the_same_records(tmp_path):
+    """Agents in their own processes (as on a LAN), paced and served live, with run.mcap: the
+    result is the unpaced in-process run's, and so is run.mcap, byte for byte."""
+    path = scenario(tmp_path)
+    plain = tmp_path / "plain"
+    assert main(["run", str(path), "--out", str(plain), "--no-figures", "--mcap"]) == 0
+    live = tmp_path / "live"
+    done = subprocess.run(
+        [sys.executable, "-m", "mdcpp_sim.cli", "run", str(path), "--out", str(live),
+         "--no-figures", "--mcap", "--live", "--live-port", "0", "--speed", "500",
+         "--agents", "spawn"], capture_output=True, text=True, timeout=HANG_GUARD_S)
+    assert done.returncode == 0, done.stderr
+    for name in ("result.json", "run.mcap"):
+        assert (live / name).read_bytes() == (plain / name).read_bytes(), name

@@ -4,7 +4,7 @@ The trace says everything a viewer needs: where each robot is going (``move``: a
 which cell was covered when and by whom (``covered``), who owns which cells (MDCPP's
 ``partition`` events: each member's cells after the round) and which robots were lost
 (``failed``). :class:`Replay` folds those events, in trace order, into the state at the latest
-one; the MCAP file, the live view (:mod:`mdcpp_sim.output.foxglove`) and anything else that
+one; the MCAP file, the live view (:mod:`mdcpp_sim.output.viz`) and anything else that
 shows a run read it through here, from a finished run's file (:func:`read_trace`) or from the
 kernel's trace sink as the run goes.
 

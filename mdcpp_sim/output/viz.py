@@ -2,7 +2,7 @@
 
 :class:`RunPublisher` is a trace sink: each event the kernel writes to the trace is folded into
 a :class:`~mdcpp_sim.output.replay.Replay` and becomes messages of Foxglove's well-known schemas
-on the channels of one ``foxglove.Context`` (``docs/outputs.md`` lists them). Whatever listens
+on the channels of one ``foxglove.Context`` (``docs/foxglove.md`` lists them). Whatever listens
 on that context gets them: an MCAP writer (:class:`McapRecorder`, ``run.mcap``) or the
 WebSocket server of the live view (:mod:`mdcpp_sim.output.live`). Every timestamp is simulated
 time, in nanoseconds since the run's start.
