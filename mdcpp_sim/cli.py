@@ -403,6 +403,9 @@ def _open_views(args: argparse.Namespace, sc: Scenario, sim, out: Path) -> list:
             live = LiveView(setup, args.speed, args.live_host, args.live_port, args.live_wait)
             views.append(live)
             wait = "; the clock starts when a client subscribes" if args.live_wait else ""
+            if args.live_host in ("0.0.0.0", "::"):
+                wait += (f"; from another machine, use this machine's address for "
+                         f"{args.live_host}")
             print(f"mdcpp: live view on {live.url} at {args.speed:g} x real time (in Foxglove: "
                   f"Open connection, Foxglove WebSocket, {live.url}){wait}", file=sys.stderr,
                   flush=True)
