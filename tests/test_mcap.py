@@ -236,3 +236,30 @@ def test_bad_live_values_are_refused(tmp_path, capsys, args):
         main(["run", "s.yaml", "--live", *args])
     assert e.value.code == 2
     assert args[0] in capsys.readouterr().err
+
+
+def test_replay_folds_rounds_moves_and_failures():
+    from mdcpp_sim.output.replay import Moved, Replay
+
+    r = Replay()
+    first = r.apply({"t": 0, "type": "partition", "initial": True, "members": [1, 2],
+                     "cells": {"1": [[0, 0]], "2": [[1, 0]]}, "goals": {"1": [0, 1]}})
+    assert first == [Moved((0, 0), None, 1), Moved((1, 0), None, 2), Moved((0, 1), None, 1)]
+    r.apply({"t": 2.0, "type": "move", "robot": 1, "mode": "detect", "from": [0.0, 0.0],
+             "to": [10.0, 0.0], "speed": 1.0, "until": 12.0})
+    assert r.position(1, 7.0, (0.0, 0.0)) == (5.0, 0.0) and r.mode(1, 7.0) == "detect"
+    assert r.position(1, 20.0, (0.0, 0.0)) == (10.0, 0.0) and r.mode(1, 20.0) == "idle"
+    assert r.position(2, 5.0, (3.0, 4.0)) == (3.0, 4.0) and r.mode(2, 5.0) == "idle"
+    # an agent's event cannot carry the clock back, nor ahead of the kernel's
+    assert r.time_of({"t": 1.0, "type": "lock"}) == 2.0
+    r.apply({"t": 1e12, "type": "lock", "robot": 1})
+    assert r.t == 2.0
+    # a round moves only the cells whose owner changes; a cell covered twice counts once
+    assert r.apply({"t": 3.0, "type": "partition", "cells": {"1": [[0, 0], [1, 0]],
+                                                              "2": []}}) == [
+        Moved((1, 0), 2, 1)]
+    r.apply({"t": 12.0, "type": "covered", "robot": 1, "cell": [1, 0], "targets": False})
+    r.apply({"t": 13.0, "type": "covered", "robot": 2, "cell": [1, 0], "targets": False})
+    assert r.covered_by == {(1, 0): 1} and r.covered_at == {(1, 0): 12.0}
+    r.apply({"t": 14.0, "type": "failed", "robot": 2, "reason": "gone"})
+    assert r.mode(2, 15.0) == "failed" and r.failed == {2: 14.0} and r.t == 14.0
