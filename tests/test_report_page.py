@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 from conftest import TABLE1, run_dict, scenario_dict
 
-from mdcpp_sim.cli import RunProgress, main
+from mdcpp_sim.cli import main
+from mdcpp_sim.output.progress import RunProgress
 from mdcpp_sim.output.report import (
     MAX_FRAMES,
     MODE_BINS,
