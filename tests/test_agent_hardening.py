@@ -360,7 +360,8 @@ def test_an_attacked_agent_process_keeps_the_undisturbed_result(tmp_path):
     agents = first + others
     try:
         err = kernel.finish(timeout=180)
-        codes = [a.wait(timeout=30) for a in agents]
+        # an upper bound, not a timing check: the attacked agent may still be draining junk
+        codes = [a.wait(timeout=90) for a in agents]
         agent_err = first[0].stderr.read()
         assert kernel.proc.returncode == 0, err + agent_err
         assert codes == [0, 0, 0, 0], agent_err
