@@ -72,15 +72,20 @@ def _out_folder(text: str) -> Path:
     return Path(text)
 
 
-def _seconds(text: str) -> float:
-    """``--join-timeout``: a positive, finite number of seconds."""
+def _positive(text: str, what: str) -> float:
+    """A positive, finite number, or an argparse error asking for ``what``."""
     try:
         value = float(text)
     except ValueError:
         value = math.nan
     if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text!r}: give a positive number of seconds")
+        raise argparse.ArgumentTypeError(f"{text!r}: give {what}")
     return value
+
+
+def _seconds(text: str) -> float:
+    """``--join-timeout``: a positive, finite number of seconds."""
+    return _positive(text, "a positive number of seconds")
 
 
 LIVE_SPEED = 10.0  # --live's default pace: simulated seconds per wall second
@@ -88,14 +93,7 @@ LIVE_SPEED = 10.0  # --live's default pace: simulated seconds per wall second
 
 def _speed(text: str) -> float:
     """``--speed``: a positive, finite factor of real time."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text!r}: give a positive number (simulated seconds "
-                                         f"per wall second)")
-    return value
+    return _positive(text, "a positive number (simulated seconds per wall second)")
 
 
 def _port(text: str) -> int:

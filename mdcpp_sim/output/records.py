@@ -23,7 +23,7 @@ class AtomicFile:
 
     As a context manager it gives the temporary path, renames it when the block ends normally
     and removes it when the block fails, so a reader never sees a half-written file. Writers that
-    outlive a block (:class:`TraceWriter`) call :meth:`commit` or :meth:`discard` themselves.
+    outlive a block (:class:`TraceWriter`) call :meth:`end` themselves.
     ``suffix`` keeps the real extension last where a writer picks the format by it
     (``.part.png``)."""
 
@@ -39,14 +39,18 @@ class AtomicFile:
         """Remove the temporary file, if there is one."""
         self.tmp.unlink(missing_ok=True)
 
+    def end(self, keep: bool) -> None:
+        """:meth:`commit` with ``keep``, else :meth:`discard`."""
+        if keep:
+            self.commit()
+        else:
+            self.discard()
+
     def __enter__(self) -> Path:
         return self.tmp
 
     def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
-        if exc_type is None:
-            self.commit()
-        else:
-            self.discard()
+        self.end(keep=exc_type is None)
 
 
 def write_json(path: Path, data: dict[str, Any]) -> None:
@@ -86,10 +90,7 @@ class TraceWriter:
             return
         self._file.close()
         self._file = None
-        if keep:
-            self._target.commit()
-        else:
-            self._target.discard()
+        self._target.end(keep)
 
 
 def missing_folders(path: Path) -> list[Path]:

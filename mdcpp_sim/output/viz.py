@@ -328,10 +328,7 @@ class McapRecorder:
             return
         self._writer.close()
         self._writer = None
-        if keep:
-            self._target.commit()
-        else:
-            self._target.discard()
+        self._target.end(keep)
 
 
 def summary_text(result: dict[str, Any]) -> str:
