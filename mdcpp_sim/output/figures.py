@@ -1,26 +1,35 @@
-"""Pictures of a run: the coverage map with trajectories (the paper's Fig. 2).
+"""Pictures of a run: the coverage map with trajectories (the paper's Fig. 2) and the partition
+snapshots, drawn straight from arrays with Pillow.
 
-Matplotlib with the non-interactive Agg backend; nothing here needs a screen. This module is
-where the backend is chosen: the animation and the study figures take ``plt`` from here.
+A run writes up to 25 maps (``coverage.png`` and 24 snapshots by default). Building a
+matplotlib figure for each cost about 0.12 s a map and importing pyplot 0.3-0.6 s, three
+quarters of the paper's whole run; here the frame, axes, legend, grid lines and target dots are
+drawn once into a :class:`MapCanvas`, and each map only pastes its cell colours (an
+``ny x nx`` array scaled up), draws its trajectories, goals and title, and writes the PNG.
+
+Matplotlib (Agg backend, nothing needs a screen) stays for the animation and the study
+figures: they take ``plt`` from here, which imports pyplot on first use, so a run that only
+writes its maps never imports it.
 """
 
 from __future__ import annotations
 
+import importlib.util
+import math
 from collections.abc import Mapping, Sequence
+from functools import lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-import matplotlib
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.colors import to_rgb  # noqa: E402
-
-from mdcpp_sim.api.grid import Cell, Grid, Point  # noqa: E402
-from mdcpp_sim.output.records import AtomicFile  # noqa: E402
+from mdcpp_sim.api.grid import Cell, Grid, Point
+from mdcpp_sim.output.records import AtomicFile
 
 if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
     from mdcpp_sim.kernel.simulation import RunOutcome
 
 ROBOT_COLOURS = [
@@ -36,80 +45,198 @@ ROBOT_COLOURS = [
     "#7f7f7f",
 ]
 
+SIZE = (792, 660)  # pixels, as the matplotlib figure these maps replace (7.2 x 6.0 in, 110 dpi)
+AXES = (0.09, 0.07, 0.80, 0.93)  # left, top, right, bottom of the axes box, fractions of SIZE
+TINT = 0.3  # a robot's cells: its colour mixed 30 % into white
+GRID_LINE = (187, 187, 187)
+MIN_GRID_PX = 4  # cells narrower than this (pixels) get no grid lines: they would be a grey mass
+PNG_LEVEL = 1  # zlib level: flat colours compress well at once; level 6 costs 5x the time
+
 
 def robot_colour(index: int) -> str:
     return ROBOT_COLOURS[index % len(ROBOT_COLOURS)]
 
 
-def draw_map(
-    ax: plt.Axes,
-    grid: Grid,
-    targets: frozenset[Cell],
-    cells_by_robot: Mapping[int, Sequence[Cell]],
-    paths: Mapping[int, Sequence[Point]],
-    goals: Mapping[int, Cell] | None = None,
-) -> None:
-    """Cells in their robot's colour, target cells marked, trajectories as lines."""
-    c = grid.cell
-    order = sorted(set(cells_by_robot) | set(paths))
-    colour = {rid: robot_colour(k) for k, rid in enumerate(order)}
-    image = np.ones((grid.ny, grid.nx, 3))  # white, then each robot's cells in a light tint
-    for rid, cells in cells_by_robot.items():
-        tint = 1.0 - 0.3 * (1.0 - np.array(to_rgb(colour[rid])))
-        for i, j in cells:
-            image[j, i] = tint
-    ax.imshow(image, origin="lower", extent=(0, grid.width, 0, grid.height),
-              interpolation="nearest", zorder=0)
-    if targets:
-        tx, ty = zip(*[((i + 0.5) * c, (j + 0.5) * c) for i, j in sorted(targets)], strict=True)
-        ax.scatter(tx, ty, marker="o", s=9, color="black", zorder=3, label="target cell")
-    for rid in order:
-        pts = paths.get(rid, ())
-        if pts:
-            xs, ys = zip(*pts, strict=True)
-            ax.plot(xs, ys, color=colour[rid], lw=1.2, label=f"robot {rid}")
-    for i, j in (goals or {}).values():
-        ax.plot((i + 0.5) * c, (j + 0.5) * c, marker="s", color="black", ms=7)
-    ax.set_xlim(0, grid.width)
-    ax.set_ylim(0, grid.height)
-    xs, ys = [k * c for k in range(grid.nx + 1)], [k * c for k in range(grid.ny + 1)]
-    ax.vlines(xs, 0, grid.height, colors="#bbbbbb", lw=0.4, zorder=1)
-    ax.hlines(ys, 0, grid.width, colors="#bbbbbb", lw=0.4, zorder=1)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    if order:
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+def __getattr__(name: str) -> Any:
+    """``plt``: matplotlib's pyplot with the Agg backend, imported on first use."""
+    if name == "plt":
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot
+
+        return matplotlib.pyplot
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def save_coverage_figure(
-    path: Path,
-    grid: Grid,
-    targets: frozenset[Cell],
-    cells_by_robot: Mapping[int, Sequence[Cell]],
-    paths: Mapping[int, Sequence[Point]],
-    title: str,
-    goals: Mapping[int, Cell] | None = None,
-) -> None:
-    """Write one map (coverage at the end, or a partition snapshot) as a PNG."""
-    fig, ax = plt.subplots(figsize=(7.2, 6.0), dpi=110)
-    try:
-        draw_map(ax, grid, targets, cells_by_robot, paths, goals)
-        ax.set_title(title, fontsize=10)
-        fig.subplots_adjust(left=0.09, right=0.80, bottom=0.09, top=0.93)
-    except BaseException:
-        plt.close(fig)
-        raise
-    save_png(fig, path)
+def save_png(fig: Figure, path: Path) -> None:
+    """Save the matplotlib figure ``fig`` as a PNG at ``path`` (via a temporary name), then
+    close it."""
+    import matplotlib.pyplot as plt
 
-
-def save_png(fig: plt.Figure, path: Path) -> None:
-    """Save ``fig`` as a PNG at ``path`` (via a temporary name), then close it."""
     try:
         with AtomicFile(path, ".part.png") as tmp:
             fig.savefig(tmp)
     finally:
         plt.close(fig)
+
+
+def rgb(colour: str) -> tuple[int, int, int]:
+    """``#rrggbb`` as 0-255 integers."""
+    return int(colour[1:3], 16), int(colour[3:5], 16), int(colour[5:7], 16)
+
+
+def tint(colour: str) -> np.ndarray:
+    """A robot's cell colour: :data:`TINT` of its colour over white."""
+    return np.rint(255 - TINT * (255 - np.array(rgb(colour), dtype=float))).astype(np.uint8)
+
+
+@lru_cache(maxsize=8)
+def font(px: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
+    """DejaVu Sans (matplotlib's own font file, found without importing matplotlib) at ``px``
+    pixels; Pillow's built-in font if it is missing."""
+    spec = importlib.util.find_spec("matplotlib")
+    for folder in (spec.submodule_search_locations or []) if spec else []:
+        path = Path(folder) / "mpl-data" / "fonts" / "ttf" / "DejaVuSans.ttf"
+        if path.exists():
+            return ImageFont.truetype(str(path), px)
+    return ImageFont.load_default(px)
+
+
+def nice_ticks(top: float, most: int = 9) -> list[float]:
+    """Tick values from 0 to ``top`` at a step of 1, 2, 2.5 or 5 times a power of ten, at most
+    ``most`` of them (matplotlib's choice for these axes)."""
+    raw = top / (most - 1)
+    mag = 10.0 ** math.floor(math.log10(raw))
+    step = next(m * mag for m in (1, 2, 2.5, 5, 10) if m * mag >= raw * (1 - 1e-9))
+    return [k * step for k in range(int(top / step + 1e-9) + 1)]
+
+
+def tick_label(value: float) -> str:
+    return f"{value:.10g}"
+
+
+class MapCanvas:
+    """One grid's map: the parts every map of a run shares, drawn once (:meth:`render` draws a
+    map over a copy)."""
+
+    def __init__(self, grid: Grid, targets: frozenset[Cell], robots: Sequence[int]) -> None:
+        self.grid = grid
+        self.colour = {rid: robot_colour(k) for k, rid in enumerate(robots)}
+        self.tints = {rid: tint(c) for rid, c in self.colour.items()}
+        w, h = SIZE
+        left, top, right, bottom = (AXES[0] * w, AXES[1] * h, AXES[2] * w, AXES[3] * h)
+        self.scale = min((right - left) / grid.width, (bottom - top) / grid.height)  # px/m
+        self.pw, self.ph = round(grid.width * self.scale), round(grid.height * self.scale)
+        self.x0 = round((left + right - self.pw) / 2)
+        self.y0 = round((top + bottom - self.ph) / 2)  # the top edge of the plot, in pixels
+        self.background = self._background()
+        self._layers(targets)
+        self.palette = self._palette()
+
+    def px(self, x: float, y: float) -> tuple[float, float]:
+        """Pixel position of the point (x, y) metres."""
+        return self.x0 + x * self.scale, self.y0 + self.ph - y * self.scale
+
+    def _background(self) -> Image.Image:
+        """White, the axes' frame, ticks and labels, and the legend."""
+        g, img = self.grid, Image.new("RGB", SIZE, "white")
+        d, small, normal = ImageDraw.Draw(img), font(12), font(15)
+        x1, y1 = self.x0 + self.pw, self.y0 + self.ph
+        for v in nice_ticks(g.width):
+            x = round(self.px(v, 0)[0])
+            d.line([(x, y1), (x, y1 + 4)], fill="black")
+            d.text((x, y1 + 6), tick_label(v), fill="black", font=small, anchor="mt")
+        for v in nice_ticks(g.height):
+            y = round(self.px(0, v)[1])
+            d.line([(self.x0 - 4, y), (self.x0, y)], fill="black")
+            d.text((self.x0 - 7, y), tick_label(v), fill="black", font=small, anchor="rm")
+        d.text(((self.x0 + x1) / 2, y1 + 24), "x (m)", fill="black", font=normal, anchor="mt")
+        label = Image.new("L", (60, 20), 0)
+        ImageDraw.Draw(label).text((30, 10), "y (m)", fill=255, font=normal, anchor="mm")
+        label = label.rotate(90, expand=True)
+        img.paste(Image.new("RGB", label.size, "black"), (self.x0 - 62, (self.y0 + y1) // 2 - 30),
+                  label)
+        lx, ly = round(x1 + 0.01 * SIZE[0]) + 6, self.y0 + 8
+        d.ellipse([lx + 10, ly - 2, lx + 14, ly + 2], fill="black")
+        d.text((lx + 36, ly), "target cell", fill="black", font=small, anchor="lm")
+        for rid, colour in self.colour.items():
+            ly += 20
+            d.line([(lx, ly), (lx + 24, ly)], fill=colour, width=2)
+            d.text((lx + 36, ly), f"robot {rid}", fill="black", font=small, anchor="lm")
+        return img
+
+    def _layers(self, targets: frozenset[Cell]) -> None:
+        """Which cell each plot pixel shows, the grid lines' pixels (over the cells, under the
+        paths) and the target dots (over the paths), as arrays and a mask."""
+        g, c, s = self.grid, self.grid.cell, self.scale
+        across = (np.arange(self.pw) + 0.5) / (s * c)
+        up = (self.ph - np.arange(self.ph) - 0.5) / (s * c)  # pixel rows run top to bottom
+        self.cols = np.minimum(across.astype(np.intp), g.nx - 1)
+        self.rows = np.minimum(up.astype(np.intp), g.ny - 1)
+        self.grid_x = self.grid_y = np.zeros(0, dtype=np.intp)  # pixel columns, rows
+        if c * s >= MIN_GRID_PX:
+            xs = np.rint(np.arange(g.nx + 1) * c * s).astype(np.intp)
+            ys = self.ph - np.rint(np.arange(g.ny + 1) * c * s).astype(np.intp)
+            self.grid_x, self.grid_y = np.clip(xs, 0, self.pw - 1), np.clip(ys, 0, self.ph - 1)
+        self.dots = Image.new("L", (self.pw + 1, self.ph + 1), 0)
+        d, r = ImageDraw.Draw(self.dots), min(2.3, c * s / 4)
+        for i, j in targets:
+            x, y = (i + 0.5) * c * s, self.ph - (j + 0.5) * c * s
+            if r >= 1:
+                d.ellipse([x - r, y - r, x + r, y + r], fill=255)
+            else:
+                d.point((x, y), fill=255)
+
+    def _palette(self) -> Image.Image:
+        """The maps' colours: white, black, the grid's grey, each robot's colour and tint, and
+        a grey ramp for anti-aliased text. A map is written as a palette PNG: a third of the
+        bytes to filter and compress, and no colour is lost (everything but text is drawn in
+        these colours exactly)."""
+        colours = [(255, 255, 255), (0, 0, 0), GRID_LINE]
+        for rid, colour in self.colour.items():
+            colours += [rgb(colour), tuple(int(v) for v in self.tints[rid])]
+        colours = list(dict.fromkeys(colours))[:128]
+        colours += [(v, v, v) for v in np.linspace(0, 255, 256 - len(colours)).astype(int)]
+        pal = Image.new("P", (1, 1))
+        pal.putpalette([v for col in colours for v in col])
+        return pal
+
+    def render(self, path: Path, cells_by_robot: Mapping[int, Sequence[Cell]],
+               paths: Mapping[int, Sequence[Point]], title: str,
+               goals: Mapping[int, Cell] | None = None) -> None:
+        """Write one map as a PNG at ``path`` (via a temporary name): each robot's cells in its
+        tint, the grid and target cells, trajectories as lines, goals as black squares."""
+        g, c = self.grid, self.grid.cell
+        cells = np.full((g.ny, g.nx, 3), 255, dtype=np.uint8)
+        for rid, mine in cells_by_robot.items():
+            if mine:
+                ij = np.asarray(mine, dtype=np.intp).reshape(-1, 2)
+                cells[ij[:, 1], ij[:, 0]] = self.tints[rid]
+        plot = cells[self.rows][:, self.cols]
+        plot[:, self.grid_x] = GRID_LINE
+        plot[self.grid_y, :] = GRID_LINE
+        img = self.background.copy()
+        img.paste(Image.fromarray(plot), (self.x0, self.y0))
+        d = ImageDraw.Draw(img)
+        d.rectangle([self.x0, self.y0, self.x0 + self.pw, self.y0 + self.ph], outline="black")
+        for rid, colour in self.colour.items():
+            pts = [self.px(x, y) for x, y in paths.get(rid, ())]
+            if len(pts) > 1:
+                d.line(pts, fill=colour, width=2, joint="curve")
+        for i, j in (goals or {}).values():
+            x, y = self.px((i + 0.5) * c, (j + 0.5) * c)
+            d.rectangle([x - 5, y - 5, x + 5, y + 5], fill="black")
+        img.paste((0, 0, 0), (self.x0, self.y0), self.dots)
+        text = font(15)
+        centre = (self.x0 + self.pw / 2, self.y0 / 2)
+        if d.textlength(title, font=text) > SIZE[0] - 8:
+            d.text((4, centre[1]), title, fill="black", font=text, anchor="lm")
+        else:
+            d.text(centre, title, fill="black", font=text, anchor="mm")
+        indexed = img.quantize(palette=self.palette, dither=Image.Dither.NONE)
+        with AtomicFile(path, ".part.png") as tmp:
+            indexed.save(tmp, format="PNG", compress_level=PNG_LEVEL)
 
 
 def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None) -> None:
@@ -125,8 +252,8 @@ def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None) -> 
     else:
         status = f"incomplete: {r['cells_covered']}/{r['cells_total']} cells"
     head = f"{r['scenario']} - {r['algorithm']} - seed {r['seed']}"
-    save_coverage_figure(out / "coverage.png", w.grid, w.targets, by_robot,
-                         trajectories(outcome), f"{head}: {status}")
+    canvas = MapCanvas(w.grid, w.targets, sorted(outcome.bodies))
+    canvas.render(out / "coverage.png", by_robot, trajectories(outcome), f"{head}: {status}")
     shots = w.partitions if snapshots is None else w.partitions[:snapshots]
     if shots:
         (out / "partitions").mkdir(exist_ok=True)
@@ -145,8 +272,8 @@ def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None) -> 
                 else f"round {k} ({snap.cells_moved} cells moved)")
         title = (f"{head}: {what} at t = {e['t']:.1f} s, members "
                  f"{', '.join(str(m) for m in e['members'])}")
-        save_coverage_figure(out / "partitions" / f"partition_{k:03d}.png", w.grid, w.targets,
-                             owners, trajectories(outcome, until=e["t"]), title, goals)
+        canvas.render(out / "partitions" / f"partition_{k:03d}.png", owners,
+                      trajectories(outcome, until=e["t"]), title, goals)
 
 
 def trajectories(outcome: RunOutcome, until: float | None = None) -> dict[int, list[Point]]:
