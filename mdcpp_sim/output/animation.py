@@ -15,10 +15,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.animation import PillowWriter
-from matplotlib.colors import to_rgb
 
-from mdcpp_sim.output.figures import plt, robot_colour
+from mdcpp_sim.output.figures import rgb, robot_colour
 from mdcpp_sim.output.records import AtomicFile
 
 if TYPE_CHECKING:
@@ -45,11 +43,15 @@ def frame_times(end: float, frames: int) -> np.ndarray:
 def write_animation(path: Path, outcome: RunOutcome) -> None:
     """Write the run's coverage over time as a GIF of :data:`FRAMES` frames (and :data:`HOLD`
     copies of the last) at ``path``, via a temporary name."""
+    from matplotlib.animation import PillowWriter  # here: the report imports this module for
+
+    from mdcpp_sim.output.figures import plt  # the helpers above, and needs no matplotlib
+
     world, r = outcome.world, outcome.result
     grid = world.grid
     ids = sorted(outcome.bodies)
     colour = {rid: robot_colour(k) for k, rid in enumerate(ids)}
-    tint = {rid: 1.0 - 0.45 * (1.0 - np.array(to_rgb(colour[rid]))) for rid in ids}
+    tint = {rid: 1.0 - 0.45 * (1.0 - np.array(rgb(colour[rid])) / 255) for rid in ids}
     end = float(r["coverage_time_s"] if r["completed"] else r["end_time_s"])
     times = frame_times(end, FRAMES)
     order = sorted(world.covered_at.items(), key=lambda kv: kv[1])

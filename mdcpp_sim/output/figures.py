@@ -190,14 +190,15 @@ class MapCanvas:
 
     def _palette(self) -> Image.Image:
         """The maps' colours: white, black, the grid's grey, each robot's colour and tint, and
-        a grey ramp for anti-aliased text. A map is written as a palette PNG: a third of the
+        15 greys for anti-aliased text. A map is written as a palette PNG: a third of the
         bytes to filter and compress, and no colour is lost (everything but text is drawn in
         these colours exactly)."""
         colours = [(255, 255, 255), (0, 0, 0), GRID_LINE]
         for rid, colour in self.colour.items():
             colours += [rgb(colour), tuple(int(v) for v in self.tints[rid])]
-        colours = list(dict.fromkeys(colours))[:128]
-        colours += [(v, v, v) for v in np.linspace(0, 255, 256 - len(colours)).astype(int)]
+        colours = list(dict.fromkeys(colours))  # at most 3 + 2 x 10 (the colours repeat)
+        colours += [(v, v, v) for v in range(17, 255, 17)]  # apart, as Pillow's palette
+        # cache needs (it maps boxes of nearby colours to one entry)
         pal = Image.new("P", (1, 1))
         pal.putpalette([v for col in colours for v in col])
         return pal
