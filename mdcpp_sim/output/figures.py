@@ -133,6 +133,8 @@ class MapCanvas:
         self.background = self._background()
         self._layers(targets)
         self.palette = self._palette()
+        self.background_px = np.asarray(
+            self.background.quantize(palette=self.palette, dither=Image.Dither.NONE)).copy()
 
     def px(self, x: float, y: float) -> tuple[float, float]:
         """Pixel position of the point (x, y) metres."""
@@ -190,15 +192,20 @@ class MapCanvas:
 
     def _palette(self) -> Image.Image:
         """The maps' colours: white, black, the grid's grey, each robot's colour and tint, and
-        15 greys for anti-aliased text. A map is written as a palette PNG: a third of the
-        bytes to filter and compress, and no colour is lost (everything but text is drawn in
-        these colours exactly)."""
+        14 greys for anti-aliased text. A map is drawn in palette indices and written as a
+        palette PNG: a third of the bytes to fill, filter and compress of an RGB one, and no
+        colour is lost (everything but text is drawn in these colours exactly)."""
         colours = [(255, 255, 255), (0, 0, 0), GRID_LINE]
         for rid, colour in self.colour.items():
             colours += [rgb(colour), tuple(int(v) for v in self.tints[rid])]
         colours = list(dict.fromkeys(colours))  # at most 3 + 2 x 10 (the colours repeat)
         colours += [(v, v, v) for v in range(17, 255, 17)]  # apart, as Pillow's palette
         # cache needs (it maps boxes of nearby colours to one entry)
+        self.index = {col: k for k, col in reversed(list(enumerate(colours)))}
+        greys = np.array([k for k, col in enumerate(colours) if col[0] == col[1] == col[2]])
+        levels = np.array([colours[k][0] for k in greys])
+        nearest = np.abs(np.arange(256)[:, None] - levels[None, :]).argmin(axis=1)
+        self.grey = greys[nearest].astype(np.uint8)  # a grey level's nearest palette index
         pal = Image.new("P", (1, 1))
         pal.putpalette([v for col in colours for v in col])
         return pal
@@ -208,36 +215,45 @@ class MapCanvas:
                goals: Mapping[int, Cell] | None = None) -> None:
         """Write one map as a PNG at ``path`` (via a temporary name): each robot's cells in its
         tint, the grid and target cells, trajectories as lines, goals as black squares."""
-        g, c = self.grid, self.grid.cell
-        cells = np.full((g.ny, g.nx, 3), 255, dtype=np.uint8)
+        g, c, (x0, y0) = self.grid, self.grid.cell, (self.x0, self.y0)
+        cells = np.zeros((g.ny, g.nx), dtype=np.uint8)  # palette indices: 0 is white
         for rid, mine in cells_by_robot.items():
             if mine:
                 ij = np.asarray(mine, dtype=np.intp).reshape(-1, 2)
-                cells[ij[:, 1], ij[:, 0]] = self.tints[rid]
+                cells[ij[:, 1], ij[:, 0]] = self.index[tuple(int(v) for v in self.tints[rid])]
         plot = cells[self.rows][:, self.cols]
-        plot[:, self.grid_x] = GRID_LINE
-        plot[self.grid_y, :] = GRID_LINE
-        img = self.background.copy()
-        img.paste(Image.fromarray(plot), (self.x0, self.y0))
-        d = ImageDraw.Draw(img)
-        d.rectangle([self.x0, self.y0, self.x0 + self.pw, self.y0 + self.ph], outline="black")
+        plot[:, self.grid_x] = self.index[GRID_LINE]
+        plot[self.grid_y, :] = self.index[GRID_LINE]
+        pixels = self.background_px.copy()
+        pixels[y0:y0 + self.ph, x0:x0 + self.pw] = plot
+        self._title(pixels, title)
+        img = Image.fromarray(pixels)
+        img.putpalette(self.palette.getpalette())  # now a "P" image: inks are palette indices
+        d, black = ImageDraw.Draw(img), self.index[(0, 0, 0)]
+        d.rectangle([x0, y0, x0 + self.pw, y0 + self.ph], outline=black)
         for rid, colour in self.colour.items():
             pts = [self.px(x, y) for x, y in paths.get(rid, ())]
             if len(pts) > 1:
-                d.line(pts, fill=colour, width=2, joint="curve")
+                d.line(pts, fill=self.index[rgb(colour)], width=2, joint="curve")
         for i, j in (goals or {}).values():
             x, y = self.px((i + 0.5) * c, (j + 0.5) * c)
-            d.rectangle([x - 5, y - 5, x + 5, y + 5], fill="black")
-        img.paste((0, 0, 0), (self.x0, self.y0), self.dots)
-        text = font(15)
-        centre = (self.x0 + self.pw / 2, self.y0 / 2)
-        if d.textlength(title, font=text) > SIZE[0] - 8:
-            d.text((4, centre[1]), title, fill="black", font=text, anchor="lm")
-        else:
-            d.text(centre, title, fill="black", font=text, anchor="mm")
-        indexed = img.quantize(palette=self.palette, dither=Image.Dither.NONE)
+            d.rectangle([x - 5, y - 5, x + 5, y + 5], fill=black)
+        img.paste(black, (x0, y0), self.dots)
         with AtomicFile(path, ".part.png") as tmp:
-            indexed.save(tmp, format="PNG", compress_level=PNG_LEVEL)
+            img.save(tmp, format="PNG", compress_level=PNG_LEVEL)
+
+    def _title(self, pixels: np.ndarray, title: str) -> None:
+        """Write ``title`` (anti-aliased, in the palette's greys) into the white band above the
+        plot of ``pixels``; too long to centre, it starts at the left edge."""
+        band = Image.new("L", (SIZE[0], self.y0), 0)
+        d, text = ImageDraw.Draw(band), font(15)
+        if d.textlength(title, font=text) > SIZE[0] - 8:
+            d.text((4, self.y0 / 2), title, fill=255, font=text, anchor="lm")
+        else:
+            d.text((self.x0 + self.pw / 2, self.y0 / 2), title, fill=255, font=text, anchor="mm")
+        ink = np.asarray(band)
+        on = ink > 0
+        pixels[: self.y0][on] = self.grey[255 - ink[on]]
 
 
 def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None) -> None:
