@@ -33,6 +33,8 @@ STUDY_TRIALS = 3
 def record(out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     for path in sorted((ROOT / "scenarios").glob("*.yaml")):
+        if path.name.startswith("scale_"):
+            continue  # minutes per run: benchmarks/bench_scale.py runs the scale scenarios
         doc = yaml.safe_load(path.read_text())
         if "grid" in doc:
             for algorithm in ("sweeping", "mdcpp"):

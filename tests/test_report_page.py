@@ -24,6 +24,7 @@ from mdcpp_sim.output.report import (
     _mode_bins,
     read_trace,
     run_report_data,
+    study_report_data,
     write_report,
 )
 
@@ -270,3 +271,19 @@ def test_progress_on_a_terminal_only_and_never_changes_the_result(tmp_path):
     results = {name: (tmp_path / name / "result.json").read_bytes()
                for name in ("tty", "quiet", "pipe")}
     assert results["tty"] == results["quiet"] == results["pipe"]
+
+
+def test_the_study_page_does_not_depend_on_the_order_workers_finished_in(tmp_path):
+    """runs.csv rows arrive in completion order; the page's rows are in (arm, sweep, trial)."""
+    def row(arm: str, trial: int) -> dict[str, str]:
+        return {"arm": arm, "sweep_value": "", "trial": str(trial), "seed": str(100 + trial),
+                "completed": "true", "coverage_time_s": str(1000.0 + trial),
+                "total_distance_m": "1.0", "ratio_to_lower_bound": "1.5", "rounds": "3",
+                "cells_moved": "4", "messages_sent": "5", "error": ""}
+
+    rows = [row("mdcpp", 1), row("sweeping", 0), row("mdcpp", 0), row("sweeping", 1)]
+    a = study_report_data({}, rows, tmp_path)
+    b = study_report_data({}, rows[::-1], tmp_path)
+    assert a == b
+    assert [(r["arm"], r["trial"]) for r in a["runs"]] == [
+        ("mdcpp", 0), ("mdcpp", 1), ("sweeping", 0), ("sweeping", 1)]

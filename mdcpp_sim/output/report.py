@@ -282,6 +282,8 @@ def study_report_data(summary: dict[str, Any], rows: list[dict[str, str]],
                      "rounds": num(r["rounds"]), "cells_moved": num(r["cells_moved"]),
                      "messages_sent": num(r["messages_sent"]), "error": r["error"],
                      "page": link})
+    # runs.csv holds rows in the order the workers finished them: the page must not
+    runs.sort(key=lambda r: (r["arm"], r["sweep_value"], r["trial"]))
     return {"summary": summary, "runs": runs,
             "runs_kept": any(r["page"] for r in runs)}
 
