@@ -18,11 +18,11 @@ from conftest import TABLE1, run_dict, scenario_dict
 
 from mdcpp_sim.cli import main
 from mdcpp_sim.output.progress import RunProgress
+from mdcpp_sim.output.replay import read_trace
 from mdcpp_sim.output.report import (
     MAX_FRAMES,
     MODE_BINS,
     _mode_bins,
-    read_trace,
     run_report_data,
     study_report_data,
     write_report,

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from mdcpp_sim.api.grid import Cell, Point
+from mdcpp_sim.errors import InputError
 
 IDLE, FAILED = "idle", "failed"
 """Modes besides a leg part's own (``transit``, ``detect``, ``interact``, ``reposition``)."""
@@ -138,8 +139,17 @@ class Replay:
 
 
 def read_trace(path: Path) -> Iterator[dict[str, Any]]:
-    """The events of a ``trace.jsonl``, in order (blank lines skipped)."""
-    with path.open(encoding="utf-8") as f:
-        for line in f:
-            if line.strip():
-                yield json.loads(line)
+    """The events of a ``trace.jsonl``, in order (blank lines skipped); an
+    :class:`~mdcpp_sim.errors.InputError` names a line that is not JSON, or a file that cannot
+    be read."""
+    try:
+        with path.open(encoding="utf-8") as f:
+            for n, line in enumerate(f, 1):
+                if not line.strip():
+                    continue
+                try:
+                    yield json.loads(line)
+                except json.JSONDecodeError as e:
+                    raise InputError(f"{path}:{n}: not a JSON trace event ({e.msg})") from None
+    except OSError as e:
+        raise InputError(f"{path}: cannot read: {e.strerror or e}") from None

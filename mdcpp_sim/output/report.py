@@ -37,26 +37,12 @@ from mdcpp_sim.errors import InputError
 from mdcpp_sim.output.animation import frame_times, robot_positions
 from mdcpp_sim.output.figures import robot_colour
 from mdcpp_sim.output.records import AtomicFile
+from mdcpp_sim.output.replay import read_trace
 
 MAX_FRAMES = 400  # robot positions and message totals are sampled at this many times at most
 MODE_BINS = 600  # the timeline's time bins per robot
 MODES = ("transit", "detect", "interact")  # a leg part's modes; "idle" is none of them
 MODE_CODES = {"transit": "T", "detect": "D", "interact": "I", None: "-"}
-
-
-def read_trace(path: Path) -> Iterator[dict[str, Any]]:
-    """The events of a ``trace.jsonl``, in order; an :class:`InputError` names a bad line."""
-    try:
-        with path.open(encoding="utf-8") as f:
-            for n, line in enumerate(f, 1):
-                if not line.strip():
-                    continue
-                try:
-                    yield json.loads(line)
-                except json.JSONDecodeError as e:
-                    raise InputError(f"{path}:{n}: not a JSON trace event ({e.msg})") from None
-    except OSError as e:
-        raise InputError(f"{path}: cannot read: {e.strerror or e}") from None
 
 
 @dataclass
