@@ -12,7 +12,6 @@ import agents.mdcpp.ccvt_swap
 from agents.mdcpp.capacity import capacity_shares
 from agents.mdcpp.ccvt_swap import (
     SWAP_TOL,
-    PairSwap,
     ccvt_partition,
     random_deal,
     swap_pair,
@@ -218,18 +217,20 @@ def test_pairwise_stable_is_not_optimal_and_every_pair_untangles_it(
         assert not swap_pair(grid, parts[i], parts[j], pos[i], pos[j]).changed
         assert improving_swaps(grid, parts[i], parts[j], pos[i], pos[j]) == 0
     assert improving_swaps(grid, parts[0], parts[2], pos[0], pos[2]) == 1
-    calls: list[tuple[list[Cell], list[Cell]]] = []
+    calls: list[tuple[int, int]] = []
+    real = agents.mdcpp.ccvt_swap._swap_ranks
 
-    def counted(grid: Grid, ci: list[Cell], cj: list[Cell], qi: Point, qj: Point) -> PairSwap:
-        calls.append((ci, cj))
-        return swap_pair(grid, ci, cj, qi, qj)
+    def counted(dist: np.ndarray, ri: np.ndarray, rj: np.ndarray, i: int, j: int
+                ) -> tuple[np.ndarray, np.ndarray] | None:
+        calls.append((i, j))
+        return real(dist, ri, rj, i, j)
 
-    monkeypatch.setattr(agents.mdcpp.ccvt_swap, "swap_pair", counted)
+    monkeypatch.setattr(agents.mdcpp.ccvt_swap, "_swap_ranks", counted)
     assert swap_until_stable(grid, parts, pos) == [[(0, 0)], [(1, 0)], [(2, 0)]]
     # One sweep over the three pairs in lexicographic order changes (0, 2) only; the second
-    # changes nothing, and the loop stops after it.
-    assert calls == [([(2, 0)], [(1, 0)]), ([(2, 0)], [(0, 0)]), ([(1, 0)], [(2, 0)]),
-                     ([(0, 0)], [(1, 0)]), ([(0, 0)], [(2, 0)]), ([(1, 0)], [(2, 0)])]
+    # visits only (0, 1), the one pair with a part changed since its visit ((1, 2) came after
+    # the change), changes nothing, and the loop stops after it.
+    assert calls == [(0, 1), (0, 2), (1, 2), (0, 1)]
 
 
 def test_ccvt_partition_is_deterministic() -> None:

@@ -8,7 +8,6 @@ distances are Euclidean between a cell's centroid (:meth:`Grid.centroid`) and a 
 
 from __future__ import annotations
 
-import heapq
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from itertools import combinations
@@ -55,12 +54,58 @@ def random_deal(
     return parts
 
 
-def _dist(grid: Grid, cells: Sequence[Cell], q: Point) -> np.ndarray:
-    """Distances from the centroids of ``cells`` to the point ``q``."""
-    g = grid.centroids(cells)
-    if len(g) == 0:
-        return np.zeros(0)
-    return np.hypot(g[:, 0] - q[0], g[:, 1] - q[1])
+class _Pool:
+    """The cells a swap run works on, as ranks in canonical order, with every robot's distances.
+
+    ``dist[k, r]`` is the distance from the centroid of the cell of rank ``r`` to ``positions[k]``,
+    computed once per run (the same ``np.hypot`` of the same differences a per-pair computation
+    would make, so the keys are the same floats). Ranks order cells lower-left first, so a rank
+    breaks ties exactly as the cell tuple does.
+    """
+
+    def __init__(self, grid: Grid, cells: list[Cell], positions: Sequence[Point]) -> None:
+        self.cells = cells  # canonical order: rank -> cell
+        self.rank = {c: r for r, c in enumerate(cells)}
+        g = grid.centroids(cells)
+        q = np.asarray(positions, dtype=float).reshape(-1, 2)
+        if len(g) == 0:
+            self.dist = np.zeros((len(q), 0))
+        else:
+            self.dist = np.hypot(g[None, :, 0] - q[:, None, 0], g[None, :, 1] - q[:, None, 1])
+
+    def ranks(self, part: Sequence[Cell]) -> np.ndarray:
+        return np.fromiter((self.rank[c] for c in part), dtype=np.intp, count=len(part))
+
+    def part(self, ranks: np.ndarray) -> list[Cell]:
+        return [self.cells[int(r)] for r in np.sort(ranks)]
+
+
+def _swap_ranks(
+    dist: np.ndarray, ri: np.ndarray, rj: np.ndarray, i: int, j: int
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The heap swap of :func:`swap_pair` on rank arrays; the new ranks, or None if no swap.
+
+    Equivalent to the two heaps, in O(n log n): a swapped cell never reaches the top of its new
+    heap before the loop ends (its new key is at most minus the old top of the other heap, so
+    any sum with it is <= 0), hence the heaps pop each side's cells in the order of one sort by
+    key, largest first, lower-left first on equal keys, and the loop makes the ``t`` leading
+    swaps whose key sums exceed ``SWAP_TOL`` (the sums never rise along the sorted order).
+    """
+    if len(ri) == 0 or len(rj) == 0:
+        return None
+    ki = dist[i, ri] - dist[j, ri]
+    kj = dist[j, rj] - dist[i, rj]
+    if float(ki.max()) + float(kj.max()) <= SWAP_TOL:
+        return None
+    oi = np.lexsort((ri, -ki))
+    oj = np.lexsort((rj, -kj))
+    m = min(len(ri), len(rj))
+    gain = ki[oi[:m]] + kj[oj[:m]] > SWAP_TOL
+    t = m if gain.all() else int(np.argmin(gain))
+    out_i, out_j = oi[:t], oj[:t]
+    new_i = np.concatenate([np.delete(ri, out_i), rj[out_j]])
+    new_j = np.concatenate([np.delete(rj, out_j), ri[out_i]])
+    return new_i, new_j
 
 
 def swap_pair(
@@ -80,34 +125,20 @@ def swap_pair(
     condition: when the loop ends no one-for-one swap between the pair lowers the summed
     distance by more than ``SWAP_TOL``. Each swap lowers it by more than that, so the loop ends.
     (A swapped cell never rises to the top of its new heap before the loop ends, so cells never
-    travel back.) Swaps are one-for-one, so both set sizes are kept.
+    travel back: the swaps are computed from one sort per side, see :func:`_swap_ranks`.)
+    Swaps are one-for-one, so both set sizes are kept.
 
     Ties between equal keys pop the lower-left cell first (smallest x, then smallest y).
     """
     ci = canonical(cells_i)
     cj = canonical(cells_j)
-    if set(ci) & set(cj):
+    if not set(ci).isdisjoint(cj):
         raise ValueError("the two robots' cell sets overlap")
-    if not ci or not cj:
+    pool = _Pool(grid, sorted(ci + cj), [q_i, q_j])
+    r = _swap_ranks(pool.dist, pool.ranks(ci), pool.ranks(cj), 0, 1)
+    if r is None:
         return PairSwap(ci, cj, False)
-    ki = (_dist(grid, ci, q_i) - _dist(grid, ci, q_j)).tolist()
-    kj = (_dist(grid, cj, q_j) - _dist(grid, cj, q_i)).tolist()
-    # heapq is a min-heap: store negated keys; the cell tuple breaks ties lower-left first.
-    hi = [(-k, c) for k, c in zip(ki, ci, strict=True)]
-    hj = [(-k, c) for k, c in zip(kj, cj, strict=True)]
-    heapq.heapify(hi)
-    heapq.heapify(hj)
-    changed = False
-    while -hi[0][0] - hj[0][0] > SWAP_TOL:
-        nki, g = heapq.heappop(hi)
-        nkj, h = heapq.heappop(hj)
-        # g moves to j: its key there is ||g - q_j|| - ||g - q_i|| = -key_i(g), stored negated.
-        heapq.heappush(hj, (-nki, g))
-        heapq.heappush(hi, (-nkj, h))
-        changed = True
-    if not changed:
-        return PairSwap(ci, cj, False)
-    return PairSwap(sorted(c for _, c in hi), sorted(c for _, c in hj), True)
+    return PairSwap(pool.part(r[0]), pool.part(r[1]), True)
 
 
 def swap_until_stable(
@@ -121,6 +152,10 @@ def swap_until_stable(
     which no pair changed. It ends because every swap lowers the total distance by more than
     ``SWAP_TOL``. ``positions[k]`` is robot ``k``'s heap key for the whole run, as in one round
     of Algorithm 2. Each part comes back sorted.
+
+    A pair found stable stays stable until one of its two parts changes (the keys are fixed), so
+    a sweep skips the pairs whose parts are as they were when last visited: the same swaps, in
+    the same order, as visiting them all. Distances are computed once, for every cell and robot.
     """
     cur = [canonical(p) for p in parts]
     if len(positions) != len(cur):
@@ -130,16 +165,26 @@ def swap_until_stable(
         if not seen.isdisjoint(p):
             raise ValueError("the parts overlap")
         seen.update(p)
+    pool = _Pool(grid, sorted(seen), positions)
+    ranks = [pool.ranks(p) for p in cur]
+    version = [0] * len(cur)
+    visited: dict[tuple[int, int], tuple[int, int]] = {}
     pairs = list(combinations(range(len(cur)), 2))
     while True:
         changed = False
         for i, j in pairs:
-            r = swap_pair(grid, cur[i], cur[j], positions[i], positions[j])
-            if r.changed:
-                cur[i], cur[j] = r.cells_i, r.cells_j
+            now = (version[i], version[j])
+            if visited.get((i, j)) == now:
+                continue
+            r = _swap_ranks(pool.dist, ranks[i], ranks[j], i, j)
+            if r is not None:
+                ranks[i], ranks[j] = r
+                version[i] += 1
+                version[j] += 1
                 changed = True
+            visited[(i, j)] = (version[i], version[j])
         if not changed:
-            return cur
+            return [pool.part(r) for r in ranks]
 
 
 def ccvt_partition(

@@ -7,11 +7,13 @@ partition keyed at them (``docs/protocol.md``, "Offline").
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from agents.mdcpp.ccvt_swap import ccvt_partition
 from agents.mdcpp.lloyd import lloyd
-from mdcpp_sim.api.grid import Cell
+from mdcpp_sim.api.grid import Cell, Grid
 from mdcpp_sim.api.robot import TaskInfo
 
 _STREAM = 0x4D444350  # "MDCP": the offline plan's stream of the mission seed
@@ -20,13 +22,26 @@ _STREAM = 0x4D444350  # "MDCP": the offline plan's stream of the mission seed
 def offline_plan(task: TaskInfo, rho_scale: float
                  ) -> tuple[dict[int, Cell], dict[int, list[Cell]]]:
     """Every robot's goal and first share of the other cells, by robot id; ``rho_scale`` is
-    ``algorithm.rho_scale``, the weight of the alphas in Lloyd's power diagram."""
-    ids = [s.id for s in task.team]
-    alphas = [s.alpha for s in task.team]
-    rng = np.random.default_rng(np.random.SeedSequence([task.seed, _STREAM]))
-    goals = dict(zip(ids, lloyd(task.grid, alphas, rng, rho_scale), strict=True))
+    ``algorithm.rho_scale``, the weight of the alphas in Lloyd's power diagram.
+
+    A pure function of the grid, the team's ids and alphas, the seed and ``rho_scale``: robots
+    run in one process (a local team) compute it once between them (:func:`_plan`, memoised)
+    and each gets its own copy, the same result each would have computed alone.
+    """
+    team = tuple((s.id, s.alpha) for s in task.team)
+    goals, parts = _plan(task.grid, team, task.seed, rho_scale)
+    return dict(goals), {i: list(p) for i, p in parts.items()}
+
+
+@lru_cache(maxsize=8)
+def _plan(grid: Grid, team: tuple[tuple[int, float], ...], seed: int, rho_scale: float
+          ) -> tuple[dict[int, Cell], dict[int, tuple[Cell, ...]]]:
+    ids = [i for i, _ in team]
+    alphas = [a for _, a in team]
+    rng = np.random.default_rng(np.random.SeedSequence([seed, _STREAM]))
+    goals = dict(zip(ids, lloyd(grid, alphas, rng, rho_scale), strict=True))
     taken = set(goals.values())
-    pool = [c for c in task.grid.cells() if c not in taken]
-    keys = [task.grid.centroid(goals[i]) for i in ids]
-    parts = ccvt_partition(task.grid, pool, keys, alphas, rng)
-    return goals, dict(zip(ids, parts, strict=True))
+    pool = [c for c in grid.cells() if c not in taken]
+    keys = [grid.centroid(goals[i]) for i in ids]
+    parts = ccvt_partition(grid, pool, keys, alphas, rng)
+    return goals, {i: tuple(p) for i, p in zip(ids, parts, strict=True)}
