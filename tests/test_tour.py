@@ -8,7 +8,7 @@ from itertools import permutations
 import numpy as np
 import pytest
 
-from agents.mdcpp.tour import nearest_neighbour_tour, plan_path, two_opt
+from agents.mdcpp.tour import TIE_REL, nearest_neighbour_tour, plan_path, two_opt
 from mdcpp_sim.api.grid import Cell, Grid, Point
 
 G3 = Grid(3, 3, 10.0)
@@ -113,3 +113,39 @@ def test_two_opt_matches_brute_force_on_tiny_cases_often() -> None:
 def test_path_length() -> None:
     assert path_length(STRIP, (5.0, 5.0), []) == 0.0
     assert path_length(STRIP, (5.0, 5.0), [(0, 0), (3, 0)]) == pytest.approx(30.0)
+
+
+def _brute_force_tour(grid: Grid, start: tuple[float, float], cells: list[Cell]) -> list[Cell]:
+    """The nearest-neighbour tour by comparing every cell left at each step (the definition)."""
+    cs = sorted(cells)
+    g = grid.centroids(cs)
+    left = np.ones(len(cs), dtype=bool)
+    cur = np.asarray(start, dtype=float)
+    tie = TIE_REL * grid.cell
+    out: list[Cell] = []
+    for _ in range(len(cs)):
+        d = np.hypot(g[:, 0] - cur[0], g[:, 1] - cur[1])
+        d[~left] = np.inf
+        k = int(np.argmax(d <= d.min() + tie))
+        left[k] = False
+        out.append(cs[k])
+        cur = g[k]
+    return out
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_nearest_neighbour_tour_equals_brute_force(seed: int) -> None:
+    # Sparse, dense and clustered cell sets on lattices full of equal distances, starts inside
+    # and outside the cells' bounding box: the windowed search makes the same choices.
+    rng = np.random.default_rng(seed)
+    grid = Grid(int(rng.integers(1, 40)), int(rng.integers(1, 40)), float(rng.choice([1.0, 10.0,
+                                                                                       0.3])))
+    all_cells = list(grid.cells())
+    n = int(rng.integers(1, len(all_cells) + 1)) if seed % 3 else min(len(all_cells), 5)
+    cells = [all_cells[int(k)] for k in rng.choice(len(all_cells), n, replace=False)]
+    start = (float(rng.uniform(0, grid.width)), float(rng.uniform(0, grid.height)))
+    if seed % 4 == 0:
+        start = (0.0, 0.0)
+    elif seed % 4 == 1:
+        start = grid.centroid(cells[0])
+    assert nearest_neighbour_tour(grid, start, cells) == _brute_force_tour(grid, start, cells)

@@ -8,6 +8,7 @@ that never lengthens the path it is given.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 
 import numpy as np
@@ -26,23 +27,60 @@ def nearest_neighbour_tour(grid: Grid, start: Point, cells: Iterable[Cell]) -> l
     last cell chosen) to each centroid; distances within ``TIE_REL * cell`` tie and go to the
     lower-left cell (smallest x, then smallest y of the centroid, i.e. smallest ``i`` then
     ``j``). The result depends only on the set of cells, not on the order they were given in.
+
+    Each step looks only at the cells left in a square window of cells around the current
+    point, grown until it holds the nearest one and every cell within ``TIE_REL * cell`` of it
+    (a cell ``r`` cells away in ``i`` or ``j`` is at least ``(r - 1/2) cell`` away), so a step
+    costs about the window's area instead of every cell left: the same choices, with the same
+    floats, as comparing all of them.
     """
     cs = canonical(cells)
     if not cs:
         return []
-    g = grid.centroids(cs)
-    left = np.ones(len(cs), dtype=bool)
-    cur = np.asarray(start, dtype=float)
-    tie = TIE_REL * grid.cell
+    a = np.asarray(cs, dtype=np.intp)
+    i0, j0 = int(a[:, 0].min()), int(a[:, 1].min())
+    left = np.zeros((int(a[:, 0].max()) - i0 + 1, int(a[:, 1].max()) - j0 + 1), dtype=bool)
+    left[a[:, 0] - i0, a[:, 1] - j0] = True
+    c = grid.cell
+    tie = TIE_REL * c
+    px, py = (float(v) for v in np.asarray(start, dtype=float))
     out: list[Cell] = []
     for _ in range(len(cs)):
-        d = np.hypot(g[:, 0] - cur[0], g[:, 1] - cur[1])
-        d[~left] = np.inf
-        k = int(np.argmax(d <= d.min() + tie))  # first in canonical order = lower-left
-        left[k] = False
-        out.append(cs[k])
-        cur = g[k]
+        pi, pj = math.floor(px / c) - i0, math.floor(py / c) - j0
+        r = 1
+        while True:
+            ii, jj = _window(left, pi, pj, r)
+            if len(ii):
+                break
+            r *= 2
+        d = _dists(ii, jj, i0, j0, c, px, py)
+        reach = math.floor((float(d.min()) + tie) / c + 0.5) + 2  # rings that can hold a tie
+        if reach > r:
+            ii, jj = _window(left, pi, pj, reach)
+            d = _dists(ii, jj, i0, j0, c, px, py)
+        k = int(np.argmax(d <= d.min() + tie))  # nonzero order is canonical: lower-left first
+        i, j = int(ii[k]), int(jj[k])
+        left[i, j] = False
+        out.append((i + i0, j + j0))
+        px, py = (i + i0 + 0.5) * c, (j + j0 + 0.5) * c
     return out
+
+
+def _window(left: np.ndarray, pi: int, pj: int, r: int) -> tuple[np.ndarray, np.ndarray]:
+    """The cells left within ``r`` cells of ``(pi, pj)`` in ``i`` and in ``j`` (box indices),
+    in canonical order."""
+    ia, ja = max(pi - r, 0), max(pj - r, 0)
+    ii, jj = np.nonzero(left[ia : max(pi + r + 1, 0), ja : max(pj + r + 1, 0)])
+    return ii + ia, jj + ja
+
+
+def _dists(ii: np.ndarray, jj: np.ndarray, i0: int, j0: int, c: float, px: float, py: float
+           ) -> np.ndarray:
+    """Distances from ``(px, py)`` to the centroids of box cells ``(ii, jj)``, computed as
+    :meth:`Grid.centroids` and a full comparison would (``(i + 0.5) * c``, then ``np.hypot``)."""
+    gx = ((ii + i0).astype(float) + 0.5) * c
+    gy = ((jj + j0).astype(float) + 0.5) * c
+    return np.hypot(gx - px, gy - py)
 
 
 def two_opt(grid: Grid, start: Point, path: Sequence[Cell]) -> list[Cell]:
