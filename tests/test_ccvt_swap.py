@@ -227,10 +227,9 @@ def test_pairwise_stable_is_not_optimal_and_every_pair_untangles_it(
 
     monkeypatch.setattr(agents.mdcpp.ccvt_swap, "_swap_ranks", counted)
     assert swap_until_stable(grid, parts, pos) == [[(0, 0)], [(1, 0)], [(2, 0)]]
-    # One sweep over the three pairs in lexicographic order changes (0, 2) only; the second
-    # visits only (0, 1), the one pair with a part changed since its visit ((1, 2) came after
-    # the change), changes nothing, and the loop stops after it.
-    assert calls == [(0, 1), (0, 2), (1, 2), (0, 1)]
+    # One sweep over the three pairs in lexicographic order swaps (0, 2) only; the second
+    # finds no pair to change, and the loop stops after it.
+    assert calls == [(0, 2)]
 
 
 def test_ccvt_partition_is_deterministic() -> None:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from itertools import combinations
 
 import numpy as np
 
@@ -153,9 +152,13 @@ def swap_until_stable(
     ``SWAP_TOL``. ``positions[k]`` is robot ``k``'s heap key for the whole run, as in one round
     of Algorithm 2. Each part comes back sorted.
 
-    A pair found stable stays stable until one of its two parts changes (the keys are fixed), so
-    a sweep skips the pairs whose parts are as they were when last visited: the same swaps, in
-    the same order, as visiting them all. Distances are computed once, for every cell and robot.
+    Equivalent, without visiting the pairs one by one: ``gain[i, k]`` is the most robot ``i``'s
+    summed distance drops by handing one of its cells to ``k`` (the top of its heap against
+    ``k``), kept for every pair and recomputed for the two parts a swap changes, and a pair
+    swaps exactly when ``gain[i, j] + gain[j, i] > SWAP_TOL`` (the loop test of
+    :func:`swap_pair`, on the same floats). Each sweep finds, row by row, the next pair in
+    lexicographic order that would change, so it makes the same swaps in the same order as
+    visiting every pair. Distances are computed once, for every cell and robot.
     """
     cur = [canonical(p) for p in parts]
     if len(positions) != len(cur):
@@ -166,25 +169,35 @@ def swap_until_stable(
             raise ValueError("the parts overlap")
         seen.update(p)
     pool = _Pool(grid, sorted(seen), positions)
+    n = len(cur)
     ranks = [pool.ranks(p) for p in cur]
-    version = [0] * len(cur)
-    visited: dict[tuple[int, int], tuple[int, int]] = {}
-    pairs = list(combinations(range(len(cur)), 2))
+    gain = np.stack([_gains(pool.dist, ranks[k], k) for k in range(n)]) if n else np.zeros((0, 0))
     while True:
         changed = False
-        for i, j in pairs:
-            now = (version[i], version[j])
-            if visited.get((i, j)) == now:
-                continue
-            r = _swap_ranks(pool.dist, ranks[i], ranks[j], i, j)
-            if r is not None:
+        for i in range(n - 1):
+            j = i + 1
+            while j < n:
+                due = np.flatnonzero(gain[i, j:] + gain[j:, i] > SWAP_TOL)
+                if len(due) == 0:
+                    break
+                j += int(due[0])
+                r = _swap_ranks(pool.dist, ranks[i], ranks[j], i, j)
+                assert r is not None  # the same test on the same floats
                 ranks[i], ranks[j] = r
-                version[i] += 1
-                version[j] += 1
+                gain[i] = _gains(pool.dist, ranks[i], i)
+                gain[j] = _gains(pool.dist, ranks[j], j)
                 changed = True
-            visited[(i, j)] = (version[i], version[j])
+                j += 1
         if not changed:
             return [pool.part(r) for r in ranks]
+
+
+def _gains(dist: np.ndarray, ranks: np.ndarray, i: int) -> np.ndarray:
+    """Per robot ``k``, the top key of robot ``i``'s heap against ``k``: the largest
+    ``dist[i, g] - dist[k, g]`` over ``i``'s cells ``g`` (``-inf`` if it has none)."""
+    if len(ranks) == 0:
+        return np.full(len(dist), -np.inf)
+    return (dist[i, ranks][None, :] - dist[:, ranks]).max(axis=1)
 
 
 def ccvt_partition(
