@@ -69,7 +69,11 @@ def _rho(alphas: Sequence[float], rho_scale: float) -> np.ndarray:
 
 def _assign(g: np.ndarray, q: np.ndarray, rho: np.ndarray, tie: float) -> np.ndarray:
     """Per centroid (row of ``g``), the index of its generator of least power distance."""
-    p = np.sum((g[:, None, :] - q[None, :, :]) ** 2, axis=2) - rho[None, :] ** 2
+    dx = g[:, 0, None] - q[None, :, 0]
+    dy = g[:, 1, None] - q[None, :, 1]
+    p = dx * dx  # dx**2 + dy**2 - rho**2, in that order: the floats of a sum over (dx, dy)
+    p += dy * dy
+    p -= rho[None, :] ** 2
     return _first_min(p, tie)
 
 
