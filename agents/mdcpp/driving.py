@@ -9,6 +9,7 @@ robots' goals (``docs/protocol.md``, "Idle robots").
 from __future__ import annotations
 
 import math
+from collections import deque
 from typing import Any
 
 from agents.mdcpp.settings import Settings
@@ -32,7 +33,7 @@ class Driver:
         self.seeking = settings.seek
         self.seek_hop_m = settings.seek_hop_m
         self.owned: set[Cell] = set()
-        self.plan: list[Cell] = []
+        self.plan: deque[Cell] = deque()  # the path left, next cell first
         self.leg_cell: Cell | None = None  # the cell the current leg covers
         self.leg: Any = None  # the body's event for the current leg or move
         self.leg_kind = COVER
@@ -42,7 +43,7 @@ class Driver:
 
     def spare(self) -> int:
         """Cells owned beyond the one on the current leg."""
-        return len(self.owned - {self.leg_cell})
+        return len(self.owned) - (self.leg_cell in self.owned)
 
     def claim(self, cells: set[Cell]) -> None:
         """Own ``cells`` (and say so to telemetry), without replanning."""
@@ -61,7 +62,7 @@ class Driver:
         else:
             start = self.ctx.body.position()
         rest = self.owned - {self.leg_cell}
-        self.plan = plan_path(self.grid, start, rest, improve=self.two_opt)
+        self.plan = deque(plan_path(self.grid, start, rest, improve=self.two_opt))
 
     def start_leg(self, cell: Cell) -> None:
         """Drive to ``cell`` and cover it."""
@@ -74,7 +75,7 @@ class Driver:
         if self.leg is None and self.plan:
             nxt = self.plan[0]
             if allowed is None or nxt in allowed:
-                self.plan.pop(0)
+                self.plan.popleft()
                 self.start_leg(nxt)
 
     def end_leg(self) -> str:

@@ -10,6 +10,7 @@ through this side.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from itertools import islice
 
 from agents.mdcpp.messages import (
     ABORT,
@@ -50,7 +51,7 @@ class Member:
         reserved = set()
         if d.leg_cell is not None:
             reserved.add(d.leg_cell)
-        reserved.update(d.plan[: self.robot.settings.reserve])
+        reserved.update(islice(d.plan, self.robot.settings.reserve))
         reserved &= d.owned | {d.leg_cell}
         self.rounds.lock = Lock(rid, leader, frozenset(reserved), frozenset(d.owned - reserved),
                                 self.robot.ctx.body.position(), hops=max(1, hops))
