@@ -8,10 +8,8 @@ distances are Euclidean between a cell's centroid (:meth:`Grid.centroid`) and a 
 
 from __future__ import annotations
 
-import heapq
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from itertools import combinations
 
 import numpy as np
 
@@ -55,12 +53,58 @@ def random_deal(
     return parts
 
 
-def _dist(grid: Grid, cells: Sequence[Cell], q: Point) -> np.ndarray:
-    """Distances from the centroids of ``cells`` to the point ``q``."""
-    g = grid.centroids(cells)
-    if len(g) == 0:
-        return np.zeros(0)
-    return np.hypot(g[:, 0] - q[0], g[:, 1] - q[1])
+class _Pool:
+    """The cells a swap run works on, as ranks in canonical order, with every robot's distances.
+
+    ``dist[k, r]`` is the distance from the centroid of the cell of rank ``r`` to ``positions[k]``,
+    computed once per run (the same ``np.hypot`` of the same differences a per-pair computation
+    would make, so the keys are the same floats). Ranks order cells lower-left first, so a rank
+    breaks ties exactly as the cell tuple does.
+    """
+
+    def __init__(self, grid: Grid, cells: list[Cell], positions: Sequence[Point]) -> None:
+        self.cells = cells  # canonical order: rank -> cell
+        self.rank = {c: r for r, c in enumerate(cells)}
+        g = grid.centroids(cells)
+        q = np.asarray(positions, dtype=float).reshape(-1, 2)
+        if len(g) == 0:
+            self.dist = np.zeros((len(q), 0))
+        else:
+            self.dist = np.hypot(g[None, :, 0] - q[:, None, 0], g[None, :, 1] - q[:, None, 1])
+
+    def ranks(self, part: Sequence[Cell]) -> np.ndarray:
+        return np.fromiter((self.rank[c] for c in part), dtype=np.intp, count=len(part))
+
+    def part(self, ranks: np.ndarray) -> list[Cell]:
+        return [self.cells[int(r)] for r in np.sort(ranks)]
+
+
+def _swap_ranks(
+    dist: np.ndarray, ri: np.ndarray, rj: np.ndarray, i: int, j: int
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The heap swap of :func:`swap_pair` on rank arrays; the new ranks, or None if no swap.
+
+    Equivalent to the two heaps, in O(n log n): a swapped cell never reaches the top of its new
+    heap before the loop ends (its new key is at most minus the old top of the other heap, so
+    any sum with it is <= 0), hence the heaps pop each side's cells in the order of one sort by
+    key, largest first, lower-left first on equal keys, and the loop makes the ``t`` leading
+    swaps whose key sums exceed ``SWAP_TOL`` (the sums never rise along the sorted order).
+    """
+    if len(ri) == 0 or len(rj) == 0:
+        return None
+    ki = dist[i, ri] - dist[j, ri]
+    kj = dist[j, rj] - dist[i, rj]
+    if float(ki.max()) + float(kj.max()) <= SWAP_TOL:
+        return None
+    oi = np.lexsort((ri, -ki))
+    oj = np.lexsort((rj, -kj))
+    m = min(len(ri), len(rj))
+    gain = ki[oi[:m]] + kj[oj[:m]] > SWAP_TOL
+    t = m if gain.all() else int(np.argmin(gain))
+    out_i, out_j = oi[:t], oj[:t]
+    new_i = np.concatenate([np.delete(ri, out_i), rj[out_j]])
+    new_j = np.concatenate([np.delete(rj, out_j), ri[out_i]])
+    return new_i, new_j
 
 
 def swap_pair(
@@ -80,34 +124,20 @@ def swap_pair(
     condition: when the loop ends no one-for-one swap between the pair lowers the summed
     distance by more than ``SWAP_TOL``. Each swap lowers it by more than that, so the loop ends.
     (A swapped cell never rises to the top of its new heap before the loop ends, so cells never
-    travel back.) Swaps are one-for-one, so both set sizes are kept.
+    travel back: the swaps are computed from one sort per side, see :func:`_swap_ranks`.)
+    Swaps are one-for-one, so both set sizes are kept.
 
     Ties between equal keys pop the lower-left cell first (smallest x, then smallest y).
     """
     ci = canonical(cells_i)
     cj = canonical(cells_j)
-    if set(ci) & set(cj):
+    if not set(ci).isdisjoint(cj):
         raise ValueError("the two robots' cell sets overlap")
-    if not ci or not cj:
+    pool = _Pool(grid, sorted(ci + cj), [q_i, q_j])
+    r = _swap_ranks(pool.dist, pool.ranks(ci), pool.ranks(cj), 0, 1)
+    if r is None:
         return PairSwap(ci, cj, False)
-    ki = (_dist(grid, ci, q_i) - _dist(grid, ci, q_j)).tolist()
-    kj = (_dist(grid, cj, q_j) - _dist(grid, cj, q_i)).tolist()
-    # heapq is a min-heap: store negated keys; the cell tuple breaks ties lower-left first.
-    hi = [(-k, c) for k, c in zip(ki, ci, strict=True)]
-    hj = [(-k, c) for k, c in zip(kj, cj, strict=True)]
-    heapq.heapify(hi)
-    heapq.heapify(hj)
-    changed = False
-    while -hi[0][0] - hj[0][0] > SWAP_TOL:
-        nki, g = heapq.heappop(hi)
-        nkj, h = heapq.heappop(hj)
-        # g moves to j: its key there is ||g - q_j|| - ||g - q_i|| = -key_i(g), stored negated.
-        heapq.heappush(hj, (-nki, g))
-        heapq.heappush(hi, (-nkj, h))
-        changed = True
-    if not changed:
-        return PairSwap(ci, cj, False)
-    return PairSwap(sorted(c for _, c in hi), sorted(c for _, c in hj), True)
+    return PairSwap(pool.part(r[0]), pool.part(r[1]), True)
 
 
 def swap_until_stable(
@@ -121,6 +151,14 @@ def swap_until_stable(
     which no pair changed. It ends because every swap lowers the total distance by more than
     ``SWAP_TOL``. ``positions[k]`` is robot ``k``'s heap key for the whole run, as in one round
     of Algorithm 2. Each part comes back sorted.
+
+    Equivalent, without visiting the pairs one by one: ``gain[i, k]`` is the most robot ``i``'s
+    summed distance drops by handing one of its cells to ``k`` (the top of its heap against
+    ``k``), kept for every pair and recomputed for the two parts a swap changes, and a pair
+    swaps exactly when ``gain[i, j] + gain[j, i] > SWAP_TOL`` (the loop test of
+    :func:`swap_pair`, on the same floats). Each sweep finds, row by row, the next pair in
+    lexicographic order that would change, so it makes the same swaps in the same order as
+    visiting every pair. Distances are computed once, for every cell and robot.
     """
     cur = [canonical(p) for p in parts]
     if len(positions) != len(cur):
@@ -130,16 +168,36 @@ def swap_until_stable(
         if not seen.isdisjoint(p):
             raise ValueError("the parts overlap")
         seen.update(p)
-    pairs = list(combinations(range(len(cur)), 2))
+    pool = _Pool(grid, sorted(seen), positions)
+    n = len(cur)
+    ranks = [pool.ranks(p) for p in cur]
+    gain = np.stack([_gains(pool.dist, ranks[k], k) for k in range(n)]) if n else np.zeros((0, 0))
     while True:
         changed = False
-        for i, j in pairs:
-            r = swap_pair(grid, cur[i], cur[j], positions[i], positions[j])
-            if r.changed:
-                cur[i], cur[j] = r.cells_i, r.cells_j
+        for i in range(n - 1):
+            j = i + 1
+            while j < n:
+                due = np.flatnonzero(gain[i, j:] + gain[j:, i] > SWAP_TOL)
+                if len(due) == 0:
+                    break
+                j += int(due[0])
+                r = _swap_ranks(pool.dist, ranks[i], ranks[j], i, j)
+                assert r is not None  # the same test on the same floats
+                ranks[i], ranks[j] = r
+                gain[i] = _gains(pool.dist, ranks[i], i)
+                gain[j] = _gains(pool.dist, ranks[j], j)
                 changed = True
+                j += 1
         if not changed:
-            return cur
+            return [pool.part(r) for r in ranks]
+
+
+def _gains(dist: np.ndarray, ranks: np.ndarray, i: int) -> np.ndarray:
+    """Per robot ``k``, the top key of robot ``i``'s heap against ``k``: the largest
+    ``dist[i, g] - dist[k, g]`` over ``i``'s cells ``g`` (``-inf`` if it has none)."""
+    if len(ranks) == 0:
+        return np.full(len(dist), -np.inf)
+    return (dist[i, ranks][None, :] - dist[:, ranks]).max(axis=1)
 
 
 def ccvt_partition(
