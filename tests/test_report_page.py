@@ -254,8 +254,10 @@ def _run_in_pty(args: list[str], cwd: Path) -> tuple[int, str]:
 @pytest.mark.slow
 @pytest.mark.processes
 def test_progress_on_a_terminal_only_and_never_changes_the_result(tmp_path):
+    # spawned agents make this a run of several seconds (in-process it now takes about 1.3 s,
+    # too close to the line's 2 s delay), so the line is surely due
     big = ["run", str(ROOT / "scenarios/paper_fig3.yaml"), "--set", "grid.nx=56",
-           "--set", "grid.ny=56", "--no-figures", "--no-report"]
+           "--set", "grid.ny=56", "--no-figures", "--no-report", "--agents", "spawn"]
     status, text = _run_in_pty([*big, "--out", str(tmp_path / "tty")], tmp_path)
     assert status == 0
     timing = json.loads((tmp_path / "tty" / "timing.json").read_text())
