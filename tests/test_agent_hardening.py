@@ -296,9 +296,12 @@ class Attacker:
             self.attacks = self.attacks[1:] + self.attacks[:1]  # the next one leads next time
 
     def close(self) -> None:
-        self._work.put(None)
-        self._thread.join(timeout=30)
-        self.session.close()
+        """Stop attacking and leave (again: nothing)."""
+        if self._thread.is_alive():
+            self._work.put(None)
+            self._thread.join(timeout=30)
+        if not self.session.is_closed():
+            self.session.close()
 
 
 def on_report(make):  # noqa: ANN001, ANN201
@@ -360,6 +363,7 @@ def test_an_attacked_agent_process_keeps_the_undisturbed_result(tmp_path):
     agents = first + others
     try:
         err = kernel.finish(timeout=180)
+        attacker.close()  # the run is over: nothing is left to attack
         # an upper bound, not a timing check: the attacked agent may still be draining junk
         codes = [a.wait(timeout=90) for a in agents]
         agent_err = first[0].stderr.read()
