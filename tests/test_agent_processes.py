@@ -27,7 +27,7 @@ import msgpack
 import pytest
 
 from mdcpp_sim.comm.keys import KeySpace
-from mdcpp_sim.comm.zenoh_session import open_session
+from mdcpp_sim.comm.zenoh_session import listen_endpoints, open_session
 from mdcpp_sim.deploy.agent_process import agent_zenoh_config
 from mdcpp_sim.scenario import ZenohConfig
 
@@ -209,6 +209,37 @@ def test_a_lost_agent_is_recorded_and_the_run_ends(how, tmp_path):
     finally:
         watch.close()
         stop_all([kernel.proc, *agents])
+
+
+@pytest.mark.parametrize("how", ["kill", "freeze"])
+def test_agents_leave_when_the_kernel_is_lost_even_with_another_peer(how, tmp_path):
+    """The kernel dies or freezes mid-run while robot 1's agent is also connected to a bystander
+    peer (so its session is never alone): every agent notices the kernel's presence token go,
+    says it lost the kernel and exits 1."""
+    run_id = f"kernel-{how}"
+    lease = tmp_path / "lease.json5"  # the links' lease: a frozen kernel is dropped in ~1 s
+    lease.write_text("{ transport: { link: { tx: { lease: 1000 } } } }\n")
+    kernel = start_external(tmp_path / "o", run_id, "--set", "comm.zenoh.lease_ms=1000")
+    watch = StepWatch(kernel.endpoint, run_id, 1, after=LOST_AFTER)
+    with open_session(ZenohConfig(listen=["tcp/127.0.0.1:0"])) as bystander:
+        agents = start_agents(kernel.endpoint, run_id, ids=(1,), extra=(
+            "--zenoh-config", str(lease), "--connect", listen_endpoints(bystander)[0]))
+        agents += start_agents(kernel.endpoint, run_id, ids=(2, 3, 4),
+                               extra=("--zenoh-config", str(lease)))
+        try:
+            assert watch.reached.wait(timeout=60), "the kernel never stepped robot 1 that far"
+            assert bystander.info.peers_zid(), "robot 1's agent is not connected to the bystander"
+            kernel.proc.send_signal(signal.SIGKILL if how == "kill" else signal.SIGSTOP)
+            # an upper bound, not a timing check: without the token an agent waited for ever
+            codes = [a.wait(timeout=60) for a in agents]
+            errs = [a.stderr.read() for a in agents]
+            assert codes == [1, 1, 1, 1], errs
+            for k, err in enumerate(errs, start=1):
+                assert f"robot {k}: lost the kernel" in err, err
+                assert "Traceback" not in err, err
+        finally:
+            watch.close()
+            stop_all([kernel.proc, *agents])
 
 
 def test_join_timeout_names_the_missing_agents(tmp_path):

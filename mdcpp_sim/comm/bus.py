@@ -32,7 +32,7 @@ from mdcpp_sim.comm.envelope import decode
 from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.comm.router import Delivery, Router
 from mdcpp_sim.comm.security import Role
-from mdcpp_sim.comm.zenoh_session import BLOCK, listen_endpoints, open_session
+from mdcpp_sim.comm.zenoh_session import BLOCK, close_session, listen_endpoints, open_session
 from mdcpp_sim.errors import BusError
 from mdcpp_sim.scenario import CommConfig
 
@@ -134,7 +134,7 @@ class Bus(AbstractContextManager):
 
         self.session = open_session(comm.zenoh, Role.kernel(run_id, self.router.robot_ids))
         with ExitStack() as opening:  # if the rest fails, what was opened is closed
-            opening.callback(self.session.close)
+            opening.callback(close_session, self.session)
             self._senders = {
                 r: _Sender(r, self.session.declare_publisher(self.keys.inbox(r),
                                                              congestion_control=BLOCK))

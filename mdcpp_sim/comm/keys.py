@@ -9,6 +9,7 @@ cross-talk (see ``docs/bus.md``)::
     mdcpp/<run>/kernel/...             the kernel's own plane, never range-filtered:
         kernel/host/<id>/up|down       agent processes' step protocol (deploy/remote_team.py)
         kernel/alive/<id>              an agent process's liveliness token
+        kernel/present                 the kernel's liveliness token, watched by agent processes
 """
 
 from __future__ import annotations
@@ -78,6 +79,11 @@ class KeySpace:
     def alive(self, robot_id: int | str) -> str:
         """Robot ``robot_id``'s agent process's liveliness token (``"*"``: every robot)."""
         return self.kernel("alive", robot_id)
+
+    @property
+    def kernel_present(self) -> str:
+        """The kernel's liveliness token: agent processes leave the run when it goes."""
+        return self.kernel("present")
 
     # parsing
     def parse_host_up(self, key: str) -> int | None:

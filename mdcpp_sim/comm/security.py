@@ -10,6 +10,7 @@ its certificate's common name (docs/bus.md, "Security"). Robot K's certificate m
 - put on its own radio keys (``radio/K/**``) and its own ``kernel/host/K/up``;
 - declare its own liveliness token ``kernel/alive/K``;
 - subscribe to, and be sent, its own ``robot/K/inbox`` and ``kernel/host/K/down``;
+- watch the kernel's liveliness token ``kernel/present`` (agents leave when it goes);
 
 and it is told of the kernel's subscriptions (``radio/**``, ``kernel/host/*/up``, the liveliness
 of ``kernel/alive/*``) so that its puts are routed at all. Nothing else from a robot is
@@ -107,6 +108,7 @@ def kernel_access(keys: KeySpace, robot_ids: Sequence[int]) -> dict[str, Any]:
              [keys.radio_wildcard, keys.host_up("*")]),
         rule("kernel-liveliness", ["declare_liveliness_subscriber", "liveliness_query"],
              "egress", [keys.alive("*")]),
+        rule("kernel-presence", ["liveliness_token"], "egress", [keys.kernel_present]),
     ]
     for r in sorted(robot_ids):
         own = [
@@ -114,6 +116,8 @@ def kernel_access(keys: KeySpace, robot_ids: Sequence[int]) -> dict[str, Any]:
             rule(f"robot-{r}-token", ["liveliness_token"], "ingress", [keys.alive(r)]),
             rule(f"robot-{r}-subscriptions", ["declare_subscriber"], "ingress",
                  [keys.inbox(r), keys.host_down(r)]),
+            rule(f"robot-{r}-watches", ["declare_liveliness_subscriber", "liveliness_query"],
+                 "ingress", [keys.kernel_present]),
             rule(f"robot-{r}-receives", ["put"], "egress", [keys.inbox(r), keys.host_down(r)]),
         ]
         subjects.append({"id": f"robot-{r}", "cert_common_names": [robot_identity(r)]})

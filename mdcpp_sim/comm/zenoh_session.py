@@ -125,6 +125,16 @@ def open_session(cfg: ZenohConfig, role: Role | None = None) -> zenoh.Session:
                          f"{_zenoh_message(e)}") from None
 
 
+def close_session(session: zenoh.Session) -> None:
+    """Close ``session``. Zenoh's close waits for its links to wind down and raises when that
+    times out (a peer that froze is still linked); the session is closed all the same as far as
+    this process is concerned, so that is not an error."""
+    try:
+        session.close()
+    except zenoh.ZError:
+        pass
+
+
 def listen_endpoints(session: zenoh.Session, timeout: float = 5.0) -> list[str]:
     """The endpoints the session actually listens on (e.g. ``tcp/127.0.0.1:40233``).
 

@@ -13,6 +13,7 @@ import os
 import queue
 import socket
 import sys
+import threading
 import time
 from collections.abc import Sequence
 
@@ -21,15 +22,11 @@ import zenoh
 
 from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.comm.security import Role
-from mdcpp_sim.comm.zenoh_session import BLOCK, open_session
+from mdcpp_sim.comm.zenoh_session import BLOCK, close_session, open_session
 from mdcpp_sim.deploy.agent_host import AgentHost, Ignored, StepRefused
 from mdcpp_sim.deploy.stepping import Down, DownError, read_down
 from mdcpp_sim.errors import InputError, RunError, SetupError, TeamError
 from mdcpp_sim.scenario import ZenohConfig, validate_scenario
-
-# An agent that has heard nothing for this long (wall-clock seconds) while its session has no
-# peer and no router left decides that the kernel is gone and exits with a RunError.
-IDLE_TIMEOUT_S = 10.0
 
 
 def agent_zenoh_config(base: ZenohConfig, connect: Sequence[str]) -> ZenohConfig:
@@ -58,6 +55,7 @@ def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
     ignored = Ignored(robot_id)
     inbox: queue.SimpleQueue[bytes] = queue.SimpleQueue()
     token_value = f"{socket.gethostname()}:{os.getpid()}:{time.monotonic_ns()}"
+    kernel_gone = threading.Event()
 
     def on_down(sample: zenoh.Sample) -> None:  # zenoh's thread: never raises
         try:
@@ -65,19 +63,25 @@ def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
         except Exception:  # noqa: BLE001 - nothing from the network may raise here
             pass
 
+    def on_kernel(sample: zenoh.Sample) -> None:  # zenoh's thread: never raises
+        if sample.kind == zenoh.SampleKind.DELETE:
+            kernel_gone.set()
+
     try:
         # keep references: a token or subscriber that is garbage-collected is undeclared
         token = session.liveliness().declare_token(keys.alive(robot_id))  # noqa: F841
         up = session.declare_publisher(keys.host_up(robot_id), congestion_control=BLOCK)
         sub = session.declare_subscriber(keys.host_down(robot_id), on_down)  # noqa: F841
+        watch = session.liveliness().declare_subscriber(  # noqa: F841
+            keys.kernel_present, on_kernel, history=True)
         host, welcome = _join(up, inbox, robot_id, token_value, join_timeout, session, run_id,
                               ignored, _no_answer_hint(zenoh_cfg))
         up.put(msgpack.packb({"kind": "ready"}))
-        _serve(host, welcome, up, inbox, session, ignored)
+        _serve(host, welcome, up, inbox, kernel_gone, ignored)
     finally:
         if host is not None:
             host.close()
-        session.close()  # undeclares the token, the subscriber and the publisher
+        close_session(session)  # undeclares the token, the subscriber and the publisher
         if ignored.summary():
             print(f"mdcpp agent: {ignored.summary()}", file=sys.stderr, flush=True)
 
@@ -133,21 +137,22 @@ def _join(up: zenoh.Publisher, inbox: queue.SimpleQueue[bytes], robot_id: int, t
 
 
 def _serve(host: AgentHost, welcome: Down, up: zenoh.Publisher,
-           inbox: queue.SimpleQueue[bytes], session: zenoh.Session, ignored: Ignored) -> None:
-    """Answer the kernel's steps until it says stop. A repeat of ``welcome`` (the kernel
-    answers every join the agent sent before the first welcome arrived) is dropped silently."""
-    quiet_since = time.monotonic()
+           inbox: queue.SimpleQueue[bytes], kernel_gone: threading.Event,
+           ignored: Ignored) -> None:
+    """Answer the kernel's steps until it says stop, or until the kernel's presence token
+    goes (it closed without our hearing the stop, crashed, or froze for longer than zenoh's
+    lease): then what is queued is still answered and the agent leaves with a
+    :class:`RunError`. A repeat of ``welcome`` (the kernel answers every join the agent sent
+    before the first welcome arrived) is dropped silently."""
     answered: set[int] = set()  # nonces of the steps answered at the host's current time
     answered_at = host.env.now
     while True:
         try:
-            data = inbox.get(timeout=0.5)
+            data = inbox.get(timeout=0.25)
         except queue.Empty:
-            alone = not session.info.peers_zid() and not session.info.routers_zid()
-            if alone and time.monotonic() - quiet_since > IDLE_TIMEOUT_S:
+            if kernel_gone.is_set():
                 raise RunError(f"robot {host.robot_id}: lost the kernel") from None
             continue
-        quiet_since = time.monotonic()
         try:
             msg = read_down(data)
         except DownError as e:

@@ -7,6 +7,7 @@ They speak on the run's kernel plane (``docs/agents.md``)::
     mdcpp/<run>/kernel/host/<id>/up      agent -> kernel: join, ready, report, bye
     mdcpp/<run>/kernel/host/<id>/down    kernel -> agent: welcome, step, stop
     mdcpp/<run>/kernel/alive/<id>        the agent's liveliness token
+    mdcpp/<run>/kernel/present           the kernel's liveliness token (agents leave when it goes)
 
 An agent joins; the kernel welcomes it with the resolved scenario (so every process runs the
 same one); the agent builds its :class:`~mdcpp_sim.deploy.agent_host.AgentHost` and says ready.
@@ -85,6 +86,8 @@ class RemoteTeam:
             if rid is not None:
                 events.put(("alive", rid, sample.kind == zenoh.SampleKind.PUT))
 
+        # agents leave the run when this token goes (the kernel closed, crashed or froze)
+        self._present = session.liveliness().declare_token(self.keys.kernel_present)
         self._subs = [
             session.declare_subscriber(self.keys.host_up("*"), on_up),
             session.liveliness().declare_subscriber(self.keys.alive("*"), on_alive,
@@ -240,13 +243,21 @@ class RemoteTeam:
         return dict(self._rejected)
 
     def close(self) -> None:
-        """Tell every agent to stop; wait briefly for their goodbyes."""
-        for rid, pub in self._down.items():
+        """Tell every agent to stop, again every quarter second until it says goodbye (a stop
+        is idempotent); wait up to 2 s. An agent that never hears it leaves when the kernel's
+        presence token goes."""
+        stop = msgpack.packb({"kind": "stop"})
+        for rid in self.ids:
             if rid not in self._lost:
-                pub.put(msgpack.packb({"kind": "stop"}))
+                self._down[rid].put(stop)
         pending = {r for r in self._joined if r not in self._lost}
         deadline = time.monotonic() + 2.0
+        resend = time.monotonic() + 0.25
         while pending and time.monotonic() < deadline:
+            if time.monotonic() >= resend:
+                for rid in sorted(pending):
+                    self._down[rid].put(stop)
+                resend = time.monotonic() + 0.25
             got = self._next_message(0.05, admit=False)
             if got is not None and got[1].get("kind") == "bye":
                 pending.discard(got[0])
@@ -255,6 +266,7 @@ class RemoteTeam:
                              and got[1].get("nonce") == self._answered.get(got[0])
                              else "unexpected")
             pending -= self._lost.keys()  # gone without a goodbye
+        self._present.undeclare()
         for sub in self._subs:
             sub.undeclare()
         for pub in self._down.values():
