@@ -150,6 +150,41 @@ def test_the_host_refuses_steps_out_of_its_state_and_applies_nothing(host):
     assert refused(host, 7.0, [part, ["covered", i, j, False, 7.0]]) == "inconsistent"  # again
 
 
+class Up:
+    """What an agent puts on its up key, kept (a stand-in for the zenoh publisher)."""
+
+    def __init__(self) -> None:
+        self.sent: list[dict[str, Any]] = []
+
+    def put(self, data: bytes) -> None:
+        self.sent.append(msgpack.unpackb(data))
+
+
+def test_a_forwarded_step_that_arrives_first_leaves_the_kernels_step_answered(host):
+    """A peer forwards the kernel's step with a nonce of its own and it arrives first: the agent
+    answers it, then answers the kernel's (same time and inputs) with the same report, instead
+    of refusing it as stale (the kernel would lose the robot after 60 s)."""
+    from mdcpp_sim.deploy.agent_process import _serve
+
+    first = host.step(0.0, [])
+    [(_, i, j)] = [tuple(c) for c in first.commands if c[0] == "cover"]
+    part = ["part", "detect", [0.0, 0.0], [5.0, 5.0], 1.0, 7.0, 0.0]
+    covered = ["covered", i, j, False, 7.0]
+    kernels = {"kind": "step", "t": 7.0, "nonce": 41, "inputs": [part, covered]}
+    inbox: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+    for msg in ({**kernels, "nonce": 99}, kernels, {**kernels, "nonce": 41}, {"kind": "stop"}):
+        inbox.put(msgpack.packb(msg))
+    up, ignored = Up(), agent_host.Ignored(1)
+    welcome = read_down(msgpack.packb(GOOD[1]))
+    _serve(host, welcome, up, inbox, threading.Event(), ignored)
+    reports = [m for m in up.sent if m["kind"] == "report"]
+    assert [m["nonce"] for m in reports] == [99, 41]
+    assert reports[0]["report"] == reports[1]["report"]
+    assert Report.unpack(reports[1]["report"]).error is None
+    assert up.sent[-1] == {"kind": "bye"}
+    assert ignored.summary().endswith("duplicate 1")  # the kernel's step a second time
+
+
 class ForgingTeam:
     """The default in-process team; after each real step of a robot, forged steps made from it
     are given to that robot's host, and each must be refused."""

@@ -143,9 +143,15 @@ def _serve(host: AgentHost, welcome: Down, up: zenoh.Publisher,
     goes (it closed without our hearing the stop, crashed, or froze for longer than zenoh's
     lease): then what is queued is still answered and the agent leaves with a
     :class:`RunError`. A repeat of ``welcome`` (the kernel answers every join the agent sent
-    before the first welcome arrived) is dropped silently."""
+    before the first welcome arrived) is dropped silently.
+
+    A step with the time and inputs of the step last answered but another nonce is answered
+    again with the same report: without TLS a peer that reads the steps can forward one with a
+    nonce of its own, and if its copy arrives first the kernel's own must still get its answer
+    (the host's state does not change: the report is the one already computed)."""
     answered: set[int] = set()  # nonces of the steps answered at the host's current time
     answered_at = host.env.now
+    last: tuple[float, list, bytes] | None = None  # the last step answered: t, inputs, report
     while True:
         try:
             data = inbox.get(timeout=0.25)
@@ -169,14 +175,18 @@ def _serve(host: AgentHost, welcome: Down, up: zenoh.Publisher,
         if msg.nonce in answered:
             ignored.count("duplicate", f"a step at t={msg.t} already answered")
             continue
-        try:
-            report = host.step(msg.t, msg.inputs)
-        except StepRefused as e:
-            ignored.count(e.reason, str(e))
-            continue
+        if last is not None and (msg.t, msg.inputs) == last[:2]:
+            packed = last[2]
+        else:
+            try:
+                packed = host.step(msg.t, msg.inputs).pack()
+            except StepRefused as e:
+                ignored.count(e.reason, str(e))
+                continue
+            last = (msg.t, msg.inputs, packed)
         if host.env.now != answered_at:
             answered.clear()
             answered_at = host.env.now
         answered.add(msg.nonce)
         up.put(msgpack.packb({"kind": "report", "t": msg.t, "nonce": msg.nonce,
-                              "report": report.pack()}))
+                              "report": packed}))
