@@ -11,6 +11,7 @@ docs/agents.md, "What an agent checks".
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import queue
@@ -386,8 +387,9 @@ def test_an_attacked_agent_process_keeps_the_undisturbed_result(tmp_path):
     """A real run with four ``mdcpp agent`` processes; robot 1's agent is attacked on its down
     key and inbox at every step it answers (garbage, wrong shapes, a duplicate, forged steps
     at the same time / far ahead / of a cell it does not cover, a replay of the first step,
-    junk copies, a second welcome) and at its join. The result is byte-identical to the
-    undisturbed in-process run's, and robot 1's agent says what it ignored."""
+    junk copies, a second welcome) and at its join. The result is the undisturbed in-process
+    run's (but for the kernel's count of the answers to the attacker's copies it rejected), and
+    robot 1's agent says what it ignored."""
     ref = reference(tmp_path, "ref", *SEED)
     run_id, out = "agent-attack", tmp_path / "attacked"
     kernel = start_external(out, run_id, *SEED)
@@ -407,7 +409,15 @@ def test_an_attacked_agent_process_keeps_the_undisturbed_result(tmp_path):
     finally:
         attacker.close()
         stop_all([kernel.proc, *agents])
-    assert (out / "result.json").read_bytes() == ref
+    # the same result; only the kernel's tally of reports it rejected may differ: robot 1
+    # answers the attacker's copies of its last step (docs/agents.md) and the kernel counts
+    # those answers as not for its step
+    got, want = json.loads((out / "result.json").read_bytes()), json.loads(ref)
+    rejected = got["kernel"].pop("rejected")
+    assert {k: n for k, n in rejected.items() if k != "unexpected"} == dict.fromkeys(
+        ("duplicate", "malformed", "unknown_robot"), 0)
+    want["kernel"].pop("rejected")
+    assert got == want
     assert attacker.sent > 100
     assert "Traceback" not in agent_err
     summary = next(line for line in agent_err.splitlines() if " ignored " in line
