@@ -70,7 +70,9 @@ class SweepingAgent:
 
     def __init__(self, ctx: RobotContext) -> None:
         self.ctx = ctx
-        self.path = sweep_paths(ctx.task.grid, [s.id for s in ctx.task.team])[ctx.body.id]
+        # a robot that joins later has no rectangle: sweeping never re-partitions
+        paths = sweep_paths(ctx.task.grid, [s.id for s in ctx.task.offline_team])
+        self.path = paths.get(ctx.body.id, [])
 
     def run(self) -> AgentProcess:
         self.ctx.telemetry.owned(self.path)  # covered cells leave the claim as they are covered

@@ -101,13 +101,13 @@ class MdcppAgent:
         ctx, r = self.ctx, self.robot
         clock, radio, grid, driver = ctx.clock, ctx.radio, ctx.task.grid, r.driver
         goals, shares = offline_plan(ctx.task, r.settings.rho_scale)
-        goal = goals[self.id]
-        mine = grid.centroid(goal)
+        goal = goals.get(self.id)  # None: a robot that joined later, with no offline share
+        mine = grid.centroid(goal) if goal is not None else ctx.body.position()
         driver.goals = {i: grid.centroid(g) for i, g in goals.items()}
         driver.home = mine
         driver.seek_goals = sorted((grid.centroid(g) for i, g in goals.items() if i != self.id),
                                    key=lambda q: (math.dist(q, mine), q))
-        driver.claim(set(shares[self.id]) | {goal})
+        driver.claim(set(shares.get(self.id, ())) | ({goal} if goal is not None else set()))
         if self.id == min(goals):
             # robots that do not all start at robots.start: where each began, too
             own = {str(s.id): list(s.start) for s in ctx.task.team}
@@ -119,7 +119,8 @@ class MdcppAgent:
                 cells={str(i): wire(s) for i, s in shares.items()},
                 goals={str(i): list(g) for i, g in goals.items()}, start=list(ctx.task.start),
                 **starts)
-        driver.start_leg(goal)
+        if goal is not None:
+            driver.start_leg(goal)
         driver.replan()
         recv = radio.receive()
         wake, wake_at = None, math.inf

@@ -24,11 +24,13 @@ def offline_plan(task: TaskInfo, rho_scale: float
     """Every robot's goal and first share of the other cells, by robot id; ``rho_scale`` is
     ``algorithm.rho_scale``, the weight of the alphas in Lloyd's power diagram.
 
-    A pure function of the grid, the team's ids and alphas, the seed and ``rho_scale``: robots
-    run in one process (a local team) compute it once between them (:func:`_plan`, memoised)
-    and each gets its own copy, the same result each would have computed alone.
+    Only the offline team takes part (a robot that joins later gets nothing here: it obtains
+    cells through the protocol). A pure function of the grid, the team's ids and alphas, the
+    seed and ``rho_scale``: robots run in one process (a local team) compute it once between
+    them (:func:`_plan`, memoised) and each gets its own copy, the same result each would
+    have computed alone.
     """
-    team = tuple((s.id, s.alpha) for s in task.team)
+    team = tuple((s.id, s.alpha) for s in task.offline_team)
     goals, parts = _plan(task.grid, team, task.seed, rho_scale)
     return dict(goals), {i: list(p) for i, p in parts.items()}
 

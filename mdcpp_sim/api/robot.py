@@ -34,8 +34,9 @@ AgentProcess = Generator[Event, Any, Any]
 
 @dataclass(frozen=True)
 class RobotSpec:
-    """A robot's capability and mean speeds (docs/model.md, "Motion and its cost"), and where
-    it starts (``robots.team[k].start``, else ``robots.start``)."""
+    """A robot's capability and mean speeds (docs/model.md, "Motion and its cost"), where it
+    starts (``robots.team[k].start``, else ``robots.start``; a joiner: its join's ``start``),
+    and when it joins the team (0: it is in the offline team; docs/model.md, "Team events")."""
 
     id: int
     alpha: float
@@ -43,6 +44,7 @@ class RobotSpec:
     v_det: float
     v_int: float
     start: Point = (0.0, 0.0)
+    joins_at: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -55,6 +57,12 @@ class TaskInfo:
     algorithm: str
     params: dict[str, Any] = field(default_factory=dict)
     seed: int = 0  # the mission's seed, shared by every robot for offline planning (Algorithm 1)
+
+    @property
+    def offline_team(self) -> tuple[RobotSpec, ...]:
+        """The robots in the team from t = 0, among whom the offline partition is made; a robot
+        that joins later (``joins_at`` > 0) obtains cells through the protocol."""
+        return tuple(s for s in self.team if s.joins_at == 0)
 
     def spec(self, robot_id: int) -> RobotSpec:
         for s in self.team:

@@ -264,6 +264,11 @@ class Blackouts:
                 a, c = b.link
                 self._link.setdefault((min(a, c), max(a, c)), []).append(window)
 
+    def silence(self, robot: int, start: float, end: float) -> None:
+        """Add a robot blackout over ``[start, end]`` while the run goes on: a robot that fails
+        (``end`` inf), pauses or has not joined yet is silent (docs/model.md, "Team events")."""
+        self._robot.setdefault(robot, []).append((start, end))
+
     def __bool__(self) -> bool:
         return bool(self._robot or self._link)
 

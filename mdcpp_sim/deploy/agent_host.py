@@ -28,7 +28,7 @@ import sys
 import time
 import traceback
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Generator, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -384,9 +384,15 @@ class AgentHost:
             rng=RandomStreams(self.scenario.seed).get(f"agent/{self.robot_id}"),
         )
         self.agent = agent_class(task.algorithm)(ctx)
-        self.process = self.env.process(self.agent.run())
+        self.process = self.env.process(self._run(spec.joins_at))
         self.error: str | None = None
         self.next: float = self.env.peek()  # the next local event, as last reported
+
+    def _run(self, joins_at: float) -> Generator[simpy.Event, Any, Any]:
+        """The agent's process; a robot that joins later starts at its join time."""
+        if joins_at > 0:
+            yield self.env.timeout(joins_at)
+        return (yield from self.agent.run())
 
     def step(self, t: float, inputs: Iterable[list[Any]]) -> Report:
         """Bring the local clock to ``t``, take the inputs, run every local event at ``t``.

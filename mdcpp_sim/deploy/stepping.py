@@ -22,13 +22,19 @@ from mdcpp_sim.scenario import Scenario
 
 def team_specs(scenario: Scenario) -> tuple[RobotSpec, ...]:
     """The team's specs in id order; a robot without a start of its own starts at
-    ``robots.start``."""
+    ``robots.start``, a robot that joins later where its join says (else as the others)."""
     common = scenario.robots.start
-    return tuple(
-        RobotSpec(id=r.id, alpha=r.alpha, v_max=r.v_max, v_det=r.v_det, v_int=r.v_int,
-                  start=tuple(r.start if r.start is not None else common))
-        for r in sorted(scenario.robots.team, key=lambda r: r.id)
-    )
+    joins = {e.robot: e for e in scenario.events if e.do == "join"}
+    specs = []
+    for r in sorted(scenario.robots.team, key=lambda r: r.id):
+        start = r.start if r.start is not None else common
+        join = joins.get(r.id)
+        if join is not None and join.start is not None:
+            start = join.start
+        specs.append(RobotSpec(id=r.id, alpha=r.alpha, v_max=r.v_max, v_det=r.v_det,
+                               v_int=r.v_int, start=tuple(start),
+                               joins_at=join.t if join is not None else 0.0))
+    return tuple(specs)
 
 
 def task_info(scenario: Scenario) -> TaskInfo:

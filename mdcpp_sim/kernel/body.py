@@ -22,7 +22,7 @@ import simpy
 from mdcpp_sim.api.grid import Cell, Point, distance
 from mdcpp_sim.api.motion import LegPart
 from mdcpp_sim.api.robot import CoverResult, RobotSpec, check_cover, check_move_to
-from mdcpp_sim.kernel.motion import in_cell_part, split_leg, transit_part
+from mdcpp_sim.kernel.motion import PAUSED, in_cell_part, split_leg, transit_part
 from mdcpp_sim.kernel.world import World
 
 
@@ -59,11 +59,14 @@ class KernelBody:
         self.target_cells_covered = 0
         self.waypoints: list[tuple[float, Point]] = [(env.now, start)]
         self.alive = True
+        self.paused_until = 0.0  # a pause holds the body where it is until then
+        self.speed_factor = 1.0  # a slow event's factor on the mean speeds, from the next part
+        self._proc: simpy.Process | None = None  # the leg or move under way
         self.on_part: Callable[[LegPart, float], None] | None = None  # told of each part started
 
     def busy_time_at(self, now: float) -> float:
         """Time spent moving up to ``now``, counting a part still in progress."""
-        if self._part is None:
+        if self._part is None or self._part.mode == PAUSED:
             return self.busy_time
         return self.busy_time + min(self._part.duration, now - self._part_started)
 
@@ -84,20 +87,63 @@ class KernelBody:
 
     def cover(self, cell: Cell) -> simpy.Process:
         """Run a leg to ``cell`` and sense it, as the robot's host asked (checked again here)."""
-        check_cover(self.world.grid, self.id, cell, self._part is not None)
-        return self.env.process(self._leg(cell))
+        check_cover(self.world.grid, self.id, cell, self._busy())
+        self._proc = self.env.process(self._leg(cell))
+        return self._proc
 
     def move_to(self, point: Point) -> simpy.Process:
         """Drive straight to ``point`` without sensing, as the host asked (checked again here)."""
-        check_move_to(self.world.grid, self.id, point, self._part is not None)
-        return self.env.process(self._reposition((float(point[0]), float(point[1]))))
+        check_move_to(self.world.grid, self.id, point, self._busy())
+        self._proc = self.env.process(self._reposition((float(point[0]), float(point[1]))))
+        return self._proc
+
+    def _busy(self) -> bool:
+        return self._proc is not None and self._proc.is_alive
+
+    # --- team events (docs/model.md, "Team events") ---------------------------------------
+
+    def fail(self) -> None:
+        """The robot fails now: it stops where it is, for good, and covers nothing more (the
+        cell it was in the middle of stays uncovered)."""
+        self.alive = False
+        self._halt("fail")
+
+    def pause(self, until: float) -> None:
+        """The robot stops where it is until ``until``; a leg under way then goes on where it
+        stopped, a leg asked for meanwhile starts then."""
+        self.paused_until = until
+        self._halt("pause")
+
+    def slow(self, factor: float) -> None:
+        """Mean speeds times ``factor`` from the next leg part on."""
+        self.speed_factor *= factor
+
+    def _halt(self, why: str) -> None:
+        if self._busy() and self._part is not None:
+            self._proc.interrupt(why)
+
+    def _hold(self) -> Generator[simpy.Event, Any, None]:
+        """While paused, stand still (a ``paused`` part, so that the trace and the host see the
+        robot stop); a failure ends the hold at once."""
+        while self.alive and self.paused_until > self.env.now:
+            here = self.position()
+            part = LegPart(PAUSED, here, here, 0.0, self.paused_until - self.env.now)
+            if (yield from self._part_interrupted(part)):
+                self._cut()
+            else:
+                self._finish(part)
 
     def _reposition(self, point: Point) -> Generator[simpy.Event, Any, float]:
+        yield from self._hold()
         length = distance(self._pos, point)
-        if length > 0:
+        if length > 0 and self.alive:
             factor = self._factor(self._reposition_rng)
-            yield from self._run(transit_part(self._pos, point, length, self.spec.v_max, factor))
+            yield from self._run(transit_part(self._pos, point, length, self._v(self.spec.v_max),
+                                              factor))
         return self.env.now
+
+    def _v(self, mean: float) -> float:
+        return mean * self.speed_factor if self.speed_factor != 1.0 else mean
 
     def _factor(self, rng: np.random.Generator) -> float:
         return float(rng.uniform(1.0 - self.jitter, 1.0 + self.jitter))
@@ -108,10 +154,14 @@ class KernelBody:
         spec = self.spec
         targets = cell in self.world.targets  # sensed only once inside: it sets the in-cell speed
         self._part = None
+        yield from self._hold()
+        if not self.alive:
+            return None
         boundary, transit_len = split_leg(self._pos, goal, grid.cell)
         if boundary is not None:
             part = transit_part(
-                self._pos, boundary, transit_len, spec.v_max, self._factor(self._transit_rng)
+                self._pos, boundary, transit_len, self._v(spec.v_max),
+                self._factor(self._transit_rng)
             )
             yield from self._run(part)
             if not self.alive:
@@ -121,12 +171,12 @@ class KernelBody:
             goal,
             grid.cell,
             targets,
-            spec.v_det,
-            spec.v_int,
+            self._v(spec.v_det),
+            self._v(spec.v_int),
             self._factor(self._in_cell_rng),
         )
         yield from self._run(part)
-        if not self.alive:  # its agent was lost: the body stops where it is, covering nothing
+        if not self.alive:  # it failed: the body stops where it is, covering nothing
             return None
         now = self.env.now
         self.world.cover(self.id, cell, now)
@@ -135,9 +185,45 @@ class KernelBody:
         return CoverResult(cell=cell, targets=targets, t=now)
 
     def _run(self, part: LegPart) -> Generator[simpy.Event, Any, None]:
+        """Run one leg part to its end; a pause splits it where the robot stopped (the rest is
+        run after the pause), a failure ends it there."""
+        while (yield from self._part_interrupted(part)):
+            rest = self._cut()
+            yield from self._hold()
+            if not self.alive or rest is None:
+                return
+            part = rest
+        self._finish(part)
+
+    def _part_interrupted(self, part: LegPart) -> Generator[simpy.Event, Any, bool]:
+        """Start ``part`` and wait for its end; True if a team event interrupted it first."""
+        self._start(part)
+        try:
+            yield self.env.timeout(part.duration)
+        except simpy.Interrupt:
+            return True
+        return False
+
+    def _cut(self) -> LegPart | None:
+        """End the part under way where the robot is now; the rest of it, if any is left."""
+        part, elapsed = self._part, self.env.now - self._part_started
+        assert part is not None
+        here = part.position(elapsed)
+        done = LegPart(part.mode, part.start, here, part.speed, elapsed)
+        self._finish(done)
+        stop = LegPart(part.mode, here, here, 0.0, 0.0)
+        self._emit(stop)  # readers of the trace see the robot stop here (docs/model.md)
+        if elapsed >= part.duration:
+            return None
+        return LegPart(part.mode, here, part.end, part.speed, part.duration - elapsed)
+
+    def _start(self, part: LegPart) -> None:
         self._part, self._part_started = part, self.env.now
         if self.on_part is not None:
             self.on_part(part, self.env.now)
+        self._emit(part)
+
+    def _emit(self, part: LegPart) -> None:
         self.world.emit(
             {
                 "t": self.env.now,
@@ -150,9 +236,11 @@ class KernelBody:
                 "until": self.env.now + part.duration,
             }
         )
-        yield self.env.timeout(part.duration)
+
+    def _finish(self, part: LegPart) -> None:
         self._part = None
         self._pos = part.end
         self.distance += part.travelled
-        self.busy_time += part.duration
+        if part.mode != PAUSED:
+            self.busy_time += part.duration
         self.waypoints.append((self.env.now, part.end))

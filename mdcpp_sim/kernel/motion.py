@@ -20,6 +20,7 @@ from mdcpp_sim.api.grid import Point, distance
 from mdcpp_sim.api.motion import LegPart
 
 TRANSIT, DETECT, INTERACT = "transit", "detect", "interact"
+PAUSED = "paused"  # a paused robot standing still (docs/model.md, "Team events")
 
 
 def split_leg(start: Point, goal: Point, cell_size: float) -> tuple[Point | None, float]:

@@ -35,6 +35,7 @@ from mdcpp_sim.errors import BusError, RunError
 from mdcpp_sim.kernel.body import KernelBody
 from mdcpp_sim.kernel.lower_bound import fluid_lower_bound
 from mdcpp_sim.kernel.targets import make_targets
+from mdcpp_sim.kernel.team_events import schedule as schedule_team_events
 from mdcpp_sim.kernel.world import RoundTimes, TraceSink, World
 from mdcpp_sim.scenario import Scenario
 
@@ -98,6 +99,9 @@ class Simulation(AbstractContextManager):
             self.team = team(self)
             opening.callback(self.team.close)
             self._resources = opening.pop_all()  # closed by close(), team first
+        self._next_at = {rid: 0.0 for rid in self.bodies}  # each host's next local event
+        self._stop: str | None = None  # why the run must stop (set by a failure)
+        schedule_team_events(self, scenario.events)
         self._setup_s = time.perf_counter() - t0
 
     def __exit__(self, *exc: object) -> None:
@@ -196,7 +200,7 @@ class Simulation(AbstractContextManager):
         the bus routes what the hosts sent.
         """
         env, world, limit = self.env, self.world, self.scenario.limits.max_time_s
-        next_at = {rid: 0.0 for rid in self.bodies}
+        next_at = self._next_at
         while not world.all_covered:
             t = env.now if self._due else min(env.peek(), min(next_at.values(), default=math.inf))
             if t == math.inf:
@@ -209,6 +213,8 @@ class Simulation(AbstractContextManager):
                 env.run(until=t)
             while env.peek() <= t:
                 env.step()
+            if self._stop is not None:
+                return self._stop
             if world.all_covered:
                 break
             due = sorted(self._due | {rid for rid, at in next_at.items() if at <= t})
@@ -228,9 +234,9 @@ class Simulation(AbstractContextManager):
                 self._apply(rid, report)
                 next_at[rid] = report.next
             for rid, why in self.team.failures():
-                stop = self._lose(rid, why, next_at)
-                if stop:
-                    return stop
+                self._lose(rid, why)
+            if self._stop is not None:
+                return self._stop
             self.bus.settle()
             self._trace_messages(t)
         return None
@@ -251,29 +257,37 @@ class Simulation(AbstractContextManager):
         inputs.clear()
         return taken
 
-    def _lose(self, rid: int, why: str, next_at: dict[int, float]) -> str | None:
-        """Robot ``rid``'s agent is gone: its body stops and it owns nothing. Returns why the run
-        must stop, if that leaves cells that nobody will cover. An id that is not a live robot
-        of the team (a team must not report one, but it came from the network) is counted and
+    def _lose(self, rid: int, why: str) -> None:
+        """Robot ``rid``'s agent is gone: the robot fails. An id that is not a live robot of
+        the team (a team must not report one, but it came from the network) is counted and
         ignored."""
         if rid not in self.bodies or not self.bodies[rid].alive:
             self._rejected["unknown_robot"] += 1
-            return None
+            return
+        self.fail(rid, why)
+
+    def fail(self, rid: int, why: str) -> None:
+        """Robot ``rid`` fails now (a ``fail`` event, or its agent was lost): its body stops
+        where it is, its radio falls silent, it owns nothing. If that leaves cells that nobody
+        will cover, the run stops (:attr:`_stop`): robots do not take over a failed robot's
+        cells."""
         now = self.env.now
         self.failures.append({"robot": rid, "t": round_record(now), "reason": why})
         self.world.emit({"t": now, "type": "failed", "robot": rid, "reason": why})
-        self.bodies[rid].alive = False
-        next_at.pop(rid, None)
+        self.bodies[rid].fail()
+        self.bus.router.blackouts.silence(rid, now, math.inf)
+        self._next_at.pop(rid, None)
         self._due.discard(rid)
         self.world.ledger.retire(rid, now)
-        if not next_at:
-            return f"every robot failed (the last, robot {rid}, at t={now:g} s: {why})"
+        if not self._next_at:
+            self._stop = f"every robot failed (the last, robot {rid}, at t={now:g} s: {why})"
+            return
         orphans = sum(1 for c, owners in self.world.ledger.owners.items()
                       if not owners and c not in self.world.covered)
         if orphans:
-            return (f"robot {rid} failed at t={now:g} s ({why}), leaving {orphans} uncovered "
-                    f"cells with no owner; robots do not take over a lost robot's cells")
-        return None
+            self._stop = (f"robot {rid} failed at t={now:g} s ({why}), leaving {orphans} "
+                          f"uncovered cells with no owner; robots do not take over a failed "
+                          f"robot's cells")
 
     def _result(self, reason: str | None) -> dict[str, Any]:
         w, sc = self.world, self.scenario

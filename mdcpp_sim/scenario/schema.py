@@ -22,6 +22,7 @@ from pydantic import (
 )
 
 from mdcpp_sim.scenario.algorithms import AlgorithmName
+from mdcpp_sim.scenario.events import TeamEvent, check_events
 from mdcpp_sim.scenario.validation import FieldError, StrictModel
 
 ROBOT_ID_MAX = 999_999_999
@@ -277,6 +278,17 @@ class Scenario(StrictModel):
     comm: CommConfig = CommConfig()
     algorithm: AlgorithmConfig
     limits: LimitsConfig = LimitsConfig()
+    events: list[TeamEvent] = Field(default_factory=list)  # scheduled team events
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler,
+              info: SerializationInfo) -> dict[str, Any]:
+        """Without ``events`` when there are none, so that the resolved scenario (and the
+        ``config`` of ``result.json``) of a fixed team is what it was before team events."""
+        data = handler(self)
+        if not self.events:
+            data.pop("events", None)
+        return data
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:
@@ -315,6 +327,14 @@ class Scenario(StrictModel):
         if len(self.robots.team) > nx * ny:
             raise FieldError("robots.team", f"{len(self.robots.team)} robots for {nx * ny} cells")
         ids = {r.id for r in self.robots.team}
+
+        def outside(p: tuple[float, float]) -> str | None:
+            x, y = p
+            if math.isfinite(x) and math.isfinite(y) and 0 <= x <= nx * c and 0 <= y <= ny * c:
+                return None
+            return f"({x}, {y}) is outside E0 [0, {nx * c}] x [0, {ny * c}]"
+
+        check_events(self.events, sorted(ids), outside)
         for k, b in enumerate(self.comm.blackouts):
             for rid in [b.robot] if b.robot is not None else list(b.link or ()):
                 if rid not in ids:
