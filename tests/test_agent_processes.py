@@ -29,6 +29,7 @@ import pytest
 from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.comm.zenoh_session import listen_endpoints, open_session
 from mdcpp_sim.deploy.agent_process import agent_zenoh_config
+from mdcpp_sim.output.replay import read_trace
 from mdcpp_sim.scenario import ZenohConfig
 
 pytestmark = pytest.mark.processes
@@ -209,6 +210,18 @@ def test_a_lost_agent_is_recorded_and_the_run_ends(how, tmp_path):
     finally:
         watch.close()
         stop_all([kernel.proc, *agents])
+    # the loss is robot 3's failure at the simulated time the kernel noticed it (exactly, from
+    # the trace): the same run in-process with a fail event then gives the same result, but for
+    # the failure's reason (and the scenario's events)
+    at = next(e["t"] for e in read_trace(out / "trace.jsonl") if e["type"] == "failed")
+    same = tmp_path / "event"
+    proc = run(["run", FIG3, "--out", str(same), "--no-figures",
+                "--set", f"events=[{{t: {at!r}, robot: 3, do: fail}}]"])
+    assert proc.returncode == 1, proc.stderr
+    e = json.loads((same / "result.json").read_text())
+    for x in (r, e):
+        x.pop("reason"), x["failures"][0].pop("reason"), x["config"].pop("events", None)
+    assert e == r
 
 
 @pytest.mark.parametrize("how", ["kill", "freeze"])

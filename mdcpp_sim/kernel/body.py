@@ -62,6 +62,7 @@ class KernelBody:
         self.paused_until = 0.0  # a pause holds the body where it is until then
         self.speed_factor = 1.0  # a slow event's factor on the mean speeds, from the next part
         self._proc: simpy.Process | None = None  # the leg or move under way
+        self._rest: LegPart | None = None  # what a cut left of the part it cut
         self.on_part: Callable[[LegPart, float], None] | None = None  # told of each part started
 
     def busy_time_at(self, now: float) -> float:
@@ -119,7 +120,9 @@ class KernelBody:
         self.speed_factor *= factor
 
     def _halt(self, why: str) -> None:
+        """Cut the part under way here and now, and wake its process to end it or hold."""
         if self._busy() and self._part is not None:
+            self._rest = self._cut()
             self._proc.interrupt(why)
 
     def _hold(self) -> Generator[simpy.Event, Any, None]:
@@ -128,9 +131,7 @@ class KernelBody:
         while self.alive and self.paused_until > self.env.now:
             here = self.position()
             part = LegPart(PAUSED, here, here, 0.0, self.paused_until - self.env.now)
-            if (yield from self._part_interrupted(part)):
-                self._cut()
-            else:
+            if not (yield from self._part_interrupted(part)):
                 self._finish(part)
 
     def _reposition(self, point: Point) -> Generator[simpy.Event, Any, float]:
@@ -188,7 +189,7 @@ class KernelBody:
         """Run one leg part to its end; a pause splits it where the robot stopped (the rest is
         run after the pause), a failure ends it there."""
         while (yield from self._part_interrupted(part)):
-            rest = self._cut()
+            rest = self._rest  # what the cut left of the part
             yield from self._hold()
             if not self.alive or rest is None:
                 return

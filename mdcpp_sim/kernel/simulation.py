@@ -35,7 +35,7 @@ from mdcpp_sim.errors import BusError, RunError
 from mdcpp_sim.kernel.body import KernelBody
 from mdcpp_sim.kernel.lower_bound import fluid_lower_bound
 from mdcpp_sim.kernel.targets import make_targets
-from mdcpp_sim.kernel.team_events import schedule as schedule_team_events
+from mdcpp_sim.kernel.team_events import TeamEvents
 from mdcpp_sim.kernel.world import RoundTimes, TraceSink, World
 from mdcpp_sim.scenario import Scenario
 
@@ -101,7 +101,7 @@ class Simulation(AbstractContextManager):
             self._resources = opening.pop_all()  # closed by close(), team first
         self._next_at = {rid: 0.0 for rid in self.bodies}  # each host's next local event
         self._stop: str | None = None  # why the run must stop (set by a failure)
-        schedule_team_events(self, scenario.events)
+        self.events = TeamEvents(self, scenario.events)
         self._setup_s = time.perf_counter() - t0
 
     def __exit__(self, *exc: object) -> None:
@@ -202,7 +202,8 @@ class Simulation(AbstractContextManager):
         env, world, limit = self.env, self.world, self.scenario.limits.max_time_s
         next_at = self._next_at
         while not world.all_covered:
-            t = env.now if self._due else min(env.peek(), min(next_at.values(), default=math.inf))
+            t = env.now if self._due else min(env.peek(), min(next_at.values(), default=math.inf),
+                                              self.events.next_t)
             if t == math.inf:
                 left = self.grid.n_cells - len(world.covered)
                 return f"no robot has anything left to do, {left} cells uncovered"
@@ -213,6 +214,7 @@ class Simulation(AbstractContextManager):
                 env.run(until=t)
             while env.peek() <= t:
                 env.step()
+            self.events.apply_due(t)
             if self._stop is not None:
                 return self._stop
             if world.all_covered:

@@ -1,18 +1,18 @@
 """The kernel carries out the scenario's team events (docs/model.md, "Team events").
 
-Each event is a SimPy timeout at its time ``t``, so it happens before any host is stepped at
-``t``. The robots are never told: a robot that fails or pauses stops where it is and its radio
-falls silent (a robot blackout from ``t``: for good, or until the pause ends), a slowed robot's
-next leg parts are slower, and a robot that joins is silent and not stepped before its time.
+The simulation's stepping stops at each event's time ``t`` and applies it after the kernel's
+own events at ``t`` (a leg that ends at ``t`` ends) and before any robot acts at ``t``: the
+moment at which the kernel notices a lost agent, too. The robots are never told: a robot that
+fails or pauses stops where it is and its radio falls silent (a robot blackout from ``t``: for
+good, or until the pause ends), a slowed robot's next leg parts are slower, and a robot that
+joins is silent before its time, when its agent starts.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections import deque
 from typing import TYPE_CHECKING
-
-import simpy
 
 from mdcpp_sim.scenario.events import TeamEvent
 
@@ -20,27 +20,35 @@ if TYPE_CHECKING:
     from mdcpp_sim.kernel.simulation import Simulation
 
 
-def schedule(sim: Simulation, events: list[TeamEvent]) -> None:
-    """Schedule ``events`` on ``sim``'s clock (in time order; the scenario forbids two events
-    of one robot at one time). A robot that joins later is silent until it does."""
-    for e in sorted(events, key=lambda e: e.t):
-        if e.do == "join":
-            sim.bus.router.blackouts.silence(e.robot, 0.0, math.nextafter(e.t, -math.inf))
-        ev = sim.env.timeout(e.t)
-        ev.callbacks.append(_action(sim, e))
+class TeamEvents:
+    """The scenario's events not applied yet, in time order (the scenario forbids two events
+    of one robot at one time; events of several robots at one time go in the file's order)."""
 
+    def __init__(self, sim: Simulation, events: list[TeamEvent]) -> None:
+        self._sim = sim
+        self._pending = deque(sorted(events, key=lambda e: e.t))
+        for e in self._pending:
+            if e.do == "join":  # silent until it joins
+                sim.bus.router.blackouts.silence(e.robot, 0.0, math.nextafter(e.t, -math.inf))
 
-def _action(sim: Simulation, e: TeamEvent) -> Callable[[simpy.Event], None]:
-    body = sim.bodies[e.robot]
+    @property
+    def next_t(self) -> float:
+        """The time of the next event (inf: none left)."""
+        return self._pending[0].t if self._pending else math.inf
 
-    def apply(_: simpy.Event) -> None:
-        now = sim.env.now
+    def apply_due(self, now: float) -> None:
+        """Apply every event at or before ``now``."""
+        while self._pending and self._pending[0].t <= now:
+            self._apply(self._pending.popleft(), now)
+
+    def _apply(self, e: TeamEvent, now: float) -> None:
+        sim = self._sim
+        body = sim.bodies[e.robot]
         if not body.alive:  # its agent was lost before: nothing of it is left to change
             return
         if e.do == "fail":
             sim.fail(e.robot, f"do: fail at t={e.t:g} s (scenario event)")
-            return
-        if e.do == "pause":
+        elif e.do == "pause":
             assert e.until is not None
             body.pause(e.until)
             sim.bus.router.blackouts.silence(e.robot, now, e.until)
@@ -52,5 +60,3 @@ def _action(sim: Simulation, e: TeamEvent) -> Callable[[simpy.Event], None]:
         elif e.do == "join":
             sim.world.emit({"t": now, "type": "joined", "robot": e.robot,
                             "at": list(body.position())})
-
-    return apply
