@@ -108,14 +108,8 @@ def _join(up: zenoh.Publisher, inbox: queue.SimpleQueue[bytes], robot_id: int, t
     unusable = ""  # why the last welcome for this join could not be used
     while time.monotonic() < deadline:
         up.put(hello)
-        try:
-            data = inbox.get(timeout=0.25)
-        except queue.Empty:
-            continue
-        try:
-            msg = read_down(data)
-        except DownError as e:
-            ignored.count(e.reason, str(e))
+        msg = _next_down(inbox, ignored)
+        if msg is None:
             continue
         if msg.kind not in ("welcome", "refuse") or msg.token != token:
             ignored.count("unexpected", f"a {msg.kind} while joining"
@@ -136,6 +130,22 @@ def _join(up: zenoh.Publisher, inbox: queue.SimpleQueue[bytes], robot_id: int, t
     raise TeamError(f"robot {robot_id}: no kernel answered within {timeout:g} s{hint}")
 
 
+def _next_down(inbox: queue.SimpleQueue[bytes], ignored: Ignored,
+               wait: float = 0.25) -> Down | None:
+    """The next message on the down key that reads as one the kernel sends, or None if none
+    came within ``wait`` seconds; what does not read is counted and skipped."""
+    deadline = time.monotonic() + wait
+    while True:
+        try:
+            data = inbox.get(timeout=max(0.0, deadline - time.monotonic()))
+        except queue.Empty:
+            return None
+        try:
+            return read_down(data)
+        except DownError as e:
+            ignored.count(e.reason, str(e))
+
+
 def _serve(host: AgentHost, welcome: Down, up: zenoh.Publisher,
            inbox: queue.SimpleQueue[bytes], kernel_gone: threading.Event,
            ignored: Ignored) -> None:
@@ -153,16 +163,10 @@ def _serve(host: AgentHost, welcome: Down, up: zenoh.Publisher,
     answered_at = host.env.now
     last: tuple[float, list, bytes] | None = None  # the last step answered: t, inputs, report
     while True:
-        try:
-            data = inbox.get(timeout=0.25)
-        except queue.Empty:
+        msg = _next_down(inbox, ignored)
+        if msg is None:
             if kernel_gone.is_set():
-                raise RunError(f"robot {host.robot_id}: lost the kernel") from None
-            continue
-        try:
-            msg = read_down(data)
-        except DownError as e:
-            ignored.count(e.reason, str(e))
+                raise RunError(f"robot {host.robot_id}: lost the kernel")
             continue
         if msg.kind == "stop":
             up.put(msgpack.packb({"kind": "bye"}))
