@@ -3,6 +3,7 @@ snapshots ``--snapshots`` draws."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -42,6 +43,22 @@ def test_a_map_shows_cells_grid_targets_paths_and_goals(tmp_path):
     assert _pixel(img, canvas, 15, 22) == rgb(robot_colour(0))  # robot 1's path
     assert _pixel(img, canvas, 10, 35) == figures.GRID_LINE  # between cells (0, 3) and (1, 3)
     assert _pixel(img, canvas, 10, 5) == figures.GRID_LINE  # also over a robot's cell
+
+
+def test_a_failed_robot_is_a_cross_where_it_stopped(tmp_path):
+    data = scenario_dict(events=[{"t": 30, "robot": 2, "do": "fail"}])
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(data))
+    assert main(["run", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "o"), "--quiet",
+                 "--no-report"]) == 1  # robot 2's rectangle is left uncovered
+    with Image.open(tmp_path / "o" / "coverage.png") as f:
+        img = np.asarray(f.convert("RGB"))
+    trace = [json.loads(line) for line in (tmp_path / "o" / "trace.jsonl").open()]
+    stop = [e for e in trace if e["type"] == "move" and e["robot"] == 2][-1]
+    assert stop["t"] == 30 and stop["from"] == stop["to"]  # it stopped there, mid-part
+    canvas = MapCanvas(Grid(4, 4, 10.0), frozenset({(0, 0), (3, 3)}), [1, 2])
+    x, y = canvas.px(*stop["to"])
+    for dx, dy in ((0, 0), (5, 5), (-5, 5), (5, -5), (-5, -5)):
+        assert tuple(img[round(y + dy), round(x + dx)]) == (0, 0, 0), (dx, dy)
 
 
 def test_tiny_cells_get_no_grid_lines(tmp_path):

@@ -212,9 +212,11 @@ class MapCanvas:
 
     def render(self, path: Path, cells_by_robot: Mapping[int, Sequence[Cell]],
                paths: Mapping[int, Sequence[Point]], title: str,
-               goals: Mapping[int, Cell] | None = None) -> None:
+               goals: Mapping[int, Cell] | None = None,
+               failed: Mapping[int, Point] | None = None) -> None:
         """Write one map as a PNG at ``path`` (via a temporary name): each robot's cells in its
-        tint, the grid and target cells, trajectories as lines, goals as black squares."""
+        tint, the grid and target cells, trajectories as lines, goals as black squares, where
+        robots failed as black crosses."""
         g, c, (x0, y0) = self.grid, self.grid.cell, (self.x0, self.y0)
         cells = np.zeros((g.ny, g.nx), dtype=np.uint8)  # palette indices: 0 is white
         for rid, mine in cells_by_robot.items():
@@ -238,6 +240,10 @@ class MapCanvas:
         for i, j in (goals or {}).values():
             x, y = self.px((i + 0.5) * c, (j + 0.5) * c)
             d.rectangle([x - 5, y - 5, x + 5, y + 5], fill=black)
+        for x, y in (failed or {}).values():
+            x, y = self.px(x, y)
+            d.line([x - 7, y - 7, x + 7, y + 7], fill=black, width=3)
+            d.line([x - 7, y + 7, x + 7, y - 7], fill=black, width=3)
         img.paste(black, (x0, y0), self.dots)
         with AtomicFile(path, ".part.png") as tmp:
             img.save(tmp, format="PNG", compress_level=PNG_LEVEL)
@@ -257,9 +263,9 @@ class MapCanvas:
 
 
 def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None) -> None:
-    """``coverage.png`` at the end, and the first partition and one snapshot per committed round
-    of Algorithm 2 (the first ``snapshots`` of them; None for all) under ``partitions/``; a
-    round's title says how many cells changed owner in it."""
+    """``coverage.png`` at the end (a cross where a robot failed), and the first partition and
+    one snapshot per committed round of Algorithm 2 (the first ``snapshots`` of them; None for
+    all) under ``partitions/``; a round's title says how many cells changed owner in it."""
     w, r = outcome.world, outcome.result
     by_robot: dict[int, list] = {rid: [] for rid in outcome.bodies}
     for cell, rid in w.covered_by.items():
@@ -270,7 +276,9 @@ def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None) -> 
         status = f"incomplete: {r['cells_covered']}/{r['cells_total']} cells"
     head = f"{r['scenario']} - {r['algorithm']} - seed {r['seed']}"
     canvas = MapCanvas(w.grid, w.targets, sorted(outcome.bodies))
-    canvas.render(out / "coverage.png", by_robot, trajectories(outcome), f"{head}: {status}")
+    failed = {f["robot"]: outcome.bodies[f["robot"]].position() for f in r["failures"]}
+    canvas.render(out / "coverage.png", by_robot, trajectories(outcome), f"{head}: {status}",
+                  failed=failed)
     shots = w.partitions if snapshots is None else w.partitions[:snapshots]
     if shots:
         (out / "partitions").mkdir(exist_ok=True)
