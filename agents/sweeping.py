@@ -7,6 +7,8 @@ nearest to square (on a tie, fewer rows). Where cells do not divide evenly, the 
 bottom) columns and rows of rectangles get one cell more. Robot k (ids increasing) takes the
 k-th rectangle counting row by row from the bottom, left to right, and sweeps it row by row:
 bottom row left to right, the next right to left, and so on. No messages, no re-partitioning.
+On a grid with blocked cells the rectangles are the same and their blocked cells are skipped;
+the body drives each transit along a shortest free path (docs/model.md, "Maps").
 """
 
 from __future__ import annotations
@@ -62,7 +64,10 @@ def sweep_paths(grid: Grid, robot_ids: list[int]) -> dict[int, list[Cell]]:
     """Each robot's full path, keyed by id."""
     ids = sorted(robot_ids)
     rects = rectangles(grid, len(ids))
-    return {rid: boustrophedon(*rect) for rid, rect in zip(ids, rects, strict=True)}
+    paths = {rid: boustrophedon(*rect) for rid, rect in zip(ids, rects, strict=True)}
+    if grid.blocked:
+        return {rid: [c for c in p if c not in grid.blocked] for rid, p in paths.items()}
+    return paths
 
 
 class SweepingAgent:

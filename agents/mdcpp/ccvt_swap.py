@@ -3,7 +3,8 @@
 The distributed protocol agent runs these over the radio; :func:`ccvt_partition` runs them
 centrally (deal, then pairwise swaps over every pair until no pair changes) and is the oracle
 the protocol is tested against. Cells are ``(i, j)`` tuples, positions ``(x, y)`` points, and
-distances are Euclidean between a cell's centroid (:meth:`Grid.centroid`) and a position.
+distances are Euclidean between a cell's centroid (:meth:`Grid.centroid`) and a position, or on a
+grid with blocked cells the length of a shortest free path between them (docs/model.md, "Maps").
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import numpy as np
 from agents.mdcpp.capacity import capacity_shares
 from agents.mdcpp.cells import canonical
 from mdcpp_sim.api.grid import Cell, Grid, Point
+from mdcpp_sim.api.paths import paths_of
 
 SWAP_TOL = 1e-9
 """A swap is made only if it lowers the summed distance by more than this (metres)."""
@@ -65,18 +67,27 @@ class _Pool:
     def __init__(self, grid: Grid, cells: list[Cell], positions: Sequence[Point]) -> None:
         self.cells = cells  # canonical order: rank -> cell
         self.rank = {c: r for r, c in enumerate(cells)}
-        g = grid.centroids(cells)
-        q = np.asarray(positions, dtype=float).reshape(-1, 2)
-        if len(g) == 0:
-            self.dist = np.zeros((len(q), 0))
-        else:
-            self.dist = np.hypot(g[None, :, 0] - q[:, None, 0], g[None, :, 1] - q[:, None, 1])
+        self.dist = cell_distances(grid, cells, positions)
 
     def ranks(self, part: Sequence[Cell]) -> np.ndarray:
         return np.fromiter((self.rank[c] for c in part), dtype=np.intp, count=len(part))
 
     def part(self, ranks: np.ndarray) -> list[Cell]:
         return [self.cells[int(r)] for r in np.sort(ranks)]
+
+
+def cell_distances(grid: Grid, cells: list[Cell], positions: Sequence[Point]) -> np.ndarray:
+    """``(len(positions), len(cells))``: from each position to each cell's centroid, straight
+    on an open grid, along a shortest free path on a grid with blocked cells."""
+    q = np.asarray(positions, dtype=float).reshape(-1, 2)
+    if not cells:
+        return np.zeros((len(q), 0))
+    if grid.blocked:
+        pm = paths_of(grid)
+        idx = pm.indices(cells)
+        return np.stack([pm.point_row((float(x), float(y)))[idx] for x, y in q])
+    g = grid.centroids(cells)
+    return np.hypot(g[None, :, 0] - q[:, None, 0], g[None, :, 1] - q[:, None, 1])
 
 
 def _swap_ranks(

@@ -15,6 +15,7 @@ from typing import Any
 from agents.mdcpp.settings import Settings
 from agents.mdcpp.tour import plan_path
 from mdcpp_sim.api.grid import Cell, Point
+from mdcpp_sim.api.paths import along, paths_of
 from mdcpp_sim.api.robot import RobotContext
 
 COVER, MOVE = "cover", "move"
@@ -118,8 +119,14 @@ class Driver:
 
     def hop_towards(self, target: Point) -> None:
         """Move ``seek_hop_m`` (or less, to ``target``) towards ``target``, without sensing:
-        a transit at ``v_max`` that covers nothing (``Body.move_to``)."""
+        a transit at ``v_max`` that covers nothing (``Body.move_to``). On a map, the hop goes
+        that far along a shortest free path to ``target`` (docs/model.md, "Maps")."""
         here = self.ctx.body.position()
+        if self.grid.blocked:
+            point = along(paths_of(self.grid).path(here, target), self.seek_hop_m)
+            self.leg_cell, self.leg_kind = None, MOVE
+            self.leg = self.ctx.body.move_to(point)
+            return
         d = math.dist(here, target)
         s = min(1.0, self.seek_hop_m / d) if d > 0 else 0.0
         point = (here[0] + s * (target[0] - here[0]), here[1] + s * (target[1] - here[1]))

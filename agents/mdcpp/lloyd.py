@@ -6,6 +6,10 @@ Each robot ``k`` has a generator ``q_k``; a cell belongs to the generator of lea
 each generator then moves to the mean of its cells' centroids; repeat until every generator
 moves less than :data:`EPSILON_M`. Robots are indexed by their position in ``alphas``: list them
 in increasing id order, so that "lower index" means "lower robot id" in every tie-break.
+
+On a grid with blocked cells (docs/model.md, "Maps") distances are shortest free paths and the
+generators are free cells (:func:`lloyd_on_map`): a mean of centroids could fall inside an
+obstacle or across a wall, so each generator moves to the geodesic centroid of its cells instead.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ import numpy as np
 
 from agents.mdcpp.cells import canonical
 from mdcpp_sim.api.grid import Cell, Grid, Point
+from mdcpp_sim.api.paths import paths_of
 
 TIE_REL = 1e-9
 """Two (squared) distances within ``TIE_REL * cell`` (``TIE_REL * cell**2``) of each other tie."""
@@ -147,5 +152,77 @@ def lloyd(
     Generators start at :func:`kmeanspp_seeds` drawn from ``rng``, run
     :func:`lloyd_generators` to a fixpoint, and snap to cells (:func:`snap_goals`).
     """
+    if grid.blocked:
+        return lloyd_on_map(grid, alphas, rng, rho_scale)
     seeds = kmeanspp_seeds(grid, len(alphas), rng)
     return snap_goals(grid, lloyd_generators(grid, seeds, alphas, rho_scale))
+
+
+CANDIDATES = 16
+"""On a map, a generator may move to its current cell or to one of the this many cells of its
+region nearest (in a straight line) to the region's mean centroid."""
+
+
+def lloyd_on_map(
+    grid: Grid, alphas: Sequence[float], rng: np.random.Generator, rho_scale: float
+) -> list[Cell]:
+    """Algorithm 1 on a grid with blocked cells: every robot's goal cell, all distinct and free.
+
+    The same steps as :func:`lloyd` with path lengths ``D`` (:mod:`mdcpp_sim.api.paths`) for the
+    distances, and generators that are free cells: k-means++ seeds drawn on ``D**2`` (the same
+    draws from ``rng``); each iteration gives every free cell to the generator of least power
+    distance ``D(g, q_k)**2 - rho_k**2`` (ties to the lower index) and moves each generator to
+    its region's *geodesic centroid*: the cell, among its current one and the
+    :data:`CANDIDATES` region cells nearest the region's mean centroid, of least summed
+    ``D**2`` to the region's cells (the current cell unless another is lower by more than the
+    tie tolerance). The power energy never rises and drops at every move, so it stops when no
+    generator moves (or after :data:`MAX_ITER` iterations). Two generators on one cell: the
+    later robot takes the free cell nearest to it by path length that no lower index took.
+    """
+    cs = canonical(grid.cells())
+    m, n = len(cs), len(alphas)
+    if not 0 < n <= m:
+        raise ValueError(f"need 1 <= n <= {m} cells, got n = {n}")
+    rho = _rho(alphas, rho_scale)
+    pm = paths_of(grid)
+    idx = pm.indices(cs)
+    picked = [int(rng.integers(m))]
+    d2 = pm.row(cs[picked[0]])[idx] ** 2
+    for _ in range(n - 1):
+        cum = np.cumsum(d2)
+        k = int(np.searchsorted(cum, rng.random() * cum[-1], side="right"))
+        if k >= m or d2[k] == 0:
+            k = int(np.flatnonzero(d2 > 0)[-1])
+        picked.append(k)
+        d2 = np.minimum(d2, pm.row(cs[k])[idx] ** 2)
+    gen = np.asarray(picked, dtype=np.intp)  # generators as ranks into cs
+    g = grid.centroids(cs)
+    tie = TIE_REL * grid.cell**2
+    for _ in range(MAX_ITER):
+        dd = pm.rows(idx[gen])[:, idx] ** 2  # (n, m)
+        owner = _first_min(dd.T - rho[None, :] ** 2, tie)
+        new = gen.copy()
+        for k in range(n):
+            mine = np.flatnonzero(owner == k)
+            if len(mine) == 0:
+                continue
+            mean = g[mine].mean(axis=0)
+            near = mine[np.argsort(np.hypot(*(g[mine] - mean).T), kind="stable")[:CANDIDATES]]
+            cand = np.unique(near)
+            cost = (pm.rows(idx[cand])[:, idx[mine]] ** 2).sum(axis=1)
+            here = float(dd[k, mine].sum())
+            best = int(np.argmin(cost))
+            if float(cost[best]) < here - tie * len(mine):
+                new[k] = cand[best]
+        if np.array_equal(new, gen):
+            break
+        gen = new
+    taken = np.zeros(m, dtype=bool)
+    goals: list[Cell] = []
+    for r in gen:
+        if taken[r]:
+            d = np.where(taken, np.inf, pm.row(cs[int(r)])[idx])
+            r = int(np.argmax(d <= d.min() + TIE_REL * grid.cell))
+        taken[r] = True
+        goals.append(cs[int(r)])
+    return goals

@@ -1,7 +1,8 @@
 """Algorithm 3's path: the order in which a robot covers its cells (docs/algorithms.md).
 
 A path is an open route: it starts at the robot's position, visits each cell's centroid once
-and ends at the last cell (it never returns). Its length is the sum of the straight legs. The
+and ends at the last cell (it never returns). Its length is the sum of the straight legs (on a
+grid with blocked cells, of the shortest free paths between them: docs/model.md, "Maps"). The
 paper's default is the nearest-neighbour heuristic; :func:`two_opt` is an optional improvement
 that never lengthens the path it is given.
 """
@@ -15,6 +16,7 @@ import numpy as np
 
 from agents.mdcpp.cells import canonical
 from mdcpp_sim.api.grid import Cell, Grid, Point
+from mdcpp_sim.api.paths import paths_of
 
 TIE_REL = 1e-9
 """Distances within ``TIE_REL * cell`` tie; a move must gain more than that to be taken."""
@@ -37,6 +39,8 @@ def nearest_neighbour_tour(grid: Grid, start: Point, cells: Iterable[Cell]) -> l
     cs = canonical(cells)
     if not cs:
         return []
+    if grid.blocked:
+        return _nearest_neighbour_on_map(grid, start, cs)
     a = np.asarray(cs, dtype=np.intp)
     i0, j0 = int(a[:, 0].min()), int(a[:, 1].min())
     left = np.zeros((int(a[:, 0].max()) - i0 + 1, int(a[:, 1].max()) - j0 + 1), dtype=bool)
@@ -64,6 +68,31 @@ def nearest_neighbour_tour(grid: Grid, start: Point, cells: Iterable[Cell]) -> l
         out.append((i + i0, j + j0))
         px, py = (i + i0 + 0.5) * c, (j + j0 + 0.5) * c
     return out
+
+
+def _nearest_neighbour_on_map(grid: Grid, start: Point, cs: list[Cell]) -> list[Cell]:
+    """:func:`nearest_neighbour_tour` with path lengths: the same rule and tie-break, each step
+    comparing one row of shortest-path lengths (from ``start``, then from the last cell)."""
+    pm = paths_of(grid)
+    idx = pm.indices(cs)
+    if len(cs) * pm.n <= ROWS_AT_ONCE:
+        pm.rows(idx)  # one Dijkstra from every cell of the tour, cached for the steps
+    tie = TIE_REL * grid.cell
+    left = np.ones(len(cs), dtype=bool)
+    row = pm.point_row((float(start[0]), float(start[1])))
+    out: list[Cell] = []
+    for _ in range(len(cs)):
+        d = np.where(left, row[idx], np.inf)
+        k = int(np.argmax(d <= d.min() + tie))  # canonical order: lower-left first
+        left[k] = False
+        out.append(cs[k])
+        row = pm.row(cs[k])
+    return out
+
+
+ROWS_AT_ONCE = 4_000_000
+"""A tour on a map computes all its rows in one Dijkstra call when they hold at most this many
+floats (32 MB), else one row per step."""
 
 
 def _window(left: np.ndarray, pi: int, pj: int, r: int) -> tuple[np.ndarray, np.ndarray]:
@@ -98,11 +127,17 @@ def two_opt(grid: Grid, start: Point, path: Sequence[Cell]) -> list[Cell]:
         return cells
     if len(set(cells)) != n:
         raise ValueError("a cell appears more than once in the path")
-    pts = np.vstack([np.asarray(start, dtype=float)[None, :], grid.centroids(cells)])
     d = np.zeros((n + 2, n + 2))  # node n + 1 is the virtual end, at distance 0 from all
-    d[: n + 1, : n + 1] = np.hypot(
-        pts[:, None, 0] - pts[None, :, 0], pts[:, None, 1] - pts[None, :, 1]
-    )
+    if grid.blocked:  # path lengths (docs/model.md, "Maps"), symmetric on the cells
+        pm = paths_of(grid)
+        idx = pm.indices(cells)
+        d[0, 1 : n + 1] = d[1 : n + 1, 0] = pm.point_row((float(start[0]), float(start[1])))[idx]
+        d[1 : n + 1, 1 : n + 1] = pm.rows(idx)[:, idx]
+    else:
+        pts = np.vstack([np.asarray(start, dtype=float)[None, :], grid.centroids(cells)])
+        d[: n + 1, : n + 1] = np.hypot(
+            pts[:, None, 0] - pts[None, :, 0], pts[:, None, 1] - pts[None, :, 1]
+        )
     route = np.arange(n + 2)  # route[0] = start, route[n + 1] = virtual end; both fixed
     tie = TIE_REL * grid.cell
     improved = True

@@ -120,9 +120,9 @@ class Body(Protocol):
         """
 
     def move_to(self, point: Point) -> Event:
-        """Drive straight to ``point`` at ``v_max`` without sensing (repositioning; nothing is
-        covered). Like a leg, it runs alone and is never abandoned; the event's value is the
-        arrival time."""
+        """Drive straight (on a map: along a shortest free path) to ``point`` at ``v_max``
+        without sensing (repositioning; nothing is covered). Like a leg, it runs alone and is
+        never abandoned; the event's value is the arrival time."""
 
 
 def check_cover(grid: Grid, robot: int, cell: Cell, busy: bool) -> None:
@@ -134,6 +134,8 @@ def check_cover(grid: Grid, robot: int, cell: Cell, busy: bool) -> None:
     _check_idle(robot, f"cover({cell})", busy)
     if not grid.contains(cell):
         raise ValueError(f"robot {robot}: cell {cell} is outside the grid")
+    if grid.blocked and cell in grid.blocked:
+        raise ValueError(f"robot {robot}: cell {cell} is blocked (an obstacle)")
 
 
 def check_move_to(grid: Grid, robot: int, point: Point, busy: bool) -> None:
@@ -142,6 +144,8 @@ def check_move_to(grid: Grid, robot: int, point: Point, busy: bool) -> None:
     _check_idle(robot, f"move_to({point})", busy)
     if not grid.contains_point(point):
         raise ValueError(f"robot {robot}: point {point} is outside E0")
+    if grid.blocked and not grid.free_point(point):
+        raise ValueError(f"robot {robot}: point {point} is inside a blocked cell")
 
 
 def _check_idle(robot: int, call: str, busy: bool) -> None:

@@ -14,7 +14,6 @@ from typing import Any, Protocol
 
 import msgpack
 
-from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.api.motion import LegPart
 from mdcpp_sim.api.robot import RobotSpec, TaskInfo
 from mdcpp_sim.scenario import Scenario
@@ -33,9 +32,8 @@ def team_specs(scenario: Scenario) -> tuple[RobotSpec, ...]:
 
 def task_info(scenario: Scenario) -> TaskInfo:
     """What every robot knows before the run starts."""
-    g = scenario.grid
     return TaskInfo(
-        grid=Grid(g.nx, g.ny, g.cell), team=team_specs(scenario),
+        grid=scenario.grid_model(), team=team_specs(scenario),
         start=tuple(scenario.robots.start), algorithm=scenario.algorithm.name,
         params=scenario.algorithm.model_dump(mode="json"), seed=scenario.seed,
     )

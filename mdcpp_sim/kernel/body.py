@@ -21,8 +21,9 @@ import simpy
 
 from mdcpp_sim.api.grid import Cell, Point, distance
 from mdcpp_sim.api.motion import LegPart
+from mdcpp_sim.api.paths import paths_of
 from mdcpp_sim.api.robot import CoverResult, RobotSpec, check_cover, check_move_to
-from mdcpp_sim.kernel.motion import in_cell_part, split_leg, transit_part
+from mdcpp_sim.kernel.motion import in_cell_part, split_leg, split_path, transit_part
 from mdcpp_sim.kernel.world import World
 
 
@@ -93,6 +94,16 @@ class KernelBody:
         return self.env.process(self._reposition((float(point[0]), float(point[1]))))
 
     def _reposition(self, point: Point) -> Generator[simpy.Event, Any, float]:
+        if self.world.grid.blocked:  # a shortest free path, one part per straight stretch
+            corners = paths_of(self.world.grid).path(self._pos, point)
+            if len(corners) > 1:
+                factor = self._factor(self._reposition_rng)
+                for a, b in zip(corners, corners[1:], strict=False):
+                    yield from self._run(transit_part(a, b, distance(a, b), self.spec.v_max,
+                                                      factor))
+                    if not self.alive:
+                        break
+            return self.env.now
         length = distance(self._pos, point)
         if length > 0:
             factor = self._factor(self._reposition_rng)
@@ -108,14 +119,23 @@ class KernelBody:
         spec = self.spec
         targets = cell in self.world.targets  # sensed only once inside: it sets the in-cell speed
         self._part = None
-        boundary, transit_len = split_leg(self._pos, goal, grid.cell)
-        if boundary is not None:
-            part = transit_part(
-                self._pos, boundary, transit_len, spec.v_max, self._factor(self._transit_rng)
-            )
-            yield from self._run(part)
-            if not self.alive:
-                return None
+        if grid.blocked:  # docs/model.md, "Maps": along a shortest free path
+            stretches, _ = split_path(paths_of(grid).path(self._pos, goal), grid.cell)
+            if stretches:
+                factor = self._factor(self._transit_rng)
+                for a, b in stretches:
+                    yield from self._run(transit_part(a, b, distance(a, b), spec.v_max, factor))
+                    if not self.alive:
+                        return None
+        else:
+            boundary, transit_len = split_leg(self._pos, goal, grid.cell)
+            if boundary is not None:
+                part = transit_part(
+                    self._pos, boundary, transit_len, spec.v_max, self._factor(self._transit_rng)
+                )
+                yield from self._run(part)
+                if not self.alive:
+                    return None
         part = in_cell_part(
             self._pos,
             goal,

@@ -9,6 +9,11 @@ If ``d < c/2`` the robot moves straight to ``g`` and finishes the sensing pass i
 in-cell part still lasts ``(c/2) / v``. Each part moves at ``f`` times its mode's mean speed,
 ``f`` drawn by the caller.
 
+On a grid with blocked cells (docs/model.md, "Maps") the leg follows a shortest free path
+(:func:`mdcpp_sim.api.paths.PathMap.path`) instead of a straight line: :func:`split_path` cuts
+the path's last ``c/2`` off as the in-cell part, and each straight stretch of the transit before
+it is a leg part of its own, all at the leg's one transit speed.
+
 Pure functions: no SimPy here, so that the timing can be checked by hand.
 """
 
@@ -30,6 +35,25 @@ def split_leg(start: Point, goal: Point, cell_size: float) -> tuple[Point | None
         return None, 0.0
     s = (d - half) / d
     return (start[0] + s * (goal[0] - start[0]), start[1] + s * (goal[1] - start[1])), d - half
+
+
+def split_path(path: list[Point], cell_size: float
+               ) -> tuple[list[tuple[Point, Point]], Point | None]:
+    """A leg along the corners ``path`` (start first, the goal's centroid last): the transit's
+    straight stretches, and where the in-cell part begins (None: the whole leg is in-cell, the
+    path being no longer than ``c/2``, so the robot goes straight to the goal as on an open
+    grid). The in-cell part is the path's last ``c/2``, on its last stretch (a stretch between
+    centroids is at least a cell long, and a path of one stretch is longer than ``c/2`` here)."""
+    length = sum(distance(a, b) for a, b in zip(path, path[1:], strict=False))
+    half = cell_size / 2
+    if length <= half:
+        return [], None
+    a, b = path[-2], path[-1]
+    last = distance(a, b)
+    s = (last - half) / last
+    boundary = (a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]))
+    stretches = list(zip(path[:-2], path[1:-1], strict=True)) + [(a, boundary)]
+    return [(p, q) for p, q in stretches if p != q], boundary
 
 
 def transit_part(start: Point, end: Point, length: float, v_max: float, factor: float) -> LegPart:

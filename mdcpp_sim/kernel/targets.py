@@ -23,7 +23,8 @@ def make_targets(config: TargetsConfig, grid: Grid, rng: np.random.Generator) ->
 
 
 def random_targets(spec: RandomTargets, grid: Grid, rng: np.random.Generator) -> frozenset[Cell]:
-    """``spec.count`` distinct cells, uniform over the grid or clustered around random centres.
+    """``spec.count`` distinct free cells, uniform over the grid or clustered around random
+    centres.
 
     Clustered: ``spec.clusters`` centres uniform over E0; cells are drawn one at a time from a
     randomly chosen centre with an isotropic normal offset of ``spec.spread`` cells, rounded to a
@@ -35,6 +36,9 @@ def random_targets(spec: RandomTargets, grid: Grid, rng: np.random.Generator) ->
         return frozenset()
     if spec.layout == "uniform" or spec.count == n:
         idx = rng.choice(n, size=spec.count, replace=False)
+        if grid.blocked:  # the k-th free cell in row order
+            free = list(grid.cells())
+            return frozenset(free[int(k)] for k in idx)
         return frozenset(grid.cell_of(int(k)) for k in idx)
     centres = rng.uniform([0.0, 0.0], [grid.nx, grid.ny], size=(spec.clusters, 2))
     chosen: set[Cell] = set()
@@ -46,7 +50,7 @@ def random_targets(spec: RandomTargets, grid: Grid, rng: np.random.Generator) ->
         pts = centres[which] + rng.normal(0.0, spec.spread, size=(batch, 2))
         for x, y in np.floor(pts).astype(int):
             cell = (int(x), int(y))
-            if grid.contains(cell) and cell not in chosen:
+            if grid.is_free(cell) and cell not in chosen:
                 chosen.add(cell)
                 if len(chosen) == spec.count:
                     break

@@ -20,7 +20,10 @@ from pydantic import (
     model_serializer,
     model_validator,
 )
+from scipy.sparse.csgraph import connected_components
 
+from mdcpp_sim.api.grid import Grid
+from mdcpp_sim.api.paths import PathMap
 from mdcpp_sim.scenario.algorithms import AlgorithmName
 from mdcpp_sim.scenario.validation import FieldError, StrictModel
 
@@ -55,10 +58,69 @@ Speed = Annotated[float, Field(gt=0, le=SPEED_MAX, allow_inf_nan=False)]
 # --- grid, targets, robots -------------------------------------------------------------------
 
 
+def _is_cell(v: Any) -> bool:
+    return isinstance(v, list | tuple) and len(v) == 2 and all(type(x) is int for x in v)
+
+
+class CellRange(StrictModel):
+    """A rectangle of cells, ``from`` and ``to`` included (``grid.blocked``)."""
+
+    start: tuple[int, int] = Field(alias="from")
+    end: tuple[int, int] = Field(alias="to")  # checked >= from by GridConfig._blocked_shapes
+
+
 class GridConfig(StrictModel):
     nx: Annotated[int, Field(ge=1, le=10_000)]
     ny: Annotated[int, Field(ge=1, le=10_000)]
     cell: Annotated[float, Field(ge=CELL_MIN_M, le=CELL_MAX_M, allow_inf_nan=False)]
+    # obstacles (docs/scenario.md, "Maps"): cells [i, j] and rectangles {from: [i, j], to: [i, j]};
+    # a `map` file given in a scenario is read into this list when the scenario is loaded
+    blocked: list[tuple[int, int] | CellRange] = Field(default_factory=list)
+
+    @field_validator("blocked", mode="before")
+    @classmethod
+    def _blocked_shapes(cls, v: Any) -> Any:
+        """Each entry is a cell ``[i, j]`` or a rectangle ``{from: [i, j], to: [i, j]}``: said
+        once per entry, not once per arm of the union."""
+        if not isinstance(v, list):
+            return v
+        for k, item in enumerate(v):
+            where = f"grid.blocked[{k}]"
+            if isinstance(item, dict):
+                if set(item) != {"from", "to"}:
+                    raise FieldError(where, "a rectangle has exactly the keys 'from' and 'to'")
+                for key in ("from", "to"):
+                    if not _is_cell(item[key]):
+                        raise FieldError(f"{where}.{key}", f"must be a cell [i, j] of two whole "
+                                         f"numbers (got {item[key]!r})")
+                (i0, j0), (i1, j1) = item["from"], item["to"]
+                if i1 < i0 or j1 < j0:
+                    raise FieldError(where, "'to' must be >= 'from' in both i and j")
+            elif not (isinstance(item, CellRange) or _is_cell(item)):
+                raise FieldError(where, "must be a cell [i, j] of two whole numbers or a "
+                                 f"rectangle {{from: [i, j], to: [i, j]}} (got {item!r})")
+        return v
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler,
+              info: SerializationInfo) -> dict[str, Any]:
+        """Without ``blocked`` when there is none, so that the resolved scenario (and the
+        ``config`` of ``result.json``) of an open grid is what it was before grids had maps."""
+        data = handler(self)
+        if not self.blocked:
+            data.pop("blocked", None)
+        return data
+
+    def blocked_cells(self) -> frozenset[tuple[int, int]]:
+        """Every blocked cell, rectangles expanded."""
+        out: set[tuple[int, int]] = set()
+        for b in self.blocked:
+            if isinstance(b, CellRange):
+                out.update((i, j) for i in range(b.start[0], b.end[0] + 1)
+                           for j in range(b.start[1], b.end[1] + 1))
+            else:
+                out.add((int(b[0]), int(b[1])))
+        return frozenset(out)
 
 
 class RandomTargets(StrictModel):
@@ -284,6 +346,16 @@ class Scenario(StrictModel):
             raise FieldError("name", f"{self.name!r}: use 1-80 letters, digits, '.', '_' and '-', "
                                      "starting with a letter or digit (it names the run's folder)")
         nx, ny, c = self.grid.nx, self.grid.ny, self.grid.cell
+        blocked = self.grid.blocked_cells()
+        for k, b in enumerate(self.grid.blocked):
+            corners = [b.start, b.end] if isinstance(b, CellRange) else [b]
+            for i, j in corners:
+                if not (0 <= i < nx and 0 <= j < ny):
+                    raise FieldError(f"grid.blocked[{k}]",
+                                     f"cell [{i}, {j}] is outside the {nx} x {ny} grid")
+        n_free = nx * ny - len(blocked)
+        if n_free == 0:
+            raise FieldError("grid.blocked", "every cell is blocked")
         if self.targets.cells is not None:
             seen: set[tuple[int, int]] = set()
             for k, (i, j) in enumerate(self.targets.cells):
@@ -294,10 +366,13 @@ class Scenario(StrictModel):
                     )
                 if (i, j) in seen:
                     raise FieldError(f"targets.cells[{k}]", f"cell [{i}, {j}] is listed twice")
+                if (i, j) in blocked:
+                    raise FieldError(f"targets.cells[{k}]", f"cell [{i}, {j}] is blocked")
                 seen.add((i, j))
-        elif self.targets.random is not None and self.targets.random.count > nx * ny:
+        elif self.targets.random is not None and self.targets.random.count > n_free:
             raise FieldError(
-                "targets.random.count", f"{self.targets.random.count} > {nx * ny} cells in the grid"
+                "targets.random.count", f"{self.targets.random.count} > {n_free} "
+                + ("free " if blocked else "") + "cells in the grid"
             )
         elif self.targets.random is not None and self.targets.random.clusters > nx * ny:
             raise FieldError("targets.random.clusters",
@@ -312,14 +387,25 @@ class Scenario(StrictModel):
                 raise FieldError(
                     where, f"({x}, {y}) is outside E0 [0, {nx * c}] x [0, {ny * c}]"
                 )
-        if len(self.robots.team) > nx * ny:
-            raise FieldError("robots.team", f"{len(self.robots.team)} robots for {nx * ny} cells")
+        if len(self.robots.team) > n_free:
+            raise FieldError("robots.team", f"{len(self.robots.team)} robots for {n_free} "
+                             + ("free " if blocked else "") + "cells")
+        if blocked:  # the starts robots use: their own, else robots.start
+            used = [w for w in starts[1:]]
+            if any(r.start is None for r in self.robots.team):
+                used.insert(0, starts[0])
+            _check_map(Grid(nx, ny, c, blocked), used)
         ids = {r.id for r in self.robots.team}
         for k, b in enumerate(self.comm.blackouts):
             for rid in [b.robot] if b.robot is not None else list(b.link or ()):
                 if rid not in ids:
                     raise FieldError(f"comm.blackouts[{k}]", f"no robot with id {rid}")
         return self
+
+    def grid_model(self) -> Grid:
+        """The grid the run is on, with its blocked cells."""
+        g = self.grid
+        return Grid(g.nx, g.ny, g.cell, g.blocked_cells())
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved scenario as plain data."""
@@ -332,3 +418,22 @@ class Scenario(StrictModel):
         del data["comm"]["zenoh"]
         return data
 
+
+
+def _check_map(grid: Grid, starts: list[tuple[str, tuple[float, float]]]) -> None:
+    """A start inside an obstacle, and free cells no robot can reach from its start (an
+    enclosed pocket), are errors: such a run could never complete."""
+    for where, p in starts:
+        if not grid.free_point(p):
+            raise FieldError(where, f"({p[0]}, {p[1]}) is inside a blocked cell")
+    pm = PathMap(grid)
+    _, labels = connected_components(pm.graph, directed=False)
+    where, p = starts[0]
+    home = int(labels[pm.index(grid.touching(p)[0])])
+    stuck = [c for c in grid.cells() if int(labels[pm.index(c)]) != home]
+    if stuck:
+        i, j = stuck[0]
+        raise FieldError("grid.blocked", f"{len(stuck)} free cell{'s' * (len(stuck) > 1)} "
+                         f"cannot be reached from "
+                         f"{where} ({p[0]}, {p[1]}) (enclosed by blocked cells), e.g. [{i}, {j}]; "
+                         "block them too or open a way in")
