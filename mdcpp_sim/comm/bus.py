@@ -119,11 +119,12 @@ class Bus(AbstractContextManager):
         position_of: Callable[[int], Point],
         robot_ids: Sequence[int],
         on_due: Callable[[int, list[tuple[int, int]]], None],
+        walls: Callable[[Point, Point], bool] | None = None,
     ) -> None:
         self.env = env
         self.keys = KeySpace(run_id)
         self.router = Router(
-            env, comm, streams, position_of, robot_ids, self._deliver, self._queued
+            env, comm, streams, position_of, robot_ids, self._deliver, self._queued, walls=walls
         )
         if not self.router.latency.minimum > 0:
             raise BusError("latency must be > 0: it is the bus's lookahead")

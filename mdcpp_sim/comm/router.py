@@ -8,7 +8,8 @@ canonical order (sent_at, src, seq), and for every receiver (the one ``dst``, or
 in increasing id order for a broadcast) it decides, in this order:
 
 1. **range**: the distance between sender and receiver at ``sent_at`` is <= ``comm.range``
-   (exactly at range is delivered; ``unlimited`` skips the test);
+   (exactly at range is delivered; ``unlimited`` skips the test); with ``comm.walls: block`` on
+   a map, the straight line between them must also cross no blocked cell (else ``walls``);
 2. **blackout**: a robot or link blackout whose closed window holds ``sent_at`` drops the copy;
 3. **loss**: the loss model (one or two draws on the link's streams);
 4. **latency**: one draw on the link's stream; the copy is queued for ``sent_at + latency``.
@@ -50,19 +51,22 @@ class Delivery:
 
 
 class _KindStats:
-    __slots__ = ("sent", "copies", "delivered", "range", "loss", "blackout")
+    __slots__ = ("sent", "copies", "delivered", "range", "loss", "blackout", "walls")
 
     def __init__(self) -> None:
         self.sent = self.copies = self.delivered = 0
-        self.range = self.loss = self.blackout = 0
+        self.range = self.loss = self.blackout = self.walls = 0
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self, walls: bool) -> dict[str, Any]:
+        dropped = {"range": self.range, "loss": self.loss, "blackout": self.blackout}
+        if walls:  # only when walls block: the records of other runs are as they were
+            dropped["walls"] = self.walls
         return {
             "sent": self.sent,
             "copies": self.copies,
             "delivered": self.delivered,
-            "in_flight": self.copies - self.delivered - self.range - self.loss - self.blackout,
-            "dropped": {"range": self.range, "loss": self.loss, "blackout": self.blackout},
+            "in_flight": self.copies - self.delivered - sum(dropped.values()),
+            "dropped": dropped,
         }
 
 
@@ -73,7 +77,9 @@ class Router:
     asks for it while routing messages sent at ``env.now``, so this is the position at
     ``sent_at``. ``queued`` is called at the end of :meth:`route` with the copies it queued, in
     canonical order. ``deliver`` is called on the kernel thread, from inside ``env.step()``, once
-    per delivery time with all the copies due then, in (src, seq, dst) order.
+    per delivery time with all the copies due then, in (src, seq, dst) order. ``walls(a, b)``,
+    when given, says whether the line of sight from ``a`` to ``b`` is free (``comm.walls:
+    block``); a copy without it is dropped and counted as ``walls``.
     """
 
     def __init__(
@@ -85,8 +91,10 @@ class Router:
         robot_ids: Sequence[int],
         deliver: Callable[[list[Delivery]], None],
         queued: Callable[[list[Delivery]], None],
+        walls: Callable[[Point, Point], bool] | None = None,
     ) -> None:
         self.env = env
+        self.walls = walls
         self.range_m = comm.range_m
         self.latency = make_latency(comm.latency, streams)
         self.loss = make_loss(comm.loss, streams)
@@ -106,7 +114,7 @@ class Router:
         self.broadcasts = 0
         self.copies = 0
         self.delivered = 0
-        self.dropped = dict.fromkeys(DROP_CAUSES, 0)
+        self.dropped = dict.fromkeys(DROP_CAUSES + (("walls",) if walls else ()), 0)
 
     # --- routing -----------------------------------------------------------------------------
 
@@ -129,6 +137,7 @@ class Router:
         ids = self._ids
         positions: dict[int, Point] = {}
         unlimited = math.isinf(self.range_m)
+        walls = self.walls
         blackouts = self.blackouts if self.blackouts else None
         latency = self.latency
         loss = self.loss
@@ -154,16 +163,20 @@ class Router:
             self.copies += len(targets)
             ks.copies += len(targets)
             for d in targets:
-                if not unlimited:
+                if not unlimited or walls is not None:
                     ps = positions.get(src)
                     if ps is None:
                         ps = positions[src] = self.position_of(src)
                     pd = positions.get(d)
                     if pd is None:
                         pd = positions[d] = self.position_of(d)
-                    if math.hypot(ps[0] - pd[0], ps[1] - pd[1]) > self.range_m:
+                    if not unlimited and math.hypot(ps[0] - pd[0], ps[1] - pd[1]) > self.range_m:
                         self.dropped["range"] += 1
                         ks.range += 1
+                        continue
+                    if walls is not None and not walls(ps, pd):
+                        self.dropped["walls"] += 1
+                        ks.walls += 1
                         continue
                 if blackouts is not None and blackouts.covers(src, d, now):
                     self.dropped["blackout"] += 1
@@ -218,5 +231,6 @@ class Router:
             "delivered": self.delivered,
             "in_flight": self.in_flight,
             "dropped": dict(self.dropped),
-            "by_kind": {k: self._by_kind[k].as_dict() for k in sorted(self._by_kind)},
+            "by_kind": {k: self._by_kind[k].as_dict(self.walls is not None)
+                        for k in sorted(self._by_kind)},
         }

@@ -26,6 +26,7 @@ import simpy
 
 from mdcpp_sim import __version__
 from mdcpp_sim.api.motion import LegPart
+from mdcpp_sim.api.paths import paths_of
 from mdcpp_sim.api.random_streams import RandomStreams
 from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.comm.keys import new_run_id
@@ -93,7 +94,10 @@ class Simulation(AbstractContextManager):
         bodies, ids = self.bodies, sorted(self.bodies)
         with ExitStack() as opening:  # if the team cannot be made, the bus is closed
             self.bus = Bus(self.env, scenario.comm, self.streams, self.run_id,
-                           lambda rid: bodies[rid].position(), ids, self._on_due)
+                           lambda rid: bodies[rid].position(), ids, self._on_due,
+                           walls=(paths_of(self.grid).line_free  # docs/bus.md, "Walls"
+                                  if scenario.comm.walls == "block" and self.grid.blocked
+                                  else None))
             opening.callback(self.bus.close)
             self.team = team(self)
             opening.callback(self.team.close)
@@ -312,6 +316,7 @@ class Simulation(AbstractContextManager):
             "coverage_time_s": round_record(coverage_time),
             "end_time_s": round_record(end),
             "cells_total": self.grid.n_cells,
+            **({"cells_blocked": self.grid.n_blocked} if self.grid.blocked else {}),
             "cells_covered": len(w.covered),
             "target_cells": n_targets,
             "targets": [list(c) for c in sorted(self.targets, key=lambda c: (c[1], c[0]))],

@@ -269,7 +269,19 @@ class CommConfig(StrictModel):
     latency: Latency = ConstantLatency(model="constant", value=0.05)
     loss: Loss = NoLoss(model="none")
     blackouts: list[Blackout] = Field(default_factory=list)
+    # on a map: does a blocked cell between two robots stop their radio? (docs/bus.md, "Walls")
+    walls: Literal["ignore", "block"] = "ignore"
     zenoh: ZenohConfig = ZenohConfig()
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler,
+              info: SerializationInfo) -> dict[str, Any]:
+        """Without ``walls`` when it is ``ignore`` (the default), so that the resolved scenario
+        of a run without walls is what it was before walls existed."""
+        data = handler(self)
+        if self.walls == "ignore":
+            data.pop("walls", None)
+        return data
 
     @field_validator("range")
     @classmethod
