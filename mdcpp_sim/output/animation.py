@@ -43,9 +43,10 @@ def frame_times(end: float, frames: int) -> np.ndarray:
 def write_animation(path: Path, outcome: RunOutcome) -> None:
     """Write the run's coverage over time as a GIF of :data:`FRAMES` frames (and :data:`HOLD`
     copies of the last) at ``path``, via a temporary name."""
-    from matplotlib.animation import PillowWriter  # here: the report imports this module for
+    # here: the report imports this module for the helpers above, and needs no matplotlib
+    from matplotlib.animation import PillowWriter
 
-    from mdcpp_sim.output.figures import plt  # the helpers above, and needs no matplotlib
+    from mdcpp_sim.output.figures import OBSTACLE, plt
 
     world, r = outcome.world, outcome.result
     grid = world.grid
@@ -59,6 +60,8 @@ def write_animation(path: Path, outcome: RunOutcome) -> None:
 
     fig, ax = plt.subplots(figsize=(5.6, 5.0), dpi=80)
     image = np.ones((grid.ny, grid.nx, 3))
+    for i, j in grid.blocked:  # obstacles (docs/model.md, "Maps"), as in coverage.png
+        image[j, i] = np.array(OBSTACLE) / 255
     shown = ax.imshow(image, origin="lower", extent=(0, grid.width, 0, grid.height),
                       interpolation="nearest", zorder=0)
     c = grid.cell

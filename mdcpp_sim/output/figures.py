@@ -49,6 +49,7 @@ SIZE = (792, 660)  # pixels, as the matplotlib figure these maps replace (7.2 x 
 AXES = (0.09, 0.07, 0.80, 0.93)  # left, top, right, bottom of the axes box, fractions of SIZE
 TINT = 0.3  # a robot's cells: its colour mixed 30 % into white
 GRID_LINE = (187, 187, 187)
+OBSTACLE = (90, 90, 90)  # blocked cells (docs/model.md, "Maps")
 MIN_GRID_PX = 4  # cells narrower than this (pixels) get no grid lines: they would be a grey mass
 PNG_LEVEL = 1  # zlib level: flat colours compress well at once; level 6 costs 5x the time
 
@@ -166,6 +167,10 @@ class MapCanvas:
             ly += 20
             d.line([(lx, ly), (lx + 24, ly)], fill=colour, width=2)
             d.text((lx + 36, ly), f"robot {rid}", fill="black", font=small, anchor="lm")
+        if g.blocked:
+            ly += 20
+            d.rectangle([lx + 6, ly - 6, lx + 18, ly + 6], fill=OBSTACLE)
+            d.text((lx + 36, ly), "obstacle", fill="black", font=small, anchor="lm")
         return img
 
     def _layers(self, targets: frozenset[Cell]) -> None:
@@ -198,6 +203,8 @@ class MapCanvas:
         colours = [(255, 255, 255), (0, 0, 0), GRID_LINE]
         for rid, colour in self.colour.items():
             colours += [rgb(colour), tuple(int(v) for v in self.tints[rid])]
+        if self.grid.blocked:  # only on a map: an open grid's figures stay as they were
+            colours.append(OBSTACLE)
         colours = list(dict.fromkeys(colours))  # at most 3 + 2 x 10 (the colours repeat)
         colours += [(v, v, v) for v in range(17, 255, 17)]  # apart, as Pillow's palette
         # cache needs (it maps boxes of nearby colours to one entry)
@@ -221,6 +228,9 @@ class MapCanvas:
             if mine:
                 ij = np.asarray(mine, dtype=np.intp).reshape(-1, 2)
                 cells[ij[:, 1], ij[:, 0]] = self.index[tuple(int(v) for v in self.tints[rid])]
+        if g.blocked:
+            ij = np.asarray(sorted(g.blocked), dtype=np.intp)
+            cells[ij[:, 1], ij[:, 0]] = self.index[OBSTACLE]
         plot = cells[self.rows][:, self.cols]
         plot[:, self.grid_x] = self.index[GRID_LINE]
         plot[self.grid_y, :] = self.index[GRID_LINE]

@@ -14,6 +14,7 @@ from typing import Any
 import yaml
 
 from mdcpp_sim.errors import ScenarioError
+from mdcpp_sim.scenario.maps import resolve_map
 from mdcpp_sim.scenario.overrides import apply_overrides
 from mdcpp_sim.scenario.schema import Scenario
 from mdcpp_sim.scenario.validation import load_yaml, validate, yaml_problem
@@ -41,8 +42,19 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
 
 
 def validate_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
-    """Validate plain data as a :class:`Scenario`; errors name ``source`` and the field path."""
-    return validate(Scenario, data, source)
+    """Validate plain data as a :class:`Scenario`; errors name ``source`` and the field path.
+
+    A ``grid.map`` is read first, relative to ``source``'s folder, into ``grid.blocked``
+    (:func:`~mdcpp_sim.scenario.maps.resolve_map`)."""
+    resolved = resolve_map(data, source)
+    if resolved is data:
+        return validate(Scenario, data, source)
+    try:
+        return validate(Scenario, resolved, source)
+    except ScenarioError as e:
+        file = data["grid"]["map"].get("file") if isinstance(data["grid"]["map"], dict) else None
+        raise ScenarioError(f"{e} (grid.blocked holds the cells of grid.map.file {file})"
+                            ) from None
 
 
 def load_scenario(

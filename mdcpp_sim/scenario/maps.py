@@ -1,0 +1,248 @@
+"""Map files: an occupancy grid (ROS ``map_server``) or a polygon with holes, read into
+``grid.blocked`` (docs/scenario.md, "Maps").
+
+A scenario's ``grid.map`` names a file, relative to the scenario file. :func:`resolve_map` reads
+it when the scenario is validated and replaces ``grid.map`` by the blocked cells it gives (added
+to any ``grid.blocked`` the scenario lists itself), so that the resolved scenario, the one the
+kernel sends its agents and writes into ``result.json``, is self-contained: an agent on another
+machine never needs the file. Blocked cells are written as row runs (``{from: [i0, j], to:
+[i1, j]}``, or ``[i, j]`` for a run of one).
+
+- ``map_server``: the YAML of ROS's map_server (``image``, ``resolution``, ``origin``,
+  ``negate``, ``occupied_thresh``, ``free_thresh``, ``mode``) and its PGM/PNG image, read with
+  Pillow. A pixel is occupied when its occupancy ``p`` (``(255 - v) / 255``, or ``v / 255`` with
+  ``negate: 1``; RGB channels averaged) is above ``occupied_thresh``, free below
+  ``free_thresh``, unknown between (and outside the image). The cell side must be a whole number
+  ``k`` of pixels, and the grid's corner (``grid.map.origin``, by default the map's own origin)
+  a whole number of pixels from the map's origin. A cell (``k x k`` pixels) is blocked when more
+  than ``occupied_fraction`` of its pixels are occupied (unknown ones count as occupied unless
+  ``unknown: free``).
+- ``polygon``: a GeoJSON (Polygon, MultiPolygon, Feature or FeatureCollection) or WKT file in
+  metres, the free area with its holes; ``grid.map.origin`` is where the grid's corner is in the
+  polygon's coordinates (default [0, 0]). A cell is blocked when more than
+  ``occupied_fraction`` of its area is outside the free area. Rasterised with shapely.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import Field
+
+from mdcpp_sim.errors import ScenarioError
+from mdcpp_sim.scenario.validation import StrictModel, validate
+
+
+class MapConfig(StrictModel):
+    """``grid.map``: where the obstacles come from."""
+
+    file: str
+    format: Literal["map_server", "polygon"] | None = None  # None: by the file's extension
+    occupied_fraction: Annotated[float, Field(ge=0, lt=1)] = 0.5
+    origin: tuple[float, float] | None = None  # the grid's corner in the map's frame, metres
+    unknown: Literal["blocked", "free"] = "blocked"  # map_server: unknown pixels
+
+
+MAP_SERVER_EXT = (".yaml", ".yml")
+POLYGON_EXT = (".geojson", ".json", ".wkt")
+
+
+def resolve_map(data: Any, source: str) -> Any:
+    """``data`` with ``grid.map`` read into ``grid.blocked`` (unchanged if there is none).
+
+    ``source`` is the scenario file (its folder is where a relative map path starts; a source
+    that is not a file: the current folder). Problems are :class:`ScenarioError` naming
+    ``source``, ``grid.map`` and the map file."""
+    grid = data.get("grid") if isinstance(data, dict) else None
+    if not isinstance(grid, dict) or "map" not in grid:
+        return data
+    cfg = validate(MapConfig, grid["map"], f"{source}: grid.map")
+    for key in ("nx", "ny", "cell"):  # the grid's own errors are reported by the schema
+        if not isinstance(grid.get(key), int | float) or isinstance(grid.get(key), bool):
+            return {**data, "grid": {k: v for k, v in grid.items() if k != "map"}}
+    nx, ny, cell = int(grid["nx"]), int(grid["ny"]), float(grid["cell"])
+    base = Path(source).parent if Path(source).is_file() else Path.cwd()
+    path = base / cfg.file
+    where = f"{source}: grid.map.file: {path}"
+    fmt = cfg.format or _format_of(path, where)
+    if not path.is_file():
+        raise ScenarioError(f"{where}: no such file")
+    if fmt == "map_server":
+        blocked = read_map_server(path, nx, ny, cell, cfg)
+    else:
+        blocked = read_polygon(path, nx, ny, cell, cfg)
+    runs = row_runs(blocked)
+    own = grid.get("blocked") or []
+    if not isinstance(own, list):
+        own = [own]  # the schema reports it
+    new_grid = {k: v for k, v in grid.items() if k != "map"}
+    new_grid["blocked"] = [*own, *runs]
+    return {**data, "grid": new_grid}
+
+
+def _format_of(path: Path, where: str) -> str:
+    ext = path.suffix.lower()
+    if ext in MAP_SERVER_EXT:
+        return "map_server"
+    if ext in POLYGON_EXT:
+        return "polygon"
+    raise ScenarioError(f"{where}: cannot tell the map's format from '{ext}'; set grid.map.format "
+                        f"(map_server: {', '.join(MAP_SERVER_EXT)}; polygon: "
+                        f"{', '.join(POLYGON_EXT)})")
+
+
+def row_runs(blocked: np.ndarray) -> list[Any]:
+    """A ``(ny, nx)`` mask of blocked cells as row runs, bottom row first, left to right."""
+    out: list[Any] = []
+    for j in range(blocked.shape[0]):
+        row = blocked[j]
+        i = 0
+        while i < len(row):
+            if not row[i]:
+                i += 1
+                continue
+            k = i
+            while k + 1 < len(row) and row[k + 1]:
+                k += 1
+            out.append([i, j] if k == i else {"from": [i, j], "to": [k, j]})
+            i = k + 1
+    return out
+
+
+# --- map_server ------------------------------------------------------------------------------
+
+
+def read_map_server(path: Path, nx: int, ny: int, cell: float, cfg: MapConfig) -> np.ndarray:
+    """The ``(ny, nx)`` mask of blocked cells of a map_server map (see the module doc)."""
+    where = f"grid.map.file: {path}"
+    try:
+        meta = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
+        raise ScenarioError(f"{where}: cannot read: {_one_line(e)}") from None
+    if not isinstance(meta, dict):
+        raise ScenarioError(f"{where}: a map_server map is a YAML mapping")
+
+    def need(key: str, ok: Any, what: str) -> Any:
+        if key not in meta:
+            raise ScenarioError(f"{where}: '{key}' is missing")
+        v = meta[key]
+        if not ok(v):
+            raise ScenarioError(f"{where}: '{key}' must be {what} (got {v!r})")
+        return v
+
+    def num(v: Any) -> bool:
+        return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+    image = need("image", lambda v: isinstance(v, str) and v, "a file name")
+    res = float(need("resolution", lambda v: num(v) and v > 0, "a number of metres > 0"))
+    origin = need("origin", lambda v: isinstance(v, list) and len(v) == 3 and all(map(num, v)),
+                  "[x, y, yaw]")
+    if origin[2] != 0:
+        raise ScenarioError(f"{where}: origin yaw {origin[2]} is not supported (only 0: the "
+                            "map's axes are the grid's)")
+    negate = meta.get("negate", 0)
+    if negate not in (0, 1) or isinstance(negate, bool):
+        raise ScenarioError(f"{where}: 'negate' must be 0 or 1 (got {negate!r})")
+    occ_t = meta.get("occupied_thresh", 0.65)
+    free_t = meta.get("free_thresh", 0.196)
+    for key, v in (("occupied_thresh", occ_t), ("free_thresh", free_t)):
+        if not (num(v) and 0 <= v <= 1):
+            raise ScenarioError(f"{where}: '{key}' must be a number in [0, 1] (got {v!r})")
+    mode = meta.get("mode", "trinary")
+    if mode not in ("trinary", "scale"):
+        raise ScenarioError(f"{where}: mode {mode!r} is not supported (trinary or scale)")
+    k = cell / res
+    if k < 1 - 1e-9 or abs(k - round(k)) > 1e-6 * max(1.0, k):
+        raise ScenarioError(f"{where}: the cell side {cell:g} m is not a whole number of the "
+                            f"map's pixels (resolution {res:g} m, {k:g} pixels a cell)")
+    k = round(k)
+    gx, gy = cfg.origin if cfg.origin is not None else (origin[0], origin[1])
+    off = []
+    for name, g, o in (("x", gx, origin[0]), ("y", gy, origin[1])):
+        px = (g - o) / res
+        if abs(px - round(px)) > 1e-6 * max(1.0, abs(px)):
+            raise ScenarioError(f"{where}: the grid's corner {name} = {g:g} m is not a whole "
+                                f"number of pixels ({res:g} m) from the map's origin {o:g} m")
+        off.append(round(px))
+    pixels = _read_image(path.parent / image, f"{where}: image")
+    p = pixels / 255.0 if negate else (255.0 - pixels) / 255.0
+    occupied = p > occ_t
+    unknown = ~occupied & ~(p < free_t)
+    bad = occupied | (unknown if cfg.unknown == "blocked" else False)
+    bad = bad[::-1]  # row 0 at the bottom, as j
+    full = np.full((ny * k, nx * k), cfg.unknown == "blocked")  # outside the image: unknown
+    h, w = bad.shape
+    x0, y0 = off  # the grid's pixel (0, 0) in the image's
+    sx, sy = max(0, x0), max(0, y0)
+    ex, ey = min(w, x0 + nx * k), min(h, y0 + ny * k)
+    if ex > sx and ey > sy:
+        full[sy - y0:ey - y0, sx - x0:ex - x0] = bad[sy:ey, sx:ex]
+    fraction = full.reshape(ny, k, nx, k).mean(axis=(1, 3))
+    return fraction > cfg.occupied_fraction
+
+
+def _read_image(path: Path, where: str) -> np.ndarray:
+    from PIL import Image, UnidentifiedImageError
+
+    if not path.is_file():
+        raise ScenarioError(f"{where}: {path}: no such file")
+    try:
+        with Image.open(path) as im:
+            im.load()
+            if im.mode in ("RGB", "RGBA"):
+                return np.asarray(im.convert("RGB"), dtype=float).mean(axis=2)
+            if im.mode in ("I", "I;16", "I;16B", "I;16L", "F"):
+                a = np.asarray(im, dtype=float)
+                return a * (255.0 / max(1.0, float(a.max()))) if a.max() > 255 else a
+            return np.asarray(im.convert("L"), dtype=float)
+    except (OSError, UnidentifiedImageError, ValueError) as e:
+        raise ScenarioError(f"{where}: {path}: cannot read the image: {_one_line(e)}") from None
+
+
+# --- polygon ---------------------------------------------------------------------------------
+
+
+def read_polygon(path: Path, nx: int, ny: int, cell: float, cfg: MapConfig) -> np.ndarray:
+    """The ``(ny, nx)`` mask of blocked cells of a polygon map (see the module doc)."""
+    import shapely
+    from shapely import wkt
+    from shapely.geometry import shape
+
+    where = f"grid.map.file: {path}"
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"{where}: cannot read: {_one_line(e)}") from None
+    try:
+        if path.suffix.lower() == ".wkt":
+            geom = wkt.loads(text)
+        else:
+            doc = json.loads(text)
+            if isinstance(doc, dict) and doc.get("type") == "FeatureCollection":
+                geom = shapely.union_all([shape(f["geometry"]) for f in doc["features"]])
+            elif isinstance(doc, dict) and doc.get("type") == "Feature":
+                geom = shape(doc["geometry"])
+            else:
+                geom = shape(doc)
+    except Exception as e:  # noqa: BLE001 - json, shapely and GEOS raise many kinds
+        raise ScenarioError(f"{where}: not a polygon: {_one_line(e)}") from None
+    if geom.geom_type not in ("Polygon", "MultiPolygon") or not geom.area > 0:
+        raise ScenarioError(f"{where}: the map must be a Polygon or MultiPolygon with an area "
+                            f"(got a {geom.geom_type})")
+    if not geom.is_valid:
+        geom = shapely.make_valid(geom)
+    gx, gy = cfg.origin if cfg.origin is not None else (0.0, 0.0)
+    ii, jj = np.meshgrid(np.arange(nx), np.arange(ny))
+    boxes = shapely.box(gx + ii * cell, gy + jj * cell, gx + (ii + 1) * cell, gy + (jj + 1) * cell)
+    shapely.prepare(geom)
+    inside = shapely.area(shapely.intersection(boxes, geom)) / (cell * cell)
+    return (1.0 - inside) > cfg.occupied_fraction + 1e-9
+
+
+def _one_line(e: BaseException) -> str:
+    return str(e).splitlines()[0] if str(e) else type(e).__name__

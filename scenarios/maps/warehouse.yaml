@@ -1,0 +1,7 @@
+# A warehouse floor (scripts/make_maps.py): ROS map_server format.
+image: warehouse.pgm
+resolution: 0.5
+origin: [-10.0, -10.0, 0.0]
+negate: 0
+occupied_thresh: 0.65
+free_thresh: 0.196
