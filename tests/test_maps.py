@@ -1,0 +1,357 @@
+"""Maps (docs/model.md, "Maps"): path lengths by hand, map files, validation, and runs on the
+shipped maps that never enter an obstacle and cover every free cell once."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from conftest import TABLE1, scenario_dict
+from PIL import Image
+
+from agents.mdcpp.ccvt_swap import cell_distances, swap_until_stable
+from agents.mdcpp.lloyd import lloyd
+from agents.mdcpp.tour import nearest_neighbour_tour, two_opt
+from agents.sweeping import sweep_paths
+from mdcpp_sim.api.grid import Grid
+from mdcpp_sim.api.paths import PathMap, paths_of, segment_cells
+from mdcpp_sim.cli import main
+from mdcpp_sim.errors import ScenarioError
+from mdcpp_sim.kernel.simulation import Simulation
+from mdcpp_sim.scenario import load_scenario, validate_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ["maps_warehouse", "maps_field", "maps_office"]
+R2 = math.sqrt(2)
+
+# A U: 5 x 5 cells of 1 m, a wall in column 2 from row 1 to the top; the way round is row 0.
+U = Grid(5, 5, 1.0, frozenset((2, j) for j in range(1, 5)))
+# Two rooms: a wall in column 3 of a 7 x 3 grid with one door, cell (3, 0).
+DOOR = Grid(7, 3, 2.0, frozenset({(3, 1), (3, 2)}))
+
+
+# ---- path lengths by hand --------------------------------------------------------------------
+
+
+def test_u_map_hand_computed_distances():
+    pm = PathMap(U)
+    row = pm.row((0, 4)).reshape(5, 5)  # [j, i], from the top of the left arm
+    assert row[4, 0] == 0
+    assert row[1, 0] == 3  # down the arm
+    assert row[0, 1] == pytest.approx(3 + R2)  # a diagonal into the bottom row
+    assert row[0, 2] == pytest.approx(4 + R2)  # (2, 0), under the wall
+    assert row[0, 3] == pytest.approx(5 + R2)
+    # (3, 1): from (2, 0) the diagonal would cut the blocked corner (2, 1): one step up instead
+    assert row[1, 3] == pytest.approx(6 + R2)
+    assert row[1, 4] == pytest.approx(5 + 2 * R2)  # (4, 1): the diagonal from (3, 0)
+    assert row[4, 4] == pytest.approx(8 + 2 * R2)  # the top of the right arm (4 m straight)
+    assert row[4, 3] == pytest.approx(9 + R2)  # (3, 4): up the inner side of the right arm
+    assert math.isinf(row[2, 2])  # blocked
+    pts = pm.path(U.centroid((0, 4)), U.centroid((4, 4)))
+    assert pts[0] == (0.5, 4.5) and pts[-1] == (4.5, 4.5)
+    assert sum(math.dist(a, b) for a, b in itertools.pairwise(pts)) == pytest.approx(8 + 2 * R2)
+    assert all(pm.line_free(a, b) for a, b in itertools.pairwise(pts))
+
+
+def test_door_map_hand_computed_distances():
+    pm = PathMap(DOOR)
+    c = 2.0
+    # from (0, 2) (top left) to (6, 2) (top right): through the door (3, 0), no corner cutting
+    # at (3, 1): (0,2)->(1,1) d, (1,1)->(2,0) d, (2,0)->(4,0) 2c, (4,0)->(5,1) d, (5,1)->(6,2) d
+    d = pm.row((0, 2))[pm.index((6, 2))]
+    assert d == pytest.approx(2 * c + 4 * R2 * c)
+    # from the point (0, 6) (the top-left corner of E0) to (6, 2)'s centroid: half a diagonal more
+    assert pm.point_row((0.0, 6.0))[pm.index((6, 2))] == pytest.approx(d + R2 * c / 2)
+    # straight through the wall would be 12 m
+    assert pm.dist(DOOR.centroid((0, 2)), DOOR.centroid((6, 2))) == pytest.approx(d)
+    pts = pm.path(DOOR.centroid((0, 2)), DOOR.centroid((6, 2)))
+    assert pts == [(1.0, 5.0), (5.0, 1.0), (9.0, 1.0), (13.0, 5.0)]
+
+
+def test_no_corner_is_cut_and_points_join_through_their_cells():
+    g = Grid(2, 2, 1.0, frozenset({(1, 0)}))
+    pm = PathMap(g)
+    assert pm.row((0, 0))[pm.index((1, 1))] == pytest.approx(2.0)  # not sqrt 2
+    assert g.touching((1.0, 1.0)) == [(0, 0), (0, 1), (1, 1)]
+    assert g.touching((1.5, 0.5)) == []
+    assert not g.free_point((1.5, 0.5)) and g.free_point((1.0, 0.5))
+
+
+def test_segment_cells_and_line_of_sight():
+    assert segment_cells(U, (0.5, 0.5), (4.5, 4.5)) == [(0, 0), (1, 1), (2, 2), (3, 3), (4, 4)]
+    assert segment_cells(U, (0.5, 1.0), (4.5, 1.0)) == []  # along a grid line: in no cell
+    pm = PathMap(U)
+    assert pm.line_free((0.5, 0.5), (4.5, 0.5))
+    assert not pm.line_free((0.5, 2.5), (4.5, 2.5))
+    assert pm.line_free((0.5, 1.0), (4.5, 1.0))  # grazes the wall's bottom edge
+
+
+# ---- algorithms with path lengths -------------------------------------------------------------
+
+
+def test_swap_distances_are_path_lengths_and_open_grids_stay_euclidean():
+    d = cell_distances(U, [(4, 4), (1, 0)], [(0.5, 4.5)])
+    assert d[0].tolist() == pytest.approx([8 + 2 * R2, 3 + R2])
+    open_grid = Grid(5, 5, 1.0)
+    assert cell_distances(open_grid, [(4, 4)], [(0.5, 4.5)])[0, 0] == 4.0
+
+
+def test_tours_on_a_map_follow_path_lengths():
+    # from the top of the left arm, the nearest cell by path is down the arm, not across the wall
+    cells = [(0, 2), (3, 4)]
+    assert nearest_neighbour_tour(U, (0.5, 4.5), cells) == [(0, 2), (3, 4)]
+    path = nearest_neighbour_tour(U, (0.5, 4.5), list(U.cells()))
+    assert sorted(path) == sorted(U.cells())
+    improved = two_opt(U, (0.5, 4.5), path)
+    pm = paths_of(U)
+
+    def length(p):
+        pts = [(0.5, 4.5)] + [U.centroid(c) for c in p]
+        return sum(pm.dist(a, b) for a, b in itertools.pairwise(pts))
+
+    assert length(improved) <= length(path) + 1e-9
+
+
+def test_lloyd_goals_on_a_map_are_free_and_distinct():
+    g = load_scenario(ROOT / "scenarios" / "maps_warehouse.yaml").grid_model()
+    for seed in range(5):
+        goals = lloyd(g, [1.0] * 4, np.random.default_rng(seed), 1.0)
+        assert len(set(goals)) == 4 and all(g.is_free(c) for c in goals)
+
+
+def test_sweeping_skips_blocked_cells():
+    paths = sweep_paths(U, [1, 2])
+    cells = [c for p in paths.values() for c in p]
+    assert sorted(cells) == sorted(U.cells()) and len(cells) == U.n_cells == 21
+
+
+# ---- map files -------------------------------------------------------------------------------
+
+
+def write_map_server(tmp: Path, pixels: np.ndarray, **meta) -> Path:
+    Image.fromarray(pixels.astype(np.uint8), mode="L").save(tmp / "m.pgm")
+    doc = {"image": "m.pgm", "resolution": 0.5, "origin": [0.0, 0.0, 0.0], "negate": 0,
+           "occupied_thresh": 0.65, "free_thresh": 0.196, **meta}
+    (tmp / "m.yaml").write_text(yaml.safe_dump(doc))
+    return tmp / "m.yaml"
+
+
+def map_scenario(tmp: Path, grid: dict, **changes) -> Path:
+    data = scenario_dict(grid=grid, targets={"cells": []}, **changes)
+    p = tmp / "s.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def test_map_server_negate_origin_offset_and_cells_of_four_pixels(tmp_path):
+    # 12 x 8 pixels of 0.5 m, negate 1 (so 255 is occupied, 0 free), origin (-1, -2): the grid
+    # (2 m cells = 4 x 4 pixels) starts 2 pixels right and 4 up from the image's corner
+    # 12 x 8 pixels of 0.5 m (not square), negate 1 (255 is occupied, 0 free), the map's origin
+    # at (-1, -2) and the grid's corner at (0, 0): 2 pixels right of and 4 up from the image's
+    # lower-left corner. Cells of 2 m are 4 x 4 pixels, so the grid's row 0 is the image's rows
+    # 0-3 (from the top), column i its pixel columns 2 + 4i .. 5 + 4i.
+    px = np.zeros((8, 12))  # image row 0 is the top
+    px[0:4, 2:6] = 255  # all of cell (0, 0)
+    px[0:3, 6:10] = 255  # three quarters of cell (1, 0): more than occupied_fraction 0.5
+    px[0:2, 10:12] = 255  # a quarter of cell (2, 0), which half lies outside the image
+    write_map_server(tmp_path, px, negate=1, origin=[-1.0, -2.0, 0.0])
+    robots = {"start": [1.0, 3.0], "jitter": 0.0, "team": TABLE1[:1]}
+    grid = {"nx": 3, "ny": 2, "cell": 2.0,
+            "map": {"file": "m.yaml", "origin": [0.0, 0.0], "unknown": "free"}}
+    sc = load_scenario(map_scenario(tmp_path, grid, robots=robots))
+    assert sc.grid_model().blocked == frozenset({(0, 0), (1, 0)})
+    assert sc.to_dict()["grid"]["blocked"] == [{"from": [0, 0], "to": [1, 0]}]
+    # unknown pixels blocked (the default): row 1, above the image, and cell (2, 0) are too
+    grid["map"]["unknown"] = "blocked"
+    robots["start"] = [0.0, 0.0]
+    with pytest.raises(ScenarioError, match="every cell is blocked"):
+        load_scenario(map_scenario(tmp_path, grid, robots=robots))
+    # the map's own origin as the grid's corner: row 0 is image rows 4-7 (free), row 1 image
+    # rows 0-3, column i pixel columns 4i .. 4i + 3: cell (0, 1) is 8/16 occupied (not more
+    # than half), (1, 1) 14/16, (2, 1) 10/16
+    del grid["map"]["origin"]
+    grid["map"]["unknown"] = "free"
+    sc = load_scenario(map_scenario(tmp_path, grid, robots=robots))
+    assert sc.grid_model().blocked == frozenset({(1, 1), (2, 1)})
+
+
+def test_map_server_grey_levels_unknown_and_fraction(tmp_path):
+    px = np.full((4, 8), 254)  # free, 2 x 1 cells of 4 x 4 pixels
+    px[:, 4:6] = 205  # half of cell (1, 0) unknown
+    write_map_server(tmp_path, px)
+    base = {"nx": 2, "ny": 1, "cell": 2.0}
+    robots = {"start": [0.0, 0.0], "jitter": 0.0, "team": TABLE1[:1]}
+    for fraction, unknown, want in [(0.5, "blocked", set()), (0.4, "blocked", {(1, 0)}),
+                                    (0.4, "free", set())]:
+        sc = load_scenario(map_scenario(tmp_path, {**base, "map": {
+            "file": "m.yaml", "occupied_fraction": fraction, "unknown": unknown}}, robots=robots))
+        assert sc.grid_model().blocked == frozenset(want), (fraction, unknown)
+
+
+def test_polygon_with_two_holes(tmp_path):
+    # a 6 x 4 m field of 1 m cells, its corner at (10, 20): a pond over cells (1, 1) and (2, 1)
+    # and a building over cell (4, 2); in the WKT a third, small hole covers 40 % of cell (4, 0)
+    # and leaves it free
+    (tmp_path / "f.wkt").write_text(
+        "POLYGON ((10 20, 16 20, 16 24, 10 24, 10 20),"
+        " (11 21, 13 21, 13 22, 11 22, 11 21),"
+        " (14 22, 15 22, 15 23, 14 23, 14 22),"
+        " (14 20, 14.4 20, 14.4 21, 14 21, 14 20))")
+    robots = {"start": [0.0, 0.0], "jitter": 0.0, "team": TABLE1[:1]}
+    sc = load_scenario(map_scenario(tmp_path, {"nx": 6, "ny": 4, "cell": 1.0, "map": {
+        "file": "f.wkt", "origin": [10.0, 20.0]}}, robots=robots))
+    assert sc.grid_model().blocked == frozenset({(1, 1), (2, 1), (4, 2)})
+    geo = {"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {},
+           "geometry": {"type": "Polygon", "coordinates": [
+               [[0, 0], [6, 0], [6, 4], [0, 4], [0, 0]],
+               [[1, 1], [3, 1], [3, 2], [1, 2], [1, 1]],
+               [[4, 2], [5, 2], [5, 3], [4, 3], [4, 2]]]}}]}
+    (tmp_path / "f.geojson").write_text(json.dumps(geo))
+    sc = load_scenario(map_scenario(tmp_path, {"nx": 6, "ny": 4, "cell": 1.0, "map": {
+        "file": "f.geojson"}}, robots=robots))
+    assert sc.grid_model().blocked == frozenset({(1, 1), (2, 1), (4, 2)})
+
+
+# ---- validation: exit 2, naming the file and the problem ---------------------------------------
+
+
+def bad(tmp_path: Path, grid: dict, **changes) -> str:
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(map_scenario(tmp_path, grid, **changes))
+    return str(e.value)
+
+
+def test_enclosed_pocket_start_in_obstacle_and_bad_files(tmp_path, capsys):
+    pocket = {"nx": 4, "ny": 4, "cell": 10.0, "blocked": [
+        {"from": [2, 2], "to": [3, 2]}, [2, 3]]}  # cell (3, 3) is walled in (corners not cut)
+    msg = bad(tmp_path, pocket)
+    assert "grid.blocked: 1 free cell cannot be reached" in msg and "e.g. [3, 3]" in msg
+    assert "s.yaml" in msg
+    msg = bad(tmp_path, {"nx": 4, "ny": 4, "cell": 10.0, "blocked": [[0, 0]]})
+    assert "robots.start: (0.0, 0.0) is inside a blocked cell" in msg
+    msg = bad(tmp_path, {"nx": 4, "ny": 4, "cell": 10.0, "map": {"file": "nope.yaml"}})
+    assert "grid.map.file" in msg and "nope.yaml: no such file" in msg
+    (tmp_path / "m.yaml").write_text(yaml.safe_dump({"image": "m.pgm", "resolution": 3.0,
+                                                     "origin": [0.0, 0.0, 0.0]}))
+    (tmp_path / "m.pgm").write_bytes(b"not an image")
+    msg = bad(tmp_path, {"nx": 4, "ny": 4, "cell": 10.0, "map": {"file": "m.yaml"}})
+    assert "not a whole number of the map's pixels (resolution 3 m" in msg
+    (tmp_path / "m.yaml").write_text(yaml.safe_dump({"image": "m.pgm", "resolution": 2.5,
+                                                     "origin": [0.0, 0.0, 0.0]}))
+    msg = bad(tmp_path, {"nx": 4, "ny": 4, "cell": 10.0, "map": {"file": "m.yaml"}})
+    assert "m.pgm: cannot read the image" in msg
+    # through the CLI: exit 2, one message
+    code = main(["validate", str(tmp_path / "s.yaml")])
+    assert code == 2 and "cannot read the image" in capsys.readouterr().err
+
+
+def test_blocked_cells_travel_in_the_resolved_scenario():
+    # what the kernel sends an agent process: the scenario with its blocked cells, no map file
+    sc = load_scenario(ROOT / "scenarios" / "maps_field.yaml")
+    sent = sc.to_dict()
+    assert "map" not in sent["grid"] and sent["grid"]["blocked"]
+    again = validate_scenario(json.loads(json.dumps(sent)), "<scenario from the kernel>")
+    assert again.grid_model() == sc.grid_model() and again.grid_model().n_blocked == 71
+
+
+# ---- runs on the shipped maps -------------------------------------------------------------------
+
+
+def check_run(sc, r: dict, trace: list[dict]) -> None:
+    """No move crosses a blocked cell, no blocked cell is owned or covered, every free cell is
+    covered exactly once."""
+    g = sc.grid_model()
+    assert r["completed"], r["reason"]
+    assert r["cells_total"] == g.n_cells and r["cells_blocked"] == g.n_blocked
+    for e in trace:
+        if e["type"] == "move":
+            crossed = set(segment_cells(g, tuple(e["from"]), tuple(e["to"])))
+            assert not crossed & g.blocked, e
+        elif e["type"] == "partition":
+            for cells in e["cells"].values():
+                assert not {tuple(c) for c in cells} & g.blocked, e["t"]
+    covered = [tuple(e["cell"]) for e in trace if e["type"] == "covered"]
+    assert len(covered) == len(set(covered)) == g.n_cells
+    assert set(covered) == set(g.cells())
+    assert r["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0}
+
+
+def run(sc) -> tuple[dict, list[dict]]:
+    trace: list[dict] = []
+    with Simulation(sc, trace=trace.append) as sim:
+        return sim.run().result, trace
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.parametrize("algorithm", ["mdcpp", "sweeping"])
+def test_shipped_map_runs_stay_free_and_cover_every_free_cell_once(name, algorithm):
+    sc = load_scenario(ROOT / "scenarios" / f"{name}.yaml", [f"algorithm.name={algorithm}"])
+    check_run(sc, *run(sc))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.parametrize("seed", range(1, 20))
+def test_shipped_maps_over_seeds(name, seed):
+    for algorithm, extra in (("mdcpp", ["algorithm.idle=seek", "comm.range=60"]),
+                             ("sweeping", [])):
+        sc = load_scenario(ROOT / "scenarios" / f"{name}.yaml",
+                           [f"algorithm.name={algorithm}", *extra], seed=seed)
+        check_run(sc, *run(sc))
+
+
+def improving_pairs(g: Grid, cells: dict[int, list], pos: dict[int, tuple]) -> list:
+    """Brute force under path lengths: every (a, g, b, h) whose one-for-one swap lowers the
+    summed path length from the heap keys by more than 1e-6."""
+    pm = paths_of(g)
+    out = []
+    for a, b in itertools.combinations(sorted(cells), 2):
+        ra, rb = pm.point_row(pos[a]), pm.point_row(pos[b])
+        for c in cells[a]:
+            for h in cells[b]:
+                now = ra[pm.index(c)] + rb[pm.index(h)]
+                swapped = rb[pm.index(c)] + ra[pm.index(h)]
+                if now > swapped + 1e-6:
+                    out.append((a, c, b, h))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_every_committed_round_is_pairwise_stable_under_path_lengths(seed):
+    sc = load_scenario(ROOT / "scenarios" / "maps_office.yaml", seed=seed)
+    r, trace = run(sc)
+    g = sc.grid_model()
+    rounds = [e for e in trace if e["type"] == "partition"]
+    assert len(rounds) == r["rounds"] + 1 and r["rounds"] > 3
+    for e in rounds:
+        cells = {int(i): [tuple(c) for c in cs] for i, cs in e["cells"].items()}
+        pos = {int(i): tuple(p) for i, p in e["positions"].items()}
+        assert improving_pairs(g, cells, pos) == [], e["t"]
+
+
+def test_swap_until_stable_on_a_map_brute_force():
+    g = load_scenario(ROOT / "scenarios" / "maps_warehouse.yaml").grid_model()
+    rng = np.random.default_rng(3)
+    cells = list(g.cells())
+    pick = [cells[int(k)] for k in rng.choice(len(cells), 60, replace=False)]
+    parts = [pick[0:20], pick[20:40], pick[40:60]]
+    pos = [(5.0, 5.0), (195.0, 105.0), (105.0, 195.0)]
+    out = swap_until_stable(g, parts, pos)
+    assert improving_pairs(g, dict(enumerate(out)), dict(enumerate(pos))) == []
+    assert [len(p) for p in out] == [20, 20, 20]
+
+
+def test_walls_block_the_radio_and_are_counted():
+    sc = load_scenario(ROOT / "scenarios" / "maps_office.yaml",
+                       ["comm.walls=block", "comm.range=100"])
+    r, trace = run(sc)
+    check_run(sc, r, trace)
+    assert r["messages"]["dropped"]["walls"] > 0
+    assert r["config"]["comm"]["walls"] == "block"
+    open_r, _ = run(load_scenario(ROOT / "scenarios" / "maps_office.yaml", ["comm.range=100"]))
+    assert "walls" not in open_r["messages"]["dropped"] and "walls" not in open_r["config"]["comm"]
