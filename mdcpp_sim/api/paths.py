@@ -60,7 +60,11 @@ class PathMap:
         link(idx[:-1, :-1], idx[1:, 1:], corner, c * SQRT2)  # up-right, no blocked corner cut
         link(idx[:-1, 1:], idx[1:, :-1], corner, c * SQRT2)  # up-left
         r, k, v = np.concatenate(rows), np.concatenate(cols), np.concatenate(w)
-        self.graph = coo_matrix((v, (r, k)), shape=(self.n, self.n)).tocsr()
+        # both directions stored, searched as a directed graph: scipy's undirected search
+        # symmetrises the matrix on every call (three times slower for one source)
+        self.graph = coo_matrix((np.concatenate([v, v]), (np.concatenate([r, k]),
+                                                          np.concatenate([k, r]))),
+                                shape=(self.n, self.n)).tocsr()
         self._rows: OrderedDict[int, np.ndarray] = OrderedDict()
         self._pred: OrderedDict[int, np.ndarray] = OrderedDict()
         self._points: OrderedDict[Point, np.ndarray] = OrderedDict()
@@ -81,7 +85,7 @@ class PathMap:
         src = [int(s) for s in np.asarray(sources, dtype=np.intp).ravel()]
         missing = sorted({s for s in src if s not in self._rows})
         if missing:
-            d = dijkstra(self.graph, directed=False, indices=missing)
+            d = dijkstra(self.graph, directed=True, indices=missing)
             for s, row in zip(missing, np.atleast_2d(d), strict=True):
                 row.setflags(write=False)
                 self._rows[s] = row
@@ -90,7 +94,7 @@ class PathMap:
         for k, s in enumerate(src):
             row = self._rows.get(s)
             if row is None:  # trimmed while this batch was filled: compute it again
-                row = dijkstra(self.graph, directed=False, indices=s)
+                row = dijkstra(self.graph, directed=True, indices=s)
             else:
                 self._rows.move_to_end(s)
             out[k] = row
@@ -131,18 +135,23 @@ class PathMap:
         return self._route(a, b)[0]
 
     def _trim(self, cache: OrderedDict[int, np.ndarray]) -> None:
-        while len(cache) > 1 and len(cache) * self.n > CACHE_FLOATS:
-            cache.popitem(last=False)
+        if len(cache) * self.n > CACHE_FLOATS:
+            while len(cache) > 1 and len(cache) * self.n > CACHE_FLOATS:
+                cache.popitem(last=False)
 
     # --- paths ---------------------------------------------------------------------------
 
     def _predecessors(self, source: int) -> np.ndarray:
         got = self._pred.get(source)
         if got is None:
-            _, got = dijkstra(self.graph, directed=False, indices=source,
-                              return_predecessors=True)
+            row, got = dijkstra(self.graph, directed=True, indices=source,
+                                return_predecessors=True)
             self._pred[source] = got
             self._trim(self._pred)
+            if source not in self._rows:  # the same search gave the row: keep it too
+                row.setflags(write=False)
+                self._rows[source] = row
+                self._trim(self._rows)
         else:
             self._pred.move_to_end(source)
         return got
@@ -157,6 +166,7 @@ class PathMap:
             return math.dist(a, b), None, None
         best = (math.inf, ea[0], eb[0])
         for x in ea:
+            self._predecessors(self.index(x))  # one search: the path's tree and its row
             row = self.row(x)
             off = math.dist(a, self.grid.centroid(x))
             for y in eb:
