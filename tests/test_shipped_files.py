@@ -39,8 +39,11 @@ def differences(given: object, got: object, where: str = "") -> list[str]:
 def test_scenario_files_validate(path):
     sc = load_scenario(path)
     # every value the file sets is the scenario's value, and the scenario's plain form
-    # validates back to the same scenario
-    assert differences(yaml.safe_load(path.read_text()), sc.to_dict()) == []
+    # validates back to the same scenario; a map file is read into grid.blocked (docs/scenario.md)
+    given = yaml.safe_load(path.read_text())
+    if given["grid"].pop("map", None) is not None:
+        assert sc.to_dict()["grid"]["blocked"] and "map" not in sc.to_dict()["grid"]
+    assert differences(given, sc.to_dict()) == []
     assert type(sc).model_validate(sc.to_dict()) == sc
 
 

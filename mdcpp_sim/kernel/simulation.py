@@ -95,7 +95,7 @@ class Simulation(AbstractContextManager):
         with ExitStack() as opening:  # if the team cannot be made, the bus is closed
             self.bus = Bus(self.env, scenario.comm, self.streams, self.run_id,
                            lambda rid: bodies[rid].position(), ids, self._on_due,
-                           walls=(paths_of(self.grid).line_free  # docs/bus.md, "Walls"
+                           walls=(paths_of(self.grid).line_free  # docs/bus.md, "The router"
                                   if scenario.comm.walls == "block" and self.grid.blocked
                                   else None))
             opening.callback(self.bus.close)

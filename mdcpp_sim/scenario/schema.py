@@ -269,7 +269,7 @@ class CommConfig(StrictModel):
     latency: Latency = ConstantLatency(model="constant", value=0.05)
     loss: Loss = NoLoss(model="none")
     blackouts: list[Blackout] = Field(default_factory=list)
-    # on a map: does a blocked cell between two robots stop their radio? (docs/bus.md, "Walls")
+    # on a map: does a blocked cell between two robots stop their radio? (docs/bus.md)
     walls: Literal["ignore", "block"] = "ignore"
     zenoh: ZenohConfig = ZenohConfig()
 
