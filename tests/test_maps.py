@@ -355,3 +355,22 @@ def test_walls_block_the_radio_and_are_counted():
     assert r["config"]["comm"]["walls"] == "block"
     open_r, _ = run(load_scenario(ROOT / "scenarios" / "maps_office.yaml", ["comm.range=100"]))
     assert "walls" not in open_r["messages"]["dropped"] and "walls" not in open_r["config"]["comm"]
+
+
+@pytest.mark.slow
+@pytest.mark.processes
+def test_spawned_agents_get_the_map_over_the_wire(tmp_path):
+    # the blocked cells travel in the welcome's scenario: spawned agents give the same bytes
+    import subprocess
+    import sys
+
+    outs = []
+    for mode in ("inprocess", "spawn"):
+        out = tmp_path / mode
+        subprocess.run([sys.executable, "-m", "mdcpp_sim.cli", "run",
+                        str(ROOT / "scenarios" / "maps_office.yaml"), "--agents", mode,
+                        "--no-figures", "--no-report", "--out", str(out)],
+                       check=True, capture_output=True, timeout=300)
+        outs.append((out / "result.json").read_bytes())
+    assert outs[0] == outs[1]
+    assert json.loads(outs[0])["cells_blocked"] == 66
