@@ -374,3 +374,16 @@ def test_spawned_agents_get_the_map_over_the_wire(tmp_path):
         outs.append((out / "result.json").read_bytes())
     assert outs[0] == outs[1]
     assert json.loads(outs[0])["cells_blocked"] == 66
+
+
+def test_report_page_data_names_the_obstacles_only_on_a_map():
+    from mdcpp_sim.output.report import run_report_data
+
+    sc = load_scenario(ROOT / "scenarios" / "maps_office.yaml", ["algorithm.name=sweeping"])
+    r, trace = run(sc)
+    data = run_report_data(r, iter(trace))
+    g = sc.grid_model()
+    assert data["blocked"] == sorted(j * g.nx + i for i, j in g.blocked)
+    open_sc = load_scenario(ROOT / "scenarios" / "paper_fig3.yaml", ["algorithm.name=sweeping"])
+    r, trace = run(open_sc)
+    assert "blocked" not in run_report_data(r, iter(trace))

@@ -51,6 +51,19 @@ class _Robot:
     waypoints: list[tuple[float, tuple[float, float]]] = field(default_factory=list)
 
 
+def _blocked(items: list[Any], nx: int) -> list[int]:
+    """The cell indices of ``grid.blocked`` (cells and ``{from, to}`` rectangles): obstacles,
+    drawn dark (docs/scenario.md, "Maps")."""
+    out: set[int] = set()
+    for b in items:
+        if isinstance(b, dict):
+            (i0, j0), (i1, j1) = b["from"], b["to"]
+            out.update(j * nx + i for i in range(i0, i1 + 1) for j in range(j0, j1 + 1))
+        else:
+            out.add(b[1] * nx + b[0])
+    return sorted(out)
+
+
 def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]]) -> dict[str, Any]:
     """What the run page embeds, from ``result.json`` and the trace's events (module doc)."""
     cfg = result["config"]
@@ -127,6 +140,7 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]]) ->
             "ownership_violations": result["invariants"]["ownership_violations"],
         },
         "grid": {"nx": nx, "ny": ny, "cell": side},
+        **({"blocked": _blocked(g.get("blocked"), nx)} if g.get("blocked") else {}),
         "targets": [c[1] * nx + c[0] for c in result["targets"]],
         "end": round(end, 3),  # as the cover times: the last cell is covered at the end
         "robots": [{"id": rid, "colour": robot_colour(k),
