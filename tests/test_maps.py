@@ -352,6 +352,8 @@ def test_walls_block_the_radio_and_are_counted():
     r, trace = run(sc)
     check_run(sc, r, trace)
     assert r["messages"]["dropped"]["walls"] > 0
+    last = [e for e in trace if e["type"] == "messages"][-1]
+    assert last["dropped"]["walls"] == r["messages"]["dropped"]["walls"]
     assert r["config"]["comm"]["walls"] == "block"
     open_r, _ = run(load_scenario(ROOT / "scenarios" / "maps_office.yaml", ["comm.range=100"]))
     assert "walls" not in open_r["messages"]["dropped"] and "walls" not in open_r["config"]["comm"]

@@ -243,11 +243,13 @@ class Simulation(AbstractContextManager):
         """A ``messages`` trace event (the router's running totals) after a step that routed
         something new, so that a reader of the trace sees messages sent and lost over time."""
         r = self.bus.router
-        totals = (r.sent, r.dropped["range"], r.dropped["loss"], r.dropped["blackout"])
+        totals = (r.sent, r.dropped["range"], r.dropped["loss"], r.dropped["blackout"],
+                  *([r.dropped["walls"]] if "walls" in r.dropped else []))
         if totals != self._messages_traced:
             self._messages_traced = totals
             self.world.emit({"t": t, "type": "messages", "sent": totals[0], "dropped": {
-                "range": totals[1], "loss": totals[2], "blackout": totals[3]}})
+                "range": totals[1], "loss": totals[2], "blackout": totals[3],
+                **({"walls": totals[4]} if len(totals) > 4 else {})}})
 
     def _take_inputs(self, rid: int) -> list[list[Any]]:
         inputs = self._inputs[rid]
