@@ -6,10 +6,9 @@ Run by hand::
     python benchmarks/bench_maps.py [--repeats 5] [--seed 7]
 
 Each case is one in-process run (:class:`~mdcpp_sim.kernel.simulation.Simulation`, no trace,
-no figures), from a fresh process-wide cache of path lengths (a new grid each time is not
-possible, so the cache is cleared before each run), timed by wall clock; the runs alternate
-(open, map, open, map, ...) so that machine load falls on both alike. It prints the median wall
-time of each and their ratio (the issue's bar: within 2x).
+no figures), from a cold cache of path lengths (cleared before each run), timed by wall
+clock; the runs alternate (open, map, open, map, ...) so that machine load falls on both
+alike. It prints the median wall time of each and their ratio (the issue's bar: within 2x).
 """
 
 from __future__ import annotations
@@ -19,7 +18,7 @@ import statistics
 import time
 from pathlib import Path
 
-from mdcpp_sim.api.paths import paths_of
+from mdcpp_sim.api.paths import clear_paths_cache
 from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import load_scenario
 
@@ -29,7 +28,7 @@ WAREHOUSE = ROOT / "scenarios" / "maps_warehouse.yaml"
 
 def one(overrides: list[str], seed: int) -> float:
     sc = load_scenario(WAREHOUSE, overrides, seed=seed)
-    paths_of.cache_clear()
+    clear_paths_cache()
     t0 = time.perf_counter()
     with Simulation(sc) as sim:
         r = sim.run().result

@@ -164,6 +164,12 @@ class PathMap:
             return math.inf, None, None
         if not set(ea).isdisjoint(eb):
             return math.dist(a, b), None, None
+        if len(ea) == 1 and len(eb) == 1 and self._linked(ea[0], eb[0]):
+            # neighbours joined by an edge: that edge is a shortest path (it is as long as the
+            # straight line between the centroids), no search needed
+            x, y = ea[0], eb[0]
+            cx, cy = self.grid.centroid(x), self.grid.centroid(y)
+            return math.dist(a, cx) + math.dist(cx, cy) + math.dist(cy, b), x, y
         best = (math.inf, ea[0], eb[0])
         for x in ea:
             self._predecessors(self.index(x))  # one search: the path's tree and its row
@@ -175,6 +181,15 @@ class PathMap:
                     best = (d, x, y)
         return best
 
+    def _linked(self, x: Cell, y: Cell) -> bool:
+        """Whether free cells ``x`` and ``y`` are joined by an edge of the graph."""
+        di, dj = y[0] - x[0], y[1] - x[1]
+        if max(abs(di), abs(dj)) != 1:
+            return False
+        if di == 0 or dj == 0:
+            return True
+        return bool(self.free[x[1], y[0]] and self.free[y[1], x[0]])
+
     def path(self, a: Point, b: Point) -> list[Point]:
         """The corners of a shortest free path from ``a`` to ``b``: ``a``, the centroids where
         the path turns, ``b`` (collinear stretches merged, so each pair of corners is one
@@ -183,7 +198,9 @@ class PathMap:
         if not math.isfinite(length):
             raise ValueError(f"no free path from {a} to {b}")
         pts: list[Point] = [(float(a[0]), float(a[1]))]
-        if x is not None and y is not None:
+        if x is not None and y is not None and self._linked(x, y):
+            pts += [self.grid.centroid(x), self.grid.centroid(y)]
+        elif x is not None and y is not None:
             pred = self._predecessors(self.index(x))
             chain = [self.index(y)]
             while chain[-1] != self.index(x):
@@ -247,9 +264,32 @@ def _merge(pts: list[Point]) -> list[Point]:
     return out
 
 
-@lru_cache(maxsize=8)
 def paths_of(grid: Grid) -> PathMap:
-    """The grid's :class:`PathMap`, one per grid in a process (built once, rows cached)."""
+    """The grid's :class:`PathMap`, one per grid in a process (built once, rows cached).
+
+    Looked up by the grid object first: the kernel and each agent hold equal grids, and telling
+    two equal grids apart compares their sets of blocked cells, which costs more than a leg."""
+    hit = _BY_ID.get(id(grid))
+    if hit is not None and hit[0] is grid:
+        return hit[1]
+    pm = _paths_of(grid)
+    if len(_BY_ID) >= 64:
+        _BY_ID.clear()
+    _BY_ID[id(grid)] = (grid, pm)  # holds the grid, so its id is not reused while here
+    return pm
+
+
+def clear_paths_cache() -> None:
+    """Forget every :class:`PathMap` (benchmarks time a cold start with it)."""
+    _BY_ID.clear()
+    _paths_of.cache_clear()
+
+
+_BY_ID: dict[int, tuple[Grid, PathMap]] = {}
+
+
+@lru_cache(maxsize=8)
+def _paths_of(grid: Grid) -> PathMap:
     if not grid.blocked:
         raise ValueError("a grid without blocked cells uses straight-line distances")
     return PathMap(grid)
