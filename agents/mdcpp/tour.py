@@ -76,7 +76,7 @@ def _nearest_neighbour_on_map(grid: Grid, start: Point, cs: list[Cell]) -> list[
     pm = paths_of(grid)
     idx = pm.indices(cs)
     if len(cs) * pm.n <= ROWS_AT_ONCE:
-        pm.rows(idx)  # one Dijkstra from every cell of the tour, cached for the steps
+        pm.warm(idx)  # one Dijkstra call from every cell of the tour, cached for the steps
     tie = TIE_REL * grid.cell
     left = np.ones(len(cs), dtype=bool)
     row = pm.point_row((float(start[0]), float(start[1])))

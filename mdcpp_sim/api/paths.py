@@ -82,14 +82,7 @@ class PathMap:
     def rows(self, sources: np.ndarray) -> np.ndarray:
         """``(len(sources), nx * ny)``: path length from each source cell (by index) to every
         cell (``inf`` to blocked and unreachable ones). Missing rows come from one Dijkstra."""
-        src = [int(s) for s in np.asarray(sources, dtype=np.intp).ravel()]
-        missing = sorted({s for s in src if s not in self._rows})
-        if missing:
-            d = dijkstra(self.graph, directed=True, indices=missing)
-            for s, row in zip(missing, np.atleast_2d(d), strict=True):
-                row.setflags(write=False)
-                self._rows[s] = row
-            self._trim(self._rows)
+        src = self.warm(sources)
         out = np.empty((len(src), self.n))
         for k, s in enumerate(src):
             row = self._rows.get(s)
@@ -100,11 +93,24 @@ class PathMap:
             out[k] = row
         return out
 
+    def warm(self, sources: np.ndarray) -> list[int]:
+        """Compute (in one Dijkstra call) and cache the rows of the ``sources`` not cached yet;
+        the sources as a list."""
+        src = [int(s) for s in np.asarray(sources, dtype=np.intp).ravel()]
+        missing = sorted({s for s in src if s not in self._rows})
+        if missing:
+            d = dijkstra(self.graph, directed=True, indices=missing)
+            for s, row in zip(missing, np.atleast_2d(d), strict=True):
+                row.setflags(write=False)
+                self._rows[s] = row
+            self._trim(self._rows)
+        return src
+
     def row(self, cell: Cell) -> np.ndarray:
         """Path lengths from ``cell`` to every cell (read-only; ``inf`` where blocked)."""
         s = self.index(cell)
         if s not in self._rows:
-            self.rows(np.array([s]))
+            self.warm(np.array([s]))
         self._rows.move_to_end(s)
         return self._rows[s]
 
