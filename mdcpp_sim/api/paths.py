@@ -132,7 +132,7 @@ class PathMap:
             out = (rows + off[:, None]).min(axis=0) if len(entries) > 1 else rows[0] + off[0]
         out.setflags(write=False)
         self._points[key] = out
-        if len(self._points) > 4096:
+        if len(self._points) > max(64, min(4096, CACHE_FLOATS // (8 * self.n))):
             self._points.popitem(last=False)
         return out
 
