@@ -203,6 +203,14 @@ def test_every_bad_event_is_an_error_naming_the_entry(events, message):
     assert message in str(e.value)
 
 
+def test_a_joiner_may_not_start_inside_an_obstacle():
+    data = scenario_dict(events=[{"t": 1, "robot": 2, "do": "join", "start": [15.0, 15.0]}])
+    data["grid"]["blocked"] = [[1, 1]]
+    with pytest.raises(InputError, match=r"events\[0\]\.start: \(15.0, 15.0\) is inside a "
+                                         r"blocked cell"):
+        validate_scenario(data, "bad.yaml")
+
+
 def test_a_bad_event_on_the_command_line_is_exit_2_without_a_traceback(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "mdcpp_sim.cli", "run", str(FIG3), "--out", str(tmp_path / "o"),
