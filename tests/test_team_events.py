@@ -147,6 +147,21 @@ def test_mdcpp_with_pauses_slowdowns_and_a_joiner_completes_with_every_cell_once
                 and 400 < e["t"] < 700]
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_team_events_on_a_map_keep_every_robot_on_free_cells(seed):
+    """On the warehouse map: pauses cut transits along free paths, slowed robots and a joiner
+    still cover each free cell once, and no move crosses a shelf."""
+    from test_maps import check_run, run
+
+    events = ["events=[{t: 300, robot: 1, do: pause, until: 650},"
+              " {t: 800, robot: 2, do: slow, factor: 0.5}, {t: 400, robot: 4, do: join}]"]
+    sc = load_scenario(ROOT / "scenarios" / "maps_warehouse.yaml", [f"seed={seed}", *events])
+    r, trace = run(sc)
+    check_run(sc, r, trace)
+    check_bodies(trace, paused=[(1, 300, 650)], joins={4: 400})
+    assert r["robots"][3]["cells_covered"] > 0
+
+
 @pytest.mark.slow
 def test_a_joiner_shortens_the_mean_coverage_time():
     """The property, over 20 seeds: a fifth robot joining at 1500 s helps on average."""
