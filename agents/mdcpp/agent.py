@@ -7,6 +7,7 @@ the protocol's specification. :class:`MdcppAgent` composes the parts, one module
 - :mod:`~agents.mdcpp.driving`: its cells, its path over them (Algorithm 3), its legs, seeking;
 - :mod:`~agents.mdcpp.discovery`, :mod:`~agents.mdcpp.leader`, :mod:`~agents.mdcpp.member`:
   the sides of a round (Algorithm 2), over the state in :mod:`~agents.mdcpp.rounds`;
+  :mod:`~agents.mdcpp.pairwise`: ``protocol: pairwise``, rounds of two neighbours;
 - :mod:`~agents.mdcpp.messages`: the protocol's kinds and the checks a message passes first;
 - :mod:`~agents.mdcpp.timers`, :mod:`~agents.mdcpp.latency`, :mod:`~agents.mdcpp.backoff`,
   :mod:`~agents.mdcpp.control`: its timers, timeouts, back-off and control rate.
@@ -24,7 +25,7 @@ from agents.mdcpp.control import ControlRate
 from agents.mdcpp.discovery import Trigger
 from agents.mdcpp.driving import MOVE, Driver
 from agents.mdcpp.latency import LatencyEstimate
-from agents.mdcpp.leader import Leader
+from agents.mdcpp.leader import Leader, pooled_deal
 from agents.mdcpp.member import Member
 from agents.mdcpp.messages import (
     ABORT,
@@ -49,6 +50,7 @@ from agents.mdcpp.messages import (
     wire,
 )
 from agents.mdcpp.offline import offline_plan
+from agents.mdcpp.pairwise import Pairing, pair_exchange
 from agents.mdcpp.robot import Robot
 from agents.mdcpp.rounds import Rounds
 from agents.mdcpp.settings import Settings
@@ -76,8 +78,12 @@ class MdcppAgent:
         self.robot = Robot(ctx, settings, driver, rounds, timers, latency, backoff,
                            Outbox(ctx.radio))
         self.member = Member(self.robot)
-        self.leader = Leader(self.robot, self.member)
-        self.trigger = Trigger(self.robot, self.leader)
+        if settings.pairwise:  # Algorithm 2's literal exchanges, two neighbours at a time
+            self.leader = Leader(self.robot, self.member, pair_exchange)
+            self.trigger: Trigger = Pairing(self.robot, self.leader, self.member)
+        else:  # rounds over the trigger's neighbourhood (or component), pooled at one robot
+            self.leader = Leader(self.robot, self.member, pooled_deal)
+            self.trigger = Trigger(self.robot, self.leader)
         # every kind of agents.mdcpp.messages.FIELDS, and the side that handles it
         self.handlers: dict[str, Callable[[RoundMessage], None]] = {
             DISCOVER: self.trigger.on_discover,

@@ -145,6 +145,15 @@ def swap_until_stable(
     parts: Sequence[Iterable[Cell]],
     positions: Sequence[Point],
 ) -> list[list[Cell]]:
+    """:func:`swap_until_stable_counted` without the count."""
+    return swap_until_stable_counted(grid, parts, positions)[0]
+
+
+def swap_until_stable_counted(
+    grid: Grid,
+    parts: Sequence[Iterable[Cell]],
+    positions: Sequence[Point],
+) -> tuple[list[list[Cell]], int]:
     """Repeat :func:`swap_pair` over every pair ``i < j`` until none changes; the new parts.
 
     Pairs are visited in lexicographic order in sweeps; the loop stops after the first sweep in
@@ -159,6 +168,9 @@ def swap_until_stable(
     :func:`swap_pair`, on the same floats). Each sweep finds, row by row, the next pair in
     lexicographic order that would change, so it makes the same swaps in the same order as
     visiting every pair. Distances are computed once, for every cell and robot.
+
+    Also returns the pairwise swap evaluations the sweeps stand for (``n (n - 1) / 2`` a sweep):
+    the swap work ``result.json`` reports (``robots[*].swap_pairs``).
     """
     cur = [canonical(p) for p in parts]
     if len(positions) != len(cur):
@@ -172,8 +184,10 @@ def swap_until_stable(
     n = len(cur)
     ranks = [pool.ranks(p) for p in cur]
     gain = np.stack([_gains(pool.dist, ranks[k], k) for k in range(n)]) if n else np.zeros((0, 0))
+    sweeps = 0
     while True:
         changed = False
+        sweeps += 1
         for i in range(n - 1):
             j = i + 1
             while j < n:
@@ -189,7 +203,7 @@ def swap_until_stable(
                 changed = True
                 j += 1
         if not changed:
-            return [pool.part(r) for r in ranks]
+            return [pool.part(r) for r in ranks], sweeps * n * (n - 1) // 2
 
 
 def _gains(dist: np.ndarray, ranks: np.ndarray, i: int) -> np.ndarray:

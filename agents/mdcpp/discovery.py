@@ -30,11 +30,14 @@ class Trigger:
         self.rounds, self.outbox, self.timers = robot.rounds, robot.outbox, robot.timers
         self._seen: set[RoundId] = set()  # multi-hop: the discovers this robot has answered
 
+    def wants_round(self) -> bool:
+        """Is this robot short of cells (fewer than ``n0`` beyond its current leg)?"""
+        return self.robot.driver.spare() < self.robot.settings.n0
+
     def maybe_start(self) -> None:
-        """Start a round if this robot is short of cells, free and past its back-off."""
+        """Start a round if this robot wants one, is free and is past its back-off."""
         r = self.robot
-        if (r.driver.spare() >= r.settings.n0 or not self.rounds.free()
-                or not r.backoff.expired()):
+        if not self.wants_round() or not self.rounds.free() or not r.backoff.expired():
             return
         self.rounds.counter += 1
         rid = (self.id, self.rounds.counter)
@@ -56,6 +59,13 @@ class Trigger:
         if len(members) == 1:
             self._failed(rid)
             return
+        self.hand_over(rid, members, tree)
+
+    def hand_over(self, rid: RoundId, members: list[int], tree: dict[int, int]) -> None:
+        """Round ``rid`` over ``members`` (this robot, the trigger, among them): lead it if this
+        robot has the smallest id, else ``call`` the robot that has."""
+        d = self.rounds.discovery
+        assert d is not None and d.rid == rid
         leader = members[0]
         if leader == self.id:
             self.rounds.discovery = None

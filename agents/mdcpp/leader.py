@@ -11,8 +11,11 @@ verdict until every member says ``done``.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 
-from agents.mdcpp.ccvt_swap import random_deal, swap_until_stable
+import numpy as np
+
+from agents.mdcpp.ccvt_swap import random_deal, swap_until_stable_counted
 from agents.mdcpp.member import Member
 from agents.mdcpp.messages import (
     ABORT,
@@ -29,6 +32,21 @@ from agents.mdcpp.messages import (
 )
 from agents.mdcpp.robot import Robot
 from agents.mdcpp.rounds import Decision, Leading, tree_path
+from mdcpp_sim.api.grid import Cell, Grid, Point
+
+Deal = Callable[[Grid, Sequence[frozenset[Cell]], Sequence[Point], Sequence[float],
+                 np.random.Generator], tuple[list[list[Cell]], int]]
+"""How a leader turns its members' swappable cells (in id order), heap keys and capacities
+into their shares; also returns the pairwise swap evaluations it computed."""
+
+
+def pooled_deal(grid: Grid, parts: Sequence[frozenset[Cell]], keys: Sequence[Point],
+                alphas: Sequence[float], rng: np.random.Generator
+                ) -> tuple[list[list[Cell]], int]:
+    """``protocol: pooled``: pool every member's cells, deal them at random in capacity shares
+    and swap every pair to a fixpoint (Algorithm 1's, over the round's members)."""
+    dealt = random_deal(set().union(*parts), alphas, rng)
+    return swap_until_stable_counted(grid, dealt, keys)
 
 _OUT_OF_ROUND = (DISCOVER, HERE, CALL, LOCK, LOCKED)
 """Kinds a robot sends only when free (``discover``, ``here``, ``call``, ``lock``) or for the
@@ -39,8 +57,8 @@ each says that robot has left the owed round (a robot is in at most one round at
 class Leader:
     """Leading rounds, from the first ``lock`` to the last member's ``done``."""
 
-    def __init__(self, robot: Robot, member: Member) -> None:
-        self.robot, self.member = robot, member
+    def __init__(self, robot: Robot, member: Member, deal: Deal = pooled_deal) -> None:
+        self.robot, self.member, self.deal = robot, member, deal
         self.id = robot.id
         self.rounds, self.outbox, self.timers = robot.rounds, robot.outbox, robot.timers
 
@@ -85,11 +103,10 @@ class Leader:
         if len(ids) == 1:
             self.member.finish(rid, "alone", None)
             return
-        pool = set().union(*(parts[i][2] for i in ids))
-        keys = [parts[i][0] for i in ids]
-        dealt = random_deal(pool, [parts[i][1] for i in ids], ctx.rng)
-        grid = ctx.task.grid
-        shares = dict(zip(ids, swap_until_stable(grid, dealt, keys), strict=True))
+        dealt, pairs = self.deal(ctx.task.grid, [parts[i][2] for i in ids],
+                                 [parts[i][0] for i in ids], [parts[i][1] for i in ids], ctx.rng)
+        ctx.telemetry.trace("swaps", rid=list(rid), pairs=pairs)
+        shares = dict(zip(ids, dealt, strict=True))
         self.rounds.decisions[rid] = Decision(
             shares, {i: parts[i][0] for i in ids}, hops={i: lead.hops.get(i, 0) for i in ids},
             reach=max((lead.hops[i] for i in ids if i != self.id), default=1))

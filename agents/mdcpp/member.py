@@ -9,7 +9,7 @@ through this side.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from itertools import islice
 
 from agents.mdcpp.messages import (
@@ -43,6 +43,9 @@ class Member:
         self.rounds, self.driver, self.outbox = robot.rounds, robot.driver, robot.outbox
         self.timers, self.latency, self.backoff = robot.timers, robot.latency, robot.backoff
         self._passed: set[tuple[RoundId, int, int]] = set()  # multi-hop: statuses passed on
+        # called once this robot has left a round (its id, lock, the share it took or None):
+        # pairwise exchanges keep track of whom the robot is stable with
+        self.after_finish: Callable[[RoundId, Lock, list[Cell] | None], None] | None = None
 
     def take_lock(self, rid: RoundId, leader: int, hops: int) -> None:
         """Freeze the swappable cells for round ``rid``, led by ``leader`` (maybe this robot,
@@ -106,6 +109,8 @@ class Member:
             self.backoff.reset()
         elif share is not None or rid[0] == self.id:
             self.backoff.back_off()  # the neighbourhood has little to share: do not ask at once
+        if self.after_finish is not None:
+            self.after_finish(rid, lock, None if share is None else list(share))
 
     def _lock_expired(self, rid: RoundId) -> None:
         """Locked but never offered a share: leave. Safe, since nothing was prepared; a late

@@ -27,11 +27,18 @@ class Settings:
     control: str  # ``event`` or ``periodic``
     control_hz: float | None  # the rate of ``periodic`` control
     max_hops: float  # how far a round's discover travels (1: no relaying; inf: unlimited)
+    protocol: str  # ``pooled`` rounds over a component, or ``pairwise`` exchanges
+
+    @property
+    def pairwise(self) -> bool:
+        """Are rounds Algorithm 2's literal two-robot exchanges (``protocol: pairwise``)?"""
+        return self.protocol == "pairwise"
 
     @property
     def multihop(self) -> bool:
-        """Do robots relay round messages for each other (``max_hops`` > 1)?"""
-        return self.max_hops > 1
+        """Do robots relay round messages for each other (``max_hops`` > 1, pooled rounds;
+        a pairwise exchange is between neighbours, so it never needs a relay)?"""
+        return self.max_hops > 1 and not self.pairwise
 
     @classmethod
     def from_params(cls, p: dict[str, Any]) -> Settings:
@@ -50,4 +57,5 @@ class Settings:
             control=str(p["control"]),
             control_hz=None if hz is None else float(hz),
             max_hops=math.inf if p["max_hops"] == "unlimited" else int(p["max_hops"]),
+            protocol=str(p["protocol"]),
         )

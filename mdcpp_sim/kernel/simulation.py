@@ -301,6 +301,7 @@ class Simulation(AbstractContextManager):
                 "idle_time_s": round_record(end - busy),
                 "locked_s": round_record(times.locked_s),
                 "prepared_s": round_record(times.prepared_s),
+                "swap_pairs": times.swap_pairs,
             })
         return {
             "mdcpp_sim": __version__,

@@ -103,10 +103,12 @@ def _shares(event: dict[str, Any]) -> list[tuple[int, Cell]]:
 class RoundTimes:
     """How long one robot was in rounds, from its ``lock``, ``prepared`` and ``unlock`` trace
     events (MDCPP's; ``docs/protocol.md``, "Trace events"): ``locked_s`` from each lock to its
-    unlock, ``prepared_s`` the part of it from holding an offered share to the verdict."""
+    unlock, ``prepared_s`` the part of it from holding an offered share to the verdict;
+    ``swap_pairs`` the pairwise swap evaluations it computed (``swaps`` events' ``pairs``)."""
 
     locked_s: float = 0.0
     prepared_s: float = 0.0
+    swap_pairs: int = 0
     locked_at: float | None = None
     prepared_at: float | None = None
 
@@ -176,6 +178,8 @@ class World:
                 event.get("t")):  # an agent's fields could have replaced the kernel's
             self.round_times.setdefault(event["robot"], RoundTimes()).on_event(
                 event["type"], event["t"])
+        elif event["type"] == "swaps" and _int(event.get("robot")) and _int(event.get("pairs")):
+            self.round_times.setdefault(event["robot"], RoundTimes()).swap_pairs += event["pairs"]
         if self._trace is not None:
             self._trace(event)
 

@@ -240,6 +240,9 @@ class AlgorithmConfig(StrictModel):
     rho_scale: NonNegFloat = 1.0  # Lloyd's power weights: rho_k = rho_scale * alpha_k
     # how many hops a round's discover travels from its trigger (1: no relaying)
     max_hops: int | Literal["unlimited"] = 1
+    # rounds pool a component's cells at its smallest id (pooled), or are Algorithm 2's
+    # literal exchanges between neighbours, the smaller id computing each pair's swap (pairwise)
+    protocol: Literal["pooled", "pairwise"] = "pooled"
 
     @field_validator("max_hops", mode="before")
     @classmethod
