@@ -53,7 +53,7 @@ class Group:
 
 
 COUNTED = ("rounds", "rounds_moving_cells", "cells_moved",
-           "messages_sent", "messages_delivered", "messages_dropped",
+           "messages_sent", "messages_delivered", "messages_dropped", "swap_pairs",
            "ownership_violations", "double_covered_cells")
 
 

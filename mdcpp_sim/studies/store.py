@@ -29,8 +29,8 @@ COLUMNS = (
     "arm", "sweep_value", "trial", "seed", "algorithm", "completed", "reason",
     "coverage_time_s", "end_time_s", "total_distance_m", "lower_bound_s", "ratio_to_lower_bound",
     "rounds", "rounds_moving_cells", "cells_moved", "messages_sent", "messages_delivered",
-    "messages_dropped", "ownership_violations", "double_covered_cells", "cells_covered",
-    "cells_total", "targets_sha", "error", "wall_s",
+    "messages_dropped", "swap_pairs", "ownership_violations", "double_covered_cells",
+    "cells_covered", "cells_total", "targets_sha", "error", "wall_s",
 )
 """``runs.csv``'s columns. All but ``wall_s`` are determined by the study and the trial."""
 
@@ -140,8 +140,8 @@ REJECTED = "runs.rejected.csv"
 ``text``: the line's number in ``runs.csv`` then, what was wrong, and the line as it was)."""
 
 _INTS = ("rounds", "rounds_moving_cells", "cells_moved", "messages_sent", "messages_delivered",
-         "messages_dropped", "ownership_violations", "double_covered_cells", "cells_covered",
-         "cells_total")
+         "messages_dropped", "swap_pairs", "ownership_violations", "double_covered_cells",
+         "cells_covered", "cells_total")
 _FLOATS = ("coverage_time_s", "end_time_s", "total_distance_m", "lower_bound_s",
            "ratio_to_lower_bound", "wall_s")
 

@@ -44,6 +44,7 @@ def execute_run(task: RunTask) -> Row:
             cells_moved=r["cells_moved"], messages_sent=msgs.get("sent", 0),
             messages_delivered=msgs.get("delivered", 0),
             messages_dropped=sum((msgs.get("dropped") or {}).values()),
+            swap_pairs=sum(x.get("swap_pairs", 0) for x in r["robots"]),
             ownership_violations=r["invariants"]["ownership_violations"],
             double_covered_cells=r["invariants"]["double_covered_cells"],
             cells_covered=r["cells_covered"], cells_total=r["cells_total"],
