@@ -18,6 +18,7 @@ from pathlib import Path
 import agents.mdcpp.driving
 import agents.mdcpp.leader
 import agents.mdcpp.offline
+import agents.mdcpp.pairwise
 from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import load_scenario
@@ -44,8 +45,10 @@ def main() -> None:
     ap.add_argument("--set", dest="overrides", action="append", default=[])
     args = ap.parse_args()
     for module, name in ((agents.mdcpp.offline, "lloyd"), (agents.mdcpp.offline, "ccvt_partition"),
-                         (agents.mdcpp.leader, "swap_until_stable"),
-                         (agents.mdcpp.leader, "random_deal"), (agents.mdcpp.driving, "plan_path")):
+                         (agents.mdcpp.leader, "swap_until_stable_counted"),
+                         (agents.mdcpp.leader, "random_deal"), (agents.mdcpp.pairwise, "swap_pair"),
+                         (agents.mdcpp.pairwise, "random_deal"),
+                         (agents.mdcpp.driving, "plan_path")):
         setattr(module, name, timed("planning", getattr(module, name)))
     Bus.settle = timed("bus", Bus.settle)
     rates, walls, msgs, plan, bus = [], [], [], [], []

@@ -137,7 +137,8 @@ def test_no_range_no_rounds_each_robot_covers_its_first_share():
 
 
 def test_limited_range_rounds_only_join_robots_in_reach():
-    r, trace = run(load_scenario(FIG3, ["comm.range=80"], seed=1))
+    # one-hop rounds (multi-hop ones reach members over relays: test_rounds_multihop.py)
+    r, trace = run(load_scenario(FIG3, ["comm.range=80", "algorithm.max_hops=1"], seed=1))
     assert_complete_and_safe(r, trace)
     assert r["messages"]["dropped"]["range"] > 0
     for e in (e for e in trace if e["type"] == "partition" and not e.get("initial")):

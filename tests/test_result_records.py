@@ -66,7 +66,7 @@ def test_rounds_count_the_cells_that_change_owner():
     # a round at 48.1 s: robot 2 pools (1,1), (2,0), (2,1), (3,0), (3,1) and robot 1 gets three
     # of them. In the ten rounds after, each member gets back only cells it already had.
     trace: list[dict] = []
-    r = run_dict(scenario_dict(algorithm={"name": "mdcpp"}), trace).result
+    r = run_dict(scenario_dict(algorithm={"name": "mdcpp", "max_hops": 1}), trace).result
     assert r["completed"] is True
     parts = [e for e in trace if e["type"] == "partition"]
     first, second = parts[0], parts[1]
@@ -83,7 +83,7 @@ def test_rounds_on_paper_fig3_seed_7():
     # 49 committed rounds; 25 of them pool no cell at all and 16 more give every pooled cell back
     # to the robot that had it: 8 rounds move 161 cells.
     trace: list[dict] = []
-    sc = load_scenario(FIG3, seed=7)
+    sc = load_scenario(FIG3, ["algorithm.max_hops=1"], seed=7)  # one-hop rounds, as pinned
     r = Simulation(sc, trace=trace.append).run().result
     assert (r["rounds"], r["rounds_moving_cells"], r["cells_moved"]) == (49, 8, 161)
     assert replay_rounds(trace) == (49, 8, 161)

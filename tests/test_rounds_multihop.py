@@ -67,7 +67,7 @@ def test_the_corridor_round_spans_all_five_and_is_algorithm_1():
 
 
 def test_one_hop_corridor_rounds_stay_in_the_triggers_range():
-    r, trace = run(load_scenario(CORRIDOR, seed=3))  # max_hops: 1, the default
+    r, trace = run(load_scenario(CORRIDOR, ["algorithm.max_hops=1"], seed=3))
     assert_complete_and_safe(r, trace)
     assert not any(k.startswith(RELAY) for k in r["messages"]["by_kind"])
     assert all("hops" not in e for e in trace if e["type"] in ("partition", "lock"))
@@ -80,8 +80,6 @@ def test_one_hop_corridor_rounds_stay_in_the_triggers_range():
 def test_max_hops_1_is_the_one_hop_protocol_under_loss_and_range():
     sets = ["comm.range=80", "comm.loss={model: bernoulli, p: 0.3}"]
     one, _ = run(load_scenario(FIG3, [*sets, "algorithm.max_hops=1"], seed=1))
-    default, _ = run(load_scenario(FIG3, sets, seed=1))
-    assert one == default
     # pinned from the one-hop protocol before multi-hop rounds existed
     assert (one["coverage_time_s"], one["messages"]["sent"], one["rounds"]) == (
         3186.89007004, 1034, 62)

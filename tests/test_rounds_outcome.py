@@ -45,7 +45,7 @@ def test_the_run_that_blocked_for_ever_completes():
     limit with 399 of 400 cells covered. Now it goes looking once the leader has stopped
     repeating the verdict, finds it, and the run completes."""
     result, trace = run(fig4(3328269970, "comm.range=20", "algorithm.idle=seek",
-                             "limits.max_time_s=20000"))
+                             "limits.max_time_s=20000", "algorithm.max_hops=1"))  # the issue's
     assert result["completed"] and result["cells_covered"] == 400
     assert result["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0}
     ev = [e for e in trace if e.get("rid") == [1, 52] and e["robot"] == 2]

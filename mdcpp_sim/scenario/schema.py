@@ -239,7 +239,7 @@ class AlgorithmConfig(StrictModel):
     seek_hop_m: PosFloat = 20.0  # idle: seek moves this far at a time towards the next goal
     rho_scale: NonNegFloat = 1.0  # Lloyd's power weights: rho_k = rho_scale * alpha_k
     # how many hops a round's discover travels from its trigger (1: no relaying)
-    max_hops: int | Literal["unlimited"] = 1
+    max_hops: int | Literal["unlimited"] = "unlimited"
     # rounds pool a component's cells at its smallest id (pooled), or are Algorithm 2's
     # literal exchanges between neighbours, the smaller id computing each pair's swap (pairwise)
     protocol: Literal["pooled", "pairwise"] = "pooled"
