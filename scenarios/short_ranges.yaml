@@ -1,5 +1,5 @@
 # Short communication ranges with seeking idle robots (docs/protocol.md, "No robot blocks for
-# ever"): every run must complete. `mdcpp study scenarios/short_ranges.yaml` runs the 50-seed
+# ever"): every run must complete, with either protocol (algorithm.protocol). `mdcpp study scenarios/short_ranges.yaml` runs the 50-seed
 # check; tests/test_rounds_outcome.py runs a few seeds of it.
 name: short-ranges
 base: paper_fig4_base.yaml
@@ -8,6 +8,7 @@ trials: 50
 set: [algorithm.idle=seek]
 arms:
   - {label: MDCPP-seek, algorithm: mdcpp}
+  - {label: MDCPP-seek-pairwise, algorithm: mdcpp, set: [algorithm.protocol=pairwise]}
 sweep:
   key: comm.range
   values: [10, 20, 30]

@@ -57,8 +57,6 @@ def test_corridor_exchanges_are_between_neighbours_led_by_the_smaller_id():
     # the swap work falls on the smaller id of each pair: every exchange's swap is computed
     # once, by its leader; the largest id computes none
     swaps = [e for e in trace if e["type"] == "swaps"]
-    assert {e["robot"] for e in swaps} <= {min(e["members"]) for e in online} | {
-        e["robot"] for e in swaps}
     assert all(e["pairs"] == 1 for e in swaps)
     by_robot = {x["id"]: x["swap_pairs"] for x in r["robots"]}
     assert by_robot == {i: sum(1 for e in swaps if e["robot"] == i) for i in by_robot}
