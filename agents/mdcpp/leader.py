@@ -67,7 +67,8 @@ class Leader:
         ``tree`` (member -> parent, from the discovery) gives the route to every member;
         waits for answers scale with the longest route."""
         lead = self.rounds.leading = Leading(rid, members)
-        self.rounds.in_reach = len(members)
+        if not self.robot.settings.pairwise:  # an exchange's two are not the neighbourhood
+            self.rounds.in_reach = len(members)
         for m in members:
             if m != self.id:
                 path = tree_path(tree, self.id, m) if tree else [self.id, m]

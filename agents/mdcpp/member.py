@@ -152,7 +152,8 @@ class Member:
             rounds.discovery is None or rounds.discovery.rid == rid
         ):
             rounds.discovery = None
-            rounds.in_reach = len(msg.members)
+            if not self.robot.settings.pairwise:  # an exchange's two are not the neighbourhood
+                rounds.in_reach = len(msg.members)
             self.take_lock(rid, src, len(msg.path) - 1 if msg.path else 1)
         lock = rounds.lock
         if lock is not None and lock.rid == rid:

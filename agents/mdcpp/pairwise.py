@@ -86,7 +86,7 @@ class Pairing(Trigger):
             return
         partner = min(todo)
         self.hand_over(rid, sorted((self.id, partner)), {})
-        self.rounds.in_reach = max(self.rounds.in_reach, 1 + len(d.responders))
+        self.rounds.in_reach = 1 + len(d.responders)  # this robot's neighbourhood (seek)
 
     def _after_finish(self, rid: RoundId, lock: Lock, share: list[Cell] | None) -> None:
         """A committed exchange: changed, this robot is settled with its partner only (and
