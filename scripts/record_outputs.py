@@ -35,6 +35,8 @@ def record(out: Path) -> None:
     for path in sorted((ROOT / "scenarios").glob("*.yaml")):
         if path.name.startswith("scale_"):
             continue  # minutes per run: benchmarks/bench_scale.py runs the scale scenarios
+        if path.name == "reserve.yaml":
+            continue  # its very slow robot's runs take up to a minute each
         doc = yaml.safe_load(path.read_text())
         if "grid" in doc:
             for algorithm in ("sweeping", "mdcpp"):
