@@ -130,13 +130,16 @@ def test_a_failure_stops_the_robot_where_it_is_and_the_run_with_its_orphans():
     assert three[-1]["t"] == 900 and three[-1]["from"] == three[-1]["to"]  # the stop
 
 
+@pytest.mark.parametrize("protocol", ["pooled", "pairwise"])
 @pytest.mark.parametrize("seed", range(6))
-def test_mdcpp_with_pauses_slowdowns_and_a_joiner_completes_with_every_cell_once(seed):
+def test_mdcpp_with_pauses_slowdowns_and_a_joiner_completes_with_every_cell_once(seed, protocol):
     events = [{"t": 400, "robot": 1, "do": "pause", "until": 700},
               {"t": 1200, "robot": 2, "do": "slow", "factor": 0.4},
               {"t": 300, "robot": 4, "do": "join", "start": [100.0, 100.0]}]
     trace: list[dict] = []
-    r = run_dict(fig3(*events, seed=seed), trace).result
+    data = fig3(*events, seed=seed)
+    data["algorithm"]["protocol"] = protocol
+    r = run_dict(data, trace).result
     assert r["completed"], r["reason"]
     assert r["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0}
     assert r["robots"][3]["cells_covered"] > 0  # the joiner obtained cells by the protocol
