@@ -389,3 +389,20 @@ def test_report_page_data_names_the_obstacles_only_on_a_map():
     open_sc = load_scenario(ROOT / "scenarios" / "paper_fig3.yaml", ["algorithm.name=sweeping"])
     r, trace = run(open_sc)
     assert "blocked" not in run_report_data(r, iter(trace))
+
+
+def test_a_peer_message_naming_a_blocked_cell_is_malformed():
+    """Robots check the cells a peer's round message names against the map (a blocked cell can
+    never be dealt), as they check them against the grid's bounds."""
+    from agents.mdcpp.messages import Malformed, read
+    from mdcpp_sim.api.robot import Message
+
+    def prepare(cells: list) -> Message:
+        return Message(src=2, dst=1, seq=0, sent_at=0.0, kind="prepare",
+                       body={"rid": [2, 1], "cells": cells, "position": [0.5, 0.5]})
+
+    team = frozenset({1, 2})
+    assert read(prepare([[0, 0], [4, 4]]), U, team, 1).cells == ((0, 0), (4, 4))
+    blocked = next(iter(sorted(U.blocked)))
+    with pytest.raises(Malformed, match="not a free cell of the grid"):
+        read(prepare([[0, 0], list(blocked)]), U, team, 1)

@@ -181,8 +181,8 @@ def _cells(value: Any, grid: Grid, team: frozenset[int]) -> tuple[Cell, ...]:
         raise Malformed(f"'cells' must be a list of [i, j], got {type(value).__name__}")
     for c in value:
         if not (isinstance(c, list | tuple) and len(c) == 2 and all(map(_int, c))
-                and grid.contains((c[0], c[1]))):
-            raise Malformed(f"'cells' holds {c!r}, not a cell of the grid")
+                and grid.is_free((c[0], c[1]))):
+            raise Malformed(f"'cells' holds {c!r}, not a free cell of the grid")
     return tuple((c[0], c[1]) for c in value)
 
 
