@@ -438,8 +438,8 @@ def test_sigterm_while_waiting_for_agents_leaves_nothing(tmp_path):
     first = proc.stderr.readline()  # the kernel is waiting for its agents
     assert "waiting for agents 1, 2" in first
     proc.send_signal(signal.SIGTERM)
-    assert proc.wait(timeout=60) == 143
-    assert proc.stderr.read() == "mdcpp: terminated\n"
+    code, err = proc.wait(timeout=60), proc.stderr.read()
+    assert (code, err) == (143, "mdcpp: terminated\n")
     assert not out.exists()  # it held only the trace of a run that never started
 
 
