@@ -84,7 +84,7 @@ def test_exchanges_repeated_over_a_chain_settle_every_neighbouring_pair():
     """The corridor's five robots standing still, each a neighbour of the next only: robots
     exchange with their neighbours, as :class:`Pairing` orders them (an unsettled robot with its
     smallest-id neighbour it is not settled with), until every robot is settled. The result:
-    capacity shares over each pair, every neighbouring pair stable (brute force), and the
+    capacity shares over each pair of neighbours, every pair stable (brute force), and the
     exchanges stop."""
     grid = Grid(25, 2, 10.0)
     keys = {i: (25.0 + 50.0 * (i - 1), 10.0) for i in range(1, 6)}
@@ -117,8 +117,10 @@ def test_exchanges_repeated_over_a_chain_settle_every_neighbouring_pair():
                     settled[k].add(other)
         assert sorted(c for p in cells.values() for c in p) == sorted(grid.cells())
         for a, b in itertools.combinations(sorted(keys), 2):
+            # every pair ends stable, the issue's chain test: guaranteed for neighbours only
+            # (docs/protocol.md), and in a corridor the others' cells are too far apart to gain
+            assert pair_stable(grid, sorted(cells[a]), sorted(cells[b]), keys[a], keys[b])
             if b - a == 1:
-                assert pair_stable(grid, sorted(cells[a]), sorted(cells[b]), keys[a], keys[b])
                 assert [len(cells[a]), len(cells[b])] == capacity_shares(
                     [alphas[a], alphas[b]], len(cells[a]) + len(cells[b]))
 
