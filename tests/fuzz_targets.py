@@ -337,7 +337,7 @@ def _nan_in(x: Any) -> bool:
 
 # --- kernel wire messages --------------------------------------------------------------------
 
-VALID_REPORT = [[["cover", 1, 2], ["move", 3.5, 4.0], ["owned", [[1, 2], [0, 0]]],
+VALID_REPORT = [[["cover", 1, 2], ["move", 3.5, 4.0], ["owned", [[1, 2], [0, 0]], []],
                  ["trace", "round", {"rid": [1, 0]}]], 3, 12.5, None]
 
 

@@ -9,7 +9,7 @@ import pytest
 
 from mdcpp_sim.deploy.stepping import Report, ReportError
 
-GOOD = Report([["cover", 1, 2], ["move", 0.5, 3.0], ["owned", [[1, 2], [3, 4]]],
+GOOD = Report([["cover", 1, 2], ["move", 0.5, 3.0], ["owned", [[1, 2], [3, 4]], [[0, 0]]],
                ["trace", "round", {"n": 1}]], 7, math.inf)
 
 
@@ -26,7 +26,8 @@ def test_a_packed_report_round_trips():
     msgpack.packb([[["cover", 1, 2, 3]], 0, None, None]),
     msgpack.packb([[["cover", True, 2]], 0, None, None]),
     msgpack.packb([[["move", float("nan"), 1.0]], 0, None, None]),
-    msgpack.packb([[["owned", [[1, 2, 3]]]], 0, None, None]),
+    msgpack.packb([[["owned", [[1, 2, 3]], []]], 0, None, None]),
+    msgpack.packb([[["owned", [[1, 2]]]], 0, None, None]),  # the whole set: the old form
     msgpack.packb([[["owned", 5]], 0, None, None]),
     msgpack.packb([[["trace", 1, {}]], 0, None, None]),
     msgpack.packb([[["trace", "x", {1: 2}]], 0, None, None]),

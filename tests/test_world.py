@@ -38,12 +38,12 @@ def test_two_owners_too_long_and_unowned_at_end():
 
 def test_initial_claims_at_time_zero_and_covering_an_unowned_cell():
     w = World(Grid(3, 1, 10.0), frozenset({(1, 0)}), handover_bound=1.0, trace=None)
-    w.declare_owned(1, CELLS[:2], 0.0)
-    w.declare_owned(2, CELLS[2:], 0.0)
+    w.change_owned(1, CELLS[:2], [], 0.0)
+    w.change_owned(2, CELLS[2:], [], 0.0)
     assert w.cover(1, (1, 0), 5.0) is True
     assert w.ledger.violations == 0
     w.cover(1, (2, 0), 6.0)  # robot 2's cell
     assert w.ledger.violations == 1
     w.cover(2, (2, 0), 7.0)  # covered twice
     assert w.double_covered == 1
-    assert w.ledger.claims[2] == frozenset()
+    assert w.ledger.claims[2] == set()

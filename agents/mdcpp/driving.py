@@ -83,9 +83,8 @@ class Driver:
         result = self.leg.value  # CoverResult, or the arrival time of a move
         self.leg = None
         if self.leg_kind == COVER:
-            self.owned.discard(result.cell)
-            self.leg_cell = None
-            self.ctx.telemetry.owned(self.owned)
+            self.owned.discard(result.cell)  # a covered cell leaves the claim by itself:
+            self.leg_cell = None  # no report (docs/model.md, "Ownership")
         return self.leg_kind
 
     def idle(self) -> bool:

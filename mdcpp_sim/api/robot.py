@@ -166,7 +166,9 @@ class Telemetry(Protocol):
     """Reports for the kernel's records; never seen by other robots."""
 
     def owned(self, cells: Iterable[Cell]) -> None:
-        """The robot's set of owned uncovered cells is now ``cells`` (checked for safety)."""
+        """The robot's set of owned uncovered cells is now ``cells`` (checked for safety).
+
+        A cell the robot covers leaves its claim by itself: there is no need to report it."""
 
     def trace(self, type: str, **fields: Any) -> None:
         """Append an event to the run's trace (``t`` and ``robot`` are added)."""

@@ -213,16 +213,42 @@ class HostBody:
 
 
 class HostTelemetry:
-    """Claims and trace events, sent to the kernel with the step's report."""
+    """Claims and trace events, sent to the kernel with the step's report.
 
-    def __init__(self, host: AgentHost) -> None:
-        self._host = host
+    An ``owned`` report goes to the kernel as what changed: ``["owned", added, released]``
+    since the last report, so a report costs the cells that changed (the kernel's ledger keeps
+    the rest; ``docs/agents.md``, "The wire"). The host keeps the set it last reported, less
+    the cells its body has covered since (a covered cell leaves the claim by itself, in the
+    kernel as here), and checks the cells added, as the kernel does again."""
+
+    def __init__(self, host: AgentHost, grid: Grid) -> None:
+        self._host, self._grid = host, grid
+        self._claimed: set[Cell] = set()  # as last reported, less the cells covered since
 
     def owned(self, cells: Iterable[Cell]) -> None:
-        self._host.commands.append(["owned", [[int(i), int(j)] for i, j in cells]])
+        new = set(cells) if isinstance(cells, (set, frozenset)) else {(i, j) for i, j in cells}
+        old = self._claimed
+        added, released = _wire_cells(new - old), _wire_cells(old - new)
+        for c in added:
+            if not self._grid.contains((c[0], c[1])):
+                raise ValueError(f"robot {self._host.robot_id}: owned cell {tuple(c)} is "
+                                 f"outside the grid")
+        self._claimed = new
+        if added or released:
+            self._host.commands.append(["owned", added, released])
+
+    def covered(self, cell: Cell) -> None:
+        """The body covered ``cell``: it is no longer part of any claim."""
+        self._claimed.discard(cell)
 
     def trace(self, type: str, **fields: Any) -> None:
         self._host.commands.append(["trace", type, fields])
+
+
+def _wire_cells(cells: Iterable[Cell]) -> list[list[int]]:
+    """Cells as the wire carries them, ``[[i, j], ...]`` of plain ints, in (i, j) order (so a
+    report does not depend on a set's iteration order)."""
+    return sorted([int(i), int(j)] for i, j in cells)
 
 
 class Mailbox:
@@ -378,9 +404,10 @@ class AgentHost:
         self.body = HostBody(self, spec, task.grid, spec.start)
         self.radio = HostRadio(self.env, self.session, KeySpace(self.run_id), self.robot_id,
                                [s.id for s in task.team], self.ignored)
+        self.telemetry = HostTelemetry(self, task.grid)
         ctx = RobotContext(
             task=task, body=self.body, clock=HostClock(self.env), radio=self.radio,
-            telemetry=HostTelemetry(self),
+            telemetry=self.telemetry,
             rng=RandomStreams(self.scenario.seed).get(f"agent/{self.robot_id}"),
         )
         self.agent = agent_class(task.algorithm)(ctx)
@@ -405,6 +432,7 @@ class AgentHost:
             if kind == "part":
                 self.body.apply_part(*item[1:])
             elif kind == "covered":
+                self.telemetry.covered((item[1], item[2]))
                 self.body.apply_covered(*item[1:])
             elif kind == "moved":
                 self.body.apply_moved(*item[1:])

@@ -45,7 +45,8 @@ def task_info(scenario: Scenario) -> TaskInfo:
 class Report:
     """A host's answer to one step."""
 
-    commands: list[list[Any]]  # ["cover", i, j], ["move", x, y], ["owned", cells], ["trace", ...]
+    commands: list[list[Any]]  # ["cover", i, j], ["move", x, y], ["owned", added, released],
+    # ["trace", type, fields]
     sent: int  # envelopes published by the robot's radio so far
     next: float  # time of the next local event (inf: none)
     error: str | None = None  # the agent crashed
@@ -114,7 +115,7 @@ def _command_ok(cmd: object) -> bool:
     if kind == "move":
         return len(args) == 2 and all(_is_num(v) and math.isfinite(v) for v in args)
     if kind == "owned":
-        return len(args) == 1 and isinstance(args[0], list) and all(map(_is_cell, args[0]))
+        return len(args) == 2 and all(isinstance(a, list) and all(map(_is_cell, a)) for a in args)
     if kind == "trace":
         return len(args) == 2 and isinstance(args[0], str) and isinstance(args[1], dict) and \
             all(isinstance(k, str) for k in args[1])

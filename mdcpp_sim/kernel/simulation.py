@@ -141,8 +141,9 @@ class Simulation(AbstractContextManager):
             elif kind == "move":
                 proc = self.bodies[rid].move_to((cmd[1], cmd[2]))
                 proc.callbacks.append(lambda p, rid=rid: self._on_moved(rid, p))
-            elif kind == "owned":
-                self.world.declare_owned(rid, [(i, j) for i, j in cmd[1]], now)
+            elif kind == "owned":  # what changed in the claim: added, released
+                self.world.change_owned(rid, [(i, j) for i, j in cmd[1]],
+                                        [(i, j) for i, j in cmd[2]], now)
             elif kind == "trace":
                 self.world.emit({"t": now, "type": cmd[1], "robot": rid, **cmd[2]})
             else:

@@ -23,25 +23,47 @@ class OwnershipLedger:
     A cell may be owned by nobody, or by two robots, while a hand-over is in flight; it is a
     violation when that lasts longer than ``bound`` simulated seconds. Covering a cell one does
     not own is a violation at once.
+
+    Claims change incrementally (:meth:`change`: cells added, cells released), so that a report
+    costs what changed, not the robot's whole set: a robot only ever adds or releases its own
+    claim, and a covered cell leaves every claim when it is covered.
     """
 
     def __init__(self, cells: Iterable[Cell], bound: float) -> None:
         self.bound = bound
         self.owners: dict[Cell, set[int]] = {c: set() for c in cells}
-        self.claims: dict[int, frozenset[Cell]] = {}
+        self.claims: dict[int, set[Cell]] = {}
         self._since: dict[Cell, float] = {c: 0.0 for c in self.owners}  # cells not owned by one
         self.violations = 0
 
+    def change(self, robot: int, added: Iterable[Cell], removed: Iterable[Cell], now: float,
+               covered: set[Cell]) -> None:
+        """``robot`` releases ``removed`` (those of its claim; releasing a cell it does not
+        claim changes nothing) and claims ``added`` (those not covered yet). A ValueError if a
+        cell is not one of the grid's (nothing of the change is applied then)."""
+        owners = self.owners
+        added, removed = list(added), list(removed)
+        for c in (*added, *removed):
+            if c not in owners:
+                raise ValueError(f"robot {robot} claimed or released cell {tuple(c)}, which is "
+                                 f"not a cell of the grid")
+        claim = self.claims.setdefault(robot, set())
+        for c in removed:
+            if c in claim:
+                claim.discard(c)
+                owners[c].discard(robot)
+                self._update(c, now)
+        for c in added:
+            if c not in claim and c not in covered:
+                claim.add(c)
+                owners[c].add(robot)
+                self._update(c, now)
+
     def declare(self, robot: int, cells: Iterable[Cell], now: float, covered: set[Cell]) -> None:
-        new = frozenset(cells) - covered
-        old = self.claims.get(robot, frozenset())
-        self.claims[robot] = new
-        for c in old - new:
-            self.owners[c].discard(robot)
-            self._update(c, now)
-        for c in new - old:
-            self.owners[c].add(robot)
-            self._update(c, now)
+        """``robot``'s claim is now ``cells`` (less the covered ones)."""
+        new = set(cells) - covered
+        old = self.claims.get(robot, set())
+        self.change(robot, new - old, old - new, now, covered)
 
     def retire(self, robot: int, now: float) -> None:
         """A robot that died owns nothing any more."""
@@ -53,7 +75,7 @@ class OwnershipLedger:
             self.violations += 1  # covered a cell it did not own
         self._resolve(cell, now)
         for r in owners:
-            self.claims[r] = self.claims[r] - {cell}
+            self.claims[r].discard(cell)
         owners.clear()
 
     def finish(self, now: float, covered: set[Cell]) -> None:
@@ -204,5 +226,8 @@ class World:
         self.last_covered_at = now
         return targets
 
-    def declare_owned(self, robot: int, cells: Iterable[Cell], now: float) -> None:
-        self.ledger.declare(robot, cells, now, self.covered)
+    def change_owned(self, robot: int, added: Iterable[Cell], removed: Iterable[Cell],
+                     now: float) -> None:
+        """Robot ``robot`` reported cells added to and released from its claim (a ValueError
+        for a cell outside the grid: the run fails, as for a ``cover`` of one)."""
+        self.ledger.change(robot, added, removed, now, self.covered)
