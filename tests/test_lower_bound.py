@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import random
 
 import pytest
 
@@ -47,3 +48,37 @@ def test_mean_inverse_factor():
     n = 200_000
     approx = sum(1 / (0.8 + 0.4 * (k + 0.5) / n) for k in range(n)) / n
     assert mean_inverse_factor(0.2) == pytest.approx(approx, rel=1e-9)
+
+
+def highs_bound(team: list[RobotSpec], cell: float, detect: int, target: int,
+                jitter: float) -> float:
+    """The same LP solved by HiGHS (``scipy.optimize.linprog``), as the bound once was."""
+    import numpy as np
+    from scipy.optimize import linprog
+
+    n = len(team)
+    stretch = (cell / 2) * mean_inverse_factor(jitter)
+    a = np.array([stretch / r.v_det for r in team])
+    b = np.array([stretch / r.v_int for r in team])
+    cost = np.zeros(2 * n + 1)
+    cost[-1] = 1.0
+    a_eq = np.zeros((2, 2 * n + 1))
+    a_eq[0, :n] = 1.0
+    a_eq[1, n : 2 * n] = 1.0
+    res = linprog(cost, A_ub=np.hstack([np.diag(a), np.diag(b), -np.ones((n, 1))]),
+                  b_ub=np.zeros(n), A_eq=a_eq, b_eq=[detect, target],
+                  bounds=[(0, None)] * (2 * n + 1), method="highs")
+    assert res.success
+    return float(res.x[-1])
+
+
+@pytest.mark.parametrize("seed", range(200))
+def test_the_exact_optimum_is_the_lp_solvers(seed):
+    rng = random.Random(seed)
+    team = [spec(i + 1, round(rng.uniform(0.05, 5.0), 2), round(rng.uniform(0.02, 2.0), 2))
+            for i in range(rng.randint(1, 12))]
+    cells = rng.choice([16, 400, 4096, 90000])
+    target = rng.choice([0, rng.randint(0, cells), cells])
+    cell, jitter = rng.choice([2.5, 10.0]), rng.choice([0.0, 0.3, 0.5])
+    assert fluid_lower_bound(team, cell, cells - target, target, jitter) == pytest.approx(
+        highs_bound(team, cell, cells - target, target, jitter), rel=1e-12)
