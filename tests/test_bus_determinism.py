@@ -13,10 +13,8 @@ Every delivery log, receive log and stats dict must be identical to the referenc
 from __future__ import annotations
 
 import math
-import queue
 import random
 import time
-import types
 
 import numpy as np
 import pytest
@@ -75,23 +73,27 @@ def busy_exchange(comm=COMM, seed=7, until=8.0, away=()):
 
 
 class Perturbation:
-    """Random sleeps in the zenoh threads that hand inbox copies to hosts, and a kernel radio
-    subscriber that gives up a random nonempty part of what has arrived, shuffled."""
+    """Random sleeps and "not here yet" where hosts take inbox copies from their channels, and
+    a kernel radio subscriber that gives up a random nonempty part of what has arrived,
+    shuffled."""
 
     def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
         self.rnd = random.Random(0)
         self.puts = self.drains = self.held_back = 0
         perturbation = self
 
-        class SlowQueue(queue.SimpleQueue):
-            def put(self, item, block=True, timeout=None):  # noqa: ANN001, ANN201
-                perturbation.puts += 1
-                if perturbation.rnd.random() < 0.3:
-                    time.sleep(perturbation.rnd.random() * 2e-4)
-                super().put(item, block, timeout)
+        radio = mdcpp_sim.deploy.agent_host.HostRadio
+        real_take = radio._next_arrived
 
-        monkeypatch.setattr(mdcpp_sim.deploy.agent_host, "queue",
-                            types.SimpleNamespace(SimpleQueue=SlowQueue, Empty=queue.Empty))
+        def take(host_radio):  # noqa: ANN001, ANN202
+            perturbation.puts += 1
+            if perturbation.rnd.random() < 0.3:
+                if perturbation.rnd.random() < 0.5:
+                    return None  # not here yet: the host polls again
+                time.sleep(perturbation.rnd.random() * 2e-4)
+            return real_take(host_radio)
+
+        monkeypatch.setattr(radio, "_next_arrived", take)
         real_drain = bus_module._ChannelIntake.drain
         held: dict[int, list] = {}  # by intake
 
@@ -139,7 +141,7 @@ def test_identical_over_20_perturbed_runs_with_hosts_on_two_sessions(reference, 
         shake.reseed(i)
         away = tuple(r for r in IDS if (r + i) % 2)
         assert busy_exchange(away=away) == reference, f"run {i}"
-    # the perturbation really acted: every copy went through a slowed thread, and the kernel
+    # the perturbation really acted: every copy went through a slowed take, and the kernel
     # often took arrivals out of order and late
     assert shake.puts >= 20 * len(reference[0])
     assert shake.held_back > 20 * 1000

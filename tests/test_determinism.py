@@ -3,10 +3,8 @@ algorithms (docs/model.md, "Random streams and determinism")."""
 
 from __future__ import annotations
 
-import queue
 import random
 import time
-import types
 from pathlib import Path
 
 import pytest
@@ -97,24 +95,38 @@ def test_loaded_fig3_matches_the_paper_setup():
     assert sc.robots.jitter == 0.5 and sc.algorithm.control == "event" and sc.algorithm.n0 == 2
 
 
-class SlowQueue(queue.SimpleQueue):
-    """A host's inbox queue whose producer (a zenoh callback thread) sleeps at random first."""
+class SlowInbox:
+    """A host's inbox that is slow at random: a copy is "not here yet" (the host polls again),
+    or comes after a random sleep, or after copies that arrived later."""
 
-    puts = 0
+    takes = 0
 
-    def put(self, item, block=True, timeout=None):  # noqa: ANN001, ANN201 - queue signature
-        SlowQueue.puts += 1
+    def __init__(self, real) -> None:  # noqa: ANN001 - HostRadio._next_arrived
+        self.real = real
+        self.held: dict[int, list[bytes]] = {}  # by radio
+
+    def __call__(self, radio) -> bytes | None:  # noqa: ANN001
+        SlowInbox.takes += 1
+        held = self.held.setdefault(id(radio), [])
+        if random.random() < 0.3:
+            return None
         time.sleep(random.random() * 0.002)
-        super().put(item, block, timeout)
+        payload = self.real(radio)
+        if payload is not None:
+            held.append(payload)
+        if not held:
+            return None
+        return held.pop(random.randrange(len(held)))
 
 
 def test_results_do_not_depend_on_zenoh_thread_timing(tmp_path, capsys, monkeypatch):
     lossy = ["--set", "comm.loss={model: bernoulli, p: 0.2}",
              "--set", "comm.latency={model: exponential, min: 0.01, mean: 0.1}"]
     calm = run_to(tmp_path, "calm", "--seed", "11", *lossy)
-    fake_queue = types.SimpleNamespace(SimpleQueue=SlowQueue, Empty=queue.Empty)
-    monkeypatch.setattr(mdcpp_sim.deploy.agent_host, "queue", fake_queue)
+    radio = mdcpp_sim.deploy.agent_host.HostRadio
+    slow = SlowInbox(radio._next_arrived)
+    monkeypatch.setattr(radio, "_next_arrived", lambda self: slow(self))
     random.seed(1)
     shaken = run_to(tmp_path, "shaken", "--seed", "11", *lossy)
-    assert SlowQueue.puts > 500  # every inbox copy went through a delayed callback
+    assert SlowInbox.takes > 500  # every inbox copy went through a delayed, shuffled take
     assert shaken == calm

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import importlib
 import math
-import queue
 import sys
 import time
 import traceback
@@ -58,6 +57,10 @@ from mdcpp_sim.scenario import AGENT_CLASSES, Scenario
 # a clear error (a HostError, the agent's run fails); it never affects results.
 WAIT_TIMEOUT_S = 10.0
 
+
+# Inbox copies a host's channel holds before zenoh waits for the host to take some: more than
+# any step has in flight (what arrives is taken at every step that has a copy due).
+INBOX_CAPACITY = 1 << 20
 
 # How many of the copies it handed over a host remembers, to refuse a step that names one
 # again at once (a replayed step) instead of waiting WAIT_TIMEOUT_S for it.
@@ -303,13 +306,14 @@ class HostRadio:
         self._seq = 0
         self._publishers: dict[int | None, zenoh.Publisher] = {}
         self._mailbox = Mailbox(env)
-        self._arrived: queue.SimpleQueue[bytes] = queue.SimpleQueue()
         self._copies: dict[tuple[int, int], Message] = {}  # arrived, not due yet: by (src, seq)
         self._delivered: set[tuple[int, int]] = set()  # the last RECENT copies handed over
         self._delivered_order: deque[tuple[int, int]] = deque()
-        arrived = self._arrived
+        # A FIFO channel, drained by the host's own thread when a step needs a copy: no Python
+        # callback thread per robot (a callback costs a thread hand-off and the GIL per copy,
+        # about 0.1 ms; a session's own puts reach the channel at once).
         self._subscriber = session.declare_subscriber(
-            keys.inbox(robot_id), lambda s: arrived.put(s.payload.to_bytes()))
+            keys.inbox(robot_id), zenoh.handlers.FifoChannel(INBOX_CAPACITY))
 
     @property
     def sent(self) -> int:
@@ -340,17 +344,23 @@ class HostRadio:
         :class:`StepRefused` if one does not within :data:`WAIT_TIMEOUT_S`. What arrives that
         is not an envelope from a teammate to this robot is ignored and counted (``inbox``)."""
         copies = self._copies
-        deadline = time.monotonic() + WAIT_TIMEOUT_S
+        deadline: float | None = None
+        sleep = 0.0
         for src, seq in due:
             if (src, seq) in self._delivered:
                 raise StepRefused("inconsistent", f"robot {self.id}: inbox copy (src, seq) "
                                   f"{(src, seq)} is due again at t={t}")
             while (src, seq) not in copies:
-                try:
-                    payload = self._arrived.get(timeout=max(0.0, deadline - time.monotonic()))
-                except queue.Empty:
-                    raise StepRefused("undeliverable", f"robot {self.id}: inbox copy (src, seq) "
-                                      f"{(src, seq)} due at t={t} never arrived") from None
+                payload = self._next_arrived()
+                if payload is None:  # not here yet (from another process): poll, at most 2 ms
+                    now = time.monotonic()
+                    deadline = now + WAIT_TIMEOUT_S if deadline is None else deadline
+                    if now >= deadline:
+                        raise StepRefused("undeliverable", f"robot {self.id}: inbox copy "
+                                          f"(src, seq) {(src, seq)} due at t={t} never arrived")
+                    sleep = min(max(sleep * 2, 5e-5), 2e-3, deadline - now)
+                    time.sleep(sleep)
+                    continue
                 try:
                     msg = decode(payload)
                 except EnvelopeError as e:
@@ -361,6 +371,11 @@ class HostRadio:
                     self._ignored.count("inbox", f"an envelope from {msg.src} to {msg.dst}")
                     continue
                 copies.setdefault((msg.src, msg.seq), msg)  # a repeat never replaces the first
+
+    def _next_arrived(self) -> bytes | None:
+        """The next copy in the inbox channel, in arrival order, or None if there is none yet."""
+        sample = self._subscriber.try_recv()
+        return None if sample is None else sample.payload.to_bytes()
 
     def deliver_due(self, due: list[list[int]]) -> None:
         """Hand over the copies due now, given as ``(src, seq)`` in the router's order (waiting
