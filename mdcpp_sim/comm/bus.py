@@ -131,6 +131,7 @@ class Bus(AbstractContextManager):
         self._closed = False
         self._batch: list[tuple[Message, bytes]] = []  # arrived, not routed yet
         self._radio_keys: dict[str, tuple[int, int | None]] = {}  # parsed radio keys
+        self._unsettled: set[int] = set()  # senders some of whose envelopes have not arrived
 
         self.session = open_session(comm.zenoh, Role.kernel(run_id, self.router.robot_ids))
         with ExitStack() as opening:  # if the rest fails, what was opened is closed
@@ -149,7 +150,10 @@ class Bus(AbstractContextManager):
     def expect_sent(self, robot_id: int, sent: int) -> None:
         """Robot ``robot_id``'s host reports that its radio has published ``sent`` envelopes."""
         sender = self._senders[robot_id]
-        sender.sent = max(sender.sent, sent)
+        if sent > sender.sent:
+            sender.sent = sent
+            if not sender.settled():
+                self._unsettled.add(robot_id)
 
     def settle(self) -> None:
         """Wait until every envelope reported sent has arrived, then route what arrived.
@@ -211,7 +215,10 @@ class Bus(AbstractContextManager):
         while True:
             for key, payload in self._intake.drain():
                 self._on_radio(key, payload)
-            if all(s.settled() for s in self._senders.values()):
+            unsettled, senders = self._unsettled, self._senders
+            for rid in [r for r in unsettled if senders[r].settled()]:
+                unsettled.discard(rid)
+            if not unsettled:
                 return
             now = time.monotonic()
             if deadline is None:

@@ -60,6 +60,10 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
                        encoding="utf-8")
 
 
+_COMPACT = json.JSONEncoder(separators=(",", ":"))
+"""What ``json.dumps(event, separators=(",", ":"))`` does, without a new encoder per event."""
+
+
 class TraceWriter:
     """Streams trace events to ``trace.jsonl`` (via ``trace.jsonl.part`` until closed).
 
@@ -77,7 +81,7 @@ class TraceWriter:
 
     def __call__(self, event: dict[str, Any]) -> None:
         assert self._file is not None
-        self._file.write(json.dumps(event, separators=(",", ":")) + "\n")
+        self._file.write(_COMPACT.encode(event) + "\n")
         now = time.monotonic()
         if now - self._flushed >= self.FLUSH_S:
             self._file.flush()
