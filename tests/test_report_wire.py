@@ -6,8 +6,9 @@ import math
 
 import msgpack
 import pytest
+import simpy
 
-from mdcpp_sim.deploy.stepping import Report, ReportError
+from mdcpp_sim.deploy.stepping import Report, ReportError, advance
 
 GOOD = Report([["cover", 1, 2], ["move", 0.5, 3.0], ["owned", [[1, 2], [3, 4]], [[0, 0]]],
                ["trace", "round", {"n": 1}]], 7, math.inf)
@@ -39,3 +40,32 @@ def test_a_packed_report_round_trips():
 def test_anything_else_is_a_report_error(data):
     with pytest.raises(ReportError):
         Report.unpack(data)
+
+
+def _events_after(jump) -> list[tuple[float, str]]:  # noqa: ANN001
+    """What a SimPy world logs when its clock is brought to 2.5 by ``jump`` and then run."""
+    env = simpy.Environment()
+    log: list[tuple[float, str]] = []
+
+    def note(name: str) -> None:
+        log.append((env.now, name))
+
+    env.timeout(5.0).callbacks.append(lambda ev: note("late"))
+    jump(env, 2.5)
+    assert env.now == 2.5
+    for name in ("a", "b"):
+        env.timeout(0.0).callbacks.append(lambda ev, n=name: note(n))
+    env.timeout(2.5).callbacks.append(lambda ev: note("tie"))
+    env.run()
+    return log
+
+
+def test_advance_is_run_until_when_nothing_comes_first():
+    """``advance`` brings the clock where ``run(until=t)`` does, and what is scheduled after it
+    runs in the same order; it refuses to jump over a scheduled event."""
+    assert _events_after(lambda env, t: env.run(until=t)) == _events_after(advance) == [
+        (2.5, "a"), (2.5, "b"), (5.0, "late"), (5.0, "tie")]
+    env = simpy.Environment()
+    env.timeout(1.0)
+    with pytest.raises(ValueError, match="an event is scheduled at t=1.0"):
+        advance(env, 2.0)

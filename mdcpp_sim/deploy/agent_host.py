@@ -48,7 +48,7 @@ from mdcpp_sim.api.robot import (
 from mdcpp_sim.comm.envelope import EnvelopeError, decode, pack
 from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.comm.zenoh_session import BLOCK
-from mdcpp_sim.deploy.stepping import AGENT_REJECT_REASONS, Report, task_info
+from mdcpp_sim.deploy.stepping import AGENT_REJECT_REASONS, Report, advance, task_info
 from mdcpp_sim.errors import HostError
 from mdcpp_sim.scenario import AGENT_CLASSES, Scenario
 
@@ -440,7 +440,7 @@ class AgentHost:
         self._check(t, inputs)
         env = self.env
         if t > env.now:
-            env.run(until=t)  # nothing is scheduled before t: the kernel steps at every event
+            advance(env, t)  # nothing is scheduled before t: the kernel steps at every event
         self.commands = []
         for item in inputs:
             kind = item[0]

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import msgpack
+import simpy
 
 from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.api.motion import LegPart
@@ -39,6 +40,18 @@ def task_info(scenario: Scenario) -> TaskInfo:
         start=tuple(scenario.robots.start), algorithm=scenario.algorithm.name,
         params=scenario.algorithm.model_dump(mode="json"), seed=scenario.seed,
     )
+
+
+def advance(env: simpy.Environment, t: float) -> None:
+    """Bring ``env``'s clock forward to ``t``, which no scheduled event precedes: what
+    ``env.run(until=t)`` does then, without its stop event and the exception that ends it (about
+    a tenth of a small run's time went there; the kernel and every host advance at each step).
+    Events scheduled afterwards keep their order: SimPy orders by (time, priority, id) and ids
+    only grow."""
+    if not env.peek() >= t >= env.now:
+        raise ValueError(f"cannot advance the clock from t={env.now} to t={t}: an event is "
+                         f"scheduled at t={env.peek()}")
+    env._now = t  # SimPy has no public setter; Environment keeps its clock in _now (4.x)
 
 
 @dataclass

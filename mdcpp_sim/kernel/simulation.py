@@ -30,7 +30,7 @@ from mdcpp_sim.api.random_streams import RandomStreams
 from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.comm.keys import new_run_id
 from mdcpp_sim.deploy.local_team import TeamFactory, local_team
-from mdcpp_sim.deploy.stepping import Report, no_rejections, part_input, task_info
+from mdcpp_sim.deploy.stepping import Report, advance, no_rejections, part_input, task_info
 from mdcpp_sim.errors import BusError, RunError
 from mdcpp_sim.kernel.body import KernelBody
 from mdcpp_sim.kernel.lower_bound import fluid_lower_bound
@@ -207,7 +207,7 @@ class Simulation(AbstractContextManager):
                 env.run(until=limit)
                 return f"time limit of {limit:g} s reached"
             if t > env.now:
-                env.run(until=t)
+                advance(env, t)  # t is at most the kernel's next event
             while env.peek() <= t:
                 env.step()
             if world.all_covered:
