@@ -197,9 +197,11 @@ class Simulation(AbstractContextManager):
         the bus routes what the hosts sent.
         """
         env, world, limit = self.env, self.world, self.scenario.limits.max_time_s
+        pending = self._due
+        peek, step_env, inputs = env.peek, env.step, self._inputs
         next_at = {rid: 0.0 for rid in self.bodies}
         while not world.all_covered:
-            t = env.now if self._due else min(env.peek(), min(next_at.values(), default=math.inf))
+            t = env.now if pending else min(peek(), min(next_at.values(), default=math.inf))
             if t == math.inf:
                 left = self.grid.n_cells - len(world.covered)
                 return f"no robot has anything left to do, {left} cells uncovered"
@@ -208,16 +210,20 @@ class Simulation(AbstractContextManager):
                 return f"time limit of {limit:g} s reached"
             if t > env.now:
                 advance(env, t)  # t is at most the kernel's next event
-            while env.peek() <= t:
-                env.step()
+            while peek() <= t:
+                step_env()
             if world.all_covered:
                 break
-            due = sorted(self._due | {rid for rid, at in next_at.items() if at <= t})
+            due = sorted(pending.union([rid for rid, at in next_at.items() if at <= t]))
             if not due:
                 continue
             self._steps += 1
-            self._due.clear()
-            reports = self.team.step({rid: (t, self._take_inputs(rid)) for rid in due})
+            pending.clear()
+            work = {}
+            for rid in due:  # each host's inputs, taken (the kernel appends to the same lists)
+                work[rid] = (t, inputs[rid][:])
+                inputs[rid].clear()
+            reports = self.team.step(work)
             for rid in sorted(reports):
                 report = reports[rid]
                 if report.error:
@@ -245,12 +251,6 @@ class Simulation(AbstractContextManager):
             self._messages_traced = totals
             self.world.emit({"t": t, "type": "messages", "sent": totals[0], "dropped": {
                 "range": totals[1], "loss": totals[2], "blackout": totals[3]}})
-
-    def _take_inputs(self, rid: int) -> list[list[Any]]:
-        inputs = self._inputs[rid]
-        taken = list(inputs)
-        inputs.clear()
-        return taken
 
     def _lose(self, rid: int, why: str, next_at: dict[int, float]) -> str | None:
         """Robot ``rid``'s agent is gone: its body stops and it owns nothing. Returns why the run
