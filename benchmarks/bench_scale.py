@@ -1,6 +1,9 @@
 """How `mdcpp run` scales: wall time, peak memory and simulated seconds per wall second, whole
 process, from 16x16 cells with 4 robots to 128x128 with 64 and 300x300 with 2 (issue 15).
 
+CPU time (user + system, all threads) is reported beside wall time: on a machine shared with
+other work the wall time is inflated, the CPU time much less.
+
 Run by hand::
 
     python benchmarks/bench_scale.py [--sizes 16x16/4,32x32/8] [--algorithms sweeping,mdcpp]
@@ -10,7 +13,8 @@ Each case is one ``mdcpp run SCENARIO --algorithm A --no-figures --no-report --o
 process. The 128x128/64 case is ``scenarios/scale_128_64.yaml``; the others are made from it
 with the same rules: cells of 10 m, the paper's four robots' speeds (Table 1) repeated to the
 team size, all starting at the lower-left corner, speeds jittered 50-150 %, 25 % of the cells
-targets in 8 clusters. Peak memory is the child's maximum resident set (``os.wait4``). A run
+targets in 8 clusters. Peak memory is the child's maximum resident set and CPU its user and
+system time (``os.wait4``). A run
 still going after ``--timeout`` seconds is interrupted (SIGINT, then SIGKILL) and reported as
 "not finished in N s" with the cells covered so far, counted from its trace.
 
@@ -52,6 +56,7 @@ class Row:
     algorithm: str
     finished: bool
     wall_s: float
+    cpu_s: float  # the child's user + system time (all its threads): what load does not inflate
     peak_mib: float
     sim_s: float
     sim_per_wall: float
@@ -96,8 +101,9 @@ def covered_so_far(trace: Path) -> tuple[int, float]:
     return cells, t
 
 
-def run_case(path: Path, algorithm: str, out: Path, timeout: float) -> tuple[bool, float, float]:
-    """Run one case; (finished, wall seconds, peak MiB)."""
+def run_case(path: Path, algorithm: str, out: Path, timeout: float
+             ) -> tuple[bool, float, float, float]:
+    """Run one case; (finished, wall seconds, CPU seconds, peak MiB)."""
     cmd = [sys.executable, "-m", "mdcpp_sim.cli", "run", str(path), "--algorithm", algorithm,
            "--no-figures", "--no-report", "--quiet", "--out", str(out)]
     t0 = time.perf_counter()
@@ -116,7 +122,8 @@ def run_case(path: Path, algorithm: str, out: Path, timeout: float) -> tuple[boo
         time.sleep(0.02)
     wall = time.perf_counter() - t0 if finished else timeout
     child.returncode = os.waitstatus_to_exitcode(status)
-    return finished, wall, usage.ru_maxrss / 1024  # ru_maxrss is in KiB on Linux
+    cpu = usage.ru_utime + usage.ru_stime
+    return finished, wall, cpu, usage.ru_maxrss / 1024  # ru_maxrss is in KiB on Linux
 
 
 def measure(size: str, algorithm: str, timeout: float, tmp: Path) -> Row:
@@ -127,7 +134,7 @@ def measure(size: str, algorithm: str, timeout: float, tmp: Path) -> Row:
         path = tmp / f"scale_{nx}x{ny}_{robots}.yaml"
         path.write_text(yaml.safe_dump(scenario(nx, ny, robots), sort_keys=False))
     out = tmp / f"run-{nx}x{ny}-{robots}-{algorithm}"
-    finished, wall, peak = run_case(path, algorithm, out, timeout)
+    finished, wall, cpu, peak = run_case(path, algorithm, out, timeout)
     covered, t = covered_so_far(out / "trace.jsonl")
     completed = False
     if finished and (out / "result.json").exists():
@@ -135,7 +142,8 @@ def measure(size: str, algorithm: str, timeout: float, tmp: Path) -> Row:
         completed = bool(r["completed"])
         t = float(r["coverage_time_s"] if completed else r["end_time_s"])
         covered = int(r["cells_covered"])
-    return Row(size, nx * ny, robots, algorithm, finished, round(wall, 2), round(peak, 1),
+    return Row(size, nx * ny, robots, algorithm, finished, round(wall, 2), round(cpu, 2),
+               round(peak, 1),
                round(t, 1), round(t / wall, 1), covered, completed)
 
 
@@ -150,14 +158,14 @@ def growth_exponent(rows: list[Row]) -> float | None:
 
 
 def markdown(rows: list[Row], timeout: float) -> str:
-    lines = ["| cells | robots | algorithm | wall (s) | peak memory (MiB) | simulated/wall "
-             "| cells covered |", "|---|---|---|---|---|---|---|"]
+    lines = ["| cells | robots | algorithm | wall (s) | CPU (s) | peak memory (MiB) "
+             "| simulated/wall | cells covered |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         wall = f"{r.wall_s:.1f}" if r.finished else f"not finished in {timeout:.0f} s"
         cover = f"{r.cells_covered} / {r.cells}" + ("" if r.completed or not r.finished
                                                      else " (incomplete)")
         lines.append(f"| {r.size.split('/')[0]} | {r.robots} | {r.algorithm} | {wall} "
-                     f"| {r.peak_mib:.0f} | {r.sim_per_wall:.0f} | {cover} |")
+                     f"| {r.cpu_s:.1f} | {r.peak_mib:.0f} | {r.sim_per_wall:.0f} | {cover} |")
     for alg in dict.fromkeys(r.algorithm for r in rows):
         k = growth_exponent([r for r in rows if r.algorithm == alg])
         fitted = "n/a (fewer than two finished sizes)" if k is None else f"cells^{k:.2f}"
