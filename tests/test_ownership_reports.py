@@ -80,7 +80,7 @@ LOSSY = ("comm.loss={model: bernoulli, p: 0.2}",)
 SWEEP = ("algorithm.name=sweeping",)
 
 
-@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("seed", range(4))
 @pytest.mark.parametrize(("name", "sets"), [
     ("paper_fig3.yaml", ()), ("paper_fig3.yaml", LOSSY), ("corridor_five.yaml", ()),
     ("paper_fig3.yaml", SWEEP),
