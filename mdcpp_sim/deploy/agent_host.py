@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import importlib
 import math
-import queue
 import sys
 import time
 import traceback
@@ -49,7 +48,7 @@ from mdcpp_sim.api.robot import (
 from mdcpp_sim.comm.envelope import EnvelopeError, decode, pack
 from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.comm.zenoh_session import BLOCK
-from mdcpp_sim.deploy.stepping import AGENT_REJECT_REASONS, Report, task_info
+from mdcpp_sim.deploy.stepping import AGENT_REJECT_REASONS, Report, advance, task_info
 from mdcpp_sim.errors import HostError
 from mdcpp_sim.scenario import AGENT_CLASSES, Scenario
 
@@ -58,6 +57,10 @@ from mdcpp_sim.scenario import AGENT_CLASSES, Scenario
 # a clear error (a HostError, the agent's run fails); it never affects results.
 WAIT_TIMEOUT_S = 10.0
 
+
+# Inbox copies a host's channel holds before zenoh waits for the host to take some: more than
+# any step has in flight (what arrives is taken at every step that has a copy due).
+INBOX_CAPACITY = 1 << 20
 
 # How many of the copies it handed over a host remembers, to refuse a step that names one
 # again at once (a replayed step) instead of waiting WAIT_TIMEOUT_S for it.
@@ -213,16 +216,42 @@ class HostBody:
 
 
 class HostTelemetry:
-    """Claims and trace events, sent to the kernel with the step's report."""
+    """Claims and trace events, sent to the kernel with the step's report.
 
-    def __init__(self, host: AgentHost) -> None:
-        self._host = host
+    An ``owned`` report goes to the kernel as what changed: ``["owned", added, released]``
+    since the last report, so a report costs the cells that changed (the kernel's ledger keeps
+    the rest; ``docs/agents.md``, "The wire"). The host keeps the set it last reported, less
+    the cells its body has covered since (a covered cell leaves the claim by itself, in the
+    kernel as here), and checks the cells added, as the kernel does again."""
+
+    def __init__(self, host: AgentHost, grid: Grid) -> None:
+        self._host, self._grid = host, grid
+        self._claimed: set[Cell] = set()  # as last reported, less the cells covered since
 
     def owned(self, cells: Iterable[Cell]) -> None:
-        self._host.commands.append(["owned", [[int(i), int(j)] for i, j in cells]])
+        new = set(cells) if isinstance(cells, (set, frozenset)) else {(i, j) for i, j in cells}
+        old = self._claimed
+        added, released = _wire_cells(new - old), _wire_cells(old - new)
+        for c in added:
+            if not self._grid.contains((c[0], c[1])):
+                raise ValueError(f"robot {self._host.robot_id}: owned cell {tuple(c)} is "
+                                 f"outside the grid")
+        self._claimed = new
+        if added or released:
+            self._host.commands.append(["owned", added, released])
+
+    def covered(self, cell: Cell) -> None:
+        """The body covered ``cell``: it is no longer part of any claim."""
+        self._claimed.discard(cell)
 
     def trace(self, type: str, **fields: Any) -> None:
         self._host.commands.append(["trace", type, fields])
+
+
+def _wire_cells(cells: Iterable[Cell]) -> list[list[int]]:
+    """Cells as the wire carries them, ``[[i, j], ...]`` of plain ints, in (i, j) order (so a
+    report does not depend on a set's iteration order)."""
+    return sorted([int(i), int(j)] for i, j in cells)
 
 
 class Mailbox:
@@ -277,13 +306,14 @@ class HostRadio:
         self._seq = 0
         self._publishers: dict[int | None, zenoh.Publisher] = {}
         self._mailbox = Mailbox(env)
-        self._arrived: queue.SimpleQueue[bytes] = queue.SimpleQueue()
         self._copies: dict[tuple[int, int], Message] = {}  # arrived, not due yet: by (src, seq)
         self._delivered: set[tuple[int, int]] = set()  # the last RECENT copies handed over
         self._delivered_order: deque[tuple[int, int]] = deque()
-        arrived = self._arrived
+        # A FIFO channel, drained by the host's own thread when a step needs a copy: no Python
+        # callback thread per robot (a callback costs a thread hand-off and the GIL per copy,
+        # about 0.1 ms; a session's own puts reach the channel at once).
         self._subscriber = session.declare_subscriber(
-            keys.inbox(robot_id), lambda s: arrived.put(s.payload.to_bytes()))
+            keys.inbox(robot_id), zenoh.handlers.FifoChannel(INBOX_CAPACITY))
 
     @property
     def sent(self) -> int:
@@ -314,17 +344,23 @@ class HostRadio:
         :class:`StepRefused` if one does not within :data:`WAIT_TIMEOUT_S`. What arrives that
         is not an envelope from a teammate to this robot is ignored and counted (``inbox``)."""
         copies = self._copies
-        deadline = time.monotonic() + WAIT_TIMEOUT_S
+        deadline: float | None = None
+        sleep = 0.0
         for src, seq in due:
             if (src, seq) in self._delivered:
                 raise StepRefused("inconsistent", f"robot {self.id}: inbox copy (src, seq) "
                                   f"{(src, seq)} is due again at t={t}")
             while (src, seq) not in copies:
-                try:
-                    payload = self._arrived.get(timeout=max(0.0, deadline - time.monotonic()))
-                except queue.Empty:
-                    raise StepRefused("undeliverable", f"robot {self.id}: inbox copy (src, seq) "
-                                      f"{(src, seq)} due at t={t} never arrived") from None
+                payload = self._next_arrived()
+                if payload is None:  # not here yet (from another process): poll, at most 2 ms
+                    now = time.monotonic()
+                    deadline = now + WAIT_TIMEOUT_S if deadline is None else deadline
+                    if now >= deadline:
+                        raise StepRefused("undeliverable", f"robot {self.id}: inbox copy "
+                                          f"(src, seq) {(src, seq)} due at t={t} never arrived")
+                    sleep = min(max(sleep * 2, 5e-5), 2e-3, deadline - now)
+                    time.sleep(sleep)
+                    continue
                 try:
                     msg = decode(payload)
                 except EnvelopeError as e:
@@ -335,6 +371,11 @@ class HostRadio:
                     self._ignored.count("inbox", f"an envelope from {msg.src} to {msg.dst}")
                     continue
                 copies.setdefault((msg.src, msg.seq), msg)  # a repeat never replaces the first
+
+    def _next_arrived(self) -> bytes | None:
+        """The next copy in the inbox channel, in arrival order, or None if there is none yet."""
+        sample = self._subscriber.try_recv()
+        return None if sample is None else sample.payload.to_bytes()
 
     def deliver_due(self, due: list[list[int]]) -> None:
         """Hand over the copies due now, given as ``(src, seq)`` in the router's order (waiting
@@ -378,9 +419,10 @@ class AgentHost:
         self.body = HostBody(self, spec, task.grid, spec.start)
         self.radio = HostRadio(self.env, self.session, KeySpace(self.run_id), self.robot_id,
                                [s.id for s in task.team], self.ignored)
+        self.telemetry = HostTelemetry(self, task.grid)
         ctx = RobotContext(
             task=task, body=self.body, clock=HostClock(self.env), radio=self.radio,
-            telemetry=HostTelemetry(self),
+            telemetry=self.telemetry,
             rng=RandomStreams(self.scenario.seed).get(f"agent/{self.robot_id}"),
         )
         self.agent = agent_class(task.algorithm)(ctx)
@@ -404,13 +446,14 @@ class AgentHost:
         self._check(t, inputs)
         env = self.env
         if t > env.now:
-            env.run(until=t)  # nothing is scheduled before t: the kernel steps at every event
+            advance(env, t)  # nothing is scheduled before t: the kernel steps at every event
         self.commands = []
         for item in inputs:
             kind = item[0]
             if kind == "part":
                 self.body.apply_part(*item[1:])
             elif kind == "covered":
+                self.telemetry.covered((item[1], item[2]))
                 self.body.apply_covered(*item[1:])
             elif kind == "moved":
                 self.body.apply_moved(*item[1:])

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import msgpack
+import simpy
 
 from mdcpp_sim.api.motion import LegPart
 from mdcpp_sim.api.robot import RobotSpec, TaskInfo
@@ -45,11 +46,24 @@ def task_info(scenario: Scenario) -> TaskInfo:
     )
 
 
+def advance(env: simpy.Environment, t: float) -> None:
+    """Bring ``env``'s clock forward to ``t``, which no scheduled event precedes: what
+    ``env.run(until=t)`` does then, without its stop event and the exception that ends it (about
+    a tenth of a small run's time went there; the kernel and every host advance at each step).
+    Events scheduled afterwards keep their order: SimPy orders by (time, priority, id) and ids
+    only grow."""
+    if not env.peek() >= t >= env.now:
+        raise ValueError(f"cannot advance the clock from t={env.now} to t={t}: an event is "
+                         f"scheduled at t={env.peek()}")
+    env._now = t  # SimPy has no public setter; Environment keeps its clock in _now (4.x)
+
+
 @dataclass
 class Report:
     """A host's answer to one step."""
 
-    commands: list[list[Any]]  # ["cover", i, j], ["move", x, y], ["owned", cells], ["trace", ...]
+    commands: list[list[Any]]  # ["cover", i, j], ["move", x, y], ["owned", added, released],
+    # ["trace", type, fields]
     sent: int  # envelopes published by the robot's radio so far
     next: float  # time of the next local event (inf: none)
     error: str | None = None  # the agent crashed
@@ -118,7 +132,7 @@ def _command_ok(cmd: object) -> bool:
     if kind == "move":
         return len(args) == 2 and all(_is_num(v) and math.isfinite(v) for v in args)
     if kind == "owned":
-        return len(args) == 1 and isinstance(args[0], list) and all(map(_is_cell, args[0]))
+        return len(args) == 2 and all(isinstance(a, list) and all(map(_is_cell, a)) for a in args)
     if kind == "trace":
         return len(args) == 2 and isinstance(args[0], str) and isinstance(args[1], dict) and \
             all(isinstance(k, str) for k in args[1])

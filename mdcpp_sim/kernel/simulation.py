@@ -31,7 +31,7 @@ from mdcpp_sim.api.random_streams import RandomStreams
 from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.comm.keys import new_run_id
 from mdcpp_sim.deploy.local_team import TeamFactory, local_team
-from mdcpp_sim.deploy.stepping import Report, no_rejections, part_input, task_info
+from mdcpp_sim.deploy.stepping import Report, advance, no_rejections, part_input, task_info
 from mdcpp_sim.errors import BusError, RunError
 from mdcpp_sim.kernel.body import KernelBody
 from mdcpp_sim.kernel.lower_bound import fluid_lower_bound
@@ -149,8 +149,9 @@ class Simulation(AbstractContextManager):
             elif kind == "move":
                 proc = self.bodies[rid].move_to((cmd[1], cmd[2]))
                 proc.callbacks.append(lambda p, rid=rid: self._on_moved(rid, p))
-            elif kind == "owned":
-                self.world.declare_owned(rid, [(i, j) for i, j in cmd[1]], now)
+            elif kind == "owned":  # what changed in the claim: added, released
+                self.world.change_owned(rid, [(i, j) for i, j in cmd[1]],
+                                        [(i, j) for i, j in cmd[2]], now)
             elif kind == "trace":
                 self.world.emit({"t": now, "type": cmd[1], "robot": rid, **cmd[2]})
             else:
@@ -204,10 +205,12 @@ class Simulation(AbstractContextManager):
         the bus routes what the hosts sent.
         """
         env, world, limit = self.env, self.world, self.scenario.limits.max_time_s
+        pending = self._due
+        peek, step_env, inputs, events = env.peek, env.step, self._inputs, self.events
         next_at = self._next_at
         while not world.all_covered:
-            t = env.now if self._due else min(env.peek(), min(next_at.values(), default=math.inf),
-                                              self.events.next_t)
+            t = env.now if pending else min(peek(), min(next_at.values(), default=math.inf),
+                                            events.next_t)
             if t == math.inf:
                 left = self.grid.n_cells - len(world.covered)
                 return f"no robot has anything left to do, {left} cells uncovered"
@@ -215,20 +218,24 @@ class Simulation(AbstractContextManager):
                 env.run(until=limit)
                 return f"time limit of {limit:g} s reached"
             if t > env.now:
-                env.run(until=t)
-            while env.peek() <= t:
-                env.step()
-            self.events.apply_due(t)
+                advance(env, t)  # t is at most the kernel's next event
+            while peek() <= t:
+                step_env()
+            events.apply_due(t)
             if self._stop is not None:
                 return self._stop
             if world.all_covered:
                 break
-            due = sorted(self._due | {rid for rid, at in next_at.items() if at <= t})
+            due = sorted(pending.union([rid for rid, at in next_at.items() if at <= t]))
             if not due:
                 continue
             self._steps += 1
-            self._due.clear()
-            reports = self.team.step({rid: (t, self._take_inputs(rid)) for rid in due})
+            pending.clear()
+            work = {}
+            for rid in due:  # each host's inputs, taken (the kernel appends to the same lists)
+                work[rid] = (t, inputs[rid][:])
+                inputs[rid].clear()
+            reports = self.team.step(work)
             for rid in sorted(reports):
                 report = reports[rid]
                 if report.error:
@@ -258,12 +265,6 @@ class Simulation(AbstractContextManager):
             self.world.emit({"t": t, "type": "messages", "sent": totals[0], "dropped": {
                 "range": totals[1], "loss": totals[2], "blackout": totals[3],
                 **({"walls": totals[4]} if len(totals) > 4 else {})}})
-
-    def _take_inputs(self, rid: int) -> list[list[Any]]:
-        inputs = self._inputs[rid]
-        taken = list(inputs)
-        inputs.clear()
-        return taken
 
     def _lose(self, rid: int, why: str) -> None:
         """Robot ``rid``'s agent is gone: the robot fails. An id that is not a live robot of
