@@ -10,10 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from conftest import TABLE1
 from test_mdcpp_protocol import assert_complete_and_safe, check_locks, check_round, run, small
-from test_rounds_multihop import LOSSY, rounds, two_groups
+from test_rounds_multihop import LOSSY, corridor_grid_and_alphas, rounds
 from test_rounds_outcome import SHORT, fig4
 
 from agents.mdcpp.capacity import capacity_shares
@@ -42,9 +41,7 @@ def test_corridor_exchanges_are_between_neighbours_led_by_the_smaller_id():
     r, trace = corridor()
     assert_complete_and_safe(r, trace)
     check_locks(trace)
-    grid = Grid(25, 2, 10.0)
-    team = yaml.safe_load(CORRIDOR.read_text())["robots"]["team"]
-    alphas = {t["id"]: t.get("alpha", 1.0) for t in team}
+    grid, alphas = corridor_grid_and_alphas()
     online = rounds(trace)
     assert len(online) > 10
     for e in online:
@@ -134,22 +131,6 @@ def test_a_stable_pair_keeps_exactly_its_cells():
     out, _ = pair_exchange(grid, [a, b], [(5.0, 5.0), (5.0, 5.0)], [1.0, 1.0],
                            np.random.default_rng(0))
     assert (set(out[0]), set(out[1])) == (a, b)
-
-
-@pytest.mark.parametrize("seed", range(4))
-def test_two_components_that_never_meet_never_share_an_exchange(seed):
-    data = two_groups(seed)
-    data["algorithm"]["protocol"] = "pairwise"
-    r, trace = run(data)
-    assert_complete_and_safe(r, trace)
-    check_locks(trace)
-    online = rounds(trace)
-    assert len(online) > 3
-    for e in online:
-        assert set(e["members"]) <= {1, 2, 3} or set(e["members"]) <= {4, 5, 6}, e
-    for e in trace:
-        if e["type"] == "lock":
-            assert (e["robot"] <= 3) == (e["leader"] <= 3), e
 
 
 def one_exchange(trace: list[dict]) -> tuple[list, dict]:

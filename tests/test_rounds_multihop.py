@@ -31,6 +31,12 @@ def corridor(*sets: str, seed: int = 3) -> tuple[dict, list[dict]]:
     return run(load_scenario(CORRIDOR, ["algorithm.max_hops=unlimited", *sets], seed=seed))
 
 
+def corridor_grid_and_alphas() -> tuple[Grid, dict[int, float]]:
+    """The corridor scenario's grid and each robot's alpha."""
+    team = yaml.safe_load(CORRIDOR.read_text())["robots"]["team"]
+    return Grid(25, 2, 10.0), {t["id"]: t.get("alpha", 1.0) for t in team}
+
+
 def rounds(trace: list[dict]) -> list[dict]:
     return [e for e in trace if e["type"] == "partition" and not e.get("initial")]
 
@@ -39,9 +45,7 @@ def test_the_corridor_round_spans_all_five_and_is_algorithm_1():
     r, trace = corridor()
     assert_complete_and_safe(r, trace)
     check_locks(trace)
-    grid = Grid(25, 2, 10.0)
-    team = yaml.safe_load(CORRIDOR.read_text())["robots"]["team"]
-    alphas = {t["id"]: t.get("alpha", 1.0) for t in team}
+    grid, alphas = corridor_grid_and_alphas()
     full = [e for e in rounds(trace)
             if e["members"] == [1, 2, 3, 4, 5] and any(e["cells"].values())]
     assert len(full) == 1
@@ -96,9 +100,13 @@ def two_groups(seed: int) -> dict[str, Any]:
     return data
 
 
+@pytest.mark.parametrize("protocol", ["pooled", "pairwise"])
 @pytest.mark.parametrize("seed", range(4))
-def test_two_components_that_never_meet_never_share_a_round(seed):
-    r, trace = run(two_groups(seed))
+def test_two_components_that_never_meet_never_share_a_round(seed, protocol):
+    """Pooled rounds, and the pairwise protocol's exchanges (docs/protocol.md)."""
+    data = two_groups(seed)
+    data["algorithm"]["protocol"] = protocol
+    r, trace = run(data)
     assert_complete_and_safe(r, trace)
     check_locks(trace)
     online = rounds(trace)
