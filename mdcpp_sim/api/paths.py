@@ -22,8 +22,6 @@ from collections import OrderedDict
 from functools import lru_cache
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from mdcpp_sim.api.grid import Cell, Grid, Point
 
@@ -37,6 +35,11 @@ class PathMap:
     """Shortest free paths between the cells and points of one grid (see the module doc)."""
 
     def __init__(self, grid: Grid) -> None:
+        # scipy only where a grid has obstacles: importing it costs a run 0.2 s of start-up
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import dijkstra
+
+        self._dijkstra = dijkstra
         self.grid = grid
         nx, ny = grid.nx, grid.ny
         self.n = nx * ny
@@ -87,7 +90,7 @@ class PathMap:
         for k, s in enumerate(src):
             row = self._rows.get(s)
             if row is None:  # trimmed while this batch was filled: compute it again
-                row = dijkstra(self.graph, directed=True, indices=s)
+                row = self._dijkstra(self.graph, directed=True, indices=s)
             else:
                 self._rows.move_to_end(s)
             out[k] = row
@@ -99,7 +102,7 @@ class PathMap:
         src = [int(s) for s in np.asarray(sources, dtype=np.intp).ravel()]
         missing = sorted({s for s in src if s not in self._rows})
         if missing:
-            d = dijkstra(self.graph, directed=True, indices=missing)
+            d = self._dijkstra(self.graph, directed=True, indices=missing)
             for s, row in zip(missing, np.atleast_2d(d), strict=True):
                 row.setflags(write=False)
                 self._rows[s] = row
@@ -150,7 +153,7 @@ class PathMap:
     def _predecessors(self, source: int) -> np.ndarray:
         got = self._pred.get(source)
         if got is None:
-            row, got = dijkstra(self.graph, directed=True, indices=source,
+            row, got = self._dijkstra(self.graph, directed=True, indices=source,
                                 return_predecessors=True)
             self._pred[source] = got
             self._trim(self._pred)

@@ -20,10 +20,8 @@ from pydantic import (
     model_serializer,
     model_validator,
 )
-from scipy.sparse.csgraph import connected_components
 
 from mdcpp_sim.api.grid import Grid
-from mdcpp_sim.api.paths import PathMap
 from mdcpp_sim.scenario.algorithms import AlgorithmName
 from mdcpp_sim.scenario.events import TeamEvent, check_events
 from mdcpp_sim.scenario.validation import FieldError, StrictModel
@@ -460,6 +458,10 @@ class Scenario(StrictModel):
 def _check_map(grid: Grid, starts: list[tuple[str, tuple[float, float]]]) -> None:
     """A start inside an obstacle, and free cells no robot can reach from its start (an
     enclosed pocket), are errors: such a run could never complete."""
+    from scipy.sparse.csgraph import connected_components  # only a map needs scipy
+
+    from mdcpp_sim.api.paths import PathMap
+
     for where, p in starts:
         if not grid.free_point(p):
             raise FieldError(where, f"({p[0]}, {p[1]}) is inside a blocked cell")
