@@ -87,3 +87,18 @@ def test_a_forbidden_import_breaks_its_contract(tmp_path, path, line, contract_i
     r = lint(tmp_path, only=contract_id)
     assert r.returncode == 1, r.stdout + r.stderr
     assert "0 kept, 1 broken" in r.stdout, r.stdout
+
+
+def test_a_run_on_an_open_grid_imports_neither_scipy_nor_matplotlib(tmp_path):
+    """scipy (path lengths, only on a map) and matplotlib (study figures) stay off a plain
+    run's start-up: together they cost the paper's run more than its simulation."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from mdcpp_sim.cli import main; "
+            f"code = main(['run', {str(ROOT / 'scenarios' / 'paper_fig3.yaml')!r}, '--out', "
+            f"{str(tmp_path / 'o')!r}, '--quiet']); "
+            "print(sorted(m for m in ('scipy', 'matplotlib') if m in sys.modules), code)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.stdout.splitlines()[-1] == "[] 0", out.stderr
