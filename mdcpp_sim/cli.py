@@ -604,11 +604,36 @@ def main(argv: list[str] | None = None) -> int:
         with _sigterm_as_terminated():
             return COMMANDS[args.command](args)
     except (InputError, SetupError, RunError, KeyboardInterrupt) as e:
-        status, prefix = next((code, prefix) for cls, code, prefix in EXIT_STATUS
-                              if isinstance(e, cls))
-        message = "" if isinstance(e, KeyboardInterrupt) else str(e)
-        print(f"{prog}: {prefix}{message}", file=sys.stderr)
-        return status
+        return _exit_status(prog, e)
+    except Exception as e:
+        # Ctrl-C or SIGTERM that landed inside a library's call back into Python (pydantic
+        # wraps it in a PydanticSerializationError): the interrupt it is, not a traceback
+        interrupt = _interrupt_behind(e)
+        if interrupt is None:
+            raise
+        return _exit_status(prog, interrupt)
+
+
+def _exit_status(prog: str, e: BaseException) -> int:
+    """Print the one-line message of error ``e`` and give its exit status."""
+    status, prefix = next((code, prefix) for cls, code, prefix in EXIT_STATUS
+                          if isinstance(e, cls))
+    message = "" if isinstance(e, KeyboardInterrupt) else str(e)
+    print(f"{prog}: {prefix}{message}", file=sys.stderr)
+    return status
+
+
+def _interrupt_behind(e: BaseException) -> KeyboardInterrupt | None:
+    """The Ctrl-C or SIGTERM that caused ``e``, if one did (through ``__cause__`` or
+    ``__context__``)."""
+    seen: set[int] = set()
+    cause: BaseException | None = e
+    while cause is not None and id(cause) not in seen:
+        if isinstance(cause, KeyboardInterrupt):
+            return cause
+        seen.add(id(cause))
+        cause = cause.__cause__ or cause.__context__
+    return None
 
 
 @contextlib.contextmanager

@@ -490,3 +490,28 @@ def test_sigterm_mid_run_stops_spawned_agents_and_keeps_the_records(tmp_path):
     r = json.loads((out / "result.json").read_text())
     assert (r["completed"], r["reason"]) == (False, "interrupted")
     assert (out / "trace.jsonl").stat().st_size > 0 and not part.exists()
+
+
+def test_a_sigterm_inside_a_pydantic_serializer_is_still_a_clean_termination(
+        tmp_path, monkeypatch, capsys):
+    """SIGTERM raises in whatever Python code runs, and pydantic wraps an exception raised in
+    a serializer (the scenario's `_dump`) in a PydanticSerializationError: the command still
+    ends as terminated (143, one line), as CI once saw it not do."""
+    from pydantic import BaseModel, model_serializer
+
+    from mdcpp_sim import cli
+
+    class Dumped(BaseModel):
+        x: int = 0
+
+        @model_serializer(mode="wrap")
+        def _dump(self, handler):  # noqa: ANN001, ANN202
+            raise cli.Terminated
+
+    def load(args):  # noqa: ANN001, ANN202 - the signal lands while the scenario is dumped
+        Dumped().model_dump()
+
+    monkeypatch.setattr(cli, "_load", load)
+    assert main(["run", str(write(tmp_path, scenario_dict())), "--out",
+                 str(tmp_path / "o")]) == 143
+    assert capsys.readouterr().err == "mdcpp: terminated\n"
