@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from conftest import TABLE1
 from test_mdcpp_protocol import assert_complete_and_safe, check_locks, check_round, run, small
-from test_rounds_multihop import LOSSY, corridor_grid_and_alphas, rounds
+from test_rounds_multihop import LOSSY, blackout_start, corridor_grid_and_alphas, rounds
 from test_rounds_outcome import SHORT, fig4
 
 from agents.mdcpp.capacity import capacity_shares
@@ -149,8 +149,7 @@ def test_a_partner_blacked_out_mid_exchange_aborts_or_commits_it_never_half(when
     _, trace = corridor()
     rid, ev = one_exchange(trace)
     cut = ev["leader"] if who == "leader" else max(ev["members"])
-    t = {"locking": min(ev["lock"]) + 0.01, "prepared": max(ev["prepared"]) - 0.01,
-         "committed": ev["partition"][0] + 0.01}[when]
+    t = blackout_start(ev, when)
     r, trace = corridor(f"comm.blackouts=[{{robot: {cut}, from: {t}, to: {t + 20}}}]",
                         "limits.handover_bound_s=300")
     assert_complete_and_safe(r, trace)  # no cell covered twice, none orphaned

@@ -129,6 +129,13 @@ def full_round_events(trace: list[dict]) -> tuple[list, dict]:
     return e["rid"], {**times, "hops": e["hops"], "leader": e["leader"]}
 
 
+def blackout_start(ev: dict, when: str) -> float:
+    """When to black a robot out in round ``ev`` (its lock, prepared and partition times):
+    while locking, just before the last member is prepared, or just after the commit."""
+    return {"locking": min(ev["lock"]) + 0.01, "prepared": max(ev["prepared"]) - 0.01,
+            "committed": ev["partition"][0] + 0.01}[when]
+
+
 @pytest.mark.parametrize("when", ["locking", "prepared", "committed"])
 def test_a_relay_blacked_out_mid_round_aborts_or_commits_the_round_never_half(when):
     _, trace = corridor()
@@ -136,8 +143,7 @@ def test_a_relay_blacked_out_mid_round_aborts_or_commits_the_round_never_half(wh
     hops = {int(i): h for i, h in ev["hops"].items()}
     # a relay: a member next to the leader through which farther members are reached
     relay = min(i for i, h in hops.items() if h == 1)
-    t = {"locking": min(ev["lock"]) + 0.01, "prepared": max(ev["prepared"]) - 0.01,
-         "committed": ev["partition"][0] + 0.01}[when]
+    t = blackout_start(ev, when)
     # members cut off from the verdict keep their hand-overs open until they hear it: once
     # robots have moved apart, only after searching for it (give_up_s, 120 s)
     r, trace = corridor(f"comm.blackouts=[{{robot: {relay}, from: {t}, to: {t + 20}}}]",
