@@ -163,7 +163,7 @@ class KernelBody:
         return self.env.now
 
     def _v(self, mean: float) -> float:
-        return mean * self.speed_factor if self.speed_factor != 1.0 else mean
+        return mean * self.speed_factor  # exactly ``mean`` while no slow event happened
 
     def _factor(self, rng: np.random.Generator) -> float:
         return float(rng.uniform(1.0 - self.jitter, 1.0 + self.jitter))
