@@ -58,6 +58,10 @@ def test_an_alive_keeps_its_tour_in_the_senders_order():
     ({"reach": -1.0}, "'reach' must be"),
     ({"reach": math.inf}, "'reach' must be"),
     ({"path": [2, 1]}, "never relayed"),
+    ({"seen": [[7, 1]]}, "'seen' must be"),
+    ({"seen": [[1, -1]]}, "'seen' must be"),
+    ({"seen": [[1, True]]}, "'seen' must be"),
+    ({"ask": 1}, "'ask' must be true"),
 ])
 def test_a_malformed_alive_is_dropped(body: dict[str, Any], why: str):
     m = alive(2, 5, 1.0, [3.0, 4.0], [[0, 0]])
@@ -123,8 +127,25 @@ def test_tombstones_merge_to_the_most_reclaimed_and_report_news():
                  2.1, (0.0, 0.0))
     assert mates.reclaimed(3, 7, 0)
     assert mates.reclaimed_cells(3) == {(0, 0), (2, 2), (2, 3)}
-    assert mates.tombstone(3, 9, 0, [(0, 0), (5, 5)]) == {(5, 5)}
-    assert mates.tombstones() == [[3, 9, 0, [[0, 0], [2, 2], [2, 3], [5, 5]]]]
+    assert mates.reclaimed_cells(3, 7) == {(0, 0), (2, 2), (2, 3)}
+    # a later version: only its cells are kept (the robot's later tour is judged by tour_of)
+    assert mates.tombstone(3, 9, 0, [(0, 0), (5, 5)]) == {(0, 0), (5, 5)}
+    assert mates.tombstones() == [[3, 9, 0, [[0, 0], [5, 5]]]]
+    assert mates.reclaimed_cells(3, 8) == frozenset()
+    assert mates.tombstone(3, 7, 0, [(1, 1)]) == frozenset()  # older than the newest: no news
+
+
+def test_a_later_tour_keeps_what_its_robot_got_back_and_drops_what_it_never_handed_back():
+    mates = Teammates(1)
+    mates.tombstone(3, 7, 0, [(2, 2), (2, 3)])
+    # robot 3 learnt its tombstone (its beacon lists it), handed the cells back, and a later
+    # round gave it (2, 2) again: its tour at version 12 is its own
+    heard(mates, alive(3, 12, 5.0, [0.0, 0.0], [[2, 2], [4, 4]], dead=[[3, 7, 0, [[2, 2]]]]),
+          5.1, (0.0, 0.0))
+    assert mates.tour_of(mates.view(3)) == ((2, 2), (4, 4))
+    # silent, it never learnt it: its tour still lists reclaimed cells, which are not its own
+    heard(mates, alive(3, 13, 6.0, [0.0, 0.0], [[2, 3], [4, 4]]), 6.1, (0.0, 0.0))
+    assert mates.tour_of(mates.view(3)) == ((4, 4),)
 
 
 # --- whole runs ---------------------------------------------------------------------------------
@@ -302,6 +323,60 @@ def test_a_failure_under_loss_and_limited_range_completes_over_50_seeds():
         assert result["invariants"]["double_covered"] == [
             e["cell"] for e in trace if e["type"] == "double_covered"]
     print(f"50 seeds: {doubles} cells covered twice, {stale} of them on stale evidence")
+
+
+def test_a_robot_with_unreported_cells_asks_and_a_teammate_answers_with_what_it_holds():
+    """``unreported_cells``: every beacon lists the versions its sender holds (``seen``); a
+    robot that covered its budget of cells nobody is known to hold asks (``ask``), and any
+    teammate that hears it answers it alone, its ``seen`` holding the asker's version."""
+    m = read(alive(2, 5, 1.0, [3.0, 4.0], [[0, 0]]), GRID, TEAM, 1)
+    assert m.seen == () and m.ask is False
+    raw = alive(2, 5, 1.0, [3.0, 4.0], [[0, 0]])
+    raw.body.update(seen=[[1, 7], [3, 0]], ask=True)
+    m = read(raw, GRID, TEAM, 1)
+    assert m.seen == ((1, 7), (3, 0)) and m.ask is True
+    mates = Teammates(1)
+    heard(mates, alive(2, 5, 1.0, [3.0, 4.0], [[0, 0]]), 1.05, (0.0, 0.0))
+    heard(mates, alive(3, 2, 1.0, [3.0, 4.0], []), 1.05, (0.0, 0.0))
+    assert mates.seen() == [[2, 5], [3, 2]]
+
+
+def unreported_run(seed: int, rng: float | str, unreported: int | str) -> dict[str, Any]:
+    data = paper([{"t": 900, "robot": 3, "do": "fail"}], failures="reclaim",
+                 unreported_cells=unreported)
+    data["seed"] = seed
+    data["comm"].update(range=rng, loss={"model": "bernoulli", "p": 0.3})
+    return run(data)[0]
+
+
+def test_with_one_unreported_cell_a_failure_in_full_range_covers_every_cell_once():
+    result, trace = run(paper([{"t": 900, "robot": 3, "do": "fail"}], failures="reclaim",
+                              unreported_cells=1))
+    assert result["completed"] and result["invariants"]["double_covered"] == []
+    assert result["invariants"]["ownership_violations"] == 0
+    covered = [tuple(e["cell"]) for e in trace if e["type"] == "covered"]
+    assert len(covered) == len(set(covered)) == 400
+    assert reclaimed_of(trace, 3) == owners_at(trace, 3, 900.0)
+    # each cover is asked about and answered: more beacons than without the rule
+    plain, _ = run(paper([{"t": 900, "robot": 3, "do": "fail"}], failures="reclaim"))
+    assert result["messages"]["by_kind"]["alive"]["sent"] > (
+        plain["messages"]["by_kind"]["alive"]["sent"] + 300)
+
+
+@pytest.mark.slow
+def test_one_unreported_cell_cuts_double_coverage_under_loss_and_limited_range():
+    """Robot 3 fails at 900 s, 30 % loss, 120 m: over these 5 seeds without the rule 77
+    cells are covered twice (robot 3 covered them out of everybody's hearing); with
+    ``unreported_cells: 1`` about one a run (the cell covered last, its report in flight when
+    the robot failed), and every run still completes."""
+    without = with_rule = 0
+    for seed in (0, 8, 16, 36, 46):
+        a, b = unreported_run(seed, 120, "unlimited"), unreported_run(seed, 120, 1)
+        assert a["completed"] and b["completed"], seed
+        assert b["invariants"]["ownership_violations"] == 0, seed
+        without += a["invariants"]["double_covered_cells"]
+        with_rule += b["invariants"]["double_covered_cells"]
+    assert without == 77 and with_rule <= 6, (without, with_rule)
 
 
 @pytest.mark.parametrize("algorithm", [{"protocol": "pairwise"}, {"max_hops": 1}])

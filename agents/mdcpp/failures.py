@@ -78,6 +78,8 @@ class Failures:
         self._handback = False  # a tombstone for itself not applied yet
         self._handed: set[Cell] = set()  # cells of its own tombstones it has handed back
         self._search: list[Point] = []  # suspended: teammates' last positions, to visit in turn
+        self._unreported: list[int] = []  # the version after each cover no teammate holds yet
+        self._asked: tuple[float, int] = (-math.inf, 0)  # waiting for a witness: last ask, tries
         self.specs = {s.id: s for s in robot.ctx.task.team}
 
     # --- this robot's beacons -------------------------------------------------------------
@@ -102,11 +104,16 @@ class Failures:
         seen = (id(owned), len(owned))
         if seen == self._seen:
             return
-        if seen[0] == self._seen[0]:  # the same set, smaller: covered cells left it
-            self._covered |= self._last - owned
+        # the same set, smaller: covered cells left it
+        covered = self._last - owned if seen[0] == self._seen[0] else frozenset()
+        self._covered |= covered
         self._seen, self._last = seen, frozenset(owned)
         self.beacon.version += 1
-        self._send()
+        self._unreported += [self.beacon.version] * len(covered)
+        if self.unreported():
+            self._ask(changed=True)
+        else:
+            self._send()
 
     def done(self) -> set[Cell]:
         """Cells of this robot's own tombstones that it covered itself (silent, it did not
@@ -118,9 +125,20 @@ class Failures:
         d = self.robot.driver
         return d.leg_cell if d.leg is not None else None
 
-    def _send(self) -> None:
+    def _fields(self) -> dict:
+        """A beacon's optional fields: ``done``, ``leg`` and, with ``unreported_cells`` set,
+        ``seen`` (every beacon witnesses what its sender holds of its teammates)."""
+        done, leg = self.done(), self._leg()
+        fields: dict = {"done": [[i, j] for i, j in sorted(done)]} if done else {}
+        if leg is not None:
+            fields["leg"] = [[leg[0], leg[1]]]
+        if self.robot.settings.reclaim and not math.isinf(self.robot.settings.unreported_cells):
+            fields["seen"] = self.mates.seen()
+        return fields
+
+    def _send(self, **more: bool) -> None:
         self.beacon.broadcast(self.robot.ctx.body.position(), self.tour(), self.mates,
-                              self.done(), self._leg())
+                              **self._fields(), **more)
 
     def _tick(self) -> None:
         self._send()
@@ -143,6 +161,13 @@ class Failures:
         ctx = self.robot.ctx
         if self.mates.on_alive(msg, ctx.clock.now, ctx.body.position()):
             self._tombstones_changed()
+        for robot, version in msg.seen:
+            if robot == self.id:  # a witness: it holds this robot's owned set at version
+                self._unreported = [v for v in self._unreported if v > version]
+        if msg.ask:  # it waits for a witness of its covers: this robot now is one
+            self.on_ping(msg)
+        elif self._unreported and self.unreported():
+            self._ask()  # waiting for a witness, and somebody is there: ask it
         d = self.robot.driver
         # cells it covered, or is covering, that this robot owns: it came back (mid-leg)
         drop = {c for c in (set(msg.done) | set(msg.leg)) & d.owned if c != d.leg_cell}
@@ -153,7 +178,7 @@ class Failures:
     def on_ping(self, msg: RoundMessage) -> None:
         """A teammate wonders whether this robot is there: answer it alone."""
         self.beacon.answer(msg.src, self.robot.ctx.body.position(), self.tour(), self.mates,
-                           self.done(), self._leg())
+                           **self._fields())
 
     def learn(self, tombs: list[tuple[int, int, int, tuple[Cell, ...]]]) -> None:
         """A round this robot was in committed: its tombstones."""
@@ -185,11 +210,42 @@ class Failures:
             r.ctx.telemetry.trace("hand_back", version=t.version, start=t.start,
                                   cells=sorted([i, j] for i, j in drop))
             self.changed()
+        if self.unreported():
+            self._ask()
+            if self._asked[1] > PINGS:  # unanswered: nobody in reach, go and find one
+                self._listen()
+            return False
+        self._asked = (-math.inf, 0)
         if not self.suspended():
             self._search = []
             return True
         self._listen()
         return False
+
+    def unreported(self) -> bool:
+        """Must this robot be heard before it covers more (``failures: reclaim``)? It has
+        covered ``unreported_cells`` cells that no teammate is known to hold in its beacons
+        (a teammate's ``seen``), and some teammate it has not presumed dead could hear of
+        them. Else, were it to fail now, those cells would be reclaimed and covered again."""
+        budget = self.robot.settings.unreported_cells
+        if not self.robot.settings.reclaim or len(self._unreported) < budget:
+            return False
+        now, presume = self.robot.ctx.clock.now, self.robot.settings.presume_s
+        return any(j not in self.presumed and (j not in self.mates.dead or self.mates.silent_for(
+            j, now) < presume) for j in self.specs if j != self.id)
+
+    def _ask(self, changed: bool = False) -> None:
+        """Beacon with ``ask`` (answer me), a latency timeout after the last ask, then at
+        twice the interval each time up to ``heartbeat_s``; at once if its owned set
+        ``changed`` (a changed set is always beaconed); the robot wakes for the next ask."""
+        now, (last, tries) = self.robot.ctx.clock.now, self._asked
+        wait = min(self.robot.latency.timeout() * 2 ** min(max(0, tries - PINGS), 16),
+                   self.robot.settings.heartbeat_s)
+        if now - last < wait and not changed:
+            return
+        self._asked = (now, tries + 1)
+        self._send(ask=True)
+        self.robot.timers.after(wait, lambda: None)
 
     def suspended(self) -> bool:
         """Has this robot heard nobody for ``SUSPEND x presume_s`` while it should hear a
@@ -267,7 +323,7 @@ class Failures:
         """Is nothing left to reclaim of presumption ``p``?"""
         start = self._from(p)
         return self.mates.reclaimed(p.robot, p.version, start) or not (
-            set(p.tour[start:]) - self.mates.reclaimed_cells(p.robot))
+            set(p.tour[start:]) - self.mates.reclaimed_cells(p.robot, p.version))
 
     def alone(self) -> bool:
         """Has this robot heard none but the teammates it presumed dead for two heartbeats (a
@@ -285,7 +341,7 @@ class Failures:
         """Its newest beacons of teammates silent for ``presume_s / 2`` (maybe presumed dead
         by another member): ``[[robot, version, tour], ...]``."""
         now, s = self.robot.ctx.clock.now, self.robot.settings
-        return [[j, h.version, [[a, b] for a, b in h.tour]]
+        return [[j, h.version, [[a, b] for a, b in self.mates.tour_of(h)]]
                 for j, h in sorted(self.mates.heard.items())
                 if h.tour and self.mates.silent_for(j, now) >= SUSPEND * s.presume_s]
 
@@ -308,7 +364,7 @@ class Failures:
         for robot, stage in sorted(presumed.items()):
             version, tour = newest[robot]
             start = self.prefix(robot) if stage == 1 else 0
-            cells = set(tour[start:]) - self.mates.reclaimed_cells(robot)
+            cells = set(tour[start:]) - self.mates.reclaimed_cells(robot, version)
             if robot in members or not cells or self.mates.reclaimed(robot, version, start):
                 continue
             out[robot] = (version, start, sorted(cells))
@@ -317,13 +373,27 @@ class Failures:
     def _could_be(self, robot: int, now: float) -> list[Point]:
         """Where ``robot`` could be now: its last position and the centroids of the tour cells
         it could have reached since its last beacon (a leg's in-cell part takes at least
-        ``cell / (4 v_det)``: half a cell at twice the mean detection speed)."""
+        ``cell / (4 v_det)``: half a cell at twice the mean detection speed) and, with
+        ``unreported_cells`` set, since a robot waiting to be heard (:meth:`unreported`) goes
+        towards its teammates, the points towards their last positions it could have reached
+        at twice its mean transit speed (towards this robot it only comes nearer): the
+        farthest point is one of these."""
         h = self.mates.view(robot)
         assert h is not None
         grid = self.robot.ctx.task.grid
-        per_cell = grid.cell / (4 * self.specs[robot].v_det)
-        n = 1 + int((now - h.sent_at) / per_cell)
-        return [h.position, *(grid.centroid(c) for c in h.tour[:n])]
+        spec = self.specs[robot]
+        n = 1 + int((now - h.sent_at) / (grid.cell / (4 * spec.v_det)))
+        pts = [h.position, *(grid.centroid(c) for c in h.tour[:n])]
+        if math.isinf(self.robot.settings.unreported_cells):
+            return pts
+        go = 2 * spec.v_max * (now - h.sent_at)
+        for j, k in sorted(self.mates.heard.items()):
+            d = math.dist(h.position, k.position)
+            if j != robot and d > 0:
+                f = min(1.0, go / d)
+                pts.append((h.position[0] + f * (k.position[0] - h.position[0]),
+                            h.position[1] + f * (k.position[1] - h.position[1])))
+        return pts
 
     def _in_reach(self, robot: int, now: float) -> float | None:
         """The farthest point where ``robot`` could be, if it is within reach; else None."""
@@ -335,10 +405,11 @@ class Failures:
         """The stage a presumption of ``robot`` would have now (0: none yet): 1 after
         ``presume_s`` of silence, 2 after twice that; only if that stage is not reclaimed."""
         s, h = self.robot.settings, self.mates.heard[robot]
-        silent = self.mates.silent_for(robot, now)
+        tour, silent = self.mates.tour_of(h), self.mates.silent_for(robot, now)
         for stage, wait, start in ((2, 2 * s.presume_s, 0),
                                    (1, s.presume_s, self.prefix(robot))):
-            if (silent >= wait and set(h.tour[start:]) - self.mates.reclaimed_cells(robot)
+            if (silent >= wait
+                    and set(tour[start:]) - self.mates.reclaimed_cells(robot, h.version)
                     and not self.mates.reclaimed(robot, h.version, start)):
                 return stage
         return 0
@@ -383,7 +454,7 @@ class Failures:
                     "last_position": list(h.position), "at": list(here),
                     "distance": math.dist(here, h.position), "farthest": far,
                     "reach": self.mates.reach, "pings": PINGS}
-        p = Presumed(robot, h.version, stage, h.tour, now, evidence)
+        p = Presumed(robot, h.version, stage, self.mates.tour_of(h), now, evidence)
         if self._settled(p):
             return  # reclaimed while it pinged (another robot's round)
         self.presumed[robot] = p

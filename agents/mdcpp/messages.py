@@ -80,7 +80,8 @@ FIELDS: dict[str, tuple[str, ...]] = {
 }
 """Every kind of the protocol and the body fields it carries besides ``rid``."""
 
-OPTIONAL = ("path", "tree", "n", "claims", "views", "tombs", "done", "leg", "mates")
+OPTIONAL = ("path", "tree", "n", "claims", "views", "tombs", "done", "leg", "seen", "ask",
+            "mates")
 """Fields any body may carry, only in multi-hop rounds (``algorithm.max_hops`` > 1): ``path``,
 the ids a message travels through, origin first (on ``relay:discover``: the trigger to the
 relay that re-broadcast it); ``tree`` (``call``), each member's parent in the discovery tree;
@@ -94,7 +95,10 @@ leader deals the newest tour anyone heard; ``tombs`` (``prepare``), the ``[[robo
 from, [[i, j], ...]], ...]`` the round reclaims (that version's tour from index ``from`` on:
 those cells), recorded as tombstones by every member when it commits; ``done`` (``alive``),
 cells of the sender's own tombstones that it covered itself (while silent), which whoever took
-them over drops; ``leg`` (``alive``), the cell its body is covering now, if any. With
+them over drops; ``leg`` (``alive``), the cell its body is covering now, if any; ``seen``
+(``alive``), the version of each teammate's owned set the sender holds, ``[[robot, version],
+...]``, so that a robot learns which of its covers a teammate has heard of; ``ask`` (``alive``,
+``true``), answer me with your beacon (a robot waiting for a witness of its covers). With
 ``algorithm.idle: rendezvous`` (``docs/protocol.md``, "Idle robots"):
 ``mates`` (``alive``), the sender's gossip, what it last knew of other teammates: ``[[robot,
 sent_at, [x, y], [[i, j], ...]], ...]``, each a teammate's position and tour as of its beacon
@@ -125,6 +129,8 @@ class RoundMessage:
     done: tuple[Cell, ...] = ()  # alive: reclaimed cells of its own it covered itself
     leg: tuple[Cell, ...] = ()  # alive: the cell its body is covering now (none: empty)
     tombs: tuple[tuple[int, int, int, tuple[Cell, ...]], ...] = ()  # prepare: it reclaims
+    seen: tuple[tuple[int, int], ...] = ()  # alive: (robot, version) of teammates it holds
+    ask: bool = False  # alive: its sender waits for an answer (a witness of its covers)
     # alive, idle: rendezvous: (robot, sent_at, position, tour) of other teammates
     mates: tuple[tuple[int, float, Point, tuple[Cell, ...]], ...] = ()
     sent_at: float = 0.0  # when its sender sent it (the bus stamps every message)
@@ -321,6 +327,20 @@ def _views(value: Any, grid: Grid, team: frozenset[int]
     return tuple((e[0], e[1], _tour(e[2], grid, team)) for e in value)
 
 
+def _seen(value: Any, grid: Grid, team: frozenset[int]) -> tuple[tuple[int, int], ...]:
+    if not (isinstance(value, list | tuple) and all(
+            isinstance(e, list | tuple) and len(e) == 2 and _int(e[0]) and e[0] in team
+            and _int(e[1]) and e[1] >= 0 for e in value)):
+        raise Malformed(f"'seen' must be [[teammate, version >= 0], ...], got {value!r}")
+    return tuple((int(e[0]), int(e[1])) for e in value)
+
+
+def _ask(value: Any, grid: Grid, team: frozenset[int]) -> bool:
+    if value is not True:
+        raise Malformed(f"'ask' must be true, got {value!r}")
+    return True
+
+
 def _mates(value: Any, grid: Grid, team: frozenset[int]
            ) -> tuple[tuple[int, float, Point, tuple[Cell, ...]], ...]:
     if not (isinstance(value, list | tuple) and all(
@@ -349,6 +369,8 @@ _READERS: dict[str, Callable[[Any, Grid, frozenset[int]], Any]] = {
     "done": _tour,
     "leg": _tour,
     "tombs": _tombs,
+    "seen": _seen,
+    "ask": _ask,
     "mates": _mates,
 }
 

@@ -32,6 +32,7 @@ class Settings:
     failures: str  # ``ignore`` (the paper's) or ``reclaim`` a presumed-dead robot's cells
     heartbeat_s: float  # how often a robot beacons (``alive``) when beacons are on
     presume_s: float  # silence before a teammate in reach may be presumed dead
+    unreported_cells: float  # covers no teammate holds before a robot must be heard (reclaim)
 
     @property
     def pairwise(self) -> bool:
@@ -79,4 +80,6 @@ class Settings:
             failures=str(p["failures"]),
             heartbeat_s=float(p["heartbeat_s"]),
             presume_s=float(p["presume_s"]),
+            unreported_cells=(math.inf if p["unreported_cells"] == "unlimited"
+                              else int(p["unreported_cells"])),
         )

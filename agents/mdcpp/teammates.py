@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from typing import Any
 
 from agents.mdcpp.messages import ALIVE, Outbox, RoundMessage
 from mdcpp_sim.api.grid import Cell, Point
@@ -25,7 +26,7 @@ from mdcpp_sim.api.grid import Cell, Point
 class Tombstone:
     """What the team reclaimed of one robot: its tour at ``version`` from index ``start`` on
     (``start`` > 0: the first cells, which it may still have been covering, were left to it),
-    and every cell of it reclaimed so far (by all its tombstones)."""
+    and every cell of that version reclaimed so far (by both stages)."""
 
     version: int
     start: int
@@ -55,7 +56,7 @@ class Teammates:
     last_heard_any: float = -math.inf  # when anything was last heard from anyone
     last_heard: dict[int, float] = field(default_factory=dict)  # anything, by teammate
     dead: dict[int, Tombstone] = field(default_factory=dict)  # by robot: the most reclaimed
-    # (highest version, then lowest from), with the union of the cells of all its tombstones
+    # (highest version, then lowest from), with the cells of that version's tombstones
 
     def on_alive(self, msg: RoundMessage, now: float, here: Point) -> bool:
         """Take in a checked ``alive`` heard ``now`` at ``here``: its distance (from where the
@@ -91,9 +92,13 @@ class Teammates:
     def tombstone(self, robot: int, version: int, start: int,
                   cells: Iterable[Cell]) -> frozenset[Cell]:
         """Record that ``robot``'s tour at ``version`` was reclaimed from index ``start`` on,
-        ``cells``; returns the cells it did not know reclaimed (empty: no news)."""
+        ``cells``; returns the cells it did not know reclaimed (empty: no news). Only the
+        newest version's cells are kept (a later tour of the robot is judged by
+        :meth:`tour_of`)."""
         old = self.dead.get(robot)
-        known = old.cells if old is not None else frozenset()
+        if old is not None and version < old.version:
+            return frozenset()
+        known = old.cells if old is not None and old.version == version else frozenset()
         new = frozenset(cells) - known
         if old is None or (version, -start) > (old.version, -old.start):
             self.dead[robot] = Tombstone(version, start, known | new)
@@ -108,10 +113,26 @@ class Teammates:
         return t is not None and (t.version > version
                                   or (t.version == version and t.start <= start))
 
-    def reclaimed_cells(self, robot: int) -> frozenset[Cell]:
-        """Every cell of ``robot`` reclaimed so far."""
+    def reclaimed_cells(self, robot: int, version: int | None = None) -> frozenset[Cell]:
+        """The cells of ``robot`` its newest tombstone reclaimed (with ``version``: none
+        unless that is the tombstone's version)."""
         t = self.dead.get(robot)
-        return t.cells if t is not None else frozenset()
+        return t.cells if t is not None and version in (None, t.version) else frozenset()
+
+    def tour_of(self, h: Heard) -> tuple[Cell, ...]:
+        """``h``'s tour less the cells of its robot's tombstone that it had not learnt when
+        it sent ``h`` (they are reclaimed and it still lists them); a robot that had learnt it
+        handed them back, and any of them in its tour a later round gave it again."""
+        t = self.dead.get(h.robot)
+        if t is None or t.version >= h.version or any(
+                r == h.robot and v >= t.version for r, v, _, _ in h.dead):
+            return h.tour
+        return tuple(c for c in h.tour if c not in t.cells)
+
+    def seen(self) -> list[list[int]]:
+        """The version of each teammate's owned set this robot holds (``seen``: its
+        witness of their covers), ``[[robot, version], ...]``."""
+        return [[j, h.version] for j, h in sorted(self.heard.items())]
 
     def tombstones(self) -> list[list]:
         """The tombstones as a beacon carries them: ``[[robot, version, from, cells], ...]``
@@ -131,27 +152,24 @@ class Beacon:
         self.extra: Callable[[], dict] | None = None
 
     def body(self, position: Point, tour: list[Cell], mates: Teammates,
-             done: Iterable[Cell] = (), leg: Cell | None = None) -> dict:
-        """An ``alive``'s fields besides ``rid`` (``done``, if any: cells of this robot's own
-        tombstones it covered itself; ``leg``, if any: ``[[i, j]]``, the cell its body is
-        covering)."""
-        extra = {"done": [[i, j] for i, j in sorted(done)]} if done else {}
-        if leg is not None:
-            extra["leg"] = [[leg[0], leg[1]]]
+             **fields: Any) -> dict:
+        """An ``alive``'s fields besides ``rid``: where it is, its tour, its tombstones, its
+        reach, then ``fields`` (the optional ones its sender has: ``done``, ``leg``,
+        ``seen``, ``ask``) and, with :attr:`extra`, those."""
         return {"position": [float(position[0]), float(position[1])],
                 "tour": [[i, j] for i, j in tour], "dead": mates.tombstones(),
-                "reach": float(mates.reach), **extra, **(self.extra() if self.extra else {})}
+                "reach": float(mates.reach), **fields, **(self.extra() if self.extra else {})}
 
     def broadcast(self, position: Point, tour: list[Cell], mates: Teammates,
-                  done: Iterable[Cell] = (), leg: Cell | None = None) -> None:
+                  **fields: Any) -> None:
         """Tell everyone in reach."""
         self.sent += 1
         self._outbox.broadcast(ALIVE, (self.me, self.version),
-                               **self.body(position, tour, mates, done, leg))
+                               **self.body(position, tour, mates, **fields))
 
     def answer(self, dst: int, position: Point, tour: list[Cell], mates: Teammates,
-               done: Iterable[Cell] = (), leg: Cell | None = None) -> None:
-        """Answer ``dst``'s ``ping``: the same beacon, to it alone."""
+               **fields: Any) -> None:
+        """Answer ``dst``'s ``ping`` (or ``ask``): the same beacon, to it alone."""
         self.sent += 1
         self._outbox.send(dst, ALIVE, (self.me, self.version), direct=True,
-                          **self.body(position, tour, mates, done, leg))
+                          **self.body(position, tour, mates, **fields))

@@ -325,6 +325,10 @@ class AlgorithmConfig(StrictModel):
     failures: Literal["ignore", "reclaim"] = "ignore"
     heartbeat_s: PosFloat = 10.0
     presume_s: PosFloat = 60.0
+    # reclaim: how many cells a robot may cover that no teammate is known to have heard of
+    # before it stops and goes to be heard (a witness); unlimited (the default): it covers on
+    # out of everybody's range, and cells it covers then may be covered again if it fails
+    unreported_cells: int | Literal["unlimited"] = "unlimited"
 
     @model_serializer(mode="wrap")
     def _dump(self, handler: SerializerFunctionWrapHandler,
@@ -349,6 +353,13 @@ class AlgorithmConfig(StrictModel):
                              f"beacon would be taken for a failure")
         return self
 
+    @field_validator("unreported_cells", mode="before")
+    @classmethod
+    def _unreported_cells(cls, v: Any) -> Any:
+        if v != "unlimited" and not (type(v) is int and 1 <= v <= INT_MAX):
+            raise ValueError(f"must be a whole number of cells >= 1 or 'unlimited' (got {v!r})")
+        return v
+
     @field_validator("max_hops", mode="before")
     @classmethod
     def _max_hops(cls, v: Any) -> Any:
@@ -371,7 +382,7 @@ class AlgorithmConfig(StrictModel):
         return None
 
 
-_BEACON_KNOBS = ("failures", "heartbeat_s", "presume_s")
+_BEACON_KNOBS = ("failures", "heartbeat_s", "presume_s", "unreported_cells")
 
 
 class LimitsConfig(StrictModel):
