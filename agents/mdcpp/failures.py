@@ -126,14 +126,20 @@ class Failures:
         return d.leg_cell if d.leg is not None else None
 
     def _fields(self) -> dict:
-        """A beacon's optional fields: ``done``, ``leg`` and, with ``unreported_cells`` set,
-        ``seen`` (every beacon witnesses what its sender holds of its teammates)."""
+        """A beacon's optional fields: ``done``, ``leg``, with ``failures: reclaim`` the
+        ``views`` of teammates long silent (gossip: whoever reclaims their cells knows the
+        newest tour anyone heard) and, with ``unreported_cells`` set, ``seen`` (every beacon
+        witnesses what its sender holds of its teammates)."""
         done, leg = self.done(), self._leg()
         fields: dict = {"done": [[i, j] for i, j in sorted(done)]} if done else {}
         if leg is not None:
             fields["leg"] = [[leg[0], leg[1]]]
-        if self.robot.settings.reclaim and not math.isinf(self.robot.settings.unreported_cells):
+        s = self.robot.settings
+        if s.reclaim and not math.isinf(s.unreported_cells):
             fields["seen"] = self.mates.seen()
+        views = self.views() if s.reclaim else []
+        if views:
+            fields["views"] = views
         return fields
 
     def _send(self, **more: bool) -> None:
@@ -161,6 +167,7 @@ class Failures:
         ctx = self.robot.ctx
         if self.mates.on_alive(msg, ctx.clock.now, ctx.body.position()):
             self._tombstones_changed()
+        self.mates.gossip(msg.views)
         for robot, version in msg.seen:
             if robot == self.id:  # a witness: it holds this robot's owned set at version
                 self._unreported = [v for v in self._unreported if v > version]

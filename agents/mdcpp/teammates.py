@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from agents.mdcpp.messages import ALIVE, Outbox, RoundMessage
@@ -44,6 +44,8 @@ class Heard:
     position: Point  # where it was when it sent the beacon
     tour: tuple[Cell, ...]  # its uncovered owned cells, in the order it covers them
     dead: tuple[tuple[int, int, int, tuple[Cell, ...]], ...]  # the tombstones it knew
+    gossip: bool = False  # a newer tour told by a teammate (``views``), already filtered
+    # by :meth:`Teammates.tour_of` there; position and sent_at are of the last beacon heard
 
 
 @dataclass
@@ -75,6 +77,16 @@ class Teammates:
         for robot, v, start, cells in msg.dead:
             new |= bool(self.tombstone(robot, v, start, cells))
         return new
+
+    def gossip(self, views: Iterable[tuple[int, int, tuple[Cell, ...]]]) -> None:
+        """Take in a teammate's ``views`` (its newest tours of teammates long silent): a
+        newer version than this robot's of a robot it has heard replaces that tour (not when
+        it was last heard, nor where: it was seen no later)."""
+        for robot, version, tour in views:
+            old = self.heard.get(robot)
+            if robot != self.me and old is not None and version > old.version:
+                self.heard[robot] = replace(old, version=version, tour=tour, dead=(),
+                                            gossip=True)
 
     def heard_now(self, robot: int, now: float) -> None:
         """Anything at all (a beacon, a round's message) came from ``robot`` at ``now``."""
@@ -124,7 +136,7 @@ class Teammates:
         it sent ``h`` (they are reclaimed and it still lists them); a robot that had learnt it
         handed them back, and any of them in its tour a later round gave it again."""
         t = self.dead.get(h.robot)
-        if t is None or t.version >= h.version or any(
+        if h.gossip or t is None or t.version >= h.version or any(
                 r == h.robot and v >= t.version for r, v, _, _ in h.dead):
             return h.tour
         return tuple(c for c in h.tour if c not in t.cells)
