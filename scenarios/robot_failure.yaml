@@ -25,6 +25,16 @@ arms:
   - {label: Sweeping, algorithm: sweeping}
   - {label: MDCPP-ignore, algorithm: mdcpp}
   - {label: MDCPP, algorithm: mdcpp, set: [algorithm.failures=reclaim]}
+  # the same under 30 % loss and a 120 m range, with the default unreported_cells (1: a robot
+  # covers on only once a teammate holds its last cover) and with unlimited (it covers on
+  # out of everybody's range: faster, and the cells it covered unheard are covered again)
+  - label: MDCPP-120m-loss
+    algorithm: mdcpp
+    set: [algorithm.failures=reclaim, comm.range=120, "comm.loss={model: bernoulli, p: 0.3}"]
+  - label: MDCPP-120m-loss-unreported
+    algorithm: mdcpp
+    set: [algorithm.failures=reclaim, comm.range=120, "comm.loss={model: bernoulli, p: 0.3}",
+          algorithm.unreported_cells=unlimited]
   - label: MDCPP-join
     algorithm: mdcpp
     sweep: false

@@ -290,39 +290,58 @@ def test_a_short_pause_is_not_a_failure():
 
 @pytest.mark.slow
 def test_a_failure_under_loss_and_limited_range_completes_over_50_seeds():
-    """Robot 3 fails at 900 s with 30 % loss and a 120 m range. Every run completes. A cell is
-    covered twice only on wrong evidence: stale (robot 3 covered it out of everybody's hearing
-    after the last beacon anyone heard) or two groups out of each other's range reclaiming the
-    same cells at once (docs/protocol.md, "Failures", what is not guaranteed)."""
-    doubles = stale = 0
+    """Robot 3 fails at 900 s with 30 % loss and a 120 m range. Every run completes with no
+    ownership violation, and a cell is covered twice only where robot 3 covered it last and
+    failed before any teammate heard of it (``unreported_cells: 1``: each robot goes to be heard
+    after every cover nobody holds; docs/protocol.md, "Failures", what is not guaranteed): at
+    most one cell a run, the last cell robot 3 covered."""
+    doubles = 0
     for seed in range(50):
-        data = paper([{"t": 900, "robot": 3, "do": "fail"}], failures="reclaim")
-        data["seed"] = seed
-        data["comm"].update(range=120, loss={"model": "bernoulli", "p": 0.3})
-        result, trace = run(data)
+        result, trace = run(loss_paper(seed, 120))
         assert result["completed"], seed
-        heard = min(e["last_heard_t"] for e in trace if e["type"] == "presumed")
-        twice: set[tuple[int, int]] = set()
-        seen: set[tuple[int, int]] = set()
-        for e in trace:
-            if e["type"] == "reclaimed":
-                cells = {tuple(c) for c in e["cells"]}
-                twice |= cells & seen
-                seen |= cells
-        assert result["invariants"]["ownership_violations"] == 0 or twice, seed
-        first: dict[tuple[int, int], tuple[float, int]] = {}
-        for e in trace:
-            if e["type"] == "covered":
-                first.setdefault(tuple(e["cell"]), (e["t"], e["robot"]))
-            elif e["type"] == "double_covered":
-                t, by = first[tuple(e["cell"])]
-                old = by == 3 and heard < t <= 900
-                assert old or twice, (seed, e)
-                doubles += 1
-                stale += old
-        assert result["invariants"]["double_covered"] == [
-            e["cell"] for e in trace if e["type"] == "double_covered"]
-    print(f"50 seeds: {doubles} cells covered twice, {stale} of them on stale evidence")
+        assert result["invariants"]["ownership_violations"] == 0, seed
+        twice = result["invariants"]["double_covered"]
+        assert twice == [e["cell"] for e in trace if e["type"] == "double_covered"]
+        assert len(twice) <= 1, (seed, twice)
+        if twice:
+            last = max((e for e in trace if e["type"] == "covered" and e["robot"] == 3),
+                       key=lambda e: e["t"])
+            assert twice == [last["cell"]] and last["t"] <= 900, seed
+        doubles += len(twice)
+    print(f"50 seeds: {doubles} cells covered twice")
+
+
+def loss_paper(seed: int, rng: float | str, **algorithm: Any) -> dict[str, Any]:
+    data = paper([{"t": 900, "robot": 3, "do": "fail"}], failures="reclaim", **algorithm)
+    data["seed"] = seed
+    data["comm"].update(range=rng, loss={"model": "bernoulli", "p": 0.3})
+    return data
+
+
+def test_covering_on_out_of_everybodys_hearing_is_faster_and_covers_twice():
+    """``unreported_cells: unlimited``: robot 3 covers on out of everybody's range and fails;
+    the 14 cells it covered unheard are reclaimed from its last tour heard and covered again.
+    With the default (1) robot 3 kept going back to be heard: no cell twice, a longer run."""
+    fast, _ = run(loss_paper(0, 120, unreported_cells="unlimited"))
+    safe, _ = run(loss_paper(0, 120))
+    assert fast["completed"] and safe["completed"]
+    assert fast["invariants"]["double_covered_cells"] == 14
+    assert safe["invariants"]["double_covered_cells"] == 0
+    assert fast["coverage_time_s"] < safe["coverage_time_s"]
+
+
+@pytest.mark.parametrize("seed", [2, 19])
+def test_two_rounds_never_reclaim_the_same_cells_while_their_leaders_hear_each_other(seed):
+    """Unlimited range, 30 % loss: every robot presumes robot 3 at about the same time, and
+    with a discover lost two rounds could run at once, each reclaiming the same cells (these
+    seeds did, with 11 and 70 ownership violations). A leader that heard a smaller id lately
+    that is not in its round leaves the reclaim to that one's round."""
+    result, trace = run(loss_paper(seed, "unlimited"))
+    assert result["completed"]
+    assert result["invariants"]["ownership_violations"] == 0
+    assert result["invariants"]["double_covered"] == []
+    cells = [tuple(c) for e in trace if e["type"] == "reclaimed" for c in e["cells"]]
+    assert len(cells) == len(set(cells))
 
 
 def test_a_robot_with_unreported_cells_asks_and_a_teammate_answers_with_what_it_holds():
@@ -341,42 +360,16 @@ def test_a_robot_with_unreported_cells_asks_and_a_teammate_answers_with_what_it_
     assert mates.seen() == [[2, 5], [3, 2]]
 
 
-def unreported_run(seed: int, rng: float | str, unreported: int | str) -> dict[str, Any]:
-    data = paper([{"t": 900, "robot": 3, "do": "fail"}], failures="reclaim",
-                 unreported_cells=unreported)
-    data["seed"] = seed
-    data["comm"].update(range=rng, loss={"model": "bernoulli", "p": 0.3})
-    return run(data)[0]
-
-
-def test_with_one_unreported_cell_a_failure_in_full_range_covers_every_cell_once():
-    result, trace = run(paper([{"t": 900, "robot": 3, "do": "fail"}], failures="reclaim",
-                              unreported_cells=1))
-    assert result["completed"] and result["invariants"]["double_covered"] == []
-    assert result["invariants"]["ownership_violations"] == 0
-    covered = [tuple(e["cell"]) for e in trace if e["type"] == "covered"]
-    assert len(covered) == len(set(covered)) == 400
-    assert reclaimed_of(trace, 3) == owners_at(trace, 3, 900.0)
-    # each cover is asked about and answered: more beacons than without the rule
-    plain, _ = run(paper([{"t": 900, "robot": 3, "do": "fail"}], failures="reclaim"))
+def test_asking_for_witnesses_costs_beacons_not_cells_in_full_range():
+    """With everyone in reach each cover is heard at once: the witness rule only adds the
+    asks and their answers (``unlimited`` sends none), and every cell is still covered once."""
+    result, _ = run(paper([{"t": 900, "robot": 3, "do": "fail"}], failures="reclaim"))
+    plain, _ = run(paper([{"t": 900, "robot": 3, "do": "fail"}], failures="reclaim",
+                         unreported_cells="unlimited"))
+    for r in (result, plain):
+        assert r["completed"] and r["invariants"]["double_covered"] == []
     assert result["messages"]["by_kind"]["alive"]["sent"] > (
         plain["messages"]["by_kind"]["alive"]["sent"] + 300)
-
-
-@pytest.mark.slow
-def test_one_unreported_cell_cuts_double_coverage_under_loss_and_limited_range():
-    """Robot 3 fails at 900 s, 30 % loss, 120 m: over these 5 seeds without the rule 77
-    cells are covered twice (robot 3 covered them out of everybody's hearing); with
-    ``unreported_cells: 1`` about one a run (the cell covered last, its report in flight when
-    the robot failed), and every run still completes."""
-    without = with_rule = 0
-    for seed in (0, 8, 16, 36, 46):
-        a, b = unreported_run(seed, 120, "unlimited"), unreported_run(seed, 120, 1)
-        assert a["completed"] and b["completed"], seed
-        assert b["invariants"]["ownership_violations"] == 0, seed
-        without += a["invariants"]["double_covered_cells"]
-        with_rule += b["invariants"]["double_covered_cells"]
-    assert without == 77 and with_rule <= 6, (without, with_rule)
 
 
 @pytest.mark.parametrize("algorithm", [{"protocol": "pairwise"}, {"max_hops": 1}])

@@ -357,7 +357,10 @@ class Failures:
         """What a round over ``members`` reclaims, from their ``claims`` (this robot's among
         them) and ``views``: for each teammate presumed dead that is not a member (it answered:
         it is alive), the newest tour anyone heard, from the stage's index on, less the cells
-        of it known reclaimed: robot -> (version, from, cells)."""
+        of it known reclaimed: robot -> (version, from, cells). Empty while a teammate with a
+        smaller id than this leader, heard within two heartbeats, is not a member: that one
+        may be leading a round of its own, and two rounds reclaiming at once would deal the
+        same cells twice; the round led by the smallest id in contact reclaims."""
         presumed: dict[int, int] = {}  # robot -> the highest stage claimed
         newest: dict[int, tuple[int, tuple[Cell, ...]]] = {}
         for robot, version, stage, tour in claims:
@@ -367,6 +370,10 @@ class Failures:
         for robot, version, tour in views:
             if robot in newest and version > newest[robot][0]:
                 newest[robot] = (version, tour)
+        now, hb = self.robot.ctx.clock.now, self.robot.settings.heartbeat_s
+        if any(j < self.id and j not in members and j not in presumed and now - t <= 2 * hb
+               for j, t in self.mates.last_heard.items()):
+            return {}  # a smaller id heard lately is out of this round: its round reclaims
         out = {}
         for robot, stage in sorted(presumed.items()):
             version, tour = newest[robot]

@@ -326,9 +326,9 @@ class AlgorithmConfig(StrictModel):
     heartbeat_s: PosFloat = 10.0
     presume_s: PosFloat = 60.0
     # reclaim: how many cells a robot may cover that no teammate is known to have heard of
-    # before it stops and goes to be heard (a witness); unlimited (the default): it covers on
-    # out of everybody's range, and cells it covers then may be covered again if it fails
-    unreported_cells: int | Literal["unlimited"] = "unlimited"
+    # before it stops and goes to be heard (a witness); unlimited: it covers on out of
+    # everybody's range, faster, and the cells it covers then are covered again if it fails
+    unreported_cells: int | Literal["unlimited"] = 1
 
     @model_serializer(mode="wrap")
     def _dump(self, handler: SerializerFunctionWrapHandler,
