@@ -83,26 +83,26 @@ FIELDS: dict[str, tuple[str, ...]] = {
 OPTIONAL = ("path", "tree", "n", "claims", "views", "tombs", "done", "leg", "seen", "ask",
             "mates")
 """Fields any body may carry, only in multi-hop rounds (``algorithm.max_hops`` > 1): ``path``,
-the ids a message travels through, origin first (on ``relay:discover``: the trigger to the
-relay that re-broadcast it); ``tree`` (``call``), each member's parent in the discovery tree;
-``n`` (``status``), the asking robot's count of its ``status`` messages, so relays pass each on
-once. With ``algorithm.failures: reclaim`` (``docs/protocol.md``, "Failures"): ``claims``
+the ids a message travels through, origin first (on ``relay:discover``: the trigger to the relay
+that re-broadcast it); ``tree`` (``call``), each member's parent in the discovery tree; ``n``
+(``status``), the asking robot's count of its ``status`` messages, so relays pass each on once.
+With ``algorithm.failures: reclaim`` (``docs/protocol.md``, "Failures"): ``claims``
 (``locked``), the member's presumptions: ``[[robot, version, stage, [[i, j], ...]], ...]``, a
 teammate it presumed dead, the version of its owned set last heard, the stage (1: all but the
-cells it may still be covering, 2: all) and that version's tour; ``views`` (``locked``), its
-newest beacons of teammates silent for long, ``[[robot, version, tour], ...]``, so that the
-leader deals the newest tour anyone heard; ``tombs`` (``prepare``), the ``[[robot, version,
-from, [[i, j], ...]], ...]`` the round reclaims (that version's tour from index ``from`` on:
-those cells), recorded as tombstones by every member when it commits; ``done`` (``alive``),
-cells of the sender's own tombstones that it covered itself (while silent), which whoever took
-them over drops; ``leg`` (``alive``), the cell its body is covering now, if any; ``seen``
-(``alive``), the version of each teammate's owned set the sender holds, ``[[robot, version],
-...]``, so that a robot learns which of its covers a teammate has heard of; ``ask`` (``alive``,
-``true``), answer me with your beacon (a robot waiting for a witness of its covers). With
-``algorithm.idle: rendezvous`` (``docs/protocol.md``, "Idle robots"):
-``mates`` (``alive``), the sender's gossip, what it last knew of other teammates: ``[[robot,
-sent_at, [x, y], [[i, j], ...]], ...]``, each a teammate's position and tour as of its beacon
-sent at ``sent_at``, heard directly or relayed."""
+cells it may still be covering, 2: all) and that version's tour; ``views`` (``locked``, and
+``alive`` as gossip), its newest beacons of teammates silent for long, ``[[robot, version,
+tour], ...]``, so that the leader deals the newest tour anyone heard; ``tombs`` (``prepare``),
+the ``[[robot, version, from, [[i, j], ...]], ...]`` the round reclaims (that version's tour
+from index ``from`` on: those cells), recorded as tombstones by every member when it commits;
+``done`` (``alive``), cells of the sender's own tombstones that it covered itself (while
+silent), which whoever took them over drops; ``leg`` (``alive``), the cell its body is covering
+now, if any; ``seen`` (``alive``), the version of each teammate's owned set the sender holds,
+``[[robot, version], ...]``, so that a robot learns which of its covers a teammate has heard of;
+``ask`` (``alive``, ``true``), answer me with your beacon (a robot waiting for a witness of its
+covers). With ``algorithm.idle: rendezvous`` (``docs/protocol.md``, "Idle robots"): ``mates``
+(``alive``), the sender's gossip, what it last knew of other teammates: ``[[robot, sent_at, [x,
+y], [[i, j], ...]], ...]``, each a teammate's position and tour as of its beacon sent at
+``sent_at``, heard directly or relayed."""
 
 
 @dataclass(frozen=True)
@@ -125,7 +125,7 @@ class RoundMessage:
     dead: tuple[tuple[int, int, int, tuple[Cell, ...]], ...] = ()  # alive: its tombstones
     reach: float = 0.0  # alive: farthest sender-receiver distance heard at (gossiped max)
     claims: tuple[tuple[int, int, int, tuple[Cell, ...]], ...] = ()  # locked: presumptions
-    views: tuple[tuple[int, int, tuple[Cell, ...]], ...] = ()  # locked: silent ones' tours
+    views: tuple[tuple[int, int, tuple[Cell, ...]], ...] = ()  # locked, alive: silent ones' tours
     done: tuple[Cell, ...] = ()  # alive: reclaimed cells of its own it covered itself
     leg: tuple[Cell, ...] = ()  # alive: the cell its body is covering now (none: empty)
     tombs: tuple[tuple[int, int, int, tuple[Cell, ...]], ...] = ()  # prepare: it reclaims
