@@ -46,6 +46,8 @@ arms:
 #   robot 3 fails at    570 s         1715 s        2860 s        4000 s        never
 #   Sweeping            0/20          10/20  5850   11/20  5877   19/20  5986   20/20  5943
 #   MDCPP, ignore       0/20          0/20          20/20  2670   20/20  2670   -
-#   MDCPP, reclaim      20/20  3389   20/20  2971   20/20  2673   20/20  2673   20/20  2673
-#   MDCPP, reclaim, robot 5 joins at 570 s (nobody fails): 20/20  2237
-# No cell was covered twice in any run, and no hand-over outlasted its bound.
+#   MDCPP, reclaim      20/20  3406   20/20  2989   20/20  2685   20/20  2685   20/20  2685
+#   120 m, 30 % loss    20/20  4338   20/20  3701   20/20  3158   20/20  3087   (3 cells twice)
+#   ... unreported_cells: unlimited
+#                       20/20  3417   20/20  3028   20/20  2687   20/20  2687   (51 cells twice)
+#   MDCPP, reclaim, robot 5 joins at 570 s (nobody fails): 20/20  2251
