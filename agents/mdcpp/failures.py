@@ -18,14 +18,20 @@ one robot's side of it:
   presumptions go to the leader with its ``locked`` (``claims``, and every member's newest
   ``views`` of long-silent teammates); the leader deals the dead robot's cells with the pool and
   the ``prepare`` carries the tombstones (``tombs``) every member records when the round
-  commits; beacons gossip them;
+  commits; beacons gossip them; a leader that heard a smaller id lately outside its round
+  reclaims nothing (two rounds at once would deal the same cells twice);
 - **hand-back**: a robot that hears a tombstone for itself drops the cells of it it still owns
   (but the cell its body is covering: a leg is never abandoned) before it starts another leg;
   a robot that has heard nobody for ``presume_s / 2`` while it should hear a teammate (the
   mirror of the presumption) starts no leg until it hears anyone (and so its tombstones), and
   moves towards its teammates' last positions meanwhile, covering nothing;
 - **yield**: a robot that hears a teammate's beacon whose current leg is a cell it owns itself
-  (a presumed-dead robot come back mid-leg) drops that cell, unless it is covering it too.
+  (a presumed-dead robot come back mid-leg) drops that cell, unless it is covering it too;
+- **witnesses** (``unreported_cells``, default 1): beacons list the versions of their
+  teammates' owned sets they hold (``seen``); a robot with that many covers no teammate holds
+  starts no leg, asks (``ask``: answer me) and, unanswered, goes towards its teammates until
+  one holds them, so that a robot that fails takes at most that many covered cells' news with
+  it; beacons also gossip the newest tours of long-silent teammates (``views``).
 """
 
 from __future__ import annotations
@@ -110,7 +116,7 @@ class Failures:
         self._seen, self._last = seen, frozenset(owned)
         self.beacon.version += 1
         self._unreported += [self.beacon.version] * len(covered)
-        if self.unreported():
+        if self.must_report():
             self._ask(changed=True)
         else:
             self._send()
@@ -173,7 +179,7 @@ class Failures:
                 self._unreported = [v for v in self._unreported if v > version]
         if msg.ask:  # it waits for a witness of its covers: this robot now is one
             self.on_ping(msg)
-        elif self._unreported and self.unreported():
+        elif self._unreported and self.must_report():
             self._ask()  # waiting for a witness, and somebody is there: ask it
         d = self.robot.driver
         # cells it covered, or is covering, that this robot owns: it came back (mid-leg)
@@ -217,7 +223,7 @@ class Failures:
             r.ctx.telemetry.trace("hand_back", version=t.version, start=t.start,
                                   cells=sorted([i, j] for i, j in drop))
             self.changed()
-        if self.unreported():
+        if self.must_report():
             self._ask()
             if self._asked[1] > PINGS:  # unanswered: nobody in reach, go and find one
                 self._listen()
@@ -229,7 +235,7 @@ class Failures:
         self._listen()
         return False
 
-    def unreported(self) -> bool:
+    def must_report(self) -> bool:
         """Must this robot be heard before it covers more (``failures: reclaim``)? It has
         covered ``unreported_cells`` cells that no teammate is known to hold in its beacons
         (a teammate's ``seen``), and some teammate it has not presumed dead could hear of
@@ -388,7 +394,7 @@ class Failures:
         """Where ``robot`` could be now: its last position and the centroids of the tour cells
         it could have reached since its last beacon (a leg's in-cell part takes at least
         ``cell / (4 v_det)``: half a cell at twice the mean detection speed) and, with
-        ``unreported_cells`` set, since a robot waiting to be heard (:meth:`unreported`) goes
+        ``unreported_cells`` set, since a robot waiting to be heard (:meth:`must_report`) goes
         towards its teammates, the points towards their last positions it could have reached
         at twice its mean transit speed (towards this robot it only comes nearer): the
         farthest point is one of these."""
