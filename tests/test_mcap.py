@@ -263,3 +263,27 @@ def test_replay_folds_rounds_moves_and_failures():
     assert r.covered_by == {(1, 0): 1} and r.covered_at == {(1, 0): 12.0}
     r.apply({"t": 14.0, "type": "failed", "robot": 2, "reason": "gone"})
     assert r.mode(2, 15.0) == "failed" and r.failed == {2: 14.0} and r.t == 14.0
+
+
+def test_presumptions_reclaims_and_hand_backs_are_log_lines(tmp_path):
+    """``failures: reclaim``: robot 2 paused past the presumption time is presumed dead, its
+    cells reclaimed, and it hands them back when it is heard again: one log line each."""
+    paper = Path(__file__).parent.parent / "scenarios" / "paper_fig3.yaml"
+    data = yaml.safe_load(paper.read_text())
+    data["algorithm"]["failures"] = "reclaim"
+    data["events"] = [{"t": 400, "robot": 2, "do": "pause", "until": 600}]
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(data))
+    assert main(["run", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "o"), "--quiet",
+                 "--no-figures", "--no-report", "--mcap"]) == 0
+    trace = [json.loads(line) for line in (tmp_path / "o" / "trace.jsonl").open()]
+    _, messages = read_mcap(tmp_path / "o" / "run.mcap")
+    logs = [(t, m.message) for topic, t, m in messages if topic == "/log" and m.name == "failure"]
+    news = [e for e in trace if e["type"] in ("presumed", "reclaimed", "hand_back")]
+    assert {e["type"] for e in news} == {"presumed", "reclaimed", "hand_back"}
+    assert [t for t, _ in logs] == [round(e["t"] * NS) for e in news]
+    p = next(e for e in news if e["type"] == "presumed")
+    assert logs[0][1] == (f"robot {p['robot']} presumed robot 2 dead (silent since "
+                          f"t={p['last_heard_t']:.1f} s, 3 pings unanswered)")
+    h = next(e for e in news if e["type"] == "hand_back")
+    assert (f"robot 2 learnt it was presumed dead and handed back {len(h['cells'])} cells"
+            in [m for _, m in logs])

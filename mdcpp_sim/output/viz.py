@@ -14,7 +14,7 @@ absence into an input error that names the extra.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -49,6 +49,19 @@ def require_sdk(option: str) -> None:
 def ns(t: float) -> int:
     """Simulated seconds as integer nanoseconds since the run's start."""
     return int(round(t * 1e9))
+
+
+FAILURE_NEWS: dict[str, Callable[[dict[str, Any]], str]] = {
+    "presumed": lambda e: (f"robot {e.get('robot')} presumed robot {e.get('dead')} dead (silent "
+                           f"since t={e.get('last_heard_t', 0):.1f} s, {e.get('pings')} pings "
+                           f"unanswered)"),
+    "reclaimed": lambda e: (f"round {e.get('rid')} reclaimed {len(e.get('cells', []))} cells of "
+                            f"robot {e.get('dead')}"),
+    "hand_back": lambda e: (f"robot {e.get('robot')} learnt it was presumed dead and handed back "
+                            f"{len(e.get('cells', []))} cells"),
+}
+"""``failures: reclaim``: the robots' trace events that become a log line (docs/protocol.md,
+"Failures"), and its text."""
 
 
 @dataclass(frozen=True)
@@ -154,6 +167,9 @@ class RunPublisher:
             self._log(t, "failure", "Error", f"robot {rid} failed at t={t:.1f} s: "
                       f"{event.get('reason', '')}")
             self._publish_robot(rid, t)
+        elif kind in FAILURE_NEWS:
+            self._log(t, "failure", "Warning" if kind == "presumed" else "Info",
+                      FAILURE_NEWS[kind](event))
 
     def finish(self, end: float, summary: str) -> None:
         """The run ended at ``end``: the last grid and a closing log line (``summary``)."""
