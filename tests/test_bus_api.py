@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
 import pytest
 import simpy
 from bus_harness import open_kernel
+from conftest import scenario_dict
 
 from mdcpp_sim.api.random_streams import RandomStreams
 from mdcpp_sim.comm.bus import Bus, BusError
@@ -203,3 +205,27 @@ def python_prints(code: str) -> str:
                          timeout=60)
     assert out.returncode == 0, out.stderr
     return out.stdout.strip()
+
+
+def test_runs_in_one_process_leave_no_zenoh_descriptor_open():
+    """Shared memory is off (make_config): with it on, each run's sessions left a
+    /dev/shm/*.zenoh descriptor open after they closed, and a process that runs hundreds (a
+    study worker, the test suite) ran out of descriptors."""
+    from mdcpp_sim.kernel.simulation import Simulation
+    from mdcpp_sim.scenario import validate_scenario
+
+    def zenoh_fds() -> int:
+        n = 0
+        for fd in os.listdir("/proc/self/fd"):
+            try:
+                n += os.readlink(f"/proc/self/fd/{fd}").startswith("/dev/shm/")
+            except OSError:
+                pass  # closed meanwhile (the listing's own descriptor)
+        return n
+
+    before = zenoh_fds()
+    for seed in range(3):
+        data = scenario_dict(seed=seed)
+        with Simulation(validate_scenario(data, "<test>")) as sim:
+            assert sim.run().result["completed"]
+    assert zenoh_fds() == before

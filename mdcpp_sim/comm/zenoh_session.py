@@ -52,7 +52,8 @@ def _zenoh_message(e: Exception) -> str:
 def make_config(cfg: ZenohConfig, role: Role | None = None) -> zenoh.Config:
     """The zenoh ``Config`` for ``cfg``: its JSON5 file first, then the scenario's keys.
 
-    Gossip scouting follows ``multicast_scouting`` (both off by default). The admin space is
+    Gossip scouting follows ``multicast_scouting`` (both off by default); shared memory is
+    off. The admin space is
     enabled read-only so that :func:`listen_endpoints` can tell which port a ``:0`` endpoint got.
     With ``cfg.tls``, ``role`` says whose certificate the session shows (default: the kernel's,
     without its access control: enough to check the settings).
@@ -79,6 +80,9 @@ def make_config(cfg: ZenohConfig, role: Role | None = None) -> zenoh.Config:
     put("connect/endpoints", connect)
     put("scouting/multicast/enabled", bool(cfg.multicast_scouting))
     put("scouting/gossip/enabled", bool(cfg.multicast_scouting))
+    # our messages are small and never allocated in shared memory; with it on, every session
+    # leaves a /dev/shm descriptor open in its process after it closes
+    put("transport/shared_memory/enabled", False)
     if cfg.lease_ms is not None:
         put("transport/link/tx/lease", cfg.lease_ms)
     put("adminspace/enabled", True)
