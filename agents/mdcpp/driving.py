@@ -13,6 +13,7 @@ import math
 from collections import deque
 from typing import Any
 
+from agents.mdcpp.estimates import Estimates, path_s, transit_m
 from agents.mdcpp.messages import RoundMessage
 from agents.mdcpp.rendezvous import IdleLog, Known, Rendezvous
 from agents.mdcpp.settings import Settings
@@ -49,6 +50,10 @@ class Driver:
         self.rendezvous = (Rendezvous(self.grid, {s.id: s for s in ctx.task.team}, ctx.body.id,
                                       settings.reserve) if settings.rendezvous else None)
         self._offline: tuple[dict[int, Cell], dict[int, list[Cell]]] | None = None
+        # balance or trigger: predicted: its own paces and target share, learned as it works
+        self.estimates = (Estimates.of(ctx.body.spec, self.grid) if settings.predicts
+                          else None)
+        self._leg_from: tuple[Point, float, float] = ((0.0, 0.0), 0.0, 0.0)  # where, when, m
 
     def spare(self) -> int:
         """Cells owned beyond the one on the current leg."""
@@ -82,6 +87,9 @@ class Driver:
         """Drive to ``cell`` and cover it."""
         self.leg_cell, self.leg_kind = cell, COVER
         self.leg = self.ctx.body.cover(cell)
+        if self.estimates is not None:
+            here = self.ctx.body.position()
+            self._leg_from = (here, self.ctx.clock.now, transit_m(self.grid, here, cell))
 
     def next_leg(self, allowed: frozenset[Cell] | None) -> None:
         """If idle, start the path's next leg, unless its cell is not in ``allowed`` (a locked
@@ -101,9 +109,29 @@ class Driver:
             self.leg_cell = None  # no report (docs/model.md, "Ownership")
             if self.rendezvous is not None:
                 self.rendezvous.observe(result.targets)
+            if self.estimates is not None:
+                self.estimates.leg(self._leg_from[2], result.targets, result.t - self._leg_from[1])
             if not self.owned:
                 self.log.out_of_work()
+        elif self.estimates is not None:
+            self.estimates.move(self._leg_from[2], float(result) - self._leg_from[1])
         return self.leg_kind
+
+    def finish_s(self, cells: int | None = None) -> float:
+        """Predicted time (absolute, simulated s) at which this robot will have covered the
+        current leg's cell and the first ``cells`` cells of its path (all of them: None), at
+        its estimated paces (``docs/algorithms.md``, "Balance by predicted finish time")."""
+        est, now = self.estimates, self.ctx.clock.now
+        assert est is not None
+        t = now
+        if self.leg is not None and self.leg_kind == COVER and self.leg_cell is not None:
+            start, t0, tm = self._leg_from
+            t = max(now, t0 + est.cell_s(tm))
+            here = self.grid.centroid(self.leg_cell)
+        else:
+            here = self.ctx.body.position()
+        path = list(self.plan) if cells is None else list(self.plan)[:cells]
+        return t + path_s(est, self.grid, here, path)
 
     def idle(self) -> bool:
         """Nothing to cover and no leg or move under way."""
@@ -208,11 +236,18 @@ class Driver:
         hop = self.seek_hop_m if hop_m is None else hop_m
         if self.grid.blocked:
             point = along(paths_of(self.grid).path(here, target), hop)
+            self._moving(here, paths_of(self.grid).dist(here, point))
             self.leg_cell, self.leg_kind = None, MOVE
             self.leg = self.ctx.body.move_to(point)
             return
         d = math.dist(here, target)
         s = min(1.0, hop / d) if d > 0 else 0.0
         point = (here[0] + s * (target[0] - here[0]), here[1] + s * (target[1] - here[1]))
+        self._moving(here, math.dist(here, point))
         self.leg_cell, self.leg_kind = None, MOVE
         self.leg = self.ctx.body.move_to(point)
+
+    def _moving(self, here: Point, metres: float) -> None:
+        """A move starts: remember where and when, for the estimates."""
+        if self.estimates is not None:
+            self._leg_from = (here, self.ctx.clock.now, metres)

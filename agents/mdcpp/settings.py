@@ -32,6 +32,19 @@ class Settings:
     failures: str  # ``ignore`` (the paper's) or ``reclaim`` a presumed-dead robot's cells
     heartbeat_s: float  # how often a robot beacons (``alive``) when beacons are on
     presume_s: float  # silence before a teammate in reach may be presumed dead
+    balance: str = "count"  # a round's capacities: by alpha (count) or by predicted finish
+    trigger: str = "starve"  # start rounds when short of cells (starve), or also on a gap
+    trigger_gap_s: float = 120.0  # trigger: predicted: a neighbour's finish this far off
+    trigger_rearm_s: float = 60.0  # ... fires again only once every gap fell below this
+    trigger_interval_s: float = 120.0  # ... and this long after its last such round
+    eta_s: float = 30.0  # trigger: predicted: how often a robot broadcasts its finish (eta)
+
+    @property
+    def predicts(self) -> bool:
+        """Does the robot estimate its paces and predict its finish time (``balance`` or
+        ``trigger``: ``predicted``; ``docs/algorithms.md``, "Balance by predicted finish
+        time")?"""
+        return self.balance == "predicted" or self.trigger == "predicted"
 
     @property
     def pairwise(self) -> bool:
@@ -79,4 +92,10 @@ class Settings:
             failures=str(p["failures"]),
             heartbeat_s=float(p["heartbeat_s"]),
             presume_s=float(p["presume_s"]),
+            balance=str(p["balance"]),
+            trigger=str(p["trigger"]),
+            trigger_gap_s=float(p["trigger_gap_s"]),
+            trigger_rearm_s=float(p["trigger_rearm_s"]),
+            trigger_interval_s=float(p["trigger_interval_s"]),
+            eta_s=float(p["eta_s"]),
         )

@@ -325,6 +325,18 @@ class AlgorithmConfig(StrictModel):
     failures: Literal["ignore", "reclaim"] = "ignore"
     heartbeat_s: PosFloat = 10.0
     presume_s: PosFloat = 60.0
+    # beyond the paper (docs/algorithms.md, "Balance by predicted finish time"): a round's
+    # capacities by alpha (count, the paper's) or so that the members' predicted finish times
+    # come out equal (predicted); rounds start when a robot is short of cells (starve, the
+    # paper's) or also when its predicted finish is trigger_gap_s off a neighbour's
+    # (predicted: again only once every gap fell below trigger_rearm_s, and at least
+    # trigger_interval_s after its last such round; robots broadcast their finish every eta_s)
+    balance: Literal["count", "predicted"] = "count"
+    trigger: Literal["starve", "predicted"] = "starve"
+    trigger_gap_s: PosFloat = 120.0
+    trigger_rearm_s: PosFloat = 60.0
+    trigger_interval_s: PosFloat = 120.0
+    eta_s: PosFloat = 30.0
 
     @model_serializer(mode="wrap")
     def _dump(self, handler: SerializerFunctionWrapHandler,
@@ -335,7 +347,7 @@ class AlgorithmConfig(StrictModel):
         robots are given, :func:`mdcpp_sim.deploy.stepping.task_info`) every knob."""
         data = handler(self)
         if not (info.context or {}).get("all"):
-            for name in _BEACON_KNOBS:
+            for name in (*_BEACON_KNOBS, *_PREDICT_KNOBS):
                 if data.get(name) == AlgorithmConfig.model_fields[name].default:
                     data.pop(name, None)
         return data
@@ -347,6 +359,18 @@ class AlgorithmConfig(StrictModel):
                              f"{self.presume_s:g} s is shorter than two heartbeats "
                              f"(algorithm.heartbeat_s = {self.heartbeat_s:g} s): one lost "
                              f"beacon would be taken for a failure")
+        return self
+
+    @model_validator(mode="after")
+    def _predicted_knobs(self) -> AlgorithmConfig:
+        if self.balance == "predicted" and self.protocol == "pairwise":
+            raise FieldError("algorithm.balance",
+                             "'predicted' needs pooled rounds (algorithm.protocol: pooled): a "
+                             "pairwise exchange keeps a settled pair's cells as they are")
+        if self.trigger_rearm_s >= self.trigger_gap_s:
+            raise FieldError("algorithm.trigger_rearm_s",
+                             f"{self.trigger_rearm_s:g} s must be below algorithm.trigger_gap_s "
+                             f"({self.trigger_gap_s:g} s): the hysteresis re-arms below the gap")
         return self
 
     @field_validator("max_hops", mode="before")
@@ -372,6 +396,8 @@ class AlgorithmConfig(StrictModel):
 
 
 _BEACON_KNOBS = ("failures", "heartbeat_s", "presume_s")
+_PREDICT_KNOBS = ("balance", "trigger", "trigger_gap_s", "trigger_rearm_s", "trigger_interval_s",
+                  "eta_s")
 
 
 class LimitsConfig(StrictModel):
