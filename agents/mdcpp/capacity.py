@@ -1,11 +1,14 @@
 """Capacity shares: how many of the cells being dealt each robot gets (docs/algorithms.md).
 
-A robot's share is proportional to its coverage capability alpha, rounded by the largest
-remainder method so that the shares sum exactly to the number of cells dealt.
+``algorithm.balance: count`` (the paper's): a robot's share is proportional to its coverage
+capability alpha, rounded by the largest remainder method so that the shares sum exactly to
+the number of cells dealt. ``balance: predicted``: shares that make the robots' predicted
+finish times as equal as whole cells allow (:func:`predicted_shares`).
 """
 
 from __future__ import annotations
 
+import heapq
 import math
 from collections.abc import Sequence
 from fractions import Fraction
@@ -38,4 +41,41 @@ def capacity_shares(alphas: Sequence[float], n_cells: int) -> list[int]:
     order = sorted(range(len(fr)), key=lambda k: -(quotas[k] - shares[k]))
     for k in order[:left]:
         shares[k] += 1
+    return shares
+
+
+def predicted_shares(kept: Sequence[float], per_cell: Sequence[float], n_cells: int) -> list[int]:
+    """Integer shares of ``n_cells`` that minimise the latest predicted finish time.
+
+    Robot ``k`` finishes what it keeps at ``kept[k]`` and then takes ``per_cell[k]`` seconds a
+    cell, so with ``n_k`` cells it finishes at ``F_k = kept[k] + n_k per_cell[k]``. Cells are
+    given one at a time, each to the robot that would finish it earliest
+    (``kept[k] + (n_k + 1) per_cell[k]`` least; ties to the lower index, i.e. the lower robot
+    id). For identical unit jobs on machines with ready times and speeds this greedy order is
+    optimal for the latest finish (an exchange argument: any assignment's ``m``-th earliest
+    cell completion is no earlier than the greedy's), and it leaves the shares *one-cell
+    balanced*: for every ``k`` with ``n_k > 0`` and every ``j``,
+    ``F_k <= kept[j] + (n_j + 1) per_cell[j]`` (moving a cell from ``k`` to ``j`` would not
+    lower the later of their finishes).
+    """
+    if n_cells < 0:
+        raise ValueError(f"n_cells must be >= 0, got {n_cells}")
+    if len(kept) != len(per_cell):
+        raise ValueError("one kept time per per-cell time is needed")
+    if not per_cell:
+        if n_cells:
+            raise ValueError("cannot deal cells to no robots")
+        return []
+    for x in (*kept, *per_cell):
+        if not math.isfinite(x):
+            raise ValueError(f"times must be finite, got {list(kept)}, {list(per_cell)}")
+    if any(e <= 0 for e in per_cell):
+        raise ValueError(f"per-cell times must be > 0, got {list(per_cell)}")
+    shares = [0] * len(per_cell)
+    heap = [(k0 + e, i) for i, (k0, e) in enumerate(zip(kept, per_cell, strict=True))]
+    heapq.heapify(heap)
+    for _ in range(n_cells):
+        _, i = heapq.heappop(heap)
+        shares[i] += 1
+        heapq.heappush(heap, (kept[i] + (shares[i] + 1) * per_cell[i], i))
     return shares

@@ -34,7 +34,8 @@ class PairSwap:
 
 
 def random_deal(
-    cells: Iterable[Cell], alphas: Sequence[float], rng: np.random.Generator
+    cells: Iterable[Cell], alphas: Sequence[float], rng: np.random.Generator,
+    shares: Sequence[int] | None = None,
 ) -> list[list[Cell]]:
     """Pool ``cells``, shuffle them with ``rng`` and deal them in capacity shares.
 
@@ -42,10 +43,14 @@ def random_deal(
     depends only on the set of cells, the alphas and the state of ``rng``, never on the order the
     caller listed the cells in. Robot ``k`` (``alphas[k]``, robots in increasing id order) gets
     the next ``capacity_shares(...)[k]`` cells of the shuffled pool. One ``rng.permutation``
-    draw is made. Each part is returned sorted.
+    draw is made. Each part is returned sorted. Given ``shares`` (``balance: predicted``,
+    summing to the pool's size), those are the capacities instead.
     """
     pool = canonical(cells)
-    shares = capacity_shares(alphas, len(pool))
+    if shares is None:
+        shares = capacity_shares(alphas, len(pool))
+    elif sum(shares) != len(pool) or min(shares, default=0) < 0:
+        raise ValueError(f"shares {list(shares)} do not deal {len(pool)} cells")
     perm = rng.permutation(len(pool))
     parts: list[list[Cell]] = []
     start = 0

@@ -15,7 +15,9 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from agents.mdcpp.capacity import predicted_shares
 from agents.mdcpp.ccvt_swap import random_deal, swap_until_stable_counted
+from agents.mdcpp.estimates import Estimate
 from agents.mdcpp.member import Member
 from agents.mdcpp.messages import (
     ABORT,
@@ -34,19 +36,45 @@ from agents.mdcpp.robot import Robot
 from agents.mdcpp.rounds import Decision, Leading, tree_path
 from mdcpp_sim.api.grid import Cell, Grid, Point
 
-Deal = Callable[[Grid, Sequence[frozenset[Cell]], Sequence[Point], Sequence[float],
-                 np.random.Generator], tuple[list[list[Cell]], int]]
+Deal = Callable[..., tuple[list[list[Cell]], int]]
 """How a leader turns its members' swappable cells (in id order), heap keys and capacities
+(``grid, parts, keys, alphas, rng``, and with ``balance: predicted`` the keyword ``shares``)
 into their shares; also returns the pairwise swap evaluations it computed."""
 
 
 def pooled_deal(grid: Grid, parts: Sequence[frozenset[Cell]], keys: Sequence[Point],
-                alphas: Sequence[float], rng: np.random.Generator
-                ) -> tuple[list[list[Cell]], int]:
+                alphas: Sequence[float], rng: np.random.Generator,
+                shares: Sequence[int] | None = None) -> tuple[list[list[Cell]], int]:
     """``protocol: pooled``: pool every member's cells, deal them at random in capacity shares
-    and swap every pair to a fixpoint (Algorithm 1's, over the round's members)."""
-    dealt = random_deal(set().union(*parts), alphas, rng)
+    (``shares``, else by ``alphas``) and swap every pair to a fixpoint (Algorithm 1's, over the
+    round's members)."""
+    dealt = random_deal(set().union(*parts), alphas, rng, shares)
     return swap_until_stable_counted(grid, dealt, keys)
+
+
+def predicted_capacities(now: float, half_cell: float, pooled: Sequence[int],
+                         estimates: Sequence[Estimate | None], priors: Sequence[Estimate]
+                         ) -> list[int]:
+    """``balance: predicted``: each member's capacity of the ``sum(pooled)`` cells dealt, so
+    that the members' predicted finish times come out as equal as whole cells allow
+    (``docs/algorithms.md``, "Balance by predicted finish time"). A member ``k`` that sent no
+    (or a malformed) estimate counts at ``priors[k]``: its mean speeds, done with what it keeps
+    now. Every pooled cell holds targets with the pool's expected share, the members'
+    estimates weighted by the cells each pooled; member ``k`` then takes
+    ``half_cell * (pace_T + (1 - share) pace_D + share pace_I)`` a cell (a side-neighbour leg),
+    after ``max(now, kept_k)``."""
+    est = [e if e is not None else p for e, p in zip(estimates, priors, strict=True)]
+    n = sum(pooled)
+    share = (sum(m * e.targets for m, e in zip(pooled, est, strict=True)) / n if n
+             else sum(e.targets for e in est) / len(est))
+    return predicted_shares([max(now, e.kept) for e in est],
+                            [e.per_cell_s(half_cell, share) for e in est], n)
+
+def _fields(wire: dict) -> dict:
+    """An ``estimate`` as :func:`agents.mdcpp.estimates.Estimates.wire` writes it, as
+    :class:`Estimate`'s fields."""
+    return {**wire, "paces": tuple(wire["paces"])}
+
 
 _OUT_OF_ROUND = (DISCOVER, HERE, CALL, LOCK, LOCKED)
 """Kinds a robot sends only when free (``discover``, ``here``, ``call``, ``lock``) or for the
@@ -61,12 +89,14 @@ class Leader:
         self.robot, self.member, self.deal = robot, member, deal
         self.id = robot.id
         self.rounds, self.outbox, self.timers = robot.rounds, robot.outbox, robot.timers
+        self.estimates: dict[int, Estimate | None] = {}  # balance: predicted: the members'
 
     def lead(self, rid: RoundId, members: list[int], tree: dict[int, int]) -> None:
         """Lead round ``rid`` over ``members`` (this robot among them). In a multi-hop round
         ``tree`` (member -> parent, from the discovery) gives the route to every member;
         waits for answers scale with the longest route."""
         lead = self.rounds.leading = Leading(rid, members)
+        self.estimates = {}
         if not self.robot.settings.pairwise:  # an exchange's two are not the neighbourhood
             self.rounds.in_reach = len(members)
         for m in members:
@@ -117,8 +147,11 @@ class Leader:
             self.member.hold(mine, sorted(parts[self.id][2]))
             self._conclude(rid, COMMIT)
             return
+        extra = {"shares": self._capacities(ids, parts)} \
+            if self.robot.settings.balance == "predicted" else {}
         dealt, pairs = self.deal(ctx.task.grid, [parts[i][2] for i in ids],
-                                 [parts[i][0] for i in ids], [parts[i][1] for i in ids], ctx.rng)
+                                 [parts[i][0] for i in ids], [parts[i][1] for i in ids], ctx.rng,
+                                 **extra)
         ctx.telemetry.trace("swaps", rid=list(rid), pairs=pairs)
         shares = dict(zip(ids, dealt, strict=True))
         self.rounds.decisions[rid] = Decision(
@@ -128,6 +161,20 @@ class Leader:
         mine.tombs = tuple((r, v, s, tuple(c)) for r, (v, s, c) in sorted(reclaimed.items()))
         self.member.hold(mine, shares[self.id])
         self._prepare(rid)
+
+    def _capacities(self, ids: list[int], parts: dict) -> list[int]:
+        """``balance: predicted``: the members' capacities from their estimates (this robot's
+        own, as of now; :func:`predicted_capacities`)."""
+        ctx, d = self.robot.ctx, self.robot.driver
+        self.estimates[self.id] = Estimate(**_fields(self.member.estimate()))
+        priors = []
+        for i in ids:
+            spec = ctx.task.spec(i)
+            priors.append(Estimate(ctx.clock.now, ctx.clock.now,
+                                   (1 / spec.v_max, 1 / spec.v_det, 1 / spec.v_int), 0.5))
+        return predicted_capacities(ctx.clock.now, d.grid.cell / 2,
+                                    [len(parts[i][2]) for i in ids],
+                                    [self.estimates.get(i) for i in ids], priors)
 
     def _reclaims(self, ids: list[int], parts: dict, lead: Leading
                   ) -> dict[int, tuple[int, int, list[Cell]]]:
@@ -254,6 +301,7 @@ class Leader:
         lead, rid = self.rounds.leading, msg.rid
         if lead is not None and lead.rid == rid:
             lead.replies[msg.src] = (msg.position, msg.alpha, frozenset(msg.cells))
+            self.estimates[msg.src] = msg.estimate
             if msg.claims or msg.views:
                 lead.claims[msg.src] = (msg.claims, msg.views)
             if lead.collected(self.id):

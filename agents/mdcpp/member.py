@@ -64,6 +64,14 @@ class Member:
             patience = PATIENCE * self.latency.timeout() * hops
             self.timers.after(patience, lambda: self._lock_expired(rid))
 
+    def estimate(self) -> dict:
+        """This robot's predictions as ``locked`` and ``eta`` carry them: when it will have
+        covered the cells a round leaves it (its current leg's and ``reserve`` path cells) and
+        all its cells, at its estimated paces."""
+        d = self.driver
+        assert d.estimates is not None
+        return d.estimates.wire(d.finish_s(self.robot.settings.reserve), d.finish_s())
+
     def _inside(self, p: Point) -> Point:
         """``p`` moved into E0 if it is not in it (a leader's heap key always is: this keeps a
         stray ``prepare`` from sending the body outside)."""
@@ -163,6 +171,8 @@ class Member:
             claims = {}
             if f is not None:  # failures: reclaim: its presumptions, its views of the silent
                 claims = {k: v for k, v in (("claims", f.claims()), ("views", f.views())) if v}
+            if self.robot.settings.balance == "predicted":  # docs/protocol.md, "Predicted
+                claims["estimate"] = self.estimate()  # finish times"
             self.outbox.send(src, LOCKED, rid, position=list(lock.position),
                              alpha=self.robot.ctx.body.spec.alpha, cells=wire(lock.swappable),
                              **claims)

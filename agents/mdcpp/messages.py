@@ -19,6 +19,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
+from agents.mdcpp.estimates import Estimate
 from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.robot import Message, Radio
 
@@ -80,7 +81,7 @@ FIELDS: dict[str, tuple[str, ...]] = {
 }
 """Every kind of the protocol and the body fields it carries besides ``rid``."""
 
-OPTIONAL = ("path", "tree", "n", "claims", "views", "tombs", "done", "leg", "mates")
+OPTIONAL = ("path", "tree", "n", "claims", "views", "tombs", "done", "leg", "mates", "estimate")
 """Fields any body may carry, only in multi-hop rounds (``algorithm.max_hops`` > 1): ``path``,
 the ids a message travels through, origin first (on ``relay:discover``: the trigger to the
 relay that re-broadcast it); ``tree`` (``call``), each member's parent in the discovery tree;
@@ -98,7 +99,13 @@ them over drops; ``leg`` (``alive``), the cell its body is covering now, if any.
 ``algorithm.idle: rendezvous`` (``docs/protocol.md``, "Idle robots"):
 ``mates`` (``alive``), the sender's gossip, what it last knew of other teammates: ``[[robot,
 sent_at, [x, y], [[i, j], ...]], ...]``, each a teammate's position and tour as of its beacon
-sent at ``sent_at``, heard directly or relayed."""
+sent at ``sent_at``, heard directly or relayed. With ``algorithm.balance: predicted`` or
+``trigger: predicted`` (``docs/protocol.md``, "Predicted finish times"): ``estimate``
+(``locked``, ``eta``), ``{"kept": t, "finish": t, "paces": [transit, detecting, interacting],
+"targets": share}``: when the sender predicts it will have covered the cells it keeps out of
+the round (its current leg's and ``reserve`` more) and all its cells (simulated times), its
+estimated paces (s/m, each > 0) and its estimated share of cells holding targets (0 to 1). A
+malformed ``estimate`` is dropped (the message reads as if it had none), never an error."""
 
 
 @dataclass(frozen=True)
@@ -128,6 +135,7 @@ class RoundMessage:
     # alive, idle: rendezvous: (robot, sent_at, position, tour) of other teammates
     mates: tuple[tuple[int, float, Point, tuple[Cell, ...]], ...] = ()
     sent_at: float = 0.0  # when its sender sent it (the bus stamps every message)
+    estimate: Estimate | None = None  # locked, eta: the sender's predicted finish (None: none)
 
 
 class Malformed(ValueError):
@@ -332,6 +340,22 @@ def _mates(value: Any, grid: Grid, team: frozenset[int]
                  for e in value)
 
 
+def _estimate(value: Any, grid: Grid, team: frozenset[int]) -> Estimate | None:
+    """A sender's predictions; None (dropped) unless every number is as
+    :data:`OPTIONAL` says."""
+    if not (isinstance(value, dict) and set(value) == {"kept", "finish", "paces", "targets"}):
+        return None
+    kept, finish, paces, share = (value["kept"], value["finish"], value["paces"],
+                                  value["targets"])
+    if not (_number(kept) and kept >= 0 and _number(finish) and finish >= 0
+            and isinstance(paces, list | tuple) and len(paces) == 3
+            and all(_number(p) and p > 0 for p in paces)
+            and _number(share) and 0 <= share <= 1):
+        return None
+    return Estimate(float(kept), float(finish), (float(paces[0]), float(paces[1]),
+                                                 float(paces[2])), float(share))
+
+
 _READERS: dict[str, Callable[[Any, Grid, frozenset[int]], Any]] = {
     "members": _members,
     "position": _position,
@@ -350,6 +374,7 @@ _READERS: dict[str, Callable[[Any, Grid, frozenset[int]], Any]] = {
     "leg": _tour,
     "tombs": _tombs,
     "mates": _mates,
+    "estimate": _estimate,
 }
 
 
