@@ -5,13 +5,25 @@ finish time")."""
 from __future__ import annotations
 
 import math
+from itertools import combinations, product
 
 import numpy as np
 import pytest
 
-from agents.mdcpp.estimates import COMMON_LEGS, SPREAD_LEGS, Estimates, path_s, transit_m
+from agents.mdcpp.capacity import capacity_shares, predicted_shares
+from agents.mdcpp.ccvt_swap import SWAP_TOL, random_deal, swap_until_stable
+from agents.mdcpp.estimates import (
+    COMMON_LEGS,
+    SPREAD_LEGS,
+    Estimate,
+    Estimates,
+    path_s,
+    transit_m,
+)
+from agents.mdcpp.leader import predicted_capacities
+from agents.mdcpp.messages import read
 from mdcpp_sim.api.grid import Grid
-from mdcpp_sim.api.robot import RobotSpec
+from mdcpp_sim.api.robot import Message, RobotSpec
 
 GRID = Grid(20, 20, 10.0)
 SPEC = RobotSpec(id=1, alpha=1.0, v_max=3.0, v_det=1.0, v_int=0.10)
@@ -86,3 +98,140 @@ def test_predicted_path_time_follows_the_model_timing():
     cell = 5.0 * ((1 - p) * 1.0 + p * 10.0)
     assert path_s(est, GRID, (5.0, 5.0), [(0, 0), (1, 0)]) == pytest.approx(
         cell + 5.0 / 3 + cell)
+
+
+# ---- balance: predicted -----------------------------------------------------------------
+
+HALF = 5.0
+# hand-built rounds: (kept, paces, target share, cells pooled) per member, at t = 100
+CASES = [
+    # Table 1's four robots, equal kept work, equal pools
+    ([100, 100, 100, 100], [(1 / 3, 1, 10), (1 / 2, 1.25, 1 / .12), (1 / 5, 1 / .6, 12.5),
+                            (1 / 4, 1 / .12, 1 / .06)], [.25, .25, .25, .25], [20, 20, 20, 20]),
+    # one robot far behind on what it keeps: it gets nothing
+    ([100, 900, 130], [(1 / 3, 1, 10)] * 3, [.1, .4, .2], [10, 40, 5]),
+    # a starving robot (pooled nothing) beside a slowed one (paces x2)
+    ([100, 160], [(1 / 3, 1, 10), (2 / 3, 2, 20)], [0.5, 0.3], [0, 37]),
+    # kept times in the past count from now
+    ([20, 100, 250], [(1 / 2, 1.25, 8), (1 / 3, 1, 10), (1 / 4, 2, 16)], [0, 1, .3], [7, 8, 9]),
+]
+
+
+def finishes(now: float, ests: list[Estimate], pooled: list[int], shares: list[int]
+             ) -> list[float]:
+    n = sum(pooled)
+    share = sum(m * e.targets for m, e in zip(pooled, ests, strict=True)) / n
+    return [max(now, e.kept) + s * e.per_cell_s(HALF, share)
+            for e, s in zip(ests, shares, strict=True)]
+
+
+def compositions(n: int, k: int) -> list[list[int]]:
+    """Every way to split ``n`` cells among ``k`` robots."""
+    if k == 1:
+        return [[n]]
+    return [[a, *rest] for a in range(n + 1) for rest in compositions(n - a, k - 1)]
+
+
+def estimates_of(case) -> list[Estimate]:
+    kept, paces, share, _ = case
+    return [Estimate(k, k, p, s) for k, p, s in zip(kept, paces, share, strict=True)]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_predicted_capacities_spread_no_more_than_counts_and_minimise_the_latest(case):
+    """The spread of predicted finish times under ``predicted`` is no larger than under
+    ``count`` (alpha 1 each), the latest finish is the least over every split of the pool
+    (brute force), and the split is one-cell balanced (capacity.predicted_shares)."""
+    ests, pooled = estimates_of(case), case[3]
+    n, now = sum(pooled), 100.0
+    shares = predicted_capacities(now, HALF, pooled, ests, ests)
+    assert sum(shares) == n
+    f_pred = finishes(now, ests, pooled, shares)
+    f_count = finishes(now, ests, pooled, capacity_shares([1.0] * len(ests), n))
+    assert max(f_pred) - min(f_pred) <= max(f_count) - min(f_count)
+    best = min(max(finishes(now, ests, pooled, s)) for s in compositions(n, len(ests)))
+    assert max(f_pred) == pytest.approx(best, rel=1e-12)
+    share = sum(m * e.targets for m, e in zip(pooled, ests, strict=True)) / n
+    per = [e.per_cell_s(HALF, share) for e in ests]
+    for k, j in product(range(len(ests)), repeat=2):
+        if shares[k] > 0 and k != j:
+            assert f_pred[k] <= max(now, ests[j].kept) + (shares[j] + 1) * per[j] + 1e-9
+
+
+def test_predicted_shares_ties_go_to_the_lower_index():
+    assert predicted_shares([0.0, 0.0], [1.0, 1.0], 3) == [2, 1]
+    assert predicted_shares([5.0, 0.0], [1.0, 1.0], 3) == [0, 3]
+    assert predicted_shares([], [], 0) == []
+    with pytest.raises(ValueError):
+        predicted_shares([0.0], [0.0], 1)
+
+
+def pair_stable(grid: Grid, parts: list[list], keys: list) -> bool:
+    """Brute force: no one-for-one swap between any two parts lowers their summed distance."""
+    def d(c, q):
+        x, y = grid.centroid(c)
+        return math.hypot(x - q[0], y - q[1])
+    for i, j in combinations(range(len(parts)), 2):
+        for g in parts[i]:
+            for h in parts[j]:
+                if d(g, keys[i]) + d(h, keys[j]) > d(g, keys[j]) + d(h, keys[i]) + SWAP_TOL:
+                    return False
+    return True
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_a_predicted_round_is_pairwise_stable_inside_its_capacities(case):
+    """The deal in predicted capacities, then Algorithm 2's swaps, unchanged: every member gets
+    exactly its capacity and no pair has an improving swap (brute force)."""
+    grid = Grid(12, 12, 10.0)
+    ests, pooled = estimates_of(case), case[3]
+    rng = np.random.default_rng(7)
+    cells = [tuple(int(v) for v in c) for c in rng.permutation(
+        [(i, j) for i in range(12) for j in range(12)])[:sum(pooled)]]
+    shares = predicted_capacities(100.0, HALF, pooled, ests, ests)
+    keys = [(15.0 + 20 * k, 10.0 + 25 * (k % 2)) for k in range(len(ests))]
+    parts = swap_until_stable(grid, random_deal(cells, [1.0] * len(ests), rng, shares), keys)
+    assert [len(p) for p in parts] == shares
+    assert sorted(c for p in parts for c in p) == sorted(cells)
+    assert pair_stable(grid, parts, keys)
+
+
+def test_a_member_without_an_estimate_counts_at_its_prior():
+    ests = estimates_of(CASES[0])
+    prior = Estimate(100.0, 100.0, ests[1].paces, 0.25)
+    with_none = predicted_capacities(100.0, HALF, CASES[0][3], [ests[0], None, *ests[2:]],
+                                     [ests[0], prior, *ests[2:]])
+    assert with_none == predicted_capacities(100.0, HALF, CASES[0][3], ests, ests)
+
+
+# ---- the estimate a locked carries --------------------------------------------------------
+
+GOOD = {"kept": 120.0, "finish": 900.5, "paces": [0.3, 1.0, 10], "targets": 0.25}
+
+
+def locked(estimate) -> Message:
+    body = {"rid": [2, 1], "position": [5.0, 5.0], "alpha": 1.0, "cells": [[0, 0]],
+            "estimate": estimate}
+    return Message(src=2, dst=1, seq=0, sent_at=1.0, kind="locked", body=body)
+
+
+def test_a_locked_carries_its_senders_estimate():
+    m = read(locked(GOOD), GRID, frozenset({1, 2}), 1)
+    assert m.estimate == Estimate(120.0, 900.5, (0.3, 1.0, 10.0), 0.25)
+    plain = Message(2, 1, 0, 1.0, "locked", {"rid": [2, 1], "position": [5.0, 5.0],
+                                             "alpha": 1.0, "cells": []})
+    assert read(plain, GRID, frozenset({1, 2}), 1).estimate is None
+
+
+@pytest.mark.parametrize("bad", [
+    None, 3, "soon", [], {}, {**GOOD, "extra": 1}, {k: v for k, v in GOOD.items() if k != "kept"},
+    {**GOOD, "kept": -1.0}, {**GOOD, "finish": float("nan")}, {**GOOD, "finish": "late"},
+    {**GOOD, "paces": [0.3, 1.0]}, {**GOOD, "paces": [0.3, 0.0, 10]},
+    {**GOOD, "paces": [0.3, True, 10]}, {**GOOD, "paces": "fast"}, {**GOOD, "targets": 1.5},
+    {**GOOD, "targets": -0.1}, {**GOOD, "kept": float("inf")},
+])
+def test_a_malformed_estimate_is_dropped_never_raises(bad):
+    """The message still reads (a member's locked must reach its leader); the estimate is
+    None, so the leader counts that member at its prior."""
+    m = read(locked(bad), GRID, frozenset({1, 2}), 1)
+    assert m.estimate is None and m.cells == ((0, 0),)
