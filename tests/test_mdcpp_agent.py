@@ -165,7 +165,7 @@ def test_every_protocol_kind_has_a_handler_and_nothing_else_does():
                        radio=Radio(env, log), telemetry=Telemetry(env, log),
                        rng=np.random.default_rng(5))
     assert list(MdcppAgent(ctx).handlers) == list(FIELDS)
-    assert len(FIELDS) == 16 and "covered" not in FIELDS
+    assert len(FIELDS) == 17 and "covered" not in FIELDS
 
 
 # --- the knobs -----------------------------------------------------------------------------

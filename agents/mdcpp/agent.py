@@ -36,6 +36,7 @@ from agents.mdcpp.messages import (
     COMMIT,
     DISCOVER,
     DONE,
+    ETA,
     FLOODED,
     HERE,
     LOCK,
@@ -110,6 +111,7 @@ class MdcppAgent:
             OUTCOME: self.member.on_outcome,
             ALIVE: self._on_alive,
             PING: self._on_ping,
+            ETA: self.trigger.on_eta,
         }
 
     def run(self) -> AgentProcess:
@@ -141,6 +143,7 @@ class MdcppAgent:
         driver.replan()
         if r.failures is not None:
             r.failures.start()
+        self.trigger.start()  # trigger: predicted: its first eta
         recv = radio.receive()
         wake, wake_at = None, math.inf
         while True:

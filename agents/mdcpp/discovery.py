@@ -15,8 +15,10 @@ member's parent) gives the routes of the round's messages.
 
 from __future__ import annotations
 
+import math
+
 from agents.mdcpp.leader import Leader
-from agents.mdcpp.messages import CALL, DISCOVER, HERE, RoundId, RoundMessage
+from agents.mdcpp.messages import CALL, DISCOVER, ETA, HERE, RoundId, RoundMessage
 from agents.mdcpp.robot import Robot
 from agents.mdcpp.rounds import Discovery, tree_path
 
@@ -29,12 +31,49 @@ class Trigger:
         self.id = robot.id
         self.rounds, self.outbox, self.timers = robot.rounds, robot.outbox, robot.timers
         self._seen: set[RoundId] = set()  # multi-hop: the discovers this robot has answered
+        # trigger: predicted: neighbours' predicted finishes (robot -> (heard at, finish)),
+        # whether a gap may fire, whether one has, when it last did, etas sent
+        self.finishes: dict[int, tuple[float, float]] = {}
+        self.armed, self.gap_due, self.fired_at, self.etas = True, False, -math.inf, 0
+
+    def start(self) -> None:
+        """``trigger: predicted``: broadcast the first ``eta`` now, then every ``eta_s``."""
+        if self.robot.settings.trigger == "predicted":
+            self._eta()
+
+    def _eta(self) -> None:
+        est = self.leader.member.estimate()
+        self.etas += 1
+        self.outbox.broadcast(ETA, (self.id, self.etas), estimate=est)
+        self._gap(est["finish"])
+        self.timers.after(self.robot.settings.eta_s, self._eta)
+
+    def on_eta(self, msg: RoundMessage) -> None:
+        """A neighbour's predicted finish (``trigger: predicted``; ignored otherwise)."""
+        if self.robot.settings.trigger != "predicted" or msg.estimate is None:
+            return
+        self.finishes[msg.src] = (self.robot.ctx.clock.now, msg.estimate.finish)
+        self._gap(self.leader.member.estimate()["finish"])
+
+    def _gap(self, mine: float) -> None:
+        """Fire (or re-arm) on the widest gap between this robot's predicted finish ``mine``
+        and a neighbour's heard within two ``eta_s``."""
+        s, now = self.robot.settings, self.robot.ctx.clock.now
+        fresh = [f for at, f in self.finishes.values() if now - at <= 2 * s.eta_s]
+        if not fresh:
+            return
+        ahead = max(fresh) - mine  # how much sooner than the latest neighbour it is done
+        if max(abs(f - mine) for f in fresh) < s.trigger_rearm_s:
+            self.armed = True
+        if self.armed and ahead > s.trigger_gap_s and now >= self.fired_at + s.trigger_interval_s:
+            self.armed, self.gap_due, self.fired_at = False, True, now
+            self.robot.ctx.telemetry.trace("gap", ahead=round(ahead, 3))
 
     def wants_round(self) -> bool:
         """Is this robot short of cells (fewer than ``n0`` beyond its current leg), or does it
         hold presumptions to reclaim (``docs/protocol.md``, "Failures")?"""
         f = self.robot.failures
-        return self.robot.driver.spare() < self.robot.settings.n0 or (
+        return self.robot.driver.spare() < self.robot.settings.n0 or self.gap_due or (
             f is not None and f.wants_reclaim())
 
     def maybe_start(self) -> None:
@@ -42,6 +81,7 @@ class Trigger:
         r = self.robot
         if not self.wants_round() or not self.rounds.free() or not r.backoff.expired():
             return
+        self.gap_due = False
         self.rounds.counter += 1
         rid = (self.id, self.rounds.counter)
         self.rounds.discovery = Discovery(rid)

@@ -47,9 +47,12 @@ OUTCOME = "outcome"  # anyone who knows -> member: the round's outcome
 ALIVE = "alive"  # robot -> all (or -> a robot that pinged it): where I am, what I still cover
 PING = "ping"  # robot -> silent teammate: are you there? (answered by a unicast alive)
 
-BEACONS = (ALIVE, PING)
+ETA = "eta"  # robot -> all, trigger: predicted: when I predict I will be done (estimate)
+
+BEACONS = (ALIVE, PING, ETA)
 """Kinds that are not part of any round: ``rid`` is ``[sender, its counter]`` (an ``alive``'s
-counter is the sender's version of its owned set), and no relay ever forwards them."""
+counter is the sender's version of its owned set; an ``eta``'s, its count of them), and no
+relay ever forwards them."""
 
 VERDICTS = (COMMIT, ABORT)
 
@@ -78,6 +81,7 @@ FIELDS: dict[str, tuple[str, ...]] = {
     OUTCOME: ("verdict",),
     ALIVE: ("position", "tour", "dead", "reach"),
     PING: (),
+    ETA: ("estimate",),
 }
 """Every kind of the protocol and the body fields it carries besides ``rid``."""
 

@@ -363,10 +363,11 @@ class AlgorithmConfig(StrictModel):
 
     @model_validator(mode="after")
     def _predicted_knobs(self) -> AlgorithmConfig:
-        if self.balance == "predicted" and self.protocol == "pairwise":
-            raise FieldError("algorithm.balance",
-                             "'predicted' needs pooled rounds (algorithm.protocol: pooled): a "
-                             "pairwise exchange keeps a settled pair's cells as they are")
+        for name in ("balance", "trigger"):
+            if getattr(self, name) == "predicted" and self.protocol == "pairwise":
+                raise FieldError(f"algorithm.{name}",
+                                 "'predicted' needs pooled rounds (algorithm.protocol: pooled):"
+                                 " a pairwise exchange keeps a settled pair's cells as they are")
         if self.trigger_rearm_s >= self.trigger_gap_s:
             raise FieldError("algorithm.trigger_rearm_s",
                              f"{self.trigger_rearm_s:g} s must be below algorithm.trigger_gap_s "
