@@ -9,6 +9,7 @@ from itertools import combinations, product
 
 import numpy as np
 import pytest
+from test_mdcpp_protocol import assert_complete_and_safe, run, small
 
 from agents.mdcpp.capacity import capacity_shares, predicted_shares
 from agents.mdcpp.ccvt_swap import SWAP_TOL, random_deal, swap_until_stable
@@ -24,6 +25,7 @@ from agents.mdcpp.leader import predicted_capacities
 from agents.mdcpp.messages import read
 from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.api.robot import Message, RobotSpec
+from mdcpp_sim.scenario import ScenarioError, validate_scenario
 
 GRID = Grid(20, 20, 10.0)
 SPEC = RobotSpec(id=1, alpha=1.0, v_max=3.0, v_det=1.0, v_int=0.10)
@@ -235,3 +237,60 @@ def test_a_malformed_estimate_is_dropped_never_raises(bad):
     None, so the leader counts that member at its prior."""
     m = read(locked(bad), GRID, frozenset({1, 2}), 1)
     assert m.estimate is None and m.cells == ((0, 0),)
+
+
+# ---- whole runs ---------------------------------------------------------------------------
+
+PREDICTED = {"balance": "predicted", "trigger": "predicted"}
+
+
+def predicted(seed: int, **comm) -> dict:
+    data = small(seed, **comm)
+    data["algorithm"].update(PREDICTED)
+    return data
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(100))
+def test_lossy_reordering_bus_every_predicted_run_completes_safely(seed):
+    """test_mdcpp_protocol's 100-seed 30 %-loss property test, with ``balance`` and
+    ``trigger: predicted`` (about 0.2 s a run)."""
+    r, trace = run(predicted(seed, loss={"model": "bernoulli", "p": 0.3},
+                             latency={"model": "exponential", "min": 0.01, "mean": 0.3}))
+    assert_complete_and_safe(r, trace)
+    assert r["messages"]["dropped"]["loss"] > 0
+    assert r["rounds"] > 0
+    assert r["messages"]["by_kind"]["eta"]["sent"] > 0
+
+
+def test_a_predicted_run_balances_by_its_estimates_and_records_its_gaps():
+    """One small run: it completes safely, robots broadcast etas, some round starts on a gap,
+    and the resolved scenario names the settings."""
+    r, trace = run(predicted(3))
+    assert_complete_and_safe(r, trace)
+    assert r["messages"]["by_kind"]["eta"]["sent"] > 0
+    assert any(e["type"] == "gap" for e in trace)
+    assert "balance" in r["config"]["algorithm"]
+
+
+def test_the_defaults_leave_the_resolved_scenario_as_it_was():
+    dumped = validate_scenario(small(0)).model_dump(mode="json")["algorithm"]
+    assert not set(dumped) & {"balance", "trigger", "trigger_gap_s", "trigger_rearm_s",
+                              "trigger_interval_s", "eta_s"}
+
+
+@pytest.mark.parametrize(("algorithm", "error"), [
+    ({"balance": "time"}, "algorithm.balance: must be one of 'count' or 'predicted'"),
+    ({"trigger": "gap"}, "algorithm.trigger: must be one of 'starve' or 'predicted'"),
+    ({"trigger_gap_s": 0}, "algorithm.trigger_gap_s: must be > 0"),
+    ({"trigger_rearm_s": 120}, "algorithm.trigger_rearm_s: 120 s must be below"),
+    ({"trigger_interval_s": -1}, "algorithm.trigger_interval_s: must be > 0"),
+    ({"eta_s": "often"}, "algorithm.eta_s:"),
+    ({"balance": "predicted", "protocol": "pairwise"}, "algorithm.balance: 'predicted' needs"),
+    ({"trigger": "predicted", "protocol": "pairwise"}, "algorithm.trigger: 'predicted' needs"),
+])
+def test_the_predicted_knobs_are_validated(algorithm, error):
+    data = small(0)
+    data["algorithm"].update(algorithm)
+    with pytest.raises(ScenarioError, match=error):
+        validate_scenario(data, "x.yaml")
