@@ -176,8 +176,8 @@ class Estimate:
 
 
 def transit_m(grid: Grid, start: Point, cell: Cell) -> float:
-    """The transit length of a leg from ``start`` to ``cell`` (docs/model.md, "Motion and its
-    cost": ``d - c/2`` when ``d > c/2``, else 0; on a map ``d`` is the free path's length)."""
+    """The transit length of a leg from ``start`` to ``cell``: ``d - c/2`` when ``d > c/2``,
+    else 0; on a map ``d`` is the free path's length (docs/model.md, "Motion and its cost")."""
     g = grid.centroid(cell)
     d = paths_of(grid).dist(start, g) if grid.blocked else math.dist(start, g)
     return max(0.0, d - grid.cell / 2)

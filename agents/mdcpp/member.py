@@ -171,8 +171,9 @@ class Member:
             claims = {}
             if f is not None:  # failures: reclaim: its presumptions, its views of the silent
                 claims = {k: v for k, v in (("claims", f.claims()), ("views", f.views())) if v}
-            if self.robot.settings.balance == "predicted":  # docs/protocol.md, "Predicted
-                claims["estimate"] = self.estimate()  # finish times"
+            if self.robot.settings.balance == "predicted":
+                # docs/protocol.md, "Predicted finish times"
+                claims["estimate"] = self.estimate()
             self.outbox.send(src, LOCKED, rid, position=list(lock.position),
                              alpha=self.robot.ctx.body.spec.alpha, cells=wire(lock.swappable),
                              **claims)

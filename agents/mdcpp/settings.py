@@ -42,8 +42,8 @@ class Settings:
     @property
     def predicts(self) -> bool:
         """Does the robot estimate its paces and predict its finish time (``balance`` or
-        ``trigger``: ``predicted``; ``docs/algorithms.md``, "Balance by predicted finish
-        time")?"""
+        ``trigger``: ``predicted``)? See ``docs/algorithms.md``,
+        "Balance by predicted finish time"."""
         return self.balance == "predicted" or self.trigger == "predicted"
 
     @property

@@ -325,7 +325,7 @@ class AlgorithmConfig(StrictModel):
     failures: Literal["ignore", "reclaim"] = "ignore"
     heartbeat_s: PosFloat = 10.0
     presume_s: PosFloat = 60.0
-    # beyond the paper (docs/algorithms.md, "Balance by predicted finish time"): a round's
+    # beyond the paper: docs/algorithms.md, "Balance by predicted finish time". A round's
     # capacities by alpha (count, the paper's) or so that the members' predicted finish times
     # come out equal (predicted); rounds start when a robot is short of cells (starve, the
     # paper's) or also when its predicted finish is trigger_gap_s off a neighbour's
