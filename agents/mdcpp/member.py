@@ -68,9 +68,12 @@ class Member:
         """This robot's predictions as ``locked`` and ``eta`` carry them: when it will have
         covered the cells a round leaves it (its current leg's and ``reserve`` path cells) and
         all its cells, at its estimated paces."""
-        d = self.driver
+        d, lock = self.driver, self.rounds.lock
         assert d.estimates is not None
-        return d.estimates.wire(d.finish_s(self.robot.settings.reserve), d.finish_s())
+        kept = self.robot.settings.reserve
+        if lock is not None:  # locked: the path's first cells that the lock reserved
+            kept = next((k for k, c in enumerate(d.plan) if c not in lock.reserved), len(d.plan))
+        return d.estimates.wire(d.finish_s(kept), d.finish_s())
 
     def _inside(self, p: Point) -> Point:
         """``p`` moved into E0 if it is not in it (a leader's heap key always is: this keeps a
