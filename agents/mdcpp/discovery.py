@@ -70,8 +70,9 @@ class Trigger:
             self.robot.ctx.telemetry.trace("gap", ahead=round(ahead, 3))
 
     def wants_round(self) -> bool:
-        """Is this robot short of cells (fewer than ``n0`` beyond its current leg), or does it
-        hold presumptions to reclaim (``docs/protocol.md``, "Failures")?"""
+        """Is this robot short of cells (fewer than ``n0`` beyond its current leg), has a
+        predicted gap fired (``trigger: predicted``), or does it hold presumptions to reclaim
+        (``docs/protocol.md``, "Failures")?"""
         f = self.robot.failures
         return self.robot.driver.spare() < self.robot.settings.n0 or self.gap_due or (
             f is not None and f.wants_reclaim())

@@ -85,11 +85,11 @@ class Driver:
 
     def start_leg(self, cell: Cell) -> None:
         """Drive to ``cell`` and cover it."""
-        self.leg_cell, self.leg_kind = cell, COVER
-        self.leg = self.ctx.body.cover(cell)
-        if self.estimates is not None:
+        if self.estimates is not None:  # where and when the leg starts, for the estimates
             here = self.ctx.body.position()
             self._leg_from = (here, self.ctx.clock.now, transit_m(self.grid, here, cell))
+        self.leg_cell, self.leg_kind = cell, COVER
+        self.leg = self.ctx.body.cover(cell)
 
     def next_leg(self, allowed: frozenset[Cell] | None) -> None:
         """If idle, start the path's next leg, unless its cell is not in ``allowed`` (a locked
