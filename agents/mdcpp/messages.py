@@ -19,6 +19,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
+from agents.mdcpp.estimates import Estimate
 from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.robot import Message, Radio
 
@@ -46,9 +47,12 @@ OUTCOME = "outcome"  # anyone who knows -> member: the round's outcome
 ALIVE = "alive"  # robot -> all (or -> a robot that pinged it): where I am, what I still cover
 PING = "ping"  # robot -> silent teammate: are you there? (answered by a unicast alive)
 
-BEACONS = (ALIVE, PING)
+ETA = "eta"  # robot -> all, trigger: predicted: when I predict I will be done (estimate)
+
+BEACONS = (ALIVE, PING, ETA)
 """Kinds that are not part of any round: ``rid`` is ``[sender, its counter]`` (an ``alive``'s
-counter is the sender's version of its owned set), and no relay ever forwards them."""
+counter is the sender's version of its owned set; an ``eta``'s, its count of them), and no
+relay ever forwards them."""
 
 VERDICTS = (COMMIT, ABORT)
 
@@ -77,11 +81,12 @@ FIELDS: dict[str, tuple[str, ...]] = {
     OUTCOME: ("verdict",),
     ALIVE: ("position", "tour", "dead", "reach"),
     PING: (),
+    ETA: ("estimate",),
 }
 """Every kind of the protocol and the body fields it carries besides ``rid``."""
 
 OPTIONAL = ("path", "tree", "n", "claims", "views", "tombs", "done", "leg", "seen", "ask",
-            "mates")
+            "mates", "estimate")
 """Fields any body may carry, only in multi-hop rounds (``algorithm.max_hops`` > 1): ``path``,
 the ids a message travels through, origin first (on ``relay:discover``: the trigger to the relay
 that re-broadcast it); ``tree`` (``call``), each member's parent in the discovery tree; ``n``
@@ -102,7 +107,13 @@ now, if any; ``seen`` (``alive``), the version of each teammate's owned set the 
 covers). With ``algorithm.idle: rendezvous`` (``docs/protocol.md``, "Idle robots"): ``mates``
 (``alive``), the sender's gossip, what it last knew of other teammates: ``[[robot, sent_at, [x,
 y], [[i, j], ...]], ...]``, each a teammate's position and tour as of its beacon sent at
-``sent_at``, heard directly or relayed."""
+``sent_at``, heard directly or relayed. With ``algorithm.balance: predicted`` or ``trigger:
+predicted`` (``docs/protocol.md``, "Predicted finish times"): ``estimate`` (``locked``,
+``eta``), ``{"kept": t, "finish": t, "paces": [transit, detecting, interacting], "targets":
+share}``: when the sender predicts it will have covered the cells it keeps out of the round (its
+current leg's and ``reserve`` more) and all its cells (simulated times), its estimated paces
+(s/m, each > 0) and its estimated share of cells holding targets (0 to 1). A malformed
+``estimate`` is dropped (the message reads as if it had none), never an error."""
 
 
 @dataclass(frozen=True)
@@ -134,6 +145,7 @@ class RoundMessage:
     # alive, idle: rendezvous: (robot, sent_at, position, tour) of other teammates
     mates: tuple[tuple[int, float, Point, tuple[Cell, ...]], ...] = ()
     sent_at: float = 0.0  # when its sender sent it (the bus stamps every message)
+    estimate: Estimate | None = None  # locked, eta: the sender's predicted finish (None: none)
 
 
 class Malformed(ValueError):
@@ -352,6 +364,22 @@ def _mates(value: Any, grid: Grid, team: frozenset[int]
                  for e in value)
 
 
+def _estimate(value: Any, grid: Grid, team: frozenset[int]) -> Estimate | None:
+    """A sender's predictions; None (dropped) unless every number is as
+    :data:`OPTIONAL` says."""
+    if not (isinstance(value, dict) and set(value) == {"kept", "finish", "paces", "targets"}):
+        return None
+    kept, finish, paces, share = (value["kept"], value["finish"], value["paces"],
+                                  value["targets"])
+    if not (_number(kept) and kept >= 0 and _number(finish) and finish >= 0
+            and isinstance(paces, list | tuple) and len(paces) == 3
+            and all(_number(p) and p > 0 for p in paces)
+            and _number(share) and 0 <= share <= 1):
+        return None
+    return Estimate(float(kept), float(finish), (float(paces[0]), float(paces[1]),
+                                                 float(paces[2])), float(share))
+
+
 _READERS: dict[str, Callable[[Any, Grid, frozenset[int]], Any]] = {
     "members": _members,
     "position": _position,
@@ -372,6 +400,7 @@ _READERS: dict[str, Callable[[Any, Grid, frozenset[int]], Any]] = {
     "seen": _seen,
     "ask": _ask,
     "mates": _mates,
+    "estimate": _estimate,
 }
 
 
