@@ -30,44 +30,97 @@ def nearest_neighbour_tour(grid: Grid, start: Point, cells: Iterable[Cell]) -> l
     lower-left cell (smallest x, then smallest y of the centroid, i.e. smallest ``i`` then
     ``j``). The result depends only on the set of cells, not on the order they were given in.
 
-    Each step looks only at the cells left in a square window of cells around the current
-    point, grown until it holds the nearest one and every cell within ``TIE_REL * cell`` of it
-    (a cell ``r`` cells away in ``i`` or ``j`` is at least ``(r - 1/2) cell`` away), so a step
-    costs about the window's area instead of every cell left: the same choices, with the same
-    floats, as comparing all of them.
+    Each step looks only at the cells left in the rings of cells around the current point's
+    cell, ring by ring, until no further ring can hold a cell within ``TIE_REL * cell`` of the
+    nearest one found (a cell ``r`` rings away is at least ``(r - 1/2) cell`` away), so a step
+    costs about the area those rings cover instead of every cell left: the same choices as
+    comparing all of them. The rings are looked at in plain Python (most steps look at the 25
+    cells of rings 0-2: numpy's per-call cost would dominate); a step that finds nothing within
+    :data:`_RINGS` rings (the sparse end of a large tour) searches a window of a boolean box of
+    the cells left with numpy instead, doubling it until it holds one.
     """
     cs = canonical(cells)
     if not cs:
         return []
     if grid.blocked:
         return _nearest_neighbour_on_map(grid, start, cs)
-    a = np.asarray(cs, dtype=np.intp)
-    i0, j0 = int(a[:, 0].min()), int(a[:, 1].min())
-    left = np.zeros((int(a[:, 0].max()) - i0 + 1, int(a[:, 1].max()) - j0 + 1), dtype=bool)
-    left[a[:, 0] - i0, a[:, 1] - j0] = True
+    left = set(cs)
+    i0, i1 = cs[0][0], cs[-1][0]
+    j0 = min(j for _, j in cs)
+    j1 = max(j for _, j in cs)
     c = grid.cell
     tie = TIE_REL * c
-    px, py = (float(v) for v in np.asarray(start, dtype=float))
+    px, py = float(start[0]), float(start[1])
+    box: np.ndarray | None = None  # the cells left, for the numpy search (made when needed)
+    hypot, floor = math.hypot, math.floor
     out: list[Cell] = []
     for _ in range(len(cs)):
-        pi, pj = math.floor(px / c) - i0, math.floor(py / c) - j0
-        r = 1
+        pi, pj = floor(px / c), floor(py / c)
+        # the first ring that can hold a cell: the box's Chebyshev distance from (pi, pj)
+        k = max(i0 - pi, pi - i1, j0 - pj, pj - j1, 0)
+        best: list[tuple[float, int, int]] = []
+        dmin = math.inf
         while True:
-            ii, jj = _window(left, pi, pj, r)
-            if len(ii):
+            if k > _RINGS and not best:
                 break
-            r *= 2
-        d = _dists(ii, jj, i0, j0, c, px, py)
-        reach = math.floor((float(d.min()) + tie) / c + 0.5) + 2  # rings that can hold a tie
-        if reach > r:
-            ii, jj = _window(left, pi, pj, reach)
-            d = _dists(ii, jj, i0, j0, c, px, py)
-        k = int(np.argmax(d <= d.min() + tie))  # nonzero order is canonical: lower-left first
-        i, j = int(ii[k]), int(jj[k])
-        left[i, j] = False
-        out.append((i + i0, j + j0))
-        px, py = (i + i0 + 0.5) * c, (j + j0 + 0.5) * c
+            ia, ib = max(pi - k, i0), min(pi + k, i1)
+            ja, jb = max(pj - k, j0), min(pj + k, j1)
+            for i in range(ia, ib + 1):
+                if i == pi - k or i == pi + k:  # a full row of the ring
+                    js: Iterable[int] = range(ja, jb + 1)
+                else:  # its two ends
+                    js = [j for j in (pj - k, pj + k) if ja <= j <= jb]
+                gx = (float(i) + 0.5) * c - px
+                for j in js:
+                    if (i, j) in left:
+                        d = hypot(gx, (float(j) + 0.5) * c - py)
+                        best.append((d, i, j))
+                        if d < dmin:
+                            dmin = d
+            if best and k >= floor((dmin + tie) / c + 0.5) + 1:
+                break
+            k += 1
+        if best:
+            cut = dmin + tie
+            cell = min((i, j) for d, i, j in best if d <= cut)  # lower-left first among ties
+        else:
+            if box is None:
+                box = np.zeros((i1 - i0 + 1, j1 - j0 + 1), dtype=bool)
+                a = np.asarray(sorted(left), dtype=np.intp)
+                box[a[:, 0] - i0, a[:, 1] - j0] = True
+            cell = _nearest_in_box(box, i0, j0, c, tie, px, py)
+        left.discard(cell)
+        if box is not None:
+            box[cell[0] - i0, cell[1] - j0] = False
+        out.append(cell)
+        px, py = (cell[0] + 0.5) * c, (cell[1] + 0.5) * c
     return out
+
+
+_RINGS = 6
+"""How many rings around the current point a step of :func:`nearest_neighbour_tour` searches
+in Python before it turns to numpy."""
+
+
+def _nearest_in_box(box: np.ndarray, i0: int, j0: int, c: float, tie: float, px: float,
+                    py: float) -> Cell:
+    """The nearest cell left in ``box`` (cells ``(i0 + a, j0 + b)``) to ``(px, py)``, ties
+    within ``tie`` to the lower-left: a square window around the point, doubled until it holds
+    a cell, then grown to every ring that can hold a tie."""
+    pi, pj = math.floor(px / c) - i0, math.floor(py / c) - j0
+    r = 1
+    while True:
+        ii, jj = _window(box, pi, pj, r)
+        if len(ii):
+            break
+        r *= 2
+    d = _dists(ii, jj, i0, j0, c, px, py)
+    reach = math.floor((float(d.min()) + tie) / c + 0.5) + 2  # rings that can hold a tie
+    if reach > r:
+        ii, jj = _window(box, pi, pj, reach)
+        d = _dists(ii, jj, i0, j0, c, px, py)
+    k = int(np.argmax(d <= d.min() + tie))  # nonzero order is canonical: lower-left first
+    return (int(ii[k]) + i0, int(jj[k]) + j0)
 
 
 def _nearest_neighbour_on_map(grid: Grid, start: Point, cs: list[Cell]) -> list[Cell]:
