@@ -33,6 +33,7 @@ from typing import Any
 
 import simpy
 import zenoh
+from simpy.events import PENDING
 
 from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.motion import LegPart
@@ -131,7 +132,54 @@ class HostClock:
         return self._env.event()
 
     def any_of(self, events: Iterable[simpy.Event]) -> simpy.Event:
-        return self._env.any_of(list(events))
+        return FirstOf(self._env, events)
+
+
+class FirstOf(simpy.Event):
+    """What ``simpy.AnyOf`` is for events that are not conditions themselves (an agent's leg,
+    receive and timer events), at about half its cost: an agent waits on one at nearly every
+    iteration of its loop.
+
+    It triggers (succeeds, or fails as the first event that fails) in the same step of the
+    environment as ``AnyOf`` would: at once if an event has been processed already, else from
+    the first one's callback; when it is processed, its callbacks leave the other events and
+    its value is a ``simpy.ConditionValue`` of the events processed by then, as ``AnyOf``'s is.
+    """
+
+    def __init__(self, env: simpy.Environment, events: Iterable[simpy.Event]) -> None:
+        self.env = env
+        self.callbacks = [self._build_value]
+        self._value = PENDING
+        self._events = tuple(events)
+        self._check_cb = check = self._check
+        for event in self._events:
+            if event.env is not env:
+                raise ValueError("It is not allowed to mix events from different environments")
+            if event.callbacks is None:
+                check(event)
+            else:
+                event.callbacks.append(check)
+        if not self._events:
+            self.succeed(simpy.events.ConditionValue())
+
+    def _check(self, event: simpy.Event) -> None:
+        if self._value is not PENDING:
+            return
+        if not event._ok:
+            event._defused = True
+            self.fail(event._value)
+        else:
+            self.succeed()
+
+    def _build_value(self, _: simpy.Event) -> None:
+        check = self._check_cb
+        for event in self._events:
+            callbacks = event.callbacks
+            if callbacks and check in callbacks:
+                callbacks.remove(check)
+        if self._ok:
+            value = self._value = simpy.events.ConditionValue()
+            value.events = [e for e in self._events if e.callbacks is None]
 
 
 class HostBody:
