@@ -48,6 +48,9 @@ def test_models_are_built_from_the_scenario():
     assert isinstance(make_loss(comm().loss, s), NoLossModel)
     assert isinstance(make_loss(comm(loss={"model": "bernoulli", "p": 0.2}).loss, s),
                       BernoulliLossModel)
+    # p = 0 loses nothing: no model to draw (and no streams to make) per copy
+    assert isinstance(make_loss(comm(loss={"model": "bernoulli", "p": 0.0}).loss, s),
+                      NoLossModel)
     ge = make_loss(comm(loss={"model": "gilbert_elliott", "p_gb": 0.1, "p_bg": 0.5}).loss, s)
     assert isinstance(ge, GilbertElliottLossModel) and (ge.loss_good, ge.loss_bad) == (0.0, 1.0)
 

@@ -91,7 +91,12 @@ def decode(data: bytes) -> Message:
         sent_at = float(sent_at)
     if not _fields_ok(src, dst, seq, sent_at, kind):
         _check_fields(src, dst, seq, sent_at, kind)
-    return Message(src, dst, seq, sent_at, kind, obj["body"])
+    msg = _new(Message)  # what Message(...) makes, without a frozen dataclass's six setattrs
+    msg.__dict__.update(src=src, dst=dst, seq=seq, sent_at=sent_at, kind=kind, body=obj["body"])
+    return msg
+
+
+_new = object.__new__
 
 
 def _fields_ok(src: Any, dst: Any, seq: Any, sent_at: Any, kind: Any) -> bool:

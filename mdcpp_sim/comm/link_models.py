@@ -233,6 +233,8 @@ def make_loss(
     if isinstance(model, NoLoss):
         return NoLossModel()
     if isinstance(model, BernoulliLoss):
+        if model.p == 0:  # u < 0 never holds: no copy is lost, and the draws (from streams of
+            return NoLossModel()  # this model's own) would change nothing else
         return BernoulliLossModel(model.p, streams)
     if isinstance(model, GilbertElliottLoss):
         return GilbertElliottLossModel(
