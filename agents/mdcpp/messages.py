@@ -14,6 +14,7 @@ outside the grid. A robot ignores (and reports) such a message; it never reaches
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -179,7 +180,19 @@ def read(msg: Message, grid: Grid, team: frozenset[int], me: int) -> RoundMessag
         src = path[0]
         if at < len(path) - 1:
             fields["forward"] = path[at + 1]
-    return RoundMessage(src=src, kind=kind, sent_at=msg.sent_at, **fields)
+    # what RoundMessage(src=..., **fields) makes, without a frozen dataclass's setattr per
+    # field (24 of them: a third of the cost of reading a message)
+    checked = _new(RoundMessage)
+    values = checked.__dict__
+    values.update(_DEFAULTS)
+    values.update(src=src, kind=kind, sent_at=msg.sent_at, **fields)
+    return checked
+
+
+_new = object.__new__
+_DEFAULTS = {f.name: f.default for f in dataclasses.fields(RoundMessage)
+             if f.default is not dataclasses.MISSING}
+assert len(_DEFAULTS) == len(dataclasses.fields(RoundMessage)) - 3  # all but src, kind, rid
 
 
 def _int(x: Any) -> bool:
