@@ -254,6 +254,8 @@ class KernelBody:
         self._emit(part)
 
     def _emit(self, part: LegPart) -> None:
+        if not self.world.tracing:  # only the trace reads it
+            return
         self.world.emit(
             {
                 "t": self.env.now,

@@ -263,6 +263,8 @@ class Simulation(AbstractContextManager):
     def _trace_messages(self, t: float) -> None:
         """A ``messages`` trace event (the router's running totals) after a step that routed
         something new, so that a reader of the trace sees messages sent and lost over time."""
+        if not self.world.tracing:  # only the trace reads it
+            return
         r = self.bus.router
         totals = (r.sent, r.dropped["range"], r.dropped["loss"], r.dropped["blackout"],
                   *([r.dropped["walls"]] if "walls" in r.dropped else []))

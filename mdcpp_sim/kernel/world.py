@@ -247,6 +247,9 @@ class World:
         self.last_covered_at: float | None = None
         self.ledger = OwnershipLedger(grid.cells(), handover_bound)
         self._trace = trace
+        self.tracing = trace is not None
+        """Whether events go to a trace: without one, events that only the trace reads (a
+        body's ``move``, ``covered``, ``messages``) need not be made at all."""
         self.partitions: list[PartitionSnapshot] = []
         self.round_times: dict[int, RoundTimes] = {}  # by robot, once it was in a round
         self.search_times: dict[int, SearchTimes] = {}  # by robot, once it ran out of work
@@ -286,9 +289,9 @@ class World:
     def cover(self, robot: int, cell: Cell, now: float) -> bool:
         """Record that ``robot`` finished sensing ``cell``; returns whether it held targets."""
         targets = cell in self.targets
-        self.emit(
-            {"t": now, "type": "covered", "robot": robot, "cell": list(cell), "targets": targets}
-        )
+        if self.tracing:  # only the trace reads it
+            self.emit({"t": now, "type": "covered", "robot": robot, "cell": list(cell),
+                       "targets": targets})
         if cell in self.covered:
             self.double_covered += 1
             self.double_cells.append(cell)
