@@ -173,13 +173,16 @@ class FirstOf(simpy.Event):
 
     def _build_value(self, _: simpy.Event) -> None:
         check = self._check_cb
+        processed = []
         for event in self._events:
             callbacks = event.callbacks
-            if callbacks and check in callbacks:
+            if callbacks is None:
+                processed.append(event)
+            elif check in callbacks:  # the same object: found by identity
                 callbacks.remove(check)
         if self._ok:
             value = self._value = simpy.events.ConditionValue()
-            value.events = [e for e in self._events if e.callbacks is None]
+            value.events = processed
 
 
 class HostBody:
@@ -533,17 +536,22 @@ class AgentHost:
         if t > self.next:
             raise StepRefused("inconsistent", f"robot {rid}: a step at t={t} beyond the next "
                                               f"local event at t={self.next}")
-        events = [item for item in inputs if item[0] in ("covered", "moved", "deliver")]
-        if t < self.next and not events:
+        ends: list[list[Any]] = []  # covered and moved
+        delivers: list[list[Any]] = []
+        for item in inputs:
+            kind = item[0]
+            if kind == "deliver":
+                delivers.append(item)
+            elif kind == "covered" or kind == "moved":
+                ends.append(item)
+        if t < self.next and not ends and not delivers:
             raise StepRefused("inconsistent", f"robot {rid}: a step at t={t} with nothing due "
                                               f"before the next local event at t={self.next}")
-        ends = [item for item in events if item[0] != "deliver"]
         if len(ends) > 1 or (ends and not self.body.expects(ends[0], t, inputs)):
             raise StepRefused("inconsistent", f"robot {rid}: a step at t={t} whose "
                                               f"{ends[-1][0]} the body does not wait for")
-        for item in events:
-            if item[0] == "deliver":
-                self.radio.gather(item[1], t)
+        for item in delivers:
+            self.radio.gather(item[1], t)
 
     def close(self) -> None:
         self.radio.close()

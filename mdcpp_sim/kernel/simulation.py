@@ -214,11 +214,14 @@ class Simulation(AbstractContextManager):
         pending = self._due
         peek, step_env, inputs, events = env.peek, env.step, self._inputs, self.events
         next_at = self._next_at
-        while not world.all_covered:
-            t = env.now if pending else min(peek(), min(next_at.values(), default=math.inf),
+        covered, n_cells = world.covered, self.grid.n_cells  # all covered: len(covered) == n
+        team_step, team_failures, apply = self.team.step, self.team.failures, self._apply
+        settle, inf = self.bus.settle, math.inf
+        while len(covered) != n_cells:
+            t = env.now if pending else min(peek(), min(next_at.values(), default=inf),
                                             events.next_t)
-            if t == math.inf:
-                left = self.grid.n_cells - len(world.covered)
+            if t == inf:
+                left = n_cells - len(covered)
                 return f"no robot has anything left to do, {left} cells uncovered"
             if t > limit:
                 env.run(until=limit)
@@ -230,7 +233,7 @@ class Simulation(AbstractContextManager):
             events.apply_due(t)
             if self._stop is not None:
                 return self._stop
-            if world.all_covered:
+            if len(covered) == n_cells:
                 break
             due = sorted(pending.union([rid for rid, at in next_at.items() if at <= t]))
             if not due:
@@ -239,9 +242,10 @@ class Simulation(AbstractContextManager):
             pending.clear()
             work = {}
             for rid in due:  # each host's inputs, taken (the kernel appends to the same lists)
-                work[rid] = (t, inputs[rid][:])
-                inputs[rid].clear()
-            reports = self.team.step(work)
+                mine = inputs[rid]
+                work[rid] = (t, mine[:])
+                mine.clear()
+            reports = team_step(work)
             for rid in sorted(reports):
                 report = reports[rid]
                 if report.error:
@@ -250,13 +254,13 @@ class Simulation(AbstractContextManager):
                 if report.next < t:  # only a host that breaks the step protocol says so
                     raise RunError(f"robot {rid}'s host reported its next event at "
                                    f"t={report.next:g} s, before the step at t={t:g} s")
-                self._apply(rid, report)
+                apply(rid, report)
                 next_at[rid] = report.next
-            for rid, why in self.team.failures():
+            for rid, why in team_failures():
                 self._lose(rid, why)
             if self._stop is not None:
                 return self._stop
-            self.bus.settle()
+            settle()
             self._trace_messages(t)
         return None
 
