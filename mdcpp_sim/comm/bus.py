@@ -133,6 +133,11 @@ class Bus(AbstractContextManager):
         self._batch: list[tuple[Message, bytes]] = []  # arrived, not routed yet
         self._radio_keys: dict[str, tuple[int, int | None]] = {}  # parsed radio keys
         self._unsettled: set[int] = set()  # senders some of whose envelopes have not arrived
+        self.decoded: dict[int, dict[bytes, Message]] = {r: {} for r in self.router.robot_ids}
+        """Per receiver, envelopes this bus decoded, by their bytes, for a host in this process
+        to take instead of decoding the copy again (``HostRadio``): each decoded envelope goes
+        to the receiver of its first copy only, so no two robots share one body object."""
+        self._routing: dict[bytes, Message] = {}  # the batch being routed, by its bytes
 
         self.session = open_session(comm.zenoh, Role.kernel(run_id, self.router.robot_ids))
         with ExitStack() as opening:  # if the rest fails, what was opened is closed
@@ -169,7 +174,9 @@ class Bus(AbstractContextManager):
         self._wait()
         if self._batch:
             batch, self._batch = self._batch, []
+            self._routing = {payload: msg for msg, payload in batch}
             self.router.route(batch)  # publishes the copies (self._queued)
+            self._routing = {}
 
     def stats(self) -> dict[str, Any]:
         """The ``messages`` section of ``result.json`` (fields in docs/bus.md)."""
@@ -195,8 +202,11 @@ class Bus(AbstractContextManager):
     def _queued(self, copies: list[Delivery]) -> None:
         """After routing: publish every copy on its receiver's inbox (the host keys it by
         ``(src, seq)`` and hands it over when the kernel says it is due)."""
-        senders = self._senders
+        senders, routing, decoded = self._senders, self._routing, self.decoded
         for d in copies:
+            msg = routing.pop(d.payload, None)
+            if msg is not None:  # the message's first copy: its receiver takes this object
+                decoded[d.dst][d.payload] = msg
             senders[d.dst].inbox.put(d.payload)
 
     def _deliver(self, batch: list[Delivery]) -> None:

@@ -348,8 +348,12 @@ class HostRadio:
     """
 
     def __init__(self, env: simpy.Environment, session: zenoh.Session, keys: KeySpace,
-                 robot_id: int, team: Iterable[int], ignored: Ignored | None = None) -> None:
+                 robot_id: int, team: Iterable[int], ignored: Ignored | None = None,
+                 decoded: dict[bytes, Message] | None = None) -> None:
         self._env = env
+        # envelopes the kernel's bus in this process has decoded already, by their bytes, for
+        # this robot alone (Bus.decoded): a copy found there is not decoded again
+        self._decoded = decoded if decoded is not None else {}
         self._ignored = ignored if ignored is not None else Ignored(robot_id)
         self.id = robot_id
         self._team = frozenset(team)
@@ -412,11 +416,13 @@ class HostRadio:
                     sleep = min(max(sleep * 2, 5e-5), 2e-3, deadline - now)
                     time.sleep(sleep)
                     continue
-                try:
-                    msg = decode(payload)
-                except EnvelopeError as e:
-                    self._ignored.count("inbox", f"not an envelope ({e})")
-                    continue
+                msg = self._decoded.pop(payload, None)
+                if msg is None:
+                    try:
+                        msg = decode(payload)
+                    except EnvelopeError as e:
+                        self._ignored.count("inbox", f"not an envelope ({e})")
+                        continue
                 if msg.src == self.id or msg.src not in self._team or \
                         msg.dst not in (None, self.id):
                     self._ignored.count("inbox", f"an envelope from {msg.src} to {msg.dst}")
@@ -458,6 +464,7 @@ class AgentHost:
     session: zenoh.Session
     run_id: str
     ignored: Ignored | None = None  # what the host ignored (its inbox); a fresh count if None
+    decoded: dict[bytes, Message] | None = None  # see HostRadio: a kernel bus in this process
     env: simpy.Environment = field(init=False)
     commands: list[list[Any]] = field(init=False, default_factory=list)
 
@@ -469,7 +476,7 @@ class AgentHost:
         spec = task.spec(self.robot_id)
         self.body = HostBody(self, spec, task.grid, spec.start)
         self.radio = HostRadio(self.env, self.session, KeySpace(self.run_id), self.robot_id,
-                               [s.id for s in task.team], self.ignored)
+                               [s.id for s in task.team], self.ignored, self.decoded)
         self.telemetry = HostTelemetry(self, task.grid)
         ctx = RobotContext(
             task=task, body=self.body, clock=HostClock(self.env), radio=self.radio,

@@ -37,15 +37,19 @@ TeamFactory = Callable[[KernelView], Team]
 
 def local_team(kernel: KernelView) -> Team:
     """The default: every agent host in the kernel's process, on the kernel's zenoh session."""
-    return LocalTeam(kernel.scenario, kernel.bus.session, kernel.run_id)
+    return LocalTeam(kernel.scenario, kernel.bus.session, kernel.run_id, kernel.bus)
 
 
 class LocalTeam:
     """Agent hosts in the kernel's process, sharing the kernel's zenoh session."""
 
-    def __init__(self, scenario: Scenario, session: zenoh.Session, run_id: str) -> None:
+    def __init__(self, scenario: Scenario, session: zenoh.Session, run_id: str,
+                 bus: Bus | None = None) -> None:
+        # with the kernel's bus: each host takes the envelopes the bus decoded for it as they
+        # are (Bus.decoded) instead of decoding their bytes again
         self.hosts = {
-            r.id: AgentHost(scenario, r.id, session, run_id)
+            r.id: AgentHost(scenario, r.id, session, run_id,
+                            decoded=None if bus is None else bus.decoded[r.id])
             for r in sorted(scenario.robots.team, key=lambda r: r.id)
         }
 
