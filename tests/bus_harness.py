@@ -40,7 +40,8 @@ class Kernel:
     """The production bus, one :class:`HostRadio` per robot, and the kernel's loop."""
 
     def __init__(self, comm: dict[str, Any] | None, positions: Positions | None,
-                 ids: Sequence[int], seed: int, away: Sequence[int] = ()) -> None:
+                 ids: Sequence[int], seed: int, away: Sequence[int] = (),
+                 hand_over: bool = False) -> None:
         self.env = simpy.Environment()
         if positions is None:
             positions = {r: (0.0, 0.0) for r in ids}
@@ -58,7 +59,11 @@ class Kernel:
             for r in ids:
                 session = self.away if r in away else self.bus.session
                 assert session is not None
-                self.radios[r] = HostRadio(self.env, session, self.bus.keys, r, ids)
+                # hand_over: radios in the kernel's process take what the bus decoded, as a
+                # LocalTeam's hosts do
+                self.radios[r] = HostRadio(
+                    self.env, session, self.bus.keys, r, ids,
+                    decoded=self.bus.hand_over(r) if hand_over and r not in away else None)
             if self.away is not None:
                 self.wait_until_connected()
         except BaseException:

@@ -97,6 +97,32 @@ def iter_receive(k, robot_id, got):
     got.append((k.env.now, msg.body))
 
 
+@pytest.mark.parametrize("hand_over", [False, True])
+def test_hosts_in_the_kernel_process_take_decoded_envelopes_but_never_share_a_body(hand_over):
+    # Bus.hand_over: the receiver of a message's first copy takes the bus's decoded envelope;
+    # every receiver gets the message as sent, and no two of them the same body object
+    got: dict[int, list] = {2: [], 3: [], 4: []}
+    with open_kernel(ids=(1, 2, 3, 4), hand_over=hand_over) as k:
+        k.radio(1).broadcast("k", {"cells": [[1, 2]], "n": 0})
+        k.radio(1).send(3, "u", {"cells": [[3, 4]]})
+        for r in got:
+            k.env.process(receive_all(k, r, got[r]))
+        k.run()
+        left = [len(k.bus.hand_over(r)) for r in (1, 2, 3, 4)]
+    assert [[(m.kind, m.body) for m in got[r]] for r in (2, 3, 4)] == [
+        [("k", {"cells": [[1, 2]], "n": 0})],
+        [("k", {"cells": [[1, 2]], "n": 0}), ("u", {"cells": [[3, 4]]})],
+        [("k", {"cells": [[1, 2]], "n": 0})]]
+    bodies = [m.body for r in (2, 3, 4) for m in got[r] if m.kind == "k"]
+    assert len({id(b) for b in bodies}) == 3 and len({id(b["cells"]) for b in bodies}) == 3
+    assert left == [0, 0, 0, 0]  # all taken (without hand-over: none was ever left)
+
+
+def receive_all(k, robot_id, got):
+    while True:
+        got.append((yield k.radio(robot_id).receive()))
+
+
 def test_close_is_idempotent_and_the_bus_refuses_work_after_it():
     with open_kernel(ids=(1, 2)) as k:
         pass

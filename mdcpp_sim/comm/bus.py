@@ -133,10 +133,7 @@ class Bus(AbstractContextManager):
         self._batch: list[tuple[Message, bytes]] = []  # arrived, not routed yet
         self._radio_keys: dict[str, tuple[int, int | None]] = {}  # parsed radio keys
         self._unsettled: set[int] = set()  # senders some of whose envelopes have not arrived
-        self.decoded: dict[int, dict[bytes, Message]] = {r: {} for r in self.router.robot_ids}
-        """Per receiver, envelopes this bus decoded, by their bytes, for a host in this process
-        to take instead of decoding the copy again (``HostRadio``): each decoded envelope goes
-        to the receiver of its first copy only, so no two robots share one body object."""
+        self._decoded: dict[int, dict[bytes, Message]] = {}  # see hand_over
         self._routing: dict[bytes, Message] = {}  # the batch being routed, by its bytes
 
         self.session = open_session(comm.zenoh, Role.kernel(run_id, self.router.robot_ids))
@@ -178,6 +175,14 @@ class Bus(AbstractContextManager):
             self.router.route(batch)  # publishes the copies (self._queued)
             self._routing = {}
 
+    def hand_over(self, robot_id: int) -> dict[bytes, Message]:
+        """Where this bus leaves, by their bytes, the envelopes it has decoded for robot
+        ``robot_id``'s host in this process, which takes each instead of decoding that copy again
+        (``HostRadio``): a decoded envelope goes with its message's first copy to that receiver
+        alone, so no two robots share a body object. Only receivers asked for here get any (a
+        host in another process decodes what it receives)."""
+        return self._decoded.setdefault(robot_id, {})
+
     def stats(self) -> dict[str, Any]:
         """The ``messages`` section of ``result.json`` (fields in docs/bus.md)."""
         stats = self.router.stats()
@@ -202,11 +207,13 @@ class Bus(AbstractContextManager):
     def _queued(self, copies: list[Delivery]) -> None:
         """After routing: publish every copy on its receiver's inbox (the host keys it by
         ``(src, seq)`` and hands it over when the kernel says it is due)."""
-        senders, routing, decoded = self._senders, self._routing, self.decoded
+        senders, routing, decoded = self._senders, self._routing, self._decoded
         for d in copies:
-            msg = routing.pop(d.payload, None)
-            if msg is not None:  # the message's first copy: its receiver takes this object
-                decoded[d.dst][d.payload] = msg
+            mine = decoded.get(d.dst)
+            if mine is not None:  # the message's first copy to a host here: it takes the object
+                msg = routing.pop(d.payload, None)
+                if msg is not None:
+                    mine[d.payload] = msg
             senders[d.dst].inbox.put(d.payload)
 
     def _deliver(self, batch: list[Delivery]) -> None:

@@ -352,7 +352,7 @@ class HostRadio:
                  decoded: dict[bytes, Message] | None = None) -> None:
         self._env = env
         # envelopes the kernel's bus in this process has decoded already, by their bytes, for
-        # this robot alone (Bus.decoded): a copy found there is not decoded again
+        # this robot alone (Bus.hand_over): a copy found there is not decoded again
         self._decoded = decoded if decoded is not None else {}
         self._ignored = ignored if ignored is not None else Ignored(robot_id)
         self.id = robot_id
