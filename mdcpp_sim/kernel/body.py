@@ -32,6 +32,9 @@ from mdcpp_sim.kernel.motion import (
 )
 from mdcpp_sim.kernel.world import World
 
+_FACTORS_AT_ONCE = 64
+"""Jitter factors a body takes from one of its streams at a time."""
+
 
 class KernelBody:
     """One robot's position, motion and bookkeeping (distance, busy time).
@@ -57,6 +60,7 @@ class KernelBody:
         self._transit_rng = transit_rng
         self._in_cell_rng = in_cell_rng
         self._reposition_rng = reposition_rng
+        self._factors: dict[int, list[float]] = {}  # drawn ahead, by id of the stream (_factor)
         self._pos: Point = start
         self._part: LegPart | None = None
         self._part_started = 0.0
@@ -166,7 +170,15 @@ class KernelBody:
         return mean * self.speed_factor  # exactly ``mean`` while no slow event happened
 
     def _factor(self, rng: np.random.Generator) -> float:
-        return float(rng.uniform(1.0 - self.jitter, 1.0 + self.jitter))
+        """The next jitter factor of ``rng``'s stream: U(1 - jitter, 1 + jitter), taken from
+        the stream 64 at a time (numpy gives exactly the values as many one-at-a-time draws
+        would; each stream is this body's alone, so drawing ahead shifts nothing else)."""
+        buf = self._factors.get(id(rng))
+        if not buf:
+            buf = rng.uniform(1.0 - self.jitter, 1.0 + self.jitter, _FACTORS_AT_ONCE).tolist()
+            buf.reverse()
+            self._factors[id(rng)] = buf
+        return buf.pop()
 
     def _leg(self, cell: Cell) -> Generator[simpy.Event, Any, CoverResult | None]:
         grid = self.world.grid
