@@ -32,7 +32,7 @@ import simpy
 from mdcpp_sim.api.grid import Point
 from mdcpp_sim.api.random_streams import RandomStreams
 from mdcpp_sim.api.robot import Message
-from mdcpp_sim.comm.link_models import Blackouts, make_latency, make_loss
+from mdcpp_sim.comm.link_models import Blackouts, NoLossModel, make_latency, make_loss
 from mdcpp_sim.scenario import CommConfig
 
 DROP_CAUSES = ("range", "loss", "blackout", "malformed")
@@ -68,6 +68,12 @@ class _KindStats:
             "in_flight": self.copies - self.delivered - sum(dropped.values()),
             "dropped": dropped,
         }
+
+
+def _canonical(item: tuple[Message, bytes]) -> tuple[float, int, int]:
+    """The routing order of a message: (sent_at, src, seq)."""
+    msg = item[0]
+    return (msg.sent_at, msg.src, msg.seq)
 
 
 class Router:
@@ -131,16 +137,18 @@ class Router:
         malformed and dropped.
         """
         now = self.env.now
-        items = sorted(batch, key=lambda it: (it[0].sent_at, it[0].src, it[0].seq))
+        items = list(batch)
         if not items:
             return
+        if len(items) > 1:
+            items.sort(key=_canonical)
         ids = self._ids
         positions: dict[int, Point] = {}
         unlimited = math.isinf(self.range_m)
         walls = self.walls
         blackouts = self.blackouts if self.blackouts else None
         latency = self.latency
-        loss = self.loss
+        lost = None if isinstance(self.loss, NoLossModel) else self.loss.lost
         queue = self._queue
         new: list[Delivery] = []
         for msg, payload in items:
@@ -182,7 +190,7 @@ class Router:
                     self.dropped["blackout"] += 1
                     ks.blackout += 1
                     continue
-                if loss.lost(src, d):
+                if lost is not None and lost(src, d):
                     self.dropped["loss"] += 1
                     ks.loss += 1
                     continue
