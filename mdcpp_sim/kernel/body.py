@@ -186,7 +186,8 @@ class KernelBody:
         spec = self.spec
         targets = cell in self.world.targets  # sensed only once inside: it sets the in-cell speed
         self._part = None
-        yield from self._hold()
+        if self.paused_until > self.env.now:  # else _hold has nothing to do
+            yield from self._hold()
         if not self.alive:
             return None
         if grid.blocked:  # docs/model.md, "Maps": along a shortest free path
@@ -228,8 +229,16 @@ class KernelBody:
 
     def _run(self, part: LegPart) -> Generator[simpy.Event, Any, None]:
         """Run one leg part to its end; a pause splits it where the robot stopped (the rest is
-        run after the pause), a failure ends it there."""
-        while (yield from self._part_interrupted(part)):
+        run after the pause), a failure ends it there. (What ``while (yield from
+        self._part_interrupted(part))`` does, without a generator per part.)"""
+        while True:
+            self._start(part)
+            try:
+                yield self.env.timeout(part.duration)
+            except simpy.Interrupt:
+                pass
+            else:
+                break
             rest = self._rest  # what the cut left of the part
             yield from self._hold()
             if not self.alive or rest is None:
