@@ -32,12 +32,13 @@ def nearest_neighbour_tour(grid: Grid, start: Point, cells: Iterable[Cell]) -> l
 
     Each step looks only at the cells left in the rings of cells around the current point's
     cell, ring by ring, until no further ring can hold a cell within ``TIE_REL * cell`` of the
-    nearest one found (a cell ``r`` rings away is at least ``(r - 1/2) cell`` away), so a step
-    costs about the area those rings cover instead of every cell left: the same choices as
-    comparing all of them. The rings are looked at in plain Python (most steps look at the 25
-    cells of rings 0-2: numpy's per-call cost would dominate); a step that finds nothing within
-    :data:`_RINGS` rings (the sparse end of a large tour) searches a window of a boolean box of
-    the cells left with numpy instead, doubling it until it holds one.
+    nearest one found (a cell ``r`` rings away is at least ``(r - 1/2) cell`` away, ``r cell``
+    from the centroid of the last cell chosen), so a step costs about the area those rings cover
+    instead of every cell left: the same choices as comparing all of them. The rings are looked
+    at in plain Python (from a centroid most steps look at the 9 cells of rings 0-1: numpy's
+    per-call cost would dominate); a step that finds nothing within :data:`_RINGS` rings (the
+    sparse end of a large tour) searches a window of a boolean box of the cells left with numpy
+    instead, doubling it until it holds one.
     """
     cs = canonical(cells)
     if not cs:
@@ -51,11 +52,12 @@ def nearest_neighbour_tour(grid: Grid, start: Point, cells: Iterable[Cell]) -> l
     c = grid.cell
     tie = TIE_REL * c
     px, py = float(start[0]), float(start[1])
+    pi, pj = math.floor(px / c), math.floor(py / c)
+    centred = False  # (px, py) is the centroid of cell (pi, pj): after the first step
     box: np.ndarray | None = None  # the cells left, for the numpy search (made when needed)
     hypot, floor = math.hypot, math.floor
     out: list[Cell] = []
     for _ in range(len(cs)):
-        pi, pj = floor(px / c), floor(py / c)
         # the first ring that can hold a cell: the box's Chebyshev distance from (pi, pj)
         k = max(i0 - pi, pi - i1, j0 - pj, pj - j1, 0)
         best: list[tuple[float, int, int]] = []
@@ -65,20 +67,36 @@ def nearest_neighbour_tour(grid: Grid, start: Point, cells: Iterable[Cell]) -> l
                 break
             ia, ib = max(pi - k, i0), min(pi + k, i1)
             ja, jb = max(pj - k, j0), min(pj + k, j1)
+            lo, hi = pj - k, pj + k  # the ring's two columns
             for i in range(ia, ib + 1):
-                if i == pi - k or i == pi + k:  # a full row of the ring
-                    js: Iterable[int] = range(ja, jb + 1)
-                else:  # its two ends
-                    js = [j for j in (pj - k, pj + k) if ja <= j <= jb]
                 gx = (float(i) + 0.5) * c - px
-                for j in js:
-                    if (i, j) in left:
-                        d = hypot(gx, (float(j) + 0.5) * c - py)
-                        best.append((d, i, j))
-                        if d < dmin:
-                            dmin = d
-            if best and k >= floor((dmin + tie) / c + 0.5) + 1:
-                break
+                if i == pi - k or i == pi + k:  # a full row of the ring
+                    for j in range(ja, jb + 1):
+                        if (i, j) in left:
+                            d = hypot(gx, (float(j) + 0.5) * c - py)
+                            best.append((d, i, j))
+                            if d < dmin:
+                                dmin = d
+                    continue
+                if lo >= ja and (i, lo) in left:  # its two ends
+                    d = hypot(gx, (float(lo) + 0.5) * c - py)
+                    best.append((d, i, lo))
+                    if d < dmin:
+                        dmin = d
+                if hi <= jb and (i, hi) in left:
+                    d = hypot(gx, (float(hi) + 0.5) * c - py)
+                    best.append((d, i, hi))
+                    if d < dmin:
+                        dmin = d
+            if best:
+                # done when no further ring can hold a cell within tie of dmin: from a
+                # centroid, a cell m rings away is at least m cells away; from anywhere in
+                # the cell, (m - 1/2) cells (with a margin for rounding either way)
+                if centred:
+                    if (k + 1) * c * _SLACK > dmin + tie:
+                        break
+                elif k >= floor((dmin + tie) / c + 0.5) + 1:
+                    break
             k += 1
         if best:
             cut = dmin + tie
@@ -93,9 +111,14 @@ def nearest_neighbour_tour(grid: Grid, start: Point, cells: Iterable[Cell]) -> l
         if box is not None:
             box[cell[0] - i0, cell[1] - j0] = False
         out.append(cell)
-        px, py = (cell[0] + 0.5) * c, (cell[1] + 0.5) * c
+        pi, pj = cell
+        px, py = (pi + 0.5) * c, (pj + 0.5) * c
+        centred = True
     return out
 
+
+_SLACK = 1.0 - 1e-9
+"""How far below ``m`` cells a centroid ``m`` rings away may be taken to be (rounding)."""
 
 _RINGS = 6
 """How many rings around the current point a step of :func:`nearest_neighbour_tour` searches
