@@ -115,3 +115,25 @@ def test_one_run_can_beat_the_lower_bound_on_the_expected_time():
     r0 = run_dict(data).result
     assert r0["lower_bound_s"] == pytest.approx(5 * (14 / 0.6 + 2 / 0.08), abs=1e-6)
     assert r0["coverage_time_s"] > r0["lower_bound_s"]
+
+
+def test_trace_lines_are_what_json_dumps_writes(tmp_path):
+    # TraceWriter's one C encoder gives json.dumps' compact text, event after event (its
+    # circular-reference markers are clean again after each)
+    import json
+
+    from mdcpp_sim.output.records import TraceWriter
+
+    events = [
+        {"t": 0.1 + 0.2, "type": "move", "robot": 3, "from": [1.5, -2.25e-7], "to": [1e300, 0]},
+        {"t": 1, "type": "trace", "robot": 1, "why": "caf\u00e9 \u2713 \"q\"\n", "n": None,
+         "flags": [True, False], "nested": {"a": [[1, 2], {"b": []}], "2": 3}},
+        {"t": 2.5, "type": "odd", "x": math.inf, "y": -math.inf, "z": math.nan, "e": {}},
+        {"t": 3.0, "type": "move", "robot": 3, "from": [1.5, 2.0], "to": [1.5, 2.0]},
+    ]
+    writer = TraceWriter(tmp_path / "trace.jsonl")
+    for e in events:
+        writer(e)
+    writer.close()
+    lines = (tmp_path / "trace.jsonl").read_text(encoding="utf-8").splitlines()
+    assert lines == [json.dumps(e, separators=(",", ":")) for e in events]

@@ -12,6 +12,7 @@ import json
 import os
 import shutil
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
@@ -64,6 +65,22 @@ _COMPACT = json.JSONEncoder(separators=(",", ":"))
 """What ``json.dumps(event, separators=(",", ":"))`` does, without a new encoder per event."""
 
 
+def _compact_encoder() -> Callable[[Any], str]:
+    """``_COMPACT.encode``, without the C encoder it makes for every call (a quarter of the
+    cost of a trace event): one C encoder with ``_COMPACT``'s settings, the same text (its
+    circular-reference markers are empty again after every event it encodes)."""
+    make = json.encoder.c_make_encoder
+    if make is None:  # no C accelerator in this interpreter
+        return _COMPACT.encode
+    c = _COMPACT
+    chunks = make({}, c.default, json.encoder.encode_basestring_ascii, c.indent,
+                  c.key_separator, c.item_separator, c.sort_keys, c.skipkeys, c.allow_nan)
+    return lambda event: "".join(chunks(event, 0))
+
+
+_encode_event = _compact_encoder()
+
+
 class TraceWriter:
     """Streams trace events to ``trace.jsonl`` (via ``trace.jsonl.part`` until closed).
 
@@ -81,7 +98,7 @@ class TraceWriter:
 
     def __call__(self, event: dict[str, Any]) -> None:
         assert self._file is not None
-        self._file.write(_COMPACT.encode(event) + "\n")
+        self._file.write(_encode_event(event) + "\n")
         now = time.monotonic()
         if now - self._flushed >= self.FLUSH_S:
             self._file.flush()
