@@ -46,11 +46,11 @@ def random_deal(
     """
     pool = canonical(cells)
     shares = capacity_shares(alphas, len(pool))
-    perm = rng.permutation(len(pool))
+    perm = rng.permutation(len(pool)).tolist()  # plain ints: no numpy scalar per cell
     parts: list[list[Cell]] = []
     start = 0
     for share in shares:
-        parts.append(sorted(pool[int(p)] for p in perm[start : start + share]))
+        parts.append(sorted(pool[p] for p in perm[start : start + share]))
         start += share
     return parts
 

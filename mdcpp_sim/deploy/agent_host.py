@@ -123,7 +123,7 @@ class HostClock:
 
     @property
     def now(self) -> float:
-        return self._env.now
+        return self._env._now  # what env.now returns, one property call less (stepping.advance)
 
     def timeout(self, delay: float) -> simpy.Event:
         return self._env.timeout(delay)
