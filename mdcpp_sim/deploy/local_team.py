@@ -16,6 +16,8 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any, Protocol
 
+import zenoh
+
 from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.deploy.agent_host import AgentHost
 from mdcpp_sim.deploy.stepping import Report, Team, no_rejections
@@ -35,17 +37,19 @@ TeamFactory = Callable[[KernelView], Team]
 
 def local_team(kernel: KernelView) -> Team:
     """The default: every agent host in the kernel's process, on the kernel's zenoh session."""
-    return LocalTeam(kernel.scenario, kernel.bus, kernel.run_id)
+    return LocalTeam(kernel.scenario, kernel.bus.session, kernel.run_id, kernel.bus)
 
 
 class LocalTeam:
     """Agent hosts in the kernel's process, sharing the kernel's bus and zenoh session."""
 
-    def __init__(self, scenario: Scenario, bus: Bus, run_id: str) -> None:
-        # each host takes the envelopes the bus decoded for it as they are (Bus.hand_over)
-        # instead of decoding their bytes again
+    def __init__(self, scenario: Scenario, session: zenoh.Session, run_id: str,
+                 bus: Bus | None = None) -> None:
+        # given the kernel's bus (on ``session``), each host takes the envelopes the bus decoded
+        # for it as they are (Bus.hand_over) instead of decoding their bytes again
         self.hosts = {
-            r.id: AgentHost(scenario, r.id, bus.session, run_id, decoded=bus.hand_over(r.id))
+            r.id: AgentHost(scenario, r.id, session, run_id,
+                            decoded=None if bus is None else bus.hand_over(r.id))
             for r in sorted(scenario.robots.team, key=lambda r: r.id)
         }
 
