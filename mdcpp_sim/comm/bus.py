@@ -133,6 +133,8 @@ class Bus(AbstractContextManager):
         self._batch: list[tuple[Message, bytes]] = []  # arrived, not routed yet
         self._radio_keys: dict[str, tuple[int, int | None]] = {}  # parsed radio keys
         self._unsettled: set[int] = set()  # senders some of whose envelopes have not arrived
+        self._decoded: dict[int, dict[bytes, Message]] = {}  # see hand_over
+        self._routing: dict[bytes, Message] = {}  # the batch being routed, by its bytes
 
         self.session = open_session(comm.zenoh, Role.kernel(run_id, self.router.robot_ids))
         with ExitStack() as opening:  # if the rest fails, what was opened is closed
@@ -169,7 +171,17 @@ class Bus(AbstractContextManager):
         self._wait()
         if self._batch:
             batch, self._batch = self._batch, []
+            self._routing = {payload: msg for msg, payload in batch}
             self.router.route(batch)  # publishes the copies (self._queued)
+            self._routing = {}
+
+    def hand_over(self, robot_id: int) -> dict[bytes, Message]:
+        """Where this bus leaves, by their bytes, the envelopes it has decoded for robot
+        ``robot_id``'s host in this process, which takes each instead of decoding that copy again
+        (``HostRadio``): a decoded envelope goes with its message's first copy to that receiver
+        alone, so no two robots share a body object. Only receivers asked for here get any (a
+        host in another process decodes what it receives)."""
+        return self._decoded.setdefault(robot_id, {})
 
     def stats(self) -> dict[str, Any]:
         """The ``messages`` section of ``result.json`` (fields in docs/bus.md)."""
@@ -195,8 +207,13 @@ class Bus(AbstractContextManager):
     def _queued(self, copies: list[Delivery]) -> None:
         """After routing: publish every copy on its receiver's inbox (the host keys it by
         ``(src, seq)`` and hands it over when the kernel says it is due)."""
-        senders = self._senders
+        senders, routing, decoded = self._senders, self._routing, self._decoded
         for d in copies:
+            mine = decoded.get(d.dst)
+            if mine is not None:  # the message's first copy to a host here: it takes the object
+                msg = routing.pop(d.payload, None)
+                if msg is not None:
+                    mine[d.payload] = msg
             senders[d.dst].inbox.put(d.payload)
 
     def _deliver(self, batch: list[Delivery]) -> None:

@@ -33,6 +33,7 @@ from typing import Any
 
 import simpy
 import zenoh
+from simpy.events import PENDING
 
 from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.motion import LegPart
@@ -122,7 +123,7 @@ class HostClock:
 
     @property
     def now(self) -> float:
-        return self._env.now
+        return self._env._now  # what env.now returns, one property call less (stepping.advance)
 
     def timeout(self, delay: float) -> simpy.Event:
         return self._env.timeout(delay)
@@ -131,7 +132,57 @@ class HostClock:
         return self._env.event()
 
     def any_of(self, events: Iterable[simpy.Event]) -> simpy.Event:
-        return self._env.any_of(list(events))
+        return FirstOf(self._env, events)
+
+
+class FirstOf(simpy.Event):
+    """What ``simpy.AnyOf`` is for events that are not conditions themselves (an agent's leg,
+    receive and timer events), at about half its cost: an agent waits on one at nearly every
+    iteration of its loop.
+
+    It triggers (succeeds, or fails as the first event that fails) in the same step of the
+    environment as ``AnyOf`` would: at once if an event has been processed already, else from
+    the first one's callback; when it is processed, its callbacks leave the other events and
+    its value is a ``simpy.ConditionValue`` of the events processed by then, as ``AnyOf``'s is.
+    """
+
+    def __init__(self, env: simpy.Environment, events: Iterable[simpy.Event]) -> None:
+        self.env = env
+        self.callbacks = [self._build_value]
+        self._value = PENDING
+        self._events = tuple(events)
+        self._check_cb = check = self._check
+        for event in self._events:
+            if event.env is not env:
+                raise ValueError("It is not allowed to mix events from different environments")
+            if event.callbacks is None:
+                check(event)
+            else:
+                event.callbacks.append(check)
+        if not self._events:
+            self.succeed(simpy.events.ConditionValue())
+
+    def _check(self, event: simpy.Event) -> None:
+        if self._value is not PENDING:
+            return
+        if not event._ok:
+            event._defused = True
+            self.fail(event._value)
+        else:
+            self.succeed()
+
+    def _build_value(self, _: simpy.Event) -> None:
+        check = self._check_cb
+        processed = []
+        for event in self._events:
+            callbacks = event.callbacks
+            if callbacks is None:
+                processed.append(event)
+            elif check in callbacks:  # the same object: found by identity
+                callbacks.remove(check)
+        if self._ok:
+            value = self._value = simpy.events.ConditionValue()
+            value.events = processed
 
 
 class HostBody:
@@ -297,8 +348,12 @@ class HostRadio:
     """
 
     def __init__(self, env: simpy.Environment, session: zenoh.Session, keys: KeySpace,
-                 robot_id: int, team: Iterable[int], ignored: Ignored | None = None) -> None:
+                 robot_id: int, team: Iterable[int], ignored: Ignored | None = None,
+                 decoded: dict[bytes, Message] | None = None) -> None:
         self._env = env
+        # envelopes the kernel's bus in this process has decoded already, by their bytes, for
+        # this robot alone (Bus.hand_over): a copy found there is not decoded again
+        self._decoded = decoded if decoded is not None else {}
         self._ignored = ignored if ignored is not None else Ignored(robot_id)
         self.id = robot_id
         self._team = frozenset(team)
@@ -361,11 +416,13 @@ class HostRadio:
                     sleep = min(max(sleep * 2, 5e-5), 2e-3, deadline - now)
                     time.sleep(sleep)
                     continue
-                try:
-                    msg = decode(payload)
-                except EnvelopeError as e:
-                    self._ignored.count("inbox", f"not an envelope ({e})")
-                    continue
+                msg = self._decoded.pop(payload, None)
+                if msg is None:
+                    try:
+                        msg = decode(payload)
+                    except EnvelopeError as e:
+                        self._ignored.count("inbox", f"not an envelope ({e})")
+                        continue
                 if msg.src == self.id or msg.src not in self._team or \
                         msg.dst not in (None, self.id):
                     self._ignored.count("inbox", f"an envelope from {msg.src} to {msg.dst}")
@@ -407,6 +464,7 @@ class AgentHost:
     session: zenoh.Session
     run_id: str
     ignored: Ignored | None = None  # what the host ignored (its inbox); a fresh count if None
+    decoded: dict[bytes, Message] | None = None  # see HostRadio: a kernel bus in this process
     env: simpy.Environment = field(init=False)
     commands: list[list[Any]] = field(init=False, default_factory=list)
 
@@ -418,7 +476,7 @@ class AgentHost:
         spec = task.spec(self.robot_id)
         self.body = HostBody(self, spec, task.grid, spec.start)
         self.radio = HostRadio(self.env, self.session, KeySpace(self.run_id), self.robot_id,
-                               [s.id for s in task.team], self.ignored)
+                               [s.id for s in task.team], self.ignored, self.decoded)
         self.telemetry = HostTelemetry(self, task.grid)
         ctx = RobotContext(
             task=task, body=self.body, clock=HostClock(self.env), radio=self.radio,
@@ -485,17 +543,22 @@ class AgentHost:
         if t > self.next:
             raise StepRefused("inconsistent", f"robot {rid}: a step at t={t} beyond the next "
                                               f"local event at t={self.next}")
-        events = [item for item in inputs if item[0] in ("covered", "moved", "deliver")]
-        if t < self.next and not events:
+        ends: list[list[Any]] = []  # covered and moved
+        delivers: list[list[Any]] = []
+        for item in inputs:
+            kind = item[0]
+            if kind == "deliver":
+                delivers.append(item)
+            elif kind == "covered" or kind == "moved":
+                ends.append(item)
+        if t < self.next and not ends and not delivers:
             raise StepRefused("inconsistent", f"robot {rid}: a step at t={t} with nothing due "
                                               f"before the next local event at t={self.next}")
-        ends = [item for item in events if item[0] != "deliver"]
         if len(ends) > 1 or (ends and not self.body.expects(ends[0], t, inputs)):
             raise StepRefused("inconsistent", f"robot {rid}: a step at t={t} whose "
                                               f"{ends[-1][0]} the body does not wait for")
-        for item in events:
-            if item[0] == "deliver":
-                self.radio.gather(item[1], t)
+        for item in delivers:
+            self.radio.gather(item[1], t)
 
     def close(self) -> None:
         self.radio.close()
