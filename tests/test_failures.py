@@ -400,6 +400,11 @@ def test_validation_notes_failures_ignore_with_failing_robots(tmp_path, capsys):
     assert "note" not in capsys.readouterr().err
     assert main(["validate", str(tmp_path / "s.yaml"), "--set", "algorithm.presume_s=15"]) == 2
     assert "algorithm.presume_s: 15 s is shorter than two heartbeats" in capsys.readouterr().err
+    for bad in ("0", "-1", "1.5", "some"):
+        assert main(["validate", str(tmp_path / "s.yaml"), "--set",
+                     f"algorithm.unreported_cells={bad}"]) == 2
+        assert ("algorithm.unreported_cells: must be a whole number of cells >= 1 or "
+                "'unlimited'") in capsys.readouterr().err
 
 
 def test_beacon_knobs_at_their_defaults_leave_the_resolved_scenario_as_it_was():

@@ -365,13 +365,6 @@ class AlgorithmConfig(StrictModel):
                              f"beacon would be taken for a failure")
         return self
 
-    @field_validator("unreported_cells", mode="before")
-    @classmethod
-    def _unreported_cells(cls, v: Any) -> Any:
-        if v != "unlimited" and not (type(v) is int and 1 <= v <= INT_MAX):
-            raise ValueError(f"must be a whole number of cells >= 1 or 'unlimited' (got {v!r})")
-        return v
-
     @model_validator(mode="after")
     def _predicted_knobs(self) -> AlgorithmConfig:
         for name in ("balance", "trigger"):
@@ -385,11 +378,12 @@ class AlgorithmConfig(StrictModel):
                              f"({self.trigger_gap_s:g} s): the hysteresis re-arms below the gap")
         return self
 
-    @field_validator("max_hops", mode="before")
+    @field_validator("max_hops", "unreported_cells", mode="before")
     @classmethod
-    def _max_hops(cls, v: Any) -> Any:
-        if v != "unlimited" and not (type(v) is int and v >= 1):
-            raise ValueError(f"must be a whole number of hops >= 1 or 'unlimited' (got {v!r})")
+    def _whole_or_unlimited(cls, v: Any, info: ValidationInfo) -> Any:
+        what = {"max_hops": "hops", "unreported_cells": "cells"}[info.field_name]
+        if v != "unlimited" and not (type(v) is int and 1 <= v <= INT_MAX):
+            raise ValueError(f"must be a whole number of {what} >= 1 or 'unlimited' (got {v!r})")
         return v
 
     @field_validator("control_hz")
