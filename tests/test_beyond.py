@@ -5,10 +5,7 @@ finish time")."""
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 from itertools import combinations, product
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -253,22 +250,20 @@ def predicted(seed: int, **comm) -> dict:
     return data
 
 
-def lossy_runs(seeds: range) -> None:
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(100))
+def test_lossy_reordering_bus_every_predicted_run_completes_safely(seed):
     """test_mdcpp_protocol's 30 %-loss property test with ``balance`` and ``trigger:
-    predicted``, on ``seeds``; raises at the first seed whose run is not complete and safe."""
-    for seed in seeds:
-        r, trace = run(predicted(seed, loss={"model": "bernoulli", "p": 0.3},
-                                 latency={"model": "exponential", "min": 0.01, "mean": 0.3}))
-        try:
-            assert_complete_and_safe(r, trace)
-            assert r["messages"]["dropped"]["loss"] > 0
-            assert r["rounds"] > 0
-            assert r["messages"]["by_kind"]["eta"]["sent"] > 0
-        except AssertionError as e:
-            raise AssertionError(f"seed {seed}: {e}") from e
+    predicted``: every run completes safely."""
+    r, trace = run(predicted(seed, loss={"model": "bernoulli", "p": 0.3},
+                             latency={"model": "exponential", "min": 0.01, "mean": 0.3}))
+    assert_complete_and_safe(r, trace)
+    assert r["messages"]["dropped"]["loss"] > 0
+    assert r["rounds"] > 0
+    assert r["messages"]["by_kind"]["eta"]["sent"] > 0
 
 
-def one_predicted_run() -> None:
+def test_a_predicted_run_balances_by_its_estimates_and_records_its_gaps():
     """One small run: it completes safely, robots broadcast etas, some round starts on a gap,
     and the resolved scenario names the settings."""
     r, trace = run(predicted(3))
@@ -276,32 +271,6 @@ def one_predicted_run() -> None:
     assert r["messages"]["by_kind"]["eta"]["sent"] > 0
     assert any(e["type"] == "gap" for e in trace)
     assert "balance" in r["config"]["algorithm"]
-
-
-def in_a_process(call: str) -> None:
-    """Run ``call`` (of this module) in a fresh interpreter: every in-process run leaves one
-    zenoh shared-memory descriptor open in its process (``/dev/shm/*.zenoh``), and a hundred
-    more of them in the suite's process pushed it past select()'s 1024 descriptors in
-    tests/test_report_page.py."""
-    here = Path(__file__).resolve().parent
-    code = f"import sys; sys.path[:0] = [{str(here)!r}]; import test_beyond; test_beyond.{call}"
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       cwd=here.parent, timeout=600)
-    assert p.returncode == 0, p.stderr[-3000:]
-
-
-@pytest.mark.processes
-@pytest.mark.slow
-def test_lossy_reordering_bus_every_predicted_run_completes_safely():
-    """The 100 seeds of test_mdcpp_protocol's 30 %-loss property test, with both options at
-    ``predicted`` (about 0.2 s a run, in one child process)."""
-    in_a_process("lossy_runs(range(100))")
-
-
-@pytest.mark.processes
-@pytest.mark.slow
-def test_a_predicted_run_balances_by_its_estimates_and_records_its_gaps():
-    in_a_process("one_predicted_run()")
 
 
 def test_the_defaults_leave_the_resolved_scenario_as_it_was():
