@@ -62,6 +62,8 @@ def test_an_alive_keeps_its_tour_in_the_senders_order():
     ({"seen": [[1, -1]]}, "'seen' must be"),
     ({"seen": [[1, True]]}, "'seen' must be"),
     ({"ask": 1}, "'ask' must be true"),
+    ({"views": [[7, 1, []]]}, "'views' must be"),
+    ({"views": [[3, 1, [[9, 9]]]]}, "not a free cell"),
 ])
 def test_a_malformed_alive_is_dropped(body: dict[str, Any], why: str):
     m = alive(2, 5, 1.0, [3.0, 4.0], [[0, 0]])
@@ -133,6 +135,19 @@ def test_tombstones_merge_to_the_most_reclaimed_and_report_news():
     assert mates.tombstones() == [[3, 9, 0, [[0, 0], [5, 5]]]]
     assert mates.reclaimed_cells(3, 8) == frozenset()
     assert mates.tombstone(3, 7, 0, [(1, 1)]) == frozenset()  # older than the newest: no news
+
+
+def test_gossiped_views_bring_a_newer_tour_but_not_when_or_where_it_was_heard():
+    mates = Teammates(1)
+    heard(mates, alive(3, 4, 1.0, [5.0, 5.0], [[0, 0], [1, 0], [2, 0]]), 1.1, (0.0, 0.0))
+    mates.gossip([(3, 6, ((2, 0),)), (1, 9, ()), (2, 5, ((4, 4),))])
+    h = mates.view(3)
+    assert (h.version, h.tour, h.gossip) == (6, ((2, 0),), True)
+    assert (h.position, h.sent_at, mates.last_heard[3]) == ((5.0, 5.0), 1.0, 1.1)
+    assert mates.tour_of(h) == ((2, 0),)  # filtered where it was heard
+    assert mates.view(2) is None and mates.view(1) is None  # never heard; itself
+    mates.gossip([(3, 5, ((0, 0),))])  # older than what it holds
+    assert mates.view(3).version == 6
 
 
 def test_a_later_tour_keeps_what_its_robot_got_back_and_drops_what_it_never_handed_back():
