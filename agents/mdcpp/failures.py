@@ -39,7 +39,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from agents.mdcpp.messages import PING, RoundMessage
+from agents.mdcpp.messages import PING, RoundMessage, wire
 from agents.mdcpp.robot import Robot
 from agents.mdcpp.teammates import Beacon, Teammates
 from mdcpp_sim.api.grid import Cell, Point
@@ -137,7 +137,7 @@ class Failures:
         newest tour anyone heard) and, with ``unreported_cells`` set, ``seen`` (every beacon
         witnesses what its sender holds of its teammates)."""
         done, leg = self.done(), self._leg()
-        fields: dict = {"done": [[i, j] for i, j in sorted(done)]} if done else {}
+        fields: dict = {"done": wire(done)} if done else {}
         if leg is not None:
             fields["leg"] = [[leg[0], leg[1]]]
         s = self.robot.settings
@@ -199,8 +199,7 @@ class Failures:
             self._tombstones_changed()
 
     def _tombstones_changed(self) -> None:
-        for r in [r for r, p in self.presumed.items() if self._settled(p)]:
-            del self.presumed[r]
+        self._drop_settled()
         if self.mates.reclaimed_cells(self.id) - self._handed:
             self._handback = True
 
@@ -328,9 +327,13 @@ class Failures:
     def wants_reclaim(self) -> bool:
         """Does this robot hold presumptions not reclaimed yet (it asks for a round)? Those
         that a round it heard of has reclaimed meanwhile are dropped."""
+        self._drop_settled()
+        return bool(self.presumed)
+
+    def _drop_settled(self) -> None:
+        """Forget the presumptions a round has reclaimed all of meanwhile."""
         for r in [r for r, p in self.presumed.items() if self._settled(p)]:
             del self.presumed[r]
-        return bool(self.presumed)
 
     def _settled(self, p: Presumed) -> bool:
         """Is nothing left to reclaim of presumption ``p``?"""
