@@ -93,14 +93,16 @@ class Telemetry:
         self.log.append(("trace", self.env.now, type, fields))
 
 
-def run_robot(inject: list[tuple[float, Message]], until: float = 60.0, robot: int = 1) -> list:
+def run_robot(inject: list[tuple[float, Message]], until: float = 60.0, robot: int = 1,
+              **params: Any) -> list:
     """Robot ``robot`` (1 or 2) of a two-robot team on a 6 x 6 grid, with messages delivered at
-    given times; returns everything it did (body, radio, telemetry), in order."""
+    given times and ``params`` in place of the defaults; returns everything it did (body,
+    radio, telemetry), in order."""
     env = simpy.Environment()
     log: list = []
     radio = Radio(env, log)
     task = TaskInfo(grid=GRID, team=TEAM, start=(0.0, 0.0), algorithm="mdcpp",
-                    params=PARAMS, seed=3)
+                    params={**PARAMS, **params}, seed=3)
     ctx = RobotContext(task=task, body=Body(env, TEAM[robot - 1], log), clock=HostClock(env),
                        radio=radio, telemetry=Telemetry(env, log), rng=np.random.default_rng(5))
     env.process(MdcppAgent(ctx).run())

@@ -64,7 +64,9 @@ def test_rounds_count_the_cells_that_change_owner():
     # MDCPP, two robots on 4 x 4 cells, jitter 0. The first partition gives robot 2 the bottom
     # half but (1, 0), its goal; robot 1, left with fewer than n0 = 2 cells beyond its leg, starts
     # a round at 48.1 s: robot 2 pools (1,1), (2,0), (2,1), (3,0), (3,1) and robot 1 gets three
-    # of them. In the ten rounds after, each member gets back only cells it already had.
+    # of them. In the one round after, each member gets back only cells it already had; the
+    # nine rounds that followed it before "Nothing to deal" (docs/protocol.md) pooled nothing
+    # and are no longer held.
     trace: list[dict] = []
     r = run_dict(scenario_dict(algorithm={"name": "mdcpp", "max_hops": 1}), trace).result
     assert r["completed"] is True
@@ -74,21 +76,23 @@ def test_rounds_count_the_cells_that_change_owner():
         (0, 0), (0, 1), (1, 1), (2, 0), (2, 1), (3, 0), (3, 1)]
     assert second["t"] == pytest.approx(48.105, abs=1e-3)
     assert second["cells"] == {"1": [[2, 1], [3, 0], [3, 1]], "2": [[1, 1], [2, 0]]}
-    assert (r["rounds"], r["rounds_moving_cells"], r["cells_moved"]) == (11, 1, 3)
-    assert replay_rounds(trace) == (11, 1, 3)
+    assert (r["rounds"], r["rounds_moving_cells"], r["cells_moved"]) == (2, 1, 3)
+    assert replay_rounds(trace) == (2, 1, 3)
+    assert sum(e["type"] == "nothing_to_deal" for e in trace) > 0
     assert "repartitions" not in r
 
 
 def test_rounds_on_paper_fig3_seed_7():
-    # 49 committed rounds; 25 of them pool no cell at all and 16 more give every pooled cell back
-    # to the robot that had it: 8 rounds move 161 cells.
+    # 24 committed rounds; 16 of them give every pooled cell back to the robot that had it:
+    # 8 rounds move 161 cells. Before "Nothing to deal" (docs/protocol.md) 25 more rounds were
+    # held that pooled no cell at all; the other 24 and what they moved are unchanged.
     trace: list[dict] = []
     sc = load_scenario(FIG3, ["algorithm.max_hops=1"], seed=7)  # one-hop rounds, as pinned
     r = Simulation(sc, trace=trace.append).run().result
-    assert (r["rounds"], r["rounds_moving_cells"], r["cells_moved"]) == (49, 8, 161)
-    assert replay_rounds(trace) == (49, 8, 161)
+    assert (r["rounds"], r["rounds_moving_cells"], r["cells_moved"]) == (24, 8, 161)
+    assert replay_rounds(trace) == (24, 8, 161)
     online = [e for e in trace if e["type"] == "partition" and not e.get("initial")]
-    assert sum(1 for e in online if not any(e["cells"].values())) == 25
+    assert sum(1 for e in online if not any(e["cells"].values())) == 0
 
 
 def test_one_run_can_beat_the_lower_bound_on_the_expected_time():

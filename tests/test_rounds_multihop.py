@@ -75,18 +75,20 @@ def test_one_hop_corridor_rounds_stay_in_the_triggers_range():
     assert_complete_and_safe(r, trace)
     assert not any(k.startswith(RELAY) for k in r["messages"]["by_kind"])
     assert all("hops" not in e for e in trace if e["type"] in ("partition", "lock"))
-    # pinned from the one-hop protocol before multi-hop rounds existed
+    # pinned from the one-hop protocol as it was before multi-hop rounds existed, with "Nothing
+    # to deal" (docs/protocol.md; before it: 287.396985498 s, 588 messages, 37 rounds, 16 cells)
     assert (r["coverage_time_s"], r["messages"]["sent"], r["rounds"], r["cells_moved"]) == (
-        287.396985498, 588, 37, 16)
+        322.188084992, 390, 15, 17)
     assert all(len(e["members"]) < 5 for e in rounds(trace))
 
 
 def test_max_hops_1_is_the_one_hop_protocol_under_loss_and_range():
     sets = ["comm.range=80", "comm.loss={model: bernoulli, p: 0.3}"]
     one, _ = run(load_scenario(FIG3, [*sets, "algorithm.max_hops=1"], seed=1))
-    # pinned from the one-hop protocol before multi-hop rounds existed
+    # pinned from the one-hop protocol as it was before multi-hop rounds existed, with "Nothing
+    # to deal" (docs/protocol.md; before it: the same time, 1,034 messages, 62 rounds)
     assert (one["coverage_time_s"], one["messages"]["sent"], one["rounds"]) == (
-        3186.89007004, 1034, 62)
+        3186.89007004, 364, 6)
 
 
 def two_groups(seed: int) -> dict[str, Any]:

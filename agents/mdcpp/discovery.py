@@ -4,6 +4,8 @@ A robot left with fewer than ``n0`` cells beyond its current leg, in no round an
 back-off, broadcasts ``discover``; free robots that hear it answer ``here``. After one timeout
 the neighbourhood is the trigger and those who answered. Alone, the trigger backs off. Otherwise
 the smallest id leads: the trigger itself, or the robot it hands the round to with ``call``.
+When neither the trigger nor any robot that answered has anything to deal (``empty``), there is
+no round: all of them back off as after one ("Nothing to deal").
 
 With ``algorithm.max_hops`` > 1 the ``discover`` floods the free robots of the trigger's
 component: each passes it on once (``relay:discover``, up to ``max_hops`` hops from the
@@ -86,7 +88,7 @@ class Trigger:
         self.rounds.counter += 1
         rid = (self.id, self.rounds.counter)
         self.rounds.discovery = Discovery(rid)
-        self.outbox.broadcast(DISCOVER, rid)
+        self.outbox.broadcast(DISCOVER, rid, **self._empty())
         self.timers.after(r.latency.timeout(), lambda: self._end_discovery(rid))
 
     def _end_discovery(self, rid: RoundId) -> None:
@@ -103,6 +105,12 @@ class Trigger:
         f = self.robot.failures
         if len(members) == 1 and (f is None or not f.wants_reclaim() or not f.alone()):
             self._failed(rid)  # alone; a presumer that hears nobody else reclaims by itself
+            return
+        if set(members) - {self.id} <= d.empty and self.leader.member.nothing_to_deal():
+            # no round could move a cell: back off as if alone; so do the empty robots that
+            # answered (on_discover), as they would have after the round
+            self.robot.ctx.telemetry.trace("nothing_to_deal", rid=list(rid), members=members)
+            self._failed(rid)
             return
         self.hand_over(rid, members, tree)
 
@@ -129,6 +137,10 @@ class Trigger:
         if self.rounds.discovery is not None and self.rounds.discovery.rid == rid:
             self._failed(rid)
 
+    def _empty(self) -> dict:
+        """``discover`` and ``here``'s optional ``empty``: this robot has nothing to deal."""
+        return {"empty": True} if self.leader.member.nothing_to_deal() else {}
+
     def _failed(self, rid: RoundId) -> None:
         """A round that never got going: back off and try again later."""
         d = self.rounds.discovery
@@ -143,26 +155,30 @@ class Trigger:
         """A robot short of cells asks who is free: answer if free and the round is new. In a
         multi-hop round, answer only the first copy (its sender is this robot's parent),
         along the chain it came by, and pass it on if it may go further."""
-        rid = msg.rid
-        if not self.rounds.free() or rid in self.rounds.finished:
+        rid, multihop = msg.rid, self.robot.settings.multihop
+        if not self.rounds.free() or rid in self.rounds.finished or (
+                multihop and (rid in self._seen or rid[0] == self.id or self.id in msg.path)):
             return
-        if not self.robot.settings.multihop:
-            self.outbox.send(msg.src, HERE, rid)
-            return
-        if rid in self._seen or rid[0] == self.id or self.id in msg.path:
+        empty = self._empty()
+        if msg.empty and empty:  # it and the trigger have nothing to deal: see _end_discovery
+            self.robot.backoff.back_off()
+        if not multihop:
+            self.outbox.send(msg.src, HERE, rid, **empty)
             return
         self._seen.add(rid)
         chain = [*(msg.path or (msg.src,)), self.id]  # the trigger ... this robot
         self.outbox.route(rid, chain[::-1])
-        self.outbox.send(rid[0], HERE, rid)
+        self.outbox.send(rid[0], HERE, rid, **empty)
         if len(chain) - 1 < self.robot.settings.max_hops:
-            self.outbox.rebroadcast(DISCOVER, rid, chain)
+            self.outbox.rebroadcast(DISCOVER, rid, chain, **({"empty": True} if msg.empty else {}))
 
     def on_here(self, msg: RoundMessage) -> None:
         """A free robot answered this robot's ``discover`` (over ``msg.path`` if relayed)."""
         d = self.rounds.discovery
         if d is not None and d.rid == msg.rid:
             d.responders.add(msg.src)
+            if msg.empty:
+                d.empty.add(msg.src)
             if msg.path:
                 d.paths[msg.src] = msg.path[::-1]
 

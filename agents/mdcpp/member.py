@@ -51,11 +51,7 @@ class Member:
         """Freeze the swappable cells for round ``rid``, led by ``leader`` (maybe this robot,
         0 hops away)."""
         d = self.driver
-        reserved = set()
-        if d.leg_cell is not None:
-            reserved.add(d.leg_cell)
-        reserved.update(islice(d.plan, self.robot.settings.reserve))
-        reserved &= d.owned | {d.leg_cell}
+        reserved = self._reserved()
         self.rounds.lock = Lock(rid, leader, frozenset(reserved), frozenset(d.owned - reserved),
                                 self.robot.ctx.body.position(), hops=max(1, hops))
         extra = {"hops": hops} if self.robot.settings.multihop else {}
@@ -63,6 +59,22 @@ class Member:
         if leader != self.id:
             patience = PATIENCE * self.latency.timeout() * hops
             self.timers.after(patience, lambda: self._lock_expired(rid))
+
+    def _reserved(self) -> set[Cell]:
+        """The cells a lock keeps out of the round: the current leg's and ``reserve`` more."""
+        d = self.driver
+        reserved = set()
+        if d.leg_cell is not None:
+            reserved.add(d.leg_cell)
+        reserved.update(islice(d.plan, self.robot.settings.reserve))
+        return reserved & (d.owned | {d.leg_cell})
+
+    def nothing_to_deal(self) -> bool:
+        """Would this robot, locked now, pool nothing: no swappable cell and no presumption to
+        reclaim (``docs/protocol.md``, "Nothing to deal")?"""
+        f = self.robot.failures
+        return (self.driver.owned <= self._reserved()
+                and (f is None or not f.wants_reclaim()))
 
     def estimate(self) -> dict:
         """This robot's predictions as ``locked`` and ``eta`` carry them: when it will have

@@ -87,7 +87,7 @@ FIELDS: dict[str, tuple[str, ...]] = {
 """Every kind of the protocol and the body fields it carries besides ``rid``."""
 
 OPTIONAL = ("path", "tree", "n", "claims", "views", "tombs", "done", "leg", "seen", "ask",
-            "mates", "estimate")
+            "mates", "estimate", "empty")
 """Fields any body may carry, only in multi-hop rounds (``algorithm.max_hops`` > 1): ``path``,
 the ids a message travels through, origin first (on ``relay:discover``: the trigger to the relay
 that re-broadcast it); ``tree`` (``call``), each member's parent in the discovery tree; ``n``
@@ -114,7 +114,9 @@ predicted`` (``docs/protocol.md``, "Predicted finish times"): ``estimate`` (``lo
 share}``: when the sender predicts it will have covered the cells it keeps out of the round (its
 current leg's and ``reserve`` more) and all its cells (simulated times), its estimated paces
 (s/m, each > 0) and its estimated share of cells holding targets (0 to 1). A malformed
-``estimate`` is dropped (the message reads as if it had none), never an error."""
+``estimate`` is dropped (the message reads as if it had none), never an error. ``empty``
+(``discover``, ``here``; ``true``): the sender has nothing a round could deal, neither a
+swappable cell nor a presumption to reclaim (``docs/protocol.md``, "Nothing to deal")."""
 
 
 @dataclass(frozen=True)
@@ -147,6 +149,7 @@ class RoundMessage:
     mates: tuple[tuple[int, float, Point, tuple[Cell, ...]], ...] = ()
     sent_at: float = 0.0  # when its sender sent it (the bus stamps every message)
     estimate: Estimate | None = None  # locked, eta: the sender's predicted finish (None: none)
+    empty: bool = False  # discover, here: the sender has nothing a round could deal
 
 
 class Malformed(ValueError):
@@ -360,10 +363,13 @@ def _seen(value: Any, grid: Grid, team: frozenset[int]) -> tuple[tuple[int, int]
     return tuple((int(e[0]), int(e[1])) for e in value)
 
 
-def _ask(value: Any, grid: Grid, team: frozenset[int]) -> bool:
-    if value is not True:
-        raise Malformed(f"'ask' must be true, got {value!r}")
-    return True
+def _true(name: str) -> Callable[[Any, Grid, frozenset[int]], bool]:
+    """The reader of a flag that is either absent or ``true``."""
+    def read(value: Any, grid: Grid, team: frozenset[int]) -> bool:
+        if value is not True:
+            raise Malformed(f"{name!r} must be true, got {value!r}")
+        return True
+    return read
 
 
 def _mates(value: Any, grid: Grid, team: frozenset[int]
@@ -411,9 +417,10 @@ _READERS: dict[str, Callable[[Any, Grid, frozenset[int]], Any]] = {
     "leg": _tour,
     "tombs": _tombs,
     "seen": _seen,
-    "ask": _ask,
+    "ask": _true("ask"),
     "mates": _mates,
     "estimate": _estimate,
+    "empty": _true("empty"),
 }
 
 

@@ -75,6 +75,8 @@ class Pairing(Trigger):
         todo = d.responders - self.settled_with
         if not todo and short:
             todo = set(d.responders)
+        if self.leader.member.nothing_to_deal():
+            todo -= d.empty  # an exchange between two robots with nothing to deal moves nothing
         if not todo:
             if d.responders:  # every free neighbour is settled with this robot
                 self.unsettled = False

@@ -21,6 +21,7 @@ class Discovery:
     called: int | None = None  # the leader this robot handed the round to
     paths: dict[int, tuple[int, ...]] = field(default_factory=dict)  # multi-hop: me ... member
     heard: int = 0  # multi-hop: responders when the discovery window was last extended
+    empty: set[int] = field(default_factory=set)  # responders with nothing a round could deal
 
     def tree(self) -> dict[int, int]:
         """Each robot reached (not the trigger) and its parent: the neighbour it first heard
