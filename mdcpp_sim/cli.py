@@ -16,6 +16,7 @@ import contextlib
 import datetime as _dt
 import gc
 import math
+import os
 import signal
 import sys
 import traceback
@@ -622,7 +623,7 @@ def main(argv: list[str] | None = None) -> int:
     prog = "mdcpp" if args.command != "agent" else "mdcpp agent"
     sigterm: list[Terminated] = []  # the SIGTERM raised, once one is
     try:
-        with _sigterm_as_terminated(sigterm):
+        with _sigterm_as_terminated(sigterm), _reader_may_leave():
             return COMMANDS[args.command](args)
     except (InputError, SetupError, RunError, KeyboardInterrupt) as e:
         return _exit_status(prog, e)
@@ -669,6 +670,52 @@ def _interrupt_behind(e: BaseException) -> KeyboardInterrupt | None:
         seen.add(id(cause))
         cause = cause.__cause__ or cause.__context__
     return None
+
+
+class _Stdout:
+    """``sys.stdout`` while a command runs: once its reader has gone (``mdcpp run ... | head
+    -1``), the rest of the command's output is dropped and the command goes on, so that its
+    records are still written. Each write is flushed, so that a reader's going is noticed at
+    the write it cuts off rather than at exit."""
+
+    def __init__(self, stream: object) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            n = self._stream.write(text)
+            self._stream.flush()
+            return n
+        except BrokenPipeError:
+            self._drop()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._drop()
+
+    def _drop(self) -> None:
+        """Point the stream at /dev/null, so that its last unwritten bytes do not fail again
+        when the interpreter flushes it at exit."""
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, self._stream.fileno())
+        os.close(devnull)
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def _reader_may_leave() -> Iterator[None]:
+    """Run a command with :class:`_Stdout` as ``sys.stdout``."""
+    stream = sys.stdout
+    sys.stdout = _Stdout(stream)
+    try:
+        yield
+    finally:
+        sys.stdout = stream
 
 
 @contextlib.contextmanager

@@ -15,6 +15,9 @@ from conftest import scenario_dict
 
 from mdcpp_sim.cli import main
 
+ROOT = Path(__file__).resolve().parents[1]
+FIG3 = ROOT / "scenarios" / "paper_fig3.yaml"
+
 
 def write(tmp_path: Path, data: dict | str, name: str = "s.yaml") -> Path:
     p = tmp_path / name
@@ -176,6 +179,20 @@ def test_console_script_prints_no_traceback(tmp_path):
     assert proc.returncode == 2
     assert "algorithm.name" in proc.stderr and "Traceback" not in proc.stderr
     assert not (tmp_path / "runs").exists()  # nothing written for a scenario that is not valid
+
+
+def test_a_reader_that_leaves_stops_nothing(tmp_path):
+    # `mdcpp run ... | head -0`: stdout's reader has gone before the run prints its summary.
+    # The run still writes every record and its report, and exits as it would have.
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "mdcpp_sim.cli", "run", str(FIG3),
+                             "--no-figures", "--out", str(out)], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait() == 0, err
+    assert err == ""  # no traceback, no "Exception ignored" at exit
+    assert {p.name for p in out.iterdir()} >= {"result.json", "trace.jsonl", "report.html"}
 
 
 def test_unknown_command_is_exit_2(capsys):
