@@ -97,12 +97,15 @@ def test_an_empty_robot_backs_off_when_an_empty_trigger_asks(empty: bool):
 
 
 @pytest.mark.parametrize("comm", [[], ["comm.range=80"], ["comm.range=100"],
-                                  ["comm.range=80", "comm.loss={model: bernoulli, p: 0.3}"]])
+                                  ["comm.range=80", "comm.loss={model: bernoulli, p: 0.3}"],
+                                  ["comm.range=100", "algorithm.protocol=pairwise"]])
 def test_rounds_that_deal_nothing_are_rare(comm: list[str]):
     # Before the rule, 164 of 428, 1,412 of 1,643, 211 of 454 and 1,154 of 1,325 committed
-    # rounds over each arm's 10 runs pooled no cell at all. Now a round pools nothing only when
-    # the members with something to deal covered it, or dropped out of the round (under loss,
-    # mostly), between their answer and the leader's decision: 0, 1, 0 and 11 rounds.
+    # rounds over each arm's 10 runs pooled no cell at all, and 365 of 1,195 pairwise exchanges.
+    # Now a round pools nothing only when the members with something to deal covered it, or
+    # dropped out of the round (under loss, mostly), between their answer and the leader's
+    # decision: 0, 1, 0, 11 and 0. (An empty pairwise trigger picks no empty partner: it traces
+    # no nothing_to_deal.)
     rounds = empty = asks = 0
     for seed in range(10):
         trace: list[dict] = []
@@ -114,4 +117,5 @@ def test_rounds_that_deal_nothing_are_rare(comm: list[str]):
         held = [e for e in trace if e["type"] == "nothing_to_deal"]
         assert all(e["robot"] in e["members"] and len(e["members"]) > 1 for e in held)
         asks += len(held)
-    assert asks > 0 and empty <= 0.1 * rounds, (empty, rounds)
+    assert empty <= 0.1 * rounds, (empty, rounds)
+    assert asks > 0 or "algorithm.protocol=pairwise" in comm
