@@ -699,9 +699,11 @@ class _Stdout:
     def _drop(self) -> None:
         """Point the stream at /dev/null, so that its last unwritten bytes do not fail again
         when the interpreter flushes it at exit."""
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, self._stream.fileno())
-        os.close(devnull)
+        with contextlib.suppress(OSError, ValueError):  # a stream without a descriptor
+            fd = self._stream.fileno()
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, fd)
+            os.close(devnull)
 
     def __getattr__(self, name: str) -> object:
         return getattr(self._stream, name)
