@@ -422,7 +422,7 @@ def mdcpp_bodies(draw: st.DrawFn) -> Message:
         body = draw(msgpack_values())
     else:
         body = {"rid": [1, 0], "members": [1, 2], "position": [1.0, 2.0], "alpha": 1.0,
-                "cells": [[0, 0], [1, 1]], "verdict": "commit"}
+                "cells": [[0, 0], [1, 1]], "verdict": "commit", "empty": True}
         body = _mutate(draw, body)
     return Message(src, 2, 0, 0.0, kind, body)
 
