@@ -14,8 +14,11 @@ the body drives each transit along a shortest free path (docs/model.md, "Maps").
 from __future__ import annotations
 
 import math
+from typing import Literal
 
+from mdcpp_sim.api.algorithm import AlgorithmSpec
 from mdcpp_sim.api.grid import Cell, Grid
+from mdcpp_sim.api.params import AlgorithmParams
 from mdcpp_sim.api.robot import AgentProcess, RobotContext
 
 
@@ -83,3 +86,19 @@ class SweepingAgent:
         self.ctx.telemetry.owned(self.path)  # covered cells leave the claim as they are covered
         for cell in self.path:
             yield self.ctx.body.cover(cell)
+
+
+class SweepingParams(AlgorithmParams):
+    """Sweeping has no options."""
+
+    name: Literal["sweeping"]
+
+
+SPEC = AlgorithmSpec(
+    name="sweeping",
+    summary="the paper's baseline: fixed rectangles swept in boustrophedon order, no messages",
+    params=SweepingParams,
+    agent="agents.sweeping:SweepingAgent",
+    docs="docs/model.md",
+)
+"""Sweeping as a plugin of mdcpp-sim (registered in ``pyproject.toml``)."""

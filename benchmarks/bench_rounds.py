@@ -13,7 +13,7 @@ exchanges are two neighbours at a time. Per size and protocol, medians over the 
   aborted or found nobody) over the committed rounds;
 - wall ms per round: the run's whole wall time (kernel, bodies, every agent) over the committed
   rounds: an upper bound on what a round costs, comparable between the protocols;
-- swap evaluations per round (``robots[*].swap_pairs`` summed), and the share of them the
+- swap evaluations per round (``algorithm.robots[*].swap_pairs`` summed), and the share of them the
   robot that computed most did (pooled: the leaders; pairwise: the smaller ids).
 """
 
@@ -57,9 +57,9 @@ def one(n: int, protocol: str, seed: int) -> dict[str, float]:
     wall = time.perf_counter() - t0
     assert r["completed"] and r["invariants"] == {"double_covered_cells": 0,
                                                   "ownership_violations": 0}, r["reason"]
-    rounds = max(1, r["rounds"])
-    swaps = [x["swap_pairs"] for x in r["robots"]]
-    return {"rounds": r["rounds"], "moving": r["rounds_moving_cells"],
+    rounds = max(1, r["algorithm"]["rounds"])
+    swaps = [x["swap_pairs"] for x in r["algorithm"]["robots"]]
+    return {"rounds": r["algorithm"]["rounds"], "moving": r["algorithm"]["rounds_moving_cells"],
             "msgs": r["messages"]["sent"] / rounds, "wall_ms": 1000 * wall / rounds,
             "swaps": sum(swaps) / rounds, "top": max(swaps) / max(1, sum(swaps)),
             "time": r["coverage_time_s"]}

@@ -6,3 +6,7 @@ separate ``agents`` package and reaches the world only through :mod:`mdcpp_sim.a
 """
 
 __version__ = "0.1.0"
+
+RESULT_SCHEMA = 2
+"""The version of ``result.json``'s layout, its ``schema_version`` (``docs/records.md`` says
+what each version changed)."""

@@ -19,10 +19,12 @@ import math
 import os
 import signal
 import sys
+import textwrap
 import traceback
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+from mdcpp_sim.api.algorithm import OnFailure
 from mdcpp_sim.comm.keys import check_run_id
 from mdcpp_sim.errors import InputError, RunError, SetupError
 from mdcpp_sim.output.progress import RunProgress
@@ -35,7 +37,14 @@ from mdcpp_sim.output.records import (
     write_json,
 )
 from mdcpp_sim.output.viz import summary_text
-from mdcpp_sim.scenario import ALGORITHMS, ROBOT_ID_MAX, Scenario, ZenohConfig, load_scenario
+from mdcpp_sim.scenario import (
+    ROBOT_ID_MAX,
+    AlgorithmUnavailable,
+    Scenario,
+    ZenohConfig,
+    algorithm_spec,
+    load_scenario,
+)
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
 
@@ -105,6 +114,15 @@ def _port(text: str) -> int:
     return int(text)
 
 
+def _algorithm(text: str) -> str:
+    """``--algorithm``: the name of an installed algorithm (the error lists them)."""
+    try:
+        algorithm_spec(text)
+    except AlgorithmUnavailable as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return text
+
+
 def _robot_id(text: str) -> int:
     """``mdcpp agent --id``: a robot id as a scenario's ``robots.team[*].id`` may be."""
     try:
@@ -152,7 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "removed first")
     run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     run.add_argument("--snapshots", default="24", metavar="N|all",
-                     help="partition snapshots to draw (default 24; 'all' for every round)")
+                     help="partition snapshots to draw (default 24; 'all' for every one)")
 
     run.add_argument("--no-report", action="store_true",
                      help="skip report.html, the run's replay page (mdcpp report DIR makes it "
@@ -243,6 +261,12 @@ def build_parser() -> argparse.ArgumentParser:
     mcap.add_argument("run_dir", metavar="RUN_DIR", type=Path,
                       help="a folder mdcpp run wrote (trace.jsonl, result.json)")
 
+    algorithms = sub.add_parser("algorithms", help="list the installed algorithms, with each "
+                                                   "one's options and defaults")
+    algorithms.add_argument("name", nargs="?", type=_algorithm, help="only this algorithm")
+    algorithms.add_argument("--markdown", action="store_true",
+                            help="each one's options as a Markdown table")
+
     val = sub.add_parser("validate", help="check a scenario file and its overrides")
     _scenario_args(val)
     return p
@@ -251,7 +275,9 @@ def build_parser() -> argparse.ArgumentParser:
 def _scenario_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario YAML file")
     p.add_argument("--seed", type=int, help="override the scenario's seed")
-    p.add_argument("--algorithm", choices=ALGORITHMS, help="override algorithm.name")
+    p.add_argument("--algorithm", type=_algorithm, metavar="NAME",
+                   help="run this algorithm (an installed one: mdcpp algorithms lists them) "
+                        "with its defaults, unless the file's algorithm is NAME already")
     p.add_argument(
         "--set",
         dest="overrides",
@@ -263,10 +289,8 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
 
 
 def _load(args: argparse.Namespace) -> Scenario:
-    overrides = list(args.overrides)
-    if args.algorithm:
-        overrides.append(f"algorithm.name={args.algorithm}")
-    return load_scenario(args.scenario, overrides, seed=args.seed)
+    return load_scenario(args.scenario, args.overrides, seed=args.seed,
+                         algorithm=args.algorithm)
 
 
 RUNS_ROOT = Path("runs")  # where a run without --out gets a fresh folder
@@ -322,7 +346,6 @@ def cmd_validate(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     """``mdcpp run``: every check that can fail on the user's input comes before anything is
     written; a run that then cannot start removes what it wrote (keeping spawned agents' logs)."""
-    from mdcpp_sim.deploy.agent_host import agent_class
     from mdcpp_sim.kernel.simulation import Simulation  # keeps `validate` light
 
     if args.snapshots != "all" and not args.snapshots.isdigit():
@@ -351,7 +374,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     progress = RunProgress(_tee(sinks), sc.grid.nx * sc.grid.ny,
                            enabled=not args.quiet and sys.stderr.isatty())
     if args.agents == "inprocess":
-        agent_class(sc.algorithm.name)  # its modules are loaded now, to be frozen as well
+        algorithm_spec(sc.algorithm.name).agent_class()  # loaded now, to be frozen as well
     freeze_imports()  # again: the kernel, zenoh, SimPy and the agents are loaded now
     try:
         sim = Simulation(sc, trace=progress, run_id=args.run_id,
@@ -475,7 +498,7 @@ def cmd_mcap(args: argparse.Namespace) -> int:
 
 
 def summary_line(r: dict, out: Path) -> str:
-    head = f"{r['scenario']} {r['algorithm']} seed={r['seed']}:"
+    head = f"{r['scenario']} {r['algorithm']['name']} seed={r['seed']}:"
     if r["completed"]:
         ratio = r["ratio_to_lower_bound"]
         return (
@@ -508,15 +531,18 @@ def _with_zenoh_overrides(sc: Scenario, listen: list[str], config_file: str | No
 
 
 def _note_failures(sc: Scenario) -> None:
-    """MDCPP with robots that fail or pause, and ``failures: ignore``: the team will not take
-    over their cells; say so (not an error: that is the paper's model, and a valid study)."""
+    """Robots that fail or pause, with options under which the team does not take their cells
+    over though the algorithm could: say so, and how (not an error: the paper's model, and a
+    valid study)."""
+    algorithm = algorithm_spec(sc.algorithm.name)
     silent = sorted({e.robot for e in sc.events if e.do in ("fail", "pause")})
-    if sc.algorithm.name == "mdcpp" and sc.algorithm.failures == "ignore" and silent:
+    if (silent and algorithm.failure_hint
+            and algorithm.on_failure(sc.algorithm) is OnFailure.ORPHAN):
         who = (f"robots {', '.join(map(str, silent))} fail or pause" if len(silent) > 1
                else f"robot {silent[0]} fails or pauses")
-        print(f"mdcpp: note: {who} (events) and algorithm.failures is ignore: the team will not "
-              f"take over their cells (a failure that leaves cells stops the run "
-              f"incomplete); set algorithm.failures: reclaim", file=sys.stderr, flush=True)
+        print(f"mdcpp: note: {who} (events) and the team will not take over their cells with "
+              f"these {algorithm.name} options (a failure that leaves cells stops the run "
+              f"incomplete); {algorithm.failure_hint}", file=sys.stderr, flush=True)
 
 
 def _warn_if_exposed(sc: Scenario) -> None:
@@ -605,6 +631,30 @@ def cmd_report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_algorithms(args: argparse.Namespace) -> int:
+    """``mdcpp algorithms``: each installed algorithm, where it comes from, and its options."""
+    from mdcpp_sim.scenario.algorithms import installed, options, origin
+
+    for name in [args.name] if args.name else installed():
+        try:
+            s = algorithm_spec(name)
+        except AlgorithmUnavailable as e:
+            print(f"{name}: unavailable: {e}\n")
+            continue
+        docs = f"; {s.docs}" if s.docs else ""
+        print(f"{name}: {s.summary}\n  ({origin(name)}{docs})")
+        rows = options(s.params)
+        if args.markdown:
+            print("\n| option | takes | default | meaning |\n| --- | --- | --- | --- |")
+            print("".join(f"| `{o.name}` | {o.kind} | {o.default} | {o.doc} |\n" for o in rows))
+            continue
+        for o in rows:
+            print(textwrap.fill(f"{o.name} = {o.default} ({o.kind}): {o.doc}", width=100,
+                                initial_indent="  ", subsequent_indent="      "))
+        print("  (no options)\n" if not rows else "")
+    return EXIT_OK
+
+
 def cmd_study(args: argparse.Namespace) -> int:
     from mdcpp_sim.studies.command import run_study_command
 
@@ -613,7 +663,7 @@ def cmd_study(args: argparse.Namespace) -> int:
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "run": cmd_run, "validate": cmd_validate, "study": cmd_study, "agent": cmd_agent,
-    "certs": cmd_certs, "report": cmd_report, "mcap": cmd_mcap}
+    "certs": cmd_certs, "report": cmd_report, "mcap": cmd_mcap, "algorithms": cmd_algorithms}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -9,9 +9,10 @@ A maintainer's check for changes that must not move results:
 `record` runs each single-run scenario under `scenarios/` with both algorithms on a few seeds
 (`result.json`, `trace.jsonl`) and each study with a few trials (`runs.csv`), through the CLI,
 so that it works across refactors. `compare` reports every file that differs; `--ignore` names
-a dotted `result.json` field (`robots.*.distance_m`, `rounds`) or a `runs.csv` column
+a dotted `result.json` field (`robots.*.distance_m`, `algorithm.rounds`) or a `runs.csv` column
 that a change is meant to move, and `--ignore-event` a trace event type that a change adds
-(`prepared`), and the rest must be identical.
+(`prepared`), and the rest must be identical. Records of an older layout (`docs/records.md`,
+"Versions") are lifted to the newer one's before they are compared: the layout moves, no value.
 """
 
 from __future__ import annotations
@@ -88,7 +89,7 @@ def compare(a: Path, b: Path, ignore: list[str], events: list[str] | None = None
                    | {p.relative_to(b) for p in b.rglob("*") if p.is_file()})
     for name in names:
         if name.name in ("timing.json", "summary.json", "summary.md", "study.json") or \
-                name.suffix in (".png", ".gif", ".log", ".txt"):
+                name.suffix in (".png", ".gif", ".log", ".txt", ".html"):
             continue
         pa, pb = a / name, b / name
         if not (pa.exists() and pb.exists()):
@@ -96,7 +97,7 @@ def compare(a: Path, b: Path, ignore: list[str], events: list[str] | None = None
             differing += 1
             continue
         if name.name == "result.json":
-            ja, jb = json.loads(pa.read_text()), json.loads(pb.read_text())
+            ja, jb = _lift(json.loads(pa.read_text())), _lift(json.loads(pb.read_text()))
             for field in ignore:
                 ja, jb = _drop(ja, field.split(".")), _drop(jb, field.split("."))
             same = ja == jb
@@ -115,9 +116,55 @@ def compare(a: Path, b: Path, ignore: list[str], events: list[str] | None = None
 
 def _csv(path: Path, ignore: list[str]) -> list[dict[str, str]]:
     with path.open() as f:
-        rows = [{k: v for k, v in row.items() if k not in ignore and k != "wall_s"}
+        rows = [{k: v for k, v in _lift_row(row).items() if k not in ignore and k != "wall_s"}
                 for row in csv.DictReader(f)]
     return sorted(rows, key=lambda r: sorted(r.items()))
+
+
+_MDCPP_ROBOT = ("locked_s", "prepared_s", "swap_pairs", "searching_s", "searching_m",
+                "first_contact_s")
+_MDCPP_RUN = ("rounds", "rounds_moving_cells", "cells_moved")
+_MDCPP_FAILURES = ("presumptions", "reclaimed", "hand_backs")
+
+
+def _lift(r: dict) -> dict:
+    """A ``result.json`` of schema_version 1 in the layout of version 2 (``docs/records.md``,
+    "Versions"): the same values, moved; newer records as they are."""
+    if "schema_version" in r:
+        return r
+    from mdcpp_sim.scenario import algorithm_spec, validate_scenario
+
+    name = r["algorithm"]
+    section: dict = {"name": name}
+    if name == "mdcpp":
+        section.update({k: r[k] for k in _MDCPP_RUN})
+        section["robots"] = [{"id": x["id"], **{k: x[k] for k in _MDCPP_ROBOT}}
+                             for x in r["robots"]]
+        section.update({k: r[k] for k in _MDCPP_FAILURES if k in r})
+    robots = [{k: v for k, v in x.items() if k not in _MDCPP_ROBOT} for x in r["robots"]]
+    out = {"schema_version": 2}
+    for k, v in r.items():
+        if k in (*_MDCPP_RUN, *_MDCPP_FAILURES):
+            continue
+        out[k] = {"algorithm": section, "robots": robots}.get(k, v)
+        if k == "cells_total":
+            out["cells_blocked"] = r.get("cells_blocked", 0)
+    out["invariants"] = {"double_covered": [], **r["invariants"]}
+    config = json.loads(json.dumps(r["config"]))
+    known = algorithm_spec(name).params.model_fields
+    config["algorithm"] = {k: v for k, v in config["algorithm"].items() if k in known}
+    out["config"] = validate_scenario(config).meaning()
+    return out
+
+
+def _lift_row(row: dict[str, str]) -> dict[str, str]:
+    """A ``runs.csv`` row of schema_version 1 as version 2 writes it (``_lift``)."""
+    if "schema_version" in row:
+        return row
+    out = {"schema_version": "2", **row}
+    if row["algorithm"] != "mdcpp":
+        out.update(dict.fromkeys((*_MDCPP_RUN, "swap_pairs"), ""))
+    return out
 
 
 def main() -> int:

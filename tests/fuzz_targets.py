@@ -112,7 +112,7 @@ BASE = scenario_dict(
     limits={"max_time_s": 1000.0, "handover_bound_s": 30.0})
 """A valid scenario that sets nearly every field, to mutate."""
 BASE_RANDOM = scenario_dict(targets={"random": {"count": 3, "layout": "clustered", "clusters": 2,
-                                                "spread": 1.5}})
+                                                "spread": 1.5}}, algorithm={"name": "mdcpp"})
 """The other source of targets."""
 
 

@@ -232,7 +232,8 @@ def test_with_reclaim_a_killed_agent_is_a_failure_the_team_recovers_from(tmp_pat
         assert r["completed"] is True and r["cells_covered"] == 400
         assert [f["robot"] for f in r["failures"]] == [3]
         assert watch.t <= r["failures"][0]["t"] + 1e-6 < r["coverage_time_s"]  # 9 decimals
-        assert {p["robot"] for p in r["presumptions"]} == {3} and r["reclaimed"]
+        section = r["algorithm"]
+        assert {p["robot"] for p in section["presumptions"]} == {3} and section["reclaimed"]
         for k in (0, 1, 3):
             assert agents[k].wait(timeout=15) == 0
     finally:

@@ -23,6 +23,7 @@ from agents.mdcpp.estimates import (
 )
 from agents.mdcpp.leader import predicted_capacities
 from agents.mdcpp.messages import read
+from agents.mdcpp.params import MdcppParams
 from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.api.robot import Message, RobotSpec
 from mdcpp_sim.scenario import ScenarioError, validate_scenario
@@ -259,7 +260,7 @@ def test_lossy_reordering_bus_every_predicted_run_completes_safely(seed):
                              latency={"model": "exponential", "min": 0.01, "mean": 0.3}))
     assert_complete_and_safe(r, trace)
     assert r["messages"]["dropped"]["loss"] > 0
-    assert r["rounds"] > 0
+    assert r["algorithm"]["rounds"] > 0
     assert r["messages"]["by_kind"]["eta"]["sent"] > 0
 
 
@@ -273,17 +274,20 @@ def test_a_predicted_run_balances_by_its_estimates_and_records_its_gaps():
     assert "balance" in r["config"]["algorithm"]
 
 
-def test_the_defaults_leave_the_resolved_scenario_as_it_was():
-    dumped = validate_scenario(small(0)).model_dump(mode="json")["algorithm"]
-    assert not set(dumped) & {"balance", "trigger", "trigger_gap_s", "trigger_rearm_s",
-                              "trigger_interval_s", "eta_s"}
+def test_the_resolved_scenario_names_every_option_with_its_value():
+    dumped = validate_scenario(small(0)).to_dict()["algorithm"]
+    assert list(dumped) == list(MdcppParams.model_fields)
+    assert (dumped["balance"], dumped["trigger"], dumped["eta_s"]) == ("count", "starve", 30.0)
 
 
 @pytest.mark.parametrize(("algorithm", "error"), [
     ({"balance": "time"}, "algorithm.balance: must be one of 'count' or 'predicted'"),
     ({"trigger": "gap"}, "algorithm.trigger: must be one of 'starve' or 'predicted'"),
     ({"trigger_gap_s": 0}, "algorithm.trigger_gap_s: must be > 0"),
-    ({"trigger_rearm_s": 120}, "algorithm.trigger_rearm_s: 120 s must be below"),
+    ({"trigger": "predicted", "trigger_rearm_s": 120},
+     "algorithm.trigger_rearm_s: 120 s must be below"),
+    ({"trigger_rearm_s": 50}, "algorithm.trigger_rearm_s: 50 is only used with "
+                              "algorithm.trigger: predicted"),
     ({"trigger_interval_s": -1}, "algorithm.trigger_interval_s: must be > 0"),
     ({"eta_s": "often"}, "algorithm.eta_s:"),
     ({"balance": "predicted", "protocol": "pairwise"}, "algorithm.balance: 'predicted' needs"),

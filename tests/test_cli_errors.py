@@ -69,7 +69,8 @@ BAD = {
     ),
     "unknown algorithm": (
         scenario_dict(algorithm={"name": "swept"}),
-        "algorithm.name: must be one of 'sweeping' or 'mdcpp' (got 'swept')",
+        "algorithm.name: 'swept' is not an installed algorithm (did you mean 'sweeping'?); "
+        "installed: mdcpp, sweeping",
     ),
     "unknown latency model": (
         scenario_dict(comm={"latency": {"model": "gaussian", "value": 1}}),

@@ -21,7 +21,7 @@ from mdcpp_sim.cli import main
 from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.kernel.world import OwnershipLedger
 from mdcpp_sim.output.figures import MapCanvas
-from mdcpp_sim.scenario import validate_scenario
+from mdcpp_sim.scenario import ScenarioError, validate_scenario
 
 GRID = Grid(6, 6, 10.0)
 TEAM = frozenset({1, 2, 3})
@@ -214,14 +214,14 @@ def test_one_robot_fails_at_900_s_and_the_others_cover_its_cells_once():
     assert reclaimed[1]["t"] - reclaimed[0]["t"] == pytest.approx(60.0, abs=15.0)
     assert {tuple(c) for e in reclaimed for c in e["cells"]} == left
     # the records: the same in result.json
-    assert [(p["by"], p["robot"], p["t"]) for p in result["presumptions"]] == [
+    assert [(p["by"], p["robot"], p["t"]) for p in result["algorithm"]["presumptions"]] == [
         (e["robot"], e["dead"], e["t"]) for e in presumed]
-    p = result["presumptions"][0]
+    p = result["algorithm"]["presumptions"][0]
     assert p["evidence"]["pings"] == 3 and p["evidence"]["last_heard_t"] < 900
     assert p["evidence"]["farthest"] <= p["evidence"]["reach"]
-    assert [(r["robot"], r["from"] > 0, r["round"]) for r in result["reclaimed"]] == [
+    assert [(r["robot"], r["from"] > 0, r["round"]) for r in result["algorithm"]["reclaimed"]] == [
         (3, True, reclaimed[0]["rid"]), (3, False, reclaimed[1]["rid"])]
-    assert result["hand_backs"] == [] and result["invariants"]["double_covered"] == []
+    assert result["algorithm"]["hand_backs"] == [] and result["invariants"]["double_covered"] == []
 
 
 def test_the_coverage_figure_frames_the_reclaimed_cells(tmp_path):
@@ -233,7 +233,7 @@ def test_the_coverage_figure_frames_the_reclaimed_cells(tmp_path):
     with Image.open(tmp_path / "o" / "coverage.png") as f:
         img = np.asarray(f.convert("RGB"))
     canvas = MapCanvas(Grid(20, 20, 10.0), frozenset(), [1, 2, 3, 4])
-    framed = {tuple(c) for r in result["reclaimed"] for c in r["cells"]}
+    framed = {tuple(c) for r in result["algorithm"]["reclaimed"] for c in r["cells"]}
     for i, j in sorted(framed)[:10]:
         x, y = canvas.px((i + 0.5) * 10.0, j * 10.0)  # the middle of the cell's lower side
         assert tuple(img[round(y) - 3, round(x)]) == (0, 0, 0), (i, j)
@@ -265,7 +265,7 @@ def check_comes_back(result: dict[str, Any], trace: list[dict[str, Any]], robot:
     assert result["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0,
                                     "double_covered": []}
     assert any(e["type"] == "presumed" and e["dead"] == robot for e in trace)
-    assert [h["robot"] for h in result["hand_backs"]] == [robot]
+    assert [h["robot"] for h in result["algorithm"]["hand_backs"]] == [robot]
     lost = reclaimed_of(trace, robot)
     assert len(lost) > 10
     hand = [e for e in trace if e["type"] == "hand_back" and e["robot"] == robot]
@@ -408,26 +408,32 @@ def test_validation_notes_failures_ignore_with_failing_robots(tmp_path, capsys):
     (tmp_path / "s.yaml").write_text(yaml.safe_dump(
         paper([{"t": 900, "robot": 3, "do": "fail"}])))
     assert main(["validate", str(tmp_path / "s.yaml")]) == 0
-    assert "note: robot 3 fails or pauses (events) and algorithm.failures is ignore" in \
-        capsys.readouterr().err
+    assert ("note: robot 3 fails or pauses (events) and the team will not take over their cells "
+            "with these mdcpp options") in capsys.readouterr().err
     assert main(["validate", str(tmp_path / "s.yaml"), "--set",
                  "algorithm.failures=reclaim"]) == 0
     assert "note" not in capsys.readouterr().err
-    assert main(["validate", str(tmp_path / "s.yaml"), "--set", "algorithm.presume_s=15"]) == 2
+    assert main(["validate", str(tmp_path / "s.yaml"), "--set", "algorithm.failures=reclaim",
+                 "--set", "algorithm.presume_s=15"]) == 2
     assert "algorithm.presume_s: 15 s is shorter than two heartbeats" in capsys.readouterr().err
     for bad in ("0", "-1", "1.5", "some"):
-        assert main(["validate", str(tmp_path / "s.yaml"), "--set",
-                     f"algorithm.unreported_cells={bad}"]) == 2
+        assert main(["validate", str(tmp_path / "s.yaml"), "--set", "algorithm.failures=reclaim",
+                     "--set", f"algorithm.unreported_cells={bad}"]) == 2
         assert ("algorithm.unreported_cells: must be a whole number of cells >= 1 or "
                 "'unlimited'") in capsys.readouterr().err
 
 
-def test_beacon_knobs_at_their_defaults_leave_the_resolved_scenario_as_it_was():
+@pytest.mark.parametrize(("knob", "needs"), [
+    ("heartbeat_s", "beacons: algorithm.failures: reclaim or idle: rendezvous"),
+    ("presume_s", "algorithm.failures: reclaim"),
+])
+def test_a_beacon_knob_without_beacons_is_an_error_naming_what_it_needs(knob, needs):
     data = paper([])
-    plain = validate_scenario(data, "<test>").meaning()["algorithm"]
-    assert "failures" not in plain and "heartbeat_s" not in plain
-    data["algorithm"]["heartbeat_s"] = 5
-    assert validate_scenario(data, "<test>").meaning()["algorithm"]["heartbeat_s"] == 5
+    data["algorithm"][knob] = 25
+    with pytest.raises(ScenarioError, match=f"algorithm.{knob}: 25 is only used with {needs}"):
+        validate_scenario(data, "<test>")
+    data["algorithm"]["failures"] = "reclaim"
+    assert getattr(validate_scenario(data, "<test>").algorithm, knob) == 25
 
 
 # --- the kernel's ledger: dormant claims ----------------------------------------------------
@@ -456,6 +462,6 @@ def test_a_joiner_with_beacons_on_is_heard_and_covers_cells():
     data["robots"]["team"].append({"id": 5, "alpha": 1.0, "v_max": 3.0, "v_det": 1.0,
                                    "v_int": 0.10})
     result, _ = run(data)
-    assert result["completed"] and result["presumptions"] == []
+    assert result["completed"] and result["algorithm"]["presumptions"] == []
     assert result["invariants"]["double_covered"] == []
     assert result["robots"][4]["cells_covered"] > 0

@@ -47,7 +47,7 @@ def contract(contract_id: str) -> dict:
 def test_the_import_contracts_are_kept():
     r = lint()
     assert r.returncode == 0, r.stdout + r.stderr
-    assert "4 kept, 0 broken" in r.stdout, r.stdout
+    assert "5 kept, 0 broken" in r.stdout, r.stdout
 
 
 @pytest.mark.parametrize("contract_id", ["agents", "api"])
@@ -74,6 +74,8 @@ BREAKS = [
         ("mdcpp_sim/deploy/agent_process.py", "import mdcpp_sim.comm.router", "agent-side"),
         ("mdcpp_sim/deploy/agent_host.py", "from mdcpp_sim.kernel import world", "agent-side"),
         ("mdcpp_sim/comm/keys.py", "import mdcpp_sim.deploy.stepping", "layers"),
+        ("mdcpp_sim/kernel/world.py", "from agents.mdcpp.report import MdcppReport",
+         "platform"),
     ]),
 ]
 

@@ -19,7 +19,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def _scenario(tmp_path: Path, text: str | None = None) -> Path:
     p = tmp_path / "s.yaml"
-    p.write_text(text if text is not None else yaml.safe_dump(scenario_dict()), encoding="utf-8")
+    data = scenario_dict(algorithm={"name": "mdcpp"})  # every option of both sections
+    p.write_text(text if text is not None else yaml.safe_dump(data), encoding="utf-8")
     return p
 
 

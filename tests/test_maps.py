@@ -278,7 +278,8 @@ def check_run(sc, r: dict, trace: list[dict]) -> None:
     covered = [tuple(e["cell"]) for e in trace if e["type"] == "covered"]
     assert len(covered) == len(set(covered)) == g.n_cells
     assert set(covered) == set(g.cells())
-    assert r["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0}
+    assert r["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0,
+                                 "double_covered": []}
 
 
 def run(sc) -> tuple[dict, list[dict]]:
@@ -290,7 +291,7 @@ def run(sc) -> tuple[dict, list[dict]]:
 @pytest.mark.parametrize("name", SHIPPED)
 @pytest.mark.parametrize("algorithm", ["mdcpp", "sweeping"])
 def test_shipped_map_runs_stay_free_and_cover_every_free_cell_once(name, algorithm):
-    sc = load_scenario(ROOT / "scenarios" / f"{name}.yaml", [f"algorithm.name={algorithm}"])
+    sc = load_scenario(ROOT / "scenarios" / f"{name}.yaml", [f"algorithm={{name: {algorithm}}}"])
     check_run(sc, *run(sc))
 
 
@@ -301,7 +302,7 @@ def test_shipped_maps_over_seeds(name, seed):
     for algorithm, extra in (("mdcpp", ["algorithm.idle=seek", "comm.range=60"]),
                              ("sweeping", [])):
         sc = load_scenario(ROOT / "scenarios" / f"{name}.yaml",
-                           [f"algorithm.name={algorithm}", *extra], seed=seed)
+                           [f"algorithm={{name: {algorithm}}}", *extra], seed=seed)
         check_run(sc, *run(sc))
 
 
@@ -327,7 +328,7 @@ def test_every_committed_round_is_pairwise_stable_under_path_lengths(seed):
     r, trace = run(sc)
     g = sc.grid_model()
     rounds = [e for e in trace if e["type"] == "partition"]
-    assert len(rounds) == r["rounds"] + 1 and r["rounds"] > 3
+    assert len(rounds) == r["algorithm"]["rounds"] + 1 and r["algorithm"]["rounds"] > 3
     for e in rounds:
         cells = {int(i): [tuple(c) for c in cs] for i, cs in e["cells"].items()}
         pos = {int(i): tuple(p) for i, p in e["positions"].items()}
@@ -356,7 +357,8 @@ def test_walls_block_the_radio_and_are_counted():
     assert last["dropped"]["walls"] == r["messages"]["dropped"]["walls"]
     assert r["config"]["comm"]["walls"] == "block"
     open_r, _ = run(load_scenario(ROOT / "scenarios" / "maps_office.yaml", ["comm.range=100"]))
-    assert "walls" not in open_r["messages"]["dropped"] and "walls" not in open_r["config"]["comm"]
+    assert "walls" not in open_r["messages"]["dropped"]
+    assert open_r["config"]["comm"]["walls"] == "ignore"
 
 
 @pytest.mark.slow
@@ -381,12 +383,12 @@ def test_spawned_agents_get_the_map_over_the_wire(tmp_path):
 def test_report_page_data_names_the_obstacles_only_on_a_map():
     from mdcpp_sim.output.report import run_report_data
 
-    sc = load_scenario(ROOT / "scenarios" / "maps_office.yaml", ["algorithm.name=sweeping"])
+    sc = load_scenario(ROOT / "scenarios" / "maps_office.yaml", ["algorithm={name: sweeping}"])
     r, trace = run(sc)
     data = run_report_data(r, iter(trace))
     g = sc.grid_model()
     assert data["blocked"] == sorted(j * g.nx + i for i, j in g.blocked)
-    open_sc = load_scenario(ROOT / "scenarios" / "paper_fig3.yaml", ["algorithm.name=sweeping"])
+    open_sc = load_scenario(ROOT / "scenarios" / "paper_fig3.yaml", ["algorithm={name: sweeping}"])
     r, trace = run(open_sc)
     assert "blocked" not in run_report_data(r, iter(trace))
 

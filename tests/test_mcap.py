@@ -107,8 +107,8 @@ def test_run_mcap_has_the_trace_event_by_event(tmp_path, algorithm):
     assert (algorithm == "mdcpp") == (kinds["partition"] > 0)
     logs = [m for topic, _, m in messages if topic == "/log"]
     rounds = [e for e in trace if e["type"] == "partition"]
-    assert [stamp_ns(m) for m in logs if m.name == "round"] == [round(e["t"] * NS)
-                                                                for e in rounds]
+    assert [stamp_ns(m) for m in logs if m.name == "partition"] == [round(e["t"] * NS)
+                                                                    for e in rounds]
     # every cell's entity is published when it is covered, naming who covered it
     covered = {tuple(e["cell"]): e for e in trace if e["type"] == "covered"}
     seen = {}
@@ -277,7 +277,8 @@ def test_presumptions_reclaims_and_hand_backs_are_log_lines(tmp_path):
                  "--no-figures", "--no-report", "--mcap"]) == 0
     trace = [json.loads(line) for line in (tmp_path / "o" / "trace.jsonl").open()]
     _, messages = read_mcap(tmp_path / "o" / "run.mcap")
-    logs = [(t, m.message) for topic, t, m in messages if topic == "/log" and m.name == "failure"]
+    logs = [(t, m.message) for topic, t, m in messages
+            if topic == "/log" and m.name in ("presumed", "reclaimed", "hand_back")]
     news = [e for e in trace if e["type"] in ("presumed", "reclaimed", "hand_back")]
     assert {e["type"] for e in news} == {"presumed", "reclaimed", "hand_back"}
     assert [t for t, _ in logs] == [round(e["t"] * NS) for e in news]

@@ -18,18 +18,24 @@ from agents.mdcpp.agent import MdcppAgent
 from agents.mdcpp.control import EVENT, PERIODIC, ControlRate
 from agents.mdcpp.messages import FIELDS
 from agents.mdcpp.offline import offline_plan
+from agents.mdcpp.params import MdcppParams
 from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.robot import CoverResult, Message, RobotContext, RobotSpec, TaskInfo
 from mdcpp_sim.deploy.agent_host import HostClock
 from mdcpp_sim.deploy.stepping import task_info
 from mdcpp_sim.kernel.simulation import Simulation
-from mdcpp_sim.scenario import AlgorithmConfig, ScenarioError, validate_scenario
+from mdcpp_sim.scenario import ScenarioError, validate_scenario
 
 GRID = Grid(6, 6, 10.0)
 TEAM = tuple(RobotSpec(id=t["id"], alpha=t["alpha"], v_max=t["v_max"], v_det=t["v_det"],
                        v_int=t["v_int"]) for t in TABLE1[:2])
 LEG_S = 5.0  # every leg of the test's body takes this long
-PARAMS = AlgorithmConfig(name="mdcpp").model_dump(mode="json", context={"all": True})  # as a run
+PARAMS = MdcppParams(name="mdcpp")  # the defaults, as a run gives them
+
+
+def options(**changes: Any) -> MdcppParams:
+    """MDCPP's options: the defaults with ``changes``, validated."""
+    return MdcppParams(name="mdcpp", **changes)
 # resolves them
 
 
@@ -101,8 +107,7 @@ def run_robot(inject: list[tuple[float, Message]], until: float = 60.0, robot: i
     env = simpy.Environment()
     log: list = []
     radio = Radio(env, log)
-    task = TaskInfo(grid=GRID, team=TEAM, start=(0.0, 0.0), algorithm="mdcpp",
-                    params={**PARAMS, **params}, seed=3)
+    task = TaskInfo(grid=GRID, team=TEAM, start=(0.0, 0.0), params=options(**params), seed=3)
     ctx = RobotContext(task=task, body=Body(env, TEAM[robot - 1], log), clock=HostClock(env),
                        radio=radio, telemetry=Telemetry(env, log), rng=np.random.default_rng(5))
     env.process(MdcppAgent(ctx).run())
@@ -160,8 +165,7 @@ def test_messages_of_no_protocol_kind_or_malformed_bodies_change_nothing():
 
 def test_every_protocol_kind_has_a_handler_and_nothing_else_does():
     env = simpy.Environment()
-    task = TaskInfo(grid=GRID, team=TEAM, start=(0.0, 0.0), algorithm="mdcpp", params=PARAMS,
-                    seed=3)
+    task = TaskInfo(grid=GRID, team=TEAM, start=(0.0, 0.0), params=PARAMS, seed=3)
     log: list = []
     ctx = RobotContext(task=task, body=Body(env, TEAM[0], log), clock=HostClock(env),
                        radio=Radio(env, log), telemetry=Telemetry(env, log),
@@ -216,7 +220,8 @@ def test_periodic_control_decides_only_at_ticks():
     periodic, trace = run(small(3, control="periodic", control_hz=1.0))
     assert periodic["config"]["algorithm"]["control_hz"] == 1.0
     assert event["completed"] and periodic["completed"]
-    assert periodic["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0}
+    assert periodic["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0,
+                                 "double_covered": []}
     times = decisions(trace)
     assert len(times) > 100 and all(on_tick(t, 1.0) for t in times)
     assert sum(not on_tick(t, 1.0) for t in decisions(event_trace)) > 100  # event: any time

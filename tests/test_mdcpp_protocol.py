@@ -44,7 +44,8 @@ def run(data_or_scenario: Any) -> tuple[dict, list[dict]]:
 def assert_complete_and_safe(r: dict, trace: list[dict]) -> None:
     assert r["completed"], r["reason"]
     assert r["cells_covered"] == r["cells_total"]
-    assert r["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0}
+    assert r["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0,
+                                 "double_covered": []}
     covered = [tuple(e["cell"]) for e in trace if e["type"] == "covered"]
     assert len(covered) == len(set(covered)) == r["cells_total"]
 
@@ -56,7 +57,7 @@ def test_lossy_reordering_bus_every_run_completes_safely(seed):
                          latency={"model": "exponential", "min": 0.01, "mean": 0.3}))
     assert_complete_and_safe(r, trace)
     assert r["messages"]["dropped"]["loss"] > 0
-    assert r["rounds"] > 0
+    assert r["algorithm"]["rounds"] > 0
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -102,7 +103,7 @@ def test_every_round_is_a_capacity_constrained_voronoi_partition(seed):
     rounds = [e for e in trace if e["type"] == "partition"]
     assert rounds[0].get("initial") and rounds[0]["t"] == 0
     online = rounds[1:]
-    assert len(online) == r["rounds"] > 5
+    assert len(online) == r["algorithm"]["rounds"] > 5
     for e in online:
         check_round(e, grid, {i: 1.0 for i in range(1, 5)})
     check_round({**rounds[0], "cells": rounds[0]["cells"]}, grid, {i: 1.0 for i in range(1, 5)})
@@ -132,7 +133,8 @@ def test_no_range_no_rounds_each_robot_covers_its_first_share():
         if e["type"] == "covered":
             by_robot.setdefault(e["robot"], set()).add(tuple(e["cell"]))
     assert by_robot == share
-    assert r["rounds"] == r["rounds_moving_cells"] == r["cells_moved"] == 0
+    section = r["algorithm"]
+    assert section["rounds"] == section["rounds_moving_cells"] == section["cells_moved"] == 0
     assert r["messages"]["delivered"] == 0 and r["messages"]["dropped"]["range"] > 0
 
 
@@ -154,7 +156,7 @@ def test_mdcpp_beats_sweeping_on_the_same_seed():
     for seed in range(20):
         times = {}
         for alg in ("sweeping", "mdcpp"):
-            r, _ = run(load_scenario(FIG3, [f"algorithm.name={alg}"], seed=seed))
+            r, _ = run(load_scenario(FIG3, [f"algorithm={{name: {alg}}}"], seed=seed))
             times[alg] = r["coverage_time_s"]
         assert times["mdcpp"] < times["sweeping"], seed
         ratios.append((times["mdcpp"], times["sweeping"]))
@@ -234,11 +236,11 @@ def test_seeking_idle_robots_find_work_out_of_range():
     waited, _ = run(load_scenario(base, ["comm.range=80"], seed=977108092))
     sought, trace = run(load_scenario(base, ["comm.range=80", "algorithm.idle=seek"],
                                       seed=977108092))
-    assert waited["rounds"] == waited["cells_moved"] == 0
+    assert waited["algorithm"]["rounds"] == waited["algorithm"]["cells_moved"] == 0
     assert [x["cells_covered"] for x in waited["robots"]] == [100, 100, 100, 100]
     assert_complete_and_safe(sought, trace)
     check_locks(trace)
-    assert sought["rounds_moving_cells"] > 10
+    assert sought["algorithm"]["rounds_moving_cells"] > 10
     assert sought["coverage_time_s"] < 0.5 * waited["coverage_time_s"]
     # a seeking hop is a transit part that ends nowhere near a covered cell's centroid
     hops = [e for e in trace if e["type"] == "move" and e["mode"] == "transit"]

@@ -8,6 +8,7 @@ from itertools import combinations
 import numpy as np
 import pytest
 from conftest import TABLE1
+from test_mdcpp_agent import PARAMS
 
 from agents.mdcpp.capacity import capacity_shares
 from agents.mdcpp.ccvt_swap import SWAP_TOL
@@ -30,7 +31,7 @@ def test_offline_partition_of_64x64_for_16_robots_is_pairwise_stable_by_brute_fo
     specs = tuple(RobotSpec(id=s["id"], alpha=s["alpha"], v_max=s["v_max"], v_det=s["v_det"],
                             v_int=s["v_int"]) for s in team())
     goals, parts = offline_plan(TaskInfo(grid=grid, team=specs, start=(0.0, 0.0),
-                                         algorithm="mdcpp", seed=3), 1.0)
+                                         params=PARAMS, seed=3), 1.0)
     ids = sorted(goals)
     assert [len(parts[i]) for i in ids] == capacity_shares([1.0] * ROBOTS, N * N - ROBOTS)
     owned = [c for i in ids for c in parts[i]] + list(goals.values())
@@ -58,6 +59,7 @@ def test_64x64_with_16_robots_completes_with_no_violations() -> None:
         r = sim.run().result
     assert r["completed"], r["reason"]
     assert r["cells_covered"] == r["cells_total"] == N * N
-    assert r["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0}
+    assert r["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0,
+                                 "double_covered": []}
     covered = [tuple(e["cell"]) for e in trace if e["type"] == "covered"]
     assert len(covered) == len(set(covered)) == N * N

@@ -77,7 +77,7 @@ def run(name: str, seed: int, *sets: str,
 
 
 LOSSY = ("comm.loss={model: bernoulli, p: 0.2}",)
-SWEEP = ("algorithm.name=sweeping",)
+SWEEP = ("algorithm={name: sweeping}",)
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -93,7 +93,7 @@ def test_the_kernel_holds_each_agents_whole_set_after_every_leg(name, sets, seed
 
 def robot2_last_cell() -> Cell:
     """The last cell of robot 2's sweep in paper_fig3 (seed 0): it covers it at the end."""
-    task = task_info(load_scenario(SCENARIOS / "paper_fig3.yaml", ["algorithm.name=sweeping"]))
+    task = task_info(load_scenario(SCENARIOS / "paper_fig3.yaml", ["algorithm={name: sweeping}"]))
     return sweep_paths(task.grid, [s.id for s in task.team])[2][-1]
 
 

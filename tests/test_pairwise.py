@@ -55,7 +55,7 @@ def test_corridor_exchanges_are_between_neighbours_led_by_the_smaller_id():
     # once, by its leader; the largest id computes none
     swaps = [e for e in trace if e["type"] == "swaps"]
     assert all(e["pairs"] == 1 for e in swaps)
-    by_robot = {x["id"]: x["swap_pairs"] for x in r["robots"]}
+    by_robot = {x["id"]: x["swap_pairs"] for x in r["algorithm"]["robots"]}
     assert by_robot == {i: sum(1 for e in swaps if e["robot"] == i) for i in by_robot}
     assert by_robot[5] == 0 and by_robot[1] > 0
     for e in online:  # each committed exchange's swap was computed by its smaller id
@@ -72,7 +72,7 @@ def test_pooled_rounds_report_every_pairs_evaluations_at_the_leader():
         s = swaps[tuple(e["rid"])]
         assert s["robot"] == e["leader"]
         assert s["pairs"] >= n * (n - 1) // 2 and s["pairs"] % (n * (n - 1) // 2) == 0
-    by_robot = {x["id"]: x["swap_pairs"] for x in r["robots"]}
+    by_robot = {x["id"]: x["swap_pairs"] for x in r["algorithm"]["robots"]}
     assert by_robot == {i: sum(s["pairs"] for s in swaps.values() if s["robot"] == i)
                         for i in by_robot}
 
@@ -174,7 +174,8 @@ def test_a_partner_silent_for_ever_mid_exchange_leaves_no_cell_held_twice():
     partner = max(ev["members"])
     r, trace = corridor(f"comm.blackouts=[{{robot: {partner}, from: {t}, to: 1.0e6}}]",
                         "limits.max_time_s=2000")
-    assert r["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0}
+    assert r["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0,
+                                 "double_covered": []}
     covered = [tuple(e["cell"]) for e in trace if e["type"] == "covered"]
     assert len(covered) == len(set(covered))
     check_locks(trace)
@@ -204,7 +205,7 @@ def test_lossy_reordering_runs_complete_safely_with_either_protocol(seed, protoc
     r, trace = run(data)
     assert_complete_and_safe(r, trace)
     check_locks(trace)
-    assert r["messages"]["dropped"]["loss"] > 0 and r["rounds"] > 0
+    assert r["messages"]["dropped"]["loss"] > 0 and r["algorithm"]["rounds"] > 0
     for e in rounds(trace):
         check_round(e, Grid(10, 10, 10.0), {t["id"]: 1.0 for t in TABLE1})
         if protocol == "pairwise":

@@ -1,6 +1,6 @@
-"""``algorithm.idle: rendezvous`` (issue 11): idle robots go to meet the teammate with the most
-work left, predicted along its tour (``docs/protocol.md``, "Idle robots"); and the
-idle records every MDCPP run has (``result.json`` ``robots[*].searching_s``, ``searching_m``,
+"""``algorithm.idle: rendezvous``: idle robots go to meet the teammate with the most work left,
+predicted along its tour (``docs/protocol.md``, "Idle robots"); and the idle records every MDCPP
+run has (``result.json`` ``algorithm.robots[*].searching_s``, ``searching_m``,
 ``first_contact_s``)."""
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 from conftest import run_dict
+from test_mdcpp_agent import PARAMS
 from test_mdcpp_protocol import assert_complete_and_safe
 from test_rounds_outcome import fig4
 
@@ -25,11 +26,11 @@ from agents.mdcpp.rendezvous import (
     left_at,
     settle_s,
 )
+from agents.mdcpp.report import SearchTimes
 from agents.mdcpp.rounds import Decision, Lock, Rounds
 from agents.mdcpp.tour import plan_path
 from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.api.robot import Message, RobotSpec, TaskInfo
-from mdcpp_sim.kernel.world import SearchTimes
 
 SHORT_SEED = 2024  # scenarios/short_range.yaml's study seed
 
@@ -80,7 +81,7 @@ def test_the_idle_records_are_the_trace_s(idle):
     r = run_dict(fig4(trial_seed(0), f"algorithm.idle={idle}", "comm.range=30"), trace).result
     assert r["completed"]
     end = r["end_time_s"]
-    for x in r["robots"]:
+    for x, k in zip(r["algorithm"]["robots"], r["robots"], strict=True):
         rid = x["id"]
         assert x["searching_s"] == pytest.approx(spans(trace, rid, end), abs=1e-6)
         mine = [e for e in trace if e.get("robot") == rid]
@@ -92,11 +93,11 @@ def test_the_idle_records_are_the_trace_s(idle):
         spec = next(s for s in r["config"]["robots"]["team"] if s["id"] == rid)
         # searching is moving, at most at 1.5 x v_max (jitter 0.5)
         assert 0.0 <= x["searching_m"] <= 1.5 * spec["v_max"] * x["searching_s"] + 1e-6
-        assert x["searching_m"] <= x["distance_m"] + 1e-6
+        assert x["searching_m"] <= k["distance_m"] + 1e-6
         if idle == "wait":
             assert x["searching_s"] == x["searching_m"] == 0.0
     if idle != "wait":
-        assert any(x["searching_s"] > 0 for x in r["robots"])
+        assert any(x["searching_s"] > 0 for x in r["algorithm"]["robots"])
 
 
 # --- the plan, unit by unit -----------------------------------------------------------------
@@ -178,7 +179,7 @@ def first_share(seed: int) -> tuple[dict[int, tuple], dict[int, set]]:
     team = tuple(RobotSpec(id=s["id"], alpha=s["alpha"], v_max=s["v_max"], v_det=s["v_det"],
                            v_int=s["v_int"]) for s in PAIR)
     goals, shares = offline_plan(TaskInfo(grid=CORRIDOR, team=team, start=(5.0, 5.0),
-                                          algorithm="mdcpp", seed=seed), 1.0)
+                                          params=PARAMS, seed=seed), 1.0)
     tours = {i: (goals[i], *plan_path(CORRIDOR, CORRIDOR.centroid(goals[i]),
                                       set(shares[i]) - {goals[i]})) for i in goals}
     return tours, {i: set(t) for i, t in tours.items()}
@@ -201,9 +202,9 @@ def test_waiting_the_two_never_meet():
     trace: list[dict] = []
     r = run_dict(pair("wait"), trace).result
     _, cells = first_share(1)
-    assert r["completed"] and r["rounds"] == 0
+    assert r["completed"] and r["algorithm"]["rounds"] == 0
     assert [x["cells_covered"] for x in r["robots"]] == [len(cells[1]), len(cells[2])]
-    assert r["robots"][0]["first_contact_s"] is None
+    assert r["algorithm"]["robots"][0]["first_contact_s"] is None
 
 
 def test_rendezvous_meets_the_busy_robot_within_the_bound_and_takes_cells_from_it():
@@ -231,12 +232,12 @@ def test_rendezvous_meets_the_busy_robot_within_the_bound_and_takes_cells_from_i
         tours[2]) + 1
     bound = (math.dist(a, p) + 2 * length) / PAIR[0]["v_max"] + hops * 1.52 + 15.0
     assert 0 < contact["t"] - out["t"] <= bound
-    assert r["robots"][0]["first_contact_s"] == pytest.approx(contact["t"] - out["t"])
+    assert r["algorithm"]["robots"][0]["first_contact_s"] == pytest.approx(contact["t"] - out["t"])
     # the idle robot took cells of the busy robot's first share and covered them
     covered_by_1 = {tuple(e["cell"]) for e in trace if e["type"] == "covered"
                     and e["robot"] == 1}
     assert covered_by_1 & cells[2]
-    assert r["rounds_moving_cells"] >= 1
+    assert r["algorithm"]["rounds_moving_cells"] >= 1
     # and the work went faster than with robots that wait
     assert r["coverage_time_s"] < 0.6 * run_dict(pair("wait")).result["coverage_time_s"]
 
@@ -246,7 +247,7 @@ def test_the_pair_under_loss_is_safe_and_meets(seed):
     trace: list[dict] = []
     r = run_dict(pair("rendezvous", loss=0.3, seed=seed), trace).result
     assert_complete_and_safe(r, trace)
-    assert r["robots"][0]["first_contact_s"] is not None
+    assert r["algorithm"]["robots"][0]["first_contact_s"] is not None
     _, cells = first_share(seed)
     assert {tuple(e["cell"]) for e in trace if e["type"] == "covered"
             and e["robot"] == 1} & cells[2]
@@ -291,8 +292,8 @@ def test_the_report_page_and_the_replay_know_when_a_robot_searches():
     ends = [e["t"] for e in trace if e["type"] == "search_end" and e["robot"] == 1]
     assert spans[1] == [[round(a, 3), round(b, 3)] for a, b in zip(starts, ends, strict=True)]
     assert spans[2] == []
-    assert sum(b - a for a, b in spans[1]) == pytest.approx(r["robots"][0]["searching_s"],
-                                                            abs=0.01)
+    searching_s = r["algorithm"]["robots"][0]["searching_s"]
+    assert sum(b - a for a, b in spans[1]) == pytest.approx(searching_s, abs=0.01)
     replay, seen = Replay(), set()
     for e in trace:
         replay.apply(e)

@@ -65,13 +65,15 @@ def test_embedded_data_is_the_run_exactly():
         assert d["cover_by"][j * nx + i] == world.covered_by[(i, j)]
     assert None not in d["cover_t"]
     assert sorted(d["targets"]) == sorted(j * nx + i for i, j in world.targets)
-    # rounds: one per committed round, moving exactly the cells the world's ledger counted
-    assert result["rounds"] > 0
-    assert len(d["rounds"]) == result["rounds"]
-    assert [r["moved"] for r in d["rounds"]] == [s.cells_moved for s in world.rounds]
-    assert sum(r["moved"] for r in d["rounds"]) == result["cells_moved"]
-    assert sum(1 for r in d["rounds"] if r["moved"]) == result["rounds_moving_cells"]
-    for r in d["rounds"]:
+    # re-partitions: one per committed round, moving exactly the cells the ledger counted
+    rounds = [s for s in world.partitions if not s.event.get("initial")]
+    assert result["algorithm"]["rounds"] > 0
+    assert len(d["partitions"]) == result["algorithm"]["rounds"]
+    assert [r["moved"] for r in d["partitions"]] == [s.cells_moved for s in rounds]
+    assert sum(r["moved"] for r in d["partitions"]) == result["algorithm"]["cells_moved"]
+    assert (sum(1 for r in d["partitions"] if r["moved"])
+            == result["algorithm"]["rounds_moving_cells"])
+    for r in d["partitions"]:
         assert sum(n for _, _, n in r["flows"]) == r["moved"] == len(r["changes"])
     # the first partition gives every cell an owner
     assert 0 not in d["owner0"]
@@ -178,17 +180,21 @@ def test_run_page_in_chromium(fig3_run, tmp_path):
         browser, page = _open(pw, fig3_run / "report.html", errors)
         status = page.locator("#status")
         assert status.get_attribute("data-covered") == "0"
-        assert page.locator(".round-marker").count() == committed == result["rounds"]
-        assert status.get_attribute("data-rounds") == str(committed)
+        markers = page.locator(".partition-marker")
+        assert markers.count() == committed == result["algorithm"]["rounds"]
+        assert status.get_attribute("data-partitions") == str(committed)
+        # each named as MDCPP names its rounds, by trigger and counter, with its leader
+        assert re.match(r"round \d+\.\d+, leader \d+ at ", markers.first.get_attribute("title"))
         page.locator("#slider").fill("1000")  # the end of the run
         assert status.get_attribute("data-covered") == status.get_attribute("data-cells") \
             == str(result["cells_total"])
-        assert status.get_attribute("data-rounds-passed") == str(committed)
+        assert status.get_attribute("data-partitions-passed") == str(committed)
         page.locator("#slider").fill("380")
         shot = page.screenshot(full_page=True, path=str(tmp_path / "run.png"))
         assert _pixel_spread(shot) > 20  # not blank
-        page.locator(".round-marker.moved").first.click()  # a round jumps the clock to it
-        first_moving = next(r for r in json.loads(_embedded(fig3_run))["rounds"] if r["moved"])
+        page.locator(".partition-marker.moved").first.click()  # it jumps the clock to it
+        first_moving = next(r for r in json.loads(_embedded(fig3_run))["partitions"]
+                            if r["moved"])
         assert float(status.get_attribute("data-t")) == pytest.approx(first_moving["t"],
                                                                       abs=1e-6)
         page.locator("#play").click()

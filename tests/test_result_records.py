@@ -37,6 +37,12 @@ def test_distance_and_busy_time_both_count_the_part_in_progress():
     assert robots[1]["idle_time_s"] == robots[2]["idle_time_s"] == 0.0
 
 
+def rounds_of(result: dict) -> tuple[int, int, int]:
+    """MDCPP's rounds, rounds moving cells and cells moved, as result.json reports them."""
+    section = result["algorithm"]
+    return section["rounds"], section["rounds_moving_cells"], section["cells_moved"]
+
+
 def replay_rounds(trace: list[dict]) -> tuple[int, int, int]:
     """``rounds``, ``rounds_moving_cells`` and ``cells_moved`` recomputed from the trace alone:
     the first partition gives each robot its share and goal; each committed round's event gives
@@ -76,7 +82,7 @@ def test_rounds_count_the_cells_that_change_owner():
         (0, 0), (0, 1), (1, 1), (2, 0), (2, 1), (3, 0), (3, 1)]
     assert second["t"] == pytest.approx(48.105, abs=1e-3)
     assert second["cells"] == {"1": [[2, 1], [3, 0], [3, 1]], "2": [[1, 1], [2, 0]]}
-    assert (r["rounds"], r["rounds_moving_cells"], r["cells_moved"]) == (2, 1, 3)
+    assert rounds_of(r) == (2, 1, 3)
     assert replay_rounds(trace) == (2, 1, 3)
     assert sum(e["type"] == "nothing_to_deal" for e in trace) > 0
     assert "repartitions" not in r
@@ -89,7 +95,7 @@ def test_rounds_on_paper_fig3_seed_7():
     trace: list[dict] = []
     sc = load_scenario(FIG3, ["algorithm.max_hops=1"], seed=7)  # one-hop rounds, as pinned
     r = Simulation(sc, trace=trace.append).run().result
-    assert (r["rounds"], r["rounds_moving_cells"], r["cells_moved"]) == (24, 8, 161)
+    assert rounds_of(r) == (24, 8, 161)
     assert replay_rounds(trace) == (24, 8, 161)
     online = [e for e in trace if e["type"] == "partition" and not e.get("initial")]
     assert sum(1 for e in online if not any(e["cells"].values())) == 0

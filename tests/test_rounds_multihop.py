@@ -77,8 +77,8 @@ def test_one_hop_corridor_rounds_stay_in_the_triggers_range():
     assert all("hops" not in e for e in trace if e["type"] in ("partition", "lock"))
     # pinned from the one-hop protocol as it was before multi-hop rounds existed, with "Nothing
     # to deal" (docs/protocol.md; before it: 287.396985498 s, 588 messages, 37 rounds, 16 cells)
-    assert (r["coverage_time_s"], r["messages"]["sent"], r["rounds"], r["cells_moved"]) == (
-        322.188084992, 390, 15, 17)
+    assert (r["coverage_time_s"], r["messages"]["sent"], r["algorithm"]["rounds"],
+            r["algorithm"]["cells_moved"]) == (322.188084992, 390, 15, 17)
     assert all(len(e["members"]) < 5 for e in rounds(trace))
 
 
@@ -87,7 +87,7 @@ def test_max_hops_1_is_the_one_hop_protocol_under_loss_and_range():
     one, _ = run(load_scenario(FIG3, [*sets, "algorithm.max_hops=1"], seed=1))
     # pinned from the one-hop protocol as it was before multi-hop rounds existed, with "Nothing
     # to deal" (docs/protocol.md; before it: the same time, 1,034 messages, 62 rounds)
-    assert (one["coverage_time_s"], one["messages"]["sent"], one["rounds"]) == (
+    assert (one["coverage_time_s"], one["messages"]["sent"], one["algorithm"]["rounds"]) == (
         3186.89007004, 364, 6)
 
 
@@ -243,7 +243,7 @@ def drive_robot_2(inject: list[tuple[float, int, str, dict]], until: float,
     """Robot 2 of a four-robot team (Table 1's) on a 6 x 6 grid, with ``(t, src, kind, body)``
     messages delivered at given times; returns everything it did, in order."""
     import simpy
-    from test_mdcpp_agent import GRID, PARAMS, Body, Radio, Telemetry
+    from test_mdcpp_agent import GRID, Body, Radio, Telemetry, options
 
     from agents.mdcpp.agent import MdcppAgent
     from mdcpp_sim.api.robot import RobotContext, RobotSpec, TaskInfo
@@ -254,8 +254,8 @@ def drive_robot_2(inject: list[tuple[float, int, str, dict]], until: float,
     env = simpy.Environment()
     log: list = []
     radio = Radio(env, log)
-    task = TaskInfo(grid=GRID, team=team, start=(0.0, 0.0), algorithm="mdcpp",
-                    params={**PARAMS, "max_hops": "unlimited", **params}, seed=3)
+    task = TaskInfo(grid=GRID, team=team, start=(0.0, 0.0),
+                    params=options(**{"max_hops": "unlimited", **params}), seed=3)
     ctx = RobotContext(task=task, body=Body(env, team[1], log), clock=HostClock(env),
                        radio=radio, telemetry=Telemetry(env, log), rng=np.random.default_rng(5))
     env.process(MdcppAgent(ctx).run())

@@ -20,8 +20,8 @@ from mdcpp_sim.scenario import apply_overrides, read_yaml, validate_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = ROOT / "scenarios" / "paper_fig4_base.yaml"
-GIVE_UP_S = PARAMS["give_up_s"]
-HOP_M = PARAMS["seek_hop_m"]
+GIVE_UP_S = PARAMS.give_up_s
+HOP_M = PARAMS.seek_hop_m
 
 
 def fig4(seed: int, *overrides: str) -> dict[str, Any]:
@@ -47,7 +47,8 @@ def test_the_run_that_blocked_for_ever_completes():
     result, trace = run(fig4(3328269970, "comm.range=20", "algorithm.idle=seek",
                              "limits.max_time_s=20000", "algorithm.max_hops=1"))  # the issue's
     assert result["completed"] and result["cells_covered"] == 400
-    assert result["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0}
+    assert result["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0,
+                                 "double_covered": []}
     ev = [e for e in trace if e.get("rid") == [1, 52] and e["robot"] == 2]
     assert [e["type"] for e in ev] == ["lock", "prepared", "search", "unlock"]
     lock, prepared, search, unlock = ev
@@ -55,7 +56,7 @@ def test_the_run_that_blocked_for_ever_completes():
     assert search["leader"] == 1 and search["at"] == [5.0, 55.0]
     assert search["route"] == [[45.0, 65.0], [45.0, 145.0]]  # the leader's key, its own goal
     assert unlock["how"] == "abort"
-    robot2 = next(r for r in result["robots"] if r["id"] == 2)
+    robot2 = next(r for r in result["algorithm"]["robots"] if r["id"] == 2)
     assert robot2["prepared_s"] >= unlock["t"] - prepared["t"]
     assert robot2["locked_s"] >= unlock["t"] - lock["t"]
 
@@ -104,8 +105,8 @@ def test_a_prepared_robot_with_nobody_in_reach_moves_towards_the_leader():
         here = p
     assert LEADER_AT in points
     # then on to its own goal, where it waits (no more moves)
-    goals, _ = offline_plan(TaskInfo(grid=GRID, team=TEAM, start=(0.0, 0.0), algorithm="mdcpp",
-                                     params=PARAMS, seed=3), PARAMS["rho_scale"])
+    goals, _ = offline_plan(TaskInfo(grid=GRID, team=TEAM, start=(0.0, 0.0), params=PARAMS,
+                                     seed=3), PARAMS.rho_scale)
     home = GRID.centroid(goals[2])
     assert points[-1] == pytest.approx(home, abs=1e-9)
     assert moves[-1][1] < 390.0
@@ -168,7 +169,8 @@ def test_a_leader_owing_a_verdict_goes_back_and_both_sides_learn_it():
     result, trace, (commit, member) = blacked_out_after_ready(data, duration=600.0)
     leader, rid = commit["leader"], commit["rid"]
     assert result["completed"]
-    assert result["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0}
+    assert result["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0,
+                                 "double_covered": []}
     mine = [e for e in trace if e.get("rid") == rid]
     (owe,) = [e for e in mine if e["type"] == "owe"]
     assert owe["robot"] == leader and owe["members"] == [member]
@@ -180,7 +182,7 @@ def test_a_leader_owing_a_verdict_goes_back_and_both_sides_learn_it():
     (unlock,) = [e for e in mine if e["type"] == "unlock" and e["robot"] == member]
     assert unlock["how"] == "commit"
     assert unlock["t"] >= commit["t"] + 600.0  # it could hear nothing before
-    robot = next(r for r in result["robots"] if r["id"] == member)
+    robot = next(r for r in result["algorithm"]["robots"] if r["id"] == member)
     assert robot["prepared_s"] >= unlock["t"] - prepared["t"]
 
 
@@ -189,7 +191,7 @@ def test_a_leader_owing_a_verdict_goes_back_and_both_sides_learn_it():
 
 def test_locked_and_prepared_time_add_up_from_the_trace():
     result, trace = run(fig4(11, "comm.range=100"))
-    for r in result["robots"]:
+    for r in result["algorithm"]["robots"]:
         spans = {"lock": 0.0, "prepared": 0.0}
         since: dict[str, float] = {}
         for e in trace:
@@ -208,11 +210,14 @@ def test_locked_and_prepared_time_add_up_from_the_trace():
         assert 0 < r["prepared_s"] < r["locked_s"]
 
 
-def test_sweeping_robots_are_never_locked():
-    sc = validate_scenario(fig4(0, "algorithm.name=sweeping"))
-    with Simulation(sc) as sim:
-        robots = sim.run().result["robots"]
-    assert {(r["locked_s"], r["prepared_s"]) for r in robots} == {(0.0, 0.0)}
+def test_sweeping_reports_no_rounds():
+    data = fig4(0)
+    data["algorithm"] = {"name": "sweeping"}
+    with Simulation(validate_scenario(data)) as sim:
+        result = sim.run().result
+    assert result["algorithm"] == {"name": "sweeping"}
+    assert set(result["robots"][0]) == {"id", "distance_m", "cells_covered",
+                                        "target_cells_covered", "busy_time_s", "idle_time_s"}
 
 
 # --- short ranges ----------------------------------------------------------------------------
@@ -257,8 +262,8 @@ def test_a_leader_owing_a_verdict_goes_back_where_it_led_then_to_the_members_goa
     (lock,) = [e for e in trace if e[2] == "lock"]
     (unlock,) = [e for e in trace if e[2] == "unlock"]
     assert unlock[3]["how"] == "commit"
-    goals, _ = offline_plan(TaskInfo(grid=GRID, team=TEAM, start=(0.0, 0.0), algorithm="mdcpp",
-                                     params=PARAMS, seed=3), PARAMS["rho_scale"])
+    goals, _ = offline_plan(TaskInfo(grid=GRID, team=TEAM, start=(0.0, 0.0), params=PARAMS,
+                                     seed=3), PARAMS.rho_scale)
     # where it led the round: where its body was at the lock (its heap key); at t = 1 it was on
     # its first leg, to its goal
     led_at = GRID.centroid(goals[1])

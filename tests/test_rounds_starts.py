@@ -66,9 +66,8 @@ def test_robots_without_a_start_of_their_own_start_at_robots_start():
     sc = validate_scenario(scenario_dict(robots={"start": [5.0, 7.0],
                                                  "team": _team(None, [30.0, 12.5])}), "<t>")
     assert [s.start for s in task_info(sc).team] == [(5.0, 7.0), (30.0, 12.5)]
-    # the resolved scenario names a start only where the file gives one, so scenarios without
-    # own starts resolve (and record in result.json's config) exactly as before
-    assert [("start" in r) for r in sc.to_dict()["robots"]["team"]] == [False, True]
+    # the resolved scenario names a robot's own start, or none (robots.start)
+    assert [r["start"] for r in sc.to_dict()["robots"]["team"]] == [None, [30.0, 12.5]]
     assert validate_scenario(sc.to_dict(), "<again>") == sc
 
 

@@ -35,7 +35,8 @@ BAD = {
     "typo in arm": (good(arms=[{"label": "A", "algorithm": "sweeping", "sett": []}]),
                     "arms[0].sett: unknown key (did you mean 'set'?)"),
     "bad algorithm": (good(arms=[{"label": "A", "algorithm": "swept"}], baseline=None),
-                      "arms[0].algorithm: must be one of 'sweeping' or 'mdcpp' (got 'swept')"),
+                      "arms[0].algorithm: 'swept' is not an installed algorithm (did you mean "
+                      "'sweeping'?); installed: mdcpp, sweeping"),
     "no arms": (good(arms=[], baseline=None), "arms: list should have at least 1 item"),
     "zero trials": (good(trials=0), "trials: must be >= 1 (got 0)"),
     "duplicate label": (good(arms=[{"label": "A", "algorithm": "sweeping"},

@@ -21,8 +21,10 @@ from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import validate_scenario
 from mdcpp_sim.studies.plan import make_plan, trial_seed
 from mdcpp_sim.studies.spec import load_study
-from mdcpp_sim.studies.store import COLUMNS, RunStore
+from mdcpp_sim.studies.store import RunStore, study_columns
 from mdcpp_sim.studies.trial import execute_run, targets_digest
+
+COLUMNS = list(study_columns(["sweeping", "mdcpp"]))
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -228,10 +230,13 @@ def test_a_run_that_raises_is_a_failed_row(tmp_path, monkeypatch):
     assert row["completed"] == "false" and row["reason"] == "error"
     assert row["error"].startswith("RuntimeError: agent exploded | second line at ")
     assert (row["arm"], row["trial"], row["seed"]) == ("MDCPP", "0", str(task.seed))
-    store = RunStore.open(tmp_path / "runs.csv")
+    columns = study_columns(["mdcpp"])
+    store = RunStore.open(tmp_path / "runs.csv", columns)
     store.append(row)
-    again = RunStore.open(tmp_path / "runs.csv")
-    assert list(again.rows.values()) == [row]  # one line per row, even with a newline in it
+    again = RunStore.open(tmp_path / "runs.csv", columns)
+    # one line per row, even with a newline in it; the columns a failed run has no figure for
+    # are empty
+    assert list(again.rows.values()) == [{c: row.get(c, "") for c in columns}]
 
 
 @pytest.mark.processes

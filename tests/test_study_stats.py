@@ -8,7 +8,10 @@ import pytest
 
 from mdcpp_sim.studies.layout import Layout
 from mdcpp_sim.studies.stats import markdown_table, summarise
-from mdcpp_sim.studies.store import COLUMNS, RunStore
+from mdcpp_sim.studies.store import RUNS_SCHEMA, RunStore, study_columns
+
+COLUMNS = study_columns(["mdcpp"])  # with MDCPP's figures: rounds, cells_moved, ...
+FIGURES = ("rounds", "rounds_moving_cells", "cells_moved", "swap_pairs")
 
 T_975_DF3 = 3.182446305284263  # Student's t, 97.5 % quantile, 3 degrees of freedom (tables)
 
@@ -16,7 +19,8 @@ T_975_DF3 = 3.182446305284263  # Student's t, 97.5 % quantile, 3 degrees of free
 def row(arm: str, trial: int, time: float | None, dist: float = 100.0, lb: float = 50.0,
         error: str = "", value: str = "") -> dict[str, str]:
     r = dict.fromkeys(COLUMNS, "0")
-    r.update(arm=arm, sweep_value=value, trial=str(trial), seed=str(trial), error=error,
+    r.update(schema_version=str(RUNS_SCHEMA), arm=arm, sweep_value=value, trial=str(trial),
+             seed=str(trial), error=error,
              algorithm="x", reason="" if time is not None else "time limit",
              completed="true" if time is not None else "false",
              coverage_time_s="" if time is None else repr(time), total_distance_m=repr(dist),
@@ -35,15 +39,15 @@ def rows(tmp_path):
             row("A", 3, 91.0, 330.0), row("A", 4, None), row("A", 5, None, error="Boom: x")]
     made[9].update(ownership_violations="3", rounds="8", cells_moved="5")  # the incomplete run
     made[5].update(ownership_violations="1", rounds="4", cells_moved="2")
-    store = RunStore.open(tmp_path / "runs.csv")
+    store = RunStore.open(tmp_path / "runs.csv", COLUMNS)
     for r in made:
         assert store.append(r)
     assert not store.append(made[0])  # a key already in is never written twice
-    return list(RunStore.open(tmp_path / "runs.csv").rows.values())
+    return list(RunStore.open(tmp_path / "runs.csv", COLUMNS).rows.values())
 
 
 def test_summary_matches_hand_computation(rows):
-    s = summarise(rows, Layout(arms=("B", "A"), baseline="B"), "hand", 6)
+    s = summarise(rows, Layout(arms=("B", "A"), figures=FIGURES, baseline="B"), "hand", 6)
     b, a = s["groups"]
     assert (b["arm"], a["arm"]) == ("B", "A")
     assert (a["n"], a["completed"], a["failed"]) == (6, 4, 1)
@@ -70,7 +74,7 @@ def test_summary_matches_hand_computation(rows):
 
 
 def test_reduction_is_paired_by_trial(rows):
-    s = summarise(rows, Layout(arms=("B", "A"), baseline="B"), "hand", 6)
+    s = summarise(rows, Layout(arms=("B", "A"), figures=FIGURES, baseline="B"), "hand", 6)
     b, a = s["groups"]
     assert b["reduction_vs_baseline"] is None
     red = a["reduction_vs_baseline"]
@@ -107,7 +111,7 @@ def test_sweep_groups_pair_with_an_unswept_baseline(rows):
 
 def test_single_pair_has_no_interval(rows):
     few = [r for r in rows if r["trial"] == "0"]
-    s = summarise(few, Layout(arms=("B", "A"), baseline="B"), "hand", 1)
+    s = summarise(few, Layout(arms=("B", "A"), figures=FIGURES, baseline="B"), "hand", 1)
     red = s["groups"][1]["reduction_vs_baseline"]
     assert red["pairs"] == 1 and red["reduction"] == pytest.approx(0.3)
     assert red["ci95"] is None

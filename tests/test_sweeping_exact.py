@@ -55,7 +55,8 @@ def test_two_robots_on_4x4():
     assert busy[1][1] == pytest.approx(sum(r2_legs) - sum(r1_legs), abs=1e-9)
     assert busy[2][1] == pytest.approx(0.0, abs=1e-9)
     assert r["cells_covered"] == r["cells_total"] == 16
-    assert r["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0}
+    assert r["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0,
+                                 "double_covered": []}
 
 
 def test_three_robots_on_6x4_with_start_inside_first_cell():

@@ -39,13 +39,14 @@ def check_trace(trace: list[dict], n_cells: int) -> None:
 
 @pytest.mark.parametrize("seed", range(50))
 def test_fig3_sweeping_covers_every_cell_once(seed):
-    sc = load_scenario(FIG3, ["algorithm.name=sweeping"], seed=seed)
+    sc = load_scenario(FIG3, ["algorithm={name: sweeping}"], seed=seed)
     trace: list[dict] = []
     with Simulation(sc, trace=trace.append) as sim:
         r = sim.run().result
     check_trace(trace, 400)
     assert r["completed"] and r["cells_covered"] == 400
-    assert r["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0}
+    assert r["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0,
+                                 "double_covered": []}
     last = max(e["t"] for e in trace if e["type"] == "covered")
     assert r["coverage_time_s"] == round(last, 9)
     assert sum(x["cells_covered"] for x in r["robots"]) == 400

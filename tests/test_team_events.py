@@ -78,8 +78,8 @@ def test_a_joiner_under_sweeping_covers_nothing_and_changes_nothing():
     assert r["config"]["events"] == [{"t": 2.0, "robot": 2, "do": "join", "start": [30.0, 10.0]}]
 
 
-def test_no_events_leave_the_resolved_scenario_as_it_was():
-    assert "events" not in validate_scenario(line(), "x").to_dict()
+def test_no_events_resolve_to_an_empty_list():
+    assert validate_scenario(line(), "x").to_dict()["events"] == []
 
 
 # --- MDCPP: invariants on every event ------------------------------------------------------
@@ -141,7 +141,8 @@ def test_mdcpp_with_pauses_slowdowns_and_a_joiner_completes_with_every_cell_once
     data["algorithm"]["protocol"] = protocol
     r = run_dict(data, trace).result
     assert r["completed"], r["reason"]
-    assert r["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0}
+    assert r["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0,
+                                 "double_covered": []}
     assert r["robots"][3]["cells_covered"] > 0  # the joiner obtained cells by the protocol
     check_bodies(trace, paused=[(1, 400, 700)], joins={4: 300})
     initial = next(e for e in trace if e["type"] == "partition" and e.get("initial"))

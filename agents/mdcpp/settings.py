@@ -1,14 +1,15 @@
-"""MDCPP's knobs, read once from the task's ``algorithm`` parameters.
+"""MDCPP's knobs as the robot uses them, read once from its validated options.
 
-The parameters are the scenario's resolved ``algorithm`` section, so every knob is present and
-its default and bounds live in one place: the scenario schema (``docs/scenario.md``).
+The options, their defaults and bounds live in one place, :class:`agents.mdcpp.params.MdcppParams`;
+this is what a robot derives from them.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+
+from agents.mdcpp.params import MdcppParams
 
 
 @dataclass(frozen=True)
@@ -33,12 +34,12 @@ class Settings:
     heartbeat_s: float  # how often a robot beacons (``alive``) when beacons are on
     presume_s: float  # silence before a teammate in reach may be presumed dead
     unreported_cells: float  # covers no teammate holds before a robot must be heard (reclaim)
-    balance: str = "count"  # a round's capacities: by alpha (count) or by predicted finish
-    trigger: str = "starve"  # start rounds when short of cells (starve), or also on a gap
-    trigger_gap_s: float = 120.0  # trigger: predicted: a neighbour's finish this far off
-    trigger_rearm_s: float = 60.0  # ... fires again only once every gap fell below this
-    trigger_interval_s: float = 120.0  # ... and this long after its last such round
-    eta_s: float = 30.0  # trigger: predicted: how often a robot broadcasts its finish (eta)
+    balance: str  # a round's capacities: by alpha (count) or by predicted finish
+    trigger: str  # start rounds when short of cells (starve), or also on a gap
+    trigger_gap_s: float  # trigger: predicted: a neighbour's finish this far off
+    trigger_rearm_s: float  # ... fires again only once every gap fell below this
+    trigger_interval_s: float  # ... and this long after its last such round
+    eta_s: float  # trigger: predicted: how often a robot broadcasts its finish (eta)
 
     @property
     def predicts(self) -> bool:
@@ -72,33 +73,32 @@ class Settings:
         return self.max_hops > 1 and not self.pairwise
 
     @classmethod
-    def from_params(cls, p: dict[str, Any]) -> Settings:
-        """The settings in a task's ``params``; a missing knob is a ``KeyError`` naming it."""
-        hz = p["control_hz"]
+    def from_params(cls, p: MdcppParams) -> Settings:
+        """The settings of a robot with options ``p``."""
         return cls(
-            n0=int(p["n0"]),
-            reserve=int(p["reserve"]),
-            give_up_s=float(p["give_up_s"]),
-            prepare_tries=int(p["prepare_tries"]),
-            backoff_max_s=float(p["backoff_max_s"]),
-            two_opt=p["tour"] == "two_opt",
-            seek=p["idle"] == "seek",
-            seek_hop_m=float(p["seek_hop_m"]),
-            rendezvous=p["idle"] == "rendezvous",
-            rho_scale=float(p["rho_scale"]),
-            control=str(p["control"]),
-            control_hz=None if hz is None else float(hz),
-            max_hops=math.inf if p["max_hops"] == "unlimited" else int(p["max_hops"]),
-            protocol=str(p["protocol"]),
-            failures=str(p["failures"]),
-            heartbeat_s=float(p["heartbeat_s"]),
-            presume_s=float(p["presume_s"]),
-            unreported_cells=(math.inf if p["unreported_cells"] == "unlimited"
-                              else int(p["unreported_cells"])),
-            balance=str(p["balance"]),
-            trigger=str(p["trigger"]),
-            trigger_gap_s=float(p["trigger_gap_s"]),
-            trigger_rearm_s=float(p["trigger_rearm_s"]),
-            trigger_interval_s=float(p["trigger_interval_s"]),
-            eta_s=float(p["eta_s"]),
+            n0=int(p.n0),
+            reserve=int(p.reserve),
+            give_up_s=float(p.give_up_s),
+            prepare_tries=int(p.prepare_tries),
+            backoff_max_s=float(p.backoff_max_s),
+            two_opt=p.tour == "two_opt",
+            seek=p.idle == "seek",
+            seek_hop_m=float(p.seek_hop_m),
+            rendezvous=p.idle == "rendezvous",
+            rho_scale=float(p.rho_scale),
+            control=str(p.control),
+            control_hz=p.control_hz,
+            max_hops=math.inf if p.max_hops == "unlimited" else int(p.max_hops),
+            protocol=str(p.protocol),
+            failures=str(p.failures),
+            heartbeat_s=float(p.heartbeat_s),
+            presume_s=float(p.presume_s),
+            unreported_cells=(math.inf if p.unreported_cells == "unlimited"
+                              else int(p.unreported_cells)),
+            balance=str(p.balance),
+            trigger=str(p.trigger),
+            trigger_gap_s=float(p.trigger_gap_s),
+            trigger_rearm_s=float(p.trigger_rearm_s),
+            trigger_interval_s=float(p.trigger_interval_s),
+            eta_s=float(p.eta_s),
         )

@@ -11,8 +11,8 @@ the straight stretch from the point to such a cell's centroid stays inside that 
 Shortest paths come from scipy's sparse-graph Dijkstra (``scipy.sparse.csgraph``, compiled, one
 multi-source call for a batch of sources). Rows of distances are cached per source cell, for
 the life of the process, per grid (:func:`paths_of`), so a robot that plans its tour again after
-a round reuses the rows it already has. A grid without blocked cells never gets here: its costs
-stay the Euclidean ones, on exactly the code path they took before maps existed.
+its cells change reuses the rows it already has. A grid without blocked cells never gets here:
+its costs stay the Euclidean ones, on exactly the code path they took before maps existed.
 """
 
 from __future__ import annotations

@@ -20,12 +20,13 @@ of its own: either way these interfaces are the agent host's proxies
 from __future__ import annotations
 
 from collections.abc import Generator, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
 
 from mdcpp_sim.api.grid import Cell, Grid, Point
+from mdcpp_sim.api.params import AlgorithmParams
 
 # A SimPy event (or a proxy with the same behaviour); typed loosely so agents need not import simpy.
 Event = Any
@@ -54,9 +55,13 @@ class TaskInfo:
     grid: Grid
     team: tuple[RobotSpec, ...]
     start: Point  # robots.start: where the robots without a start of their own begin
-    algorithm: str
-    params: dict[str, Any] = field(default_factory=dict)
-    seed: int = 0  # the mission's seed, shared by every robot for offline planning (Algorithm 1)
+    params: AlgorithmParams  # the scenario's algorithm section, as its plugin's model
+    seed: int = 0  # the mission's seed, shared by every robot (to plan alike before they move)
+
+    @property
+    def algorithm(self) -> str:
+        """The algorithm's name."""
+        return self.params.name
 
     @property
     def offline_team(self) -> tuple[RobotSpec, ...]:

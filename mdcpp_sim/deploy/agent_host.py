@@ -21,7 +21,6 @@ format and the argument for determinism.
 
 from __future__ import annotations
 
-import importlib
 import math
 import sys
 import time
@@ -51,7 +50,7 @@ from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.comm.zenoh_session import BLOCK
 from mdcpp_sim.deploy.stepping import AGENT_REJECT_REASONS, Report, advance, task_info
 from mdcpp_sim.errors import HostError
-from mdcpp_sim.scenario import AGENT_CLASSES, Scenario
+from mdcpp_sim.scenario import Scenario, algorithm_spec
 
 # How long (wall-clock seconds) a host waits for an inbox copy the kernel says is due: the router
 # publishes every copy before the kernel steps its receiver, so this only turns a lost copy into
@@ -66,12 +65,6 @@ INBOX_CAPACITY = 1 << 20
 # How many of the copies it handed over a host remembers, to refuse a step that names one
 # again at once (a replayed step) instead of waiting WAIT_TIMEOUT_S for it.
 RECENT = 4096
-
-
-def agent_class(algorithm: str) -> type:
-    """The agent class that implements ``algorithm``."""
-    module, _, name = AGENT_CLASSES[algorithm].partition(":")
-    return getattr(importlib.import_module(module), name)
 
 
 class StepRefused(HostError):
@@ -483,7 +476,7 @@ class AgentHost:
             telemetry=self.telemetry,
             rng=RandomStreams(self.scenario.seed).get(f"agent/{self.robot_id}"),
         )
-        self.agent = agent_class(task.algorithm)(ctx)
+        self.agent = algorithm_spec(task.algorithm).agent_class()(ctx)
         self.process = self.env.process(self._run(spec.joins_at))
         self.error: str | None = None
         self.next: float = self.env.peek()  # the next local event, as last reported

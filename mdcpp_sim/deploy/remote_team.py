@@ -45,7 +45,7 @@ from mdcpp_sim.errors import TeamError
 
 # The longest (wall-clock seconds) an agent may take to answer one step before it is reported
 # lost (docs/agents.md). A fixed limit, not a knob: a step is one simulated instant of one
-# robot's logic (a partition round's planning at most), far below it on any machine that can run
+# robot's logic (a re-partition's planning at most), far below it on any machine that can run
 # the agent at all.
 STEP_TIMEOUT_S = 60.0
 

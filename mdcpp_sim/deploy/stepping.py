@@ -39,12 +39,9 @@ def team_specs(scenario: Scenario) -> tuple[RobotSpec, ...]:
 
 def task_info(scenario: Scenario) -> TaskInfo:
     """What every robot knows before the run starts."""
-    return TaskInfo(
-        grid=scenario.grid_model(), team=team_specs(scenario),
-        start=tuple(scenario.robots.start), algorithm=scenario.algorithm.name,
-        params=scenario.algorithm.model_dump(mode="json", context={"all": True}),
-        seed=scenario.seed,
-    )
+    return TaskInfo(grid=scenario.grid_model(), team=team_specs(scenario),
+                    start=tuple(scenario.robots.start), params=scenario.algorithm,
+                    seed=scenario.seed)
 
 
 def advance(env: simpy.Environment, t: float) -> None:

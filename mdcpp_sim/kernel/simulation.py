@@ -24,7 +24,9 @@ from typing import Any
 
 import simpy
 
-from mdcpp_sim import __version__
+from mdcpp_sim import RESULT_SCHEMA, __version__
+from mdcpp_sim.api.algorithm import OnFailure, round_record
+from mdcpp_sim.api.grid import Cell
 from mdcpp_sim.api.motion import LegPart
 from mdcpp_sim.api.paths import paths_of
 from mdcpp_sim.api.random_streams import RandomStreams
@@ -37,8 +39,11 @@ from mdcpp_sim.kernel.body import KernelBody
 from mdcpp_sim.kernel.lower_bound import fluid_lower_bound
 from mdcpp_sim.kernel.targets import make_targets
 from mdcpp_sim.kernel.team_events import TeamEvents
-from mdcpp_sim.kernel.world import SEARCH_EVENTS, RoundTimes, SearchTimes, TraceSink, World
-from mdcpp_sim.scenario import Scenario
+from mdcpp_sim.kernel.world import TraceSink, World
+from mdcpp_sim.scenario import Scenario, algorithm_spec
+
+_KERNEL_FIELDS = frozenset(("t", "type", "robot"))
+"""The fields of an agent's trace event that the kernel writes, whatever the agent sends."""
 
 
 @dataclass
@@ -75,7 +80,12 @@ class Simulation(AbstractContextManager):
         self.task = task_info(scenario)
         self.grid = self.task.grid
         self.targets = make_targets(scenario.targets, self.grid, self.streams.get("targets"))
-        self.world = World(self.grid, self.targets, scenario.limits.handover_bound_s, trace)
+        self.algorithm = algorithm_spec(scenario.algorithm.name)
+        self.reporter = (self.algorithm.reporter(scenario.algorithm)
+                         if self.algorithm.reporter is not None else None)
+        self.view = KernelView(self)
+        self.world = World(self.grid, self.targets, scenario.limits.handover_bound_s, trace,
+                           self.reporter, self.view)
         jitter = scenario.robots.jitter
         self.bodies = {
             s.id: KernelBody(self.env, s, self.world, s.start, jitter,
@@ -105,9 +115,8 @@ class Simulation(AbstractContextManager):
             self._resources = opening.pop_all()  # closed by close(), team first
         self._next_at = {rid: 0.0 for rid in self.bodies}  # each host's next local event
         self._stop: str | None = None  # why the run must stop (set by a failure)
-        # robots take over a presumed-dead teammate's cells (docs/protocol.md, "Failures")
-        self.reclaims = (scenario.algorithm.name == "mdcpp"
-                         and scenario.algorithm.failures == "reclaim")
+        # what becomes of a failed robot's cells: the algorithm's choice (docs/model.md)
+        self.takes_over = self.algorithm.on_failure(scenario.algorithm) is OnFailure.TAKE_OVER
         self.events = TeamEvents(self, scenario.events)
         self._setup_s = time.perf_counter() - t0
 
@@ -156,10 +165,10 @@ class Simulation(AbstractContextManager):
                 self.world.change_owned(rid, [(i, j) for i, j in cmd[1]],
                                         [(i, j) for i, j in cmd[2]], now)
             elif kind == "trace":
-                self.world.emit({"t": now, "type": cmd[1], "robot": rid, **cmd[2]})
-                if cmd[1] in SEARCH_EVENTS:  # idle and searching: the records need distance
-                    self.world.search_times.setdefault(rid, SearchTimes()).on_event(
-                        cmd[1], now, self.bodies[rid].distance_at(now))
+                fields = cmd[2]
+                if not _KERNEL_FIELDS.isdisjoint(fields):  # the kernel's own are not the agent's
+                    fields = {k: v for k, v in fields.items() if k not in _KERNEL_FIELDS}
+                self.world.emit({"t": now, "type": cmd[1], "robot": rid, **fields})
             else:
                 raise RunError(f"robot {rid}'s host sent an unknown command {kind!r}")
         self.bus.expect_sent(rid, report.sent)
@@ -289,10 +298,10 @@ class Simulation(AbstractContextManager):
 
     def fail(self, rid: int, why: str) -> None:
         """Robot ``rid`` fails now (a ``fail`` event, or its agent was lost): its body stops
-        where it is and its radio falls silent. Unless its teammates reclaim a presumed-dead
-        robot's cells (MDCPP, ``algorithm.failures: reclaim``), it owns nothing, and if that
-        leaves cells that nobody will cover the run stops (:attr:`_stop`); with reclaim its
-        claims stay, dormant, until the robots take them over, and the run goes on."""
+        where it is and its radio falls silent. Unless the algorithm's teammates take a failed
+        robot's cells over (:class:`~mdcpp_sim.api.algorithm.OnFailure`), it owns nothing, and
+        if that leaves cells that nobody will cover the run stops (:attr:`_stop`); if they do,
+        its claims stay, dormant, until the robots take them over, and the run goes on."""
         now = self.env.now
         self.failures.append({"robot": rid, "t": round_record(now), "reason": why})
         self.world.emit({"t": now, "type": "failed", "robot": rid, "reason": why})
@@ -304,7 +313,7 @@ class Simulation(AbstractContextManager):
             self.world.ledger.retire(rid, now)
             self._stop = f"every robot failed (the last, robot {rid}, at t={now:g} s: {why})"
             return
-        if self.reclaims:
+        if self.takes_over:
             self.world.ledger.mute(rid, now)
             return
         self.world.ledger.retire(rid, now)
@@ -322,19 +331,12 @@ class Simulation(AbstractContextManager):
         coverage_time = w.last_covered_at if completed else None
         w.ledger.finish(end, w.covered)
         n_targets = len(self.targets)
-        rounds = w.rounds
         bound = fluid_lower_bound(self.task.team, self.grid.cell, self.grid.n_cells - n_targets,
                                   n_targets, sc.robots.jitter)
         robots = []
-        for times in w.round_times.values():
-            times.close(end)  # still in a round at the end: count it up to the end
-        for rid, search in w.search_times.items():
-            search.close(end, self.bodies[rid].distance_at(end))  # still searching at the end
         for s in self.task.team:
             b = self.bodies[s.id]
             busy = b.busy_time_at(end)
-            times = w.round_times.get(s.id, RoundTimes())
-            search = w.search_times.get(s.id, SearchTimes())
             robots.append({
                 "id": s.id,
                 "distance_m": round_record(b.distance_at(end)),
@@ -342,24 +344,20 @@ class Simulation(AbstractContextManager):
                 "target_cells_covered": b.target_cells_covered,
                 "busy_time_s": round_record(busy),
                 "idle_time_s": round_record(end - busy),
-                "locked_s": round_record(times.locked_s),
-                "prepared_s": round_record(times.prepared_s),
-                "swap_pairs": times.swap_pairs,
-                "searching_s": round_record(search.searching_s),
-                "searching_m": round_record(search.searching_m),
-                "first_contact_s": round_record(search.first_contact_s),
             })
+        figures = self.reporter.result(self.view) if self.reporter is not None else {}
         return {
+            "schema_version": RESULT_SCHEMA,
             "mdcpp_sim": __version__,
             "scenario": sc.name,
-            "algorithm": sc.algorithm.name,
+            "algorithm": {"name": sc.algorithm.name, **figures},
             "seed": sc.seed,
             "completed": completed,
             "reason": reason,
             "coverage_time_s": round_record(coverage_time),
             "end_time_s": round_record(end),
             "cells_total": self.grid.n_cells,
-            **({"cells_blocked": self.grid.n_blocked} if self.grid.blocked else {}),
+            "cells_blocked": self.grid.n_blocked,
             "cells_covered": len(w.covered),
             "target_cells": n_targets,
             "targets": [list(c) for c in sorted(self.targets, key=lambda c: (c[1], c[0]))],
@@ -372,16 +370,9 @@ class Simulation(AbstractContextManager):
             "invariants": {
                 "double_covered_cells": w.double_covered,
                 "ownership_violations": w.ledger.violations,
-                # failures: reclaim: which cells (docs/protocol.md, "Failures")
-                **({"double_covered": [list(c) for c in w.double_cells]} if self.reclaims
-                   else {}),
+                "double_covered": [list(c) for c in w.double_cells],  # once per extra cover
             },
-            "rounds": len(rounds),
-            "rounds_moving_cells": sum(1 for p in rounds if p.cells_moved),
-            "cells_moved": sum(p.cells_moved for p in rounds),
             "failures": self.failures,
-            **({"presumptions": w.presumptions, "reclaimed": w.reclaimed,
-                "hand_backs": w.hand_backs} if self.reclaims else {}),
             "messages": self.bus.stats(),
             "kernel": {"rejected": {k: n + self._rejected[k]
                                     for k, n in self.team.rejected().items()}},
@@ -389,7 +380,20 @@ class Simulation(AbstractContextManager):
         }
 
 
-def round_record(x: float | None) -> float | None:
-    """Round a figure for the records (``result.json``, ``summary.json``): 9 decimals keeps
-    microsecond detail and readable JSON."""
-    return None if x is None else round(float(x), 9)
+class KernelView:
+    """What an algorithm's reporter reads of the run (:class:`~mdcpp_sim.api.algorithm.RunView`):
+    the simulated time, the ledger's owners of a cell, the team, the bodies' distances."""
+
+    def __init__(self, sim: Simulation) -> None:
+        self._sim = sim
+        self.robots = tuple(s.id for s in sim.task.team)
+
+    @property
+    def now(self) -> float:
+        return self._sim.env.now
+
+    def owners(self, cell: Cell) -> frozenset[int]:
+        return frozenset(self._sim.world.ledger.owners.get(cell, ()))
+
+    def distance_m(self, robot: int) -> float:
+        return self._sim.bodies[robot].distance_at(self._sim.env.now)

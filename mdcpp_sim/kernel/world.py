@@ -7,11 +7,11 @@ every change and writes every event to the trace.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
+from mdcpp_sim.api.algorithm import PARTITION, Reporter, RunView
 from mdcpp_sim.api.grid import Cell, Grid
 
 TraceSink = Callable[[dict[str, Any]], None]
@@ -127,16 +127,18 @@ class OwnershipLedger:
 
 @dataclass(frozen=True)
 class PartitionSnapshot:
-    """A ``partition`` trace event with who owned what when it was recorded (for figures).
+    """A ``partition`` trace event (:data:`~mdcpp_sim.api.algorithm.PARTITION`) with who owned
+    what when it was recorded (for figures).
 
-    The event is recorded when its leader commits, before any member declares its new cells, so
-    ``owners`` is the ownership before the round and ``cells_moved`` counts the cells of the
-    event whose owner the round changes."""
+    The event is recorded before any member declares its new cells (an agent writes it where
+    the partition is decided, before the cells change hands), so ``owners`` is the ownership
+    before it and ``cells_moved`` counts the cells of the event whose owner it changes."""
 
     event: dict[str, Any]
     owners: dict[int, list[Cell]]
     covered: frozenset[Cell]
     cells_moved: int
+    dormant: frozenset[int] = frozenset()  # the robots silent then (their claims dormant)
 
 
 def _shares(event: dict[str, Any]) -> list[tuple[int, Cell]]:
@@ -150,93 +152,15 @@ def _shares(event: dict[str, Any]) -> list[tuple[int, Cell]]:
                          f"to lists of [i, j] cells ({e})") from None
 
 
-@dataclass
-class RoundTimes:
-    """How long one robot was in rounds, from its ``lock``, ``prepared`` and ``unlock`` trace
-    events (MDCPP's; ``docs/protocol.md``, "Trace events"): ``locked_s`` from each lock to its
-    unlock, ``prepared_s`` the part of it from holding an offered share to the verdict;
-    ``swap_pairs`` the pairwise swap evaluations it computed (``swaps`` events' ``pairs``)."""
-
-    locked_s: float = 0.0
-    prepared_s: float = 0.0
-    swap_pairs: int = 0
-    locked_at: float | None = None
-    prepared_at: float | None = None
-
-    def on_event(self, kind: str, t: float) -> None:
-        if kind == "lock":
-            self.locked_at, self.prepared_at = t, None
-        elif kind == "prepared" and self.locked_at is not None:
-            self.prepared_at = t
-        elif kind == "unlock":
-            self.close(t)
-
-    def close(self, t: float) -> None:
-        """The robot left its round at ``t`` (or the run ended with it still in one)."""
-        if self.locked_at is not None:
-            self.locked_s += t - self.locked_at
-        if self.prepared_at is not None:
-            self.prepared_s += t - self.prepared_at
-        self.locked_at = self.prepared_at = None
-
-
-_ROUND_EVENTS = ("lock", "prepared", "unlock")
-_FAILURE_EVENTS = ("presumed", "reclaimed", "hand_back")
-
-
-@dataclass
-class SearchTimes:
-    """What one robot did while it had no work, from its ``out_of_work``, ``contact``,
-    ``search_start`` and ``search_end`` trace events (MDCPP's; ``docs/protocol.md``, "Idle
-    robots"): ``searching_s`` and ``searching_m``, the time and distance from each
-    ``search_start`` to its ``search_end`` (moving to find work); ``first_contact_s``, the time
-    from the robot's first ``out_of_work`` to its first ``contact`` after it (None: it never ran
-    out, or heard nobody with work afterwards)."""
-
-    searching_s: float = 0.0
-    searching_m: float = 0.0
-    first_contact_s: float | None = None
-    out_at: float | None = None  # its first out_of_work, until the contact that follows it
-    search_at: tuple[float, float] | None = None  # (time, distance) at the open search_start
-
-    def on_event(self, kind: str, t: float, distance_m: float) -> None:
-        """Robot event ``kind`` at ``t``, when the robot had driven ``distance_m`` in all."""
-        if kind == "out_of_work":
-            if self.out_at is None and self.first_contact_s is None:
-                self.out_at = t
-        elif kind == "contact":
-            if self.out_at is not None:
-                self.first_contact_s, self.out_at = t - self.out_at, None
-        elif kind == "search_start":
-            if self.search_at is None:
-                self.search_at = (t, distance_m)
-        elif kind == "search_end":
-            self.close(t, distance_m)
-
-    def close(self, t: float, distance_m: float) -> None:
-        """The search under way ends at ``t`` (or the run ended with it going on)."""
-        if self.search_at is not None:
-            self.searching_s += t - self.search_at[0]
-            self.searching_m += distance_m - self.search_at[1]
-            self.search_at = None
-
-
-SEARCH_EVENTS = ("out_of_work", "contact", "search_start", "search_end")
-
-
-def _int(x: Any) -> bool:
-    return type(x) is int
-
-
-def _number(x: Any) -> bool:
-    return type(x) in (int, float) and math.isfinite(x)
-
-
 class World:
-    """Coverage map, ownership ledger and trace of one run."""
+    """Coverage map, ownership ledger and trace of one run.
+
+    Every event goes to the trace sink (if any) and to the algorithm's reporter (if any), which
+    reads the run through ``view`` (:class:`~mdcpp_sim.api.algorithm.RunView`)."""
 
     def __init__(
-        self, grid: Grid, targets: frozenset[Cell], handover_bound: float, trace: TraceSink | None
+        self, grid: Grid, targets: frozenset[Cell], handover_bound: float, trace: TraceSink | None,
+        reporter: Reporter | None = None, view: RunView | None = None,
     ) -> None:
         self.grid = grid
         self.targets = targets
@@ -251,38 +175,22 @@ class World:
         """Whether events go to a trace: without one, events that only the trace reads (a
         body's ``move``, ``covered``, ``messages``) need not be made at all."""
         self.partitions: list[PartitionSnapshot] = []
-        self.round_times: dict[int, RoundTimes] = {}  # by robot, once it was in a round
-        self.search_times: dict[int, SearchTimes] = {}  # by robot, once it ran out of work
         self.double_cells: list[Cell] = []  # each cell covered again, once per extra cover
-        # MDCPP's failure records (docs/protocol.md, "Failures"), from its trace events
-        self.presumptions: list[dict[str, Any]] = []
-        self.reclaimed: list[dict[str, Any]] = []
-        self.hand_backs: list[dict[str, Any]] = []
+        self._reporter, self._view = reporter, view
 
     @property
     def all_covered(self) -> bool:
         return len(self.covered) == self.grid.n_cells
 
-    @property
-    def rounds(self) -> list[PartitionSnapshot]:
-        """The committed rounds of Algorithm 2 (the offline first partition is not one)."""
-        return [p for p in self.partitions if not p.event.get("initial")]
-
     def emit(self, event: dict[str, Any]) -> None:
         """Append an event (which starts with ``t`` and ``type``) to the trace."""
-        if event["type"] == "partition":
+        if event["type"] == PARTITION:
             owners = {r: sorted(c) for r, c in self.ledger.claims.items()}
             moved = sum(1 for rid, cell in _shares(event) if self.ledger.owners.get(cell) != {rid})
-            self.partitions.append(
-                PartitionSnapshot(event, owners, frozenset(self.covered), moved))
-        elif event["type"] in _ROUND_EVENTS and _int(event.get("robot")) and _number(
-                event.get("t")):  # an agent's fields could have replaced the kernel's
-            self.round_times.setdefault(event["robot"], RoundTimes()).on_event(
-                event["type"], event["t"])
-        elif event["type"] == "swaps" and _int(event.get("robot")) and _int(event.get("pairs")):
-            self.round_times.setdefault(event["robot"], RoundTimes()).swap_pairs += event["pairs"]
-        elif event["type"] in _FAILURE_EVENTS:
-            self._failure_record(event)
+            self.partitions.append(PartitionSnapshot(event, owners, frozenset(self.covered),
+                                                     moved, frozenset(self.ledger.dormant)))
+        if self._reporter is not None:
+            self._reporter.event(event, self._view)
         if self._trace is not None:
             self._trace(event)
 
@@ -311,24 +219,6 @@ class World:
         self.covered_at[cell] = now
         self.last_covered_at = now
         return targets
-
-    def _failure_record(self, e: dict[str, Any]) -> None:
-        """A ``presumed``, ``reclaimed`` or ``hand_back`` trace event as a record of
-        ``result.json`` (the agent's fields, by the names ``result.json`` uses)."""
-        kind, t, by = e["type"], e.get("t"), e.get("robot")
-        if kind == "presumed":
-            evidence = {k: e.get(k) for k in ("last_heard_t", "last_position", "at", "distance",
-                                              "farthest", "reach", "pings")}
-            self.presumptions.append({"t": t, "by": by, "robot": e.get("dead"),
-                                      "version": e.get("version"), "stage": e.get("stage"),
-                                      "evidence": evidence})
-        elif kind == "reclaimed":
-            self.reclaimed.append({"t": t, "leader": by, "robot": e.get("dead"),
-                                   "version": e.get("version"), "from": e.get("start"),
-                                   "round": e.get("rid"), "cells": e.get("cells")})
-        else:
-            self.hand_backs.append({"t": t, "robot": by, "version": e.get("version"),
-                                    "cells": e.get("cells")})
 
     def change_owned(self, robot: int, added: Iterable[Cell], removed: Iterable[Cell],
                      now: float) -> None:

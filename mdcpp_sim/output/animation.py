@@ -83,7 +83,7 @@ def write_animation(path: Path, outcome: RunOutcome) -> None:
     label = ax.set_title("", fontsize=9)
     fig.subplots_adjust(left=0.02, right=0.80, bottom=0.03, top=0.92)
 
-    head = f"{r['scenario']} - {r['algorithm']} - seed {r['seed']}"
+    head = f"{r['scenario']} - {r['algorithm']['name']} - seed {r['seed']}"
     writer = PillowWriter(fps=FPS)
     try:
         with AtomicFile(path, ".part.gif") as tmp, writer.saving(fig, str(tmp), dpi=80):

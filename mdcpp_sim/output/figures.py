@@ -27,11 +27,13 @@ from PIL import Image, ImageDraw, ImageFont
 from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.output.colours import rgb, robot_colour
 from mdcpp_sim.output.records import AtomicFile
+from mdcpp_sim.output.replay import labeller
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from mdcpp_sim.kernel.simulation import RunOutcome
+    from mdcpp_sim.kernel.world import PartitionSnapshot
 
 SIZE = (792, 660)  # pixels, as the matplotlib figure these maps replace (7.2 x 6.0 in, 110 dpi)
 AXES = (0.09, 0.07, 0.80, 0.93)  # left, top, right, bottom of the axes box, fractions of SIZE
@@ -204,8 +206,8 @@ class MapCanvas:
                outlined: Sequence[Cell] = ()) -> None:
         """Write one map as a PNG at ``path`` (via a temporary name): each robot's cells in its
         tint, the grid and target cells, trajectories as lines, goals as black squares, where
-        robots failed as black crosses, ``outlined`` cells (reclaimed from a robot presumed
-        dead) framed in black."""
+        robots failed as black crosses, ``outlined`` cells (taken over from a silent robot)
+        framed in black."""
         g, c, (x0, y0) = self.grid, self.grid.cell, (self.x0, self.y0)
         cells = np.zeros((g.ny, g.nx), dtype=np.uint8)  # palette indices: 0 is white
         for rid, mine in cells_by_robot.items():
@@ -246,7 +248,7 @@ class MapCanvas:
             ly += 20
         if outlined:
             d.rectangle([lx + 5, ly - 7, lx + 19, ly + 7], outline=black, width=2)
-            d.text((lx + 36, ly), "reclaimed cell", fill=black, font=small, anchor="lm")
+            d.text((lx + 36, ly), "taken over", fill=black, font=small, anchor="lm")
         img.paste(black, (x0, y0), self.dots)
         with AtomicFile(path, ".part.png") as tmp:
             img.save(tmp, format="PNG", compress_level=PNG_LEVEL)
@@ -272,10 +274,11 @@ class MapCanvas:
 
 
 def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None) -> None:
-    """``coverage.png`` at the end (a cross where a robot failed, reclaimed cells framed), and
-    the first partition and
-    one snapshot per committed round of Algorithm 2 (the first ``snapshots`` of them; None for
-    all) under ``partitions/``; a round's title says how many cells changed owner in it."""
+    """``coverage.png`` at the end (a cross where a robot failed, cells taken over from a
+    silent robot framed), and one snapshot per partition the algorithm wrote, the first and
+    each re-partition (the first ``snapshots`` of them; None for all) under ``partitions/``;
+    a re-partition's title names it as the algorithm does and says how many cells changed
+    owner in it."""
     w, r = outcome.world, outcome.result
     by_robot: dict[int, list] = {rid: [] for rid in outcome.bodies}
     for cell, rid in w.covered_by.items():
@@ -284,14 +287,14 @@ def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None) -> 
         status = f"covered in {r['coverage_time_s']:.0f} s"
     else:
         status = f"incomplete: {r['cells_covered']}/{r['cells_total']} cells"
-    head = f"{r['scenario']} - {r['algorithm']} - seed {r['seed']}"
+    name = r["algorithm"]["name"]
+    head = f"{r['scenario']} - {name} - seed {r['seed']}"
     canvas = MapCanvas(w.grid, w.targets, sorted(outcome.bodies))
     failed = {f["robot"]: outcome.bodies[f["robot"]].position() for f in r["failures"]}
-    reclaimed = sorted({(int(c[0]), int(c[1])) for e in r.get("reclaimed", ())
-                        for c in e.get("cells") or ()})
     canvas.render(out / "coverage.png", by_robot, trajectories(outcome), f"{head}: {status}",
-                  failed=failed, outlined=reclaimed)
+                  failed=failed, outlined=taken_over(w.partitions))
     shots = w.partitions if snapshots is None else w.partitions[:snapshots]
+    label = labeller(name)
     if shots:
         (out / "partitions").mkdir(exist_ok=True)
     goals: dict[int, Cell] = {}
@@ -300,17 +303,30 @@ def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None) -> 
         goals.update({int(i): tuple(g) for i, g in e.get("goals", {}).items()})
         owners = {rid: [c for c in cells if c not in snap.covered]
                   for rid, cells in snap.owners.items()}
-        for rid, cells in e["cells"].items():  # the round's result, as its leader decided it
+        for rid, cells in e["cells"].items():  # the partition's result, as its agent wrote it
             mine = set(owners.get(int(rid), ())) | {tuple(c) for c in cells}
             if e.get("initial"):
                 mine.add(goals[int(rid)])  # the goal is the first leg's cell, locked
             owners[int(rid)] = sorted(mine)
-        what = ("first partition" if e.get("initial")
-                else f"round {k} ({snap.cells_moved} cells moved)")
+        what = ("first partition" if e.get("initial") else
+                f"{label(e) or f're-partition {k}'} ({snap.cells_moved} cells moved)")
         title = (f"{head}: {what} at t = {e['t']:.1f} s, members "
                  f"{', '.join(str(m) for m in e['members'])}")
         canvas.render(out / "partitions" / f"partition_{k:03d}.png", owners,
                       trajectories(outcome, until=e["t"]), title, goals)
+
+
+def taken_over(partitions: Sequence[PartitionSnapshot]) -> list[Cell]:
+    """The cells a partition gave away from a silent robot (a failed or paused one, or one in a
+    radio blackout, whose claim was dormant then): taken over by its teammates."""
+    out: set[Cell] = set()
+    for snap in partitions:
+        if not snap.dormant:
+            continue
+        silent = {c: r for r, cells in snap.owners.items() if r in snap.dormant for c in cells}
+        out.update(c for member, cells in snap.event["cells"].items() for c in map(tuple, cells)
+                   if c in silent and silent[c] != int(member))
+    return sorted(out)
 
 
 def trajectories(outcome: RunOutcome, until: float | None = None) -> dict[int, list[Point]]:

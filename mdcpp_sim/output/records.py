@@ -16,6 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
+from mdcpp_sim import RESULT_SCHEMA
 from mdcpp_sim.errors import InputError
 
 
@@ -59,6 +60,19 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
     with AtomicFile(path) as tmp:
         tmp.write_text(json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n",
                        encoding="utf-8")
+
+
+def check_result(result: Any, path: Path) -> None:
+    """``result`` (read from ``path``) is a ``result.json`` of this version's layout; else an
+    :class:`InputError` saying what it is (``docs/records.md`` lists the versions)."""
+    version = None
+    if isinstance(result, dict):  # version 1 had no schema_version, and always mdcpp_sim
+        version = result.get("schema_version", 1 if "mdcpp_sim" in result else None)
+    if version != RESULT_SCHEMA:
+        what = (f"schema_version {version}, written by an older mdcpp-sim" if version == 1
+                else "not a result.json mdcpp wrote")
+        raise InputError(f"{path}: {what}; this version reads schema_version {RESULT_SCHEMA} "
+                         f"(docs/records.md): run the scenario again")
 
 
 _COMPACT = json.JSONEncoder(separators=(",", ":"))

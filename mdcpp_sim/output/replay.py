@@ -1,9 +1,10 @@
 """A run's state over time, rebuilt event by event from its trace (``trace.jsonl``).
 
 The trace says everything a viewer needs: where each robot is going (``move``: a leg part),
-which cell was covered when and by whom (``covered``), who owns which cells (MDCPP's
-``partition`` events: each member's cells after the round), which robots were lost
-(``failed``) and which are moving to find work (``search_start`` .. ``search_end``).
+which cell was covered when and by whom (``covered``), who owns which cells (the algorithm's
+``partition`` events: each member's cells after it), which robots were lost (``failed``) and
+which are moving to find work (``search_start`` .. ``search_end``): the kernel's events and the
+platform's standard ones (:data:`mdcpp_sim.api.algorithm.STANDARD_EVENTS`).
 :class:`Replay` folds those events, in trace order, into the state at the latest one; the MCAP
 file, the live view (:mod:`mdcpp_sim.output.viz`) and anything else that shows a run read it
 through here, from a finished run's file (:func:`read_trace`) or from the
@@ -12,19 +13,25 @@ kernel's trace sink as the run goes.
 Ownership is what the trace says: a cell's owner is the member a ``partition`` event last gave
 it to (the first partition also gives each robot its goal cell, the cell of its first leg).
 Algorithms that write no partition events (sweeping) leave the owner unknown.
+
+What the algorithm's own events mean for a viewer (a log line, a partition's name) its plugin
+says (:func:`labeller`, :func:`log_line`); a run of an algorithm that is not installed here is
+shown without them.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from mdcpp_sim.api.algorithm import PARTITION, SEARCH_END, SEARCH_START, AlgorithmSpec, EventKind
 from mdcpp_sim.api.grid import Cell, Point
 from mdcpp_sim.errors import InputError
+from mdcpp_sim.scenario import AlgorithmUnavailable, algorithm_spec
 
 IDLE, FAILED = "idle", "failed"
 """Modes besides a leg part's own (``transit``, ``detect``, ``interact``, ``reposition``)."""
@@ -85,7 +92,7 @@ class Replay:
         self.covered_at: dict[Cell, float] = {}
         self.motion: dict[int, Motion] = {}
         self.failed: dict[int, float] = {}
-        self.searching: set[int] = set()  # robots moving to find work (idle: seek, rendezvous)
+        self.searching: set[int] = set()  # robots moving to find work
 
     def time_of(self, event: dict[str, Any]) -> float:
         """The event's simulated time: its ``t`` if that is a number no earlier than the
@@ -110,11 +117,11 @@ class Replay:
                 self.covered_at[cell] = self.t
         elif kind == "failed":
             self.failed[int(event["robot"])] = self.t
-        elif kind == "search_start":
+        elif kind == SEARCH_START:
             self.searching.add(int(event["robot"]))
-        elif kind == "search_end":
+        elif kind == SEARCH_END:
             self.searching.discard(int(event["robot"]))
-        elif kind == "partition":
+        elif kind == PARTITION:
             return self._partition(event)
         return []
 
@@ -159,3 +166,30 @@ def read_trace(path: Path) -> Iterator[dict[str, Any]]:
                     raise InputError(f"{path}:{n}: not a JSON trace event ({e.msg})") from None
     except OSError as e:
         raise InputError(f"{path}: cannot read: {e.strerror or e}") from None
+
+
+def _installed(name: str) -> AlgorithmSpec | None:
+    try:
+        return algorithm_spec(name)
+    except AlgorithmUnavailable:
+        return None
+
+
+def labeller(algorithm: str) -> Callable[[dict[str, Any]], str | None]:
+    """What algorithm ``algorithm`` calls one of its events (None: it has no name for it, or
+    the algorithm is not installed here)."""
+    spec = _installed(algorithm)
+    return (lambda e: None) if spec is None else spec.label
+
+
+def log_line(algorithm: str) -> Callable[[dict[str, Any]], tuple[EventKind, str] | None]:
+    """An algorithm's own event as a viewer's log line (its kind, and the text), or None: the
+    algorithm logs no such event (or is not installed here)."""
+    spec = _installed(algorithm)
+    events = {} if spec is None else spec.events
+
+    def line(e: dict[str, Any]) -> tuple[EventKind, str] | None:
+        kind = events.get(str(e.get("type")))
+        return None if kind is None or kind.log is None else (kind, kind.log(e))
+
+    return line

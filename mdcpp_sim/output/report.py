@@ -11,13 +11,17 @@ What is embedded, and how big runs stay small (every size is bounded or proporti
 run's own record, never to frames x cells):
 
 - coverage: each cell's first covering time and robot (one entry a cell, exact);
-- ownership: the first partition and, per committed round, only the cells whose owner changed
-  (the page replays these changes up to the slider's time);
+- ownership: the first partition and, per later partition (a ``partition`` trace event of the
+  algorithm's: a re-partition), only the cells whose owner changed (the page replays these
+  changes up to the slider's time);
 - robots: positions at :data:`MAX_FRAMES` evenly spaced times (exact at those times: linear
   within a leg part, still between parts), and each robot's mode in :data:`MODE_BINS` time bins
   (the mode it spent most of the bin in; idle when it was in no leg part);
 - messages: the router's running totals (``messages`` trace events) at the same frames;
-- rounds: every committed round, with its participants and the cells it moved from whom to whom;
+- re-partitions: every later partition, named as the algorithm names it, with its members and
+  the cells it moved from whom to whom;
+- the algorithm's own figures (the scalars of ``result.json``'s ``algorithm`` section, and of
+  each robot's entry in its ``robots``), whatever they are;
 - searching: each robot's spans of moving to find work (``search_start`` to ``search_end``), one
   pair a search.
 """
@@ -27,7 +31,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -35,11 +39,12 @@ from typing import Any
 
 import numpy as np
 
+from mdcpp_sim.api.algorithm import PARTITION, SEARCH_END, SEARCH_START
 from mdcpp_sim.errors import InputError
 from mdcpp_sim.output.animation import frame_times, robot_positions
 from mdcpp_sim.output.colours import robot_colour
-from mdcpp_sim.output.records import AtomicFile
-from mdcpp_sim.output.replay import read_trace
+from mdcpp_sim.output.records import AtomicFile, check_result
+from mdcpp_sim.output.replay import labeller, read_trace
 
 MAX_FRAMES = 400  # robot positions and message totals are sampled at this many times at most
 MODE_BINS = 600  # the timeline's time bins per robot
@@ -67,8 +72,11 @@ def _blocked(items: list[Any], nx: int) -> list[int]:
     return sorted(out)
 
 
-def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]]) -> dict[str, Any]:
-    """What the run page embeds, from ``result.json`` and the trace's events (module doc)."""
+def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]],
+                    label: Callable[[dict[str, Any]], str | None] = lambda e: None
+                    ) -> dict[str, Any]:
+    """What the run page embeds, from ``result.json`` and the trace's events (module doc);
+    ``label`` names a partition event as its algorithm does (None: by its number)."""
     cfg = result["config"]
     g = cfg["grid"]
     nx, ny, side = int(g["nx"]), int(g["ny"]), float(g["cell"])
@@ -83,7 +91,7 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]]) ->
     owner = np.zeros(nx * ny, dtype=np.int64)
     uncovered = np.ones(nx * ny, dtype=bool)  # so far in the trace (events come in time order)
     initial: list[int] = []
-    rounds: list[dict[str, Any]] = []
+    partitions: list[dict[str, Any]] = []
     messages: list[tuple[float, int, int]] = []  # t, sent, dropped (running totals)
     for e in events:
         kind, t = e.get("type"), float(e.get("t", 0.0))
@@ -98,17 +106,17 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]]) ->
             if cover_t[k] is None:
                 cover_t[k], cover_by[k] = t, int(e["robot"])
                 uncovered[k] = False
-        elif kind in ("search_start", "search_end"):
+        elif kind in (SEARCH_START, SEARCH_END):
             r = robots.get(e.get("robot"))
             if r is None:
                 continue
-            if kind == "search_start" and (not r.search or r.search[-1][1] is not None):
+            if kind == SEARCH_START and (not r.search or r.search[-1][1] is not None):
                 r.search.append([t, None])
-            elif kind == "search_end" and r.search and r.search[-1][1] is None:
+            elif kind == SEARCH_END and r.search and r.search[-1][1] is None:
                 r.search[-1][1] = t
         elif kind == "messages":
             messages.append((t, int(e["sent"]), sum(int(v) for v in e["dropped"].values())))
-        elif kind == "partition":
+        elif kind == PARTITION:
             shares = [(int(rid), c[1] * nx + c[0]) for rid, cells in e["cells"].items()
                       for c in cells]
             if e.get("initial"):
@@ -118,7 +126,7 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]]) ->
                     owner[k] = rid
                 initial = owner.tolist()
                 continue
-            rounds.append(_round(e, t, shares, owner, uncovered))
+            partitions.append(_partition(e, label(e), t, shares, owner, uncovered))
     end = float(result["coverage_time_s"] if result["completed"] else result["end_time_s"])
     times = frame_times(end, min(MAX_FRAMES, max(2, int(end) + 1)))
     positions, modes = {}, {}
@@ -130,12 +138,16 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]]) ->
     at = np.searchsorted(msg_t, times, side="right") - 1
     sent = [messages[k][1] if k >= 0 else 0 for k in at]
     lost = [messages[k][2] if k >= 0 else 0 for k in at]
-    left = _cells_left(initial, rounds, cover_t, times, ids)
+    left = _cells_left(initial, partitions, cover_t, times, ids)
     by_id = {int(r["id"]): r for r in result["robots"]}
+    section = result["algorithm"]
+    figures = {int(r["id"]): _scalars(r) for r in section.get("robots", ())
+               if isinstance(r, dict) and "id" in r}
     msgs = result.get("messages") or {}
     return {
         "summary": {
-            "scenario": result["scenario"], "algorithm": result["algorithm"],
+            "scenario": result["scenario"], "algorithm": section["name"],
+            "figures": _scalars(section),
             "seed": result["seed"], "completed": result["completed"],
             "reason": result["reason"], "coverage_time_s": result["coverage_time_s"],
             "end_time_s": result["end_time_s"], "cells_total": result["cells_total"],
@@ -143,8 +155,7 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]]) ->
             "total_distance_m": result["total_distance_m"],
             "lower_bound_s": result["lower_bound_s"],
             "ratio_to_lower_bound": result["ratio_to_lower_bound"],
-            "rounds": result["rounds"], "rounds_moving_cells": result["rounds_moving_cells"],
-            "cells_moved": result["cells_moved"], "messages_sent": msgs.get("sent", 0),
+            "messages_sent": msgs.get("sent", 0),
             "messages_dropped": sum((msgs.get("dropped") or {}).values()),
             "failures": result.get("failures") or [],
             "double_covered_cells": result["invariants"]["double_covered_cells"],
@@ -158,17 +169,15 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]]) ->
                     "busy_s": by_id[rid]["busy_time_s"], "idle_s": by_id[rid]["idle_time_s"],
                     "distance_m": by_id[rid]["distance_m"],
                     "cells_covered": by_id[rid]["cells_covered"],
-                    "locked_s": by_id[rid].get("locked_s"),
-                    "searching_s": by_id[rid].get("searching_s"),
-                    "searching_m": by_id[rid].get("searching_m"),
-                    # when it moved to find work (idle: seek, rendezvous): [start, end] spans
+                    "figures": figures.get(rid, {}),
+                    # when it moved to find work (search_start .. search_end): [start, end]
                     "search": [[round(a, 3), round(end if b is None else min(b, end), 3)]
                                for a, b in robots[rid].search if a <= end]}
                    for k, rid in enumerate(ids)],
         "cover_t": [None if v is None else round(v, 3) for v in cover_t],
         "cover_by": cover_by,
         "owner0": initial,
-        "rounds": rounds,
+        "partitions": partitions,
         "frames": {"t": [round(float(x), 3) for x in times],
                    "pos": {str(rid): p for rid, p in positions.items()},
                    "sent": sent, "lost": lost,
@@ -177,13 +186,12 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]]) ->
     }
 
 
-def _round(e: dict[str, Any], t: float, shares: list[tuple[int, int]], owner: np.ndarray,
-           uncovered: np.ndarray) -> dict[str, Any]:
-    """One committed round: its participants, and the cells it moved (applied to ``owner``).
+def _partition(e: dict[str, Any], label: str | None, t: float, shares: list[tuple[int, int]],
+               owner: np.ndarray, uncovered: np.ndarray) -> dict[str, Any]:
+    """One re-partition: its name, members, and the cells it moved (applied to ``owner``).
 
-    A cell is moved when the round gives it to another robot than its owner so far (as the
-    world's ledger counts ``cells_moved``); ``left`` is each member's uncovered cells before it.
-    """
+    A cell is moved when the partition gives it to another robot than its owner so far (as
+    the world's ledger counts them); ``left`` is each member's uncovered cells before it."""
     members = [int(m) for m in e["members"]]
     counts = np.bincount(owner[uncovered], minlength=max(members) + 1)
     left = {str(m): int(counts[m]) for m in members}
@@ -195,22 +203,29 @@ def _round(e: dict[str, Any], t: float, shares: list[tuple[int, int]], owner: np
             flows[(was, rid)] = flows.get((was, rid), 0) + 1
             changes.append([k, rid])
             owner[k] = rid
-    rid_ = e.get("rid") or [None, None]
-    return {"t": round(t, 3), "starter": rid_[0], "n": rid_[1], "leader": e.get("leader"),
-            "members": members, "moved": len(changes), "left": left,
-            "flows": [[a, b, n] for (a, b), n in sorted(flows.items())], "changes": changes}
+    return {"t": round(t, 3), "label": label, "members": members, "moved": len(changes),
+            "left": left, "flows": [[a, b, n] for (a, b), n in sorted(flows.items())],
+            "changes": changes}
 
 
-def _cells_left(owner0: list[int], rounds: list[dict[str, Any]], cover_t: list[float | None],
-                times: np.ndarray, ids: list[int]) -> dict[int, list[int]]:
+def _scalars(section: dict[str, Any]) -> dict[str, Any]:
+    """The numbers (and None) of an algorithm's section of the result: what the page shows of
+    figures it does not otherwise know."""
+    return {k: v for k, v in section.items() if k not in ("name", "id")
+            and (v is None or (isinstance(v, int | float) and not isinstance(v, bool)))}
+
+
+def _cells_left(owner0: list[int], partitions: list[dict[str, Any]],
+                cover_t: list[float | None], times: np.ndarray, ids: list[int]
+                ) -> dict[int, list[int]]:
     """Each robot's owned, not yet covered cells at each frame time."""
     own = np.array(owner0 or [0] * len(cover_t))
     covered_at = np.array([math.inf if c is None else c for c in cover_t])
     out: dict[int, list[int]] = {rid: [] for rid in ids}
     k = 0
     for t in times:
-        while k < len(rounds) and rounds[k]["t"] <= t:
-            for cell, rid in rounds[k]["changes"]:
+        while k < len(partitions) and partitions[k]["t"] <= t:
+            for cell, rid in partitions[k]["changes"]:
                 own[cell] = rid
             k += 1
         counts = np.bincount(own[covered_at > t], minlength=max(ids, default=0) + 1)
@@ -272,8 +287,10 @@ def _load_json(path: Path) -> dict[str, Any]:
 def write_run_report(run_dir: Path) -> Path:
     """Write ``report.html`` into a run's folder from its ``result.json`` and ``trace.jsonl``."""
     result = _load_json(run_dir / "result.json")
-    data = run_report_data(result, read_trace(run_dir / "trace.jsonl"))
-    title = f"{result['scenario']} - {result['algorithm']} - seed {result['seed']}"
+    check_result(result, run_dir / "result.json")
+    name = result["algorithm"]["name"]
+    data = run_report_data(result, read_trace(run_dir / "trace.jsonl"), labeller(name))
+    title = f"{result['scenario']} - {name} - seed {result['seed']}"
     return _write(run_dir / "report.html", _page("report_run.html", title, data))
 
 
@@ -296,7 +313,7 @@ def study_report_data(summary: dict[str, Any], rows: list[dict[str, str]],
                      "coverage_time_s": num(r["coverage_time_s"]),
                      "total_distance_m": num(r["total_distance_m"]),
                      "ratio_to_lower_bound": num(r["ratio_to_lower_bound"]),
-                     "rounds": num(r["rounds"]), "cells_moved": num(r["cells_moved"]),
+                     "figures": {c: num(r.get(c, "")) for c in summary.get("figures", ())},
                      "messages_sent": num(r["messages_sent"]), "error": r["error"],
                      "page": link})
     # runs.csv holds rows in the order the workers finished them: the page must not

@@ -14,23 +14,24 @@ absence into an input error that names the extra.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from mdcpp_sim.api.algorithm import PARTITION
 from mdcpp_sim.api.grid import Cell, Point
 from mdcpp_sim.errors import InputError
 from mdcpp_sim.output.colours import ROBOT_COLOURS
-from mdcpp_sim.output.records import AtomicFile
-from mdcpp_sim.output.replay import FAILED, Moved, Replay, read_trace
+from mdcpp_sim.output.records import AtomicFile, check_result
+from mdcpp_sim.output.replay import FAILED, Moved, Replay, labeller, log_line, read_trace
 
 WORLD = "world"  # the frame every message is in: metres, origin at the grid's lower-left corner
 GRID_COVER_STEPS = 400
-"""Between rounds, ``/grid`` is published each time ``ceil(cells / GRID_COVER_STEPS)`` more cells
-are covered: every cell up to 20 x 20, fewer grids (each one every cell) on large grids."""
+"""Between partitions, ``/grid`` is published each time ``ceil(cells / GRID_COVER_STEPS)`` more
+cells are covered: every cell up to 20 x 20, fewer grids (each one every cell) on large grids."""
 GRID_FIELDS = (("owner", 0), ("covered_by", 2))  # uint16 each, then "covered" (uint8) at 4
 GRID_CELL_BYTES = 5
 
@@ -51,19 +52,6 @@ def ns(t: float) -> int:
     return int(round(t * 1e9))
 
 
-FAILURE_NEWS: dict[str, Callable[[dict[str, Any]], str]] = {
-    "presumed": lambda e: (f"robot {e.get('robot')} presumed robot {e.get('dead')} dead (silent "
-                           f"since t={e.get('last_heard_t', 0):.1f} s, {e.get('pings')} pings "
-                           f"unanswered)"),
-    "reclaimed": lambda e: (f"round {e.get('rid')} reclaimed {len(e.get('cells', []))} cells of "
-                            f"robot {e.get('dead')}"),
-    "hand_back": lambda e: (f"robot {e.get('robot')} learnt it was presumed dead and handed back "
-                            f"{len(e.get('cells', []))} cells"),
-}
-"""``failures: reclaim``: the robots' trace events that become a log line (docs/protocol.md,
-"Failures"), and its text."""
-
-
 @dataclass(frozen=True)
 class RunSetup:
     """What a view needs before the first event: the grid, the target cells, the team and where
@@ -76,6 +64,7 @@ class RunSetup:
     robots: tuple[int, ...]
     start: dict[int, Point]
     title: str
+    algorithm: str = ""
 
     @classmethod
     def from_config(cls, config: dict[str, Any], targets: Iterable[Any]) -> RunSetup:
@@ -84,10 +73,11 @@ class RunSetup:
         g, robots = config["grid"], config["robots"]
         team = robots["team"]
         start = {int(r["id"]): tuple(r.get("start") or robots["start"]) for r in team}
+        name = config["algorithm"]["name"]
         return cls(int(g["nx"]), int(g["ny"]), float(g["cell"]),
                    frozenset((int(c[0]), int(c[1])) for c in targets),
                    tuple(sorted(start)), start,
-                   f"{config['name']} - {config['algorithm']['name']} - seed {config['seed']}")
+                   f"{config['name']} - {name} - seed {config['seed']}", name)
 
     @property
     def n_cells(self) -> int:
@@ -105,7 +95,8 @@ class RunPublisher:
 
     Channels: ``/cells`` and ``/robots`` (``foxglove.SceneUpdate``: one entity per cell, one
     per robot), ``/grid`` (``foxglove.Grid``: owner, covered_by, covered), ``/log``
-    (``foxglove.Log``: the run's start, each round, failure, double cover, and its end) and
+    (``foxglove.Log``: the run's start, each partition, failure, double cover, the events the
+    algorithm logs, and its end) and
     ``/robot/K/pose`` (``foxglove.PoseInFrame``, one per leg part)."""
 
     def __init__(self, setup: RunSetup, context: Any = None) -> None:
@@ -131,8 +122,9 @@ class RunPublisher:
         self._covered_by = np.zeros((setup.ny, setup.nx), dtype="<u2")
         self._since_grid = 0
         self._grid_step = max(1, math.ceil(setup.n_cells / GRID_COVER_STEPS))
-        self._rounds = 0
+        self._partitions = 0
         self._started = False
+        self._label, self._line = labeller(setup.algorithm), log_line(setup.algorithm)
 
     # --- the sink ---------------------------------------------------------------------------
 
@@ -160,16 +152,17 @@ class RunPublisher:
         elif kind == "double_covered":
             self._log(t, "run", "Warning", f"robot {event.get('robot')} covered cell "
                       f"{event.get('cell')} again (first by robot {event.get('first')})")
-        elif kind == "partition":
+        elif kind == PARTITION:
             self._partition(event, moved, t)
         elif kind == "failed":
             rid = int(event["robot"])
             self._log(t, "failure", "Error", f"robot {rid} failed at t={t:.1f} s: "
                       f"{event.get('reason', '')}")
             self._publish_robot(rid, t)
-        elif kind in FAILURE_NEWS:
-            self._log(t, "failure", "Warning" if kind == "presumed" else "Info",
-                      FAILURE_NEWS[kind](event))
+        elif kind not in Replay.KERNEL_EVENTS:
+            line = self._line(event)
+            if line is not None:
+                self._log(t, str(kind), line[0].level.capitalize(), line[1])
 
     def finish(self, end: float, summary: str) -> None:
         """The run ended at ``end``: the last grid and a closing log line (``summary``)."""
@@ -222,17 +215,17 @@ class RunPublisher:
             shares = ", ".join(f"robot {r} {len(c)}" for r, c in event.get("cells", {}).items())
             text = f"first partition, members {members}: {shares} cells"
         else:
-            self._rounds += 1
+            self._partitions += 1
             flows: dict[tuple[Any, int], int] = {}
             for mv in moved:
                 key = ("?" if mv.before is None else mv.before, mv.after)
                 flows[key] = flows.get(key, 0) + 1
             flow = "; ".join(f"{a} -> {b}: {n}" for (a, b), n in sorted(flows.items(),
                                                                          key=str))
-            text = (f"round {self._rounds} at t={t:.1f} s, leader {event.get('leader')}, "
-                    f"members {members}: {len(moved)} cells moved" + (f" ({flow})" if flow
-                                                                      else ""))
-        self._log(t, "round", "Info", text)
+            name = self._label(event) or f"re-partition {self._partitions}"
+            text = (f"{name} at t={t:.1f} s, members {members}: {len(moved)} cells moved"
+                    + (f" ({flow})" if flow else ""))
+        self._log(t, PARTITION, "Info", text)
         self._publish_cells([mv.cell for mv in moved], t)
         self.publish_grid(t)
 
@@ -347,11 +340,14 @@ class McapRecorder:
 
 
 def summary_text(result: dict[str, Any]) -> str:
-    """The closing ``/log`` line of a run, from its ``result.json``."""
+    """The closing ``/log`` line of a run, from its ``result.json`` (with the scalar figures
+    of its algorithm's section)."""
     if result["completed"]:
+        figures = ", ".join(f"{k.replace('_', ' ')} {v}"
+                            for k, v in result["algorithm"].items()
+                            if isinstance(v, int | float) and not isinstance(v, bool))
         return (f"covered {result['cells_covered']}/{result['cells_total']} cells in "
-                f"{result['coverage_time_s']:.1f} s, {result['rounds']} rounds "
-                f"({result['rounds_moving_cells']} moving {result['cells_moved']} cells)")
+                f"{result['coverage_time_s']:.1f} s" + (f"; {figures}" if figures else ""))
     return (f"stopped at t={result['end_time_s']:.1f} s with {result['cells_covered']}/"
             f"{result['cells_total']} cells covered: {result['reason']}")
 
@@ -368,6 +364,7 @@ def write_run_mcap(run_dir: Path) -> Path:
                              f"not finish writing its records)")
     try:
         result = json.loads(result_path.read_text(encoding="utf-8"))
+        check_result(result, result_path)
         setup = RunSetup.from_config(result["config"], result["targets"])
     except (ValueError, KeyError, TypeError, IndexError) as e:
         raise InputError(f"{result_path}: not a result.json mdcpp wrote ({e})") from None

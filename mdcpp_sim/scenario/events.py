@@ -20,7 +20,7 @@ from typing import Any, Literal
 
 from pydantic import SerializerFunctionWrapHandler, model_serializer, model_validator
 
-from mdcpp_sim.scenario.validation import FieldError, StrictModel
+from mdcpp_sim.api.params import FieldError, StrictModel
 
 Action = Literal["fail", "slow", "join", "pause"]
 USES = {"fail": (), "slow": ("factor",), "pause": ("until",), "join": ("start",)}

@@ -15,7 +15,7 @@ import yaml
 
 from mdcpp_sim.errors import ScenarioError
 from mdcpp_sim.scenario.maps import resolve_map
-from mdcpp_sim.scenario.overrides import apply_overrides
+from mdcpp_sim.scenario.overrides import apply_overrides, switch_algorithm
 from mdcpp_sim.scenario.schema import Scenario
 from mdcpp_sim.scenario.validation import load_yaml, validate, yaml_problem
 
@@ -58,10 +58,15 @@ def validate_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scena
 
 
 def load_scenario(
-    path: str | Path, overrides: list[str] | None = None, seed: int | None = None
+    path: str | Path, overrides: list[str] | None = None, seed: int | None = None,
+    algorithm: str | None = None,
 ) -> Scenario:
-    """Read, override and validate a scenario file."""
+    """Read, override and validate a scenario file; ``algorithm`` runs another algorithm than
+    the file's (:func:`~mdcpp_sim.scenario.overrides.switch_algorithm`), before the
+    overrides."""
     data = copy.deepcopy(read_yaml(path))
+    if algorithm is not None:
+        switch_algorithm(data, algorithm)
     apply_overrides(data, overrides or [])
     if seed is not None:
         data["seed"] = seed

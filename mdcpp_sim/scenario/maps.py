@@ -34,8 +34,9 @@ import numpy as np
 import yaml
 from pydantic import Field
 
+from mdcpp_sim.api.params import StrictModel
 from mdcpp_sim.errors import ScenarioError
-from mdcpp_sim.scenario.validation import StrictModel, validate
+from mdcpp_sim.scenario.validation import validate
 
 
 class MapConfig(StrictModel):

@@ -93,3 +93,13 @@ def apply_overrides(data: dict[str, Any], texts: list[str]) -> None:
     for text in texts:
         key_path, value = parse_override(text)
         apply_override(data, key_path, value)
+
+
+def switch_algorithm(data: dict[str, Any], name: str) -> None:
+    """Run ``data``'s scenario with algorithm ``name`` (``--algorithm``, a study arm's
+    ``algorithm``): its ``algorithm`` section is kept if it names ``name`` already, else it is
+    ``{name: <name>}``, that algorithm with its defaults (the options of another algorithm
+    mean nothing to it). ``--set algorithm.<option>`` applies afterwards."""
+    section = data.get("algorithm")
+    if not (isinstance(section, dict) and section.get("name") == name):
+        data["algorithm"] = {"name": name}

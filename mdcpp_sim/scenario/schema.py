@@ -12,19 +12,17 @@ import re
 from typing import Annotated, Any, Literal
 
 from pydantic import (
+    BeforeValidator,
     Field,
-    SerializationInfo,
-    SerializerFunctionWrapHandler,
-    ValidationInfo,
+    SerializeAsAny,
     field_validator,
-    model_serializer,
     model_validator,
 )
 
 from mdcpp_sim.api.grid import Grid
-from mdcpp_sim.scenario.algorithms import AlgorithmName
+from mdcpp_sim.api.params import AlgorithmParams, FieldError, StrictModel
+from mdcpp_sim.scenario.algorithms import AlgorithmUnavailable, algorithm_spec, installed
 from mdcpp_sim.scenario.events import TeamEvent, check_events
-from mdcpp_sim.scenario.validation import FieldError, StrictModel
 
 ROBOT_ID_MAX = 999_999_999
 """The largest robot id (nine digits): ids name zenoh keys and travel in every message."""
@@ -43,11 +41,6 @@ CELL_MIN_M = 1.0e-3
 """The smallest cell side in metres (1 mm): below it positions no longer name their cells."""
 SPEED_MAX = 1.0e4
 """The largest robot speed in m/s (10 km/s): beyond it a leg takes no simulated time at all."""
-BACKOFF_MIN_S = 0.1
-"""The smallest ``algorithm.backoff_max_s`` (0.1 s): robots with nothing to do retry a round
-at most this often, so a shorter one floods a run with retries (paper_fig3 at 0.01 s ran for
-minutes instead of 2 s, at 1e-300 for ever)."""
-
 PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Prob = Annotated[float, Field(ge=0, le=1)]
@@ -100,15 +93,6 @@ class GridConfig(StrictModel):
                                  f"rectangle {{from: [i, j], to: [i, j]}} (got {item!r})")
         return v
 
-    @model_serializer(mode="wrap")
-    def _dump(self, handler: SerializerFunctionWrapHandler,
-              info: SerializationInfo) -> dict[str, Any]:
-        """Without ``blocked`` when there is none, so that the resolved scenario (and the
-        ``config`` of ``result.json``) of an open grid is what it was before grids had maps."""
-        data = handler(self)
-        if not self.blocked:
-            data.pop("blocked", None)
-        return data
 
     def blocked_cells(self) -> frozenset[tuple[int, int]]:
         """Every blocked cell, rectangles expanded."""
@@ -148,16 +132,6 @@ class RobotConfig(StrictModel):
     v_int: Speed
     start: tuple[float, float] | None = None  # where this robot starts; None: robots.start
 
-    @model_serializer(mode="wrap")
-    def _dump(self, handler: SerializerFunctionWrapHandler,
-              info: SerializationInfo) -> dict[str, Any]:
-        """Without ``start`` when it is not given, so that the resolved scenario (and the
-        ``config`` of ``result.json``) of a team without own start points is what it was
-        before robots had one."""
-        data = handler(self)
-        if self.start is None:
-            data.pop("start", None)
-        return data
 
 
 class RobotsConfig(StrictModel):
@@ -272,15 +246,6 @@ class CommConfig(StrictModel):
     walls: Literal["ignore", "block"] = "ignore"
     zenoh: ZenohConfig = ZenohConfig()
 
-    @model_serializer(mode="wrap")
-    def _dump(self, handler: SerializerFunctionWrapHandler,
-              info: SerializationInfo) -> dict[str, Any]:
-        """Without ``walls`` when it is ``ignore`` (the default), so that the resolved scenario
-        of a run without walls is what it was before walls existed."""
-        data = handler(self)
-        if self.walls == "ignore":
-            data.pop("walls", None)
-        return data
 
     @field_validator("range")
     @classmethod
@@ -297,113 +262,28 @@ class CommConfig(StrictModel):
 # --- algorithm and limits --------------------------------------------------------------------
 
 
-class AlgorithmConfig(StrictModel):
-    name: AlgorithmName
-    n0: Annotated[int, Field(ge=1, le=INT_MAX)] = 2
-    control: Literal["event", "periodic"] = "event"  # decide at every event, or at ticks
-    control_hz: PosFloat | None = Field(default=None, validate_default=True)  # periodic only
-    tour: Literal["nearest_neighbour", "two_opt"] = "nearest_neighbour"
-    reserve: Count = 1  # path cells kept out of a round beyond the leg's
-    give_up_s: PosFloat = 120.0  # how long a leader repeats a verdict not yet confirmed
-    prepare_tries: Count = 6  # repeats of prepare before a leader aborts
-    backoff_max_s: Annotated[float, Field(ge=BACKOFF_MIN_S, allow_inf_nan=False)] = 10.0
-    # the longest wait before retrying a round
-    # a robot with no cells and nobody in reach: waits, seeks the others' goals, or goes to
-    # meet the teammate with the most work left (docs/protocol.md, "Idle robots")
-    idle: Literal["wait", "seek", "rendezvous"] = "wait"
-    seek_hop_m: PosFloat = 20.0  # idle: seek moves this far at a time towards the next goal
-    rho_scale: NonNegFloat = 1.0  # Lloyd's power weights: rho_k = rho_scale * alpha_k
-    # how many hops a round's discover travels from its trigger (1: no relaying)
-    max_hops: int | Literal["unlimited"] = "unlimited"
-    # rounds pool a component's cells at its smallest id (pooled), or are Algorithm 2's
-    # literal exchanges between neighbours, the smaller id computing each pair's swap (pairwise)
-    protocol: Literal["pooled", "pairwise"] = "pooled"
-    # a teammate presumed dead (silent while it should be heard): its cells stay uncovered
-    # (ignore, the paper's) or the team takes them over in a round (reclaim; docs/protocol.md,
-    # "Failures"); heartbeat_s: how often robots beacon ``alive`` when beacons are on;
-    # presume_s: how long a teammate in reach must be silent before it may be presumed dead
-    failures: Literal["ignore", "reclaim"] = "ignore"
-    heartbeat_s: PosFloat = 10.0
-    presume_s: PosFloat = 60.0
-    # reclaim: how many cells a robot may cover that no teammate is known to have heard of
-    # before it stops and goes to be heard (a witness); unlimited: it covers on out of
-    # everybody's range, faster, and the cells it covers then are covered again if it fails
-    unreported_cells: int | Literal["unlimited"] = 1
-    # beyond the paper: docs/algorithms.md, "Balance by predicted finish time". A round's
-    # capacities by alpha (count, the paper's) or so that the members' predicted finish times
-    # come out equal (predicted); rounds start when a robot is short of cells (starve, the
-    # paper's) or also when its predicted finish is trigger_gap_s off a neighbour's
-    # (predicted: again only once every gap fell below trigger_rearm_s, and at least
-    # trigger_interval_s after its last such round; robots broadcast their finish every eta_s)
-    balance: Literal["count", "predicted"] = "count"
-    trigger: Literal["starve", "predicted"] = "starve"
-    trigger_gap_s: PosFloat = 120.0
-    trigger_rearm_s: PosFloat = 60.0
-    trigger_interval_s: PosFloat = 120.0
-    eta_s: PosFloat = 30.0
-
-    @model_serializer(mode="wrap")
-    def _dump(self, handler: SerializerFunctionWrapHandler,
-              info: SerializationInfo) -> dict[str, Any]:
-        """Without the beacon knobs (``failures``, ``heartbeat_s``, ``presume_s``) that are at
-        their defaults, so that the resolved scenario (and ``result.json``'s ``config``) of a
-        run without beacons is what it was before them; with context ``{"all": True}`` (what
-        robots are given, :func:`mdcpp_sim.deploy.stepping.task_info`) every knob."""
-        data = handler(self)
-        if not (info.context or {}).get("all"):
-            for name in (*_BEACON_KNOBS, *_PREDICT_KNOBS):
-                if data.get(name) == AlgorithmConfig.model_fields[name].default:
-                    data.pop(name, None)
-        return data
-
-    @model_validator(mode="after")
-    def _presume_after_heartbeats(self) -> AlgorithmConfig:
-        if self.presume_s < 2 * self.heartbeat_s:
-            raise FieldError("algorithm.presume_s",
-                             f"{self.presume_s:g} s is shorter than two heartbeats "
-                             f"(algorithm.heartbeat_s = {self.heartbeat_s:g} s): one lost "
-                             f"beacon would be taken for a failure")
-        return self
-
-    @model_validator(mode="after")
-    def _predicted_knobs(self) -> AlgorithmConfig:
-        for name in ("balance", "trigger"):
-            if getattr(self, name) == "predicted" and self.protocol == "pairwise":
-                raise FieldError(f"algorithm.{name}",
-                                 "'predicted' needs pooled rounds (algorithm.protocol: pooled):"
-                                 " a pairwise exchange keeps a settled pair's cells as they are")
-        if self.trigger_rearm_s >= self.trigger_gap_s:
-            raise FieldError("algorithm.trigger_rearm_s",
-                             f"{self.trigger_rearm_s:g} s must be below algorithm.trigger_gap_s "
-                             f"({self.trigger_gap_s:g} s): the hysteresis re-arms below the gap")
-        return self
-
-    @field_validator("max_hops", "unreported_cells", mode="before")
-    @classmethod
-    def _whole_or_unlimited(cls, v: Any, info: ValidationInfo) -> Any:
-        what = {"max_hops": "hops", "unreported_cells": "cells"}[info.field_name]
-        if v != "unlimited" and not (type(v) is int and 1 <= v <= INT_MAX):
-            raise ValueError(f"must be a whole number of {what} >= 1 or 'unlimited' (got {v!r})")
-        return v
-
-    @field_validator("control_hz")
-    @classmethod
-    def _rate_of_periodic_control(cls, hz: float | None, info: ValidationInfo) -> float | None:
-        """``control_hz`` is the rate of ``control: periodic`` (10 unless given) and means
-        nothing to event-driven control, so setting it there is an error, not a silent no-op."""
-        if "control" not in info.data:
-            return hz  # ``control`` itself is invalid: that is the error to report
-        if info.data["control"] == "periodic":
-            return 10.0 if hz is None else hz
-        if hz is not None:
-            raise ValueError("only used with algorithm.control: periodic (the default, event, "
-                             "decides at every event); set control: periodic or drop control_hz")
-        return None
+def _algorithm_params(v: Any) -> Any:
+    """The ``algorithm`` section, validated by the model of the plugin its ``name`` names
+    (:mod:`mdcpp_sim.scenario.algorithms`); its problems are reported under ``algorithm``."""
+    if not isinstance(v, dict):
+        return v  # an instance already, or not a mapping (reported as such)
+    name = v.get("name")
+    if name is None:
+        raise FieldError("algorithm.name", "required key is missing (installed algorithms: "
+                         f"{', '.join(installed())})")
+    if not isinstance(name, str):
+        raise FieldError("algorithm.name", f"must be the name of an algorithm (got {name!r})")
+    try:
+        model = algorithm_spec(name).params
+    except AlgorithmUnavailable as e:
+        raise FieldError("algorithm.name", str(e)) from None
+    return model.model_validate(v)
 
 
-_BEACON_KNOBS = ("failures", "heartbeat_s", "presume_s", "unreported_cells")
-_PREDICT_KNOBS = ("balance", "trigger", "trigger_gap_s", "trigger_rearm_s", "trigger_interval_s",
-                  "eta_s")
+AlgorithmSection = Annotated[SerializeAsAny[AlgorithmParams], BeforeValidator(_algorithm_params)]
+"""``algorithm``: its plugin's own model (``name`` picks it), kept as that model."""
+
+
 
 
 class LimitsConfig(StrictModel):
@@ -418,19 +298,10 @@ class Scenario(StrictModel):
     targets: TargetsConfig
     robots: RobotsConfig
     comm: CommConfig = CommConfig()
-    algorithm: AlgorithmConfig
+    algorithm: AlgorithmSection
     limits: LimitsConfig = LimitsConfig()
     events: list[TeamEvent] = Field(default_factory=list)  # scheduled team events
 
-    @model_serializer(mode="wrap")
-    def _dump(self, handler: SerializerFunctionWrapHandler,
-              info: SerializationInfo) -> dict[str, Any]:
-        """Without ``events`` when there are none, so that the resolved scenario (and the
-        ``config`` of ``result.json``) of a fixed team is what it was before team events."""
-        data = handler(self)
-        if not self.events:
-            data.pop("events", None)
-        return data
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:

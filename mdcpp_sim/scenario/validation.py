@@ -10,92 +10,15 @@ with one line per problem: ``<file>: <field path>: <what is wrong>``.
 from __future__ import annotations
 
 import difflib
-import types
 from collections.abc import Sequence
-from typing import Annotated, Any, Literal, TypeVar, Union, get_args, get_origin
+from typing import Any, TypeVar
 
 import yaml
-from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
+from pydantic import BaseModel, ValidationError
 
+from mdcpp_sim.api.params import AlgorithmParams, FieldError, KeyPathError
 from mdcpp_sim.errors import ScenarioError
-
-
-class StrictModel(BaseModel):
-    """A model of a file's section: unknown keys are errors, and validated values are frozen.
-
-    A field with an alias (``from``, ``set``) is read by its alias only: a file has one spelling
-    of each key, and errors name the spelling the user wrote."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    @model_validator(mode="before")
-    @classmethod
-    def _no_bool_as_number(cls, data: Any) -> Any:
-        """A boolean is not a number: pydantic would read ``true`` as 1 (``comm.range: true``
-        became a 1 m range), so a boolean where a field does not take one is an error."""
-        if isinstance(data, dict):
-            for name, field in cls.model_fields.items():
-                key = field.alias or name
-                if key in data:
-                    where = _misplaced_bool(data[key], field.annotation)
-                    if where is not None:
-                        raise _KeyError([key, *where[0]],
-                                        f"must be a number, not a boolean (got {where[1]})")
-        return data
-
-
-class _KeyError(ValueError):
-    """A problem at a key path relative to the model that raised it."""
-
-    def __init__(self, rel: list[str | int], msg: str) -> None:
-        super().__init__(msg)
-        self.rel = rel
-        self.msg = msg
-
-
-def _misplaced_bool(value: Any, ann: Any) -> tuple[list[str | int], str] | None:
-    """Where in ``value`` a boolean sits that type ``ann`` does not take (a path of list
-    indices, and the value), or None. Nested models check their own fields."""
-    origin = get_origin(ann)
-    if origin is Annotated:
-        return _misplaced_bool(value, get_args(ann)[0])
-    if origin in (Union, types.UnionType):
-        arms = [a for a in get_args(ann) if isinstance(value, bool)
-                or get_origin(_bare(a)) in (list, tuple)]  # the arms a value could go to
-        found = [_misplaced_bool(value, a) for a in arms]
-        return None if not found or None in found else found[0]
-    if ann is Any or ann is bool or (isinstance(ann, type) and issubclass(ann, BaseModel)):
-        return None
-    if isinstance(value, bool):
-        if origin is Literal and value in get_args(ann):
-            return None
-        return [], repr(value).lower()
-    if isinstance(value, list | tuple) and origin in (list, tuple):
-        args = get_args(ann)
-        for k, item in enumerate(value):
-            if origin is list or (len(args) == 2 and args[1] is Ellipsis):
-                item_ann = args[0] if args else Any
-            else:
-                item_ann = args[k] if k < len(args) else Any
-            inner = _misplaced_bool(item, item_ann)
-            if inner is not None:
-                return [k, *inner[0]], inner[1]
-    return None
-
-
-def _bare(ann: Any) -> Any:
-    """``ann`` without ``Annotated`` metadata."""
-    return get_args(ann)[0] if get_origin(ann) is Annotated else ann
-
-
-class FieldError(ValueError):
-    """A cross-field problem that belongs to one field path (e.g. ``targets.cells[3]``)."""
-
-    def __init__(self, path: str, msg: str) -> None:
-        super().__init__(msg)
-        self.path = path
-        self.msg = msg
-
+from mdcpp_sim.scenario.algorithms import AlgorithmUnavailable, algorithm_spec
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -119,10 +42,10 @@ def format_errors(e: ValidationError, data: Any, source: str, model: type[BaseMo
         exc = (err.get("ctx") or {}).get("error")
         if isinstance(exc, FieldError):
             lines.append(f"{source}: {exc.path}: {exc.msg}")
-        elif isinstance(exc, _KeyError):
+        elif isinstance(exc, KeyPathError):
             lines.append(f"{source}: {fmt_path([*path, *exc.rel])}: {exc.msg}")
         else:
-            lines.append(f"{source}: {fmt_path(path)}: {_message(err, path, model)}")
+            lines.append(f"{source}: {fmt_path(path)}: {_message(err, path, model, data)}")
     return "\n".join(dict.fromkeys(lines))
 
 
@@ -254,10 +177,13 @@ def _looks_like_type_name(part: str) -> bool:
     } or part.startswith(("literal[", "tuple[", "list[", "function-"))
 
 
-def _keys_at(model: type[BaseModel], path: Sequence[str | int]) -> list[str]:
-    """The keys a file may use in the model that sits at ``path`` (for "did you mean")."""
+def _keys_at(model: type[BaseModel], path: Sequence[str | int], data: Any) -> list[str]:
+    """The keys a file may use in the model that sits at ``path`` (for "did you mean"); an
+    algorithm's section is its plugin's model, by the ``name`` the data gives it."""
     current: Any = model
+    node = data
     for part in path:
+        node = node.get(part) if isinstance(node, dict) else None
         if isinstance(part, int):
             continue
         fields = getattr(current, "model_fields", {})
@@ -265,6 +191,11 @@ def _keys_at(model: type[BaseModel], path: Sequence[str | int]) -> list[str]:
         if field is None:
             return []
         current = _model_in(field.annotation)
+        if current is AlgorithmParams and isinstance(node, dict):
+            try:
+                current = algorithm_spec(str(node.get("name"))).params
+            except AlgorithmUnavailable:
+                return []
         if current is None:
             return []
     return [f.alias or n for n, f in getattr(current, "model_fields", {}).items()]
@@ -288,15 +219,22 @@ _BOUNDS = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<",
            "less_than_equal": "<="}
 
 
-def _message(err: dict[str, Any], path: list[str | int], model: type[BaseModel]) -> str:
+def _message(err: dict[str, Any], path: list[str | int], model: type[BaseModel],
+             data: Any) -> str:
     kind = err["type"]
     ctx = err.get("ctx") or {}
     if kind == "missing":
         return "required key is missing"
     if kind == "extra_forbidden":
-        hint = difflib.get_close_matches(str(path[-1]), _keys_at(model, path[:-1]), n=1)
-        suggestion = f" (did you mean '{hint[0]}'?)" if hint else ""
-        return f"unknown key{suggestion}"
+        hint = difflib.get_close_matches(str(path[-1]), _keys_at(model, path[:-1], data), n=1)
+        if hint:
+            return f"unknown key (did you mean '{hint[0]}'?)"
+        section = data.get("algorithm") if isinstance(data, dict) else None
+        if path[:1] == ["algorithm"] and len(path) == 2 and isinstance(section, dict):
+            name = section.get("name")  # an option of another algorithm, most likely
+            return (f"unknown key: not an option of {name} (mdcpp algorithms {name} lists its "
+                    f"options; --algorithm {name} runs it with its defaults)")
+        return "unknown key"
     if kind in _BOUNDS:
         bound = next(iter(ctx.values()), "")
         return f"must be {_BOUNDS[kind]} {bound} (got {err.get('input')!r})"

@@ -20,7 +20,7 @@ from mdcpp_sim.errors import ExecutorError, InputError
 from mdcpp_sim.studies.executors import connect_dask, run_dask, run_local
 from mdcpp_sim.studies.plan import make_plan, trial_seed
 from mdcpp_sim.studies.spec import load_study
-from mdcpp_sim.studies.store import PlanCheck, Row, RunStore, prepare_out
+from mdcpp_sim.studies.store import PlanCheck, Row, RunStore, prepare_out, study_columns
 
 
 def run_study_command(args: Any) -> int:
@@ -48,7 +48,9 @@ def run_study_command(args: Any) -> int:
     client = connect_dask(args.scheduler) if args.executor == "dask" else None
     try:
         prepare_out(out, study, trials)
-        store = RunStore.open(out / "runs.csv", plan_check(study, plan))
+        store = RunStore.open(out / "runs.csv",
+                              study_columns(a.algorithm for a in study.spec.arms),
+                              plan_check(study, plan))
     except BaseException:
         if client is not None:
             client.close()

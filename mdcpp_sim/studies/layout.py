@@ -23,6 +23,7 @@ class Layout:
     """The shape of a study, as the statistics and figures need it."""
 
     arms: tuple[str, ...]
+    figures: tuple[str, ...] = ()  # the arms' algorithms' own columns of runs.csv
     swept: frozenset[str] = frozenset()  # arms crossed with the sweep
     sweep_key: str | None = None
     sweep_values: tuple[Any, ...] = ()

@@ -17,18 +17,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from mdcpp_sim.errors import ScenarioError
 from mdcpp_sim.scenario import (
-    AlgorithmName,
+    AlgorithmUnavailable,
     FieldError,
     StrictModel,
+    algorithm_spec,
     apply_overrides,
     read_yaml,
     validate,
     validate_scenario,
 )
+from mdcpp_sim.scenario.overrides import switch_algorithm
 from mdcpp_sim.studies.layout import Layout, sweep_label
 
 _NAME = re.compile(r"^[A-Za-z0-9_.\-]{1,80}$")
@@ -38,9 +40,18 @@ class ArmSpec(StrictModel):
     """One arm: a label, the robots' algorithm and overrides of the base scenario."""
 
     label: Annotated[str, Field(min_length=1, max_length=80)]
-    algorithm: AlgorithmName
+    algorithm: str  # an installed algorithm: the base's section if it names it, else defaults
     overrides: list[str] = Field(default_factory=list, alias="set")
     sweep: bool = True  # false: run once per trial, outside the sweep (e.g. a baseline floor)
+
+    @field_validator("algorithm")
+    @classmethod
+    def _installed(cls, name: str) -> str:
+        try:
+            algorithm_spec(name)
+        except AlgorithmUnavailable as e:
+            raise ValueError(str(e)) from None
+        return name
 
 
 class SweepSpec(StrictModel):
@@ -111,8 +122,10 @@ class Study:
     def layout(self) -> Layout:
         """What the statistics and figures need to know about the study's shape."""
         s = self.spec
+        figures = dict.fromkeys(c.name for a in s.arms for c in algorithm_spec(a.algorithm).columns)
         return Layout(
             arms=tuple(a.label for a in s.arms),
+            figures=tuple(figures),
             swept=frozenset(a.label for a in s.arms if s.sweep is not None and a.sweep),
             sweep_key=s.sweep.key if s.sweep else None,
             sweep_values=tuple(s.sweep.values) if s.sweep else (),
@@ -149,12 +162,13 @@ def arm_values(spec: StudySpec, arm: ArmSpec) -> list[Any]:
 
 
 def study_scenario(study: Study, arm: ArmSpec, value: Any, seed: int) -> dict[str, Any]:
-    """The validated scenario data of one run: the base, the study's and the arm's overrides, the
-    sweep value (None: no sweep) and the run seed."""
+    """The validated scenario data of one run: the base, the study's overrides, the arm's
+    algorithm (:func:`~mdcpp_sim.scenario.overrides.switch_algorithm`) and overrides, the sweep
+    value (None: no sweep) and the run seed."""
     spec = study.spec
     k = spec.arms.index(arm)
     data = copy.deepcopy(study.base_data)
-    texts = [*spec.overrides, f"algorithm.name={arm.algorithm}", *arm.overrides]
+    texts = list(arm.overrides)
     if value is not None:
         assert spec.sweep is not None
         texts.append(f"{spec.sweep.key}={json.dumps(value)}")
@@ -162,6 +176,8 @@ def study_scenario(study: Study, arm: ArmSpec, value: Any, seed: int) -> dict[st
     if value is not None:
         where += f" at sweep value {sweep_label(value)}"
     try:
+        apply_overrides(data, spec.overrides)
+        switch_algorithm(data, arm.algorithm)
         apply_overrides(data, texts)
         data["seed"] = seed
         sc = validate_scenario(data, str(study.base_path))

@@ -15,9 +15,10 @@ Per arm (and sweep value), over the runs that covered every cell:
   baseline mean" means here; a positive reduction means the arm is faster than the baseline.
 
 Runs that did not complete (or raised) count in ``n`` but not in any of the figures above. The
-means of the rounds of Algorithm 2 (``rounds``, ``rounds_moving_cells``, ``cells_moved``) and of
-the message counts, and the totals of ownership violations and double covered cells, are over
-every run with a result, complete or not (not over runs that raised).
+means of the message counts and of the algorithms' own figures (their columns of
+``runs.csv``), and the totals of ownership violations and double covered cells, are over
+every run with a result, complete or not (not over runs that raised, nor over the rows of an
+algorithm that has no such figure).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from typing import Any
 import numpy as np
 from scipy.special import stdtrit
 
-from mdcpp_sim.kernel.simulation import round_record
+from mdcpp_sim.api.algorithm import round_record
 from mdcpp_sim.studies.layout import Layout, sweep_label
 
 CONFIDENCE = 0.95
@@ -52,9 +53,9 @@ class Group:
         return len(self.time)
 
 
-COUNTED = ("rounds", "rounds_moving_cells", "cells_moved",
-           "messages_sent", "messages_delivered", "messages_dropped", "swap_pairs",
-           "ownership_violations", "double_covered_cells")
+COUNTED = ("messages_sent", "messages_delivered", "messages_dropped", "ownership_violations",
+           "double_covered_cells")
+"""The kernel's figures whose means (and totals) a summary gives, besides the algorithms'."""
 
 
 def collect(rows: Iterable[Mapping[str, str]], layout: Layout) -> dict[tuple[str, str], Group]:
@@ -67,7 +68,7 @@ def collect(rows: Iterable[Mapping[str, str]], layout: Layout) -> dict[tuple[str
         if row.get("error"):
             g.failed += 1
             continue
-        for c in COUNTED:  # over every run with a result, complete or not
+        for c in (*COUNTED, *layout.figures):  # over every run with a result, complete or not
             v = _num(row.get(c))
             if v is not None:
                 g.counts.setdefault(c, []).append(v)
@@ -161,6 +162,7 @@ def summarise(rows: Iterable[Mapping[str, str]], layout: Layout, name: str,
         "trials": trials,
         "confidence": CONFIDENCE,
         "baseline": layout.baseline,
+        "figures": list(layout.figures),
         "sweep": ({"key": layout.sweep_key, "values": list(layout.sweep_values),
                    "arms": [a for a in layout.arms if a in layout.swept]}
                   if layout.sweep_key else None),

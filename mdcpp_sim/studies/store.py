@@ -23,24 +23,49 @@ from typing import Any
 from mdcpp_sim import __version__
 from mdcpp_sim.errors import InputError
 from mdcpp_sim.output.records import make_out_dir, write_json
+from mdcpp_sim.scenario import algorithm_spec
 from mdcpp_sim.studies.spec import Study
 
-COLUMNS = (
-    "arm", "sweep_value", "trial", "seed", "algorithm", "completed", "reason",
-    "coverage_time_s", "end_time_s", "total_distance_m", "lower_bound_s", "ratio_to_lower_bound",
-    "rounds", "rounds_moving_cells", "cells_moved", "messages_sent", "messages_delivered",
-    "messages_dropped", "swap_pairs", "ownership_violations", "double_covered_cells",
-    "cells_covered", "cells_total", "targets_sha", "error", "wall_s",
-)
-"""``runs.csv``'s columns. All but ``wall_s`` are determined by the study and the trial."""
+RUNS_SCHEMA = 2
+"""The version of ``runs.csv``'s layout, each row's ``schema_version`` (``docs/records.md``)."""
+
+KEY_COLUMNS = ("schema_version", "arm", "sweep_value", "trial", "seed", "algorithm",
+               "completed", "reason")
+KERNEL_FIGURES: dict[str, type] = {
+    "coverage_time_s": float, "end_time_s": float, "total_distance_m": float,
+    "lower_bound_s": float, "ratio_to_lower_bound": float, "messages_sent": int,
+    "messages_delivered": int, "messages_dropped": int, "ownership_violations": int,
+    "double_covered_cells": int, "cells_covered": int, "cells_total": int,
+}
+"""The kernel's figures of a run that every row holds, and their types."""
+TAIL_COLUMNS = ("targets_sha", "error", "wall_s")
+
+
+def study_columns(algorithms: Iterable[str]) -> dict[str, type | None]:
+    """``runs.csv``'s columns for a study whose arms run ``algorithms``, and the type of each
+    figure (None: text): the keys, the kernel's figures, each algorithm's own (its spec's
+    ``columns``, in the arms' order; empty in the rows of an algorithm without them), then
+    ``targets_sha``, ``error`` and ``wall_s``. All but ``wall_s`` are determined by the study
+    and the trial."""
+    out: dict[str, type | None] = {c: None for c in KEY_COLUMNS}
+    out["trial"] = out["seed"] = out["schema_version"] = int
+    out.update(KERNEL_FIGURES)
+    for name in dict.fromkeys(algorithms):
+        for col in algorithm_spec(name).columns:
+            out.setdefault(col.name, col.kind)
+    out.update({c: None for c in TAIL_COLUMNS})
+    out["wall_s"] = float
+    return out
+
 
 Row = dict[str, str]
 Key = tuple[str, str, int]
 
 
 def make_row(values: dict[str, Any]) -> Row:
-    """A ``runs.csv`` row from plain values (missing columns are empty)."""
-    return {c: _cell(values.get(c)) for c in COLUMNS}
+    """A ``runs.csv`` row from plain values (the columns a study has and ``values`` lacks are
+    empty when it is written)."""
+    return {c: _cell(v) for c, v in values.items()}
 
 
 def _cell(v: Any) -> str:
@@ -56,16 +81,20 @@ def _cell(v: Any) -> str:
 class RunStore:
     """``runs.csv`` of one out folder: the rows already there, and appending new ones durably."""
 
-    def __init__(self, path: Path, rows: dict[Key, Row], notes: list[str]) -> None:
+    def __init__(self, path: Path, columns: dict[str, type | None], rows: dict[Key, Row],
+                 notes: list[str]) -> None:
         self.path = path
+        self.columns = columns
         self.rows = rows
         self.notes = notes
 
     @classmethod
-    def open(cls, path: Path, plan: PlanCheck | None = None) -> RunStore:
+    def open(cls, path: Path, columns: dict[str, type | None],
+             plan: PlanCheck | None = None) -> RunStore:
         """Read ``path`` (creating it with its header if missing), dropping a torn last line.
 
-        Every row is checked (:func:`row_problem`, and against ``plan`` when given); a bad or
+        ``columns`` are the study's (:func:`study_columns`). Every row is checked
+        (:func:`row_problem`, and against ``plan`` when given); a bad or
         duplicated row is moved, with its line number and what is wrong, to
         ``runs.rejected.csv`` beside ``path``, and ``path`` is rewritten atomically without it,
         so that its run is run again and nothing is lost."""
@@ -86,14 +115,18 @@ class RunStore:
             text = data.decode("utf-8")
         except UnicodeDecodeError as e:
             raise InputError(f"{path}: not a runs.csv ({e}); use another --out") from None
+        names = tuple(columns)
         if not text:
-            _append_line(path, _csv_line(COLUMNS))
-            return cls(path, {}, notes)
+            _append_line(path, _csv_line(names))
+            return cls(path, columns, {}, notes)
         lines = text.splitlines(keepends=True)
         header = tuple(next(csv.reader([lines[0]]), []))
-        if header != COLUMNS:
-            raise InputError(f"{path}: unexpected columns {list(header)}; it was not written "
-                             f"by this version of mdcpp study (use another --out)")
+        if header != names:
+            version = ("schema_version 1, written by an older mdcpp study"
+                       if "schema_version" not in header else f"columns {list(header)}")
+            raise InputError(f"{path}: {version}; this study writes {list(names)} "
+                             f"(schema_version {RUNS_SCHEMA}, docs/records.md): use another "
+                             f"--out")
         rows: dict[Key, Row] = {}
         first: dict[Key, int] = {}
         kept = [lines[0]]
@@ -101,11 +134,11 @@ class RunStore:
         for n, line in enumerate(lines[1:], start=2):
             fields = next(csv.reader([line]), [])
             problem = None
-            if len(fields) != len(COLUMNS):
-                problem = f"{len(fields)} fields, expected {len(COLUMNS)}"
+            if len(fields) != len(names):
+                problem = f"{len(fields)} fields, expected {len(names)}"
             else:
-                row = dict(zip(COLUMNS, fields, strict=True))
-                problem = row_problem(row) or (plan.problem(row) if plan else None)
+                row = dict(zip(names, fields, strict=True))
+                problem = row_problem(row, columns) or (plan.problem(row) if plan else None)
                 if problem is None:
                     key = (row["arm"], row["sweep_value"], int(row["trial"]))
                     if key in rows:
@@ -123,15 +156,17 @@ class RunStore:
             for n, problem, _ in rejected:
                 notes.append(f"{path}: line {n}: {problem}; moved to {side.name}, its run "
                              f"runs again")
-        return cls(path, rows, notes)
+        return cls(path, columns, rows, notes)
 
     def append(self, row: Row) -> bool:
-        """Append a finished run's row (flushed and fsynced); False if its key is already in."""
+        """Append a finished run's row (flushed and fsynced; the study's columns it lacks
+        empty); False if its key is already in."""
         key = (row["arm"], row["sweep_value"], int(row["trial"]))
         if key in self.rows:
             return False
-        _append_line(self.path, _csv_line([row[c] for c in COLUMNS]))
-        self.rows[key] = row
+        full = {c: row.get(c, "") for c in self.columns}
+        _append_line(self.path, _csv_line(full.values()))
+        self.rows[key] = full
         return True
 
 
@@ -139,31 +174,24 @@ REJECTED = "runs.rejected.csv"
 """Beside ``runs.csv``: the rows taken out of it on resume (columns ``line``, ``problem``,
 ``text``: the line's number in ``runs.csv`` then, what was wrong, and the line as it was)."""
 
-_INTS = ("rounds", "rounds_moving_cells", "cells_moved", "messages_sent", "messages_delivered",
-         "messages_dropped", "swap_pairs", "ownership_violations", "double_covered_cells",
-         "cells_covered", "cells_total")
-_FLOATS = ("coverage_time_s", "end_time_s", "total_distance_m", "lower_bound_s",
-           "ratio_to_lower_bound", "wall_s")
-
-
-def row_problem(row: Row) -> str | None:
+def row_problem(row: Row, columns: dict[str, type | None]) -> str | None:
     """What is wrong with the types of ``row`` (naming the column), or None.
 
-    ``trial`` and ``seed`` are integers (``trial`` >= 0), ``completed`` is ``true`` or
-    ``false``, the counts are integers and the times floats (or empty), and a completed run has
-    the coverage time and distance the summary reads."""
+    ``schema_version`` is this version's, ``trial`` and ``seed`` are integers (``trial`` >= 0),
+    ``completed`` is ``true`` or ``false``, every figure is of its column's type (or empty), and
+    a completed run has the coverage time and distance the summary reads."""
+    if row["schema_version"] != str(RUNS_SCHEMA):
+        return f"column schema_version: {row['schema_version']!r} is not {RUNS_SCHEMA}"
     for c in ("trial", "seed"):
         if not _parses(int, row[c]) or (c == "trial" and int(row[c]) < 0):
             what = "a trial number (an integer >= 0)" if c == "trial" else "an integer"
             return f"column {c}: {row[c]!r} is not {what}"
     if row["completed"] not in ("true", "false"):
         return f"column completed: {row['completed']!r} is not true or false"
-    for c in _INTS:
-        if row[c] and not _parses(int, row[c]):
-            return f"column {c}: {row[c]!r} is not an integer"
-    for c in _FLOATS:
-        if row[c] and not _parses(float, row[c]):
-            return f"column {c}: {row[c]!r} is not a number"
+    for c, kind in columns.items():
+        if kind is not None and c not in ("trial", "seed", "schema_version") and row[c] \
+                and not _parses(kind, row[c]):
+            return f"column {c}: {row[c]!r} is not {'an integer' if kind is int else 'a number'}"
     if row["completed"] == "true":
         for c in ("coverage_time_s", "total_distance_m"):
             if not row[c]:

@@ -11,9 +11,9 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from mdcpp_sim.scenario import validate_scenario
+from mdcpp_sim.scenario import algorithm_spec, validate_scenario
 from mdcpp_sim.studies.plan import RunTask
-from mdcpp_sim.studies.store import Row, make_row
+from mdcpp_sim.studies.store import RUNS_SCHEMA, Row, make_row
 
 
 def targets_digest(cells: Iterable[Sequence[int]]) -> str:
@@ -29,13 +29,35 @@ def prepare_worker() -> None:
     They live as long as the worker, and without the freeze each of the worker's full
     collections walks them all again (``mdcpp_sim.cli.freeze_imports`` does the same for one
     run)."""
-    from mdcpp_sim.deploy.agent_host import agent_class
     from mdcpp_sim.kernel.simulation import Simulation  # noqa: F401 (imported to be frozen)
-    from mdcpp_sim.scenario import ALGORITHMS
+    from mdcpp_sim.scenario import AlgorithmUnavailable, algorithm_spec, installed
 
-    for name in ALGORITHMS:
-        agent_class(name)
+    for name in installed():
+        try:
+            algorithm_spec(name).agent_class()
+        except (AlgorithmUnavailable, ImportError, AttributeError):
+            pass  # a broken plugin fails only the runs that name it, with its error
     gc.freeze()
+
+
+def result_row(r: dict[str, Any]) -> dict[str, Any]:
+    """The figures of a ``runs.csv`` row from a run's ``result.json``: the kernel's, and those
+    its algorithm's spec names (``columns``)."""
+    msgs = r.get("messages") or {}
+    section = r["algorithm"]
+    return {
+        "completed": r["completed"], "reason": r["reason"],
+        "coverage_time_s": r["coverage_time_s"], "end_time_s": r["end_time_s"],
+        "total_distance_m": r["total_distance_m"], "lower_bound_s": r["lower_bound_s"],
+        "ratio_to_lower_bound": r["ratio_to_lower_bound"],
+        "messages_sent": msgs.get("sent", 0), "messages_delivered": msgs.get("delivered", 0),
+        "messages_dropped": sum((msgs.get("dropped") or {}).values()),
+        "ownership_violations": r["invariants"]["ownership_violations"],
+        "double_covered_cells": r["invariants"]["double_covered_cells"],
+        "cells_covered": r["cells_covered"], "cells_total": r["cells_total"],
+        "targets_sha": targets_digest(r["targets"]),
+        **{c.name: c.value(section) for c in algorithm_spec(section["name"]).columns},
+    }
 
 
 def execute_run(task: RunTask) -> Row:
@@ -44,29 +66,16 @@ def execute_run(task: RunTask) -> Row:
     An exception from the run becomes a row with ``completed`` false and the error, so that one
     failing run does not stop the study."""
     t0 = time.perf_counter()
-    row: dict[str, Any] = {"arm": task.arm, "sweep_value": task.sweep_value,
-                           "trial": task.trial, "seed": task.seed, "algorithm": task.algorithm}
+    row: dict[str, Any] = {"schema_version": RUNS_SCHEMA, "arm": task.arm,
+                           "sweep_value": task.sweep_value, "trial": task.trial,
+                           "seed": task.seed, "algorithm": task.algorithm}
     try:
         from mdcpp_sim.kernel.simulation import Simulation
 
         sc = validate_scenario(task.scenario, f"<{task.arm} trial {task.trial}>")
         with Simulation(sc) as sim:
             r = sim.run().result
-        msgs = r.get("messages") or {}
-        row.update(
-            completed=r["completed"], reason=r["reason"], coverage_time_s=r["coverage_time_s"],
-            end_time_s=r["end_time_s"], total_distance_m=r["total_distance_m"],
-            lower_bound_s=r["lower_bound_s"], ratio_to_lower_bound=r["ratio_to_lower_bound"],
-            rounds=r["rounds"], rounds_moving_cells=r["rounds_moving_cells"],
-            cells_moved=r["cells_moved"], messages_sent=msgs.get("sent", 0),
-            messages_delivered=msgs.get("delivered", 0),
-            messages_dropped=sum((msgs.get("dropped") or {}).values()),
-            swap_pairs=sum(x.get("swap_pairs", 0) for x in r["robots"]),
-            ownership_violations=r["invariants"]["ownership_violations"],
-            double_covered_cells=r["invariants"]["double_covered_cells"],
-            cells_covered=r["cells_covered"], cells_total=r["cells_total"],
-            targets_sha=targets_digest(r["targets"]),
-        )
+        row.update(result_row(r))
     except Exception as e:  # recorded, not raised: the study goes on
         tb = traceback.extract_tb(e.__traceback__)
         where = f" at {Path(tb[-1].filename).name}:{tb[-1].lineno}" if tb else ""
