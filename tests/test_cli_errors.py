@@ -513,10 +513,11 @@ def test_sigterm_mid_run_stops_spawned_agents_and_keeps_the_records(tmp_path):
 def test_a_sigterm_inside_a_pydantic_serializer_is_still_a_clean_termination(
         tmp_path, monkeypatch, capsys):
     """SIGTERM raises in whatever Python code runs, and pydantic wraps an exception raised in
-    a serializer (the scenario's `_dump`) in a PydanticSerializationError: the command still
-    ends as terminated (143, one line), as CI once saw it not do."""
+    a serializer in a PydanticSerializationError: the command still ends as terminated (143,
+    one line)."""
     from pydantic import BaseModel, model_serializer
 
+    import mdcpp_sim.runner.runs
     from mdcpp_sim import cli
 
     class Dumped(BaseModel):
@@ -526,10 +527,10 @@ def test_a_sigterm_inside_a_pydantic_serializer_is_still_a_clean_termination(
         def _dump(self, handler):  # noqa: ANN001, ANN202
             raise cli.Terminated
 
-    def load(args):  # noqa: ANN001, ANN202 - the signal lands while the scenario is dumped
+    def load(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202 - it lands while one is dumped
         Dumped().model_dump()
 
-    monkeypatch.setattr(cli, "_load", load)
+    monkeypatch.setattr(mdcpp_sim.runner.runs, "load", load)
     assert main(["run", str(write(tmp_path, scenario_dict())), "--out",
                  str(tmp_path / "o")]) == 143
     assert capsys.readouterr().err == "mdcpp: terminated\n"
@@ -537,17 +538,16 @@ def test_a_sigterm_inside_a_pydantic_serializer_is_still_a_clean_termination(
 
 def test_a_sigterm_inside_a_nested_pydantic_serializer_is_still_a_clean_termination(
         tmp_path, monkeypatch, capsys):
-    """A SIGTERM that lands in a serializer nested in another (the scenario's grid or robot
-    `_dump` inside the scenario's) reaches the command as a PydanticSerializationError that
-    only names it in its text, with no exception chained: the command still ends as
-    terminated (143, one line), as CI once saw it not do."""
+    """A SIGTERM that lands in a serializer nested in another reaches the command as a
+    PydanticSerializationError that only names it in its text, with no exception chained: the
+    command still ends as terminated (143, one line)."""
     import os
     import signal
     import threading
 
     from pydantic import BaseModel, model_serializer
 
-    from mdcpp_sim import cli
+    import mdcpp_sim.runner.runs
 
     class Inner(BaseModel):
         x: int = 0
@@ -565,10 +565,10 @@ def test_a_sigterm_inside_a_nested_pydantic_serializer_is_still_a_clean_terminat
         def _dump(self, handler):  # noqa: ANN001, ANN202
             return handler(self)
 
-    def load(args):  # noqa: ANN001, ANN202 - the signal lands while the scenario is dumped
+    def load(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202 - it lands while one is dumped
         Outer().model_dump(mode="json")
 
-    monkeypatch.setattr(cli, "_load", load)
+    monkeypatch.setattr(mdcpp_sim.runner.runs, "load", load)
     assert main(["run", str(write(tmp_path, scenario_dict())), "--out",
                  str(tmp_path / "o")]) == 143
     assert capsys.readouterr().err == "mdcpp: terminated\n"

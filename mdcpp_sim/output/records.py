@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -126,68 +125,3 @@ class TraceWriter:
         self._file.close()
         self._file = None
         self._target.end(keep)
-
-
-def missing_folders(path: Path) -> list[Path]:
-    """``path`` and its ancestors that do not exist yet, deepest first."""
-    missing = []
-    while not path.exists() and path != path.parent:
-        missing.append(path)
-        path = path.parent
-    return missing
-
-
-RECORD_PATTERNS = ("result.json", "timing.json", "error.txt", "trace.jsonl", "run.mcap",
-                   "coverage.png", "coverage.gif", "report.html", "partitions", "agent-*.log",
-                   "*.part", "*.part.png", "*.part.gif")
-"""What ``mdcpp run`` writes into its folder: what ``--force`` clears before a new run."""
-
-
-def claim_run_folder(out: Path, force: bool) -> None:
-    """A run never destroys or mixes earlier results: an ``--out`` folder of ``mdcpp run``
-    that already holds anything is refused, unless ``force``, which first removes an earlier
-    run's records (:data:`RECORD_PATTERNS`; other files stay). A missing folder is fine."""
-    if out.is_dir() and any(out.iterdir()):
-        if not force:
-            raise InputError(f"--out {out}: folder is not empty (an earlier run's records?); "
-                             f"give a new folder, or add --force to replace that run's records")
-        clear_records(out)
-
-
-def make_out_dir(out: Path) -> list[Path]:
-    """Create the output folder ``out`` (and missing parents), as an :class:`InputError` naming
-    ``--out`` if it cannot be; returns the folders this call created, deepest first, so that a
-    command that could not start can remove them again (:func:`remove_empty`)."""
-    made = missing_folders(out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: not a folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise InputError(f"--out {out}: cannot create folder: {e.strerror or e}") from None
-    if not os.access(out, os.W_OK | os.X_OK):
-        raise InputError(f"--out {out}: folder is not writable")
-    return made
-
-
-def clear_records(out: Path) -> None:
-    """Remove what an earlier run wrote into ``out`` (:data:`RECORD_PATTERNS`)."""
-    for pattern in RECORD_PATTERNS:
-        for path in out.glob(pattern):
-            try:
-                if path.is_dir() and not path.is_symlink():
-                    shutil.rmtree(path)
-                else:
-                    path.unlink()
-            except OSError as e:
-                raise InputError(f"--out {out}: --force cannot remove {path}: "
-                                 f"{e.strerror or e}") from None
-
-
-def remove_empty(folders: list[Path]) -> None:
-    """Remove the folders a command created, deepest first, as long as they are empty."""
-    for folder in folders:
-        try:
-            folder.rmdir()
-        except OSError:
-            return

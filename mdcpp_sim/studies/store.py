@@ -22,7 +22,8 @@ from typing import Any
 
 from mdcpp_sim import __version__
 from mdcpp_sim.errors import InputError
-from mdcpp_sim.output.records import make_out_dir, write_json
+from mdcpp_sim.output.records import write_json
+from mdcpp_sim.runner.folders import make_out_dir
 from mdcpp_sim.scenario import algorithm_spec
 from mdcpp_sim.studies.spec import Study
 

@@ -29,7 +29,7 @@ def prepare_worker() -> None:
     They live as long as the worker, and without the freeze each of the worker's full
     collections walks them all again (``mdcpp_sim.cli.freeze_imports`` does the same for one
     run)."""
-    from mdcpp_sim.kernel.simulation import Simulation  # noqa: F401 (imported to be frozen)
+    from mdcpp_sim.runner.runs import run  # noqa: F401 (imported to be frozen)
     from mdcpp_sim.scenario import AlgorithmUnavailable, algorithm_spec, installed
 
     for name in installed():
@@ -61,7 +61,8 @@ def result_row(r: dict[str, Any]) -> dict[str, Any]:
 
 
 def execute_run(task: RunTask) -> Row:
-    """Run one task in this process (no trace, no figures) and return its ``runs.csv`` row.
+    """Run one task in this process (the run API, no folder: no trace, no figures) and return
+    its ``runs.csv`` row.
 
     An exception from the run becomes a row with ``completed`` false and the error, so that one
     failing run does not stop the study."""
@@ -70,12 +71,10 @@ def execute_run(task: RunTask) -> Row:
                            "sweep_value": task.sweep_value, "trial": task.trial,
                            "seed": task.seed, "algorithm": task.algorithm}
     try:
-        from mdcpp_sim.kernel.simulation import Simulation
+        from mdcpp_sim.runner.runs import run
 
         sc = validate_scenario(task.scenario, f"<{task.arm} trial {task.trial}>")
-        with Simulation(sc) as sim:
-            r = sim.run().result
-        row.update(result_row(r))
+        row.update(result_row(run(sc, keep_trace=False, say=lambda text: None).result))
     except Exception as e:  # recorded, not raised: the study goes on
         tb = traceback.extract_tb(e.__traceback__)
         where = f" at {Path(tb[-1].filename).name}:{tb[-1].lineno}" if tb else ""

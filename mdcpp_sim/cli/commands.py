@@ -1,0 +1,175 @@
+"""Each command: its arguments, the call that carries it out, what it prints, its exit status."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import textwrap
+from pathlib import Path
+
+from mdcpp_sim.errors import InputError
+from mdcpp_sim.runner import Deployment, Live, load, run
+from mdcpp_sim.runner.deployment import check_client, check_file
+from mdcpp_sim.runner.runs import check, say_on_stderr
+from mdcpp_sim.scenario import AlgorithmUnavailable, ZenohConfig, algorithm_spec, installed
+
+EXIT_OK, EXIT_FAILED = 0, 1
+RUNS_ROOT = Path("runs")  # where a run without --out gets a fresh folder
+
+
+def _deployment(args: argparse.Namespace) -> Deployment:
+    return Deployment(agents=args.agents, listen=tuple(args.listen), run_id=args.run_id,
+                      join_timeout_s=args.join_timeout, zenoh_config=args.zenoh_config,
+                      tls=args.tls)
+
+
+def _live(args: argparse.Namespace) -> Live | None:
+    """``--live`` and its options (which mean nothing without it: an error)."""
+    if args.live:
+        return Live(10.0 if args.speed is None else args.speed, args.live_host,
+                    args.live_port, args.live_wait)
+    given = [name for name, value in (("--speed", args.speed), ("--live-wait", args.live_wait),
+             ("--live-port", args.live_port != 8765),
+             ("--live-host", args.live_host != "127.0.0.1")) if value]
+    if given:
+        raise InputError(f"{given[0]} is an option of the live view: add --live")
+    return None
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """``mdcpp run``: the run API (:func:`mdcpp_sim.runner.runs.run`), then its summary line."""
+    if args.snapshots != "all" and not args.snapshots.isdigit():
+        raise InputError(f"--snapshots {args.snapshots!r}: give a count or 'all'")
+    r = run(args.scenario, seed=args.seed, algorithm=args.algorithm, overrides=args.overrides,
+            out=args.out, force=args.force, runs_root=None if args.out else RUNS_ROOT,
+            agents=_deployment(args), figures=not args.no_figures,
+            snapshots=None if args.snapshots == "all" else int(args.snapshots),
+            animate=args.animate, report=not args.no_report, mcap=args.mcap, live=_live(args),
+            progress=not args.quiet and sys.stderr.isatty(), freeze_imports=True)
+    print(summary_line(r.result, r.out))
+    if not args.no_report:
+        print(f"report: {r.out / 'report.html'}")
+    return EXIT_OK if r.completed else EXIT_FAILED
+
+
+def summary_line(r: dict, out: Path) -> str:
+    head = f"{r['scenario']} {r['algorithm']['name']} seed={r['seed']}:"
+    if r["completed"]:
+        ratio = r["ratio_to_lower_bound"]
+        return (
+            f"{head} covered {r['cells_covered']}/{r['cells_total']} cells in "
+            f"{r['coverage_time_s']:.1f} s (expected-time lower bound {r['lower_bound_s']:.1f} s, "
+            f"x{ratio:.2f}), distance {r['total_distance_m']:.0f} m -> {out}"
+        )
+    return (
+        f"{head} INCOMPLETE: {r['cells_covered']}/{r['cells_total']} cells covered by "
+        f"t={r['end_time_s']:.1f} s ({r['reason']}) -> {out}"
+    )
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    """``mdcpp validate``: every check ``run`` makes on its input before it starts, the zenoh
+    settings included (built, not opened)."""
+    sc = load(args.scenario, seed=args.seed, algorithm=args.algorithm, overrides=args.overrides)
+    check(sc, Deployment(), say_on_stderr)
+    print(f"{args.scenario}: ok ({sc.name}: {sc.grid.nx} x {sc.grid.ny} cells, "
+          f"{len(sc.robots.team)} robots, algorithm {sc.algorithm.name}, seed {sc.seed})")
+    return EXIT_OK
+
+
+def cmd_agent(args: argparse.Namespace) -> int:
+    """``mdcpp agent``: one robot's agent for a kernel elsewhere (``docs/agents.md``)."""
+    from mdcpp_sim.deploy.agent_process import agent_zenoh_config, serve_agent
+
+    base = load(args.scenario).comm.zenoh if args.scenario else ZenohConfig()
+    if args.zenoh_config:
+        check_file("--zenoh-config", args.zenoh_config)
+        base = base.model_copy(update={"config_file": args.zenoh_config})
+    if args.tls:
+        base = base.model_copy(update={"tls": args.tls})
+    cfg = agent_zenoh_config(base, args.connect)
+    check_client(cfg)
+    serve_agent(args.id, args.run_id, cfg, join_timeout=args.join_timeout)
+    return EXIT_OK
+
+
+def cmd_certs(args: argparse.Namespace) -> int:
+    """``mdcpp certs``: a run CA, the kernel's certificate and one per robot (docs/agents.md)."""
+    from mdcpp_sim.comm.certs import make_certs, parse_hosts
+
+    if not 1 <= args.days <= 36_500:
+        raise InputError(f"--days {args.days}: give a number of days from 1 to 36500")
+    made = make_certs(Path(args.dir), args.robots, parse_hosts(args.hosts), days=args.days,
+                      force=args.force)
+    robots = ", ".join(f"robot-{r}" for r in args.robots)
+    print(f"mdcpp certs: wrote {made.ca} and certificates for kernel, {robots} "
+          f"(valid {args.days} days, for hosts {args.hosts}). Keep kernel.key on the kernel's "
+          f"machine; copy ca.pem, robot-K.pem and robot-K.key to robot K's machine only.")
+    return EXIT_OK
+
+
+def cmd_study(args: argparse.Namespace) -> int:
+    """``mdcpp study``: 0 when every planned run is recorded and none raised, 1 when some
+    raised (their rows say why)."""
+    from mdcpp_sim.studies.api import study
+    from mdcpp_sim.studies.stats import markdown_table
+
+    s = study(args.study, out=args.out, trials=args.trials, workers=args.workers,
+              executor=args.executor, scheduler=args.scheduler)
+    print(markdown_table(s.summary), end="")
+    print(f"mdcpp study {s.summary['study']}: {s.ran} runs in {s.wall_s:.1f} s; "
+          f"{len(s.rows)} runs in {s.out} (summary.json, {', '.join(p.name for p in s.files)})",
+          file=sys.stderr)
+    if s.errors:
+        print(f"mdcpp study: {s.errors} runs raised an error (see the 'error' column of "
+              f"{s.out / 'runs.csv'}); remove their rows to retry them", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """``mdcpp report DIR``: write the folder's report.html again from its records."""
+    from mdcpp_sim.output.report import write_report
+
+    print(f"report: {write_report(args.folder)}")
+    return EXIT_OK
+
+
+def cmd_mcap(args: argparse.Namespace) -> int:
+    """``mdcpp mcap RUN_DIR``: write the folder's ``run.mcap`` again from its records."""
+    from mdcpp_sim.output.viz import require_sdk, write_run_mcap
+
+    require_sdk("mdcpp mcap")
+    if not args.run_dir.is_dir():
+        raise InputError(f"{args.run_dir}: no such folder")
+    print(f"mdcpp mcap: wrote {write_run_mcap(args.run_dir)}")
+    return EXIT_OK
+
+
+def cmd_algorithms(args: argparse.Namespace) -> int:
+    """``mdcpp algorithms``: each installed algorithm, where it comes from, and its options."""
+    from mdcpp_sim.scenario.algorithms import options, origin
+
+    for name in [args.name] if args.name else installed():
+        try:
+            spec = algorithm_spec(name)
+        except AlgorithmUnavailable as e:
+            print(f"{name}: unavailable: {e}\n")
+            continue
+        docs = f"; {spec.docs}" if spec.docs else ""
+        print(f"{name}: {spec.summary}\n  ({origin(name)}{docs})")
+        rows = options(spec.params)
+        if args.markdown:
+            print("\n| option | takes | default | meaning |\n| --- | --- | --- | --- |")
+            print("".join(f"| `{o.name}` | {o.kind} | {o.default} | {o.doc} |\n" for o in rows))
+            continue
+        for o in rows:
+            print(textwrap.fill(f"{o.name} = {o.default} ({o.kind}): {o.doc}", width=100,
+                                initial_indent="  ", subsequent_indent="      "))
+        print("  (no options)\n" if not rows else "")
+    return EXIT_OK
+
+
+COMMANDS = {"run": cmd_run, "validate": cmd_validate, "study": cmd_study, "agent": cmd_agent,
+            "certs": cmd_certs, "report": cmd_report, "mcap": cmd_mcap,
+            "algorithms": cmd_algorithms}

@@ -1,0 +1,99 @@
+"""A run's out folder: where its records go, and never over another run's.
+
+``mdcpp run --out DIR`` (and :func:`mdcpp_sim.run` with ``out``) claims ``DIR``; without one,
+the command line makes a fresh folder ``runs/<name>-<algorithm>-s<seed>-<date>-<time>``. A run
+that cannot start removes the folders it made (spawned agents' logs are kept, and with them
+their folder).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import shutil
+from pathlib import Path
+
+from mdcpp_sim.errors import InputError
+from mdcpp_sim.scenario import Scenario
+
+
+def fresh_out_dir(root: Path, scenario: Scenario) -> Path:
+    """Create and return a new folder ``<root>/<name>-<algorithm>-s<seed>-<date>-<time>``."""
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    base = f"{scenario.name}-{scenario.algorithm.name}-s{scenario.seed}-{stamp}"
+    for k in range(1000):
+        out = root / (base if k == 0 else f"{base}-{k}")
+        try:
+            out.mkdir(parents=True)
+            return out
+        except FileExistsError:
+            continue
+        except OSError as e:
+            raise InputError(f"cannot create a folder under {root}: {e.strerror or e}; "
+                             f"give one with --out") from None
+    raise InputError(f"cannot make a fresh folder under {root}; give one with --out")
+
+
+def missing_folders(path: Path) -> list[Path]:
+    """``path`` and its ancestors that do not exist yet, deepest first."""
+    missing = []
+    while not path.exists() and path != path.parent:
+        missing.append(path)
+        path = path.parent
+    return missing
+
+
+RECORD_PATTERNS = ("result.json", "timing.json", "error.txt", "trace.jsonl", "run.mcap",
+                   "coverage.png", "coverage.gif", "report.html", "partitions", "agent-*.log",
+                   "*.part", "*.part.png", "*.part.gif")
+"""What ``mdcpp run`` writes into its folder: what ``--force`` clears before a new run."""
+
+
+def claim_run_folder(out: Path, force: bool) -> None:
+    """A run never destroys or mixes earlier results: an ``--out`` folder of ``mdcpp run``
+    that already holds anything is refused, unless ``force``, which first removes an earlier
+    run's records (:data:`RECORD_PATTERNS`; other files stay). A missing folder is fine."""
+    if out.is_dir() and any(out.iterdir()):
+        if not force:
+            raise InputError(f"--out {out}: folder is not empty (an earlier run's records?); "
+                             f"give a new folder, or add --force to replace that run's records")
+        clear_records(out)
+
+
+def make_out_dir(out: Path) -> list[Path]:
+    """Create the output folder ``out`` (and missing parents), as an :class:`InputError` naming
+    ``--out`` if it cannot be; returns the folders this call created, deepest first, so that a
+    command that could not start can remove them again (:func:`remove_empty`)."""
+    made = missing_folders(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"--out {out}: cannot create folder: {e.strerror or e}") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise InputError(f"--out {out}: folder is not writable")
+    return made
+
+
+def clear_records(out: Path) -> None:
+    """Remove what an earlier run wrote into ``out`` (:data:`RECORD_PATTERNS`)."""
+    for pattern in RECORD_PATTERNS:
+        for path in out.glob(pattern):
+            try:
+                if path.is_dir() and not path.is_symlink():
+                    shutil.rmtree(path)
+                else:
+                    path.unlink()
+            except OSError as e:
+                raise InputError(f"--out {out}: --force cannot remove {path}: "
+                                 f"{e.strerror or e}") from None
+
+
+def remove_empty(folders: list[Path]) -> None:
+    """Remove the folders a command created, deepest first, as long as they are empty."""
+    for folder in folders:
+        try:
+            folder.rmdir()
+        except OSError:
+            return

@@ -1,0 +1,314 @@
+"""One run, from a scenario to its records: the one path that ``mdcpp run``, the studies and
+Python users take (:func:`run`, also :func:`mdcpp_sim.run`)::
+
+    import mdcpp_sim
+    r = mdcpp_sim.run("scenarios/paper_fig3.yaml", seed=3, overrides=["comm.range=80"])
+    r.result["coverage_time_s"], len(r.trace)
+
+Every check of the input (the scenario, the overrides, the deployment, the views asked for, the
+out folder) comes before anything is written; a run that cannot start removes what it wrote; a
+run that fails keeps its trace and ``error.txt``; an interrupted one (Ctrl-C) writes its records
+as of the time it reached and lets the interrupt through (``docs/architecture.md``, "Errors").
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import gc
+import os
+import sys
+import tempfile
+import traceback
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mdcpp_sim.api.algorithm import OnFailure
+from mdcpp_sim.errors import InputError, RunError
+from mdcpp_sim.output.progress import RunProgress
+from mdcpp_sim.output.records import TraceWriter, write_json
+from mdcpp_sim.output.replay import read_trace
+from mdcpp_sim.runner.deployment import (
+    Deployment,
+    Say,
+    check_zenoh,
+    deployed,
+    team_factory,
+    warn_if_exposed,
+)
+from mdcpp_sim.runner.folders import (
+    claim_run_folder,
+    fresh_out_dir,
+    make_out_dir,
+    missing_folders,
+    remove_empty,
+)
+from mdcpp_sim.runner.views import Live, open_views, require_views
+from mdcpp_sim.scenario import (
+    Scenario,
+    algorithm_spec,
+    apply_overrides,
+    load_scenario,
+    validate_scenario,
+)
+from mdcpp_sim.scenario.overrides import switch_algorithm
+
+ScenarioSource = str | os.PathLike | Mapping[str, Any] | Scenario
+"""A scenario file, a scenario as plain data, or a validated :class:`Scenario`."""
+
+
+def say_on_stderr(text: str) -> None:
+    """The command line's way of telling: ``mdcpp: <text>`` on stderr."""
+    print(f"mdcpp: {text}", file=sys.stderr, flush=True)
+
+
+@dataclass
+class RunResult:
+    """What a run produced: ``result`` is what ``result.json`` holds (also when no folder was
+    written), ``timing`` what ``timing.json`` holds, ``out`` the folder of its records (None:
+    none), ``events`` its trace as it happened, if kept in memory."""
+
+    result: dict[str, Any]
+    timing: dict[str, Any]
+    out: Path | None
+    events: list[dict[str, Any]] | None = None
+    outcome: Any = field(default=None, repr=False)  # the kernel's RunOutcome: world, bodies
+
+    @property
+    def completed(self) -> bool:
+        """Was every cell covered?"""
+        return bool(self.result["completed"])
+
+    @property
+    def trace(self) -> list[dict[str, Any]]:
+        """The trace's events, in order: kept in memory, or read from ``out/trace.jsonl``."""
+        if self.events is not None:
+            return self.events
+        if self.out is None:
+            raise ValueError("this run kept no trace: run it with keep_trace=True or an out "
+                             "folder")
+        return list(read_trace(self.out / "trace.jsonl"))
+
+
+def load(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | None = None,
+         overrides: Sequence[str] = ()) -> Scenario:
+    """The validated scenario of a file, plain data or a :class:`Scenario`, with
+    ``algorithm`` (``--algorithm``: another algorithm with its defaults), ``overrides``
+    (``--set``) and ``seed`` applied; problems are :class:`~mdcpp_sim.errors.InputError`\\ s
+    naming the file (``<scenario>`` for data) and the field."""
+    if isinstance(scenario, str | os.PathLike):
+        return load_scenario(scenario, list(overrides), seed=seed, algorithm=algorithm)
+    if isinstance(scenario, Scenario):
+        if seed is None and algorithm is None and not overrides:
+            return scenario
+        data = scenario.to_dict()
+    elif isinstance(scenario, Mapping):
+        data = copy.deepcopy(dict(scenario))
+    else:
+        raise InputError(f"a scenario is a file, a mapping or a Scenario, not "
+                         f"{type(scenario).__name__}")
+    if algorithm is not None:
+        switch_algorithm(data, algorithm)
+    apply_overrides(data, list(overrides))
+    if seed is not None:
+        data["seed"] = seed
+    return validate_scenario(data, "<scenario>")
+
+
+def check(sc: Scenario, deployment: Deployment, say: Say) -> None:
+    """What ``run`` and ``validate`` check of a valid scenario before anything is written: the
+    zenoh configuration (built, not opened), and what the user should know: robots that fail
+    under options that leave their cells to nobody, plain mode exposed to a network."""
+    check_zenoh(sc.comm.zenoh)
+    note_failures(sc, say)
+    if deployment.agents == "external":
+        warn_if_exposed(sc.comm.zenoh, say)
+
+
+def note_failures(sc: Scenario, say: Say) -> None:
+    """Robots that fail or pause, with options under which the team does not take their cells
+    over though the algorithm could: say so, and how (not an error: the paper's model, and a
+    valid study)."""
+    algorithm = algorithm_spec(sc.algorithm.name)
+    silent = sorted({e.robot for e in sc.events if e.do in ("fail", "pause")})
+    if (silent and algorithm.failure_hint
+            and algorithm.on_failure(sc.algorithm) is OnFailure.ORPHAN):
+        who = (f"robots {', '.join(map(str, silent))} fail or pause" if len(silent) > 1
+               else f"robot {silent[0]} fails or pauses")
+        say(f"note: {who} (events) and the team will not take over their cells with these "
+            f"{algorithm.name} options (a failure that leaves cells stops the run "
+            f"incomplete); {algorithm.failure_hint}")
+
+
+def run(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | None = None,
+        overrides: Sequence[str] = (), out: str | os.PathLike | None = None,
+        force: bool = False, runs_root: str | os.PathLike | None = None,
+        agents: str | Deployment = "inprocess", figures: bool = True,
+        snapshots: int | None = 24, animate: bool = False, report: bool = True,
+        mcap: bool = False, live: Live | None = None, progress: bool = False,
+        keep_trace: bool | None = None, say: Say = say_on_stderr,
+        freeze_imports: bool = False) -> RunResult:
+    """Run one scenario (a file, plain data or a :class:`Scenario`; ``seed``, ``algorithm``
+    and ``overrides`` as :func:`load` applies them) and return what it produced.
+
+    Records: into ``out`` (refused if it holds anything, unless ``force`` clears an earlier
+    run's records there), or a fresh folder under ``runs_root``, or nowhere (both None): then
+    only :attr:`RunResult.result` and, unless ``keep_trace`` is false, the trace in memory.
+    With a folder: ``result.json``, ``timing.json``, ``trace.jsonl``, and unless turned off the
+    figures (``snapshots`` partition maps, None: all), ``coverage.gif`` with ``animate``,
+    ``report.html``, ``run.mcap`` with ``mcap``. ``agents`` says where the agents run
+    (:class:`~mdcpp_sim.runner.deployment.Deployment`); ``live`` serves the run live as it
+    goes; ``progress`` draws a progress line on a terminal's stderr; ``say`` is told what the
+    user should know (notes, warnings, waits). ``freeze_imports``: move every object alive once
+    the run's modules are loaded out of the cyclic collector's reach (``gc.freeze``; the
+    command line's choice, a short-lived process's)."""
+    sc = load(scenario, seed=seed, algorithm=algorithm, overrides=overrides)
+    deployment = agents if isinstance(agents, Deployment) else Deployment(agents=agents)
+    sc = deployed(sc, deployment)
+    check(sc, deployment, say)
+    require_views(mcap, live)
+    if snapshots is not None and snapshots < 0:
+        raise InputError(f"snapshots {snapshots}: give a count >= 0 or all")
+    if (mcap or deployment.agents == "spawn") and out is None and runs_root is None:
+        needs = "run.mcap needs" if mcap else "spawned agents' logs need"
+        raise InputError(f"{needs} an out folder (--out)")
+    if out is not None:
+        folder: Path | None = Path(out)
+        made = make_out_dir(folder)
+        claim_run_folder(folder, force)
+    elif runs_root is not None:
+        made = missing_folders(Path(runs_root))
+        folder = fresh_out_dir(Path(runs_root), sc)
+        made.insert(0, folder)
+    else:
+        folder, made = None, []
+    keep = keep_trace if keep_trace is not None else folder is None
+    with _scenario_file(scenario, sc) as scenario_file:
+        return _run(sc, deployment, folder, made, keep, scenario_file, figures=figures,
+                    snapshots=snapshots, animate=animate, report=report, mcap=mcap, live=live,
+                    progress=progress, say=say, freeze=freeze_imports)
+
+
+def _run(sc: Scenario, deployment: Deployment, out: Path | None, made: list[Path], keep: bool,
+         scenario_file: Callable[[], str], *, figures: bool, snapshots: int | None,
+         animate: bool, report: bool, mcap: bool, live: Live | None, progress: bool,
+         say: Say, freeze: bool) -> RunResult:
+    from mdcpp_sim.kernel.simulation import Simulation
+    from mdcpp_sim.output.viz import summary_text
+
+    trace = None
+    if out is not None:
+        try:
+            trace = TraceWriter(out / "trace.jsonl")
+        except OSError as e:
+            remove_empty(made)
+            raise InputError(f"--out {out}: cannot write {out / 'trace.jsonl.part'}: "
+                             f"{e.strerror or e}") from None
+    events: list[dict[str, Any]] | None = [] if keep else None
+    sinks: list = [s for s in (trace, None if events is None else events.append) if s]
+    views: list = []
+
+    def sink(event: dict) -> None:  # the trace writer, the memory, then the views
+        for s in sinks:
+            s(event)
+
+    watch = RunProgress(sink, sc.grid.nx * sc.grid.ny, enabled=progress)
+    if deployment.agents == "inprocess":
+        algorithm_spec(sc.algorithm.name).agent_class()  # loaded now (and frozen, if asked)
+    if freeze:
+        gc.freeze()  # the kernel, zenoh, SimPy and the agents are loaded now
+    try:
+        sim = Simulation(sc, trace=watch, run_id=deployment.run_id,
+                         team=team_factory(deployment, sc, scenario_file, out or Path("."),
+                                           say))
+        with contextlib.ExitStack() as opening:
+            opening.callback(sim.close)
+            views = open_views(sc, sim.targets, out, mcap, live, say)
+            opening.pop_all()
+    except BaseException:
+        for view in views:
+            view.close(keep=False)
+        if trace is not None:
+            trace.close(keep=False)
+        remove_empty(made)
+        raise
+    sinks.extend(views)
+    try:
+        with sim:
+            outcome = sim.run(keep_interrupted=True)
+        for view in views:
+            view.finish(outcome.result["end_time_s"], summary_text(outcome.result))
+    except RunError as e:
+        if out is None:
+            raise
+        (out / "error.txt").write_text(f"{e}\n\n{e.details}\n{traceback.format_exc()}",
+                                       encoding="utf-8")
+        raise RunError(f"run failed: {e} (details in {out / 'error.txt'})", e.details) from None
+    except KeyboardInterrupt:  # outside the run's steps (e.g. while closing): the trace only
+        if out is not None:
+            say(f"partial trace in {out / 'trace.jsonl'}")
+        raise
+    finally:
+        watch.close()
+        if trace is not None:
+            trace.close()  # a run that started keeps its trace, whatever happened
+        for view in views:  # and its run.mcap, like the trace
+            view.close()
+    r = outcome.result
+    if out is not None:
+        write_json(out / "result.json", r)
+        write_json(out / "timing.json", outcome.timing)
+    if outcome.interrupted is not None:  # the records as of the time reached, no figures
+        where = f": partial result in {out / 'result.json'}, trace in {out / 'trace.jsonl'}" \
+            if out is not None else ""
+        say(f"interrupted at t={r['end_time_s']:.1f} s{where}")
+        raise outcome.interrupted
+    if out is not None:
+        _pictures(out, outcome, figures, snapshots, animate, report)
+    return RunResult(r, outcome.timing, out, events, outcome)
+
+
+def _pictures(out: Path, outcome: Any, figures: bool, snapshots: int | None, animate: bool,
+              report: bool) -> None:
+    """The figures, the animation and the report page a finished run asked for."""
+    if figures:
+        from mdcpp_sim.output.figures import write_run_figures
+
+        write_run_figures(out, outcome, snapshots)
+    if animate:
+        from mdcpp_sim.output.animation import write_animation
+
+        write_animation(out / "coverage.gif", outcome)
+    if report:
+        from mdcpp_sim.output.report import write_run_report
+
+        write_run_report(out)
+
+
+@contextlib.contextmanager
+def _scenario_file(source: ScenarioSource, sc: Scenario):  # noqa: ANN202
+    """A file of the scenario for agents in processes of their own (they read its
+    ``comm.zenoh``): the file the run was given, or a temporary one of the resolved scenario,
+    made only if asked for and removed after the run."""
+    made: list[str] = []
+
+    def path() -> str:
+        if isinstance(source, str | os.PathLike):
+            return str(source)
+        if not made:
+            import yaml
+
+            fd, name = tempfile.mkstemp(prefix=f"mdcpp-{sc.name}-", suffix=".yaml")
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                yaml.safe_dump(sc.to_dict(), f)
+            made.append(name)
+        return made[0]
+
+    try:
+        yield path
+    finally:
+        for name in made:
+            with contextlib.suppress(OSError):
+                os.unlink(name)
