@@ -15,7 +15,7 @@ after, and whether both gave the same ``result.json`` (or ``runs.csv``) bytes.
 Cases (``--cases``, comma-separated): ``paper`` (``mdcpp run scenarios/paper_fig3.yaml
 --no-figures``), ``paper-figures`` (the same with its figures), ``sweeping`` and ``spawn`` (the
 paper's run with ``--algorithm sweeping`` or ``--agents spawn``, without figures) and ``study``
-(``mdcpp study scenarios/paper_fig4.yaml --workers 2``: 600 runs, about a minute each);
+(``mdcpp study scenarios/paper_fig4.yaml --workers 2``: 700 runs, about a minute each);
 ``scale:NXxNY/R`` is ``benchmarks/bench_scale.py``'s scenario of that size (MDCPP, without
 figures or report; ``scale:128x128/64`` is ``scenarios/scale_128_64.yaml``) and
 ``loss:NXxNY/R`` the same with ``comm.loss`` Bernoulli 0.1.

@@ -70,7 +70,7 @@ BAD = {
     "unknown algorithm": (
         scenario_dict(algorithm={"name": "swept"}),
         "algorithm.name: 'swept' is not an installed algorithm (did you mean 'sweeping'?); "
-        "installed: mdcpp, sweeping",
+        "installed: mdcpp, static, sweeping",
     ),
     "unknown latency model": (
         scenario_dict(comm={"latency": {"model": "gaussian", "value": 1}}),

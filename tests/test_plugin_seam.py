@@ -74,11 +74,19 @@ def test_mdcpp_algorithms_lists_every_option_with_its_default(capsys):
     fields = [n for n in MdcppParams.model_fields if n != "name"]
     assert [r.split("`")[1] for r in rows] == fields
     assert "| `n0` | int >= 1 | 2 | re-partition when fewer uncovered cells remain |" in rows
-    assert "| `idle` | wait | seek | rendezvous | wait |" in out
+    assert "| `idle` | wait \\| seek \\| rendezvous | wait |" in out  # one cell, escaped
     assert main(["algorithms"]) == 0
     listed = capsys.readouterr().out
     for name in installed():
         assert re.search(rf"^{name}: ", listed, re.M)
+
+
+def test_the_scenario_docs_hold_every_installed_algorithms_options(capsys):
+    docs = (ROOT / "docs" / "scenario.md").read_text(encoding="utf-8")
+    for name in installed():
+        assert main(["algorithms", name, "--markdown"]) == 0
+        section = capsys.readouterr().out.rstrip("\n")
+        assert section in docs, f"docs/scenario.md: paste `mdcpp algorithms {name} --markdown`"
 
 
 def test_another_algorithms_options_are_named_as_such(tmp_path, capsys):

@@ -60,6 +60,7 @@ def test_study_files_validate_and_plan(path):
 def test_fig4_studies_have_the_papers_arms():
     for name in ("paper_fig4.yaml", "paper_fig4_seek.yaml", "paper_fig4_rendezvous.yaml"):
         spec = load_study(SCENARIOS / name).spec
-        assert [a.label for a in spec.arms] == ["Sweeping", "MDCPP80", "MDCPP100", "MDCPP120",
-                                                 "MDCPP150", "MDCPP"]
+        ablation = ["Static"] if name == "paper_fig4.yaml" else []  # the static plugin's arm
+        assert [a.label for a in spec.arms] == ["Sweeping", *ablation, "MDCPP80", "MDCPP100",
+                                                 "MDCPP120", "MDCPP150", "MDCPP"]
         assert spec.trials == 100 and spec.baseline == "Sweeping"

@@ -36,7 +36,7 @@ BAD = {
                     "arms[0].sett: unknown key (did you mean 'set'?)"),
     "bad algorithm": (good(arms=[{"label": "A", "algorithm": "swept"}], baseline=None),
                       "arms[0].algorithm: 'swept' is not an installed algorithm (did you mean "
-                      "'sweeping'?); installed: mdcpp, sweeping"),
+                      "'sweeping'?); installed: mdcpp, static, sweeping"),
     "no arms": (good(arms=[], baseline=None), "arms: list should have at least 1 item"),
     "zero trials": (good(trials=0), "trials: must be >= 1 (got 0)"),
     "duplicate label": (good(arms=[{"label": "A", "algorithm": "sweeping"},

@@ -51,9 +51,8 @@ from agents.mdcpp.messages import (
     Outbox,
     RoundMessage,
     read,
-    wire,
 )
-from agents.mdcpp.offline import offline_plan
+from agents.mdcpp.offline import first_partition, offline_plan
 from agents.mdcpp.pairwise import Pairing, pair_exchange
 from agents.mdcpp.rendezvous import settle_s
 from agents.mdcpp.robot import Robot
@@ -128,16 +127,7 @@ class MdcppAgent:
                                    key=lambda q: (math.dist(q, mine), q))
         driver.claim(set(shares.get(self.id, ())) | ({goal} if goal is not None else set()))
         if self.id == min(goals):
-            # robots that do not all start at robots.start: where each began, too
-            own = {str(s.id): list(s.start) for s in ctx.task.team}
-            starts = {} if all(tuple(p) == ctx.task.start for p in own.values()) else {
-                "starts": own}
-            ctx.telemetry.trace(
-                "partition", initial=True, members=sorted(goals),
-                positions={str(i): list(grid.centroid(g)) for i, g in goals.items()},
-                cells={str(i): wire(s) for i, s in shares.items()},
-                goals={str(i): list(g) for i, g in goals.items()}, start=list(ctx.task.start),
-                **starts)
+            ctx.telemetry.trace("partition", **first_partition(ctx.task, goals, shares))
         if goal is not None:
             driver.start_leg(goal)
         driver.replan()

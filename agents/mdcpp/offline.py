@@ -8,6 +8,7 @@ partition keyed at them (``docs/protocol.md``, "Offline").
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -47,3 +48,18 @@ def _plan(grid: Grid, team: tuple[tuple[int, float], ...], seed: int, rho_scale:
     keys = [grid.centroid(goals[i]) for i in ids]
     parts = ccvt_partition(grid, pool, keys, alphas, rng)
     return goals, {i: tuple(p) for i, p in zip(ids, parts, strict=True)}
+
+
+def first_partition(task: TaskInfo, goals: dict[int, Cell], shares: dict[int, list[Cell]]
+                    ) -> dict[str, Any]:
+    """The fields of the first ``partition`` trace event (``initial``), which the smallest id
+    writes: the members, their goals (the heap keys, as centroids: ``positions``), each one's
+    share, the common start and, when the robots do not all start there, each one's."""
+    grid = task.grid
+    own = {str(s.id): list(s.start) for s in task.team}
+    starts = {} if all(tuple(p) == task.start for p in own.values()) else {"starts": own}
+    return dict(initial=True, members=sorted(goals),
+                positions={str(i): list(grid.centroid(g)) for i, g in goals.items()},
+                cells={str(i): [[a, b] for a, b in sorted(c)] for i, c in shares.items()},
+                goals={str(i): list(g) for i, g in goals.items()}, start=list(task.start),
+                **starts)

@@ -61,7 +61,8 @@ class MdcppParams(AlgorithmParams):
         "wait", description="what a robot with no cells and nobody in reach does: wait where "
         "it is (the paper's model), move towards the other robots' goals, or go to meet the "
         "teammate with the most work left where it expects it on its tour (robots then send "
-        "alive beacons, with gossip; docs/protocol.md, \"Idle robots\")")
+        "alive beacons, with gossip; docs/protocol.md, \"Idle robots\"); rendezvous is the "
+        "one to use below about 150 m of range")
     seek_hop_m: PosFloat = Field(
         20.0, description="how far one move goes before the robot asks again, with idle: seek "
         "or rendezvous and when looking for a late outcome")
@@ -72,7 +73,8 @@ class MdcppParams(AlgorithmParams):
         "unlimited", description="how many hops a round's discover travels from its trigger; "
         "robots relay round messages for each other, so a round spans the free robots of the "
         "trigger's component of the communication graph (docs/protocol.md, \"Multi-hop "
-        "rounds\"); 1 is the one-hop protocol (no relaying)")
+        "rounds\"); 1 is the one-hop protocol (no relaying): use it for large teams that all "
+        "hear each other, where relaying only costs")
     protocol: Literal["pooled", "pairwise"] = Field(
         "pooled", description="how a round re-partitions: pooled (the smallest id of the "
         "round's members pools their cells, deals them and swaps every pair to a fixpoint) or "

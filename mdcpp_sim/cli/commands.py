@@ -157,17 +157,29 @@ def cmd_algorithms(args: argparse.Namespace) -> int:
             print(f"{name}: unavailable: {e}\n")
             continue
         docs = f"; {spec.docs}" if spec.docs else ""
-        print(f"{name}: {spec.summary}\n  ({origin(name)}{docs})")
         rows = options(spec.params)
-        if args.markdown:
-            print("\n| option | takes | default | meaning |\n| --- | --- | --- | --- |")
-            print("".join(f"| `{o.name}` | {o.kind} | {o.default} | {o.doc} |\n" for o in rows))
+        if args.markdown:  # docs/scenario.md's tables, as they are
+            print(markdown(name, spec.summary, rows))
             continue
+        print(f"{name}: {spec.summary}\n  ({origin(name)}{docs})")
         for o in rows:
             print(textwrap.fill(f"{o.name} = {o.default} ({o.kind}): {o.doc}", width=100,
                                 initial_indent="  ", subsequent_indent="      "))
         print("  (no options)\n" if not rows else "")
     return EXIT_OK
+
+
+def markdown(name: str, summary: str, rows: list) -> str:
+    """An algorithm's options as a Markdown section: its name, what it is, a table."""
+    def cell(text: str) -> str:
+        return text.replace("|", "\\|")
+
+    if not rows:
+        return f"### `{name}`\n\n{summary[0].upper()}{summary[1:]}. No options.\n"
+    table = "".join(f"| `{o.name}` | {cell(o.kind)} | {cell(o.default)} | {cell(o.doc)} |\n"
+                    for o in rows)
+    return (f"### `{name}`\n\n{summary[0].upper()}{summary[1:]}.\n\n"
+            f"| option | takes | default | meaning |\n| --- | --- | --- | --- |\n{table}")
 
 
 COMMANDS = {"run": cmd_run, "validate": cmd_validate, "study": cmd_study, "agent": cmd_agent,
