@@ -16,9 +16,9 @@ from collections import defaultdict
 from pathlib import Path
 
 import agents.mdcpp.driving
-import agents.mdcpp.leader
-import agents.mdcpp.offline
-import agents.mdcpp.pairwise
+import agents.mdcpp.planning.offline
+import agents.mdcpp.policies.pairwise
+import agents.mdcpp.protocol.leader
 from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import load_scenario
@@ -44,10 +44,11 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=10)
     ap.add_argument("--set", dest="overrides", action="append", default=[])
     args = ap.parse_args()
-    for module, name in ((agents.mdcpp.offline, "lloyd"), (agents.mdcpp.offline, "ccvt_partition"),
-                         (agents.mdcpp.leader, "swap_until_stable_counted"),
-                         (agents.mdcpp.leader, "random_deal"), (agents.mdcpp.pairwise, "swap_pair"),
-                         (agents.mdcpp.pairwise, "random_deal"),
+    offline, leader = agents.mdcpp.planning.offline, agents.mdcpp.protocol.leader
+    pairwise = agents.mdcpp.policies.pairwise
+    for module, name in ((offline, "lloyd"), (offline, "ccvt_partition"),
+                         (leader, "swap_until_stable_counted"), (leader, "random_deal"),
+                         (pairwise, "swap_pair"), (pairwise, "random_deal"),
                          (agents.mdcpp.driving, "plan_path")):
         setattr(module, name, timed("planning", getattr(module, name)))
     Bus.settle = timed("bus", Bus.settle)

@@ -31,7 +31,7 @@ from conftest import TABLE1, scenario_dict
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 
-from agents.mdcpp import messages as mdcpp_messages
+from agents.mdcpp.protocol import messages as mdcpp_messages
 from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.api.robot import Message
 from mdcpp_sim.comm.envelope import EnvelopeError, decode, pack

@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 from test_mdcpp_protocol import assert_complete_and_safe, run, small
 
-from agents.mdcpp.capacity import capacity_shares, predicted_shares
-from agents.mdcpp.ccvt_swap import SWAP_TOL, random_deal, swap_until_stable
-from agents.mdcpp.estimates import (
+from agents.mdcpp.params import MdcppParams
+from agents.mdcpp.planning.capacity import capacity_shares, predicted_shares
+from agents.mdcpp.planning.ccvt_swap import SWAP_TOL, random_deal, swap_until_stable
+from agents.mdcpp.planning.estimates import (
     COMMON_LEGS,
     SPREAD_LEGS,
     Estimate,
@@ -21,9 +22,8 @@ from agents.mdcpp.estimates import (
     path_s,
     transit_m,
 )
-from agents.mdcpp.leader import predicted_capacities
-from agents.mdcpp.messages import read
-from agents.mdcpp.params import MdcppParams
+from agents.mdcpp.protocol.leader import predicted_capacities
+from agents.mdcpp.protocol.messages import read
 from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.api.robot import Message, RobotSpec
 from mdcpp_sim.scenario import ScenarioError, validate_scenario

@@ -8,9 +8,9 @@ from itertools import combinations
 import numpy as np
 import pytest
 
-import agents.mdcpp.ccvt_swap
-from agents.mdcpp.capacity import capacity_shares
-from agents.mdcpp.ccvt_swap import (
+import agents.mdcpp.planning.ccvt_swap
+from agents.mdcpp.planning.capacity import capacity_shares
+from agents.mdcpp.planning.ccvt_swap import (
     SWAP_TOL,
     ccvt_partition,
     random_deal,
@@ -218,14 +218,14 @@ def test_pairwise_stable_is_not_optimal_and_every_pair_untangles_it(
         assert improving_swaps(grid, parts[i], parts[j], pos[i], pos[j]) == 0
     assert improving_swaps(grid, parts[0], parts[2], pos[0], pos[2]) == 1
     calls: list[tuple[int, int]] = []
-    real = agents.mdcpp.ccvt_swap._swap_ranks
+    real = agents.mdcpp.planning.ccvt_swap._swap_ranks
 
     def counted(dist: np.ndarray, ri: np.ndarray, rj: np.ndarray, i: int, j: int
                 ) -> tuple[np.ndarray, np.ndarray] | None:
         calls.append((i, j))
         return real(dist, ri, rj, i, j)
 
-    monkeypatch.setattr(agents.mdcpp.ccvt_swap, "_swap_ranks", counted)
+    monkeypatch.setattr(agents.mdcpp.planning.ccvt_swap, "_swap_ranks", counted)
     assert swap_until_stable(grid, parts, pos) == [[(0, 0)], [(1, 0)], [(2, 0)]]
     # One sweep over the three pairs in lexicographic order swaps (0, 2) only; the second
     # finds no pair to change, and the loop stops after it.

@@ -13,8 +13,8 @@ import pytest
 import yaml
 from PIL import Image
 
-from agents.mdcpp.messages import ALIVE, PING, Malformed, read
-from agents.mdcpp.teammates import Heard, Teammates, Tombstone
+from agents.mdcpp.policies.teammates import Heard, Teammates, Tombstone
+from agents.mdcpp.protocol.messages import ALIVE, PING, Malformed, read
 from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.api.robot import Message
 from mdcpp_sim.cli import main

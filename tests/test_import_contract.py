@@ -69,7 +69,7 @@ def test_the_layers_name_every_part_of_mdcpp_sim():
 BREAKS = [
     ("agents/sweeping.py", "import mdcpp_sim.kernel.world", "agents"),
     *(pytest.param(*case, marks=pytest.mark.slow) for case in [  # the inner loop tries one
-        ("agents/mdcpp/tour.py", "import simpy", "agents"),
+        ("agents/mdcpp/planning/tour.py", "import simpy", "agents"),
         ("mdcpp_sim/api/grid.py", "from mdcpp_sim.scenario import Scenario", "api"),
         ("mdcpp_sim/deploy/agent_process.py", "import mdcpp_sim.comm.router", "agent-side"),
         ("mdcpp_sim/deploy/agent_host.py", "from mdcpp_sim.kernel import world", "agent-side"),

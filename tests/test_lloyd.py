@@ -1,4 +1,4 @@
-"""Algorithm 1: Lloyd goals (agents.mdcpp.lloyd).
+"""Algorithm 1: Lloyd goals (agents.mdcpp.planning.lloyd).
 
 The module returns what a run reads: the goals (:func:`lloyd`), and on the way the seeds and the
 converged generators. The power regions the tests check are computed here, by brute force
@@ -12,7 +12,13 @@ import math
 import numpy as np
 import pytest
 
-from agents.mdcpp.lloyd import EPSILON_M, kmeanspp_seeds, lloyd, lloyd_generators, snap_goals
+from agents.mdcpp.planning.lloyd import (
+    EPSILON_M,
+    kmeanspp_seeds,
+    lloyd,
+    lloyd_generators,
+    snap_goals,
+)
 from mdcpp_sim.api.grid import Cell, Grid, Point
 
 PAPER = Grid(20, 20, 10.0)

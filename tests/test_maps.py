@@ -14,9 +14,9 @@ import yaml
 from conftest import TABLE1, scenario_dict
 from PIL import Image
 
-from agents.mdcpp.ccvt_swap import cell_distances, swap_until_stable
-from agents.mdcpp.lloyd import lloyd
-from agents.mdcpp.tour import nearest_neighbour_tour, two_opt
+from agents.mdcpp.planning.ccvt_swap import cell_distances, swap_until_stable
+from agents.mdcpp.planning.lloyd import lloyd
+from agents.mdcpp.planning.tour import nearest_neighbour_tour, two_opt
 from agents.sweeping import sweep_paths
 from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.api.paths import PathMap, paths_of, segment_cells
@@ -396,7 +396,7 @@ def test_report_page_data_names_the_obstacles_only_on_a_map():
 def test_a_peer_message_naming_a_blocked_cell_is_malformed():
     """Robots check the cells a peer's round message names against the map (a blocked cell can
     never be dealt), as they check them against the grid's bounds."""
-    from agents.mdcpp.messages import Malformed, read
+    from agents.mdcpp.protocol.messages import Malformed, read
     from mdcpp_sim.api.robot import Message
 
     def prepare(cells: list) -> Message:

@@ -15,10 +15,10 @@ import simpy
 from conftest import TABLE1
 
 from agents.mdcpp.agent import MdcppAgent
-from agents.mdcpp.control import EVENT, PERIODIC, ControlRate
-from agents.mdcpp.messages import FIELDS
-from agents.mdcpp.offline import offline_plan
 from agents.mdcpp.params import MdcppParams
+from agents.mdcpp.planning.offline import offline_plan
+from agents.mdcpp.policies.control import EVENT, PERIODIC, ControlRate
+from agents.mdcpp.protocol.messages import FIELDS
 from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.robot import CoverResult, Message, RobotContext, RobotSpec, TaskInfo
 from mdcpp_sim.deploy.agent_host import HostClock

@@ -12,7 +12,7 @@ import pytest
 from bus_harness import logging_team
 from conftest import TABLE1
 
-from agents.mdcpp.capacity import capacity_shares
+from agents.mdcpp.planning.capacity import capacity_shares
 from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.deploy.agent_host import HostRadio
 from mdcpp_sim.kernel.simulation import Simulation

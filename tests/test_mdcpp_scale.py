@@ -10,9 +10,9 @@ import pytest
 from conftest import TABLE1
 from test_mdcpp_agent import PARAMS
 
-from agents.mdcpp.capacity import capacity_shares
-from agents.mdcpp.ccvt_swap import SWAP_TOL
-from agents.mdcpp.offline import offline_plan
+from agents.mdcpp.planning.capacity import capacity_shares
+from agents.mdcpp.planning.ccvt_swap import SWAP_TOL
+from agents.mdcpp.planning.offline import offline_plan
 from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.api.robot import RobotSpec, TaskInfo
 from mdcpp_sim.kernel.simulation import Simulation

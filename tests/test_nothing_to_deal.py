@@ -11,7 +11,7 @@ import pytest
 from test_mdcpp_agent import GRID, TEAM, msg, run_robot
 from test_result_records import FIG3
 
-from agents.mdcpp.messages import DISCOVER, HERE, Malformed, read
+from agents.mdcpp.protocol.messages import DISCOVER, HERE, Malformed, read
 from mdcpp_sim.api.robot import Message
 from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import load_scenario

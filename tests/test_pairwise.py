@@ -15,9 +15,9 @@ from test_mdcpp_protocol import assert_complete_and_safe, check_locks, check_rou
 from test_rounds_multihop import LOSSY, blackout_start, corridor_grid_and_alphas, rounds
 from test_rounds_outcome import SHORT, fig4
 
-from agents.mdcpp.capacity import capacity_shares
-from agents.mdcpp.ccvt_swap import random_deal
-from agents.mdcpp.pairwise import pair_exchange
+from agents.mdcpp.planning.capacity import capacity_shares
+from agents.mdcpp.planning.ccvt_swap import random_deal
+from agents.mdcpp.policies.pairwise import pair_exchange
 from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.scenario import load_scenario, validate_scenario
 

@@ -14,9 +14,9 @@ from test_mdcpp_agent import PARAMS
 from test_mdcpp_protocol import assert_complete_and_safe
 from test_rounds_outcome import fig4
 
-from agents.mdcpp.messages import Malformed, read
-from agents.mdcpp.offline import offline_plan
-from agents.mdcpp.rendezvous import (
+from agents.mdcpp.planning.offline import offline_plan
+from agents.mdcpp.planning.tour import plan_path
+from agents.mdcpp.policies.rendezvous import (
     APPROACH,
     BACK,
     FOLLOW,
@@ -26,9 +26,9 @@ from agents.mdcpp.rendezvous import (
     left_at,
     settle_s,
 )
+from agents.mdcpp.protocol.messages import Malformed, read
+from agents.mdcpp.protocol.rounds import Decision, Lock, Rounds
 from agents.mdcpp.report import SearchTimes
-from agents.mdcpp.rounds import Decision, Lock, Rounds
-from agents.mdcpp.tour import plan_path
 from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.api.robot import Message, RobotSpec, TaskInfo
 

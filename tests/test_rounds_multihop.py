@@ -14,8 +14,8 @@ import yaml
 from conftest import TABLE1
 from test_mdcpp_protocol import assert_complete_and_safe, check_locks, check_round, run, small
 
-from agents.mdcpp.ccvt_swap import ccvt_partition
-from agents.mdcpp.messages import RELAY, Malformed, read
+from agents.mdcpp.planning.ccvt_swap import ccvt_partition
+from agents.mdcpp.protocol.messages import RELAY, Malformed, read
 from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.api.robot import Message
 from mdcpp_sim.scenario import load_scenario, validate_scenario

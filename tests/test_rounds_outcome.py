@@ -13,7 +13,7 @@ import pytest
 from conftest import TABLE1, run_dict
 from test_mdcpp_agent import GRID, LEG_S, PARAMS, TEAM, msg, run_robot
 
-from agents.mdcpp.offline import offline_plan
+from agents.mdcpp.planning.offline import offline_plan
 from mdcpp_sim.api.robot import TaskInfo
 from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import apply_overrides, read_yaml, validate_scenario

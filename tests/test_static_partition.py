@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from agents.mdcpp.tour import plan_path
+from agents.mdcpp.planning.tour import plan_path
 from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.cli import main
 from mdcpp_sim.scenario import installed

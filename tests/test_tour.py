@@ -1,4 +1,4 @@
-"""Algorithm 3's path: nearest-neighbour tour and 2-opt (agents.mdcpp.tour)."""
+"""Algorithm 3's path: nearest-neighbour tour and 2-opt (agents.mdcpp.planning.tour)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from itertools import permutations
 import numpy as np
 import pytest
 
-from agents.mdcpp.tour import TIE_REL, nearest_neighbour_tour, plan_path, two_opt
+from agents.mdcpp.planning.tour import TIE_REL, nearest_neighbour_tour, plan_path, two_opt
 from mdcpp_sim.api.grid import Cell, Grid, Point
 
 G3 = Grid(3, 3, 10.0)

@@ -1,18 +1,13 @@
 """An MDCPP robot: Algorithm 1 offline, Algorithm 2 as a message protocol, Algorithm 3 online.
 
 The robot knows only its own state and what reaches it over the radio. ``docs/protocol.md`` is
-the protocol's specification. :class:`MdcppAgent` composes the parts, one module each:
-
-- :mod:`~agents.mdcpp.offline`: Algorithm 1 and the first partition, alike on every robot;
-- :mod:`~agents.mdcpp.driving`: its cells, its path over them (Algorithm 3), its legs, seeking;
-- :mod:`~agents.mdcpp.discovery`, :mod:`~agents.mdcpp.leader`, :mod:`~agents.mdcpp.member`:
-  the sides of a round (Algorithm 2), over the state in :mod:`~agents.mdcpp.rounds`;
-  :mod:`~agents.mdcpp.pairwise`: ``protocol: pairwise``, rounds of two neighbours;
-- :mod:`~agents.mdcpp.messages`: the protocol's kinds and the checks a message passes first;
-- :mod:`~agents.mdcpp.timers`, :mod:`~agents.mdcpp.latency`, :mod:`~agents.mdcpp.backoff`,
-  :mod:`~agents.mdcpp.control`: its timers, timeouts, back-off and control rate.
-
-This module holds the robot's loop and the dispatch table from message kind to handler.
+the protocol's specification. :class:`MdcppAgent` composes the parts: the offline plan
+(:mod:`~agents.mdcpp.planning.offline`), its :class:`~agents.mdcpp.driving.Driver`, the sides of
+a round (:mod:`~agents.mdcpp.protocol.discovery`, :mod:`~agents.mdcpp.protocol.leader`,
+:mod:`~agents.mdcpp.protocol.member`), the checks a message passes first
+(:mod:`~agents.mdcpp.protocol.messages`) and the policies its options choose
+(:mod:`agents.mdcpp.policies`). This module holds the robot's loop and the dispatch table from
+message kind to handler.
 """
 
 from __future__ import annotations
@@ -20,15 +15,18 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from agents.mdcpp.backoff import Backoff
-from agents.mdcpp.control import ControlRate
-from agents.mdcpp.discovery import Trigger
 from agents.mdcpp.driving import MOVE, Driver
-from agents.mdcpp.failures import Failures
-from agents.mdcpp.latency import LatencyEstimate
-from agents.mdcpp.leader import Leader, pooled_deal
-from agents.mdcpp.member import Member
-from agents.mdcpp.messages import (
+from agents.mdcpp.planning.offline import first_partition, offline_plan
+from agents.mdcpp.policies.control import ControlRate
+from agents.mdcpp.policies.failures import Failures
+from agents.mdcpp.policies.pairwise import Pairing, pair_exchange
+from agents.mdcpp.policies.rendezvous import settle_s
+from agents.mdcpp.protocol.backoff import Backoff
+from agents.mdcpp.protocol.discovery import Trigger
+from agents.mdcpp.protocol.latency import LatencyEstimate
+from agents.mdcpp.protocol.leader import Leader, pooled_deal
+from agents.mdcpp.protocol.member import Member
+from agents.mdcpp.protocol.messages import (
     ABORT,
     ALIVE,
     BUSY,
@@ -52,13 +50,10 @@ from agents.mdcpp.messages import (
     RoundMessage,
     read,
 )
-from agents.mdcpp.offline import first_partition, offline_plan
-from agents.mdcpp.pairwise import Pairing, pair_exchange
-from agents.mdcpp.rendezvous import settle_s
+from agents.mdcpp.protocol.rounds import Rounds
+from agents.mdcpp.protocol.timers import Timers
 from agents.mdcpp.robot import Robot
-from agents.mdcpp.rounds import Rounds
 from agents.mdcpp.settings import Settings
-from agents.mdcpp.timers import Timers
 from mdcpp_sim.api.robot import AgentProcess, Message, RobotContext
 
 _WHY_MAX = 200  # characters of a malformed message's reason kept in the trace
@@ -92,7 +87,7 @@ class MdcppAgent:
         else:  # rounds over the trigger's neighbourhood (or component), pooled at one robot
             self.leader = Leader(self.robot, self.member, pooled_deal)
             self.trigger = Trigger(self.robot, self.leader)
-        # every kind of agents.mdcpp.messages.FIELDS, and the side that handles it
+        # every kind of agents.mdcpp.protocol.messages.FIELDS, and the side that handles it
         self.handlers: dict[str, Callable[[RoundMessage], None]] = {
             DISCOVER: self.trigger.on_discover,
             HERE: self.trigger.on_here,

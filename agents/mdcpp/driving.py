@@ -4,7 +4,7 @@ The robot covers its cells one leg at a time in the order of its path, a nearest
 (optionally improved by 2-opt) replanned from the current leg's end whenever its cells change.
 A robot with nothing to cover waits, or, with ``idle: seek``, moves towards the other robots'
 goals, or, with ``idle: rendezvous``, goes to meet the teammate with the most work left
-(:mod:`agents.mdcpp.rendezvous`; ``docs/protocol.md``, "Idle robots").
+(:mod:`agents.mdcpp.policies.rendezvous`; ``docs/protocol.md``, "Idle robots").
 """
 
 from __future__ import annotations
@@ -13,11 +13,11 @@ import math
 from collections import deque
 from typing import Any
 
-from agents.mdcpp.estimates import Estimates, path_s, transit_m
-from agents.mdcpp.messages import RoundMessage
-from agents.mdcpp.rendezvous import IdleLog, Known, Rendezvous
+from agents.mdcpp.planning.estimates import Estimates, path_s, transit_m
+from agents.mdcpp.planning.tour import plan_path
+from agents.mdcpp.policies.rendezvous import IdleLog, Known, Rendezvous
+from agents.mdcpp.protocol.messages import RoundMessage
 from agents.mdcpp.settings import Settings
-from agents.mdcpp.tour import plan_path
 from mdcpp_sim.api.grid import Cell, Point
 from mdcpp_sim.api.paths import along, paths_of
 from mdcpp_sim.api.robot import RobotContext
@@ -184,7 +184,7 @@ class Driver:
         whole team, moves instead of waiting where it is (with the whole team in reach there
         is nowhere better to be): ``idle: seek``, a hop towards the next other robot's goal;
         ``idle: rendezvous``, a hop towards where it expects to meet the teammate with the
-        most work left (:class:`~agents.mdcpp.rendezvous.Rendezvous`)."""
+        most work left (:class:`~agents.mdcpp.policies.rendezvous.Rendezvous`)."""
         if self.rendezvous is not None and self.idle():
             point = None
             if in_reach < len(self.ctx.task.team):

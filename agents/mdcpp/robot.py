@@ -5,24 +5,25 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from agents.mdcpp.backoff import Backoff
 from agents.mdcpp.driving import Driver
-from agents.mdcpp.latency import LatencyEstimate
-from agents.mdcpp.messages import Outbox
-from agents.mdcpp.rounds import Rounds
+from agents.mdcpp.protocol.backoff import Backoff
+from agents.mdcpp.protocol.latency import LatencyEstimate
+from agents.mdcpp.protocol.messages import Outbox
+from agents.mdcpp.protocol.rounds import Rounds
+from agents.mdcpp.protocol.timers import Timers
 from agents.mdcpp.settings import Settings
-from agents.mdcpp.timers import Timers
 from mdcpp_sim.api.robot import RobotContext
 
 if TYPE_CHECKING:
-    from agents.mdcpp.failures import Failures
+    from agents.mdcpp.policies.failures import Failures
 
 
 @dataclass
 class Robot:
     """One robot's context, knobs, state and services, shared by its protocol's sides
-    (:class:`~agents.mdcpp.discovery.Trigger`, :class:`~agents.mdcpp.leader.Leader`,
-    :class:`~agents.mdcpp.member.Member`); built by :class:`~agents.mdcpp.agent.MdcppAgent`."""
+    (:class:`~agents.mdcpp.protocol.discovery.Trigger`,
+    :class:`~agents.mdcpp.protocol.leader.Leader`, :class:`~agents.mdcpp.protocol.member.Member`);
+    built by :class:`~agents.mdcpp.agent.MdcppAgent`."""
 
     ctx: RobotContext
     settings: Settings

@@ -61,9 +61,9 @@ class Settings:
 
     @property
     def beacons(self) -> bool:
-        """Do robots send ``alive`` beacons (:mod:`agents.mdcpp.teammates`)? Off, nothing of
-        the protocol changes. ``idle: rendezvous`` sends them too (what idle robots know of
-        their teammates), without presuming anyone dead unless ``failures: reclaim``."""
+        """Do robots send ``alive`` beacons (:mod:`agents.mdcpp.policies.teammates`)? Off,
+        nothing of the protocol changes. ``idle: rendezvous`` sends them too (what idle robots
+        know of their teammates), without presuming anyone dead unless ``failures: reclaim``."""
         return self.reclaim or self.rendezvous
 
     @property

@@ -14,8 +14,8 @@ from typing import Literal
 
 from pydantic import Field
 
-from agents.mdcpp.offline import first_partition, offline_plan
-from agents.mdcpp.tour import plan_path
+from agents.mdcpp.planning.offline import first_partition, offline_plan
+from agents.mdcpp.planning.tour import plan_path
 from mdcpp_sim.api.algorithm import AlgorithmSpec, EventKind
 from mdcpp_sim.api.params import AlgorithmParams
 from mdcpp_sim.api.robot import AgentProcess, RobotContext

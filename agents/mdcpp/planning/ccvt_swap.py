@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents.mdcpp.capacity import capacity_shares
-from agents.mdcpp.cells import canonical
+from agents.mdcpp.planning.capacity import capacity_shares
+from agents.mdcpp.planning.cells import canonical
 from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.paths import paths_of
 

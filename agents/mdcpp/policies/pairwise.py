@@ -22,14 +22,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from agents.mdcpp.capacity import capacity_shares
-from agents.mdcpp.ccvt_swap import random_deal, swap_pair
-from agents.mdcpp.discovery import Trigger
-from agents.mdcpp.leader import Leader
-from agents.mdcpp.member import Member
-from agents.mdcpp.messages import RoundId
+from agents.mdcpp.planning.capacity import capacity_shares
+from agents.mdcpp.planning.ccvt_swap import random_deal, swap_pair
+from agents.mdcpp.protocol.discovery import Trigger
+from agents.mdcpp.protocol.leader import Leader
+from agents.mdcpp.protocol.member import Member
+from agents.mdcpp.protocol.messages import RoundId
+from agents.mdcpp.protocol.rounds import Lock
 from agents.mdcpp.robot import Robot
-from agents.mdcpp.rounds import Lock
 from mdcpp_sim.api.grid import Cell, Grid, Point
 
 

@@ -19,10 +19,10 @@ from __future__ import annotations
 
 import math
 
-from agents.mdcpp.leader import Leader
-from agents.mdcpp.messages import CALL, DISCOVER, ETA, HERE, RoundId, RoundMessage
+from agents.mdcpp.protocol.leader import Leader
+from agents.mdcpp.protocol.messages import CALL, DISCOVER, ETA, HERE, RoundId, RoundMessage
+from agents.mdcpp.protocol.rounds import Discovery, tree_path
 from agents.mdcpp.robot import Robot
-from agents.mdcpp.rounds import Discovery, tree_path
 
 
 class Trigger:

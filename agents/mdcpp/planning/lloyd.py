@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from agents.mdcpp.cells import canonical
+from agents.mdcpp.planning.cells import canonical
 from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.paths import paths_of
 

@@ -162,7 +162,8 @@ class Estimates:
 
 @dataclass(frozen=True)
 class Estimate:
-    """A teammate's estimate as a message carries it (checked: :mod:`agents.mdcpp.messages`)."""
+    """A teammate's estimate as a message carries it (checked:
+    :mod:`agents.mdcpp.protocol.messages`)."""
 
     kept: float  # predicted time its reserved cells (current leg and reserve) are done
     finish: float  # predicted time all its cells are done

@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
-from agents.mdcpp.estimates import Estimate
+from agents.mdcpp.planning.estimates import Estimate
 from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.robot import Message, Radio
 

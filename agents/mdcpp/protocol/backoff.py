@@ -6,8 +6,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from agents.mdcpp.latency import LatencyEstimate
-from agents.mdcpp.timers import Timers
+from agents.mdcpp.protocol.latency import LatencyEstimate
+from agents.mdcpp.protocol.timers import Timers
 from mdcpp_sim.api.robot import Clock
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from itertools import islice
 
-from agents.mdcpp.messages import (
+from agents.mdcpp.protocol.messages import (
     ABORT,
     BUSY,
     COMMIT,
@@ -26,8 +26,8 @@ from agents.mdcpp.messages import (
     RoundMessage,
     wire,
 )
+from agents.mdcpp.protocol.rounds import Lock
 from agents.mdcpp.robot import Robot
-from agents.mdcpp.rounds import Lock
 from mdcpp_sim.api.grid import Cell, Point
 
 PATIENCE = 8

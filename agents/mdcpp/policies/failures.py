@@ -4,8 +4,8 @@ A robot never learns from the kernel that a teammate failed: it notices silence.
 one robot's side of it:
 
 - **beacons**: an ``alive`` every ``heartbeat_s`` and at once after every change of its owned
-  set (:class:`~agents.mdcpp.teammates.Beacon`), remembered by its teammates
-  (:class:`~agents.mdcpp.teammates.Teammates`);
+  set (:class:`~agents.mdcpp.policies.teammates.Beacon`), remembered by its teammates
+  (:class:`~agents.mdcpp.policies.teammates.Teammates`);
 - **presumption**: robot ``j`` presumes teammate ``i`` dead only on evidence that it should
   have heard it: ``i`` silent for ``presume_s``, every point where ``i`` could be (its last
   position and the first cells of its last tour it could have reached since: a covering robot
@@ -39,9 +39,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from agents.mdcpp.messages import PING, RoundMessage, wire
+from agents.mdcpp.policies.teammates import Beacon, Teammates
+from agents.mdcpp.protocol.messages import PING, RoundMessage, wire
 from agents.mdcpp.robot import Robot
-from agents.mdcpp.teammates import Beacon, Teammates
 from mdcpp_sim.api.grid import Cell, Point
 
 PINGS = 3

@@ -1,14 +1,15 @@
 """What one robot knows about rounds (Algorithm 2): the state the protocol's sides share.
 
-Plain data; the behaviour is in :mod:`agents.mdcpp.discovery` (starting a round),
-:mod:`agents.mdcpp.leader` (leading one) and :mod:`agents.mdcpp.member` (taking part).
+Plain data; the behaviour is in :mod:`agents.mdcpp.protocol.discovery` (starting a round),
+:mod:`agents.mdcpp.protocol.leader` (leading one) and :mod:`agents.mdcpp.protocol.member`
+(taking part).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from agents.mdcpp.messages import RoundId
+from agents.mdcpp.protocol.messages import RoundId
 from mdcpp_sim.api.grid import Cell, Point
 
 

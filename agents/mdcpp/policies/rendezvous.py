@@ -8,7 +8,7 @@ import bisect
 import math
 from dataclasses import dataclass
 
-from agents.mdcpp.rounds import Rounds
+from agents.mdcpp.protocol.rounds import Rounds
 from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.robot import RobotSpec, Telemetry
 

@@ -18,7 +18,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from agents.mdcpp.messages import ALIVE, Outbox, RoundMessage
+from agents.mdcpp.protocol.messages import ALIVE, Outbox, RoundMessage
 from mdcpp_sim.api.grid import Cell, Point
 
 

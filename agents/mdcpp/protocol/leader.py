@@ -15,11 +15,11 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from agents.mdcpp.capacity import predicted_shares
-from agents.mdcpp.ccvt_swap import random_deal, swap_until_stable_counted
-from agents.mdcpp.estimates import Estimate
-from agents.mdcpp.member import Member
-from agents.mdcpp.messages import (
+from agents.mdcpp.planning.capacity import predicted_shares
+from agents.mdcpp.planning.ccvt_swap import random_deal, swap_until_stable_counted
+from agents.mdcpp.planning.estimates import Estimate
+from agents.mdcpp.protocol.member import Member
+from agents.mdcpp.protocol.messages import (
     ABORT,
     CALL,
     COMMIT,
@@ -32,8 +32,8 @@ from agents.mdcpp.messages import (
     RoundMessage,
     wire,
 )
+from agents.mdcpp.protocol.rounds import Decision, Leading, tree_path
 from agents.mdcpp.robot import Robot
-from agents.mdcpp.rounds import Decision, Leading, tree_path
 from mdcpp_sim.api.grid import Cell, Grid, Point
 
 Deal = Callable[..., tuple[list[list[Cell]], int]]
@@ -71,7 +71,7 @@ def predicted_capacities(now: float, half_cell: float, pooled: Sequence[int],
                             [e.per_cell_s(half_cell, share) for e in est], n)
 
 def _fields(wire: dict) -> dict:
-    """An ``estimate`` as :func:`agents.mdcpp.estimates.Estimates.wire` writes it, as
+    """An ``estimate`` as :func:`agents.mdcpp.planning.estimates.Estimates.wire` writes it, as
     :class:`Estimate`'s fields."""
     return {**wire, "paces": tuple(wire["paces"])}
 
@@ -179,7 +179,7 @@ class Leader:
     def _reclaims(self, ids: list[int], parts: dict, lead: Leading
                   ) -> dict[int, tuple[int, int, list[Cell]]]:
         """The cells of the robots the round's members presumed dead (``failures: reclaim``,
-        :meth:`agents.mdcpp.failures.Failures.reclaims`), less the cells a member pools
+        :meth:`agents.mdcpp.policies.failures.Failures.reclaims`), less the cells a member pools
         itself: robot -> (version, from, cells dealt)."""
         f = self.robot.failures
         if f is None:

@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from agents.mdcpp.ccvt_swap import ccvt_partition
-from agents.mdcpp.lloyd import lloyd
+from agents.mdcpp.planning.ccvt_swap import ccvt_partition
+from agents.mdcpp.planning.lloyd import lloyd
 from mdcpp_sim.api.grid import Cell, Grid
 from mdcpp_sim.api.robot import TaskInfo
 
