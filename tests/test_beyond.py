@@ -22,7 +22,7 @@ from agents.mdcpp.planning.estimates import (
     path_s,
     transit_m,
 )
-from agents.mdcpp.protocol.leader import predicted_capacities
+from agents.mdcpp.policies.balance import predicted_capacities
 from agents.mdcpp.protocol.messages import read
 from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.api.robot import Message, RobotSpec

@@ -17,7 +17,7 @@ from conftest import TABLE1
 from agents.mdcpp.agent import MdcppAgent
 from agents.mdcpp.params import MdcppParams
 from agents.mdcpp.planning.offline import offline_plan
-from agents.mdcpp.policies.control import EVENT, PERIODIC, ControlRate
+from agents.mdcpp.policies.control import EventControl, PeriodicControl
 from agents.mdcpp.protocol.messages import FIELDS
 from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.robot import CoverResult, Message, RobotContext, RobotSpec, TaskInfo
@@ -205,14 +205,14 @@ def on_tick(t: float, hz: float) -> bool:
 
 
 def test_control_rate_waits_for_the_next_tick():
-    assert ControlRate(EVENT, None).wait(3.3) == 0.0  # event: act at once
-    ten = ControlRate(PERIODIC, 10.0)
+    assert EventControl().wait(3.3) == 0.0  # event: act at once
+    ten = PeriodicControl(10.0)
     assert ten.wait(0.0) == 0.0 and ten.wait(0.3) == 0.0  # on a tick
     assert ten.wait(0.1 + 0.2) == 0.0  # 0.30000000000000004: on the tick, despite float sums
     assert math.isclose(ten.wait(0.31), 0.09)
-    assert math.isclose(ControlRate(PERIODIC, 1.0).wait(12.0001), 0.9999)
+    assert math.isclose(PeriodicControl(1.0).wait(12.0001), 0.9999)
     with pytest.raises(ValueError):
-        ControlRate(PERIODIC, None)
+        PeriodicControl(0.0)
 
 
 def test_periodic_control_decides_only_at_ticks():

@@ -219,12 +219,12 @@ def test_study_page_in_chromium(tmp_path):
     with _browser() as pw:
         browser, page = _open(pw, out / "report.html", errors)
         status = page.locator("#status")
-        assert status.get_attribute("data-groups") == "6"
-        assert status.get_attribute("data-runs") == "12"
-        assert page.locator("#runs-table tr").count() == 13
+        assert status.get_attribute("data-groups") == "7"  # sweeping, static, 5 MDCPP ranges
+        assert status.get_attribute("data-runs") == "14"
+        assert page.locator("#runs-table tr").count() == 15
         assert "keeps no run's records" in page.locator("#kept").inner_text()
         box = page.locator("#time").bounding_box()
-        page.mouse.move(box["x"] + 60 + (box["width"] - 70) / 12, box["y"] + box["height"] - 75)
+        page.mouse.move(box["x"] + 60 + (box["width"] - 70) / 14, box["y"] + box["height"] - 75)
         assert "Sweeping" in page.locator("#tip").inner_text()  # hover values
         assert _pixel_spread(page.screenshot()) > 20
         browser.close()

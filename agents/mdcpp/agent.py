@@ -16,15 +16,19 @@ import math
 from collections.abc import Callable
 
 from agents.mdcpp.driving import MOVE, Driver
+from agents.mdcpp.params import MdcppParams
 from agents.mdcpp.planning.offline import first_partition, offline_plan
-from agents.mdcpp.policies.control import ControlRate
-from agents.mdcpp.policies.failures import Failures
-from agents.mdcpp.policies.pairwise import Pairing, pair_exchange
-from agents.mdcpp.policies.rendezvous import settle_s
+from agents.mdcpp.policies.balance import CountShares, PredictedShares
+from agents.mdcpp.policies.control import EventControl, PeriodicControl
+from agents.mdcpp.policies.failures import Beacons, NoBeacons, Reclaim
+from agents.mdcpp.policies.formation import Pairwise, Pooled
+from agents.mdcpp.policies.idle import Meet, Seek, Wait
+from agents.mdcpp.policies.paces import Measured
+from agents.mdcpp.policies.relaying import MultiHop, OneHop
+from agents.mdcpp.policies.trigger import PredictedGap, Starve
 from agents.mdcpp.protocol.backoff import Backoff
-from agents.mdcpp.protocol.discovery import Trigger
 from agents.mdcpp.protocol.latency import LatencyEstimate
-from agents.mdcpp.protocol.leader import Leader, pooled_deal
+from agents.mdcpp.protocol.leader import Leader
 from agents.mdcpp.protocol.member import Member
 from agents.mdcpp.protocol.messages import (
     ABORT,
@@ -67,7 +71,6 @@ class MdcppAgent:
         self.id = ctx.body.id
         self.team = frozenset(s.id for s in ctx.task.team)
         settings = Settings.from_params(ctx.task.params)
-        self.control = ControlRate(settings.control, settings.control_hz)
         timers = Timers(ctx.clock)
         latency = LatencyEstimate()
         driver = Driver(ctx, settings)
@@ -76,17 +79,10 @@ class MdcppAgent:
                           while_waiting=self._while_waiting)
         self.robot = Robot(ctx, settings, driver, rounds, timers, latency, backoff,
                            Outbox(ctx.radio))
-        if settings.beacons:  # docs/protocol.md, "Failures"
-            self.robot.failures = Failures(self.robot)
-            if driver.rendezvous is not None:  # beacons carry gossip (docs/protocol.md)
-                self.robot.failures.beacon.extra = driver.gossip
         self.member = Member(self.robot)
-        if settings.pairwise:  # Algorithm 2's literal exchanges, two neighbours at a time
-            self.leader = Leader(self.robot, self.member, pair_exchange)
-            self.trigger: Trigger = Pairing(self.robot, self.leader, self.member)
-        else:  # rounds over the trigger's neighbourhood (or component), pooled at one robot
-            self.leader = Leader(self.robot, self.member, pooled_deal)
-            self.trigger = Trigger(self.robot, self.leader)
+        choose_policies(self.robot, ctx.task.params, self.member)
+        self.leader = Leader(self.robot, self.member, self.robot.formation.deal)
+        self.trigger = self.robot.formation.starter(self.robot, self.leader, self.member)
         # every kind of agents.mdcpp.protocol.messages.FIELDS, and the side that handles it
         self.handlers: dict[str, Callable[[RoundMessage], None]] = {
             DISCOVER: self.trigger.on_discover,
@@ -105,7 +101,7 @@ class MdcppAgent:
             OUTCOME: self.member.on_outcome,
             ALIVE: self._on_alive,
             PING: self._on_ping,
-            ETA: self.trigger.on_eta,
+            ETA: self.robot.trigger.on_eta,
         }
 
     def run(self) -> AgentProcess:
@@ -117,7 +113,7 @@ class MdcppAgent:
         mine = grid.centroid(goal) if goal is not None else ctx.body.position()
         driver.goals = {i: grid.centroid(g) for i, g in goals.items()}
         driver.home = mine
-        driver.expect(goals, shares)
+        driver.idle_policy.expect(goals, shares)
         driver.seek_goals = sorted((grid.centroid(g) for i, g in goals.items() if i != self.id),
                                    key=lambda q: (math.dist(q, mine), q))
         driver.claim(set(shares.get(self.id, ())) | ({goal} if goal is not None else set()))
@@ -126,9 +122,8 @@ class MdcppAgent:
         if goal is not None:
             driver.start_leg(goal)
         driver.replan()
-        if r.failures is not None:
-            r.failures.start()
-        self.trigger.start()  # trigger: predicted: its first eta
+        r.failures.start()
+        r.trigger.start()  # trigger: predicted: its first eta
         recv = radio.receive()
         wake, wake_at = None, math.inf
         while True:
@@ -138,7 +133,7 @@ class MdcppAgent:
                 wake = clock.timeout(max(0.0, wake_at - clock.now))
             events = [recv] + [e for e in (driver.leg, wake) if e is not None]
             yield clock.any_of(events)
-            delay = self.control.wait(clock.now)
+            delay = r.control.wait(clock.now)
             if delay > 0:  # periodic control: what happened waits for the next tick
                 yield clock.timeout(delay)
             if driver.leg is not None and driver.leg.processed:
@@ -159,12 +154,11 @@ class MdcppAgent:
         r = self.robot
         lock, failures = r.rounds.lock, r.failures
         allowed = None if lock is None else lock.reserved
-        if failures is not None:
-            failures.changed()  # a covered cell, a round's cells: beacon at once
-            if not failures.act():  # hand-back first; suspended: no leg
-                allowed = frozenset()
-        hold = (settle_s(r.rounds, self.id, self.ctx.clock.now, r.backoff.retry_delay())
-                if r.settings.rendezvous else 0.0)
+        failures.changed()  # with beacons: a covered cell, a round's cells: beacon at once
+        if not failures.before_leg():  # hand-back first; suspended: no leg
+            allowed = frozenset()
+        hold = r.driver.idle_policy.hold_s(r.rounds, self.id, self.ctx.clock.now,
+                                           r.backoff.retry_delay())
         if hold > 0:  # a round to settle before it leaves (idle: rendezvous)
             if r.timers.next_due() > self.ctx.clock.now + hold:
                 r.timers.after(hold, lambda: None)  # wake up to go on
@@ -179,8 +173,7 @@ class MdcppAgent:
         teammate; else ``idle: seek`` moves a hop."""
         if self.leader.wander():
             return
-        f = self.robot.failures
-        if f is None or not f.look():  # failures: reclaim: go and listen for a silent one
+        if not self.robot.failures.listen_for_silent():  # failures: reclaim
             self.robot.driver.seek(self.robot.rounds.in_reach)
 
     def _on_message(self, msg: Message) -> None:
@@ -202,20 +195,43 @@ class MdcppAgent:
             # relayed to this robot: its answers go back the way it came
             self.robot.outbox.route(checked.rid, checked.path[::-1])
         self.leader.heard_from(checked)
-        if self.robot.failures is not None:
-            self.robot.failures.heard(checked)
+        self.robot.failures.heard(checked)
         self.handlers[checked.kind](checked)
-        if self.robot.failures is not None:
-            self.robot.failures.changed()
+        self.robot.failures.changed()
 
     def _on_alive(self, msg: RoundMessage) -> None:
         """A teammate's beacon (ignored when beacons are off)."""
-        if self.robot.failures is not None:
-            self.robot.failures.on_alive(msg)
-        if self.robot.driver.heard_beacon(msg):  # idle: rendezvous, and work in reach
-            self.robot.backoff.retry_now()
+        r = self.robot
+        r.failures.on_alive(msg)
+        if r.driver.idle_policy.on_beacon(r.driver, msg):  # idle: rendezvous, work in reach
+            r.backoff.retry_now()
 
     def _on_ping(self, msg: RoundMessage) -> None:
         """A teammate asks whether this robot is there (ignored when beacons are off)."""
-        if self.robot.failures is not None:
-            self.robot.failures.on_ping(msg)
+        self.robot.failures.on_ping(msg)
+
+
+def choose_policies(robot: Robot, p: MdcppParams, member: Member) -> None:
+    """The policies ``p`` chooses for ``robot`` (``agents.mdcpp.policies``), once: how rounds
+    form, whether robots relay, how cells are shared, when rounds start, what an idle robot
+    does, whether it learns its paces, and what it does about silent teammates."""
+    d, s = robot.driver, robot.settings
+    robot.control = (PeriodicControl(p.control_hz) if p.control == "periodic"
+                     else EventControl())
+    robot.formation = Pairwise() if p.protocol == "pairwise" else Pooled()
+    robot.relay = MultiHop(s.max_hops) if s.multihop else OneHop()
+    robot.balance = (PredictedShares(robot, member.estimate) if p.balance == "predicted"
+                     else CountShares())
+    robot.trigger = PredictedGap(robot, member.estimate) if p.trigger == "predicted" else Starve()
+    d.idle_policy = {"wait": Wait, "seek": Seek}[p.idle]() if p.idle != "rendezvous" else Meet(
+        d, p.reserve, p.heartbeat_s)
+    if s.predicts:
+        d.paces = Measured(robot.ctx.body.spec, d.grid)
+    if p.failures == "reclaim":
+        robot.failures = Reclaim(robot)
+    elif p.idle == "rendezvous":  # beacons carry what idle robots know of their teammates
+        robot.failures = Beacons(robot)
+    else:
+        robot.failures = NoBeacons()
+    if isinstance(robot.failures, Beacons):
+        robot.failures.beacon.extra = d.idle_policy.gossip  # rendezvous's gossip, or nothing

@@ -2,9 +2,8 @@
 
 The robot covers its cells one leg at a time in the order of its path, a nearest-neighbour tour
 (optionally improved by 2-opt) replanned from the current leg's end whenever its cells change.
-A robot with nothing to cover waits, or, with ``idle: seek``, moves towards the other robots'
-goals, or, with ``idle: rendezvous``, goes to meet the teammate with the most work left
-(:mod:`agents.mdcpp.policies.rendezvous`; ``docs/protocol.md``, "Idle robots").
+What it does with nothing to cover is its idle policy's (:mod:`agents.mdcpp.policies.idle`);
+whether it learns its paces, its paces policy's (:mod:`agents.mdcpp.policies.paces`).
 """
 
 from __future__ import annotations
@@ -13,10 +12,10 @@ import math
 from collections import deque
 from typing import Any
 
-from agents.mdcpp.planning.estimates import Estimates, path_s, transit_m
 from agents.mdcpp.planning.tour import plan_path
-from agents.mdcpp.policies.rendezvous import IdleLog, Known, Rendezvous
-from agents.mdcpp.protocol.messages import RoundMessage
+from agents.mdcpp.policies.idle import Wait
+from agents.mdcpp.policies.paces import Measured, Unmeasured
+from agents.mdcpp.policies.rendezvous import IdleLog
 from agents.mdcpp.settings import Settings
 from mdcpp_sim.api.grid import Cell, Point
 from mdcpp_sim.api.paths import along, paths_of
@@ -31,13 +30,13 @@ ARRIVED_M = 1.0
 class Driver:
     """The robot's owned cells, its planned path and the leg its body is driving."""
 
+    ARRIVED_M = ARRIVED_M
+
     def __init__(self, ctx: RobotContext, settings: Settings) -> None:
         self.ctx = ctx
         self.grid = ctx.task.grid
         self.two_opt = settings.two_opt
-        self.seeking = settings.seek
         self.seek_hop_m = settings.seek_hop_m
-        self.heartbeat_s = settings.heartbeat_s
         self.owned: set[Cell] = set()
         self.plan: deque[Cell] = deque()  # the path left, next cell first
         self.leg_cell: Cell | None = None  # the cell the current leg covers
@@ -47,13 +46,8 @@ class Driver:
         self.goals: dict[int, Point] = {}  # every robot's goal (Algorithm 1), by id
         self.home: Point | None = None  # this robot's own
         self.log = IdleLog(ctx.telemetry)  # out of work, contact, searching: for the records
-        self.rendezvous = (Rendezvous(self.grid, {s.id: s for s in ctx.task.team}, ctx.body.id,
-                                      settings.reserve) if settings.rendezvous else None)
-        self._offline: tuple[dict[int, Cell], dict[int, list[Cell]]] | None = None
-        # balance or trigger: predicted: its own paces and target share, learned as it works
-        self.estimates = (Estimates.of(ctx.body.spec, self.grid) if settings.predicts
-                          else None)
-        self._leg_from: tuple[Point, float, float] = ((0.0, 0.0), 0.0, 0.0)  # where, when, m
+        self.idle_policy: Wait = Wait()  # what it does with nothing to cover (the agent's)
+        self.paces: Unmeasured = Unmeasured()  # whether it learns its paces (the agent's)
 
     def spare(self) -> int:
         """Cells owned beyond the one on the current leg."""
@@ -85,9 +79,7 @@ class Driver:
 
     def start_leg(self, cell: Cell) -> None:
         """Drive to ``cell`` and cover it."""
-        if self.estimates is not None:  # where and when the leg starts, for the estimates
-            here = self.ctx.body.position()
-            self._leg_from = (here, self.ctx.clock.now, transit_m(self.grid, here, cell))
+        self.paces.leg_started(self.ctx.body.position(), self.ctx.clock.now, cell)
         self.leg_cell, self.leg_kind = cell, COVER
         self.leg = self.ctx.body.cover(cell)
 
@@ -107,102 +99,33 @@ class Driver:
         if self.leg_kind == COVER:
             self.owned.discard(result.cell)  # a covered cell leaves the claim by itself:
             self.leg_cell = None  # no report (docs/model.md, "Ownership")
-            if self.rendezvous is not None:
-                self.rendezvous.observe(result.targets)
-            if self.estimates is not None:
-                self.estimates.leg(self._leg_from[2], result.targets, result.t - self._leg_from[1])
+            self.idle_policy.covered(result.targets)
+            self.paces.leg_ended(result)
             if not self.owned:
                 self.log.out_of_work()
-        elif self.estimates is not None:
-            self.estimates.move(self._leg_from[2], float(result) - self._leg_from[1])
+        else:
+            self.paces.move_ended(float(result))
         return self.leg_kind
 
     def finish_s(self, cells: int | None = None) -> float:
         """Predicted time (absolute, simulated s) at which this robot will have covered the
         current leg's cell and the first ``cells`` cells of its path (all of them: None), at
         its estimated paces (``docs/algorithms.md``, "Balance by predicted finish time")."""
-        est, now = self.estimates, self.ctx.clock.now
-        assert est is not None
-        t = now
-        if self.leg is not None and self.leg_kind == COVER and self.leg_cell is not None:
-            start, t0, tm = self._leg_from
-            t = max(now, t0 + est.cell_s(tm))
-            here = self.grid.centroid(self.leg_cell)
-        else:
-            here = self.ctx.body.position()
+        paces = self.paces
+        assert isinstance(paces, Measured)
+        covering = self.leg is not None and self.leg_kind == COVER and self.leg_cell is not None
         path = list(self.plan) if cells is None else list(self.plan)[:cells]
-        return t + path_s(est, self.grid, here, path)
+        return paces.finish_s(self.ctx.clock.now, self.leg_cell if covering else None,
+                              self.ctx.body.position(), path)
 
     def idle(self) -> bool:
         """Nothing to cover and no leg or move under way."""
         return not self.owned and self.leg is None
 
-    def expect(self, goals: dict[int, Cell], shares: dict[int, list[Cell]]) -> None:
-        """The offline plan (every robot's goal and first share): ``idle: rendezvous`` knows
-        each teammate's first tour from it before it hears anything."""
-        self._offline = (goals, shares)
-
-    def _first_tours(self) -> None:
-        """``idle: rendezvous``, once: each teammate's first tour, planned as it plans it (its
-        goal first, then its path over its share from there), known as of t = 0."""
-        if self._offline is None or self.rendezvous is None:
-            return
-        goals, shares = self._offline
-        self._offline = None
-        for s in self.ctx.task.team:
-            g = goals.get(s.id)
-            if s.id == self.ctx.body.id or g is None:
-                continue
-            rest = set(shares.get(s.id, ())) - {g}
-            path = plan_path(self.grid, self.grid.centroid(g), rest, improve=self.two_opt)
-            self.rendezvous.learn(Known(s.id, 0.0, s.start, (g, *path)))
-
-    def heard_beacon(self, msg: RoundMessage) -> bool:
-        """``idle: rendezvous``: take in a teammate's ``alive`` (its own state, and its gossip of
-        others'). Returns whether this robot, out of work, has just heard of work it could take
-        (then it asks for a round at once, while the teammate is in reach)."""
-        rv = self.rendezvous
-        if rv is None:
-            return False
-        rv.direct[msg.src] = self.ctx.clock.now
-        rv.learn(Known(msg.src, msg.sent_at, msg.position, msg.tour))
-        for j, at, position, tour in msg.mates:
-            rv.learn(Known(j, at, position, tour))
-        if self.idle() and rv.worth(len(msg.tour)):
-            self.log.contact("alive", msg.src)
-            return True
-        return False
-
-    def gossip(self) -> dict:
-        """``idle: rendezvous``: the gossip a beacon carries (``mates``), of the teammates this
-        robot has not heard for two heartbeats."""
-        assert self.rendezvous is not None
-        return self.rendezvous.gossip(self.ctx.clock.now, 2 * self.heartbeat_s)
-
     def seek(self, in_reach: int) -> None:
-        """A robot with no cells, whose last neighbourhood (``in_reach`` robots) was not the
-        whole team, moves instead of waiting where it is (with the whole team in reach there
-        is nowhere better to be): ``idle: seek``, a hop towards the next other robot's goal;
-        ``idle: rendezvous``, a hop towards where it expects to meet the teammate with the
-        most work left (:class:`~agents.mdcpp.policies.rendezvous.Rendezvous`)."""
-        if self.rendezvous is not None and self.idle():
-            point = None
-            if in_reach < len(self.ctx.task.team):
-                self._first_tours()
-                point = self.rendezvous.next_point(self.ctx.clock.now, self.ctx.body.position(),
-                                                   ARRIVED_M)
-            if point is None:
-                self.log.end_search("nobody" if in_reach < len(self.ctx.task.team) else "waits")
-                return
-            self.log.search("rendezvous")
-            self.hop_towards(point, self.rendezvous.hop_m(self.seek_hop_m))
-            return
-        if not self.seeking or not self.idle():
-            return
-        if in_reach < len(self.ctx.task.team) and self.tour():
-            self.log.search("seek")
-        else:
-            self.log.end_search("waits")
+        """A robot with no cells, backing off, whose last neighbourhood held ``in_reach``
+        robots: what its idle policy does meanwhile."""
+        self.idle_policy.seek(self, in_reach)
 
     def tour(self) -> bool:
         """If idle, move a hop on the tour of the other robots' goals (in turn, nearest first):
@@ -248,6 +171,5 @@ class Driver:
         self.leg = self.ctx.body.move_to(point)
 
     def _moving(self, here: Point, metres: float) -> None:
-        """A move starts: remember where and when, for the estimates."""
-        if self.estimates is not None:
-            self._leg_from = (here, self.ctx.clock.now, metres)
+        """A move starts: where and when, for the paces."""
+        self.paces.move_started(here, self.ctx.clock.now, metres)

@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from dataclasses import dataclass, field
 
 from agents.mdcpp.driving import Driver
+from agents.mdcpp.policies.balance import CountShares
+from agents.mdcpp.policies.control import EventControl
+from agents.mdcpp.policies.failures import NoBeacons
+from agents.mdcpp.policies.formation import Pooled
+from agents.mdcpp.policies.relaying import OneHop
+from agents.mdcpp.policies.trigger import Starve
 from agents.mdcpp.protocol.backoff import Backoff
 from agents.mdcpp.protocol.latency import LatencyEstimate
 from agents.mdcpp.protocol.messages import Outbox
@@ -13,9 +18,6 @@ from agents.mdcpp.protocol.rounds import Rounds
 from agents.mdcpp.protocol.timers import Timers
 from agents.mdcpp.settings import Settings
 from mdcpp_sim.api.robot import RobotContext
-
-if TYPE_CHECKING:
-    from agents.mdcpp.policies.failures import Failures
 
 
 @dataclass
@@ -33,7 +35,13 @@ class Robot:
     latency: LatencyEstimate  # its timeouts
     backoff: Backoff  # when it may start its next round, how often it repeats messages
     outbox: Outbox  # sends the protocol's messages
-    failures: Failures | None = None  # beacons, presumptions, hand-backs (failures: reclaim)
+    # the policies its options choose (agents.mdcpp.policies; MdcppAgent chooses them)
+    control: EventControl = field(default_factory=EventControl)  # control
+    formation: Pooled = field(default_factory=Pooled)  # protocol
+    relay: OneHop = field(default_factory=OneHop)  # max_hops
+    balance: CountShares = field(default_factory=CountShares)  # balance
+    trigger: Starve = field(default_factory=Starve)  # trigger
+    failures: NoBeacons = field(default_factory=NoBeacons)  # failures (and beacons)
 
     @property
     def id(self) -> int:

@@ -13,7 +13,7 @@ one robot's side of it:
   a timeout apart, unanswered; never while ``j`` itself has heard nobody for the suspend time
   (it may be the one cut off). Being out of range is therefore never failure;
 - **reclaim, in two stages**: after ``presume_s`` of silence the tour from index
-  :meth:`Failures.prefix` on (stage 1: the cells ``i`` cannot have reached before it suspended,
+  :meth:`Beacons.prefix` on (stage 1: the cells ``i`` cannot have reached before it suspended,
   below), after ``2 x presume_s`` all of it (stage 2). The presumer asks for a round; its
   presumptions go to the leader with its ``locked`` (``claims``, and every member's newest
   ``views`` of long-silent teammates); the leader deals the dead robot's cells with the pool and
@@ -38,11 +38,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from agents.mdcpp.policies.teammates import Beacon, Teammates
 from agents.mdcpp.protocol.messages import PING, RoundMessage, wire
-from agents.mdcpp.robot import Robot
 from mdcpp_sim.api.grid import Cell, Point
+
+if TYPE_CHECKING:
+    from agents.mdcpp.robot import Robot
 
 PINGS = 3
 """How many direct pings, a latency timeout apart, a silent teammate leaves unanswered before
@@ -65,11 +68,59 @@ class Presumed:
     evidence: dict = field(default_factory=dict)
 
 
-class Failures:
-    """Beacons, presumptions, tombstones and hand-backs of one robot. Built whenever beacons
-    are on (:attr:`~agents.mdcpp.settings.Settings.beacons`); it presumes, suspends and goes
-    listening only with ``failures: reclaim`` (another use of beacons gets the beacons and the
-    :class:`Teammates` alone)."""
+class NoBeacons:
+    """No beacons (``failures: ignore`` and ``idle`` other than ``rendezvous``): robots know
+    of their teammates only what rounds tell them, and nothing of failures."""
+
+    def start(self) -> None:
+        """The robot starts its mission."""
+
+    def changed(self) -> None:
+        """The robot's owned set may have changed."""
+
+    def before_leg(self) -> bool:
+        """Before the robot starts a leg; whether it may start one now."""
+        return True
+
+    def heard(self, msg: RoundMessage) -> None:
+        """Any checked message came from ``msg.src``."""
+
+    def on_alive(self, msg: RoundMessage) -> None:
+        """A teammate's beacon: not listened to."""
+
+    def on_ping(self, msg: RoundMessage) -> None:
+        """A teammate asks whether this robot is there: not answered."""
+
+    def learn(self, tombs: list[tuple[int, int, int, tuple[Cell, ...]]]) -> None:
+        """A round this robot was in committed with these tombstones."""
+
+    def wants_reclaim(self) -> bool:
+        """Does this robot hold presumptions to reclaim (it asks for a round)?"""
+        return False
+
+    def alone(self) -> bool:
+        """May a presumer that hears nobody else reclaim by itself?"""
+        return False
+
+    def listen_for_silent(self) -> bool:
+        """With nothing to cover: go and listen for a silent teammate? Whether it moved."""
+        return False
+
+    def locked_fields(self) -> dict:
+        """What a member's ``locked`` carries of failures."""
+        return {}
+
+    def reclaims_of_round(self, ids: list[int], parts: dict, member_claims: dict
+                          ) -> dict[int, tuple[int, int, list[Cell]]]:
+        """What a round over ``ids`` that this robot leads takes over of robots presumed
+        dead: robot -> (version, from, cells dealt)."""
+        return {}
+
+
+class Beacons(NoBeacons):
+    """Beacons, tombstones and hand-backs of one robot (``idle: rendezvous`` without
+    ``failures: reclaim``: what idle robots know of their teammates), presuming nobody dead;
+    :class:`Reclaim` presumes, suspends and goes listening too."""
 
     def __init__(self, robot: Robot) -> None:
         self.robot = robot
@@ -121,9 +172,9 @@ class Failures:
         else:
             self._send()
 
-    def done(self) -> set[Cell]:
+    def covered_while_presumed(self) -> set[Cell]:
         """Cells of this robot's own tombstones that it covered itself (silent, it did not
-        know): whoever took them over drops them."""
+        know): whoever took them over drops them (a beacon's ``done``)."""
         return self._covered & self.mates.reclaimed_cells(self.id)
 
     def _leg(self) -> Cell | None:
@@ -132,21 +183,17 @@ class Failures:
         return d.leg_cell if d.leg is not None else None
 
     def _fields(self) -> dict:
-        """A beacon's optional fields: ``done``, ``leg``, with ``failures: reclaim`` the
-        ``views`` of teammates long silent (gossip: whoever reclaims their cells knows the
-        newest tour anyone heard) and, with ``unreported_cells`` set, ``seen`` (every beacon
-        witnesses what its sender holds of its teammates)."""
-        done, leg = self.done(), self._leg()
+        """A beacon's optional fields: ``done`` (:meth:`covered_while_presumed`), ``leg``,
+        and what :meth:`_more_fields` adds."""
+        done, leg = self.covered_while_presumed(), self._leg()
         fields: dict = {"done": wire(done)} if done else {}
         if leg is not None:
             fields["leg"] = [[leg[0], leg[1]]]
-        s = self.robot.settings
-        if s.reclaim and not math.isinf(s.unreported_cells):
-            fields["seen"] = self.mates.seen()
-        views = self.views() if s.reclaim else []
-        if views:
-            fields["views"] = views
+        self._more_fields(fields)
         return fields
+
+    def _more_fields(self, fields: dict) -> None:
+        """More optional fields of a beacon (:class:`Reclaim`'s)."""
 
     def _send(self, **more: bool) -> None:
         self.beacon.broadcast(self.robot.ctx.body.position(), self.tour(), self.mates,
@@ -205,7 +252,7 @@ class Failures:
 
     # --- hand-back and suspension ---------------------------------------------------------
 
-    def act(self) -> bool:
+    def before_leg(self) -> bool:
         """Before the robot starts a leg: apply a tombstone for itself (not while in a round:
         its cells are frozen); returns whether it may start a leg now (if not, it moves
         towards a teammate to listen for, covering nothing)."""
@@ -235,16 +282,8 @@ class Failures:
         return False
 
     def must_report(self) -> bool:
-        """Must this robot be heard before it covers more (``failures: reclaim``)? It has
-        covered ``unreported_cells`` cells that no teammate is known to hold in its beacons
-        (a teammate's ``seen``), and some teammate it has not presumed dead could hear of
-        them. Else, were it to fail now, those cells would be reclaimed and covered again."""
-        budget = self.robot.settings.unreported_cells
-        if not self.robot.settings.reclaim or len(self._unreported) < budget:
-            return False
-        now, presume = self.robot.ctx.clock.now, self.robot.settings.presume_s
-        return any(j not in self.presumed and (j not in self.mates.dead or self.mates.silent_for(
-            j, now) < presume) for j in self.specs if j != self.id)
+        """Must this robot be heard before it covers more (:class:`Reclaim`)?"""
+        return False
 
     def _ask(self, changed: bool = False) -> None:
         """Beacon with ``ask`` (answer me), a latency timeout after the last ask, then at
@@ -260,15 +299,8 @@ class Failures:
         self.robot.timers.after(wait, lambda: None)
 
     def suspended(self) -> bool:
-        """Has this robot heard nobody for ``SUSPEND x presume_s`` while it should hear a
-        teammate it has not presumed dead (so that teammate may be presuming it dead)?"""
-        now = self.robot.ctx.clock.now
-        if not self.robot.settings.reclaim or (
-                now - self.mates.last_heard_any < SUSPEND * self.robot.settings.presume_s):
-            return False
-        return any(self._in_reach(j, now) is not None for j, h in self.mates.heard.items()
-                   if j not in self.presumed
-                   and not self.mates.reclaimed(j, h.version, self.prefix(j)))
+        """Does this robot start no leg until it hears anyone (:class:`Reclaim`)?"""
+        return False
 
     def cut_off(self) -> bool:
         """Has this robot heard nobody for ``SUSPEND x presume_s``, in a team of three or
@@ -289,27 +321,6 @@ class Failures:
                 heard, key=lambda j: (math.dist(here, heard[j].position), j))]
         if self._search:
             d.hop_in_turn(self._search)
-
-    def look(self) -> bool:
-        """A robot with nothing to cover goes and listens for a teammate silent for
-        ``presume_s`` whose cells it cannot yet presume reclaimable (it is out of reach of
-        where that teammate could be): a hop towards the middle of those points. Returns
-        whether it moved."""
-        d, now = self.robot.driver, self.robot.ctx.clock.now
-        if not self.robot.settings.reclaim or not d.idle():
-            return False
-        for robot, h in sorted(self.mates.heard.items()):
-            if (robot in self.presumed or not h.tour or self.mates.reclaimed(robot, h.version)
-                    or self.mates.silent_for(robot, now) < self.robot.settings.presume_s
-                    or self._in_reach(robot, now) is not None):
-                continue
-            pts = self._could_be(robot, now)
-            mid = (sum(p[0] for p in pts) / len(pts), sum(p[1] for p in pts) / len(pts))
-            if d.arrived(mid):
-                continue
-            d.hop_towards(mid)
-            return True
-        return False
 
     # --- presumption --------------------------------------------------------------------------
 
@@ -353,6 +364,10 @@ class Failures:
         return [[p.robot, p.version, p.stage, [[i, j] for i, j in p.tour]]
                 for p in sorted(self.presumed.values(), key=lambda p: p.robot)]
 
+    def locked_fields(self) -> dict:
+        """Its presumptions (``claims``) and its views of the silent (``views``), if any."""
+        return {k: v for k, v in (("claims", self.claims()), ("views", self.views())) if v}
+
     def views(self) -> list[list]:
         """Its newest beacons of teammates silent for ``presume_s / 2`` (maybe presumed dead
         by another member): ``[[robot, version, tour], ...]``."""
@@ -360,6 +375,28 @@ class Failures:
         return [[j, h.version, [[a, b] for a, b in self.mates.tour_of(h)]]
                 for j, h in sorted(self.mates.heard.items())
                 if h.tour and self.mates.silent_for(j, now) >= SUSPEND * s.presume_s]
+
+    def reclaims_of_round(self, ids: list[int], parts: dict, member_claims: dict
+                          ) -> dict[int, tuple[int, int, list[Cell]]]:
+        """What a round over ``ids`` that this robot leads takes over: the robots presumed
+        dead by its members (its own presumptions, and ``member_claims``, member -> (claims,
+        views) as their ``locked`` carried them; :meth:`reclaims`), less the cells a member
+        pools itself (``parts``: member -> (key, alpha, cells)): robot -> (version, from,
+        cells dealt)."""
+        claims, views = list(self.claims()), list(self.views())
+        for i in ids:
+            if i != self.id and i in member_claims:
+                claims += member_claims[i][0]
+                views += member_claims[i][1]
+        claims = [(r, v, s, tuple(map(tuple, t))) for r, v, s, t in claims]
+        views = [(r, v, tuple(map(tuple, t))) for r, v, t in views]
+        taken: set[Cell] = set().union(*(parts[i][2] for i in ids))
+        out = {}
+        for robot, (version, start, cands) in self.reclaims(ids, claims, views).items():
+            cells = sorted(set(cands) - taken)
+            taken.update(cells)
+            out[robot] = (version, start, cells)
+        return out
 
     def reclaims(self, members: list[int], claims: list, views: list
                  ) -> dict[int, tuple[int, int, list[Cell]]]:
@@ -438,19 +475,7 @@ class Failures:
         return 0
 
     def _check_silences(self) -> None:
-        """Start a series of pings to every teammate silent for ``presume_s`` that this robot
-        should hear and whose cells were not reclaimed (at that stage)."""
-        now = self.robot.ctx.clock.now
-        if not self.robot.settings.reclaim or self.cut_off():
-            return  # no reclaiming; or it hears nobody at all: it may be the one cut off
-        for robot in sorted(self.mates.heard):
-            p = self.presumed.get(robot)
-            stage = self._stage(robot, now)
-            if (robot in self._pinging or stage == 0 or (p is not None and p.stage >= stage)
-                    or self._in_reach(robot, now) is None):
-                continue
-            self._pinging[robot] = 0
-            self._ping(robot, stage)
+        """Presume silent teammates dead (:class:`Reclaim`)."""
 
     def _ping(self, robot: int, stage: int) -> None:
         if robot not in self._pinging:
@@ -484,3 +509,75 @@ class Failures:
         self.robot.ctx.telemetry.trace("presumed", dead=robot, version=h.version, stage=stage,
                                        cells=len(h.tour), **evidence)
         self.robot.backoff.retry_now()  # ask for a round at once
+
+
+class Reclaim(Beacons):
+    """``failures: reclaim``: beacons, and presumptions of silent teammates on evidence,
+    suspension, witnesses of its covers (module doc)."""
+
+    def _more_fields(self, fields: dict) -> None:
+        """With ``unreported_cells`` set, ``seen`` (every beacon witnesses what its sender
+        holds of its teammates), and the ``views`` of teammates long silent (gossip: whoever
+        reclaims their cells knows the newest tour anyone heard)."""
+        if not math.isinf(self.robot.settings.unreported_cells):
+            fields["seen"] = self.mates.seen()
+        views = self.views()
+        if views:
+            fields["views"] = views
+
+    def must_report(self) -> bool:
+        """Must this robot be heard before it covers more? It has covered ``unreported_cells``
+        cells that no teammate is known to hold in its beacons (a teammate's ``seen``), and
+        some teammate it has not presumed dead could hear of them. Else, were it to fail now,
+        those cells would be reclaimed and covered again."""
+        if len(self._unreported) < self.robot.settings.unreported_cells:
+            return False
+        now, presume = self.robot.ctx.clock.now, self.robot.settings.presume_s
+        return any(j not in self.presumed and (j not in self.mates.dead or self.mates.silent_for(
+            j, now) < presume) for j in self.specs if j != self.id)
+
+    def suspended(self) -> bool:
+        """Has this robot heard nobody for ``SUSPEND x presume_s`` while it should hear a
+        teammate it has not presumed dead (so that teammate may be presuming it dead)?"""
+        now = self.robot.ctx.clock.now
+        if now - self.mates.last_heard_any < SUSPEND * self.robot.settings.presume_s:
+            return False
+        return any(self._in_reach(j, now) is not None for j, h in self.mates.heard.items()
+                   if j not in self.presumed
+                   and not self.mates.reclaimed(j, h.version, self.prefix(j)))
+
+    def listen_for_silent(self) -> bool:
+        """A robot with nothing to cover goes and listens for a teammate silent for
+        ``presume_s`` whose cells it cannot yet presume reclaimable (it is out of reach of
+        where that teammate could be): a hop towards the middle of those points. Returns
+        whether it moved."""
+        d, now = self.robot.driver, self.robot.ctx.clock.now
+        if not d.idle():
+            return False
+        for robot, h in sorted(self.mates.heard.items()):
+            if (robot in self.presumed or not h.tour or self.mates.reclaimed(robot, h.version)
+                    or self.mates.silent_for(robot, now) < self.robot.settings.presume_s
+                    or self._in_reach(robot, now) is not None):
+                continue
+            pts = self._could_be(robot, now)
+            mid = (sum(p[0] for p in pts) / len(pts), sum(p[1] for p in pts) / len(pts))
+            if d.arrived(mid):
+                continue
+            d.hop_towards(mid)
+            return True
+        return False
+
+    def _check_silences(self) -> None:
+        """Start a series of pings to every teammate silent for ``presume_s`` that this robot
+        should hear and whose cells were not reclaimed (at that stage)."""
+        now = self.robot.ctx.clock.now
+        if self.cut_off():
+            return  # it hears nobody at all: it may be the one cut off
+        for robot in sorted(self.mates.heard):
+            p = self.presumed.get(robot)
+            stage = self._stage(robot, now)
+            if (robot in self._pinging or stage == 0 or (p is not None and p.stage >= stage)
+                    or self._in_reach(robot, now) is None):
+                continue
+            self._pinging[robot] = 0
+            self._ping(robot, stage)

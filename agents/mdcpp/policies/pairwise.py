@@ -19,6 +19,7 @@ its cells last changed; across a component the exchanges stop when every robot i
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -29,8 +30,10 @@ from agents.mdcpp.protocol.leader import Leader
 from agents.mdcpp.protocol.member import Member
 from agents.mdcpp.protocol.messages import RoundId
 from agents.mdcpp.protocol.rounds import Lock
-from agents.mdcpp.robot import Robot
 from mdcpp_sim.api.grid import Cell, Grid, Point
+
+if TYPE_CHECKING:
+    from agents.mdcpp.robot import Robot
 
 
 def pair_exchange(grid: Grid, parts: Sequence[frozenset[Cell]], keys: Sequence[Point],

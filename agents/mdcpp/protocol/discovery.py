@@ -17,12 +17,14 @@ member's parent) gives the routes of the round's messages.
 
 from __future__ import annotations
 
-import math
+from typing import TYPE_CHECKING
 
 from agents.mdcpp.protocol.leader import Leader
-from agents.mdcpp.protocol.messages import CALL, DISCOVER, ETA, HERE, RoundId, RoundMessage
+from agents.mdcpp.protocol.messages import CALL, DISCOVER, RoundId, RoundMessage
 from agents.mdcpp.protocol.rounds import Discovery, tree_path
-from agents.mdcpp.robot import Robot
+
+if TYPE_CHECKING:
+    from agents.mdcpp.robot import Robot
 
 
 class Trigger:
@@ -32,59 +34,20 @@ class Trigger:
         self.robot, self.leader = robot, leader
         self.id = robot.id
         self.rounds, self.outbox, self.timers = robot.rounds, robot.outbox, robot.timers
-        self._seen: set[RoundId] = set()  # multi-hop: the discovers this robot has answered
-        # trigger: predicted: neighbours' predicted finishes (robot -> (heard at, finish)),
-        # whether a gap may fire, whether one has, when it last did, etas sent
-        self.finishes: dict[int, tuple[float, float]] = {}
-        self.armed, self.gap_due, self.fired_at, self.etas = True, False, -math.inf, 0
-
-    def start(self) -> None:
-        """``trigger: predicted``: broadcast the first ``eta`` now, then every ``eta_s``."""
-        if self.robot.settings.trigger == "predicted":
-            self._eta()
-
-    def _eta(self) -> None:
-        est = self.leader.member.estimate()
-        self.etas += 1
-        self.outbox.broadcast(ETA, (self.id, self.etas), estimate=est)
-        self._gap(est["finish"])
-        self.timers.after(self.robot.settings.eta_s, self._eta)
-
-    def on_eta(self, msg: RoundMessage) -> None:
-        """A neighbour's predicted finish (``trigger: predicted``; ignored otherwise)."""
-        if self.robot.settings.trigger != "predicted" or msg.estimate is None:
-            return
-        self.finishes[msg.src] = (self.robot.ctx.clock.now, msg.estimate.finish)
-        self._gap(self.leader.member.estimate()["finish"])
-
-    def _gap(self, mine: float) -> None:
-        """Fire (or re-arm) on the widest gap between this robot's predicted finish ``mine``
-        and a neighbour's heard within two ``eta_s``."""
-        s, now = self.robot.settings, self.robot.ctx.clock.now
-        fresh = [f for at, f in self.finishes.values() if now - at <= 2 * s.eta_s]
-        if not fresh:
-            return
-        ahead = max(fresh) - mine  # how much sooner than the latest neighbour it is done
-        if max(abs(f - mine) for f in fresh) < s.trigger_rearm_s:
-            self.armed = True
-        if self.armed and ahead > s.trigger_gap_s and now >= self.fired_at + s.trigger_interval_s:
-            self.armed, self.gap_due, self.fired_at = False, True, now
-            self.robot.ctx.telemetry.trace("gap", ahead=round(ahead, 3))
 
     def wants_round(self) -> bool:
-        """Is this robot short of cells (fewer than ``n0`` beyond its current leg), has a
-        predicted gap fired (``trigger: predicted``), or does it hold presumptions to reclaim
-        (``docs/protocol.md``, "Failures")?"""
-        f = self.robot.failures
-        return self.robot.driver.spare() < self.robot.settings.n0 or self.gap_due or (
-            f is not None and f.wants_reclaim())
+        """Is this robot short of cells (fewer than ``n0`` beyond its current leg), has its
+        trigger policy asked for a round (``trigger: predicted``: a gap), or does it hold
+        presumptions to reclaim (``docs/protocol.md``, "Failures")?"""
+        r = self.robot
+        return r.driver.spare() < r.settings.n0 or r.trigger.due or r.failures.wants_reclaim()
 
     def maybe_start(self) -> None:
         """Start a round if this robot wants one, is free and is past its back-off."""
         r = self.robot
         if not self.wants_round() or not self.rounds.free() or not r.backoff.expired():
             return
-        self.gap_due = False
+        r.trigger.round_started()
         self.rounds.counter += 1
         rid = (self.id, self.rounds.counter)
         self.rounds.discovery = Discovery(rid)
@@ -95,15 +58,13 @@ class Trigger:
         d = self.rounds.discovery
         if d is None or d.rid != rid or d.called is not None:
             return
-        if self.robot.settings.multihop and len(d.responders) > d.heard:
-            # robots still answering: the wave may not have reached the far end yet
-            d.heard = len(d.responders)
+        if self.robot.relay.keep_listening(d):  # robots still answering (multi-hop rounds)
             self.timers.after(self.robot.latency.timeout(), lambda: self._end_discovery(rid))
             return
-        tree = d.tree() if self.robot.settings.multihop else {}
+        tree = self.robot.relay.tree(d)
         members = sorted(d.responders | set(tree) | {self.id})
         f = self.robot.failures
-        if len(members) == 1 and (f is None or not f.wants_reclaim() or not f.alone()):
+        if len(members) == 1 and (not f.wants_reclaim() or not f.alone()):
             self._failed(rid)  # alone; a presumer that hears nobody else reclaims by itself
             return
         if set(members) - {self.id} <= d.empty and self.leader.member.nothing_to_deal():
@@ -155,22 +116,14 @@ class Trigger:
         """A robot short of cells asks who is free: answer if free and the round is new. In a
         multi-hop round, answer only the first copy (its sender is this robot's parent),
         along the chain it came by, and pass it on if it may go further."""
-        rid, multihop = msg.rid, self.robot.settings.multihop
-        if not self.rounds.free() or rid in self.rounds.finished or (
-                multihop and (rid in self._seen or rid[0] == self.id or self.id in msg.path)):
+        relay = self.robot.relay
+        if not self.rounds.free() or msg.rid in self.rounds.finished or not relay.fresh_discover(
+                self.id, msg):
             return
         empty = self._empty()
         if msg.empty and empty:  # it and the trigger have nothing to deal: see _end_discovery
             self.robot.backoff.back_off()
-        if not multihop:
-            self.outbox.send(msg.src, HERE, rid, **empty)
-            return
-        self._seen.add(rid)
-        chain = [*(msg.path or (msg.src,)), self.id]  # the trigger ... this robot
-        self.outbox.route(rid, chain[::-1])
-        self.outbox.send(rid[0], HERE, rid, **empty)
-        if len(chain) - 1 < self.robot.settings.max_hops:
-            self.outbox.rebroadcast(DISCOVER, rid, chain, **({"empty": True} if msg.empty else {}))
+        relay.answer_discover(self.outbox, self.id, msg, empty)
 
     def on_here(self, msg: RoundMessage) -> None:
         """A free robot answered this robot's ``discover`` (over ``msg.path`` if relayed)."""

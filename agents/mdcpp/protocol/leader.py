@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from agents.mdcpp.planning.capacity import predicted_shares
 from agents.mdcpp.planning.ccvt_swap import random_deal, swap_until_stable_counted
 from agents.mdcpp.planning.estimates import Estimate
 from agents.mdcpp.protocol.member import Member
@@ -33,8 +33,10 @@ from agents.mdcpp.protocol.messages import (
     wire,
 )
 from agents.mdcpp.protocol.rounds import Decision, Leading, tree_path
-from agents.mdcpp.robot import Robot
 from mdcpp_sim.api.grid import Cell, Grid, Point
+
+if TYPE_CHECKING:
+    from agents.mdcpp.robot import Robot
 
 Deal = Callable[..., tuple[list[list[Cell]], int]]
 """How a leader turns its members' swappable cells (in id order), heap keys and capacities
@@ -50,30 +52,6 @@ def pooled_deal(grid: Grid, parts: Sequence[frozenset[Cell]], keys: Sequence[Poi
     round's members)."""
     dealt = random_deal(set().union(*parts), alphas, rng, shares)
     return swap_until_stable_counted(grid, dealt, keys)
-
-
-def predicted_capacities(now: float, half_cell: float, pooled: Sequence[int],
-                         estimates: Sequence[Estimate | None], priors: Sequence[Estimate]
-                         ) -> list[int]:
-    """``balance: predicted``: each member's capacity of the ``sum(pooled)`` cells dealt, so
-    that the members' predicted finish times come out as equal as whole cells allow
-    (``docs/algorithms.md``, "Balance by predicted finish time"). A member ``k`` that sent no
-    (or a malformed) estimate counts at ``priors[k]``: its mean speeds, done with what it keeps
-    now. Every pooled cell holds targets with the pool's expected share, the members'
-    estimates weighted by the cells each pooled; member ``k`` then takes
-    ``half_cell * (pace_T + (1 - share) pace_D + share pace_I)`` a cell (a side-neighbour leg),
-    after ``max(now, kept_k)``."""
-    est = [e if e is not None else p for e, p in zip(estimates, priors, strict=True)]
-    n = sum(pooled)
-    share = (sum(m * e.targets for m, e in zip(pooled, est, strict=True)) / n if n
-             else sum(e.targets for e in est) / len(est))
-    return predicted_shares([max(now, e.kept) for e in est],
-                            [e.per_cell_s(half_cell, share) for e in est], n)
-
-def _fields(wire: dict) -> dict:
-    """An ``estimate`` as :func:`agents.mdcpp.planning.estimates.Estimates.wire` writes it, as
-    :class:`Estimate`'s fields."""
-    return {**wire, "paces": tuple(wire["paces"])}
 
 
 _OUT_OF_ROUND = (DISCOVER, HERE, CALL, LOCK, LOCKED)
@@ -97,8 +75,7 @@ class Leader:
         waits for answers scale with the longest route."""
         lead = self.rounds.leading = Leading(rid, members)
         self.estimates = {}
-        if not self.robot.settings.pairwise:  # an exchange's two are not the neighbourhood
-            self.rounds.in_reach = len(members)
+        self.robot.formation.joined(self.rounds, members)
         for m in members:
             if m != self.id:
                 path = tree_path(tree, self.id, m) if tree else [self.id, m]
@@ -131,7 +108,7 @@ class Leader:
         ctx = self.robot.ctx
         parts = {self.id: (mine.position, ctx.body.spec.alpha, mine.swappable), **lead.replies}
         ids = sorted(parts)
-        reclaimed = self._reclaims(ids, parts, lead)
+        reclaimed = self.robot.failures.reclaims_of_round(ids, parts, lead.claims)
         if reclaimed:  # the dead robots' cells join the pool with the leader's own
             pos, alpha, own = parts[self.id]
             parts[self.id] = (pos, alpha, own.union(*(c for _, _, c in reclaimed.values())))
@@ -147,8 +124,7 @@ class Leader:
             self.member.hold(mine, sorted(parts[self.id][2]))
             self._conclude(rid, COMMIT)
             return
-        extra = {"shares": self._capacities(ids, parts)} \
-            if self.robot.settings.balance == "predicted" else {}
+        extra = self.robot.balance.capacities(ids, parts, self.estimates)
         dealt, pairs = self.deal(ctx.task.grid, [parts[i][2] for i in ids],
                                  [parts[i][0] for i in ids], [parts[i][1] for i in ids], ctx.rng,
                                  **extra)
@@ -161,43 +137,6 @@ class Leader:
         mine.tombs = tuple((r, v, s, tuple(c)) for r, (v, s, c) in sorted(reclaimed.items()))
         self.member.hold(mine, shares[self.id])
         self._prepare(rid)
-
-    def _capacities(self, ids: list[int], parts: dict) -> list[int]:
-        """``balance: predicted``: the members' capacities from their estimates (this robot's
-        own, as of now; :func:`predicted_capacities`)."""
-        ctx, d = self.robot.ctx, self.robot.driver
-        self.estimates[self.id] = Estimate(**_fields(self.member.estimate()))
-        priors = []
-        for i in ids:
-            spec = ctx.task.spec(i)
-            priors.append(Estimate(ctx.clock.now, ctx.clock.now,
-                                   (1 / spec.v_max, 1 / spec.v_det, 1 / spec.v_int), 0.5))
-        return predicted_capacities(ctx.clock.now, d.grid.cell / 2,
-                                    [len(parts[i][2]) for i in ids],
-                                    [self.estimates.get(i) for i in ids], priors)
-
-    def _reclaims(self, ids: list[int], parts: dict, lead: Leading
-                  ) -> dict[int, tuple[int, int, list[Cell]]]:
-        """The cells of the robots the round's members presumed dead (``failures: reclaim``,
-        :meth:`agents.mdcpp.policies.failures.Failures.reclaims`), less the cells a member pools
-        itself: robot -> (version, from, cells dealt)."""
-        f = self.robot.failures
-        if f is None:
-            return {}
-        claims, views = list(f.claims()), list(f.views())
-        for i in ids:
-            if i != self.id and i in lead.claims:
-                claims += lead.claims[i][0]
-                views += lead.claims[i][1]
-        claims = [(r, v, s, tuple(map(tuple, t))) for r, v, s, t in claims]
-        views = [(r, v, tuple(map(tuple, t))) for r, v, t in views]
-        taken: set[Cell] = set().union(*(parts[i][2] for i in ids))
-        out = {}
-        for robot, (version, start, cands) in f.reclaims(ids, claims, views).items():
-            cells = sorted(set(cands) - taken)
-            taken.update(cells)
-            out[robot] = (version, start, cells)
-        return out
 
     def _prepare(self, rid: RoundId) -> None:
         """Offer each member not yet ready its share, every retry delay, at most
@@ -226,9 +165,7 @@ class Leader:
         self.rounds.outcomes[rid] = verdict
         ids = dec.members()
         if verdict == COMMIT:
-            # multi-hop rounds: how many hops from the leader each member took part over
-            hops = {"hops": {str(i): dec.hops[i] for i in ids}} if self.robot.settings.multihop \
-                else {}
+            hops = self.robot.relay.partition_fields(dec, ids)  # multi-hop rounds
             self.robot.ctx.telemetry.trace(
                 "partition", rid=list(rid), leader=self.id, members=ids,
                 positions={str(i): list(dec.positions[i]) for i in ids},

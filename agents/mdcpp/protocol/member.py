@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 from itertools import islice
+from typing import TYPE_CHECKING
 
 from agents.mdcpp.protocol.messages import (
     ABORT,
@@ -21,17 +22,22 @@ from agents.mdcpp.protocol.messages import (
     OUTCOME,
     READY,
     REFUSE,
-    STATUS,
     RoundId,
     RoundMessage,
     wire,
 )
 from agents.mdcpp.protocol.rounds import Lock
-from agents.mdcpp.robot import Robot
 from mdcpp_sim.api.grid import Cell, Point
+
+if TYPE_CHECKING:
+    from agents.mdcpp.robot import Robot
 
 PATIENCE = 8
 """How many timeouts a locked member waits for its offer before it leaves the round."""
+
+
+def _nothing(rid: RoundId, lock: Lock, share: list[Cell] | None) -> None:
+    """What a pooled round's member does once it left a round: nothing more."""
 
 
 class Member:
@@ -42,10 +48,9 @@ class Member:
         self.id = robot.id
         self.rounds, self.driver, self.outbox = robot.rounds, robot.driver, robot.outbox
         self.timers, self.latency, self.backoff = robot.timers, robot.latency, robot.backoff
-        self._passed: set[tuple[RoundId, int, int]] = set()  # multi-hop: statuses passed on
         # called once this robot has left a round (its id, lock, the share it took or None):
         # pairwise exchanges keep track of whom the robot is stable with
-        self.after_finish: Callable[[RoundId, Lock, list[Cell] | None], None] | None = None
+        self.after_finish: Callable[[RoundId, Lock, list[Cell] | None], None] = _nothing
 
     def take_lock(self, rid: RoundId, leader: int, hops: int) -> None:
         """Freeze the swappable cells for round ``rid``, led by ``leader`` (maybe this robot,
@@ -54,8 +59,8 @@ class Member:
         reserved = self._reserved()
         self.rounds.lock = Lock(rid, leader, frozenset(reserved), frozenset(d.owned - reserved),
                                 self.robot.ctx.body.position(), hops=max(1, hops))
-        extra = {"hops": hops} if self.robot.settings.multihop else {}
-        self.robot.ctx.telemetry.trace("lock", rid=list(rid), leader=leader, **extra)
+        self.robot.ctx.telemetry.trace("lock", rid=list(rid), leader=leader,
+                                       **self.robot.relay.lock_fields(hops))
         if leader != self.id:
             patience = PATIENCE * self.latency.timeout() * hops
             self.timers.after(patience, lambda: self._lock_expired(rid))
@@ -72,20 +77,17 @@ class Member:
     def nothing_to_deal(self) -> bool:
         """Would this robot, locked now, pool nothing: no swappable cell and no presumption to
         reclaim (``docs/protocol.md``, "Nothing to deal")?"""
-        f = self.robot.failures
-        return (self.driver.owned <= self._reserved()
-                and (f is None or not f.wants_reclaim()))
+        return self.driver.owned <= self._reserved() and not self.robot.failures.wants_reclaim()
 
     def estimate(self) -> dict:
         """This robot's predictions as ``locked`` and ``eta`` carry them: when it will have
         covered the cells a round leaves it (its current leg's and ``reserve`` path cells) and
         all its cells, at its estimated paces."""
         d, lock = self.driver, self.rounds.lock
-        assert d.estimates is not None
         kept = self.robot.settings.reserve
         if lock is not None:  # locked: the path's first cells that the lock reserved
             kept = next((k for k, c in enumerate(d.plan) if c not in lock.reserved), len(d.plan))
-        return d.estimates.wire(d.finish_s(kept), d.finish_s())
+        return d.paces.wire(d.finish_s(kept), d.finish_s())
 
     def _inside(self, p: Point) -> Point:
         """``p`` moved into E0 if it is not in it (a leader's heap key always is: this keeps a
@@ -128,14 +130,13 @@ class Member:
         self.robot.ctx.telemetry.trace("unlock", rid=list(rid), how=how)
         if share is not None:
             self.driver.set_owned((self.driver.owned & lock.reserved) | set(share))
-            if lock.tombs and self.robot.failures is not None:
+            if lock.tombs:
                 self.robot.failures.learn(list(lock.tombs))
         if self.driver.spare() >= self.robot.settings.n0:
             self.backoff.reset()
         elif share is not None or rid[0] == self.id:
             self.backoff.back_off()  # the neighbourhood has little to share: do not ask at once
-        if self.after_finish is not None:
-            self.after_finish(rid, lock, None if share is None else list(share))
+        self.after_finish(rid, lock, None if share is None else list(share))
 
     def _lock_expired(self, rid: RoundId) -> None:
         """Locked but never offered a share: leave. Safe, since nothing was prepared; a late
@@ -149,11 +150,7 @@ class Member:
         lock = self.rounds.lock
         if lock is None or lock.rid != rid:
             return
-        if self.robot.settings.multihop:  # numbered, so that relays pass each on once
-            lock.asked += 1
-            self.outbox.broadcast(STATUS, rid, n=lock.asked)
-        else:
-            self.outbox.broadcast(STATUS, rid)
+        self.robot.relay.ask_outcome(self.outbox, lock, rid)
         self.timers.after(self.backoff.retry_delay(), lambda: self._ask_outcome(rid))
 
     def _learn(self, rid: RoundId, verdict: str) -> None:
@@ -177,21 +174,16 @@ class Member:
             rounds.discovery is None or rounds.discovery.rid == rid
         ):
             rounds.discovery = None
-            if not self.robot.settings.pairwise:  # an exchange's two are not the neighbourhood
-                rounds.in_reach = len(msg.members)
+            self.robot.formation.joined(rounds, msg.members)
             self.take_lock(rid, src, len(msg.path) - 1 if msg.path else 1)
         lock = rounds.lock
         if lock is not None and lock.rid == rid:
-            f = self.robot.failures
-            claims = {}
-            if f is not None:  # failures: reclaim: its presumptions, its views of the silent
-                claims = {k: v for k, v in (("claims", f.claims()), ("views", f.views())) if v}
-            if self.robot.settings.balance == "predicted":
-                # docs/protocol.md, "Predicted finish times"
-                claims["estimate"] = self.estimate()
+            # what the leader's deal needs besides the cells: presumptions and views of the
+            # silent (failures: reclaim), estimates (balance: predicted)
+            more = {**self.robot.failures.locked_fields(), **self.robot.balance.locked_fields()}
             self.outbox.send(src, LOCKED, rid, position=list(lock.position),
                              alpha=self.robot.ctx.body.spec.alpha, cells=wire(lock.swappable),
-                             **claims)
+                             **more)
         else:
             self.outbox.send(src, BUSY, rid)
 
@@ -251,10 +243,4 @@ class Member:
             else:
                 self.outbox.send(origin, OUTCOME, rid, direct=True, verdict=verdict)
             return
-        key = (rid, origin, msg.n)
-        if msg.n < 0 or key in self._passed:
-            return
-        self._passed.add(key)
-        chain = [*(msg.path or (msg.src,)), self.id]
-        if len(chain) - 1 < self.robot.settings.max_hops:
-            self.outbox.rebroadcast(STATUS, rid, chain, n=msg.n)
+        self.robot.relay.pass_on_status(self.outbox, self.id, msg, origin)
