@@ -67,9 +67,9 @@ def sweep_paths(grid: Grid, robot_ids: list[int]) -> dict[int, list[Cell]]:
     """Each robot's full path, keyed by id."""
     ids = sorted(robot_ids)
     rects = rectangles(grid, len(ids))
-    paths = {rid: boustrophedon(*rect) for rid, rect in zip(ids, rects, strict=True)}
+    paths = {robot_id: boustrophedon(*rect) for robot_id, rect in zip(ids, rects, strict=True)}
     if grid.blocked:
-        return {rid: [c for c in p if c not in grid.blocked] for rid, p in paths.items()}
+        return {robot_id: [c for c in p if c not in grid.blocked] for robot_id, p in paths.items()}
     return paths
 
 

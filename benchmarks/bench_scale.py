@@ -1,5 +1,5 @@
 """How `mdcpp run` scales: wall time, peak memory and simulated seconds per wall second, whole
-process, from 16x16 cells with 4 robots to 128x128 with 64 and 300x300 with 2 (issue 15).
+process, from 16x16 cells with 4 robots to 128x128 with 64 and 300x300 with 2.
 
 CPU time (user + system, all threads) is reported beside wall time: on a machine shared with
 other work the wall time is inflated, the CPU time much less.

@@ -1,4 +1,4 @@
-"""A long fuzzing campaign over the same targets as ``tests/test_fuzz.py`` (issue 12).
+"""A long fuzzing campaign over the same targets as ``tests/test_fuzz.py``.
 
 CI runs each target's bounded, derandomized examples; this runs them for as long as asked, in
 chunks of fresh random examples, and prints per target the examples run, the distinct outcomes

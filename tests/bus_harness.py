@@ -30,6 +30,7 @@ from mdcpp_sim.comm.keys import new_run_id
 from mdcpp_sim.comm.zenoh_session import open_session
 from mdcpp_sim.deploy.agent_host import HostRadio
 from mdcpp_sim.deploy.local_team import TeamFactory, local_team
+from mdcpp_sim.deploy.records import Deliver, Input
 from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import CommConfig, ZenohConfig
 
@@ -130,11 +131,11 @@ def logging_team(log: list[tuple[float, int, int, int]],
         team = factory(sim)
         step = team.step
 
-        def logged_step(due: Mapping[int, tuple[float, list[list[Any]]]]) -> Any:
-            for rid, (t, inputs) in sorted(due.items()):
+        def logged_step(due: Mapping[int, tuple[float, list[Input]]]) -> Any:
+            for dst, (t, inputs) in sorted(due.items()):
                 for item in inputs:
-                    if item[0] == "deliver":
-                        log.extend((t, src, rid, seq) for src, seq in item[1])
+                    if isinstance(item, Deliver):
+                        log.extend((t, src, dst, seq) for src, seq in item.copies)
             return step(due)
 
         team.step = logged_step  # type: ignore[method-assign]

@@ -1,4 +1,4 @@
-"""What is fuzzed, and the property each input must keep (issue 12, "Fuzzing that stays").
+"""What is fuzzed, and the property each input must keep ("Fuzzing that stays", docs/testing.md).
 
 Each :class:`Target` is a hypothesis strategy of inputs and a check that puts one input through
 the production code path and returns a label for the outcome (``ok``, or the kind of refusal);
@@ -409,7 +409,7 @@ def check_down(data: bytes) -> str:
 
 GRID = Grid(4, 4, 10.0)
 TEAM = frozenset(r["id"] for r in TABLE1)
-KINDS = sorted(mdcpp_messages.FIELDS)
+KINDS = sorted(mdcpp_messages.KINDS)
 
 
 @st.composite

@@ -1,4 +1,4 @@
-"""The agent side checks what it receives (issue 12): nothing on an agent's down key or inbox
+"""The agent side checks what it receives: nothing on an agent's down key or inbox
 crashes or desyncs it.
 
 Three levels: :func:`read_down`, the one definition of the kernel -> agent messages' shapes;
@@ -24,12 +24,14 @@ import pytest
 from conftest import scenario_dict
 from test_agent_processes import FIG3, reference, start_agents, start_external, stop_all
 
+from mdcpp_sim.api.motion import LegPart
 from mdcpp_sim.comm.envelope import pack
 from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.comm.zenoh_session import listen_endpoints, open_session
 from mdcpp_sim.deploy import agent_host
 from mdcpp_sim.deploy.agent_host import AgentHost, StepRefused
 from mdcpp_sim.deploy.local_team import LocalTeam, local_team
+from mdcpp_sim.deploy.records import Cover, Covered, Deliver, Input, Moved, PartStarted
 from mdcpp_sim.deploy.stepping import AGENT_REJECT_REASONS, DownError, Report, read_down
 from mdcpp_sim.errors import RunError
 from mdcpp_sim.kernel.simulation import Simulation
@@ -53,7 +55,8 @@ def test_every_kind_the_kernel_sends_is_read(msg):
     got = read_down(msgpack.packb(msg))
     assert got.kind == msg["kind"]
     if got.kind == "step":
-        assert (got.t, got.nonce, list(got.inputs)) == (msg["t"], msg["nonce"], msg["inputs"])
+        assert (got.t, got.nonce) == (msg["t"], msg["nonce"])
+        assert [i.wire() for i in got.inputs] == msg["inputs"]
     if got.kind == "welcome":
         assert got.scenario == msg["scenario"] and got.token == msg["token"]
 
@@ -124,7 +127,7 @@ def host(monkeypatch):
         h.close()
 
 
-def refused(h: AgentHost, t: float, inputs: list[list[Any]]) -> str:
+def refused(h: AgentHost, t: float, inputs: list[Input]) -> str:
     with pytest.raises(StepRefused) as e:
         h.step(t, inputs)
     return e.value.reason
@@ -132,23 +135,24 @@ def refused(h: AgentHost, t: float, inputs: list[list[Any]]) -> str:
 
 def test_the_host_refuses_steps_out_of_its_state_and_applies_nothing(host):
     first = host.step(0.0, [])
-    [(kind, i, j)] = [tuple(c) for c in first.commands if c[0] == "cover"]  # its first leg
-    assert kind == "cover" and first.next == math.inf  # it waits for the kernel
+    [cell] = [c.cell for c in first.commands if isinstance(c, Cover)]  # its first leg
+    other = (cell[0] + 1, cell[1])
+    assert first.next == math.inf  # it waits for the kernel
     assert refused(host, 5.0, []) == "inconsistent"  # nothing due before its next event
-    assert refused(host, 5.0, [["covered", i + 1, j, False, 5.0]]) == "inconsistent"
-    assert refused(host, 5.0, [["moved", 5.0]]) == "inconsistent"  # no move pending
-    assert refused(host, 5.0, [["covered", i, j, False, 5.0]]) == "inconsistent"  # no part yet
-    assert refused(host, 5.0, [["deliver", [[2, 0]]]]) == "undeliverable"
-    part = ["part", "detect", [0.0, 0.0], [5.0, 5.0], 1.0, 7.0, 0.0]  # ends at t = 7
-    assert refused(host, 5.0, [part, ["covered", i, j, False, 5.0]]) == "inconsistent"
-    assert refused(host, 7.0, [part, ["covered", i, j, False, 6.0]]) == "inconsistent"
-    assert refused(host, 7.0, [part, ["covered", i, j, False, 7.0],
-                               ["covered", i, j, False, 7.0]]) == "inconsistent"
+    assert refused(host, 5.0, [Covered(other, False, 5.0)]) == "inconsistent"
+    assert refused(host, 5.0, [Moved(5.0)]) == "inconsistent"  # no move pending
+    assert refused(host, 5.0, [Covered(cell, False, 5.0)]) == "inconsistent"  # no part yet
+    assert refused(host, 5.0, [Deliver(((2, 0),))]) == "undeliverable"
+    part = PartStarted(LegPart("detect", (0.0, 0.0), (5.0, 5.0), 1.0, 7.0), 0.0)  # ends at 7
+    assert refused(host, 5.0, [part, Covered(cell, False, 5.0)]) == "inconsistent"
+    assert refused(host, 7.0, [part, Covered(cell, False, 6.0)]) == "inconsistent"
+    assert refused(host, 7.0, [part, Covered(cell, False, 7.0),
+                               Covered(cell, False, 7.0)]) == "inconsistent"
     assert host.env.now == 0.0 and host.body.position() == (0.0, 0.0)  # nothing was applied
-    report = host.step(7.0, [part, ["covered", i, j, False, 7.0]])  # the real one still works
+    report = host.step(7.0, [part, Covered(cell, False, 7.0)])  # the real one still works
     assert host.env.now == 7.0 and report.error is None
     assert refused(host, 6.0, []) == "stale"
-    assert refused(host, 7.0, [part, ["covered", i, j, False, 7.0]]) == "inconsistent"  # again
+    assert refused(host, 7.0, [part, Covered(cell, False, 7.0)]) == "inconsistent"  # again
 
 
 class Up:
@@ -168,7 +172,7 @@ def test_a_forwarded_step_that_arrives_first_leaves_the_kernels_step_answered(ho
     from mdcpp_sim.deploy.agent_process import _serve
 
     first = host.step(0.0, [])
-    [(_, i, j)] = [tuple(c) for c in first.commands if c[0] == "cover"]
+    [(i, j)] = [c.cell for c in first.commands if isinstance(c, Cover)]
     part = ["part", "detect", [0.0, 0.0], [5.0, 5.0], 1.0, 7.0, 0.0]
     covered = ["covered", i, j, False, 7.0]
     kernels = {"kind": "step", "t": 7.0, "nonce": 41, "inputs": [part, covered]}
@@ -193,22 +197,22 @@ class ForgingTeam:
     def __init__(self, kernel) -> None:  # noqa: ANN001
         self.inner: LocalTeam = local_team(kernel)  # type: ignore[assignment]
         self.refused: dict[str, int] = dict.fromkeys(AGENT_REJECT_REASONS, 0)
-        self.last: dict[int, tuple[float, list[list[Any]]]] = {}
+        self.last: dict[int, tuple[float, list[Input]]] = {}
 
-    def step(self, due: Mapping[int, tuple[float, list[list[Any]]]]) -> dict[int, Report]:
+    def step(self, due: Mapping[int, tuple[float, list[Input]]]) -> dict[int, Report]:
         reports = self.inner.step(due)
-        for rid, (t, inputs) in sorted(due.items()):
-            host = self.inner.hosts[rid]
-            forged = [(t, inputs), (t, []), (t + 1e6, []), (t, [["covered", -1, 0, False, t]])]
+        for robot, (t, inputs) in sorted(due.items()):
+            host = self.inner.hosts[robot]
+            forged = [(t, inputs), (t, []), (t + 1e6, []), (t, [Covered((-1, 0), False, t)])]
             if not self.refused["undeliverable"]:  # once: it waits WAIT_TIMEOUT_S
-                forged.append((t, [["deliver", [[rid, 0]]]]))
-            if rid in self.last and self.last[rid][0] < t:
-                forged.append(self.last[rid])
+                forged.append((t, [Deliver(((robot, 0),))]))
+            if robot in self.last and self.last[robot][0] < t:
+                forged.append(self.last[robot])
             for ft, finputs in forged:
                 with pytest.raises(StepRefused) as e:
                     host.step(ft, finputs)
                 self.refused[e.value.reason] += 1
-            self.last[rid] = (t, inputs)
+            self.last[robot] = (t, inputs)
         return reports
 
     def failures(self) -> list[tuple[int, str]]:
@@ -244,7 +248,7 @@ class BackdatingTeam(ForgingTeam):
 
     backdated = False
 
-    def step(self, due: Mapping[int, tuple[float, list[list[Any]]]]) -> dict[int, Report]:
+    def step(self, due: Mapping[int, tuple[float, list[Input]]]) -> dict[int, Report]:
         reports = self.inner.step(due)
         if 2 in reports and due[2][0] > 10.0 and not self.backdated:
             self.backdated = True

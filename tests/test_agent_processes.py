@@ -217,7 +217,7 @@ def test_a_lost_agent_is_recorded_and_the_run_ends(how, tmp_path):
 def test_with_reclaim_a_killed_agent_is_a_failure_the_team_recovers_from(tmp_path):
     """``algorithm.failures: reclaim``: SIGKILL one spawned agent mid-run; the others presume it
     dead and take over its cells, the run completes, and its result equals the in-process run
-    with a ``fail`` event at the simulated time the kernel noticed the loss (issue 13)."""
+    with a ``fail`` event at the simulated time the kernel noticed the loss."""
     run_id, out = "lost-reclaim", tmp_path / "o"
     reclaim = ("--set", "algorithm.failures=reclaim")
     kernel = start_external(out, run_id, "--set", "comm.zenoh.lease_ms=1000", *reclaim)

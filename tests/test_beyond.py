@@ -1,4 +1,4 @@
-"""Beyond the paper (issue 17): online estimates, predicted finish times, ``algorithm.balance:
+"""Beyond the paper: online estimates, predicted finish times, ``algorithm.balance:
 predicted`` and ``algorithm.trigger: predicted`` (docs/algorithms.md, "Balance by predicted
 finish time")."""
 

@@ -15,6 +15,7 @@ from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.api.robot import RobotSpec
 from mdcpp_sim.deploy.agent_host import HostBody
 from mdcpp_sim.deploy.local_team import local_team
+from mdcpp_sim.deploy.records import Cover
 from mdcpp_sim.errors import RunError
 from mdcpp_sim.kernel.body import KernelBody
 from mdcpp_sim.kernel.simulation import Simulation
@@ -69,7 +70,7 @@ class LyingTeam:
     def step(self, due):  # noqa: ANN001, ANN201
         reports = self.inner.step(due)
         if 1 in reports and not self.lied:
-            reports[1].commands = [["cover", 99, 0]]
+            reports[1].commands = [Cover((99, 0))]
             self.lied = True
         return reports
 

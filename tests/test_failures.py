@@ -1,4 +1,4 @@
-"""Failures over the radio (issue 13, robots' side): beacons, presumption, reclaim, hand-back
+"""Failures over the radio, the robots' side: beacons, presumption, reclaim, hand-back
 (docs/protocol.md, "Failures")."""
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ def alive(src: int, version: int, sent_at: float, position: list[float], tour: l
 def test_an_alive_keeps_its_tour_in_the_senders_order():
     m = read(alive(2, 5, 1.0, [3.0, 4.0], [[2, 2], [0, 1], [1, 1]], [[3, 4, 0, [[1, 1]]]], 12.5),
              GRID, TEAM, 1)
-    assert (m.src, m.kind, m.rid) == (2, ALIVE, (2, 5))
+    assert (m.src, m.kind, m.round_id) == (2, ALIVE, (2, 5))
     assert m.tour == ((2, 2), (0, 1), (1, 1))  # not sorted
     assert m.dead == ((3, 4, 0, ((1, 1),)),) and m.reach == 12.5 and m.position == (3.0, 4.0)
     assert m.sent_at == 1.0

@@ -1,4 +1,4 @@
-"""Property-based fuzzing of every input parser (issue 12), bounded and deterministic for CI.
+"""Property-based fuzzing of every input parser, bounded and deterministic for CI.
 
 The targets and their properties are in ``tests/fuzz_targets.py``: scenario data and files,
 ``--set`` overrides, envelopes, the kernel's wire messages both ways, an agent host stepped with

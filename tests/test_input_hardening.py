@@ -1,4 +1,4 @@
-"""Inputs that used to be coerced, crash, hang or blow up are exit 2 naming the field (issue 12).
+"""Inputs that used to be coerced, crash, hang or blow up are exit 2 naming the field.
 
 Each case goes through the real command line (:func:`mdcpp_sim.cli.main`) with ``validate``;
 a case that is refused there is refused by ``run`` too, before anything is written.

@@ -1,4 +1,4 @@
-"""A stranger on the kernel's zenoh endpoint cannot change or crash a run (issue 12).
+"""A stranger on the kernel's zenoh endpoint cannot change or crash a run.
 
 Each test runs a kernel with external agents on loopback while a second zenoh session in the
 test process (the stranger) replays one attack on the kernel plane: forged reports, replayed

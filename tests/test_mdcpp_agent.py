@@ -18,7 +18,8 @@ from agents.mdcpp.agent import MdcppAgent
 from agents.mdcpp.params import MdcppParams
 from agents.mdcpp.planning.offline import offline_plan
 from agents.mdcpp.policies.control import EventControl, PeriodicControl
-from agents.mdcpp.protocol.messages import FIELDS
+from agents.mdcpp.protocol.messages import KINDS
+from agents.mdcpp.protocol.states import DECISIONS, TABLE, TIMERS, ProtocolError
 from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.robot import CoverResult, Message, RobotContext, RobotSpec, TaskInfo
 from mdcpp_sim.deploy.agent_host import HostClock
@@ -163,15 +164,18 @@ def test_messages_of_no_protocol_kind_or_malformed_bodies_change_nothing():
     assert reported == [(t, m.src, m.kind) for t, m in STRANGERS]
 
 
-def test_every_protocol_kind_has_a_handler_and_nothing_else_does():
+def test_every_protocol_kind_is_an_event_of_the_state_table_and_nothing_else_is():
     env = simpy.Environment()
     task = TaskInfo(grid=GRID, team=TEAM, start=(0.0, 0.0), params=PARAMS, seed=3)
     log: list = []
     ctx = RobotContext(task=task, body=Body(env, TEAM[0], log), clock=HostClock(env),
                        radio=Radio(env, log), telemetry=Telemetry(env, log),
                        rng=np.random.default_rng(5))
-    assert list(MdcppAgent(ctx).handlers) == list(FIELDS)
-    assert len(FIELDS) == 17 and "covered" not in FIELDS
+    machine = MdcppAgent(ctx).machine
+    assert {t.event for t in TABLE} == {*KINDS, *TIMERS, *DECISIONS}
+    assert len(KINDS) == 17 and "covered" not in KINDS
+    with pytest.raises(ProtocolError, match="no transition for 'covered'"):
+        machine.handle("covered")
 
 
 # --- the knobs -----------------------------------------------------------------------------

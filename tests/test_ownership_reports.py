@@ -1,10 +1,9 @@
-"""Ownership reports are incremental (issue 15): a host sends what changed in its claim, the
+"""Ownership reports are incremental: a host sends what changed in its claim, the
 kernel's ledger keeps the rest, and its checks are as strict as with whole sets
 (docs/model.md, "Ownership"; docs/agents.md, "The wire")."""
 
 from __future__ import annotations
 
-import copy
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -14,6 +13,7 @@ import pytest
 from agents.sweeping import sweep_paths
 from mdcpp_sim.api.grid import Cell
 from mdcpp_sim.deploy.local_team import LocalTeam
+from mdcpp_sim.deploy.records import Command, Owned
 from mdcpp_sim.deploy.stepping import Report, task_info
 from mdcpp_sim.errors import RunError
 from mdcpp_sim.kernel.simulation import RunOutcome, Simulation
@@ -26,8 +26,8 @@ def agent_cells(host: Any) -> set[Cell]:
     """The cells a host's agent holds as its own, from the agent's state (MDCPP: its driver's
     owned set; sweeping: its whole path)."""
     agent = host.agent
-    if hasattr(agent, "robot"):
-        return set(agent.robot.driver.owned)
+    if hasattr(agent, "parts"):
+        return set(agent.parts.driver.owned)
     return set(agent.path)
 
 
@@ -97,13 +97,13 @@ def robot2_last_cell() -> Cell:
     return sweep_paths(task.grid, [s.id for s in task.team])[2][-1]
 
 
-def forge(command: list[Any], at: float = 100.0) -> Callable[[int, float, Report], None]:
+def forge(command: Command, at: float = 100.0) -> Callable[[int, float, Report], None]:
     """Robot 1's first report at ``at`` s or later also carries ``command``."""
     done: list[bool] = []
 
     def tamper(rid: int, t: float, report: Report) -> None:
         if rid == 1 and t >= at and not done:
-            report.commands.append(copy.deepcopy(command))
+            report.commands.append(command)
             done.append(True)
 
     return tamper
@@ -112,8 +112,8 @@ def forge(command: list[Any], at: float = 100.0) -> Callable[[int, float, Report
 
 def test_releasing_another_robots_cell_changes_nothing():
     ref, _ = run("paper_fig3.yaml", 0, *SWEEP)
-    cell = list(robot2_last_cell())
-    got, _ = run("paper_fig3.yaml", 0, *SWEEP, tamper=forge(["owned", [], [cell]]))
+    cell = robot2_last_cell()
+    got, _ = run("paper_fig3.yaml", 0, *SWEEP, tamper=forge(Owned((), (cell,))))
     assert got.result == ref.result
     assert got.world.ledger.violations == 0
 
@@ -121,12 +121,12 @@ def test_releasing_another_robots_cell_changes_nothing():
 def test_claiming_another_robots_cell_is_a_violation():
     ref, _ = run("paper_fig3.yaml", 0, *SWEEP)
     assert ref.result["invariants"]["ownership_violations"] == 0
-    cell = list(robot2_last_cell())  # robot 2 covers it at the end, long after the bound
+    cell = robot2_last_cell()  # robot 2 covers it at the end, long after the bound
     with pytest.raises(AssertionError):  # the kernel holds it as robot 1's too
-        run("paper_fig3.yaml", 0, *SWEEP, tamper=forge(["owned", [cell], []]))
+        run("paper_fig3.yaml", 0, *SWEEP, tamper=forge(Owned((cell,), ())))
     # without the check: the claim is counted once, when robot 2 covers the cell
     sc = load_scenario(SCENARIOS / "paper_fig3.yaml", list(SWEEP), seed=0)
-    with Simulation(sc, team=lambda sim: _Tampering(sim, forge(["owned", [cell], []]))) as sim:
+    with Simulation(sc, team=lambda sim: _Tampering(sim, forge(Owned((cell,), ())))) as sim:
         got = sim.run()
     assert got.result["invariants"]["ownership_violations"] == 1
     assert got.result["cells_covered"] == ref.result["cells_covered"]
@@ -135,13 +135,13 @@ def test_claiming_another_robots_cell_is_a_violation():
 def test_claiming_a_covered_cell_changes_nothing():
     ref, _ = run("paper_fig3.yaml", 0, *SWEEP)
     first = sorted(ref.world.covered_at, key=ref.world.covered_at.get)[0]
-    got, _ = run("paper_fig3.yaml", 0, *SWEEP, tamper=forge(["owned", [list(first)], []]))
+    got, _ = run("paper_fig3.yaml", 0, *SWEEP, tamper=forge(Owned((first,), ())))
     assert got.result == ref.result
 
 
 def test_a_claim_outside_the_grid_fails_the_run_clearly():
     with pytest.raises(RunError, match=r"cell \(99, 0\), which is not a cell of the grid"):
-        run("paper_fig3.yaml", 0, *SWEEP, tamper=forge(["owned", [[99, 0]], []], at=0.0))
+        run("paper_fig3.yaml", 0, *SWEEP, tamper=forge(Owned(((99, 0),), ()), at=0.0))
 
 
 class _Tampering(LocalTeam):

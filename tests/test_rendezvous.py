@@ -351,5 +351,5 @@ def test_a_robot_of_a_round_stays_put_until_it_settles():
     dec = Decision(shares={1: [], 3: [(2, 0)]}, positions={}, verdict="commit", tries=4)
     rounds.decisions[(1, 5)] = dec
     assert settle_s(rounds, 1, 10.0, 0.5) == pytest.approx(3.0)
-    dec.done.add(3)
+    dec.confirmed.add(3)
     assert settle_s(rounds, 1, 10.0, 0.5) == 0.0

@@ -1,4 +1,4 @@
-"""A report from the network is unpacked only if it has a report's shape (issue 12)."""
+"""A report from the network is unpacked only if it has a report's shape."""
 
 from __future__ import annotations
 
@@ -8,14 +8,18 @@ import msgpack
 import pytest
 import simpy
 
+from mdcpp_sim.deploy.records import Cover, Move, Owned, Trace
 from mdcpp_sim.deploy.stepping import Report, ReportError, advance
 
-GOOD = Report([["cover", 1, 2], ["move", 0.5, 3.0], ["owned", [[1, 2], [3, 4]], [[0, 0]]],
-               ["trace", "round", {"n": 1}]], 7, math.inf)
+GOOD = Report([Cover((1, 2)), Move((0.5, 3.0)), Owned(((1, 2), (3, 4)), ((0, 0),)),
+               Trace("round", {"n": 1})], 7, math.inf)
 
 
 def test_a_packed_report_round_trips():
     assert Report.unpack(GOOD.pack()) == GOOD
+    assert msgpack.unpackb(GOOD.pack())[0] == [
+        ["cover", 1, 2], ["move", 0.5, 3.0], ["owned", [[1, 2], [3, 4]], [[0, 0]]],
+        ["trace", "round", {"n": 1}]]  # the wire form (docs/agents.md)
     assert Report.unpack(Report([], 0, 2.5, "boom").pack()) == Report([], 0, 2.5, "boom")
 
 

@@ -36,7 +36,7 @@ def run(data: dict[str, Any]) -> tuple[dict, list[dict]]:
     return run_dict(data, trace).result, trace
 
 
-# --- the run of issue 10 -------------------------------------------------------------------
+# --- a late outcome, as first seen ----------------------------------------------------
 
 
 def test_the_run_that_blocked_for_ever_completes():

@@ -1,4 +1,4 @@
-"""Secure LAN mode (issue 12): `mdcpp certs`, mutual TLS and the kernel's access control.
+"""Secure LAN mode: `mdcpp certs`, mutual TLS and the kernel's access control.
 
 On loopback only (``tls/127.0.0.1:<free port>``). A run with ``--tls`` gives the plain
 in-process run's ``result.json``; a session without a certificate of the run's CA cannot join;

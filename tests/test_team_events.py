@@ -1,4 +1,4 @@
-"""Scheduled team events (issue 13): robots that fail, pause, slow down or join mid-run.
+"""Scheduled team events: robots that fail, pause, slow down or join mid-run.
 
 Exact times from hand calculations on a one-robot sweep, invariants on every trace event of
 MDCPP runs (bodies never jump, never move while paused or after failing, a joiner never moves

@@ -11,5 +11,5 @@
 - :mod:`.policies`: what the options choose: pairwise exchanges, idle robots' rendezvous,
   failures and beacons, the control rate;
 - :mod:`.agent` (the robot: its loop and its dispatch), :mod:`.driving` (its cells, path and
-  legs), :mod:`.robot` (the parts its sides share), :mod:`.settings` (its knobs).
+  legs), :mod:`.parts` (the parts its sides share), :mod:`.settings` (its knobs).
 """

@@ -6,17 +6,17 @@ the protocol's specification. :class:`MdcppAgent` composes the parts: the offlin
 a round (:mod:`~agents.mdcpp.protocol.discovery`, :mod:`~agents.mdcpp.protocol.leader`,
 :mod:`~agents.mdcpp.protocol.member`), the checks a message passes first
 (:mod:`~agents.mdcpp.protocol.messages`) and the policies its options choose
-(:mod:`agents.mdcpp.policies`). This module holds the robot's loop and the dispatch table from
-message kind to handler.
+(:mod:`agents.mdcpp.policies`). This module holds the robot's loop; every event it meets goes
+through the robot's one transition table (:mod:`~agents.mdcpp.protocol.states`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 from agents.mdcpp.driving import MOVE, Driver
 from agents.mdcpp.params import MdcppParams
+from agents.mdcpp.parts import Parts
 from agents.mdcpp.planning.offline import first_partition, offline_plan
 from agents.mdcpp.policies.balance import CountShares, PredictedShares
 from agents.mdcpp.policies.control import EventControl, PeriodicControl
@@ -31,32 +31,15 @@ from agents.mdcpp.protocol.latency import LatencyEstimate
 from agents.mdcpp.protocol.leader import Leader
 from agents.mdcpp.protocol.member import Member
 from agents.mdcpp.protocol.messages import (
-    ABORT,
-    ALIVE,
-    BUSY,
-    CALL,
-    COMMIT,
-    DISCOVER,
-    DONE,
-    ETA,
     FLOODED,
-    HERE,
-    LOCK,
-    LOCKED,
-    OUTCOME,
-    PING,
-    PREPARE,
-    READY,
-    REFUSE,
-    STATUS,
     Malformed,
     Outbox,
     RoundMessage,
     read,
 )
 from agents.mdcpp.protocol.rounds import Rounds
+from agents.mdcpp.protocol.states import OUTCOME_LATE, WANTS_ROUND, Machine
 from agents.mdcpp.protocol.timers import Timers
-from agents.mdcpp.robot import Robot
 from agents.mdcpp.settings import Settings
 from mdcpp_sim.api.robot import AgentProcess, Message, RobotContext
 
@@ -77,36 +60,21 @@ class MdcppAgent:
         rounds = Rounds(in_reach=len(ctx.task.team))
         backoff = Backoff(ctx.clock, ctx.rng, latency, timers, settings.backoff_max_s,
                           while_waiting=self._while_waiting)
-        self.robot = Robot(ctx, settings, driver, rounds, timers, latency, backoff,
+        self.parts = Parts(ctx, settings, driver, rounds, timers, latency, backoff,
                            Outbox(ctx.radio))
-        self.member = Member(self.robot)
-        choose_policies(self.robot, ctx.task.params, self.member)
-        self.leader = Leader(self.robot, self.member, self.robot.formation.deal)
-        self.trigger = self.robot.formation.starter(self.robot, self.leader, self.member)
-        # every kind of agents.mdcpp.protocol.messages.FIELDS, and the side that handles it
-        self.handlers: dict[str, Callable[[RoundMessage], None]] = {
-            DISCOVER: self.trigger.on_discover,
-            HERE: self.trigger.on_here,
-            CALL: self.trigger.on_call,
-            LOCK: self.member.on_lock,
-            LOCKED: self.leader.on_locked,
-            BUSY: self.leader.on_busy,
-            PREPARE: self.member.on_prepare,
-            READY: self.leader.on_ready,
-            REFUSE: self.leader.on_refuse,
-            COMMIT: self.member.on_commit,
-            ABORT: self.member.on_abort,
-            DONE: self.leader.on_done,
-            STATUS: self.member.on_status,
-            OUTCOME: self.member.on_outcome,
-            ALIVE: self._on_alive,
-            PING: self._on_ping,
-            ETA: self.robot.trigger.on_eta,
-        }
+        self.member = Member(self.parts)
+        choose_policies(self.parts, ctx.task.params, self.member)
+        self.leader = Leader(self.parts, self.member, self.parts.formation.deal)
+        self.trigger = self.parts.formation.starter(self.parts, self.leader, self.member)
+        # every event (each message kind, each round timer, its own decisions) is dispatched
+        # through the state table, to one of these sides (agents.mdcpp.protocol.states)
+        self.machine = self.parts.machine = Machine(rounds, {
+            "trigger": self.trigger, "leader": self.leader, "member": self.member,
+            "agent": self, "trigger_policy": self.parts.trigger})
 
     def run(self) -> AgentProcess:
         """Plan offline, then act on every leg end, message and timer, at the control rate."""
-        ctx, r = self.ctx, self.robot
+        ctx, r = self.ctx, self.parts
         clock, radio, grid, driver = ctx.clock, ctx.radio, ctx.task.grid, r.driver
         goals, shares = offline_plan(ctx.task, r.settings.rho_scale)
         goal = goals.get(self.id)  # None: a robot that joined later, with no offline share
@@ -151,7 +119,7 @@ class MdcppAgent:
         ``failures: reclaim`` a changed owned set is beaconed first, a tombstone of its own is
         handed back, and a suspended robot starts none), else look for a late outcome if
         prepared, and start a round if short of cells (or holding presumptions)."""
-        r = self.robot
+        r = self.parts
         lock, failures = r.rounds.lock, r.failures
         allowed = None if lock is None else lock.reserved
         failures.changed()  # with beacons: a covered cell, a round's cells: beacon at once
@@ -164,17 +132,17 @@ class MdcppAgent:
                 r.timers.after(hold, lambda: None)  # wake up to go on
         else:
             r.driver.next_leg(allowed)
-        self.member.maybe_search()
-        self.trigger.maybe_start()
+        self.machine.handle(OUTCOME_LATE)
+        self.machine.handle(WANTS_ROUND)
 
     def _while_waiting(self) -> None:
         """Backing off: a leader owing a verdict goes looking for its members; else, with
         ``failures: reclaim``, a robot with nothing to cover goes and listens for a silent
         teammate; else ``idle: seek`` moves a hop."""
-        if self.leader.wander():
+        if self.leader.seek_owed():
             return
-        if not self.robot.failures.listen_for_silent():  # failures: reclaim
-            self.robot.driver.seek(self.robot.rounds.in_reach)
+        if not self.parts.failures.listen_for_silent():  # failures: reclaim
+            self.parts.driver.seek(self.parts.rounds.in_reach)
 
     def _on_message(self, msg: Message) -> None:
         """Check ``msg`` and hand it to its kind's handler. A message that is not of this
@@ -185,53 +153,53 @@ class MdcppAgent:
             self.ctx.telemetry.trace("malformed", src=msg.src, kind=str(msg.kind),
                                      why=str(e)[:_WHY_MAX])
             return
-        self.robot.latency.observe(self.ctx.clock.now - msg.sent_at)
+        self.parts.latency.observe(self.ctx.clock.now - msg.sent_at)
         if checked.forward is not None:
             # a multi-hop round's message for another robot: pass it on, whatever this robot's
             # own state (a relay never blocks and changes nothing of its own)
-            self.robot.outbox.forward(checked.forward, checked.kind, msg.body)
+            self.parts.outbox.forward(checked.forward, checked.kind, msg.body)
             return
         if checked.path and checked.kind not in FLOODED:
             # relayed to this robot: its answers go back the way it came
-            self.robot.outbox.route(checked.rid, checked.path[::-1])
+            self.parts.outbox.route(checked.round_id, checked.path[::-1])
         self.leader.heard_from(checked)
-        self.robot.failures.heard(checked)
-        self.handlers[checked.kind](checked)
-        self.robot.failures.changed()
+        self.parts.failures.heard(checked)
+        self.machine.handle(checked.kind, checked)
+        self.parts.failures.changed()
 
-    def _on_alive(self, msg: RoundMessage) -> None:
+    def on_alive(self, msg: RoundMessage) -> None:
         """A teammate's beacon (ignored when beacons are off)."""
-        r = self.robot
+        r = self.parts
         r.failures.on_alive(msg)
         if r.driver.idle_policy.on_beacon(r.driver, msg):  # idle: rendezvous, work in reach
             r.backoff.retry_now()
 
-    def _on_ping(self, msg: RoundMessage) -> None:
+    def on_ping(self, msg: RoundMessage) -> None:
         """A teammate asks whether this robot is there (ignored when beacons are off)."""
-        self.robot.failures.on_ping(msg)
+        self.parts.failures.on_ping(msg)
 
 
-def choose_policies(robot: Robot, p: MdcppParams, member: Member) -> None:
+def choose_policies(parts: Parts, p: MdcppParams, member: Member) -> None:
     """The policies ``p`` chooses for ``robot`` (``agents.mdcpp.policies``), once: how rounds
     form, whether robots relay, how cells are shared, when rounds start, what an idle robot
     does, whether it learns its paces, and what it does about silent teammates."""
-    d, s = robot.driver, robot.settings
-    robot.control = (PeriodicControl(p.control_hz) if p.control == "periodic"
+    d, s = parts.driver, parts.settings
+    parts.control = (PeriodicControl(p.control_hz) if p.control == "periodic"
                      else EventControl())
-    robot.formation = Pairwise() if p.protocol == "pairwise" else Pooled()
-    robot.relay = MultiHop(s.max_hops) if s.multihop else OneHop()
-    robot.balance = (PredictedShares(robot, member.estimate) if p.balance == "predicted"
+    parts.formation = Pairwise() if p.protocol == "pairwise" else Pooled()
+    parts.relay = MultiHop(s.max_hops) if s.multihop else OneHop()
+    parts.balance = (PredictedShares(parts, member.estimate) if p.balance == "predicted"
                      else CountShares())
-    robot.trigger = PredictedGap(robot, member.estimate) if p.trigger == "predicted" else Starve()
+    parts.trigger = PredictedGap(parts, member.estimate) if p.trigger == "predicted" else Starve()
     d.idle_policy = {"wait": Wait, "seek": Seek}[p.idle]() if p.idle != "rendezvous" else Meet(
         d, p.reserve, p.heartbeat_s)
     if s.predicts:
-        d.paces = Measured(robot.ctx.body.spec, d.grid)
+        d.paces = Measured(parts.ctx.body.spec, d.grid)
     if p.failures == "reclaim":
-        robot.failures = Reclaim(robot)
+        parts.failures = Reclaim(parts)
     elif p.idle == "rendezvous":  # beacons carry what idle robots know of their teammates
-        robot.failures = Beacons(robot)
+        parts.failures = Beacons(parts)
     else:
-        robot.failures = NoBeacons()
-    if isinstance(robot.failures, Beacons):
-        robot.failures.beacon.extra = d.idle_policy.gossip  # rendezvous's gossip, or nothing
+        parts.failures = NoBeacons()
+    if isinstance(parts.failures, Beacons):
+        parts.failures.beacon.extra = d.idle_policy.gossip  # rendezvous's gossip, or nothing

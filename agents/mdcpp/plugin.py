@@ -16,9 +16,9 @@ from mdcpp_sim.api.algorithm import AlgorithmSpec, Column, EventKind, OnFailure
 
 
 def _round_name(e: Mapping[str, Any]) -> str:
-    rid = e.get("rid")
-    name = (f"round {rid[0]}.{rid[1]}" if isinstance(rid, list) and len(rid) == 2
-            else "round")
+    round_id = e.get("rid")
+    name = (f"round {round_id[0]}.{round_id[1]}"
+            if isinstance(round_id, list) and len(round_id) == 2 else "round")
     return name + (f", leader {e['leader']}" if "leader" in e else "")
 
 

@@ -234,8 +234,8 @@ class Bus(AbstractContextManager):
             for key, payload in self._intake.drain():
                 self._on_radio(key, payload)
             unsettled, senders = self._unsettled, self._senders
-            for rid in [r for r in unsettled if senders[r].settled()]:
-                unsettled.discard(rid)
+            for robot_id in [r for r in unsettled if senders[r].settled()]:
+                unsettled.discard(robot_id)
             if not unsettled:
                 return
             now = time.monotonic()

@@ -97,10 +97,10 @@ def kernel_access(keys: KeySpace, robot_ids: Sequence[int]) -> dict[str, Any]:
     subjects: list[dict[str, Any]] = []
     policies: list[dict[str, Any]] = []
 
-    def rule(rid: str, messages: list[str], flow: str, key_exprs: list[str]) -> str:
-        rules.append({"id": rid, "messages": messages, "flows": [flow], "permission": "allow",
+    def rule(rule_id: str, messages: list[str], flow: str, key_exprs: list[str]) -> str:
+        rules.append({"id": rule_id, "messages": messages, "flows": [flow], "permission": "allow",
                       "key_exprs": key_exprs})
-        return rid
+        return rule_id
 
     # what every robot is told the kernel listens to (else its puts are never routed)
     shared = [

@@ -26,7 +26,7 @@ import sys
 import time
 import traceback
 from collections import deque
-from collections.abc import Generator, Iterable
+from collections.abc import Generator, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -48,6 +48,18 @@ from mdcpp_sim.api.robot import (
 from mdcpp_sim.comm.envelope import EnvelopeError, decode, pack
 from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.comm.zenoh_session import BLOCK
+from mdcpp_sim.deploy.records import (
+    Command,
+    Cover,
+    Covered,
+    Deliver,
+    Input,
+    Move,
+    Moved,
+    Owned,
+    PartStarted,
+    Trace,
+)
 from mdcpp_sim.deploy.stepping import AGENT_REJECT_REASONS, Report, advance, task_info
 from mdcpp_sim.errors import HostError
 from mdcpp_sim.scenario import Scenario, algorithm_spec
@@ -200,7 +212,7 @@ class HostBody:
         check_cover(self._grid, self.id, cell, self._pending is not None)
         ev = self._host.env.event()
         self._pending, self._parts = (cell, ev), 0
-        self._host.commands.append(["cover", int(cell[0]), int(cell[1])])
+        self._host.commands.append(Cover((int(cell[0]), int(cell[1]))))
         return ev
 
     def move_to(self, point: Point) -> simpy.Event:
@@ -208,17 +220,15 @@ class HostBody:
         ev = self._host.env.event()
         self._pending, self._parts = ("move", ev), 0
         self._target = (float(point[0]), float(point[1]))
-        self._host.commands.append(["move", float(point[0]), float(point[1])])
+        self._host.commands.append(Move(self._target))
         return ev
 
-    def apply_part(self, mode: str, start: list, end: list, speed: float, duration: float,
-                   t0: float) -> None:
-        """The kernel started a leg part at ``t0``: mirror it to interpolate the position."""
-        self._part = LegPart(mode, (start[0], start[1]), (end[0], end[1]), speed, duration)
-        self._t0 = t0
+    def apply_part(self, started: PartStarted) -> None:
+        """The kernel started a leg part: mirror it to interpolate the position."""
+        self._part, self._t0 = started.part, started.t0
         self._parts += 1
 
-    def expects(self, item: list[Any], t: float, inputs: list[list[Any]]) -> bool:
+    def expects(self, item: Covered | Moved, t: float, inputs: list[Input]) -> bool:
         """Whether ``item``, a ``covered`` or ``moved`` input among ``inputs`` of a step at
         ``t``, ends the leg the body waits for: a leg of that cell (or a move) is pending, the
         input's time is ``t``, and a leg part started since the command (this step's, or
@@ -229,24 +239,25 @@ class HostBody:
         for other in inputs:
             if other is item:
                 break
-            if other[0] == "part":
-                end, parts = other[6] + other[5], parts + 1
+            if isinstance(other, PartStarted):
+                end, parts = other.ends_at, parts + 1
         ended = parts > 0 and end is not None and end <= t
-        if item[0] == "covered":
-            return (self._pending is not None and self._pending[0] == (item[1], item[2])
-                    and item[4] == t and ended)
-        return (self._pending is not None and self._pending[0] == "move" and item[1] == t
+        if isinstance(item, Covered):
+            return (self._pending is not None and self._pending[0] == item.cell
+                    and item.t == t and ended)
+        return (self._pending is not None and self._pending[0] == "move" and item.t == t
                 and (ended or (parts == 0 and self._pos == self._target)))
 
-    def apply_covered(self, i: int, j: int, targets: bool, t: float) -> None:
+    def apply_covered(self, covered: Covered) -> None:
         """The kernel covered the pending leg's cell: fire the agent's event."""
-        assert self._pending is not None and self._pending[0] == (i, j)
-        self._arrive().succeed(CoverResult(cell=(i, j), targets=targets, t=t))
+        assert self._pending is not None and self._pending[0] == covered.cell
+        self._arrive().succeed(CoverResult(cell=covered.cell, targets=covered.targets,
+                                           t=covered.t))
 
-    def apply_moved(self, t: float) -> None:
+    def apply_moved(self, moved: Moved) -> None:
         """The kernel finished the pending move: fire the agent's event."""
         assert self._pending is not None and self._pending[0] == "move"
-        self._arrive().succeed(t)
+        self._arrive().succeed(moved.t)
 
     def _arrive(self) -> simpy.Event:
         """The leg or move ended: the body stands at its end; returns the agent's event."""
@@ -262,7 +273,7 @@ class HostBody:
 class HostTelemetry:
     """Claims and trace events, sent to the kernel with the step's report.
 
-    An ``owned`` report goes to the kernel as what changed: ``["owned", added, released]``
+    An ``owned`` report goes to the kernel as what changed (:class:`Owned`: added, released)
     since the last report, so a report costs the cells that changed (the kernel's ledger keeps
     the rest; ``docs/agents.md``, "The wire"). The host keeps the set it last reported, less
     the cells its body has covered since (a covered cell leaves the claim by itself, in the
@@ -275,27 +286,27 @@ class HostTelemetry:
     def owned(self, cells: Iterable[Cell]) -> None:
         new = set(cells) if isinstance(cells, (set, frozenset)) else {(i, j) for i, j in cells}
         old = self._claimed
-        added, released = _wire_cells(new - old), _wire_cells(old - new)
+        added, released = _plain_cells(new - old), _plain_cells(old - new)
         for c in added:
-            if not self._grid.contains((c[0], c[1])):
-                raise ValueError(f"robot {self._host.robot_id}: owned cell {tuple(c)} is "
+            if not self._grid.contains(c):
+                raise ValueError(f"robot {self._host.robot_id}: owned cell {c} is "
                                  f"outside the grid")
         self._claimed = new
         if added or released:
-            self._host.commands.append(["owned", added, released])
+            self._host.commands.append(Owned(added, released))
 
     def covered(self, cell: Cell) -> None:
         """The body covered ``cell``: it is no longer part of any claim."""
         self._claimed.discard(cell)
 
     def trace(self, type: str, **fields: Any) -> None:
-        self._host.commands.append(["trace", type, fields])
+        self._host.commands.append(Trace(type, fields))
 
 
-def _wire_cells(cells: Iterable[Cell]) -> list[list[int]]:
-    """Cells as the wire carries them, ``[[i, j], ...]`` of plain ints, in (i, j) order (so a
-    report does not depend on a set's iteration order)."""
-    return sorted([int(i), int(j)] for i, j in cells)
+def _plain_cells(cells: Iterable[Cell]) -> tuple[Cell, ...]:
+    """Cells of plain ints, in (i, j) order (so a report does not depend on a set's iteration
+    order)."""
+    return tuple(sorted((int(i), int(j)) for i, j in cells))
 
 
 class Mailbox:
@@ -387,7 +398,7 @@ class HostRadio:
                 self._keys.radio(self.id, dst), congestion_control=BLOCK)
         pub.put(payload)
 
-    def gather(self, due: list[list[int]], t: float) -> None:
+    def gather(self, due: Sequence[tuple[int, int]], t: float) -> None:
         """Wait until the copies due at ``t`` (``(src, seq)`` pairs) have arrived; raises
         :class:`StepRefused` if one does not within :data:`WAIT_TIMEOUT_S`. What arrives that
         is not an envelope from a teammate to this robot is ignored and counted (``inbox``)."""
@@ -427,7 +438,7 @@ class HostRadio:
         sample = self._subscriber.try_recv()
         return None if sample is None else sample.payload.to_bytes()
 
-    def deliver_due(self, due: list[list[int]]) -> None:
+    def deliver_due(self, due: Sequence[tuple[int, int]]) -> None:
         """Hand over the copies due now, given as ``(src, seq)`` in the router's order (waiting
         for them as :meth:`gather` does, if they have not been gathered)."""
         self.gather(due, self._env.now)
@@ -459,7 +470,7 @@ class AgentHost:
     ignored: Ignored | None = None  # what the host ignored (its inbox); a fresh count if None
     decoded: dict[bytes, Message] | None = None  # see HostRadio: a kernel bus in this process
     env: simpy.Environment = field(init=False)
-    commands: list[list[Any]] = field(init=False, default_factory=list)
+    commands: list[Command] = field(init=False, default_factory=list)
 
     def __post_init__(self) -> None:
         task = task_info(self.scenario)
@@ -487,12 +498,11 @@ class AgentHost:
             yield self.env.timeout(joins_at)
         return (yield from self.agent.run())
 
-    def step(self, t: float, inputs: Iterable[list[Any]]) -> Report:
+    def step(self, t: float, inputs: Iterable[Input]) -> Report:
         """Bring the local clock to ``t``, take the inputs, run every local event at ``t``.
 
-        The inputs have the shapes :func:`~mdcpp_sim.deploy.stepping.read_down` checks. A step
-        that does not fit the host's state raises :class:`StepRefused` before anything of it is
-        applied (see :meth:`_check`)."""
+        A step that does not fit the host's state raises :class:`StepRefused` before anything
+        of it is applied (see :meth:`_check`)."""
         inputs = list(inputs)
         self._check(t, inputs)
         env = self.env
@@ -500,16 +510,16 @@ class AgentHost:
             advance(env, t)  # nothing is scheduled before t: the kernel steps at every event
         self.commands = []
         for item in inputs:
-            kind = item[0]
-            if kind == "part":
-                self.body.apply_part(*item[1:])
-            elif kind == "covered":
-                self.telemetry.covered((item[1], item[2]))
-                self.body.apply_covered(*item[1:])
-            elif kind == "moved":
-                self.body.apply_moved(*item[1:])
-            elif kind == "deliver":
-                self.radio.deliver_due(item[1])
+            match item:
+                case PartStarted():
+                    self.body.apply_part(item)
+                case Covered():
+                    self.telemetry.covered(item.cell)
+                    self.body.apply_covered(item)
+                case Moved():
+                    self.body.apply_moved(item)
+                case Deliver():
+                    self.radio.deliver_due(item.copies)
         if self.error is None:
             try:
                 while env.peek() <= t:
@@ -520,7 +530,7 @@ class AgentHost:
         self.next = math.inf if self.error else env.peek()
         return Report(self.commands, self.radio.sent, self.next, self.error)
 
-    def _check(self, t: float, inputs: list[list[Any]]) -> None:
+    def _check(self, t: float, inputs: list[Input]) -> None:
         """Raise :class:`StepRefused` unless the kernel could have sent this step now.
 
         The kernel steps a host at the earliest time anything happens (``Simulation._step``):
@@ -529,29 +539,29 @@ class AgentHost:
         ``moved`` or a ``deliver``); a ``covered`` or ``moved`` ends the leg the body is
         waiting for, at most one per step; the copies a ``deliver`` names have been published
         on the inbox before the step. An undisturbed run meets every one of these."""
-        rid = self.robot_id
+        me = f"robot {self.robot_id}"
         if t < self.env.now:
-            raise StepRefused("stale", f"robot {rid}: a step at t={t} before the host's clock "
+            raise StepRefused("stale", f"{me}: a step at t={t} before the host's clock "
                                        f"t={self.env.now}")
         if t > self.next:
-            raise StepRefused("inconsistent", f"robot {rid}: a step at t={t} beyond the next "
+            raise StepRefused("inconsistent", f"{me}: a step at t={t} beyond the next "
                                               f"local event at t={self.next}")
-        ends: list[list[Any]] = []  # covered and moved
-        delivers: list[list[Any]] = []
+        ends: list[Covered | Moved] = []
+        delivers: list[Deliver] = []
         for item in inputs:
-            kind = item[0]
-            if kind == "deliver":
+            if isinstance(item, Deliver):
                 delivers.append(item)
-            elif kind == "covered" or kind == "moved":
+            elif isinstance(item, (Covered, Moved)):
                 ends.append(item)
         if t < self.next and not ends and not delivers:
-            raise StepRefused("inconsistent", f"robot {rid}: a step at t={t} with nothing due "
+            raise StepRefused("inconsistent", f"{me}: a step at t={t} with nothing due "
                                               f"before the next local event at t={self.next}")
         if len(ends) > 1 or (ends and not self.body.expects(ends[0], t, inputs)):
-            raise StepRefused("inconsistent", f"robot {rid}: a step at t={t} whose "
-                                              f"{ends[-1][0]} the body does not wait for")
+            raise StepRefused("inconsistent", f"{me}: a step at t={t} whose "
+                                              f"{ends[-1].wire()[0]} the body does not "
+                                              f"wait for")
         for item in delivers:
-            self.radio.gather(item[1], t)
+            self.radio.gather(item.copies, t)
 
     def close(self) -> None:
         self.radio.close()

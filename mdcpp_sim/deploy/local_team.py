@@ -14,12 +14,13 @@ is the default, and ``mdcpp run --agents spawn|external`` gives one that builds 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import Any, Protocol
+from typing import Protocol
 
 import zenoh
 
 from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.deploy.agent_host import AgentHost
+from mdcpp_sim.deploy.records import Input
 from mdcpp_sim.deploy.stepping import Report, Team, no_rejections
 from mdcpp_sim.scenario import Scenario
 
@@ -53,8 +54,9 @@ class LocalTeam:
             for r in sorted(scenario.robots.team, key=lambda r: r.id)
         }
 
-    def step(self, due: Mapping[int, tuple[float, list[list[Any]]]]) -> dict[int, Report]:
-        return {rid: self.hosts[rid].step(t, inputs) for rid, (t, inputs) in sorted(due.items())}
+    def step(self, due: Mapping[int, tuple[float, list[Input]]]) -> dict[int, Report]:
+        return {robot_id: self.hosts[robot_id].step(t, inputs)
+                for robot_id, (t, inputs) in sorted(due.items())}
 
     def failures(self) -> list[tuple[int, str]]:
         return []

@@ -40,6 +40,7 @@ import zenoh
 
 from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.comm.zenoh_session import BLOCK
+from mdcpp_sim.deploy.records import Input
 from mdcpp_sim.deploy.stepping import Report, ReportError, no_rejections
 from mdcpp_sim.errors import TeamError
 
@@ -73,18 +74,18 @@ class RemoteTeam:
         events, keys = self._events, self.keys
 
         def on_up(sample: zenoh.Sample) -> None:
-            rid = keys.parse_host_up(str(sample.key_expr))
-            if rid is not None:
+            robot_id = keys.parse_host_up(str(sample.key_expr))
+            if robot_id is not None:
                 try:
                     msg = msgpack.unpackb(sample.payload.to_bytes())
                 except Exception:  # noqa: BLE001 - garbage on a kernel key: count it, below
                     msg = None
-                events.put(("up", rid, msg if isinstance(msg, dict) else None))
+                events.put(("up", robot_id, msg if isinstance(msg, dict) else None))
 
         def on_alive(sample: zenoh.Sample) -> None:
-            rid = keys.parse_alive(str(sample.key_expr))
-            if rid is not None:
-                events.put(("alive", rid, sample.kind == zenoh.SampleKind.PUT))
+            robot_id = keys.parse_alive(str(sample.key_expr))
+            if robot_id is not None:
+                events.put(("alive", robot_id, sample.kind == zenoh.SampleKind.PUT))
 
         # agents leave the run when this token goes (the kernel closed, crashed or froze)
         self._present = session.liveliness().declare_token(self.keys.kernel_present)
@@ -115,12 +116,13 @@ class RemoteTeam:
             got = self._next_message(min(left, 0.5))
             if got is None:
                 continue
-            rid, msg = got
+            robot_id, msg = got
             what = msg.get("kind")
-            if what == "ready" and rid in self._joined:
-                ready.add(rid)
-            elif what == "error" and rid in self._joined:
-                raise TeamError(f"the agent for robot {rid} failed to start: {msg.get('error')}")
+            if what == "ready" and robot_id in self._joined:
+                ready.add(robot_id)
+            elif what == "error" and robot_id in self._joined:
+                raise TeamError(f"the agent for robot {robot_id} failed to start: "
+                                f"{msg.get('error')}")
             else:
                 self._reject("unexpected")
 
@@ -130,102 +132,103 @@ class RemoteTeam:
         welcomed or refused) are handled here, whatever the caller is waiting for. With
         ``admit=False`` (closing) a join is dropped unanswered: closing never starts anything."""
         try:
-            kind, rid, msg = self._events.get(timeout=timeout)
+            kind, robot_id, msg = self._events.get(timeout=timeout)
         except queue.Empty:
             return None
         if kind == "alive":
-            self._on_alive(rid, msg)
+            self._on_alive(robot_id, msg)
             return None
         if msg is None:  # not msgpack, or not a map
             self._reject("malformed")
             return None
         if msg.get("kind") == "join":
             if admit:
-                self._welcome(rid, msg)
+                self._welcome(robot_id, msg)
             return None
-        if rid not in self._down:
+        if robot_id not in self._down:
             self._reject("unknown_robot")
             return None
-        return rid, msg
+        return robot_id, msg
 
     def _reject(self, reason: str) -> None:
         self._rejected[reason] += 1
 
-    def _welcome(self, rid: int, msg: dict[str, Any]) -> None:
+    def _welcome(self, robot_id: int, msg: dict[str, Any]) -> None:
         token = msg.get("token")
-        if rid not in self._down:
+        if robot_id not in self._down:
             team = ", ".join(map(str, self.ids))
-            self.session.put(self.keys.host_down(rid), msgpack.packb(
-                {"kind": "refuse", "why": f"robot {rid} is not in this run's team ({team})",
+            self.session.put(self.keys.host_down(robot_id), msgpack.packb(
+                {"kind": "refuse", "why": f"robot {robot_id} is not in this run's team ({team})",
                  "token": token}), congestion_control=BLOCK)
             return
-        if rid in self._joined and self._joined[rid].get("token") != token:
-            self._down[rid].put(msgpack.packb(
-                {"kind": "refuse", "why": f"robot {rid} already has an agent "
-                                          f"(pid {self._joined[rid].get('pid')})",
+        if robot_id in self._joined and self._joined[robot_id].get("token") != token:
+            self._down[robot_id].put(msgpack.packb(
+                {"kind": "refuse", "why": f"robot {robot_id} already has an agent "
+                                          f"(pid {self._joined[robot_id].get('pid')})",
                  "token": token}))
             return
-        self._joined[rid] = msg
-        self._down[rid].put(msgpack.packb(
+        self._joined[robot_id] = msg
+        self._down[robot_id].put(msgpack.packb(
             {"kind": "welcome", "scenario": self._scenario, "token": token}))
 
-    def _on_alive(self, rid: int, present: bool) -> None:
-        if rid not in self._down:  # a refused agent's token, or a stranger's
+    def _on_alive(self, robot_id: int, present: bool) -> None:
+        if robot_id not in self._down:  # a refused agent's token, or a stranger's
             if present:
                 self._reject("unknown_robot")
             return
         if present:
-            self._alive.add(rid)
-        elif rid in self._alive:
-            self._alive.discard(rid)
-            self._lost.setdefault(rid, "its agent process was lost (liveliness token gone)")
+            self._alive.add(robot_id)
+        elif robot_id in self._alive:
+            self._alive.discard(robot_id)
+            self._lost.setdefault(robot_id, "its agent process was lost (liveliness token gone)")
 
     # --- the Team protocol ------------------------------------------------------------------
 
-    def step(self, due: Mapping[int, tuple[float, list[list[Any]]]]) -> dict[int, Report]:
-        waiting = {rid for rid in due if rid not in self._lost}
+    def step(self, due: Mapping[int, tuple[float, list[Input]]]) -> dict[int, Report]:
+        waiting = {robot_id for robot_id in due if robot_id not in self._lost}
         nonces: dict[int, int] = {}
-        for rid in sorted(waiting):
-            t, inputs = due[rid]
-            nonces[rid] = secrets.randbits(63)  # not guessable by a peer that cannot read it
-            self._down[rid].put(msgpack.packb({"kind": "step", "t": t, "nonce": nonces[rid],
-                                               "inputs": inputs}))
+        for robot_id in sorted(waiting):
+            t, inputs = due[robot_id]
+            nonces[robot_id] = secrets.randbits(63)  # not guessable by a peer that cannot read it
+            self._down[robot_id].put(msgpack.packb({"kind": "step", "t": t,
+                                                    "nonce": nonces[robot_id],
+                                                    "inputs": [i.wire() for i in inputs]}))
         reports: dict[int, Report] = {}
         deadline = time.monotonic() + STEP_TIMEOUT_S
         while waiting:
-            for rid in [r for r in waiting if r in self._lost]:
-                waiting.discard(rid)
+            for robot_id in [r for r in waiting if r in self._lost]:
+                waiting.discard(robot_id)
             if not waiting:
                 break
             left = deadline - time.monotonic()
             if left <= 0:
-                for rid in waiting:
-                    self._lost.setdefault(rid, f"its agent did not answer within "
+                for robot_id in waiting:
+                    self._lost.setdefault(robot_id, f"its agent did not answer within "
                                                f"{STEP_TIMEOUT_S:g} s")
                 break
             got = self._next_message(min(left, 0.05))
             if got is None:
                 continue
-            rid, msg = got
-            report = self._accept(rid, msg, waiting, due, nonces)
+            robot_id, msg = got
+            report = self._accept(robot_id, msg, waiting, due, nonces)
             if report is not None:
-                reports[rid] = report
-                waiting.discard(rid)
-                self._answered[rid] = nonces[rid]
+                reports[robot_id] = report
+                waiting.discard(robot_id)
+                self._answered[robot_id] = nonces[robot_id]
         return reports
 
-    def _accept(self, rid: int, msg: dict[str, Any], waiting: set[int],
+    def _accept(self, robot_id: int, msg: dict[str, Any], waiting: set[int],
                 due: Mapping[int, tuple[float, list[list[Any]]]],
                 nonces: Mapping[int, int]) -> Report | None:
-        """The report in ``msg`` if it answers the step robot ``rid`` is waited on for (its
+        """The report in ``msg`` if it answers the step robot ``robot_id`` is waited on for (its
         t and nonce) and is well formed; otherwise None, and the rejection is counted."""
         if msg.get("kind") != "report":
             self._reject("unexpected")
             return None
         nonce = msg.get("nonce")
-        if rid not in waiting or msg.get("t") != due[rid][0] or nonce != nonces[rid]:
-            stale = nonce is not None and nonce == self._answered.get(rid)
-            self._reject("duplicate" if stale or (rid in nonces and nonce == nonces[rid])
+        if robot_id not in waiting or msg.get("t") != due[robot_id][0] or nonce != nonces[robot_id]:
+            stale = nonce is not None and nonce == self._answered.get(robot_id)
+            self._reject("duplicate" if stale or (robot_id in nonces and nonce == nonces[robot_id])
                          else "unexpected")
             return None
         try:
@@ -247,16 +250,16 @@ class RemoteTeam:
         is idempotent); wait up to 2 s. An agent that never hears it leaves when the kernel's
         presence token goes."""
         stop = msgpack.packb({"kind": "stop"})
-        for rid in self.ids:
-            if rid not in self._lost:
-                self._down[rid].put(stop)
+        for robot_id in self.ids:
+            if robot_id not in self._lost:
+                self._down[robot_id].put(stop)
         pending = {r for r in self._joined if r not in self._lost}
         deadline = time.monotonic() + 2.0
         resend = time.monotonic() + 0.25
         while pending and time.monotonic() < deadline:
             if time.monotonic() >= resend:
-                for rid in sorted(pending):
-                    self._down[rid].put(stop)
+                for robot_id in sorted(pending):
+                    self._down[robot_id].put(stop)
                 resend = time.monotonic() + 0.25
             got = self._next_message(0.05, admit=False)
             if got is not None and got[1].get("kind") == "bye":
@@ -284,10 +287,10 @@ def spawn_agents(scenario_path: str, robot_ids: Sequence[int], connect: Sequence
     each reads the JSON5 file ``zenoh_config`` too, if one is given (``--zenoh-config``), and
     shows its robot's certificate from the folder ``tls`` (``--tls``), if one is given."""
     procs = []
-    for rid in robot_ids:
-        log = (log_dir / f"agent-{rid}.log").open("w", encoding="utf-8")
+    for robot_id in robot_ids:
+        log = (log_dir / f"agent-{robot_id}.log").open("w", encoding="utf-8")
         cmd = [sys.executable, "-m", "mdcpp_sim.cli", "agent", "--scenario", scenario_path,
-               "--id", str(rid), "--run", run_id]
+               "--id", str(robot_id), "--run", run_id]
         for ep in connect:
             cmd += ["--connect", ep]
         if zenoh_config:

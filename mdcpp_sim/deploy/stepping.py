@@ -1,8 +1,9 @@
 """The step protocol between the kernel and the robots' agent hosts.
 
 The kernel tells each host that is due what happened to its body and which messages are due
-(its *inputs*), and the host answers with a :class:`Report`. A :class:`Team` is the kernel's
-handle on all hosts, wherever they run. ``docs/agents.md`` has the wire form.
+(its *inputs*, :mod:`~mdcpp_sim.deploy.records`), and the host answers with a :class:`Report`
+of its agent's commands. A :class:`Team` is the kernel's handle on all hosts, wherever they
+run. ``docs/agents.md`` has the wire form.
 """
 
 from __future__ import annotations
@@ -15,8 +16,16 @@ from typing import Any, Protocol
 import msgpack
 import simpy
 
-from mdcpp_sim.api.motion import LegPart
 from mdcpp_sim.api.robot import RobotSpec, TaskInfo
+from mdcpp_sim.deploy.records import (
+    Command,
+    Input,
+    is_int,
+    is_num,
+    is_time,
+    read_command,
+    read_input,
+)
 from mdcpp_sim.scenario import Scenario
 
 
@@ -60,14 +69,13 @@ def advance(env: simpy.Environment, t: float) -> None:
 class Report:
     """A host's answer to one step."""
 
-    commands: list[list[Any]]  # ["cover", i, j], ["move", x, y], ["owned", added, released],
-    # ["trace", type, fields]
+    commands: list[Command]
     sent: int  # envelopes published by the robot's radio so far
     next: float  # time of the next local event (inf: none)
     error: str | None = None  # the agent crashed
 
     def pack(self) -> bytes:
-        return msgpack.packb([self.commands, self.sent,
+        return msgpack.packb([[c.wire() for c in self.commands], self.sent,
                               None if math.isinf(self.next) else self.next, self.error])
 
     @classmethod
@@ -82,16 +90,17 @@ class Report:
             raise ReportError(f"not msgpack: {type(e).__name__}") from None
         if not (isinstance(fields, list) and len(fields) == 4):
             raise ReportError("a report is a list [commands, sent, next, error]")
-        commands, sent, nxt, error = fields
-        if not (isinstance(commands, list) and all(_command_ok(c) for c in commands)):
+        wired, sent, nxt, error = fields
+        commands = [read_command(c) for c in wired] if isinstance(wired, list) else [None]
+        if None in commands:
             raise ReportError("malformed commands")
-        if not _is_int(sent) or sent < 0:
+        if not is_int(sent) or sent < 0:
             raise ReportError("sent is not a count")
-        if nxt is not None and not (_is_num(nxt) and nxt >= 0):  # nan fails too
+        if nxt is not None and not (is_num(nxt) and nxt >= 0):  # nan fails too
             raise ReportError("next is not a time >= 0")
         if error is not None and not isinstance(error, str):
             raise ReportError("error is not a string")
-        return cls(commands, sent, math.inf if nxt is None else float(nxt), error)
+        return cls(commands, sent, math.inf if nxt is None else float(nxt), error)  # type: ignore[arg-type]
 
 
 class ReportError(ValueError):
@@ -106,35 +115,6 @@ REJECT_REASONS = ("unexpected", "duplicate", "malformed", "unknown_robot")
 def no_rejections() -> dict[str, int]:
     """A count of zero for every reason in :data:`REJECT_REASONS`."""
     return dict.fromkeys(REJECT_REASONS, 0)
-
-
-def _is_int(x: object) -> bool:
-    return isinstance(x, int) and not isinstance(x, bool)
-
-
-def _is_num(x: object) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool)
-
-
-def _is_cell(c: object) -> bool:
-    return isinstance(c, list) and len(c) == 2 and all(_is_int(v) for v in c)
-
-
-def _command_ok(cmd: object) -> bool:
-    """Whether ``cmd`` has the shape of a command the kernel applies (``Simulation._apply``)."""
-    if not (isinstance(cmd, list) and cmd and isinstance(cmd[0], str)):
-        return False
-    kind, args = cmd[0], cmd[1:]
-    if kind == "cover":
-        return len(args) == 2 and all(_is_int(v) for v in args)
-    if kind == "move":
-        return len(args) == 2 and all(_is_num(v) and math.isfinite(v) for v in args)
-    if kind == "owned":
-        return len(args) == 2 and all(isinstance(a, list) and all(map(_is_cell, a)) for a in args)
-    if kind == "trace":
-        return len(args) == 2 and isinstance(args[0], str) and isinstance(args[1], dict) and \
-            all(isinstance(k, str) for k in args[1])
-    return False
 
 
 # --- kernel -> agent messages ----------------------------------------------------------------
@@ -170,7 +150,7 @@ class Down:
     why: str = ""  # refuse
     t: float = 0.0  # step: the simulated time
     nonce: int = 0  # step: the kernel's fresh random number for this step
-    inputs: tuple[list[Any], ...] = ()  # step: the host's inputs, each of a shape checked here
+    inputs: tuple[Input, ...] = ()  # step: the host's inputs
 
 
 def read_down(data: bytes) -> Down:
@@ -205,60 +185,25 @@ def read_down(data: bytes) -> Down:
             raise DownError("malformed", "a welcome whose scenario is not a map")
         return Down("welcome", token=token, scenario=scenario)
     t, nonce, inputs = msg.get("t"), msg.get("nonce"), msg.get("inputs")
-    if not _is_time(t):
+    if not is_time(t):
         raise DownError("malformed", f"a step whose t is not a time >= 0: {str(t)[:40]}")
-    if not (_is_int(nonce) and 0 <= nonce < _NONCE_LIMIT):
+    if not (is_int(nonce) and 0 <= nonce < _NONCE_LIMIT):
         raise DownError("malformed", "a step without a 63-bit nonce")
     if not isinstance(inputs, list):
         raise DownError("malformed", "a step whose inputs are not a list")
+    read = []
     for item in inputs:
-        if not _input_ok(item):
+        record = read_input(item)
+        if record is None:
             raise DownError("malformed", f"a step with a malformed input {str(item)[:60]}")
-    return Down("step", t=t, nonce=nonce, inputs=tuple(inputs))
-
-
-def _is_time(x: object) -> bool:
-    return _is_num(x) and math.isfinite(x) and x >= 0
-
-
-def _is_point(p: object) -> bool:
-    return isinstance(p, list) and len(p) == 2 and all(_is_num(v) and math.isfinite(v) for v in p)
-
-
-def _input_ok(item: object) -> bool:
-    """Whether ``item`` has the shape of a host input (:func:`part_input` and
-    ``Simulation``'s ``covered``, ``moved`` and ``deliver``)."""
-    if not (isinstance(item, list) and item and isinstance(item[0], str)):
-        return False
-    kind, args = item[0], item[1:]
-    if kind == "part":
-        if len(args) != 6:
-            return False
-        mode, start, end, speed, duration, t0 = args
-        return (isinstance(mode, str) and _is_point(start) and _is_point(end)
-                and _is_num(speed) and math.isfinite(speed) and speed > 0
-                and _is_time(duration) and _is_time(t0))
-    if kind == "covered":
-        return (len(args) == 4 and _is_int(args[0]) and _is_int(args[1])
-                and isinstance(args[2], bool) and _is_time(args[3]))
-    if kind == "moved":
-        return len(args) == 1 and _is_time(args[0])
-    if kind == "deliver":
-        return len(args) == 1 and isinstance(args[0], list) and all(
-            isinstance(c, list) and len(c) == 2 and all(_is_int(v) and v >= 0 for v in c)
-            for c in args[0])
-    return False
-
-
-def part_input(part: LegPart, t0: float) -> list[Any]:
-    """The ``part`` input: a leg part the body started at ``t0``."""
-    return ["part", part.mode, list(part.start), list(part.end), part.speed, part.duration, t0]
+        read.append(record)
+    return Down("step", t=t, nonce=nonce, inputs=tuple(read))
 
 
 class Team(Protocol):
     """The kernel's handle on the robots' agents."""
 
-    def step(self, due: Mapping[int, tuple[float, list[list[Any]]]]) -> dict[int, Report]:
+    def step(self, due: Mapping[int, tuple[float, list[Input]]]) -> dict[int, Report]:
         """Step each due robot's host at its time with its inputs; their reports by id."""
 
     def failures(self) -> list[tuple[int, str]]:

@@ -33,7 +33,18 @@ from mdcpp_sim.api.random_streams import RandomStreams
 from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.comm.keys import new_run_id
 from mdcpp_sim.deploy.local_team import TeamFactory, local_team
-from mdcpp_sim.deploy.stepping import Report, advance, no_rejections, part_input, task_info
+from mdcpp_sim.deploy.records import (
+    Cover,
+    Covered,
+    Deliver,
+    Input,
+    Move,
+    Moved,
+    Owned,
+    PartStarted,
+    Trace,
+)
+from mdcpp_sim.deploy.stepping import Report, advance, no_rejections, task_info
 from mdcpp_sim.errors import BusError, RunError
 from mdcpp_sim.kernel.body import KernelBody
 from mdcpp_sim.kernel.lower_bound import fluid_lower_bound
@@ -95,17 +106,17 @@ class Simulation(AbstractContextManager):
             for s in self.task.team
         }
         self.failures: list[dict[str, Any]] = []
-        self._inputs: dict[int, list[list[Any]]] = {rid: [] for rid in self.bodies}
+        self._inputs: dict[int, list[Input]] = {robot_id: [] for robot_id in self.bodies}
         self._due: set[int] = set()
         self._steps = 0
         self._messages_traced = (0, 0, 0, 0)  # the router's totals in the last messages event
         self._rejected = no_rejections()  # the kernel's own; the team's are added in the result
-        for rid, body in self.bodies.items():
-            body.on_part = self._part_listener(rid)
+        for robot_id, body in self.bodies.items():
+            body.on_part = self._part_listener(robot_id)
         bodies, ids = self.bodies, sorted(self.bodies)
         with ExitStack() as opening:  # if the team cannot be made, the bus is closed
             self.bus = Bus(self.env, scenario.comm, self.streams, self.run_id,
-                           lambda rid: bodies[rid].position(), ids, self._on_due,
+                           lambda robot_id: bodies[robot_id].position(), ids, self._on_due,
                            walls=(paths_of(self.grid).line_free  # docs/bus.md, "The router"
                                   if scenario.comm.walls == "block" and self.grid.blocked
                                   else None))
@@ -113,7 +124,7 @@ class Simulation(AbstractContextManager):
             self.team = team(self)
             opening.callback(self.team.close)
             self._resources = opening.pop_all()  # closed by close(), team first
-        self._next_at = {rid: 0.0 for rid in self.bodies}  # each host's next local event
+        self._next_at = {robot_id: 0.0 for robot_id in self.bodies}  # each host's next local event
         self._stop: str | None = None  # why the run must stop (set by a failure)
         # what becomes of a failed robot's cells: the algorithm's choice (docs/model.md)
         self.takes_over = self.algorithm.on_failure(scenario.algorithm) is OnFailure.TAKE_OVER
@@ -129,49 +140,47 @@ class Simulation(AbstractContextManager):
 
     # --- what the hosts are told ------------------------------------------------------------
 
-    def _part_listener(self, rid: int) -> Callable[[LegPart, float], None]:
-        inputs = self._inputs[rid]
-        return lambda part, t0: inputs.append(part_input(part, t0))
+    def _part_listener(self, robot_id: int) -> Callable[[LegPart, float], None]:
+        inputs = self._inputs[robot_id]
+        return lambda part, t0: inputs.append(PartStarted(part, t0))
 
-    def _on_due(self, rid: int, copies: list[tuple[int, int]]) -> None:
-        if self.bodies[rid].alive:
-            self._inputs[rid].append(["deliver", [list(c) for c in copies]])
-            self._due.add(rid)
+    def _on_due(self, robot_id: int, copies: list[tuple[int, int]]) -> None:
+        if self.bodies[robot_id].alive:
+            self._inputs[robot_id].append(Deliver(tuple(copies)))
+            self._due.add(robot_id)
 
-    def _on_leg_done(self, rid: int, proc: simpy.Process) -> None:
+    def _on_leg_done(self, robot_id: int, proc: simpy.Process) -> None:
         res = proc.value if proc.ok else None  # failed (Ctrl-C, SIGTERM): SimPy re-raises it
-        if res is not None and self.bodies[rid].alive:
-            self._inputs[rid].append(["covered", res.cell[0], res.cell[1], res.targets, res.t])
-            self._due.add(rid)
+        if res is not None and self.bodies[robot_id].alive:
+            self._inputs[robot_id].append(Covered(res.cell, res.targets, res.t))
+            self._due.add(robot_id)
 
-    def _on_moved(self, rid: int, proc: simpy.Process) -> None:
-        if proc.ok and self.bodies[rid].alive:
-            self._inputs[rid].append(["moved", proc.value])
-            self._due.add(rid)
+    def _on_moved(self, robot_id: int, proc: simpy.Process) -> None:
+        if proc.ok and self.bodies[robot_id].alive:
+            self._inputs[robot_id].append(Moved(proc.value))
+            self._due.add(robot_id)
 
     # --- what the hosts ask for -------------------------------------------------------------
 
-    def _apply(self, rid: int, report: Report) -> None:
+    def _apply(self, robot_id: int, report: Report) -> None:
         now = self.env.now
         for cmd in report.commands:
-            kind = cmd[0]
-            if kind == "cover":
-                proc = self.bodies[rid].cover((cmd[1], cmd[2]))
-                proc.callbacks.append(lambda p, rid=rid: self._on_leg_done(rid, p))
-            elif kind == "move":
-                proc = self.bodies[rid].move_to((cmd[1], cmd[2]))
-                proc.callbacks.append(lambda p, rid=rid: self._on_moved(rid, p))
-            elif kind == "owned":  # what changed in the claim: added, released
-                self.world.change_owned(rid, [(i, j) for i, j in cmd[1]],
-                                        [(i, j) for i, j in cmd[2]], now)
-            elif kind == "trace":
-                fields = cmd[2]
-                if not _KERNEL_FIELDS.isdisjoint(fields):  # the kernel's own are not the agent's
-                    fields = {k: v for k, v in fields.items() if k not in _KERNEL_FIELDS}
-                self.world.emit({"t": now, "type": cmd[1], "robot": rid, **fields})
-            else:
-                raise RunError(f"robot {rid}'s host sent an unknown command {kind!r}")
-        self.bus.expect_sent(rid, report.sent)
+            match cmd:
+                case Cover(cell):
+                    proc = self.bodies[robot_id].cover(cell)
+                    proc.callbacks.append(lambda p, r=robot_id: self._on_leg_done(r, p))
+                case Move(point):
+                    proc = self.bodies[robot_id].move_to(point)
+                    proc.callbacks.append(lambda p, r=robot_id: self._on_moved(r, p))
+                case Owned(added, released):
+                    self.world.change_owned(robot_id, added, released, now)
+                case Trace(type_, fields):
+                    if not _KERNEL_FIELDS.isdisjoint(fields):  # the kernel's are not the agent's
+                        fields = {k: v for k, v in fields.items() if k not in _KERNEL_FIELDS}
+                    self.world.emit({"t": now, "type": type_, "robot": robot_id, **fields})
+                case _:
+                    raise RunError(f"robot {robot_id}'s host sent an unknown command {cmd!r}")
+        self.bus.expect_sent(robot_id, report.sent)
 
     # --- the run ----------------------------------------------------------------------------
 
@@ -244,29 +253,29 @@ class Simulation(AbstractContextManager):
                 return self._stop
             if len(covered) == n_cells:
                 break
-            due = sorted(pending.union([rid for rid, at in next_at.items() if at <= t]))
+            due = sorted(pending.union([robot_id for robot_id, at in next_at.items() if at <= t]))
             if not due:
                 continue
             self._steps += 1
             pending.clear()
             work = {}
-            for rid in due:  # each host's inputs, taken (the kernel appends to the same lists)
-                mine = inputs[rid]
-                work[rid] = (t, mine[:])
+            for robot_id in due:  # each host's inputs, taken (the kernel appends to the same lists)
+                mine = inputs[robot_id]
+                work[robot_id] = (t, mine[:])
                 mine.clear()
             reports = team_step(work)
-            for rid in sorted(reports):
-                report = reports[rid]
+            for robot_id in sorted(reports):
+                report = reports[robot_id]
                 if report.error:
                     message, _, details = report.error.partition("\n")
                     raise RunError(message, details)
                 if report.next < t:  # only a host that breaks the step protocol says so
-                    raise RunError(f"robot {rid}'s host reported its next event at "
+                    raise RunError(f"robot {robot_id}'s host reported its next event at "
                                    f"t={report.next:g} s, before the step at t={t:g} s")
-                apply(rid, report)
-                next_at[rid] = report.next
-            for rid, why in team_failures():
-                self._lose(rid, why)
+                apply(robot_id, report)
+                next_at[robot_id] = report.next
+            for robot_id, why in team_failures():
+                self._lose(robot_id, why)
             if self._stop is not None:
                 return self._stop
             settle()
@@ -287,40 +296,40 @@ class Simulation(AbstractContextManager):
                 "range": totals[1], "loss": totals[2], "blackout": totals[3],
                 **({"walls": totals[4]} if len(totals) > 4 else {})}})
 
-    def _lose(self, rid: int, why: str) -> None:
-        """Robot ``rid``'s agent is gone: the robot fails. An id that is not a live robot of
+    def _lose(self, robot_id: int, why: str) -> None:
+        """Robot ``robot_id``'s agent is gone: the robot fails. An id that is not a live robot of
         the team (a team must not report one, but it came from the network) is counted and
         ignored."""
-        if rid not in self.bodies or not self.bodies[rid].alive:
+        if robot_id not in self.bodies or not self.bodies[robot_id].alive:
             self._rejected["unknown_robot"] += 1
             return
-        self.fail(rid, why)
+        self.fail(robot_id, why)
 
-    def fail(self, rid: int, why: str) -> None:
-        """Robot ``rid`` fails now (a ``fail`` event, or its agent was lost): its body stops
+    def fail(self, robot_id: int, why: str) -> None:
+        """Robot ``robot_id`` fails now (a ``fail`` event, or its agent was lost): its body stops
         where it is and its radio falls silent. Unless the algorithm's teammates take a failed
         robot's cells over (:class:`~mdcpp_sim.api.algorithm.OnFailure`), it owns nothing, and
         if that leaves cells that nobody will cover the run stops (:attr:`_stop`); if they do,
         its claims stay, dormant, until the robots take them over, and the run goes on."""
         now = self.env.now
-        self.failures.append({"robot": rid, "t": round_record(now), "reason": why})
-        self.world.emit({"t": now, "type": "failed", "robot": rid, "reason": why})
-        self.bodies[rid].fail()
-        self.bus.router.blackouts.silence(rid, now, math.inf)
-        self._next_at.pop(rid, None)
-        self._due.discard(rid)
+        self.failures.append({"robot": robot_id, "t": round_record(now), "reason": why})
+        self.world.emit({"t": now, "type": "failed", "robot": robot_id, "reason": why})
+        self.bodies[robot_id].fail()
+        self.bus.router.blackouts.silence(robot_id, now, math.inf)
+        self._next_at.pop(robot_id, None)
+        self._due.discard(robot_id)
         if not self._next_at:
-            self.world.ledger.retire(rid, now)
-            self._stop = f"every robot failed (the last, robot {rid}, at t={now:g} s: {why})"
+            self.world.ledger.retire(robot_id, now)
+            self._stop = f"every robot failed (the last, robot {robot_id}, at t={now:g} s: {why})"
             return
         if self.takes_over:
-            self.world.ledger.mute(rid, now)
+            self.world.ledger.mute(robot_id, now)
             return
-        self.world.ledger.retire(rid, now)
+        self.world.ledger.retire(robot_id, now)
         orphans = sum(1 for c, owners in self.world.ledger.owners.items()
                       if not owners and c not in self.world.covered)
         if orphans:
-            self._stop = (f"robot {rid} failed at t={now:g} s ({why}), leaving {orphans} "
+            self._stop = (f"robot {robot_id} failed at t={now:g} s ({why}), leaving {orphans} "
                           f"uncovered cells with no owner; robots do not take over a failed "
                           f"robot's cells")
 

@@ -145,8 +145,8 @@ def _shares(event: dict[str, Any]) -> list[tuple[int, Cell]]:
     """The (member, cell) pairs of a ``partition`` event's ``cells``; a ValueError (a failed run)
     if an agent wrote them in another shape."""
     try:
-        return [(int(rid), (int(c[0]), int(c[1])))
-                for rid, cells in event.get("cells", {}).items() for c in cells]
+        return [(int(robot_id), (int(c[0]), int(c[1])))
+                for robot_id, cells in event.get("cells", {}).items() for c in cells]
     except (AttributeError, TypeError, ValueError, IndexError) as e:
         raise ValueError(f"partition event at t={event.get('t')}: 'cells' must map robot ids "
                          f"to lists of [i, j] cells ({e})") from None
@@ -186,7 +186,8 @@ class World:
         """Append an event (which starts with ``t`` and ``type``) to the trace."""
         if event["type"] == PARTITION:
             owners = {r: sorted(c) for r, c in self.ledger.claims.items()}
-            moved = sum(1 for rid, cell in _shares(event) if self.ledger.owners.get(cell) != {rid})
+            moved = sum(1 for robot_id, cell in _shares(event)
+                        if self.ledger.owners.get(cell) != {robot_id})
             self.partitions.append(PartitionSnapshot(event, owners, frozenset(self.covered),
                                                      moved, frozenset(self.ledger.dormant)))
         if self._reporter is not None:

@@ -51,12 +51,13 @@ def write_animation(path: Path, outcome: RunOutcome) -> None:
     world, r = outcome.world, outcome.result
     grid = world.grid
     ids = sorted(outcome.bodies)
-    colour = {rid: robot_colour(k) for k, rid in enumerate(ids)}
-    tint = {rid: 1.0 - 0.45 * (1.0 - np.array(rgb(colour[rid])) / 255) for rid in ids}
+    colour = {robot_id: robot_colour(k) for k, robot_id in enumerate(ids)}
+    tint = {robot_id: 1.0 - 0.45 * (1.0 - np.array(rgb(colour[robot_id])) / 255)
+            for robot_id in ids}
     end = float(r["coverage_time_s"] if r["completed"] else r["end_time_s"])
     times = frame_times(end, FRAMES)
     order = sorted(world.covered_at.items(), key=lambda kv: kv[1])
-    pos = {rid: robot_positions(outcome.bodies[rid].waypoints, times) for rid in ids}
+    pos = {robot_id: robot_positions(outcome.bodies[robot_id].waypoints, times) for robot_id in ids}
 
     fig, ax = plt.subplots(figsize=(5.6, 5.0), dpi=80)
     image = np.ones((grid.ny, grid.nx, 3))
@@ -71,9 +72,10 @@ def write_animation(path: Path, outcome: RunOutcome) -> None:
         tx, ty = zip(*[((i + 0.5) * c, (j + 0.5) * c) for i, j in sorted(world.targets)],
                      strict=True)
         ax.scatter(tx, ty, marker="o", s=4, color="black", zorder=2)
-    trails = {rid: ax.plot([], [], color=colour[rid], lw=1.0, zorder=3)[0] for rid in ids}
-    marks = {rid: ax.plot([], [], "o", color=colour[rid], mec="black", ms=7, zorder=4,
-                          label=f"robot {rid}")[0] for rid in ids}
+    trails = {robot_id: ax.plot([], [], color=colour[robot_id], lw=1.0, zorder=3)[0]
+              for robot_id in ids}
+    marks = {robot_id: ax.plot([], [], "o", color=colour[robot_id], mec="black", ms=7, zorder=4,
+                          label=f"robot {robot_id}")[0] for robot_id in ids}
     ax.set_xlim(0, grid.width)
     ax.set_ylim(0, grid.height)
     ax.set_aspect("equal")
@@ -94,10 +96,10 @@ def write_animation(path: Path, outcome: RunOutcome) -> None:
                     image[j, i] = tint[world.covered_by[(i, j)]]
                     filled += 1
                 shown.set_data(image)
-                for rid in ids:
-                    p = pos[rid]
-                    trails[rid].set_data(p[: k + 1, 0], p[: k + 1, 1])
-                    marks[rid].set_data([p[k, 0]], [p[k, 1]])
+                for robot_id in ids:
+                    p = pos[robot_id]
+                    trails[robot_id].set_data(p[: k + 1, 0], p[: k + 1, 1])
+                    marks[robot_id].set_data([p[k, 0]], [p[k, 1]])
                 label.set_text(f"{head}\nt = {t:7.1f} s, {filled}/{grid.n_cells} cells covered")
                 writer.grab_frame()
             for _ in range(HOLD):

@@ -104,8 +104,8 @@ class MapCanvas:
 
     def __init__(self, grid: Grid, targets: frozenset[Cell], robots: Sequence[int]) -> None:
         self.grid = grid
-        self.colour = {rid: robot_colour(k) for k, rid in enumerate(robots)}
-        self.tints = {rid: tint(c) for rid, c in self.colour.items()}
+        self.colour = {robot_id: robot_colour(k) for k, robot_id in enumerate(robots)}
+        self.tints = {robot_id: tint(c) for robot_id, c in self.colour.items()}
         w, h = SIZE
         left, top, right, bottom = (AXES[0] * w, AXES[1] * h, AXES[2] * w, AXES[3] * h)
         self.scale = min((right - left) / grid.width, (bottom - top) / grid.height)  # px/m
@@ -144,10 +144,10 @@ class MapCanvas:
         lx, ly = round(x1 + 0.01 * SIZE[0]) + 6, self.y0 + 8
         d.ellipse([lx + 10, ly - 2, lx + 14, ly + 2], fill="black")
         d.text((lx + 36, ly), "target cell", fill="black", font=small, anchor="lm")
-        for rid, colour in self.colour.items():
+        for robot_id, colour in self.colour.items():
             ly += 20
             d.line([(lx, ly), (lx + 24, ly)], fill=colour, width=2)
-            d.text((lx + 36, ly), f"robot {rid}", fill="black", font=small, anchor="lm")
+            d.text((lx + 36, ly), f"robot {robot_id}", fill="black", font=small, anchor="lm")
         if g.blocked:
             ly += 20
             d.rectangle([lx + 6, ly - 6, lx + 18, ly + 6], fill=OBSTACLE)
@@ -183,8 +183,8 @@ class MapCanvas:
         palette PNG: a third of the bytes to fill, filter and compress of an RGB one, and no
         colour is lost (everything but text is drawn in these colours exactly)."""
         colours = [(255, 255, 255), (0, 0, 0), GRID_LINE]
-        for rid, colour in self.colour.items():
-            colours += [rgb(colour), tuple(int(v) for v in self.tints[rid])]
+        for robot_id, colour in self.colour.items():
+            colours += [rgb(colour), tuple(int(v) for v in self.tints[robot_id])]
         if self.grid.blocked:  # only on a map: an open grid's figures stay as they were
             colours.append(OBSTACLE)
         colours = list(dict.fromkeys(colours))  # at most 3 + 2 x 10 (the colours repeat)
@@ -210,10 +210,10 @@ class MapCanvas:
         framed in black."""
         g, c, (x0, y0) = self.grid, self.grid.cell, (self.x0, self.y0)
         cells = np.zeros((g.ny, g.nx), dtype=np.uint8)  # palette indices: 0 is white
-        for rid, mine in cells_by_robot.items():
+        for robot_id, mine in cells_by_robot.items():
             if mine:
                 ij = np.asarray(mine, dtype=np.intp).reshape(-1, 2)
-                cells[ij[:, 1], ij[:, 0]] = self.index[tuple(int(v) for v in self.tints[rid])]
+                cells[ij[:, 1], ij[:, 0]] = self.index[tuple(int(v) for v in self.tints[robot_id])]
         if g.blocked:
             ij = np.asarray(sorted(g.blocked), dtype=np.intp)
             cells[ij[:, 1], ij[:, 0]] = self.index[OBSTACLE]
@@ -227,8 +227,8 @@ class MapCanvas:
         img.putpalette(self.palette.getpalette())  # now a "P" image: inks are palette indices
         d, black = ImageDraw.Draw(img), self.index[(0, 0, 0)]
         d.rectangle([x0, y0, x0 + self.pw, y0 + self.ph], outline=black)
-        for rid, colour in self.colour.items():
-            pts = [self.px(x, y) for x, y in paths.get(rid, ())]
+        for robot_id, colour in self.colour.items():
+            pts = [self.px(x, y) for x, y in paths.get(robot_id, ())]
             if len(pts) > 1:
                 d.line(pts, fill=self.index[rgb(colour)], width=2, joint="curve")
         for i, j in (goals or {}).values():
@@ -280,9 +280,9 @@ def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None) -> 
     a re-partition's title names it as the algorithm does and says how many cells changed
     owner in it."""
     w, r = outcome.world, outcome.result
-    by_robot: dict[int, list] = {rid: [] for rid in outcome.bodies}
-    for cell, rid in w.covered_by.items():
-        by_robot[rid].append(cell)
+    by_robot: dict[int, list] = {robot_id: [] for robot_id in outcome.bodies}
+    for cell, robot_id in w.covered_by.items():
+        by_robot[robot_id].append(cell)
     if r["completed"]:
         status = f"covered in {r['coverage_time_s']:.0f} s"
     else:
@@ -301,13 +301,13 @@ def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None) -> 
     for k, snap in enumerate(shots):
         e = snap.event
         goals.update({int(i): tuple(g) for i, g in e.get("goals", {}).items()})
-        owners = {rid: [c for c in cells if c not in snap.covered]
-                  for rid, cells in snap.owners.items()}
-        for rid, cells in e["cells"].items():  # the partition's result, as its agent wrote it
-            mine = set(owners.get(int(rid), ())) | {tuple(c) for c in cells}
+        owners = {robot_id: [c for c in cells if c not in snap.covered]
+                  for robot_id, cells in snap.owners.items()}
+        for robot_id, cells in e["cells"].items():  # the partition's result, as its agent wrote it
+            mine = set(owners.get(int(robot_id), ())) | {tuple(c) for c in cells}
             if e.get("initial"):
-                mine.add(goals[int(rid)])  # the goal is the first leg's cell, locked
-            owners[int(rid)] = sorted(mine)
+                mine.add(goals[int(robot_id)])  # the goal is the first leg's cell, locked
+            owners[int(robot_id)] = sorted(mine)
         what = ("first partition" if e.get("initial") else
                 f"{label(e) or f're-partition {k}'} ({snap.cells_moved} cells moved)")
         title = (f"{head}: {what} at t = {e['t']:.1f} s, members "
@@ -331,5 +331,5 @@ def taken_over(partitions: Sequence[PartitionSnapshot]) -> list[Cell]:
 
 def trajectories(outcome: RunOutcome, until: float | None = None) -> dict[int, list[Point]]:
     """Each robot's waypoints (leg-part ends), up to time ``until``."""
-    return {rid: [p for t, p in b.waypoints if until is None or t <= until]
-            for rid, b in outcome.bodies.items()}
+    return {robot_id: [p for t, p in b.waypoints if until is None or t <= until]
+            for robot_id, b in outcome.bodies.items()}

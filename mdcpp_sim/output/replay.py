@@ -126,16 +126,16 @@ class Replay:
         return []
 
     def _partition(self, event: dict[str, Any]) -> list[Moved]:
-        shares = [(int(rid), _cell(c)) for rid, cells in event.get("cells", {}).items()
+        shares = [(int(robot_id), _cell(c)) for robot_id, cells in event.get("cells", {}).items()
                   for c in cells]
         if event.get("initial"):
-            shares += [(int(rid), _cell(g)) for rid, g in event.get("goals", {}).items()]
+            shares += [(int(robot_id), _cell(g)) for robot_id, g in event.get("goals", {}).items()]
         moved = []
-        for rid, cell in shares:
+        for robot_id, cell in shares:
             before = self.owner.get(cell)
-            if before != rid:
-                self.owner[cell] = rid
-                moved.append(Moved(cell, before, rid))
+            if before != robot_id:
+                self.owner[cell] = robot_id
+                moved.append(Moved(cell, before, robot_id))
         return moved
 
     def position(self, robot: int, t: float, start: Point) -> Point:

@@ -82,7 +82,7 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]],
     nx, ny, side = int(g["nx"]), int(g["ny"]), float(g["cell"])
     ids = sorted(int(r["id"]) for r in result["robots"])
     start = cfg["robots"].get("start") or [0.0, 0.0]
-    robots = {rid: _Robot() for rid in ids}
+    robots = {robot_id: _Robot() for robot_id in ids}
     for spec in cfg["robots"]["team"]:
         p = spec.get("start") or start
         robots[int(spec["id"])].waypoints.append((0.0, (float(p[0]), float(p[1]))))
@@ -117,23 +117,23 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]],
         elif kind == "messages":
             messages.append((t, int(e["sent"]), sum(int(v) for v in e["dropped"].values())))
         elif kind == PARTITION:
-            shares = [(int(rid), c[1] * nx + c[0]) for rid, cells in e["cells"].items()
+            shares = [(int(robot_id), c[1] * nx + c[0]) for robot_id, cells in e["cells"].items()
                       for c in cells]
             if e.get("initial"):
-                for rid, (i, j) in (e.get("goals") or {}).items():
-                    shares.append((int(rid), j * nx + i))
-                for rid, k in shares:
-                    owner[k] = rid
+                for robot_id, (i, j) in (e.get("goals") or {}).items():
+                    shares.append((int(robot_id), j * nx + i))
+                for robot_id, k in shares:
+                    owner[k] = robot_id
                 initial = owner.tolist()
                 continue
             partitions.append(_partition(e, label(e), t, shares, owner, uncovered))
     end = float(result["coverage_time_s"] if result["completed"] else result["end_time_s"])
     times = frame_times(end, min(MAX_FRAMES, max(2, int(end) + 1)))
     positions, modes = {}, {}
-    for rid, r in robots.items():
+    for robot_id, r in robots.items():
         pts = robot_positions(sorted(r.waypoints, key=lambda w: w[0]), times)
-        positions[rid] = [[round(float(x), 2), round(float(y), 2)] for x, y in pts]
-        modes[rid] = _mode_bins(r.parts, end, MODE_BINS)
+        positions[robot_id] = [[round(float(x), 2), round(float(y), 2)] for x, y in pts]
+        modes[robot_id] = _mode_bins(r.parts, end, MODE_BINS)
     msg_t = np.array([m[0] for m in messages])
     at = np.searchsorted(msg_t, times, side="right") - 1
     sent = [messages[k][1] if k >= 0 else 0 for k in at]
@@ -165,24 +165,25 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]],
         **({"blocked": _blocked(g.get("blocked"), nx)} if g.get("blocked") else {}),
         "targets": [c[1] * nx + c[0] for c in result["targets"]],
         "end": round(end, 3),  # as the cover times: the last cell is covered at the end
-        "robots": [{"id": rid, "colour": robot_colour(k),
-                    "busy_s": by_id[rid]["busy_time_s"], "idle_s": by_id[rid]["idle_time_s"],
-                    "distance_m": by_id[rid]["distance_m"],
-                    "cells_covered": by_id[rid]["cells_covered"],
-                    "figures": figures.get(rid, {}),
+        "robots": [{"id": robot_id, "colour": robot_colour(k),
+                    "busy_s": by_id[robot_id]["busy_time_s"],
+                    "idle_s": by_id[robot_id]["idle_time_s"],
+                    "distance_m": by_id[robot_id]["distance_m"],
+                    "cells_covered": by_id[robot_id]["cells_covered"],
+                    "figures": figures.get(robot_id, {}),
                     # when it moved to find work (search_start .. search_end): [start, end]
                     "search": [[round(a, 3), round(end if b is None else min(b, end), 3)]
-                               for a, b in robots[rid].search if a <= end]}
-                   for k, rid in enumerate(ids)],
+                               for a, b in robots[robot_id].search if a <= end]}
+                   for k, robot_id in enumerate(ids)],
         "cover_t": [None if v is None else round(v, 3) for v in cover_t],
         "cover_by": cover_by,
         "owner0": initial,
         "partitions": partitions,
         "frames": {"t": [round(float(x), 3) for x in times],
-                   "pos": {str(rid): p for rid, p in positions.items()},
+                   "pos": {str(robot_id): p for robot_id, p in positions.items()},
                    "sent": sent, "lost": lost,
-                   "left": {str(rid): v for rid, v in left.items()}},
-        "modes": {str(rid): m for rid, m in modes.items()},
+                   "left": {str(robot_id): v for robot_id, v in left.items()}},
+        "modes": {str(robot_id): m for robot_id, m in modes.items()},
     }
 
 
@@ -197,12 +198,12 @@ def _partition(e: dict[str, Any], label: str | None, t: float, shares: list[tupl
     left = {str(m): int(counts[m]) for m in members}
     flows: dict[tuple[int, int], int] = {}
     changes = []
-    for rid, k in shares:
+    for robot_id, k in shares:
         was = int(owner[k])
-        if was != rid:
-            flows[(was, rid)] = flows.get((was, rid), 0) + 1
-            changes.append([k, rid])
-            owner[k] = rid
+        if was != robot_id:
+            flows[(was, robot_id)] = flows.get((was, robot_id), 0) + 1
+            changes.append([k, robot_id])
+            owner[k] = robot_id
     return {"t": round(t, 3), "label": label, "members": members, "moved": len(changes),
             "left": left, "flows": [[a, b, n] for (a, b), n in sorted(flows.items())],
             "changes": changes}
@@ -221,16 +222,16 @@ def _cells_left(owner0: list[int], partitions: list[dict[str, Any]],
     """Each robot's owned, not yet covered cells at each frame time."""
     own = np.array(owner0 or [0] * len(cover_t))
     covered_at = np.array([math.inf if c is None else c for c in cover_t])
-    out: dict[int, list[int]] = {rid: [] for rid in ids}
+    out: dict[int, list[int]] = {robot_id: [] for robot_id in ids}
     k = 0
     for t in times:
         while k < len(partitions) and partitions[k]["t"] <= t:
-            for cell, rid in partitions[k]["changes"]:
-                own[cell] = rid
+            for cell, robot_id in partitions[k]["changes"]:
+                own[cell] = robot_id
             k += 1
         counts = np.bincount(own[covered_at > t], minlength=max(ids, default=0) + 1)
-        for rid in ids:
-            out[rid].append(int(counts[rid]))
+        for robot_id in ids:
+            out[robot_id].append(int(counts[robot_id]))
     return out
 
 

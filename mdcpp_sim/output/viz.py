@@ -113,11 +113,11 @@ class RunPublisher:
         self.robots_channel = ch.SceneUpdateChannel("/robots", **kw)
         self.grid_channel = ch.GridChannel("/grid", **kw)
         self.log_channel = ch.LogChannel("/log", **kw)
-        self.pose_channels = {rid: ch.PoseInFrameChannel(f"/robot/{rid}/pose", **kw)
-                              for rid in setup.robots}
+        self.pose_channels = {robot_id: ch.PoseInFrameChannel(f"/robot/{robot_id}/pose", **kw)
+                              for robot_id in setup.robots}
         self.replay = Replay()
-        self.colour = {rid: _rgb(ROBOT_COLOURS[k % len(ROBOT_COLOURS)])
-                       for k, rid in enumerate(setup.robots)}
+        self.colour = {robot_id: _rgb(ROBOT_COLOURS[k % len(ROBOT_COLOURS)])
+                       for k, robot_id in enumerate(setup.robots)}
         self._owner = np.zeros((setup.ny, setup.nx), dtype="<u2")
         self._covered_by = np.zeros((setup.ny, setup.nx), dtype="<u2")
         self._since_grid = 0
@@ -155,10 +155,10 @@ class RunPublisher:
         elif kind == PARTITION:
             self._partition(event, moved, t)
         elif kind == "failed":
-            rid = int(event["robot"])
-            self._log(t, "failure", "Error", f"robot {rid} failed at t={t:.1f} s: "
+            robot_id = int(event["robot"])
+            self._log(t, "failure", "Error", f"robot {robot_id} failed at t={t:.1f} s: "
                       f"{event.get('reason', '')}")
-            self._publish_robot(rid, t)
+            self._publish_robot(robot_id, t)
         elif kind not in Replay.KERNEL_EVENTS:
             line = self._line(event)
             if line is not None:
@@ -180,14 +180,14 @@ class RunPublisher:
         a viewer who joins late is sent."""
         s = self.setup
         self._publish_cells([(i, j) for j in range(s.ny) for i in range(s.nx)], t)
-        for rid in s.robots:
-            self._publish_robot(rid, t)
+        for robot_id in s.robots:
+            self._publish_robot(robot_id, t)
         self.publish_grid(t)
 
     def publish_robots(self, t: float) -> None:
         """Every robot where it is at ``t`` (between events: the live view's motion)."""
-        for rid in self.setup.robots:
-            self._publish_robot(rid, t)
+        for robot_id in self.setup.robots:
+            self._publish_robot(robot_id, t)
 
     def publish_grid(self, t: float) -> None:
         """``/grid``: each cell's owner (0: unknown), covering robot (0: not yet) and whether it
@@ -260,15 +260,15 @@ class RunPublisher:
                           m.KeyValuePair(key="covered_by", value=str(by or ""))]))
         self.cells_channel.log(m.SceneUpdate(entities=entities), log_time=ns(t))
 
-    def _publish_robot(self, rid: int, t: float, at_start: bool = False) -> None:
+    def _publish_robot(self, robot_id: int, t: float, at_start: bool = False) -> None:
         m, c, r = self.m, self.setup.cell, self.replay
-        x, y = r.position(rid, t, self.setup.start[rid])
-        mode = r.mode(rid, t)
-        motion = r.motion.get(rid)
+        x, y = r.position(robot_id, t, self.setup.start[robot_id])
+        mode = r.mode(robot_id, t)
+        motion = r.motion.get(robot_id)
         heading = 0.0
         if motion is not None and motion.end != motion.start:
             heading = math.atan2(motion.end[1] - motion.start[1], motion.end[0] - motion.start[0])
-        rgb = (0.5, 0.5, 0.5) if mode == FAILED else self.colour[rid]
+        rgb = (0.5, 0.5, 0.5) if mode == FAILED else self.colour[robot_id]
         colour = m.Color(r=rgb[0], g=rgb[1], b=rgb[2], a=1.0)
         lines = []
         if motion is not None and mode != FAILED and t < motion.until:
@@ -278,17 +278,17 @@ class RunPublisher:
                                                      z=0.3 * c)], color=colour))
         stamp = self._stamp(t)
         self.robots_channel.log(m.SceneUpdate(entities=[m.SceneEntity(
-            timestamp=stamp, frame_id=WORLD, id=f"robot/{rid}",
+            timestamp=stamp, frame_id=WORLD, id=f"robot/{robot_id}",
             spheres=[m.SpherePrimitive(pose=self._pose(x, y, 0.3 * c),
                                        size=m.Vector3(x=0.5 * c, y=0.5 * c, z=0.5 * c),
                                        color=colour)],
             lines=lines,
             texts=[m.TextPrimitive(pose=self._pose(x, y, 0.9 * c), billboard=True,
                                    font_size=14.0, scale_invariant=True, color=colour,
-                                   text=f"{rid}: {mode}")],
+                                   text=f"{robot_id}: {mode}")],
             metadata=[m.KeyValuePair(key="mode", value=mode)])]), log_time=ns(t))
         if at_start:
-            self.pose_channels[rid].log(m.PoseInFrame(
+            self.pose_channels[robot_id].log(m.PoseInFrame(
                 timestamp=stamp, frame_id=WORLD, pose=self._pose(x, y, 0.0, heading)),
                 log_time=ns(t))
 

@@ -78,28 +78,28 @@ def check_events(events: Sequence[TeamEvent], robot_ids: Sequence[int],
             raise FieldError(f"events[{k}].start", why)
         by_robot.setdefault(e.robot, []).append((k, e))
     failing = set()
-    for rid, mine in by_robot.items():
+    for robot_id, mine in by_robot.items():
         mine.sort(key=lambda ke: ke[1].t)
         busy_until, last_t = -1.0, None
         for n, (k, e) in enumerate(mine):
             where = f"events[{k}]"
             if e.t == last_t:
-                raise FieldError(where, f"robot {rid} has two events at t = {e.t:g}")
-            if rid in failing:
-                raise FieldError(where, f"robot {rid} has already failed (do: fail) before "
+                raise FieldError(where, f"robot {robot_id} has two events at t = {e.t:g}")
+            if robot_id in failing:
+                raise FieldError(where, f"robot {robot_id} has already failed (do: fail) before "
                                         f"t = {e.t:g}")
             if e.do == "join" and n > 0:
-                raise FieldError(where, f"robot {rid} joins at t = {e.t:g}, but an earlier "
+                raise FieldError(where, f"robot {robot_id} joins at t = {e.t:g}, but an earlier "
                                         f"event says it is already in the team")
             if e.t < busy_until:
-                raise FieldError(where, f"robot {rid} is paused until t = {busy_until:g} "
+                raise FieldError(where, f"robot {robot_id} is paused until t = {busy_until:g} "
                                         f"(pauses may not overlap other events of the robot)")
             if e.do == "pause":
                 busy_until = e.until if e.until is not None else busy_until
             if e.do == "fail":
-                failing.add(rid)
+                failing.add(robot_id)
             last_t = e.t
     if ids and failing == ids:
         raise FieldError("events", "every robot fails: nobody would be left to cover the rest")
-    if ids and {rid for rid, mine in by_robot.items() if mine[0][1].do == "join"} == ids:
+    if ids and {robot_id for robot_id, mine in by_robot.items() if mine[0][1].do == "join"} == ids:
         raise FieldError("events", "every robot joins later: nobody is in the team at t = 0")

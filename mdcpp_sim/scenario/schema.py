@@ -370,9 +370,9 @@ class Scenario(StrictModel):
                      if e.start is not None]
             _check_map(Grid(nx, ny, c, blocked), used)
         for k, b in enumerate(self.comm.blackouts):
-            for rid in [b.robot] if b.robot is not None else list(b.link or ()):
-                if rid not in ids:
-                    raise FieldError(f"comm.blackouts[{k}]", f"no robot with id {rid}")
+            for robot_id in [b.robot] if b.robot is not None else list(b.link or ()):
+                if robot_id not in ids:
+                    raise FieldError(f"comm.blackouts[{k}]", f"no robot with id {robot_id}")
         return self
 
     def grid_model(self) -> Grid:

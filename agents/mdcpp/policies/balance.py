@@ -16,7 +16,7 @@ from agents.mdcpp.planning.capacity import predicted_shares
 from agents.mdcpp.planning.estimates import Estimate
 
 if TYPE_CHECKING:
-    from agents.mdcpp.robot import Robot
+    from agents.mdcpp.parts import Parts
 
 
 class CountShares:
@@ -34,9 +34,9 @@ class CountShares:
 class PredictedShares(CountShares):
     """``balance: predicted``: capacities by the members' predicted finish times."""
 
-    def __init__(self, robot: Robot, estimate: Callable[[], dict]) -> None:
+    def __init__(self, parts: Parts, estimate: Callable[[], dict]) -> None:
         """``estimate`` gives this robot's predictions as ``locked`` carries them."""
-        self.robot, self.estimate = robot, estimate
+        self.parts, self.estimate = parts, estimate
 
     def locked_fields(self) -> dict:
         return {"estimate": self.estimate()}
@@ -44,7 +44,7 @@ class PredictedShares(CountShares):
     def capacities(self, ids: list[int], parts: dict, estimates: dict) -> dict:
         """The members' capacities from their estimates (``estimates``, as their ``locked``
         carried them; the leader's own as of now): :func:`predicted_capacities`."""
-        ctx, me = self.robot.ctx, self.robot.id
+        ctx, me = self.parts.ctx, self.parts.id
         estimates[me] = Estimate(**_fields(self.estimate()))
         priors = []
         for i in ids:

@@ -45,7 +45,7 @@ from agents.mdcpp.protocol.messages import PING, RoundMessage, wire
 from mdcpp_sim.api.grid import Cell, Point
 
 if TYPE_CHECKING:
-    from agents.mdcpp.robot import Robot
+    from agents.mdcpp.parts import Parts
 
 PINGS = 3
 """How many direct pings, a latency timeout apart, a silent teammate leaves unanswered before
@@ -122,11 +122,11 @@ class Beacons(NoBeacons):
     ``failures: reclaim``: what idle robots know of their teammates), presuming nobody dead;
     :class:`Reclaim` presumes, suspends and goes listening too."""
 
-    def __init__(self, robot: Robot) -> None:
-        self.robot = robot
-        self.id = robot.id
-        self.mates = Teammates(robot.id)
-        self.beacon = Beacon(robot.outbox, robot.id)
+    def __init__(self, parts: Parts) -> None:
+        self.parts = parts
+        self.id = parts.id
+        self.mates = Teammates(parts.id)
+        self.beacon = Beacon(parts.outbox, parts.id)
         self.presumed: dict[int, Presumed] = {}  # not reclaimed yet
         self._pinging: dict[int, int] = {}  # teammate -> pings sent in the current series
         self._seen: tuple[int, int] = (-1, -1)  # identity and size of the owned set last seen
@@ -137,27 +137,27 @@ class Beacons(NoBeacons):
         self._search: list[Point] = []  # suspended: teammates' last positions, to visit in turn
         self._unreported: list[int] = []  # the version after each cover no teammate holds yet
         self._asked: tuple[float, int] = (-math.inf, 0)  # waiting for a witness: last ask, tries
-        self.specs = {s.id: s for s in robot.ctx.task.team}
+        self.specs = {s.id: s for s in parts.ctx.task.team}
 
     # --- this robot's beacons -------------------------------------------------------------
 
     def start(self) -> None:
         """Beacon now, and every ``heartbeat_s`` from a random phase (one draw), so that the
         robots' checks of their teammates' silence do not all fall at one time."""
-        phase = float(self.robot.ctx.rng.uniform(0.0, 1.0))
-        self.robot.timers.after(phase * self.robot.settings.heartbeat_s, self._tick)
+        phase = float(self.parts.ctx.rng.uniform(0.0, 1.0))
+        self.parts.timers.after(phase * self.parts.settings.heartbeat_s, self._tick)
         self.changed()
 
     def tour(self) -> list[Cell]:
         """This robot's uncovered owned cells in the order it will cover them."""
-        d = self.robot.driver
+        d = self.parts.driver
         cells = [d.leg_cell] if d.leg_cell is not None and d.leg_cell in d.owned else []
         return cells + [c for c in d.plan if c in d.owned]
 
     def changed(self) -> None:
         """If the owned set changed since last seen (a new set, or a covered cell), a new
         version, beaconed at once."""
-        owned = self.robot.driver.owned
+        owned = self.parts.driver.owned
         seen = (id(owned), len(owned))
         if seen == self._seen:
             return
@@ -179,7 +179,7 @@ class Beacons(NoBeacons):
 
     def _leg(self) -> Cell | None:
         """The cell its body is covering now, if any."""
-        d = self.robot.driver
+        d = self.parts.driver
         return d.leg_cell if d.leg is not None else None
 
     def _fields(self) -> dict:
@@ -196,28 +196,28 @@ class Beacons(NoBeacons):
         """More optional fields of a beacon (:class:`Reclaim`'s)."""
 
     def _send(self, **more: bool) -> None:
-        self.beacon.broadcast(self.robot.ctx.body.position(), self.tour(), self.mates,
+        self.beacon.broadcast(self.parts.ctx.body.position(), self.tour(), self.mates,
                               **self._fields(), **more)
 
     def _tick(self) -> None:
         self._send()
         self._check_silences()
-        self.robot.timers.after(self.robot.settings.heartbeat_s, self._tick)
+        self.parts.timers.after(self.parts.settings.heartbeat_s, self._tick)
 
     # --- what it hears ----------------------------------------------------------------------
 
     def heard(self, msg: RoundMessage) -> None:
         """Any checked message: its sender is alive (a series of pings to it ends)."""
-        now = self.robot.ctx.clock.now
+        now = self.parts.ctx.clock.now
         self.mates.heard_now(msg.src, now)
         self._pinging.pop(msg.src, None)
         p = self.presumed.get(msg.src)
         if p is not None:  # wrong, as it turns out: it talks; not reclaimed yet, so forget it
             del self.presumed[msg.src]
-            self.robot.ctx.telemetry.trace("unpresumed", dead=msg.src, version=p.version)
+            self.parts.ctx.telemetry.trace("unpresumed", dead=msg.src, version=p.version)
 
     def on_alive(self, msg: RoundMessage) -> None:
-        ctx = self.robot.ctx
+        ctx = self.parts.ctx
         if self.mates.on_alive(msg, ctx.clock.now, ctx.body.position()):
             self._tombstones_changed()
         self.mates.gossip(msg.views)
@@ -228,7 +228,7 @@ class Beacons(NoBeacons):
             self.on_ping(msg)
         elif self._unreported and self.must_report():
             self._ask()  # waiting for a witness, and somebody is there: ask it
-        d = self.robot.driver
+        d = self.parts.driver
         # cells it covered, or is covering, that this robot owns: it came back (mid-leg)
         drop = {c for c in (set(msg.done) | set(msg.leg)) & d.owned if c != d.leg_cell}
         if drop:
@@ -237,7 +237,7 @@ class Beacons(NoBeacons):
 
     def on_ping(self, msg: RoundMessage) -> None:
         """A teammate wonders whether this robot is there: answer it alone."""
-        self.beacon.answer(msg.src, self.robot.ctx.body.position(), self.tour(), self.mates,
+        self.beacon.answer(msg.src, self.parts.ctx.body.position(), self.tour(), self.mates,
                            **self._fields())
 
     def learn(self, tombs: list[tuple[int, int, int, tuple[Cell, ...]]]) -> None:
@@ -256,7 +256,7 @@ class Beacons(NoBeacons):
         """Before the robot starts a leg: apply a tombstone for itself (not while in a round:
         its cells are frozen); returns whether it may start a leg now (if not, it moves
         towards a teammate to listen for, covering nothing)."""
-        r = self.robot
+        r = self.parts
         if self._handback and r.rounds.lock is None:
             self._handback = False
             t = self.mates.dead[self.id]
@@ -289,14 +289,14 @@ class Beacons(NoBeacons):
         """Beacon with ``ask`` (answer me), a latency timeout after the last ask, then at
         twice the interval each time up to ``heartbeat_s``; at once if its owned set
         ``changed`` (a changed set is always beaconed); the robot wakes for the next ask."""
-        now, (last, tries) = self.robot.ctx.clock.now, self._asked
-        wait = min(self.robot.latency.timeout() * 2 ** min(max(0, tries - PINGS), 16),
-                   self.robot.settings.heartbeat_s)
+        now, (last, tries) = self.parts.ctx.clock.now, self._asked
+        wait = min(self.parts.latency.timeout() * 2 ** min(max(0, tries - PINGS), 16),
+                   self.parts.settings.heartbeat_s)
         if now - last < wait and not changed:
             return
         self._asked = (now, tries + 1)
         self._send(ask=True)
-        self.robot.timers.after(wait, lambda: None)
+        self.parts.timers.after(wait, lambda: None)
 
     def suspended(self) -> bool:
         """Does this robot start no leg until it hears anyone (:class:`Reclaim`)?"""
@@ -306,16 +306,16 @@ class Beacons(NoBeacons):
         """Has this robot heard nobody for ``SUSPEND x presume_s``, in a team of three or
         more? Then it may be the one cut off, and presumes nobody (in a team of two there is
         nobody else to tell its teammate's failure from its own isolation)."""
-        return (len(self.specs) > 2 and self.robot.ctx.clock.now - self.mates.last_heard_any
-                >= SUSPEND * self.robot.settings.presume_s)
+        return (len(self.specs) > 2 and self.parts.ctx.clock.now - self.mates.last_heard_any
+                >= SUSPEND * self.parts.settings.presume_s)
 
     def _listen(self) -> None:
         """Suspended, with no leg under way: a hop towards the last position of a teammate,
         nearest first, in turn, until it hears anyone."""
-        d = self.robot.driver
+        d = self.parts.driver
         if d.leg is not None:
             return
-        here, heard = self.robot.ctx.body.position(), self.mates.heard
+        here, heard = self.parts.ctx.body.position(), self.mates.heard
         if not self._search:  # (a robot suspended hears nothing: these positions stay)
             self._search = [heard[j].position for j in sorted(
                 heard, key=lambda j: (math.dist(here, heard[j].position), j))]
@@ -328,8 +328,8 @@ class Beacons(NoBeacons):
         """How many of ``robot``'s first tour cells it may have covered after its last beacon
         heard before it suspends (``heartbeat_s`` later at most, then ``SUSPEND x
         presume_s``), one more for the leg under way: stage 1 leaves them to it."""
-        s = self.robot.settings
-        per_cell = self.robot.ctx.task.grid.cell / (4 * self.specs[robot].v_det)
+        s = self.parts.settings
+        per_cell = self.parts.ctx.task.grid.cell / (4 * self.specs[robot].v_det)
         return 2 + int((s.heartbeat_s + SUSPEND * s.presume_s) / per_cell)
 
     def _from(self, p: Presumed) -> int:
@@ -355,7 +355,7 @@ class Beacons(NoBeacons):
     def alone(self) -> bool:
         """Has this robot heard none but the teammates it presumed dead for two heartbeats (a
         round of its own may reclaim then; else its teammates are busy, and it tries again)?"""
-        now, hb = self.robot.ctx.clock.now, self.robot.settings.heartbeat_s
+        now, hb = self.parts.ctx.clock.now, self.parts.settings.heartbeat_s
         return all(now - t > 2 * hb for r, t in self.mates.last_heard.items()
                    if r not in self.presumed)
 
@@ -371,7 +371,7 @@ class Beacons(NoBeacons):
     def views(self) -> list[list]:
         """Its newest beacons of teammates silent for ``presume_s / 2`` (maybe presumed dead
         by another member): ``[[robot, version, tour], ...]``."""
-        now, s = self.robot.ctx.clock.now, self.robot.settings
+        now, s = self.parts.ctx.clock.now, self.parts.settings
         return [[j, h.version, [[a, b] for a, b in self.mates.tour_of(h)]]
                 for j, h in sorted(self.mates.heard.items())
                 if h.tour and self.mates.silent_for(j, now) >= SUSPEND * s.presume_s]
@@ -416,7 +416,7 @@ class Beacons(NoBeacons):
         for robot, version, tour in views:
             if robot in newest and version > newest[robot][0]:
                 newest[robot] = (version, tour)
-        now, hb = self.robot.ctx.clock.now, self.robot.settings.heartbeat_s
+        now, hb = self.parts.ctx.clock.now, self.parts.settings.heartbeat_s
         if any(j < self.id and j not in members and j not in presumed and now - t <= 2 * hb
                for j, t in self.mates.last_heard.items()):
             return {}  # a smaller id heard lately is out of this round: its round reclaims
@@ -440,11 +440,11 @@ class Beacons(NoBeacons):
         farthest point is one of these."""
         h = self.mates.view(robot)
         assert h is not None
-        grid = self.robot.ctx.task.grid
+        grid = self.parts.ctx.task.grid
         spec = self.specs[robot]
         n = 1 + int((now - h.sent_at) / (grid.cell / (4 * spec.v_det)))
         pts = [h.position, *(grid.centroid(c) for c in h.tour[:n])]
-        if math.isinf(self.robot.settings.unreported_cells):
+        if math.isinf(self.parts.settings.unreported_cells):
             return pts
         go = 2 * spec.v_max * (now - h.sent_at)
         for j, k in sorted(self.mates.heard.items()):
@@ -457,14 +457,14 @@ class Beacons(NoBeacons):
 
     def _in_reach(self, robot: int, now: float) -> float | None:
         """The farthest point where ``robot`` could be, if it is within reach; else None."""
-        here = self.robot.ctx.body.position()
+        here = self.parts.ctx.body.position()
         far = max(math.dist(here, p) for p in self._could_be(robot, now))
         return far if far <= self.mates.reach else None
 
     def _stage(self, robot: int, now: float) -> int:
         """The stage a presumption of ``robot`` would have now (0: none yet): 1 after
         ``presume_s`` of silence, 2 after twice that; only if that stage is not reclaimed."""
-        s, h = self.robot.settings, self.mates.heard[robot]
+        s, h = self.parts.settings, self.mates.heard[robot]
         tour, silent = self.mates.tour_of(h), self.mates.silent_for(robot, now)
         for stage, wait, start in ((2, 2 * s.presume_s, 0),
                                    (1, s.presume_s, self.prefix(robot))):
@@ -480,7 +480,7 @@ class Beacons(NoBeacons):
     def _ping(self, robot: int, stage: int) -> None:
         if robot not in self._pinging:
             return  # it answered (or said anything)
-        now = self.robot.ctx.clock.now
+        now = self.parts.ctx.clock.now
         far = self._in_reach(robot, now)
         if far is None or self.cut_off():
             del self._pinging[robot]  # out of reach now, or cut off: no evidence
@@ -490,14 +490,14 @@ class Beacons(NoBeacons):
             self._presume(robot, stage, far)
             return
         self._pinging[robot] += 1
-        self.robot.outbox.send(robot, PING, (self.id, self._pinging[robot]), direct=True)
-        self.robot.timers.after(self.robot.latency.timeout(), lambda: self._ping(robot, stage))
+        self.parts.outbox.send(robot, PING, (self.id, self._pinging[robot]), direct=True)
+        self.parts.timers.after(self.parts.latency.timeout(), lambda: self._ping(robot, stage))
 
     def _presume(self, robot: int, stage: int, far: float) -> None:
         h = self.mates.view(robot)
         assert h is not None
-        now = self.robot.ctx.clock.now
-        here = self.robot.ctx.body.position()
+        now = self.parts.ctx.clock.now
+        here = self.parts.ctx.body.position()
         evidence = {"last_heard_t": self.mates.last_heard[robot],
                     "last_position": list(h.position), "at": list(here),
                     "distance": math.dist(here, h.position), "farthest": far,
@@ -506,9 +506,9 @@ class Beacons(NoBeacons):
         if self._settled(p):
             return  # reclaimed while it pinged (another robot's round)
         self.presumed[robot] = p
-        self.robot.ctx.telemetry.trace("presumed", dead=robot, version=h.version, stage=stage,
+        self.parts.ctx.telemetry.trace("presumed", dead=robot, version=h.version, stage=stage,
                                        cells=len(h.tour), **evidence)
-        self.robot.backoff.retry_now()  # ask for a round at once
+        self.parts.backoff.retry_now()  # ask for a round at once
 
 
 class Reclaim(Beacons):
@@ -519,7 +519,7 @@ class Reclaim(Beacons):
         """With ``unreported_cells`` set, ``seen`` (every beacon witnesses what its sender
         holds of its teammates), and the ``views`` of teammates long silent (gossip: whoever
         reclaims their cells knows the newest tour anyone heard)."""
-        if not math.isinf(self.robot.settings.unreported_cells):
+        if not math.isinf(self.parts.settings.unreported_cells):
             fields["seen"] = self.mates.seen()
         views = self.views()
         if views:
@@ -530,17 +530,17 @@ class Reclaim(Beacons):
         cells that no teammate is known to hold in its beacons (a teammate's ``seen``), and
         some teammate it has not presumed dead could hear of them. Else, were it to fail now,
         those cells would be reclaimed and covered again."""
-        if len(self._unreported) < self.robot.settings.unreported_cells:
+        if len(self._unreported) < self.parts.settings.unreported_cells:
             return False
-        now, presume = self.robot.ctx.clock.now, self.robot.settings.presume_s
+        now, presume = self.parts.ctx.clock.now, self.parts.settings.presume_s
         return any(j not in self.presumed and (j not in self.mates.dead or self.mates.silent_for(
             j, now) < presume) for j in self.specs if j != self.id)
 
     def suspended(self) -> bool:
         """Has this robot heard nobody for ``SUSPEND x presume_s`` while it should hear a
         teammate it has not presumed dead (so that teammate may be presuming it dead)?"""
-        now = self.robot.ctx.clock.now
-        if now - self.mates.last_heard_any < SUSPEND * self.robot.settings.presume_s:
+        now = self.parts.ctx.clock.now
+        if now - self.mates.last_heard_any < SUSPEND * self.parts.settings.presume_s:
             return False
         return any(self._in_reach(j, now) is not None for j, h in self.mates.heard.items()
                    if j not in self.presumed
@@ -551,12 +551,12 @@ class Reclaim(Beacons):
         ``presume_s`` whose cells it cannot yet presume reclaimable (it is out of reach of
         where that teammate could be): a hop towards the middle of those points. Returns
         whether it moved."""
-        d, now = self.robot.driver, self.robot.ctx.clock.now
+        d, now = self.parts.driver, self.parts.ctx.clock.now
         if not d.idle():
             return False
         for robot, h in sorted(self.mates.heard.items()):
             if (robot in self.presumed or not h.tour or self.mates.reclaimed(robot, h.version)
-                    or self.mates.silent_for(robot, now) < self.robot.settings.presume_s
+                    or self.mates.silent_for(robot, now) < self.parts.settings.presume_s
                     or self._in_reach(robot, now) is not None):
                 continue
             pts = self._could_be(robot, now)
@@ -570,7 +570,7 @@ class Reclaim(Beacons):
     def _check_silences(self) -> None:
         """Start a series of pings to every teammate silent for ``presume_s`` that this robot
         should hear and whose cells were not reclaimed (at that stage)."""
-        now = self.robot.ctx.clock.now
+        now = self.parts.ctx.clock.now
         if self.cut_off():
             return  # it hears nobody at all: it may be the one cut off
         for robot in sorted(self.mates.heard):

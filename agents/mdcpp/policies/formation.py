@@ -17,9 +17,9 @@ from agents.mdcpp.protocol.leader import Deal, pooled_deal
 from agents.mdcpp.protocol.rounds import Rounds
 
 if TYPE_CHECKING:
+    from agents.mdcpp.parts import Parts
     from agents.mdcpp.protocol.leader import Leader
     from agents.mdcpp.protocol.member import Member
-    from agents.mdcpp.robot import Robot
 
 
 class Pooled:
@@ -31,9 +31,9 @@ class Pooled:
         """The robot took part in a round of ``members``: its last neighbourhood."""
         rounds.in_reach = len(members)
 
-    def starter(self, robot: Robot, leader: Leader, member: Member) -> Trigger:
+    def starter(self, parts: Parts, leader: Leader, member: Member) -> Trigger:
         """Who starts this robot's rounds, answers ``discover`` and takes ``call``."""
-        return Trigger(robot, leader)
+        return Trigger(parts, leader)
 
 
 class Pairwise(Pooled):
@@ -44,5 +44,5 @@ class Pairwise(Pooled):
     def joined(self, rounds: Rounds, members: list[int] | tuple[int, ...]) -> None:
         """An exchange's two are not the neighbourhood: nothing to learn."""
 
-    def starter(self, robot: Robot, leader: Leader, member: Member) -> Trigger:
-        return Pairing(robot, leader, member)
+    def starter(self, parts: Parts, leader: Leader, member: Member) -> Trigger:
+        return Pairing(parts, leader, member)

@@ -33,7 +33,7 @@ from agents.mdcpp.protocol.rounds import Lock
 from mdcpp_sim.api.grid import Cell, Grid, Point
 
 if TYPE_CHECKING:
-    from agents.mdcpp.robot import Robot
+    from agents.mdcpp.parts import Parts
 
 
 def pair_exchange(grid: Grid, parts: Sequence[frozenset[Cell]], keys: Sequence[Point],
@@ -58,8 +58,8 @@ def pair_exchange(grid: Grid, parts: Sequence[frozenset[Cell]], keys: Sequence[P
 class Pairing(Trigger):
     """Starting pairwise exchanges: when short of cells (as any round), or unsettled."""
 
-    def __init__(self, robot: Robot, leader: Leader, member: Member) -> None:
-        super().__init__(robot, leader)
+    def __init__(self, parts: Parts, leader: Leader, member: Member) -> None:
+        super().__init__(parts, leader)
         self.settled_with: set[int] = set()  # neighbours an exchange left unchanged since
         self.unsettled = False  # an exchange changed this robot's cells: tell its neighbours
         member.after_finish = self._after_finish
@@ -68,11 +68,11 @@ class Pairing(Trigger):
         """Short of cells, or unsettled."""
         return self.unsettled or super().wants_round()
 
-    def _end_discovery(self, rid: RoundId) -> None:
+    def end_discovery(self, round_id: RoundId) -> None:
         """The free neighbours have answered: exchange with the smallest id not settled with
         this robot (a robot short of cells: with any, if it is settled with all)."""
         d = self.rounds.discovery
-        if d is None or d.rid != rid or d.called is not None:
+        if d is None or d.round_id != round_id or d.called is not None:
             return
         short = super().wants_round()
         todo = d.responders - self.settled_with
@@ -84,16 +84,16 @@ class Pairing(Trigger):
             if d.responders:  # every free neighbour is settled with this robot
                 self.unsettled = False
             if short or not d.responders:
-                self._failed(rid)  # nobody to ask (or nothing to gain): back off
+                self._failed(round_id)  # nobody to ask (or nothing to gain): back off
             else:
                 self.rounds.in_reach = 1 + len(d.responders)
                 self.rounds.discovery = None
             return
         partner = min(todo)
-        self.hand_over(rid, sorted((self.id, partner)), {})
+        self.hand_over(round_id, sorted((self.id, partner)), {})
         self.rounds.in_reach = 1 + len(d.responders)  # this robot's neighbourhood (seek)
 
-    def _after_finish(self, rid: RoundId, lock: Lock, share: list[Cell] | None) -> None:
+    def _after_finish(self, round_id: RoundId, lock: Lock, share: list[Cell] | None) -> None:
         """A committed exchange: changed, this robot is settled with its partner only (and
         unsettled); unchanged, settled with one more neighbour."""
         if share is None:
@@ -101,7 +101,7 @@ class Pairing(Trigger):
         if lock.leader != self.id:
             partner = lock.leader
         else:
-            partner = next(m for m in self.rounds.decisions[rid].shares if m != self.id)
+            partner = next(m for m in self.rounds.decisions[round_id].shares if m != self.id)
         if set(share) != lock.swappable:
             self.settled_with = {partner}
             self.unsettled = True

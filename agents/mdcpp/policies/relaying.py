@@ -23,7 +23,7 @@ class OneHop:
 
     def answer_discover(self, outbox: Outbox, me: int, msg: RoundMessage, empty: dict) -> None:
         """Answer a fresh ``discover`` with ``here`` (``empty``: its optional fields)."""
-        outbox.send(msg.src, HERE, msg.rid, **empty)
+        outbox.send(msg.src, HERE, msg.round_id, **empty)
 
     def keep_listening(self, d: Discovery) -> bool:
         """Should the trigger wait another timeout for answers?"""
@@ -41,9 +41,9 @@ class OneHop:
         """A committed round's ``partition`` trace event's fields about hops."""
         return {}
 
-    def ask_outcome(self, outbox: Outbox, lock: Lock, rid: RoundId) -> None:
+    def ask_outcome(self, outbox: Outbox, lock: Lock, round_id: RoundId) -> None:
         """A prepared member asks everyone in reach for a late outcome."""
-        outbox.broadcast(STATUS, rid)
+        outbox.broadcast(STATUS, round_id)
 
     def pass_on_status(self, outbox: Outbox, me: int, msg: RoundMessage, origin: int) -> None:
         """A robot that does not know the outcome another asks for: nothing to pass on."""
@@ -60,18 +60,18 @@ class MultiHop(OneHop):
     def fresh_discover(self, me: int, msg: RoundMessage) -> bool:
         """Only the first copy of a ``discover`` is answered (its sender is this robot's
         parent), and never one of its own or one it passed on already."""
-        return not (msg.rid in self._seen or msg.rid[0] == me or me in msg.path)
+        return not (msg.round_id in self._seen or msg.round_id[0] == me or me in msg.path)
 
     def answer_discover(self, outbox: Outbox, me: int, msg: RoundMessage, empty: dict) -> None:
         """Answer along the chain the ``discover`` came by, and pass it on if it may go
         further."""
-        rid = msg.rid
-        self._seen.add(rid)
+        round_id = msg.round_id
+        self._seen.add(round_id)
         chain = [*(msg.path or (msg.src,)), me]  # the trigger ... this robot
-        outbox.route(rid, chain[::-1])
-        outbox.send(rid[0], HERE, rid, **empty)
+        outbox.route(round_id, chain[::-1])
+        outbox.send(round_id[0], HERE, round_id, **empty)
         if len(chain) - 1 < self.max_hops:
-            outbox.rebroadcast(DISCOVER, rid, chain, **({"empty": True} if msg.empty else {}))
+            outbox.rebroadcast(DISCOVER, round_id, chain, **({"empty": True} if msg.empty else {}))
 
     def keep_listening(self, d: Discovery) -> bool:
         """Robots still answering: the wave may not have reached the far end yet."""
@@ -90,17 +90,17 @@ class MultiHop(OneHop):
         """How many hops from the leader each member took part over."""
         return {"hops": {str(i): dec.hops[i] for i in ids}}
 
-    def ask_outcome(self, outbox: Outbox, lock: Lock, rid: RoundId) -> None:
+    def ask_outcome(self, outbox: Outbox, lock: Lock, round_id: RoundId) -> None:
         """Numbered, so that relays pass each on once."""
         lock.asked += 1
-        outbox.broadcast(STATUS, rid, n=lock.asked)
+        outbox.broadcast(STATUS, round_id, n=lock.asked)
 
     def pass_on_status(self, outbox: Outbox, me: int, msg: RoundMessage, origin: int) -> None:
         """Pass the question on, once, up to ``max_hops`` hops from the robot asking."""
-        key = (msg.rid, origin, msg.n)
+        key = (msg.round_id, origin, msg.n)
         if msg.n < 0 or key in self._passed:
             return
         self._passed.add(key)
         chain = [*(msg.path or (msg.src,)), me]
         if len(chain) - 1 < self.max_hops:
-            outbox.rebroadcast(STATUS, msg.rid, chain, n=msg.n)
+            outbox.rebroadcast(STATUS, msg.round_id, chain, n=msg.n)

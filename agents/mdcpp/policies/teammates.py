@@ -66,7 +66,7 @@ class Teammates:
         the beacon if it is the newest of its sender (highest version; ties: the later sent);
         merges its tombstones. Returns whether it learnt a tombstone (or cells of one) it did not
         know."""
-        src, version = msg.rid
+        src, version = msg.round_id
         self.heard_now(src, now)
         self.reach = max(self.reach, msg.reach, math.dist(here, msg.position))
         old = self.heard.get(src)

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 from agents.mdcpp.protocol.messages import ETA, RoundMessage
 
 if TYPE_CHECKING:
-    from agents.mdcpp.robot import Robot
+    from agents.mdcpp.parts import Parts
 
 
 class Starve:
@@ -37,9 +37,9 @@ class Starve:
 class PredictedGap(Starve):
     """``trigger: predicted``: a round also on a predicted gap to a neighbour's finish."""
 
-    def __init__(self, robot: Robot, estimate: Callable[[], dict]) -> None:
+    def __init__(self, parts: Parts, estimate: Callable[[], dict]) -> None:
         """``estimate`` gives this robot's predictions as ``eta`` carries them."""
-        self.robot, self.estimate = robot, estimate
+        self.parts, self.estimate = parts, estimate
         # neighbours' predicted finishes (robot -> (heard at, finish)), whether a gap may fire,
         # whether one has, when it last did, etas sent
         self.finishes: dict[int, tuple[float, float]] = {}
@@ -52,21 +52,21 @@ class PredictedGap(Starve):
     def _eta(self) -> None:
         est = self.estimate()
         self.etas += 1
-        self.robot.outbox.broadcast(ETA, (self.robot.id, self.etas), estimate=est)
+        self.parts.outbox.broadcast(ETA, (self.parts.id, self.etas), estimate=est)
         self._gap(est["finish"])
-        self.robot.timers.after(self.robot.settings.eta_s, self._eta)
+        self.parts.timers.after(self.parts.settings.eta_s, self._eta)
 
     def on_eta(self, msg: RoundMessage) -> None:
         """A neighbour's predicted finish (a malformed estimate reads as none)."""
         if msg.estimate is None:
             return
-        self.finishes[msg.src] = (self.robot.ctx.clock.now, msg.estimate.finish)
+        self.finishes[msg.src] = (self.parts.ctx.clock.now, msg.estimate.finish)
         self._gap(self.estimate()["finish"])
 
     def _gap(self, mine: float) -> None:
         """Fire (or re-arm) on the widest gap between this robot's predicted finish ``mine``
         and a neighbour's heard within two ``eta_s``."""
-        s, now = self.robot.settings, self.robot.ctx.clock.now
+        s, now = self.parts.settings, self.parts.ctx.clock.now
         fresh = [f for at, f in self.finishes.values() if now - at <= 2 * s.eta_s]
         if not fresh:
             return
@@ -75,7 +75,7 @@ class PredictedGap(Starve):
             self.armed = True
         if self.armed and ahead > s.trigger_gap_s and now >= self.fired_at + s.trigger_interval_s:
             self.armed, self.due, self.fired_at = False, True, now
-            self.robot.ctx.telemetry.trace("gap", ahead=round(ahead, 3))
+            self.parts.ctx.telemetry.trace("gap", ahead=round(ahead, 3))
 
     def round_started(self) -> None:
         self.due = False

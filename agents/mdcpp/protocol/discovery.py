@@ -22,93 +22,94 @@ from typing import TYPE_CHECKING
 from agents.mdcpp.protocol.leader import Leader
 from agents.mdcpp.protocol.messages import CALL, DISCOVER, RoundId, RoundMessage
 from agents.mdcpp.protocol.rounds import Discovery, tree_path
+from agents.mdcpp.protocol.states import CALL_EXPIRES, DISCOVERY_ENDS
 
 if TYPE_CHECKING:
-    from agents.mdcpp.robot import Robot
+    from agents.mdcpp.parts import Parts
 
 
 class Trigger:
     """Starting rounds, answering other robots' ``discover`` and taking their ``call``."""
 
-    def __init__(self, robot: Robot, leader: Leader) -> None:
-        self.robot, self.leader = robot, leader
-        self.id = robot.id
-        self.rounds, self.outbox, self.timers = robot.rounds, robot.outbox, robot.timers
+    def __init__(self, parts: Parts, leader: Leader) -> None:
+        self.parts, self.leader = parts, leader
+        self.id = parts.id
+        self.rounds, self.outbox, self.timers = parts.rounds, parts.outbox, parts.timers
 
     def wants_round(self) -> bool:
         """Is this robot short of cells (fewer than ``n0`` beyond its current leg), has its
         trigger policy asked for a round (``trigger: predicted``: a gap), or does it hold
         presumptions to reclaim (``docs/protocol.md``, "Failures")?"""
-        r = self.robot
+        r = self.parts
         return r.driver.spare() < r.settings.n0 or r.trigger.due or r.failures.wants_reclaim()
 
     def maybe_start(self) -> None:
         """Start a round if this robot wants one, is free and is past its back-off."""
-        r = self.robot
+        r = self.parts
         if not self.wants_round() or not self.rounds.free() or not r.backoff.expired():
             return
         r.trigger.round_started()
         self.rounds.counter += 1
-        rid = (self.id, self.rounds.counter)
-        self.rounds.discovery = Discovery(rid)
-        self.outbox.broadcast(DISCOVER, rid, **self._empty())
-        self.timers.after(r.latency.timeout(), lambda: self._end_discovery(rid))
+        round_id = (self.id, self.rounds.counter)
+        self.rounds.discovery = Discovery(round_id)
+        self.outbox.broadcast(DISCOVER, round_id, **self._empty())
+        self.parts.after(r.latency.timeout(), DISCOVERY_ENDS, round_id)
 
-    def _end_discovery(self, rid: RoundId) -> None:
+    def end_discovery(self, round_id: RoundId) -> None:
         d = self.rounds.discovery
-        if d is None or d.rid != rid or d.called is not None:
+        if d is None or d.round_id != round_id or d.called is not None:
             return
-        if self.robot.relay.keep_listening(d):  # robots still answering (multi-hop rounds)
-            self.timers.after(self.robot.latency.timeout(), lambda: self._end_discovery(rid))
+        if self.parts.relay.keep_listening(d):  # robots still answering (multi-hop rounds)
+            self.parts.after(self.parts.latency.timeout(), DISCOVERY_ENDS, round_id)
             return
-        tree = self.robot.relay.tree(d)
+        tree = self.parts.relay.tree(d)
         members = sorted(d.responders | set(tree) | {self.id})
-        f = self.robot.failures
+        f = self.parts.failures
         if len(members) == 1 and (not f.wants_reclaim() or not f.alone()):
-            self._failed(rid)  # alone; a presumer that hears nobody else reclaims by itself
+            self._failed(round_id)  # alone; a presumer that hears nobody else reclaims by itself
             return
         if set(members) - {self.id} <= d.empty and self.leader.member.nothing_to_deal():
             # no round could move a cell: back off as if alone; so do the empty robots that
             # answered (on_discover), as they would have after the round
-            self.robot.ctx.telemetry.trace("nothing_to_deal", rid=list(rid), members=members)
-            self._failed(rid)
+            self.parts.ctx.telemetry.trace("nothing_to_deal", rid=list(round_id), members=members)
+            self._failed(round_id)
             return
-        self.hand_over(rid, members, tree)
+        self.hand_over(round_id, members, tree)
 
-    def hand_over(self, rid: RoundId, members: list[int], tree: dict[int, int]) -> None:
-        """Round ``rid`` over ``members`` (this robot, the trigger, among them): lead it if this
-        robot has the smallest id, else ``call`` the robot that has."""
+    def hand_over(self, round_id: RoundId, members: list[int], tree: dict[int, int]) -> None:
+        """Round ``round_id`` over ``members`` (this robot, the trigger, among them): lead it if
+        this robot has the smallest id, else ``call`` the robot that has."""
         d = self.rounds.discovery
-        assert d is not None and d.rid == rid
+        assert d is not None and d.round_id == round_id
         leader = members[0]
         if leader == self.id:
             self.rounds.discovery = None
-            self.leader.lead(rid, members, tree)
+            self.leader.lead(round_id, members, tree)
         else:
             d.called = leader
             if tree:
-                self.outbox.route(rid, tree_path(tree, self.id, leader))
+                self.outbox.route(round_id, tree_path(tree, self.id, leader))
             extra = {"tree": sorted([m, p] for m, p in tree.items())} if tree else {}
-            self.outbox.send(leader, CALL, rid, members=members, **extra)
-            wait = 3 * self.robot.latency.timeout() * self.outbox.hops(rid, leader)
-            self.timers.after(wait, lambda: self._call_expired(rid))
+            self.outbox.send(leader, CALL, round_id, members=members, **extra)
+            wait = 3 * self.parts.latency.timeout() * self.outbox.hops(round_id, leader)
+            self.parts.after(wait, CALL_EXPIRES, round_id)
 
-    def _call_expired(self, rid: RoundId) -> None:
+    def call_expired(self, round_id: RoundId) -> None:
         """The called leader never locked this robot: give up the round."""
-        if self.rounds.discovery is not None and self.rounds.discovery.rid == rid:
-            self._failed(rid)
+        if self.rounds.discovery is not None and self.rounds.discovery.round_id == round_id:
+            self._failed(round_id)
 
     def _empty(self) -> dict:
         """``discover`` and ``here``'s optional ``empty``: this robot has nothing to deal."""
         return {"empty": True} if self.leader.member.nothing_to_deal() else {}
 
-    def _failed(self, rid: RoundId) -> None:
+    def _failed(self, round_id: RoundId) -> None:
         """A round that never got going: back off and try again later."""
         d = self.rounds.discovery
-        if d is not None and d.rid == rid:
+        if d is not None and d.round_id == round_id:
             self.rounds.in_reach = 1 + len(d.responders)
             self.rounds.discovery = None
-        self.robot.backoff.back_off()
+        self.parts.backoff.back_off()
 
     # --- messages ------------------------------------------------------------------------
 
@@ -116,19 +117,19 @@ class Trigger:
         """A robot short of cells asks who is free: answer if free and the round is new. In a
         multi-hop round, answer only the first copy (its sender is this robot's parent),
         along the chain it came by, and pass it on if it may go further."""
-        relay = self.robot.relay
-        if not self.rounds.free() or msg.rid in self.rounds.finished or not relay.fresh_discover(
-                self.id, msg):
+        relay = self.parts.relay
+        if (not self.rounds.free() or msg.round_id in self.rounds.finished
+                or not relay.fresh_discover(self.id, msg)):
             return
         empty = self._empty()
-        if msg.empty and empty:  # it and the trigger have nothing to deal: see _end_discovery
-            self.robot.backoff.back_off()
+        if msg.empty and empty:  # it and the trigger have nothing to deal: see end_discovery
+            self.parts.backoff.back_off()
         relay.answer_discover(self.outbox, self.id, msg, empty)
 
     def on_here(self, msg: RoundMessage) -> None:
         """A free robot answered this robot's ``discover`` (over ``msg.path`` if relayed)."""
         d = self.rounds.discovery
-        if d is not None and d.rid == msg.rid:
+        if d is not None and d.round_id == msg.round_id:
             d.responders.add(msg.src)
             if msg.empty:
                 d.empty.add(msg.src)
@@ -137,5 +138,5 @@ class Trigger:
 
     def on_call(self, msg: RoundMessage) -> None:
         """The trigger hands this robot (the smallest id) its round to lead."""
-        if self.rounds.free() and msg.rid not in self.rounds.finished:
-            self.leader.lead(msg.rid, sorted(msg.members), dict(msg.tree))
+        if self.rounds.free() and msg.round_id not in self.rounds.finished:
+            self.leader.lead(msg.round_id, sorted(msg.members), dict(msg.tree))

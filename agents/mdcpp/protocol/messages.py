@@ -1,15 +1,19 @@
-"""The MDCPP protocol's messages: every kind, the fields its body carries, and how a received
+"""The MDCPP protocol's messages: every kind, as one dataclass each, and how a received
 message is checked before any handler sees it (``docs/protocol.md``, "Online rounds").
 
 The kinds live here, with the robot logic, rather than in :mod:`mdcpp_sim.api`: they are this
 algorithm's protocol, not the kernel's. The bus carries any kind as an opaque string (it counts
 messages by kind and nothing more), and another algorithm would have kinds of its own.
 
-Every body is a map with the round's ``rid`` (``[trigger id, trigger's counter]``) and the fields
-its kind lists in :data:`FIELDS`. :func:`read` turns a delivered :class:`Message` into a
-:class:`RoundMessage` or raises :class:`Malformed`: a kind that is not in the protocol, a sender
-that is not a teammate, a body of the wrong type or shape, an id that is not a teammate's, a cell
-outside the grid. A robot ignores (and reports) such a message; it never reaches a handler.
+Each kind is one frozen dataclass, registered by :func:`kind` under its wire name in
+:data:`KINDS`: its fields without a default are the fields its body must carry (besides the
+round's ``rid``, ``[trigger id, trigger's counter]``), those with one are the optional fields it
+may carry (:data:`OPTIONAL`). Which side of the protocol handles it in which state is the state
+table's (:mod:`agents.mdcpp.protocol.states`). :func:`read` turns a delivered :class:`Message`
+into the message of its kind or raises :class:`Malformed`: a kind that is not in the protocol, a
+sender that is not a teammate, a body of the wrong type or shape, an id that is not a
+teammate's, a cell outside the grid. A robot ignores (and reports) such a message; it never
+reaches a handler.
 """
 
 from __future__ import annotations
@@ -18,73 +22,226 @@ import dataclasses
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 from agents.mdcpp.planning.estimates import Estimate
 from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.robot import Message, Radio
 
 RoundId = tuple[int, int]  # (robot that started it, its counter)
-
-# --- the kinds, in the order a round uses them --------------------------------------------
-
-DISCOVER = "discover"  # trigger -> all: who can hear me and is free?
-HERE = "here"  # free robot -> trigger: I can take part
-CALL = "call"  # trigger -> smallest id: you lead this round
-LOCK = "lock"  # leader -> member: freeze your swappable cells and tell me them
-LOCKED = "locked"  # member -> leader: my heap key, my capacity, my swappable cells
-BUSY = "busy"  # member -> leader: I am in another round
-PREPARE = "prepare"  # leader -> member: your share if the round commits, where I led it
-READY = "ready"  # member -> leader: I hold my share and stay frozen
-REFUSE = "refuse"  # member -> leader: I am not locked for this round: abort
-COMMIT = "commit"  # leader -> member: the outcome: take your share
-ABORT = "abort"  # leader -> member: the outcome: keep your cells
-DONE = "done"  # member -> leader: outcome applied
-STATUS = "status"  # member -> all: I am prepared and the outcome is late: who knows it?
-OUTCOME = "outcome"  # anyone who knows -> member: the round's outcome
-
-# --- teammate beacons (docs/protocol.md, "Failures"; sent only when Settings.beacons) ----------
-
-ALIVE = "alive"  # robot -> all (or -> a robot that pinged it): where I am, what I still cover
-PING = "ping"  # robot -> silent teammate: are you there? (answered by a unicast alive)
-
-ETA = "eta"  # robot -> all, trigger: predicted: when I predict I will be done (estimate)
-
-BEACONS = (ALIVE, PING, ETA)
-"""Kinds that are not part of any round: ``rid`` is ``[sender, its counter]`` (an ``alive``'s
-counter is the sender's version of its owned set; an ``eta``'s, its count of them), and no
-relay ever forwards them."""
-
-VERDICTS = (COMMIT, ABORT)
-
-FLOODED = (DISCOVER, STATUS)
-"""Broadcasts that robots pass on in multi-hop rounds, each copy at most once."""
+Tomb = tuple[int, int, int, tuple[Cell, ...]]  # robot, version, from, cells reclaimed
 
 RELAY = "relay:"
 """A robot forwarding another robot's message publishes it as ``relay:<kind>`` with the same
 body (``docs/protocol.md``, "Multi-hop rounds"), so ``result.json`` ``messages.by_kind``
 counts relayed publications per kind apart from the originals."""
 
-FIELDS: dict[str, tuple[str, ...]] = {
-    DISCOVER: (),
-    HERE: (),
-    CALL: ("members",),
-    LOCK: ("members",),
-    LOCKED: ("position", "alpha", "cells"),
-    BUSY: (),
-    PREPARE: ("cells", "position"),
-    READY: (),
-    REFUSE: (),
-    COMMIT: (),
-    ABORT: (),
-    DONE: (),
-    STATUS: (),
-    OUTCOME: ("verdict",),
-    ALIVE: ("position", "tour", "dead", "reach"),
-    PING: (),
-    ETA: ("estimate",),
-}
-"""Every kind of the protocol and the body fields it carries besides ``rid``."""
+
+@dataclass(frozen=True, kw_only=True)
+class RoundMessage:
+    """A checked message of this protocol: what every kind carries."""
+
+    src: int  # its origin (for a relayed message, the robot that sent it first)
+    kind: str
+    round_id: RoundId
+    sent_at: float = 0.0  # when its sender sent it (the bus stamps every message)
+    path: tuple[int, ...] = ()  # relayed: origin ... this robot; discover: trigger ... sender
+    forward: int | None = None  # relayed through this robot: the next hop (no handler runs)
+
+    KIND: ClassVar[str] = ""
+    REQUIRED: ClassVar[tuple[str, ...]] = ()  # the body fields it must carry besides 'rid'
+    CARRIED: ClassVar[frozenset[str]] = frozenset()  # the optional body fields it keeps
+    BEACON: ClassVar[bool] = False  # not part of any round: never relayed, 'rid' starts with src
+    FLOODED: ClassVar[bool] = False  # a broadcast robots pass on in multi-hop rounds
+
+
+KINDS: dict[str, type[RoundMessage]] = {}
+"""Every kind of the protocol, by its wire name, in the order a round uses them."""
+
+_BASE = frozenset(f.name for f in dataclasses.fields(RoundMessage))
+
+
+def kind(name: str, beacon: bool = False, flooded: bool = False
+         ) -> Callable[[type[RoundMessage]], type[RoundMessage]]:
+    """Register a message class under its wire name ``name``; ``beacon``: sent outside rounds
+    (``alive``, ``ping``, ``eta``); ``flooded``: passed on by relays in multi-hop rounds."""
+    def register(cls: type[RoundMessage]) -> type[RoundMessage]:
+        own = [f for f in dataclasses.fields(cls) if f.name not in _BASE]
+        cls.KIND, cls.BEACON, cls.FLOODED = name, beacon, flooded
+        cls.REQUIRED = tuple(f.name for f in own if f.default is dataclasses.MISSING)
+        cls.CARRIED = frozenset(f.name for f in own if f.default is not dataclasses.MISSING)
+        cls._DEFAULTS = {f.name: f.default for f in dataclasses.fields(cls)  # type: ignore
+                         if f.default is not dataclasses.MISSING}
+        KINDS[name] = cls
+        return cls
+    return register
+
+
+# --- the kinds, in the order a round uses them --------------------------------------------
+
+# the wire names (docs/protocol.md, "Online rounds")
+DISCOVER = "discover"
+HERE = "here"
+CALL = "call"
+LOCK = "lock"
+LOCKED = "locked"
+BUSY = "busy"
+PREPARE = "prepare"
+READY = "ready"
+REFUSE = "refuse"
+COMMIT = "commit"
+ABORT = "abort"
+DONE = "done"
+STATUS = "status"
+OUTCOME = "outcome"
+ALIVE = "alive"
+PING = "ping"
+ETA = "eta"
+
+
+@kind(DISCOVER, flooded=True)
+@dataclass(frozen=True, kw_only=True)
+class DiscoverMsg(RoundMessage):
+    """Trigger -> all: who can hear me and is free?"""
+
+    empty: bool = False  # the sender has nothing a round could deal ("Nothing to deal")
+
+
+@kind(HERE)
+@dataclass(frozen=True, kw_only=True)
+class HereMsg(RoundMessage):
+    """Free robot -> trigger: I can take part."""
+
+    empty: bool = False
+
+
+@kind(CALL)
+@dataclass(frozen=True, kw_only=True)
+class CallMsg(RoundMessage):
+    """Trigger -> smallest id: you lead this round."""
+
+    members: tuple[int, ...]  # the round's neighbourhood
+    tree: tuple[tuple[int, int], ...] = ()  # multi-hop: (member, its parent) in the tree
+
+
+@kind(LOCK)
+@dataclass(frozen=True, kw_only=True)
+class LockMsg(RoundMessage):
+    """Leader -> member: freeze your swappable cells and tell me them."""
+
+    members: tuple[int, ...]
+
+
+@kind(LOCKED)
+@dataclass(frozen=True, kw_only=True)
+class LockedMsg(RoundMessage):
+    """Member -> leader: my heap key, my capacity, my swappable cells."""
+
+    position: Point
+    alpha: float
+    cells: tuple[Cell, ...]
+    claims: tuple[Tomb, ...] = ()  # failures: reclaim: its presumptions
+    views: tuple[tuple[int, int, tuple[Cell, ...]], ...] = ()  # its views of the silent
+    estimate: Estimate | None = None  # balance: predicted: its predicted finish
+
+
+@kind(BUSY)
+@dataclass(frozen=True, kw_only=True)
+class BusyMsg(RoundMessage):
+    """Member -> leader: I am in another round."""
+
+
+@kind(PREPARE)
+@dataclass(frozen=True, kw_only=True)
+class PrepareMsg(RoundMessage):
+    """Leader -> member: your share if the round commits, where I led it."""
+
+    cells: tuple[Cell, ...]
+    position: Point
+    tombs: tuple[Tomb, ...] = ()  # failures: reclaim: what the round reclaims
+
+
+@kind(READY)
+@dataclass(frozen=True, kw_only=True)
+class ReadyMsg(RoundMessage):
+    """Member -> leader: I hold my share and stay frozen."""
+
+
+@kind(REFUSE)
+@dataclass(frozen=True, kw_only=True)
+class RefuseMsg(RoundMessage):
+    """Member -> leader: I am not locked for this round: abort."""
+
+
+@kind(COMMIT)
+@dataclass(frozen=True, kw_only=True)
+class CommitMsg(RoundMessage):
+    """Leader -> member: the outcome: take your share."""
+
+
+@kind(ABORT)
+@dataclass(frozen=True, kw_only=True)
+class AbortMsg(RoundMessage):
+    """Leader -> member: the outcome: keep your cells."""
+
+
+@kind(DONE)
+@dataclass(frozen=True, kw_only=True)
+class DoneMsg(RoundMessage):
+    """Member -> leader: outcome applied."""
+
+
+@kind(STATUS, flooded=True)
+@dataclass(frozen=True, kw_only=True)
+class StatusMsg(RoundMessage):
+    """Member -> all: I am prepared and the outcome is late: who knows it?"""
+
+    n: int = -1  # multi-hop: which of its origin's status messages this is
+
+
+@kind(OUTCOME)
+@dataclass(frozen=True, kw_only=True)
+class OutcomeMsg(RoundMessage):
+    """Anyone who knows -> member: the round's outcome."""
+
+    verdict: str  # COMMIT or ABORT
+
+
+@kind(ALIVE, beacon=True)
+@dataclass(frozen=True, kw_only=True)
+class AliveMsg(RoundMessage):
+    """Robot -> all (or -> a robot that pinged it): where I am, what I still cover."""
+
+    position: Point
+    tour: tuple[Cell, ...]  # its uncovered cells, in the order it covers them
+    dead: tuple[Tomb, ...]  # its tombstones
+    reach: float  # farthest sender-receiver distance heard at (gossiped max)
+    done: tuple[Cell, ...] = ()  # reclaimed cells of its own it covered itself
+    leg: tuple[Cell, ...] = ()  # the cell its body is covering now (none: empty)
+    seen: tuple[tuple[int, int], ...] = ()  # (robot, version) of teammates it holds
+    ask: bool = False  # its sender waits for an answer (a witness of its covers)
+    mates: tuple[tuple[int, float, Point, tuple[Cell, ...]], ...] = ()  # rendezvous gossip
+    views: tuple[tuple[int, int, tuple[Cell, ...]], ...] = ()  # silent ones' tours
+
+
+@kind(PING, beacon=True)
+@dataclass(frozen=True, kw_only=True)
+class PingMsg(RoundMessage):
+    """Robot -> silent teammate: are you there? (answered by a unicast alive)"""
+
+
+@kind(ETA, beacon=True)
+@dataclass(frozen=True, kw_only=True)
+class EtaMsg(RoundMessage):
+    """Robot -> all, trigger: predicted: when I predict I will be done."""
+
+    estimate: Estimate | None  # None: a malformed estimate, dropped
+
+
+VERDICTS = (COMMIT, ABORT)
+
+FLOODED = tuple(k for k, cls in KINDS.items() if cls.FLOODED)
+"""Broadcasts that robots pass on in multi-hop rounds, each copy at most once."""
 
 OPTIONAL = ("path", "tree", "n", "claims", "views", "tombs", "done", "leg", "seen", "ask",
             "mates", "estimate", "empty")
@@ -119,45 +276,14 @@ current leg's and ``reserve`` more) and all its cells (simulated times), its est
 swappable cell nor a presumption to reclaim (``docs/protocol.md``, "Nothing to deal")."""
 
 
-@dataclass(frozen=True)
-class RoundMessage:
-    """A checked message of this protocol. Fields its kind does not carry keep their defaults."""
-
-    src: int
-    kind: str
-    rid: RoundId
-    members: tuple[int, ...] = ()  # call, lock: the round's neighbourhood
-    position: Point = (0.0, 0.0)  # locked: the member's heap key; prepare: the leader's
-    alpha: float = 0.0  # locked: the member's capability
-    cells: tuple[Cell, ...] = ()  # locked: swappable cells; prepare: the offered share
-    verdict: str = ""  # outcome: COMMIT or ABORT
-    path: tuple[int, ...] = ()  # relayed: origin ... this robot; discover: trigger ... sender
-    tree: tuple[tuple[int, int], ...] = ()  # call: (member, its parent) in the discovery tree
-    forward: int | None = None  # relayed through this robot: the next hop (no handler runs)
-    n: int = -1  # status, multi-hop: which of its origin's status messages this is
-    tour: tuple[Cell, ...] = ()  # alive: the sender's uncovered cells, in the order it covers
-    dead: tuple[tuple[int, int, int, tuple[Cell, ...]], ...] = ()  # alive: its tombstones
-    reach: float = 0.0  # alive: farthest sender-receiver distance heard at (gossiped max)
-    claims: tuple[tuple[int, int, int, tuple[Cell, ...]], ...] = ()  # locked: presumptions
-    views: tuple[tuple[int, int, tuple[Cell, ...]], ...] = ()  # locked, alive: silent ones' tours
-    done: tuple[Cell, ...] = ()  # alive: reclaimed cells of its own it covered itself
-    leg: tuple[Cell, ...] = ()  # alive: the cell its body is covering now (none: empty)
-    tombs: tuple[tuple[int, int, int, tuple[Cell, ...]], ...] = ()  # prepare: it reclaims
-    seen: tuple[tuple[int, int], ...] = ()  # alive: (robot, version) of teammates it holds
-    ask: bool = False  # alive: its sender waits for an answer (a witness of its covers)
-    # alive, idle: rendezvous: (robot, sent_at, position, tour) of other teammates
-    mates: tuple[tuple[int, float, Point, tuple[Cell, ...]], ...] = ()
-    sent_at: float = 0.0  # when its sender sent it (the bus stamps every message)
-    estimate: Estimate | None = None  # locked, eta: the sender's predicted finish (None: none)
-    empty: bool = False  # discover, here: the sender has nothing a round could deal
-
-
 class Malformed(ValueError):
     """A delivered message that is not a message of this protocol (the text says why)."""
 
 
 def read(msg: Message, grid: Grid, team: frozenset[int], me: int) -> RoundMessage:
-    """Check ``msg`` against the protocol and return its fields; raises :class:`Malformed`.
+    """Check ``msg`` against the protocol and return it as its kind's message; raises
+    :class:`Malformed`. Every optional field a body carries is checked (:data:`OPTIONAL`),
+    whatever the kind; the message keeps those its kind carries.
 
     A relayed message (one with a ``path``) is returned with ``src`` its origin and ``kind``
     its own kind; if this robot is not its destination, ``forward`` names the next hop."""
@@ -165,33 +291,38 @@ def read(msg: Message, grid: Grid, team: frozenset[int], me: int) -> RoundMessag
     relayed = isinstance(kind, str) and kind.startswith(RELAY)
     if relayed:
         kind = kind[len(RELAY):]
-    if not isinstance(kind, str) or kind not in FIELDS:
+    cls = KINDS.get(kind) if isinstance(kind, str) else None
+    if cls is None:
         raise Malformed("not a kind of this protocol")
     if not _int(msg.src) or msg.src not in team or msg.src == me:
         raise Malformed(f"sender {msg.src!r} is not a teammate")
     body = msg.body
     if not isinstance(body, dict):
         raise Malformed(f"body must be a map, got {type(body).__name__}")
-    fields: dict[str, Any] = {"rid": _rid(body.get("rid"))}
-    for name in FIELDS[kind]:
+    fields: dict[str, Any] = {"round_id": _round_id(body.get("rid"))}
+    for name in cls.REQUIRED:
         if name not in body:
             raise Malformed(f"body has no {name!r}")
         fields[name] = _READERS[name](body[name], grid, team)
+    carried = cls.CARRIED
     for name in OPTIONAL:
         if name in body:
-            fields[name] = _READERS[name](body[name], grid, team)
-    if kind in BEACONS and (relayed or "path" in body):
+            value = _READERS[name](body[name], grid, team)
+            if name in carried or name == "path":
+                fields[name] = value
+    if cls.BEACON and (relayed or "path" in body):
         raise Malformed(f"{msg.kind!r} is never relayed")
-    if kind in BEACONS and fields["rid"][0] != msg.src:
-        raise Malformed(f"an {kind}'s 'rid' must start with its sender, got {list(fields['rid'])}")
+    if cls.BEACON and fields["round_id"][0] != msg.src:
+        raise Malformed(f"an {kind}'s 'rid' must start with its sender, "
+                        f"got {list(fields['round_id'])}")
     if relayed and "path" not in body:
         raise Malformed(f"{msg.kind!r} has no 'path'")
     src, path = msg.src, fields.get("path", ())
-    if kind in FLOODED:
+    if cls.FLOODED:
         # passed on: its origin (a discover's: the round's trigger) ... the relay that sent it;
         # this robot may be on it (a copy back from a robot it passed it to): not malformed
         if path and (not relayed or path[-1] != src
-                     or (kind == DISCOVER and path[0] != fields["rid"][0])):
+                     or (kind == DISCOVER and path[0] != fields["round_id"][0])):
             raise Malformed(f"'path' {list(path)!r} is not a relay chain of this {kind}")
     elif path:
         if me not in path[1:] or path[path.index(me) - 1] != src or (
@@ -201,19 +332,16 @@ def read(msg: Message, grid: Grid, team: frozenset[int], me: int) -> RoundMessag
         src = path[0]
         if at < len(path) - 1:
             fields["forward"] = path[at + 1]
-    # what RoundMessage(src=..., **fields) makes, without a frozen dataclass's setattr per
-    # field (24 of them: a third of the cost of reading a message)
-    checked = _new(RoundMessage)
+    # what cls(src=..., **fields) makes, without a frozen dataclass's setattr per field (a
+    # third of the cost of reading a message)
+    checked = _new(cls)
     values = checked.__dict__
-    values.update(_DEFAULTS)
+    values.update(cls._DEFAULTS)  # type: ignore[attr-defined]
     values.update(src=src, kind=kind, sent_at=msg.sent_at, **fields)
     return checked
 
 
 _new = object.__new__
-_DEFAULTS = {f.name: f.default for f in dataclasses.fields(RoundMessage)
-             if f.default is not dataclasses.MISSING}
-assert len(_DEFAULTS) == len(dataclasses.fields(RoundMessage)) - 3  # all but src, kind, rid
 
 
 def _int(x: Any) -> bool:
@@ -224,7 +352,7 @@ def _number(x: Any) -> bool:
     return type(x) in (int, float) and math.isfinite(x)
 
 
-def _rid(value: Any) -> RoundId:
+def _round_id(value: Any) -> RoundId:
     if not (isinstance(value, list | tuple) and len(value) == 2 and all(map(_int, value))):
         raise Malformed(f"'rid' must be [robot id, counter], got {value!r}")
     return (value[0], value[1])
@@ -308,9 +436,6 @@ def _tour(value: Any, grid: Grid, team: frozenset[int]) -> tuple[Cell, ...]:
     if len(set(cells)) != len(cells):
         raise Malformed("'tour' names a cell twice")
     return cells
-
-
-Tomb = tuple[int, int, int, tuple[Cell, ...]]  # robot, version, from, cells reclaimed
 
 
 def _versions(value: Any, grid: Grid, team: frozenset[int], name: str) -> tuple[Tomb, ...]:
@@ -440,37 +565,38 @@ class Outbox:
         self._radio = radio
         self._routes: dict[tuple[RoundId, int], tuple[int, ...]] = {}
 
-    def route(self, rid: RoundId, path: Iterable[int]) -> None:
-        """Messages of round ``rid`` to ``path[-1]`` go along ``path`` (this robot first); a
+    def route(self, round_id: RoundId, path: Iterable[int]) -> None:
+        """Messages of round ``round_id`` to ``path[-1]`` go along ``path`` (this robot first); a
         path of one hop means a direct send."""
         p = tuple(path)
         if len(p) > 2:
-            self._routes[(rid, p[-1])] = p
+            self._routes[(round_id, p[-1])] = p
         else:
-            self._routes.pop((rid, p[-1]), None)
+            self._routes.pop((round_id, p[-1]), None)
 
-    def hops(self, rid: RoundId, dst: int) -> int:
-        """How many hops a message of round ``rid`` takes to ``dst``."""
-        p = self._routes.get((rid, dst))
+    def hops(self, round_id: RoundId, dst: int) -> int:
+        """How many hops a message of round ``round_id`` takes to ``dst``."""
+        p = self._routes.get((round_id, dst))
         return 1 if p is None else len(p) - 1
 
-    def send(self, dst: int, kind: str, rid: RoundId, direct: bool = False, **body: Any) -> None:
-        """Send ``kind`` about round ``rid`` to robot ``dst``: along its route, if the round has
-        one to ``dst`` and not ``direct`` (a reply to a broadcast: the sender is in reach)."""
-        path = None if direct else self._routes.get((rid, dst))
+    def send(self, dst: int, kind: str, round_id: RoundId, direct: bool = False,
+             **body: Any) -> None:
+        """Send ``kind`` about round ``round_id`` to robot ``dst``: along its route, if the round
+        has one to ``dst`` and not ``direct`` (a reply to a broadcast: the sender is in reach)."""
+        path = None if direct else self._routes.get((round_id, dst))
         if path is None:
-            self._radio.send(dst, kind, {"rid": list(rid), **body})
+            self._radio.send(dst, kind, {"rid": list(round_id), **body})
         else:
-            self._radio.send(path[1], kind, {"rid": list(rid), **body, "path": list(path)})
+            self._radio.send(path[1], kind, {"rid": list(round_id), **body, "path": list(path)})
 
     def forward(self, nxt: int, kind: str, body: Any) -> None:
         """Relay another robot's message (``body`` unchanged) to the next hop of its path."""
         self._radio.send(nxt, RELAY + kind, body)
 
-    def broadcast(self, kind: str, rid: RoundId, **body: Any) -> None:
-        """Send ``kind`` about round ``rid`` to every robot in reach."""
-        self._radio.broadcast(kind, {"rid": list(rid), **body})
+    def broadcast(self, kind: str, round_id: RoundId, **body: Any) -> None:
+        """Send ``kind`` about round ``round_id`` to every robot in reach."""
+        self._radio.broadcast(kind, {"rid": list(round_id), **body})
 
-    def rebroadcast(self, kind: str, rid: RoundId, path: list[int], **body: Any) -> None:
+    def rebroadcast(self, kind: str, round_id: RoundId, path: list[int], **body: Any) -> None:
         """Pass a broadcast on (``path``: its origin ... this robot)."""
-        self._radio.broadcast(RELAY + kind, {"rid": list(rid), **body, "path": path})
+        self._radio.broadcast(RELAY + kind, {"rid": list(round_id), **body, "path": path})

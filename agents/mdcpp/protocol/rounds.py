@@ -17,7 +17,7 @@ from mdcpp_sim.api.grid import Cell, Point
 class Discovery:
     """A round this robot started: who answered its ``discover``, whom it called to lead."""
 
-    rid: RoundId
+    round_id: RoundId
     responders: set[int] = field(default_factory=set)
     called: int | None = None  # the leader this robot handed the round to
     paths: dict[int, tuple[int, ...]] = field(default_factory=dict)  # multi-hop: me ... member
@@ -33,7 +33,7 @@ class Discovery:
             for a, b in zip(p, p[1:], strict=False):
                 parent.setdefault(b, a)
         for m in self.responders:
-            parent.setdefault(m, self.rid[0])
+            parent.setdefault(m, self.round_id[0])
         return parent
 
 
@@ -58,7 +58,7 @@ def tree_path(parent: dict[int, int], a: int, b: int) -> list[int]:
 class Lock:
     """This robot's part in one round: what it froze, where it was, what it was offered."""
 
-    rid: RoundId
+    round_id: RoundId
     leader: int
     reserved: frozenset[Cell]
     swappable: frozenset[Cell]
@@ -76,7 +76,7 @@ class Lock:
 class Leading:
     """A round this robot leads, while it collects its members' ``locked`` answers."""
 
-    rid: RoundId
+    round_id: RoundId
     members: list[int]
     replies: dict[int, tuple[Point, float, frozenset[Cell]]] = field(default_factory=dict)
     refused: set[int] = field(default_factory=set)
@@ -97,9 +97,9 @@ class Decision:
     hops: dict[int, int] = field(default_factory=dict)  # from the leader (0: the leader)
     verdict: str | None = None  # COMMIT or ABORT once concluded
     ready: set[int] = field(default_factory=set)
-    done: set[int] = field(default_factory=set)
+    confirmed: set[int] = field(default_factory=set)  # members that said done (or left)
     tries: int = 0
-    owed: bool = False  # repeated for give_up_s and not all done: the leader goes looking
+    owed: bool = False  # repeated for give_up_s, not all confirmed: the leader goes looking
     route: list[Point] = field(default_factory=list)  # owed: where it looks, in order
     arrived_at: float | None = None  # owed: when it reached its route's end
     reach: int = 1  # the most hops from the leader to a member: retries wait this many delays
@@ -117,7 +117,7 @@ class Decision:
 
     def pending(self, me: int) -> list[int]:
         """The members (not ``me``, the leader) that have not confirmed the verdict."""
-        return [m for m in self.members() if m != me and m not in self.done]
+        return [m for m in self.members() if m != me and m not in self.confirmed]
 
 
 @dataclass

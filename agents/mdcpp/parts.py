@@ -13,15 +13,16 @@ from agents.mdcpp.policies.relaying import OneHop
 from agents.mdcpp.policies.trigger import Starve
 from agents.mdcpp.protocol.backoff import Backoff
 from agents.mdcpp.protocol.latency import LatencyEstimate
-from agents.mdcpp.protocol.messages import Outbox
+from agents.mdcpp.protocol.messages import Outbox, RoundId
 from agents.mdcpp.protocol.rounds import Rounds
+from agents.mdcpp.protocol.states import Machine
 from agents.mdcpp.protocol.timers import Timers
 from agents.mdcpp.settings import Settings
 from mdcpp_sim.api.robot import RobotContext
 
 
 @dataclass
-class Robot:
+class Parts:
     """One robot's context, knobs, state and services, shared by its protocol's sides
     (:class:`~agents.mdcpp.protocol.discovery.Trigger`,
     :class:`~agents.mdcpp.protocol.leader.Leader`, :class:`~agents.mdcpp.protocol.member.Member`);
@@ -42,7 +43,15 @@ class Robot:
     balance: CountShares = field(default_factory=CountShares)  # balance
     trigger: Starve = field(default_factory=Starve)  # trigger
     failures: NoBeacons = field(default_factory=NoBeacons)  # failures (and beacons)
+    machine: Machine | None = None  # its transition table's dispatcher (MdcppAgent's)
 
     @property
     def id(self) -> int:
         return self.ctx.body.id
+
+    def after(self, delay: float, event: str, round_id: RoundId) -> None:
+        """Let round timer ``event`` (:data:`agents.mdcpp.protocol.states.TIMERS`) of round
+        ``round_id`` happen ``delay`` seconds from now, through the state table."""
+        machine = self.machine
+        assert machine is not None
+        self.timers.after(delay, lambda: machine.handle(event, round_id))
