@@ -126,7 +126,7 @@ class MdcppAgent:
         if not failures.before_leg():  # hand-back first; suspended: no leg
             allowed = frozenset()
         hold = r.driver.idle_policy.hold_s(r.rounds, self.id, self.ctx.clock.now,
-                                           r.backoff.retry_delay())
+                                           r.backoff.retry_delay)
         if hold > 0:  # a round to settle before it leaves (idle: rendezvous)
             if r.timers.next_due() > self.ctx.clock.now + hold:
                 r.timers.after(hold, lambda: None)  # wake up to go on

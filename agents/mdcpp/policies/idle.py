@@ -10,6 +10,7 @@ gossip; and a robot of a round it is in stays put until the round settles.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from agents.mdcpp.planning.tour import plan_path
@@ -38,8 +39,10 @@ class Wait:
         """What this robot's beacons tell of the others."""
         return {}
 
-    def hold_s(self, rounds: Rounds, me: int, now: float, retry_s: float) -> float:
-        """How long the robot should stay where it is, starting no leg (0: go on)."""
+    def hold_s(self, rounds: Rounds, me: int, now: float,
+               retry_s: Callable[[], float]) -> float:
+        """How long the robot should stay where it is, starting no leg (0: go on);
+        ``retry_s`` gives the retry delay (asked only by a policy that holds)."""
         return 0.0
 
     def covered(self, targets: bool) -> None:
@@ -127,8 +130,9 @@ class Meet(Wait):
         for two heartbeats."""
         return self.planner.gossip(self.clock.now, 2 * self.heartbeat_s)
 
-    def hold_s(self, rounds: Rounds, me: int, now: float, retry_s: float) -> float:
-        return settle_s(rounds, me, now, retry_s)
+    def hold_s(self, rounds: Rounds, me: int, now: float,
+               retry_s: Callable[[], float]) -> float:
+        return settle_s(rounds, me, now, retry_s())
 
     def covered(self, targets: bool) -> None:
         self.planner.observe(targets)

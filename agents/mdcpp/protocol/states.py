@@ -47,6 +47,8 @@ from agents.mdcpp.protocol.rounds import Rounds
 class State(Enum):
     """Where a robot is in the protocol (``docs/protocol.md``, "States of one robot")."""
 
+    __hash__ = object.__hash__  # members are singletons: hash by identity, in C (every event)
+
     FREE = "free"  # in no round: answers discover, may take a lock or a call
     DISCOVERING = "discovering"  # a trigger waiting for here
     CALLING = "calling"  # a trigger that handed its round to the smallest id, waiting for its lock
@@ -203,33 +205,39 @@ class Machine:
 
     def __init__(self, rounds: Rounds, sides: dict[str, object]) -> None:
         self.rounds = rounds
-        self._rows: dict[tuple[State, str], tuple[Transition, Callable | None]] = {}
+        # (state, event) -> its transition, its handler (None: ignore), the states allowed after
+        self._rows: dict[tuple[State, str],
+                         tuple[Transition, Callable | None, frozenset[State]]] = {}
         for t in TABLE:
             fn = None
             if t.action != IGNORE:
                 side, _, method = t.action.partition(".")
                 fn = getattr(sides[side], method)
             for state in sources(t):
-                self._rows[(state, t.event)] = (t, fn)
+                self._rows[(state, t.event)] = (t, fn, t.allowed(state))
 
     def row(self, state: State, event: str) -> tuple[Transition, Callable | None]:
-        """The transition of ``event`` in ``state``."""
+        """The transition of ``event`` in ``state``, and its handler (None: ignored)."""
         found = self._rows.get((state, event))
         if found is None:
             raise ProtocolError(f"no transition for {event!r} in state {state.value}")
-        return found
+        return found[0], found[1]
 
     def handle(self, event: str, *args: object) -> None:
         """``event`` happened (a message, a timer with its round id, a decision): run its
         action in the robot's state and check the state after it."""
         before = state_of(self.rounds)
-        t, fn = self.row(before, event)
-        if fn is not None:
-            fn(*args)
+        found = self._rows.get((before, event))
+        if found is None:
+            raise ProtocolError(f"no transition for {event!r} in state {before.value}")
+        _, fn, allowed = found
+        if fn is None:
+            return
+        fn(*args)
         after = state_of(self.rounds)
-        if after not in t.allowed(before):
+        if after not in allowed:
             raise ProtocolError(f"{event!r} in state {before.value} left the robot "
-                                f"{after.value}, not {sorted(s.value for s in t.allowed(before))}")
+                                f"{after.value}, not {sorted(s.value for s in allowed)}")
 
 
 # --- the drawing --------------------------------------------------------------------------
