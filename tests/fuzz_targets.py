@@ -1,4 +1,4 @@
-"""What is fuzzed, and the property each input must keep ("Fuzzing that stays", docs/testing.md).
+"""What is fuzzed, and the property each input must keep (docs/testing.md, "Fuzzing").
 
 Each :class:`Target` is a hypothesis strategy of inputs and a check that puts one input through
 the production code path and returns a label for the outcome (``ok``, or the kind of refusal);

@@ -18,7 +18,7 @@ from agents.mdcpp.agent import MdcppAgent
 from agents.mdcpp.params import MdcppParams
 from agents.mdcpp.planning.offline import offline_plan
 from agents.mdcpp.policies.control import EventControl, PeriodicControl
-from agents.mdcpp.protocol.messages import KINDS
+from agents.mdcpp.protocol.messages import KINDS, OPTIONAL, READERS
 from agents.mdcpp.protocol.states import DECISIONS, TABLE, TIMERS, ProtocolError
 from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.api.robot import CoverResult, Message, RobotContext, RobotSpec, TaskInfo
@@ -176,6 +176,14 @@ def test_every_protocol_kind_is_an_event_of_the_state_table_and_nothing_else_is(
     assert len(KINDS) == 17 and "covered" not in KINDS
     with pytest.raises(ProtocolError, match="no transition for 'covered'"):
         machine.handle("covered")
+
+
+def test_every_field_a_kind_carries_is_read():
+    """A kind's required fields each have a reader, and its optional ones are among those
+    every message is checked for (a field left out would never be read)."""
+    for name, cls in KINDS.items():
+        assert set(cls.REQUIRED) <= set(READERS), name
+        assert cls.CARRIED <= set(OPTIONAL), name
 
 
 # --- the knobs -----------------------------------------------------------------------------

@@ -129,12 +129,12 @@ class Robot:
         self.agent.machine.handle(kind, msg)
         return self.state
 
-    def fire(self, event: str, rid: list[int] | None = None) -> State:
-        """Round timer or decision ``event`` (of round ``rid``, the robot's by default)."""
+    def fire(self, event: str, round_id: list[int] | None = None) -> State:
+        """Round timer or decision ``event`` (of round ``round_id``, the robot's by default)."""
         if event in DECISIONS:
             self.agent.machine.handle(event)
         else:
-            self.agent.machine.handle(event, tuple(rid or self.round_id()))
+            self.agent.machine.handle(event, tuple(round_id or self.round_id()))
         return self.state
 
 
@@ -325,3 +325,31 @@ def test_a_transition_the_table_does_not_allow_is_an_error():
 def test_timers_and_decisions_are_events_of_the_table():
     assert set(TIMERS) | set(DECISIONS) <= {t.event for t in TABLE}
     assert {ASK_AGAIN, VERDICT_AGAIN, LOCKS_RESENT} <= set(TIMERS)
+
+
+ABOUT_ONE_ROUND = ("locked", "busy", "prepare", "ready", "refuse", "commit", "abort", "done",
+                   "status", "outcome")
+"""The kinds that answer, or settle, one round: about a round the robot is not in, none may
+move it."""
+
+
+@pytest.mark.parametrize("state", list(State), ids=lambda s: s.value)
+@pytest.mark.parametrize("kind", ABOUT_ONE_ROUND)
+def test_a_message_about_another_round_leaves_the_robot_where_it_is(state, kind):
+    r = IN[state]()
+    src = 1 if r.me == 2 else 2
+    assert r.handle(kind, src=src, **{**PLAIN[kind], "rid": [src, 9]}) is state
+
+
+@pytest.mark.parametrize("kind", ["commit", "abort", "outcome"])
+def test_a_verdict_message_about_the_round_a_robot_leads_changes_nothing(kind):
+    """A leader takes its own verdict: a message that claims one for its round, while it
+    collects or once it has dealt, leaves it where it was, and the round goes on."""
+    body = {"verdict": "abort"} if kind == "outcome" else {}
+    r = leading(n=3)
+    assert r.handle(kind, **body) is L
+    r.handle("locked", position=[55.0, 55.0], alpha=1.0, cells=[[5, 5]])
+    assert r.fire(COLLECT_ENDS) is P  # robot 3 never answered: it deals without it
+    assert r.handle(kind, **body) is P
+    assert r.handle("ready") is F  # its one member is ready: it commits
+    assert r.rounds.decisions[(2, 1)].verdict == "commit"

@@ -180,9 +180,9 @@ class MdcppAgent:
 
 
 def choose_policies(parts: Parts, p: MdcppParams, member: Member) -> None:
-    """The policies ``p`` chooses for ``robot`` (``agents.mdcpp.policies``), once: how rounds
-    form, whether robots relay, how cells are shared, when rounds start, what an idle robot
-    does, whether it learns its paces, and what it does about silent teammates."""
+    """The policies ``p`` chooses for the robot of ``parts`` (``agents.mdcpp.policies``),
+    once: how rounds form, whether robots relay, how cells are shared, when rounds start, what
+    an idle robot does, whether it learns its paces, and what it does about silent teammates."""
     d, s = parts.driver, parts.settings
     parts.control = (PeriodicControl(p.control_hz) if p.control == "periodic"
                      else EventControl())

@@ -558,8 +558,8 @@ class AgentHost:
                                               f"before the next local event at t={self.next}")
         if len(ends) > 1 or (ends and not self.body.expects(ends[0], t, inputs)):
             raise StepRefused("inconsistent", f"{me}: a step at t={t} whose "
-                                              f"{ends[-1].wire()[0]} the body does not "
-                                              f"wait for")
+                                              f"{ends[-1].KIND} the body does not wait "
+                                              f"for")
         for item in delivers:
             self.radio.gather(item.copies, t)
 

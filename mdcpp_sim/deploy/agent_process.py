@@ -24,6 +24,7 @@ from mdcpp_sim.comm.keys import KeySpace
 from mdcpp_sim.comm.security import Role
 from mdcpp_sim.comm.zenoh_session import BLOCK, close_session, open_session
 from mdcpp_sim.deploy.agent_host import AgentHost, Ignored, StepRefused
+from mdcpp_sim.deploy.records import Input
 from mdcpp_sim.deploy.stepping import Down, DownError, read_down
 from mdcpp_sim.errors import InputError, RunError, SetupError, TeamError
 from mdcpp_sim.scenario import ZenohConfig, validate_scenario
@@ -161,7 +162,7 @@ def _serve(host: AgentHost, welcome: Down, up: zenoh.Publisher,
     (the host's state does not change: the report is the one already computed)."""
     answered: set[int] = set()  # nonces of the steps answered at the host's current time
     answered_at = host.env.now
-    last: tuple[float, list, bytes] | None = None  # the last step answered: t, inputs, report
+    last: tuple[float, tuple[Input, ...], bytes] | None = None  # last answered: t, inputs, report
     while True:
         msg = _next_down(inbox, ignored)
         if msg is None:

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 from mdcpp_sim.api.grid import Cell, Point
 from mdcpp_sim.api.motion import LegPart
@@ -26,6 +26,8 @@ class PartStarted:
     """The body started leg part ``part`` at ``t0``; the host mirrors it to interpolate the
     position."""
 
+    KIND: ClassVar[str] = "part"
+
     part: LegPart
     t0: float
 
@@ -36,7 +38,7 @@ class PartStarted:
 
     def wire(self) -> list[Any]:
         p = self.part
-        return ["part", p.mode, list(p.start), list(p.end), p.speed, p.duration, self.t0]
+        return [self.KIND, p.mode, list(p.start), list(p.end), p.speed, p.duration, self.t0]
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,32 +46,38 @@ class Covered:
     """The body covered ``cell`` at ``t``, the leg the agent's pending ``cover`` asked for;
     ``targets``: whether the cell held targets."""
 
+    KIND: ClassVar[str] = "covered"
+
     cell: Cell
     targets: bool
     t: float
 
     def wire(self) -> list[Any]:
-        return ["covered", self.cell[0], self.cell[1], self.targets, self.t]
+        return [self.KIND, self.cell[0], self.cell[1], self.targets, self.t]
 
 
 @dataclass(frozen=True, slots=True)
 class Moved:
     """The body ended the agent's pending ``move`` at ``t``."""
 
+    KIND: ClassVar[str] = "moved"
+
     t: float
 
     def wire(self) -> list[Any]:
-        return ["moved", self.t]
+        return [self.KIND, self.t]
 
 
 @dataclass(frozen=True, slots=True)
 class Deliver:
     """The copies due now, as ``(src, seq)`` in the router's order."""
 
+    KIND: ClassVar[str] = "deliver"
+
     copies: tuple[tuple[int, int], ...]
 
     def wire(self) -> list[Any]:
-        return ["deliver", [list(c) for c in self.copies]]
+        return [self.KIND, [list(c) for c in self.copies]]
 
 
 Input = PartStarted | Covered | Moved | Deliver
@@ -83,20 +91,24 @@ Input = PartStarted | Covered | Moved | Deliver
 class Cover:
     """Drive to ``cell`` and cover it (a leg)."""
 
+    KIND: ClassVar[str] = "cover"
+
     cell: Cell
 
     def wire(self) -> list[Any]:
-        return ["cover", self.cell[0], self.cell[1]]
+        return [self.KIND, self.cell[0], self.cell[1]]
 
 
 @dataclass(frozen=True, slots=True)
 class Move:
     """Drive to ``point`` without sensing."""
 
+    KIND: ClassVar[str] = "move"
+
     point: Point
 
     def wire(self) -> list[Any]:
-        return ["move", self.point[0], self.point[1]]
+        return [self.KIND, self.point[0], self.point[1]]
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,22 +116,26 @@ class Owned:
     """What changed in the agent's claim since its last: cells ``added`` and ``released``,
     each in (i, j) order."""
 
+    KIND: ClassVar[str] = "owned"
+
     added: tuple[Cell, ...]
     released: tuple[Cell, ...]
 
     def wire(self) -> list[Any]:
-        return ["owned", [list(c) for c in self.added], [list(c) for c in self.released]]
+        return [self.KIND, [list(c) for c in self.added], [list(c) for c in self.released]]
 
 
 @dataclass(frozen=True, slots=True)
 class Trace:
     """An agent's trace event of ``type`` with its ``fields``."""
 
+    KIND: ClassVar[str] = "trace"
+
     type: str
     fields: dict[str, Any]
 
     def wire(self) -> list[Any]:
-        return ["trace", self.type, self.fields]
+        return [self.KIND, self.type, self.fields]
 
 
 Command = Cover | Move | Owned | Trace
@@ -157,20 +173,20 @@ def read_input(item: object) -> Input | None:
     if not (isinstance(item, list) and item and isinstance(item[0], str)):
         return None
     kind, args = item[0], item[1:]
-    if kind == "part" and len(args) == 6:
+    if kind == PartStarted.KIND and len(args) == 6:
         mode, start, end, speed, duration, t0 = args
         if (isinstance(mode, str) and _is_point(start) and _is_point(end)
                 and is_num(speed) and math.isfinite(speed) and speed > 0
                 and is_time(duration) and is_time(t0)):
             return PartStarted(LegPart(mode, (start[0], start[1]), (end[0], end[1]), speed,
                                        duration), t0)
-    elif kind == "covered" and len(args) == 4:
+    elif kind == Covered.KIND and len(args) == 4:
         i, j, targets, t = args
         if is_int(i) and is_int(j) and isinstance(targets, bool) and is_time(t):
             return Covered((i, j), targets, t)
-    elif kind == "moved" and len(args) == 1 and is_time(args[0]):
+    elif kind == Moved.KIND and len(args) == 1 and is_time(args[0]):
         return Moved(args[0])
-    elif kind == "deliver" and len(args) == 1 and isinstance(args[0], list) and all(
+    elif kind == Deliver.KIND and len(args) == 1 and isinstance(args[0], list) and all(
             isinstance(c, list) and len(c) == 2 and all(is_int(v) and v >= 0 for v in c)
             for c in args[0]):
         return Deliver(tuple((c[0], c[1]) for c in args[0]))
@@ -182,14 +198,14 @@ def read_command(cmd: object) -> Command | None:
     if not (isinstance(cmd, list) and cmd and isinstance(cmd[0], str)):
         return None
     kind, args = cmd[0], cmd[1:]
-    if kind == "cover" and len(args) == 2 and all(is_int(v) for v in args):
+    if kind == Cover.KIND and len(args) == 2 and all(is_int(v) for v in args):
         return Cover((args[0], args[1]))
-    if kind == "move" and len(args) == 2 and all(is_num(v) and math.isfinite(v) for v in args):
+    if kind == Move.KIND and len(args) == 2 and all(is_num(v) and math.isfinite(v) for v in args):
         return Move((args[0], args[1]))
-    if kind == "owned" and len(args) == 2 and all(
+    if kind == Owned.KIND and len(args) == 2 and all(
             isinstance(a, list) and all(map(_is_cell, a)) for a in args):
         return Owned(tuple((c[0], c[1]) for c in args[0]), tuple((c[0], c[1]) for c in args[1]))
-    if (kind == "trace" and len(args) == 2 and isinstance(args[0], str)
+    if (kind == Trace.KIND and len(args) == 2 and isinstance(args[0], str)
             and isinstance(args[1], dict) and all(isinstance(k, str) for k in args[1])):
         return Trace(args[0], args[1])
     return None

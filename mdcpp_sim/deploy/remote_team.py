@@ -218,7 +218,7 @@ class RemoteTeam:
         return reports
 
     def _accept(self, robot_id: int, msg: dict[str, Any], waiting: set[int],
-                due: Mapping[int, tuple[float, list[list[Any]]]],
+                due: Mapping[int, tuple[float, list[Input]]],
                 nonces: Mapping[int, int]) -> Report | None:
         """The report in ``msg`` if it answers the step robot ``robot_id`` is waited on for (its
         t and nonce) and is well formed; otherwise None, and the rejection is counted."""

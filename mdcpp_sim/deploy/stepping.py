@@ -91,16 +91,21 @@ class Report:
         if not (isinstance(fields, list) and len(fields) == 4):
             raise ReportError("a report is a list [commands, sent, next, error]")
         wired, sent, nxt, error = fields
-        commands = [read_command(c) for c in wired] if isinstance(wired, list) else [None]
-        if None in commands:
-            raise ReportError("malformed commands")
+        if not isinstance(wired, list):
+            raise ReportError("commands is not a list")
+        commands = []
+        for c in wired:
+            command = read_command(c)
+            if command is None:
+                raise ReportError("malformed commands")
+            commands.append(command)
         if not is_int(sent) or sent < 0:
             raise ReportError("sent is not a count")
         if nxt is not None and not (is_num(nxt) and nxt >= 0):  # nan fails too
             raise ReportError("next is not a time >= 0")
         if error is not None and not isinstance(error, str):
             raise ReportError("error is not a string")
-        return cls(commands, sent, math.inf if nxt is None else float(nxt), error)  # type: ignore[arg-type]
+        return cls(commands, sent, math.inf if nxt is None else float(nxt), error)
 
 
 class ReportError(ValueError):

@@ -26,7 +26,7 @@ class CountShares:
         """What a member's ``locked`` carries for the leader's deal besides its cells."""
         return {}
 
-    def capacities(self, ids: list[int], parts: dict, estimates: dict) -> dict:
+    def capacities(self, ids: list[int], offers: dict, estimates: dict) -> dict:
         """The deal's keyword arguments for members ``ids`` (none: by alpha)."""
         return {}
 
@@ -41,7 +41,7 @@ class PredictedShares(CountShares):
     def locked_fields(self) -> dict:
         return {"estimate": self.estimate()}
 
-    def capacities(self, ids: list[int], parts: dict, estimates: dict) -> dict:
+    def capacities(self, ids: list[int], offers: dict, estimates: dict) -> dict:
         """The members' capacities from their estimates (``estimates``, as their ``locked``
         carried them; the leader's own as of now): :func:`predicted_capacities`."""
         ctx, me = self.parts.ctx, self.parts.id
@@ -52,7 +52,7 @@ class PredictedShares(CountShares):
             priors.append(Estimate(ctx.clock.now, ctx.clock.now,
                                    (1 / spec.v_max, 1 / spec.v_det, 1 / spec.v_int), 0.5))
         return {"shares": predicted_capacities(ctx.clock.now, ctx.task.grid.cell / 2,
-                                               [len(parts[i][2]) for i in ids],
+                                               [len(offers[i][2]) for i in ids],
                                                [estimates.get(i) for i in ids], priors)}
 
 

@@ -110,7 +110,7 @@ class NoBeacons:
         """What a member's ``locked`` carries of failures."""
         return {}
 
-    def reclaims_of_round(self, ids: list[int], parts: dict, member_claims: dict
+    def reclaims_of_round(self, ids: list[int], offers: dict, member_claims: dict
                           ) -> dict[int, tuple[int, int, list[Cell]]]:
         """What a round over ``ids`` that this robot leads takes over of robots presumed
         dead: robot -> (version, from, cells dealt)."""
@@ -376,12 +376,12 @@ class Beacons(NoBeacons):
                 for j, h in sorted(self.mates.heard.items())
                 if h.tour and self.mates.silent_for(j, now) >= SUSPEND * s.presume_s]
 
-    def reclaims_of_round(self, ids: list[int], parts: dict, member_claims: dict
+    def reclaims_of_round(self, ids: list[int], offers: dict, member_claims: dict
                           ) -> dict[int, tuple[int, int, list[Cell]]]:
         """What a round over ``ids`` that this robot leads takes over: the robots presumed
         dead by its members (its own presumptions, and ``member_claims``, member -> (claims,
         views) as their ``locked`` carried them; :meth:`reclaims`), less the cells a member
-        pools itself (``parts``: member -> (key, alpha, cells)): robot -> (version, from,
+        pools itself (``offers``: member -> (key, alpha, cells)): robot -> (version, from,
         cells dealt)."""
         claims, views = list(self.claims()), list(self.views())
         for i in ids:
@@ -390,7 +390,7 @@ class Beacons(NoBeacons):
                 views += member_claims[i][1]
         claims = [(r, v, s, tuple(map(tuple, t))) for r, v, s, t in claims]
         views = [(r, v, tuple(map(tuple, t))) for r, v, t in views]
-        taken: set[Cell] = set().union(*(parts[i][2] for i in ids))
+        taken: set[Cell] = set().union(*(offers[i][2] for i in ids))
         out = {}
         for robot, (version, start, cands) in self.reclaims(ids, claims, views).items():
             cells = sorted(set(cands) - taken)

@@ -36,19 +36,19 @@ if TYPE_CHECKING:
     from agents.mdcpp.parts import Parts
 
 
-def pair_exchange(grid: Grid, parts: Sequence[frozenset[Cell]], keys: Sequence[Point],
+def pair_exchange(grid: Grid, pools: Sequence[frozenset[Cell]], keys: Sequence[Point],
                   alphas: Sequence[float], rng: np.random.Generator
                   ) -> tuple[list[list[Cell]], int]:
-    """One pairwise exchange, computed by the smaller id (``parts``, ``keys``, ``alphas``: the
+    """One pairwise exchange, computed by the smaller id (``pools``, ``keys``, ``alphas``: the
     two robots', smaller id first): Algorithm 2's swap of the pair's two heaps.
 
     If the pair's sizes are already their capacity shares of the pair's cells, the swap runs on
     the cells as they are (so a pair already stable keeps exactly its cells: no churn, which is
     what lets the exchanges stop); else the pair's cells are first dealt at random in capacity
     shares (one ``rng.permutation`` draw), as a round's are. One pairwise swap evaluation."""
-    if len(parts) != 2:
-        raise ValueError(f"a pairwise exchange has two robots, got {len(parts)}")
-    a, b = parts
+    if len(pools) != 2:
+        raise ValueError(f"a pairwise exchange has two robots, got {len(pools)}")
+    a, b = pools
     if [len(a), len(b)] != capacity_shares(alphas, len(a) + len(b)):
         a, b = random_deal(a | b, alphas, rng)
     s = swap_pair(grid, a, b, keys[0], keys[1])

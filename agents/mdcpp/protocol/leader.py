@@ -41,17 +41,17 @@ if TYPE_CHECKING:
 
 Deal = Callable[..., tuple[list[list[Cell]], int]]
 """How a leader turns its members' swappable cells (in id order), heap keys and capacities
-(``grid, parts, keys, alphas, rng``, and with ``balance: predicted`` the keyword ``shares``)
+(``grid, pools, keys, alphas, rng``, and with ``balance: predicted`` the keyword ``shares``)
 into their shares; also returns the pairwise swap evaluations it computed."""
 
 
-def pooled_deal(grid: Grid, parts: Sequence[frozenset[Cell]], keys: Sequence[Point],
+def pooled_deal(grid: Grid, pools: Sequence[frozenset[Cell]], keys: Sequence[Point],
                 alphas: Sequence[float], rng: np.random.Generator,
                 shares: Sequence[int] | None = None) -> tuple[list[list[Cell]], int]:
     """``protocol: pooled``: pool every member's cells, deal them at random in capacity shares
     (``shares``, else by ``alphas``) and swap every pair to a fixpoint (Algorithm 1's, over the
     round's members)."""
-    dealt = random_deal(set().union(*parts), alphas, rng, shares)
+    dealt = random_deal(set().union(*pools), alphas, rng, shares)
     return swap_until_stable_counted(grid, dealt, keys)
 
 
@@ -107,32 +107,32 @@ class Leader:
         mine = self.rounds.lock
         assert mine is not None and mine.round_id == round_id
         ctx = self.parts.ctx
-        parts = {self.id: (mine.position, ctx.body.spec.alpha, mine.swappable), **lead.replies}
-        ids = sorted(parts)
-        reclaimed = self.parts.failures.reclaims_of_round(ids, parts, lead.claims)
+        offers = {self.id: (mine.position, ctx.body.spec.alpha, mine.swappable), **lead.replies}
+        ids = sorted(offers)
+        reclaimed = self.parts.failures.reclaims_of_round(ids, offers, lead.claims)
         if reclaimed:  # the dead robots' cells join the pool with the leader's own
-            pos, alpha, own = parts[self.id]
-            parts[self.id] = (pos, alpha, own.union(*(c for _, _, c in reclaimed.values())))
+            pos, alpha, own = offers[self.id]
+            offers[self.id] = (pos, alpha, own.union(*(c for _, _, c in reclaimed.values())))
         if len(ids) == 1:
             if not reclaimed:
                 self.member.finish(round_id, "alone", None)
                 return
             # a presumer alone: it takes the dead robots' cells itself
-            self.rounds.decisions[round_id] = Decision({self.id: sorted(parts[self.id][2])},
+            self.rounds.decisions[round_id] = Decision({self.id: sorted(offers[self.id][2])},
                                                   {self.id: mine.position},
                                                   hops={self.id: 0}, reclaimed=reclaimed)
             mine.tombs = tuple((r, v, s, tuple(c)) for r, (v, s, c) in sorted(reclaimed.items()))
-            self.member.hold(mine, sorted(parts[self.id][2]))
+            self.member.hold(mine, sorted(offers[self.id][2]))
             self._conclude(round_id, COMMIT)
             return
-        extra = self.parts.balance.capacities(ids, parts, self.estimates)
-        dealt, pairs = self.deal(ctx.task.grid, [parts[i][2] for i in ids],
-                                 [parts[i][0] for i in ids], [parts[i][1] for i in ids], ctx.rng,
+        extra = self.parts.balance.capacities(ids, offers, self.estimates)
+        dealt, pairs = self.deal(ctx.task.grid, [offers[i][2] for i in ids],
+                                 [offers[i][0] for i in ids], [offers[i][1] for i in ids], ctx.rng,
                                  **extra)
         ctx.telemetry.trace("swaps", rid=list(round_id), pairs=pairs)
         shares = dict(zip(ids, dealt, strict=True))
         self.rounds.decisions[round_id] = Decision(
-            shares, {i: parts[i][0] for i in ids}, hops={i: lead.hops.get(i, 0) for i in ids},
+            shares, {i: offers[i][0] for i in ids}, hops={i: lead.hops.get(i, 0) for i in ids},
             reach=max((lead.hops[i] for i in ids if i != self.id), default=1),
             reclaimed=reclaimed)
         mine.tombs = tuple((r, v, s, tuple(c)) for r, (v, s, c) in sorted(reclaimed.items()))

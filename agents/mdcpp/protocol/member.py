@@ -156,9 +156,10 @@ class Member:
         self.parts.after(self.backoff.retry_delay(), ASK_AGAIN, round_id)
 
     def _learn(self, round_id: RoundId, verdict: str) -> None:
-        """Apply a round's outcome if this robot is in that round."""
+        """Apply a round's outcome if this robot is a member of that round (its leader takes
+        its own verdict, never one a message brings)."""
         lock = self.rounds.lock
-        if lock is None or lock.round_id != round_id:
+        if lock is None or lock.round_id != round_id or lock.leader == self.id:
             return
         if verdict == COMMIT and lock.share is None:
             return  # cannot happen: the leader commits only when every member is prepared

@@ -303,11 +303,11 @@ def read(msg: Message, grid: Grid, team: frozenset[int], me: int) -> RoundMessag
     for name in cls.REQUIRED:
         if name not in body:
             raise Malformed(f"body has no {name!r}")
-        fields[name] = _READERS[name](body[name], grid, team)
+        fields[name] = READERS[name](body[name], grid, team)
     carried = cls.CARRIED
     for name in OPTIONAL:
         if name in body:
-            value = _READERS[name](body[name], grid, team)
+            value = READERS[name](body[name], grid, team)
             if name in carried or name == "path":
                 fields[name] = value
     if cls.BEACON and (relayed or "path" in body):
@@ -524,7 +524,7 @@ def _estimate(value: Any, grid: Grid, team: frozenset[int]) -> Estimate | None:
                                                  float(paces[2])), float(share))
 
 
-_READERS: dict[str, Callable[[Any, Grid, frozenset[int]], Any]] = {
+READERS: dict[str, Callable[[Any, Grid, frozenset[int]], Any]] = {
     "members": _members,
     "position": _position,
     "alpha": _alpha,
@@ -547,6 +547,7 @@ _READERS: dict[str, Callable[[Any, Grid, frozenset[int]], Any]] = {
     "estimate": _estimate,
     "empty": _true("empty"),
 }
+"""Each body field's reader: the field as sent -> its checked value, or :class:`Malformed`."""
 
 
 def wire(cells: Iterable[Cell]) -> list[list[int]]:

@@ -259,8 +259,10 @@ def mermaid() -> str:
 def markdown() -> str:
     """The table as Markdown, one row per transition."""
     rows = ["| in | event | action | may lead to | |", "| --- | --- | --- | --- | --- |"]
+    specific = {t.event for t in TABLE if t.states}
     for t in TABLE:
-        where = ", ".join(s.value for s in t.states) if t.states else "any other"
+        where = (", ".join(s.value for s in t.states) if t.states
+                 else "any other" if t.event in specific else "any")
         moves = ", ".join(s.value for s in sorted(t.moves, key=list(State).index)) or "-"
         rows.append(f"| {where} | {t.event} | {t.action} | {moves} | {t.why} |")
     return "\n".join(rows) + "\n"
