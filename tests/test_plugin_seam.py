@@ -3,6 +3,7 @@ entry point (docs/plugins.md)."""
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import sys
@@ -117,6 +118,7 @@ class ThirdParams(AlgorithmParams):
 class ThirdAgent(SweepingAgent):
     def run(self):
         self.ctx.telemetry.trace("hello", laps=self.ctx.task.params.laps)
+        self.ctx.telemetry.trace("hello", laps=float("nan"))  # refused by the kernel
         yield from super().run()
 
 SPEC = AlgorithmSpec(name="third", summary="sweeping, said hello", params=ThirdParams,
@@ -142,3 +144,8 @@ SPEC = AlgorithmSpec(name="third", summary="sweeping, said hello", params=ThirdP
     assert done.returncode == 0, done.stderr
     trace = (tmp_path / "o" / "trace.jsonl").read_text()
     assert trace.count('"type":"hello","robot":') == 4 and '"laps":2' in trace
+    assert ("mdcpp: the kernel refused 4 trace event(s) from the agents "
+            "(kernel.rejected.malformed), e.g. robot 1: its 'hello' event at t=0: fields.laps: "
+            "nan is not a finite number\n") in done.stderr
+    result = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert result["kernel"]["rejected"]["malformed"] == 4

@@ -138,12 +138,15 @@ def test_trace_lines_are_what_json_dumps_writes(tmp_path):
         {"t": 0.1 + 0.2, "type": "move", "robot": 3, "from": [1.5, -2.25e-7], "to": [1e300, 0]},
         {"t": 1, "type": "trace", "robot": 1, "why": "caf\u00e9 \u2713 \"q\"\n", "n": None,
          "flags": [True, False], "nested": {"a": [[1, 2], {"b": []}], "2": 3}},
-        {"t": 2.5, "type": "odd", "x": math.inf, "y": -math.inf, "z": math.nan, "e": {}},
+        {"t": 2.5, "type": "odd", "x": 1e-300, "e": {}},
         {"t": 3.0, "type": "move", "robot": 3, "from": [1.5, 2.0], "to": [1.5, 2.0]},
     ]
     writer = TraceWriter(tmp_path / "trace.jsonl")
     for e in events:
         writer(e)
+    for x in (math.inf, -math.inf, math.nan):  # strict JSON: never Infinity or NaN
+        with pytest.raises(ValueError, match="not JSON compliant"):
+            writer({"t": 4.0, "type": "odd", "x": x})
     writer.close()
     lines = (tmp_path / "trace.jsonl").read_text(encoding="utf-8").splitlines()
     assert lines == [json.dumps(e, separators=(",", ":")) for e in events]

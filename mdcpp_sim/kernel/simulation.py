@@ -46,6 +46,7 @@ from mdcpp_sim.deploy.records import (
 )
 from mdcpp_sim.deploy.stepping import Report, advance, no_rejections, task_info
 from mdcpp_sim.errors import BusError, RunError
+from mdcpp_sim.kernel.agent_events import EventCheck, Refused
 from mdcpp_sim.kernel.body import KernelBody
 from mdcpp_sim.kernel.lower_bound import fluid_lower_bound
 from mdcpp_sim.kernel.targets import make_targets
@@ -54,6 +55,8 @@ from mdcpp_sim.kernel.world import TraceSink, World
 from mdcpp_sim.scenario import Scenario, algorithm_spec
 
 _KERNEL_FIELDS = frozenset(("t", "type", "robot"))
+MAX_REFUSALS = 5
+"""How many refused agent events a run keeps the reason of (:attr:`Simulation.refusals`)."""
 """The fields of an agent's trace event that the kernel writes, whatever the agent sends."""
 
 
@@ -111,6 +114,10 @@ class Simulation(AbstractContextManager):
         self._steps = 0
         self._messages_traced = (0, 0, 0, 0)  # the router's totals in the last messages event
         self._rejected = no_rejections()  # the kernel's own; the team's are added in the result
+        self.refused = 0  # agent events the kernel refused (docs/agents.md)
+        self.refusals: list[str] = []  # the first few of them, and why
+        self.event_check = EventCheck(self.algorithm.events, self.grid,
+                                      (s.id for s in self.task.team))
         for robot_id, body in self.bodies.items():
             body.on_part = self._part_listener(robot_id)
         bodies, ids = self.bodies, sorted(self.bodies)
@@ -175,12 +182,24 @@ class Simulation(AbstractContextManager):
                 case Owned(added, released):
                     self.world.change_owned(robot_id, added, released, now)
                 case Trace(type_, fields):
+                    try:
+                        self.event_check.check(type_, fields)
+                    except Refused as e:
+                        self._refuse(robot_id, f"its {str(type_)[:40]!r} event at t={now:g}: {e}")
+                        continue
                     if not _KERNEL_FIELDS.isdisjoint(fields):  # the kernel's are not the agent's
                         fields = {k: v for k, v in fields.items() if k not in _KERNEL_FIELDS}
                     self.world.emit({"t": now, "type": type_, "robot": robot_id, **fields})
                 case _:
                     raise RunError(f"robot {robot_id}'s host sent an unknown command {cmd!r}")
         self.bus.expect_sent(robot_id, report.sent)
+
+    def _refuse(self, robot_id: int, why: str) -> None:
+        """An agent's command the kernel does not take: dropped, and counted."""
+        self._rejected["malformed"] += 1
+        self.refused += 1
+        if len(self.refusals) < MAX_REFUSALS:
+            self.refusals.append(f"robot {robot_id}: {why}")
 
     # --- the run ----------------------------------------------------------------------------
 

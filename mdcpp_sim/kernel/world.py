@@ -142,14 +142,10 @@ class PartitionSnapshot:
 
 
 def _shares(event: dict[str, Any]) -> list[tuple[int, Cell]]:
-    """The (member, cell) pairs of a ``partition`` event's ``cells``; a ValueError (a failed run)
-    if an agent wrote them in another shape."""
-    try:
-        return [(int(robot_id), (int(c[0]), int(c[1])))
-                for robot_id, cells in event.get("cells", {}).items() for c in cells]
-    except (AttributeError, TypeError, ValueError, IndexError) as e:
-        raise ValueError(f"partition event at t={event.get('t')}: 'cells' must map robot ids "
-                         f"to lists of [i, j] cells ({e})") from None
+    """The (member, cell) pairs of a ``partition`` event's ``cells`` (of the shape the kernel
+    checked: :mod:`mdcpp_sim.kernel.agent_events`)."""
+    return [(int(robot_id), (c[0], c[1]))
+            for robot_id, cells in event.get("cells", {}).items() for c in cells]
 
 
 class World:

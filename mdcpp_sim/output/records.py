@@ -74,7 +74,7 @@ def check_result(result: Any, path: Path) -> None:
                          f"(docs/records.md): run the scenario again")
 
 
-_COMPACT = json.JSONEncoder(separators=(",", ":"))
+_COMPACT = json.JSONEncoder(separators=(",", ":"), allow_nan=False)  # strict JSON, as result.json
 """What ``json.dumps(event, separators=(",", ":"))`` does, without a new encoder per event."""
 
 
