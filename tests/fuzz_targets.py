@@ -374,10 +374,10 @@ def check_report(data: Any) -> str:
     return "ok"
 
 
-VALID_STEP = {"kind": "step", "t": 12.5, "nonce": 7, "inputs": [
+VALID_STEP = {"kind": "step", "t": 12.5, "nonce": 7, "key": "k", "inputs": [
     ["part", "detect", [0.0, 0.0], [5.0, 5.0], 1.0, 7.0, 5.5], ["covered", 1, 2, True, 12.5],
     ["moved", 12.5], ["deliver", [[2, 0], [3, 7]]]]}
-VALID_WELCOME = {"kind": "welcome", "scenario": scenario_dict(), "token": "h:1:2"}
+VALID_WELCOME = {"kind": "welcome", "scenario": scenario_dict(), "token": "h:1:2", "key": "k"}
 
 
 @st.composite

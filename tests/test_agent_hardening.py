@@ -42,10 +42,10 @@ from mdcpp_sim.scenario import ZenohConfig, load_scenario, validate_scenario
 PART = ["part", "transit", [0.0, 0.0], [5.0, 0.0], 2.5, 2.0, 0.0]
 GOOD = [
     {"kind": "stop"},
-    {"kind": "welcome", "scenario": scenario_dict(), "token": "h:1:2"},
+    {"kind": "welcome", "scenario": scenario_dict(), "token": "h:1:2", "key": "k" * 64},
     {"kind": "refuse", "why": "robot 9 is not in this run's team (1, 2)", "token": "h:1:2"},
-    {"kind": "step", "t": 0, "nonce": 0, "inputs": []},
-    {"kind": "step", "t": 12.5, "nonce": 2**63 - 1, "inputs": [
+    {"kind": "step", "t": 0, "nonce": 0, "key": "k", "inputs": []},
+    {"kind": "step", "t": 12.5, "nonce": 2**63 - 1, "key": "k", "inputs": [
         PART, ["covered", 1, 2, True, 12.5], ["moved", 12.5], ["deliver", [[2, 0], [3, 7]]]]},
 ]
 
@@ -55,14 +55,15 @@ def test_every_kind_the_kernel_sends_is_read(msg):
     got = read_down(msgpack.packb(msg))
     assert got.kind == msg["kind"]
     if got.kind == "step":
-        assert (got.t, got.nonce) == (msg["t"], msg["nonce"])
+        assert (got.t, got.nonce, got.key) == (msg["t"], msg["nonce"], msg["key"])
         assert [i.wire() for i in got.inputs] == msg["inputs"]
     if got.kind == "welcome":
-        assert got.scenario == msg["scenario"] and got.token == msg["token"]
+        assert (got.scenario, got.token, got.key) == (msg["scenario"], msg["token"], msg["key"])
 
 
 def step(**changes: Any) -> bytes:
-    return msgpack.packb({"kind": "step", "t": 1.0, "nonce": 5, "inputs": [], **changes})
+    return msgpack.packb({"kind": "step", "t": 1.0, "nonce": 5, "key": "k", "inputs": [],
+                          **changes})
 
 
 BAD = {
@@ -74,7 +75,15 @@ BAD = {
     "an int": (msgpack.packb(12345), "malformed"),
     "unknown kind": (msgpack.packb({"kind": "explode"}), "unexpected"),
     "no kind": (msgpack.packb({"t": 1}), "unexpected"),
-    "welcome without token": (msgpack.packb({"kind": "welcome", "scenario": {}}), "malformed"),
+    "welcome without token": (msgpack.packb({"kind": "welcome", "scenario": {}, "key": "k"}),
+                              "malformed"),
+    "welcome without key": (msgpack.packb({"kind": "welcome", "scenario": {}, "token": "x"}),
+                            "malformed"),
+    "step without key": (msgpack.packb({"kind": "step", "t": 1.0, "nonce": 5, "inputs": []}),
+                         "malformed"),
+    "key empty": (step(key=""), "malformed"),
+    "key of 65": (step(key="k" * 65), "malformed"),
+    "key a number": (step(key=7), "malformed"),
     "welcome, scenario a number": (
         msgpack.packb({"kind": "welcome", "scenario": 12, "token": "x"}), "malformed"),
     "welcome, int keys": (
@@ -85,7 +94,8 @@ BAD = {
     "t nan": (step(t=math.nan), "malformed"),
     "t inf": (step(t=math.inf), "malformed"),
     "t a bool": (step(t=True), "malformed"),
-    "no nonce": (msgpack.packb({"kind": "step", "t": 1.0, "inputs": []}), "malformed"),
+    "no nonce": (msgpack.packb({"kind": "step", "t": 1.0, "key": "k", "inputs": []}),
+                 "malformed"),
     "nonce 2^64-1": (step(nonce=2**64 - 1), "malformed"),
     "nonce negative": (step(nonce=-1), "malformed"),
     "inputs a number": (step(inputs=5), "malformed"),
@@ -175,7 +185,8 @@ def test_a_forwarded_step_that_arrives_first_leaves_the_kernels_step_answered(ho
     [(i, j)] = [c.cell for c in first.commands if isinstance(c, Cover)]
     part = ["part", "detect", [0.0, 0.0], [5.0, 5.0], 1.0, 7.0, 0.0]
     covered = ["covered", i, j, False, 7.0]
-    kernels = {"kind": "step", "t": 7.0, "nonce": 41, "inputs": [part, covered]}
+    kernels = {"kind": "step", "t": 7.0, "nonce": 41, "key": GOOD[1]["key"],
+               "inputs": [part, covered]}
     inbox: queue.SimpleQueue[bytes] = queue.SimpleQueue()
     for msg in ({**kernels, "nonce": 99}, kernels, {**kernels, "nonce": 41}, {"kind": "stop"}):
         inbox.put(msgpack.packb(msg))
@@ -188,6 +199,31 @@ def test_a_forwarded_step_that_arrives_first_leaves_the_kernels_step_answered(ho
     assert Report.unpack(reports[1]["report"]).error is None
     assert up.sent[-1] == {"kind": "bye"}
     assert ignored.summary().endswith("duplicate 1")  # the kernel's step a second time
+
+
+def test_a_step_without_the_welcomes_key_is_ignored_at_once(host):
+    """In plain mode a peer that reads nothing can still put on an agent's down key (through a
+    zenoh router): a well-formed step far ahead naming a copy never sent made an agent waiting
+    on its leg wait for the copy (10 s each, so the kernel lost the robot). Without the key of
+    the agent's welcome it is ignored at once, and the kernel's step is answered."""
+    from mdcpp_sim.deploy.agent_process import _serve
+
+    first = host.step(0.0, [])
+    [(i, j)] = [c.cell for c in first.commands if isinstance(c, Cover)]
+    assert first.next == math.inf  # waiting on its leg: any later t fits
+    welcome = read_down(msgpack.packb(GOOD[1]))
+    forged = [{"kind": "step", "t": 1e7 + n, "nonce": n, "key": key,
+               "inputs": [["deliver", [[2, 10**6 + n]]]]}
+              for n, key in enumerate(["guess", "k" * 63, "K" * 64])]
+    kernels = {"kind": "step", "t": 7.0, "nonce": 41, "key": welcome.key, "inputs": [
+        ["part", "detect", [0.0, 0.0], [5.0, 5.0], 1.0, 7.0, 0.0], ["covered", i, j, False, 7.0]]}
+    inbox: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+    for msg in (*forged, kernels, {"kind": "stop"}):
+        inbox.put(msgpack.packb(msg))
+    up, ignored = Up(), agent_host.Ignored(1)
+    _serve(host, welcome, up, inbox, threading.Event(), ignored)
+    assert [m["nonce"] for m in up.sent if m["kind"] == "report"] == [41]
+    assert ignored.summary().endswith("unexpected 3")
 
 
 class ForgingTeam:
@@ -372,7 +408,7 @@ STEP_ATTACKS = [
                             (a.keys.inbox(1), pack(9, None, 0, s["t"], "x", {})),
                             (a.keys.inbox(1), pack(2, 3, 0, s["t"], "x", {}))]),
     on_report(lambda a, s: [down(a, {"kind": "welcome", "scenario": {"name": 1},
-                                     "token": a.token or ""}),
+                                     "token": a.token or "", "key": s["key"]}),
                             down(a, {"kind": "refuse", "why": "go away", "token": "another"})]),
 ]
 
@@ -381,9 +417,9 @@ def join_attack(a: Attacker, what: str) -> list[tuple[str, bytes]]:
     """Answers robot 1's join at once with welcomes it cannot use (racing the kernel)."""
     if what != "join":
         return []
-    return [down(a, {"kind": "welcome", "scenario": 12, "token": a.token}),
-            down(a, {"kind": "welcome", "scenario": {"grid": "x"}, "token": a.token}),
-            down(a, {"kind": "step", "t": 5.0, "nonce": 1, "inputs": []})]  # beyond t = 0
+    return [down(a, {"kind": "welcome", "scenario": 12, "token": a.token, "key": "k"}),
+            down(a, {"kind": "welcome", "scenario": {"grid": "x"}, "token": a.token, "key": "k"}),
+            down(a, {"kind": "step", "t": 5.0, "nonce": 1, "key": "k", "inputs": []})]  # t > 0
 
 
 @pytest.mark.processes
@@ -447,13 +483,14 @@ def test_an_agent_that_gets_only_unusable_welcomes_says_why(tmp_path):
             msg = msgpack.unpackb(sample.payload.to_bytes())
             if msg.get("kind") == "join":
                 fake.put(keys.host_down(1), msgpack.packb(
-                    {"kind": "welcome", "scenario": {"grid": 5}, "token": msg["token"]}))
+                    {"kind": "welcome", "scenario": {"grid": 5}, "token": msg["token"],
+                     "key": "k"}))
 
         sub = fake.declare_subscriber(keys.host_up(1), on_up)  # noqa: F841
         endpoint = listen_endpoints(fake)[0]
         proc = subprocess.run(
             [sys.executable, "-m", "mdcpp_sim.cli", "agent", "--id", "1", "--run", "fake",
-             "--connect", endpoint, "--join-timeout", "2"],
+             "--connect", endpoint, "--join-timeout", "2", "--insecure"],
             capture_output=True, text=True, timeout=60)
     assert proc.returncode == 1, proc.stderr
     assert "Traceback" not in proc.stderr

@@ -123,7 +123,7 @@ class Kernel:
 def start_external(out: Path, run_id: str, *extra: str) -> Kernel:
     """A kernel listening on a port the OS assigns; its endpoint as the kernel announces it."""
     proc = subprocess.Popen(
-        cli("run", FIG3, "--agents", "external", "--listen", "tcp/127.0.0.1:0",
+        cli("run", FIG3, "--agents", "external", "--insecure", "--listen", "tcp/127.0.0.1:0",
             "--run", run_id, "--out", str(out), "--no-figures", *extra),
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     stderr = Lines(proc.stderr)
@@ -139,7 +139,7 @@ def announced(stderr: Lines, run_id: str) -> list[str]:
 def start_agents(endpoint: str, run_id: str, ids=(1, 2, 3, 4),
                  extra: tuple[str, ...] = ()) -> list[subprocess.Popen]:
     return [subprocess.Popen(cli("agent", "--scenario", FIG3, "--id", str(k),
-                                 "--connect", endpoint, "--run", run_id, *extra),
+                                 "--connect", endpoint, "--run", run_id, "--insecure", *extra),
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             for k in ids]
 
@@ -324,7 +324,8 @@ def test_two_runs_on_the_same_endpoint_do_not_disturb_each_other(tmp_path):
     agents_a = start_agents(kernel_a.endpoint, "run-a")
     # run B's kernel joins run A's zenoh endpoint; its agents are its own subprocesses
     kernel_b = subprocess.Popen(
-        cli("run", FIG3, "--seed", "6", "--agents", "spawn", "--run", "run-b", "--no-figures",
+        cli("run", FIG3, "--seed", "6", "--agents", "spawn", "--insecure", "--run", "run-b",
+            "--no-figures",
             "--out", str(tmp_path / "b"), "--set", f"comm.zenoh.connect=[{kernel_a.endpoint}]"),
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -353,7 +354,7 @@ def test_kernel_and_agents_in_separate_network_namespaces(link, tmp_path):
     """The kernel in one namespace, two agents in each of two others, joined by veth pairs with
     addresses from the benchmarking range 198.18.0.0/15 that exist only inside them; real TCP,
     plain or in secure LAN mode (mutual TLS, certificates naming the kernel's two addresses)."""
-    secure: list[str] = []
+    secure: list[str] = ["--insecure"]
     if link == "tls":
         certs = tmp_path / "certs"
         made_certs = run(["certs", str(certs), "--robots", "1,2,3,4",

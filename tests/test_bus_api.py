@@ -217,11 +217,13 @@ def test_kernel_plane_keys_of_agent_processes_parse_back():
     k = KeySpace("r1")
     assert k.host_up(3) == "mdcpp/r1/kernel/host/3/up"
     assert k.host_down(3) == "mdcpp/r1/kernel/host/3/down"
-    assert k.alive("*") == "mdcpp/r1/kernel/alive/*"
+    assert k.alive("*") == "mdcpp/r1/kernel/alive/*/*"
+    assert k.alive(7) == "mdcpp/r1/kernel/alive/7/*"
     assert k.parse_host_up(k.host_up(12)) == 12
-    assert k.parse_alive(k.alive(7)) == 7
+    assert k.parse_alive(k.alive(7, "a1b2")) == (7, "a1b2")
     for bad in (k.host_down(3), "mdcpp/r2/kernel/host/3/up", "mdcpp/r1/kernel/host/x/up",
-                "mdcpp/r1/kernel/host/03/up", "mdcpp/r1/kernel/alive/3/x", "mdcpp/r1/radio/3/4"):
+                "mdcpp/r1/kernel/host/03/up", "mdcpp/r1/kernel/alive/3",
+                "mdcpp/r1/kernel/alive/3/x/y", "mdcpp/r1/radio/3/4"):
         assert k.parse_host_up(bad) is None and k.parse_alive(bad) is None
 
 

@@ -252,7 +252,7 @@ def test_a_session_that_cannot_open_is_a_setup_error_and_writes_nothing(tmp_path
 def test_agents_that_do_not_join_leave_no_partial_trace(tmp_path, capsys):
     out = tmp_path / "o"
     code, _, err = run_cli(["run", str(write(tmp_path, scenario_dict())), "--agents", "external",
-                            "--join-timeout", "0.2", "--out", str(out)], capsys)
+                            "--insecure", "--join-timeout", "0.2", "--out", str(out)], capsys)
     assert_clean_failure(code, err, 1, "agents for robots 1, 2 did not join within 0.2 s")
     assert not out.exists()  # it held only the trace of a run that never started
 
@@ -275,8 +275,8 @@ def test_agent_bad_zenoh_input_is_exit_2(args, expected, tmp_path, capsys):
     bad = tmp_path / "bad.json5"
     bad.write_text("[1, 2\n", encoding="utf-8")
     args = [str(bad) if a == "BAD" else a for a in args]
-    code, _, err = run_cli(["agent", "--id", "1", "--run", "r", "--join-timeout", "0.2", *args],
-                           capsys)
+    code, _, err = run_cli(["agent", "--id", "1", "--run", "r", "--join-timeout", "0.2",
+                            "--insecure", *args], capsys)
     assert_clean_failure(code, err, 2, expected)
     assert err.startswith("mdcpp agent: error: ")
 
@@ -452,9 +452,10 @@ def start_run(tmp_path: Path, data: dict, *args: str) -> subprocess.Popen:
 @pytest.mark.processes
 def test_sigterm_while_waiting_for_agents_leaves_nothing(tmp_path):
     out = tmp_path / "o"
-    proc = start_run(tmp_path, scenario_dict(), "--agents", "external", "--out", str(out))
-    first = proc.stderr.readline()  # the kernel is waiting for its agents
-    assert "waiting for agents 1, 2" in first
+    proc = start_run(tmp_path, scenario_dict(), "--agents", "external", "--insecure", "--out",
+                     str(out))
+    assert "warning: --insecure" in proc.stderr.readline()
+    assert "waiting for agents 1, 2" in proc.stderr.readline()  # the kernel waits for them
     proc.send_signal(signal.SIGTERM)
     code, err = proc.wait(timeout=60), proc.stderr.read()
     assert (code, err) == (143, "mdcpp: terminated\n")

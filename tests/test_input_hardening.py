@@ -228,7 +228,7 @@ def test_an_agent_in_client_mode_needs_a_connect(tmp_path, capsys):
     anything (zenoh's own refusal came at open, as exit 1)."""
     client = _scenario(tmp_path, yaml.safe_dump(scenario_dict(comm={"zenoh": {"mode": "client"}})))
     code = main(["agent", "--scenario", str(client), "--id", "1", "--run", "r",
-                 "--join-timeout", "0.2"])
+                 "--join-timeout", "0.2", "--insecure"])
     err = capsys.readouterr().err
     assert code == 2, err
     assert "mdcpp agent: error: comm.zenoh.mode = 'client' needs a router" in err

@@ -186,3 +186,55 @@ def test_a_liveliness_token_for_an_id_not_in_the_team_is_ignored(tmp_path):
         token.undeclare()
     rejected = same_but_rejected(*attacked(tmp_path, "alive", lambda s: None, during))
     assert rejected == {**ZERO, "unknown_robot": 1}
+
+
+# --- a peer that reads nothing: what plain mode tells apart without identity ----------------
+
+
+def test_an_error_or_ready_without_the_joined_agents_token_is_ignored(tmp_path):
+    """Once robot 1 has joined (the kernel welcomed it) and before the team is assembled (the
+    other agents start only then), a peer that does not know robot 1's join token says
+    ``error`` (the old kernel aborted the run) and ``ready`` on robot 1's up key: both are
+    counted as unexpected and change nothing."""
+    ref = json.loads(reference(tmp_path, "ref", *SEED))
+    run_id, out = "trust-error", tmp_path / "error"
+    kernel = start_external(out, run_id, *SEED)
+    stranger = Stranger(kernel.endpoint, run_id)
+    welcomed = threading.Event()
+
+    def on_down(sample) -> None:  # noqa: ANN001
+        if msgpack.unpackb(sample.payload.to_bytes()).get("kind") == "welcome":
+            for _ in range(5):
+                stranger.put(msgpack.packb({"kind": "error", "error": "forged"}))
+                stranger.put(msgpack.packb({"kind": "ready", "token": "h:1:guess"}))
+            welcomed.set()
+
+    watch = stranger.session.declare_subscriber(stranger.keys.host_down(1), on_down)
+    agents = start_agents(kernel.endpoint, run_id, ids=(1,))
+    try:
+        assert welcomed.wait(60)
+        agents += start_agents(kernel.endpoint, run_id, ids=(2, 3, 4))
+        err = kernel.finish(timeout=180)
+        assert kernel.proc.returncode == 0, err
+        got = json.loads((out / "result.json").read_text())
+    finally:
+        watch.undeclare()
+        stranger.close()
+        stop_all([kernel.proc, *agents])
+    rejected = same_but_rejected(ref, got)
+    assert rejected["unexpected"] >= 10 and rejected["unknown_robot"] == 0
+
+
+def test_a_liveliness_token_of_robot_1_not_its_agents_is_ignored(tmp_path):
+    """A peer declares a token under robot 1's liveliness key mid-run and drops it (the old
+    kernel, which had one token per robot, lost robot 1): robot 1 is lost only when the token
+    its agent joined with goes."""
+    def during(s: Stranger) -> None:
+        s.wait_step(100.0)
+        token = s.session.liveliness().declare_token(s.keys.alive(1, "0123456789abcdef"))
+        s.sent += 1
+        s.wait_step(1000.0)
+        token.undeclare()
+    rejected = same_but_rejected(*attacked(tmp_path, "alive1", lambda s: None, during))
+    assert rejected == ZERO
+

@@ -179,7 +179,8 @@ def test_plain_listening_beyond_loopback_warns(capsys, tmp_path):
     # 192.0.2.1 (TEST-NET) is no address of this machine: the session cannot open, nothing is
     # sent, and the warning comes before
     base = ["run", FIG3, "--agents", "external", "--join-timeout", "1", "--no-figures"]
-    assert main([*base, "--out", str(tmp_path / "a"), "--listen", "tcp/192.0.2.1:7447"]) == 1
+    assert main([*base, "--out", str(tmp_path / "a"), "--listen", "tcp/192.0.2.1:7447",
+                 "--insecure"]) == 1
     err = capsys.readouterr().err
     assert "warning: listening on tcp/192.0.2.1:7447 without --tls" in err
     assert main([*base, "--out", str(tmp_path / "b"), "--listen", "tls/192.0.2.1:7447",
@@ -355,12 +356,12 @@ def test_robot_2_cannot_declare_robot_1s_token(certs):
     keys = k.keys
     try:
         with robot_session(certs, 2, k.endpoint) as r2:
-            t1 = r2.liveliness().declare_token(keys.alive(1))
-            t2 = r2.liveliness().declare_token(keys.alive(2))
-            assert received(k.tokens, {keys.alive(2)}) == [keys.alive(2)]
+            t1 = r2.liveliness().declare_token(keys.alive(1, "a1"))
+            t2 = r2.liveliness().declare_token(keys.alive(2, "a2"))
+            assert received(k.tokens, {keys.alive(2, "a2")}) == [keys.alive(2, "a2")]
             with robot_session(certs, 1, k.endpoint) as r1:
-                t3 = r1.liveliness().declare_token(keys.alive(1))
-                assert k.tokens.get(timeout=10) == (keys.alive(1), True)
+                t3 = r1.liveliness().declare_token(keys.alive(1, "a3"))
+                assert k.tokens.get(timeout=10) == (keys.alive(1, "a3"), True)
                 t3.undeclare()
             t1.undeclare()
             t2.undeclare()
@@ -418,7 +419,7 @@ def start_secure(out: Path, run_id: str, certs: Path | None, *extra: str) -> Ker
     """``mdcpp run --agents external`` on a free loopback port, with ``--tls certs`` (plain
     if None)."""
     listen = "tls/127.0.0.1:0" if certs else "tcp/127.0.0.1:0"
-    tls = ("--tls", str(certs)) if certs else ()
+    tls = ("--tls", str(certs)) if certs else ("--insecure",)
     proc = subprocess.Popen(
         cli("run", FIG3, *SEED, "--agents", "external", "--listen", listen, *tls,
             "--run", run_id, "--out", str(out), "--no-figures", *extra),
@@ -429,7 +430,7 @@ def start_secure(out: Path, run_id: str, certs: Path | None, *extra: str) -> Ker
 
 def agents(endpoint: str, run_id: str, certs: Path | None, ids=(1, 2, 3, 4),
            *extra: str) -> list[subprocess.Popen]:
-    tls = ("--tls", str(certs)) if certs else ()
+    tls = ("--tls", str(certs)) if certs else ("--insecure",)
     return [subprocess.Popen(cli("agent", "--scenario", FIG3, "--id", str(k), "--connect",
                                  endpoint, "--run", run_id, *tls, *extra),
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -163,7 +163,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--tls", metavar="DIR",
                      help="secure LAN mode: mutual TLS with the certificates in DIR (made by "
                           "mdcpp certs) and access control per robot; endpoints are "
-                          "tls/HOST:PORT (default tls/127.0.0.1:0); sets comm.zenoh.tls")
+                          "tls/HOST:PORT (default tls/127.0.0.1:0); sets comm.zenoh.tls. "
+                          "Spawned agents without it get certificates made for the run")
+    run.add_argument("--insecure", action="store_true",
+                     help="run the agents' links (--agents spawn or external) in plain zenoh, "
+                          "without TLS: anyone who reaches the kernel can join or forge robots")
 
     agent = sub.add_parser("agent", help="run one robot's agent for a kernel elsewhere")
     agent.add_argument("--scenario", help="scenario file (its comm.zenoh settings are used)")
@@ -176,6 +180,8 @@ def build_parser() -> argparse.ArgumentParser:
     agent.add_argument("--tls", metavar="DIR",
                        help="secure LAN mode: DIR holds ca.pem and this robot's robot-K.pem and "
                             "robot-K.key (from mdcpp certs); --connect tls/HOST:PORT")
+    agent.add_argument("--insecure", action="store_true",
+                       help="connect in plain zenoh, without TLS (a kernel run with --insecure)")
     agent.add_argument("--join-timeout", type=_seconds, default=60.0, metavar="S",
                        help="how long to keep asking the kernel to let this agent join "
                             "(default 60 s)")

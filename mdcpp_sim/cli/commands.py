@@ -20,7 +20,7 @@ RUNS_ROOT = Path("runs")  # where a run without --out gets a fresh folder
 def _deployment(args: argparse.Namespace) -> Deployment:
     return Deployment(agents=args.agents, listen=tuple(args.listen), run_id=args.run_id,
                       join_timeout_s=args.join_timeout, zenoh_config=args.zenoh_config,
-                      tls=args.tls)
+                      tls=args.tls, insecure=args.insecure)
 
 
 def _live(args: argparse.Namespace) -> Live | None:
@@ -81,6 +81,10 @@ def cmd_agent(args: argparse.Namespace) -> int:
     """``mdcpp agent``: one robot's agent for a kernel elsewhere (``docs/agents.md``)."""
     from mdcpp_sim.deploy.agent_process import agent_zenoh_config, serve_agent
 
+    if bool(args.tls) == args.insecure:
+        raise InputError("give --tls DIR (this robot's certificate, from mdcpp certs) or "
+                         "--insecure (plain zenoh, for a kernel run with --insecure)"
+                         if not args.tls else "--insecure and --tls: give one")
     base = load(args.scenario).comm.zenoh if args.scenario else ZenohConfig()
     if args.zenoh_config:
         check_file("--zenoh-config", args.zenoh_config)

@@ -16,12 +16,15 @@ else is written every target is checked, and nothing is overwritten without ``fo
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import ipaddress
 import os
 import re
 import secrets
-from collections.abc import Sequence
+import shutil
+import tempfile
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -134,6 +137,21 @@ def make_certs(directory: Path, robot_ids: Sequence[int], hosts: Sequence[x509.G
                                            serialization.NoEncryption()), 0o600)
         _write(cert_path, cert.public_bytes(serialization.Encoding.PEM), 0o644)
     return CertSet(ca=directory / CA_FILE, identities=files)
+
+
+@contextlib.contextmanager
+def throwaway_certs(robot_ids: Sequence[int], hosts: Sequence[str] = ("localhost", "127.0.0.1")
+                    ) -> Iterator[Path]:
+    """A fresh CA and certificates for one run, in a private temporary folder removed
+    afterwards (``--agents spawn`` without ``--tls``): the kernel and the agents it starts
+    talk over mutual TLS with access control, and nothing is left to steal once the run ends
+    (the CA's key is never written, as with :func:`make_certs`)."""
+    folder = Path(tempfile.mkdtemp(prefix="mdcpp-certs-"))  # mode 0700
+    try:
+        make_certs(folder, robot_ids, parse_hosts(",".join(hosts)), days=2)
+        yield folder
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def _write(path: Path, data: bytes, mode: int) -> None:

@@ -8,7 +8,7 @@ cross-talk (see ``docs/bus.md``)::
     mdcpp/<run>/robot/<id>/inbox       the copies the router delivers to robot <id>
     mdcpp/<run>/kernel/...             the kernel's own plane, never range-filtered:
         kernel/host/<id>/up|down       agent processes' step protocol (deploy/remote_team.py)
-        kernel/alive/<id>              an agent process's liveliness token
+        kernel/alive/<id>/<tag>        an agent process's liveliness token (tag: its join's)
         kernel/present                 the kernel's liveliness token, watched by agent processes
 """
 
@@ -77,9 +77,10 @@ class KeySpace:
         """Kernel -> agent messages for robot ``robot_id``'s agent."""
         return self.kernel("host", robot_id, "down")
 
-    def alive(self, robot_id: int | str) -> str:
-        """Robot ``robot_id``'s agent process's liveliness token (``"*"``: every robot)."""
-        return self.kernel("alive", robot_id)
+    def alive(self, robot_id: int | str, tag: str = "*") -> str:
+        """The liveliness token of robot ``robot_id``'s agent process that joined with
+        ``tag`` (``"*"``: any agent of that robot, or of every robot)."""
+        return self.kernel("alive", robot_id, tag)
 
     @property
     def kernel_present(self) -> str:
@@ -94,11 +95,12 @@ class KeySpace:
             return _id_or_none(parts[1])
         return None
 
-    def parse_alive(self, key: str) -> int | None:
-        """The robot id of an :meth:`alive` key, or None if ``key`` is not one."""
+    def parse_alive(self, key: str) -> tuple[int, str] | None:
+        """The robot id and tag of an :meth:`alive` key, or None if ``key`` is not one."""
         parts = self._kernel_parts(key)
-        if len(parts) == 2 and parts[0] == "alive":
-            return _id_or_none(parts[1])
+        if len(parts) == 3 and parts[0] == "alive":
+            robot_id = _id_or_none(parts[1])
+            return None if robot_id is None else (robot_id, parts[2])
         return None
 
     def _kernel_parts(self, key: str) -> list[str]:

@@ -8,7 +8,7 @@ session also enforces zenoh access control, default deny, with one subject per r
 its certificate's common name (docs/bus.md, "Security"). Robot K's certificate may only
 
 - put on its own radio keys (``radio/K/**``) and its own ``kernel/host/K/up``;
-- declare its own liveliness token ``kernel/alive/K``;
+- declare its own liveliness token ``kernel/alive/K/<tag>``;
 - subscribe to, and be sent, its own ``robot/K/inbox`` and ``kernel/host/K/down``;
 - watch the kernel's liveliness token ``kernel/present`` (agents leave when it goes);
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import queue
+import secrets
 import socket
 import sys
 import threading
@@ -55,7 +56,11 @@ def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
     host: AgentHost | None = None
     ignored = Ignored(robot_id)
     inbox: queue.SimpleQueue[bytes] = queue.SimpleQueue()
-    token_value = f"{socket.gethostname()}:{os.getpid()}:{time.monotonic_ns()}"
+    # what tells this agent's messages from a peer's that cannot read the kernel plane (plain
+    # mode; docs/agents.md, "What plain mode protects"): its join's token, and its liveliness
+    # token's tag, both unguessable
+    token_value = f"{socket.gethostname()}:{os.getpid()}:{secrets.token_hex(16)}"
+    tag = secrets.token_hex(8)
     kernel_gone = threading.Event()
 
     def on_down(sample: zenoh.Sample) -> None:  # zenoh's thread: never raises
@@ -70,14 +75,14 @@ def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
 
     try:
         # keep references: a token or subscriber that is garbage-collected is undeclared
-        token = session.liveliness().declare_token(keys.alive(robot_id))  # noqa: F841
+        token = session.liveliness().declare_token(keys.alive(robot_id, tag))  # noqa: F841
         up = session.declare_publisher(keys.host_up(robot_id), congestion_control=BLOCK)
         sub = session.declare_subscriber(keys.host_down(robot_id), on_down)  # noqa: F841
         watch = session.liveliness().declare_subscriber(  # noqa: F841
             keys.kernel_present, on_kernel, history=True)
-        host, welcome = _join(up, inbox, robot_id, token_value, join_timeout, session, run_id,
-                              ignored, _no_answer_hint(zenoh_cfg))
-        up.put(msgpack.packb({"kind": "ready"}))
+        host, welcome = _join(up, inbox, robot_id, token_value, tag, join_timeout, session,
+                              run_id, ignored, _no_answer_hint(zenoh_cfg))
+        up.put(msgpack.packb({"kind": "ready", "token": token_value}))
         _serve(host, welcome, up, inbox, kernel_gone, ignored)
     finally:
         if host is not None:
@@ -98,14 +103,14 @@ def _no_answer_hint(cfg: ZenohConfig) -> str:
 
 
 def _join(up: zenoh.Publisher, inbox: queue.SimpleQueue[bytes], robot_id: int, token: str,
-          timeout: float, session: zenoh.Session, run_id: str, ignored: Ignored,
+          tag: str, timeout: float, session: zenoh.Session, run_id: str, ignored: Ignored,
           hint: str) -> tuple[AgentHost, Down]:
     """Say join until the kernel answers (it may not be listening yet) with a welcome whose
     scenario this process can run; the host built from it, and the welcome. A refuse for this
     join is an :class:`InputError`; anything else is ignored and counted."""
     deadline = time.monotonic() + timeout
     hello = msgpack.packb({"kind": "join", "pid": os.getpid(), "host": socket.gethostname(),
-                           "token": token})
+                           "token": token, "alive": tag})
     unusable = ""  # why the last welcome for this join could not be used
     while time.monotonic() < deadline:
         up.put(hello)
@@ -126,7 +131,7 @@ def _join(up: zenoh.Publisher, inbox: queue.SimpleQueue[bytes], robot_id: int, t
             ignored.count("malformed", f"a welcome with a scenario this agent cannot run: "
                                        f"{unusable.splitlines()[0] if unusable else ''}")
     if unusable:
-        up.put(msgpack.packb({"kind": "error", "error": unusable}))
+        up.put(msgpack.packb({"kind": "error", "error": unusable, "token": token}))
         raise SetupError(f"cannot start robot {robot_id}: {unusable}")
     raise TeamError(f"robot {robot_id}: no kernel answered within {timeout:g} s{hint}")
 
@@ -176,6 +181,9 @@ def _serve(host: AgentHost, welcome: Down, up: zenoh.Publisher,
             continue
         if msg.kind != "step":
             ignored.count("unexpected", f"a {msg.kind} after joining")
+            continue
+        if msg.key != welcome.key:  # not the kernel's (plain mode: a peer that reads nothing)
+            ignored.count("unexpected", f"a step at t={msg.t} without the key of the welcome")
             continue
         if msg.nonce in answered:
             ignored.count("duplicate", f"a step at t={msg.t} already answered")

@@ -65,8 +65,9 @@ class RemoteTeam:
         self._events: queue.SimpleQueue[tuple[str, int, Any]] = queue.SimpleQueue()
         self._lost: dict[int, str] = {}
         self._reported_lost: set[int] = set()
-        self._alive: set[int] = set()
+        self._alive: dict[int, set[str]] = {}  # robot -> the tags of its tokens present
         self._joined: dict[int, dict[str, Any]] = {}
+        self._keys: dict[int, str] = {}  # robot -> the key its steps carry (its welcome's)
         self._rejected = no_rejections()
         self._answered: dict[int, int] = {}  # robot -> nonce of the last step it answered
         self._down = {r: session.declare_publisher(self.keys.host_down(r), congestion_control=BLOCK)
@@ -83,9 +84,9 @@ class RemoteTeam:
                 events.put(("up", robot_id, msg if isinstance(msg, dict) else None))
 
         def on_alive(sample: zenoh.Sample) -> None:
-            robot_id = keys.parse_alive(str(sample.key_expr))
-            if robot_id is not None:
-                events.put(("alive", robot_id, sample.kind == zenoh.SampleKind.PUT))
+            parsed = keys.parse_alive(str(sample.key_expr))
+            if parsed is not None:
+                events.put(("alive", parsed[0], (parsed[1], sample.kind == zenoh.SampleKind.PUT)))
 
         # agents leave the run when this token goes (the kernel closed, crashed or froze)
         self._present = session.liveliness().declare_token(self.keys.kernel_present)
@@ -118,9 +119,11 @@ class RemoteTeam:
                 continue
             robot_id, msg = got
             what = msg.get("kind")
-            if what == "ready" and robot_id in self._joined:
+            if what in ("ready", "error") and not self._from_joined(robot_id, msg):
+                self._reject("unexpected")  # no join of that robot, or another join's token
+            elif what == "ready":
                 ready.add(robot_id)
-            elif what == "error" and robot_id in self._joined:
+            elif what == "error":
                 raise TeamError(f"the agent for robot {robot_id} failed to start: "
                                 f"{msg.get('error')}")
             else:
@@ -136,7 +139,7 @@ class RemoteTeam:
         except queue.Empty:
             return None
         if kind == "alive":
-            self._on_alive(robot_id, msg)
+            self._on_alive(robot_id, *msg)
             return None
         if msg is None:  # not msgpack, or not a map
             self._reject("malformed")
@@ -153,6 +156,12 @@ class RemoteTeam:
     def _reject(self, reason: str) -> None:
         self._rejected[reason] += 1
 
+    def _from_joined(self, robot_id: int, msg: dict[str, Any]) -> bool:
+        """Whether ``msg`` carries the token of the agent that joined as ``robot_id``: in plain
+        mode, what tells the joined agent from a peer that cannot read the kernel plane."""
+        joined = self._joined.get(robot_id)
+        return joined is not None and msg.get("token") == joined.get("token")
+
     def _welcome(self, robot_id: int, msg: dict[str, Any]) -> None:
         token = msg.get("token")
         if robot_id not in self._down:
@@ -168,19 +177,26 @@ class RemoteTeam:
                  "token": token}))
             return
         self._joined[robot_id] = msg
+        self._keys.setdefault(robot_id, secrets.token_hex(16))
         self._down[robot_id].put(msgpack.packb(
-            {"kind": "welcome", "scenario": self._scenario, "token": token}))
+            {"kind": "welcome", "scenario": self._scenario, "token": token,
+             "key": self._keys[robot_id]}))
 
-    def _on_alive(self, robot_id: int, present: bool) -> None:
+    def _on_alive(self, robot_id: int, tag: str, present: bool) -> None:
+        """A liveliness token came or went: robot ``robot_id`` is lost when the token of the
+        agent that joined as it goes (its join names the tag); others' tokens change nothing."""
         if robot_id not in self._down:  # a refused agent's token, or a stranger's
             if present:
                 self._reject("unknown_robot")
             return
+        tags = self._alive.setdefault(robot_id, set())
         if present:
-            self._alive.add(robot_id)
-        elif robot_id in self._alive:
-            self._alive.discard(robot_id)
+            tags.add(tag)
+            return
+        joined = self._joined.get(robot_id, {}).get("alive")
+        if tag in tags and tag == joined:
             self._lost.setdefault(robot_id, "its agent process was lost (liveliness token gone)")
+        tags.discard(tag)
 
     # --- the Team protocol ------------------------------------------------------------------
 
@@ -192,6 +208,7 @@ class RemoteTeam:
             nonces[robot_id] = secrets.randbits(63)  # not guessable by a peer that cannot read it
             self._down[robot_id].put(msgpack.packb({"kind": "step", "t": t,
                                                     "nonce": nonces[robot_id],
+                                                    "key": self._keys[robot_id],
                                                     "inputs": [i.wire() for i in inputs]}))
         reports: dict[int, Report] = {}
         deadline = time.monotonic() + STEP_TIMEOUT_S
@@ -285,7 +302,8 @@ def spawn_agents(scenario_path: str, robot_ids: Sequence[int], connect: Sequence
                  tls: str | None = None) -> list[subprocess.Popen]:
     """Start one ``mdcpp agent`` process per robot (``--agents spawn``), logs in ``log_dir``;
     each reads the JSON5 file ``zenoh_config`` too, if one is given (``--zenoh-config``), and
-    shows its robot's certificate from the folder ``tls`` (``--tls``), if one is given."""
+    shows its robot's certificate from the folder ``tls`` (``--tls``), or runs in plain
+    (``--insecure``) without one."""
     procs = []
     for robot_id in robot_ids:
         log = (log_dir / f"agent-{robot_id}.log").open("w", encoding="utf-8")
@@ -295,8 +313,7 @@ def spawn_agents(scenario_path: str, robot_ids: Sequence[int], connect: Sequence
             cmd += ["--connect", ep]
         if zenoh_config:
             cmd += ["--zenoh-config", zenoh_config]
-        if tls:
-            cmd += ["--tls", tls]
+        cmd += ["--tls", tls] if tls else ["--insecure"]
         procs.append(subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
                                       stdin=subprocess.DEVNULL))
         log.close()

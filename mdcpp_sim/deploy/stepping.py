@@ -151,6 +151,7 @@ class Down:
 
     kind: str  # one of DOWN_KINDS
     token: str = ""  # welcome, refuse: the join it answers
+    key: str = ""  # welcome: what the kernel's steps to this agent carry; step: that key
     scenario: dict[str, Any] | None = None  # welcome: the resolved scenario (still unvalidated)
     why: str = ""  # refuse
     t: float = 0.0  # step: the simulated time
@@ -162,9 +163,10 @@ def read_down(data: bytes) -> Down:
     """The kernel -> agent message packed in ``data``; :class:`DownError` if it is not one.
 
     This is the one definition of those messages' shapes (``docs/agents.md``, "The wire"):
-    ``welcome {scenario: map, token: str}``, ``refuse {why: str, token: str}``, ``step {t: time,
-    nonce: int, inputs: [input, ...]}`` and ``stop``. Whether a well-formed step fits the host's
-    state is the host's check (:meth:`~mdcpp_sim.deploy.agent_host.AgentHost.step`)."""
+    ``welcome {scenario: map, token: str, key: str}``, ``refuse {why: str, token: str}``,
+    ``step {t: time, nonce: int, key: str, inputs: [input, ...]}`` and ``stop``. Whether a
+    well-formed step fits the host's state is the host's check
+    (:meth:`~mdcpp_sim.deploy.agent_host.AgentHost.step`)."""
     try:
         msg = msgpack.unpackb(data, strict_map_key=False)
     except Exception as e:  # noqa: BLE001 - msgpack raises many kinds on garbage
@@ -188,8 +190,9 @@ def read_down(data: bytes) -> Down:
         scenario = msg.get("scenario")
         if not (isinstance(scenario, dict) and all(isinstance(k, str) for k in scenario)):
             raise DownError("malformed", "a welcome whose scenario is not a map")
-        return Down("welcome", token=token, scenario=scenario)
+        return Down("welcome", token=token, scenario=scenario, key=_key(msg, kind))
     t, nonce, inputs = msg.get("t"), msg.get("nonce"), msg.get("inputs")
+    key = _key(msg, kind)
     if not is_time(t):
         raise DownError("malformed", f"a step whose t is not a time >= 0: {str(t)[:40]}")
     if not (is_int(nonce) and 0 <= nonce < _NONCE_LIMIT):
@@ -202,7 +205,14 @@ def read_down(data: bytes) -> Down:
         if record is None:
             raise DownError("malformed", f"a step with a malformed input {str(item)[:60]}")
         read.append(record)
-    return Down("step", t=t, nonce=nonce, inputs=tuple(read))
+    return Down("step", t=t, nonce=nonce, key=key, inputs=tuple(read))
+
+
+def _key(msg: dict[str, Any], kind: str) -> str:
+    key = msg.get("key")
+    if not (isinstance(key, str) and 0 < len(key) <= 64):
+        raise DownError("malformed", f"a {kind} without a key")
+    return key
 
 
 class Team(Protocol):

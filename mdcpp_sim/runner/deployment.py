@@ -34,10 +34,28 @@ class Deployment:
     join_timeout_s: float = 60.0  # how long to wait for external agents to join
     zenoh_config: str | None = None  # a zenoh JSON5 file (comm.zenoh.config_file)
     tls: str | None = None  # secure LAN mode: a folder made by mdcpp certs (comm.zenoh.tls)
+    insecure: bool = False  # agents in processes, in plain: the user's explicit choice
 
     def __post_init__(self) -> None:
         if self.agents not in AGENTS:
             raise InputError(f"agents {self.agents!r}: give one of {', '.join(AGENTS)}")
+        if self.insecure and self.tls:
+            raise InputError("--insecure and --tls: give one (--tls runs the agents' links "
+                             "over mutual TLS, --insecure in plain)")
+        if self.insecure and self.agents == "inprocess":
+            raise InputError("--insecure is for agents in processes of their own (--agents "
+                             "spawn or external); in-process agents use no network")
+        if self.agents == "external" and not self.tls and not self.insecure:
+            raise InputError("--agents external needs --tls DIR (a folder made by mdcpp "
+                             "certs: mutual TLS and access control per robot), or --insecure "
+                             "to run the agents' links in plain, where anyone who reaches the "
+                             "kernel can join or forge robots (docs/agents.md)")
+
+    @property
+    def throwaway_tls(self) -> bool:
+        """Spawned agents with neither ``--tls`` nor ``--insecure``: the run makes its own CA
+        and certificates, for this run only (:func:`mdcpp_sim.comm.certs.throwaway_certs`)."""
+        return self.agents == "spawn" and not self.tls and not self.insecure
 
 
 def deployed(sc: Scenario, d: Deployment) -> Scenario:
@@ -78,6 +96,14 @@ def check_file(option: str, path: str) -> None:
         raise InputError(f"{option} {path}: no such file")
 
 
+def warn_if_insecure(d: Deployment, say: Say) -> None:
+    """``--insecure``: say what it gives up."""
+    if d.insecure:
+        say("warning: --insecure: the agents' links are plain zenoh: a peer that reaches the "
+            "kernel can join as a robot, or read and forge its messages "
+            '(docs/agents.md, "What plain mode protects")')
+
+
 def warn_if_exposed(z: ZenohConfig, say: Say) -> None:
     """Plain mode listening beyond loopback: anyone on the network can read and forge the run's
     messages; say so (secure LAN mode is ``--tls``)."""
@@ -108,11 +134,11 @@ def team_factory(d: Deployment, sc: Scenario, scenario_file: Callable[[], str], 
         procs = []
         if d.agents == "spawn":
             procs = spawn_agents(scenario_file(), ids, endpoints, sim.run_id, out,
-                                 d.zenoh_config, sc.comm.zenoh.tls)
+                                 d.zenoh_config, sc.comm.zenoh.tls)  # None: --insecure
             hint = f"see the agents' logs in {out}"
         else:
             tls = (f" --tls DIR (DIR holds ca.pem, robot-K.pem and robot-K.key from "
-                   f"{sc.comm.zenoh.tls})" if sc.comm.zenoh.tls else "")
+                   f"{sc.comm.zenoh.tls})" if sc.comm.zenoh.tls else " --insecure")
             hint = (f"start each with: mdcpp agent --scenario {scenario_file()} --id K "
                     f"--connect {endpoints[0]} --run {sim.run_id}{tls}")
             say(f"run {sim.run_id} waiting for agents {', '.join(map(str, ids))} on "

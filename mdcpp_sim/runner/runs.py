@@ -21,7 +21,7 @@ import sys
 import tempfile
 import traceback
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +37,7 @@ from mdcpp_sim.runner.deployment import (
     deployed,
     team_factory,
     warn_if_exposed,
+    warn_if_insecure,
 )
 from mdcpp_sim.runner.folders import (
     claim_run_folder,
@@ -123,6 +124,7 @@ def check(sc: Scenario, deployment: Deployment, say: Say) -> None:
     under options that leave their cells to nobody, plain mode exposed to a network."""
     check_zenoh(sc.comm.zenoh)
     note_failures(sc, say)
+    warn_if_insecure(deployment, say)
     if deployment.agents == "external":
         warn_if_exposed(sc.comm.zenoh, say)
 
@@ -166,6 +168,34 @@ def run(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | N
     command line's choice, a short-lived process's)."""
     sc = load(scenario, seed=seed, algorithm=algorithm, overrides=overrides)
     deployment = agents if isinstance(agents, Deployment) else Deployment(agents=agents)
+    with contextlib.ExitStack() as certs:
+        if deployment.throwaway_tls:
+            deployment = secured(deployment, sc, certs)
+        return _prepare(scenario, sc, deployment, out, force, runs_root, figures=figures,
+                        snapshots=snapshots, animate=animate, report=report, mcap=mcap,
+                        live=live, progress=progress, keep_trace=keep_trace, say=say,
+                        freeze_imports=freeze_imports)
+
+
+def secured(deployment: Deployment, sc: Scenario, certs: contextlib.ExitStack) -> Deployment:
+    """Spawned agents without ``--tls`` or ``--insecure``: the deployment with certificates
+    made for this run, removed when ``certs`` closes (docs/agents.md, "Secure by default")."""
+    from mdcpp_sim.comm.certs import throwaway_certs
+
+    if deployment.listen or {"listen", "connect"} & sc.comm.zenoh.model_fields_set:
+        raise InputError("spawned agents talk to the kernel over TLS with certificates made "
+                         "for loopback: with --listen (or comm.zenoh.listen or connect), give "
+                         "--tls DIR (mdcpp certs --hosts ...) or --insecure")
+    folder = certs.enter_context(throwaway_certs(sorted(r.id for r in sc.robots.team)))
+    return replace(deployment, tls=str(folder))
+
+
+def _prepare(scenario: ScenarioSource, sc: Scenario, deployment: Deployment,
+             out: str | os.PathLike | None, force: bool, runs_root: str | os.PathLike | None,
+             *, figures: bool, snapshots: int | None, animate: bool, report: bool, mcap: bool,
+             live: Live | None, progress: bool, keep_trace: bool | None, say: Say,
+             freeze_imports: bool) -> RunResult:
+    """:func:`run` once the deployment is settled: its checks, its folder, then the run."""
     sc = deployed(sc, deployment)
     check(sc, deployment, say)
     require_views(mcap, live)
