@@ -13,6 +13,7 @@ import pytest
 import yaml
 from PIL import Image
 
+from agents.mdcpp.policies.failures import ALONE
 from agents.mdcpp.policies.teammates import Heard, Teammates, Tombstone
 from agents.mdcpp.protocol.messages import ALIVE, PING, Malformed, read
 from mdcpp_sim.api.grid import Grid
@@ -402,6 +403,58 @@ def test_a_team_of_two_survives_the_failure_of_one():
     result, trace = run(data)
     assert result["completed"] and result["invariants"]["double_covered"] == []
     assert reclaimed_of(trace, 2) == owners_at(trace, 2, 900.0)
+
+
+def at_300(robots: list[int], do: str = "fail") -> list[dict[str, Any]]:
+    return [{"t": 300, "robot": k, "do": do} | ({"until": 1e9} if do == "pause" else {})
+            for k in robots]
+
+
+def check_every_cell_once(result: dict[str, Any], trace: list[dict[str, Any]]) -> None:
+    assert result["completed"] and result["cells_covered"] == 400
+    assert result["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0,
+                                    "double_covered": []}
+    covered = [tuple(e["cell"]) for e in trace if e["type"] == "covered"]
+    assert len(covered) == len(set(covered)) == 400
+
+
+@pytest.mark.parametrize("do", ["fail", "pause"])
+def test_a_lone_survivor_concludes_it_is_alone_and_covers_everything(do):
+    """Robots 1-3 fall silent at 300 s for good. Robot 4 hears nobody, so it may be the one cut
+    off: it suspends and visits each teammate's last position. Once it has been at all of them
+    and heard nobody for ``ALONE x presume_s``, it presumes them dead and covers their cells."""
+    result, trace = run(paper(at_300([1, 2, 3], do), failures="reclaim"))
+    check_every_cell_once(result, trace)
+    presumed = [e for e in trace if e["type"] == "presumed"]
+    assert {(e["robot"], e["dead"]) for e in presumed} == {(4, 1), (4, 2), (4, 3)}
+    last_heard = max(e["t"] for e in trace if e["type"] in ("covered", "partition")
+                     and e["robot"] in (1, 2, 3) and e["t"] <= 300)
+    assert min(e["t"] for e in presumed) >= last_heard + ALONE * 60.0  # presume_s: 60
+    by = {tuple(e["cell"]): e["robot"] for e in trace if e["type"] == "covered"}
+    for dead in (1, 2, 3):
+        assert all(by[c] == 4 for c in owners_at(trace, dead, 300.0))
+
+
+def test_a_team_of_two_presumes_a_robot_paused_for_ever():
+    data = paper([{"t": 300, "robot": 2, "do": "pause", "until": 1e9}], failures="reclaim")
+    data["robots"]["team"] = data["robots"]["team"][:2]
+    result, trace = run(data)
+    assert result["completed"] and result["invariants"]["double_covered"] == []
+    assert {(e["robot"], e["dead"]) for e in trace if e["type"] == "presumed"} == {(1, 2)}
+    assert reclaimed_of(trace, 2) == owners_at(trace, 2, 300.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("failed", [[3], [2, 3], [1, 2, 3]])
+def test_simultaneous_failures_complete_over_20_seeds(failed):
+    """One, two or three robots fail at 300 s: over 20 seeds every run completes, every cell
+    once, and no robot covers a cell another owns."""
+    for seed in range(20):
+        data = paper(at_300(failed), failures="reclaim")
+        data["seed"] = seed
+        result, trace = run(data)
+        check_every_cell_once(result, trace)
+        assert {e["dead"] for e in trace if e["type"] == "presumed"} == set(failed), seed
 
 
 def test_validation_notes_failures_ignore_with_failing_robots(tmp_path, capsys):

@@ -11,7 +11,8 @@ one robot's side of it:
   position and the first cells of its last tour it could have reached since: a covering robot
   stays on its own cells) within ``reach`` of ``j``, and :data:`PINGS` direct ``ping`` messages,
   a timeout apart, unanswered; never while ``j`` itself has heard nobody for the suspend time
-  (it may be the one cut off). Being out of range is therefore never failure;
+  (it may be the one cut off), until it is :data:`ALONE` (silent that long, and it has been at
+  every teammate's last position meanwhile). Being out of range is therefore never failure;
 - **reclaim, in two stages**: after ``presume_s`` of silence the tour from index
   :meth:`Beacons.prefix` on (stage 1: the cells ``i`` cannot have reached before it suspended,
   below), after ``2 x presume_s`` all of it (stage 2). The presumer asks for a round; its
@@ -54,6 +55,11 @@ it is presumed dead."""
 SUSPEND = 0.5
 """A robot that has heard nobody for this fraction of ``presume_s`` (while it should hear a
 teammate) starts no leg until it hears anyone."""
+
+ALONE = 10
+"""A robot that has heard nobody for this many ``presume_s``, and has been at the last position
+of every teammate it should hear meanwhile, is alone on the evidence it has: it presumes them
+(a radio blackout of its own that long is taken for the failure of everyone else)."""
 
 
 @dataclass
@@ -135,6 +141,8 @@ class Beacons(NoBeacons):
         self._handback = False  # a tombstone for itself not applied yet
         self._handed: set[Cell] = set()  # cells of its own tombstones it has handed back
         self._search: list[Point] = []  # suspended: teammates' last positions, to visit in turn
+        # since it last heard anyone (that time), the teammates at whose last position it was
+        self._visited: tuple[float, set[int]] = (-math.inf, set())
         self._unreported: list[int] = []  # the version after each cover no teammate holds yet
         self._asked: tuple[float, int] = (-math.inf, 0)  # waiting for a witness: last ask, tries
         self.specs = {s.id: s for s in parts.ctx.task.team}
@@ -305,9 +313,28 @@ class Beacons(NoBeacons):
     def cut_off(self) -> bool:
         """Has this robot heard nobody for ``SUSPEND x presume_s``, in a team of three or
         more? Then it may be the one cut off, and presumes nobody (in a team of two there is
-        nobody else to tell its teammate's failure from its own isolation)."""
-        return (len(self.specs) > 2 and self.parts.ctx.clock.now - self.mates.last_heard_any
-                >= SUSPEND * self.parts.settings.presume_s)
+        nobody else to tell its teammate's failure from its own isolation), until it is
+        :data:`ALONE`: silent ``ALONE x presume_s``, and it has been at the last position of
+        every teammate it should hear since it last heard anyone."""
+        last, presume = self.mates.last_heard_any, self.parts.settings.presume_s
+        silent = self.parts.ctx.clock.now - last
+        if len(self.specs) <= 2 or silent < SUSPEND * presume:
+            return False
+        since, visited = self._visited
+        return silent < ALONE * presume or since != last or bool(self._awaited() - visited)
+
+    def _awaited(self) -> set[int]:
+        """The teammates it should hear: heard once, not presumed dead, their cells (but the
+        prefix it may be covering) not reclaimed."""
+        return {j for j, h in self.mates.heard.items() if j not in self.presumed
+                and not self.mates.reclaimed(j, h.version, self.prefix(j))}
+
+    def _note_visits(self) -> None:
+        """Remember the teammates at whose last position it is, in the silence under way."""
+        last, d = self.mates.last_heard_any, self.parts.driver
+        if self._visited[0] != last:
+            self._visited = (last, set())
+        self._visited[1].update(j for j, h in self.mates.heard.items() if d.arrived(h.position))
 
     def _listen(self) -> None:
         """Suspended, with no leg under way: a hop towards the last position of a teammate,
@@ -315,6 +342,7 @@ class Beacons(NoBeacons):
         d = self.parts.driver
         if d.leg is not None:
             return
+        self._note_visits()
         here, heard = self.parts.ctx.body.position(), self.mates.heard
         if not self._search:  # (a robot suspended hears nothing: these positions stay)
             self._search = [heard[j].position for j in sorted(
@@ -542,9 +570,7 @@ class Reclaim(Beacons):
         now = self.parts.ctx.clock.now
         if now - self.mates.last_heard_any < SUSPEND * self.parts.settings.presume_s:
             return False
-        return any(self._in_reach(j, now) is not None for j, h in self.mates.heard.items()
-                   if j not in self.presumed
-                   and not self.mates.reclaimed(j, h.version, self.prefix(j)))
+        return any(self._in_reach(j, now) is not None for j in self._awaited())
 
     def listen_for_silent(self) -> bool:
         """A robot with nothing to cover goes and listens for a teammate silent for
