@@ -302,6 +302,41 @@ def test_join_timeout_names_the_missing_agents(tmp_path):
         stop_all([kernel.proc])
 
 
+@pytest.mark.parametrize("how", ["kill", "freeze"])
+def test_an_agent_that_leaves_while_the_team_joins_ends_the_wait_at_once(how, tmp_path):
+    """Robot 1's agent joins, then leaves before robots 2-4 come (it is killed, or the kernel
+    freezes and the agent gives it up): the kernel fails with why, not after its join timeout;
+    a joined robot cannot join again, so waiting on could only end in that timeout."""
+    run_id = f"left-{how}"
+    lease = tmp_path / "lease.json5"  # the links' lease: a frozen kernel is dropped in ~1 s
+    lease.write_text("{ transport: { link: { tx: { lease: 1000 } } } }\n")
+    kernel = start_external(tmp_path / "o", run_id, "--join-timeout", "600",
+                            "--set", "comm.zenoh.lease_ms=1000")
+    welcomed = threading.Event()
+    with open_session(agent_zenoh_config(ZenohConfig(), [kernel.endpoint])) as watch:
+        watch.declare_subscriber(KeySpace(run_id).host_down(1), lambda sample: (
+            msgpack.unpackb(sample.payload.to_bytes()).get("kind") == "welcome"
+            and welcomed.set()))
+        agents = start_agents(kernel.endpoint, run_id, ids=(1,),
+                              extra=("--zenoh-config", str(lease)))
+        try:
+            assert welcomed.wait(timeout=60), "robot 1's agent was never welcomed"
+            if how == "kill":
+                agents[0].kill()
+            else:
+                kernel.proc.send_signal(signal.SIGSTOP)
+                assert agents[0].wait(timeout=60) == 1  # it gave the frozen kernel up
+                kernel.proc.send_signal(signal.SIGCONT)
+            # an upper bound, not a timing check: the join timeout is 600 s
+            err = kernel.finish(timeout=60)
+            assert kernel.proc.returncode == 1, err
+            assert ("mdcpp: error: the agent for robot 1 left before the team was ready: its agent "
+                    "process was lost (liveliness token gone)") in err
+            assert "Traceback" not in err
+        finally:
+            stop_all([kernel.proc, *agents])
+
+
 def test_a_second_agent_for_one_robot_is_refused(tmp_path):
     run_id, out = "dup", tmp_path / "o"
     kernel = start_external(out, run_id)

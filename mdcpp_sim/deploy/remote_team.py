@@ -115,6 +115,10 @@ class RemoteTeam:
                     f"agents for robots {', '.join(map(str, missing))} did not join within "
                     f"{timeout:g} s" + (f"; {hint}" if hint else ""))
             got = self._next_message(min(left, 0.5))
+            gone = sorted(self._lost)  # a joined agent cannot join again: waiting is futile
+            if gone:
+                raise TeamError(f"the agent for robot {gone[0]} left before the team was "
+                                f"ready: {self._lost[gone[0]]}")
             if got is None:
                 continue
             robot_id, msg = got
