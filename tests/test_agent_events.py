@@ -1,12 +1,14 @@
 """The kernel takes an agent's trace event only if its kind is declared and its fields are
-plain, bounded JSON (a ``partition`` naming the team's robots and the grid's free cells):
-anything else is dropped and counted, and the run goes on as if it had not been sent."""
+plain, bounded JSON (a ``partition`` naming the team's robots and the grid's free cells), and
+a command only if the robot's body and the grid allow it: anything else is dropped and
+counted, and the run goes on as if it had not been sent."""
 
 from __future__ import annotations
 
 import copy
 import json
 import math
+import re
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -16,7 +18,7 @@ import pytest
 
 from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.deploy.local_team import LocalTeam
-from mdcpp_sim.deploy.records import Input, Trace
+from mdcpp_sim.deploy.records import Command, Cover, Input, Move, Owned, Trace
 from mdcpp_sim.deploy.stepping import Report
 from mdcpp_sim.kernel.agent_events import MAX_DEPTH, MAX_STRING, EventCheck, Refused
 from mdcpp_sim.kernel.simulation import Simulation
@@ -104,21 +106,21 @@ FORGED = [Trace("note", {"blob": b"\x00" * 64}), Trace("partition", {"members": 
 
 
 class ForgingTeam(LocalTeam):
-    """The in-process team; robot 1's every report also carries ``FORGED`` (or, in a
+    """The in-process team; robot 1's every report also carries ``forged`` (or, in a
     ``remote`` run, the same through the wire form a report takes between processes)."""
 
-    def __init__(self, sim: Simulation, remote: bool) -> None:
+    def __init__(self, sim: Simulation, remote: bool, forged: list[Command] = FORGED) -> None:
         super().__init__(sim.scenario, sim.bus.session, sim.run_id)
-        self.remote, self.forged = remote, 0
+        self.remote, self.forged, self.commands = remote, 0, forged
 
     def step(self, due: Mapping[int, tuple[float, list[Input]]]) -> dict[int, Report]:
         reports = super().step(due)
         if 1 in reports:
             r = reports[1]
-            r.commands = [*r.commands, *FORGED]
+            r.commands = [*r.commands, *self.commands]
             if self.remote:
                 reports[1] = Report.unpack(r.pack())
-            self.forged += len(FORGED)
+            self.forged += len(self.commands)
         return reports
 
 
@@ -144,3 +146,27 @@ def test_forged_trace_events_change_nothing_but_the_count(remote):
     assert len(sim.refusals) == 5 and sim.refusals[0].startswith("robot 1: its 'note' event")
     json.loads(json.dumps(forged, allow_nan=False))  # strict JSON
     msgpack.packb(forged)
+
+
+IMPOSSIBLE = [Owned(((0, 20),), ()), Cover((20, 0)), Cover((2**62, 0)), Move((-1.0, 5.0)),
+              Move((1e300, 0.0)), Cover((-1, 3)), Owned(((2, 2),), ((-5, 0),))]
+"""Commands no body on paper_fig3's 20 x 20 grid can carry out, whatever its state: cells and
+points outside the grid (the host would have refused the call; these came past it)."""
+
+
+@pytest.mark.parametrize("remote", [False, True], ids=["inprocess", "wire"])
+def test_impossible_commands_are_refused_and_counted_and_change_nothing(remote):
+    plain, plain_trace, _ = run(None)
+    teams: list[ForgingTeam] = []
+    forged, trace, sim = run(lambda s: teams.append(ForgingTeam(s, remote, IMPOSSIBLE))
+                             or teams[0])
+    assert teams[0].forged > 100
+    assert forged["kernel"]["rejected"]["malformed"] == teams[0].forged == sim.refused
+    forged["kernel"]["rejected"]["malformed"] = 0
+    assert forged == plain and trace == plain_trace
+    kinds = [r.split(" command at t=")[0] for r in sim.refusals]
+    assert kinds == [f"robot 1: its {c.KIND}" for c in IMPOSSIBLE][:len(kinds)]
+    why = r"(a leg is in progress|outside the grid|outside E0|is not a cell of the grid)$"
+    assert all(re.search(why, r) for r in sim.refusals), sim.refusals
+    assert sim.refusals[0] == ("robot 1: its owned command at t=0: robot 1 claimed or released "
+                               "cell (0, 20), which is not a cell of the grid")

@@ -16,7 +16,6 @@ from mdcpp_sim.api.robot import RobotSpec
 from mdcpp_sim.deploy.agent_host import HostBody
 from mdcpp_sim.deploy.local_team import local_team
 from mdcpp_sim.deploy.records import Cover
-from mdcpp_sim.errors import RunError
 from mdcpp_sim.kernel.body import KernelBody
 from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.kernel.world import World
@@ -60,8 +59,8 @@ def test_both_sides_refuse_the_same_commands_with_the_same_messages(make):
 
 
 class LyingTeam:
-    """Local hosts, but robot 1's first report asks for a cell outside the grid (as a host in
-    another process could)."""
+    """Local hosts, but robot 1's first report also asks for a cell outside the grid (as a host
+    in another process could)."""
 
     def __init__(self, sim: Simulation) -> None:
         self.inner = local_team(sim)
@@ -70,19 +69,29 @@ class LyingTeam:
     def step(self, due):  # noqa: ANN001, ANN201
         reports = self.inner.step(due)
         if 1 in reports and not self.lied:
-            reports[1].commands = [Cover((99, 0))]
+            reports[1].commands = [*reports[1].commands, Cover((99, 0))]
             self.lied = True
         return reports
 
     def failures(self) -> list:
         return []
 
+    def rejected(self) -> dict[str, int]:
+        return self.inner.rejected()
+
     def close(self) -> None:
         self.inner.close()
 
 
 def test_the_kernel_checks_a_hosts_commands_again():
+    """The command is refused and counted; the run goes on as without it."""
     sc = validate_scenario(scenario_dict())
-    with pytest.raises(RunError, match=r"robot 1: cell \(99, 0\) is outside the grid"):
-        with Simulation(sc, team=LyingTeam) as sim:
-            sim.run()
+    with Simulation(sc) as sim:
+        plain = sim.run().result
+    with Simulation(sc, team=LyingTeam) as sim:
+        lied = sim.run().result
+    assert sim.refusals == ["robot 1: its cover command at t=0: robot 1: cover((99, 0)) while a "
+                            "leg is in progress"]
+    assert lied["kernel"]["rejected"]["malformed"] == 1
+    lied["kernel"]["rejected"]["malformed"] = 0
+    assert lied == plain

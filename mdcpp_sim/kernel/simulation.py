@@ -173,14 +173,13 @@ class Simulation(AbstractContextManager):
         now = self.env.now
         for cmd in report.commands:
             match cmd:
-                case Cover(cell):
-                    proc = self.bodies[robot_id].cover(cell)
-                    proc.callbacks.append(lambda p, r=robot_id: self._on_leg_done(r, p))
-                case Move(point):
-                    proc = self.bodies[robot_id].move_to(point)
-                    proc.callbacks.append(lambda p, r=robot_id: self._on_moved(r, p))
-                case Owned(added, released):
-                    self.world.change_owned(robot_id, added, released, now)
+                case Cover() | Move() | Owned():
+                    # the host checked these where the agent made the call; a command that
+                    # fails the kernel's check again came past the host (another process)
+                    try:
+                        self._carry_out(robot_id, cmd, now)
+                    except (ValueError, RuntimeError) as e:
+                        self._refuse(robot_id, f"its {cmd.KIND} command at t={now:g}: {e}")
                 case Trace(type_, fields):
                     try:
                         self.event_check.check(type_, fields)
@@ -193,6 +192,19 @@ class Simulation(AbstractContextManager):
                 case _:
                     raise RunError(f"robot {robot_id}'s host sent an unknown command {cmd!r}")
         self.bus.expect_sent(robot_id, report.sent)
+
+    def _carry_out(self, robot_id: int, cmd: Cover | Move | Owned, now: float) -> None:
+        """Start a leg, or change a claim, as ``cmd`` asks; a ValueError or RuntimeError (and
+        nothing done) if the robot's body or the grid do not allow it."""
+        match cmd:
+            case Cover(cell):
+                proc = self.bodies[robot_id].cover(cell)
+                proc.callbacks.append(lambda p, r=robot_id: self._on_leg_done(r, p))
+            case Move(point):
+                proc = self.bodies[robot_id].move_to(point)
+                proc.callbacks.append(lambda p, r=robot_id: self._on_moved(r, p))
+            case Owned(added, released):
+                self.world.change_owned(robot_id, added, released, now)
 
     def _refuse(self, robot_id: int, why: str) -> None:
         """An agent's command the kernel does not take: dropped, and counted."""

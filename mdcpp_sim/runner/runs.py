@@ -287,7 +287,7 @@ def _run(sc: Scenario, deployment: Deployment, out: Path | None, made: list[Path
         for view in views:  # and its run.mcap, like the trace
             view.close()
     if sim.refused:
-        say(f"the kernel refused {sim.refused} trace event(s) from the agents "
+        say(f"the kernel refused {sim.refused} command(s) or trace event(s) from the agents "
             f"(kernel.rejected.malformed), e.g. {sim.refusals[0]}")
     r = outcome.result
     if out is not None:
