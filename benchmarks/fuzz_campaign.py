@@ -11,6 +11,14 @@ the figures of the last campaign.
 
 ``--examples`` is per target; ``--minutes`` is the whole campaign's budget, shared equally by
 the targets (a target stops at whichever limit comes first).
+
+With ``--processes N`` it runs instead N hostile cases as whole ``mdcpp`` processes
+(``tests/hostile_runs.py``: grid, map, team, events, agents and study families in turn, case
+``--first``, ``--first + 1``, ... of each), ``--jobs`` at a time, and prints per family the cases
+in each outcome class, the slowest case and the largest peak memory, then every case whose
+outcome is a bug (a traceback, past the wall-clock limit, over 2 GiB) with how to run it again.
+
+    python benchmarks/fuzz_campaign.py --processes 500 [--jobs 2] [--first 0] [--keep DIR]
 """
 
 from __future__ import annotations
@@ -27,6 +35,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from fuzz_targets import TARGETS, Target, close_session  # noqa: E402
+from hostile_runs import FAMILIES, OUTCOMES, Outcome, generate, run_case  # noqa: E402
 from hypothesis import HealthCheck, given, seed, settings  # noqa: E402
 
 CHUNK = 500  # examples per hypothesis run (each run draws from a fresh random seed)
@@ -77,7 +86,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--minutes", type=float, default=10.0, help="the whole campaign's budget")
     p.add_argument("--targets", default=",".join(TARGETS), help="comma-separated target names")
     p.add_argument("--seed", type=int, default=None, help="seed the chunks' seeds (repeatable)")
+    p.add_argument("--processes", type=int, default=0,
+                   help="run this many hostile cases as mdcpp processes instead")
+    p.add_argument("--jobs", type=int, default=2, help="processes at a time (--processes)")
+    p.add_argument("--first", type=int, default=0, help="the first case of each family")
+    p.add_argument("--keep", default=None, help="keep every case's folder under this folder")
     args = p.parse_args(argv)
+    if args.processes:
+        return process_campaign(args.processes, args.jobs, args.first, args.keep)
     names = [n for n in args.targets.split(",") if n]
     unknown = [n for n in names if n not in TARGETS]
     if unknown:
@@ -101,6 +117,52 @@ def main(argv: list[str] | None = None) -> int:
     for name, failure in found:
         print(f"\n--- {name}: {failure}")
     return 1 if found else 0
+
+
+BUGS = ("traceback", "past_limit", "over_memory")
+
+
+def process_campaign(n: int, jobs: int, first: int, keep: str | None) -> int:
+    """``n`` hostile cases as processes (module doc); 1 if any is a bug."""
+    import tempfile
+    from concurrent.futures import ThreadPoolExecutor
+
+    cases = [generate(FAMILIES[k % len(FAMILIES)], first + k // len(FAMILIES)) for k in range(n)]
+    root = Path(keep) if keep else Path(tempfile.mkdtemp(prefix="mdcpp-campaign-"))
+    t0 = time.monotonic()
+    done: list[Outcome] = []
+
+    def one(k: int) -> Outcome:
+        c = cases[k]
+        got = run_case(c, root / f"{c.family}-{c.seed}")
+        if not keep:
+            import shutil
+
+            shutil.rmtree(root / f"{c.family}-{c.seed}", ignore_errors=True)
+        return got
+
+    with ThreadPoolExecutor(jobs) as pool:
+        for got in pool.map(one, range(n)):
+            done.append(got)
+            print(f"\r{len(done)}/{n} cases, {time.monotonic() - t0:.0f} s", end="",
+                  file=sys.stderr, flush=True)
+    print(file=sys.stderr)
+    print(f"{'family':<8}" + "".join(f"{o:>12}" for o in OUTCOMES)
+          + f"{'slowest s':>11}{'peak MiB':>10}")
+    for family in (*FAMILIES, "total"):
+        mine = [d for d in done if family in (d.case.family, "total")]
+        print(f"{family:<8}" + "".join(f"{sum(d.outcome == o for d in mine):>12}"
+                                       for o in OUTCOMES)
+              + f"{max(d.seconds for d in mine):>11.1f}"
+              + f"{max(d.max_rss for d in mine) / 2**20:>10.0f}")
+    bugs = [d for d in done if d.outcome in BUGS]
+    for d in bugs:
+        print(f"\n--- {d.case.family} case {d.case.seed} ({d.case.what}): {d.outcome}, exit "
+              f"{d.code}, {d.seconds:.1f} s, {d.max_rss / 2**20:.0f} MiB\n    {d.line}\n"
+              f"    again: python -c 'import sys; sys.path.insert(0, \"tests\"); import "
+              f"hostile_runs as h; from pathlib import Path; print(h.run_case(h.generate("
+              f"\"{d.case.family}\", {d.case.seed}), Path(\"case\")))'")
+    return 1 if bugs else 0
 
 
 if __name__ == "__main__":

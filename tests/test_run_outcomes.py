@@ -46,7 +46,14 @@ def test_an_agent_that_crashes_fails_the_run_with_its_id(tmp_path, capsys, monke
     assert "Traceback" not in err
     details = (out / "error.txt").read_text()
     assert "ZeroDivisionError" in details and "Traceback" in details
-    assert (out / "trace.jsonl").exists() and not (out / "result.json").exists()
+    assert (out / "trace.jsonl").exists()
+    assert f"the result as of the failure in {out / 'result.json'}" in err
+    r = json.loads((out / "result.json").read_text())  # as of the crash, at t = 3 s
+    assert (r["completed"], r["end_time_s"], r["coverage_time_s"]) == (False, 3.0, None)
+    assert r["reason"].startswith("failed: robot 1's agent crashed: ZeroDivisionError: bug in "
+                                  "robot logic")
+    assert json.loads((out / "timing.json").read_text())["simulated_s"] == 3.0
+    assert not (out / "coverage.png").exists()  # records only: no figures of a failed run
 
 
 def test_robots_with_nothing_left_to_do_end_the_run(tmp_path, capsys, monkeypatch):

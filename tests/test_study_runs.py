@@ -222,7 +222,7 @@ def test_a_run_that_raises_is_a_failed_row(tmp_path, monkeypatch):
     path = make_study(tmp_path, trials=1)
     task = make_plan(load_study(path), 1)[1]
 
-    def boom(self, keep_interrupted=False):  # noqa: ANN001, ANN202
+    def boom(self, keep_partial=False):  # noqa: ANN001, ANN202
         raise RuntimeError("agent exploded\nsecond line")
 
     monkeypatch.setattr(Simulation, "run", boom)

@@ -69,9 +69,10 @@ class RunOutcome:
     timing: dict[str, float]
     world: World
     bodies: dict[int, KernelBody]
-    interrupted: KeyboardInterrupt | None = None
-    """With ``run(keep_interrupted=True)``: the Ctrl-C (or SIGTERM) that stopped the run, which
-    the caller re-raises after writing the records of the result as of the time reached."""
+    stopped: KeyboardInterrupt | RunError | None = None
+    """With ``run(keep_partial=True)``: the Ctrl-C (or SIGTERM) or the failure that stopped the
+    run, which the caller re-raises after writing the records of the result as of the time
+    reached."""
 
 
 class Simulation(AbstractContextManager):
@@ -215,28 +216,37 @@ class Simulation(AbstractContextManager):
 
     # --- the run ----------------------------------------------------------------------------
 
-    def run(self, keep_interrupted: bool = False) -> RunOutcome:
+    def run(self, keep_partial: bool = False) -> RunOutcome:
         """Run to the end; the team and the bus are closed whatever happens.
 
-        A ``KeyboardInterrupt`` (Ctrl-C, or the CLI's SIGTERM) propagates, unless
-        ``keep_interrupted``: then the run stops where it is and the outcome is the result as of
-        the simulated time reached, ``completed`` false and ``reason`` ``"interrupted"``, with
-        the interrupt in :attr:`RunOutcome.interrupted` for the caller to re-raise."""
-        interrupted: KeyboardInterrupt | None = None
+        A ``KeyboardInterrupt`` (Ctrl-C, or the CLI's SIGTERM) or a :class:`RunError` (an
+        agent crashed, the bus broke its contract) propagates, unless ``keep_partial``: then
+        the run stops where it is and the outcome is the result as of the simulated time
+        reached, ``completed`` false and ``reason`` ``"interrupted"`` or ``"failed: "`` and
+        why, with the exception in :attr:`RunOutcome.stopped` for the caller to re-raise once
+        it has written the records."""
+        stopped: KeyboardInterrupt | RunError | None = None
         try:
             t0 = time.perf_counter()
             try:
-                reason = self._step()
-            except (BusError, ValueError, RuntimeError) as e:
-                raise RunError(f"{type(e).__name__}: {e}", traceback.format_exc()) from e
-            except KeyboardInterrupt as e:
-                if not keep_interrupted:
+                try:
+                    reason = self._step()
+                except (BusError, ValueError, RuntimeError) as e:
+                    raise RunError(f"{type(e).__name__}: {e}", traceback.format_exc()) from e
+            except (KeyboardInterrupt, RunError) as e:
+                if not keep_partial:
                     raise
-                interrupted, reason = e, "interrupted"
+                stopped = e
+                reason = "interrupted" if isinstance(e, KeyboardInterrupt) else f"failed: {e}"
             wall = time.perf_counter() - t0
         finally:
             self.close()
-        result = self._result(reason)
+        try:
+            result = self._result(reason)
+        except Exception:
+            if isinstance(stopped, RunError):  # the world is not whole enough for a result
+                raise stopped from None
+            raise
         end = self.env.now
         timing = {
             "setup_s": self._setup_s,
@@ -247,7 +257,7 @@ class Simulation(AbstractContextManager):
             "zenoh": self.scenario.comm.zenoh.model_dump(mode="json"),
         }
         return RunOutcome(result=result, timing=timing, world=self.world, bodies=self.bodies,
-                          interrupted=interrupted)
+                          stopped=stopped)
 
     def _step(self) -> str | None:
         """Step kernel and hosts together; returns why the run stopped short, or None when every

@@ -267,15 +267,13 @@ def _run(sc: Scenario, deployment: Deployment, out: Path | None, made: list[Path
     sinks.extend(views)
     try:
         with sim:
-            outcome = sim.run(keep_interrupted=True)
+            outcome = sim.run(keep_partial=True)
         for view in views:
             view.finish(outcome.result["end_time_s"], summary_text(outcome.result))
-    except RunError as e:
+    except RunError as e:  # outside the run's steps (closing the team), or no result to write
         if out is None:
             raise
-        (out / "error.txt").write_text(f"{e}\n\n{e.details}\n{traceback.format_exc()}",
-                                       encoding="utf-8")
-        raise RunError(f"run failed: {e} (details in {out / 'error.txt'})", e.details) from None
+        raise _failed(out, e, partial=False) from None
     except KeyboardInterrupt:  # outside the run's steps (e.g. while closing): the trace only
         if out is not None:
             say(f"partial trace in {out / 'trace.jsonl'}")
@@ -293,14 +291,30 @@ def _run(sc: Scenario, deployment: Deployment, out: Path | None, made: list[Path
     if out is not None:
         write_json(out / "result.json", r)
         write_json(out / "timing.json", outcome.timing)
-    if outcome.interrupted is not None:  # the records as of the time reached, no figures
+    stopped = outcome.stopped  # the records as of the time reached, no figures
+    if isinstance(stopped, RunError):
+        if out is None:
+            raise stopped
+        raise _failed(out, stopped, partial=True) from None
+    if stopped is not None:
         where = f": partial result in {out / 'result.json'}, trace in {out / 'trace.jsonl'}" \
             if out is not None else ""
         say(f"interrupted at t={r['end_time_s']:.1f} s{where}")
-        raise outcome.interrupted
+        raise stopped
     if out is not None:
         _pictures(out, outcome, figures, snapshots, animate, report)
     return RunResult(r, outcome.timing, out, events, outcome)
+
+
+def _failed(out: Path, e: RunError, *, partial: bool) -> RunError:
+    """The error to raise for the run failure ``e``, once ``error.txt`` says it in ``out``
+    (``partial``: ``result.json`` holds the result as of the failure)."""
+    path = out / "error.txt"
+    path.write_text(f"{e}\n\n{e.details}\n{''.join(traceback.format_exception(e))}",
+                    encoding="utf-8")
+    where = f"details in {path}" + (f"; the result as of the failure in "
+                                    f"{out / 'result.json'}" if partial else "")
+    return RunError(f"run failed: {e} ({where})", e.details)
 
 
 def _pictures(out: Path, outcome: Any, figures: bool, snapshots: int | None, animate: bool,
