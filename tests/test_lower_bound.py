@@ -82,3 +82,50 @@ def test_the_exact_optimum_is_the_lp_solvers(seed):
     cell, jitter = rng.choice([2.5, 10.0]), rng.choice([0.0, 0.3, 0.5])
     assert fluid_lower_bound(team, cell, cells - target, target, jitter) == pytest.approx(
         highs_bound(team, cell, cells - target, target, jitter), rel=1e-12)
+
+
+def _series_reference(jitter: float) -> float:
+    """E[1/f] = sum_k j^2k / (2k + 1), summed exactly in rationals (40 terms)."""
+    from fractions import Fraction
+
+    j2 = Fraction(jitter) ** 2
+    return float(sum(j2**k / (2 * k + 1) for k in range(40)))
+
+
+@pytest.mark.parametrize("jitter", [5e-324, 1e-300, 1e-17, 1e-16, 1e-12, 1e-8, 1e-5, 1e-4,
+                                    9.99e-4])
+def test_the_stretch_is_exact_for_tiny_jitter(jitter):
+    """ln((1 + j) / (1 - j)) / 2j loses every digit of j as j -> 0 (0 at 1e-17, 0.555 at
+    1e-16): below 1e-3 the stretch is its series, equal to the exact sum."""
+    assert mean_inverse_factor(jitter) == _series_reference(jitter)
+
+
+def test_the_stretch_is_continuous_where_the_series_takes_over():
+    below, above = mean_inverse_factor(0.001 * (1 - 1e-15)), mean_inverse_factor(0.001)
+    assert below == pytest.approx(above, rel=1e-13)
+    assert below == pytest.approx(1 + 1e-6 / 3, rel=1e-12)
+
+
+@pytest.mark.parametrize("jitter", [1e-17, 1e-16, 1e-12])
+def test_the_bound_with_tiny_jitter_is_the_bound_without(jitter):
+    """The hand-solved case above (85 s): a jitter too small to move a double gives 85 s too,
+    not a ZeroDivisionError (1e-17) or 47.2 s (1e-16)."""
+    team = [spec(1, 1.0, 0.1), spec(2, 1.0, 0.1)]
+    assert fluid_lower_bound(team, 10.0, 14, 2, jitter=jitter) == 85.0
+    assert fluid_lower_bound(team, 10.0, 14, 2, jitter=0.0) == 85.0
+    # 1e-4: 85 (1 + j^2/3 + j^4/5), by hand
+    assert fluid_lower_bound(team, 10.0, 14, 2, jitter=1e-4) == pytest.approx(
+        85.0 * (1 + 1e-8 / 3 + 1e-16 / 5), rel=1e-15)
+
+
+def test_a_run_with_tiny_jitter_keeps_its_result():
+    """A whole run at jitter 1e-17 ends with a result whose bound is the jitter-0 one (it ran
+    to the end and then raised ZeroDivisionError, losing the run)."""
+    from conftest import TABLE1, run_dict, scenario_dict
+
+    def bound(jitter: float) -> float:
+        data = scenario_dict()
+        data["robots"] = {"start": [0.0, 0.0], "jitter": jitter, "team": TABLE1[:2]}
+        return run_dict(data).result["lower_bound_s"]
+
+    assert bound(1e-17) == bound(0.0)

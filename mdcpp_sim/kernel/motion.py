@@ -76,8 +76,18 @@ def in_cell_part(
     return LegPart(INTERACT if targets else DETECT, start, goal, speed, length / speed)
 
 
+SERIES_BELOW = 1.0e-3
+"""The jitter below which :func:`mean_inverse_factor` sums its series: there ``1 + j`` and
+``1 - j`` lose the digits of ``j`` the closed form needs (at 1e-17 both are 1.0)."""
+
+
 def mean_inverse_factor(jitter: float) -> float:
-    """E[1/f] for f ~ U(1 - j, 1 + j): the mean stretch of a part's duration (ln 3 for j = 0.5)."""
-    if jitter == 0:
-        return 1.0
+    """E[1/f] for f ~ U(1 - j, 1 + j): the mean stretch of a part's duration (ln 3 for j = 0.5).
+
+    The closed form ``ln((1 + j) / (1 - j)) / 2j``; below :data:`SERIES_BELOW` its series
+    ``1 + j^2/3 + j^4/5 + j^6/7 + ...``, exact in floating point there (the first term left
+    out, ``j^8/9``, is below 1e-24), and 1 at j = 0."""
+    if jitter < SERIES_BELOW:
+        j2 = jitter * jitter
+        return 1.0 + j2 * (1 / 3 + j2 * (1 / 5 + j2 / 7))
     return math.log((1 + jitter) / (1 - jitter)) / (2 * jitter)
