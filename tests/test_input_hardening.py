@@ -196,6 +196,12 @@ ZENOH_REFUSED = {
                        "comm.zenoh.listen (--listen) = ['garbage']: Endpoints must be of the form"),
     "connect garbage": ("comm.zenoh.connect=[garbage]",
                         "comm.zenoh.connect (--connect) = ['garbage']: Endpoints must be of"),
+    "listen port too big": ("comm.zenoh.listen=[tcp/127.0.0.1:99999]",
+                            "comm.zenoh.listen[0]: 'tcp/127.0.0.1:99999': the port '99999' is "
+                            "not a whole number from 0 to 65535"),
+    "connect without a port": ("comm.zenoh.connect=[tcp/192.0.2.10]",
+                               "comm.zenoh.connect[0]: 'tcp/192.0.2.10': give "
+                               "tcp/HOST:PORT (a port from 0 to 65535)"),
     "client without connect": ("comm.zenoh.mode=client",
                                "comm.zenoh.mode = 'client' needs a router to connect to: give "
                                "comm.zenoh.connect (--connect) or multicast_scouting: true"),

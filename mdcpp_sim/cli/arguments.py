@@ -14,6 +14,7 @@ from pathlib import Path
 from mdcpp_sim.comm.keys import check_run_id
 from mdcpp_sim.runner.deployment import AGENTS
 from mdcpp_sim.scenario import ROBOT_ID_MAX, AlgorithmUnavailable, algorithm_spec
+from mdcpp_sim.scenario.schema import endpoint_problem
 
 EXIT_BAD_INPUT = 2
 
@@ -58,6 +59,14 @@ def _seconds(text: str) -> float:
 def _speed(text: str) -> float:
     """``--speed``: a positive, finite factor of real time."""
     return _positive(text, "a positive number (simulated seconds per wall second)")
+
+
+def _endpoint(text: str) -> str:
+    """``--listen`` and ``--connect``: a zenoh endpoint whose port is a port."""
+    why = endpoint_problem(text)
+    if why is not None:
+        raise argparse.ArgumentTypeError(why)
+    return text
 
 
 def _port(text: str) -> int:
@@ -152,6 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="where the robots' agents run: in this process (default), in local "
                           "subprocesses, or in processes you start (docs/agents.md)")
     run.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
+                     type=_endpoint,
                      help="zenoh endpoint the kernel listens on (e.g. tcp/0.0.0.0:7447)")
     run.add_argument("--run", dest="run_id", type=_run_id, metavar="RUN_ID",
                      help="the run id that namespaces its keys (default: a fresh one); "
@@ -173,6 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
     agent.add_argument("--scenario", help="scenario file (its comm.zenoh settings are used)")
     agent.add_argument("--id", type=_robot_id, required=True, help="the robot's id")
     agent.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                       type=_endpoint,
                        help="the kernel's zenoh endpoint, e.g. tcp/192.0.2.10:7447")
     agent.add_argument("--run", dest="run_id", type=_run_id, required=True, metavar="RUN_ID",
                        help="the run id the kernel printed")

@@ -20,7 +20,7 @@ from pydantic import (
 )
 
 from mdcpp_sim.api.grid import Grid
-from mdcpp_sim.api.params import AlgorithmParams, FieldError, StrictModel
+from mdcpp_sim.api.params import AlgorithmParams, FieldError, KeyPathError, StrictModel
 from mdcpp_sim.scenario.algorithms import AlgorithmUnavailable, algorithm_spec, installed
 from mdcpp_sim.scenario.events import TeamEvent, check_events
 
@@ -223,6 +223,26 @@ class Blackout(StrictModel):
         return self
 
 
+PORT_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws")
+"""The zenoh link protocols whose endpoints are ``<protocol>/<host>:<port>``."""
+
+
+def endpoint_problem(endpoint: str) -> str | None:
+    """What is wrong with a zenoh endpoint's port (``tcp/127.0.0.1:99999``), or None: zenoh
+    takes such an endpoint into its configuration and fails only when the session opens. An
+    endpoint of another protocol (``unixsock-stream/PATH``) is left to zenoh."""
+    protocol, slash, rest = endpoint.partition("/")
+    if not slash or protocol not in PORT_PROTOCOLS:
+        return None
+    address = re.split(r"[?#]", rest, maxsplit=1)[0]
+    host, colon, port = address.rpartition(":")
+    if not colon or not host or host.endswith(":"):  # no port, or an IPv6 address alone
+        return f"{endpoint!r}: give {protocol}/HOST:PORT (a port from 0 to 65535)"
+    if not (port.isascii() and port.isdigit()) or int(port) > 65535:
+        return f"{endpoint!r}: the port {port!r} is not a whole number from 0 to 65535"
+    return None
+
+
 class ZenohConfig(StrictModel):
     """How the run's zenoh session is opened. The default is an embedded peer on loopback."""
 
@@ -235,6 +255,15 @@ class ZenohConfig(StrictModel):
     lease_ms: Annotated[int, Field(ge=100, le=INT_MAX)] | None = None
     tls: str | None = None  # a folder made by `mdcpp certs`: mutual TLS and the kernel's access
     # control (secure LAN mode, docs/agents.md)
+
+    @field_validator("listen", "connect")
+    @classmethod
+    def _endpoints(cls, endpoints: list[str]) -> list[str]:
+        for k, endpoint in enumerate(endpoints):
+            why = endpoint_problem(endpoint)
+            if why is not None:
+                raise KeyPathError([k], why)
+        return endpoints
 
 
 class CommConfig(StrictModel):
