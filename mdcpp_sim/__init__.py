@@ -21,7 +21,7 @@ RESULT_SCHEMA = 2
 what each version changed)."""
 
 
-def __getattr__(name: str):  # noqa: ANN202 - the lazy API: run, study
+def __getattr__(name: str):  # noqa: ANN202 - the lazy API: run, study, Budget
     if name == "run":
         from mdcpp_sim.runner.runs import run
 
@@ -30,4 +30,8 @@ def __getattr__(name: str):  # noqa: ANN202 - the lazy API: run, study
         from mdcpp_sim.studies.api import study
 
         return study
+    if name == "Budget":  # run(..., budget=Budget.scaled(4)) or budget=None
+        from mdcpp_sim.scenario.budget import Budget
+
+        return Budget
     raise AttributeError(f"module 'mdcpp_sim' has no attribute {name!r}")

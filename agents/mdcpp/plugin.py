@@ -78,6 +78,19 @@ EVENTS = {
 """Every trace event kind an MDCPP robot writes (``docs/protocol.md``, "Trace events")."""
 
 
+def _event_rates(params: MdcppParams, robots: int) -> tuple[float, float]:
+    """One robot's periodic events per simulated second (the run budget): control ticks, and
+    the beacons and finish broadcasts it hears from each teammate while it works; besides
+    these, while it waits, a retried round about every backoff_max_s / 2 that each teammate
+    hears and answers."""
+    busy = params.control_hz or 0.0
+    if params.failures == "reclaim" or params.idle == "rendezvous":
+        busy += robots / params.heartbeat_s
+    if params.trigger == "predicted":
+        busy += robots / params.eta_s
+    return busy, busy + 2 * robots / (params.backoff_max_s / 2)
+
+
 SPEC = AlgorithmSpec(
     name="mdcpp",
     summary="the paper's MDCPP: Lloyd goals, a capacity-constrained Voronoi partition, and "
@@ -94,5 +107,6 @@ SPEC = AlgorithmSpec(
     ),
     on_failure=_on_failure,
     failure_hint="set algorithm.failures: reclaim",
+    event_rates=_event_rates,
     docs="docs/protocol.md",
 )

@@ -21,7 +21,8 @@ use only what it says here:
 - ``reporter``: what it adds to ``result.json`` (the ``algorithm`` section), computed from the
   run's trace events as the kernel writes them (:class:`Reporter`), and the figures of it that
   a study keeps per run (``columns``);
-- ``on_failure``: what becomes of a failed robot's cells (:class:`OnFailure`).
+- ``on_failure``: what becomes of a failed robot's cells (:class:`OnFailure`);
+- ``event_rates``: the periodic events its robots make (for the run budget).
 
 Besides its own kinds, an agent may write the platform's :data:`STANDARD_EVENTS`, which the
 kernel and every viewer understand.
@@ -135,6 +136,10 @@ def _orphan(params: AlgorithmParams) -> OnFailure:
     return OnFailure.ORPHAN
 
 
+def _no_periodic_events(params: AlgorithmParams, robots: int) -> tuple[float, float]:
+    return 0.0, 0.0
+
+
 @dataclass(frozen=True)
 class AlgorithmSpec:
     """One algorithm, as it registers itself (module doc)."""
@@ -155,6 +160,11 @@ class AlgorithmSpec:
     :attr:`OnFailure.ORPHAN` options), said when a scenario's robots fail or pause."""
     docs: str = ""
     """Where the algorithm is described (a path or a link)."""
+    event_rates: Callable[[AlgorithmParams, int], tuple[float, float]] = _no_periodic_events
+    """The events (timer firings, messages received) one robot of a team of the given size
+    makes per simulated second with these options, beyond those of its cells: while it works,
+    and while it has nothing to do and waits (retries). The run budget multiplies them by the
+    time a run may last (:mod:`mdcpp_sim.scenario.budget`); the default is none."""
 
     def agent_class(self) -> type:
         """The robot's class (imported now)."""

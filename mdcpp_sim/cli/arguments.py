@@ -61,6 +61,23 @@ def _speed(text: str) -> float:
     return _positive(text, "a positive number (simulated seconds per wall second)")
 
 
+def _factor(text: str) -> float:
+    """``--budget-factor``: a positive, finite factor of the run budget."""
+    return _positive(text, "a positive number (the factor of the run budget)")
+
+
+def _budget_args(p: argparse.ArgumentParser) -> None:
+    """``--budget-factor`` and ``--no-budget``: how much a run may cost (docs/scenario.md,
+    "The run budget")."""
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--budget-factor", type=_factor, metavar="F",
+                       help="allow runs F times the run budget's memory (2 GiB) and events "
+                            "(2,000,000) (docs/scenario.md, \"The run budget\")")
+    group.add_argument("--no-budget", action="store_true",
+                       help="no run budget: run whatever the scenario asks for, however much "
+                            "memory or time it takes")
+
+
 def _endpoint(text: str) -> str:
     """``--listen`` and ``--connect``: a zenoh endpoint whose port is a port."""
     why = endpoint_problem(text)
@@ -218,6 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--executor", choices=("local", "dask"), default="local",
                        help="local process pool (default) or a dask.distributed cluster")
     study.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address")
+    _budget_args(study)
 
     report = sub.add_parser("report", help="write report.html again: a run folder's replay "
                                            "page, or a study folder's page")
@@ -255,5 +273,6 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
         metavar="KEY=VALUE",
         help="override one field, VALUE in YAML (e.g. --set comm.range=80); repeatable",
     )
+    _budget_args(p)
 
 

@@ -12,6 +12,7 @@ from mdcpp_sim.runner import Deployment, Live, load, run
 from mdcpp_sim.runner.deployment import check_client, check_file
 from mdcpp_sim.runner.runs import check, say_on_stderr
 from mdcpp_sim.scenario import AlgorithmUnavailable, ZenohConfig, algorithm_spec, installed
+from mdcpp_sim.scenario.budget import DEFAULT_BUDGET, Budget
 
 EXIT_OK, EXIT_FAILED = 0, 1
 RUNS_ROOT = Path("runs")  # where a run without --out gets a fresh folder
@@ -21,6 +22,13 @@ def _deployment(args: argparse.Namespace) -> Deployment:
     return Deployment(agents=args.agents, listen=tuple(args.listen), run_id=args.run_id,
                       join_timeout_s=args.join_timeout, zenoh_config=args.zenoh_config,
                       tls=args.tls, insecure=args.insecure)
+
+
+def _budget(args: argparse.Namespace) -> Budget | None:
+    """``--budget-factor`` and ``--no-budget``: the run budget a command checks against."""
+    if args.no_budget:
+        return None
+    return DEFAULT_BUDGET if args.budget_factor is None else Budget.scaled(args.budget_factor)
 
 
 def _live(args: argparse.Namespace) -> Live | None:
@@ -45,7 +53,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             agents=_deployment(args), figures=not args.no_figures,
             snapshots=None if args.snapshots == "all" else int(args.snapshots),
             animate=args.animate, report=not args.no_report, mcap=args.mcap, live=_live(args),
-            progress=not args.quiet and sys.stderr.isatty(), freeze_imports=True)
+            progress=not args.quiet and sys.stderr.isatty(), freeze_imports=True,
+            budget=_budget(args))
     print(summary_line(r.result, r.out))
     if not args.no_report:
         print(f"report: {r.out / 'report.html'}")
@@ -70,7 +79,8 @@ def summary_line(r: dict, out: Path) -> str:
 def cmd_validate(args: argparse.Namespace) -> int:
     """``mdcpp validate``: every check ``run`` makes on its input before it starts, the zenoh
     settings included (built, not opened)."""
-    sc = load(args.scenario, seed=args.seed, algorithm=args.algorithm, overrides=args.overrides)
+    sc = load(args.scenario, seed=args.seed, algorithm=args.algorithm, overrides=args.overrides,
+              budget=_budget(args))
     check(sc, Deployment(), say_on_stderr)
     print(f"{args.scenario}: ok ({sc.name}: {sc.grid.nx} x {sc.grid.ny} cells, "
           f"{len(sc.robots.team)} robots, algorithm {sc.algorithm.name}, seed {sc.seed})")
@@ -85,7 +95,8 @@ def cmd_agent(args: argparse.Namespace) -> int:
         raise InputError("give --tls DIR (this robot's certificate, from mdcpp certs) or "
                          "--insecure (plain zenoh, for a kernel run with --insecure)"
                          if not args.tls else "--insecure and --tls: give one")
-    base = load(args.scenario).comm.zenoh if args.scenario else ZenohConfig()
+    base = (load(args.scenario, budget=None).comm.zenoh if args.scenario  # the kernel budgets
+            else ZenohConfig())
     if args.zenoh_config:
         check_file("--zenoh-config", args.zenoh_config)
         base = base.model_copy(update={"config_file": args.zenoh_config})
@@ -119,7 +130,7 @@ def cmd_study(args: argparse.Namespace) -> int:
     from mdcpp_sim.studies.stats import markdown_table
 
     s = study(args.study, out=args.out, trials=args.trials, workers=args.workers,
-              executor=args.executor, scheduler=args.scheduler)
+              executor=args.executor, scheduler=args.scheduler, budget=_budget(args))
     print(markdown_table(s.summary), end="")
     print(f"mdcpp study {s.summary['study']}: {s.ran} runs in {s.wall_s:.1f} s; "
           f"{len(s.rows)} runs in {s.out} (summary.json, {', '.join(p.name for p in s.files)})",

@@ -124,7 +124,8 @@ def _join(up: zenoh.Publisher, inbox: queue.SimpleQueue[bytes], robot_id: int, t
         if msg.kind == "refuse":
             raise InputError(f"the kernel refused robot {robot_id}: {msg.why}")
         try:
-            scenario = validate_scenario(msg.scenario, "<scenario from the kernel>")
+            scenario = validate_scenario(msg.scenario, "<scenario from the kernel>",
+                                         budget=None)  # the kernel has run its checks
             return AgentHost(scenario, robot_id, session, run_id, ignored), msg
         except Exception as e:  # noqa: BLE001 - the scenario came from the network
             unusable = str(e) if isinstance(e, InputError) else f"{type(e).__name__}: {e}"

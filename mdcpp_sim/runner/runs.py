@@ -54,6 +54,7 @@ from mdcpp_sim.scenario import (
     load_scenario,
     validate_scenario,
 )
+from mdcpp_sim.scenario.budget import DEFAULT_BUDGET, Budget
 from mdcpp_sim.scenario.overrides import switch_algorithm
 
 ScenarioSource = str | os.PathLike | Mapping[str, Any] | Scenario
@@ -94,15 +95,20 @@ class RunResult:
 
 
 def load(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | None = None,
-         overrides: Sequence[str] = ()) -> Scenario:
+         overrides: Sequence[str] = (), budget: Budget | None = DEFAULT_BUDGET) -> Scenario:
     """The validated scenario of a file, plain data or a :class:`Scenario`, with
     ``algorithm`` (``--algorithm``: another algorithm with its defaults), ``overrides``
-    (``--set``) and ``seed`` applied; problems are :class:`~mdcpp_sim.errors.InputError`\\ s
-    naming the file (``<scenario>`` for data) and the field."""
+    (``--set``) and ``seed`` applied, refused if a run of it would be over ``budget``
+    (:mod:`mdcpp_sim.scenario.budget`; None: no budget); problems are
+    :class:`~mdcpp_sim.errors.InputError`\\ s naming the file (``<scenario>`` for data) and the
+    field."""
     if isinstance(scenario, str | os.PathLike):
-        return load_scenario(scenario, list(overrides), seed=seed, algorithm=algorithm)
+        return load_scenario(scenario, list(overrides), seed=seed, algorithm=algorithm,
+                             budget=budget)
     if isinstance(scenario, Scenario):
         if seed is None and algorithm is None and not overrides:
+            if budget is not None:  # checked as data: the model's own checks are cheap
+                validate_scenario(scenario.to_dict(), "<scenario>", budget)
             return scenario
         data = scenario.to_dict()
     elif isinstance(scenario, Mapping):
@@ -115,7 +121,7 @@ def load(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | 
     apply_overrides(data, list(overrides))
     if seed is not None:
         data["seed"] = seed
-    return validate_scenario(data, "<scenario>")
+    return validate_scenario(data, "<scenario>", budget)
 
 
 def check(sc: Scenario, deployment: Deployment, say: Say) -> None:
@@ -151,7 +157,7 @@ def run(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | N
         snapshots: int | None = 24, animate: bool = False, report: bool = True,
         mcap: bool = False, live: Live | None = None, progress: bool = False,
         keep_trace: bool | None = None, say: Say = say_on_stderr,
-        freeze_imports: bool = False) -> RunResult:
+        freeze_imports: bool = False, budget: Budget | None = DEFAULT_BUDGET) -> RunResult:
     """Run one scenario (a file, plain data or a :class:`Scenario`; ``seed``, ``algorithm``
     and ``overrides`` as :func:`load` applies them) and return what it produced.
 
@@ -165,8 +171,10 @@ def run(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | N
     goes; ``progress`` draws a progress line on a terminal's stderr; ``say`` is told what the
     user should know (notes, warnings, waits). ``freeze_imports``: move every object alive once
     the run's modules are loaded out of the cyclic collector's reach (``gc.freeze``; the
-    command line's choice, a short-lived process's)."""
-    sc = load(scenario, seed=seed, algorithm=algorithm, overrides=overrides)
+    command line's choice, a short-lived process's). ``budget``: a run estimated over it is
+    refused before anything is written (:mod:`mdcpp_sim.scenario.budget`; ``--budget-factor``
+    is ``Budget.scaled(F)``, ``--no-budget`` None)."""
+    sc = load(scenario, seed=seed, algorithm=algorithm, overrides=overrides, budget=budget)
     deployment = agents if isinstance(agents, Deployment) else Deployment(agents=agents)
     with contextlib.ExitStack() as certs:
         if deployment.throwaway_tls:

@@ -14,10 +14,11 @@ from typing import Any
 import yaml
 
 from mdcpp_sim.errors import ScenarioError
-from mdcpp_sim.scenario.maps import resolve_map
+from mdcpp_sim.scenario.budget import DEFAULT_BUDGET, Budget
+from mdcpp_sim.scenario.maps import map_config, resolve_map
 from mdcpp_sim.scenario.overrides import apply_overrides, switch_algorithm
 from mdcpp_sim.scenario.schema import Scenario
-from mdcpp_sim.scenario.validation import load_yaml, validate, yaml_problem
+from mdcpp_sim.scenario.validation import check_numbers, load_yaml, validate, yaml_problem
 
 
 def read_yaml(path: str | Path) -> dict[str, Any]:
@@ -41,33 +42,42 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     return data
 
 
-def validate_scenario(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
+def validate_scenario(data: dict[str, Any], source: str = "<scenario>",
+                      budget: Budget | None = DEFAULT_BUDGET) -> Scenario:
     """Validate plain data as a :class:`Scenario`; errors name ``source`` and the field path.
 
-    A ``grid.map`` is read first, relative to ``source``'s folder, into ``grid.blocked``
-    (:func:`~mdcpp_sim.scenario.maps.resolve_map`)."""
-    resolved = resolve_map(data, source)
-    if resolved is data:
-        return validate(Scenario, data, source)
+    A run over ``budget`` (:mod:`~mdcpp_sim.scenario.budget`; None: no budget) is refused
+    before anything of its size is built. With a ``grid.map``, the whole scenario is checked
+    first without it (but for the reach of the free cells) and against the budget, then the
+    map is read, relative to ``source``'s folder, into ``grid.blocked``
+    (:func:`~mdcpp_sim.scenario.maps.resolve_map`), then the scenario with its cells is checked
+    again."""
+    grid = data.get("grid") if isinstance(data, dict) else None
+    if not (isinstance(grid, dict) and "map" in grid):
+        return validate(Scenario, data, source, context={"budget": budget})
+    check_numbers(data, source)  # with their whole field path, before the map's own checks
+    cfg = map_config(grid["map"], source)
+    bare = {**data, "grid": {k: v for k, v in grid.items() if k != "map"}}
+    first = validate(Scenario, bare, source, context={"budget": budget, "map": True})
+    resolved = resolve_map(bare, first, cfg, source, budget)
     try:
         return validate(Scenario, resolved, source)
     except ScenarioError as e:
-        file = data["grid"]["map"].get("file") if isinstance(data["grid"]["map"], dict) else None
-        raise ScenarioError(f"{e} (grid.blocked holds the cells of grid.map.file {file})"
+        raise ScenarioError(f"{e} (grid.blocked holds the cells of grid.map.file {cfg.file})"
                             ) from None
 
 
 def load_scenario(
     path: str | Path, overrides: list[str] | None = None, seed: int | None = None,
-    algorithm: str | None = None,
+    algorithm: str | None = None, budget: Budget | None = DEFAULT_BUDGET,
 ) -> Scenario:
-    """Read, override and validate a scenario file; ``algorithm`` runs another algorithm than
-    the file's (:func:`~mdcpp_sim.scenario.overrides.switch_algorithm`), before the
-    overrides."""
+    """Read, override and validate a scenario file (against ``budget``, as
+    :func:`validate_scenario` does); ``algorithm`` runs another algorithm than the file's
+    (:func:`~mdcpp_sim.scenario.overrides.switch_algorithm`), before the overrides."""
     data = copy.deepcopy(read_yaml(path))
     if algorithm is not None:
         switch_algorithm(data, algorithm)
     apply_overrides(data, overrides or [])
     if seed is not None:
         data["seed"] = seed
-    return validate_scenario(data, str(path))
+    return validate_scenario(data, str(path), budget)

@@ -2,7 +2,8 @@
 ``grid.blocked`` (docs/scenario.md, "Maps").
 
 A scenario's ``grid.map`` names a file, relative to the scenario file. :func:`resolve_map` reads
-it when the scenario is validated and replaces ``grid.map`` by the blocked cells it gives (added
+it when the scenario is validated (once the rest of the scenario is known good and within the
+run budget) and replaces ``grid.map`` by the blocked cells it gives (added
 to any ``grid.blocked`` the scenario lists itself), so that the resolved scenario, the one the
 kernel sends its agents and writes into ``result.json``, is self-contained: an agent on another
 machine never needs the file. Blocked cells are written as row runs (``{from: [i0, j], to:
@@ -27,6 +28,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -36,7 +38,8 @@ from pydantic import Field
 
 from mdcpp_sim.api.params import StrictModel
 from mdcpp_sim.errors import ScenarioError
-from mdcpp_sim.scenario.validation import validate
+from mdcpp_sim.scenario.budget import MEMORY_MAX, Budget
+from mdcpp_sim.scenario.validation import load_yaml, validate
 
 
 class MapConfig(StrictModel):
@@ -53,37 +56,58 @@ MAP_SERVER_EXT = (".yaml", ".yml")
 POLYGON_EXT = (".geojson", ".json", ".wkt")
 
 
-def resolve_map(data: Any, source: str) -> Any:
-    """``data`` with ``grid.map`` read into ``grid.blocked`` (unchanged if there is none).
+MAP_PIXELS_MAX = 2**24
+"""The most pixels a map_server image, and the grid's raster of it (the grid at the map's
+resolution), may have under the default run budget: 16,777,216 (4096 x 4096), about 400 MiB
+while it is read; scaled with the budget's memory (``--budget-factor``), unlimited without
+one."""
+MAP_FILE_BYTES_MAX = 2**24
+"""The largest polygon file under the default run budget: 16 MiB (about a million vertices);
+scaled with the budget's memory, unlimited without one."""
+
+
+def map_config(raw: Any, source: str) -> MapConfig:
+    """``grid.map`` validated (errors name ``source`` and ``grid.map``)."""
+    return validate(MapConfig, raw, f"{source}: grid.map")
+
+
+def resolve_map(bare: dict[str, Any], sc: Any, cfg: MapConfig, source: str,
+                budget: Budget | None) -> dict[str, Any]:
+    """``bare`` (a scenario's data without its ``grid.map``) with the map's blocked cells added
+    to ``grid.blocked``. ``sc`` is ``bare`` validated (so the grid is known good); ``cfg`` the
+    map's config; ``budget`` bounds what reading the map may cost (None: no bound).
 
     ``source`` is the scenario file (its folder is where a relative map path starts; a source
     that is not a file: the current folder). Problems are :class:`ScenarioError` naming
     ``source``, ``grid.map`` and the map file."""
-    grid = data.get("grid") if isinstance(data, dict) else None
-    if not isinstance(grid, dict) or "map" not in grid:
-        return data
-    cfg = validate(MapConfig, grid["map"], f"{source}: grid.map")
-    for key in ("nx", "ny", "cell"):  # the grid's own errors are reported by the schema
-        if not isinstance(grid.get(key), int | float) or isinstance(grid.get(key), bool):
-            return {**data, "grid": {k: v for k, v in grid.items() if k != "map"}}
-    nx, ny, cell = int(grid["nx"]), int(grid["ny"]), float(grid["cell"])
+    nx, ny, cell = sc.grid.nx, sc.grid.ny, sc.grid.cell
     base = Path(source).parent if Path(source).is_file() else Path.cwd()
     path = base / cfg.file
     where = f"{source}: grid.map.file: {path}"
     fmt = cfg.format or _format_of(path, where)
     if not path.is_file():
         raise ScenarioError(f"{where}: no such file")
-    if fmt == "map_server":
-        blocked = read_map_server(path, nx, ny, cell, cfg)
-    else:
-        blocked = read_polygon(path, nx, ny, cell, cfg)
+    scale = None if budget is None else budget.memory_bytes / MEMORY_MAX
+    try:
+        with warnings.catch_warnings():  # what the libraries warn of is checked, and said once
+            warnings.simplefilter("ignore")
+            if fmt == "map_server":
+                blocked = read_map_server(path, nx, ny, cell, cfg,
+                                          None if scale is None else MAP_PIXELS_MAX * scale)
+            else:
+                blocked = read_polygon(path, nx, ny, cell, cfg,
+                                       None if scale is None else MAP_FILE_BYTES_MAX * scale)
+    except ScenarioError as e:
+        raise ScenarioError(f"{source}: {e}") from None
+    except MemoryError:
+        raise ScenarioError(f"{where}: not enough memory to read the map for a {nx} x {ny} "
+                            "grid") from None
     runs = row_runs(blocked)
+    grid = bare["grid"]
     own = grid.get("blocked") or []
     if not isinstance(own, list):
         own = [own]  # the schema reports it
-    new_grid = {k: v for k, v in grid.items() if k != "map"}
-    new_grid["blocked"] = [*own, *runs]
-    return {**data, "grid": new_grid}
+    return {**bare, "grid": {**grid, "blocked": [*own, *runs]}}
 
 
 def _format_of(path: Path, where: str) -> str:
@@ -118,11 +142,14 @@ def row_runs(blocked: np.ndarray) -> list[Any]:
 # --- map_server ------------------------------------------------------------------------------
 
 
-def read_map_server(path: Path, nx: int, ny: int, cell: float, cfg: MapConfig) -> np.ndarray:
-    """The ``(ny, nx)`` mask of blocked cells of a map_server map (see the module doc)."""
+def read_map_server(path: Path, nx: int, ny: int, cell: float, cfg: MapConfig,
+                    max_pixels: float | None = None) -> np.ndarray:
+    """The ``(ny, nx)`` mask of blocked cells of a map_server map (see the module doc); an
+    image, or a raster of the grid at the map's resolution, of more than ``max_pixels``
+    pixels is refused before it is read or made."""
     where = f"grid.map.file: {path}"
     try:
-        meta = yaml.safe_load(path.read_text(encoding="utf-8"))
+        meta = load_yaml(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
         raise ScenarioError(f"{where}: cannot read: {_one_line(e)}") from None
     if not isinstance(meta, dict):
@@ -158,6 +185,12 @@ def read_map_server(path: Path, nx: int, ny: int, cell: float, cfg: MapConfig) -
     if mode not in ("trinary", "scale"):
         raise ScenarioError(f"{where}: mode {mode!r} is not supported (trinary or scale)")
     k = cell / res
+    raster = k * k * nx * ny
+    if not math.isfinite(raster) or (max_pixels is not None and raster > max_pixels):
+        raise ScenarioError(f"{where}: the grid at the map's resolution ({res:g} m, {k:.6g} "
+                            f"pixels a cell) is {raster:.3g} pixels, over the cap of "
+                            f"{max_pixels:.0f} (docs/scenario.md, \"Maps\"; --budget-factor "
+                            f"or --no-budget to read it anyway)")
     if k < 1 - 1e-9 or abs(k - round(k)) > 1e-6 * max(1.0, k):
         raise ScenarioError(f"{where}: the cell side {cell:g} m is not a whole number of the "
                             f"map's pixels (resolution {res:g} m, {k:g} pixels a cell)")
@@ -170,7 +203,7 @@ def read_map_server(path: Path, nx: int, ny: int, cell: float, cfg: MapConfig) -
             raise ScenarioError(f"{where}: the grid's corner {name} = {g:g} m is not a whole "
                                 f"number of pixels ({res:g} m) from the map's origin {o:g} m")
         off.append(round(px))
-    pixels = _read_image(path.parent / image, f"{where}: image")
+    pixels = _read_image(path.parent / image, f"{where}: image", max_pixels)
     p = pixels / 255.0 if negate else (255.0 - pixels) / 255.0
     occupied = p > occ_t
     unknown = ~occupied & ~(p < free_t)
@@ -187,13 +220,29 @@ def read_map_server(path: Path, nx: int, ny: int, cell: float, cfg: MapConfig) -
     return fraction > cfg.occupied_fraction
 
 
-def _read_image(path: Path, where: str) -> np.ndarray:
+def _read_image(path: Path, where: str, max_pixels: float | None) -> np.ndarray:
+    """The image's grey levels (0-255) as floats; one of more than ``max_pixels`` pixels
+    (None: Pillow's own limit) is refused from its header, before its pixels are read."""
     from PIL import Image, UnidentifiedImageError
 
     if not path.is_file():
         raise ScenarioError(f"{where}: {path}: no such file")
     try:
-        with Image.open(path) as im:
+        with warnings.catch_warnings():  # its size is checked here, and said once
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            im = Image.open(path)
+    except Image.DecompressionBombError as e:
+        raise ScenarioError(f"{where}: {path}: {_one_line(e)}") from None
+    except (OSError, UnidentifiedImageError, ValueError) as e:
+        raise ScenarioError(f"{where}: {path}: cannot read the image: {_one_line(e)}") from None
+    w, h = im.size
+    if max_pixels is not None and w * h > max_pixels:
+        im.close()
+        raise ScenarioError(f"{where}: {path}: {w} x {h} pixels, over the cap of "
+                            f"{max_pixels:.0f} (docs/scenario.md, \"Maps\"; --budget-factor "
+                            f"or --no-budget to read it anyway)")
+    try:
+        with im:
             im.load()
             if im.mode in ("RGB", "RGBA"):
                 return np.asarray(im.convert("RGB"), dtype=float).mean(axis=2)
@@ -208,28 +257,44 @@ def _read_image(path: Path, where: str) -> np.ndarray:
 # --- polygon ---------------------------------------------------------------------------------
 
 
-def read_polygon(path: Path, nx: int, ny: int, cell: float, cfg: MapConfig) -> np.ndarray:
-    """The ``(ny, nx)`` mask of blocked cells of a polygon map (see the module doc)."""
+def read_polygon(path: Path, nx: int, ny: int, cell: float, cfg: MapConfig,
+                 max_bytes: float | None = None) -> np.ndarray:
+    """The ``(ny, nx)`` mask of blocked cells of a polygon map (see the module doc); a file
+    of more than ``max_bytes`` bytes is refused before it is read, and a coordinate that is
+    not a finite number before it reaches GEOS."""
     import shapely
     from shapely import wkt
     from shapely.geometry import shape
 
     where = f"grid.map.file: {path}"
     try:
+        size = path.stat().st_size
+    except OSError as e:
+        raise ScenarioError(f"{where}: cannot read: {_one_line(e)}") from None
+    if max_bytes is not None and size > max_bytes:
+        raise ScenarioError(f"{where}: {size} bytes, over the cap of {max_bytes:.0f} for a "
+                            "polygon file (docs/scenario.md, \"Maps\"; --budget-factor or "
+                            "--no-budget to read it anyway)")
+    try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as e:
         raise ScenarioError(f"{where}: cannot read: {_one_line(e)}") from None
     try:
         if path.suffix.lower() == ".wkt":
-            geom = wkt.loads(text)
+            parts = [wkt.loads(text)]
         else:
             doc = json.loads(text)
             if isinstance(doc, dict) and doc.get("type") == "FeatureCollection":
-                geom = shapely.union_all([shape(f["geometry"]) for f in doc["features"]])
+                parts = [shape(f["geometry"]) for f in doc["features"]]
             elif isinstance(doc, dict) and doc.get("type") == "Feature":
-                geom = shape(doc["geometry"])
+                parts = [shape(doc["geometry"])]
             else:
-                geom = shape(doc)
+                parts = [shape(doc)]
+        for part in parts:  # before GEOS computes anything with them
+            _check_finite(part, where)
+        geom = parts[0] if len(parts) == 1 else shapely.union_all(parts)
+    except ScenarioError:
+        raise
     except Exception as e:  # noqa: BLE001 - json, shapely and GEOS raise many kinds
         raise ScenarioError(f"{where}: not a polygon: {_one_line(e)}") from None
     if geom.geom_type not in ("Polygon", "MultiPolygon") or not geom.area > 0:
@@ -243,6 +308,18 @@ def read_polygon(path: Path, nx: int, ny: int, cell: float, cfg: MapConfig) -> n
     shapely.prepare(geom)
     inside = shapely.area(shapely.intersection(boxes, geom)) / (cell * cell)
     return (1.0 - inside) > cfg.occupied_fraction + 1e-9
+
+
+def _check_finite(geom: Any, where: str) -> None:
+    """Every coordinate of ``geom`` is a finite number (GEOS fails on the others, or worse)."""
+    import shapely
+
+    coords = shapely.get_coordinates(geom)
+    finite = np.isfinite(coords).all(axis=1)
+    if not finite.all():
+        x, y = coords[~finite][0]
+        raise ScenarioError(f"{where}: the point ({x}, {y}) is not finite: every coordinate "
+                            "must be a finite number")
 
 
 def _one_line(e: BaseException) -> str:

@@ -15,6 +15,7 @@ from pydantic import (
     BeforeValidator,
     Field,
     SerializeAsAny,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
@@ -22,6 +23,7 @@ from pydantic import (
 from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.api.params import AlgorithmParams, FieldError, KeyPathError, StrictModel
 from mdcpp_sim.scenario.algorithms import AlgorithmUnavailable, algorithm_spec, installed
+from mdcpp_sim.scenario.budget import Budget, estimate, refusal, target_count
 from mdcpp_sim.scenario.events import TeamEvent, check_events
 
 ROBOT_ID_MAX = 999_999_999
@@ -333,18 +335,25 @@ class Scenario(StrictModel):
 
 
     @model_validator(mode="after")
-    def _cross_checks(self) -> Scenario:
+    def _cross_checks(self, info: ValidationInfo) -> Scenario:
+        """The checks across fields, cheapest first: what the scenario asks for is checked
+        against the run budget (``context["budget"]``, if given) before anything of its size
+        is built; with ``context["map"]`` (a map's cells are still to come) the reach of the
+        free cells is left for the check with them."""
+        context = info.context or {}
         if not re.match(NAME_PATTERN, self.name):
             raise FieldError("name", f"{self.name!r}: use 1-80 letters, digits, '.', '_' and '-', "
                                      "starting with a letter or digit (it names the run's folder)")
         nx, ny, c = self.grid.nx, self.grid.ny, self.grid.cell
-        blocked = self.grid.blocked_cells()
         for k, b in enumerate(self.grid.blocked):
             corners = [b.start, b.end] if isinstance(b, CellRange) else [b]
             for i, j in corners:
                 if not (0 <= i < nx and 0 <= j < ny):
                     raise FieldError(f"grid.blocked[{k}]",
                                      f"cell [{i}, {j}] is outside the {nx} x {ny} grid")
+        if context.get("budget") is not None:
+            self._check_budget(context["budget"])
+        blocked = self.grid.blocked_cells()
         n_free = nx * ny - len(blocked)
         if n_free == 0:
             raise FieldError("grid.blocked", "every cell is blocked")
@@ -391,7 +400,8 @@ class Scenario(StrictModel):
             return f"({x}, {y}) is outside E0 [0, {nx * c}] x [0, {ny * c}]"
 
         check_events(self.events, sorted(ids), outside)
-        if blocked:  # the starts robots use: their own, else robots.start; joiners' too
+        if blocked and not context.get("map"):  # the starts robots use: their own, else
+            # robots.start; joiners' too
             used = [w for w in starts[1:]]
             if any(r.start is None for r in self.robots.team):
                 used.insert(0, starts[0])
@@ -403,6 +413,18 @@ class Scenario(StrictModel):
                 if robot_id not in ids:
                     raise FieldError(f"comm.blackouts[{k}]", f"no robot with id {robot_id}")
         return self
+
+    def _check_budget(self, budget: Budget) -> None:
+        """Refuse a run whose estimate (:mod:`~mdcpp_sim.scenario.budget`) is over
+        ``budget``, before its grid, targets or paths are built."""
+        targets = target_count(self)
+        if targets > self.grid.nx * self.grid.ny:
+            return  # refused below, with its field
+        why = refusal(estimate(self), budget)
+        if why is not None:
+            raise FieldError("(run budget)", f"{self.grid.nx} x {self.grid.ny} cells, "
+                             f"{len(self.robots.team)} robots, {targets} targets, algorithm "
+                             f"{self.algorithm.name}: {why}")
 
     def grid_model(self) -> Grid:
         """The grid the run is on, with its blocked cells."""

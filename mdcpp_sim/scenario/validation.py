@@ -10,6 +10,7 @@ with one line per problem: ``<file>: <field path>: <what is wrong>``.
 from __future__ import annotations
 
 import difflib
+import math
 from collections.abc import Sequence
 from typing import Any, TypeVar
 
@@ -23,11 +24,14 @@ from mdcpp_sim.scenario.algorithms import AlgorithmUnavailable, algorithm_spec
 M = TypeVar("M", bound=BaseModel)
 
 
-def validate(model: type[M], data: Any, source: str) -> M:
+def validate(model: type[M], data: Any, source: str, context: Any = None) -> M:
     """``data`` validated as ``model``; any problem is a :class:`ScenarioError` naming
-    ``source`` and the field path of each problem."""
+    ``source`` and the field path of each problem. Numbers no field takes
+    (:func:`check_numbers`) are refused first, alone. ``context`` reaches the model's
+    validators (pydantic's validation context)."""
+    check_numbers(data, source)
     try:
-        return model.model_validate(data)
+        return model.model_validate(data, context=context)
     except ValidationError as e:
         raise ScenarioError(format_errors(e, data, source, model)) from None
     except FieldError as e:  # raised directly when pydantic does not wrap it
@@ -47,6 +51,56 @@ def format_errors(e: ValidationError, data: Any, source: str, model: type[BaseMo
         else:
             lines.append(f"{source}: {fmt_path(path)}: {_message(err, path, model, data)}")
     return "\n".join(dict.fromkeys(lines))
+
+
+INT_DIGITS_MAX = 4300
+"""The most digits of an integer in any file (Python's own limit on reading and writing one,
+``sys.get_int_max_str_digits``): no field takes more than 19 (2^63 - 1)."""
+_INT_BITS_MAX = int(INT_DIGITS_MAX * math.log2(10))
+
+
+class HugeInt:
+    """An integer written with more than :data:`INT_DIGITS_MAX` digits, as the YAML loader
+    reads it (Python refuses to make it an ``int``): refused with its field by
+    :func:`check_numbers`."""
+
+    def __init__(self, digits: int) -> None:
+        self.digits = digits
+
+    def __repr__(self) -> str:
+        return f"<an integer of {self.digits} digits>"
+
+
+def number_problem(value: Any) -> str | None:
+    """Why ``value`` is a number no field takes (a non-finite float, an integer of more than
+    :data:`INT_DIGITS_MAX` digits), or None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return f"{value} is not a finite number"
+    if isinstance(value, HugeInt) or (type(value) is int and value.bit_length() > _INT_BITS_MAX):
+        return (f"an integer of more than {INT_DIGITS_MAX} digits: no field takes one (at "
+                f"most {2**63 - 1})")
+    return None
+
+
+def check_numbers(data: Any, source: str) -> None:
+    """Refuse, naming its field, the first number in ``data`` that no field takes
+    (:func:`number_problem`): NaN and infinities, and integers too long to print in a
+    message. Walked without recursion, so that any depth of plain data is fine."""
+    stack: list[tuple[tuple[Any, ...], Any]] = [((), data)]
+    while stack:
+        path, node = stack.pop()
+        if isinstance(node, dict):
+            for k, v in reversed(list(node.items())):
+                why = number_problem(k)
+                if why is not None:
+                    raise ScenarioError(f"{source}: {fmt_path(path)}: a key: {why}")
+                stack.append(((*path, k), v))
+        elif isinstance(node, list | tuple):
+            stack.extend(((*path, k), v) for k, v in reversed(list(enumerate(node))))
+        else:
+            why = number_problem(node)
+            if why is not None:
+                raise ScenarioError(f"{source}: {fmt_path(path)}: {why}")
 
 
 YAML_DEPTH_MAX = 64
@@ -87,6 +141,14 @@ class _Checks:
         return super().construct_mapping(node, deep=deep)
 
 
+def _construct_int(loader: yaml.constructor.SafeConstructor, node: yaml.ScalarNode) -> Any:
+    """YAML's integer, or a :class:`HugeInt` when it has more digits than Python reads."""
+    try:
+        return yaml.constructor.SafeConstructor.construct_yaml_int(loader, node)
+    except ValueError:  # only the digits limit: the resolver matched the integer's form
+        return HugeInt(sum(ch.isdigit() for ch in str(node.value)))
+
+
 class _Loader(_Checks, yaml.SafeLoader):
     """PyYAML's safe loader (pure Python), with :class:`_Checks`: the reference, and what
     words every error (its messages and positions are the ones users have seen)."""
@@ -110,6 +172,10 @@ if getattr(yaml, "__with_libyaml__", False):
             yaml.resolver.Resolver.__init__(self)
 else:  # a PyYAML built without libyaml
     _FastLoader = _Loader
+
+
+for _loader in {_Loader, _FastLoader}:
+    _loader.add_constructor("tag:yaml.org,2002:int", _construct_int)
 
 
 def load_yaml(text: str) -> Any:

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from mdcpp_sim.errors import ExecutorError, InputError
+from mdcpp_sim.scenario.budget import DEFAULT_BUDGET, Budget
 from mdcpp_sim.studies.executors import connect_dask, run_dask, run_local
 from mdcpp_sim.studies.plan import make_plan, trial_seed
 from mdcpp_sim.studies.spec import load_study
@@ -49,7 +50,8 @@ class StudyResult:
 
 def study(path: str | os.PathLike, *, out: str | os.PathLike | None = None,
           trials: int | None = None, workers: int | None = None, executor: str = "local",
-          scheduler: str | None = None, progress: bool = True) -> StudyResult:
+          scheduler: str | None = None, progress: bool = True,
+          budget: Budget | None = DEFAULT_BUDGET) -> StudyResult:
     """Run the study in ``path`` (its missing runs), then write its summary and figures.
 
     ``out`` defaults to ``runs/study-<name>``; ``trials`` to the file's; ``workers`` (local
@@ -57,10 +59,11 @@ def study(path: str | os.PathLike, *, out: str | os.PathLike | None = None,
     address); ``progress`` draws a progress bar on stderr. Raises
     :class:`~mdcpp_sim.errors.InputError` for bad input, :class:`~mdcpp_sim.errors.ExecutorError`
     when the executor failed and lets ``KeyboardInterrupt`` through, after saying how to resume
-    (the rows recorded stay)."""
+    (the rows recorded stay). Every run's scenario must be within ``budget``
+    (:mod:`mdcpp_sim.scenario.budget`; None: no budget)."""
     from tqdm import tqdm
 
-    loaded = load_study(path)
+    loaded = load_study(path, budget)
     trials = trials if trials is not None else loaded.spec.trials
     if trials < 1:
         raise InputError(f"--trials {trials}: must be >= 1")

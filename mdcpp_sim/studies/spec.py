@@ -30,6 +30,7 @@ from mdcpp_sim.scenario import (
     validate,
     validate_scenario,
 )
+from mdcpp_sim.scenario.budget import DEFAULT_BUDGET, Budget
 from mdcpp_sim.scenario.overrides import switch_algorithm
 from mdcpp_sim.studies.layout import Layout, sweep_label
 
@@ -114,6 +115,7 @@ class Study:
     path: Path
     base_path: Path
     base_data: dict[str, Any]
+    budget: Budget | None = DEFAULT_BUDGET  # every run's scenario is checked against it
 
     @property
     def name(self) -> str:
@@ -140,16 +142,18 @@ class Study:
         return hashlib.sha256(blob.encode()).hexdigest()
 
 
-def load_study(path: str | Path) -> Study:
-    """Read and validate a study file and its base scenario; errors are :class:`ScenarioError`
-    naming the file and the field path."""
+def load_study(path: str | Path, budget: Budget | None = DEFAULT_BUDGET) -> Study:
+    """Read and validate a study file and its base scenario, each run's scenario within
+    ``budget`` (None: no budget); errors are :class:`ScenarioError` naming the file and the
+    field path."""
     data = read_yaml(path)
     spec = validate(StudySpec, data, str(path))
     base_path = Path(path).parent / spec.base
     if not base_path.is_file():
         raise ScenarioError(f"{path}: base: no scenario file {base_path}")
     base_data = read_yaml(base_path)
-    study = Study(spec=spec, path=Path(path), base_path=base_path, base_data=base_data)
+    study = Study(spec=spec, path=Path(path), base_path=base_path, base_data=base_data,
+                  budget=budget)
     for arm in spec.arms:  # every arm and sweep value must make a valid scenario before any run
         for value in arm_values(spec, arm):
             study_scenario(study, arm, value, seed=0)
@@ -180,7 +184,7 @@ def study_scenario(study: Study, arm: ArmSpec, value: Any, seed: int) -> dict[st
         switch_algorithm(data, arm.algorithm)
         apply_overrides(data, texts)
         data["seed"] = seed
-        sc = validate_scenario(data, str(study.base_path))
+        sc = validate_scenario(data, str(study.base_path), study.budget)
     except ScenarioError as e:
         raise ScenarioError(f"{where}: {e}") from None
     return sc.to_dict()

@@ -73,7 +73,8 @@ def execute_run(task: RunTask) -> Row:
     try:
         from mdcpp_sim.runner.runs import run
 
-        sc = validate_scenario(task.scenario, f"<{task.arm} trial {task.trial}>")
+        sc = validate_scenario(task.scenario, f"<{task.arm} trial {task.trial}>",
+                               budget=None)  # checked against the budget when planned
         row.update(result_row(run(sc, keep_trace=False, say=lambda text: None).result))
     except Exception as e:  # recorded, not raised: the study goes on
         tb = traceback.extract_tb(e.__traceback__)
