@@ -165,6 +165,9 @@ def _hostile(tmp_path: Path) -> dict[str, tuple[dict | str, str]]:
         "cell inf with a map": (_mdcpp(grid={"nx": 20, "ny": 20, "cell": math.inf,
                                              "map": {"file": office}}),
                                 "grid.cell: inf is not a finite number"),
+        "grid.map.origin NaN": (_mdcpp(grid={"nx": 20, "ny": 20, "cell": 10.0,
+                                             "map": {"file": office, "origin": [math.nan, 0]}}),
+                                "grid.map.origin[0]: nan is not a finite number"),
         "map origin NaN": (_mdcpp(grid={"nx": 20, "ny": 20, "cell": 10.0,
                                         "map": {"file": origin_nan}}),
                            "'origin' must be [x, y, yaw]"),
@@ -200,10 +203,10 @@ def _hostile(tmp_path: Path) -> dict[str, tuple[dict | str, str]]:
 
 
 HOSTILE = ["an integer of 5001 digits", "nx NaN with a map", "nx inf with a map",
-           "nx negative with a map", "cell inf with a map", "map origin NaN", "GeoJSON with inf",
-           "WKT with inf", "3000 x 3000 cells", "speeds of 1e-300", "a slow factor of 1e-300",
-           "eta_s 1e-9", "heartbeat_s 1e-9", "heartbeat_s of the smallest float", "1000 robots",
-           "5000 robots", "4M targets"]
+           "nx negative with a map", "cell inf with a map", "grid.map.origin NaN",
+           "map origin NaN", "GeoJSON with inf", "WKT with inf", "3000 x 3000 cells",
+           "speeds of 1e-300", "a slow factor of 1e-300", "eta_s 1e-9", "heartbeat_s 1e-9",
+           "heartbeat_s of the smallest float", "1000 robots", "5000 robots", "4M targets"]
 
 
 @pytest.mark.parametrize("case", HOSTILE)
@@ -212,6 +215,18 @@ def test_a_hostile_scenario_is_one_line(tmp_path, capsys, case):
     code, err = _validate(_write(tmp_path, data), capsys)
     line = _one_error_line(err)
     assert code == 2 and expected in line, err
+
+
+def test_an_override_or_a_study_file_with_a_number_no_field_takes_is_one_line(tmp_path, capsys):
+    p = _write(tmp_path, _mdcpp())
+    code, err = _validate(p, capsys, "--set", "seed=1" + "0" * 5000)
+    assert code == 2 and "seed: an integer of more than 4300 digits" in _one_error_line(err)
+    study = _write(tmp_path, f"name: s\nbase: {p.name}\ntrials: .nan\n"
+                             "arms: [{label: A, algorithm: sweeping}]\n", "study.yaml")
+    code = main(["study", str(study), "--out", str(tmp_path / "o")])
+    line = _one_error_line(capsys.readouterr().err)
+    assert code == 2 and "trials: nan is not a finite number" in line
+    assert not (tmp_path / "o").exists()
 
 
 def test_the_budget_refusal_says_how_to_run_it_anyway(tmp_path, capsys):
