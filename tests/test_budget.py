@@ -90,7 +90,7 @@ def _bombs(tmp_path: Path) -> dict[str, tuple[dict, str]]:
             "grid.blocked[0]: cell [100000, 100000] is outside the 8 x 8 grid"),
         "nx 1e6 with a map": (
             _mdcpp(grid={"nx": 1e6, "ny": 20, "cell": 10.0, "map": {"file": office}}),
-            "grid.nx: "),
+            "grid.nx: must be <= 10000 (got 1000000.0)"),
         "10000 x 10000 cells": (
             _mdcpp(grid={"nx": 10000, "ny": 10000, "cell": 10.0}),
             "(run budget): 10000 x 10000 cells, 2 robots, 2 targets, algorithm mdcpp: the run "
