@@ -15,13 +15,15 @@ from pydantic import (
     BeforeValidator,
     Field,
     SerializeAsAny,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
 
 from mdcpp_sim.api.grid import Grid
-from mdcpp_sim.api.params import AlgorithmParams, FieldError, StrictModel
+from mdcpp_sim.api.params import AlgorithmParams, FieldError, KeyPathError, StrictModel
 from mdcpp_sim.scenario.algorithms import AlgorithmUnavailable, algorithm_spec, installed
+from mdcpp_sim.scenario.budget import Budget, estimate, refusal, target_count
 from mdcpp_sim.scenario.events import TeamEvent, check_events
 
 ROBOT_ID_MAX = 999_999_999
@@ -223,6 +225,26 @@ class Blackout(StrictModel):
         return self
 
 
+PORT_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws")
+"""The zenoh link protocols whose endpoints are ``<protocol>/<host>:<port>``."""
+
+
+def endpoint_problem(endpoint: str) -> str | None:
+    """What is wrong with a zenoh endpoint's port (``tcp/127.0.0.1:99999``), or None: zenoh
+    takes such an endpoint into its configuration and fails only when the session opens. An
+    endpoint of another protocol (``unixsock-stream/PATH``) is left to zenoh."""
+    protocol, slash, rest = endpoint.partition("/")
+    if not slash or protocol not in PORT_PROTOCOLS:
+        return None
+    address = re.split(r"[?#]", rest, maxsplit=1)[0]
+    host, colon, port = address.rpartition(":")
+    if not colon or not host or host.endswith(":"):  # no port, or an IPv6 address alone
+        return f"{endpoint!r}: give {protocol}/HOST:PORT (a port from 0 to 65535)"
+    if not (port.isascii() and port.isdigit()) or int(port) > 65535:
+        return f"{endpoint!r}: the port {port!r} is not a whole number from 0 to 65535"
+    return None
+
+
 class ZenohConfig(StrictModel):
     """How the run's zenoh session is opened. The default is an embedded peer on loopback."""
 
@@ -235,6 +257,15 @@ class ZenohConfig(StrictModel):
     lease_ms: Annotated[int, Field(ge=100, le=INT_MAX)] | None = None
     tls: str | None = None  # a folder made by `mdcpp certs`: mutual TLS and the kernel's access
     # control (secure LAN mode, docs/agents.md)
+
+    @field_validator("listen", "connect")
+    @classmethod
+    def _endpoints(cls, endpoints: list[str]) -> list[str]:
+        for k, endpoint in enumerate(endpoints):
+            why = endpoint_problem(endpoint)
+            if why is not None:
+                raise KeyPathError([k], why)
+        return endpoints
 
 
 class CommConfig(StrictModel):
@@ -304,18 +335,25 @@ class Scenario(StrictModel):
 
 
     @model_validator(mode="after")
-    def _cross_checks(self) -> Scenario:
+    def _cross_checks(self, info: ValidationInfo) -> Scenario:
+        """The checks across fields, cheapest first: what the scenario asks for is checked
+        against the run budget (``context["budget"]``, if given) before anything of its size
+        is built; with ``context["map"]`` (a map's cells are still to come) the reach of the
+        free cells is left for the check with them."""
+        context = info.context or {}
         if not re.match(NAME_PATTERN, self.name):
             raise FieldError("name", f"{self.name!r}: use 1-80 letters, digits, '.', '_' and '-', "
                                      "starting with a letter or digit (it names the run's folder)")
         nx, ny, c = self.grid.nx, self.grid.ny, self.grid.cell
-        blocked = self.grid.blocked_cells()
         for k, b in enumerate(self.grid.blocked):
             corners = [b.start, b.end] if isinstance(b, CellRange) else [b]
             for i, j in corners:
                 if not (0 <= i < nx and 0 <= j < ny):
                     raise FieldError(f"grid.blocked[{k}]",
                                      f"cell [{i}, {j}] is outside the {nx} x {ny} grid")
+        if context.get("budget") is not None:
+            self._check_budget(context["budget"])
+        blocked = self.grid.blocked_cells()
         n_free = nx * ny - len(blocked)
         if n_free == 0:
             raise FieldError("grid.blocked", "every cell is blocked")
@@ -362,7 +400,8 @@ class Scenario(StrictModel):
             return f"({x}, {y}) is outside E0 [0, {nx * c}] x [0, {ny * c}]"
 
         check_events(self.events, sorted(ids), outside)
-        if blocked:  # the starts robots use: their own, else robots.start; joiners' too
+        if blocked and not context.get("map"):  # the starts robots use: their own, else
+            # robots.start; joiners' too
             used = [w for w in starts[1:]]
             if any(r.start is None for r in self.robots.team):
                 used.insert(0, starts[0])
@@ -374,6 +413,18 @@ class Scenario(StrictModel):
                 if robot_id not in ids:
                     raise FieldError(f"comm.blackouts[{k}]", f"no robot with id {robot_id}")
         return self
+
+    def _check_budget(self, budget: Budget) -> None:
+        """Refuse a run whose estimate (:mod:`~mdcpp_sim.scenario.budget`) is over
+        ``budget``, before its grid, targets or paths are built."""
+        targets = target_count(self)
+        if targets > self.grid.nx * self.grid.ny:
+            return  # refused below, with its field
+        why = refusal(estimate(self), budget)
+        if why is not None:
+            raise FieldError("(run budget)", f"{self.grid.nx} x {self.grid.ny} cells, "
+                             f"{len(self.robots.team)} robots, {targets} targets, algorithm "
+                             f"{self.algorithm.name}: {why}")
 
     def grid_model(self) -> Grid:
         """The grid the run is on, with its blocked cells."""
