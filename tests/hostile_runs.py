@@ -303,7 +303,8 @@ def run_case(case: Case, folder: Path, wall_limit_s: float = WALL_LIMIT_S) -> Ou
 
 def classify(code: int | None, stderr: str, past: bool, rss: int) -> str:
     """The :data:`OUTCOMES` class of a process that exited with ``code`` and wrote ``stderr``:
-    a refusal or failure is a last line ``mdcpp: ...`` and no traceback."""
+    a refusal or failure says ``mdcpp: ...`` why (the problems of a scenario each on a line of
+    their own after it) and shows no traceback."""
     if past:
         return "past_limit"
     if rss > MEMORY_LIMIT:
@@ -312,13 +313,15 @@ def classify(code: int | None, stderr: str, past: bool, rss: int) -> str:
         return "traceback"
     if code == 0:
         return "ran"
-    lines = stderr.strip().splitlines()
-    if not lines or not lines[-1].startswith("mdcpp: ") or lines[-1].startswith("mdcpp: warn"):
+    said = [line for line in stderr.splitlines()
+            if line.startswith("mdcpp: ") and not line.startswith("mdcpp: warning: ")]
+    if not said:
         return "traceback"
     return "refused" if code == 2 else "failed"
 
 
 def _first_line(stderr: str) -> str:
-    """The line that says what happened: a traceback's last line, or stderr's last."""
+    """The line that says what happened: the first error, else a traceback's last line."""
     lines = stderr.strip().splitlines()
-    return lines[-1][:300] if lines else ""
+    said = [line for line in lines if line.startswith(("mdcpp: error: ", "mdcpp: run failed"))]
+    return (said or lines or [""])[-1 if not said else 0][:300]

@@ -30,6 +30,7 @@ def test_cases_are_the_same_for_the_same_family_and_seed():
 @pytest.mark.parametrize(("code", "stderr", "past", "rss", "expect"), [
     (0, "", False, 10, "ran"),
     (2, "mdcpp: warning: x\nmdcpp: error: scenario.yaml: grid.nx: bad\n", False, 10, "refused"),
+    (2, "mdcpp: error: s.yaml: grid.nx: bad\ns.yaml: grid.ny: bad\n", False, 10, "refused"),
     (1, "mdcpp: run failed: an agent crashed\n", False, 10, "failed"),
     (1, "Traceback (most recent call last):\n  ...\nValueError: x\n", False, 10, "traceback"),
     (2, "mdcpp: error: x\nTraceback (most recent call last):\n", False, 10, "traceback"),
