@@ -50,6 +50,12 @@ class EventCheck:
         takes."""
         if not isinstance(kind, str) or kind not in self.kinds:
             raise Refused(f"kind {str(kind)[:40]!r} is not one its algorithm declares")
+        self.check_fields(kind, fields)
+
+    def check_fields(self, kind: str, fields: object) -> None:
+        """Raise :class:`Refused` unless ``fields`` are what an event of ``kind`` may carry,
+        whatever kinds the algorithm declares (a reader of a run whose algorithm is not
+        installed knows none)."""
         if not isinstance(fields, Mapping):
             raise Refused("its fields are not a map")
         _plain(fields, 0, [self.max_items], "fields")

@@ -31,8 +31,11 @@ from typing import Any
 from mdcpp_sim.api.algorithm import PARTITION, SEARCH_END, SEARCH_START, AlgorithmSpec, EventKind
 from mdcpp_sim.api.grid import Cell, Point
 from mdcpp_sim.errors import InputError
+from mdcpp_sim.output.run_folder import LINE_BASE_BYTES, LINE_BYTES_PER_CELL, MAX_SIDE, trace_lines
 from mdcpp_sim.scenario import AlgorithmUnavailable, algorithm_spec
 
+MAX_LINE = LINE_BASE_BYTES + LINE_BYTES_PER_CELL * MAX_SIDE**2
+"""The longest trace line :func:`read_trace` reads (a partition of the largest grid)."""
 IDLE, FAILED = "idle", "failed"
 """Modes besides a leg part's own (``transit``, ``detect``, ``interact``, ``reposition``)."""
 
@@ -152,20 +155,31 @@ class Replay:
 
 
 def read_trace(path: Path) -> Iterator[dict[str, Any]]:
-    """The events of a ``trace.jsonl``, in order (blank lines skipped); an
-    :class:`~mdcpp_sim.errors.InputError` names a line that is not JSON, or a file that cannot
-    be read."""
+    """The events of a ``trace.jsonl``, in order (blank lines skipped), as written: the run API
+    reads its own trace so; an :class:`~mdcpp_sim.errors.InputError` names a line that is not
+    JSON, or a file that cannot be read. The tools read a run folder, checked, through
+    :func:`mdcpp_sim.output.run_folder.read_run_folder`."""
+    for n, line in trace_lines(path, MAX_LINE):
+        if isinstance(line, str):
+            raise InputError(f"{path}:{n}: {line}")
+        if not line.strip():
+            continue
+        try:
+            yield json.loads(line.decode("utf-8"))
+        except (ValueError, RecursionError) as e:
+            why = e.msg if isinstance(e, json.JSONDecodeError) else type(e).__name__
+            raise InputError(f"{path}:{n}: not a JSON trace event ({why})") from None
+
+
+def _guarded(say: Callable[[dict[str, Any]], str | None], e: dict[str, Any]) -> str | None:
+    """What a plugin's ``label`` or ``log`` makes of event ``e``: its text, or None when it
+    fails on the event (its fields come from an agent, checked as plain JSON only, or from an
+    edited trace): the event is shown without it."""
     try:
-        with path.open(encoding="utf-8") as f:
-            for n, line in enumerate(f, 1):
-                if not line.strip():
-                    continue
-                try:
-                    yield json.loads(line)
-                except json.JSONDecodeError as e:
-                    raise InputError(f"{path}:{n}: not a JSON trace event ({e.msg})") from None
-    except OSError as e:
-        raise InputError(f"{path}: cannot read: {e.strerror or e}") from None
+        text = say(e)
+    except (TypeError, ValueError, KeyError, IndexError, AttributeError, ArithmeticError):
+        return None
+    return text if isinstance(text, str) else None
 
 
 def _installed(name: str) -> AlgorithmSpec | None:
@@ -179,7 +193,9 @@ def labeller(algorithm: str) -> Callable[[dict[str, Any]], str | None]:
     """What algorithm ``algorithm`` calls one of its events (None: it has no name for it, or
     the algorithm is not installed here)."""
     spec = _installed(algorithm)
-    return (lambda e: None) if spec is None else spec.label
+    if spec is None:
+        return lambda e: None
+    return lambda e: _guarded(spec.label, e)
 
 
 def log_line(algorithm: str) -> Callable[[dict[str, Any]], tuple[EventKind, str] | None]:
@@ -190,6 +206,9 @@ def log_line(algorithm: str) -> Callable[[dict[str, Any]], tuple[EventKind, str]
 
     def line(e: dict[str, Any]) -> tuple[EventKind, str] | None:
         kind = events.get(str(e.get("type")))
-        return None if kind is None or kind.log is None else (kind, kind.log(e))
+        if kind is None or kind.log is None:
+            return None
+        text = _guarded(kind.log, e)
+        return None if text is None else (kind, text)
 
     return line

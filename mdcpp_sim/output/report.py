@@ -31,6 +31,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from importlib import resources
@@ -43,8 +44,9 @@ from mdcpp_sim.api.algorithm import PARTITION, SEARCH_END, SEARCH_START
 from mdcpp_sim.errors import InputError
 from mdcpp_sim.output.animation import frame_times, robot_positions
 from mdcpp_sim.output.colours import robot_colour
-from mdcpp_sim.output.records import AtomicFile, check_result
-from mdcpp_sim.output.replay import labeller, read_trace
+from mdcpp_sim.output.records import AtomicFile
+from mdcpp_sim.output.replay import labeller
+from mdcpp_sim.output.run_folder import blocked_mask, read_run_folder, warn_on_stderr
 
 MAX_FRAMES = 400  # robot positions and message totals are sampled at this many times at most
 MODE_BINS = 600  # the timeline's time bins per robot
@@ -57,19 +59,6 @@ class _Robot:
     parts: list[tuple[float, float, str]] = field(default_factory=list)  # start, end, mode
     search: list[list[float]] = field(default_factory=list)  # [start, end] moving to find work
     waypoints: list[tuple[float, tuple[float, float]]] = field(default_factory=list)
-
-
-def _blocked(items: list[Any], nx: int) -> list[int]:
-    """The cell indices of ``grid.blocked`` (cells and ``{from, to}`` rectangles): obstacles,
-    drawn dark (docs/scenario.md, "Maps")."""
-    out: set[int] = set()
-    for b in items:
-        if isinstance(b, dict):
-            (i0, j0), (i1, j1) = b["from"], b["to"]
-            out.update(j * nx + i for i in range(i0, i1 + 1) for j in range(j0, j1 + 1))
-        else:
-            out.add(b[1] * nx + b[0])
-    return sorted(out)
 
 
 def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]],
@@ -117,8 +106,8 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]],
         elif kind == "messages":
             messages.append((t, int(e["sent"]), sum(int(v) for v in e["dropped"].values())))
         elif kind == PARTITION:
-            shares = [(int(robot_id), c[1] * nx + c[0]) for robot_id, cells in e["cells"].items()
-                      for c in cells]
+            shares = [(int(robot_id), c[1] * nx + c[0])
+                      for robot_id, cells in e.get("cells", {}).items() for c in cells]
             if e.get("initial"):
                 for robot_id, (i, j) in (e.get("goals") or {}).items():
                     shares.append((int(robot_id), j * nx + i))
@@ -141,8 +130,8 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]],
     left = _cells_left(initial, partitions, cover_t, times, ids)
     by_id = {int(r["id"]): r for r in result["robots"]}
     section = result["algorithm"]
-    figures = {int(r["id"]): _scalars(r) for r in section.get("robots", ())
-               if isinstance(r, dict) and "id" in r}
+    figures = {r["id"]: _scalars(r) for r in section.get("robots", ())
+               if isinstance(r, dict) and type(r.get("id")) is int}
     msgs = result.get("messages") or {}
     return {
         "summary": {
@@ -162,7 +151,8 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]],
             "ownership_violations": result["invariants"]["ownership_violations"],
         },
         "grid": {"nx": nx, "ny": ny, "cell": side},
-        **({"blocked": _blocked(g.get("blocked"), nx)} if g.get("blocked") else {}),
+        **({"blocked": np.flatnonzero(blocked_mask(g["blocked"], nx, ny)).tolist()}
+           if g.get("blocked") else {}),
         "targets": [c[1] * nx + c[0] for c in result["targets"]],
         "end": round(end, 3),  # as the cover times: the last cell is covered at the end
         "robots": [{"id": robot_id, "colour": robot_colour(k),
@@ -194,8 +184,9 @@ def _partition(e: dict[str, Any], label: str | None, t: float, shares: list[tupl
     A cell is moved when the partition gives it to another robot than its owner so far (as
     the world's ledger counts them); ``left`` is each member's uncovered cells before it."""
     members = [int(m) for m in e["members"]]
-    counts = np.bincount(owner[uncovered], minlength=max(members) + 1)
-    left = {str(m): int(counts[m]) for m in members}
+    owners, counts = np.unique(owner[uncovered], return_counts=True)
+    held = dict(zip(owners.tolist(), counts.tolist(), strict=True))
+    left = {str(m): held.get(m, 0) for m in members}
     flows: dict[tuple[int, int], int] = {}
     changes = []
     for robot_id, k in shares:
@@ -220,31 +211,35 @@ def _cells_left(owner0: list[int], partitions: list[dict[str, Any]],
                 cover_t: list[float | None], times: np.ndarray, ids: list[int]
                 ) -> dict[int, list[int]]:
     """Each robot's owned, not yet covered cells at each frame time."""
-    own = np.array(owner0 or [0] * len(cover_t))
+    # owners as 1 + their place in ids (0: nobody), so that counting takes len(ids) bins
+    # however large the ids
+    place = {robot_id: k + 1 for k, robot_id in enumerate(ids)}
+    own = np.array([place.get(o, 0) for o in owner0] if owner0 else [0] * len(cover_t),
+                   dtype=np.int64)
     covered_at = np.array([math.inf if c is None else c for c in cover_t])
     out: dict[int, list[int]] = {robot_id: [] for robot_id in ids}
     k = 0
     for t in times:
         while k < len(partitions) and partitions[k]["t"] <= t:
             for cell, robot_id in partitions[k]["changes"]:
-                own[cell] = robot_id
+                own[cell] = place.get(robot_id, 0)
             k += 1
-        counts = np.bincount(own[covered_at > t], minlength=max(ids, default=0) + 1)
+        counts = np.bincount(own[covered_at > t], minlength=len(ids) + 1)
         for robot_id in ids:
-            out[robot_id].append(int(counts[robot_id]))
+            out[robot_id].append(int(counts[place[robot_id]]))
     return out
 
 
 def _mode_bins(parts: list[tuple[float, float, str]], end: float, bins: int) -> str:
     """The mode a robot spent most of each of ``bins`` equal time bins of [0, end] in, one
     letter a bin (:data:`MODE_CODES`; ``-`` for idle: in no leg part)."""
-    if end <= 0:
-        return "-" * bins
     width = end / bins
+    if not width > 0:
+        return "-" * bins
     spent = np.zeros((bins, len(MODES)))
     col = {m: k for k, m in enumerate(MODES)}
     for a, b, mode in parts:
-        b = min(b, end)
+        a, b = max(a, 0.0), min(b, end)
         if b <= a or mode not in col:
             continue
         first, last = int(a // width), min(bins - 1, int(b // width))
@@ -271,8 +266,13 @@ def _escape(text: str) -> str:
 
 
 def _write(path: Path, text: str) -> Path:
-    with AtomicFile(path) as tmp:
-        tmp.write_text(text, encoding="utf-8")
+    """``text`` into ``path``, atomically; an :class:`InputError` when it cannot be written
+    (a folder in its place, a read-only folder)."""
+    try:
+        with AtomicFile(path) as tmp:
+            tmp.write_text(text, encoding="utf-8")
+    except OSError as e:
+        raise InputError(f"{e.filename or path}: cannot write: {e.strerror or e}") from None
     return path
 
 
@@ -285,12 +285,16 @@ def _load_json(path: Path) -> dict[str, Any]:
         raise InputError(f"{path}: not JSON ({e.msg})") from None
 
 
-def write_run_report(run_dir: Path) -> Path:
-    """Write ``report.html`` into a run's folder from its ``result.json`` and ``trace.jsonl``."""
-    result = _load_json(run_dir / "result.json")
-    check_result(result, run_dir / "result.json")
-    name = result["algorithm"]["name"]
-    data = run_report_data(result, read_trace(run_dir / "trace.jsonl"), labeller(name))
+def write_run_report(run_dir: Path, say: Callable[[str], None] = warn_on_stderr) -> Path:
+    """Write ``report.html`` into a run's folder from its ``result.json`` and ``trace.jsonl``,
+    as :func:`~mdcpp_sim.output.run_folder.read_run_folder` reads them; ``say`` is told of the
+    trace lines skipped, in one line."""
+    folder = read_run_folder(run_dir)
+    result, name = folder.result, folder.algorithm
+    data = run_report_data(result, folder.events(), labeller(name))
+    warning = folder.warning()
+    if warning:
+        say(warning)
     title = f"{result['scenario']} - {name} - seed {result['seed']}"
     return _write(run_dir / "report.html", _page("report_run.html", title, data))
 
@@ -348,7 +352,9 @@ def write_study_report(study_dir: Path) -> Path:
 def write_report(folder: Path) -> Path:
     """``mdcpp report FOLDER``: the run page of a run folder, or the study page of a study
     folder, told apart by what the folder holds."""
-    if (folder / "result.json").is_file() and (folder / "trace.jsonl").is_file():
+    if not folder.is_dir():
+        raise InputError(f"{folder}: no such folder")
+    if any(os.path.lexists(folder / name) for name in ("result.json", "trace.jsonl")):
         return write_run_report(folder)
     if (folder / "summary.json").is_file() and (folder / "runs.csv").is_file():
         return write_study_report(folder)

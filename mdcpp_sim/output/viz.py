@@ -14,7 +14,7 @@ absence into an input error that names the extra.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,8 +25,9 @@ from mdcpp_sim.api.algorithm import PARTITION
 from mdcpp_sim.api.grid import Cell, Point
 from mdcpp_sim.errors import InputError
 from mdcpp_sim.output.colours import ROBOT_COLOURS
-from mdcpp_sim.output.records import AtomicFile, check_result
-from mdcpp_sim.output.replay import FAILED, Moved, Replay, labeller, log_line, read_trace
+from mdcpp_sim.output.records import AtomicFile
+from mdcpp_sim.output.replay import FAILED, Moved, Replay, labeller, log_line
+from mdcpp_sim.output.run_folder import read_run_folder, warn_on_stderr
 
 WORLD = "world"  # the frame every message is in: metres, origin at the grid's lower-left corner
 GRID_COVER_STEPS = 400
@@ -82,6 +83,11 @@ class RunSetup:
     @property
     def n_cells(self) -> int:
         return self.nx * self.ny
+
+
+def _u16(robot_id: int) -> int:
+    """A robot id as ``/grid`` holds it: 16 bits, ids beyond 65535 as 65535."""
+    return min(robot_id, 0xFFFF)
 
 
 def _rgb(hex_colour: str) -> tuple[float, float, float]:
@@ -144,7 +150,7 @@ class RunPublisher:
         elif kind == "covered":
             cell = (int(event["cell"][0]), int(event["cell"][1]))
             if cell in self.replay.covered_by and self._covered_by[cell[1], cell[0]] == 0:
-                self._covered_by[cell[1], cell[0]] = self.replay.covered_by[cell]
+                self._covered_by[cell[1], cell[0]] = _u16(self.replay.covered_by[cell])
                 self._publish_cells([cell], t)
                 self._since_grid += 1
                 if self._since_grid >= self._grid_step:
@@ -209,7 +215,7 @@ class RunPublisher:
 
     def _partition(self, event: dict[str, Any], moved: list[Moved], t: float) -> None:
         for mv in moved:
-            self._owner[mv.cell[1], mv.cell[0]] = mv.after
+            self._owner[mv.cell[1], mv.cell[0]] = _u16(mv.after)
         members = ", ".join(str(r) for r in event.get("members", []))
         if event.get("initial"):
             shares = ", ".join(f"robot {r} {len(c)}" for r, c in event.get("cells", {}).items())
@@ -352,35 +358,31 @@ def summary_text(result: dict[str, Any]) -> str:
             f"{result['cells_total']} cells covered: {result['reason']}")
 
 
-def write_run_mcap(run_dir: Path) -> Path:
+def write_run_mcap(run_dir: Path, say: Callable[[str], None] = warn_on_stderr) -> Path:
     """``mdcpp mcap RUN_DIR``: make ``run.mcap`` again from the folder's ``trace.jsonl`` and
-    ``result.json``, by the same path a run takes; returns its path."""
-    import json
-
-    trace, result_path = run_dir / "trace.jsonl", run_dir / "result.json"
-    for need in (trace, result_path):
-        if not need.is_file():
-            raise InputError(f"{run_dir}: no {need.name} (not a run folder, or a run that did "
-                             f"not finish writing its records)")
+    ``result.json``, as :func:`~mdcpp_sim.output.run_folder.read_run_folder` reads them, by
+    the same path a run takes; returns its path. ``say`` is told of the trace lines skipped,
+    in one line."""
+    folder = read_run_folder(run_dir)
+    result, config = folder.result, folder.result["config"]
+    setup = RunSetup(folder.grid.nx, folder.grid.ny, folder.grid.cell, folder.targets,
+                     folder.team, folder.start,
+                     f"{config['name']} - {folder.algorithm} - seed {config['seed']}",
+                     folder.algorithm)
+    path = run_dir / "run.mcap"
     try:
-        result = json.loads(result_path.read_text(encoding="utf-8"))
-        check_result(result, result_path)
-        setup = RunSetup.from_config(result["config"], result["targets"])
-    except (ValueError, KeyError, TypeError, IndexError) as e:
-        raise InputError(f"{result_path}: not a result.json mdcpp wrote ({e})") from None
-    recorder = McapRecorder(run_dir / "run.mcap", setup)
+        recorder = McapRecorder(path, setup)
+    except (OSError, RuntimeError) as e:  # a folder in its place, a read-only folder
+        raise InputError(f"{path}: cannot write: {getattr(e, 'strerror', None) or e}") from None
     ok = False
     try:
-        for k, event in enumerate(read_trace(trace)):
-            try:
-                recorder(event)
-            except (KeyError, TypeError, ValueError, IndexError) as e:
-                raise InputError(f"{trace}: line {k + 1}: not an event mdcpp wrote "
-                                 f"({e!r})") from None
+        for event in folder.events():
+            recorder(event)
         recorder.finish(float(result["end_time_s"]), summary_text(result))
         ok = True
-    except ValueError as e:  # a line that is not JSON
-        raise InputError(f"{trace}: {e}") from None
     finally:
         recorder.close(keep=ok)
+    warning = folder.warning()
+    if warning:
+        say(warning)
     return recorder.path
