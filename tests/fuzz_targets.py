@@ -16,11 +16,16 @@ round trip (a loaded scenario validates again to itself, a decoded envelope re-p
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import gc
+import io
+import json
 import math
 import re
+import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -522,3 +527,270 @@ def check_host_steps(steps: list[bytes]) -> str:
 
 
 TARGETS["host_steps"] = Target("host_steps", STEPS, check_host_steps)
+
+
+# --- run folders, as mdcpp report and mdcpp mcap read them -----------------------------------
+
+RUN_FOLDER_SCENARIO = scenario_dict(
+    grid={"nx": 6, "ny": 6, "cell": 10.0, "blocked": [[3, 3], {"from": [0, 5], "to": [1, 5]}]},
+    targets={"cells": [[0, 0], [2, 3], [5, 5]]}, robots={"start": [0.0, 0.0], "team": TABLE1},
+    algorithm={"name": "mdcpp"})
+"""A small MDCPP run with rounds and obstacles: the folder every run_folder example mutates."""
+RECORDS = ("result.json", "trace.jsonl", "timing.json", "report.html", "run.mcap")
+_RUN: dict[str, Path] = {}
+
+
+def base_run_folder() -> Path:
+    """The real run folder of :data:`RUN_FOLDER_SCENARIO` (made once a process, with its
+    report.html and run.mcap)."""
+    if "dir" not in _RUN:
+        from mdcpp_sim.runner import run
+
+        out = _DIR / "base-run"
+        run(RUN_FOLDER_SCENARIO, out=out, figures=False, report=True, mcap=True,
+            say=lambda text: None)
+        _RUN["dir"] = out
+    return _RUN["dir"]
+
+
+CELL_EDGES = st.sampled_from([[6, 0], [0, 6], [-1, 0], [3, 3], [0.5, 1], [True, 0], [1], [],
+                              [0, 0, 0], "x", [2**64, 0], [10**400, 1]])
+FIELD_VALUES = st.one_of(
+    values(8), CELL_EDGES, HUGE_INTS, FLOATS,
+    st.sampled_from(["x", -1, -1e-9, 2.0**32, 1e308, 5e-324, [], {}, [0.0, math.nan],
+                     {"1": "x"}, {"1": [[0, 0]], "9": [[1, 1]]}, [1, 1], [99], "members",
+                     list(range(3000)), [[[[[[[[[[[]]]]]]]]]]]]))
+"""Values to put in a record's field: any value, and values at the edges of the fields the
+tools read (cells outside the grid, times out of range, wrong types, huge and deep arrays)."""
+LINE_EDITS = ("drop", "dup", "swap", "truncate", "junk", "blank", "nan", "deep", "bigint",
+              "huge", "crlf", "kind")
+FILE_EDITS = ("folder", "devnull", "devzero", "empty", "missing", "loop", "junk", "truncate",
+              "bom")
+
+
+@st.composite
+def run_folder_edits(draw: st.DrawFn) -> list[tuple]:
+    """One to four edits of a real run folder: a trace line dropped, repeated, moved, cut,
+    replaced by junk bytes, NaN, deep nesting, a 5,000-digit integer or a line over the cap; a
+    trace event's field replaced, removed or its kind changed; a field of result.json replaced
+    or removed, or result.json any value; a record replaced by a folder, a symlink to /dev/null
+    or /dev/zero or to itself, an empty file, binary junk, cut short, or removed."""
+    edits = []
+    for _ in range(draw(st.integers(1, 4))):
+        what = draw(st.sampled_from(["line"] * 3 + ["event"] * 3 + ["result"] * 3
+                                    + ["file"] * 2 + ["whole"]))
+        at = draw(st.integers(0, 2**16))
+        if what == "line":
+            edits.append(("line", at, draw(st.sampled_from(LINE_EDITS)),
+                          draw(st.binary(min_size=1, max_size=24))))
+        elif what in ("event", "result"):
+            edits.append((what, at, draw(st.integers(0, 2**16)),
+                          draw(st.one_of(st.just(_DELETE), FIELD_VALUES))))
+        elif what == "whole":
+            edits.append(("whole", draw(st.one_of(values(6), st.sampled_from(
+                [[], None, "x", 2, {"schema_version": 1}, {"schema_version": 3}])))))
+        else:
+            edits.append(("file", draw(st.sampled_from(RECORDS)), draw(st.sampled_from(
+                FILE_EDITS)), at))
+    return edits
+
+
+_DELETE = "<delete>"
+
+
+def _edit_lines(lines: list[bytes], at: int, edit: str, junk: bytes, cap: int) -> None:
+    k = at % len(lines) if lines else 0
+    if edit == "drop" and lines:
+        del lines[k]
+    elif edit == "dup" and lines:
+        lines.insert(k, lines[k])
+    elif edit == "swap" and len(lines) > 1:
+        lines[k], lines[k - 1] = lines[k - 1], lines[k]
+    elif edit == "truncate" and lines:
+        lines[k] = lines[k][:at % max(1, len(lines[k]))]
+    elif edit == "junk":
+        lines.insert(k, junk)
+    elif edit == "blank":
+        lines.insert(k, b"   \t")
+    elif edit == "nan":
+        lines.insert(k, b'{"t": NaN, "type": "covered", "robot": 1, "cell": [0, 0]}')
+    elif edit == "deep":
+        lines.insert(k, b"[" * 200_000 + b"]" * 200_000)
+    elif edit == "bigint":
+        lines.insert(k, b'{"t": 1, "type": "messages", "sent": 1' + b"0" * 5000 + b"}")
+    elif edit == "huge":
+        lines.insert(k, b'{"t": 1, "type": "x", "pad": "' + b"a" * (cap + 10) + b'"}')
+    elif edit == "crlf" and lines:
+        lines[k] = lines[k] + b"\r"
+    elif edit == "kind" and lines:
+        e = _json_or_none(lines[k])
+        if isinstance(e, dict):
+            e["type"] = ["move", "covered", "partition", "messages", "failed", "search_start",
+                         "lock", "presumed", "nope"][at % 9]
+            lines[k] = json.dumps(e).encode()
+
+
+def _json_or_none(line: bytes) -> Any:
+    try:
+        return json.loads(line)
+    except ValueError:
+        return None
+
+
+def _replace_at(data: Any, pick: int, value: Any) -> Any:
+    """``data`` with the field (or element) number ``pick`` of its paths replaced by ``value``,
+    or removed (:data:`_DELETE`)."""
+    paths = [p for p in _paths(data) if p]
+    if not paths:
+        return data
+    path = paths[pick % len(paths)]
+    parent = _at(data, path[:-1])
+    if value == _DELETE:
+        del parent[path[-1]]
+    else:
+        parent[path[-1]] = copy.deepcopy(value)
+    return data
+
+
+def _apply_file_edit(path: Path, edit: str, at: int) -> None:
+    if path.is_symlink() or path.is_file():
+        path.unlink()
+    elif path.is_dir():
+        shutil.rmtree(path)
+    original = base_run_folder() / path.name
+    if edit == "folder":
+        path.mkdir()
+        (path / "x").write_text("inside", encoding="utf-8")
+    elif edit in ("devnull", "devzero"):
+        path.symlink_to(f"/dev/{edit[3:]}")
+    elif edit == "loop":
+        path.symlink_to(path.name)
+    elif edit == "empty":
+        path.write_bytes(b"")
+    elif edit == "junk":
+        path.write_bytes(bytes(range(256)) * (1 + at % 4))
+    elif edit == "truncate" and original.is_file():
+        data = original.read_bytes()
+        path.write_bytes(data[:at % max(1, len(data))])
+    elif edit == "bom" and original.is_file():
+        path.write_bytes(b"\xef\xbb\xbf" + original.read_bytes())
+
+
+def make_run_folder(edits: list[tuple], where: Path) -> Path:
+    """A copy of the base run folder at ``where`` with ``edits`` applied (run_folder_edits)."""
+    base = base_run_folder()
+    shutil.copytree(base, where, symlinks=True)
+    cap = 2**20 + 64 * 36
+    for edit in edits:
+        kind = edit[0]
+        trace, result = where / "trace.jsonl", where / "result.json"
+        if kind in ("line", "event"):
+            if not trace.is_file() or trace.is_symlink():
+                continue
+            lines = trace.read_bytes().splitlines()
+            if kind == "line":
+                _edit_lines(lines, edit[1], edit[2], edit[3], cap)
+            elif lines:
+                k = edit[1] % len(lines)
+                e = _json_or_none(lines[k])
+                if e is not None:
+                    lines[k] = json.dumps(_replace_at(e, edit[2], edit[3])).encode()
+            trace.write_bytes(b"\n".join(lines) + b"\n")
+        elif kind in ("result", "whole"):
+            if not result.is_file() or result.is_symlink():
+                continue
+            data = _json_or_none(result.read_bytes())
+            data = edit[1] if kind == "whole" else _replace_at(data, edit[1], edit[3])
+            result.write_text(json.dumps(data, indent=2), encoding="utf-8")
+        else:
+            _apply_file_edit(where / edit[1], edit[2], edit[3])
+    return where
+
+
+def run_cli(argv: list[str]) -> tuple[int, str]:
+    """``mdcpp ARGV`` in this process, as the command line runs it: its exit status and what it
+    printed on stderr."""
+    from mdcpp_sim.cli import main
+
+    err, out = io.StringIO(), io.StringIO()
+    try:
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+            code = main(argv)
+    finally:
+        gc.unfreeze()  # main freezes what is alive: let the examples' garbage go
+    return code, err.getvalue()
+
+
+def _trace_line_count(folder: Path) -> int:
+    """How many lines ``folder``'s trace holds, if it is a regular file (else none may be
+    read)."""
+    trace = folder / "trace.jsonl"
+    try:
+        if not trace.is_file() or not trace.stat().st_size:
+            return 0
+        data = trace.read_bytes()
+    except OSError:
+        return 0
+    return data.count(b"\n") + (not data.endswith(b"\n"))
+
+
+@contextlib.contextmanager
+def counted_trace_reads(budget: int) -> Iterator[list[int]]:
+    """Count the trace lines the tools read (one count per reading of the trace), and fail
+    (an AssertionError) at the first line past ``budget``: the work is bounded by the input,
+    checked by counting, not by the clock, and a reader that would not end fails at once."""
+    from mdcpp_sim.output import run_folder
+
+    real, reads = run_folder.trace_lines, []
+
+    def counted(path: Path, cap: int) -> Iterator[tuple[int, bytes | str]]:
+        reads.append(0)
+        for item in real(path, cap):
+            reads[-1] += 1
+            assert reads[-1] <= budget, f"read over {budget} lines of {path}"
+            yield item
+
+    run_folder.trace_lines = counted
+    try:
+        yield reads
+    finally:
+        run_folder.trace_lines = real
+
+
+def check_folder_commands(folder: Path) -> str:
+    """``mdcpp report`` and ``mdcpp mcap`` on ``folder``: each exits 0, with at most a one-line
+    warning and the file written, or 2 with one line naming a file of the folder; never
+    anything else (any other exception fails the check). Each reads the trace at most once,
+    and no more lines than it holds (counted_trace_reads)."""
+    outcomes = []
+    budget = _trace_line_count(folder)
+    for command, made in (("report", "report.html"), ("mcap", "run.mcap")):
+        with counted_trace_reads(budget) as reads:
+            code, err = run_cli([command, str(folder)])
+        assert len(reads) <= 1, (command, reads)
+        assert "Traceback" not in err, (command, err)
+        lines = err.splitlines()
+        assert code in (0, 2), (command, code, err)
+        assert len(lines) <= 1, (command, err)
+        if code == 2:
+            assert lines and lines[0].startswith(f"mdcpp: error: {folder}"), (command, err)
+            what = lines[0].removeprefix(f"mdcpp: error: {folder}").lstrip("/")
+            outcomes.append(f"{command}:" + re.sub(r"[0-9]+", "N", what)[:70])
+        else:
+            assert (folder / made).is_file(), command
+            assert not lines or lines[0].startswith("mdcpp: warning: "), (command, err)
+            outcomes.append(f"{command}:ok" + ("+skipped" if lines else ""))
+    return ",".join(outcomes)
+
+
+def check_run_folder(edits: list[tuple]) -> str:
+    """An edited real run folder through ``mdcpp report`` and ``mdcpp mcap``
+    (check_folder_commands)."""
+    where = Path(tempfile.mkdtemp(prefix="run-", dir=_DIR)) / "run"
+    try:
+        return check_folder_commands(make_run_folder(edits, where))
+    finally:
+        shutil.rmtree(where.parent)
+
+
+TARGETS["run_folder"] = Target("run_folder", run_folder_edits(), check_run_folder)

@@ -112,3 +112,13 @@ def test_a_report_whose_next_event_is_before_time_zero_is_rejected():
             Report.unpack(msgpack.packb([[], 0, nxt, None]))
     assert Report.unpack(msgpack.packb([[], 0, 0.0, None])).next == 0.0
     assert Report.unpack(msgpack.packb([[], 0, math.inf, None])).next == math.inf
+
+
+def test_an_integer_no_float_holds_in_a_record_is_refused_not_raised():
+    """``mdcpp report`` and ``mdcpp mcap`` died with an OverflowError traceback on a trace
+    event or a result.json field holding 10^400 (``math.isfinite`` of an int that no float
+    holds raises; found by the run_folder target): the event is now skipped, the field an
+    input error."""
+    from fuzz_targets import check_run_folder
+
+    assert check_run_folder([("event", 0, 0, 10**400)]) == "report:ok+skipped,mcap:ok+skipped"

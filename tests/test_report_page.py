@@ -206,7 +206,7 @@ def test_run_page_in_chromium(fig3_run, tmp_path):
 
 def _embedded(run: Path) -> str:
     text = (run / "report.html").read_text(encoding="utf-8")
-    return re.search(r"const DATA = (\{.*?\});\n", text, re.S).group(1).replace("<\\/", "</")
+    return re.search(r"const DATA = (\{.*?\});\n", text, re.S).group(1)
 
 
 @pytest.mark.slow

@@ -22,7 +22,8 @@ from mdcpp_sim.errors import InputError
 class AtomicFile:
     """A file written under a temporary name, ``<name><suffix>``, then renamed into place.
 
-    As a context manager it gives the temporary path, renames it when the block ends normally
+    As a context manager it removes a stale temporary file (never writing through a symlink or
+    into a FIFO left there), gives the temporary path, renames it when the block ends normally
     and removes it when the block fails, so a reader never sees a half-written file. Writers that
     outlive a block (:class:`TraceWriter`) call :meth:`end` themselves.
     ``suffix`` keeps the real extension last where a writer picks the format by it
@@ -48,6 +49,7 @@ class AtomicFile:
             self.discard()
 
     def __enter__(self) -> Path:
+        self.discard()  # a stale one, which may be a symlink or a FIFO: never written through
         return self.tmp
 
     def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:

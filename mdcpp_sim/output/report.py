@@ -28,10 +28,12 @@ run's own record, never to frames x cells):
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
 import os
+import re
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from importlib import resources
@@ -46,7 +48,12 @@ from mdcpp_sim.output.animation import frame_times, robot_positions
 from mdcpp_sim.output.colours import robot_colour
 from mdcpp_sim.output.records import AtomicFile
 from mdcpp_sim.output.replay import labeller
-from mdcpp_sim.output.run_folder import blocked_mask, read_run_folder, warn_on_stderr
+from mdcpp_sim.output.run_folder import (
+    blocked_mask,
+    read_run_folder,
+    warn_on_stderr,
+    within_memory,
+)
 
 MAX_FRAMES = 400  # robot positions and message totals are sampled at this many times at most
 MODE_BINS = 600  # the timeline's time bins per robot
@@ -256,9 +263,12 @@ def _mode_bins(parts: list[tuple[float, float, str]], end: float, bins: int) -> 
 
 
 def _page(template: str, title: str, data: dict[str, Any]) -> str:
-    blob = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+    # every "<" as \u003c (only strings hold one): no text of the records can end the
+    # script or open a comment in it
+    blob = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("<", "\\u003c")
     text = resources.files("mdcpp_sim.output").joinpath(template).read_text(encoding="utf-8")
-    return text.replace("__TITLE__", _escape(title)).replace("__DATA__", blob)
+    fill = {"__TITLE__": _escape(title), "__DATA__": blob}  # in one pass: neither inside other
+    return re.sub("__TITLE__|__DATA__", lambda m: fill[m.group()], text)
 
 
 def _escape(text: str) -> str:
@@ -268,11 +278,14 @@ def _escape(text: str) -> str:
 def _write(path: Path, text: str) -> Path:
     """``text`` into ``path``, atomically; an :class:`InputError` when it cannot be written
     (a folder in its place, a read-only folder)."""
+    target = AtomicFile(path)
     try:
-        with AtomicFile(path) as tmp:
+        with target as tmp:
             tmp.write_text(text, encoding="utf-8")
     except OSError as e:
-        raise InputError(f"{e.filename or path}: cannot write: {e.strerror or e}") from None
+        with contextlib.suppress(OSError):  # a rename that failed leaves the temporary file
+            target.discard()
+        raise InputError(f"{path}: cannot write: {e.strerror or e}") from None
     return path
 
 
@@ -289,14 +302,16 @@ def write_run_report(run_dir: Path, say: Callable[[str], None] = warn_on_stderr)
     """Write ``report.html`` into a run's folder from its ``result.json`` and ``trace.jsonl``,
     as :func:`~mdcpp_sim.output.run_folder.read_run_folder` reads them; ``say`` is told of the
     trace lines skipped, in one line."""
-    folder = read_run_folder(run_dir)
-    result, name = folder.result, folder.algorithm
-    data = run_report_data(result, folder.events(), labeller(name))
+    with within_memory(run_dir):
+        folder = read_run_folder(run_dir)
+        result, name = folder.result, folder.algorithm
+        data = run_report_data(result, folder.events(), labeller(name))
+        title = f"{result['scenario']} - {name} - seed {result['seed']}"
+        path = _write(run_dir / "report.html", _page("report_run.html", title, data))
     warning = folder.warning()
     if warning:
         say(warning)
-    title = f"{result['scenario']} - {name} - seed {result['seed']}"
-    return _write(run_dir / "report.html", _page("report_run.html", title, data))
+    return path
 
 
 def study_report_data(summary: dict[str, Any], rows: list[dict[str, str]],

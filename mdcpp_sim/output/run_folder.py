@@ -17,6 +17,7 @@ and :meth:`RunFolder.warning` says so in one line.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -59,6 +60,16 @@ KERNEL_EVENTS = ("move", "covered", "double_covered", "messages", "failed", "pau
 def warn_on_stderr(text: str) -> None:
     """The command line's way of warning: ``mdcpp: warning: <text>`` on stderr."""
     print(f"mdcpp: warning: {text}", file=sys.stderr, flush=True)
+
+
+@contextlib.contextmanager
+def within_memory(run_dir: Path) -> Iterator[None]:
+    """A :class:`MemoryError` in the block (a folder whose records claim more than this machine
+    holds: a grid of 10^8 cells) as an :class:`InputError` naming the folder."""
+    try:
+        yield
+    except MemoryError:
+        raise InputError(f"{run_dir}: too large for this machine's memory") from None
 
 
 def _finite(s: str) -> float:
@@ -124,7 +135,12 @@ def _int(x: object, lo: int = 0, hi: int = 2**63 - 1) -> bool:
 
 
 def _num(x: object, lo: float = -math.inf, hi: float = math.inf) -> bool:
-    return type(x) in (int, float) and math.isfinite(x) and lo <= x <= hi
+    """A JSON number that is a finite float (an integer too: 10^400 is not one), in [lo, hi]
+    (the comparisons are exact, and false for NaN)."""
+    if type(x) not in (int, float):
+        return False
+    big = sys.float_info.max
+    return -big <= x <= big and lo <= x <= hi
 
 
 def _time(x: object) -> bool:
@@ -171,14 +187,17 @@ def blocked_mask(items: list[Any], nx: int, ny: int) -> np.ndarray:
     """``grid.blocked`` (cells and ``{from, to}`` rectangles, checked in the grid) as a
     ``ny`` x ``nx`` mask, in time proportional to the items and the cells (a difference array,
     however large the rectangles)."""
-    diff = np.zeros((ny + 1, nx + 1), dtype=np.int64)
+    if not items:
+        return np.zeros((ny, nx), dtype=bool)
+    diff = np.zeros((ny + 1, nx + 1), dtype=np.int32)  # fewer items than 2^31: result.json's cap
     for b in items:
         (i0, j0), (i1, j1) = (b["from"], b["to"]) if isinstance(b, dict) else (b, b)
         diff[j0, i0] += 1
         diff[j0, i1 + 1] -= 1
         diff[j1 + 1, i0] -= 1
         diff[j1 + 1, i1 + 1] += 1
-    return np.cumsum(np.cumsum(diff, axis=0), axis=1)[:ny, :nx] > 0
+    rows = np.cumsum(diff, axis=0, dtype=np.int32)
+    return np.cumsum(rows, axis=1, dtype=np.int32)[:ny, :nx] > 0
 
 
 # --- the folder ---------------------------------------------------------------------------------
@@ -357,7 +376,7 @@ def read_run_folder(run_dir: Path) -> RunFolder:
     if not run_dir.is_dir():
         raise InputError(f"{run_dir}: no such folder")
     path = run_dir / "result.json"
-    for need in (path, run_dir / "trace.jsonl"):
+    for need in (run_dir / "trace.jsonl", path):
         if not need.exists() and not need.is_symlink():
             raise InputError(f"{run_dir}: no {need.name} (not a run folder, or a run that did "
                              f"not finish writing its records)")

@@ -13,6 +13,8 @@ absence into an input error that names the extra.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -27,7 +29,7 @@ from mdcpp_sim.errors import InputError
 from mdcpp_sim.output.colours import ROBOT_COLOURS
 from mdcpp_sim.output.records import AtomicFile
 from mdcpp_sim.output.replay import FAILED, Moved, Replay, labeller, log_line
-from mdcpp_sim.output.run_folder import read_run_folder, warn_on_stderr
+from mdcpp_sim.output.run_folder import read_run_folder, warn_on_stderr, within_memory
 
 WORLD = "world"  # the frame every message is in: metres, origin at the grid's lower-left corner
 GRID_COVER_STEPS = 400
@@ -326,7 +328,10 @@ class McapRecorder:
         self._target = AtomicFile(path)
         self._target.discard()
         self.publisher = RunPublisher(setup)
-        self._writer = foxglove.open_mcap(self._target.tmp, context=self.publisher.context)
+        try:
+            self._writer = foxglove.open_mcap(self._target.tmp, context=self.publisher.context)
+        except RuntimeError as e:  # the SDK's I/O error (a read-only folder)
+            raise OSError(errno.EIO, str(e), str(self._target.tmp)) from None
         self._writer.write_metadata("mdcpp", {"title": setup.title, "time": "simulated "
                                     "seconds since the run's start, as nanoseconds"})
 
@@ -337,11 +342,16 @@ class McapRecorder:
         self.publisher.finish(end, summary)
 
     def close(self, keep: bool = True) -> None:
-        """Finish the file; it takes its final name with ``keep``, else it is removed."""
+        """Finish the file; it takes its final name with ``keep``, else it is removed. An
+        :class:`OSError` when it cannot be finished (a full disk), the file removed."""
         if self._writer is None:
             return
-        self._writer.close()
-        self._writer = None
+        writer, self._writer = self._writer, None
+        try:
+            writer.close()
+        except RuntimeError as e:  # the SDK's I/O error
+            self._target.discard()
+            raise OSError(errno.EIO, str(e), str(self._target.tmp)) from None
         self._target.end(keep)
 
 
@@ -363,25 +373,28 @@ def write_run_mcap(run_dir: Path, say: Callable[[str], None] = warn_on_stderr) -
     ``result.json``, as :func:`~mdcpp_sim.output.run_folder.read_run_folder` reads them, by
     the same path a run takes; returns its path. ``say`` is told of the trace lines skipped,
     in one line."""
-    folder = read_run_folder(run_dir)
-    result, config = folder.result, folder.result["config"]
-    setup = RunSetup(folder.grid.nx, folder.grid.ny, folder.grid.cell, folder.targets,
-                     folder.team, folder.start,
-                     f"{config['name']} - {folder.algorithm} - seed {config['seed']}",
-                     folder.algorithm)
-    path = run_dir / "run.mcap"
-    try:
-        recorder = McapRecorder(path, setup)
-    except (OSError, RuntimeError) as e:  # a folder in its place, a read-only folder
-        raise InputError(f"{path}: cannot write: {getattr(e, 'strerror', None) or e}") from None
-    ok = False
-    try:
-        for event in folder.events():
-            recorder(event)
-        recorder.finish(float(result["end_time_s"]), summary_text(result))
-        ok = True
-    finally:
-        recorder.close(keep=ok)
+    with within_memory(run_dir):
+        folder = read_run_folder(run_dir)
+        result, config = folder.result, folder.result["config"]
+        setup = RunSetup(folder.grid.nx, folder.grid.ny, folder.grid.cell, folder.targets,
+                         folder.team, folder.start,
+                         f"{config['name']} - {folder.algorithm} - seed {config['seed']}",
+                         folder.algorithm)
+        path = run_dir / "run.mcap"
+        try:
+            recorder = McapRecorder(path, setup)
+            ok = False
+            try:
+                for event in folder.events():
+                    recorder(event)
+                recorder.finish(float(result["end_time_s"]), summary_text(result))
+                ok = True
+            finally:
+                recorder.close(keep=ok)
+        except OSError as e:  # a folder in its place, a read-only folder, a full disk
+            with contextlib.suppress(OSError):
+                AtomicFile(path).discard()
+            raise InputError(f"{path}: cannot write: {e.strerror or e}") from None
     warning = folder.warning()
     if warning:
         say(warning)
