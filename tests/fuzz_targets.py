@@ -12,6 +12,8 @@ MDCPP message body ends in a parsed value or the module's own error with a messa
 :class:`~mdcpp_sim.errors.InputError`, :class:`EnvelopeError`, :class:`ReportError`,
 :class:`DownError`, :class:`Malformed`), never another exception; a parsed value survives its own
 round trip (a loaded scenario validates again to itself, a decoded envelope re-packs to itself).
+A run folder, however damaged, ends ``mdcpp report`` and ``mdcpp mcap`` in the file written or
+in one error line (``check_folder_commands``).
 """
 
 from __future__ import annotations
@@ -633,7 +635,7 @@ def _edit_lines(lines: list[bytes], at: int, edit: str, junk: bytes, cap: int) -
 def _json_or_none(line: bytes) -> Any:
     try:
         return json.loads(line)
-    except ValueError:
+    except (ValueError, RecursionError):  # junk, or nested too deep
         return None
 
 

@@ -2,7 +2,8 @@
 
 The targets and their properties are in ``tests/fuzz_targets.py``: scenario data and files,
 ``--set`` overrides, envelopes, the kernel's wire messages both ways, an agent host stepped with
-whatever arrives, and the MDCPP agents' message check. Each runs :data:`fuzz_targets.CI`'s
+whatever arrives, the MDCPP agents' message check, and run folders through ``mdcpp report`` and
+``mdcpp mcap``. Each runs :data:`fuzz_targets.CI`'s
 examples here (derandomized, no deadline; in the full suite, not the inner loop);
 ``benchmarks/fuzz_campaign.py`` runs the same targets for as long as asked. The regression
 tests at the end are the bugs fuzzing found.
@@ -25,7 +26,7 @@ def _hosts_session():
     close_session()
 
 
-@pytest.mark.slow  # about 12 s for all targets: the full suite (CI) runs them, not the inner loop
+@pytest.mark.slow  # about 18 s for all targets: the full suite (CI) runs them, not the inner loop
 @pytest.mark.parametrize("name", sorted(TARGETS))
 def test_every_input_ends_in_a_value_or_its_own_error(name):
     target = TARGETS[name]
@@ -122,3 +123,18 @@ def test_an_integer_no_float_holds_in_a_record_is_refused_not_raised():
     from fuzz_targets import check_run_folder
 
     assert check_run_folder([("event", 0, 0, 10**400)]) == "report:ok+skipped,mcap:ok+skipped"
+
+
+def test_a_result_json_robot_id_of_any_type_is_refused_not_raised(tmp_path):
+    """A ``result.json`` robot entry with ``id: []`` ended both tools with a TypeError
+    traceback (a list looked up among the team's ids; found by the run_folder campaign)."""
+    import json
+
+    from fuzz_targets import check_folder_commands, make_run_folder
+
+    folder = make_run_folder([], tmp_path / "run")
+    data = json.loads((folder / "result.json").read_text(encoding="utf-8"))
+    data["robots"][0]["id"] = []
+    (folder / "result.json").write_text(json.dumps(data), encoding="utf-8")
+    refused = "result.json: robots[N].id: must be a robot of the team"
+    assert check_folder_commands(folder) == f"report:{refused},mcap:{refused}"

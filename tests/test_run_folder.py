@@ -201,6 +201,10 @@ RESULT_EDITS = [
     ("config", lambda r: r.update(config="x"), "config: must be a map"),
     ("robots[0].id", lambda r: r["robots"][0].update(id="x"),
      "robots[0].id: must be a robot of the team"),
+    ("robots[0].id", lambda r: r["robots"][0].update(id=[1]),
+     "robots[0].id: must be a robot of the team"),
+    ("robots[0].id", lambda r: r["robots"][0].update(id=True),  # True == 1, robot 1's id
+     "robots[0].id: must be a robot of the team"),
     ("robots", lambda r: r["robots"].pop(), "robots: must be the team's robots"),
     ("robots[1].busy_time_s", lambda r: r["robots"][1].update(busy_time_s=None),
      "robots[1].busy_time_s: must be a number"),

@@ -456,7 +456,8 @@ def _folder(run_dir: Path, r: dict[str, Any], f: _Fields) -> RunFolder:
     seen = []
     for k, entry in enumerate(entries):
         where = f"robots[{k}]"
-        seen.append(f.need(entry, where, "id", lambda x: x in starts, "a robot of the team"))
+        seen.append(f.need(entry, where, "id", lambda x: _int(x) and x in starts,
+                           "a robot of the team"))
         for key in ("distance_m", "busy_time_s", "idle_time_s"):
             f.need(entry, where, key, _num, "a number")
         f.need(entry, where, "cells_covered", _int, "a count")
