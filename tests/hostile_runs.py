@@ -282,8 +282,9 @@ def run_case(case: Case, folder: Path, wall_limit_s: float = WALL_LIMIT_S) -> Ou
     command = [sys.executable, *(["-m"] if case.argv[0].startswith("mdcpp_sim") else []),
                *case.argv]
     t0 = time.monotonic()
-    proc = subprocess.Popen(command, cwd=folder, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, env=env, preexec_fn=_cap)
+    with open(folder / "stdout.txt", "wb") as stdout:
+        proc = subprocess.Popen(command, cwd=folder, stdout=stdout, stderr=subprocess.PIPE,
+                                env=env, preexec_fn=_cap)
     err: list[bytes] = []
     reader = threading.Thread(target=lambda: err.append(proc.stderr.read()))
     reader.start()
@@ -297,14 +298,16 @@ def run_case(case: Case, folder: Path, wall_limit_s: float = WALL_LIMIT_S) -> Ou
     text = b"".join(err).decode("utf-8", "replace")
     rss = usage.ru_maxrss * 1024
     seconds = time.monotonic() - t0
-    return Outcome(case, classify(code, text, killed.is_set(), rss), code, seconds, rss,
+    said = (folder / "stdout.txt").read_text(encoding="utf-8", errors="replace")
+    return Outcome(case, classify(code, text, killed.is_set(), rss, said), code, seconds, rss,
                    _first_line(text), text)
 
 
-def classify(code: int | None, stderr: str, past: bool, rss: int) -> str:
-    """The :data:`OUTCOMES` class of a process that exited with ``code`` and wrote ``stderr``:
-    a refusal or failure says ``mdcpp: ...`` why (the problems of a scenario each on a line of
-    their own after it) and shows no traceback."""
+def classify(code: int | None, stderr: str, past: bool, rss: int, stdout: str = "") -> str:
+    """The :data:`OUTCOMES` class of a process that exited with ``code`` and wrote ``stderr``
+    and ``stdout``: a refusal or failure says ``mdcpp: ...`` why (the problems of a scenario
+    each on a line of their own after it), or is a run that did not cover every cell (exit 1,
+    ``INCOMPLETE`` in its summary), and shows no traceback."""
     if past:
         return "past_limit"
     if rss > MEMORY_LIMIT:
@@ -315,7 +318,7 @@ def classify(code: int | None, stderr: str, past: bool, rss: int) -> str:
         return "ran"
     said = [line for line in stderr.splitlines()
             if line.startswith("mdcpp: ") and not line.startswith("mdcpp: warning: ")]
-    if not said:
+    if not said and not (code == 1 and "INCOMPLETE" in stdout):
         return "traceback"
     return "refused" if code == 2 else "failed"
 

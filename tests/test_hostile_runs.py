@@ -28,6 +28,7 @@ def test_cases_are_the_same_for_the_same_family_and_seed():
 
 
 @pytest.mark.parametrize(("code", "stderr", "past", "rss", "expect"), [
+    (1, "", False, 10, "traceback"),  # exit 1 saying nothing
     (0, "", False, 10, "ran"),
     (2, "mdcpp: warning: x\nmdcpp: error: scenario.yaml: grid.nx: bad\n", False, 10, "refused"),
     (2, "mdcpp: error: s.yaml: grid.nx: bad\ns.yaml: grid.ny: bad\n", False, 10, "refused"),
@@ -43,3 +44,9 @@ def test_cases_are_the_same_for_the_same_family_and_seed():
 ])
 def test_outcomes_are_classified(code, stderr, past, rss, expect):
     assert classify(code, stderr, past, rss) == expect
+
+
+def test_a_run_that_ends_incomplete_is_a_failure_not_a_bug():
+    assert classify(1, "", False, 10, "| paper | INCOMPLETE: 3/400 cells |\n") == "failed"
+    assert classify(1, "Traceback (most recent call last):\n", False, 10, "INCOMPLETE") \
+        == "traceback"

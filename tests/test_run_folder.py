@@ -133,6 +133,17 @@ def test_a_trace_line_that_is_not_an_event_of_the_run_is_skipped_and_counted(tmp
         assert (folder / name).read_bytes() == (base_run_folder() / name).read_bytes()
 
 
+def test_a_leg_that_would_end_after_the_run_is_taken(tmp_path):
+    """A robot so slow that its leg ends past any time the tools stamp (the run ends first, at
+    its time limit): the kernel's move event is the run's own, not skipped."""
+    folder = _copy(tmp_path)
+    _insert_line(folder, 40, b'{"t": 39.0, "type": "move", "robot": 1, "mode": "interact", '
+                             b'"from": [35.0, 40.0], "to": [35.0, 35.0], "speed": 7.9e-10, '
+                             b'"until": 6329764177.4}')
+    code, err = run_cli(["report", str(folder)])
+    assert (code, err) == (0, "")
+
+
 def test_a_line_over_the_cap_is_skipped_without_being_read_whole(tmp_path):
     folder = _copy(tmp_path)
     cap = 2**20 + 64 * 36  # the 6 x 6 grid's

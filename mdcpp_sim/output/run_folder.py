@@ -345,7 +345,7 @@ class _EventChecks:
                 return f"{where} 'mode' is not a string"
             if not (_point(e.get("from")) and _point(e.get("to"))):
                 return f"{where} 'from' and 'to' are not points [x, y]"
-            if not (_time(e.get("until")) and e["until"] >= e["t"]):
+            if not _num(e.get("until"), e["t"]):  # a leg may end after the run does
                 return f"{where} 'until' is not a time from its 't' on"
             if "speed" in e and not _num(e["speed"], 0.0):
                 return f"{where} 'speed' is not a number >= 0"
