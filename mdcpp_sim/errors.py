@@ -13,11 +13,16 @@ One small hierarchy; :func:`mdcpp_sim.cli.main` maps each class to an exit statu
   did not join or failed to start, the dask scheduler cannot be reached. Nothing is written.
 - :class:`RunError` (exit 1): a run that started and then failed (an agent crashed, the bus
   broke its contract). ``mdcpp run`` writes ``error.txt`` with :attr:`RunError.details`.
+  :class:`WriteError` is the kind raised when a record cannot be written (a full disk, a file
+  over the size limit, an I/O error, a permission lost midway): the records already written
+  are whole, the one being written is not left half-written.
 
 Every message is meant for the user, without a traceback.
 """
 
 from __future__ import annotations
+
+import errno
 
 
 class MdcppError(Exception):
@@ -46,6 +51,20 @@ class RunError(MdcppError):
     def __init__(self, message: str, details: str = "") -> None:
         super().__init__(message)
         self.details = details
+
+
+class WriteError(RunError):
+    """A record could not be written (``OSError``: ENOSPC, EFBIG, EIO, EACCES...): exit 1.
+
+    The message names the file and the system's reason; the file being written was removed
+    (its ``.part``), the records written before it are whole."""
+
+    @classmethod
+    def of(cls, path: object, e: OSError) -> WriteError:
+        """The error of writing ``path`` that failed with ``e``."""
+        name = errno.errorcode.get(e.errno or 0)
+        reason = f"{e.strerror or e}" + (f" ({name})" if name else "")
+        return cls(f"cannot write {path}: {reason}")
 
 
 class BusError(RunError):

@@ -7,7 +7,8 @@ Exit status, decided in one place (:func:`main`, from the classes of :mod:`mdcpp
 0 on success; 2 on input the user can fix (:class:`InputError`: the message names the file and
 the field, or the setting); 1 when the run could not start (:class:`SetupError`: nothing is
 written), when it started and failed (:class:`RunError`: ``error.txt`` has the details), or when
-it did not cover every cell (its records are written); 130 when interrupted (Ctrl-C), 143
+it did not cover every cell (its records are written), or when a record could not be written
+(:class:`WriteError`: a full disk; the records left are whole); 130 when interrupted (Ctrl-C), 143
 when terminated (SIGTERM), after the same clean-up. Never a traceback for any of these.
 """
 
@@ -24,13 +25,14 @@ from mdcpp_sim.cli.process import (
     reader_may_leave,
     sigterm_as_terminated,
 )
-from mdcpp_sim.errors import InputError, RunError, SetupError
+from mdcpp_sim.errors import InputError, RunError, SetupError, WriteError
 
 EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
 
 EXIT_STATUS: tuple[tuple[type[BaseException], int, str], ...] = (
     (InputError, EXIT_BAD_INPUT, "error: "),
     (SetupError, EXIT_FAILED, "error: "),
+    (WriteError, EXIT_FAILED, "error: "),
     (RunError, EXIT_FAILED, ""),
     (Terminated, EXIT_TERMINATED, "terminated"),
     (KeyboardInterrupt, EXIT_INTERRUPTED, "interrupted"),

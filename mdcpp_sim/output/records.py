@@ -3,28 +3,32 @@
 ``result.json`` holds only what the scenario and seed determine, serialised with fixed key order
 and indentation, so that identical runs give identical bytes. Wall-clock figures go to
 ``timing.json``. Files are written to a temporary name and renamed, so an interrupted run never
-leaves a half-written record behind.
+leaves a half-written record behind; one that cannot be written (a full disk, a file over the
+size limit, an I/O error) is removed and reported as a :class:`~mdcpp_sim.errors.WriteError`
+naming it, never a traceback (``docs/records.md``, "When a record cannot be written").
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, NoReturn
 
 from mdcpp_sim import RESULT_SCHEMA
-from mdcpp_sim.errors import InputError
+from mdcpp_sim.errors import InputError, WriteError
 
 
 class AtomicFile:
     """A file written under a temporary name, ``<name><suffix>``, then renamed into place.
 
     As a context manager it gives the temporary path, renames it when the block ends normally
-    and removes it when the block fails, so a reader never sees a half-written file. Writers that
-    outlive a block (:class:`TraceWriter`) call :meth:`end` themselves.
+    and removes it when the block fails, so a reader never sees a half-written file; an
+    ``OSError`` of the block or of the rename becomes a :class:`WriteError` naming the file.
+    Writers that outlive a block (:class:`TraceWriter`) call :meth:`end` themselves.
     ``suffix`` keeps the real extension last where a writer picks the format by it
     (``.part.png``)."""
 
@@ -33,12 +37,23 @@ class AtomicFile:
         self.tmp = path.with_name(path.name + suffix)
 
     def commit(self) -> None:
-        """Give the temporary file its final name."""
-        os.replace(self.tmp, self.path)
+        """Give the temporary file its final name (removed if it cannot be: a
+        :class:`WriteError`)."""
+        try:
+            os.replace(self.tmp, self.path)
+        except OSError as e:
+            self.fail(e)
 
     def discard(self) -> None:
-        """Remove the temporary file, if there is one."""
-        self.tmp.unlink(missing_ok=True)
+        """Remove the temporary file, if there is one (a failure to is left unsaid: the error
+        that made the file useless is the one to report)."""
+        with contextlib.suppress(OSError):
+            self.tmp.unlink(missing_ok=True)
+
+    def fail(self, e: OSError) -> NoReturn:
+        """Remove the temporary file and raise the :class:`WriteError` of ``e``."""
+        self.discard()
+        raise WriteError.of(self.path, e) from None
 
     def end(self, keep: bool) -> None:
         """:meth:`commit` with ``keep``, else :meth:`discard`."""
@@ -50,7 +65,10 @@ class AtomicFile:
     def __enter__(self) -> Path:
         return self.tmp
 
-    def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: object) -> None:
+        if isinstance(exc, OSError):
+            self.fail(exc)
         self.end(keep=exc_type is None)
 
 
@@ -108,20 +126,40 @@ class TraceWriter:
         self._target = AtomicFile(path)
         self._file: IO[str] | None = self._target.tmp.open("w", encoding="utf-8")
         self._flushed = time.monotonic()
+        self.failed = False  # a write failed: the file was removed
 
     def __call__(self, event: dict[str, Any]) -> None:
-        assert self._file is not None
-        self._file.write(_encode_event(event) + "\n")
-        now = time.monotonic()
-        if now - self._flushed >= self.FLUSH_S:
-            self._file.flush()
-            self._flushed = now
+        if self._file is None:
+            assert self.failed, "the trace is closed"
+            return  # a run stopping after a failed write: the trace is gone already
+        try:
+            self._file.write(_encode_event(event) + "\n")
+            now = time.monotonic()
+            if now - self._flushed >= self.FLUSH_S:
+                self._file.flush()
+                self._flushed = now
+        except OSError as e:
+            self._fail(e)
 
     def close(self, keep: bool = True) -> None:
         """Finish the file; with ``keep`` it takes its final name (a failed run keeps it too),
-        without it is removed (a run that could not start leaves no trace file)."""
+        without it is removed (a run that could not start leaves no trace file). One whose
+        last bytes cannot be written is removed: a :class:`WriteError`."""
         if self._file is None:
             return
-        self._file.close()
+        try:
+            self._file.close()
+        except OSError as e:
+            self._fail(e)
         self._file = None
         self._target.end(keep)
+
+    def _fail(self, e: OSError) -> NoReturn:
+        """A write failed: the file has a torn last line, so it is closed and removed, and the
+        run stops with the :class:`WriteError` (a trace is whole or not there)."""
+        file, self._file = self._file, None
+        self.failed = True
+        if file is not None:
+            with contextlib.suppress(OSError):
+                file.close()  # its buffer cannot be written either
+        self._target.fail(e)

@@ -26,9 +26,9 @@ from pathlib import Path
 from typing import Any
 
 from mdcpp_sim.api.algorithm import OnFailure
-from mdcpp_sim.errors import InputError, RunError
+from mdcpp_sim.errors import InputError, RunError, WriteError
 from mdcpp_sim.output.progress import RunProgress
-from mdcpp_sim.output.records import TraceWriter, write_json
+from mdcpp_sim.output.records import AtomicFile, TraceWriter, write_json
 from mdcpp_sim.output.replay import read_trace
 from mdcpp_sim.runner.deployment import (
     Deployment,
@@ -226,7 +226,6 @@ def _run(sc: Scenario, deployment: Deployment, out: Path | None, made: list[Path
          animate: bool, report: bool, mcap: bool, live: Live | None, progress: bool,
          say: Say, freeze: bool) -> RunResult:
     from mdcpp_sim.kernel.simulation import Simulation
-    from mdcpp_sim.output.viz import summary_text
 
     trace = None
     if out is not None:
@@ -266,16 +265,47 @@ def _run(sc: Scenario, deployment: Deployment, out: Path | None, made: list[Path
         raise
     sinks.extend(views)
     try:
+        return _finish(sim, out, trace, views, watch, events, say, figures=figures,
+                       snapshots=snapshots, animate=animate, report=report)
+    except WriteError as e:
+        if out is None:
+            raise
+        told = _error_txt(out, f"{e}\n\nThe records left in {out} are whole: the one named "
+                               f"was not written (nor its .part kept). Free some space (or "
+                               f"fix the folder) and run again.\n")
+        raise WriteError(f"{e}; the records left are whole ({told})") from None
+
+
+def _error_txt(out: Path, text: str) -> str:
+    """Write ``error.txt`` (atomically, if at all: it may fail for the reason it tells);
+    returns where the details are, for the one-line message."""
+    try:
+        with AtomicFile(out / "error.txt") as tmp:
+            tmp.write_text(text, encoding="utf-8")
+    except WriteError as e:
+        return f"no error.txt either: {e}"
+    return f"details in {out / 'error.txt'}"
+
+
+def _finish(sim: Any, out: Path | None, trace: TraceWriter | None, views: list,
+            watch: RunProgress, events: list[dict[str, Any]] | None, say: Say, *,
+            figures: bool, snapshots: int | None, animate: bool, report: bool) -> RunResult:
+    """:func:`_run` once the simulation is built: run it, close its trace and views, write
+    its records."""
+    from mdcpp_sim.output.viz import summary_text
+
+    try:
         with sim:
             outcome = sim.run(keep_interrupted=True)
         for view in views:
             view.finish(outcome.result["end_time_s"], summary_text(outcome.result))
+    except WriteError:
+        raise
     except RunError as e:
         if out is None:
             raise
-        (out / "error.txt").write_text(f"{e}\n\n{e.details}\n{traceback.format_exc()}",
-                                       encoding="utf-8")
-        raise RunError(f"run failed: {e} (details in {out / 'error.txt'})", e.details) from None
+        told = _error_txt(out, f"{e}\n\n{e.details}\n{traceback.format_exc()}")
+        raise RunError(f"run failed: {e} ({told})", e.details) from None
     except KeyboardInterrupt:  # outside the run's steps (e.g. while closing): the trace only
         if out is not None:
             say(f"partial trace in {out / 'trace.jsonl'}")
