@@ -331,7 +331,8 @@ def test_a_study_folder_whose_runs_csv_cannot_be_read(tmp_path, capsys):
     prepare_out(out, load_study(study), 1)  # the folder of this very study ...
     (out / "runs.csv").mkdir()  # ... with something in the way of its runs.csv
     code, _, err = run_cli(["study", str(study), "--out", str(out)], capsys)
-    assert_clean_failure(code, err, 2, f"{out / 'runs.csv'}: cannot read: Is a directory")
+    assert_clean_failure(code, err, 2, f"{out / 'runs.csv'}: a folder, not a file this study "
+                                       f"writes")
 
 
 # --- command-line arguments checked before anything is written ------------------------------

@@ -79,6 +79,17 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
                        encoding="utf-8")
 
 
+def write_error_txt(out: Path, text: str) -> str:
+    """Write ``out/error.txt`` (atomically, if at all: it may fail for the very reason it
+    tells, a full disk); returns where the details are, for the one-line message."""
+    try:
+        with AtomicFile(out / "error.txt") as tmp:
+            tmp.write_text(text, encoding="utf-8")
+    except WriteError as e:
+        return f"no error.txt either: {e}"
+    return f"details in {out / 'error.txt'}"
+
+
 def check_result(result: Any, path: Path) -> None:
     """``result`` (read from ``path``) is a ``result.json`` of this version's layout; else an
     :class:`InputError` saying what it is (``docs/records.md`` lists the versions)."""

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
-import shutil
 from pathlib import Path
 
 from mdcpp_sim.errors import InputError
@@ -46,14 +45,31 @@ def missing_folders(path: Path) -> list[Path]:
 RECORD_PATTERNS = ("result.json", "timing.json", "error.txt", "trace.jsonl", "run.mcap",
                    "coverage.png", "coverage.gif", "report.html", "partitions", "agent-*.log",
                    "*.part", "*.part.png", "*.part.gif")
-"""What ``mdcpp run`` writes into its folder: what ``--force`` clears before a new run."""
+"""What ``mdcpp run`` writes into its folder: what ``--force`` clears before a new run (files
+only, and the ``partitions`` folder of the PNGs it wrote)."""
+
+PARTITIONS, PARTITION_PATTERNS = "partitions", ("partition_*.png", "partition_*.part.png")
+"""The one folder a run writes, and what it writes in it."""
+
+RUN_MARKERS = ("result.json", "timing.json", "trace.jsonl", "trace.jsonl.part", "run.mcap",
+               "coverage.png", "coverage.gif", PARTITIONS)
+"""What only a run writes: a folder holding any of them is a run's (a study refuses it)."""
+
+STUDY_MARKERS = ("study.json", "runs.csv", "runs.rejected.csv", "summary.json", "summary.md")
+"""What only a study writes: a folder holding any of them is a study's (a run refuses it, even
+with ``--force``: it would remove the study's ``report.html``)."""
 
 
 def claim_run_folder(out: Path, force: bool) -> None:
     """A run never destroys or mixes earlier results: an ``--out`` folder of ``mdcpp run``
     that already holds anything is refused, unless ``force``, which first removes an earlier
-    run's records (:data:`RECORD_PATTERNS`; other files stay). A missing folder is fine."""
+    run's records (:data:`RECORD_PATTERNS`; other files stay). A study's folder is refused
+    whatever ``force`` says. A missing folder is fine."""
     if out.is_dir() and any(out.iterdir()):
+        study = [name for name in STUDY_MARKERS if os.path.lexists(out / name)]
+        if study:
+            raise InputError(f"--out {out}: a study's folder ({', '.join(study)}), not a "
+                             f"run's: give the run another --out")
         if not force:
             raise InputError(f"--out {out}: folder is not empty (an earlier run's records?); "
                              f"give a new folder, or add --force to replace that run's records")
@@ -77,17 +93,49 @@ def make_out_dir(out: Path) -> list[Path]:
 
 
 def clear_records(out: Path) -> None:
-    """Remove what an earlier run wrote into ``out`` (:data:`RECORD_PATTERNS`)."""
+    """Remove what an earlier run wrote into ``out`` (:data:`RECORD_PATTERNS`): files (and
+    symbolic links, not what they point to) of those names, empty folders of those names, and
+    ``partitions`` if it holds only a run's partition maps. Anything else under those names (a
+    folder ``result.json`` with files in it, a ``partitions`` with other files) is the user's:
+    refused, before anything is removed."""
+    doomed: list[Path] = []
     for pattern in RECORD_PATTERNS:
-        for path in out.glob(pattern):
-            try:
-                if path.is_dir() and not path.is_symlink():
-                    shutil.rmtree(path)
-                else:
-                    path.unlink()
-            except OSError as e:
-                raise InputError(f"--out {out}: --force cannot remove {path}: "
-                                 f"{e.strerror or e}") from None
+        for path in sorted(out.glob(pattern)):
+            if path.is_symlink() or path.is_file():
+                doomed.append(path)
+            elif path.name == PARTITIONS and path.is_dir():
+                doomed.extend(_partition_maps(out, path))
+                doomed.append(path)
+            elif path.is_dir() and not any(path.iterdir()):
+                doomed.append(path)  # empty: in the way, and nothing of the user's
+            else:
+                what = "a folder with files in it" if path.is_dir() else "not a file"
+                raise InputError(f"--out {out}: --force removes only the files a run writes, "
+                                 f"and {path} is {what}: move it away, or give another --out")
+    for path in doomed:
+        try:
+            if path.is_dir() and not path.is_symlink():
+                path.rmdir()
+            else:
+                path.unlink()
+        except OSError as e:
+            raise InputError(f"--out {out}: --force cannot remove {path}: "
+                             f"{e.strerror or e}") from None
+
+
+def _partition_maps(out: Path, folder: Path) -> list[Path]:
+    """The partition maps in a run's ``partitions`` folder, or an :class:`InputError` if it
+    holds anything else."""
+    maps, other = [], []
+    for path in sorted(folder.iterdir()):
+        ours = any(path.match(p) for p in PARTITION_PATTERNS)
+        (maps if ours and (path.is_symlink() or path.is_file()) else other).append(path)
+    if other:
+        raise InputError(f"--out {out}: --force removes only the files a run writes, and "
+                         f"{folder} holds others ({', '.join(p.name for p in other[:3])}"
+                         f"{', ...' if len(other) > 3 else ''}): move them away, or give "
+                         f"another --out")
+    return maps
 
 
 def remove_empty(folders: list[Path]) -> None:

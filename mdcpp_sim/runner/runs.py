@@ -28,7 +28,7 @@ from typing import Any
 from mdcpp_sim.api.algorithm import OnFailure
 from mdcpp_sim.errors import InputError, RunError, WriteError
 from mdcpp_sim.output.progress import RunProgress
-from mdcpp_sim.output.records import AtomicFile, TraceWriter, write_json
+from mdcpp_sim.output.records import TraceWriter, write_error_txt, write_json
 from mdcpp_sim.output.replay import read_trace
 from mdcpp_sim.runner.deployment import (
     Deployment,
@@ -270,21 +270,10 @@ def _run(sc: Scenario, deployment: Deployment, out: Path | None, made: list[Path
     except WriteError as e:
         if out is None:
             raise
-        told = _error_txt(out, f"{e}\n\nThe records left in {out} are whole: the one named "
-                               f"was not written (nor its .part kept). Free some space (or "
-                               f"fix the folder) and run again.\n")
+        told = write_error_txt(out, f"{e}\n\nThe records left in {out} are whole: the one "
+                                    f"named was not written (nor its .part kept). Free some "
+                                    f"space (or fix the folder) and run again.\n")
         raise WriteError(f"{e}; the records left are whole ({told})") from None
-
-
-def _error_txt(out: Path, text: str) -> str:
-    """Write ``error.txt`` (atomically, if at all: it may fail for the reason it tells);
-    returns where the details are, for the one-line message."""
-    try:
-        with AtomicFile(out / "error.txt") as tmp:
-            tmp.write_text(text, encoding="utf-8")
-    except WriteError as e:
-        return f"no error.txt either: {e}"
-    return f"details in {out / 'error.txt'}"
 
 
 def _finish(sim: Any, out: Path | None, trace: TraceWriter | None, views: list,
@@ -304,7 +293,7 @@ def _finish(sim: Any, out: Path | None, trace: TraceWriter | None, views: list,
     except RunError as e:
         if out is None:
             raise
-        told = _error_txt(out, f"{e}\n\n{e.details}\n{traceback.format_exc()}")
+        told = write_error_txt(out, f"{e}\n\n{e.details}\n{traceback.format_exc()}")
         raise RunError(f"run failed: {e} ({told})", e.details) from None
     except KeyboardInterrupt:  # outside the run's steps (e.g. while closing): the trace only
         if out is not None:

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mdcpp_sim.errors import ExecutorError, InputError
+from mdcpp_sim.errors import ExecutorError, InputError, WriteError
 from mdcpp_sim.studies.executors import connect_dask, run_dask, run_local
 from mdcpp_sim.studies.plan import make_plan, trial_seed
 from mdcpp_sim.studies.spec import load_study
@@ -56,10 +56,9 @@ def study(path: str | os.PathLike, *, out: str | os.PathLike | None = None,
     pool) to the CPU count; ``executor`` is ``local`` or ``dask`` (with ``scheduler``, its
     address); ``progress`` draws a progress bar on stderr. Raises
     :class:`~mdcpp_sim.errors.InputError` for bad input, :class:`~mdcpp_sim.errors.ExecutorError`
-    when the executor failed and lets ``KeyboardInterrupt`` through, after saying how to resume
-    (the rows recorded stay)."""
-    from tqdm import tqdm
-
+    when the executor failed, :class:`~mdcpp_sim.errors.WriteError` when a record cannot be
+    written (a full disk: ``error.txt`` if it can be), and lets ``KeyboardInterrupt`` through,
+    after saying how to resume (the rows recorded stay)."""
     loaded = load_study(path)
     trials = trials if trials is not None else loaded.spec.trials
     if trials < 1:
@@ -76,6 +75,23 @@ def study(path: str | os.PathLike, *, out: str | os.PathLike | None = None,
     out = Path(out) if out is not None else Path("runs") / f"study-{loaded.name}"
     plan = make_plan(loaded, trials)
     client = connect_dask(scheduler) if executor == "dask" else None
+    try:
+        return _study(loaded, plan, out, trials, workers, client, scheduler, progress)
+    except WriteError as e:
+        from mdcpp_sim.output.records import write_error_txt
+
+        told = write_error_txt(out, f"{e}\n\nThe records left in {out} are whole (runs.csv "
+                                    f"holds every run recorded so far): free some space (or "
+                                    f"fix the folder) and run the same command again to "
+                                    f"resume.\n") if out.is_dir() else "nothing written"
+        raise WriteError(f"{e}; the records left are whole ({told})") from None
+
+
+def _study(loaded: Any, plan: list[Any], out: Path, trials: int, workers: int, client: Any,
+           scheduler: str | None, progress: bool) -> StudyResult:
+    """:func:`study` once its input is checked: the folder, the runs, the summary."""
+    from tqdm import tqdm
+
     try:
         prepare_out(out, loaded, trials)
         store = RunStore.open(out / "runs.csv",
@@ -107,7 +123,7 @@ def study(path: str | os.PathLike, *, out: str | os.PathLike | None = None,
                     run_dask(todo, client, on_row)
                 else:
                     run_local(todo, workers, on_row)
-            except (ExecutorError, KeyboardInterrupt):
+            except (ExecutorError, WriteError, KeyboardInterrupt):
                 done = sum(1 for t in plan if t.key in store.rows)
                 print(f"mdcpp study: {done} of {len(plan)} runs are recorded in "
                       f"{out / 'runs.csv'}: run the same command again to resume",
@@ -118,6 +134,7 @@ def study(path: str | os.PathLike, *, out: str | os.PathLike | None = None,
     wall = time.perf_counter() - t0
     rows = [store.rows[t.key] for t in plan if t.key in store.rows]
     summary, files = _summarise(loaded, trials, out, rows)
+    (out / "error.txt").unlink(missing_ok=True)  # an earlier attempt's: this one got through
     return StudyResult(rows, summary, out, len(todo), wall, files)
 
 
@@ -130,14 +147,15 @@ def plan_check(study: Any, plan: list[Any]) -> PlanCheck:
 def _summarise(study: Any, trials: int, out: Path, rows: list[Row]
                ) -> tuple[dict[str, Any], list[Path]]:
     """Write ``summary.json``, ``summary.md``, the figures and the study page."""
-    from mdcpp_sim.output.records import write_json
+    from mdcpp_sim.output.records import AtomicFile, write_json
     from mdcpp_sim.output.report import write_study_report
     from mdcpp_sim.studies.figures import write_study_figures
     from mdcpp_sim.studies.stats import markdown_table, summarise
 
     summary = summarise(rows, study.layout(), study.name, trials)
     write_json(out / "summary.json", summary)
-    (out / "summary.md").write_text(markdown_table(summary), encoding="utf-8")
+    with AtomicFile(out / "summary.md") as tmp:
+        tmp.write_text(markdown_table(summary), encoding="utf-8")
     files = write_study_figures(out, summary, rows, study.layout())
     files.append(write_study_report(out))
     return summary, files

@@ -6,24 +6,29 @@ run again. Every row is checked on resume (types, a key and seed of the study's 
 duplicate): a bad row is moved to ``runs.rejected.csv`` and its run runs again. Rows are
 written only by the study's process, one whole line per ``write`` followed by flush and fsync,
 so a kill can at worst leave a last line without its newline, which :meth:`RunStore.open`
-drops. Problems with the folder are :class:`~mdcpp_sim.errors.InputError` naming the file and
-what to do.
+drops; a write that fails part-way (a full disk) is cut off again at once
+(:class:`~mdcpp_sim.errors.WriteError`). The whole folder is checked before anything is written
+to it (:func:`check_folder`): problems with it are :class:`~mdcpp_sim.errors.InputError`
+naming the file (and the line or field) and what to do.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
+import math
 import os
+import stat
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
 from mdcpp_sim import __version__
-from mdcpp_sim.errors import InputError
-from mdcpp_sim.output.records import write_json
-from mdcpp_sim.runner.folders import make_out_dir
+from mdcpp_sim.errors import InputError, WriteError
+from mdcpp_sim.output.records import AtomicFile, write_json
+from mdcpp_sim.runner.folders import RUN_MARKERS, make_out_dir
 from mdcpp_sim.scenario import algorithm_spec
 from mdcpp_sim.studies.spec import Study
 
@@ -40,6 +45,8 @@ KERNEL_FIGURES: dict[str, type] = {
 }
 """The kernel's figures of a run that every row holds, and their types."""
 TAIL_COLUMNS = ("targets_sha", "error", "wall_s")
+NON_NEGATIVE = frozenset(KERNEL_FIGURES) | {"wall_s"}
+"""The columns that count or time something: a row with a negative one is not a run's."""
 
 
 def study_columns(algorithms: Iterable[str]) -> dict[str, type | None]:
@@ -106,10 +113,13 @@ class RunStore:
             raise InputError(f"{path}: cannot read: {e.strerror or e}; use another --out") from None
         if data and not data.endswith(b"\n"):
             cut = data.rfind(b"\n") + 1
-            with path.open("r+b") as f:
-                f.truncate(cut)
-                f.flush()
-                os.fsync(f.fileno())
+            try:
+                with path.open("r+b") as f:
+                    f.truncate(cut)
+                    f.flush()
+                    os.fsync(f.fileno())
+            except OSError as e:
+                raise WriteError.of(path, e) from None
             notes.append(f"dropped a torn last line of {path} (an interrupted write)")
             data = data[:cut]
         try:
@@ -121,7 +131,11 @@ class RunStore:
             _append_line(path, _csv_line(names))
             return cls(path, columns, {}, notes)
         lines = text.splitlines(keepends=True)
-        header = tuple(next(csv.reader([lines[0]]), []))
+        try:
+            header = tuple(next(csv.reader([lines[0]]), []))
+        except csv.Error as e:
+            raise InputError(f"{path}: line 1: not a runs.csv header ({e}); use another "
+                             f"--out") from None
         if header != names:
             version = ("schema_version 1, written by an older mdcpp study"
                        if "schema_version" not in header else f"columns {list(header)}")
@@ -133,17 +147,13 @@ class RunStore:
         kept = [lines[0]]
         rejected: list[tuple[int, str, str]] = []
         for n, line in enumerate(lines[1:], start=2):
-            fields = next(csv.reader([line]), [])
-            problem = None
-            if len(fields) != len(names):
-                problem = f"{len(fields)} fields, expected {len(names)}"
-            else:
-                row = dict(zip(names, fields, strict=True))
+            row, problem = _read_row(line, names)
+            if row is not None:
                 problem = row_problem(row, columns) or (plan.problem(row) if plan else None)
-                if problem is None:
-                    key = (row["arm"], row["sweep_value"], int(row["trial"]))
-                    if key in rows:
-                        problem = f"a duplicate of line {first[key]} (the first is kept)"
+            if row is not None and problem is None:
+                key = (row["arm"], row["sweep_value"], int(row["trial"]))
+                if key in rows:
+                    problem = f"a duplicate of line {first[key]} (the first is kept)"
             if problem is not None:
                 rejected.append((n, problem, line.rstrip("\r\n")))
                 continue
@@ -171,6 +181,17 @@ class RunStore:
         return True
 
 
+def _read_row(line: str, names: tuple[str, ...]) -> tuple[Row | None, str | None]:
+    """The row of one line of ``runs.csv`` with columns ``names``, or what is wrong with it."""
+    try:
+        fields = next(csv.reader([line]), [])
+    except csv.Error as e:  # a NUL byte, a field over the csv module's limit
+        return None, f"not a CSV row ({e})"
+    if len(fields) != len(names):
+        return None, f"{len(fields)} fields, expected {len(names)}"
+    return dict(zip(names, fields, strict=True)), None
+
+
 REJECTED = "runs.rejected.csv"
 """Beside ``runs.csv``: the rows taken out of it on resume (columns ``line``, ``problem``,
 ``text``: the line's number in ``runs.csv`` then, what was wrong, and the line as it was)."""
@@ -179,20 +200,27 @@ def row_problem(row: Row, columns: dict[str, type | None]) -> str | None:
     """What is wrong with the types of ``row`` (naming the column), or None.
 
     ``schema_version`` is this version's, ``trial`` and ``seed`` are integers (``trial`` >= 0),
-    ``completed`` is ``true`` or ``false``, every figure is of its column's type (or empty), and
-    a completed run has the coverage time and distance the summary reads."""
+    ``completed`` is ``true`` or ``false``, every figure is of its column's type (or empty), a
+    finite number, not negative if it counts or times something (:data:`NON_NEGATIVE`), and a
+    completed run has the coverage time and distance the summary reads."""
     if row["schema_version"] != str(RUNS_SCHEMA):
-        return f"column schema_version: {row['schema_version']!r} is not {RUNS_SCHEMA}"
+        return f"column schema_version: {_shown(row['schema_version'])} is not {RUNS_SCHEMA}"
     for c in ("trial", "seed"):
         if not _parses(int, row[c]) or (c == "trial" and int(row[c]) < 0):
             what = "a trial number (an integer >= 0)" if c == "trial" else "an integer"
-            return f"column {c}: {row[c]!r} is not {what}"
+            return f"column {c}: {_shown(row[c])} is not {what}"
     if row["completed"] not in ("true", "false"):
-        return f"column completed: {row['completed']!r} is not true or false"
+        return f"column completed: {_shown(row['completed'])} is not true or false"
     for c, kind in columns.items():
-        if kind is not None and c not in ("trial", "seed", "schema_version") and row[c] \
-                and not _parses(kind, row[c]):
-            return f"column {c}: {row[c]!r} is not {'an integer' if kind is int else 'a number'}"
+        if kind is None or c in ("trial", "seed", "schema_version") or not row[c]:
+            continue
+        if not _parses(kind, row[c]):
+            what = "an integer" if kind is int else "a number"
+            return f"column {c}: {_shown(row[c])} is not {what}"
+        if kind is float and not math.isfinite(float(row[c])):
+            return f"column {c}: {row[c]!r} is not a finite number"
+        if c in NON_NEGATIVE and float(row[c]) < 0:
+            return f"column {c}: {row[c]!r} is negative"
     if row["completed"] == "true":
         for c in ("coverage_time_s", "total_distance_m"):
             if not row[c]:
@@ -213,13 +241,18 @@ class PlanCheck:
         """What in a well-typed ``row`` does not belong to the study, or None."""
         algorithm = self.algorithms.get((row["arm"], row["sweep_value"]))
         if algorithm is None:
-            return (f"columns arm, sweep_value: ({row['arm']!r}, {row['sweep_value']!r}) is "
-                    f"not a run of this study")
+            return (f"columns arm, sweep_value: ({_shown(row['arm'])}, "
+                    f"{_shown(row['sweep_value'])}) is not a run of this study")
         if row["algorithm"] != algorithm:
-            return f"column algorithm: {row['algorithm']!r}, the arm runs {algorithm!r}"
+            return f"column algorithm: {_shown(row['algorithm'])}, the arm runs {algorithm!r}"
         if int(row["seed"]) != self.seed(int(row["trial"])):
             return f"column seed: {row['seed']} is not trial {row['trial']}'s seed"
         return None
+
+
+def _shown(text: str, limit: int = 80) -> str:
+    """``repr(text)``, cut to about ``limit`` characters (a field may be huge)."""
+    return repr(text) if len(text) <= limit else f"{text[:limit]!r}... ({len(text)} characters)"
 
 
 def _parses(kind: type, text: str) -> bool:
@@ -232,25 +265,40 @@ def _parses(kind: type, text: str) -> bool:
 
 
 def _reject(side: Path, rejected: list[tuple[int, str, str]]) -> None:
-    """Append ``rejected`` (line, problem, text) to the side file, durably, header first."""
+    """Append ``rejected`` (line, problem, text) to the side file, durably, header first (and
+    on a line of its own, whatever the file ended with)."""
     lines = [] if side.exists() else [_csv_line(("line", "problem", "text"))]
+    if lines == [] and not _ends_a_line(side):
+        lines.append("\n")
     lines += [_csv_line((str(n), problem, text)) for n, problem, text in rejected]
     _append_line(side, "".join(lines))
 
 
+def _ends_a_line(path: Path) -> bool:
+    """Whether ``path`` is empty or ends with a newline."""
+    try:
+        with path.open("rb") as f:
+            if f.seek(0, os.SEEK_END) == 0:
+                return True
+            f.seek(-1, os.SEEK_END)
+            return f.read(1) == b"\n"
+    except OSError as e:
+        raise InputError(f"{path}: cannot read: {e.strerror or e}; use another --out") from None
+
+
 def _replace(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically: a temporary file, fsynced, then renamed over it."""
-    tmp = path.with_name(path.name + ".part")
-    with tmp.open("w", encoding="utf-8", newline="") as f:
+    """Write ``text`` to ``path`` atomically: a temporary file, fsynced, then renamed over it
+    (a :class:`WriteError` if it cannot be, ``path`` as it was)."""
+    with AtomicFile(path) as tmp, tmp.open("w", encoding="utf-8", newline="") as f:
         f.write(text)
         f.flush()
         os.fsync(f.fileno())
-    os.replace(tmp, path)
-    fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+    with contextlib.suppress(OSError):  # the rename is done; this only hastens it to disk
+        fd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
 
 
 def _csv_line(fields: Iterable[str]) -> str:
@@ -259,28 +307,109 @@ def _csv_line(fields: Iterable[str]) -> str:
     return buf.getvalue()
 
 
-def _append_line(path: Path, line: str) -> None:
-    with path.open("a", encoding="utf-8") as f:
-        f.write(line)
-        f.flush()
-        os.fsync(f.fileno())
+def _append_line(path: Path, text: str) -> None:
+    """Append ``text`` (whole lines) to ``path`` and fsync it, or not at all: a write that
+    fails part-way (a full disk, a file over its size limit) is cut off again, so the file
+    never ends in a torn line, and is a :class:`WriteError`."""
+    data = memoryview(text.encode("utf-8"))
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+    except OSError as e:
+        raise WriteError.of(path, e) from None
+    try:
+        start = os.fstat(fd).st_size
+        while data:
+            data = data[os.write(fd, data):]
+        os.fsync(fd)
+    except OSError as e:
+        with contextlib.suppress(OSError):  # if even this fails, the next open drops the tear
+            os.ftruncate(fd, start)
+            os.fsync(fd)
+        raise WriteError.of(path, e) from None
+    finally:
+        os.close(fd)
+
+
+STUDY_FILES = ("study.json", "runs.csv", REJECTED, "summary.json", "summary.md", "fig4.png",
+               "sweep.png", "report.html", "error.txt")
+"""What a study writes into its folder (and, for each, its temporary ``.part``)."""
+
+
+def check_folder(out: Path) -> None:
+    """Refuse, before anything is written, an out folder a study cannot resume: one holding a
+    run's records (:data:`~mdcpp_sim.runner.folders.RUN_MARKERS`), or where a file the study
+    writes is a folder, a symbolic link or a device (a rename over it would fail, or write
+    somewhere else)."""
+    if not out.is_dir():
+        return  # nothing there yet, or not a folder (make_out_dir says so)
+    found = [name for name in RUN_MARKERS if os.path.lexists(out / name)]
+    if found:
+        raise InputError(f"--out {out}: holds a run's records ({', '.join(found)}), not a "
+                         f"study's: give the study another --out")
+    for name in STUDY_FILES:
+        for path in (out / name, out / f"{name}.part", out / f"{name}.part.png"):
+            what = _not_a_file(path)
+            if what:
+                raise InputError(f"{path}: {what}, not a file this study writes; move it "
+                                 f"away, or give another --out")
+
+
+def _not_a_file(path: Path) -> str | None:
+    """What ``path`` is if it is there and not a regular file (None: absent, or a file)."""
+    if path.is_symlink():
+        return "a symbolic link"
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        return None
+    except OSError as e:
+        return f"cannot be read ({e.strerror or e})"
+    if stat.S_ISDIR(mode):
+        return "a folder"
+    return None if stat.S_ISREG(mode) else "not a regular file"
+
+
+def read_record(record: Path) -> dict[str, Any]:
+    """The ``study.json`` at ``record``, checked for what a resume reads of it (an object with
+    a text ``fingerprint`` and an object ``definition``), or an :class:`InputError` saying what
+    is wrong with it."""
+    try:
+        old = json.loads(record.read_text(encoding="utf-8"))
+    except OSError as e:
+        raise InputError(f"{record}: cannot read: {e.strerror or e}") from None
+    except (ValueError, RecursionError) as e:  # not UTF-8, not JSON, nested too deep
+        what = "nested too deep" if isinstance(e, RecursionError) else str(e)
+        raise InputError(f"{record}: not a study.json mdcpp wrote (not JSON: {what}); give "
+                         f"another --out, or remove {record.parent} to start again") from None
+    problem = None
+    if not isinstance(old, dict):
+        problem = f"a JSON {type(old).__name__ if old is not None else 'null'}, not an object"
+    elif not isinstance(old.get("fingerprint"), str):
+        problem = "field fingerprint: not a text"
+    elif not isinstance(old.get("definition"), dict):
+        problem = "field definition: not an object"
+    elif not isinstance(old.get("base_scenario"), dict):
+        problem = "field base_scenario: not an object"
+    if problem:
+        raise InputError(f"{record}: not a study.json mdcpp wrote ({problem}); give another "
+                         f"--out, or remove {record.parent} to start again")
+    return old
 
 
 def prepare_out(out: Path, study: Study, trials: int) -> None:
-    """Create the out folder and its ``study.json``; refuse a folder made by another study."""
+    """Create the out folder and its ``study.json``; refuse a folder made by another study, a
+    run's folder, and one in whose files a study cannot write (:func:`check_folder`)."""
     record = out / "study.json"
+    check_folder(out)
     if record.exists():
-        try:
-            old = json.loads(record.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as e:
-            raise InputError(f"{record}: cannot read: {e}") from None
-        if old.get("fingerprint") != study.fingerprint():
+        old = read_record(record)
+        if old["fingerprint"] != study.fingerprint():
             new = {"base_scenario": study.base_data, **study.spec.definition()}
-            prev = {"base_scenario": old.get("base_scenario"), **(old.get("definition") or {})}
+            prev = {"base_scenario": old["base_scenario"], **old["definition"]}
             differ = sorted(k for k in set(new) | set(prev) if new.get(k) != prev.get(k))
             raise InputError(
                 f"{out}: holds results of a different study definition "
-                f"(study {old.get('definition', {}).get('name')!r}; differs in: "
+                f"(study {old['definition'].get('name')!r}; differs in: "
                 f"{', '.join(differ) or 'its fingerprint'}). Resuming would mix two studies: "
                 f"give another --out, or remove {out} to start again"
             )
