@@ -322,13 +322,13 @@ def test_an_out_folder_the_run_cannot_write_in(tmp_path, capsys):
 
 def test_a_study_folder_whose_runs_csv_cannot_be_read(tmp_path, capsys):
     from mdcpp_sim.studies.spec import load_study
-    from mdcpp_sim.studies.store import prepare_out
+    from mdcpp_sim.studies.store import write_record
 
     (tmp_path / "base.yaml").write_text(yaml.safe_dump(scenario_dict()), encoding="utf-8")
     study = write(tmp_path, {"name": "t", "base": "base.yaml", "trials": 1,
                              "arms": [{"label": "S", "algorithm": "sweeping"}]}, "study.yaml")
     out = tmp_path / "o"
-    prepare_out(out, load_study(study), 1)  # the folder of this very study ...
+    write_record(out, load_study(study), 1)  # the folder of this very study ...
     (out / "runs.csv").mkdir()  # ... with something in the way of its runs.csv
     code, _, err = run_cli(["study", str(study), "--out", str(out)], capsys)
     assert_clean_failure(code, err, 2, f"{out / 'runs.csv'}: a folder, not a file this study "

@@ -231,9 +231,10 @@ def test_a_run_that_raises_is_a_failed_row(tmp_path, monkeypatch):
     assert row["error"].startswith("RuntimeError: agent exploded | second line at ")
     assert (row["arm"], row["trial"], row["seed"]) == ("MDCPP", "0", str(task.seed))
     columns = study_columns(["mdcpp"])
-    store = RunStore.open(tmp_path / "runs.csv", columns)
+    store, start = RunStore.read(tmp_path / "runs.csv", columns)
+    start()
     store.append(row)
-    again = RunStore.open(tmp_path / "runs.csv", columns)
+    again, _ = RunStore.read(tmp_path / "runs.csv", columns)
     # one line per row, even with a newline in it; the columns a failed run has no figure for
     # are empty
     assert list(again.rows.values()) == [{c: row.get(c, "") for c in columns}]

@@ -39,11 +39,12 @@ def rows(tmp_path):
             row("A", 3, 91.0, 330.0), row("A", 4, None), row("A", 5, None, error="Boom: x")]
     made[9].update(ownership_violations="3", rounds="8", cells_moved="5")  # the incomplete run
     made[5].update(ownership_violations="1", rounds="4", cells_moved="2")
-    store = RunStore.open(tmp_path / "runs.csv", COLUMNS)
+    store, start = RunStore.read(tmp_path / "runs.csv", COLUMNS)
+    start()
     for r in made:
         assert store.append(r)
     assert not store.append(made[0])  # a key already in is never written twice
-    return list(RunStore.open(tmp_path / "runs.csv", COLUMNS).rows.values())
+    return list(RunStore.read(tmp_path / "runs.csv", COLUMNS)[0].rows.values())
 
 
 def test_summary_matches_hand_computation(rows):

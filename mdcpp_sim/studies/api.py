@@ -25,7 +25,14 @@ from mdcpp_sim.errors import ExecutorError, InputError, WriteError
 from mdcpp_sim.studies.executors import connect_dask, run_dask, run_local
 from mdcpp_sim.studies.plan import make_plan, trial_seed
 from mdcpp_sim.studies.spec import load_study
-from mdcpp_sim.studies.store import PlanCheck, Row, RunStore, prepare_out, study_columns
+from mdcpp_sim.studies.store import (
+    PlanCheck,
+    Row,
+    RunStore,
+    check_out,
+    study_columns,
+    write_record,
+)
 
 
 @dataclass
@@ -92,11 +99,13 @@ def _study(loaded: Any, plan: list[Any], out: Path, trials: int, workers: int, c
     """:func:`study` once its input is checked: the folder, the runs, the summary."""
     from tqdm import tqdm
 
-    try:
-        prepare_out(out, loaded, trials)
-        store = RunStore.open(out / "runs.csv",
-                              study_columns(a.algorithm for a in loaded.spec.arms),
-                              plan_check(loaded, plan))
+    try:  # the whole folder is checked before anything is written to it
+        check_out(out, loaded)
+        store, repair = RunStore.read(out / "runs.csv",
+                                      study_columns(a.algorithm for a in loaded.spec.arms),
+                                      plan_check(loaded, plan))
+        write_record(out, loaded, trials)
+        repair()
     except BaseException:
         if client is not None:
             client.close()

@@ -5,7 +5,7 @@ definition and the base scenario's content, not ``trials``); rows already in ``r
 run again. Every row is checked on resume (types, a key and seed of the study's plan, no
 duplicate): a bad row is moved to ``runs.rejected.csv`` and its run runs again. Rows are
 written only by the study's process, one whole line per ``write`` followed by flush and fsync,
-so a kill can at worst leave a last line without its newline, which :meth:`RunStore.open`
+so a kill can at worst leave a last line without its newline, which :meth:`RunStore.read`
 drops; a write that fails part-way (a full disk) is cut off again at once
 (:class:`~mdcpp_sim.errors.WriteError`). The whole folder is checked before anything is written
 to it (:func:`check_folder`): problems with it are :class:`~mdcpp_sim.errors.InputError`
@@ -97,29 +97,26 @@ class RunStore:
         self.notes = notes
 
     @classmethod
-    def open(cls, path: Path, columns: dict[str, type | None],
-             plan: PlanCheck | None = None) -> RunStore:
-        """Read ``path`` (creating it with its header if missing), dropping a torn last line.
+    def read(cls, path: Path, columns: dict[str, type | None], plan: PlanCheck | None = None
+             ) -> tuple[RunStore, Callable[[], None]]:
+        """Read ``path`` and check it, with nothing written: the store, and the repair that
+        makes ``path`` hold what the store holds (created with its header if missing, its torn
+        last line cut off, its bad rows moved aside).
 
         ``columns`` are the study's (:func:`study_columns`). Every row is checked
-        (:func:`row_problem`, and against ``plan`` when given); a bad or
-        duplicated row is moved, with its line number and what is wrong, to
-        ``runs.rejected.csv`` beside ``path``, and ``path`` is rewritten atomically without it,
-        so that its run is run again and nothing is lost."""
+        (:func:`row_problem`, and against ``plan`` when given); the repair moves a bad or
+        duplicated row, with its line number and what is wrong, to ``runs.rejected.csv``
+        beside ``path`` and rewrites ``path`` atomically without it, so that its run is run
+        again and nothing is lost. A file that cannot be resumed is an :class:`InputError`
+        before anything is written to the folder."""
         notes: list[str] = []
         try:
             data = path.read_bytes() if path.exists() else b""
         except OSError as e:
             raise InputError(f"{path}: cannot read: {e.strerror or e}; use another --out") from None
+        cut = None
         if data and not data.endswith(b"\n"):
             cut = data.rfind(b"\n") + 1
-            try:
-                with path.open("r+b") as f:
-                    f.truncate(cut)
-                    f.flush()
-                    os.fsync(f.fileno())
-            except OSError as e:
-                raise WriteError.of(path, e) from None
             notes.append(f"dropped a torn last line of {path} (an interrupted write)")
             data = data[:cut]
         try:
@@ -128,8 +125,12 @@ class RunStore:
             raise InputError(f"{path}: not a runs.csv ({e}); use another --out") from None
         names = tuple(columns)
         if not text:
-            _append_line(path, _csv_line(names))
-            return cls(path, columns, {}, notes)
+            def start() -> None:
+                if cut is not None:
+                    _truncate(path, 0)
+                _append_line(path, _csv_line(names))
+
+            return cls(path, columns, {}, notes), start
         lines = text.splitlines(keepends=True)
         try:
             header = tuple(next(csv.reader([lines[0]]), []))
@@ -137,8 +138,13 @@ class RunStore:
             raise InputError(f"{path}: line 1: not a runs.csv header ({e}); use another "
                              f"--out") from None
         if header != names:
-            version = ("schema_version 1, written by an older mdcpp study"
-                       if "schema_version" not in header else f"columns {list(header)}")
+            if "schema_version" in header:
+                version = f"columns {list(header)}"
+            elif {"arm", "trial", "seed"} <= set(header):
+                version = "schema_version 1, written by an older mdcpp study"
+            else:
+                raise InputError(f"{path}: line 1: not a runs.csv header "
+                                 f"({_shown(lines[0].rstrip())}); use another --out")
             raise InputError(f"{path}: {version}; this study writes {list(names)} "
                              f"(schema_version {RUNS_SCHEMA}, docs/records.md): use another "
                              f"--out")
@@ -160,14 +166,18 @@ class RunStore:
             rows[key] = row
             first[key] = n
             kept.append(line)
-        if rejected:
-            side = path.with_name(REJECTED)
-            _reject(side, rejected)
-            _replace(path, "".join(kept))
-            for n, problem, _ in rejected:
-                notes.append(f"{path}: line {n}: {problem}; moved to {side.name}, its run "
-                             f"runs again")
-        return cls(path, columns, rows, notes)
+        side = path.with_name(REJECTED)
+        for n, problem, _ in rejected:
+            notes.append(f"{path}: line {n}: {problem}; moved to {side.name}, its run runs again")
+
+        def repair() -> None:
+            if rejected:  # aside first: should the rewrite fail, they are in both files
+                _reject(side, rejected)
+                _replace(path, "".join(kept))
+            elif cut is not None:
+                _truncate(path, cut)
+
+        return cls(path, columns, rows, notes), repair
 
     def append(self, row: Row) -> bool:
         """Append a finished run's row (flushed and fsynced; the study's columns it lacks
@@ -286,6 +296,17 @@ def _ends_a_line(path: Path) -> bool:
         raise InputError(f"{path}: cannot read: {e.strerror or e}; use another --out") from None
 
 
+def _truncate(path: Path, size: int) -> None:
+    """Cut ``path`` to ``size`` bytes, durably (a :class:`WriteError` if it cannot be)."""
+    try:
+        with path.open("r+b") as f:
+            f.truncate(size)
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as e:
+        raise WriteError.of(path, e) from None
+
+
 def _replace(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` atomically: a temporary file, fsynced, then renamed over it
     (a :class:`WriteError` if it cannot be, ``path`` as it was)."""
@@ -339,19 +360,24 @@ def check_folder(out: Path) -> None:
     """Refuse, before anything is written, an out folder a study cannot resume: one holding a
     run's records (:data:`~mdcpp_sim.runner.folders.RUN_MARKERS`), or where a file the study
     writes is a folder, a symbolic link or a device (a rename over it would fail, or write
-    somewhere else)."""
+    somewhere else). Every such file is named, not only the first."""
     if not out.is_dir():
         return  # nothing there yet, or not a folder (make_out_dir says so)
     found = [name for name in RUN_MARKERS if os.path.lexists(out / name)]
     if found:
         raise InputError(f"--out {out}: holds a run's records ({', '.join(found)}), not a "
                          f"study's: give the study another --out")
-    for name in STUDY_FILES:
-        for path in (out / name, out / f"{name}.part", out / f"{name}.part.png"):
-            what = _not_a_file(path)
-            if what:
-                raise InputError(f"{path}: {what}, not a file this study writes; move it "
-                                 f"away, or give another --out")
+    wrong = [(path, what) for name in STUDY_FILES
+             for path in (out / name, out / f"{name}.part", out / f"{name}.part.png")
+             if (what := _not_a_file(path))]
+    if len(wrong) == 1:
+        (path, what), = wrong
+        raise InputError(f"{path}: {what}, not a file this study writes; move it away, or "
+                         f"give another --out")
+    if wrong:
+        raise InputError(f"{out}: {len(wrong)} names of the files this study writes are not "
+                         f"files: {'; '.join(f'{path} is {what}' for path, what in wrong)}; "
+                         f"move them away, or give another --out")
 
 
 def _not_a_file(path: Path) -> str | None:
@@ -396,9 +422,9 @@ def read_record(record: Path) -> dict[str, Any]:
     return old
 
 
-def prepare_out(out: Path, study: Study, trials: int) -> None:
-    """Create the out folder and its ``study.json``; refuse a folder made by another study, a
-    run's folder, and one in whose files a study cannot write (:func:`check_folder`)."""
+def check_out(out: Path, study: Study) -> None:
+    """Refuse, with nothing written, a folder made by another study, a run's folder, and one
+    in whose files a study cannot write (:func:`check_folder`)."""
     record = out / "study.json"
     check_folder(out)
     if record.exists():
@@ -416,8 +442,12 @@ def prepare_out(out: Path, study: Study, trials: int) -> None:
     elif (out / "runs.csv").exists():
         raise InputError(f"{out}: has a runs.csv but no study.json, so it cannot be checked "
                          f"against this study; give another --out")
+
+
+def write_record(out: Path, study: Study, trials: int) -> None:
+    """Create the out folder (if need be) and write its ``study.json``."""
     make_out_dir(out)
-    write_json(record, {
+    write_json(out / "study.json", {
         "mdcpp_sim": __version__,
         "study_file": str(study.path),
         "base_file": str(study.base_path),
