@@ -25,6 +25,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from mdcpp_sim.api.grid import Cell, Grid, Point
+from mdcpp_sim.errors import WriteError
 from mdcpp_sim.output.colours import rgb, robot_colour
 from mdcpp_sim.output.records import AtomicFile
 from mdcpp_sim.output.replay import labeller
@@ -296,7 +297,10 @@ def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None) -> 
     shots = w.partitions if snapshots is None else w.partitions[:snapshots]
     label = labeller(name)
     if shots:
-        (out / "partitions").mkdir(exist_ok=True)
+        try:
+            (out / "partitions").mkdir(exist_ok=True)
+        except OSError as e:
+            raise WriteError.of(out / "partitions", e) from None
     goals: dict[int, Cell] = {}
     for k, snap in enumerate(shots):
         e = snap.event

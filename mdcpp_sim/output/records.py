@@ -55,6 +55,18 @@ class AtomicFile:
         self.discard()
         raise WriteError.of(self.path, e) from None
 
+    def fail_unsaid(self, e: Exception) -> NoReturn:
+        """Remove the temporary file and raise a :class:`WriteError` for a writer that failed
+        without saying why in an ``OSError`` (a library writing the file itself: foxglove's
+        MCAP writer says only "I/O error"). The system is asked why: the temporary file, about
+        to be removed, is appended to until a write fails (at most 1 MiB), and that error is
+        the one told; ``e`` if every write goes through."""
+        why = _append_fails(self.tmp)
+        self.discard()
+        if why is not None:
+            raise WriteError.of(self.path, why) from None
+        raise WriteError(f"cannot write {self.path}: {e}") from None
+
     def end(self, keep: bool) -> None:
         """:meth:`commit` with ``keep``, else :meth:`discard`."""
         if keep:
@@ -70,6 +82,25 @@ class AtomicFile:
         if isinstance(exc, OSError):
             self.fail(exc)
         self.end(keep=exc_type is None)
+
+
+def _append_fails(path: Path, limit: int = 1 << 20) -> OSError | None:
+    """The error of appending to ``path`` (a full disk, a file at its size limit), or None if
+    ``limit`` bytes go in."""
+    block = memoryview(bytes(1 << 16))
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+    except OSError as e:
+        return e
+    try:
+        written = 0
+        while written < limit:
+            written += os.write(fd, block)
+    except OSError as e:
+        return e
+    finally:
+        os.close(fd)
+    return None
 
 
 def write_json(path: Path, data: dict[str, Any]) -> None:

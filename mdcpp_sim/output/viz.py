@@ -331,11 +331,16 @@ class McapRecorder:
         self.publisher.finish(end, summary)
 
     def close(self, keep: bool = True) -> None:
-        """Finish the file; it takes its final name with ``keep``, else it is removed."""
+        """Finish the file; it takes its final name with ``keep``, else it is removed. One
+        whose writer fails (foxglove raises ``RuntimeError``: a full disk) is removed: a
+        :class:`~mdcpp_sim.errors.WriteError`."""
         if self._writer is None:
             return
-        self._writer.close()
-        self._writer = None
+        writer, self._writer = self._writer, None
+        try:
+            writer.close()
+        except RuntimeError as e:
+            self._target.fail_unsaid(e)
         self._target.end(keep)
 
 

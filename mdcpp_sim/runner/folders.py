@@ -9,11 +9,16 @@ their folder).
 from __future__ import annotations
 
 import datetime as _dt
+import errno
 import os
 from pathlib import Path
 
-from mdcpp_sim.errors import InputError
+from mdcpp_sim.errors import InputError, WriteError
 from mdcpp_sim.scenario import Scenario
+
+DISK_ERRORS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO})
+"""The errors of a folder that cannot be made because of the disk (full, over quota, failing),
+not of the name given: a :class:`WriteError` (exit 1), not an :class:`InputError`."""
 
 
 def fresh_out_dir(root: Path, scenario: Scenario) -> Path:
@@ -28,6 +33,8 @@ def fresh_out_dir(root: Path, scenario: Scenario) -> Path:
         except FileExistsError:
             continue
         except OSError as e:
+            if e.errno in DISK_ERRORS:
+                raise WriteError.of(out, e) from None
             raise InputError(f"cannot create a folder under {root}: {e.strerror or e}; "
                              f"give one with --out") from None
     raise InputError(f"cannot make a fresh folder under {root}; give one with --out")
@@ -86,6 +93,8 @@ def make_out_dir(out: Path) -> list[Path]:
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
+        if e.errno in DISK_ERRORS:  # not the user's input: the disk's state
+            raise WriteError.of(out, e) from None
         raise InputError(f"--out {out}: cannot create folder: {e.strerror or e}") from None
     if not os.access(out, os.W_OK | os.X_OK):
         raise InputError(f"--out {out}: folder is not writable")

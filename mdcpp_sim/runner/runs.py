@@ -40,6 +40,7 @@ from mdcpp_sim.runner.deployment import (
     warn_if_insecure,
 )
 from mdcpp_sim.runner.folders import (
+    DISK_ERRORS,
     claim_run_folder,
     fresh_out_dir,
     make_out_dir,
@@ -233,6 +234,8 @@ def _run(sc: Scenario, deployment: Deployment, out: Path | None, made: list[Path
             trace = TraceWriter(out / "trace.jsonl")
         except OSError as e:
             remove_empty(made)
+            if e.errno in DISK_ERRORS:
+                raise WriteError.of(out / "trace.jsonl", e) from None
             raise InputError(f"--out {out}: cannot write {out / 'trace.jsonl.part'}: "
                              f"{e.strerror or e}") from None
     events: list[dict[str, Any]] | None = [] if keep else None
@@ -300,11 +303,10 @@ def _finish(sim: Any, out: Path | None, trace: TraceWriter | None, views: list,
             say(f"partial trace in {out / 'trace.jsonl'}")
         raise
     finally:
-        watch.close()
-        if trace is not None:
-            trace.close()  # a run that started keeps its trace, whatever happened
-        for view in views:  # and its run.mcap, like the trace
-            view.close()
+        # a run that started keeps its trace, whatever happened, and its run.mcap like it;
+        # each is closed even if one before it cannot be (a full disk)
+        _close_all([watch.close, *([trace.close] if trace is not None else []),
+                    *(view.close for view in views)])
     if sim.refused:
         say(f"the kernel refused {sim.refused} trace event(s) from the agents "
             f"(kernel.rejected.malformed), e.g. {sim.refusals[0]}")
@@ -320,6 +322,18 @@ def _finish(sim: Any, out: Path | None, trace: TraceWriter | None, views: list,
     if out is not None:
         _pictures(out, outcome, figures, snapshots, animate, report)
     return RunResult(r, outcome.timing, out, events, outcome)
+
+
+def _close_all(closers: list[Callable[[], None]]) -> None:
+    """Call every one of ``closers``, whatever one raises; then raise the first error."""
+    first: BaseException | None = None
+    for close in closers:
+        try:
+            close()
+        except BaseException as e:  # re-raised below, once the rest are closed
+            first = first or e
+    if first is not None:
+        raise first
 
 
 def _pictures(out: Path, outcome: Any, figures: bool, snapshots: int | None, animate: bool,
