@@ -333,7 +333,9 @@ def test_a_missing_record_is_one_error(tmp_path, name):
 def test_a_folder_where_the_output_goes_is_one_error_and_leaves_nothing(tmp_path, name,
                                                                         command):
     folder = _copy(tmp_path, [("file", name, "folder", 0)])
-    assert f"{folder / name}: cannot write: Is a directory" in _error(folder, command)
+    code, err = run_cli([command, str(folder)])
+    assert (code, err) == (1, f"mdcpp: error: cannot write {folder / name}: Is a directory "
+                              f"(EISDIR)\n")
     assert not (folder / f"{name}.part").exists()
     assert (folder / name / "x").is_file()  # what was there is left alone
 
@@ -346,8 +348,8 @@ _FULL_DISK = ("import resource, signal, sys; signal.signal(signal.SIGXFSZ, signa
 
 @pytest.mark.parametrize("keep", [False, True], ids=["none-before", "one-before"])
 @pytest.mark.parametrize("name,command,why", [
-    ("report.html", "report", "File too large"),
-    ("run.mcap", "mcap", "FoxgloveError: MCAP error: I/O error"),
+    ("report.html", "report", "File too large (EFBIG)"),
+    ("run.mcap", "mcap", "File too large (EFBIG)"),
 ])
 def test_a_write_that_fails_midway_is_one_error_and_leaves_the_file_as_it_was(tmp_path, name,
                                                                             command, why,
@@ -358,8 +360,8 @@ def test_a_write_that_fails_midway_is_one_error_and_leaves_the_file_as_it_was(tm
     proc = subprocess.run([sys.executable, "-c", _FULL_DISK, command, str(folder)],
                           capture_output=True, text=True, timeout=120,
                           env={**os.environ, "PYTHONPATH": str(ROOT)})
-    assert proc.returncode == 2, proc.stderr
-    assert proc.stderr.startswith(f"mdcpp: error: {folder / name}: cannot write: {why}")
+    assert proc.returncode == 1, proc.stderr
+    assert proc.stderr == f"mdcpp: error: cannot write {folder / name}: {why}\n"
     assert len(proc.stderr.splitlines()) == 1, proc.stderr
     assert sorted(p.name for p in folder.iterdir()) == sorted(
         {"result.json", "trace.jsonl", "timing.json", "report.html", "run.mcap"}

@@ -45,7 +45,7 @@ from mdcpp_sim.deploy.records import (
     Trace,
 )
 from mdcpp_sim.deploy.stepping import Report, advance, no_rejections, task_info
-from mdcpp_sim.errors import BusError, RunError
+from mdcpp_sim.errors import BusError, RunError, WriteError
 from mdcpp_sim.kernel.agent_events import EventCheck, Refused
 from mdcpp_sim.kernel.body import KernelBody
 from mdcpp_sim.kernel.lower_bound import fluid_lower_bound
@@ -220,7 +220,8 @@ class Simulation(AbstractContextManager):
         """Run to the end; the team and the bus are closed whatever happens.
 
         A ``KeyboardInterrupt`` (Ctrl-C, or the CLI's SIGTERM) or a :class:`RunError` (an
-        agent crashed, the bus broke its contract) propagates, unless ``keep_partial``: then
+        agent crashed, the bus broke its contract) propagates, unless ``keep_partial`` (and it
+        is not a :class:`WriteError`: the records cannot be written then): then
         the run stops where it is and the outcome is the result as of the simulated time
         reached, ``completed`` false and ``reason`` ``"interrupted"`` or ``"failed: "`` and
         why, with the exception in :attr:`RunOutcome.stopped` for the caller to re-raise once
@@ -234,7 +235,7 @@ class Simulation(AbstractContextManager):
                 except (BusError, ValueError, RuntimeError) as e:
                     raise RunError(f"{type(e).__name__}: {e}", traceback.format_exc()) from e
             except (KeyboardInterrupt, RunError) as e:
-                if not keep_partial:
+                if not keep_partial or isinstance(e, WriteError):  # no records to keep then
                     raise
                 stopped = e
                 reason = "interrupted" if isinstance(e, KeyboardInterrupt) else f"failed: {e}"

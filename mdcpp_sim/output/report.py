@@ -28,7 +28,6 @@ run's own record, never to frames x cells):
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import json
 import math
@@ -276,16 +275,10 @@ def _escape(text: str) -> str:
 
 
 def _write(path: Path, text: str) -> Path:
-    """``text`` into ``path``, atomically; an :class:`InputError` when it cannot be written
-    (a folder in its place, a read-only folder)."""
-    target = AtomicFile(path)
-    try:
-        with target as tmp:
-            tmp.write_text(text, encoding="utf-8")
-    except OSError as e:
-        with contextlib.suppress(OSError):  # a rename that failed leaves the temporary file
-            target.discard()
-        raise InputError(f"{path}: cannot write: {e.strerror or e}") from None
+    """``text`` into ``path``, atomically; a :class:`~mdcpp_sim.errors.WriteError` naming it
+    when it cannot be written (a folder in its place, a read-only folder, a full disk)."""
+    with AtomicFile(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
     return path
 
 

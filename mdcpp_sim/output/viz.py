@@ -13,8 +13,6 @@ absence into an input error that names the extra.
 
 from __future__ import annotations
 
-import contextlib
-import errno
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -330,8 +328,8 @@ class McapRecorder:
         self.publisher = RunPublisher(setup)
         try:
             self._writer = foxglove.open_mcap(self._target.tmp, context=self.publisher.context)
-        except RuntimeError as e:  # the SDK's I/O error (a read-only folder)
-            raise OSError(errno.EIO, str(e), str(self._target.tmp)) from None
+        except RuntimeError as e:  # the SDK's I/O error (a read-only folder, a folder there)
+            self._target.fail_unsaid(e)
         self._writer.write_metadata("mdcpp", {"title": setup.title, "time": "simulated "
                                     "seconds since the run's start, as nanoseconds"})
 
@@ -342,16 +340,16 @@ class McapRecorder:
         self.publisher.finish(end, summary)
 
     def close(self, keep: bool = True) -> None:
-        """Finish the file; it takes its final name with ``keep``, else it is removed. An
-        :class:`OSError` when it cannot be finished (a full disk), the file removed."""
+        """Finish the file; it takes its final name with ``keep``, else it is removed. One
+        whose writer fails (foxglove raises ``RuntimeError``: a full disk) is removed: a
+        :class:`~mdcpp_sim.errors.WriteError`."""
         if self._writer is None:
             return
         writer, self._writer = self._writer, None
         try:
             writer.close()
-        except RuntimeError as e:  # the SDK's I/O error
-            self._target.discard()
-            raise OSError(errno.EIO, str(e), str(self._target.tmp)) from None
+        except RuntimeError as e:
+            self._target.fail_unsaid(e)
         self._target.end(keep)
 
 
@@ -380,21 +378,15 @@ def write_run_mcap(run_dir: Path, say: Callable[[str], None] = warn_on_stderr) -
                          folder.team, folder.start,
                          f"{config['name']} - {folder.algorithm} - seed {config['seed']}",
                          folder.algorithm)
-        path = run_dir / "run.mcap"
+        recorder = McapRecorder(run_dir / "run.mcap", setup)  # a WriteError if it cannot
+        ok = False
         try:
-            recorder = McapRecorder(path, setup)
-            ok = False
-            try:
-                for event in folder.events():
-                    recorder(event)
-                recorder.finish(float(result["end_time_s"]), summary_text(result))
-                ok = True
-            finally:
-                recorder.close(keep=ok)
-        except OSError as e:  # a folder in its place, a read-only folder, a full disk
-            with contextlib.suppress(OSError):
-                AtomicFile(path).discard()
-            raise InputError(f"{path}: cannot write: {e.strerror or e}") from None
+            for event in folder.events():
+                recorder(event)
+            recorder.finish(float(result["end_time_s"]), summary_text(result))
+            ok = True
+        finally:
+            recorder.close(keep=ok)
     warning = folder.warning()
     if warning:
         say(warning)

@@ -26,9 +26,9 @@ from pathlib import Path
 from typing import Any
 
 from mdcpp_sim.api.algorithm import OnFailure
-from mdcpp_sim.errors import InputError, RunError
+from mdcpp_sim.errors import InputError, RunError, WriteError
 from mdcpp_sim.output.progress import RunProgress
-from mdcpp_sim.output.records import TraceWriter, write_json
+from mdcpp_sim.output.records import TraceWriter, write_error_txt, write_json
 from mdcpp_sim.output.replay import read_trace
 from mdcpp_sim.runner.deployment import (
     Deployment,
@@ -40,6 +40,7 @@ from mdcpp_sim.runner.deployment import (
     warn_if_insecure,
 )
 from mdcpp_sim.runner.folders import (
+    DISK_ERRORS,
     claim_run_folder,
     fresh_out_dir,
     make_out_dir,
@@ -234,7 +235,6 @@ def _run(sc: Scenario, deployment: Deployment, out: Path | None, made: list[Path
          animate: bool, report: bool, mcap: bool, live: Live | None, progress: bool,
          say: Say, freeze: bool) -> RunResult:
     from mdcpp_sim.kernel.simulation import Simulation
-    from mdcpp_sim.output.viz import summary_text
 
     trace = None
     if out is not None:
@@ -242,6 +242,8 @@ def _run(sc: Scenario, deployment: Deployment, out: Path | None, made: list[Path
             trace = TraceWriter(out / "trace.jsonl")
         except OSError as e:
             remove_empty(made)
+            if e.errno in DISK_ERRORS:
+                raise WriteError.of(out / "trace.jsonl", e) from None
             raise InputError(f"--out {out}: cannot write {out / 'trace.jsonl.part'}: "
                              f"{e.strerror or e}") from None
     events: list[dict[str, Any]] | None = [] if keep else None
@@ -274,10 +276,31 @@ def _run(sc: Scenario, deployment: Deployment, out: Path | None, made: list[Path
         raise
     sinks.extend(views)
     try:
+        return _finish(sim, out, trace, views, watch, events, say, figures=figures,
+                       snapshots=snapshots, animate=animate, report=report)
+    except WriteError as e:
+        if out is None:
+            raise
+        told = write_error_txt(out, f"{e}\n\nThe records left in {out} are whole: the one "
+                                    f"named was not written (nor its .part kept). Free some "
+                                    f"space (or fix the folder) and run again.\n")
+        raise WriteError(f"{e}; the records left are whole ({told})") from None
+
+
+def _finish(sim: Any, out: Path | None, trace: TraceWriter | None, views: list,
+            watch: RunProgress, events: list[dict[str, Any]] | None, say: Say, *,
+            figures: bool, snapshots: int | None, animate: bool, report: bool) -> RunResult:
+    """:func:`_run` once the simulation is built: run it, close its trace and views, write
+    its records."""
+    from mdcpp_sim.output.viz import summary_text
+
+    try:
         with sim:
             outcome = sim.run(keep_partial=True)
         for view in views:
             view.finish(outcome.result["end_time_s"], summary_text(outcome.result))
+    except WriteError:
+        raise
     except RunError as e:  # outside the run's steps (closing the team), or no result to write
         if out is None:
             raise
@@ -287,11 +310,10 @@ def _run(sc: Scenario, deployment: Deployment, out: Path | None, made: list[Path
             say(f"partial trace in {out / 'trace.jsonl'}")
         raise
     finally:
-        watch.close()
-        if trace is not None:
-            trace.close()  # a run that started keeps its trace, whatever happened
-        for view in views:  # and its run.mcap, like the trace
-            view.close()
+        # a run that started keeps its trace, whatever happened, and its run.mcap like it;
+        # each is closed even if one before it cannot be (a full disk)
+        _close_all([watch.close, *([trace.close] if trace is not None else []),
+                    *(view.close for view in views)])
     if sim.refused:
         say(f"the kernel refused {sim.refused} command(s) or trace event(s) from the agents "
             f"(kernel.rejected.malformed), e.g. {sim.refusals[0]}")
@@ -316,13 +338,23 @@ def _run(sc: Scenario, deployment: Deployment, out: Path | None, made: list[Path
 
 def _failed(out: Path, e: RunError, *, partial: bool) -> RunError:
     """The error to raise for the run failure ``e``, once ``error.txt`` says it in ``out``
-    (``partial``: ``result.json`` holds the result as of the failure)."""
-    path = out / "error.txt"
-    path.write_text(f"{e}\n\n{e.details}\n{''.join(traceback.format_exception(e))}",
-                    encoding="utf-8")
-    where = f"details in {path}" + (f"; the result as of the failure in "
-                                    f"{out / 'result.json'}" if partial else "")
+    if it can (``partial``: ``result.json`` holds the result as of the failure)."""
+    told = write_error_txt(out, f"{e}\n\n{e.details}\n{''.join(traceback.format_exception(e))}")
+    where = told + (f"; the result as of the failure in {out / 'result.json'}" if partial
+                    else "")
     return RunError(f"run failed: {e} ({where})", e.details)
+
+
+def _close_all(closers: list[Callable[[], None]]) -> None:
+    """Call every one of ``closers``, whatever one raises; then raise the first error."""
+    first: BaseException | None = None
+    for close in closers:
+        try:
+            close()
+        except BaseException as e:  # re-raised below, once the rest are closed
+            first = first or e
+    if first is not None:
+        raise first
 
 
 def _pictures(out: Path, outcome: Any, figures: bool, snapshots: int | None, animate: bool,
