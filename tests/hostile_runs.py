@@ -102,10 +102,22 @@ def edge(rng: random.Random) -> Any:
     return rng.choice(EDGE_NUMBERS)
 
 
+def _short(x: Any) -> str:
+    """``repr(x)``, but a few words for an integer too long to print."""
+    if isinstance(x, int) and x.bit_length() > 64:
+        return f"<an integer of {x.bit_length()} bits>"
+    return repr(x)
+
+
 def _yaml(data: Any) -> bytes:
-    """``data`` as YAML; numbers YAML cannot say plainly (huge integers, nan, inf) as YAML's own
-    forms, so that the file says exactly what was drawn."""
-    return yaml.safe_dump(data, sort_keys=False, width=10**9).encode()
+    """``data`` as YAML, integers of any length included (Python's limit on converting them to
+    text is lifted for the dump, then put back)."""
+    limit = sys.get_int_max_str_digits()
+    sys.set_int_max_str_digits(0)
+    try:
+        return yaml.safe_dump(data, sort_keys=False, width=10**9).encode()
+    finally:
+        sys.set_int_max_str_digits(limit)
 
 
 def _scenario_case(family: str, seed: int, what: str, data: dict[str, Any],
@@ -160,7 +172,7 @@ def _map(rng: random.Random, seed: int) -> Case:
         if rng.random() < 0.3:
             data["grid"][rng.choice(["nx", "ny", "cell"])] = edge(rng)
         files = {"map.yaml": _yaml(meta), "map.pgm": _pgm(w, h, body)}
-        what = f"map_server {w}x{h} resolution {meta['resolution']!r}"
+        what = f"map_server {w}x{h} resolution {_short(meta['resolution'])}"
     else:
         n = rng.choice([4, 5, 100, 100000])
         bad = rng.choice([0.0, math.inf, math.nan, 1e308, -1e308])
