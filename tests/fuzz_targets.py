@@ -761,9 +761,10 @@ def counted_trace_reads(budget: int) -> Iterator[list[int]]:
 
 def check_folder_commands(folder: Path) -> str:
     """``mdcpp report`` and ``mdcpp mcap`` on ``folder``: each exits 0, with at most a one-line
-    warning and the file written, or 2 with one line naming a file of the folder; never
-    anything else (any other exception fails the check). Each reads the trace at most once,
-    and no more lines than it holds (counted_trace_reads)."""
+    warning and the file written, 2 with one line naming a file of the folder, or 1 with one
+    line saying its output (a file of the folder) cannot be written; never anything else (any
+    other exception fails the check). Each reads the trace at most once, and no more lines
+    than it holds (counted_trace_reads)."""
     outcomes = []
     budget = _trace_line_count(folder)
     for command, made in (("report", "report.html"), ("mcap", "run.mcap")):
@@ -772,9 +773,13 @@ def check_folder_commands(folder: Path) -> str:
         assert len(reads) <= 1, (command, reads)
         assert "Traceback" not in err, (command, err)
         lines = err.splitlines()
-        assert code in (0, 2), (command, code, err)
+        assert code in (0, 1, 2), (command, code, err)
         assert len(lines) <= 1, (command, err)
-        if code == 2:
+        if code == 1:
+            assert lines and lines[0].startswith(f"mdcpp: error: cannot write {folder / made}: "
+                                                 ), (command, err)
+            outcomes.append(f"{command}:cannot write")
+        elif code == 2:
             assert lines and lines[0].startswith(f"mdcpp: error: {folder}"), (command, err)
             what = lines[0].removeprefix(f"mdcpp: error: {folder}").lstrip("/")
             outcomes.append(f"{command}:" + re.sub(r"[0-9]+", "N", what)[:70])
