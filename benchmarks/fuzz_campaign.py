@@ -16,7 +16,8 @@ With ``--processes N`` it runs instead N hostile cases as whole ``mdcpp`` proces
 (``tests/hostile_runs.py``: grid, map, team, events, agents and study families in turn, case
 ``--first``, ``--first + 1``, ... of each), ``--jobs`` at a time, and prints per family the cases
 in each outcome class, the slowest case and the largest peak memory, then every case whose
-outcome is a bug (a traceback, past the wall-clock limit, over 2 GiB) with how to run it again.
+outcome is a bug (a traceback, a library's warning, past the wall-clock limit, over 2 GiB) with
+how to run it again.
 
     python benchmarks/fuzz_campaign.py --processes 500 [--jobs 2] [--first 0] [--keep DIR]
 """
@@ -119,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     return 1 if found else 0
 
 
-BUGS = ("traceback", "past_limit", "over_memory")
+BUGS = ("traceback", "warning", "past_limit", "over_memory")
 
 
 def process_campaign(n: int, jobs: int, first: int, keep: str | None) -> int:

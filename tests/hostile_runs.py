@@ -27,6 +27,7 @@ import json
 import math
 import os
 import random
+import re
 import resource
 import subprocess
 import sys
@@ -40,16 +41,19 @@ import yaml
 
 HERE = Path(__file__).resolve().parent
 FAMILIES = ("grid", "map", "team", "events", "agents", "study")
-OUTCOMES = ("ran", "refused", "failed", "traceback", "past_limit", "over_memory")
+OUTCOMES = ("ran", "refused", "failed", "traceback", "warning", "past_limit", "over_memory")
 """``ran``: exit 0; ``refused``: exit 2 (the input is wrong), ``failed``: exit 1 (a valid input
-that could not run or finish), each with one ``mdcpp:`` error line and no traceback; the rest
-are bugs: ``traceback`` (a traceback, a signal, another exit code, or an error that is not one
-line), ``past_limit`` (still running at the wall-clock limit), ``over_memory`` (a peak resident
-memory over :data:`MEMORY_LIMIT`)."""
+that could not run or finish), each saying why in an ``mdcpp:`` line, with no traceback; the
+rest are bugs: ``traceback`` (a traceback, a signal, another exit code, or an error that says
+nothing), ``warning`` (a library's Python warning printed, as ``warnings.warn`` prints one),
+``past_limit`` (still running at the wall-clock limit), ``over_memory`` (a peak resident memory
+over :data:`MEMORY_LIMIT`)."""
 MEMORY_LIMIT = 2 * 2**30
 """The most a process may hold (bytes of peak resident memory): the default memory budget."""
 ADDRESS_CAP = 4 * 2**30
 """The address space each process is given: a runaway fails fast instead of swapping."""
+PYTHON_WARNING = re.compile(r"^\S.*:\d+: \w*Warning: ", re.MULTILINE)
+"""A warning as Python's ``warnings`` module prints it: ``file:line: Category: message``."""
 WALL_LIMIT_S = 120.0
 """How long a process may run."""
 
@@ -151,50 +155,74 @@ def _grid(rng: random.Random, seed: int) -> Case:
     return _scenario_case("grid", seed, f"grid.{key}", data, run=rng.random() < 0.5)
 
 
-def _pgm(w: int, h: int, body: bytes | None) -> bytes:
-    return f"P5\n{w} {h}\n255\n".encode() + (body if body is not None else b"\xfe" * (w * h))
+def _pgm(w: int, h: int, body: bytes | None, rng: random.Random) -> bytes:
+    """A PGM image of ``w`` x ``h`` pixels: ``body`` as its data, or (None) a plausible floor
+    plan, free with walls and blocks."""
+    if body is None:
+        pixels = bytearray(b"\xfe" * (w * h))
+        for _ in range(rng.randrange(6)):  # blocks: occupied pixels
+            x0, y0 = rng.randrange(max(w, 1)), rng.randrange(max(h, 1))
+            n = min(w, x0 + rng.randrange(1, 25)) - x0
+            for y in range(y0, min(h, y0 + rng.randrange(1, 25))):
+                pixels[y * w + x0: y * w + x0 + n] = b"\x00" * n
+        body = bytes(pixels[: w * h])
+    return f"P5\n{w} {h}\n255\n".encode() + body
+
+
+def _maybe(rng: random.Random, good: Any, *bad: Any) -> Any:
+    """``good`` mostly; now and then one of ``bad``."""
+    return good if rng.random() < 0.8 else rng.choice(bad)
 
 
 def _map(rng: random.Random, seed: int) -> Case:
+    """A map that is mostly right (a plausible floor plan or area), with now and then a field,
+    the file or the grid wrong; the targets drawn from the free cells, the robots starting in
+    the middle of the area."""
     data = copy.deepcopy(BASE)
+    data["targets"] = {"random": {"count": 3, "layout": "uniform"}}
+    data["robots"]["start"] = [15.0, 30.0]
     if rng.random() < 0.5:
-        w, h = rng.choice([(60, 60), (120, 120), (20000, 20000), (0, 0), (60, 1), (10**6, 10**6)])
-        body = rng.choice([None, b"", b"\x00" * 17, bytes(rng.getrandbits(8) for _ in range(64))])
+        w, h = _maybe(rng, (60, 60), (20000, 20000), (0, 0), (60, 1), (10**6, 10**6))
+        body = _maybe(rng, None, b"", b"\x00" * 17, bytes(rng.getrandbits(8) for _ in range(64)))
         if w * h > 10**6:
             body = body or b""  # the header lies: the data is short
-        image = rng.choice(["map.pgm", "map.pgm", "missing.pgm"])
-        meta = {"image": image, "resolution": rng.choice([1.0, 0.5, 0.001, 1e6, edge(rng)]),
-                "origin": rng.choice([[0.0, 0.0, 0.0], [-10.0, -10.0, 0.0],
-                                      [edge(rng), 0.0, 0.0], [0.25, 0.0, 0.0]]),
-                "negate": rng.choice([0, 1, edge(rng)]), "occupied_thresh": 0.65,
-                "free_thresh": rng.choice([0.196, edge(rng)])}
-        data["grid"]["map"] = {"file": "map.yaml"}
-        if rng.random() < 0.3:
+        meta = {"image": _maybe(rng, "map.pgm", "missing.pgm", "/dev/zero", "."),
+                "resolution": _maybe(rng, rng.choice([1.0, 0.5, 2.0]), 0.001, 1e6, 3.0, edge(rng)),
+                "origin": _maybe(rng, [0.0, 0.0, 0.0], [-10.0, -10.0, 0.0], [0.25, 0.0, 0.0],
+                                 [math.nan, 0.0, 0.0]),
+                "negate": _maybe(rng, 0, 1, 2, edge(rng)), "occupied_thresh": 0.65,
+                "free_thresh": _maybe(rng, 0.196, 0.9, -1)}
+        data["grid"]["map"] = {"file": "map.yaml",
+                               "unknown": _maybe(rng, "blocked", "free", "maybe")}
+        if rng.random() < 0.2:
             data["grid"][rng.choice(["nx", "ny", "cell"])] = edge(rng)
-        files = {"map.yaml": _yaml(meta), "map.pgm": _pgm(w, h, body)}
+        files = {"map.yaml": _yaml(meta), "map.pgm": _pgm(w, h, body, rng)}
         what = f"map_server {w}x{h} resolution {_short(meta['resolution'])}"
     else:
-        n = rng.choice([4, 5, 100, 100000])
-        bad = rng.choice([0.0, math.inf, math.nan, 1e308, -1e308])
+        n = _maybe(rng, rng.choice([5, 8, 40]), 4, 100000)
         ring = [[30 + 29 * math.cos(2 * math.pi * k / n), 30 + 29 * math.sin(2 * math.pi * k / n)]
                 for k in range(n)]
-        ring.append(list(ring[0]))
-        if bad:
+        bad = _maybe(rng, None, math.inf, math.nan, 1e308, -1e308)
+        if bad is not None and ring:
             ring[rng.randrange(len(ring))] = [bad, 1.0]
-        shape = rng.choice(["ring", "bowtie", "empty", "point"])
-        coords = {"ring": [ring], "bowtie": [[[0, 0], [60, 60], [60, 0], [0, 60], [0, 0]]],
-                  "empty": [], "point": [[[1, 1]]]}[shape]
+        ring.append(list(ring[0]))
+        hole = [[25, 25], [35, 25], [35, 35], [25, 35], [25, 25]]
+        shape = _maybe(rng, "ring", "bowtie", "empty", "point")
+        coords = {"ring": [ring, hole] if rng.random() < 0.5 else [ring],
+                  "bowtie": [[[0, 0], [60, 60], [60, 0], [0, 60], [0, 0]]],
+                  "empty": [], "point": [[[1, 1]]]}.get(shape, [])
         if rng.random() < 0.5:
             text = json.dumps({"type": "Polygon", "coordinates": coords}).encode()
             name = "area.geojson"
         else:
-            pts = ", ".join(f"{x!r} {y!r}" for x, y in (coords[0] if coords else []))
-            text = f"POLYGON (({pts}))".replace("nan", "NaN").replace("inf", "Inf").encode()
+            rings = ", ".join("(" + ", ".join(f"{x!r} {y!r}" for x, y in r) + ")" for r in coords)
+            text = f"POLYGON ({rings})".replace("nan", "NaN").replace("inf", "Inf").encode()
             name = "area.wkt"
-        data["grid"]["map"] = {"file": name, "origin": rng.choice([[0.0, 0.0], [edge(rng), 0]])}
+        data["grid"]["map"] = {"file": name,
+                               "origin": _maybe(rng, [0.0, 0.0], [1e300, 0], [edge(rng), 0])}
         files = {name: text}
-        what = f"polygon {name} {shape} n={n} bad={bad!r}"
-    return _scenario_case("map", seed, what, data, files, run=rng.random() < 0.5)
+        what = f"polygon {name} {shape} n={_short(n)} bad={bad!r}"
+    return _scenario_case("map", seed, what, data, files, run=rng.random() < 0.7)
 
 
 def _team(rng: random.Random, seed: int) -> Case:
@@ -326,6 +354,8 @@ def classify(code: int | None, stderr: str, past: bool, rss: int, stdout: str = 
         return "over_memory"
     if "Traceback" in stderr or code not in (0, 1, 2):
         return "traceback"
+    if PYTHON_WARNING.search(stderr):
+        return "warning"
     if code == 0:
         return "ran"
     said = [line for line in stderr.splitlines()

@@ -38,6 +38,11 @@ def test_cases_are_the_same_for_the_same_family_and_seed():
     (1, "some library's complaint\n", False, 10, "traceback"),
     (2, "mdcpp: warning: only a warning\n", False, 10, "traceback"),
     (-9, "", False, 10, "traceback"),
+    (2, "/x/numpy/core/fromnumeric.py:88: RuntimeWarning: overflow encountered in reduce\n"
+        "  return ufunc.reduce(obj, axis, dtype, out, **passkwargs)\n"
+        "mdcpp: error: s.yaml: grid.cell: bad\n", False, 10, "warning"),
+    (0, "/x/PIL/Image.py:3368: DecompressionBombWarning: Image size exceeds limit\n", False, 10,
+     "warning"),
     (3, "mdcpp-campaign: a refused resume changed the study folder\n", False, 10, "traceback"),
     (-9, "", True, 10, "past_limit"),
     (0, "", False, MEMORY_LIMIT + 1, "over_memory"),
