@@ -141,7 +141,7 @@ def _grid(rng: random.Random, seed: int) -> Case:
     if key in ("nx", "ny", "cell"):
         g[key] = edge(rng)
     elif key == "size":
-        g["nx"] = g["ny"] = rng.choice([256, 1000, 3000, 10000, 10**6])
+        g["nx"] = g["ny"] = rng.choice([12, 40, 256, 1000, 3000, 10000, 10**6])
     elif key == "origin":
         g["map"] = {"file": "none.pgm", "origin": [edge(rng), edge(rng)]}
     else:
