@@ -8,6 +8,7 @@ converged generators. The power regions the tests check are computed here, by br
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -173,3 +174,13 @@ def test_power_assignment_on_a_strip_hand_computed() -> None:
     # index (cells 0..4, mean 25; 5..9, mean 75), then the fixpoint above. Ties to the higher
     # index would end at (20, 70).
     assert lloyd_generators(strip, [(35, 5), (55, 5)], [1, 1], 1.0) == [(25.0, 5.0), (75.0, 5.0)]
+
+
+def test_a_weight_whose_square_overflows_takes_every_cell_without_a_warning() -> None:
+    """alpha = 1e300: rho^2 is +inf, so that generator is nearest everywhere in power distance;
+    it takes the strip's 10 cells (mean x = 50) and the other, with no cell, stays put."""
+    strip = Grid(10, 1, 10.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's overflow warning would raise here
+        got = lloyd_generators(strip, [(25, 5), (75, 5)], [1, 1e300], 1.0)
+    assert got == [(25.0, 5.0), (50.0, 5.0)]

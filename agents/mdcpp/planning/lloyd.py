@@ -72,13 +72,20 @@ def _rho(alphas: Sequence[float], rho_scale: float) -> np.ndarray:
     return rho_scale * a
 
 
+def _squared(rho: np.ndarray) -> np.ndarray:
+    """``rho ** 2``; a weight whose square overflows is +inf, and its generator is then nearest
+    everywhere in power distance, as its weight says (without numpy's overflow warning)."""
+    with np.errstate(over="ignore"):
+        return rho * rho
+
+
 def _assign(g: np.ndarray, q: np.ndarray, rho: np.ndarray, tie: float) -> np.ndarray:
     """Per centroid (row of ``g``), the index of its generator of least power distance."""
     dx = g[:, 0, None] - q[None, :, 0]
     dy = g[:, 1, None] - q[None, :, 1]
     p = dx * dx  # dx**2 + dy**2 - rho**2, in that order: the floats of a sum over (dx, dy)
     p += dy * dy
-    p -= rho[None, :] ** 2
+    p -= _squared(rho)[None, :]
     return _first_min(p, tie)
 
 
@@ -200,7 +207,7 @@ def lloyd_on_map(
     tie = TIE_REL * grid.cell**2
     for _ in range(MAX_ITER):
         dd = pm.rows(idx[gen])[:, idx] ** 2  # (n, m)
-        owner = _first_min(dd.T - rho[None, :] ** 2, tie)
+        owner = _first_min(dd.T - _squared(rho)[None, :], tie)
         new = gen.copy()
         for k in range(n):
             mine = np.flatnonzero(owner == k)
