@@ -135,7 +135,9 @@ def test_report_command_rebuilds_the_page_and_names_bad_folders(tmp_path, capsys
 
 # --- in a real browser ----------------------------------------------------------------------
 
-def _browser():
+def playwright_or_skip():  # noqa: ANN201
+    """Playwright's context manager, driving the system's Chromium (skipped without it, but in
+    CI, which installs it)."""
     if not Path(CHROMIUM).exists():
         if os.environ.get("CI"):
             pytest.fail(f"{CHROMIUM} is missing (.ci/run installs it)")
@@ -176,7 +178,7 @@ def test_run_page_in_chromium(fig3_run, tmp_path):
                     if e["type"] == "partition" and not e.get("initial"))
     result = json.loads((fig3_run / "result.json").read_text())
     errors: list[str] = []
-    with _browser() as pw:
+    with playwright_or_skip() as pw:
         browser, page = _open(pw, fig3_run / "report.html", errors)
         status = page.locator("#status")
         assert status.get_attribute("data-covered") == "0"
@@ -216,7 +218,7 @@ def test_study_page_in_chromium(tmp_path):
     assert main(["study", str(ROOT / "scenarios/paper_fig4.yaml"), "--trials", "2",
                  "--workers", "1", "--out", str(out)]) == 0
     errors: list[str] = []
-    with _browser() as pw:
+    with playwright_or_skip() as pw:
         browser, page = _open(pw, out / "report.html", errors)
         status = page.locator("#status")
         assert status.get_attribute("data-groups") == "7"  # sweeping, static, 5 MDCPP ranges

@@ -28,12 +28,12 @@ from fuzz_targets import (
     run_folder_edits,
 )
 from hypothesis import given, settings
+from test_report_page import CHROMIUM, playwright_or_skip
 
 from mdcpp_sim.output.run_folder import MAX_RESULT_BYTES, blocked_mask
 from mdcpp_sim.runner import run
 
 ROOT = Path(__file__).resolve().parents[1]
-CHROMIUM = "/usr/bin/chromium"
 
 
 def _copy(tmp_path: Path, edits: list | None = None) -> Path:
@@ -492,15 +492,6 @@ def test_the_page_embeds_the_records_text_as_data_only(tmp_path):
     assert "<img" not in text.replace("&lt;img", "")  # the title is escaped, the data \u003c
 
 
-def _browser():
-    if not Path(CHROMIUM).exists():
-        if os.environ.get("CI"):
-            pytest.fail(f"{CHROMIUM} is missing (.ci/run installs it)")
-        pytest.skip(f"{CHROMIUM} is missing (apt-get install chromium)")
-    sync_api = pytest.importorskip("playwright.sync_api")
-    return sync_api.sync_playwright()
-
-
 def _page_errors(browser, path: Path) -> tuple[list[str], object]:  # noqa: ANN001
     errors: list[str] = []
     page = browser.new_page(viewport={"width": 1300, "height": 1000})
@@ -517,7 +508,7 @@ def _page_errors(browser, path: Path) -> tuple[list[str], object]:  # noqa: ANN0
 def test_the_page_shows_markup_in_the_records_as_text(tmp_path):
     folder = _hostile_folder(tmp_path)
     assert run_cli(["report", str(folder)])[0] == 0
-    with _browser() as pw:
+    with playwright_or_skip() as pw:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
         errors, page = _page_errors(browser, folder / "report.html")
         assert page.evaluate("window.HACKED") is None
@@ -537,7 +528,7 @@ def test_the_page_of_any_folder_the_report_takes_opens_without_an_error(tmp_path
     """The run_folder target's folders that ``mdcpp report`` takes, each page opened in
     Chromium and moved to two times: no script error."""
     opened: list[str] = []
-    with _browser() as pw:
+    with playwright_or_skip() as pw:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
 
         @settings(CI, max_examples=25)
