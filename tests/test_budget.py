@@ -274,6 +274,21 @@ def test_a_slowed_robot_makes_the_team_wait_and_retry():
                                        rel=1e-12)
 
 
+@pytest.mark.parametrize(("failures", "waits"), [("ignore", True), ("reclaim", False)])
+def test_a_pause_makes_the_team_wait_only_if_nobody_takes_its_cells_over(failures, waits):
+    """Robot 2 paused at t = 100 s until t = 1e9 s: with failures: ignore its cells wait for it,
+    and the run may last its whole time limit (1e6 s, idle after T_work); with reclaim the team
+    takes them over and the pause costs no more than a failure at 100 s."""
+    sc = validate_scenario(_mdcpp(algorithm={"name": "mdcpp", "failures": failures},
+                                  events=[{"t": 100.0, "do": "pause", "robot": 2,
+                                           "until": 1e9}],
+                                  limits={"max_time_s": 1e6}), budget=None)
+    est = estimate(sc)
+    t_work = 3 * (14 * 5 / 1.8 + 2 * 5 / 0.22 + 16 * 10 / 5)
+    assert est.end_s == pytest.approx(1e6 if waits else t_work, rel=1e-12)
+    assert est.idle_s == pytest.approx(1e6 - t_work if waits else 0.0, rel=1e-12)
+
+
 def test_the_estimate_stops_at_the_time_limit():
     sc = validate_scenario(_mdcpp(algorithm={"name": "mdcpp", "failures": "reclaim"},
                                   limits={"max_time_s": 100.0}))

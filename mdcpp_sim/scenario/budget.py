@@ -14,8 +14,9 @@ Two figures, each with its formula written once, here:
   messages, retries) over the time the run may last: ``robots x busy x T_end + robots x idle
   x (T_end - T_work)``, where ``T_work`` is :data:`SPAN_SLACK` times the time the team needs
   to travel to and sense every cell at its mean speeds, and ``T_end`` also waits for the
-  slowest single cell of any robot, for slowed robots (``slow`` events), pauses and blackouts,
-  all capped at ``limits.max_time_s``.
+  slowest single cell of any robot, for slowed robots (``slow`` events), pauses (unless the
+  algorithm takes a silent robot's cells over, its ``on_failure``) and blackouts, all capped at
+  ``limits.max_time_s``.
 
 A :class:`Budget` of :data:`MEMORY_MAX` bytes and :data:`EVENTS_MAX` events is the default of
 ``mdcpp run``, ``validate`` and ``study`` and of :func:`mdcpp_sim.run`; ``--budget-factor F``
@@ -28,6 +29,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from mdcpp_sim.api.algorithm import OnFailure
 from mdcpp_sim.scenario.algorithms import algorithm_spec
 
 MEMORY_BASE = 64 * 2**20
@@ -118,10 +120,12 @@ def estimate(sc: Any) -> Estimate:
 
     t_end = max([t_work, *(one_cell(r) for r in team)])
     by_id = {r.id: r for r in team}
-    for e in sc.events:
+    spec = algorithm_spec(sc.algorithm.name)
+    waits = spec.on_failure(sc.algorithm) is OnFailure.ORPHAN  # else a silent robot's cells
+    for e in sc.events:                                        # are taken over: no waiting
         if e.do == "slow" and e.factor is not None and e.robot in by_id:
             t_end = max(t_end, e.t + one_cell(by_id[e.robot]) / e.factor)
-        elif e.do == "pause" and e.until is not None:
+        elif e.do == "pause" and e.until is not None and waits:
             t_end = max(t_end, t_work + (e.until - e.t))
         else:
             t_end = max(t_end, e.t)
@@ -129,7 +133,7 @@ def estimate(sc: Any) -> Estimate:
         t_end = max(t_end, b.end)
     t_end = min(limit, t_end)
     idle = max(0.0, t_end - t_work)
-    busy_rate, idle_rate = algorithm_spec(sc.algorithm.name).event_rates(sc.algorithm, n)
+    busy_rate, idle_rate = spec.event_rates(sc.algorithm, n)
     events = (EVENTS_PER_CELL * cells + EVENTS_PER_PAIR * n * n + n * busy_rate * t_end
               + (n * idle_rate * idle if idle > 0 else 0.0))  # not inf x 0
     return Estimate(memory(cells, n), events, t_end, idle)
