@@ -334,6 +334,7 @@ def run_case(case: Case, folder: Path, wall_limit_s: float = WALL_LIMIT_S) -> Ou
     _, status, usage = os.wait4(proc.pid, 0)  # the rusage of this child alone
     timer.cancel()
     reader.join()
+    proc.stderr.close()
     proc.returncode = code = os.waitstatus_to_exitcode(status)
     text = b"".join(err).decode("utf-8", "replace")
     rss = usage.ru_maxrss * 1024
