@@ -26,6 +26,7 @@ from mdcpp_sim.deploy.agent_host import HostClock
 from mdcpp_sim.deploy.stepping import task_info
 from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import ScenarioError, validate_scenario
+from mdcpp_sim.scenario.budget import DEFAULT_BUDGET, Budget
 
 GRID = Grid(6, 6, 10.0)
 TEAM = tuple(RobotSpec(id=t["id"], alpha=t["alpha"], v_max=t["v_max"], v_det=t["v_det"],
@@ -201,9 +202,10 @@ def small(seed: int, **algorithm: Any) -> dict[str, Any]:
     }
 
 
-def run(data: dict[str, Any]) -> tuple[dict, list[dict]]:
+def run(data: dict[str, Any], budget: Budget | None = DEFAULT_BUDGET) -> tuple[dict, list[dict]]:
     trace: list[dict] = []
-    return Simulation(validate_scenario(data), trace=trace.append).run().result, trace
+    sc = validate_scenario(data, budget=budget)
+    return Simulation(sc, trace=trace.append).run().result, trace
 
 
 def decisions(trace: list[dict]) -> list[float]:
@@ -242,7 +244,8 @@ def test_periodic_control_decides_only_at_ticks():
 
 def test_periodic_control_at_a_high_rate_approaches_event_control():
     event, _ = run(small(3))
-    fast, trace = run(small(3, control="periodic", control_hz=1000.0))
+    # 1000 ticks a second per robot: over the run budget's events, on purpose
+    fast, trace = run(small(3, control="periodic", control_hz=1000.0), budget=None)
     assert all(on_tick(t, 1000.0) for t in decisions(trace))
     assert fast["completed"]
     assert math.isclose(fast["coverage_time_s"], event["coverage_time_s"], rel_tol=0.1)

@@ -15,7 +15,6 @@ from mdcpp_sim.api.grid import Cell
 from mdcpp_sim.deploy.local_team import LocalTeam
 from mdcpp_sim.deploy.records import Command, Owned
 from mdcpp_sim.deploy.stepping import Report, task_info
-from mdcpp_sim.errors import RunError
 from mdcpp_sim.kernel.simulation import RunOutcome, Simulation
 from mdcpp_sim.scenario import load_scenario
 
@@ -139,9 +138,12 @@ def test_claiming_a_covered_cell_changes_nothing():
     assert got.result == ref.result
 
 
-def test_a_claim_outside_the_grid_fails_the_run_clearly():
-    with pytest.raises(RunError, match=r"cell \(99, 0\), which is not a cell of the grid"):
-        run("paper_fig3.yaml", 0, *SWEEP, tamper=forge(Owned(((99, 0),), ()), at=0.0))
+def test_a_claim_outside_the_grid_is_refused_and_counted():
+    ref, _ = run("paper_fig3.yaml", 0, *SWEEP)
+    got, _ = run("paper_fig3.yaml", 0, *SWEEP, tamper=forge(Owned(((99, 0),), ()), at=0.0))
+    assert got.result["kernel"]["rejected"]["malformed"] == 1
+    got.result["kernel"]["rejected"]["malformed"] = 0
+    assert got.result == ref.result
 
 
 class _Tampering(LocalTeam):

@@ -144,7 +144,7 @@ SPEC = AlgorithmSpec(name="third", summary="sweeping, said hello", params=ThirdP
     assert done.returncode == 0, done.stderr
     trace = (tmp_path / "o" / "trace.jsonl").read_text()
     assert trace.count('"type":"hello","robot":') == 4 and '"laps":2' in trace
-    assert ("mdcpp: the kernel refused 4 trace event(s) from the agents "
+    assert ("mdcpp: the kernel refused 4 command(s) or trace event(s) from the agents "
             "(kernel.rejected.malformed), e.g. robot 1: its 'hello' event at t=0: fields.laps: "
             "nan is not a finite number\n") in done.stderr
     result = json.loads((tmp_path / "o" / "result.json").read_text())

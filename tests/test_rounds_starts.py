@@ -42,8 +42,8 @@ def _validate(tmp_path: Path, capsys, data: dict) -> tuple[int, str]:
 @pytest.mark.parametrize("start,expected", [
     ([40.5, 0.0], "robots.team[1].start: (40.5, 0.0) is outside E0 [0, 40.0] x [0, 40.0]"),
     ([-1.0, 3.0], "robots.team[1].start: (-1.0, 3.0) is outside E0"),
-    ([float("nan"), 3.0], "robots.team[1].start: (nan, 3.0): the coordinates must be finite"),
-    ([1.0, float("inf")], "robots.team[1].start: (1.0, inf): the coordinates must be finite"),
+    ([float("nan"), 3.0], "robots.team[1].start[0]: nan is not a finite number"),
+    ([1.0, float("inf")], "robots.team[1].start[1]: inf is not a finite number"),
     ([True, 3.0], "robots.team[1].start[0]: must be a number, not a boolean (got true)"),
     ([1.0], "robots.team[1].start"),
     ("here", "robots.team[1].start"),
@@ -59,7 +59,7 @@ def test_the_common_start_is_checked_for_finite_numbers_too(tmp_path, capsys):
     data = scenario_dict(robots={"start": [float("nan"), 0.0], "team": _team(None, None)})
     code, err = _validate(tmp_path, capsys, data)
     assert code == 2
-    assert "robots.start: (nan, 0.0): the coordinates must be finite numbers" in err
+    assert "robots.start[0]: nan is not a finite number" in err
 
 
 def test_robots_without_a_start_of_their_own_start_at_robots_start():

@@ -14,9 +14,9 @@ Two figures, each with its formula written once, here:
   messages, retries) over the time the run may last: ``robots x busy x T_end + robots x idle
   x (T_end - T_work)``, where ``T_work`` is :data:`SPAN_SLACK` times the time the team needs
   to travel to and sense every cell at its mean speeds, and ``T_end`` also waits for the
-  slowest single cell of any robot, for slowed robots (``slow`` events), pauses (unless the
-  algorithm takes a silent robot's cells over, its ``on_failure``) and blackouts, all capped at
-  ``limits.max_time_s``.
+  slowest single cell of any robot, for slowed robots (``slow`` events) and pauses (unless the
+  algorithm takes a silent robot's cells over, its ``on_failure``), all capped at
+  ``limits.max_time_s``; a blackout does not stop the robots' work, and adds nothing.
 
 A :class:`Budget` of :data:`MEMORY_MAX` bytes and :data:`EVENTS_MAX` events is the default of
 ``mdcpp run``, ``validate`` and ``study`` and of :func:`mdcpp_sim.run`; ``--budget-factor F``
@@ -129,8 +129,6 @@ def estimate(sc: Any) -> Estimate:
             t_end = max(t_end, t_work + (e.until - e.t))
         else:
             t_end = max(t_end, e.t)
-    for b in sc.comm.blackouts:
-        t_end = max(t_end, b.end)
     t_end = min(limit, t_end)
     idle = max(0.0, t_end - t_work)
     busy_rate, idle_rate = spec.event_rates(sc.algorithm, n)

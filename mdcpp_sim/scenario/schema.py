@@ -381,9 +381,7 @@ class Scenario(StrictModel):
         starts = [("robots.start", self.robots.start)] + [
             (f"robots.team[{k}].start", r.start)
             for k, r in enumerate(self.robots.team) if r.start is not None]
-        for where, (x, y) in starts:
-            if not (math.isfinite(x) and math.isfinite(y)):
-                raise FieldError(where, f"({x}, {y}): the coordinates must be finite numbers")
+        for where, (x, y) in starts:  # finite: every number of a scenario is
             if not (0 <= x <= nx * c and 0 <= y <= ny * c):
                 raise FieldError(
                     where, f"({x}, {y}) is outside E0 [0, {nx * c}] x [0, {ny * c}]"
