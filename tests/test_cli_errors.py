@@ -410,6 +410,7 @@ def test_a_study_arm_is_spelt_set_only(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_closing_a_remote_team_admits_no_latecomer():
     """A join that arrives while the team closes is not answered, so closing cannot raise a
     second error that hides the first (here: a welcome that cannot be packed)."""

@@ -280,12 +280,14 @@ def check_comes_back(result: dict[str, Any], trace: list[dict[str, Any]], robot:
     assert after & lost <= yielded | again and len(after & yielded - again) <= 1
 
 
+@pytest.mark.slow
 def test_a_pause_longer_than_the_detection_timeout_hands_the_cells_back():
     result, trace = run(paper([{"t": 400, "robot": 2, "do": "pause", "until": 600}],
                               failures="reclaim"))
     check_comes_back(result, trace, 2, 600.0)
 
 
+@pytest.mark.slow
 def test_a_blackout_of_one_robot_is_handled_as_a_pause():
     data = paper([], failures="reclaim")
     data["comm"]["blackouts"] = [{"robot": 2, "from": 400, "to": 600}]
@@ -334,6 +336,7 @@ def loss_paper(seed: int, rng: float | str, **algorithm: Any) -> dict[str, Any]:
     return data
 
 
+@pytest.mark.slow
 def test_covering_on_out_of_everybodys_hearing_is_faster_and_covers_twice():
     """``unreported_cells: unlimited``: robot 3 covers on out of everybody's range and fails;
     the 14 cells it covered unheard are reclaimed from its last tour heard and covered again.
@@ -376,6 +379,7 @@ def test_a_robot_with_unreported_cells_asks_and_a_teammate_answers_with_what_it_
     assert mates.seen() == [[2, 5], [3, 2]]
 
 
+@pytest.mark.slow
 def test_asking_for_witnesses_costs_beacons_not_cells_in_full_range():
     """With everyone in reach each cover is heard at once: the witness rule only adds the
     asks and their answers (``unlimited`` sends none), and every cell is still covered once."""
@@ -418,6 +422,7 @@ def check_every_cell_once(result: dict[str, Any], trace: list[dict[str, Any]]) -
     assert len(covered) == len(set(covered)) == 400
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("do", ["fail", "pause"])
 def test_a_lone_survivor_concludes_it_is_alone_and_covers_everything(do):
     """Robots 1-3 fall silent at 300 s for good. Robot 4 hears nobody, so it may be the one cut

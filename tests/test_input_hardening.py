@@ -84,6 +84,7 @@ def test_the_bounds_keep_what_is_meant(tmp_path, capsys, override):
     assert code == 0, err
 
 
+@pytest.mark.slow
 def test_a_run_at_the_smallest_backoff_finishes(tmp_path, capsys):
     """The bound is enough: the Fig. 3 scenario at backoff_max_s 0.1 covers every cell quickly
     (at 0.01 it ran for minutes, at 1e-300 for ever)."""

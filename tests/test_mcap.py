@@ -265,6 +265,7 @@ def test_replay_folds_rounds_moves_and_failures():
     assert r.mode(2, 15.0) == "failed" and r.failed == {2: 14.0} and r.t == 14.0
 
 
+@pytest.mark.slow
 def test_presumptions_reclaims_and_hand_backs_are_log_lines(tmp_path):
     """``failures: reclaim``: robot 2 paused past the presumption time is presumed dead, its
     cells reclaimed, and it hands them back when it is heard again: one log line each."""

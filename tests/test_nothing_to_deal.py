@@ -99,6 +99,7 @@ def test_an_empty_robot_backs_off_when_an_empty_trigger_asks(empty: bool):
 @pytest.mark.parametrize("comm", [[], ["comm.range=80"], ["comm.range=100"],
                                   ["comm.range=80", "comm.loss={model: bernoulli, p: 0.3}"],
                                   ["comm.range=100", "algorithm.protocol=pairwise"]])
+@pytest.mark.slow
 def test_rounds_that_deal_nothing_are_rare(comm: list[str]):
     # Before the rule, 164 of 428, 1,412 of 1,643, 211 of 454 and 1,154 of 1,325 committed
     # rounds over each arm's 10 runs pooled no cell at all, and 365 of 1,195 pairwise exchanges.

@@ -433,6 +433,7 @@ def test_team_events_failures_and_obstacles_read_back_with_nothing_skipped(tmp_p
         assert run_cli([command, str(folder)]) == (0, "")
 
 
+@pytest.mark.slow
 def test_a_folder_too_large_for_memory_is_one_error(tmp_path):
     """A ``result.json`` that claims a grid of 10^8 cells, read where memory is short."""
     folder = _copy(tmp_path)
