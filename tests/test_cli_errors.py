@@ -13,6 +13,7 @@ import pytest
 import yaml
 from conftest import scenario_dict
 
+import mdcpp_sim
 from mdcpp_sim.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -575,3 +576,40 @@ def test_a_sigterm_inside_a_nested_pydantic_serializer_is_still_a_clean_terminat
     assert main(["run", str(write(tmp_path, scenario_dict())), "--out",
                  str(tmp_path / "o")]) == 143
     assert capsys.readouterr().err == "mdcpp: terminated\n"
+
+
+# --- the other kind of file, and the version ----------------------------------------------
+
+FIG4 = ROOT / "scenarios" / "paper_fig4.yaml"
+
+
+@pytest.mark.parametrize(("command", "path", "said"), [
+    ("run", FIG4, "this is a study file (it has base and arms), not a scenario: mdcpp study "
+                  "takes it"),
+    ("validate", FIG4, "this is a study file (it has base and arms), not a scenario: mdcpp "
+                       "study takes it"),
+    ("study", FIG3, "this is a scenario file (it has grid and robots), not a study: mdcpp run "
+                    "takes it"),
+])
+def test_a_file_of_the_other_kind_is_one_line_naming_the_command(command, path, said, tmp_path,
+                                                                 capsys):
+    out = tmp_path / "o"
+    code, _, err = run_cli([command, str(path), *(["--out", str(out)] if command != "validate"
+                                                   else [])], capsys)
+    assert (code, err) == (2, f"mdcpp: error: {path}: {said}\n")
+    assert not out.exists()
+
+
+def test_a_scenario_with_a_stray_base_key_is_still_a_scenario(tmp_path, capsys):
+    """Only a file with both of the other kind's keys and none of its own is taken for one."""
+    data = scenario_dict()
+    data["base"] = "x.yaml"
+    code, _, err = run_cli(["validate", str(write(tmp_path, data))], capsys)
+    assert code == 2 and err.endswith("s.yaml: base: unknown key\n"), err
+
+
+def test_version_is_the_package_s(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0
+    assert capsys.readouterr().out == f"mdcpp {mdcpp_sim.__version__}\n"

@@ -11,6 +11,7 @@ import math
 import sys
 from pathlib import Path
 
+from mdcpp_sim import __version__
 from mdcpp_sim.comm.keys import check_run_id
 from mdcpp_sim.runner.deployment import AGENTS
 from mdcpp_sim.scenario import ROBOT_ID_MAX, AlgorithmUnavailable, algorithm_spec
@@ -136,6 +137,7 @@ def _robot_list(text: str) -> list[int]:
 
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="mdcpp", description="Multi-robot dynamic coverage simulator.")
+    p.add_argument("--version", action="version", version=f"mdcpp {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     run = sub.add_parser("run", help="run one scenario")

@@ -42,6 +42,24 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     return data
 
 
+STUDY_KEYS = ("base", "arms")
+"""Keys a study file has and a scenario never does."""
+SCENARIO_KEYS = ("grid", "robots")
+"""Keys a scenario has and a study file never does."""
+
+
+def refuse_other_kind(data: dict[str, Any], path: str | Path, want: str) -> None:
+    """A :class:`ScenarioError` saying which command takes ``path`` when its ``data`` is a study
+    file and ``want`` is ``"scenario"``, or a scenario and ``want`` is ``"study"`` (instead of
+    a line for every key of the other kind)."""
+    mine, theirs, command = ((SCENARIO_KEYS, STUDY_KEYS, "mdcpp study") if want == "scenario"
+                             else (STUDY_KEYS, SCENARIO_KEYS, "mdcpp run"))
+    if all(k in data for k in theirs) and not any(k in data for k in mine):
+        other = "study" if want == "scenario" else "scenario"
+        raise ScenarioError(f"{path}: this is a {other} file (it has {' and '.join(theirs)}), "
+                            f"not a {want}: {command} takes it")
+
+
 def validate_scenario(data: dict[str, Any], source: str = "<scenario>",
                       budget: Budget | None = DEFAULT_BUDGET) -> Scenario:
     """Validate plain data as a :class:`Scenario`; errors name ``source`` and the field path.
@@ -75,6 +93,7 @@ def load_scenario(
     :func:`validate_scenario` does); ``algorithm`` runs another algorithm than the file's
     (:func:`~mdcpp_sim.scenario.overrides.switch_algorithm`), before the overrides."""
     data = copy.deepcopy(read_yaml(path))
+    refuse_other_kind(data, path, "scenario")
     if algorithm is not None:
         switch_algorithm(data, algorithm)
     apply_overrides(data, overrides or [])

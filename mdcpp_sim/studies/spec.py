@@ -31,6 +31,7 @@ from mdcpp_sim.scenario import (
     validate_scenario,
 )
 from mdcpp_sim.scenario.budget import DEFAULT_BUDGET, Budget
+from mdcpp_sim.scenario.loading import refuse_other_kind
 from mdcpp_sim.scenario.overrides import switch_algorithm
 from mdcpp_sim.studies.layout import Layout, sweep_label
 
@@ -147,6 +148,7 @@ def load_study(path: str | Path, budget: Budget | None = DEFAULT_BUDGET) -> Stud
     ``budget`` (None: no budget); errors are :class:`ScenarioError` naming the file and the
     field path."""
     data = read_yaml(path)
+    refuse_other_kind(data, path, "study")
     spec = validate(StudySpec, data, str(path))
     base_path = Path(path).parent / spec.base
     if not base_path.is_file():
