@@ -613,3 +613,12 @@ def test_version_is_the_package_s(capsys):
         main(["--version"])
     assert e.value.code == 0
     assert capsys.readouterr().out == f"mdcpp {mdcpp_sim.__version__}\n"
+
+
+def test_a_value_no_branch_of_a_field_takes_is_one_line_with_each_branch(capsys):
+    """comm.range is a number or 'unlimited': the line names the field as written, and what
+    each of its two forms says of the value."""
+    code, _, err = run_cli(["validate", str(FIG3), "--set", "comm.range=80m"], capsys)
+    assert (code, err) == (2, f"mdcpp: error: {FIG3}: comm.range: input should be a valid "
+                              f"number, unable to parse string as a number; or must be one of "
+                              f"'unlimited' (got '80m')\n")

@@ -40,17 +40,20 @@ def validate(model: type[M], data: Any, source: str, context: Any = None) -> M:
 
 def format_errors(e: ValidationError, data: Any, source: str, model: type[BaseModel]) -> str:
     """One line per distinct problem: ``<source>: <field path>: <message>``."""
-    lines = []
+    said: dict[str, list[str]] = {}  # field path -> what is wrong there (a union: each branch)
     for err in e.errors():
         path = _clean_loc(tuple(err["loc"]), data)
         exc = (err.get("ctx") or {}).get("error")
         if isinstance(exc, FieldError):
-            lines.append(f"{source}: {exc.path}: {exc.msg}")
+            where, what = exc.path, exc.msg
         elif isinstance(exc, KeyPathError):
-            lines.append(f"{source}: {fmt_path([*path, *exc.rel])}: {exc.msg}")
+            where, what = fmt_path([*path, *exc.rel]), exc.msg
         else:
-            lines.append(f"{source}: {fmt_path(path)}: {_message(err, path, model, data)}")
-    return "\n".join(dict.fromkeys(lines))
+            where, what = fmt_path(path), _message(err, path, model, data)
+        said.setdefault(where, [])
+        if what not in said[where]:
+            said[where].append(what)
+    return "\n".join(f"{source}: {where}: {'; or '.join(whats)}" for where, whats in said.items())
 
 
 INT_DIGITS_MAX = 4300
@@ -223,6 +226,9 @@ def _clean_loc(loc: tuple[Any, ...], data: Any) -> list[str | int]:
             tagged = any(node.get(k) == part for k in _TAG_KEYS)
             if tagged or _looks_like_type_name(part):
                 continue
+        elif (not isinstance(node, dict | list) and isinstance(part, str)
+              and _looks_like_type_name(part)):
+            continue  # a union's branch below a plain value (comm.range: float | "unlimited")
         out.append(part)
         if isinstance(node, dict):
             node = node.get(part)
