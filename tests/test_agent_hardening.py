@@ -399,8 +399,7 @@ STEP_ATTACKS = [
                             down(a, {**s, "inputs": [["covered", "a", 1, True, 0.0]]}),
                             down(a, {**s, "inputs": [["zzz"]]})]),
     on_report(lambda a, s: [down(a, s)]),  # the step again, as sent: a duplicate
-    on_report(lambda a, s: [down(a, {**s, "nonce": s["nonce"] ^ 1, "inputs": []}),
-                            down(a, {**s, "nonce": s["nonce"] ^ 2, "t": s["t"] + 1e6}),
+    on_report(lambda a, s: [down(a, {**s, "nonce": s["nonce"] ^ 2, "t": s["t"] + 1e6}),
                             down(a, {**s, "nonce": s["nonce"] ^ 3,
                                      "inputs": [["covered", 0, 0, False, s["t"]]]})]),
     on_report(lambda a, s: [down(a, {**a.steps[0], "nonce": 12345})] if s["t"] > 0 else []),
@@ -426,10 +425,13 @@ def join_attack(a: Attacker, what: str) -> list[tuple[str, bytes]]:
 def test_an_attacked_agent_process_keeps_the_undisturbed_result(tmp_path):
     """A real run with four ``mdcpp agent`` processes; robot 1's agent is attacked on its down
     key and inbox at every step it answers (garbage, wrong shapes, a duplicate, forged steps
-    at the same time / far ahead / of a cell it does not cover, a replay of the first step,
-    junk copies, a second welcome) and at its join. The result is the undisturbed in-process
-    run's (but for the kernel's count of the answers to the attacker's copies it rejected), and
-    robot 1's agent says what it ignored."""
+    far ahead and of a cell it does not cover, a replay of the first step, junk copies, a
+    second welcome) and at its join. The result is the undisturbed in-process run's (but for
+    the kernel's count of the answers to the attacker's copies it rejected), and robot 1's
+    agent says what it ignored. Not attacked here: a step forged with the welcome's key at the
+    time of the kernel's next one, which a peer that reads the kernel plane can send in plain
+    mode and which no agent can tell from the kernel's (docs/agents.md, "What plain mode
+    protects")."""
     ref = reference(tmp_path, "ref", *SEED)
     run_id, out = "agent-attack", tmp_path / "attacked"
     kernel = start_external(out, run_id, *SEED)
