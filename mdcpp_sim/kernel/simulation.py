@@ -55,9 +55,10 @@ from mdcpp_sim.kernel.world import TraceSink, World
 from mdcpp_sim.scenario import Scenario, algorithm_spec
 
 _KERNEL_FIELDS = frozenset(("t", "type", "robot"))
-MAX_REFUSALS = 5
-"""How many refused agent events a run keeps the reason of (:attr:`Simulation.refusals`)."""
 """The fields of an agent's trace event that the kernel writes, whatever the agent sends."""
+MAX_REFUSALS = 5
+"""How many refused agent commands and events a run keeps the reason of
+(:attr:`Simulation.refusals`)."""
 
 
 @dataclass
@@ -115,7 +116,7 @@ class Simulation(AbstractContextManager):
         self._steps = 0
         self._messages_traced = (0, 0, 0, 0)  # the router's totals in the last messages event
         self._rejected = no_rejections()  # the kernel's own; the team's are added in the result
-        self.refused = 0  # agent events the kernel refused (docs/agents.md)
+        self.refused = 0  # agent commands and events the kernel refused (docs/agents.md)
         self.refusals: list[str] = []  # the first few of them, and why
         self.event_check = EventCheck(self.algorithm.events, self.grid,
                                       (s.id for s in self.task.team))
