@@ -1,5 +1,5 @@
 # Multi-hop rounds against one-hop rounds (algorithm.max_hops; docs/protocol.md, "Multi-hop
-# rounds") on the paper's Fig. 4 batch at the limited ranges, robots waiting when idle:
+# rounds") on the paper's Fig. 4 batch at the limited ranges, robots waiting when idle.
 #   mdcpp study scenarios/paper_fig4_multihop.yaml   -> runs/study-paper-fig4-multihop/
 name: paper-fig4-multihop
 base: paper_fig4_base.yaml       # relative to this file
