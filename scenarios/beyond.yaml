@@ -1,4 +1,4 @@
-# Beyond the paper (issue 17; docs/algorithms.md, "Balance by predicted finish time"): the
+# Beyond the paper (docs/algorithms.md, "Balance by predicted finish time"): the
 # Fig. 4 base scenario, sweeping and the paper's MDCPP against capacities by predicted finish
 # time (algorithm.balance: predicted) and, besides, proactive rounds on a predicted gap
 # (algorithm.trigger: predicted), each without and with robot 1 slowed to half its speeds at

@@ -1,4 +1,4 @@
-# Beyond the paper (issue 17): scenarios/beyond.yaml's arms on a strongly heterogeneous team
+# Beyond the paper: scenarios/beyond.yaml's arms on a strongly heterogeneous team
 # (scenarios/beyond_hetero_base.yaml), without and with robot 1 slowed to half at 1300 s.
 #   mdcpp study scenarios/beyond_hetero.yaml   -> runs/study-beyond-hetero/
 name: beyond-hetero

@@ -1,4 +1,4 @@
-# Beyond the paper (issue 17): the Fig. 4 base scenario at 80 m range and 30 % loss, the
+# Beyond the paper: the Fig. 4 base scenario at 80 m range and 30 % loss, the
 # paper's MDCPP against the predicted variants (they must not be worse on average).
 #   mdcpp study scenarios/beyond_lossy.yaml    -> runs/study-beyond-lossy/
 name: beyond-lossy

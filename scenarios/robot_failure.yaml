@@ -1,10 +1,10 @@
-# Robot failure (issue 13): robot 3 fails at 10 %, 30 %, 50 % and 70 % of the expected sweeping
+# Robot failure: robot 3 fails at 10 %, 30 %, 50 % and 70 % of the expected sweeping
 # coverage time on the Fig. 4 batch (sweeping's mean over 20 seeds is 5715 s: failures at 570,
 # 1715, 2860 and 4000 s). Sweeping has no reclaiming: robot 3's rectangle stays uncovered and the
 # run ends incomplete. MDCPP with algorithm.failures: reclaim presumes robot 3 dead from its
-# silence and takes its cells over (docs/protocol.md, "Failures"); MDCPP-ignore is today's model
+# silence and takes its cells over (docs/protocol.md, "Failures"); MDCPP-ignore is the paper's model
 # (the run stops at the failure). Unswept: both algorithms without a failure, and a join arm
-# (a fifth robot, Table 1's robot 1 again, joins at 570 s). Table in README ("Robot failure").
+# (a fifth robot, Table 1's robot 1 again, joins at 570 s).
 #   mdcpp study scenarios/robot_failure.yaml --workers 2   -> runs/study-robot-failure/
 name: robot-failure
 base: paper_fig4_base.yaml
@@ -42,12 +42,3 @@ arms:
       - algorithm.failures=reclaim
       - "robots.team=[{id: 1, alpha: 1.0, v_max: 3.0, v_det: 1.0, v_int: 0.10}, {id: 2, alpha: 1.0, v_max: 2.0, v_det: 0.8, v_int: 0.12}, {id: 3, alpha: 1.0, v_max: 5.0, v_det: 0.6, v_int: 0.08}, {id: 4, alpha: 1.0, v_max: 4.0, v_det: 0.12, v_int: 0.06}, {id: 5, alpha: 1.0, v_max: 3.0, v_det: 1.0, v_int: 0.10}]"
       - "events=[{t: 570, robot: 5, do: join, start: [0.0, 0.0]}]"
-# Result (20 trials, README "Robot failure"): completion and mean coverage time (s).
-#   robot 3 fails at    570 s         1715 s        2860 s        4000 s        never
-#   Sweeping            0/20          10/20  5850   11/20  5877   19/20  5986   20/20  5943
-#   MDCPP, ignore       0/20          0/20          20/20  2670   20/20  2670   -
-#   MDCPP, reclaim      20/20  3406   20/20  2989   20/20  2685   20/20  2685   20/20  2685
-#   120 m, 30 % loss    20/20  4338   20/20  3701   20/20  3158   20/20  3087   (3 cells twice)
-#   ... unreported_cells: unlimited
-#                       20/20  3417   20/20  3028   20/20  2687   20/20  2687   (51 cells twice)
-#   MDCPP, reclaim, robot 5 joins at 570 s (nobody fails): 20/20  2251

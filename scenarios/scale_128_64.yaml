@@ -1,7 +1,7 @@
 # Scale: 128 x 128 cells of 10 m (16,384 cells), 64 robots with the paper's Table 1 speeds
 # (its four robots repeated 16 times), starting at the lower-left corner, speeds jittered
 # 50-150 %, and 4,096 target cells (25 %) in 8 clusters. benchmarks/bench_scale.py times it
-# with the other sizes of issue 15; the aim is a whole run in two minutes within 2 GiB.
+# beside the other sizes (docs/algorithms.md, "Performance").
 name: scale-128-64
 seed: 0
 grid: {nx: 128, ny: 128, cell: 10.0}

@@ -1,4 +1,4 @@
-# Issue 11: teams that can barely talk. MDCPP on the Fig. 4 base scenario at communication
+# Teams that can barely talk. MDCPP on the Fig. 4 base scenario at communication
 # ranges from one cell (10 m) to unlimited, with idle robots that wait where they ran out of
 # cells (the paper's reading, algorithm.idle: wait), that seek the other robots' goals (seek),
 # or that go to meet the teammate with the most work left (rendezvous; docs/protocol.md, "Idle

@@ -1,6 +1,6 @@
-# Issue 11 on a second team: eight unlike robots on a 300 m x 300 m field
+# scenarios/short_range.yaml on a second team: eight unlike robots on a 300 m x 300 m field
 # (short_range_eight_base.yaml), idle robots that wait, seek or rendezvous, at ranges from one
-# cell to unlimited; 10 trials (docs/protocol.md, "Idle robots"; README, Results).
+# cell to unlimited; 10 trials (docs/protocol.md, "Idle robots").
 #   mdcpp study scenarios/short_range_eight.yaml   -> runs/study-short-range-eight/ (sweep.png)
 name: short-range-eight
 base: short_range_eight_base.yaml

@@ -1,4 +1,4 @@
-# The base scenario of scenarios/short_range_eight.yaml (issue 11's second team): a 300 m x 300 m
+# The base scenario of scenarios/short_range_eight.yaml (the short-range studies' second team): a 300 m x 300 m
 # field (30 x 30 cells of 10 m), 150 clustered target cells drawn from the run's seed, and eight
 # robots of unlike capability and speeds (the fastest transits four times as fast as the
 # slowest), all starting at one corner.

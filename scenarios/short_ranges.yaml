@@ -1,5 +1,5 @@
-# Short communication ranges with seeking idle robots (docs/protocol.md, "No robot blocks for
-# ever"): every run must complete, with either protocol (algorithm.protocol). `mdcpp study scenarios/short_ranges.yaml` runs the 50-seed
+# Short communication ranges with seeking idle robots (docs/protocol.md, "A late
+# outcome"): every run must complete, with either protocol (algorithm.protocol). `mdcpp study scenarios/short_ranges.yaml` runs the 50-seed
 # check; tests/test_rounds_outcome.py runs a few seeds of it.
 name: short-ranges
 base: paper_fig4_base.yaml
