@@ -161,11 +161,16 @@ def test_map_server_negate_origin_offset_and_cells_of_four_pixels(tmp_path):
     px[0:2, 10:12] = 255  # a quarter of cell (2, 0), which half lies outside the image
     write_map_server(tmp_path, px, negate=1, origin=[-1.0, -2.0, 0.0])
     robots = {"start": [1.0, 3.0], "jitter": 0.0, "team": TABLE1[:1]}
-    grid = {"nx": 3, "ny": 2, "cell": 2.0,
-            "map": {"file": "m.yaml", "origin": [0.0, 0.0], "unknown": "free"}}
+    grid = {"nx": 3, "ny": 2, "cell": 2.0, "map": {
+        "file": "m.yaml", "origin": [0.0, 0.0], "unknown": "free", "occupied_fraction": 0.5}}
     sc = load_scenario(map_scenario(tmp_path, grid, robots=robots))
     assert sc.grid_model().blocked == frozenset({(0, 0), (1, 0)})
     assert sc.to_dict()["grid"]["blocked"] == [{"from": [0, 0], "to": [1, 0]}]
+    # by default a cell with any occupied pixel is blocked: the quarter-occupied (2, 0) too
+    del grid["map"]["occupied_fraction"]
+    sc = load_scenario(map_scenario(tmp_path, grid, robots=robots))
+    assert sc.to_dict()["grid"]["blocked"] == [{"from": [0, 0], "to": [2, 0]}]
+    grid["map"]["occupied_fraction"] = 0.5
     # unknown pixels blocked (the default): row 1, above the image, and cell (2, 0) are too
     grid["map"]["unknown"] = "blocked"
     robots["start"] = [0.0, 0.0]
@@ -256,7 +261,7 @@ def test_blocked_cells_travel_in_the_resolved_scenario():
     sent = sc.to_dict()
     assert "map" not in sent["grid"] and sent["grid"]["blocked"]
     again = validate_scenario(json.loads(json.dumps(sent)), "<scenario from the kernel>")
-    assert again.grid_model() == sc.grid_model() and again.grid_model().n_blocked == 71
+    assert again.grid_model() == sc.grid_model() and again.grid_model().n_blocked == 89
 
 
 # ---- runs on the shipped maps -------------------------------------------------------------------

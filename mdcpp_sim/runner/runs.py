@@ -57,6 +57,7 @@ from mdcpp_sim.scenario import (
 )
 from mdcpp_sim.scenario.budget import DEFAULT_BUDGET, Budget
 from mdcpp_sim.scenario.overrides import switch_algorithm
+from mdcpp_sim.scenario.schema import GridConfig
 
 ScenarioSource = str | os.PathLike | Mapping[str, Any] | Scenario
 """A scenario file, a scenario as plain data, or a validated :class:`Scenario`."""
@@ -96,16 +97,18 @@ class RunResult:
 
 
 def load(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | None = None,
-         overrides: Sequence[str] = (), budget: Budget | None = DEFAULT_BUDGET) -> Scenario:
+         overrides: Sequence[str] = (), budget: Budget | None = DEFAULT_BUDGET,
+         say: Say | None = None) -> Scenario:
     """The validated scenario of a file, plain data or a :class:`Scenario`, with
     ``algorithm`` (``--algorithm``: another algorithm with its defaults), ``overrides``
     (``--set``) and ``seed`` applied, refused if a run of it would be over ``budget``
     (:mod:`mdcpp_sim.scenario.budget`; None: no budget); problems are
     :class:`~mdcpp_sim.errors.InputError`\\ s naming the file (``<scenario>`` for data) and the
-    field."""
+    field. ``say`` is told what a map file holds that the user should know (obstacles it
+    leaves out)."""
     if isinstance(scenario, str | os.PathLike):
         return load_scenario(scenario, list(overrides), seed=seed, algorithm=algorithm,
-                             budget=budget)
+                             budget=budget, say=say)
     if isinstance(scenario, Scenario):
         if seed is None and algorithm is None and not overrides:
             if budget is not None:  # checked as data: the model's own checks are cheap
@@ -122,7 +125,7 @@ def load(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | 
     apply_overrides(data, list(overrides))
     if seed is not None:
         data["seed"] = seed
-    return validate_scenario(data, "<scenario>", budget)
+    return validate_scenario(data, "<scenario>", budget, say)
 
 
 def check(sc: Scenario, deployment: Deployment, say: Say) -> None:
@@ -134,6 +137,16 @@ def check(sc: Scenario, deployment: Deployment, say: Say) -> None:
     warn_if_insecure(deployment, say)
     if deployment.agents == "external":
         warn_if_exposed(sc.comm.zenoh, say)
+
+
+def map_line(grid: GridConfig) -> str | None:
+    """``map: F free, B blocked cells (of N)`` for a grid read from a map (it has a map frame,
+    ``grid.origin``), None for any other grid: what ``mdcpp validate`` and ``mdcpp run`` print
+    of a map."""
+    if grid.origin is None:
+        return None
+    total, blocked = grid.nx * grid.ny, len(grid.blocked_cells())
+    return f"map: {total - blocked} free, {blocked} blocked cells (of {total})"
 
 
 def note_failures(sc: Scenario, say: Say) -> None:
@@ -175,7 +188,8 @@ def run(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | N
     command line's choice, a short-lived process's). ``budget``: a run estimated over it is
     refused before anything is written (:mod:`mdcpp_sim.scenario.budget`; ``--budget-factor``
     is ``Budget.scaled(F)``, ``--no-budget`` None)."""
-    sc = load(scenario, seed=seed, algorithm=algorithm, overrides=overrides, budget=budget)
+    sc = load(scenario, seed=seed, algorithm=algorithm, overrides=overrides, budget=budget,
+              say=say)
     deployment = agents if isinstance(agents, Deployment) else Deployment(agents=agents)
     with contextlib.ExitStack() as certs:
         if deployment.throwaway_tls:

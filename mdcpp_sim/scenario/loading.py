@@ -8,6 +8,8 @@ field path, e.g. ``scenarios/x.yaml: robots.team[2].v_det: must be > 0``.
 from __future__ import annotations
 
 import copy
+import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +21,8 @@ from mdcpp_sim.scenario.maps import map_config, resolve_map
 from mdcpp_sim.scenario.overrides import apply_overrides, switch_algorithm
 from mdcpp_sim.scenario.schema import Scenario
 from mdcpp_sim.scenario.validation import check_numbers, load_yaml, validate, yaml_problem
+
+FLOAT_MAX = sys.float_info.max
 
 
 def read_yaml(path: str | Path) -> dict[str, Any]:
@@ -61,36 +65,85 @@ def refuse_other_kind(data: dict[str, Any], path: str | Path, want: str) -> None
 
 
 def validate_scenario(data: dict[str, Any], source: str = "<scenario>",
-                      budget: Budget | None = DEFAULT_BUDGET) -> Scenario:
+                      budget: Budget | None = DEFAULT_BUDGET,
+                      say: Callable[[str], None] | None = None) -> Scenario:
     """Validate plain data as a :class:`Scenario`; errors name ``source`` and the field path.
 
     A run over ``budget`` (:mod:`~mdcpp_sim.scenario.budget`; None: no budget) is refused
     before anything of its size is built. With a ``grid.map``, the whole scenario is checked
-    first without it (but for the reach of the free cells) and against the budget, then the
-    map is read, relative to ``source``'s folder, into ``grid.blocked``
-    (:func:`~mdcpp_sim.scenario.maps.resolve_map`), then the scenario with its cells is checked
-    again."""
+    first without it (but for the reach of the free cells, and for positions in the map's
+    frame) and against the budget, then the map is read, relative to ``source``'s folder, into
+    ``grid.blocked`` and ``grid.origin`` (:func:`~mdcpp_sim.scenario.maps.resolve_map`; ``say``
+    is told what it found that the user should know), then the scenario with its cells is
+    checked again. With ``frame: map``, every position is moved into the grid's frame before
+    that last check (:func:`in_grid_frame`)."""
     grid = data.get("grid") if isinstance(data, dict) else None
     if not (isinstance(grid, dict) and "map" in grid):
-        return validate(Scenario, data, source, context={"budget": budget})
+        data, frame = in_grid_frame(data)
+        return validate(Scenario, data, source, context={"budget": budget, "frame": frame})
     check_numbers(data, source)  # with their whole field path, before the map's own checks
     cfg = map_config(grid["map"], source)
+    if "origin" in grid:
+        raise ScenarioError(f"{source}: grid.origin: with a grid.map, the grid's corner in the "
+                            "map's frame is grid.map.origin (by default the map's own origin)")
     bare = {**data, "grid": {k: v for k, v in grid.items() if k != "map"}}
     first = validate(Scenario, bare, source, context={"budget": budget, "map": True})
-    resolved = resolve_map(bare, first, cfg, source, budget)
+    resolved, frame = in_grid_frame(resolve_map(bare, first, cfg, source, budget, say))
     try:
-        return validate(Scenario, resolved, source)
+        return validate(Scenario, resolved, source, context={"frame": frame})
     except ScenarioError as e:
         raise ScenarioError(f"{e} (grid.blocked holds the cells of grid.map.file {cfg.file})"
                             ) from None
 
 
+def in_grid_frame(data: Any) -> tuple[Any, str]:
+    """``data`` with its positions in the grid's frame, and the frame they were read in.
+
+    With ``frame: map`` and a ``grid.origin`` (the grid's corner in the map's frame), every
+    position a scenario gives (``robots.start`` if given, ``robots.team[k].start``,
+    ``events[k].start``) is moved by minus the corner and ``frame`` becomes ``grid``
+    (docs/scenario.md, "The map's frame"). Anything else is left as it is, for the schema to
+    judge (a position that is not two numbers, ``frame: map`` without a corner)."""
+    if not isinstance(data, dict) or data.get("frame") != "map":
+        return data, "grid"
+    grid, robots = data.get("grid"), data.get("robots")
+    origin = grid.get("origin") if isinstance(grid, dict) else None
+    if not _is_point(origin):
+        return data, "map"
+
+    def moved(p: Any) -> Any:
+        return [p[0] - origin[0], p[1] - origin[1]] if _is_point(p) else p
+
+    def with_start(item: Any) -> Any:
+        if isinstance(item, dict) and "start" in item:
+            return {**item, "start": moved(item["start"])}
+        return item
+
+    out = {**data, "frame": "grid"}
+    if isinstance(robots, dict):
+        out["robots"] = with_start(robots)
+        if isinstance(robots.get("team"), list):
+            out["robots"]["team"] = [with_start(r) for r in robots["team"]]
+    if isinstance(data.get("events"), list):
+        out["events"] = [with_start(e) for e in data["events"]]
+    return out, "map"
+
+
+def _is_point(p: Any) -> bool:
+    """Two finite numbers (the schema reports anything else)."""
+    return (isinstance(p, list | tuple) and len(p) == 2
+            and all(isinstance(v, int | float) and not isinstance(v, bool)
+                    and -FLOAT_MAX <= v <= FLOAT_MAX for v in p))
+
+
 def load_scenario(
     path: str | Path, overrides: list[str] | None = None, seed: int | None = None,
     algorithm: str | None = None, budget: Budget | None = DEFAULT_BUDGET,
+    say: Callable[[str], None] | None = None,
 ) -> Scenario:
-    """Read, override and validate a scenario file (against ``budget``, as
-    :func:`validate_scenario` does); ``algorithm`` runs another algorithm than the file's
+    """Read, override and validate a scenario file (against ``budget``, telling ``say`` what
+    its map holds that the user should know, as :func:`validate_scenario` does);
+    ``algorithm`` runs another algorithm than the file's
     (:func:`~mdcpp_sim.scenario.overrides.switch_algorithm`), before the overrides."""
     data = copy.deepcopy(read_yaml(path))
     refuse_other_kind(data, path, "scenario")
@@ -99,4 +152,4 @@ def load_scenario(
     apply_overrides(data, overrides or [])
     if seed is not None:
         data["seed"] = seed
-    return validate_scenario(data, str(path), budget)
+    return validate_scenario(data, str(path), budget, say)

@@ -15,13 +15,17 @@ machine never needs the file. Blocked cells are written as row runs (``{from: [i
   ``negate: 1``; RGB channels averaged) is above ``occupied_thresh``, free below
   ``free_thresh``, unknown between (and outside the image). The cell side must be a whole number
   ``k`` of pixels, and the grid's corner (``grid.map.origin``, by default the map's own origin)
-  a whole number of pixels from the map's origin. A cell (``k x k`` pixels) is blocked when more
-  than ``occupied_fraction`` of its pixels are occupied (unknown ones count as occupied unless
-  ``unknown: free``).
+  a whole number of pixels from the map's origin. A cell's occupied fraction is the share of its
+  ``k x k`` pixels that are occupied (unknown ones count as occupied unless ``unknown: free``).
 - ``polygon``: a GeoJSON (Polygon, MultiPolygon, Feature or FeatureCollection) or WKT file in
   metres, the free area with its holes; ``grid.map.origin`` is where the grid's corner is in the
-  polygon's coordinates (default [0, 0]). A cell is blocked when more than
-  ``occupied_fraction`` of its area is outside the free area. Rasterised with shapely.
+  polygon's coordinates (default [0, 0]). A cell's occupied fraction is the share of its area
+  outside the free area. Rasterised with shapely.
+
+A cell is blocked when its occupied fraction is more than ``occupied_fraction`` (by more than
+:data:`TOLERANCE`): by default 0, so a cell with any occupied pixel, or any area outside a
+polygon, is blocked and no obstacle thinner than a cell is lost. The grid's corner in the map's
+frame goes into the resolved scenario as ``grid.origin`` (docs/scenario.md, "The map's frame").
 """
 
 from __future__ import annotations
@@ -29,6 +33,8 @@ from __future__ import annotations
 import json
 import math
 import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -47,9 +53,34 @@ class MapConfig(StrictModel):
 
     file: str
     format: Literal["map_server", "polygon"] | None = None  # None: by the file's extension
-    occupied_fraction: Annotated[float, Field(ge=0, lt=1)] = 0.5
+    # a cell is blocked when more than this share of it is occupied: 0, any occupied pixel
+    occupied_fraction: Annotated[float, Field(ge=0, lt=1)] = 0.0
     origin: tuple[float, float] | None = None  # the grid's corner in the map's frame, metres
     unknown: Literal["blocked", "free"] = "blocked"  # map_server: unknown pixels
+
+
+TOLERANCE = 1e-9
+"""How far a cell's occupied fraction must exceed ``occupied_fraction`` for it to be blocked: a
+polygon's area is computed in floating point, so a cell that only touches an obstacle's edge is
+not blocked by its rounding."""
+
+
+@dataclass(frozen=True)
+class MapCells:
+    """What a map file says of the grid's cells: each one's occupied fraction, ``(ny, nx)``,
+    and where the grid's corner is in the map's frame (metres)."""
+
+    fraction: np.ndarray
+    corner: tuple[float, float]
+
+    def blocked(self, occupied_fraction: float) -> np.ndarray:
+        """The cells more than ``occupied_fraction`` occupied."""
+        return self.fraction > occupied_fraction + TOLERANCE
+
+    def dropped(self, occupied_fraction: float) -> int:
+        """How many cells hold something occupied yet are left free by ``occupied_fraction``."""
+        return int(np.count_nonzero((self.fraction > TOLERANCE)
+                                    & ~self.blocked(occupied_fraction)))
 
 
 MAP_SERVER_EXT = (".yaml", ".yml")
@@ -72,10 +103,13 @@ def map_config(raw: Any, source: str) -> MapConfig:
 
 
 def resolve_map(bare: dict[str, Any], sc: Any, cfg: MapConfig, source: str,
-                budget: Budget | None) -> dict[str, Any]:
+                budget: Budget | None,
+                say: Callable[[str], None] | None = None) -> dict[str, Any]:
     """``bare`` (a scenario's data without its ``grid.map``) with the map's blocked cells added
-    to ``grid.blocked``. ``sc`` is ``bare`` validated (so the grid is known good); ``cfg`` the
-    map's config; ``budget`` bounds what reading the map may cost (None: no bound).
+    to ``grid.blocked`` and the grid's corner in the map's frame as ``grid.origin``. ``sc`` is
+    ``bare`` validated (so the grid is known good); ``cfg`` the map's config; ``budget`` bounds
+    what reading the map may cost (None: no bound); ``say`` is told, in one line, of cells that
+    hold something occupied and are left free by an ``occupied_fraction`` above 0.
 
     ``source`` is the scenario file (its folder is where a relative map path starts; a source
     that is not a file: the current folder). Problems are :class:`ScenarioError` naming
@@ -92,22 +126,28 @@ def resolve_map(bare: dict[str, Any], sc: Any, cfg: MapConfig, source: str,
         with warnings.catch_warnings():  # what the libraries warn of is checked, and said once
             warnings.simplefilter("ignore")
             if fmt == "map_server":
-                blocked = read_map_server(path, nx, ny, cell, cfg,
-                                          None if scale is None else MAP_PIXELS_MAX * scale)
+                cells = read_map_server(path, nx, ny, cell, cfg,
+                                        None if scale is None else MAP_PIXELS_MAX * scale)
             else:
-                blocked = read_polygon(path, nx, ny, cell, cfg,
-                                       None if scale is None else MAP_FILE_BYTES_MAX * scale)
+                cells = read_polygon(path, nx, ny, cell, cfg,
+                                     None if scale is None else MAP_FILE_BYTES_MAX * scale)
     except ScenarioError as e:
         raise ScenarioError(f"{source}: {e}") from None
     except MemoryError:
         raise ScenarioError(f"{where}: not enough memory to read the map for a {nx} x {ny} "
                             "grid") from None
-    runs = row_runs(blocked)
+    dropped = cells.dropped(cfg.occupied_fraction)
+    if dropped and say is not None:
+        what = "occupied pixels" if fmt == "map_server" else "area outside the free area"
+        say(f"warning: {where}: {dropped} cell{'s' * (dropped > 1)} with {what} left free by "
+            f"occupied_fraction {cfg.occupied_fraction:g} (the default, 0, blocks every cell "
+            "with any)")
+    runs = row_runs(cells.blocked(cfg.occupied_fraction))
     grid = bare["grid"]
     own = grid.get("blocked") or []
     if not isinstance(own, list):
         own = [own]  # the schema reports it
-    return {**bare, "grid": {**grid, "blocked": [*own, *runs]}}
+    return {**bare, "grid": {**grid, "blocked": [*own, *runs], "origin": list(cells.corner)}}
 
 
 def _format_of(path: Path, where: str) -> str:
@@ -143,10 +183,10 @@ def row_runs(blocked: np.ndarray) -> list[Any]:
 
 
 def read_map_server(path: Path, nx: int, ny: int, cell: float, cfg: MapConfig,
-                    max_pixels: float | None = None) -> np.ndarray:
-    """The ``(ny, nx)`` mask of blocked cells of a map_server map (see the module doc); an
-    image, or a raster of the grid at the map's resolution, of more than ``max_pixels``
-    pixels is refused before it is read or made."""
+                    max_pixels: float | None = None) -> MapCells:
+    """The cells of a map_server map (see the module doc); an image, or a raster of the grid
+    at the map's resolution, of more than ``max_pixels`` pixels is refused before it is read
+    or made."""
     where = f"grid.map.file: {path}"
     try:
         meta = load_yaml(path.read_text(encoding="utf-8"))
@@ -216,8 +256,7 @@ def read_map_server(path: Path, nx: int, ny: int, cell: float, cfg: MapConfig,
     ex, ey = min(w, x0 + nx * k), min(h, y0 + ny * k)
     if ex > sx and ey > sy:
         full[sy - y0:ey - y0, sx - x0:ex - x0] = bad[sy:ey, sx:ex]
-    fraction = full.reshape(ny, k, nx, k).mean(axis=(1, 3))
-    return fraction > cfg.occupied_fraction
+    return MapCells(full.reshape(ny, k, nx, k).mean(axis=(1, 3)), (float(gx), float(gy)))
 
 
 def _read_image(path: Path, where: str, max_pixels: float | None) -> np.ndarray:
@@ -258,8 +297,8 @@ def _read_image(path: Path, where: str, max_pixels: float | None) -> np.ndarray:
 
 
 def read_polygon(path: Path, nx: int, ny: int, cell: float, cfg: MapConfig,
-                 max_bytes: float | None = None) -> np.ndarray:
-    """The ``(ny, nx)`` mask of blocked cells of a polygon map (see the module doc); a file
+                 max_bytes: float | None = None) -> MapCells:
+    """The cells of a polygon map (see the module doc); a file
     of more than ``max_bytes`` bytes is refused before it is read, and a coordinate that is
     not a finite number before it reaches GEOS."""
     import shapely
@@ -307,7 +346,7 @@ def read_polygon(path: Path, nx: int, ny: int, cell: float, cfg: MapConfig,
     boxes = shapely.box(gx + ii * cell, gy + jj * cell, gx + (ii + 1) * cell, gy + (jj + 1) * cell)
     shapely.prepare(geom)
     inside = shapely.area(shapely.intersection(boxes, geom)) / (cell * cell)
-    return (1.0 - inside) > cfg.occupied_fraction + 1e-9
+    return MapCells(1.0 - inside, (float(gx), float(gy)))
 
 
 def _check_finite(geom: Any, where: str) -> None:

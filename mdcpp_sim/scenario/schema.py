@@ -9,14 +9,17 @@ from __future__ import annotations
 
 import math
 import re
+from dataclasses import dataclass
 from typing import Annotated, Any, Literal
 
 from pydantic import (
     BeforeValidator,
     Field,
     SerializeAsAny,
+    SerializerFunctionWrapHandler,
     ValidationInfo,
     field_validator,
+    model_serializer,
     model_validator,
 )
 
@@ -70,6 +73,9 @@ class GridConfig(StrictModel):
     # obstacles (docs/scenario.md, "Maps"): cells [i, j] and rectangles {from: [i, j], to: [i, j]};
     # a `map` file given in a scenario is read into this list when the scenario is loaded
     blocked: list[tuple[int, int] | CellRange] = Field(default_factory=list)
+    # the grid's corner in the map's frame, metres (docs/scenario.md, "The map's frame"): a map
+    # file gives it when it is read; None: there is no map frame
+    origin: tuple[float, float] | None = None
 
     @field_validator("blocked", mode="before")
     @classmethod
@@ -95,6 +101,14 @@ class GridConfig(StrictModel):
                                  f"rectangle {{from: [i, j], to: [i, j]}} (got {item!r})")
         return v
 
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        """Without ``origin`` when there is no map frame (the records of such a grid are as
+        they were before there was one)."""
+        data = handler(self)
+        if data.get("origin") is None:
+            data.pop("origin", None)
+        return data
 
     def blocked_cells(self) -> frozenset[tuple[int, int]]:
         """Every blocked cell, rectangles expanded."""
@@ -325,6 +339,9 @@ class LimitsConfig(StrictModel):
 class Scenario(StrictModel):
     name: str
     seed: Annotated[int, Field(ge=0, le=SEED_MAX)] = 0
+    # the frame of every position the file gives (docs/scenario.md, "The map's frame"); a
+    # validated scenario's positions are always in the grid's: "map" ones are moved there first
+    frame: Literal["grid", "map"] = "grid"
     grid: GridConfig
     targets: TargetsConfig
     robots: RobotsConfig
@@ -378,26 +395,24 @@ class Scenario(StrictModel):
         elif self.targets.random is not None and self.targets.random.clusters > nx * ny:
             raise FieldError("targets.random.clusters",
                              f"{self.targets.random.clusters} > {nx * ny} cells in the grid")
+        if self.frame == "map" and not context.get("map"):
+            raise FieldError("frame", "frame: map gives positions in the map's frame: it needs "
+                             "a grid.map, or grid.origin (the grid's corner in that frame)")
+        frame = Positions((nx * c, ny * c), self.grid.origin if context.get("frame") == "map"
+                          else None, bool(context.get("map")) or self.grid.origin is not None)
+        # with frame: map, before the map says where the grid is: checked once it has
+        later = self.frame == "map"
         starts = [("robots.start", self.robots.start)] + [
             (f"robots.team[{k}].start", r.start)
             for k, r in enumerate(self.robots.team) if r.start is not None]
-        for where, (x, y) in starts:  # finite: every number of a scenario is
-            if not (0 <= x <= nx * c and 0 <= y <= ny * c):
-                raise FieldError(
-                    where, f"({x}, {y}) is outside E0 [0, {nx * c}] x [0, {ny * c}]"
-                )
+        for where, p in starts:
+            if not later and (why := frame.outside(p)):
+                raise FieldError(where, why)
         if len(self.robots.team) > n_free:
             raise FieldError("robots.team", f"{len(self.robots.team)} robots for {n_free} "
                              + ("free " if blocked else "") + "cells")
         ids = {r.id for r in self.robots.team}
-
-        def outside(p: tuple[float, float]) -> str | None:
-            x, y = p
-            if math.isfinite(x) and math.isfinite(y) and 0 <= x <= nx * c and 0 <= y <= ny * c:
-                return None
-            return f"({x}, {y}) is outside E0 [0, {nx * c}] x [0, {ny * c}]"
-
-        check_events(self.events, sorted(ids), outside)
+        check_events(self.events, sorted(ids), (lambda p: None) if later else frame.outside)
         if blocked and not context.get("map"):  # the starts robots use: their own, else
             # robots.start; joiners' too
             used = [w for w in starts[1:]]
@@ -405,12 +420,19 @@ class Scenario(StrictModel):
                 used.insert(0, starts[0])
             used += [(f"events[{k}].start", e.start) for k, e in enumerate(self.events)
                      if e.start is not None]
-            _check_map(Grid(nx, ny, c, blocked), used)
+            _check_map(Grid(nx, ny, c, blocked), used, frame)
         for k, b in enumerate(self.comm.blackouts):
             for robot_id in [b.robot] if b.robot is not None else list(b.link or ()):
                 if robot_id not in ids:
                     raise FieldError(f"comm.blackouts[{k}]", f"no robot with id {robot_id}")
         return self
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        """Without ``frame``: a validated scenario's positions are in the grid's frame."""
+        data = handler(self)
+        data.pop("frame", None)
+        return data
 
     def _check_budget(self, budget: Budget) -> None:
         """Refuse a run whose estimate (:mod:`~mdcpp_sim.scenario.budget`) is over
@@ -442,16 +464,47 @@ class Scenario(StrictModel):
 
 
 
-def _check_map(grid: Grid, starts: list[tuple[str, tuple[float, float]]]) -> None:
+@dataclass(frozen=True)
+class Positions:
+    """How a scenario's errors give a position: as the file gave it, in its frame."""
+
+    size: tuple[float, float]  # E0's width and height, metres
+    origin: tuple[float, float] | None  # positions read in the map's frame: the grid's corner
+    # there (a position given is the grid's plus it); None: read in the grid's
+    named: bool  # the scenario has a map frame: say which frame a position was read in
+
+    def point(self, p: tuple[float, float]) -> str:
+        """``p`` (in the grid's frame) as the file gave it, and in which frame."""
+        if self.origin is None:
+            return f"({p[0]}, {p[1]})" + (" in the grid's frame (frame: grid)" if self.named
+                                          else "")
+        x, y = (round(a + o, 9) for a, o in zip(p, self.origin, strict=True))
+        return f"({x}, {y}) in the map's frame (frame: map)"
+
+    def outside(self, p: tuple[float, float]) -> str | None:
+        """Why ``p`` (in the grid's frame) is not in E0, or None."""
+        (x, y), (w, h) = p, self.size
+        if math.isfinite(x) and math.isfinite(y) and 0 <= x <= w and 0 <= y <= h:
+            return None
+        if self.origin is None:
+            return f"{self.point(p)} is outside E0 [0, {w}] x [0, {h}]"
+        ox, oy = self.origin
+        return (f"{self.point(p)} is outside the grid, [{ox:g}, {ox + w:g}] x "
+                f"[{oy:g}, {oy + h:g}] in that frame")
+
+
+def _check_map(grid: Grid, starts: list[tuple[str, tuple[float, float]]],
+               frame: Positions) -> None:
     """A start inside an obstacle, and free cells no robot can reach from its start (an
-    enclosed pocket), are errors: such a run could never complete."""
+    enclosed pocket), are errors: such a run could never complete. ``frame`` says the
+    positions as the file gave them."""
     from scipy.sparse.csgraph import connected_components  # only a map needs scipy
 
     from mdcpp_sim.api.paths import PathMap
 
     for where, p in starts:
         if not grid.free_point(p):
-            raise FieldError(where, f"({p[0]}, {p[1]}) is inside a blocked cell")
+            raise FieldError(where, f"{frame.point(p)} is inside a blocked cell")
     pm = PathMap(grid)
     _, labels = connected_components(pm.graph, directed=False)
     where, p = starts[0]
@@ -461,5 +514,5 @@ def _check_map(grid: Grid, starts: list[tuple[str, tuple[float, float]]]) -> Non
         i, j = stuck[0]
         raise FieldError("grid.blocked", f"{len(stuck)} free cell{'s' * (len(stuck) > 1)} "
                          f"cannot be reached from "
-                         f"{where} ({p[0]}, {p[1]}) (enclosed by blocked cells), e.g. [{i}, {j}]; "
+                         f"{where} {frame.point(p)} (enclosed by blocked cells), e.g. [{i}, {j}]; "
                          "block them too or open a way in")
