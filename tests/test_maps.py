@@ -413,3 +413,195 @@ def test_a_peer_message_naming_a_blocked_cell_is_malformed():
     blocked = next(iter(sorted(U.blocked)))
     with pytest.raises(Malformed, match="not a free cell of the grid"):
         read(prepare([[0, 0], list(blocked)]), U, team, 1)
+
+
+# ---- conservative by default: no obstacle thinner than a cell is lost ---------------------------
+
+
+def one_pixel_wall(tmp: Path, **map_changes) -> Path:
+    """A 0.05 m map of 6 x 4 cells of 0.5 m (10 x 10 pixels each), free but for a wall one pixel
+    wide at pixel column 25 (x from 1.25 to 1.30 m, inside cell column 2) from the bottom up to
+    y = 1.5 m: cells (2, 0), (2, 1) and (2, 2) each hold 10 of its pixels; row 3 is the way
+    round. Robots start at (0, 0), left of it."""
+    px = np.full((40, 60), 254)
+    px[10:40, 25] = 0  # image row 0 is the top: rows 10-39 are y from 0 to 1.5 m
+    write_map_server(tmp, px, resolution=0.05)
+    grid = {"nx": 6, "ny": 4, "cell": 0.5, "map": {"file": "m.yaml", **map_changes}}
+    return map_scenario(tmp, grid, algorithm={"name": "mdcpp"})
+
+
+def crosses_wall(trace: list[dict]) -> list[dict]:
+    """The moves whose straight segment crosses the wall of :func:`one_pixel_wall` (the line
+    x = 1.275 m below y = 1.5 m)."""
+    out = []
+    for e in trace:
+        if e["type"] != "move":
+            continue
+        (x0, y0), (x1, y1) = e["from"], e["to"]
+        if (x0 - 1.275) * (x1 - 1.275) < 0:
+            y = y0 + (y1 - y0) * (1.275 - x0) / (x1 - x0)
+            if y < 1.5:
+                out.append(e)
+    return out
+
+
+WALL = frozenset({(2, 0), (2, 1), (2, 2)})
+
+
+@pytest.mark.parametrize("algorithm", ["mdcpp", "sweeping"])
+def test_a_one_pixel_wall_blocks_its_cells_and_no_path_crosses_it(tmp_path, algorithm):
+    path = one_pixel_wall(tmp_path)
+    sc = load_scenario(path, [f"algorithm={{name: {algorithm}}}"])
+    assert sc.grid_model().blocked == WALL  # 10 of 100 pixels: blocked by the default
+    r, trace = run(sc)
+    check_run(sc, r, trace)
+    assert crosses_wall(trace) == []
+    # with occupied_fraction 0.5 the wall is lost: the same team drives through it
+    said: list[str] = []
+    lost = load_scenario(path, [f"algorithm={{name: {algorithm}}}",
+                                "grid.map.occupied_fraction=0.5"], say=said.append)
+    assert lost.grid_model().blocked == frozenset()
+    assert crosses_wall(run(lost)[1])
+    assert len(said) == 1 and "3 cells with occupied pixels left free by occupied_fraction 0.5" \
+        in said[0]
+
+
+def test_validate_and_run_print_the_cells_and_warn_of_a_lost_wall(tmp_path, capsys):
+    path = one_pixel_wall(tmp_path)
+    assert main(["validate", str(path)]) == 0
+    out, err = capsys.readouterr()
+    assert out.splitlines()[0] == "map: 21 free, 3 blocked cells (of 24)" and err == ""
+    # exactly at 0.1 (10 of 100 pixels) a wall cell is not more occupied than that: lost
+    assert main(["validate", str(path), "--set", "grid.map.occupied_fraction=0.1"]) == 0
+    out, err = capsys.readouterr()
+    assert out.splitlines()[0] == "map: 24 free, 0 blocked cells (of 24)"
+    assert err.startswith("mdcpp: warning: ") and err.count("\n") == 1
+    assert "grid.map.file" in err and "3 cells with occupied pixels left free by " \
+        "occupied_fraction 0.1" in err
+    assert main(["validate", str(path), "--set", "grid.map.occupied_fraction=0.09"]) == 0
+    out, err = capsys.readouterr()
+    assert out.splitlines()[0] == "map: 21 free, 3 blocked cells (of 24)" and err == ""
+    args = ["run", str(path), "--no-figures", "--no-report", "--set",
+            "grid.map.occupied_fraction=0.5"]
+    assert main([*args, "--out", str(tmp_path / "a")]) == 0
+    out, err = capsys.readouterr()
+    assert out.startswith("map: 24 free, 0 blocked cells (of 24)\n") and "3 cells" in err
+    assert main([*args, "--out", str(tmp_path / "b"), "--quiet"]) == 0
+    out, err = capsys.readouterr()
+    assert "map:" not in out and "3 cells" in err  # quiet, but for the warning
+    # a grid without a map prints no map line
+    assert main(["validate", str(ROOT / "scenarios" / "paper_fig3.yaml")]) == 0
+    assert "map:" not in capsys.readouterr().out
+
+
+def test_polygon_cells_touching_an_obstacle_are_blocked_by_default(tmp_path):
+    # a 4 x 2 m field of 1 m cells with a 0.1 m x 0.1 m hole inside cell (1, 0) and a hole
+    # whose edge is the boundary between cells (2, 0) and (3, 0), all in (3, 0)
+    (tmp_path / "f.wkt").write_text(
+        "POLYGON ((0 0, 4 0, 4 2, 0 2, 0 0), (1.4 0.4, 1.5 0.4, 1.5 0.5, 1.4 0.5, 1.4 0.4),"
+        " (3 0.2, 3.5 0.2, 3.5 0.8, 3 0.8, 3 0.2))")
+    robots = {"start": [0.0, 0.0], "jitter": 0.0, "team": TABLE1[:1]}
+    grid = {"nx": 4, "ny": 2, "cell": 1.0, "map": {"file": "f.wkt"}}
+    sc = load_scenario(map_scenario(tmp_path, grid, robots=robots))
+    assert sc.grid_model().blocked == frozenset({(1, 0), (3, 0)})  # (2, 0) only touches one
+    said: list[str] = []
+    grid["map"]["occupied_fraction"] = 0.2
+    sc = load_scenario(map_scenario(tmp_path, grid, robots=robots), say=said.append)
+    assert sc.grid_model().blocked == frozenset({(3, 0)})  # 0.3 of it is the hole
+    assert len(said) == 1 and "1 cell with area outside the free area left free" in said[0]
+
+
+# ---- the map's frame ---------------------------------------------------------------------------
+
+
+def test_positions_in_the_map_frame_are_moved_into_the_grids(tmp_path):
+    # the map's origin at (-1, -2): by default the grid's corner; 2 m cells of 4 x 4 pixels
+    write_map_server(tmp_path, np.full((8, 12), 254), origin=[-1.0, -2.0, 0.0])
+    team = [{**TABLE1[0], "start": [0.5, -1.0]}, {**TABLE1[1], "start": [4.0, 1.5]}]
+    grid = {"nx": 3, "ny": 2, "cell": 2.0, "map": {"file": "m.yaml"}}
+    events = [{"t": 5.0, "robot": 2, "do": "join", "start": [-1.0, -2.0]}]
+    path = map_scenario(tmp_path, grid, frame="map", events=events,
+                        robots={"jitter": 0.0, "team": team})
+    sc = load_scenario(path)
+    assert [r.start for r in sc.robots.team] == [(1.5, 1.0), (5.0, 3.5)]
+    assert sc.events[0].start == (0.0, 0.0) and sc.robots.start == (0.0, 0.0)
+    data = sc.to_dict()
+    assert "frame" not in data and data["grid"]["origin"] == [-1.0, -2.0]
+    assert validate_scenario(json.loads(json.dumps(data)), "<again>") == sc
+    r, trace = run(sc)
+    assert r["config"]["grid"]["origin"] == [-1.0, -2.0]
+    first = next(e for e in trace if e["type"] == "move" and e["robot"] == 1)
+    assert first["from"] == [1.5, 1.0]  # the trace is in the grid's frame
+    # the same positions read in the grid's frame: robot 2's start is outside it, and says so
+    msg = bad(tmp_path, grid, frame="grid", robots={"jitter": 0.0, "team": [
+        {**team[0], "start": [1.5, 1.0]}, {**team[1], "start": [4.0, 5.5]}]})
+    assert ("robots.team[1].start: (4.0, 5.5) in the grid's frame (frame: grid) is outside E0 "
+            "[0, 6.0] x [0, 4.0]") in msg
+    # outside in the map's frame: the error gives the position and the grid as the file does
+    msg = bad(tmp_path, grid, frame="map", robots={"jitter": 0.0, "team": [
+        team[0], {**team[1], "start": [5.5, 1.0]}]})
+    assert ("robots.team[1].start: (5.5, 1.0) in the map's frame (frame: map) is outside the "
+            "grid, [-1, 5] x [-2, 2] in that frame") in msg
+    msg = bad(tmp_path, grid, frame="map", events=[{**events[0], "start": [0.25, 2.5]}],
+              robots={"jitter": 0.0, "team": team})
+    assert "events[0].start: (0.25, 2.5) in the map's frame (frame: map) is outside" in msg
+
+
+def test_the_map_frame_without_a_map_and_a_corner_given_twice(tmp_path):
+    grid = {"nx": 4, "ny": 4, "cell": 10.0}
+    msg = bad(tmp_path, grid, frame="map")
+    assert "s.yaml: frame: frame: map gives positions in the map's frame: it needs a grid.map"\
+        in msg
+    # grid.origin alone is a map frame without a map file: starts and blocked cells both
+    sc = load_scenario(map_scenario(tmp_path, {**grid, "origin": [100.0, 200.0],
+                                               "blocked": [[0, 0]]}, frame="map",
+                                    robots={"start": [115.0, 205.0], "team": TABLE1[:2]}))
+    assert sc.robots.start == (15.0, 5.0)
+    msg = bad(tmp_path, {**grid, "origin": [100.0, 200.0], "blocked": [[1, 0]]}, frame="map",
+              robots={"start": [115.0, 205.0], "team": TABLE1[:2]})
+    assert "robots.start: (115.0, 205.0) in the map's frame (frame: map) is inside a blocked " \
+        "cell" in msg
+    msg = bad(tmp_path, {**grid, "origin": [0.0, 0.0], "map": {"file": "m.yaml"}})
+    assert "grid.origin: with a grid.map, the grid's corner in the map's frame is " \
+        "grid.map.origin" in msg
+    msg = bad(tmp_path, grid, frame="world")
+    assert "frame" in msg and "'grid'" in msg and "'map'" in msg
+
+
+# ---- the TurtleBot3 world ---------------------------------------------------------------------
+
+
+TURTLEBOT3 = ROOT / "scenarios" / "maps_turtlebot3.yaml"
+
+
+def pillars(g: Grid) -> list[frozenset]:
+    """The groups of blocked cells (8-connected) that do not touch the grid's edge: obstacles
+    inside the arena, apart from its walls."""
+    from scipy.ndimage import label
+
+    mask = np.zeros((g.ny, g.nx), dtype=bool)
+    for i, j in g.blocked:
+        mask[j, i] = True
+    labels, n = label(mask, structure=np.ones((3, 3)))
+    edge = set(labels[0]) | set(labels[-1]) | set(labels[:, 0]) | set(labels[:, -1])
+    return [frozenset(zip(*np.nonzero(labels == k)[::-1], strict=True))
+            for k in range(1, n + 1) if k not in edge]
+
+
+def test_turtlebot3_world_blocks_all_nine_pillars_and_is_in_the_maps_frame():
+    sc = load_scenario(TURTLEBOT3)
+    g = sc.grid_model()
+    found = pillars(g)
+    assert len(found) == 9 and all(4 <= len(p) <= 6 for p in found)  # 2 x 2 or 2 x 3 cells
+    assert sc.grid.origin == (-3.0, -3.0)
+    # robot 1 starts at the TurtleBot3 world's spawn pose (-2, -0.5) in the map's frame
+    assert sc.robots.team[0].start == (1.0, 2.5)
+    # at occupied_fraction 0.5 the pillars' one-pixel rings are lost, and the warning says so
+    said: list[str] = []
+    lost = load_scenario(TURTLEBOT3, ["grid.map.occupied_fraction=0.5"], say=said.append)
+    assert len(pillars(lost.grid_model())) < 9 and len(said) == 1
+
+
+def test_turtlebot3_world_run_covers_every_free_cell_once():
+    sc = load_scenario(TURTLEBOT3)
+    check_run(sc, *run(sc))

@@ -40,9 +40,16 @@ def test_scenario_files_validate(path):
     sc = load_scenario(path)
     # every value the file sets is the scenario's value, and the scenario's plain form
     # validates back to the same scenario; a map file is read into grid.blocked (docs/scenario.md)
+    # and positions in the map's frame are in the grid's, the map's corner in grid.origin
     given = yaml.safe_load(path.read_text())
     if given["grid"].pop("map", None) is not None:
         assert sc.to_dict()["grid"]["blocked"] and "map" not in sc.to_dict()["grid"]
+        assert sc.grid.origin is not None
+    if given.pop("frame", "grid") == "map":
+        ox, oy = sc.grid.origin
+        for robot in [given["robots"], *given["robots"]["team"]]:
+            if "start" in robot:
+                robot["start"] = [robot["start"][0] - ox, robot["start"][1] - oy]
     assert differences(given, sc.to_dict()) == []
     assert type(sc).model_validate(sc.to_dict()) == sc
 

@@ -1,0 +1,9 @@
+# The TurtleBot3 world, from ROBOTIS-GIT/turtlebot3 (turtlebot3_navigation2/map/map.yaml),
+# Apache-2.0: see NOTICE-turtlebot3 (renamed, with this comment; image: was map.pgm).
+image: turtlebot3_world.pgm
+resolution: 0.050000
+origin: [-10.000000, -10.000000, 0.000000]
+negate: 0
+occupied_thresh: 0.65
+free_thresh: 0.196
+
