@@ -14,7 +14,12 @@ Writes, under ``scenarios/``:
   team and grid size: 20 x 20 cells of 10 m);
 - ``maps.yaml``: the study, MDCPP against sweeping on all three maps.
 
-Everything is drawn from fixed numbers, so running it again writes the same bytes.
+Everything is drawn from fixed numbers, so running it again writes the same bytes. The maps are
+drawn cell by cell, so they block the same cells whatever ``occupied_fraction`` is but for the
+field's, whose pond, building and slanted edge cut cells (89 blocked at the default 0).
+
+``maps/turtlebot3_world.yaml`` + ``.pgm`` and ``maps_turtlebot3.yaml`` are not made here: the map
+is the TurtleBot3 world's, copied from ROBOTIS-GIT/turtlebot3 (``maps/NOTICE-turtlebot3``).
 """
 
 from __future__ import annotations
