@@ -356,7 +356,8 @@ class Scenario(StrictModel):
         """The checks across fields, cheapest first: what the scenario asks for is checked
         against the run budget (``context["budget"]``, if given) before anything of its size
         is built; with ``context["map"]`` (a map's cells are still to come) the reach of the
-        free cells is left for the check with them."""
+        free cells, and positions in the map's frame, are left for the check with them;
+        ``context["frame"]`` is the frame the positions were read in, for the errors."""
         context = info.context or {}
         if not re.match(NAME_PATTERN, self.name):
             raise FieldError("name", f"{self.name!r}: use 1-80 letters, digits, '.', '_' and '-', "
@@ -397,7 +398,10 @@ class Scenario(StrictModel):
                              f"{self.targets.random.clusters} > {nx * ny} cells in the grid")
         if self.frame == "map" and not context.get("map"):
             raise FieldError("frame", "frame: map gives positions in the map's frame: it needs "
-                             "a grid.map, or grid.origin (the grid's corner in that frame)")
+                             "a grid.map, or grid.origin (the grid's corner in that frame)"
+                             if self.grid.origin is None else "frame: map: validate the "
+                             "scenario with validate_scenario, which moves its positions into "
+                             "the grid's frame")
         frame = Positions((nx * c, ny * c), self.grid.origin if context.get("frame") == "map"
                           else None, bool(context.get("map")) or self.grid.origin is not None)
         # with frame: map, before the map says where the grid is: checked once it has
