@@ -15,11 +15,16 @@ from agents.mdcpp.report import MdcppReport
 from mdcpp_sim.api.algorithm import AlgorithmSpec, Column, EventKind, OnFailure
 
 
-def _round_name(e: Mapping[str, Any]) -> str:
+def _round_id(e: Mapping[str, Any]) -> str:
+    """A round as every view names it: ``round T.N`` for the trace's ``rid`` ``[T, N]``, the
+    N-th round robot T triggered (docs/records.md, "Names")."""
     round_id = e.get("rid")
-    name = (f"round {round_id[0]}.{round_id[1]}"
+    return (f"round {round_id[0]}.{round_id[1]}"
             if isinstance(round_id, list) and len(round_id) == 2 else "round")
-    return name + (f", leader {e['leader']}" if "leader" in e else "")
+
+
+def _round_name(e: Mapping[str, Any]) -> str:
+    return _round_id(e) + (f", leader {e['leader']}" if "leader" in e else "")
 
 
 def _cells(e: Mapping[str, Any]) -> int:
@@ -65,7 +70,7 @@ EVENTS = {
                             "cells were reclaimed (dead, version)"),
     "reclaimed": EventKind(
         "failures: reclaim: round rid took over robot dead's cells (version, start, cells)",
-        log=lambda e: (f"round {e.get('rid')} reclaimed {_cells(e)} cells of robot "
+        log=lambda e: (f"{_round_id(e)} reclaimed {_cells(e)} cells of robot "
                        f"{e.get('dead')}")),
     "hand_back": EventKind(
         "failures: reclaim: the robot learnt it was presumed dead and dropped the reclaimed "

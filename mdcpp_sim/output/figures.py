@@ -28,7 +28,7 @@ from mdcpp_sim.api.grid import Cell, Grid, Point
 from mdcpp_sim.errors import WriteError
 from mdcpp_sim.output.colours import rgb, robot_colour
 from mdcpp_sim.output.records import AtomicFile
-from mdcpp_sim.output.replay import labeller
+from mdcpp_sim.output.replay import PartitionNamer
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -295,7 +295,7 @@ def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None) -> 
     canvas.render(out / "coverage.png", by_robot, trajectories(outcome), f"{head}: {status}",
                   failed=failed, outlined=taken_over(w.partitions))
     shots = w.partitions if snapshots is None else w.partitions[:snapshots]
-    label = labeller(name)
+    namer = PartitionNamer(name)
     if shots:
         try:
             (out / "partitions").mkdir(exist_ok=True)
@@ -312,8 +312,7 @@ def write_run_figures(out: Path, outcome: RunOutcome, snapshots: int | None) -> 
             if e.get("initial"):
                 mine.add(goals[int(robot_id)])  # the goal is the first leg's cell, locked
             owners[int(robot_id)] = sorted(mine)
-        what = ("first partition" if e.get("initial") else
-                f"{label(e) or f're-partition {k}'} ({snap.cells_moved} cells moved)")
+        what = namer(e) + ("" if e.get("initial") else f" ({snap.cells_moved} cells moved)")
         title = (f"{head}: {what} at t = {e['t']:.1f} s, members "
                  f"{', '.join(str(m) for m in e['members'])}")
         canvas.render(out / "partitions" / f"partition_{k:03d}.png", owners,

@@ -198,6 +198,64 @@ def labeller(algorithm: str) -> Callable[[dict[str, Any]], str | None]:
     return lambda e: _guarded(spec.label, e)
 
 
+def _number(x: Any) -> float | None:
+    return float(x) if type(x) in (int, float) and math.isfinite(x) else None
+
+
+def team_event_line(event: dict[str, Any], t: float) -> str | None:
+    """A kernel's team event (``failed``, ``paused``, ``slowed``, ``joined``: docs/model.md,
+    "Team events") as a viewer's log line, the same in ``/log`` and on the run page; None for
+    any other event. Fields it cannot show (an edited trace) are left out, never raised on."""
+    kind, robot = event.get("type"), event.get("robot")
+    if kind == "failed":
+        return f"robot {robot} failed at t={t:.1f} s: {event.get('reason', '')}"
+    if kind == "paused":
+        until = _number(event.get("until"))
+        return f"robot {robot} paused at t={t:.1f} s" + (
+            f" until t={until:.1f} s" if until is not None else "")
+    if kind == "slowed":
+        factor = _number(event.get("factor"))
+        return f"robot {robot} slowed at t={t:.1f} s" + (
+            f" (speeds x{factor:g})" if factor is not None else "")
+    if kind == "joined":
+        at = event.get("at")
+        where = (f" at ({at[0]:.1f}, {at[1]:.1f})" if isinstance(at, list) and len(at) == 2
+                 and all(_number(v) is not None for v in at) else "")
+        return f"robot {robot} joined at t={t:.1f} s{where}"
+    return None
+
+
+TEAM_EVENTS = ("failed", "paused", "slowed", "joined")
+"""The kernel's team events, in the order viewers list their kinds."""
+
+
+class PartitionNamer:
+    """What every view calls each ``partition`` event, given them in trace order: the first
+    partition is ``first partition``; a later one is named as its algorithm's ``label`` names
+    it, else ``re-partition K`` (K counting re-partitions from 1). The
+    ``/log`` lines, the partition figures and the run page share it, so one event has one
+    name everywhere."""
+
+    def __init__(self, algorithm: str) -> None:
+        self._label = labeller(algorithm)
+        self.count = 0  # re-partitions named so far
+
+    def __call__(self, event: dict[str, Any]) -> str:
+        if event.get("initial"):
+            return "first partition"
+        self.count += 1
+        return self._label(event) or f"re-partition {self.count}"
+
+
+def cells_to_cover(moved: list[Moved]) -> dict[int, int]:
+    """Each robot's share of a first partition (its cells and its goal cell: what it has to
+    cover), from what :meth:`Replay.apply` returned for it, in robot order."""
+    out: dict[int, int] = {}
+    for mv in moved:
+        out[mv.after] = out.get(mv.after, 0) + 1
+    return dict(sorted(out.items()))
+
+
 def log_line(algorithm: str) -> Callable[[dict[str, Any]], tuple[EventKind, str] | None]:
     """An algorithm's own event as a viewer's log line (its kind, and the text), or None: the
     algorithm logs no such event (or is not installed here)."""

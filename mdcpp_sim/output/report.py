@@ -33,6 +33,7 @@ import json
 import math
 import os
 import re
+from collections import Counter
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from importlib import resources
@@ -42,11 +43,18 @@ from typing import Any
 import numpy as np
 
 from mdcpp_sim.api.algorithm import PARTITION, SEARCH_END, SEARCH_START
+from mdcpp_sim.api.grid import Point
 from mdcpp_sim.errors import InputError
 from mdcpp_sim.output.animation import frame_times, robot_positions
 from mdcpp_sim.output.colours import robot_colour
 from mdcpp_sim.output.records import AtomicFile
-from mdcpp_sim.output.replay import labeller
+from mdcpp_sim.output.replay import (
+    TEAM_EVENTS,
+    Motion,
+    PartitionNamer,
+    log_line,
+    team_event_line,
+)
 from mdcpp_sim.output.run_folder import (
     blocked_mask,
     read_run_folder,
@@ -56,53 +64,107 @@ from mdcpp_sim.output.run_folder import (
 
 MAX_FRAMES = 400  # robot positions and message totals are sampled at this many times at most
 MODE_BINS = 600  # the timeline's time bins per robot
-MODES = ("transit", "detect", "interact")  # a leg part's modes; "idle" is none of them
-MODE_CODES = {"transit": "T", "detect": "D", "interact": "I", None: "-"}
+PAUSED, FAILED = "paused", "failed"
+MODES = ("transit", "detect", "interact", PAUSED, FAILED)
+"""What a robot can be doing, as the trace names it: a leg part's mode (a ``paused`` robot
+stands still in a part of its own), or failed (from its ``failed`` event on); ``idle`` is none
+of them. ``run.mcap`` names them the same (:meth:`~mdcpp_sim.output.replay.Replay.mode`)."""
+MODE_CODES = {"transit": "T", "detect": "D", "interact": "I", PAUSED: "P", FAILED: "X",
+              None: "-"}
+NOT_BUSY = (PAUSED, FAILED)  # as the kernel counts busy time: moving, detecting, interacting
 
 
 @dataclass
 class _Robot:
-    parts: list[tuple[float, float, str]] = field(default_factory=list)  # start, end, mode
+    start: Point
+    parts: list[Motion] = field(default_factory=list)  # in trace order, cut where cut
     search: list[list[float]] = field(default_factory=list)  # [start, end] moving to find work
-    waypoints: list[tuple[float, tuple[float, float]]] = field(default_factory=list)
+    failed_t: float | None = None
+
+    def move(self, e: dict[str, Any], t: float) -> None:
+        """A leg part starts at ``t``; one under way is cut there (a ``move`` at the cut)."""
+        frm = (float(e["from"][0]), float(e["from"][1]))
+        self.cut(t, frm)
+        self.parts.append(Motion(t, max(t, float(e["until"])), str(e["mode"]), frm,
+                                 (float(e["to"][0]), float(e["to"][1]))))
+
+    def cut(self, t: float, at: Point | None = None) -> None:
+        """The part under way at ``t``, if any, ends there (``at``: where; else where it had
+        got to)."""
+        if self.parts and self.parts[-1].until > t:
+            last = self.parts[-1]
+            self.parts[-1] = Motion(last.t0, max(last.t0, t), last.mode, last.start,
+                                    at if at is not None else last.position(t))
+
+    def waypoints(self) -> list[tuple[float, Point]]:
+        out = [(0.0, self.start)]
+        for p in self.parts:
+            out += [(p.t0, p.start), (p.until, p.end)]
+        return out
+
+    def so_far(self, times: np.ndarray, amount: Callable[[Motion], float]) -> list[float]:
+        """The sum of ``amount`` over its parts up to each time, exactly: a part under way
+        counts in proportion to the time it has run (its speed is constant)."""
+        parts = [(p, amount(p)) for p in self.parts]
+        parts = [(p, x) for p, x in parts if x > 0]
+        if not parts:
+            return [0.0] * len(times)
+        a = np.array([p.t0 for p, _ in parts])
+        span = np.array([p.until - p.t0 for p, _ in parts])
+        x = np.array([x for _, x in parts])
+        before = np.concatenate([[0.0], np.cumsum(x)])  # the sum before each part began
+        k = np.searchsorted(a, times, side="right")  # parts begun by each time
+        j = np.maximum(k - 1, 0)
+        share = np.clip((times - a[j]) / np.where(span[j] > 0, span[j], 1.0), 0.0, 1.0)
+        total = np.where(k > 0, before[j] + share * x[j], 0.0)
+        return [round(float(v), 3) for v in total]
 
 
-def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]],
-                    label: Callable[[dict[str, Any]], str | None] = lambda e: None
+def _busy(p: Motion) -> float:
+    """A part's busy time, as the kernel counts it (a pause is not busy)."""
+    return 0.0 if p.mode in NOT_BUSY else p.until - p.t0
+
+
+def _travelled(p: Motion) -> float:
+    return math.hypot(p.end[0] - p.start[0], p.end[1] - p.start[1])
+
+
+def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]]
                     ) -> dict[str, Any]:
     """What the run page embeds, from ``result.json`` and the trace's events (module doc);
-    ``label`` names a partition event as its algorithm does (None: by its number)."""
+    the algorithm named in ``result.json`` names its partitions and events, if installed."""
     cfg = result["config"]
     g = cfg["grid"]
     nx, ny, side = int(g["nx"]), int(g["ny"]), float(g["cell"])
     ids = sorted(int(r["id"]) for r in result["robots"])
+    section = result["algorithm"]
     start = cfg["robots"].get("start") or [0.0, 0.0]
-    robots = {robot_id: _Robot() for robot_id in ids}
-    for spec in cfg["robots"]["team"]:
-        p = spec.get("start") or start
-        robots[int(spec["id"])].waypoints.append((0.0, (float(p[0]), float(p[1]))))
+    robots = {int(spec["id"]): _Robot((float(p[0]), float(p[1])))
+              for spec in cfg["robots"]["team"] for p in [spec.get("start") or start]}
+    for robot_id in ids:
+        robots.setdefault(robot_id, _Robot((float(start[0]), float(start[1]))))
+    name_of, log = PartitionNamer(section["name"]), log_line(section["name"])
     cover_t: list[float | None] = [None] * (nx * ny)
     cover_by = [0] * (nx * ny)
     owner = np.zeros(nx * ny, dtype=np.int64)
     uncovered = np.ones(nx * ny, dtype=bool)  # so far in the trace (events come in time order)
     initial: list[int] = []
     partitions: list[dict[str, Any]] = []
-    messages: list[tuple[float, int, int]] = []  # t, sent, dropped (running totals)
+    marks: list[dict[str, Any]] = []
+    kinds: dict[str, dict[str, str]] = {}
+    messages: list[tuple[float, int, dict[str, int]]] = []  # t, sent, dropped (running totals)
     for e in events:
         kind, t = e.get("type"), float(e.get("t", 0.0))
+        r = robots.get(e.get("robot"))  # type: ignore[arg-type]
         if kind == "move":
-            r = robots.get(e.get("robot"))
             if r is not None:
-                r.parts.append((t, float(e["until"]), e["mode"]))
-                r.waypoints.append((t, tuple(e["from"])))
-                r.waypoints.append((float(e["until"]), tuple(e["to"])))
+                r.move(e, t)
         elif kind == "covered":
             k = e["cell"][1] * nx + e["cell"][0]
             if cover_t[k] is None:
                 cover_t[k], cover_by[k] = t, int(e["robot"])
                 uncovered[k] = False
         elif kind in (SEARCH_START, SEARCH_END):
-            r = robots.get(e.get("robot"))
             if r is None:
                 continue
             if kind == SEARCH_START and (not r.search or r.search[-1][1] is not None):
@@ -110,10 +172,11 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]],
             elif kind == SEARCH_END and r.search and r.search[-1][1] is None:
                 r.search[-1][1] = t
         elif kind == "messages":
-            messages.append((t, int(e["sent"]), sum(int(v) for v in e["dropped"].values())))
+            messages.append((t, int(e["sent"]), {str(c): int(n) for c, n in e["dropped"].items()}))
         elif kind == PARTITION:
             shares = [(int(robot_id), c[1] * nx + c[0])
                       for robot_id, cells in e.get("cells", {}).items() for c in cells]
+            name = name_of(e)
             if e.get("initial"):
                 for robot_id, (i, j) in (e.get("goals") or {}).items():
                     shares.append((int(robot_id), j * nx + i))
@@ -121,24 +184,50 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]],
                     owner[k] = robot_id
                 initial = owner.tolist()
                 continue
-            partitions.append(_partition(e, label(e), t, shares, owner, uncovered))
+            partitions.append(_partition(e, name, t, shares, owner, uncovered))
+        elif kind in TEAM_EVENTS:
+            if kind == "failed" and r is not None and r.failed_t is None:
+                r.cut(t)
+                r.failed_t = t
+            text = team_event_line(e, t)
+            if text is not None and isinstance(e.get("robot"), int):
+                kinds.setdefault(str(kind), {"kind": str(kind), "level": (
+                    "error" if kind == "failed" else "info")})
+                marks.append({"t": round(t, 3), "kind": kind, "robot": e["robot"],
+                              "text": text, "cells": []})
+        else:
+            line = log(e)
+            if line is not None and isinstance(e.get("robot"), int):
+                kinds.setdefault(str(kind), {"kind": str(kind), "level": line[0].level})
+                marks.append({"t": round(t, 3), "kind": str(kind), "robot": e["robot"],
+                              "text": line[1], "cells": _cells_of(e.get("cells"), nx, ny)})
     end = float(result["coverage_time_s"] if result["completed"] else result["end_time_s"])
     times = frame_times(end, min(MAX_FRAMES, max(2, int(end) + 1)))
-    positions, modes = {}, {}
+    positions, modes, busy, distance = {}, {}, {}, {}
     for robot_id, r in robots.items():
-        pts = robot_positions(sorted(r.waypoints, key=lambda w: w[0]), times)
+        waypoints = r.waypoints()
+        pts = robot_positions(waypoints, times)
         positions[robot_id] = [[round(float(x), 2), round(float(y), 2)] for x, y in pts]
-        modes[robot_id] = _mode_bins(r.parts, end, MODE_BINS)
+        parts = [(p.t0, p.until, p.mode) for p in r.parts]
+        if r.failed_t is not None:
+            parts.append((r.failed_t, max(end, r.failed_t), FAILED))
+        modes[robot_id] = _mode_bins(parts, end, MODE_BINS)
+        busy[robot_id] = r.so_far(times, _busy)
+        distance[robot_id] = r.so_far(times, _travelled)
+    for m in marks:  # where the robot was (the map rings it when the mark is selected)
+        x, y = robot_positions(robots[m["robot"]].waypoints(), np.array([m["t"]]))[0]
+        m["at"] = [round(float(x), 2), round(float(y), 2)]
     msg_t = np.array([m[0] for m in messages])
     at = np.searchsorted(msg_t, times, side="right") - 1
     sent = [messages[k][1] if k >= 0 else 0 for k in at]
-    lost = [messages[k][2] if k >= 0 else 0 for k in at]
+    causes = sorted({c for m in messages for c in m[2]})
+    dropped = {c: [messages[k][2].get(c, 0) if k >= 0 else 0 for k in at] for c in causes}
     left = _cells_left(initial, partitions, cover_t, times, ids)
     by_id = {int(r["id"]): r for r in result["robots"]}
-    section = result["algorithm"]
     figures = {r["id"]: _scalars(r) for r in section.get("robots", ())
                if isinstance(r, dict) and type(r.get("id")) is int}
     msgs = result.get("messages") or {}
+    to_cover = Counter(initial)
     return {
         "summary": {
             "scenario": result["scenario"], "algorithm": section["name"],
@@ -150,8 +239,7 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]],
             "total_distance_m": result["total_distance_m"],
             "lower_bound_s": result["lower_bound_s"],
             "ratio_to_lower_bound": result["ratio_to_lower_bound"],
-            "messages_sent": msgs.get("sent", 0),
-            "messages_dropped": sum((msgs.get("dropped") or {}).values()),
+            "messages": _message_counts(msgs),
             "failures": result.get("failures") or [],
             "double_covered_cells": result["invariants"]["double_covered_cells"],
             "ownership_violations": result["invariants"]["ownership_violations"],
@@ -161,12 +249,19 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]],
            if g.get("blocked") else {}),
         "targets": [c[1] * nx + c[0] for c in result["targets"]],
         "end": round(end, 3),  # as the cover times: the last cell is covered at the end
+        "mode_names": {code: mode or "idle" for mode, code in MODE_CODES.items()},
         "robots": [{"id": robot_id, "colour": robot_colour(k),
                     "busy_s": by_id[robot_id]["busy_time_s"],
                     "idle_s": by_id[robot_id]["idle_time_s"],
                     "distance_m": by_id[robot_id]["distance_m"],
                     "cells_covered": by_id[robot_id]["cells_covered"],
+                    "to_cover": to_cover[robot_id] if initial else None,
                     "figures": figures.get(robot_id, {}),
+                    "failed_t": (None if robots[robot_id].failed_t is None
+                                 else round(robots[robot_id].failed_t, 3)),
+                    "paused": [[round(p.t0, 3), round(p.until, 3)]
+                               for p in robots[robot_id].parts
+                               if p.mode == PAUSED and p.until > p.t0],
                     # when it moved to find work (search_start .. search_end): [start, end]
                     "search": [[round(a, 3), round(end if b is None else min(b, end), 3)]
                                for a, b in robots[robot_id].search if a <= end]}
@@ -175,20 +270,51 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]],
         "cover_by": cover_by,
         "owner0": initial,
         "partitions": partitions,
+        "marks": marks,
+        "mark_kinds": [kinds[k] for k in TEAM_EVENTS if k in kinds]
+                      + [v for k, v in kinds.items() if k not in TEAM_EVENTS],
         "frames": {"t": [round(float(x), 3) for x in times],
                    "pos": {str(robot_id): p for robot_id, p in positions.items()},
-                   "sent": sent, "lost": lost,
+                   "sent": sent, "dropped": dropped,
+                   "busy": {str(robot_id): busy[robot_id] for robot_id in ids},
+                   "distance": {str(robot_id): distance[robot_id] for robot_id in ids},
                    "left": {str(robot_id): v for robot_id, v in left.items()}},
         "modes": {str(robot_id): m for robot_id, m in modes.items()},
     }
 
 
-def _partition(e: dict[str, Any], label: str | None, t: float, shares: list[tuple[int, int]],
+def _message_counts(msgs: dict[str, Any]) -> dict[str, Any]:
+    """The router's counts as the page labels them (docs/bus.md, "Stats"): ``sent`` counts
+    messages, each once however many robots it was for; ``copies`` (one per receiver) are what
+    is delivered or dropped, by cause; ``malformed`` publications are neither."""
+    dropped = dict(msgs.get("dropped") or {})
+    malformed = dropped.pop("malformed", 0)
+    return {"sent": msgs.get("sent", 0), "copies": msgs.get("copies", 0),
+            "delivered": msgs.get("delivered", 0), "dropped": dropped, "malformed": malformed}
+
+
+def _cells_of(cells: Any, nx: int, ny: int) -> list[int]:
+    """The grid cells (as indices, sorted, once each) an event's ``cells`` lists, or none when
+    it is not a list of cells of the grid (an agent's event: anything JSON)."""
+    if not isinstance(cells, list):
+        return []
+    out = set()
+    for c in cells:
+        if not (isinstance(c, list) and len(c) == 2 and all(type(v) is int for v in c)
+                and 0 <= c[0] < nx and 0 <= c[1] < ny):
+            return []
+        out.add(c[1] * nx + c[0])
+    return sorted(out)
+
+
+def _partition(e: dict[str, Any], name: str, t: float, shares: list[tuple[int, int]],
                owner: np.ndarray, uncovered: np.ndarray) -> dict[str, Any]:
     """One re-partition: its name, members, and the cells it moved (applied to ``owner``).
 
     A cell is moved when the partition gives it to another robot than its owner so far (as
-    the world's ledger counts them); ``left`` is each member's uncovered cells before it."""
+    the world's ledger counts them): ``changes`` lists them, ``[cell index, new owner]`` in
+    the event's order, and they are the cells the page highlights when it is selected;
+    ``left`` is each member's uncovered cells before it."""
     members = [int(m) for m in e["members"]]
     owners, counts = np.unique(owner[uncovered], return_counts=True)
     held = dict(zip(owners.tolist(), counts.tolist(), strict=True))
@@ -201,7 +327,7 @@ def _partition(e: dict[str, Any], label: str | None, t: float, shares: list[tupl
             flows[(was, robot_id)] = flows.get((was, robot_id), 0) + 1
             changes.append([k, robot_id])
             owner[k] = robot_id
-    return {"t": round(t, 3), "label": label, "members": members, "moved": len(changes),
+    return {"t": round(t, 3), "name": name, "members": members, "moved": len(changes),
             "left": left, "flows": [[a, b, n] for (a, b), n in sorted(flows.items())],
             "changes": changes}
 
@@ -298,7 +424,7 @@ def write_run_report(run_dir: Path, say: Callable[[str], None] = warn_on_stderr)
     with within_memory(run_dir):
         folder = read_run_folder(run_dir)
         result, name = folder.result, folder.algorithm
-        data = run_report_data(result, folder.events(), labeller(name))
+        data = run_report_data(result, folder.events())
         title = f"{result['scenario']} - {name} - seed {result['seed']}"
         path = _write(run_dir / "report.html", _page("report_run.html", title, data))
     warning = folder.warning()

@@ -26,7 +26,16 @@ from mdcpp_sim.api.grid import Cell, Point
 from mdcpp_sim.errors import InputError
 from mdcpp_sim.output.colours import ROBOT_COLOURS
 from mdcpp_sim.output.records import AtomicFile
-from mdcpp_sim.output.replay import FAILED, Moved, Replay, labeller, log_line
+from mdcpp_sim.output.replay import (
+    FAILED,
+    TEAM_EVENTS,
+    Moved,
+    PartitionNamer,
+    Replay,
+    cells_to_cover,
+    log_line,
+    team_event_line,
+)
 from mdcpp_sim.output.run_folder import read_run_folder, warn_on_stderr, within_memory
 
 WORLD = "world"  # the frame every message is in: metres, origin at the grid's lower-left corner
@@ -128,9 +137,8 @@ class RunPublisher:
         self._covered_by = np.zeros((setup.ny, setup.nx), dtype="<u2")
         self._since_grid = 0
         self._grid_step = max(1, math.ceil(setup.n_cells / GRID_COVER_STEPS))
-        self._partitions = 0
         self._started = False
-        self._label, self._line = labeller(setup.algorithm), log_line(setup.algorithm)
+        self._name, self._line = PartitionNamer(setup.algorithm), log_line(setup.algorithm)
 
     # --- the sink ---------------------------------------------------------------------------
 
@@ -160,11 +168,12 @@ class RunPublisher:
                       f"{event.get('cell')} again (first by robot {event.get('first')})")
         elif kind == PARTITION:
             self._partition(event, moved, t)
-        elif kind == "failed":
-            robot_id = int(event["robot"])
-            self._log(t, "failure", "Error", f"robot {robot_id} failed at t={t:.1f} s: "
-                      f"{event.get('reason', '')}")
-            self._publish_robot(robot_id, t)
+        elif kind in TEAM_EVENTS:
+            failed = kind == "failed"
+            self._log(t, "failure" if failed else "team", "Error" if failed else "Info",
+                      team_event_line(event, t) or str(kind))
+            if failed:
+                self._publish_robot(int(event["robot"]), t)
         elif kind not in Replay.KERNEL_EVENTS:
             line = self._line(event)
             if line is not None:
@@ -217,18 +226,17 @@ class RunPublisher:
         for mv in moved:
             self._owner[mv.cell[1], mv.cell[0]] = _u16(mv.after)
         members = ", ".join(str(r) for r in event.get("members", []))
+        name = self._name(event)
         if event.get("initial"):
-            shares = ", ".join(f"robot {r} {len(c)}" for r, c in event.get("cells", {}).items())
-            text = f"first partition, members {members}: {shares} cells"
+            shares = ", ".join(f"robot {r} {n}" for r, n in cells_to_cover(moved).items())
+            text = f"{name}, members {members}: cells to cover: {shares}"
         else:
-            self._partitions += 1
             flows: dict[tuple[Any, int], int] = {}
             for mv in moved:
                 key = ("?" if mv.before is None else mv.before, mv.after)
                 flows[key] = flows.get(key, 0) + 1
             flow = "; ".join(f"{a} -> {b}: {n}" for (a, b), n in sorted(flows.items(),
                                                                          key=str))
-            name = self._label(event) or f"re-partition {self._partitions}"
             text = (f"{name} at t={t:.1f} s, members {members}: {len(moved)} cells moved"
                     + (f" ({flow})" if flow else ""))
         self._log(t, PARTITION, "Info", text)
