@@ -18,6 +18,7 @@ from mcap_protobuf.decoder import DecoderFactory
 from mdcpp_sim.cli import main
 from mdcpp_sim.deploy.local_team import local_team
 from mdcpp_sim.kernel.simulation import Simulation
+from mdcpp_sim.output.report import run_report_data
 from mdcpp_sim.output.viz import McapRecorder, RunSetup, summary_text
 from mdcpp_sim.scenario import validate_scenario
 
@@ -102,13 +103,23 @@ def test_run_mcap_has_the_trace_event_by_event(tmp_path, algorithm):
             assert t == stamp_ns(pose) == round(e["t"] * NS)
             assert (pose.pose.position.x, pose.pose.position.y) == pytest.approx(e["from"])
     assert count["/robots"] == kinds["move"] + len(robots)  # + each robot at the start
-    # one log line per round (and the first partition), failure and double cover, + start, end
-    assert count["/log"] == kinds["partition"] + kinds["failed"] + kinds["double_covered"] + 2
+    # one log line per round (and the first partition), team event and double cover, + start,
+    # end
+    team = sum(kinds[k] for k in ("failed", "paused", "slowed", "joined"))
+    assert count["/log"] == kinds["partition"] + team + kinds["double_covered"] + 2
     assert (algorithm == "mdcpp") == (kinds["partition"] > 0)
     logs = [m for topic, _, m in messages if topic == "/log"]
     rounds = [e for e in trace if e["type"] == "partition"]
     assert [stamp_ns(m) for m in logs if m.name == "partition"] == [round(e["t"] * NS)
                                                                     for e in rounds]
+    if algorithm == "mdcpp":  # named as the run page names them, with the page's counts
+        page = run_report_data(result, iter(trace))
+        texts = [m.message for m in logs if m.name == "partition"]
+        shares = ", ".join(f"robot {r['id']} {r['to_cover']}" for r in page["robots"])
+        assert texts[0] == f"first partition, members 1, 2: cells to cover: {shares}"
+        assert sum(r["to_cover"] for r in page["robots"]) == 36
+        assert [t.split(" at t=")[0] for t in texts[1:]] == [
+            r["name"] for r in page["partitions"]]
     # every cell's entity is published when it is covered, naming who covered it
     covered = {tuple(e["cell"]): e for e in trace if e["type"] == "covered"}
     seen = {}

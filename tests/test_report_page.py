@@ -10,15 +10,17 @@ import re
 import select
 import subprocess
 import sys
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from conftest import TABLE1, run_dict, scenario_dict
 
 from mdcpp_sim.cli import main
 from mdcpp_sim.output.progress import RunProgress
-from mdcpp_sim.output.replay import read_trace
+from mdcpp_sim.output.replay import Replay, read_trace
 from mdcpp_sim.output.report import (
     MAX_FRAMES,
     MODE_BINS,
@@ -84,13 +86,30 @@ def test_embedded_data_is_the_run_exactly():
         assert d["frames"]["pos"][str(rid)][-1] == [round(v, 2) for v in body.waypoints[-1][1]]
         assert d["frames"]["left"][str(rid)][-1] == 0  # every cell covered at the end
         assert len(d["modes"][str(rid)]) == MODE_BINS
-    # messages: running totals reach the result's
-    dropped = sum(v for k, v in result["messages"]["dropped"].items() if k != "malformed")
+    # messages: running totals reach the result's: messages sent, copies dropped by cause
+    dropped = {k: v for k, v in result["messages"]["dropped"].items() if k != "malformed"}
     assert d["frames"]["sent"][-1] == result["messages"]["sent"] > 0
-    assert d["frames"]["lost"][-1] == dropped
+    assert {k: v[-1] for k, v in d["frames"]["dropped"].items()} == dropped
     assert d["frames"]["sent"] == sorted(d["frames"]["sent"])
-    # per-robot totals are the result's
+    assert d["summary"]["messages"] == {
+        "sent": result["messages"]["sent"], "copies": result["messages"]["copies"],
+        "delivered": result["messages"]["delivered"], "dropped": dropped, "malformed": 0}
+    # per-robot totals are the result's, and busy time and distance so far reach them
     assert [r["busy_s"] for r in d["robots"]] == [r["busy_time_s"] for r in result["robots"]]
+    for r in result["robots"]:
+        assert d["frames"]["busy"][str(r["id"])][-1] == pytest.approx(r["busy_time_s"], abs=1e-3)
+        assert d["frames"]["distance"][str(r["id"])][-1] == pytest.approx(r["distance_m"],
+                                                                          abs=1e-3)
+        assert d["frames"]["busy"][str(r["id"])] == sorted(d["frames"]["busy"][str(r["id"])])
+    # each starts with its share of the first partition to cover; nobody failed or paused
+    assert [r["to_cover"] for r in d["robots"]] == [
+        d["owner0"].count(r["id"]) for r in d["robots"]]
+    assert sum(r["to_cover"] for r in d["robots"]) == 36
+    assert all(r["failed_t"] is None and r["paused"] == [] for r in d["robots"])
+    # named as MDCPP names its rounds, by the trace's round id
+    events = [e for e in trace if e["type"] == "partition" and not e.get("initial")]
+    assert [r["name"] for r in d["partitions"]] == [
+        f"round {e['rid'][0]}.{e['rid'][1]}, leader {e['leader']}" for e in events]
 
 
 def test_cells_left_add_up_to_the_uncovered_cells_at_every_frame():
@@ -206,6 +225,93 @@ def test_run_page_in_chromium(fig3_run, tmp_path):
     assert errors == []
 
 
+FAILING = scenario_dict(grid={"nx": 8, "ny": 8, "cell": 10.0},
+                        targets={"cells": [[0, 0], [2, 3], [5, 5], [4, 1], [7, 7]]},
+                        robots={"start": [0.0, 0.0], "jitter": 0.5, "team": TABLE1},
+                        algorithm={"name": "mdcpp", "failures": "reclaim"},
+                        events=[{"t": 100, "robot": 3, "do": "fail"},
+                                {"t": 150, "robot": 2, "do": "pause", "until": 300}])
+"""8 x 8 cells, four robots: robot 3 fails at 100 s, robot 2 is paused from 150 to 300 s; with
+``failures: reclaim`` robots are presumed dead, their cells reclaimed, and robot 2 hands back
+what it still held of what it reclaimed before its pause."""
+
+
+@pytest.fixture(scope="module")
+def failing_run(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("failing")
+    (folder / "s.yaml").write_text(yaml.safe_dump(FAILING), encoding="utf-8")
+    assert main(["run", str(folder / "s.yaml"), "--no-figures", "--quiet",
+                 "--out", str(folder / "run")]) == 0
+    return folder / "run"
+
+
+def _moved_by_partition(trace: list[dict], nx: int) -> list[list[int]]:
+    """The cells (as j * nx + i) each re-partition gave another owner, as the trace's viewers
+    fold it (:class:`Replay`), apart from the page's own reckoning."""
+    replay, out = Replay(), []
+    for e in trace:
+        moved = replay.apply(e)
+        if e["type"] == "partition" and not e.get("initial"):
+            out.append(sorted(j * nx + i for (i, j), _, _ in
+                              ((m.cell, m.before, m.after) for m in moved)))
+    return out
+
+
+@pytest.mark.slow
+def test_failures_reclaims_and_the_cells_of_a_selected_partition_in_chromium(failing_run):
+    trace = list(read_trace(failing_run / "trace.jsonl"))
+    result = json.loads((failing_run / "result.json").read_text())
+    end = round(result["coverage_time_s"], 3)
+    kinds = Counter(e["type"] for e in trace)
+    assert all(kinds[k] for k in ("failed", "paused", "presumed", "reclaimed", "hand_back"))
+    # (not result.json's cells_moved here: the kernel's ledger also holds the claims of a
+    # robot cut off from its team, which rounds of its own gave it; the trace's partitions
+    # say only who was given each cell last)
+    moved = _moved_by_partition(trace, 8)
+    assert sum(map(len, moved)) > 0
+    errors: list[str] = []
+    with playwright_or_skip() as pw:
+        browser, page = _open(pw, failing_run / "report.html", errors)
+        status = page.locator("#status")
+
+        def at(t: float, robot: int) -> str:
+            page.locator("#slider").fill(str(round(t / end * 1000)))
+            assert float(status.get_attribute("data-t")) == pytest.approx(t, abs=end / 1000)
+            return page.locator(f"#robots tr[data-robot='{robot}'] td.now").inner_text()
+
+        # robot 3 fails at 100 s: its row says so from then on, never before
+        assert "failed" not in at(95.0, 3) and "failed" not in at(0.0, 3)
+        assert at(105.0, 3).startswith("failed at 100.0 s") and "failed" in at(end, 3)
+        assert at(200.0, 2).startswith("paused") and not at(320.0, 2).startswith("paused")
+        # every failure, presumption, reclaim and hand-back is a mark on the timeline
+        for kind in ("failed", "paused", "presumed", "reclaimed", "hand_back"):
+            marks = page.locator(f".event-mark[data-kind='{kind}']")
+            assert marks.count() == kinds[kind], kind
+        reclaims = [e for e in trace if e["type"] == "reclaimed"]
+        mark = page.locator(".event-mark[data-kind='reclaimed']").first
+        assert re.match(r"round \d+\.\d+ reclaimed \d+ cells of robot \d",
+                        mark.get_attribute("title"))
+        mark.click()  # selects it: the clock jumps there, the map outlines its cells
+        assert float(status.get_attribute("data-t")) == pytest.approx(reclaims[0]["t"], abs=1e-3)
+        assert status.get_attribute("data-highlighted") == ",".join(
+            str(j * 8 + i) for i, j in sorted({(i, j) for i, j in reclaims[0]["cells"]},
+                                              key=lambda c: c[1] * 8 + c[0]))
+        # selecting a re-partition (its mark, or its row) outlines exactly the cells it moved
+        markers = page.locator(".partition-marker")
+        assert markers.count() == len(moved) == result["algorithm"]["rounds"]
+        for k, cells in enumerate(moved):
+            markers.nth(k).click()
+            assert status.get_attribute("data-selected") == f"partition:{k}"
+            assert status.get_attribute("data-highlighted") == ",".join(map(str, cells))
+        k = next(k for k, cells in enumerate(moved) if cells)
+        page.locator(".event-mark").first.click()
+        page.locator(f"#partitions-table tr[data-partition='{k}']").click()
+        assert status.get_attribute("data-highlighted") == ",".join(map(str, moved[k]))
+        assert _pixel_spread(page.screenshot(full_page=True)) > 20
+        browser.close()
+    assert errors == []
+
+
 def _embedded(run: Path) -> str:
     text = (run / "report.html").read_text(encoding="utf-8")
     return re.search(r"const DATA = (\{.*?\});\n", text, re.S).group(1)
@@ -297,3 +403,120 @@ def test_the_study_page_does_not_depend_on_the_order_workers_finished_in(tmp_pat
     assert a == b
     assert [(r["arm"], r["trial"]) for r in a["runs"]] == [
         ("mdcpp", 0), ("mdcpp", 1), ("sweeping", 0), ("sweeping", 1)]
+
+
+# --- the page's data from hand-made traces ---------------------------------------------------
+
+def _hand_result(nx: int, ny: int, ids: list[int], algorithm: str = "sweeping",
+                 end: float = 10.0) -> dict:
+    """A ``result.json`` of a run that stopped at ``end``, with what the page reads of it."""
+    return {"config": {"grid": {"nx": nx, "ny": ny, "cell": 10.0},
+                       "robots": {"start": [0.0, 0.0], "team": [{"id": i} for i in ids]}},
+            "robots": [{"id": i, "busy_time_s": 0.0, "idle_time_s": end, "distance_m": 0.0,
+                        "cells_covered": 0} for i in ids],
+            "algorithm": {"name": algorithm}, "scenario": "hand", "seed": 0,
+            "completed": False, "reason": "interrupted", "coverage_time_s": None,
+            "end_time_s": end, "cells_total": nx * ny, "cells_covered": 0, "target_cells": 0,
+            "total_distance_m": 0.0, "lower_bound_s": 1.0, "ratio_to_lower_bound": None,
+            "messages": {}, "failures": [], "targets": [],
+            "invariants": {"double_covered_cells": 0, "ownership_violations": 0}}
+
+
+def _partition(t: float, cells: dict, **more) -> dict:
+    return {"t": t, "type": "partition", "robot": 1, "members": [1, 2], "cells": cells, **more}
+
+
+def test_each_re_partition_moves_exactly_the_cells_whose_owner_it_changed():
+    """3 x 2 cells (index j * 3 + i): the first partition gives robot 1 cells 0, 1 and its goal
+    3, robot 2 cells 4, 5 and its goal 2; each later one lists cells, and moves those of them
+    it gives another owner than the last partition did."""
+    trace = [
+        _partition(0.0, {"1": [[0, 0], [1, 0]], "2": [[1, 1], [2, 1]]}, initial=True,
+                   goals={"1": [0, 1], "2": [2, 0]}),
+        {"t": 1.0, "type": "covered", "robot": 1, "cell": [0, 0], "targets": False},
+        # (1, 0) stays robot 1's, (2, 1) robot 2's: cell 4 goes 2 -> 1, cell 3 goes 1 -> 2
+        _partition(5.0, {"1": [[1, 0], [1, 1]], "2": [[2, 1], [0, 1]]}),
+        _partition(7.0, {"1": [[1, 1]], "2": [[0, 1]]}),  # gives nobody anything new
+        _partition(8.0, {"2": [[1, 1], [1, 0]]}),  # cells 4 and 1: 1 -> 2
+    ]
+    d = run_report_data(_hand_result(3, 2, [1, 2]), iter(trace))
+    assert d["owner0"] == [1, 1, 2, 1, 2, 2]
+    assert [r["to_cover"] for r in d["robots"]] == [3, 3]
+    parts = d["partitions"]
+    assert [p["changes"] for p in parts] == [[[4, 1], [3, 2]], [], [[4, 2], [1, 2]]]
+    assert [p["moved"] for p in parts] == [2, 0, 2]
+    assert parts[0]["flows"] == [[1, 2, 1], [2, 1, 1]] and parts[2]["flows"] == [[1, 2, 2]]
+    # uncovered cells each member held before: robot 1 cells 1 and 3 (0 is covered), robot 2
+    # cells 2, 4 and 5; then robot 1 holds 1 and 4, robot 2 holds 2, 3 and 5
+    assert parts[0]["left"] == {"1": 2, "2": 3} and parts[1]["left"] == {"1": 2, "2": 3}
+    # an algorithm without names for them: numbered, as /log and the figures number them
+    assert [p["name"] for p in parts] == ["re-partition 1", "re-partition 2", "re-partition 3"]
+    # the cells left per robot at each second replay the same changes: robot 1 covers cell 0
+    # at 1 s, and from 8 s on robot 2 holds every uncovered cell (1 to 5)
+    assert d["frames"]["t"] == [float(t) for t in range(11)]
+    assert d["frames"]["left"] == {"1": [3] + [2] * 7 + [0] * 3, "2": [3] * 8 + [5] * 3}
+
+
+def test_a_failed_robot_stops_where_its_part_was_cut_and_a_paused_one_is_not_busy():
+    """Robot 1 drives at 1 m/s from (0, 0) towards (10, 0) and fails at t = 4 (the kernel cuts
+    the part there: a move of length 0); robot 2 detects for 5 s, is paused from 5 to 8 s,
+    then interacts."""
+    trace = [
+        {"t": 0.0, "type": "move", "robot": 1, "mode": "transit", "from": [0.0, 0.0],
+         "to": [10.0, 0.0], "speed": 1.0, "until": 10.0},
+        {"t": 0.0, "type": "move", "robot": 2, "mode": "detect", "from": [0.0, 0.0],
+         "to": [0.0, 5.0], "speed": 1.0, "until": 5.0},
+        {"t": 4.0, "type": "failed", "robot": 1, "reason": "gone"},
+        {"t": 4.0, "type": "move", "robot": 1, "mode": "transit", "from": [4.0, 0.0],
+         "to": [4.0, 0.0], "speed": 0.0, "until": 4.0},
+        {"t": 5.0, "type": "paused", "robot": 2, "until": 8.0},
+        {"t": 5.0, "type": "move", "robot": 2, "mode": "paused", "from": [0.0, 5.0],
+         "to": [0.0, 5.0], "speed": 0.0, "until": 8.0},
+        {"t": 8.0, "type": "move", "robot": 2, "mode": "interact", "from": [0.0, 5.0],
+         "to": [0.0, 7.0], "speed": 1.0, "until": 10.0},
+    ]
+    d = run_report_data(_hand_result(2, 2, [1, 2]), iter(trace))
+    f = d["frames"]
+    assert f["t"] == [float(t) for t in range(11)]
+    assert f["pos"]["1"] == [[float(min(t, 4)), 0.0] for t in range(11)]
+    assert f["busy"]["1"] == f["distance"]["1"] == [float(min(t, 4)) for t in range(11)]
+    assert f["busy"]["2"] == [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 5.0, 5.0, 5.0, 6.0, 7.0]
+    r1, r2 = d["robots"]
+    assert (r1["failed_t"], r1["paused"]) == (4.0, [])
+    assert (r2["failed_t"], r2["paused"]) == (None, [[5.0, 8.0]])
+    # the timeline's bins: transit then failed; detect, paused, interact
+    assert d["modes"]["1"] == "T" * 240 + "X" * 360
+    assert d["modes"]["2"] == "D" * 300 + "P" * 180 + "I" * 120
+    assert d["mode_names"] == {"T": "transit", "D": "detect", "I": "interact",
+                               "P": "paused", "X": "failed", "-": "idle"}
+    assert d["marks"] == [
+        {"t": 4.0, "kind": "failed", "robot": 1, "text": "robot 1 failed at t=4.0 s: gone",
+         "cells": [], "at": [4.0, 0.0]},
+        {"t": 5.0, "kind": "paused", "robot": 2,
+         "text": "robot 2 paused at t=5.0 s until t=8.0 s", "cells": [], "at": [0.0, 5.0]}]
+    assert d["mark_kinds"] == [{"kind": "failed", "level": "error"},
+                               {"kind": "paused", "level": "info"}]
+
+
+def test_the_events_an_algorithm_logs_are_marks_with_their_log_line_and_cells():
+    """MDCPP logs presumptions, reclaims and hand-backs: each is a mark, its text the /log
+    line, its cells the grid cells its ``cells`` lists (none when that is not a list of cells
+    of the grid); what it does not log (a lock) is no mark."""
+    trace = [
+        {"t": 2.0, "type": "lock", "robot": 2, "rid": [2, 1], "leader": 2},
+        {"t": 3.0, "type": "presumed", "robot": 2, "dead": 1, "version": 1, "stage": 1,
+         "cells": 2, "last_heard_t": 1.25, "pings": 3},
+        {"t": 4.0, "type": "reclaimed", "robot": 2, "rid": [2, 1], "dead": 1, "version": 1,
+         "start": 0, "cells": [[1, 1], [0, 0], [1, 1]]},
+        {"t": 5.0, "type": "hand_back", "robot": 1, "version": 1, "start": 0,
+         "cells": [[0, 0], [2, 0]]},  # (2, 0) is off the 2 x 2 grid
+        _partition(4.0, {"2": [[0, 0]]}, rid=[2, 1], leader=2),
+    ]
+    d = run_report_data(_hand_result(2, 2, [1, 2], "mdcpp"), iter(trace))
+    assert [(m["kind"], m["robot"], m["text"], m["cells"]) for m in d["marks"]] == [
+        ("presumed", 2, "robot 2 presumed robot 1 dead (silent since t=1.2 s, 3 pings "
+                        "unanswered)", []),
+        ("reclaimed", 2, "round 2.1 reclaimed 3 cells of robot 1", [0, 3]),
+        ("hand_back", 1, "robot 1 learnt it was presumed dead and handed back 2 cells", [])]
+    assert [k["kind"] for k in d["mark_kinds"]] == ["presumed", "reclaimed", "hand_back"]
+    assert d["partitions"][0]["name"] == "round 2.1, leader 2"
