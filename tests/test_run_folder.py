@@ -172,7 +172,7 @@ def test_an_empty_trace_gives_a_page_of_the_result_alone(tmp_path):
 
 def test_a_plugin_that_fails_on_an_event_leaves_it_unnamed(tmp_path, monkeypatch):
     """A plugin's ``label`` and ``log`` read an agent's fields, checked as plain JSON only: when
-    one raises, the event is shown without its name or log line."""
+    one raises, the event is shown without its name (numbered instead) or log line."""
     from mdcpp_sim.output import replay
 
     spec = replay._installed("mdcpp")
@@ -188,7 +188,7 @@ def test_a_plugin_that_fails_on_an_event_leaves_it_unnamed(tmp_path, monkeypatch
     for command in ("report", "mcap"):
         assert run_cli([command, str(folder)]) == (0, "")
     text = (folder / "report.html").read_text(encoding="utf-8")
-    assert '"label":null' in text and "round 3.1" not in text
+    assert '"name":"re-partition 1"' in text and "round 3.1" not in text
 
 
 # --- result.json: checked whole, the error names the field ---------------------------------------

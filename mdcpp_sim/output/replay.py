@@ -37,7 +37,7 @@ from mdcpp_sim.scenario import AlgorithmUnavailable, algorithm_spec
 MAX_LINE = LINE_BASE_BYTES + LINE_BYTES_PER_CELL * MAX_SIDE**2
 """The longest trace line :func:`read_trace` reads (a partition of the largest grid)."""
 IDLE, FAILED = "idle", "failed"
-"""Modes besides a leg part's own (``transit``, ``detect``, ``interact``, ``reposition``)."""
+"""Modes besides a leg part's own (``transit``, ``detect``, ``interact``, ``paused``)."""
 
 
 @dataclass(frozen=True)

@@ -14,12 +14,18 @@ run's own record, never to frames x cells):
 - ownership: the first partition and, per later partition (a ``partition`` trace event of the
   algorithm's: a re-partition), only the cells whose owner changed (the page replays these
   changes up to the slider's time);
-- robots: positions at :data:`MAX_FRAMES` evenly spaced times (exact at those times: linear
-  within a leg part, still between parts), and each robot's mode in :data:`MODE_BINS` time bins
-  (the mode it spent most of the bin in; idle when it was in no leg part);
-- messages: the router's running totals (``messages`` trace events) at the same frames;
-- re-partitions: every later partition, named as the algorithm names it, with its members and
-  the cells it moved from whom to whom;
+- robots: positions, busy time and distance so far at :data:`MAX_FRAMES` evenly spaced times
+  (exact at those times: linear within a leg part, still between parts, a part cut by a
+  failure or a pause ending at the cut), each robot's mode in :data:`MODE_BINS` time bins (the
+  mode it spent most of the bin in; idle when it was in no leg part, failed from its failure
+  on), its failure time and its paused spans;
+- messages: the router's running totals (``messages`` trace events) at the same frames:
+  messages sent, and copies dropped by cause;
+- re-partitions: every later partition, named as every view names it
+  (:class:`~mdcpp_sim.output.replay.PartitionNamer`), with its members and the cells it moved
+  from whom to whom (``changes``: the cells the page outlines when it is selected);
+- events: the kernel's team events and the algorithm's logged events, each with the line
+  ``/log`` gives it, the robot's position then and the grid cells it lists;
 - the algorithm's own figures (the scalars of ``result.json``'s ``algorithm`` section, and of
   each robot's entry in its ``robots``), whatever they are;
 - searching: each robot's spans of moving to find work (``search_start`` to ``search_end``), one
@@ -284,9 +290,9 @@ def run_report_data(result: dict[str, Any], events: Iterator[dict[str, Any]]
 
 
 def _message_counts(msgs: dict[str, Any]) -> dict[str, Any]:
-    """The router's counts as the page labels them (docs/bus.md, "Stats"): ``sent`` counts
-    messages, each once however many robots it was for; ``copies`` (one per receiver) are what
-    is delivered or dropped, by cause; ``malformed`` publications are neither."""
+    """The router's counts as the page labels them (docs/records.md, "Names"): ``sent``
+    counts messages, each once however many robots it was for; ``copies`` (one per receiver)
+    are what is delivered or dropped, by cause; ``malformed`` publications are neither."""
     dropped = dict(msgs.get("dropped") or {})
     malformed = dropped.pop("malformed", 0)
     return {"sent": msgs.get("sent", 0), "copies": msgs.get("copies", 0),
