@@ -23,6 +23,8 @@ Every message is meant for the user, without a traceback.
 from __future__ import annotations
 
 import errno
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 
 class MdcppError(Exception):
@@ -33,8 +35,34 @@ class InputError(MdcppError):
     """Input the user can fix (exit 2); the message names the file and field, or the setting."""
 
 
+@dataclass(frozen=True)
+class Problem:
+    """One problem of a validated input: where it came from (a file, or a ``--set``), the
+    field path as a user writes it, and what is wrong there."""
+
+    source: str
+    path: str
+    what: str
+
+    def __str__(self) -> str:
+        return f"{self.source}: {self.path}: {self.what}"
+
+
 class ScenarioError(InputError):
-    """A scenario or study file, or an override of one, that cannot be used."""
+    """A scenario or study file, or an override of one, that cannot be used.
+
+    Raised by validation, it carries its :class:`Problem`\\ s (its message is one line each),
+    so that a loader can name the ``--set`` a problem came from instead of the file
+    (:func:`mdcpp_sim.scenario.overrides.blame_overrides`)."""
+
+    def __init__(self, message: str, problems: Sequence[Problem] = ()) -> None:
+        super().__init__(message)
+        self.problems = tuple(problems)
+
+    @classmethod
+    def of(cls, problems: Sequence[Problem]) -> ScenarioError:
+        """The error of ``problems``, one line each."""
+        return cls("\n".join(map(str, problems)), problems)
 
 
 class SetupError(MdcppError):

@@ -615,10 +615,42 @@ def test_version_is_the_package_s(capsys):
     assert capsys.readouterr().out == f"mdcpp {mdcpp_sim.__version__}\n"
 
 
-def test_a_value_no_branch_of_a_field_takes_is_one_line_with_each_branch(capsys):
-    """comm.range is a number or 'unlimited': the line names the field as written, and what
-    each of its two forms says of the value."""
-    code, _, err = run_cli(["validate", str(FIG3), "--set", "comm.range=80m"], capsys)
-    assert (code, err) == (2, f"mdcpp: error: {FIG3}: comm.range: input should be a valid "
-                              f"number, unable to parse string as a number; or must be one of "
-                              f"'unlimited' (got '80m')\n")
+def test_a_value_no_form_of_a_field_takes_is_one_sentence(tmp_path, capsys):
+    """comm.range is a number or 'unlimited': one sentence naming the field as written, not
+    each form's complaint; algorithm.max_hops (a whole number or 'unlimited') likewise."""
+    data = scenario_dict(comm={"range": "80m"})
+    path = write(tmp_path, data)
+    code, _, err = run_cli(["validate", str(path)], capsys)
+    assert (code, err) == (2, f"mdcpp: error: {path}: comm.range: must be a positive number of "
+                              f"metres or 'unlimited' (got '80m')\n")
+    data["comm"]["range"] = 80
+    data["algorithm"] = {"name": "mdcpp", "max_hops": "two"}
+    code, _, err = run_cli(["validate", str(write(tmp_path, data))], capsys)
+    assert code == 2 and err.endswith(": algorithm.max_hops: must be a whole number of hops >= 1 "
+                                      "or 'unlimited' (got 'two')\n"), err
+
+
+@pytest.mark.parametrize(("override", "said"), [
+    ("comm.range=80m", "comm.range: must be a positive number of metres or 'unlimited' (got "
+                       "'80m')"),
+    ("comm.rang=80", "comm.rang: unknown key (did you mean 'range'?)"),
+    ("grid.nx=abc", "grid.nx: must be a whole number (got 'abc')"),
+    ("comm.range=.nan", "comm.range: nan is not a finite number"),
+    ("comm.loss={model: bernoulli}", "comm.loss.p: required key is missing"),
+])
+def test_a_bad_set_is_blamed_on_the_set_not_the_file(override, said, capsys):
+    code, _, err = run_cli(["validate", str(FIG3), "--set", "grid.ny=20", "--set", override],
+                           capsys)
+    assert (code, err) == (2, f"mdcpp: error: --set {override}: {said}\n")
+
+
+def test_a_problem_of_the_file_still_names_the_file_beside_a_set(tmp_path, capsys):
+    data = scenario_dict()
+    data["grid"]["nx"] = "wide"
+    path = write(tmp_path, data)
+    code, _, err = run_cli(["validate", str(path), "--set", "comm.range=-3"], capsys)
+    assert code == 2
+    assert err.splitlines() == [
+        f"mdcpp: error: {path}: grid.nx: must be a whole number (got 'wide')",
+        "--set comm.range=-3: comm.range: must be a positive number of metres or 'unlimited' "
+        "(got -3)"]

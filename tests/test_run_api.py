@@ -45,8 +45,10 @@ def test_run_takes_plain_data_and_writes_the_same_records(tmp_path):
 
 
 def test_bad_input_is_an_input_error_naming_the_field(tmp_path):
-    with pytest.raises(InputError, match="paper_fig3.yaml: comm.range: must be a positive"):
+    with pytest.raises(InputError, match=r"^--set comm.range=-1: comm.range: must be a positive"):
         mdcpp_sim.run(FIG3, overrides=["comm.range=-1"])
+    with pytest.raises(InputError, match=r"^--set grid.nx=6.5: grid.nx: must be a whole number"):
+        mdcpp_sim.run(yaml.safe_load(FIG3.read_text()), overrides=["grid.nx=6.5"])  # data too
     with pytest.raises(InputError, match="'nope' is not an installed algorithm"):
         mdcpp_sim.run(FIG3, algorithm="nope")
     with pytest.raises(InputError, match="run.mcap needs an out folder"):

@@ -51,12 +51,11 @@ from mdcpp_sim.runner.views import Live, open_views, require_views
 from mdcpp_sim.scenario import (
     Scenario,
     algorithm_spec,
-    apply_overrides,
     load_scenario,
+    scenario_with,
     validate_scenario,
 )
 from mdcpp_sim.scenario.budget import DEFAULT_BUDGET, Budget
-from mdcpp_sim.scenario.overrides import switch_algorithm
 
 ScenarioSource = str | os.PathLike | Mapping[str, Any] | Scenario
 """A scenario file, a scenario as plain data, or a validated :class:`Scenario`."""
@@ -117,12 +116,8 @@ def load(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | 
     else:
         raise InputError(f"a scenario is a file, a mapping or a Scenario, not "
                          f"{type(scenario).__name__}")
-    if algorithm is not None:
-        switch_algorithm(data, algorithm)
-    apply_overrides(data, list(overrides))
-    if seed is not None:
-        data["seed"] = seed
-    return validate_scenario(data, "<scenario>", budget)
+    return scenario_with(data, "<scenario>", overrides, seed=seed, algorithm=algorithm,
+                         budget=budget)
 
 
 def check(sc: Scenario, deployment: Deployment, say: Say) -> None:

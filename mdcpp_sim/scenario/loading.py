@@ -8,6 +8,7 @@ field path, e.g. ``scenarios/x.yaml: robots.team[2].v_det: must be > 0``.
 from __future__ import annotations
 
 import copy
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +17,7 @@ import yaml
 from mdcpp_sim.errors import ScenarioError
 from mdcpp_sim.scenario.budget import DEFAULT_BUDGET, Budget
 from mdcpp_sim.scenario.maps import map_config, resolve_map
-from mdcpp_sim.scenario.overrides import apply_overrides, switch_algorithm
+from mdcpp_sim.scenario.overrides import apply_overrides, blame_overrides, switch_algorithm
 from mdcpp_sim.scenario.schema import Scenario
 from mdcpp_sim.scenario.validation import check_numbers, load_yaml, validate, yaml_problem
 
@@ -94,9 +95,22 @@ def load_scenario(
     (:func:`~mdcpp_sim.scenario.overrides.switch_algorithm`), before the overrides."""
     data = copy.deepcopy(read_yaml(path))
     refuse_other_kind(data, path, "scenario")
+    return scenario_with(data, str(path), overrides or (), seed=seed, algorithm=algorithm,
+                         budget=budget)
+
+
+def scenario_with(data: dict[str, Any], source: str, overrides: Sequence[str] = (), *,
+                  seed: int | None = None, algorithm: str | None = None,
+                  budget: Budget | None = DEFAULT_BUDGET) -> Scenario:
+    """``data`` (changed in place) with ``algorithm``, then ``overrides``, then ``seed``
+    applied, validated as :func:`validate_scenario` does; a problem in a field an override
+    set names that ``--set``, not ``source`` (:func:`blame_overrides`)."""
     if algorithm is not None:
         switch_algorithm(data, algorithm)
-    apply_overrides(data, overrides or [])
+    applied = apply_overrides(data, overrides)
     if seed is not None:
         data["seed"] = seed
-    return validate_scenario(data, str(path), budget)
+    try:
+        return validate_scenario(data, source, budget)
+    except ScenarioError as e:
+        raise blame_overrides(e, applied) from None

@@ -2,17 +2,20 @@
 
 Keys are dotted paths; list elements are addressed as ``robots.team[2].v_det`` or
 ``robots.team.2.v_det``; values are YAML. Problems are :class:`~mdcpp_sim.errors.ScenarioError`
-naming the override.
+naming the override; so is a problem validation finds in a field an override set
+(:func:`blame_overrides`).
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import yaml
 
-from mdcpp_sim.errors import ScenarioError
+from mdcpp_sim.errors import Problem, ScenarioError
 from mdcpp_sim.scenario.validation import fmt_path, load_yaml, yaml_problem
 
 _INDEX = re.compile(r"^(.*)\[([0-9]+)\]$")  # ASCII digits: int() refuses some str.isdigit()
@@ -88,11 +91,52 @@ def _size(node: Any, where: str) -> str:
     return f" ({where} is not a list)"
 
 
-def apply_overrides(data: dict[str, Any], texts: list[str]) -> None:
-    """Parse and apply each ``KEY=VALUE`` of ``texts`` to ``data``, in order."""
+@dataclass(frozen=True)
+class Override:
+    """One ``KEY=VALUE`` applied: its text as given, and the field path it set."""
+
+    text: str
+    path: tuple[str | int, ...]
+
+    @property
+    def field(self) -> str:
+        """The field path as a user writes it (``robots.team[2].v_det``)."""
+        return fmt_path(self.path)
+
+
+def apply_overrides(data: dict[str, Any], texts: Sequence[str]) -> list[Override]:
+    """Parse and apply each ``KEY=VALUE`` of ``texts`` to ``data``, in order; returns them."""
+    done = []
     for text in texts:
         key_path, value = parse_override(text)
         apply_override(data, key_path, value)
+        done.append(Override(text, tuple(key_path)))
+    return done
+
+
+def overlaps(a: Sequence[str | int], b: Sequence[str | int]) -> bool:
+    """Whether setting field path ``a`` and field path ``b`` touch the same value (one is the
+    other, or holds it)."""
+    n = min(len(a), len(b))
+    return tuple(a[:n]) == tuple(b[:n])
+
+
+def blame_overrides(e: ScenarioError, overrides: Sequence[Override]) -> ScenarioError:
+    """``e`` with each problem in a field one of ``overrides`` set (the field, or one inside
+    it) said of that ``--set`` instead of the file: ``--set comm.range=80m: comm.range: must
+    be a positive number ...``. The last override of a field is the one that counts."""
+    if not e.problems or not overrides:
+        return e
+    out = []
+    for p in e.problems:
+        by = next((o for o in reversed(overrides) if _within(p.path, o.field)), None)
+        out.append(p if by is None else Problem(f"--set {by.text}", p.path, p.what))
+    return ScenarioError.of(out)
+
+
+def _within(path: str, field: str) -> bool:
+    """Whether field path ``path`` (as written) is ``field`` or inside it."""
+    return path == field or path.startswith((f"{field}.", f"{field}["))
 
 
 def switch_algorithm(data: dict[str, Any], name: str) -> None:

@@ -278,11 +278,19 @@ class CommConfig(StrictModel):
     zenoh: ZenohConfig = ZenohConfig()
 
 
-    @field_validator("range")
+    @field_validator("range", mode="before")
     @classmethod
-    def _range(cls, v: float | str) -> float | str:
-        if v != "unlimited" and not (isinstance(v, int | float) and v > 0 and math.isfinite(v)):
-            raise ValueError("must be a positive number of metres or 'unlimited'")
+    def _range(cls, v: Any) -> Any:
+        """A positive number (or its text) or 'unlimited'; anything else is one sentence with
+        the value as written (not each form's complaint of it)."""
+        if v == "unlimited":
+            return v
+        try:
+            x = float(v) if isinstance(v, int | float | str) else math.nan
+        except ValueError:
+            x = math.nan
+        if not (x > 0 and math.isfinite(x)):
+            raise ValueError(f"must be a positive number of metres or 'unlimited' (got {v!r})")
         return v
 
     @property

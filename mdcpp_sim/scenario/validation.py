@@ -18,7 +18,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 
 from mdcpp_sim.api.params import AlgorithmParams, FieldError, KeyPathError
-from mdcpp_sim.errors import ScenarioError
+from mdcpp_sim.errors import Problem, ScenarioError
 from mdcpp_sim.scenario.algorithms import AlgorithmUnavailable, algorithm_spec
 
 M = TypeVar("M", bound=BaseModel)
@@ -33,13 +33,15 @@ def validate(model: type[M], data: Any, source: str, context: Any = None) -> M:
     try:
         return model.model_validate(data, context=context)
     except ValidationError as e:
-        raise ScenarioError(format_errors(e, data, source, model)) from None
+        raise ScenarioError.of(problems(e, data, source, model)) from None
     except FieldError as e:  # raised directly when pydantic does not wrap it
-        raise ScenarioError(f"{source}: {e.path}: {e.msg}") from None
+        raise ScenarioError.of([Problem(source, e.path, e.msg)]) from None
 
 
-def format_errors(e: ValidationError, data: Any, source: str, model: type[BaseModel]) -> str:
-    """One line per distinct problem: ``<source>: <field path>: <message>``."""
+def problems(e: ValidationError, data: Any, source: str, model: type[BaseModel]
+             ) -> list[Problem]:
+    """The distinct problems pydantic reports, one per field path (what each branch of a
+    union says of its value, on one line)."""
     said: dict[str, list[str]] = {}  # field path -> what is wrong there (a union: each branch)
     for err in e.errors():
         path = _clean_loc(tuple(err["loc"]), data)
@@ -53,7 +55,7 @@ def format_errors(e: ValidationError, data: Any, source: str, model: type[BaseMo
         said.setdefault(where, [])
         if what not in said[where]:
             said[where].append(what)
-    return "\n".join(f"{source}: {where}: {'; or '.join(whats)}" for where, whats in said.items())
+    return [Problem(source, where, "; or ".join(whats)) for where, whats in said.items()]
 
 
 INT_DIGITS_MAX = 4300
@@ -96,14 +98,14 @@ def check_numbers(data: Any, source: str) -> None:
             for k, v in reversed(list(node.items())):
                 why = number_problem(k)
                 if why is not None:
-                    raise ScenarioError(f"{source}: {fmt_path(path)}: a key: {why}")
+                    raise ScenarioError.of([Problem(source, fmt_path(path), f"a key: {why}")])
                 stack.append(((*path, k), v))
         elif isinstance(node, list | tuple):
             stack.extend(((*path, k), v) for k, v in reversed(list(enumerate(node))))
         else:
             why = number_problem(node)
             if why is not None:
-                raise ScenarioError(f"{source}: {fmt_path(path)}: {why}")
+                raise ScenarioError.of([Problem(source, fmt_path(path), why)])
 
 
 YAML_DEPTH_MAX = 64
@@ -287,6 +289,12 @@ _KINDS = {"model_type": "a mapping", "dict_type": "a mapping",
           "model_attributes_type": "a mapping"}
 """Plain words for the pydantic error kinds whose messages name a class."""
 
+_TYPES = {"int_parsing": "a whole number", "int_type": "a whole number",
+          "int_from_float": "a whole number", "float_parsing": "a number",
+          "float_type": "a number", "bool_parsing": "true or false", "bool_type": "true or false",
+          "string_type": "text", "list_type": "a list", "tuple_type": "a list"}
+"""Plain words for the pydantic error kinds of a value of the wrong type."""
+
 _BOUNDS = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<",
            "less_than_equal": "<="}
 
@@ -320,4 +328,6 @@ def _message(err: dict[str, Any], path: list[str | int], model: type[BaseModel],
         return str(ctx.get("error", err["msg"]))
     if kind in _KINDS:
         return f"must be {_KINDS[kind]} (got {err.get('input')!r})"
+    if kind in _TYPES:
+        return f"must be {_TYPES[kind]} (got {err.get('input')!r})"
     return err["msg"][0].lower() + err["msg"][1:]
