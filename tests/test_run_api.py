@@ -5,12 +5,14 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 import yaml
+from conftest import scenario_dict
 from test_study_runs import make_study
 
 import mdcpp_sim
@@ -82,3 +84,27 @@ def test_study_gives_the_command_lines_rows(tmp_path, capsys):
     assert s.summary == json.loads((tmp_path / "cli" / "summary.json").read_text())
     again = mdcpp_sim.study(path, out=tmp_path / "api", workers=2, progress=False)
     assert again.ran == 0 and again.rows == s.rows  # resumed: nothing left to run
+
+
+def test_a_fresh_run_folder_is_named_by_the_seed_and_the_overrides(tmp_path):
+    """Under runs_root (mdcpp run without --out): the scenario, algorithm and seed, then each
+    override made safe for a file name, then the time."""
+    data = scenario_dict()
+    r = mdcpp_sim.run(data, seed=3, overrides=["robots.team[1].v_det=2",
+                                               "comm.loss={model: bernoulli, p: 0.1}"],
+                      runs_root=tmp_path, figures=False, report=False)
+    assert re.fullmatch(r"test-sweeping-s3-robots\.team_1_\.v_det=2-"
+                        r"comm\.loss=_model_bernoulli,p_0\.1_-\d{8}-\d{6}", r.out.name), r.out
+    assert mdcpp_sim.run(data, runs_root=tmp_path, figures=False, report=False
+                         ).out.name.startswith("test-sweeping-s1-2")
+
+
+def test_long_overrides_are_cut_with_a_hash_that_tells_them_apart(tmp_path):
+    long = [f"robots.team[0].v_det={v}" for v in (1, 1, 1, 1)]
+    names = [mdcpp_sim.run(scenario_dict(), overrides=[*long, last], runs_root=tmp_path,
+                           figures=False, report=False).out.name for last in ("grid.nx=5",
+                                                                              "grid.nx=6")]
+    heads = [n[:-len("-20260101-000000")] for n in names]
+    assert all(len(h) == len("test-sweeping-s1-") + 60 for h in heads), heads
+    assert heads[0][:-9] == heads[1][:-9] and heads[0] != heads[1]
+    assert re.fullmatch(r".*~[0-9a-f]{8}", heads[0])

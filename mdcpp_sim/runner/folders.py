@@ -1,8 +1,9 @@
 """A run's out folder: where its records go, and never over another run's.
 
 ``mdcpp run --out DIR`` (and :func:`mdcpp_sim.run` with ``out``) claims ``DIR``; without one,
-the command line makes a fresh folder ``runs/<name>-<algorithm>-s<seed>-<date>-<time>``. A run
-that cannot start removes the folders it made (spawned agents' logs are kept, and with them
+the command line makes a fresh folder
+``runs/<name>-<algorithm>-s<seed>[-<overrides>]-<date>-<time>`` (:func:`run_folder_name`). A
+run that cannot start removes the folders it made (spawned agents' logs are kept, and with them
 their folder).
 """
 
@@ -10,7 +11,10 @@ from __future__ import annotations
 
 import datetime as _dt
 import errno
+import hashlib
 import os
+import re
+from collections.abc import Sequence
 from pathlib import Path
 
 from mdcpp_sim.errors import InputError, WriteError
@@ -21,10 +25,31 @@ DISK_ERRORS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO})
 not of the name given: a :class:`WriteError` (exit 1), not an :class:`InputError`."""
 
 
-def fresh_out_dir(root: Path, scenario: Scenario) -> Path:
-    """Create and return a new folder ``<root>/<name>-<algorithm>-s<seed>-<date>-<time>``."""
+OVERRIDES_CHARS_MAX = 60
+"""The most characters the overrides take of a run folder's name (longer: cut, and a hash)."""
+_UNSAFE = re.compile(r"[^A-Za-z0-9._=,+-]")
+
+
+def run_folder_name(scenario: Scenario, overrides: Sequence[str] = ()) -> str:
+    """A fresh run folder's name without its time: ``<name>-<algorithm>-s<seed>``, then the
+    overrides in order, each with spaces dropped and any character but letters, digits and
+    ``. _ = , + -`` made ``_``, joined by ``-`` (``paper-fig3-mdcpp-s3-comm.range=80``). Past
+    :data:`OVERRIDES_CHARS_MAX` characters they are cut, and 8 hex digits of a hash of them
+    all are added, so that two runs with other overrides get other names."""
+    name = f"{scenario.name}-{scenario.algorithm.name}-s{scenario.seed}"
+    if not overrides:
+        return name
+    shown = "-".join(_UNSAFE.sub("_", re.sub(r"\s+", "", text)) for text in overrides)
+    if len(shown) > OVERRIDES_CHARS_MAX:
+        digest = hashlib.sha256("\0".join(overrides).encode()).hexdigest()[:8]
+        shown = f"{shown[:OVERRIDES_CHARS_MAX - 9]}~{digest}"
+    return f"{name}-{shown}"
+
+
+def fresh_out_dir(root: Path, scenario: Scenario, overrides: Sequence[str] = ()) -> Path:
+    """Create and return a new folder ``<root>/<run_folder_name>-<date>-<time>``."""
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    base = f"{scenario.name}-{scenario.algorithm.name}-s{scenario.seed}-{stamp}"
+    base = f"{run_folder_name(scenario, overrides)}-{stamp}"
     for k in range(1000):
         out = root / (base if k == 0 else f"{base}-{k}")
         try:

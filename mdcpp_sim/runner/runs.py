@@ -158,7 +158,9 @@ def run(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | N
     and ``overrides`` as :func:`load` applies them) and return what it produced.
 
     Records: into ``out`` (refused if it holds anything, unless ``force`` clears an earlier
-    run's records there), or a fresh folder under ``runs_root``, or nowhere (both None): then
+    run's records there), or a fresh folder under ``runs_root`` (named by the scenario, the
+    algorithm, the seed and the overrides: :func:`~mdcpp_sim.runner.folders.run_folder_name`),
+    or nowhere (both None): then
     only :attr:`RunResult.result` and, unless ``keep_trace`` is false, the trace in memory.
     With a folder: ``result.json``, ``timing.json``, ``trace.jsonl``, and unless turned off the
     figures (``snapshots`` partition maps, None: all), ``coverage.gif`` with ``animate``,
@@ -175,10 +177,10 @@ def run(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | N
     with contextlib.ExitStack() as certs:
         if deployment.throwaway_tls:
             deployment = secured(deployment, sc, certs)
-        return _prepare(scenario, sc, deployment, out, force, runs_root, figures=figures,
-                        snapshots=snapshots, animate=animate, report=report, mcap=mcap,
-                        live=live, progress=progress, keep_trace=keep_trace, say=say,
-                        freeze_imports=freeze_imports)
+        return _prepare(scenario, sc, deployment, out, force, runs_root, overrides,
+                        figures=figures, snapshots=snapshots, animate=animate, report=report,
+                        mcap=mcap, live=live, progress=progress, keep_trace=keep_trace,
+                        say=say, freeze_imports=freeze_imports)
 
 
 def secured(deployment: Deployment, sc: Scenario, certs: contextlib.ExitStack) -> Deployment:
@@ -196,9 +198,9 @@ def secured(deployment: Deployment, sc: Scenario, certs: contextlib.ExitStack) -
 
 def _prepare(scenario: ScenarioSource, sc: Scenario, deployment: Deployment,
              out: str | os.PathLike | None, force: bool, runs_root: str | os.PathLike | None,
-             *, figures: bool, snapshots: int | None, animate: bool, report: bool, mcap: bool,
-             live: Live | None, progress: bool, keep_trace: bool | None, say: Say,
-             freeze_imports: bool) -> RunResult:
+             overrides: Sequence[str], *, figures: bool, snapshots: int | None,
+             animate: bool, report: bool, mcap: bool, live: Live | None, progress: bool,
+             keep_trace: bool | None, say: Say, freeze_imports: bool) -> RunResult:
     """:func:`run` once the deployment is settled: its checks, its folder, then the run."""
     sc = deployed(sc, deployment)
     check(sc, deployment, say)
@@ -214,7 +216,7 @@ def _prepare(scenario: ScenarioSource, sc: Scenario, deployment: Deployment,
         claim_run_folder(folder, force)
     elif runs_root is not None:
         made = missing_folders(Path(runs_root))
-        folder = fresh_out_dir(Path(runs_root), sc)
+        folder = fresh_out_dir(Path(runs_root), sc, overrides)
         made.insert(0, folder)
     else:
         folder, made = None, []
