@@ -100,5 +100,6 @@ SPEC = AlgorithmSpec(
     params=SweepingParams,
     agent="agents.sweeping:SweepingAgent",
     docs="docs/model.md",
+    colour="#7f7f7f",
 )
 """Sweeping as a plugin of mdcpp-sim (registered in ``pyproject.toml``)."""

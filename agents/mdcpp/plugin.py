@@ -109,4 +109,5 @@ SPEC = AlgorithmSpec(
     failure_hint="set algorithm.failures: reclaim",
     event_rates=_event_rates,
     docs="docs/protocol.md",
+    colour="#1f77b4",
 )

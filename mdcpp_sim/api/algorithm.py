@@ -160,6 +160,9 @@ class AlgorithmSpec:
     :attr:`OnFailure.ORPHAN` options), said when a scenario's robots fail or pause."""
     docs: str = ""
     """Where the algorithm is described (a path or a link)."""
+    colour: str = ""
+    """Its arms' colour in a study's figures and page, ``#rrggbb`` (further arms of it get
+    shades of it); empty: a colour of a palette, chosen by its name."""
     event_rates: Callable[[AlgorithmParams, int], tuple[float, float]] = _no_periodic_events
     """The events (timer firings, messages received) one robot of a team of the given size
     makes per simulated second with these options, beyond those of its cells: while it works,

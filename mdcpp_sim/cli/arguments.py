@@ -237,6 +237,18 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--executor", choices=("local", "dask"), default="local",
                        help="local process pool (default) or a dask.distributed cluster")
     study.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address")
+    study.add_argument("--seed", type=int, metavar="N",
+                       help="the study seed (trial k's run seed derives from it and k); "
+                            "default: the file's")
+    _set_arg(study, "; of every run's scenario, after the study file's set, and refused for a "
+                    "field an arm or the sweep sets (docs/studies.md)")
+    study.add_argument("--quiet", action="store_true",
+                       help="no progress bar and no summary table: only warnings, errors and "
+                            "the final line")
+    study.add_argument("--force", action="store_true",
+                       help="start afresh in an --out folder that holds a study: its records "
+                            "(study.json, runs.csv, the summary, the figure, the page) are "
+                            "removed first; without it the same study resumes")
     _budget_args(study)
 
     report = sub.add_parser("report", help="write report.html again: a run folder's replay "
@@ -267,14 +279,14 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--algorithm", type=_algorithm, metavar="NAME",
                    help="run this algorithm (an installed one: mdcpp algorithms lists them) "
                         "with its defaults, unless the file's algorithm is NAME already")
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override one field, VALUE in YAML (e.g. --set comm.range=80); repeatable",
-    )
+    _set_arg(p)
     _budget_args(p)
+
+
+def _set_arg(p: argparse.ArgumentParser, more: str = "") -> None:
+    """``--set KEY=VALUE``, repeatable, into ``args.overrides``; ``more`` ends its help."""
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one field, VALUE in YAML (e.g. --set comm.range=80); "
+                        f"repeatable{more}")
 
 

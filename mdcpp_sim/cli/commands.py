@@ -125,13 +125,17 @@ def cmd_certs(args: argparse.Namespace) -> int:
 
 def cmd_study(args: argparse.Namespace) -> int:
     """``mdcpp study``: 0 when every planned run is recorded and none raised, 1 when some
-    raised (their rows say why)."""
+    raised (their rows say why). ``--quiet``: no progress bar, no table, only warnings,
+    errors and the final line."""
     from mdcpp_sim.studies.api import study
     from mdcpp_sim.studies.stats import markdown_table
 
     s = study(args.study, out=args.out, trials=args.trials, workers=args.workers,
-              executor=args.executor, scheduler=args.scheduler, budget=_budget(args))
-    print(markdown_table(s.summary), end="")
+              executor=args.executor, scheduler=args.scheduler, budget=_budget(args),
+              overrides=args.overrides, seed=args.seed, force=args.force,
+              progress=not args.quiet)
+    if not args.quiet:
+        print(markdown_table(s.summary), end="")
     print(f"mdcpp study {s.summary['study']}: {s.ran} runs in {s.wall_s:.1f} s; "
           f"{len(s.rows)} runs in {s.out} (summary.json, {', '.join(p.name for p in s.files)})",
           file=sys.stderr)

@@ -45,6 +45,7 @@ from mdcpp_sim.api.algorithm import PARTITION, SEARCH_END, SEARCH_START
 from mdcpp_sim.errors import InputError
 from mdcpp_sim.output.animation import frame_times, robot_positions
 from mdcpp_sim.output.colours import robot_colour
+from mdcpp_sim.output.comparison import arm_colours, caption, change_text
 from mdcpp_sim.output.records import AtomicFile
 from mdcpp_sim.output.replay import labeller
 from mdcpp_sim.output.run_folder import (
@@ -309,8 +310,10 @@ def write_run_report(run_dir: Path, say: Callable[[str], None] = warn_on_stderr)
 
 def study_report_data(summary: dict[str, Any], rows: list[dict[str, str]],
                       study_dir: Path) -> dict[str, Any]:
-    """What the study page embeds: the summary's groups, and each run's row (its numbers, and
-    the relative link to its run page when the study kept one, ``RUNS_KEPT``)."""
+    """What the study page embeds: the summary's groups, each run's row (its numbers, and the
+    relative link to its run page when the study kept one, ``RUNS_KEPT``), each arm's colour
+    and each group's change against the baseline as the figure says them
+    (:mod:`~mdcpp_sim.output.comparison`), and the line saying what the study ran with."""
     def num(v: str) -> float | None:
         try:
             x = float(v)
@@ -331,8 +334,11 @@ def study_report_data(summary: dict[str, Any], rows: list[dict[str, str]],
                      "page": link})
     # runs.csv holds rows in the order the workers finished them: the page must not
     runs.sort(key=lambda r: (r["arm"], r["sweep_value"], r["trial"]))
-    return {"summary": summary, "runs": runs,
-            "runs_kept": any(r["page"] for r in runs)}
+    groups = summary["groups"]
+    return {"summary": summary, "runs": runs, "runs_kept": any(r["page"] for r in runs),
+            "colours": arm_colours(list(dict.fromkeys(g["arm"] for g in groups)), rows),
+            "changes": [change_text(g["reduction_vs_baseline"]) for g in groups],
+            "caption": caption(summary)}
 
 
 def _run_page(study_dir: Path, row: dict[str, str]) -> str | None:

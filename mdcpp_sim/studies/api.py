@@ -17,6 +17,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,6 +32,7 @@ from mdcpp_sim.studies.store import (
     Row,
     RunStore,
     check_out,
+    clear_study,
     study_columns,
     write_record,
 )
@@ -58,18 +60,24 @@ class StudyResult:
 def study(path: str | os.PathLike, *, out: str | os.PathLike | None = None,
           trials: int | None = None, workers: int | None = None, executor: str = "local",
           scheduler: str | None = None, progress: bool = True,
-          budget: Budget | None = DEFAULT_BUDGET) -> StudyResult:
+          budget: Budget | None = DEFAULT_BUDGET, overrides: Sequence[str] = (),
+          seed: int | None = None, force: bool = False) -> StudyResult:
     """Run the study in ``path`` (its missing runs), then write its summary and figures.
 
     ``out`` defaults to ``runs/study-<name>``; ``trials`` to the file's; ``workers`` (local
     pool) to the CPU count; ``executor`` is ``local`` or ``dask`` (with ``scheduler``, its
-    address); ``progress`` draws a progress bar on stderr. Raises
+    address); ``progress`` draws a progress bar, and says what is to run, on stderr.
+    ``overrides`` (``--set``) change every run's scenario, ``seed`` replaces the study seed
+    (:func:`~mdcpp_sim.studies.spec.load_study`); both are recorded in ``study.json`` and
+    ``summary.json``. A folder ``out`` of the same study is resumed; ``force`` removes the
+    study records in it first (:func:`~mdcpp_sim.studies.store.clear_study`) and starts
+    afresh. Raises
     :class:`~mdcpp_sim.errors.InputError` for bad input, :class:`~mdcpp_sim.errors.ExecutorError`
     when the executor failed, :class:`~mdcpp_sim.errors.WriteError` when a record cannot be
     written (a full disk: ``error.txt`` if it can be), and lets ``KeyboardInterrupt`` through,
     after saying how to resume (the rows recorded stay). Every run's scenario must be within
     ``budget`` (:mod:`mdcpp_sim.scenario.budget`; None: no budget)."""
-    loaded = load_study(path, budget)
+    loaded = load_study(path, budget, overrides, seed)
     trials = trials if trials is not None else loaded.spec.trials
     if trials < 1:
         raise InputError(f"--trials {trials}: must be >= 1")
@@ -86,7 +94,7 @@ def study(path: str | os.PathLike, *, out: str | os.PathLike | None = None,
     plan = make_plan(loaded, trials)
     client = connect_dask(scheduler) if executor == "dask" else None
     try:
-        return _study(loaded, plan, out, trials, workers, client, scheduler, progress)
+        return _study(loaded, plan, out, trials, workers, client, scheduler, progress, force)
     except WriteError as e:
         from mdcpp_sim.output.records import write_error_txt
 
@@ -98,12 +106,14 @@ def study(path: str | os.PathLike, *, out: str | os.PathLike | None = None,
 
 
 def _study(loaded: Any, plan: list[Any], out: Path, trials: int, workers: int, client: Any,
-           scheduler: str | None, progress: bool) -> StudyResult:
+           scheduler: str | None, progress: bool, force: bool) -> StudyResult:
     """:func:`study` once its input is checked: the folder, the runs, the summary."""
     from tqdm import tqdm
 
     try:  # the whole folder is checked before anything is written to it
-        check_out(out, loaded)
+        check_out(out, loaded, force)
+        if force:
+            clear_study(out, loaded)
         store, repair = RunStore.read(out / "runs.csv",
                                       study_columns(a.algorithm for a in loaded.spec.arms),
                                       plan_check(loaded, plan))
@@ -117,9 +127,10 @@ def _study(loaded: Any, plan: list[Any], out: Path, trials: int, workers: int, c
         print(f"mdcpp study: {note}", file=sys.stderr)
     todo = [t for t in plan if t.key not in store.rows]
     where = "a local pool" if client is None else f"dask at {scheduler}"
-    print(f"mdcpp study {loaded.name}: {len(plan)} runs ({trials} trials), "
-          f"{len(plan) - len(todo)} already in {out / 'runs.csv'}, {len(todo)} to run on {where}",
-          file=sys.stderr)
+    if progress:
+        print(f"mdcpp study {loaded.name}: {len(plan)} runs ({trials} trials), "
+              f"{len(plan) - len(todo)} already in {out / 'runs.csv'}, {len(todo)} to run on "
+              f"{where}", file=sys.stderr)
     t0 = time.perf_counter()
     if todo:
         with tqdm(total=len(plan), initial=len(plan) - len(todo), unit="run", desc=loaded.name,
@@ -164,7 +175,8 @@ def _summarise(study: Any, trials: int, out: Path, rows: list[Row]
     from mdcpp_sim.studies.figures import write_study_figures
     from mdcpp_sim.studies.stats import markdown_table, summarise
 
-    summary = summarise(rows, study.layout(), study.name, trials)
+    summary = summarise(rows, study.layout(), study.name, trials, seed=study.spec.seed,
+                        overrides=study.overrides)
     write_json(out / "summary.json", summary)
     with AtomicFile(out / "summary.md") as tmp:
         tmp.write_text(markdown_table(summary), encoding="utf-8")

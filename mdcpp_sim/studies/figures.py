@@ -1,11 +1,15 @@
-"""Pictures of a study (matplotlib, Agg backend).
+"""Pictures of a study (matplotlib, Agg backend), one file named for the study,
+``<study name>.png`` (:func:`~mdcpp_sim.studies.layout.figure_name`):
 
-- ``fig4.png`` (a study without a sweep), in the form of the paper's Fig. 4: per arm, a bar of
-  the mean coverage time with a box plot of the trials over it, and beside it the same for the
-  total distance travelled.
-- ``sweep.png`` (a study with a sweep): mean coverage time and mean total distance against the
-  swept value, one line per swept arm with its 95 % t-interval as a band; an arm outside the
-  sweep (a floor such as sweeping) is a horizontal line with its band.
+- a study without a sweep, in the form of the paper's Fig. 4: per arm, a bar of the mean
+  coverage time with a box plot of the trials over it, and the change of the mean against the
+  baseline; beside it the same for the total distance travelled;
+- a study with a sweep: mean coverage time and mean total distance against the swept value,
+  one line per swept arm with its 95 % t-interval as a band; an arm outside the sweep (a floor
+  such as sweeping) is a horizontal line with its band.
+
+Each arm has the colour it has in the study page, and the change is worded as in
+``summary.md`` (:mod:`mdcpp_sim.output.comparison`).
 """
 
 from __future__ import annotations
@@ -14,8 +18,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from mdcpp_sim.output.figures import plt, robot_colour, save_png
-from mdcpp_sim.studies.layout import Layout
+from mdcpp_sim.output.comparison import arm_colours, change_text
+from mdcpp_sim.output.figures import plt, save_png
+from mdcpp_sim.studies.layout import Layout, figure_name
 from mdcpp_sim.studies.stats import Group, collect
 
 _METRICS = (("coverage_time_s", "time", "coverage time (s)"),
@@ -24,32 +29,20 @@ _METRICS = (("coverage_time_s", "time", "coverage time (s)"),
 
 def write_study_figures(out: Path, summary: Mapping[str, Any],
                         rows: Sequence[Mapping[str, str]], layout: Layout) -> list[Path]:
-    """Write the study's figures into ``out``; returns their paths."""
-    groups = collect(rows, layout)
+    """Write the study's figure into ``out``; returns its path in a list."""
+    path = out / figure_name(summary["study"])
+    colour = arm_colours(layout.arms, rows)
     if layout.sweep_key is None:
-        path = out / "fig4.png"
-        write_fig4(path, summary, groups, layout)
+        write_arms_figure(path, summary, collect(rows, layout), layout, colour)
     else:
-        path = out / "sweep.png"
-        write_sweep_figure(path, summary, layout)
+        write_sweep_figure(path, summary, layout, colour)
     return [path]
 
 
-def _colours(layout: Layout) -> dict[str, str]:
-    out, k = {}, 0
-    for arm in layout.arms:
-        if arm == layout.baseline:
-            out[arm] = "#7f7f7f"
-        else:
-            out[arm] = robot_colour(k)
-            k += 1
-    return out
-
-
-def write_fig4(path: Path, summary: Mapping[str, Any], groups: Mapping[tuple[str, str], Group],
-               layout: Layout) -> None:
+def write_arms_figure(path: Path, summary: Mapping[str, Any],
+                      groups: Mapping[tuple[str, str], Group], layout: Layout,
+                      colour: Mapping[str, str]) -> None:
     """Bars of the mean with box plots over trials, per arm: coverage time, then distance."""
-    colour = _colours(layout)
     by_arm = {g["arm"]: g for g in summary["groups"]}
     arms = list(layout.arms)
     fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.6), dpi=110)
@@ -69,7 +62,7 @@ def write_fig4(path: Path, summary: Mapping[str, Any], groups: Mapping[tuple[str
                 red = by_arm[a]["reduction_vs_baseline"]
                 if red is not None:
                     top = max(samples[x]) if samples[x] else means[x]
-                    ax.annotate(f"{-100 * red['reduction']:+.0f}%", (x, top), ha="center",
+                    ax.annotate(change_text(red, interval=False), (x, top), ha="center",
                                 va="bottom", fontsize=8, xytext=(0, 3),
                                 textcoords="offset points")
         ax.set_xticks(xs, arms, rotation=20)
@@ -88,9 +81,9 @@ def _numeric(values: Sequence[Any]) -> bool:
     return all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
 
 
-def write_sweep_figure(path: Path, summary: Mapping[str, Any], layout: Layout) -> None:
+def write_sweep_figure(path: Path, summary: Mapping[str, Any], layout: Layout,
+                       colour: Mapping[str, str]) -> None:
     """Mean coverage time and distance against the swept value, with 95 % bands per arm."""
-    colour = _colours(layout)
     values = list(layout.sweep_values)
     numeric = _numeric(values)
     xs = [float(v) for v in values] if numeric else list(range(len(values)))

@@ -18,6 +18,11 @@ def sweep_label(value: Any) -> str:
     return json.dumps(value, separators=(",", ":"), sort_keys=True)
 
 
+def figure_name(study: str) -> str:
+    """The file name of the study's figure: the study's name (``paper-fig4.png``)."""
+    return f"{study}.png"
+
+
 @dataclass(frozen=True)
 class Layout:
     """The shape of a study, as the statistics and figures need it."""

@@ -13,13 +13,14 @@ import difflib
 import hashlib
 import json
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
 from pydantic import Field, field_validator, model_validator
 
-from mdcpp_sim.errors import ScenarioError
+from mdcpp_sim.errors import InputError, ScenarioError
 from mdcpp_sim.scenario import (
     AlgorithmUnavailable,
     FieldError,
@@ -32,10 +33,17 @@ from mdcpp_sim.scenario import (
 )
 from mdcpp_sim.scenario.budget import DEFAULT_BUDGET, Budget
 from mdcpp_sim.scenario.loading import refuse_other_kind
-from mdcpp_sim.scenario.overrides import switch_algorithm
+from mdcpp_sim.scenario.overrides import (
+    blame_overrides,
+    overlaps,
+    parse_override,
+    switch_algorithm,
+)
+from mdcpp_sim.scenario.validation import fmt_path
 from mdcpp_sim.studies.layout import Layout, sweep_label
 
-_NAME = re.compile(r"^[A-Za-z0-9_.\-]{1,80}$")
+NAME = re.compile(r"^[A-Za-z0-9_.\-]{1,80}$")
+"""What a study's name may be: it names files and folders."""
 
 
 class ArmSpec(StrictModel):
@@ -86,7 +94,7 @@ class StudySpec(StrictModel):
 
     @model_validator(mode="after")
     def _cross_checks(self) -> StudySpec:
-        if not _NAME.match(self.name):
+        if not NAME.match(self.name):
             raise FieldError("name", "use letters, digits, '.', '_' and '-' only (it names the "
                                      "out folder)")
         labels = [a.label for a in self.arms]
@@ -117,6 +125,7 @@ class Study:
     base_path: Path
     base_data: dict[str, Any]
     budget: Budget | None = DEFAULT_BUDGET  # every run's scenario is checked against it
+    overrides: tuple[str, ...] = ()  # the command line's --set, applied after the file's set
 
     @property
     def name(self) -> str:
@@ -137,29 +146,61 @@ class Study:
         )
 
     def fingerprint(self) -> str:
-        """A hash of the definition and of the base scenario's content (not of ``trials``)."""
-        blob = json.dumps({"study": self.spec.definition(), "base_scenario": self.base_data},
-                          sort_keys=True, separators=(",", ":"))
+        """A hash of the definition (its seed the command line's ``--seed``, if given), of the
+        base scenario's content and of the command line's ``--set`` (not of ``trials``)."""
+        whole = {"study": self.spec.definition(), "base_scenario": self.base_data}
+        if self.overrides:  # a study without them keeps the fingerprint it always had
+            whole["overrides"] = list(self.overrides)
+        blob = json.dumps(whole, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(blob.encode()).hexdigest()
 
 
-def load_study(path: str | Path, budget: Budget | None = DEFAULT_BUDGET) -> Study:
+def load_study(path: str | Path, budget: Budget | None = DEFAULT_BUDGET,
+               overrides: Sequence[str] = (), seed: int | None = None) -> Study:
     """Read and validate a study file and its base scenario, each run's scenario within
     ``budget`` (None: no budget); errors are :class:`ScenarioError` naming the file and the
-    field path."""
+    field path. ``overrides`` (``--set``) change every run's scenario after the file's
+    ``set``; one of a field an arm or the sweep sets too is refused (:func:`check_overrides`).
+    ``seed`` (``--seed``) replaces the file's study seed."""
     data = read_yaml(path)
     refuse_other_kind(data, path, "study")
     spec = validate(StudySpec, data, str(path))
+    if seed is not None:
+        if seed < 0:
+            raise InputError(f"--seed {seed}: a study seed is a whole number >= 0")
+        spec = spec.model_copy(update={"seed": seed})
     base_path = Path(path).parent / spec.base
     if not base_path.is_file():
         raise ScenarioError(f"{path}: base: no scenario file {base_path}")
     base_data = read_yaml(base_path)
     study = Study(spec=spec, path=Path(path), base_path=base_path, base_data=base_data,
-                  budget=budget)
+                  budget=budget, overrides=tuple(overrides))
     for arm in spec.arms:  # every arm and sweep value must make a valid scenario before any run
         for value in arm_values(spec, arm):
             study_scenario(study, arm, value, seed=0)
+    check_overrides(spec, overrides, str(path))  # the arms' own are valid by now
     return study
+
+
+def check_overrides(spec: StudySpec, overrides: Sequence[str], source: str) -> None:
+    """Refuse a ``--set`` of a field that an arm's ``set``, an arm's ``algorithm``
+    (``algorithm.name``) or the sweep sets too, or that holds or is inside one: what the arms
+    and the sweep vary is the study, and one of the two would be silently lost. The file's
+    own ``set`` is overridden (it is applied before)."""
+    varied: list[tuple[tuple[str | int, ...], str]] = [(("algorithm", "name"),
+                                                        "every arm's algorithm sets")]
+    for k, arm in enumerate(spec.arms):
+        varied.extend((tuple(parse_override(t)[0]), f"arms[{k}] ({arm.label}) sets")
+                      for t in arm.overrides)
+    if spec.sweep is not None:
+        varied.append((tuple(parse_override(f"{spec.sweep.key}=0")[0]), "the sweep varies"))
+    for text in overrides:
+        path = parse_override(text)[0]
+        for field, who in varied:
+            if overlaps(path, field):
+                raise ScenarioError(
+                    f"--set {text}: {source}: {who} {fmt_path(field)}; a --set may not change "
+                    f"what the arms or the sweep vary (edit the study file, or a copy of it)")
 
 
 def arm_values(spec: StudySpec, arm: ArmSpec) -> list[Any]:
@@ -168,9 +209,10 @@ def arm_values(spec: StudySpec, arm: ArmSpec) -> list[Any]:
 
 
 def study_scenario(study: Study, arm: ArmSpec, value: Any, seed: int) -> dict[str, Any]:
-    """The validated scenario data of one run: the base, the study's overrides, the arm's
-    algorithm (:func:`~mdcpp_sim.scenario.overrides.switch_algorithm`) and overrides, the sweep
-    value (None: no sweep) and the run seed."""
+    """The validated scenario data of one run: the base, the study's overrides and the
+    command line's, the arm's algorithm
+    (:func:`~mdcpp_sim.scenario.overrides.switch_algorithm`) and overrides, the sweep value
+    (None: no sweep) and the run seed."""
     spec = study.spec
     k = spec.arms.index(arm)
     data = copy.deepcopy(study.base_data)
@@ -183,10 +225,14 @@ def study_scenario(study: Study, arm: ArmSpec, value: Any, seed: int) -> dict[st
         where += f" at sweep value {sweep_label(value)}"
     try:
         apply_overrides(data, spec.overrides)
+        ours = apply_overrides(data, study.overrides)
         switch_algorithm(data, arm.algorithm)
         apply_overrides(data, texts)
         data["seed"] = seed
-        sc = validate_scenario(data, str(study.base_path), study.budget)
+        try:
+            sc = validate_scenario(data, str(study.base_path), study.budget)
+        except ScenarioError as e:
+            raise blame_overrides(e, ours) from None
     except ScenarioError as e:
         raise ScenarioError(f"{where}: {e}") from None
     return sc.to_dict()

@@ -32,6 +32,7 @@ import numpy as np
 from scipy.special import stdtrit
 
 from mdcpp_sim.api.algorithm import round_record
+from mdcpp_sim.output.comparison import caption, change_text
 from mdcpp_sim.studies.layout import Layout, sweep_label
 
 CONFIDENCE = 0.95
@@ -132,9 +133,10 @@ def paired_reduction(base: Mapping[int, float], arm: Mapping[int, float],
     return out
 
 
-def summarise(rows: Iterable[Mapping[str, str]], layout: Layout, name: str,
-              trials: int) -> dict[str, Any]:
-    """The content of ``summary.json``."""
+def summarise(rows: Iterable[Mapping[str, str]], layout: Layout, name: str, trials: int, *,
+              seed: int | None = None, overrides: Sequence[str] = ()) -> dict[str, Any]:
+    """The content of ``summary.json``; ``seed`` and ``overrides`` are the study seed and the
+    command line's ``--set`` it ran with, recorded as they are."""
     groups = collect(rows, layout)
     out = []
     for (arm, label), g in groups.items():
@@ -160,6 +162,8 @@ def summarise(rows: Iterable[Mapping[str, str]], layout: Layout, name: str,
     return {
         "study": name,
         "trials": trials,
+        "seed": seed,
+        "overrides": list(overrides),
         "confidence": CONFIDENCE,
         "baseline": layout.baseline,
         "figures": list(layout.figures),
@@ -171,33 +175,28 @@ def summarise(rows: Iterable[Mapping[str, str]], layout: Layout, name: str,
 
 
 def markdown_table(summary: Mapping[str, Any]) -> str:
-    """The summary as a Markdown table (printed at the end of a study, kept as summary.md)."""
+    """The summary as a Markdown table (printed at the end of a study, kept as summary.md),
+    then a line saying the seed and the command line's ``--set``; the change against the
+    baseline as every picture of a study says it (:func:`change_text`)."""
     sweep = summary.get("sweep")
     head = ["arm"] + (["value"] if sweep else []) + [
-        "completed", "coverage time mean +- std (s)", "reduction vs baseline [95% CI]",
+        "completed", "coverage time mean +- std (s)", "change of mean time vs baseline [95% CI]",
         "total distance mean (m)", "ratio to lower bound (expected time)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for g in summary["groups"]:
-        ct, dist, red = g["coverage_time_s"], g["total_distance_m"], g["reduction_vs_baseline"]
+        ct, dist = g["coverage_time_s"], g["total_distance_m"]
         time_txt = "-" if ct is None else f"{ct['mean']:.0f}"
         if ct is not None and ct["std"] is not None:
             time_txt += f" +- {ct['std']:.0f}"
-        if g["arm"] == summary.get("baseline"):
-            red_txt = "(baseline)"
-        elif red is None:
-            red_txt = "-"
-        else:
-            red_txt = f"{100 * red['reduction']:+.1f} %"
-            if red["ci95"] is not None:
-                lo, hi = red["ci95"]
-                red_txt += f" [{100 * lo:+.1f}, {100 * hi:+.1f}]"
+        red_txt = ("(baseline)" if g["arm"] == summary.get("baseline")
+                   else change_text(g["reduction_vs_baseline"]))
         cells = [g["arm"]] + ([_value_text(g["sweep_value"])] if sweep else []) + [
             f"{g['completed']}/{g['n']}", time_txt, red_txt,
             "-" if dist is None else f"{dist['mean']:.0f}",
             "-" if g["ratio_to_lower_bound_mean"] is None
             else f"{g['ratio_to_lower_bound_mean']:.2f}"]
         lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n\n" + caption(summary) + "\n"
 
 
 def _value_text(v: Any) -> str:

@@ -30,7 +30,8 @@ from mdcpp_sim.errors import InputError, WriteError
 from mdcpp_sim.output.records import AtomicFile, write_json
 from mdcpp_sim.runner.folders import RUN_MARKERS, make_out_dir
 from mdcpp_sim.scenario import algorithm_spec
-from mdcpp_sim.studies.spec import Study
+from mdcpp_sim.studies.layout import figure_name
+from mdcpp_sim.studies.spec import NAME, Study
 
 RUNS_SCHEMA = 2
 """The version of ``runs.csv``'s layout, each row's ``schema_version`` (``docs/records.md``)."""
@@ -351,24 +352,32 @@ def _append_line(path: Path, text: str) -> None:
         os.close(fd)
 
 
-STUDY_FILES = ("study.json", "runs.csv", REJECTED, "summary.json", "summary.md", "fig4.png",
-               "sweep.png", "report.html", "error.txt")
-"""What a study writes into its folder (and, for each, its temporary ``.part``)."""
+STUDY_FILES = ("study.json", "runs.csv", REJECTED, "summary.json", "summary.md", "report.html",
+               "error.txt")
+"""What every study writes into its folder (and, for each, its temporary ``.part``), besides
+its figure (:func:`~mdcpp_sim.studies.layout.figure_name`)."""
 
 
-def check_folder(out: Path) -> None:
-    """Refuse, before anything is written, an out folder a study cannot resume: one holding a
-    run's records (:data:`~mdcpp_sim.runner.folders.RUN_MARKERS`), or where a file the study
-    writes is a folder, a symbolic link or a device (a rename over it would fail, or write
-    somewhere else). Every such file is named, not only the first."""
+def study_files(out: Path, name: str) -> list[Path]:
+    """Every path the study ``name`` writes in ``out``, with the temporary ones, ``study.json``
+    last."""
+    names = (*STUDY_FILES[1:], figure_name(name), STUDY_FILES[0])
+    return [path for n in names
+            for path in (out / n, out / f"{n}.part", out / f"{n}.part.png")]
+
+
+def check_folder(out: Path, name: str) -> None:
+    """Refuse, before anything is written, an out folder the study ``name`` cannot resume:
+    one holding a run's records (:data:`~mdcpp_sim.runner.folders.RUN_MARKERS`), or where a
+    file the study writes is a folder, a symbolic link or a device (a rename over it would
+    fail, or write somewhere else). Every such file is named, not only the first."""
     if not out.is_dir():
         return  # nothing there yet, or not a folder (make_out_dir says so)
     found = [name for name in RUN_MARKERS if os.path.lexists(out / name)]
     if found:
         raise InputError(f"--out {out}: holds a run's records ({', '.join(found)}), not a "
                          f"study's: give the study another --out")
-    wrong = [(path, what) for name in STUDY_FILES
-             for path in (out / name, out / f"{name}.part", out / f"{name}.part.png")
+    wrong = [(path, what) for path in sorted(study_files(out, name))
              if (what := _not_a_file(path))]
     if len(wrong) == 1:
         (path, what), = wrong
@@ -422,26 +431,52 @@ def read_record(record: Path) -> dict[str, Any]:
     return old
 
 
-def check_out(out: Path, study: Study) -> None:
-    """Refuse, with nothing written, a folder made by another study, a run's folder, and one
-    in whose files a study cannot write (:func:`check_folder`)."""
+def check_out(out: Path, study: Study, force: bool = False) -> None:
+    """Refuse, with nothing written, a folder made by another study (unless ``force``), a
+    run's folder, and one in whose files a study cannot write (:func:`check_folder`). With
+    ``force`` the folder must still be a study's: a ``study.json`` mdcpp wrote, or none of the
+    files a study writes (:func:`clear_study` then removes them)."""
     record = out / "study.json"
-    check_folder(out)
+    check_folder(out, study.name)
     if record.exists():
         old = read_record(record)
-        if old["fingerprint"] != study.fingerprint():
-            new = {"base_scenario": study.base_data, **study.spec.definition()}
-            prev = {"base_scenario": old["base_scenario"], **old["definition"]}
+        if not force and old["fingerprint"] != study.fingerprint():
+            new = {"base_scenario": study.base_data, **study.spec.definition(),
+                   "overrides": list(study.overrides)}
+            prev = {"base_scenario": old["base_scenario"], **old["definition"],
+                    "overrides": old.get("overrides", [])}
             differ = sorted(k for k in set(new) | set(prev) if new.get(k) != prev.get(k))
             raise InputError(
                 f"{out}: holds results of a different study definition "
                 f"(study {old['definition'].get('name')!r}; differs in: "
                 f"{', '.join(differ) or 'its fingerprint'}). Resuming would mix two studies: "
-                f"give another --out, or remove {out} to start again"
+                f"give another --out, or add --force to replace its records"
             )
     elif (out / "runs.csv").exists():
         raise InputError(f"{out}: has a runs.csv but no study.json, so it cannot be checked "
                          f"against this study; give another --out")
+
+
+def clear_study(out: Path, study: Study) -> None:
+    """``--force``: remove the records of a study in ``out``, once :func:`check_out` has
+    accepted the folder: every file a study of this name writes, and the figure of the study
+    its ``study.json`` names. ``study.json`` goes last, so that a kill half-way leaves a folder
+    that resumes the old study or starts afresh. Other files stay (a folder of such a name
+    too: :func:`check_folder` refused those of this study's names)."""
+    record = out / "study.json"
+    earlier = read_record(record)["definition"].get("name") if record.exists() else None
+    paths = study_files(out, study.name)
+    if isinstance(earlier, str) and NAME.fullmatch(earlier) and earlier != study.name:
+        fig = figure_name(earlier)
+        paths[:0] = [out / fig, out / f"{fig}.part", out / f"{fig}.part.png"]
+    for path in paths:
+        if path.is_dir() and not path.is_symlink():
+            continue
+        try:
+            path.unlink(missing_ok=True)
+        except OSError as e:
+            raise InputError(f"--out {out}: --force cannot remove {path}: "
+                             f"{e.strerror or e}") from None
 
 
 def write_record(out: Path, study: Study, trials: int) -> None:
@@ -454,5 +489,6 @@ def write_record(out: Path, study: Study, trials: int) -> None:
         "fingerprint": study.fingerprint(),
         "trials": trials,
         "definition": study.spec.definition(),
+        "overrides": list(study.overrides),
         "base_scenario": study.base_data,
     })

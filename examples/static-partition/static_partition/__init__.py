@@ -64,4 +64,5 @@ SPEC = AlgorithmSpec(
     agent="static_partition:StaticAgent",
     events={"partition": EventKind("the first partition (initial, goals, positions, cells)")},
     docs="examples/static-partition/README.md",
+    colour="#2ca02c",
 )
