@@ -205,8 +205,8 @@ IN_THE_WAY = {
                                        "a symbolic link"),
     "a FIFO as report.html.part": (lambda out: os.mkfifo(out / "report.html.part"),
                                    "report.html.part", "not a regular file"),
-    "fig4.png.part.png a folder": (lambda out: as_folder(out, "fig4.png.part.png"),
-                                   "fig4.png.part.png", "a folder"),
+    "tiny.png.part.png a folder": (lambda out: as_folder(out, "tiny.png.part.png"),
+                                   "tiny.png.part.png", "a folder"),
 }
 
 

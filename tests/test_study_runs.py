@@ -89,7 +89,7 @@ def test_common_random_numbers_across_arms(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert [g["arm"] for g in summary["groups"]] == ["Sweeping", "Sweeping-r30", "MDCPP"]
     assert summary["groups"][1]["reduction_vs_baseline"]["reduction"] == 0.0
-    assert (out / "fig4.png").stat().st_size > 10_000
+    assert (out / "tiny.png").stat().st_size > 10_000  # the figure is named for the study
     assert "| MDCPP | 3/3 |" in capsys.readouterr().out
 
 
@@ -263,7 +263,7 @@ def test_dask_executor_gives_the_local_pool_rows(tmp_path, capsys):
     assert deterministic(read_rows(dask)) == deterministic(rows)
     assert json.loads((dask / "summary.json").read_text()) == json.loads(
         (local / "summary.json").read_text())
-    assert (dask / "sweep.png").exists()
+    assert (dask / "tiny.png").exists()
 
 
 @pytest.mark.slow

@@ -91,7 +91,7 @@ def test_reduction_is_paired_by_trial(rows):
     assert red["ci95"] == pytest.approx([(31.75 - half) / 115, (31.75 + half) / 115])
     assert red["ci95"] == pytest.approx([0.17231, 0.37986], abs=1e-5)
     table = markdown_table(s)
-    assert "| A | 4/6 | 83 +- 9 | +27.6 % [+17.2, +38.0] | 315 |" in table
+    assert "| A | 4/6 | 83 +- 9 | -27.6 % [-38.0, -17.2] | 315 |" in table  # 27.6 % less
     assert "| B | 5/5 | 120 +- 16 | (baseline) |" in table
 
 

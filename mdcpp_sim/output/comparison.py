@@ -1,12 +1,12 @@
 """How a study's arms look alike in every picture of it: each arm's colour, and the change of
 its mean coverage time against the baseline as text.
 
-``<study>.png`` or ``sweep``'s figure, ``summary.md`` and the study page (``report.html``) all
-take both from here (``docs/studies.md``, "Outputs"):
+The study's figure (``<study name>.png``), ``summary.md`` and the study page (``report.html``)
+all take both from here (``docs/studies.md``, "Outputs"):
 
 - an arm's colour is its algorithm's (the plugin's ``colour``, or one of a palette chosen by
   the algorithm's name), the first arm of an algorithm in the study's order in that colour
-  itself and each further one in a shade of it: MDCPP's arms are blues, sweeping's greys, in
+  itself and each further one in a shade of it: an algorithm's arms are shades of one colour in
   every study;
 - the line under ``summary.md``'s table and atop the page says what the study ran with: its
   trials, its seed and the command line's ``--set`` (:func:`caption`);

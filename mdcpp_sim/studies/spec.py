@@ -8,6 +8,7 @@ over a list of values, crossed with the arms that do not opt out). Problems are
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import difflib
 import hashlib
@@ -173,12 +174,12 @@ def load_study(path: str | Path, budget: Budget | None = DEFAULT_BUDGET,
     if not base_path.is_file():
         raise ScenarioError(f"{path}: base: no scenario file {base_path}")
     base_data = read_yaml(base_path)
+    check_overrides(spec, overrides, str(path))
     study = Study(spec=spec, path=Path(path), base_path=base_path, base_data=base_data,
                   budget=budget, overrides=tuple(overrides))
     for arm in spec.arms:  # every arm and sweep value must make a valid scenario before any run
         for value in arm_values(spec, arm):
             study_scenario(study, arm, value, seed=0)
-    check_overrides(spec, overrides, str(path))  # the arms' own are valid by now
     return study
 
 
@@ -189,11 +190,13 @@ def check_overrides(spec: StudySpec, overrides: Sequence[str], source: str) -> N
     own ``set`` is overridden (it is applied before)."""
     varied: list[tuple[tuple[str | int, ...], str]] = [(("algorithm", "name"),
                                                         "every arm's algorithm sets")]
-    for k, arm in enumerate(spec.arms):
-        varied.extend((tuple(parse_override(t)[0]), f"arms[{k}] ({arm.label}) sets")
-                      for t in arm.overrides)
+    texts = [(t, f"arms[{k}] ({arm.label}) sets") for k, arm in enumerate(spec.arms)
+             for t in arm.overrides]
     if spec.sweep is not None:
-        varied.append((tuple(parse_override(f"{spec.sweep.key}=0")[0]), "the sweep varies"))
+        texts.append((f"{spec.sweep.key}=0", "the sweep varies"))
+    for text, who in texts:
+        with contextlib.suppress(ScenarioError):  # a malformed one: the arm's check says so
+            varied.append((tuple(parse_override(text)[0]), who))
     for text in overrides:
         path = parse_override(text)[0]
         for field, who in varied:
