@@ -3,7 +3,7 @@
 # cells (the paper's reading, algorithm.idle: wait), that seek the other robots' goals (seek),
 # or that go to meet the teammate with the most work left (rendezvous; docs/protocol.md, "Idle
 # robots"). Same study seed as paper_fig4.yaml: trial k meets the same targets and speed draws.
-#   mdcpp study scenarios/short_range.yaml   -> runs/study-short-range/ (sweep.png)
+#   mdcpp study scenarios/short_range.yaml   -> runs/study-short-range/ (short-range.png)
 name: short-range
 base: paper_fig4_base.yaml
 seed: 2024

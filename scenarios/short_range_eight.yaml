@@ -1,7 +1,7 @@
 # Issue 11 on a second team: eight unlike robots on a 300 m x 300 m field
 # (short_range_eight_base.yaml), idle robots that wait, seek or rendezvous, at ranges from one
 # cell to unlimited; 10 trials (docs/protocol.md, "Idle robots"; README, Results).
-#   mdcpp study scenarios/short_range_eight.yaml   -> runs/study-short-range-eight/ (sweep.png)
+#   mdcpp study scenarios/short_range_eight.yaml   -> runs/study-short-range-eight/ (short-range-eight.png)
 name: short-range-eight
 base: short_range_eight_base.yaml
 seed: 2024

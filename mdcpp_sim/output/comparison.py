@@ -47,10 +47,12 @@ def shade(colour: str, f: float) -> str:
 
 def arm_colours(arms: Sequence[str], rows: Iterable[Mapping[str, str]]) -> dict[str, str]:
     """Each arm's colour, for ``arms`` in the study's order and the algorithm each arm's rows
-    of ``runs.csv`` name (an arm without rows is taken for an algorithm of its own name)."""
-    algorithm = {}
+    of ``runs.csv`` name (an arm without rows that name one is taken for an algorithm of its
+    own name)."""
+    algorithm: dict[str, str] = {}
     for r in rows:
-        algorithm.setdefault(r["arm"], r["algorithm"])
+        if r.get("algorithm"):
+            algorithm.setdefault(r.get("arm", ""), r["algorithm"])
     seen: dict[str, int] = {}
     out = {}
     for arm in arms:
@@ -63,13 +65,14 @@ def arm_colours(arms: Sequence[str], rows: Iterable[Mapping[str, str]]) -> dict[
 def change_text(reduction: Mapping[str, Any] | None, interval: bool = True) -> str:
     """A group's ``reduction_vs_baseline`` as the signed change of the mean coverage time,
     ``-47.5 %``, with its 95 % interval ``[-50.1, -44.9]`` when it has one and ``interval``
-    (``-`` without a reduction)."""
-    if reduction is None:
+    (``-`` without a reduction; the page reads ``summary.json`` trusting nothing in it)."""
+    try:
+        text = f"{_pct(-float(reduction['reduction']))} %"  # type: ignore[index]
+    except (KeyError, TypeError, ValueError):  # none (or not one mdcpp wrote)
         return "-"
-    text = f"{_pct(-reduction['reduction'])} %"
-    if interval and reduction.get("ci95") is not None:
-        lo, hi = reduction["ci95"]
-        text += f" [{_pct(-hi)}, {_pct(-lo)}]"
+    ci = reduction.get("ci95") if interval and isinstance(reduction, Mapping) else None
+    if isinstance(ci, list | tuple) and len(ci) == 2:
+        text += f" [{_pct(-float(ci[1]))}, {_pct(-float(ci[0]))}]"
     return text
 
 
@@ -81,7 +84,7 @@ def _pct(x: float) -> str:
 
 def caption(summary: Mapping[str, Any]) -> str:
     """What a study ran with, in one line: its name, trials, seed and ``--set`` overrides."""
-    text = f"Study {summary['study']}: {summary['trials']} trials per arm"
+    text = f"Study {summary.get('study')}: {summary.get('trials')} trials per arm"
     if summary.get("seed") is not None:
         text += f", study seed {summary['seed']}"
     sets = summary.get("overrides") or []

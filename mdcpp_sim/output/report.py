@@ -334,10 +334,11 @@ def study_report_data(summary: dict[str, Any], rows: list[dict[str, str]],
                      "page": link})
     # runs.csv holds rows in the order the workers finished them: the page must not
     runs.sort(key=lambda r: (r["arm"], r["sweep_value"], r["trial"]))
-    groups = summary["groups"]
+    groups = [g for g in summary.get("groups") or [] if isinstance(g, dict)]
     return {"summary": summary, "runs": runs, "runs_kept": any(r["page"] for r in runs),
-            "colours": arm_colours(list(dict.fromkeys(g["arm"] for g in groups)), rows),
-            "changes": [change_text(g["reduction_vs_baseline"]) for g in groups],
+            "colours": arm_colours(list(dict.fromkeys(str(g.get("arm")) for g in groups)),
+                                   rows),
+            "changes": [change_text(g.get("reduction_vs_baseline")) for g in groups],
             "caption": caption(summary)}
 
 
