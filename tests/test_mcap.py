@@ -1,6 +1,6 @@
 """``run.mcap`` (``mdcpp run --mcap``, ``mdcpp mcap RUN_DIR``), read back with the ``mcap``
-reader: channels and schemas, one message per trace event as documented, simulated timestamps,
-and a last grid with every cell covered."""
+reader: channels and schemas, the messages of each trace event as documented, poses along each
+leg part, simulated timestamps, and a last grid with every cell covered."""
 
 from __future__ import annotations
 
@@ -12,13 +12,15 @@ from pathlib import Path
 import pytest
 import yaml
 from conftest import scenario_dict
+from mcap.decoder import DecoderFactory as JsonDecoders
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from mdcpp_sim.cli import main
 from mdcpp_sim.deploy.local_team import local_team
 from mdcpp_sim.kernel.simulation import Simulation
-from mdcpp_sim.output.viz import McapRecorder, RunSetup, summary_text
+from mdcpp_sim.output.replay import FAILED, IDLE
+from mdcpp_sim.output.viz import POSE_STEP_S, McapRecorder, RunSetup, summary_text
 from mdcpp_sim.scenario import validate_scenario
 
 NS = 1e9
@@ -40,11 +42,18 @@ def run_with_mcap(tmp_path: Path, data: dict, *extra: str) -> Path:
     return out
 
 
+class Json(JsonDecoders):
+    """The ``mcap`` reader's decoder of JSON messages (``/coverage``)."""
+
+    def decoder_for(self, message_encoding, schema):  # noqa: ANN001, ANN201
+        return json.loads if message_encoding == "json" else None
+
+
 def read_mcap(path: Path) -> tuple[dict, list[tuple[str, int, object]]]:
     """The channels (topic -> (schema name, encoding)) and every message as (topic, log time,
-    decoded protobuf), in file order."""
+    decoded protobuf, or dict for JSON), in file order."""
     with path.open("rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        reader = make_reader(f, decoder_factories=[DecoderFactory(), Json()])
         summary = reader.get_summary()
         channels = {c.topic: (summary.schemas[c.schema_id].name, c.message_encoding)
                     for c in summary.channels.values()}
@@ -90,18 +99,28 @@ def test_run_mcap_has_the_trace_event_by_event(tmp_path, algorithm):
         "/robots": ("foxglove.SceneUpdate", "protobuf"),
         "/grid": ("foxglove.Grid", "protobuf"),
         "/log": ("foxglove.Log", "protobuf"),
+        "/coverage": ("mdcpp.Coverage", "json"),
         **{f"/robot/{k}/pose": ("foxglove.PoseInFrame", "protobuf") for k in robots}}
     count = Counter(topic for topic, _, _ in messages)
     kinds = Counter(e["type"] for e in trace)
     moves = {k: [e for e in trace if e["type"] == "move" and e["robot"] == k] for k in robots}
-    # one pose per leg part, at its start, where it starts
+    # a pose at each leg part's start, where it starts (and more along it: below)
     for k in robots:
-        poses = [(t, m) for topic, t, m in messages if topic == f"/robot/{k}/pose"]
-        assert len(poses) == len(moves[k]) > 0
-        for (t, pose), e in zip(poses, moves[k], strict=True):
-            assert t == stamp_ns(pose) == round(e["t"] * NS)
+        poses = {t: m for topic, t, m in messages if topic == f"/robot/{k}/pose"}
+        assert moves[k]
+        for e in moves[k]:
+            pose = poses[round(e["t"] * NS)]
             assert (pose.pose.position.x, pose.pose.position.y) == pytest.approx(e["from"])
     assert count["/robots"] == kinds["move"] + len(robots)  # + each robot at the start
+    # the robots' modes are the trace's (a leg part's mode), idle before the first, or failed
+    modes = {kv.value for topic, _, update in messages if topic == "/robots"
+             for entity in update.entities for kv in entity.metadata if kv.key == "mode"}
+    assert modes <= {e["mode"] for e in trace if e["type"] == "move"} | {IDLE, FAILED}
+    assert {"transit", "detect"} <= modes
+    # /coverage: 0 at the start, then one more cell at each cell's first cover
+    coverage = [(t, m) for topic, t, m in messages if topic == "/coverage"]
+    assert [m["covered"] for _, m in coverage] == list(range(37))
+    assert all(m["total"] == 36 and m["fraction"] == m["covered"] / 36 for _, m in coverage)
     # one log line per round (and the first partition), failure and double cover, + start, end
     assert count["/log"] == kinds["partition"] + kinds["failed"] + kinds["double_covered"] + 2
     assert (algorithm == "mdcpp") == (kinds["partition"] > 0)
@@ -120,10 +139,10 @@ def test_run_mcap_has_the_trace_event_by_event(tmp_path, algorithm):
                     seen[entity.id] = (t, int(meta["covered_by"]))
     assert seen == {f"cell/{i}/{j}": (round(e["t"] * NS), e["robot"])
                     for (i, j), e in covered.items()}
-    # simulated time: from 0 to the end of the run, each stamp an event's time
+    # simulated time: from 0 to the end of the run, each stamp an event's time (poses: below)
     end = round(result["end_time_s"] * NS)
     times = {round(e["t"] * NS) for e in trace} | {0, end}
-    assert all(t in times for _, t, _ in messages)
+    assert all(t in times for topic, t, _ in messages if not topic.endswith("/pose"))
     assert min(t for _, t, _ in messages) == 0 and max(t for _, t, _ in messages) == end
     # a grid at the start, per covered cell (a small grid), per round, and at the end
     assert count["/grid"] == 2 + len(covered) + kinds["partition"]
@@ -134,6 +153,41 @@ def test_run_mcap_has_the_trace_event_by_event(tmp_path, algorithm):
         assert {v[0] for v in grid.values()} == {0}
     else:
         assert {v[0] for v in grid.values()} <= set(robots) and min(v[0] for v in grid.values())
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_poses_follow_each_leg_part_at_most_a_second_apart(tmp_path, seed):
+    """Each leg part of the trace (a ``move`` event: from, to, t, until) has poses from its
+    start to its end (or to the next part of the robot, which starts there), at most
+    POSE_STEP_S apart, each on the straight line between its ends where linear interpolation
+    over the part's duration puts it; none outside a part."""
+    out = run_with_mcap(tmp_path, mdcpp_scenario(seed=seed))
+    trace = trace_of(out)
+    _, messages = read_mcap(out / "run.mcap")
+    step = round(POSE_STEP_S * NS)
+    for k in (1, 2):
+        poses = [(t, stamp_ns(m), m.pose) for topic, t, m in messages
+                 if topic == f"/robot/{k}/pose"]
+        times = [t for t, _, _ in poses]
+        assert times == sorted(times) and len(set(times)) == len(times)
+        parts = [e for e in trace if e["type"] == "move" and e["robot"] == k]
+        on_a_part = 0
+        for e, after in zip(parts, [*parts[1:], None], strict=True):
+            t0, until = round(e["t"] * NS), round(e["until"] * NS)
+            end = until if after is None else min(until, round(after["t"] * NS))
+            along = [(t, pose) for t, stamp, pose in poses if t0 <= t <= end and t == stamp]
+            if after is not None and round(after["t"] * NS) == end:
+                along = [(t, pose) for t, pose in along if t < end]  # the next part's start
+            assert along[0][0] == t0 and (after is not None or along[-1][0] == until)
+            gaps = [b - a for (a, _), (b, _) in zip(along, along[1:], strict=False)]
+            assert all(0 < g <= step for g in gaps), gaps
+            (x0, y0), (x1, y1) = e["from"], e["to"]
+            for t, pose in along:
+                s = (t - t0) / (until - t0) if until > t0 else 1.0
+                assert (pose.position.x, pose.position.y) == pytest.approx(
+                    (x0 + s * (x1 - x0), y0 + s * (y1 - y0)), abs=1e-6)
+            on_a_part += len(along)
+        assert on_a_part == len(poses)  # every pose is on one of its parts
 
 
 def test_mdcpp_mcap_makes_the_same_file_again(tmp_path, capsys):

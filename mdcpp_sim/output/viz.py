@@ -30,6 +30,26 @@ from mdcpp_sim.output.replay import FAILED, Moved, Replay, labeller, log_line
 from mdcpp_sim.output.run_folder import read_run_folder, warn_on_stderr, within_memory
 
 WORLD = "world"  # the frame every message is in: metres, origin at the grid's lower-left corner
+CELLS, ROBOTS, GRID, LOG, COVERAGE = "/cells", "/robots", "/grid", "/log", "/coverage"
+TOPICS = (CELLS, ROBOTS, GRID, LOG, COVERAGE)
+"""Every run's topics, besides one ``/robot/K/pose`` per robot (:func:`pose_topic`): the MCAP
+file and the live view publish exactly these (docs/foxglove.md, "Channels")."""
+POSE_STEP_S = 1.0
+"""Simulated seconds between a moving robot's poses on ``/robot/K/pose``: each leg part has
+one at its start, one every ``POSE_STEP_S`` along it and one at its end."""
+COVERAGE_SCHEMA = {
+    "title": "mdcpp.Coverage", "type": "object",
+    "description": "Cells covered so far, at the message's simulated time",
+    "properties": {
+        "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"},
+                                                       "nsec": {"type": "integer"}}},
+        "covered": {"type": "integer", "description": "cells covered"},
+        "total": {"type": "integer", "description": "cells of the grid"},
+        "fraction": {"type": "number", "description": "covered / total, 0 to 1"}}}
+"""``/coverage``'s JSON schema: one message at the start and one per newly covered cell (what a
+Plot panel draws: ``/coverage.fraction``)."""
+LAYOUT = Path(__file__).with_name("foxglove-layout.json")
+"""The Foxglove layout that shows these channels (docs/foxglove.md, "A layout")."""
 GRID_COVER_STEPS = 400
 """Between partitions, ``/grid`` is published each time ``ceil(cells / GRID_COVER_STEPS)`` more
 cells are covered: every cell up to 20 x 20, fewer grids (each one every cell) on large grids."""
@@ -46,6 +66,11 @@ def require_sdk(option: str) -> None:
         raise InputError(f"{option} needs the Foxglove SDK, which is not installed: install "
                          f"mdcpp-sim's viz extra (pip install -e '.[viz]', or pip install "
                          f"foxglove-sdk)") from None
+
+
+def pose_topic(robot_id: int) -> str:
+    """Robot ``robot_id``'s pose topic."""
+    return f"/robot/{robot_id}/pose"
 
 
 def ns(t: float) -> int:
@@ -102,8 +127,13 @@ class RunPublisher:
     Channels: ``/cells`` and ``/robots`` (``foxglove.SceneUpdate``: one entity per cell, one
     per robot), ``/grid`` (``foxglove.Grid``: owner, covered_by, covered), ``/log``
     (``foxglove.Log``: the run's start, each partition, failure, double cover, the events the
-    algorithm logs, and its end) and
-    ``/robot/K/pose`` (``foxglove.PoseInFrame``, one per leg part)."""
+    algorithm logs, and its end), ``/coverage`` (JSON, :data:`COVERAGE_SCHEMA`) and
+    ``/robot/K/pose`` (``foxglove.PoseInFrame``: at each leg part's start, every
+    :data:`POSE_STEP_S` along it, at its end).
+
+    A pose along a leg part is written once the kernel's clock has passed its time (the next
+    kernel event, or :meth:`poses_until`), so that every channel's messages stay in time order
+    and a part cut short (the robot lost) gets no pose beyond where it stopped."""
 
     def __init__(self, setup: RunSetup, context: Any = None) -> None:
         require_sdk("a Foxglove view")
@@ -115,18 +145,21 @@ class RunPublisher:
         self.setup = setup
         self.context = context if context is not None else foxglove.Context()
         kw = {"context": self.context}
-        self.cells_channel = ch.SceneUpdateChannel("/cells", **kw)
-        self.robots_channel = ch.SceneUpdateChannel("/robots", **kw)
-        self.grid_channel = ch.GridChannel("/grid", **kw)
-        self.log_channel = ch.LogChannel("/log", **kw)
-        self.pose_channels = {robot_id: ch.PoseInFrameChannel(f"/robot/{robot_id}/pose", **kw)
+        self.cells_channel = ch.SceneUpdateChannel(CELLS, **kw)
+        self.robots_channel = ch.SceneUpdateChannel(ROBOTS, **kw)
+        self.grid_channel = ch.GridChannel(GRID, **kw)
+        self.log_channel = ch.LogChannel(LOG, **kw)
+        self.coverage_channel = foxglove.Channel(COVERAGE, schema=COVERAGE_SCHEMA, **kw)
+        self.pose_channels = {robot_id: ch.PoseInFrameChannel(pose_topic(robot_id), **kw)
                               for robot_id in setup.robots}
+        self._pose_at: dict[int, int] = {}  # robot -> the step of its next pose along its part
         self.replay = Replay()
         self.colour = {robot_id: _rgb(ROBOT_COLOURS[k % len(ROBOT_COLOURS)])
                        for k, robot_id in enumerate(setup.robots)}
         self._owner = np.zeros((setup.ny, setup.nx), dtype="<u2")
         self._covered_by = np.zeros((setup.ny, setup.nx), dtype="<u2")
         self._since_grid = 0
+        self._covered = 0  # cells covered so far
         self._grid_step = max(1, math.ceil(setup.n_cells / GRID_COVER_STEPS))
         self._partitions = 0
         self._started = False
@@ -143,15 +176,24 @@ class RunPublisher:
                       f"{', '.join(map(str, self.setup.robots))}")
             self._started = True
         kind = event.get("type")
+        if kind in Replay.KERNEL_EVENTS:
+            self.poses_until(self.replay.time_of(event))
         moved = self.replay.apply(event)
         t = self.replay.time_of(event)
         if kind == "move":
-            self._publish_robot(int(event["robot"]), t, at_start=True)
+            robot_id = int(event["robot"])
+            self._publish_robot(robot_id, t)
+            self._publish_pose(robot_id, t)
+            self._pose_at.pop(robot_id, None)  # a part it had not finished ends here
+            if self.replay.motion[robot_id].until > t:
+                self._pose_at[robot_id] = 1
         elif kind == "covered":
             cell = (int(event["cell"][0]), int(event["cell"][1]))
             if cell in self.replay.covered_by and self._covered_by[cell[1], cell[0]] == 0:
                 self._covered_by[cell[1], cell[0]] = _u16(self.replay.covered_by[cell])
+                self._covered += 1
                 self._publish_cells([cell], t)
+                self._publish_coverage(t)
                 self._since_grid += 1
                 if self._since_grid >= self._grid_step:
                     self.publish_grid(t)
@@ -162,6 +204,7 @@ class RunPublisher:
             self._partition(event, moved, t)
         elif kind == "failed":
             robot_id = int(event["robot"])
+            self._pose_at.pop(robot_id, None)  # it stopped where it was
             self._log(t, "failure", "Error", f"robot {robot_id} failed at t={t:.1f} s: "
                       f"{event.get('reason', '')}")
             self._publish_robot(robot_id, t)
@@ -176,6 +219,7 @@ class RunPublisher:
             self.publish_state(0.0)
             self._started = True
         end = max(end, self.replay.t)
+        self.poses_until(end, inclusive=True)
         self.publish_grid(end)
         self._log(end, "run", "Info", summary)
 
@@ -189,6 +233,24 @@ class RunPublisher:
         for robot_id in s.robots:
             self._publish_robot(robot_id, t)
         self.publish_grid(t)
+        self._publish_coverage(t)
+
+    def poses_until(self, t: float, inclusive: bool = False) -> None:
+        """Each moving robot's poses along its leg part up to ``t`` (before it, or up to and
+        including it with ``inclusive``) not yet written: every :data:`POSE_STEP_S` after the
+        part's start, and its end."""
+        for robot_id in sorted(self._pose_at):
+            motion, k = self.replay.motion[robot_id], self._pose_at[robot_id]
+            at = min(motion.t0 + k * POSE_STEP_S, motion.until)
+            while at < t or (inclusive and at == t):
+                self._publish_pose(robot_id, at)
+                if at == motion.until:
+                    del self._pose_at[robot_id]
+                    break
+                k += 1
+                at = min(motion.t0 + k * POSE_STEP_S, motion.until)
+            else:
+                self._pose_at[robot_id] = k
 
     def publish_robots(self, t: float) -> None:
         """Every robot where it is at ``t`` (between events: the live view's motion)."""
@@ -266,14 +328,34 @@ class RunPublisher:
                           m.KeyValuePair(key="covered_by", value=str(by or ""))]))
         self.cells_channel.log(m.SceneUpdate(entities=entities), log_time=ns(t))
 
-    def _publish_robot(self, robot_id: int, t: float, at_start: bool = False) -> None:
+    def _heading(self, robot_id: int) -> float:
+        """The direction of the robot's current leg part (0 before its first, or in place)."""
+        motion = self.replay.motion.get(robot_id)
+        if motion is None or motion.end == motion.start:
+            return 0.0
+        return math.atan2(motion.end[1] - motion.start[1], motion.end[0] - motion.start[0])
+
+    def _publish_pose(self, robot_id: int, t: float) -> None:
+        """``/robot/K/pose``: where the robot is at ``t`` on its current leg part, heading
+        along it."""
+        x, y = self.replay.position(robot_id, t, self.setup.start[robot_id])
+        self.pose_channels[robot_id].log(self.m.PoseInFrame(
+            timestamp=self._stamp(t), frame_id=WORLD,
+            pose=self._pose(x, y, 0.0, self._heading(robot_id))), log_time=ns(t))
+
+    def _publish_coverage(self, t: float) -> None:
+        """``/coverage``: how many cells are covered at ``t``."""
+        sec, nsec = divmod(ns(t), 1_000_000_000)
+        total = self.setup.n_cells
+        self.coverage_channel.log({"timestamp": {"sec": sec, "nsec": nsec},
+                                   "covered": self._covered, "total": total,
+                                   "fraction": self._covered / total}, log_time=ns(t))
+
+    def _publish_robot(self, robot_id: int, t: float) -> None:
         m, c, r = self.m, self.setup.cell, self.replay
         x, y = r.position(robot_id, t, self.setup.start[robot_id])
         mode = r.mode(robot_id, t)
         motion = r.motion.get(robot_id)
-        heading = 0.0
-        if motion is not None and motion.end != motion.start:
-            heading = math.atan2(motion.end[1] - motion.start[1], motion.end[0] - motion.start[0])
         rgb = (0.5, 0.5, 0.5) if mode == FAILED else self.colour[robot_id]
         colour = m.Color(r=rgb[0], g=rgb[1], b=rgb[2], a=1.0)
         lines = []
@@ -293,10 +375,6 @@ class RunPublisher:
                                    font_size=14.0, scale_invariant=True, color=colour,
                                    text=f"{robot_id}: {mode}")],
             metadata=[m.KeyValuePair(key="mode", value=mode)])]), log_time=ns(t))
-        if at_start:
-            self.pose_channels[robot_id].log(m.PoseInFrame(
-                timestamp=stamp, frame_id=WORLD, pose=self._pose(x, y, 0.0, heading)),
-                log_time=ns(t))
 
     def _log(self, t: float, name: str, level: str, text: str) -> None:
         m = self.m
