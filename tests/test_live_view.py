@@ -1,5 +1,5 @@
 """``mdcpp run --live``: a Foxglove WebSocket client connects, reads the advertised channels,
-subscribes and receives the run's messages; pacing never changes ``result.json``."""
+subscribes and receives the run's messages from t = 0; pacing never changes ``result.json``."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from mdcpp_sim.cli import main
 from mdcpp_sim.output.viz import summary_text
 
 TOPICS = {"/cells": "foxglove.SceneUpdate", "/robots": "foxglove.SceneUpdate",
-          "/grid": "foxglove.Grid", "/log": "foxglove.Log",
+          "/grid": "foxglove.Grid", "/log": "foxglove.Log", "/coverage": "mdcpp.Coverage",
           "/robot/1/pose": "foxglove.PoseInFrame", "/robot/2/pose": "foxglove.PoseInFrame"}
 HANG_GUARD_S = 120  # only against a hang: the test waits for messages, not for time
 
@@ -34,7 +34,11 @@ def scenario(tmp_path: Path) -> Path:
 
 
 def decoder(channel: dict):  # noqa: ANN201
-    """The protobuf class of an advertised channel, from its schema (a FileDescriptorSet)."""
+    """What decodes an advertised channel's messages: ``json.loads`` for a JSON one, else the
+    protobuf class of its schema (a FileDescriptorSet), whose ``FromString`` decodes."""
+    if channel["encoding"] == "json":
+        assert channel["schemaEncoding"] == "jsonschema"
+        return type("Json", (), {"FromString": staticmethod(json.loads)})
     assert channel["encoding"] == "protobuf" and channel["schemaEncoding"] == "protobuf"
     files = descriptor_pb2.FileDescriptorSet.FromString(base64.b64decode(channel["schema"]))
     pool = descriptor_pool.DescriptorPool()
@@ -113,6 +117,17 @@ def test_a_client_subscribes_and_watches_the_run(tmp_path):
         assert all(0 <= t <= end for t, _ in messages), topic
     grid = received["/grid"][-1][1]
     assert grid.data[4::grid.cell_stride] == bytes([1]) * 36  # every cell covered at the end
+    # every /log line from t = 0 (the run's start and its first partition, sent before the
+    # client had subscribed to /log), once each, in order; every cell's cover on /coverage
+    trace = [json.loads(line) for line in (out / "trace.jsonl").read_text().splitlines()]
+    logs = [(t, m.name, m.message) for t, m in received["/log"]]
+    rounds = [round(e["t"] * 1e9) for e in trace if e["type"] == "partition"]
+    assert logs[0][:2] == (0, "run") and "36 cells, 3 with targets, robots 1, 2" in logs[0][2]
+    assert logs[1][:2] == (0, "partition") and logs[1][2].startswith("first partition")
+    assert [t for t, name, _ in logs if name == "partition"] == rounds
+    assert len(logs) == len(rounds) + 2 and [t for t, _, _ in logs] == sorted(t for t, _, _ in logs)
+    covered = [m["covered"] for _, m in received["/coverage"]]
+    assert covered[0] == 0 and covered[-1] == 36 and set(range(37)) <= set(covered)
     assert (out / "result.json").read_bytes() == unpaced(tmp_path, path)
 
 
@@ -128,6 +143,28 @@ def test_pacing_does_not_change_the_result(tmp_path, capsys):
     assert (out / "result.json").read_bytes() == unpaced(tmp_path, path)
     timing = json.loads((out / "timing.json").read_text())
     assert timing["sim_per_wall"] <= 1000 * 1.001
+
+
+def test_live_wait_without_a_client_starts_the_run_after_its_timeout(tmp_path, capsys):
+    """--live-wait 0.2 with nobody connecting: the run starts after it, says so, and gives the
+    unpaced result."""
+    path = scenario(tmp_path)
+    out = tmp_path / "live"
+    assert main(["run", str(path), "--out", str(out), "--no-figures", "--live", "--live-port",
+                 "0", "--speed", "1000", "--live-wait", "0.2"]) == 0
+    err = capsys.readouterr().err
+    assert "the clock starts when a client subscribes (or in 0.2 s)" in err
+    assert "warning: no Foxglove client subscribed within 0.2 s (--live-wait): the run " \
+           "starts" in err
+    assert (out / "result.json").read_bytes() == unpaced(tmp_path, path)
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "s.yaml"])
+def test_live_wait_takes_a_positive_number_of_seconds(value, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["run", "s.yaml", "--live", "--live-wait", value])
+    assert e.value.code == 2
+    assert "--live-wait" in capsys.readouterr().err
 
 
 def test_a_port_in_use_is_a_setup_error(tmp_path, capsys):

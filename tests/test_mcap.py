@@ -343,3 +343,42 @@ def test_presumptions_reclaims_and_hand_backs_are_log_lines(tmp_path):
     h = next(e for e in news if e["type"] == "hand_back")
     assert (f"robot 2 learnt it was presumed dead and handed back {len(h['cells'])} cells"
             in [m for _, m in logs])
+
+
+def layout_topics(layout: dict) -> dict[str, set[str]]:
+    """The topics each panel type of a Foxglove layout reads: a 3D panel's topics, a Log
+    panel's topic, a Plot's and a Raw Messages panel's message paths (the topic is the path up
+    to its first '.')."""
+    seen: dict[str, set[str]] = {}
+    for panel_id, config in layout["configById"].items():
+        kind = panel_id.split("!")[0]
+        topics = set(config.get("topics", {}))
+        if "topicToRender" in config:
+            topics.add(config["topicToRender"])
+        for path in [p["value"] for p in config.get("paths", [])] + (
+                [config["topicPath"]] if "topicPath" in config else []):
+            topics.add(path.split(".")[0])
+        seen.setdefault(kind, set()).update(topics)
+    return seen
+
+
+def test_the_shipped_layout_shows_exactly_the_published_topics():
+    """The layout (valid JSON, Foxglove's import format) has a 3D panel on the scene, a Log
+    panel on /log, a Plot of /coverage's fraction and a Raw Messages panel, on exactly the
+    topics every run publishes besides the poses; each panel it places is configured."""
+    from mdcpp_sim.output.viz import COVERAGE, COVERAGE_SCHEMA, LAYOUT, LOG, TOPICS
+
+    layout = json.loads(LAYOUT.read_text(encoding="utf-8"))
+    topics = layout_topics(layout)
+    assert set(topics) == {"3D", "Plot", "RosOut", "RawMessages"}
+    assert topics["RosOut"] == {LOG} and topics["Plot"] == {COVERAGE}
+    assert set().union(*topics.values()) == set(TOPICS)
+    plotted = [p["value"] for p in layout["configById"]["Plot!mdcpp-coverage"]["paths"]]
+    assert [p.split(".", 1)[1] for p in plotted] == ["fraction"]
+    assert "fraction" in COVERAGE_SCHEMA["properties"]
+
+    def placed(node: object) -> list[str]:
+        return [node] if isinstance(node, str) else placed(node["first"]) + placed(
+            node["second"])
+
+    assert sorted(placed(layout["layout"])) == sorted(layout["configById"])

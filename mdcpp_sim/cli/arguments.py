@@ -57,6 +57,15 @@ def _seconds(text: str) -> float:
     return _positive(text, "a positive number of seconds")
 
 
+LIVE_WAIT_S = 60.0  # --live-wait without a number: how long to wait for a Foxglove client
+
+
+def _wait(text: str) -> float:
+    """``--live-wait S``: a positive, finite number of seconds."""
+    return _positive(text, "the seconds to wait for a Foxglove client (--live-wait [S] "
+                           "takes a number, or none for 60)")
+
+
 def _speed(text: str) -> float:
     """``--speed``: a positive, finite factor of real time."""
     return _positive(text, "a positive number (simulated seconds per wall second)")
@@ -173,9 +182,10 @@ def build_parser() -> argparse.ArgumentParser:
                           "for every interface, to watch from another machine)")
     run.add_argument("--live-port", type=_port, default=8765, metavar="P",
                      help="with --live: the port (default 8765, Foxglove's; 0 for any free one)")
-    run.add_argument("--live-wait", action="store_true",
-                     help="with --live: start the clock only once a Foxglove client has "
-                          "subscribed")
+    run.add_argument("--live-wait", nargs="?", const=LIVE_WAIT_S, type=_wait, metavar="S",
+                     help="with --live: start the clock once a Foxglove client has "
+                          "subscribed, or after S seconds without one (default 60), with a "
+                          "warning")
     run.add_argument("--agents", choices=AGENTS, default="inprocess",
                      help="where the robots' agents run: in this process (default), in local "
                           "subprocesses, or in processes you start (docs/agents.md)")

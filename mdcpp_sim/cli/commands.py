@@ -36,7 +36,8 @@ def _live(args: argparse.Namespace) -> Live | None:
     if args.live:
         return Live(10.0 if args.speed is None else args.speed, args.live_host,
                     args.live_port, args.live_wait)
-    given = [name for name, value in (("--speed", args.speed), ("--live-wait", args.live_wait),
+    given = [name for name, value in (("--speed", args.speed),
+                                      ("--live-wait", args.live_wait is not None),
              ("--live-port", args.live_port != 8765),
              ("--live-host", args.live_host != "127.0.0.1")) if value]
     if given:
@@ -152,12 +153,13 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 def cmd_mcap(args: argparse.Namespace) -> int:
     """``mdcpp mcap RUN_DIR``: write the folder's ``run.mcap`` again from its records."""
-    from mdcpp_sim.output.viz import require_sdk, write_run_mcap
+    from mdcpp_sim.output.viz import LAYOUT, require_sdk, write_run_mcap
 
     require_sdk("mdcpp mcap")
     if not args.run_dir.is_dir():
         raise InputError(f"{args.run_dir}: no such folder")
-    print(f"mdcpp mcap: wrote {write_run_mcap(args.run_dir)}")
+    print(f"mdcpp mcap: wrote {write_run_mcap(args.run_dir)} (a Foxglove layout for it: "
+          f"{LAYOUT})")
     return EXIT_OK
 
 

@@ -12,12 +12,17 @@ times a wall second and broadcasts the simulated time.
 Pacing only delays: the kernel steps the same events in the same order, so ``result.json`` is
 the same as without ``--live`` (agents, local or across a LAN, are stepped in simulated time
 and never see the wall clock).
+
+A viewer misses nothing of ``/log`` and ``/coverage`` (a log and a time series: their history
+matters): what nobody was subscribed to is kept and sent when a client subscribes
+(:class:`_Backlog`); the scene (cells, robots, grid) is sent whole to a client that joins.
 """
 
 from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 from mdcpp_sim.errors import SetupError
@@ -55,20 +60,52 @@ class _Listener:
                 self.unsubscribed.set()
 
 
+class _Backlog:
+    """A channel of the live view whose every message a client gets, however late it
+    subscribes: each message is kept, and those no subscriber there is now has had are sent
+    when one is there (checked at each message and each tick of the view). While nobody is
+    subscribed nothing is sent, so a client that subscribes then gets the whole history; a
+    second client that subscribes while another is watching gets the messages from then on
+    (the server cannot send to one client alone)."""
+
+    def __init__(self, channel: Any) -> None:
+        self.channel = channel
+        self._kept: list[tuple[Any, int | None]] = []
+        self._sent = 0  # _kept[:_sent] reached the subscribers there are now
+
+    def log(self, message: Any, *, log_time: int | None = None) -> None:
+        self._kept.append((message, log_time))
+        self.sync()
+
+    def sync(self) -> None:
+        """Send the subscribers what they have not had (nothing while there are none)."""
+        if not self.channel.has_sinks():
+            self._sent = 0
+            return
+        for message, log_time in self._kept[self._sent:]:
+            self.channel.log(message, log_time=log_time)
+        self._sent = len(self._kept)
+
+
 class LiveView:
     """A run served live over the Foxglove WebSocket protocol at ``host:port`` (port 0: any
-    free port; :attr:`url` says which), paced to ``speed`` times real time. With ``wait``,
-    simulated time starts only once a client has subscribed to a channel."""
+    free port; :attr:`url` says which), paced to ``speed`` times real time. With ``wait``
+    (seconds), simulated time starts once a client has subscribed to a channel, or after
+    ``wait`` seconds without one (``say`` is told so)."""
 
     def __init__(self, setup: RunSetup, speed: float, host: str = "127.0.0.1", port: int = 8765,
-                 wait: bool = False) -> None:
+                 wait: float | None = None, say: Callable[[str], None] = print) -> None:
         require_sdk("--live")
         import foxglove
         from foxglove.websocket import Capability
 
         self.publisher = RunPublisher(setup)
+        self._backlogs = (_Backlog(self.publisher.log_channel),
+                          _Backlog(self.publisher.coverage_channel))
+        self.publisher.log_channel, self.publisher.coverage_channel = self._backlogs
         self.speed = speed
         self.wait = wait
+        self._say = say
         self._listener = _Listener()
         try:
             self.server = foxglove.start_server(
@@ -83,28 +120,44 @@ class LiveView:
         self._shown = 0.0  # the simulated time the view has reached
 
     def __call__(self, event: dict[str, Any]) -> None:
+        if self._wall0 is None:
+            self._start()
         if event.get("type") in Replay.KERNEL_EVENTS:
             self.pace(self.publisher.replay.time_of(event))
         self.publisher(event)
+
+    def _start(self) -> None:
+        """Start the clock of the view, once a client has subscribed if :attr:`wait` says so
+        (before the run's first message, so that it is sent the run from t = 0)."""
+        if self.wait is not None:
+            deadline = time.monotonic() + self.wait
+            while not self._listener.subscribed.wait(min(0.2, max(0.0, deadline -
+                                                                 time.monotonic()))):
+                if time.monotonic() >= deadline:
+                    self._say(f"warning: no Foxglove client subscribed within {self.wait:g} s "
+                              f"(--live-wait): the run starts; a client that connects later "
+                              f"is sent the scene as it is then, and every /log line")
+                    break
+        self._wall0 = time.monotonic()
 
     def pace(self, t: float) -> None:
         """Return once the wall clock has reached simulated time ``t`` (at :attr:`speed`),
         moving the robots and the clock of the view meanwhile."""
         if self._wall0 is None:
-            if self.wait:
-                while not self._listener.subscribed.wait(0.2):
-                    pass
-            self._wall0 = time.monotonic()
+            self._start()
         due = self._wall0 + t / self.speed
         while True:
             if self._listener.resend.is_set():
                 self._listener.resend.clear()
                 self.publisher.publish_state(self._shown)
+            for backlog in self._backlogs:
+                backlog.sync()
             now = time.monotonic()
             if now >= due:
                 break
             time.sleep(min(TICK_S, due - now))
             self._shown = max(self._shown, min(t, (time.monotonic() - self._wall0) * self.speed))
+            self.publisher.poses_until(self._shown)
             self.publisher.publish_robots(self._shown)
             self.server.broadcast_time(ns(self._shown))
         self._shown = max(self._shown, t)
@@ -120,5 +173,7 @@ class LiveView:
         has left, or :data:`LINGER_S` after the last message if one stays subscribed; after a
         failure or an interrupt (``keep`` False), at once."""
         if keep and self._listener.subscribed.is_set():
+            for backlog in self._backlogs:
+                backlog.sync()
             self._listener.unsubscribed.wait(LINGER_S)
         self.server.stop()
