@@ -546,9 +546,10 @@ def test_without_tls_the_same_forgery_gets_through(plain_result, tmp_path):
 @pytest.mark.processes
 @pytest.mark.slow
 def test_agents_without_a_certificate_of_the_run_ca_cannot_join(certs, other_ca, tmp_path):
-    """Robot 1's agent shows a certificate of another CA, robot 2's none: neither joins; each
-    says why it may not have been answered, and the kernel names the robots that did not
-    join (exit 1, nothing written)."""
+    """Robot 1's agent shows a certificate of another CA, robot 2's none: neither joins; robot
+    1 says why it may not have been answered, robot 2 (plain, dialling tls/) is told at once
+    that it needs --tls, and the kernel names the robots that did not join (exit 1, nothing
+    written)."""
     out = tmp_path / "run"
     kernel = start_secure(out, f"{RUN}-join", certs, "--join-timeout", "4")
     team = [*agents(kernel.endpoint, f"{RUN}-join", other_ca, (1,), "--join-timeout", "3"),
@@ -560,8 +561,10 @@ def test_agents_without_a_certificate_of_the_run_ca_cannot_join(certs, other_ca,
         stop_all([kernel.proc, *team])
     assert kernel.proc.returncode == 1
     assert "agents for robots 1, 2, 3, 4 did not join within 4 s" in err
-    assert [a.returncode for a in team] == [1, 1]
+    assert [a.returncode for a in team] == [1, 2]
     assert "robot 1: no kernel answered within 3 s; over TLS only a kernel whose certificate " \
            f"is of the same run CA as {other_ca}" in outs[0]
-    assert "robot 2: no kernel answered within 3 s; a tls/ endpoint needs --tls DIR" in outs[1]
+    assert outs[1] == f"mdcpp agent: error: --connect {kernel.endpoint}: a tls/ endpoint is a " \
+                      "kernel that speaks TLS; this agent is plain (--insecure): give --tls DIR " \
+                      "(robot-2's certificate, from mdcpp certs)\n"
     assert not out.exists() or not (out / "result.json").exists()

@@ -90,7 +90,11 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def cmd_agent(args: argparse.Namespace) -> int:
     """``mdcpp agent``: one robot's agent for a kernel elsewhere (``docs/agents.md``)."""
-    from mdcpp_sim.deploy.agent_process import agent_zenoh_config, serve_agent
+    from mdcpp_sim.deploy.agent_process import (
+        agent_zenoh_config,
+        plain_tls_endpoint,
+        serve_agent,
+    )
 
     if bool(args.tls) == args.insecure:
         raise InputError("give --tls DIR (this robot's certificate, from mdcpp certs) or "
@@ -105,6 +109,11 @@ def cmd_agent(args: argparse.Namespace) -> int:
         base = base.model_copy(update={"tls": args.tls})
     cfg = agent_zenoh_config(base, args.connect)
     check_client(cfg)
+    tls_endpoint = plain_tls_endpoint(cfg)
+    if tls_endpoint is not None:
+        raise InputError(f"--connect {tls_endpoint}: a tls/ endpoint is a kernel that speaks "
+                         f"TLS; this agent is plain (--insecure): give --tls DIR (robot-"
+                         f"{args.id}'s certificate, from mdcpp certs)")
     serve_agent(args.id, args.run_id, cfg, join_timeout=args.join_timeout)
     return EXIT_OK
 

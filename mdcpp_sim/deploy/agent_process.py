@@ -22,6 +22,7 @@ import msgpack
 import zenoh
 
 from mdcpp_sim.comm.keys import KeySpace
+from mdcpp_sim.comm.probe import address, speaks_tls
 from mdcpp_sim.comm.security import Role
 from mdcpp_sim.comm.zenoh_session import BLOCK, close_session, open_session
 from mdcpp_sim.deploy.agent_host import AgentHost, Ignored, StepRefused
@@ -29,6 +30,11 @@ from mdcpp_sim.deploy.records import Input
 from mdcpp_sim.deploy.stepping import Down, DownError, read_down
 from mdcpp_sim.errors import InputError, RunError, SetupError, TeamError
 from mdcpp_sim.scenario import ZenohConfig, validate_scenario
+
+PROBE_EVERY_S = 1.0
+"""While no kernel has answered its join, how often the agent probes its ``--connect``
+endpoints for a kernel that speaks the other protocol, TLS or plain
+(:mod:`mdcpp_sim.comm.probe`)."""
 
 
 def agent_zenoh_config(base: ZenohConfig, connect: Sequence[str]) -> ZenohConfig:
@@ -42,6 +48,8 @@ def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
                 join_timeout: float = 60.0) -> None:
     """Run robot ``robot_id``'s agent for run ``run_id`` until the kernel stops it.
 
+    Says on stdout when it has joined (one line: the run, the kernel's endpoints, TLS or
+    plain) and when the kernel stopped it (one line: when the run ended, complete or why not).
     Returns when the kernel stopped the run. Raises :class:`InputError` when the kernel refused
     this agent (the robot is not in the team, or has an agent already), :class:`SetupError` when
     the agent could not start (no kernel answered, the kernel's scenario cannot be run here),
@@ -80,10 +88,16 @@ def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
         sub = session.declare_subscriber(keys.host_down(robot_id), on_down)  # noqa: F841
         watch = session.liveliness().declare_subscriber(  # noqa: F841
             keys.kernel_present, on_kernel, history=True)
-        host, welcome = _join(up, inbox, robot_id, token_value, tag, join_timeout, session,
-                              run_id, ignored, _no_answer_hint(zenoh_cfg))
+        probe = _Probe(robot_id, zenoh_cfg)
+        try:
+            host, welcome = _join(up, inbox, robot_id, token_value, tag, join_timeout, session,
+                                  run_id, ignored, _no_answer_hint(zenoh_cfg), probe)
+        finally:
+            probe.close()
         up.put(msgpack.packb({"kind": "ready", "token": token_value}))
-        _serve(host, welcome, up, inbox, kernel_gone, ignored)
+        print(f"robot {robot_id} joined run {run_id} ({_kernel_at(zenoh_cfg)})", flush=True)
+        stop = _serve(host, welcome, up, inbox, kernel_gone, ignored)
+        print(f"robot {robot_id} done: {_ended(stop, run_id, host.env.now)}", flush=True)
     finally:
         if host is not None:
             host.close()
@@ -92,27 +106,88 @@ def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
             print(f"mdcpp agent: {ignored.summary()}", file=sys.stderr, flush=True)
 
 
+def _kernel_at(cfg: ZenohConfig) -> str:
+    """Where the agent dialled the kernel, and how: for its joined line."""
+    where = (f"kernel at {', '.join(cfg.connect)}" if cfg.connect
+             else f"kernel through {cfg.config_file or 'zenoh scouting'}")
+    return f"{where}, {'tls' if cfg.tls is not None else 'plain'}"
+
+
+def _ended(stop: Down, run_id: str, now: float) -> str:
+    """How the run ended, as the kernel's stop says (a kernel that says nothing: when)."""
+    if not stop.ended:
+        return f"the kernel stopped run {run_id} (this robot's last step: t = {now:.1f} s)"
+    if not stop.why:
+        return f"run {run_id} complete at {stop.t:.1f} s"
+    return f"run {run_id} stopped at {stop.t:.1f} s: {stop.why}"
+
+
 def _no_answer_hint(cfg: ZenohConfig) -> str:
     """Why no kernel may have answered, for a TLS session (secure LAN mode, docs/agents.md)."""
     if cfg.tls is not None:
         return (f"; over TLS only a kernel whose certificate is of the same run CA as "
                 f"{cfg.tls} and names the host dialled (mdcpp certs --hosts) can answer")
-    if any(ep.startswith("tls/") for ep in cfg.connect):
-        return "; a tls/ endpoint needs --tls DIR with this robot's certificate (mdcpp certs)"
     return ""
+
+
+def plain_tls_endpoint(cfg: ZenohConfig) -> str | None:
+    """A ``tls/`` endpoint among a plain agent's ``--connect`` (it can never join over it), or
+    None."""
+    if cfg.tls is not None:
+        return None
+    return next((ep for ep in cfg.connect if ep.startswith("tls/")), None)
+
+
+class _Probe:
+    """While the agent joins: whether the kernel at one of its ``tcp/`` or ``tls/`` endpoints
+    speaks the other protocol, TLS to a plain agent or plain zenoh to a TLS one. It probes
+    every :data:`PROBE_EVERY_S` on a thread of its own (the first once the agent has waited
+    that long, so that a kernel that answers at once is never probed); :attr:`mismatch` is
+    the one-line error once it has found one."""
+
+    def __init__(self, robot_id: int, cfg: ZenohConfig) -> None:
+        self.mismatch: str | None = None
+        self._stop = threading.Event()
+        targets = [(ep, a) for ep in cfg.connect if (a := address(ep)) is not None]
+        if targets:
+            threading.Thread(target=self._watch, args=(robot_id, cfg.tls is not None, targets),
+                             daemon=True).start()
+
+    def _watch(self, robot_id: int, tls: bool,
+               targets: list[tuple[str, tuple[str, str, int]]]) -> None:
+        while not self._stop.wait(PROBE_EVERY_S):
+            for ep, (_, host, port) in targets:
+                kernel_tls = speaks_tls(host, port)
+                if kernel_tls is None or kernel_tls == tls:
+                    continue
+                hostport = f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
+                self.mismatch = (
+                    f"robot {robot_id}: the kernel at {ep} speaks TLS; this agent is plain "
+                    f"(--insecure): give --tls DIR (robot-{robot_id}'s certificate, from mdcpp "
+                    f"certs) and --connect tls/{hostport}" if kernel_tls else
+                    f"robot {robot_id}: the kernel at {ep} speaks plain zenoh (it was run with "
+                    f"--insecure), not TLS; this agent uses TLS (--tls DIR): give --insecure "
+                    f"and --connect tcp/{hostport}")
+                return
+
+    def close(self) -> None:
+        self._stop.set()
 
 
 def _join(up: zenoh.Publisher, inbox: queue.SimpleQueue[bytes], robot_id: int, token: str,
           tag: str, timeout: float, session: zenoh.Session, run_id: str, ignored: Ignored,
-          hint: str) -> tuple[AgentHost, Down]:
+          hint: str, probe: _Probe) -> tuple[AgentHost, Down]:
     """Say join until the kernel answers (it may not be listening yet) with a welcome whose
     scenario this process can run; the host built from it, and the welcome. A refuse for this
-    join is an :class:`InputError`; anything else is ignored and counted."""
+    join is an :class:`InputError`; a kernel that speaks the other protocol (``probe``) a
+    :class:`SetupError`; anything else is ignored and counted."""
     deadline = time.monotonic() + timeout
     hello = msgpack.packb({"kind": "join", "pid": os.getpid(), "host": socket.gethostname(),
                            "token": token, "alive": tag})
     unusable = ""  # why the last welcome for this join could not be used
     while time.monotonic() < deadline:
+        if probe.mismatch is not None:
+            raise SetupError(probe.mismatch)
         up.put(hello)
         msg = _next_down(inbox, ignored)
         if msg is None:
@@ -155,10 +230,10 @@ def _next_down(inbox: queue.SimpleQueue[bytes], ignored: Ignored,
 
 def _serve(host: AgentHost, welcome: Down, up: zenoh.Publisher,
            inbox: queue.SimpleQueue[bytes], kernel_gone: threading.Event,
-           ignored: Ignored) -> None:
-    """Answer the kernel's steps until it says stop, or until the kernel's presence token
-    goes (it closed without our hearing the stop, crashed, or froze for longer than zenoh's
-    lease): then what is queued is still answered and the agent leaves with a
+           ignored: Ignored) -> Down:
+    """Answer the kernel's steps until it says stop (returned), or until the kernel's presence
+    token goes (it closed without our hearing the stop, crashed, or froze for longer than
+    zenoh's lease): then what is queued is still answered and the agent leaves with a
     :class:`RunError`. A repeat of ``welcome`` (the kernel answers every join the agent sent
     before the first welcome arrived) is dropped silently.
 
@@ -177,7 +252,7 @@ def _serve(host: AgentHost, welcome: Down, up: zenoh.Publisher,
             continue
         if msg.kind == "stop":
             up.put(msgpack.packb({"kind": "bye"}))
-            return
+            return msg
         if msg == welcome:
             continue
         if msg.kind != "step":

@@ -31,7 +31,7 @@ import secrets
 import subprocess
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -56,8 +56,10 @@ class RemoteTeam:
 
     def __init__(self, session: zenoh.Session, run_id: str, scenario_data: dict[str, Any],
                  robot_ids: Sequence[int], *, join_timeout: float = 60.0, hint: str = "",
-                 processes: Sequence[subprocess.Popen] = ()) -> None:
+                 processes: Sequence[subprocess.Popen] = (),
+                 ending: Callable[[], tuple[float, str | None] | None] = lambda: None) -> None:
         self.session = session
+        self._ending = ending  # when the run ended and why (None: not ended), for the stop
         self.processes = list(processes)  # spawned agents, stopped with the team
         self.keys = KeySpace(run_id)
         self.ids = sorted(robot_ids)
@@ -269,8 +271,11 @@ class RemoteTeam:
     def close(self) -> None:
         """Tell every agent to stop, again every quarter second until it says goodbye (a stop
         is idempotent); wait up to 2 s. An agent that never hears it leaves when the kernel's
-        presence token goes."""
-        stop = msgpack.packb({"kind": "stop"})
+        presence token goes. The stop says when the run ended and why it stopped short, if
+        it did (``why`` empty: every cell covered), once the run has ended."""
+        ending = self._ending()
+        stop = msgpack.packb({"kind": "stop"} if ending is None else
+                             {"kind": "stop", "t": ending[0], "why": ending[1] or ""})
         for robot_id in self.ids:
             if robot_id not in self._lost:
                 self._down[robot_id].put(stop)

@@ -133,6 +133,7 @@ DOWN_KINDS = ("welcome", "refuse", "step", "stop")
 """The kinds the kernel sends on ``kernel/host/<id>/down``."""
 
 _NONCE_LIMIT = 2**63  # a step's nonce is a random 63-bit integer (RemoteTeam.step)
+STOP_WHY_CHARS = 300  # the most of a stop's why an agent reads (it prints it on one line)
 
 
 class DownError(ValueError):
@@ -153,10 +154,11 @@ class Down:
     token: str = ""  # welcome, refuse: the join it answers
     key: str = ""  # welcome: what the kernel's steps to this agent carry; step: that key
     scenario: dict[str, Any] | None = None  # welcome: the resolved scenario (still unvalidated)
-    why: str = ""  # refuse
-    t: float = 0.0  # step: the simulated time
+    why: str = ""  # refuse; stop (ended): why the run stopped short ("" every cell covered)
+    t: float = 0.0  # step: the simulated time; stop (ended): when the run ended
     nonce: int = 0  # step: the kernel's fresh random number for this step
     inputs: tuple[Input, ...] = ()  # step: the host's inputs
+    ended: bool = False  # stop: it says when the run ended, and why (t, why)
 
 
 def read_down(data: bytes) -> Down:
@@ -164,7 +166,9 @@ def read_down(data: bytes) -> Down:
 
     This is the one definition of those messages' shapes (``docs/agents.md``, "The wire"):
     ``welcome {scenario: map, token: str, key: str}``, ``refuse {why: str, token: str}``,
-    ``step {t: time, nonce: int, key: str, inputs: [input, ...]}`` and ``stop``. Whether a
+    ``step {t: time, nonce: int, key: str, inputs: [input, ...]}`` and ``stop`` (with
+    ``{t: time, why: str}`` once the run has ended; a stop whose ``t`` or ``why`` does not read
+    is a stop all the same, without them). Whether a
     well-formed step fits the host's state is the host's check
     (:meth:`~mdcpp_sim.deploy.agent_host.AgentHost.step`)."""
     try:
@@ -177,6 +181,9 @@ def read_down(data: bytes) -> Down:
     if kind not in DOWN_KINDS:
         raise DownError("unexpected", f"unknown kind {str(kind)[:40]!r}")
     if kind == "stop":
+        t, why = msg.get("t"), msg.get("why")
+        if is_time(t) and isinstance(why, str):
+            return Down("stop", t=t, why=" ".join(why[:STOP_WHY_CHARS].split()), ended=True)
         return Down("stop")
     if kind in ("welcome", "refuse"):
         token = msg.get("token")

@@ -135,6 +135,9 @@ class Simulation(AbstractContextManager):
             self._resources = opening.pop_all()  # closed by close(), team first
         self._next_at = {robot_id: 0.0 for robot_id in self.bodies}  # each host's next local event
         self._stop: str | None = None  # why the run must stop (set by a failure)
+        self.ending: tuple[float, str | None] | None = None
+        """When the run ended and why it stopped short (None: every cell covered), once it has;
+        a team in other processes tells its agents so (``stop``, docs/agents.md)."""
         # what becomes of a failed robot's cells: the algorithm's choice (docs/model.md)
         self.takes_over = self.algorithm.on_failure(scenario.algorithm) is OnFailure.TAKE_OVER
         self.events = TeamEvents(self, scenario.events)
@@ -240,6 +243,7 @@ class Simulation(AbstractContextManager):
                     raise
                 stopped = e
                 reason = "interrupted" if isinstance(e, KeyboardInterrupt) else f"failed: {e}"
+            self.ending = (self.env.now, reason)
             wall = time.perf_counter() - t0
         finally:
             self.close()

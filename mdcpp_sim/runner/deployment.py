@@ -144,6 +144,7 @@ def team_factory(d: Deployment, sc: Scenario, scenario_file: Callable[[], str], 
             say(f"run {sim.run_id} waiting for agents {', '.join(map(str, ids))} on "
                 f"{', '.join(endpoints)}; {hint}")
         return RemoteTeam(sim.bus.session, sim.run_id, sc.to_dict(), ids,
-                          join_timeout=d.join_timeout_s, hint=hint, processes=procs)
+                          join_timeout=d.join_timeout_s, hint=hint, processes=procs,
+                          ending=lambda: sim.ending)
 
     return remote
