@@ -111,6 +111,9 @@ class Simulation(AbstractContextManager):
             for s in self.task.team
         }
         self.failures: list[dict[str, Any]] = []
+        self.ending: tuple[float, str | None] | None = None
+        """When the run ended and why it stopped short (None: every cell covered), once it has;
+        a team in other processes tells its agents so (``stop``, docs/agents.md)."""
         self._inputs: dict[int, list[Input]] = {robot_id: [] for robot_id in self.bodies}
         self._due: set[int] = set()
         self._steps = 0
@@ -135,9 +138,6 @@ class Simulation(AbstractContextManager):
             self._resources = opening.pop_all()  # closed by close(), team first
         self._next_at = {robot_id: 0.0 for robot_id in self.bodies}  # each host's next local event
         self._stop: str | None = None  # why the run must stop (set by a failure)
-        self.ending: tuple[float, str | None] | None = None
-        """When the run ended and why it stopped short (None: every cell covered), once it has;
-        a team in other processes tells its agents so (``stop``, docs/agents.md)."""
         # what becomes of a failed robot's cells: the algorithm's choice (docs/model.md)
         self.takes_over = self.algorithm.on_failure(scenario.algorithm) is OnFailure.TAKE_OVER
         self.events = TeamEvents(self, scenario.events)
