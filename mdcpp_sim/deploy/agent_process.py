@@ -60,7 +60,14 @@ def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
     stderr at the end (docs/agents.md, "What an agent checks").
     """
     keys = KeySpace(run_id)
-    session = open_session(zenoh_cfg, Role.robot(robot_id))
+    probe = _Probe(robot_id, zenoh_cfg)
+    if probe.mismatch is not None:
+        raise SetupError(probe.mismatch)
+    try:
+        session = open_session(zenoh_cfg, Role.robot(robot_id))
+    except BaseException:
+        probe.close()
+        raise
     host: AgentHost | None = None
     ignored = Ignored(robot_id)
     inbox: queue.SimpleQueue[bytes] = queue.SimpleQueue()
@@ -88,17 +95,15 @@ def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
         sub = session.declare_subscriber(keys.host_down(robot_id), on_down)  # noqa: F841
         watch = session.liveliness().declare_subscriber(  # noqa: F841
             keys.kernel_present, on_kernel, history=True)
-        probe = _Probe(robot_id, zenoh_cfg)
-        try:
-            host, welcome = _join(up, inbox, robot_id, token_value, tag, join_timeout, session,
-                                  run_id, ignored, _no_answer_hint(zenoh_cfg), probe)
-        finally:
-            probe.close()
+        host, welcome = _join(up, inbox, robot_id, token_value, tag, join_timeout, session,
+                              run_id, ignored, _no_answer_hint(zenoh_cfg), probe)
+        probe.close()
         up.put(msgpack.packb({"kind": "ready", "token": token_value}))
         print(f"robot {robot_id} joined run {run_id} ({_kernel_at(zenoh_cfg)})", flush=True)
         stop = _serve(host, welcome, up, inbox, kernel_gone, ignored)
         print(f"robot {robot_id} done: {_ended(stop, run_id, host.env.now)}", flush=True)
     finally:
+        probe.close()
         if host is not None:
             host.close()
         close_session(session)  # undeclares the token, the subscriber and the publisher
@@ -140,35 +145,41 @@ def plain_tls_endpoint(cfg: ZenohConfig) -> str | None:
 
 class _Probe:
     """While the agent joins: whether the kernel at one of its ``tcp/`` or ``tls/`` endpoints
-    speaks the other protocol, TLS to a plain agent or plain zenoh to a TLS one. It probes
-    every :data:`PROBE_EVERY_S` on a thread of its own (the first once the agent has waited
-    that long, so that a kernel that answers at once is never probed); :attr:`mismatch` is
-    the one-line error once it has found one."""
+    speaks the other protocol, TLS to a plain agent or plain zenoh to a TLS one. It probes once
+    when made (before the agent's session opens: zenoh's own connect would wait out its
+    timeout first), then every :data:`PROBE_EVERY_S` on a thread of its own while the agent
+    waits (a kernel not listening yet is probed again); :attr:`mismatch` is the one-line error
+    once it has found one."""
 
     def __init__(self, robot_id: int, cfg: ZenohConfig) -> None:
         self.mismatch: str | None = None
         self._stop = threading.Event()
-        targets = [(ep, a) for ep in cfg.connect if (a := address(ep)) is not None]
-        if targets:
-            threading.Thread(target=self._watch, args=(robot_id, cfg.tls is not None, targets),
-                             daemon=True).start()
+        self._robot_id, self._tls = robot_id, cfg.tls is not None
+        self._targets = [(ep, a) for ep in cfg.connect if (a := address(ep)) is not None]
+        if self._targets and not self._probe():
+            threading.Thread(target=self._watch, daemon=True).start()
 
-    def _watch(self, robot_id: int, tls: bool,
-               targets: list[tuple[str, tuple[str, str, int]]]) -> None:
-        while not self._stop.wait(PROBE_EVERY_S):
-            for ep, (_, host, port) in targets:
-                kernel_tls = speaks_tls(host, port)
-                if kernel_tls is None or kernel_tls == tls:
-                    continue
-                hostport = f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
-                self.mismatch = (
-                    f"robot {robot_id}: the kernel at {ep} speaks TLS; this agent is plain "
-                    f"(--insecure): give --tls DIR (robot-{robot_id}'s certificate, from mdcpp "
-                    f"certs) and --connect tls/{hostport}" if kernel_tls else
-                    f"robot {robot_id}: the kernel at {ep} speaks plain zenoh (it was run with "
-                    f"--insecure), not TLS; this agent uses TLS (--tls DIR): give --insecure "
-                    f"and --connect tcp/{hostport}")
-                return
+    def _watch(self) -> None:
+        while not self._stop.wait(PROBE_EVERY_S) and not self._probe():
+            pass
+
+    def _probe(self) -> bool:
+        """Probe each endpoint once; True when one speaks the other protocol."""
+        robot_id = self._robot_id
+        for ep, (_, host, port) in self._targets:
+            kernel_tls = speaks_tls(host, port)
+            if kernel_tls is None or kernel_tls == self._tls:
+                continue
+            hostport = f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
+            self.mismatch = (
+                f"robot {robot_id}: the kernel at {ep} speaks TLS; this agent is plain "
+                f"(--insecure): give --tls DIR (robot-{robot_id}'s certificate, from mdcpp "
+                f"certs) and --connect tls/{hostport}" if kernel_tls else
+                f"robot {robot_id}: the kernel at {ep} speaks plain zenoh (it was run with "
+                f"--insecure), not TLS; this agent uses TLS (--tls DIR): give --insecure "
+                f"and --connect tcp/{hostport}")
+            return True
+        return False
 
     def close(self) -> None:
         self._stop.set()
