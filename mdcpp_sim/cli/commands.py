@@ -37,7 +37,8 @@ def _live(args: argparse.Namespace) -> Live | None:
     if args.live:
         return Live(10.0 if args.speed is None else args.speed, args.live_host,
                     args.live_port, args.live_wait)
-    given = [name for name, value in (("--speed", args.speed), ("--live-wait", args.live_wait),
+    given = [name for name, value in (("--speed", args.speed),
+                                      ("--live-wait", args.live_wait is not None),
              ("--live-port", args.live_port != 8765),
              ("--live-host", args.live_host != "127.0.0.1")) if value]
     if given:
@@ -95,7 +96,11 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def cmd_agent(args: argparse.Namespace) -> int:
     """``mdcpp agent``: one robot's agent for a kernel elsewhere (``docs/agents.md``)."""
-    from mdcpp_sim.deploy.agent_process import agent_zenoh_config, serve_agent
+    from mdcpp_sim.deploy.agent_process import (
+        agent_zenoh_config,
+        plain_tls_endpoint,
+        serve_agent,
+    )
 
     if bool(args.tls) == args.insecure:
         raise InputError("give --tls DIR (this robot's certificate, from mdcpp certs) or "
@@ -110,6 +115,11 @@ def cmd_agent(args: argparse.Namespace) -> int:
         base = base.model_copy(update={"tls": args.tls})
     cfg = agent_zenoh_config(base, args.connect)
     check_client(cfg)
+    tls_endpoint = plain_tls_endpoint(cfg)
+    if tls_endpoint is not None:
+        raise InputError(f"--connect {tls_endpoint}: a tls/ endpoint is a kernel that speaks "
+                         f"TLS; this agent is plain (--insecure): give --tls DIR (robot-"
+                         f"{args.id}'s certificate, from mdcpp certs)")
     serve_agent(args.id, args.run_id, cfg, join_timeout=args.join_timeout)
     return EXIT_OK
 
@@ -162,12 +172,13 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 def cmd_mcap(args: argparse.Namespace) -> int:
     """``mdcpp mcap RUN_DIR``: write the folder's ``run.mcap`` again from its records."""
-    from mdcpp_sim.output.viz import require_sdk, write_run_mcap
+    from mdcpp_sim.output.viz import LAYOUT, require_sdk, write_run_mcap
 
     require_sdk("mdcpp mcap")
     if not args.run_dir.is_dir():
         raise InputError(f"{args.run_dir}: no such folder")
-    print(f"mdcpp mcap: wrote {write_run_mcap(args.run_dir)}")
+    print(f"mdcpp mcap: wrote {write_run_mcap(args.run_dir)} (a Foxglove layout for it: "
+          f"{LAYOUT})")
     return EXIT_OK
 
 

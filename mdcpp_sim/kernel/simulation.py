@@ -111,6 +111,9 @@ class Simulation(AbstractContextManager):
             for s in self.task.team
         }
         self.failures: list[dict[str, Any]] = []
+        self.ending: tuple[float, str | None] | None = None
+        """When the run ended and why it stopped short (None: every cell covered), once it has;
+        a team in other processes tells its agents so (``stop``, docs/agents.md)."""
         self._inputs: dict[int, list[Input]] = {robot_id: [] for robot_id in self.bodies}
         self._due: set[int] = set()
         self._steps = 0
@@ -240,6 +243,7 @@ class Simulation(AbstractContextManager):
                     raise
                 stopped = e
                 reason = "interrupted" if isinstance(e, KeyboardInterrupt) else f"failed: {e}"
+            self.ending = (self.env.now, reason)
             wall = time.perf_counter() - t0
         finally:
             self.close()
