@@ -209,7 +209,7 @@ def test_the_agent_side_loads_neither_the_bus_nor_the_router():
         "print(sorted(m for m in sys.modules if m.startswith('mdcpp_sim.comm.')))\n"
     )
     assert python_prints(code) == str(["mdcpp_sim.comm.envelope", "mdcpp_sim.comm.keys",
-                                      "mdcpp_sim.comm.security",
+                                      "mdcpp_sim.comm.probe", "mdcpp_sim.comm.security",
                                       "mdcpp_sim.comm.zenoh_session"])
 
 
