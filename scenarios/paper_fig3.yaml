@@ -29,4 +29,6 @@ comm:
   range: unlimited
   latency: {model: constant, value: 0.05}
   loss: {model: bernoulli, p: 0.0}
-algorithm: {name: mdcpp, n0: 2}
+# the paper's literal model, whatever the defaults: a silent robot keeps its cells, an idle one
+# waits where it is (docs/protocol.md, "Defaults that differ from the paper")
+algorithm: {name: mdcpp, n0: 2, failures: ignore, idle: wait}

@@ -23,7 +23,7 @@ arms:
   - {label: Sweeping-nofail, algorithm: sweeping, sweep: false}
   - {label: MDCPP-nofail, algorithm: mdcpp, sweep: false, set: [algorithm.failures=reclaim]}
   - {label: Sweeping, algorithm: sweeping}
-  - {label: MDCPP-ignore, algorithm: mdcpp}
+  - {label: MDCPP-ignore, algorithm: mdcpp, set: [algorithm.failures=ignore]}
   - {label: MDCPP, algorithm: mdcpp, set: [algorithm.failures=reclaim]}
   # the same under 30 % loss and a 120 m range, with the default unreported_cells (1: a robot
   # covers on only once a teammate holds its last cover) and with unlimited (it covers on

@@ -9,11 +9,12 @@ naming both settings.
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
-from mdcpp_sim.api.params import AlgorithmParams, FieldError
+from mdcpp_sim.api.params import AlgorithmParams, FieldError, ScenarioFacts
 
 INT_MAX = 2**63 - 1
 """The largest whole number of an option (a signed 64-bit integer, as every record can hold)."""
@@ -26,6 +27,10 @@ of 2 s, at 1e-300 for ever)."""
 PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Count = Annotated[int, Field(ge=0, le=INT_MAX)]
+
+_CHOSEN = "mdcpp.auto"
+"""The validation context's key under which :meth:`MdcppParams.resolve` says why it chose what
+it chose for each option left to ``auto`` (for the errors of options that choice leaves idle)."""
 
 
 class MdcppParams(AlgorithmParams):
@@ -57,12 +62,12 @@ class MdcppParams(AlgorithmParams):
     backoff_max_s: Annotated[float, Field(ge=BACKOFF_MIN_S, allow_inf_nan=False)] = Field(
         10.0, description="the longest randomised wait before retrying a round (idle robots "
         "retry about this often, so a shorter wait floods the run with retries)")
-    idle: Literal["wait", "seek", "rendezvous"] = Field(
-        "wait", description="what a robot with no cells and nobody in reach does: wait where "
+    idle: Literal["auto", "wait", "seek", "rendezvous"] = Field(
+        "auto", description="what a robot with no cells and nobody in reach does: wait where "
         "it is (the paper's model), move towards the other robots' goals, or go to meet the "
         "teammate with the most work left where it expects it on its tour (robots then send "
-        "alive beacons, with gossip; docs/protocol.md, \"Idle robots\"); rendezvous is the "
-        "one to use below about 150 m of range")
+        "alive beacons, with gossip; docs/protocol.md, \"Idle robots\"); auto: rendezvous "
+        "when comm.range is limited, else wait")
     seek_hop_m: PosFloat = Field(
         20.0, description="how far one move goes before the robot asks again, with idle: seek "
         "or rendezvous and when looking for a late outcome")
@@ -80,11 +85,12 @@ class MdcppParams(AlgorithmParams):
         "round's members pools their cells, deals them and swaps every pair to a fixpoint) or "
         "pairwise (Algorithm 2 as the paper lists it: exchanges of two neighbours, the smaller "
         "id computing the pair's swap; max_hops does not apply)")
-    failures: Literal["ignore", "reclaim"] = Field(
-        "ignore", description="a teammate that falls silent keeps its cells (ignore, the "
+    failures: Literal["auto", "ignore", "reclaim"] = Field(
+        "auto", description="a teammate that falls silent keeps its cells (ignore, the "
         "paper's model: a failure that leaves cells stops the run incomplete), or robots beacon "
         "alive, presume a silent teammate dead on evidence that they should hear it, and take "
-        "its cells over in a round (reclaim; docs/protocol.md, \"Failures\")")
+        "its cells over in a round (reclaim; docs/protocol.md, \"Failures\"); auto: reclaim "
+        "when a robot of the scenario fails or pauses (events), else ignore")
     heartbeat_s: PosFloat = Field(
         10.0, description="with beacons (failures: reclaim, idle: rendezvous): how often a "
         "robot broadcasts its alive (also at once after every change of its cells)")
@@ -119,26 +125,60 @@ class MdcppParams(AlgorithmParams):
         30.0, description="trigger: predicted: how often a robot broadcasts its predicted "
         "finish (eta)")
 
+    def resolve(self, facts: ScenarioFacts) -> MdcppParams:
+        """These options with ``failures`` and ``idle`` left to ``auto`` chosen for the
+        scenario (docs/protocol.md, "Defaults that differ from the paper"): ``reclaim`` when a
+        robot fails or pauses, else ``ignore``; ``rendezvous`` under a limited
+        ``comm.range``, else ``wait``. Validated again, so that an option the choice leaves
+        idle is refused, saying what auto chose and why."""
+        chosen: dict[str, str] = {}
+        why: dict[str, str] = {}
+        if self.failures == "auto":
+            silent = facts.robot_fails or facts.robot_pauses
+            chosen["failures"] = "reclaim" if silent else "ignore"
+            why["failures"] = ("a robot fails or pauses in events" if silent
+                               else "no robot fails or pauses in events")
+        if self.idle == "auto":
+            limited = math.isfinite(facts.comm_range_m)
+            chosen["idle"] = "rendezvous" if limited else "wait"
+            why["idle"] = ("comm.range is limited" if limited else "comm.range is unlimited")
+        if not chosen:
+            return self
+        return type(self).model_validate({**self.model_dump(), **chosen},
+                                         context={_CHOSEN: why})
+
     @model_validator(mode="after")
-    def _options_that_apply(self) -> MdcppParams:
+    def _options_that_apply(self, info: ValidationInfo) -> MdcppParams:
         """An option set away from its default where nothing reads it is an error naming the
-        setting that makes it idle, not a silent no-op."""
-        beacons = self.failures == "reclaim" or self.idle == "rendezvous"
+        setting that makes it idle, not a silent no-op. Before :meth:`resolve`, an ``auto``
+        may still choose the setting that reads it; after, the error says what auto chose."""
+        chosen = (info.context or {}).get(_CHOSEN, {})
+
+        def may_be(name: str, value: str) -> bool:
+            return getattr(self, name) in (value, "auto")
+
+        beacons = may_be("failures", "reclaim") or may_be("idle", "rendezvous")
         idle_unless = (
-            ("max_hops", self.protocol == "pooled", "algorithm.protocol: pooled (a pairwise "
-             "exchange is between two neighbours)"),
-            ("heartbeat_s", beacons, "beacons: algorithm.failures: reclaim or idle: rendezvous"),
-            ("presume_s", self.failures == "reclaim", "algorithm.failures: reclaim"),
-            ("unreported_cells", self.failures == "reclaim", "algorithm.failures: reclaim"),
-            *((name, self.trigger == "predicted", "algorithm.trigger: predicted")
+            ("max_hops", self.protocol == "pooled", (), "algorithm.protocol: pooled (a "
+             "pairwise exchange is between two neighbours)"),
+            ("heartbeat_s", beacons, ("failures", "idle"),
+             "beacons: algorithm.failures: reclaim or idle: rendezvous"),
+            ("presume_s", may_be("failures", "reclaim"), ("failures",),
+             "algorithm.failures: reclaim"),
+            ("unreported_cells", may_be("failures", "reclaim"), ("failures",),
+             "algorithm.failures: reclaim"),
+            *((name, self.trigger == "predicted", (), "algorithm.trigger: predicted")
               for name in ("trigger_gap_s", "trigger_rearm_s", "trigger_interval_s", "eta_s")),
         )
-        for name, applies, needs in idle_unless:
+        for name, applies, settings, needs in idle_unless:
             value = getattr(self, name)
             if not applies and value != type(self).model_fields[name].default:
                 shown = f"{value:g}" if isinstance(value, float) else repr(value)
-                raise FieldError(f"algorithm.{name}", f"{shown} is only used with {needs}; set "
-                                 f"that too, or drop {name}")
+                auto = "; ".join(f"{o} left to auto is {getattr(self, o)}, as {chosen[o]}"
+                                 for o in settings if o in chosen)
+                raise FieldError(f"algorithm.{name}", f"{shown} is only used with {needs}"
+                                 f"{f' ({auto})' if auto else ''}; set that too, or drop "
+                                 f"{name}")
         return self
 
     @model_validator(mode="after")

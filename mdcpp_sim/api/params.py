@@ -14,6 +14,7 @@ and may import nothing of ``mdcpp_sim`` but the api.
 from __future__ import annotations
 
 import types
+from dataclasses import dataclass
 from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 from pydantic import BaseModel, ConfigDict, model_validator
@@ -68,9 +69,36 @@ class AlgorithmParams(StrictModel):
     options, each with its default and bounds written once, there; combinations that make no
     sense are a :class:`FieldError` naming both settings (``algorithm.<option>``). The kernel
     reads nothing of it but ``name``: the options reach the agents as
-    :attr:`mdcpp_sim.api.robot.TaskInfo.params`."""
+    :attr:`mdcpp_sim.api.robot.TaskInfo.params`.
+
+    A default that depends on the scenario (MDCPP's ``failures: auto``) is resolved by
+    :meth:`resolve` once the whole scenario is valid: agents receive, and ``result.json``
+    records, the options it returns."""
 
     name: str
+
+    def resolve(self, facts: ScenarioFacts) -> AlgorithmParams:
+        """These options with every scenario-dependent default chosen for a scenario with
+        ``facts``: a validated instance of the same model that :meth:`resolve` leaves as it is
+        (resolving twice changes nothing). The base has no such default: itself. A plugin
+        that overrides it re-validates what it chose (``model_validate``), so that the
+        combinations its validators refuse are refused after the choice too."""
+        return self
+
+
+@dataclass(frozen=True)
+class ScenarioFacts:
+    """What a scenario says that an algorithm's defaults may depend on
+    (:meth:`AlgorithmParams.resolve`). Only the scenario's meaning, never how the run is
+    deployed (agents in this process or others, the zenoh configuration): one scenario and
+    seed give one ``result.json`` wherever the agents run."""
+
+    comm_range_m: float
+    """``comm.range`` in metres; ``math.inf`` when unlimited."""
+    robot_fails: bool
+    """Some robot fails (a ``fail`` team event)."""
+    robot_pauses: bool
+    """Some robot pauses (a ``pause`` team event): it falls silent for a while."""
 
 
 def _misplaced_bool(value: Any, ann: Any) -> tuple[list[str | int], str] | None:

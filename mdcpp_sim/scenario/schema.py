@@ -21,7 +21,13 @@ from pydantic import (
 )
 
 from mdcpp_sim.api.grid import Grid
-from mdcpp_sim.api.params import AlgorithmParams, FieldError, KeyPathError, StrictModel
+from mdcpp_sim.api.params import (
+    AlgorithmParams,
+    FieldError,
+    KeyPathError,
+    ScenarioFacts,
+    StrictModel,
+)
 from mdcpp_sim.scenario.algorithms import AlgorithmUnavailable, algorithm_spec, installed
 from mdcpp_sim.scenario.budget import Budget, estimate, refusal, target_count
 from mdcpp_sim.scenario.events import TeamEvent, check_events
@@ -333,6 +339,22 @@ class Scenario(StrictModel):
     limits: LimitsConfig = LimitsConfig()
     events: list[TeamEvent] = Field(default_factory=list)  # scheduled team events
 
+    @model_validator(mode="after")
+    def _algorithm_defaults(self) -> Scenario:
+        """The algorithm's options with the defaults that depend on the scenario chosen
+        (:meth:`AlgorithmParams.resolve`), before the checks that read them (the run budget):
+        what the agents receive and ``result.json`` records. Runs first of the validators
+        after the fields (pydantic runs them in the order they are defined)."""
+        resolved = self.algorithm.resolve(self.facts())
+        if resolved == self.algorithm:
+            return self
+        return self.model_copy(update={"algorithm": resolved})
+
+    def facts(self) -> ScenarioFacts:
+        """What this scenario says that an algorithm's defaults may depend on."""
+        return ScenarioFacts(comm_range_m=self.comm.range_m,
+                             robot_fails=any(e.do == "fail" for e in self.events),
+                             robot_pauses=any(e.do == "pause" for e in self.events))
 
     @model_validator(mode="after")
     def _cross_checks(self, info: ValidationInfo) -> Scenario:
