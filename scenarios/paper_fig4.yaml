@@ -9,9 +9,6 @@ base: paper_fig4_base.yaml       # relative to this file
 seed: 2024                       # the study seed: trial k's run seed derives from it and k
 trials: 100
 baseline: Sweeping
-# the paper's literal model: idle robots wait, silent ones keep their cells (docs/protocol.md,
-# "Defaults that differ from the paper")
-set: [algorithm.idle=wait, algorithm.failures=ignore]
 arms:
   - {label: Sweeping, algorithm: sweeping}
   - {label: Static, algorithm: static}

@@ -18,7 +18,10 @@ comm:
   range: unlimited
   latency: {model: constant, value: 0.05}
   loss: {model: bernoulli, p: 0.0}
-algorithm: {name: mdcpp, n0: 2}
+# the paper's literal model, whatever the defaults: a silent robot keeps its cells, an idle one
+# waits where it is (docs/protocol.md, "Defaults that differ from the paper"); every study on
+# this base inherits them unless its arms set them
+algorithm: {name: mdcpp, n0: 2, failures: ignore, idle: wait}
 # A safety cap for long studies: a run still going at 20000 simulated s (10x the lower bound of
 # about 2000 s, 2.5x the slowest sweeping run) stops and is recorded as incomplete rather than
 # running on to the default 1e6 s. No run of the Fig. 4 study comes near it.

@@ -8,9 +8,6 @@ base: paper_fig4_base.yaml       # relative to this file
 seed: 2024                       # the seed of paper_fig4.yaml: the same trials
 trials: 100
 baseline: Sweeping
-# the paper's literal model: idle robots wait, silent ones keep their cells (docs/protocol.md,
-# "Defaults that differ from the paper")
-set: [algorithm.idle=wait, algorithm.failures=ignore]
 arms:
   - {label: Sweeping, algorithm: sweeping}
   - {label: Pooled80, algorithm: mdcpp, set: [comm.range=80, algorithm.protocol=pooled, algorithm.max_hops=unlimited]}

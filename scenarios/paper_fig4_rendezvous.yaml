@@ -8,7 +8,7 @@ base: paper_fig4_base.yaml
 seed: 2024
 trials: 100
 baseline: Sweeping
-set: [algorithm.idle=rendezvous, algorithm.failures=ignore]
+set: [algorithm.idle=rendezvous]
 arms:
   - {label: Sweeping, algorithm: sweeping}
   - {label: MDCPP80, algorithm: mdcpp, set: [comm.range=80]}
