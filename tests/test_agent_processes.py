@@ -58,6 +58,9 @@ def reference(tmp_path: Path, name: str, *args: str) -> bytes:
 @pytest.mark.parametrize(("seed", "extra"), [
     ("1", []), ("2", []),
     ("3", ["--set", "comm.range=80", "--set", "algorithm.idle=seek"]),
+    # defaults chosen from the scenario (failures: reclaim, idle: rendezvous), not deployment
+    ("4", ["--set", "algorithm={name: mdcpp}", "--set", "comm.range=120",
+           "--set", "events=[{t: 800, robot: 2, do: fail}]"]),
 ])
 def test_spawned_agents_give_the_in_process_result(seed, extra, tmp_path):
     inproc = reference(tmp_path, "in", "--seed", seed, *LOSSY, *extra)

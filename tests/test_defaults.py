@@ -1,6 +1,7 @@
 """Defaults chosen from the scenario: MDCPP's ``failures: auto`` and ``idle: auto``.
 
-``failures: auto`` is ``reclaim`` when a robot fails or pauses (events), else ``ignore``;
+``failures: auto`` is ``reclaim`` when a robot fails (events; a pause that lasts to the end of
+the run counts, one that ends does not), else ``ignore``;
 ``idle: auto`` is ``rendezvous`` under a limited ``comm.range``, else ``wait``
 (``docs/protocol.md``, "Defaults that differ from the paper"). The chosen values are what the
 agents receive and what ``result.json`` records; a value written in the scenario is kept.
@@ -25,6 +26,7 @@ from mdcpp_sim.scenario.loading import read_yaml
 ROOT = Path(__file__).resolve().parents[1]
 FAIL = {"t": 800, "robot": 2, "do": "fail"}
 PAUSE = {"t": 100, "robot": 1, "do": "pause", "until": 400}
+FOR_GOOD = {"t": 100, "robot": 1, "do": "pause", "until": 1e6}  # limits.max_time_s: 1e6
 
 
 def three(range_m: float | str = "unlimited", events: list[dict] = (),
@@ -43,7 +45,8 @@ def three(range_m: float | str = "unlimited", events: list[dict] = (),
     (30.0, [], "ignore", "rendezvous"),
     (1e9, [], "ignore", "rendezvous"),  # any finite range is limited
     ("unlimited", [FAIL], "reclaim", "wait"),
-    ("unlimited", [PAUSE], "reclaim", "wait"),
+    ("unlimited", [PAUSE], "ignore", "wait"),  # it comes back to its cells
+    ("unlimited", [FOR_GOOD], "reclaim", "wait"),
     ("unlimited", [{"t": 100, "robot": 1, "do": "slow", "factor": 0.5}], "ignore", "wait"),
     (30.0, [PAUSE, FAIL], "reclaim", "rendezvous"),
 ])
@@ -106,17 +109,19 @@ def test_options_that_auto_leaves_idle_are_refused_saying_what_auto_chose():
         validate_scenario(three(presume_s=30.0), "s.yaml")
     assert str(e.value) == (
         "s.yaml: algorithm.presume_s: 30 is only used with algorithm.failures: reclaim "
-        "(failures left to auto is ignore, as no robot fails or pauses in events); set that "
+        "(failures left to auto is ignore, as no robot fails in events); set that "
         "too, or drop presume_s")
     with pytest.raises(ScenarioError, match=r"heartbeat_s: 5 is only used with beacons: .* "
-                       r"\(failures left to auto is ignore, as no robot fails or pauses in "
-                       r"events; idle left to auto is wait, as comm.range is unlimited\)"):
+                       r"\(failures left to auto is ignore, as no robot fails in events; "
+                       r"idle left to auto is wait, as comm.range is unlimited\)"):
         validate_scenario(three(heartbeat_s=5.0), "s.yaml")
     with pytest.raises(ScenarioError, match=r"unreported_cells: 'unlimited' is only used with "
                        r"algorithm.failures: reclaim; set that too"):
         validate_scenario(three(events=[FAIL], failures="ignore", unreported_cells="unlimited"))
     # where auto chooses the setting that reads them, they are taken
     assert validate_scenario(three(events=[FAIL], presume_s=30.0)).algorithm.presume_s == 30.0
+    with pytest.raises(ScenarioError, match="presume_s: 30 is only used with"):
+        validate_scenario(three(events=[PAUSE], presume_s=30.0))
     assert validate_scenario(three(30.0, heartbeat_s=5.0)).algorithm.heartbeat_s == 5.0
 
 

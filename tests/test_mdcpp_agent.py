@@ -21,6 +21,7 @@ from agents.mdcpp.policies.control import EventControl, PeriodicControl
 from agents.mdcpp.protocol.messages import KINDS, OPTIONAL, READERS
 from agents.mdcpp.protocol.states import DECISIONS, TABLE, TIMERS, ProtocolError
 from mdcpp_sim.api.grid import Cell, Grid, Point
+from mdcpp_sim.api.params import ScenarioFacts
 from mdcpp_sim.api.robot import CoverResult, Message, RobotContext, RobotSpec, TaskInfo
 from mdcpp_sim.deploy.agent_host import HostClock
 from mdcpp_sim.deploy.stepping import task_info
@@ -32,13 +33,17 @@ GRID = Grid(6, 6, 10.0)
 TEAM = tuple(RobotSpec(id=t["id"], alpha=t["alpha"], v_max=t["v_max"], v_det=t["v_det"],
                        v_int=t["v_int"]) for t in TABLE1[:2])
 LEG_S = 5.0  # every leg of the test's body takes this long
-PARAMS = MdcppParams(name="mdcpp")  # the defaults, as a run gives them
+UNLIMITED = ScenarioFacts(comm_range_m=math.inf, robot_fails=False, robot_pauses=False)
+"""A scenario with unlimited range in which no robot fails or pauses."""
 
 
 def options(**changes: Any) -> MdcppParams:
-    """MDCPP's options: the defaults with ``changes``, validated."""
-    return MdcppParams(name="mdcpp", **changes)
-# resolves them
+    """MDCPP's options as a run of an :data:`UNLIMITED` scenario gives them: the defaults with
+    ``changes``, validated, each ``auto`` chosen (``failures: ignore``, ``idle: wait``)."""
+    return MdcppParams(name="mdcpp", **changes).resolve(UNLIMITED)
+
+
+PARAMS = options()  # the defaults, as a run gives them
 
 
 class Body:

@@ -121,9 +121,12 @@ def test_unequal_alphas_get_proportional_shares():
 
 
 def test_no_range_no_rounds_each_robot_covers_its_first_share():
-    # range 1 mm: once the robots leave the start point no message reaches anyone, so each
-    # neighbourhood is the robot alone and no cell ever changes hands.
-    r, trace = run(small(2, range=0.001))
+    # range 1 mm, robots that wait where they run out of cells: once the robots leave the
+    # start point no message reaches anyone, so each neighbourhood is the robot alone and no
+    # cell ever changes hands.
+    data = small(2, range=0.001)
+    data["algorithm"]["idle"] = "wait"
+    r, trace = run(data)
     assert_complete_and_safe(r, trace)
     first = next(e for e in trace if e["type"] == "partition")
     goals = {int(i): tuple(g) for i, g in first["goals"].items()}

@@ -75,7 +75,7 @@ def test_mdcpp_algorithms_lists_every_option_with_its_default(capsys):
     fields = [n for n in MdcppParams.model_fields if n != "name"]
     assert [r.split("`")[1] for r in rows] == fields
     assert "| `n0` | int >= 1 | 2 | re-partition when fewer uncovered cells remain |" in rows
-    assert "| `idle` | wait \\| seek \\| rendezvous | wait |" in out  # one cell, escaped
+    assert "| `idle` | auto \\| wait \\| seek \\| rendezvous | auto |" in out  # one cell, escaped
     assert main(["algorithms"]) == 0
     listed = capsys.readouterr().out
     for name in installed():

@@ -67,7 +67,8 @@ class MdcppParams(AlgorithmParams):
         "it is (the paper's model), move towards the other robots' goals, or go to meet the "
         "teammate with the most work left where it expects it on its tour (robots then send "
         "alive beacons, with gossip; docs/protocol.md, \"Idle robots\"); auto: rendezvous "
-        "when comm.range is limited, else wait")
+        "when comm.range is limited, else wait (docs/protocol.md, \"Defaults that differ "
+        "from the paper\")")
     seek_hop_m: PosFloat = Field(
         20.0, description="how far one move goes before the robot asks again, with idle: seek "
         "or rendezvous and when looking for a late outcome")
@@ -90,7 +91,8 @@ class MdcppParams(AlgorithmParams):
         "paper's model: a failure that leaves cells stops the run incomplete), or robots beacon "
         "alive, presume a silent teammate dead on evidence that they should hear it, and take "
         "its cells over in a round (reclaim; docs/protocol.md, \"Failures\"); auto: reclaim "
-        "when a robot of the scenario fails or pauses (events), else ignore")
+        "when a robot of the scenario fails (events; a pause that ends is no failure), else "
+        "ignore")
     heartbeat_s: PosFloat = Field(
         10.0, description="with beacons (failures: reclaim, idle: rendezvous): how often a "
         "robot broadcasts its alive (also at once after every change of its cells)")
@@ -128,16 +130,16 @@ class MdcppParams(AlgorithmParams):
     def resolve(self, facts: ScenarioFacts) -> MdcppParams:
         """These options with ``failures`` and ``idle`` left to ``auto`` chosen for the
         scenario (docs/protocol.md, "Defaults that differ from the paper"): ``reclaim`` when a
-        robot fails or pauses, else ``ignore``; ``rendezvous`` under a limited
-        ``comm.range``, else ``wait``. Validated again, so that an option the choice leaves
-        idle is refused, saying what auto chose and why."""
+        robot fails (a pause that ends does not count: the robot comes back to its cells),
+        else ``ignore``; ``rendezvous`` under a limited ``comm.range``, else ``wait``.
+        Validated again, so that an option the choice leaves idle is refused, saying what auto
+        chose and why."""
         chosen: dict[str, str] = {}
         why: dict[str, str] = {}
         if self.failures == "auto":
-            silent = facts.robot_fails or facts.robot_pauses
-            chosen["failures"] = "reclaim" if silent else "ignore"
-            why["failures"] = ("a robot fails or pauses in events" if silent
-                               else "no robot fails or pauses in events")
+            chosen["failures"] = "reclaim" if facts.robot_fails else "ignore"
+            why["failures"] = ("a robot fails in events" if facts.robot_fails
+                               else "no robot fails in events")
         if self.idle == "auto":
             limited = math.isfinite(facts.comm_range_m)
             chosen["idle"] = "rendezvous" if limited else "wait"

@@ -71,7 +71,7 @@ class AlgorithmParams(StrictModel):
     reads nothing of it but ``name``: the options reach the agents as
     :attr:`mdcpp_sim.api.robot.TaskInfo.params`.
 
-    A default that depends on the scenario (MDCPP's ``failures: auto``) is resolved by
+    A default that depends on the scenario (an option left to ``auto``) is resolved by
     :meth:`resolve` once the whole scenario is valid: agents receive, and ``result.json``
     records, the options it returns."""
 
@@ -96,9 +96,11 @@ class ScenarioFacts:
     comm_range_m: float
     """``comm.range`` in metres; ``math.inf`` when unlimited."""
     robot_fails: bool
-    """Some robot fails (a ``fail`` team event)."""
+    """Some robot stops for good: a ``fail`` team event, or a ``pause`` that lasts to the end of
+    the run (until ``limits.max_time_s`` or later)."""
     robot_pauses: bool
-    """Some robot pauses (a ``pause`` team event): it falls silent for a while."""
+    """Some robot pauses and resumes within the run (a ``pause`` team event): it falls silent
+    for a while, keeping its cells."""
 
 
 def _misplaced_bool(value: Any, ann: Any) -> tuple[list[str | int], str] | None:

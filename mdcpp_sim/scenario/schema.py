@@ -351,10 +351,14 @@ class Scenario(StrictModel):
         return self.model_copy(update={"algorithm": resolved})
 
     def facts(self) -> ScenarioFacts:
-        """What this scenario says that an algorithm's defaults may depend on."""
-        return ScenarioFacts(comm_range_m=self.comm.range_m,
-                             robot_fails=any(e.do == "fail" for e in self.events),
-                             robot_pauses=any(e.do == "pause" for e in self.events))
+        """What this scenario says that an algorithm's defaults may depend on: a pause that
+        lasts to the end of the run (``until`` at or after ``limits.max_time_s``) is a robot
+        that fails, one that ends is a pause."""
+        end = self.limits.max_time_s
+        for_good = [e.do == "fail" or (e.do == "pause" and e.until is not None and e.until >= end)
+                    for e in self.events if e.do in ("fail", "pause")]
+        return ScenarioFacts(comm_range_m=self.comm.range_m, robot_fails=any(for_good),
+                             robot_pauses=not all(for_good))
 
     @model_validator(mode="after")
     def _cross_checks(self, info: ValidationInfo) -> Scenario:
