@@ -2,7 +2,7 @@
 # coverage time on the Fig. 4 batch (sweeping's mean over 20 seeds is 5715 s: failures at 570,
 # 1715, 2860 and 4000 s). Sweeping has no reclaiming: robot 3's rectangle stays uncovered and the
 # run ends incomplete. MDCPP with algorithm.failures: reclaim presumes robot 3 dead from its
-# silence and takes its cells over (docs/protocol.md, "Failures"); MDCPP-ignore is today's model
+# silence and takes its cells over (docs/protocol.md, "Failures"); MDCPP-ignore is the paper's model
 # (the run stops at the failure). Unswept: both algorithms without a failure, and a join arm
 # (a fifth robot, Table 1's robot 1 again, joins at 570 s). Table in README ("Robot failure").
 #   mdcpp study scenarios/robot_failure.yaml --workers 2   -> runs/study-robot-failure/
