@@ -20,7 +20,7 @@ from conftest import TABLE1
 import mdcpp_sim
 from mdcpp_sim.errors import ScenarioError
 from mdcpp_sim.runner.runs import note_failures
-from mdcpp_sim.scenario import validate_scenario
+from mdcpp_sim.scenario import Scenario, validate_scenario
 from mdcpp_sim.scenario.loading import read_yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -57,6 +57,7 @@ def test_auto_is_chosen_from_the_scenario_and_written_as_chosen(range_m, events,
         section = sc.to_dict()["algorithm"]
         assert (section["failures"], section["idle"]) == (failures, idle)
         assert validate_scenario(sc.to_dict(), "<again>") == sc  # resolving again: no change
+        assert Scenario(**three(range_m, events, **written)) == sc  # constructed, not loaded
 
 
 @pytest.mark.parametrize("written", [{"failures": "ignore"}, {"idle": "wait"},

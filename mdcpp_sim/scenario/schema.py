@@ -344,11 +344,13 @@ class Scenario(StrictModel):
         """The algorithm's options with the defaults that depend on the scenario chosen
         (:meth:`AlgorithmParams.resolve`), before the checks that read them (the run budget):
         what the agents receive and ``result.json`` records. Runs first of the validators
-        after the fields (pydantic runs them in the order they are defined)."""
+        after the fields (pydantic runs them in the order they are defined). Set in place, as
+        a frozen dataclass's ``__post_init__`` does, so that ``Scenario(...)`` resolves them
+        too (pydantic cannot replace the instance ``__init__`` makes)."""
         resolved = self.algorithm.resolve(self.facts())
-        if resolved == self.algorithm:
-            return self
-        return self.model_copy(update={"algorithm": resolved})
+        if resolved != self.algorithm:
+            object.__setattr__(self, "algorithm", resolved)
+        return self
 
     def facts(self) -> ScenarioFacts:
         """What this scenario says that an algorithm's defaults may depend on: a pause that
