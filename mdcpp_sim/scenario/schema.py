@@ -24,7 +24,13 @@ from pydantic import (
 )
 
 from mdcpp_sim.api.grid import Grid
-from mdcpp_sim.api.params import AlgorithmParams, FieldError, KeyPathError, StrictModel
+from mdcpp_sim.api.params import (
+    AlgorithmParams,
+    FieldError,
+    KeyPathError,
+    ScenarioFacts,
+    StrictModel,
+)
 from mdcpp_sim.scenario.algorithms import AlgorithmUnavailable, algorithm_spec, installed
 from mdcpp_sim.scenario.budget import Budget, estimate, refusal, target_count
 from mdcpp_sim.scenario.events import TeamEvent, check_events
@@ -358,6 +364,28 @@ class Scenario(StrictModel):
     limits: LimitsConfig = LimitsConfig()
     events: list[TeamEvent] = Field(default_factory=list)  # scheduled team events
 
+    @model_validator(mode="after")
+    def _algorithm_defaults(self) -> Scenario:
+        """The algorithm's options with the defaults that depend on the scenario chosen
+        (:meth:`AlgorithmParams.resolve`), before the checks that read them (the run budget):
+        what the agents receive and ``result.json`` records. Runs first of the validators
+        after the fields (pydantic runs them in the order they are defined). Set in place, as
+        a frozen dataclass's ``__post_init__`` does, so that ``Scenario(...)`` resolves them
+        too (pydantic cannot replace the instance ``__init__`` makes)."""
+        resolved = self.algorithm.resolve(self.facts())
+        if resolved != self.algorithm:
+            object.__setattr__(self, "algorithm", resolved)
+        return self
+
+    def facts(self) -> ScenarioFacts:
+        """What this scenario says that an algorithm's defaults may depend on: a pause that
+        lasts to the end of the run (``until`` at or after ``limits.max_time_s``) is a robot
+        that fails, one that ends is a pause."""
+        end = self.limits.max_time_s
+        for_good = [e.do == "fail" or (e.do == "pause" and e.until is not None and e.until >= end)
+                    for e in self.events if e.do in ("fail", "pause")]
+        return ScenarioFacts(comm_range_m=self.comm.range_m, robot_fails=any(for_good),
+                             robot_pauses=not all(for_good))
 
     @model_validator(mode="after")
     def _cross_checks(self, info: ValidationInfo) -> Scenario:
