@@ -18,7 +18,6 @@ generator itself (a page made with fewer trials says so).
 from __future__ import annotations
 
 import argparse
-import csv
 import datetime as _dt
 import os
 import platform
@@ -155,10 +154,10 @@ def invariants(rows: list[dict[str, str]]) -> str:
             f"(ownership violations; `docs/model.md`).")
 
 
-def write_page(name: str, path: Path, folder: Path, stamp: Stamp, pages: Path) -> Path:
-    """``pages/<name>.md`` from a finished study folder, with its figures beside it."""
-    with open(folder / "runs.csv", newline="") as fh:
-        rows = list(csv.DictReader(fh))
+def write_page(name: str, path: Path, folder: Path, rows: list[dict[str, str]], stamp: Stamp,
+               pages: Path) -> Path:
+    """``pages/<name>.md`` from a finished study folder and its ``runs.csv`` rows in the plan's
+    order (so its tables list the arms as the study does), with its figures beside it."""
     summary = (folder / "summary.md").read_text().strip()
     figures = sorted(folder.glob("*.png"))
     shown = []
@@ -292,7 +291,7 @@ def main(argv: list[str] | None = None) -> int:
                           runs=len(s.rows), commit=sha, machine=host, wall_s=wall,
                           date=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d"),
                           workers=args.workers)
-            page = write_page(name, path, s.out, stamp, args.out)
+            page = write_page(name, path, s.out, s.rows, stamp, args.out)
         print(f"results: {page} ({len(s.rows)} runs, {wall:.0f} s)", file=sys.stderr)
     write_index(args.out)
     if args.out.resolve() == PAGES.resolve():
