@@ -623,6 +623,10 @@ def test_a_value_no_form_of_a_field_takes_is_one_sentence(tmp_path, capsys):
     code, _, err = run_cli(["validate", str(path)], capsys)
     assert (code, err) == (2, f"mdcpp: error: {path}: comm.range: must be a positive number of "
                               f"metres or 'unlimited' (got '80m')\n")
+    data["comm"]["range"] = 10**400  # beyond any float
+    code, _, err = run_cli(["validate", str(write(tmp_path, data))], capsys)
+    assert (code, err) == (2, f"mdcpp: error: {path}: comm.range: must be a positive number of "
+                              f"metres or 'unlimited' (got {10**400})\n")
     data["comm"]["range"] = 80
     data["algorithm"] = {"name": "mdcpp", "max_hops": "two"}
     code, _, err = run_cli(["validate", str(write(tmp_path, data))], capsys)

@@ -52,6 +52,8 @@ REFUSED = {
                      "algorithm.backoff_max_s: must be >= 0.1"),
     "clusters huge": ("targets={random: {count: 3, layout: clustered, clusters: 1000000000}}",
                       "targets.random.clusters: 1000000000 > 16 cells in the grid"),
+    "range huge integer": ("comm.range=1" + "0" * 400, "comm.range: must be a positive number "
+                           "of metres or 'unlimited' (got 1000"),
     "speed huge": ("robots.team[0].v_max=1.0e300", "robots.team[0].v_max: must be <= 10000.0"),
     "cell tiny": ("grid.cell=1.0e-300", "grid.cell: must be >= 0.001"),
     # --set list indices

@@ -307,7 +307,7 @@ class CommConfig(StrictModel):
             return v
         try:
             x = float(v) if isinstance(v, int | float | str) else math.nan
-        except ValueError:
+        except (ValueError, OverflowError):  # not a number; an integer beyond any float
             x = math.nan
         if not (x > 0 and math.isfinite(x)):
             raise ValueError(f"must be a positive number of metres or 'unlimited' (got {v!r})")
