@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import json
+import math
 import os
 import subprocess
 import sys
@@ -30,6 +31,7 @@ from fuzz_targets import (
 from hypothesis import given, settings
 from test_report_page import CHROMIUM, playwright_or_skip
 
+from mdcpp_sim.output.replay import team_event_line
 from mdcpp_sim.output.run_folder import MAX_RESULT_BYTES, blocked_mask
 from mdcpp_sim.runner import run
 
@@ -103,6 +105,12 @@ BAD_LINES = [
      + b', 0], "to": [0, 0], "until": 2.0}', "'from' and 'to' are not points"),
     (b'{"t": 3.0, "type": "move", "robot": 1, "mode": "transit", "from": [0, 0], '
      b'"to": [0, 0], "until": 2.0}', "'until' is not a time from its 't' on"),
+    (b'{"t": 1.0, "type": "paused", "robot": 1, "until": 1' + b"0" * 400 + b'}',
+     "'until' is not a time from its 't' on"),  # an integer no float holds
+    (b'{"t": 1.0, "type": "slowed", "robot": 1, "factor": "x"}', "'factor' is not a number > 0"),
+    (b'{"t": 1.0, "type": "slowed", "robot": 1, "factor": 0}', "'factor' is not a number > 0"),
+    (b'{"t": 1.0, "type": "joined", "robot": 1, "at": [1' + b"0" * 400 + b', 0]}',
+     "'at' is not a point [x, y]"),
     (b'{"t": 1.0, "type": "messages", "sent": 3, "dropped": {"loss": "x"}}',
      "'dropped' is not a map of counts"),
     (b'{"t": 1.0, "type": "partition", "robot": 1, "members": "x", "cells": {}}',
@@ -131,6 +139,20 @@ def test_a_trace_line_that_is_not_an_event_of_the_run_is_skipped_and_counted(tmp
                               f"41: "), err
         assert why in err and len(err.splitlines()) == 1, err
         assert (folder / name).read_bytes() == (base_run_folder() / name).read_bytes()
+
+
+@pytest.mark.parametrize("value", [10**400, "x", math.nan, math.inf, None],
+                         ids=["huge integer", "text", "nan", "inf", "null"])
+def test_a_team_event_s_line_leaves_out_a_field_no_float_holds(value):
+    """What a viewer logs of a team event shows what it can of an edited one, never raises."""
+    assert team_event_line({"type": "paused", "robot": 2, "until": value}, 1.0) == \
+        "robot 2 paused at t=1.0 s"
+    assert team_event_line({"type": "slowed", "robot": 2, "factor": value}, 1.0) == \
+        "robot 2 slowed at t=1.0 s"
+    assert team_event_line({"type": "joined", "robot": 2, "at": [value, 0]}, 1.0) == \
+        "robot 2 joined at t=1.0 s"
+    assert team_event_line({"type": "paused", "robot": 2, "until": 3}, 1.0) == \
+        "robot 2 paused at t=1.0 s until t=3.0 s"
 
 
 def test_a_leg_that_would_end_after_the_run_is_taken(tmp_path):

@@ -76,8 +76,16 @@ def _point(p: Any) -> Point:
     return (float(p[0]), float(p[1]))
 
 
-def _time(x: Any) -> float | None:
-    return float(x) if type(x) in (int, float) and math.isfinite(x) else None
+def _number(x: Any) -> float | None:
+    """``x`` as a finite float, or None when it is not one (not a number, NaN, infinite, an
+    integer no float holds): a field of an edited trace, never raised on."""
+    if type(x) not in (int, float):
+        return None
+    try:
+        f = float(x)
+    except OverflowError:
+        return None
+    return f if math.isfinite(f) else None
 
 
 class Replay:
@@ -100,7 +108,7 @@ class Replay:
     def time_of(self, event: dict[str, Any]) -> float:
         """The event's simulated time: its ``t`` if that is a number no earlier than the
         clock, else the clock (an agent's event cannot carry the view back or ahead of it)."""
-        t = _time(event.get("t"))
+        t = _number(event.get("t"))
         return self.t if t is None or t < self.t else t
 
     def apply(self, event: dict[str, Any]) -> list[Moved]:
@@ -196,10 +204,6 @@ def labeller(algorithm: str) -> Callable[[dict[str, Any]], str | None]:
     if spec is None:
         return lambda e: None
     return lambda e: _guarded(spec.label, e)
-
-
-def _number(x: Any) -> float | None:
-    return float(x) if type(x) in (int, float) and math.isfinite(x) else None
 
 
 def team_event_line(event: dict[str, Any], t: float) -> str | None:

@@ -367,6 +367,15 @@ class _EventChecks:
         elif kind == "failed":
             if not (isinstance(e.get("reason", ""), str) and len(e.get("reason", "")) <= MAX_TEXT):
                 return f"{where} 'reason' is not a string"
+        elif kind == "paused":
+            if not _num(e.get("until"), e["t"]):
+                return f"{where} 'until' is not a time from its 't' on"
+        elif kind == "slowed":
+            if not (_num(e.get("factor")) and e["factor"] > 0):
+                return f"{where} 'factor' is not a number > 0"
+        elif kind == "joined":
+            if not _point(e.get("at")):
+                return f"{where} 'at' is not a point [x, y]"
         return None
 
 
