@@ -164,6 +164,32 @@ def test_the_figure_page_and_table_show_an_arm_and_its_change_alike(tmp_path):
             colour
 
 
+def test_an_edited_summary_gives_a_page_of_what_is_well_formed(tmp_path, capsys):
+    """``mdcpp report STUDY_DIR`` trusts nothing in summary.json: an interval that is not
+    numbers is left out, overrides that are not a list of strings are none, a group that is not
+    a map is dropped, and the page's groups and their changes stay aligned."""
+    rows = _rows({"B": [100.0, 120.0], "A1": [50.0, 60.0]})
+    study = load_study(write_study(tmp_path, name="two", baseline="B", arms=[
+        {"label": "B", "algorithm": "sweeping"}, {"label": "A1", "algorithm": "mdcpp"}]))
+    summary = summarise(rows, study.layout(), "two", 2, seed=3, overrides=[])
+    summary["groups"][1]["reduction_vs_baseline"]["ci95"] = ["a", "b"]
+    summary["groups"].insert(0, "not a group")
+    summary["overrides"] = 5
+    (tmp_path / "summary.json").write_text(json.dumps(summary), encoding="utf-8")
+    with (tmp_path / "runs.csv").open("w", encoding="utf-8", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    code, _, err = run_cli(["report", str(tmp_path)], capsys)
+    assert (code, err) == (0, "")
+    page = study_report_data(json.loads((tmp_path / "summary.json").read_text()), rows,
+                             tmp_path)
+    assert [g["arm"] for g in page["summary"]["groups"]] == ["B", "A1"]
+    assert page["changes"] == ["-", "-50.0 %"]
+    assert page["caption"] == "Study two: 2 trials per arm, study seed 3, no --set."
+    assert change_text({"reduction": 10**400}) == "-"
+
+
 # --- a real study: what it records, --quiet, resume and --force ------------------------------
 
 

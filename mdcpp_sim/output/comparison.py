@@ -67,18 +67,22 @@ def change_text(reduction: Mapping[str, Any] | None, interval: bool = True) -> s
     ``-47.5 %``, with its 95 % interval ``[-50.1, -44.9]`` when it has one and ``interval``
     (``-`` without a reduction; the page reads ``summary.json`` trusting nothing in it)."""
     try:
-        text = f"{_pct(-float(reduction['reduction']))} %"  # type: ignore[index]
-    except (KeyError, TypeError, ValueError):  # none (or not one mdcpp wrote)
+        text = f"{_pct(reduction['reduction'])} %"  # type: ignore[index]
+    except (KeyError, TypeError, ValueError, OverflowError):  # none (or not one mdcpp wrote)
         return "-"
     ci = reduction.get("ci95") if interval and isinstance(reduction, Mapping) else None
     if isinstance(ci, list | tuple) and len(ci) == 2:
-        text += f" [{_pct(-float(ci[1]))}, {_pct(-float(ci[0]))}]"
+        try:
+            text += f" [{_pct(ci[1])}, {_pct(ci[0])}]"
+        except (TypeError, ValueError, OverflowError):  # not numbers: no interval shown
+            pass
     return text
 
 
-def _pct(x: float) -> str:
-    """A fraction as a signed percentage with one decimal (``+0.0`` for no change at all)."""
-    value = round(100 * x, 1)
+def _pct(reduction: Any) -> str:
+    """A reduction as the signed change, a percentage with one decimal (``+0.0`` for no
+    change at all); raises on what is not a number."""
+    value = round(-100 * float(reduction), 1)
     return f"{value + 0.0:+.1f}"  # -0.0 + 0.0 is 0.0: no "-0.0"
 
 
@@ -87,5 +91,7 @@ def caption(summary: Mapping[str, Any]) -> str:
     text = f"Study {summary.get('study')}: {summary.get('trials')} trials per arm"
     if summary.get("seed") is not None:
         text += f", study seed {summary['seed']}"
-    sets = summary.get("overrides") or []
+    sets = summary.get("overrides")
+    if not (isinstance(sets, list) and all(isinstance(o, str) for o in sets)):
+        sets = []  # none, or not what mdcpp writes (the page trusts nothing in summary.json)
     return text + ("".join(f", --set {o}" for o in sets) if sets else ", no --set") + "."

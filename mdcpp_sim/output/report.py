@@ -442,10 +442,11 @@ def write_run_report(run_dir: Path, say: Callable[[str], None] = warn_on_stderr)
 
 def study_report_data(summary: dict[str, Any], rows: list[dict[str, str]],
                       study_dir: Path) -> dict[str, Any]:
-    """What the study page embeds: the summary's groups, each run's row (its numbers, and the
-    relative link to its run page when the study kept one, ``RUNS_KEPT``), each arm's colour
-    and each group's change against the baseline as the figure says them
-    (:mod:`~mdcpp_sim.output.comparison`), and the line saying what the study ran with."""
+    """What the study page embeds: the summary with its groups (those that are maps: the
+    page's, each with its change), each run's row (its numbers, and the relative link to its
+    run page when the study kept one, ``RUNS_KEPT``), each arm's colour and each group's change
+    against the baseline as the figure says them (:mod:`~mdcpp_sim.output.comparison`), and the
+    line saying what the study ran with."""
     def num(v: str) -> float | None:
         try:
             x = float(v)
@@ -466,8 +467,10 @@ def study_report_data(summary: dict[str, Any], rows: list[dict[str, str]],
                      "page": link})
     # runs.csv holds rows in the order the workers finished them: the page must not
     runs.sort(key=lambda r: (r["arm"], r["sweep_value"], r["trial"]))
-    groups = [g for g in summary.get("groups") or [] if isinstance(g, dict)]
-    return {"summary": summary, "runs": runs, "runs_kept": any(r["page"] for r in runs),
+    listed = summary.get("groups")
+    groups = [g for g in listed if isinstance(g, dict)] if isinstance(listed, list) else []
+    return {"summary": {**summary, "groups": groups}, "runs": runs,  # the page's groups
+            "runs_kept": any(r["page"] for r in runs),
             "colours": arm_colours(list(dict.fromkeys(str(g.get("arm")) for g in groups)),
                                    rows),
             "changes": [change_text(g.get("reduction_vs_baseline")) for g in groups],
