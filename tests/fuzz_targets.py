@@ -198,7 +198,7 @@ def check_scenario_data(data: Any) -> str:
 def _check_loaded(sc: Any) -> None:
     """A loaded scenario validates again to itself, and every deployment can send it (the
     kernel welcomes remote agents with it in msgpack)."""
-    assert validate_scenario(sc.to_dict(), "<again>") == sc
+    assert validate_scenario(sc.to_dict(), "<again>").to_dict() == sc.to_dict()
     msgpack.packb(sc.to_dict())
 
 

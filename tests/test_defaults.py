@@ -19,7 +19,7 @@ from conftest import TABLE1
 
 import mdcpp_sim
 from mdcpp_sim.errors import ScenarioError
-from mdcpp_sim.runner.runs import note_failures
+from mdcpp_sim.runner.runs import load, note_failures
 from mdcpp_sim.scenario import Scenario, validate_scenario
 from mdcpp_sim.scenario.loading import read_yaml
 
@@ -56,8 +56,31 @@ def test_auto_is_chosen_from_the_scenario_and_written_as_chosen(range_m, events,
         assert (sc.algorithm.failures, sc.algorithm.idle) == (failures, idle)
         section = sc.to_dict()["algorithm"]
         assert (section["failures"], section["idle"]) == (failures, idle)
-        assert validate_scenario(sc.to_dict(), "<again>") == sc  # resolving again: no change
+        again = validate_scenario(sc.to_dict(), "<again>")
+        assert again.to_dict() == sc.to_dict()  # resolving again: no change
         assert Scenario(**three(range_m, events, **written)) == sc  # constructed, not loaded
+
+
+@pytest.mark.parametrize(("change", "failures", "idle"), [
+    (["comm.range=80"], "ignore", "rendezvous"),
+    (["events=[{t: 800, robot: 2, do: fail}]"], "reclaim", "wait"),
+])
+def test_auto_is_chosen_again_for_a_validated_scenario_changed_by_overrides(change, failures,
+                                                                           idle, tmp_path):
+    """A Scenario object changed by overrides chooses as the same data as a mapping does, and
+    result.json records what it chose; a value written in the scenario stays as written."""
+    sc = validate_scenario(three())
+    assert (sc.algorithm.failures, sc.algorithm.idle) == ("ignore", "wait")
+    for source in (sc, three()):
+        changed = load(source, overrides=change)
+        assert (changed.algorithm.failures, changed.algorithm.idle) == (failures, idle)
+        assert load(changed, seed=5).algorithm == changed.algorithm
+    r = mdcpp_sim.run(sc, overrides=change, out=tmp_path / "run", figures=False, report=False)
+    written = json.loads((tmp_path / "run" / "result.json").read_text())["config"]["algorithm"]
+    assert (written["failures"], written["idle"]) == (failures, idle) == (
+        r.result["config"]["algorithm"]["failures"], r.result["config"]["algorithm"]["idle"])
+    kept = validate_scenario(three(failures="ignore", idle="wait"))
+    assert load(kept, overrides=change).algorithm == kept.algorithm
 
 
 @pytest.mark.parametrize("written", [{"failures": "ignore"}, {"idle": "wait"},

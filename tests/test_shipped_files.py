@@ -51,7 +51,7 @@ def test_scenario_files_validate(path):
             if "start" in robot:
                 robot["start"] = [robot["start"][0] - ox, robot["start"][1] - oy]
     assert differences(given, sc.to_dict()) == []
-    assert type(sc).model_validate(sc.to_dict()) == sc
+    assert type(sc).model_validate(sc.to_dict()).to_dict() == sc.to_dict()
 
 
 @pytest.mark.parametrize("path", [p for p in FILES if is_study(p)], ids=lambda p: p.name)

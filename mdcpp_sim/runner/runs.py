@@ -100,7 +100,9 @@ def load(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | 
          say: Say | None = None) -> Scenario:
     """The validated scenario of a file, plain data or a :class:`Scenario`, with
     ``algorithm`` (``--algorithm``: another algorithm with its defaults), ``overrides``
-    (``--set``) and ``seed`` applied, refused if a run of it would be over ``budget``
+    (``--set``) and ``seed`` applied (to a :class:`Scenario`'s options as given: each
+    ``auto`` is chosen again for the changed scenario), refused if a run of it would be over
+    ``budget``
     (:mod:`mdcpp_sim.scenario.budget`; None: no budget); problems are
     :class:`~mdcpp_sim.errors.InputError`\\ s naming the file (``<scenario>`` for data) and the
     field. ``say`` is told what a map file holds that the user should know (obstacles it
@@ -113,7 +115,7 @@ def load(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | 
             if budget is not None:  # checked as data: the model's own checks are cheap
                 validate_scenario(scenario.to_dict(), "<scenario>", budget)
             return scenario
-        data = scenario.to_dict()
+        data = scenario.to_dict(as_given=True)  # its auto options chosen again, for the change
     elif isinstance(scenario, Mapping):
         data = copy.deepcopy(dict(scenario))
     else:

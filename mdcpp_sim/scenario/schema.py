@@ -15,6 +15,7 @@ from typing import Annotated, Any, Literal
 from pydantic import (
     BeforeValidator,
     Field,
+    PrivateAttr,
     SerializeAsAny,
     SerializerFunctionWrapHandler,
     ValidationInfo,
@@ -363,6 +364,8 @@ class Scenario(StrictModel):
     algorithm: AlgorithmSection
     limits: LimitsConfig = LimitsConfig()
     events: list[TeamEvent] = Field(default_factory=list)  # scheduled team events
+    # the algorithm section as given, before resolve: what a changed copy resolves again
+    _given_algorithm: AlgorithmParams | None = PrivateAttr(None)
 
     @model_validator(mode="after")
     def _algorithm_defaults(self) -> Scenario:
@@ -371,7 +374,9 @@ class Scenario(StrictModel):
         what the agents receive and ``result.json`` records. Runs first of the validators
         after the fields (pydantic runs them in the order they are defined). Set in place, as
         a frozen dataclass's ``__post_init__`` does, so that ``Scenario(...)`` resolves them
-        too (pydantic cannot replace the instance ``__init__`` makes)."""
+        too (pydantic cannot replace the instance ``__init__`` makes). The section as given
+        is kept for :meth:`to_dict` ``(as_given=True)``."""
+        self._given_algorithm = self.algorithm
         resolved = self.algorithm.resolve(self.facts())
         if resolved != self.algorithm:
             object.__setattr__(self, "algorithm", resolved)
@@ -491,9 +496,15 @@ class Scenario(StrictModel):
         g = self.grid
         return Grid(g.nx, g.ny, g.cell, g.blocked_cells())
 
-    def to_dict(self) -> dict[str, Any]:
-        """The resolved scenario as plain data."""
-        return self.model_dump(mode="json", by_alias=True)
+    def to_dict(self, *, as_given: bool = False) -> dict[str, Any]:
+        """The resolved scenario as plain data. ``as_given``: with the algorithm section as it
+        was given, its scenario-dependent defaults (``auto``) not yet chosen: the data to
+        change (an override, a seed) and validate again, so that they are chosen for the
+        changed scenario."""
+        data = self.model_dump(mode="json", by_alias=True)
+        if as_given and self._given_algorithm is not None:
+            data["algorithm"] = self._given_algorithm.model_dump(mode="json", by_alias=True)
+        return data
 
     def meaning(self) -> dict[str, Any]:
         """What determines a run's result: the resolved scenario without ``comm.zenoh``, which
