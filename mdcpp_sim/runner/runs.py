@@ -102,10 +102,9 @@ def load(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | 
     ``algorithm`` (``--algorithm``: another algorithm with its defaults), ``overrides``
     (``--set``) and ``seed`` applied (to a :class:`Scenario`'s options as given: each
     ``auto`` is chosen again for the changed scenario), refused if a run of it would be over
-    ``budget``
-    (:mod:`mdcpp_sim.scenario.budget`; None: no budget); problems are
-    :class:`~mdcpp_sim.errors.InputError`\\ s naming the file (``<scenario>`` for data) and the
-    field. ``say`` is told what a map file holds that the user should know (obstacles it
+    ``budget`` (:mod:`mdcpp_sim.scenario.budget`; None: no budget); problems are
+    :class:`~mdcpp_sim.errors.InputError`\\ s naming the file (``<scenario>`` for data) and
+    the field. ``say`` is told what a map file holds that the user should know (obstacles it
     leaves out)."""
     if isinstance(scenario, str | os.PathLike):
         return load_scenario(scenario, list(overrides), seed=seed, algorithm=algorithm,
