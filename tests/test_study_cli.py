@@ -78,6 +78,28 @@ def test_a_bad_set_names_the_set_and_the_arm(override, said, tmp_path, capsys):
     assert (code, err) == (2, f"mdcpp: error: {path}: arms[0] (S): --set {override}: {said}\n")
 
 
+def test_a_set_of_the_seed_is_refused_pointing_to_seed(tmp_path, capsys):
+    code, _, err = run_cli(["study", str(write_study(tmp_path)), "--set", "seed=5"], capsys)
+    assert (code, err) == (2, "mdcpp: error: --set seed=5: a study's run seeds derive from the "
+                              "study seed (each trial's): give --seed N to change it\n")
+
+
+def test_a_set_of_an_algorithm_option_reaches_each_arm_s_algorithm(tmp_path, capsys):
+    """The base runs sweeping; the arms run MDCPP: the option reaches them. An arm whose
+    algorithm has no such option refuses it, naming the arm."""
+    mdcpp = [{"label": "M", "algorithm": "mdcpp"},
+             {"label": "N", "algorithm": "mdcpp", "set": ["comm.range=30"]}]
+    plan = make_plan(load_study(write_study(tmp_path, arms=mdcpp, baseline="M"),
+                                overrides=["algorithm.idle=seek"]), 1)
+    assert [t.scenario["algorithm"]["idle"] for t in plan] == ["seek", "seek"]
+    path = write_study(tmp_path, arms=[*ARMS, *mdcpp])
+    code, _, err = run_cli(["study", str(path), "--set", "algorithm.idle=seek"], capsys)
+    assert (code, err) == (2, f"mdcpp: error: {path}: arms[0] (S): --set algorithm.idle=seek: "
+                              f"algorithm.idle: unknown key: not an option of sweeping "
+                              f"(mdcpp algorithms sweeping lists its options; --algorithm "
+                              f"sweeping runs it with its defaults)\n")
+
+
 def test_a_negative_seed_is_refused(tmp_path, capsys):
     code, _, err = run_cli(["study", str(write_study(tmp_path)), "--seed", "-1"], capsys)
     assert (code, err) == (2, "mdcpp: error: --seed -1: a study seed is a whole number >= 0\n")

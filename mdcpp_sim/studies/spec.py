@@ -186,8 +186,9 @@ def load_study(path: str | Path, budget: Budget | None = DEFAULT_BUDGET,
 def check_overrides(spec: StudySpec, overrides: Sequence[str], source: str) -> None:
     """Refuse a ``--set`` of a field that an arm's ``set``, an arm's ``algorithm``
     (``algorithm.name``) or the sweep sets too, or that holds or is inside one: what the arms
-    and the sweep vary is the study, and one of the two would be silently lost. The file's
-    own ``set`` is overridden (it is applied before)."""
+    and the sweep vary is the study, and one of the two would be silently lost; and one of
+    ``seed``, which every run takes from its trial (``--seed`` sets the study seed). The
+    file's own ``set`` is overridden (it is applied before)."""
     varied: list[tuple[tuple[str | int, ...], str]] = [(("algorithm", "name"),
                                                         "every arm's algorithm sets")]
     texts = [(t, f"arms[{k}] ({arm.label}) sets") for k, arm in enumerate(spec.arms)
@@ -199,6 +200,9 @@ def check_overrides(spec: StudySpec, overrides: Sequence[str], source: str) -> N
             varied.append((tuple(parse_override(text)[0]), who))
     for text in overrides:
         path = parse_override(text)[0]
+        if path[0] == "seed":
+            raise ScenarioError(f"--set {text}: a study's run seeds derive from the study seed "
+                                f"(each trial's): give --seed N to change it")
         for field, who in varied:
             if overlaps(path, field):
                 raise ScenarioError(
@@ -212,10 +216,10 @@ def arm_values(spec: StudySpec, arm: ArmSpec) -> list[Any]:
 
 
 def study_scenario(study: Study, arm: ArmSpec, value: Any, seed: int) -> dict[str, Any]:
-    """The validated scenario data of one run: the base, the study's overrides and the
-    command line's, the arm's algorithm
-    (:func:`~mdcpp_sim.scenario.overrides.switch_algorithm`) and overrides, the sweep value
-    (None: no sweep) and the run seed."""
+    """The validated scenario data of one run: the base, the study's overrides, the arm's
+    algorithm (:func:`~mdcpp_sim.scenario.overrides.switch_algorithm`), the command line's
+    overrides (after the switch, so that a ``--set algorithm.<option>`` reaches every arm's
+    algorithm), the arm's overrides, the sweep value (None: no sweep) and the run seed."""
     spec = study.spec
     k = spec.arms.index(arm)
     data = copy.deepcopy(study.base_data)
@@ -228,8 +232,8 @@ def study_scenario(study: Study, arm: ArmSpec, value: Any, seed: int) -> dict[st
         where += f" at sweep value {sweep_label(value)}"
     try:
         apply_overrides(data, spec.overrides)
-        ours = apply_overrides(data, study.overrides)
         switch_algorithm(data, arm.algorithm)
+        ours = apply_overrides(data, study.overrides)
         apply_overrides(data, texts)
         data["seed"] = seed
         try:
