@@ -102,7 +102,7 @@ def test_a_set_of_an_algorithm_option_reaches_each_arm_s_algorithm(tmp_path, cap
 
 def test_a_negative_seed_is_refused(tmp_path, capsys):
     code, _, err = run_cli(["study", str(write_study(tmp_path)), "--seed", "-1"], capsys)
-    assert (code, err) == (2, "mdcpp: error: --seed -1: a study seed is a whole number >= 0\n")
+    assert (code, err) == (2, "mdcpp: error: --seed -1: seed: must be >= 0 (got -1)\n")
 
 
 def test_set_and_seed_reach_every_run_after_the_file_s_set(tmp_path):

@@ -21,7 +21,7 @@ from typing import Annotated, Any
 
 from pydantic import Field, field_validator, model_validator
 
-from mdcpp_sim.errors import InputError, ScenarioError
+from mdcpp_sim.errors import ScenarioError
 from mdcpp_sim.scenario import (
     AlgorithmUnavailable,
     FieldError,
@@ -166,10 +166,9 @@ def load_study(path: str | Path, budget: Budget | None = DEFAULT_BUDGET,
     data = read_yaml(path)
     refuse_other_kind(data, path, "study")
     spec = validate(StudySpec, data, str(path))
-    if seed is not None:
-        if seed < 0:
-            raise InputError(f"--seed {seed}: a study seed is a whole number >= 0")
-        spec = spec.model_copy(update={"seed": seed})
+    if seed is not None:  # validated as the file's seed is
+        spec = validate(StudySpec, {**spec.model_dump(by_alias=True), "seed": seed},
+                        f"--seed {seed}")
     base_path = Path(path).parent / spec.base
     if not base_path.is_file():
         raise ScenarioError(f"{path}: base: no scenario file {base_path}")
