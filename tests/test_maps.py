@@ -3,6 +3,7 @@ shipped maps that never enter an obstacle and cover every free cell once."""
 
 from __future__ import annotations
 
+import copy
 import itertools
 import json
 import math
@@ -545,6 +546,19 @@ def test_positions_in_the_map_frame_are_moved_into_the_grids(tmp_path):
     msg = bad(tmp_path, grid, frame="map", events=[{**events[0], "start": [0.25, 2.5]}],
               robots={"jitter": 0.0, "team": team})
     assert "events[0].start: (0.25, 2.5) in the map's frame (frame: map) is outside" in msg
+
+
+def test_moving_positions_into_the_grid_s_frame_leaves_the_data_given_as_it_was():
+    """Validating one ``frame: map`` dict twice gives one scenario: the first moved no start
+    of the caller's (robots without a ``start`` of their own, so its team is copied)."""
+    team = [{**TABLE1[0], "start": [115.0, 205.0]}, TABLE1[1]]
+    data = scenario_dict(frame="map", robots={"team": team})
+    data["grid"] |= {"origin": [100.0, 200.0]}
+    given = copy.deepcopy(data)
+    first = validate_scenario(data)
+    assert data == given
+    assert first.robots.team[0].start == (15.0, 5.0)
+    assert validate_scenario(data).to_dict() == first.to_dict()
 
 
 def test_the_map_frame_without_a_map_and_a_corner_given_twice(tmp_path):

@@ -121,7 +121,7 @@ def in_grid_frame(data: Any) -> tuple[Any, str]:
 
     out = {**data, "frame": "grid"}
     if isinstance(robots, dict):
-        out["robots"] = with_start(robots)
+        out["robots"] = dict(with_start(robots))  # a copy: the caller's team stays as given
         if isinstance(robots.get("team"), list):
             out["robots"]["team"] = [with_start(r) for r in robots["team"]]
     if isinstance(data.get("events"), list):
