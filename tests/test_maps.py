@@ -232,6 +232,21 @@ def bad(tmp_path: Path, grid: dict, **changes) -> str:
     return str(e.value)
 
 
+@pytest.mark.parametrize(("override", "said"), [
+    ("robots.team[0].start=[0.0,0.0]", "robots.team[0].start: (0.0, 0.0) in the map's frame "
+     "(frame: map) is inside a blocked cell (grid.blocked holds the cells of grid.map.file "
+     "maps/turtlebot3_world.yaml)"),
+    ("grid.map.occupied_fraction=3", "grid.map.occupied_fraction: must be < 1.0 (got 3)"),
+    ("grid.map=5", "grid.map: must be a mapping (got 5)"),
+    ("grid.origin=[0,0]", "grid.origin: with a grid.map, the grid's corner in the map's frame "
+     "is grid.map.origin (by default the map's own origin)"),
+])
+def test_a_bad_set_on_a_map_scenario_is_blamed_on_the_set(override, said, capsys):
+    code = main(["validate", str(ROOT / "scenarios" / "maps_turtlebot3.yaml"), "--set",
+                 override])
+    assert (code, capsys.readouterr().err) == (2, f"mdcpp: error: --set {override}: {said}\n")
+
+
 def test_enclosed_pocket_start_in_obstacle_and_bad_files(tmp_path, capsys):
     pocket = {"nx": 4, "ny": 4, "cell": 10.0, "blocked": [
         {"from": [2, 2], "to": [3, 2]}, [2, 3]]}  # cell (3, 3) is walled in (corners not cut)

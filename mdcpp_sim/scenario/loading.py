@@ -15,7 +15,7 @@ from typing import Any
 
 import yaml
 
-from mdcpp_sim.errors import ScenarioError
+from mdcpp_sim.errors import Problem, ScenarioError
 from mdcpp_sim.scenario.budget import DEFAULT_BUDGET, Budget
 from mdcpp_sim.scenario.maps import map_config, resolve_map
 from mdcpp_sim.scenario.overrides import apply_overrides, blame_overrides, switch_algorithm
@@ -84,16 +84,18 @@ def validate_scenario(data: dict[str, Any], source: str = "<scenario>",
     check_numbers(data, source)  # with their whole field path, before the map's own checks
     cfg = map_config(grid["map"], source)
     if "origin" in grid:
-        raise ScenarioError(f"{source}: grid.origin: with a grid.map, the grid's corner in the "
-                            "map's frame is grid.map.origin (by default the map's own origin)")
+        raise ScenarioError.of([Problem(source, "grid.origin", "with a grid.map, the grid's "
+                                        "corner in the map's frame is grid.map.origin (by "
+                                        "default the map's own origin)")])
     bare = {**data, "grid": {k: v for k, v in grid.items() if k != "map"}}
     first = validate(Scenario, bare, source, context={"budget": budget, "map": True})
     resolved, frame = in_grid_frame(resolve_map(bare, first, cfg, source, budget, say))
     try:
         return validate(Scenario, resolved, source, context={"frame": frame})
     except ScenarioError as e:
-        raise ScenarioError(f"{e} (grid.blocked holds the cells of grid.map.file {cfg.file})"
-                            ) from None
+        note = f" (grid.blocked holds the cells of grid.map.file {cfg.file})"
+        raise ScenarioError.of([Problem(p.source, p.path, p.what + note) for p in e.problems]
+                               ) from None
 
 
 def in_grid_frame(data: Any) -> tuple[Any, str]:

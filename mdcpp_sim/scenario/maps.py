@@ -43,7 +43,7 @@ import yaml
 from pydantic import Field
 
 from mdcpp_sim.api.params import StrictModel
-from mdcpp_sim.errors import ScenarioError
+from mdcpp_sim.errors import Problem, ScenarioError
 from mdcpp_sim.scenario.budget import MEMORY_MAX, Budget
 from mdcpp_sim.scenario.validation import load_yaml, validate
 
@@ -98,8 +98,14 @@ scaled with the budget's memory, unlimited without one."""
 
 
 def map_config(raw: Any, source: str) -> MapConfig:
-    """``grid.map`` validated (errors name ``source`` and ``grid.map``)."""
-    return validate(MapConfig, raw, f"{source}: grid.map")
+    """``grid.map`` validated; each problem names ``source`` and its field's whole path
+    (``grid.map.file``), as a scenario's do, so that it can be blamed on a ``--set``."""
+    try:
+        return validate(MapConfig, raw, source)
+    except ScenarioError as e:
+        raise ScenarioError.of([Problem(p.source, "grid.map" + (
+            "" if p.path == "(top level)" else f".{p.path}"), p.what) for p in e.problems]
+                               ) from None
 
 
 def resolve_map(bare: dict[str, Any], sc: Any, cfg: MapConfig, source: str,
