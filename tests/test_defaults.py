@@ -149,9 +149,28 @@ def test_options_that_auto_leaves_idle_are_refused_saying_what_auto_chose():
     assert validate_scenario(three(30.0, heartbeat_s=5.0)).algorithm.heartbeat_s == 5.0
 
 
+def test_an_event_at_or_after_the_end_of_the_run_is_no_failure():
+    for t in (100, 5000):  # limits.max_time_s: 100
+        late = {**FAIL, "t": t}
+        sc = validate_scenario(three(events=[late]) | {"limits": {"max_time_s": 100}})
+        assert not sc.facts().robot_fails and sc.robots_lost() == []
+        assert sc.algorithm.failures == "ignore"
+    sc = validate_scenario(three(events=[{**FAIL, "t": 99.5}]) | {"limits": {"max_time_s": 100}})
+    assert sc.robots_lost() == [2] and sc.algorithm.failures == "reclaim"
+    pause = {**PAUSE, "t": 100, "until": 400}  # would begin as the run ends
+    assert not validate_scenario(three(events=[pause]) | {"limits": {"max_time_s": 100}}
+                                 ).facts().robot_pauses
+
+
 def test_the_note_on_failures_is_said_only_when_the_team_keeps_a_silent_robots_cells():
     said: list[str] = []
     note_failures(validate_scenario(three(events=[FAIL])), said.append)
     assert said == []
+    note_failures(validate_scenario(three(events=[PAUSE])), said.append)  # it resumes
+    assert said == []
+    to_the_end = {**FOR_GOOD, "robot": 2, "until": 1000}
+    note_failures(validate_scenario(three(events=[PAUSE, to_the_end], failures="ignore")
+                                    | {"limits": {"max_time_s": 1000}}), said.append)
+    assert len(said) == 1 and said.pop().startswith("note: robot 2 fails (events) and")
     note_failures(validate_scenario(three(events=[FAIL], failures="ignore")), said.append)
     assert len(said) == 1 and said[0].endswith("set algorithm.failures: reclaim")

@@ -466,7 +466,7 @@ def test_validation_notes_failures_ignore_with_failing_robots(tmp_path, capsys):
     (tmp_path / "s.yaml").write_text(yaml.safe_dump(
         paper([{"t": 900, "robot": 3, "do": "fail"}])))
     assert main(["validate", str(tmp_path / "s.yaml")]) == 0
-    assert ("note: robot 3 fails or pauses (events) and the team will not take over their cells "
+    assert ("note: robot 3 fails (events) and the team will not take over their cells "
             "with these mdcpp options") in capsys.readouterr().err
     assert main(["validate", str(tmp_path / "s.yaml"), "--set",
                  "algorithm.failures=reclaim"]) == 0

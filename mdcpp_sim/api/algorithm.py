@@ -157,7 +157,7 @@ class AlgorithmSpec:
     on_failure: Callable[[AlgorithmParams], OnFailure] = _orphan
     failure_hint: str = ""
     """What a user can set so that a failed robot's cells are taken over (with
-    :attr:`OnFailure.ORPHAN` options), said when a scenario's robots fail or pause."""
+    :attr:`OnFailure.ORPHAN` options), said when a scenario's robots fail for good."""
     docs: str = ""
     """Where the algorithm is described (a path or a link)."""
     colour: str = ""

@@ -96,8 +96,8 @@ class ScenarioFacts:
     comm_range_m: float
     """``comm.range`` in metres; ``math.inf`` when unlimited."""
     robot_fails: bool
-    """Some robot stops for good: a ``fail`` team event, or a ``pause`` that lasts to the end of
-    the run (until ``limits.max_time_s`` or later)."""
+    """Some robot stops for good within the run: a ``fail`` team event, or a ``pause`` that
+    lasts to the end of the run (until ``limits.max_time_s`` or later), before that end."""
     robot_pauses: bool
     """Some robot pauses and resumes within the run (a ``pause`` team event): it falls silent
     for a while, keeping its cells."""

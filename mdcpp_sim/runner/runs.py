@@ -146,15 +146,15 @@ def map_line(grid: GridConfig) -> str | None:
 
 
 def note_failures(sc: Scenario, say: Say) -> None:
-    """Robots that fail or pause, with options under which the team does not take their cells
-    over though the algorithm could: say so, and how (not an error: the paper's model, and a
-    valid study)."""
+    """Robots that fail for good (:meth:`Scenario.robots_lost`: a pause that ends is no
+    failure), with options under which the team does not take their cells over though the
+    algorithm could: say so, and how (not an error: the paper's model, and a valid study)."""
     algorithm = algorithm_spec(sc.algorithm.name)
-    silent = sorted({e.robot for e in sc.events if e.do in ("fail", "pause")})
-    if (silent and algorithm.failure_hint
+    lost = sc.robots_lost()
+    if (lost and algorithm.failure_hint
             and algorithm.on_failure(sc.algorithm) is OnFailure.ORPHAN):
-        who = (f"robots {', '.join(map(str, silent))} fail or pause" if len(silent) > 1
-               else f"robot {silent[0]} fails or pauses")
+        who = (f"robots {', '.join(map(str, lost))} fail" if len(lost) > 1
+               else f"robot {lost[0]} fails")
         say(f"note: {who} (events) and the team will not take over their cells with these "
             f"{algorithm.name} options (a failure that leaves cells stops the run "
             f"incomplete); {algorithm.failure_hint}")

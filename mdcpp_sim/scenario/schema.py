@@ -383,14 +383,25 @@ class Scenario(StrictModel):
         return self
 
     def facts(self) -> ScenarioFacts:
-        """What this scenario says that an algorithm's defaults may depend on: a pause that
-        lasts to the end of the run (``until`` at or after ``limits.max_time_s``) is a robot
-        that fails, one that ends is a pause."""
+        """What this scenario says that an algorithm's defaults may depend on: which robots
+        fail (:meth:`robots_lost`), and whether one pauses and resumes within the run."""
         end = self.limits.max_time_s
-        for_good = [e.do == "fail" or (e.do == "pause" and e.until is not None and e.until >= end)
-                    for e in self.events if e.do in ("fail", "pause")]
-        return ScenarioFacts(comm_range_m=self.comm.range_m, robot_fails=any(for_good),
-                             robot_pauses=not all(for_good))
+        return ScenarioFacts(comm_range_m=self.comm.range_m, robot_fails=bool(self.robots_lost()),
+                             robot_pauses=any(e.do == "pause" and e.t < end
+                                              and not self._for_good(e) for e in self.events))
+
+    def robots_lost(self) -> list[int]:
+        """The robots that stop for good within the run, in id order: a ``fail``, or a
+        ``pause`` that lasts to the end of the run (``until`` at or after
+        ``limits.max_time_s``), at a time before that end (an event at or after it never
+        happens)."""
+        end = self.limits.max_time_s
+        return sorted({e.robot for e in self.events if e.t < end and self._for_good(e)})
+
+    def _for_good(self, e: TeamEvent) -> bool:
+        """Whether team event ``e``, if it happens, stops its robot to the end of the run."""
+        return e.do == "fail" or (e.do == "pause" and e.until is not None
+                                  and e.until >= self.limits.max_time_s)
 
     @model_validator(mode="after")
     def _cross_checks(self, info: ValidationInfo) -> Scenario:
