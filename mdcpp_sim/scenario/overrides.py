@@ -114,13 +114,6 @@ def apply_overrides(data: dict[str, Any], texts: Sequence[str]) -> list[Override
     return done
 
 
-def overlaps(a: Sequence[str | int], b: Sequence[str | int]) -> bool:
-    """Whether setting field path ``a`` and field path ``b`` touch the same value (one is the
-    other, or holds it)."""
-    n = min(len(a), len(b))
-    return tuple(a[:n]) == tuple(b[:n])
-
-
 def blame_overrides(e: ScenarioError, overrides: Sequence[Override]) -> ScenarioError:
     """``e`` with each problem in a field one of ``overrides`` set (the field, or one inside
     it) said of that ``--set`` instead of the file: ``--set comm.range=80m: comm.range: must
@@ -129,13 +122,15 @@ def blame_overrides(e: ScenarioError, overrides: Sequence[Override]) -> Scenario
         return e
     out = []
     for p in e.problems:
-        by = next((o for o in reversed(overrides) if _within(p.path, o.field)), None)
+        by = next((o for o in reversed(overrides) if within(p.path, o.field)), None)
         out.append(p if by is None else Problem(f"--set {by.text}", p.path, p.what))
     return ScenarioError.of(out)
 
 
-def _within(path: str, field: str) -> bool:
-    """Whether field path ``path`` (as written) is ``field`` or inside it."""
+def within(path: str, field: str) -> bool:
+    """Whether field path ``path`` is ``field`` or inside it, both as a user writes them
+    (``robots.team[2].v_det`` is within ``robots.team``; ``comm.ranges`` is not within
+    ``comm.range``)."""
     return path == field or path.startswith((f"{field}.", f"{field}["))
 
 

@@ -36,9 +36,9 @@ from mdcpp_sim.scenario.budget import DEFAULT_BUDGET, Budget
 from mdcpp_sim.scenario.loading import refuse_other_kind
 from mdcpp_sim.scenario.overrides import (
     blame_overrides,
-    overlaps,
     parse_override,
     switch_algorithm,
+    within,
 )
 from mdcpp_sim.scenario.validation import fmt_path
 from mdcpp_sim.studies.layout import Layout, sweep_label
@@ -188,24 +188,24 @@ def check_overrides(spec: StudySpec, overrides: Sequence[str], source: str) -> N
     and the sweep vary is the study, and one of the two would be silently lost; and one of
     ``seed``, which every run takes from its trial (``--seed`` sets the study seed). The
     file's own ``set`` is overridden (it is applied before)."""
-    varied: list[tuple[tuple[str | int, ...], str]] = [(("algorithm", "name"),
-                                                        "every arm's algorithm sets")]
+    varied: list[tuple[str, str]] = [("algorithm.name", "every arm's algorithm sets")]
     texts = [(t, f"arms[{k}] ({arm.label}) sets") for k, arm in enumerate(spec.arms)
              for t in arm.overrides]
     if spec.sweep is not None:
         texts.append((f"{spec.sweep.key}=0", "the sweep varies"))
     for text, who in texts:
         with contextlib.suppress(ScenarioError):  # a malformed one: the arm's check says so
-            varied.append((tuple(parse_override(text)[0]), who))
+            varied.append((fmt_path(parse_override(text)[0]), who))
     for text in overrides:
         path = parse_override(text)[0]
+        key = fmt_path(path)
         if path[0] == "seed":
             raise ScenarioError(f"--set {text}: a study's run seeds derive from the study seed "
                                 f"(each trial's): give --seed N to change it")
         for field, who in varied:
-            if overlaps(path, field):
+            if within(key, field) or within(field, key):  # one is, or holds, the other
                 raise ScenarioError(
-                    f"--set {text}: {source}: {who} {fmt_path(field)}; a --set may not change "
+                    f"--set {text}: {source}: {who} {field}; a --set may not change "
                     f"what the arms or the sweep vary (edit the study file, or a copy of it)")
 
 
