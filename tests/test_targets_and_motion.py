@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from mdcpp_sim.api.grid import Grid
+from mdcpp_sim.api.grid import Grid, is_point
 from mdcpp_sim.kernel.motion import in_cell_part, split_leg
 from mdcpp_sim.kernel.targets import random_targets
 from mdcpp_sim.scenario import RandomTargets
@@ -55,3 +55,15 @@ def test_leg_split():
     assert part.travelled == pytest.approx(2.0)
     assert part.position(2.5) == pytest.approx((6.0, 5.0))
     assert math.isclose(part.duration * part.speed, 5.0)  # the nominal length, c/2
+
+
+@pytest.mark.parametrize(("p", "ok"), [
+    ([1.0, -2], True), ((0, 0.5), True), ([1e308, -1e308], True),
+    ([math.nan, 0.0], False), ([math.inf, 0.0], False), ([10**400, 0], False),
+    ([True, 0.0], False), ([0.0], False), ([0.0, 1.0, 2.0], False), ("xy", False), (None, False),
+])
+def test_a_point_read_from_outside_is_two_finite_numbers(p, ok):
+    """One check for every reader (the scenario's map frame, the wire, a run folder): it never
+    raises, not even on an integer no float holds."""
+    assert is_point(p) is ok
+    assert is_point([2e12, 0.0], 1e12) is False and is_point([1e12, 0.0], 1e12) is True

@@ -10,6 +10,7 @@ This module is pure geometry, shared by the kernel and by robot logic.
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
@@ -17,6 +18,15 @@ import numpy as np
 
 Cell = tuple[int, int]
 Point = tuple[float, float]
+
+
+def is_point(p: object, bound: float = sys.float_info.max) -> bool:
+    """Whether ``p``, read from outside (a file, an override, the wire), is a point: two
+    numbers (not booleans) within ``[-bound, bound]``, so finite (the comparisons are exact:
+    false for NaN and for an integer no float holds, never raising)."""
+    return (isinstance(p, list | tuple) and len(p) == 2
+            and all(isinstance(v, int | float) and not isinstance(v, bool)
+                    and -bound <= v <= bound for v in p))
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from mdcpp_sim.api.grid import Cell, Point
+from mdcpp_sim.api.grid import Cell, Point, is_point
 from mdcpp_sim.api.motion import LegPart
 
 # --- inputs: kernel -> host ------------------------------------------------------------------
@@ -160,10 +160,6 @@ def is_time(x: object) -> bool:
     return is_num(x) and math.isfinite(x) and x >= 0  # type: ignore[arg-type, operator]
 
 
-def _is_point(p: object) -> bool:
-    return isinstance(p, list) and len(p) == 2 and all(is_num(v) and math.isfinite(v) for v in p)
-
-
 def _is_cell(c: object) -> bool:
     return isinstance(c, list) and len(c) == 2 and all(is_int(v) for v in c)
 
@@ -175,7 +171,7 @@ def read_input(item: object) -> Input | None:
     kind, args = item[0], item[1:]
     if kind == PartStarted.KIND and len(args) == 6:
         mode, start, end, speed, duration, t0 = args
-        if (isinstance(mode, str) and _is_point(start) and _is_point(end)
+        if (isinstance(mode, str) and is_point(start) and is_point(end)
                 and is_num(speed) and math.isfinite(speed) and speed > 0
                 and is_time(duration) and is_time(t0)):
             return PartStarted(LegPart(mode, (start[0], start[1]), (end[0], end[1]), speed,

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from mdcpp_sim.api.grid import Cell, Grid, Point
+from mdcpp_sim.api.grid import Cell, Grid, Point, is_point
 from mdcpp_sim.errors import InputError
 from mdcpp_sim.kernel.agent_events import EventCheck, Refused
 from mdcpp_sim.output.records import check_result
@@ -148,8 +148,9 @@ def _time(x: object) -> bool:
 
 
 def _point(p: object) -> bool:
-    return (isinstance(p, list) and len(p) == 2
-            and all(_num(v, -MAX_COORD_M, MAX_COORD_M) for v in p))
+    """A point the tools can draw: :func:`~mdcpp_sim.api.grid.is_point` within
+    ``MAX_COORD_M``."""
+    return is_point(p, MAX_COORD_M)
 
 
 def _pair(c: object) -> bool:

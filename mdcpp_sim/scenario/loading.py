@@ -8,21 +8,19 @@ field path, e.g. ``scenarios/x.yaml: robots.team[2].v_det: must be > 0``.
 from __future__ import annotations
 
 import copy
-import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from mdcpp_sim.api.grid import is_point
 from mdcpp_sim.errors import Problem, ScenarioError
 from mdcpp_sim.scenario.budget import DEFAULT_BUDGET, Budget
 from mdcpp_sim.scenario.maps import map_config, resolve_map
 from mdcpp_sim.scenario.overrides import apply_overrides, blame_overrides, switch_algorithm
 from mdcpp_sim.scenario.schema import Scenario
 from mdcpp_sim.scenario.validation import check_numbers, load_yaml, validate, yaml_problem
-
-FLOAT_MAX = sys.float_info.max
 
 
 def read_yaml(path: str | Path) -> dict[str, Any]:
@@ -110,11 +108,11 @@ def in_grid_frame(data: Any) -> tuple[Any, str]:
         return data, "grid"
     grid, robots = data.get("grid"), data.get("robots")
     origin = grid.get("origin") if isinstance(grid, dict) else None
-    if not _is_point(origin):
+    if not is_point(origin):
         return data, "map"
 
     def moved(p: Any) -> Any:
-        return [p[0] - origin[0], p[1] - origin[1]] if _is_point(p) else p
+        return [p[0] - origin[0], p[1] - origin[1]] if is_point(p) else p
 
     def with_start(item: Any) -> Any:
         if isinstance(item, dict) and "start" in item:
@@ -129,13 +127,6 @@ def in_grid_frame(data: Any) -> tuple[Any, str]:
     if isinstance(data.get("events"), list):
         out["events"] = [with_start(e) for e in data["events"]]
     return out, "map"
-
-
-def _is_point(p: Any) -> bool:
-    """Two finite numbers (the schema reports anything else)."""
-    return (isinstance(p, list | tuple) and len(p) == 2
-            and all(isinstance(v, int | float) and not isinstance(v, bool)
-                    and -FLOAT_MAX <= v <= FLOAT_MAX for v in p))
 
 
 def load_scenario(
