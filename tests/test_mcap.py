@@ -377,13 +377,13 @@ def test_the_shipped_layout_shows_exactly_the_published_topics():
     """The layout (valid JSON, Foxglove's import format) has a 3D panel on the scene, a Log
     panel on /log, a Plot of /coverage's fraction and a Raw Messages panel, on exactly the
     topics every run publishes besides the poses; each panel it places is configured."""
-    from mdcpp_sim.output.viz import COVERAGE, COVERAGE_SCHEMA, LAYOUT, LOG, TOPICS
+    from mdcpp_sim.output.viz import CELLS, COVERAGE, COVERAGE_SCHEMA, GRID, LAYOUT, LOG, ROBOTS
 
     layout = json.loads(LAYOUT.read_text(encoding="utf-8"))
     topics = layout_topics(layout)
     assert set(topics) == {"3D", "Plot", "RosOut", "RawMessages"}
     assert topics["RosOut"] == {LOG} and topics["Plot"] == {COVERAGE}
-    assert set().union(*topics.values()) == set(TOPICS)
+    assert set().union(*topics.values()) == {CELLS, ROBOTS, GRID, LOG, COVERAGE}
     plotted = [p["value"] for p in layout["configById"]["Plot!mdcpp-coverage"]["paths"]]
     assert [p.split(".", 1)[1] for p in plotted] == ["fraction"]
     assert "fraction" in COVERAGE_SCHEMA["properties"]

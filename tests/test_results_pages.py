@@ -4,10 +4,12 @@ reference docs speak of what is, not of the work that made it."""
 from __future__ import annotations
 
 import ast
+import importlib.util
 import re
 import subprocess
 import sys
 from pathlib import Path
+from types import ModuleType
 
 import pytest
 import yaml
@@ -27,11 +29,18 @@ def pages() -> list[Path]:
     return sorted(p for p in PAGES.glob("*.md") if p.name != "README.md")
 
 
-def table_of(page: Path) -> str:
-    lines = page.read_text().split("## Summary", 1)[1].splitlines()
-    start = next(i for i, ln in enumerate(lines) if ln.startswith("|"))
-    end = next((i for i in range(start, len(lines)) if not lines[i].startswith("|")), len(lines))
-    return "\n".join(lines[start:end])
+def _generator() -> ModuleType:
+    """scripts/results.py (not a package), loaded from its path."""
+    spec = importlib.util.spec_from_file_location("results_generator",
+                                                  ROOT / "scripts" / "results.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+table_of = _generator().summary_table_of  # a page's summary table, as the generator reads it
 
 
 def test_every_shipped_study_has_a_page_and_every_page_a_study():

@@ -40,9 +40,9 @@ from mdcpp_sim.output.run_folder import read_run_folder, warn_on_stderr, within_
 
 WORLD = "world"  # the frame every message is in: metres, origin at the grid's lower-left corner
 CELLS, ROBOTS, GRID, LOG, COVERAGE = "/cells", "/robots", "/grid", "/log", "/coverage"
-TOPICS = (CELLS, ROBOTS, GRID, LOG, COVERAGE)
 """Every run's topics, besides one ``/robot/K/pose`` per robot (:func:`pose_topic`): the MCAP
-file and the live view publish exactly these (docs/foxglove.md, "Channels")."""
+file and the live view publish exactly these (:class:`RunPublisher`, docs/foxglove.md,
+"Channels")."""
 POSE_STEP_S = 1.0
 """Simulated seconds between a moving robot's poses on ``/robot/K/pose``: each leg part has
 one at its start, one every ``POSE_STEP_S`` along it and one at its end."""
