@@ -508,6 +508,13 @@ def test_validate_and_run_print_the_cells_and_warn_of_a_lost_wall(tmp_path, caps
     # a grid without a map prints no map line
     assert main(["validate", str(ROOT / "scenarios" / "paper_fig3.yaml")]) == 0
     assert "map:" not in capsys.readouterr().out
+    # a map frame of the scenario's own (grid.origin) without a map file: no map line either
+    plain = map_scenario(tmp_path, {"nx": 4, "ny": 4, "cell": 10.0, "origin": [5.0, 5.0]},
+                         robots={"start": [0.0, 0.0], "team": TABLE1[:2]})
+    assert main(["validate", str(plain)]) == 0
+    assert main(["run", str(plain), "--no-figures", "--no-report", "--out",
+                 str(tmp_path / "c")]) == 0
+    assert "map:" not in capsys.readouterr().out
 
 
 def test_polygon_cells_touching_an_obstacle_are_blocked_by_default(tmp_path):
@@ -543,7 +550,8 @@ def test_positions_in_the_map_frame_are_moved_into_the_grids(tmp_path):
     assert sc.events[0].start == (0.0, 0.0) and sc.robots.start == (0.0, 0.0)
     data = sc.to_dict()
     assert "frame" not in data and data["grid"]["origin"] == [-1.0, -2.0]
-    assert validate_scenario(json.loads(json.dumps(data)), "<again>") == sc
+    again = validate_scenario(json.loads(json.dumps(data)), "<again>")
+    assert again.to_dict() == data and (sc.map_file, again.map_file) == ("m.yaml", None)
     r, trace = run(sc)
     assert r["config"]["grid"]["origin"] == [-1.0, -2.0]
     first = next(e for e in trace if e["type"] == "move" and e["robot"] == 1)

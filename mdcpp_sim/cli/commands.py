@@ -13,7 +13,6 @@ from mdcpp_sim.runner.deployment import check_client, check_file
 from mdcpp_sim.runner.runs import check, map_line, say_on_stderr
 from mdcpp_sim.scenario import AlgorithmUnavailable, ZenohConfig, algorithm_spec, installed
 from mdcpp_sim.scenario.budget import DEFAULT_BUDGET, Budget
-from mdcpp_sim.scenario.schema import GridConfig
 
 EXIT_OK, EXIT_FAILED = 0, 1
 RUNS_ROOT = Path("runs")  # where a run without --out gets a fresh folder
@@ -57,7 +56,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             animate=args.animate, report=not args.no_report, mcap=args.mcap, live=_live(args),
             progress=not args.quiet and sys.stderr.isatty(), freeze_imports=True,
             budget=_budget(args))
-    line = None if args.quiet else map_line(GridConfig.model_validate(r.result["config"]["grid"]))
+    line = None if args.quiet or r.scenario is None else map_line(r.scenario)
     if line:
         print(line)
     print(summary_line(r.result, r.out))
@@ -87,7 +86,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     sc = load(args.scenario, seed=args.seed, algorithm=args.algorithm, overrides=args.overrides,
               budget=_budget(args), say=say_on_stderr)
     check(sc, Deployment(), say_on_stderr)
-    if line := map_line(sc.grid):
+    if line := map_line(sc):
         print(line)
     print(f"{args.scenario}: ok ({sc.name}: {sc.grid.nx} x {sc.grid.ny} cells, "
           f"{len(sc.robots.team)} robots, algorithm {sc.algorithm.name}, seed {sc.seed})")

@@ -56,7 +56,6 @@ from mdcpp_sim.scenario import (
     validate_scenario,
 )
 from mdcpp_sim.scenario.budget import DEFAULT_BUDGET, Budget
-from mdcpp_sim.scenario.schema import GridConfig
 
 ScenarioSource = str | os.PathLike | Mapping[str, Any] | Scenario
 """A scenario file, a scenario as plain data, or a validated :class:`Scenario`."""
@@ -71,13 +70,15 @@ def say_on_stderr(text: str) -> None:
 class RunResult:
     """What a run produced: ``result`` is what ``result.json`` holds (also when no folder was
     written), ``timing`` what ``timing.json`` holds, ``out`` the folder of its records (None:
-    none), ``events`` its trace as it happened, if kept in memory."""
+    none), ``events`` its trace as it happened, if kept in memory, ``scenario`` the validated
+    scenario it ran."""
 
     result: dict[str, Any]
     timing: dict[str, Any]
     out: Path | None
     events: list[dict[str, Any]] | None = None
     outcome: Any = field(default=None, repr=False)  # the kernel's RunOutcome: world, bodies
+    scenario: Scenario | None = field(default=None, repr=False)  # the validated scenario run
 
     @property
     def completed(self) -> bool:
@@ -135,12 +136,13 @@ def check(sc: Scenario, deployment: Deployment, say: Say) -> None:
         warn_if_exposed(sc.comm.zenoh, say)
 
 
-def map_line(grid: GridConfig) -> str | None:
-    """``map: F free, B blocked cells (of N)`` for a grid read from a map (it has a map frame,
-    ``grid.origin``), None for any other grid: what ``mdcpp validate`` and ``mdcpp run`` print
-    of a map."""
-    if grid.origin is None:
+def map_line(sc: Scenario) -> str | None:
+    """``map: F free, B blocked cells (of N)`` for a scenario whose grid was read from a map
+    file (:attr:`Scenario.map_file`), None for any other (one with a ``grid.origin`` of its
+    own too): what ``mdcpp validate`` and ``mdcpp run`` print of a map."""
+    if sc.map_file is None:
         return None
+    grid = sc.grid
     total, blocked = grid.nx * grid.ny, len(grid.blocked_cells())
     return f"map: {total - blocked} free, {blocked} blocked cells (of {total})"
 
@@ -345,7 +347,7 @@ def _finish(sim: Any, out: Path | None, trace: TraceWriter | None, views: list,
         raise stopped
     if out is not None:
         _pictures(out, outcome, figures, snapshots, animate, report)
-    return RunResult(r, outcome.timing, out, events, outcome)
+    return RunResult(r, outcome.timing, out, events, outcome, sim.scenario)
 
 
 def _failed(out: Path, e: RunError, *, partial: bool) -> RunError:

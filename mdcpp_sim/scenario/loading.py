@@ -89,7 +89,8 @@ def validate_scenario(data: dict[str, Any], source: str = "<scenario>",
     first = validate(Scenario, bare, source, context={"budget": budget, "map": True})
     resolved, frame = in_grid_frame(resolve_map(bare, first, cfg, source, budget, say))
     try:
-        return validate(Scenario, resolved, source, context={"frame": frame})
+        return validate(Scenario, resolved, source,
+                        context={"frame": frame, "map_file": cfg.file})
     except ScenarioError as e:
         note = f" (grid.blocked holds the cells of grid.map.file {cfg.file})"
         raise ScenarioError.of([Problem(p.source, p.path, p.what + note) for p in e.problems]

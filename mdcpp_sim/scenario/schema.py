@@ -366,6 +366,7 @@ class Scenario(StrictModel):
     events: list[TeamEvent] = Field(default_factory=list)  # scheduled team events
     # the algorithm section as given, before resolve: what a changed copy resolves again
     _given_algorithm: AlgorithmParams | None = PrivateAttr(None)
+    _map_file: str | None = PrivateAttr(None)  # the grid.map file its cells were read from
 
     @model_validator(mode="after")
     def _algorithm_defaults(self) -> Scenario:
@@ -409,8 +410,11 @@ class Scenario(StrictModel):
         against the run budget (``context["budget"]``, if given) before anything of its size
         is built; with ``context["map"]`` (a map's cells are still to come) the reach of the
         free cells, and positions in the map's frame, are left for the check with them;
-        ``context["frame"]`` is the frame the positions were read in, for the errors."""
+        ``context["frame"]`` is the frame the positions were read in, for the errors;
+        ``context["map_file"]`` the map file ``grid.blocked`` holds the cells of
+        (:attr:`map_file`)."""
         context = info.context or {}
+        self._map_file = context.get("map_file")
         if not re.match(NAME_PATTERN, self.name):
             raise FieldError("name", f"{self.name!r}: use 1-80 letters, digits, '.', '_' and '-', "
                                      "starting with a letter or digit (it names the run's folder)")
@@ -501,6 +505,13 @@ class Scenario(StrictModel):
             raise FieldError("(run budget)", f"{self.grid.nx} x {self.grid.ny} cells, "
                              f"{len(self.robots.team)} robots, {targets} targets, algorithm "
                              f"{self.algorithm.name}: {why}")
+
+    @property
+    def map_file(self) -> str | None:
+        """The ``grid.map`` file whose cells ``grid.blocked`` holds, as the scenario named it,
+        when it was validated from one (:func:`~mdcpp_sim.scenario.validate_scenario`); None
+        for any other grid, one with a ``grid.origin`` of its own too."""
+        return self._map_file
 
     def grid_model(self) -> Grid:
         """The grid the run is on, with its blocked cells."""
