@@ -16,6 +16,8 @@ import yaml
 from conftest import scenario_dict
 
 from mdcpp_sim.cli import main
+from mdcpp_sim.studies.spec import load_study
+from mdcpp_sim.studies.store import clear_study, write_record
 
 
 def run_cli(args: list[str], capsys) -> tuple[int, str]:
@@ -285,6 +287,20 @@ def test_a_run_refuses_a_study_folder_even_with_force(force, finished, damaged, 
     assert message == (f"--out {out}: a study's folder (study.json, runs.csv, summary.json, "
                        f"summary.md), not a run's: give the run another --out")
     assert snapshot(out) == before  # its report.html too
+
+
+def test_force_removes_a_study_s_records_and_its_figures_of_every_name(tmp_path):
+    """The study's files, the figure of the study its study.json names, and the figure's
+    names of earlier versions (fig4.png, sweep.png); study.json last; nothing else."""
+    study = load_study(write_study(tmp_path))
+    out = tmp_path / "out"
+    write_record(out, study, 2)
+    ours = ["runs.csv", "summary.json", "summary.md", "report.html", "tiny.png", "fig4.png",
+            "sweep.png", "sweep.png.part", "runs.csv.part"]
+    for name in [*ours, "notes.txt", "other.png"]:
+        (out / name).write_text("x", encoding="utf-8")
+    clear_study(out, study)
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "other.png"]
 
 
 # --- --force removes only the files a run writes ---------------------------------------------

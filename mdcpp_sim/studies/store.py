@@ -21,7 +21,7 @@ import json
 import math
 import os
 import stat
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -352,18 +352,26 @@ def _append_line(path: Path, text: str) -> None:
         os.close(fd)
 
 
-STUDY_FILES = ("study.json", "runs.csv", REJECTED, "summary.json", "summary.md", "report.html",
+RECORD = "study.json"
+"""The study's record (its definition and fingerprint): written first, removed last."""
+STUDY_FILES = (RECORD, "runs.csv", REJECTED, "summary.json", "summary.md", "report.html",
                "error.txt")
 """What every study writes into its folder (and, for each, its temporary ``.part``), besides
 its figure (:func:`~mdcpp_sim.studies.layout.figure_name`)."""
+OLD_FIGURES = ("fig4.png", "sweep.png")
+"""The names a study's figure had in earlier versions: ``--force`` removes them too."""
+
+
+def _with_parts(out: Path, names: Sequence[str]) -> list[Path]:
+    """``names`` in ``out``, each with its temporary files."""
+    return [path for n in names for path in (out / n, out / f"{n}.part", out / f"{n}.part.png")]
 
 
 def study_files(out: Path, name: str) -> list[Path]:
     """Every path the study ``name`` writes in ``out``, with the temporary ones, ``study.json``
     last."""
-    names = (*STUDY_FILES[1:], figure_name(name), STUDY_FILES[0])
-    return [path for n in names
-            for path in (out / n, out / f"{n}.part", out / f"{n}.part.png")]
+    return _with_parts(out, [*(n for n in STUDY_FILES if n != RECORD), figure_name(name),
+                             RECORD])
 
 
 def check_folder(out: Path, name: str) -> None:
@@ -436,7 +444,7 @@ def check_out(out: Path, study: Study, force: bool = False) -> None:
     run's folder, and one in whose files a study cannot write (:func:`check_folder`). With
     ``force`` the folder must still be a study's: a ``study.json`` mdcpp wrote, or none of the
     files a study writes (:func:`clear_study` then removes them)."""
-    record = out / "study.json"
+    record = out / RECORD
     check_folder(out, study.name)
     if record.exists():
         old = read_record(record)
@@ -459,16 +467,17 @@ def check_out(out: Path, study: Study, force: bool = False) -> None:
 
 def clear_study(out: Path, study: Study) -> None:
     """``--force``: remove the records of a study in ``out``, once :func:`check_out` has
-    accepted the folder: every file a study of this name writes, and the figure of the study
-    its ``study.json`` names. ``study.json`` goes last, so that a kill half-way leaves a folder
-    that resumes the old study or starts afresh. Other files stay (a folder of such a name
-    too: :func:`check_folder` refused those of this study's names)."""
-    record = out / "study.json"
+    accepted the folder: every file a study of this name writes, the figure of the study its
+    ``study.json`` names and the figures of :data:`OLD_FIGURES`. ``study.json`` goes last, so
+    that a kill half-way leaves a folder that resumes the old study or starts afresh. Other
+    files stay (a folder of such a name too: :func:`check_folder` refused those of this
+    study's names)."""
+    record = out / RECORD
     earlier = read_record(record)["definition"].get("name") if record.exists() else None
-    paths = study_files(out, study.name)
+    figures = list(OLD_FIGURES)
     if isinstance(earlier, str) and NAME.fullmatch(earlier) and earlier != study.name:
-        fig = figure_name(earlier)
-        paths[:0] = [out / fig, out / f"{fig}.part", out / f"{fig}.part.png"]
+        figures.append(figure_name(earlier))
+    paths = [*_with_parts(out, figures), *study_files(out, study.name)]
     for path in paths:
         if path.is_dir() and not path.is_symlink():
             continue
@@ -482,7 +491,7 @@ def clear_study(out: Path, study: Study) -> None:
 def write_record(out: Path, study: Study, trials: int) -> None:
     """Create the out folder (if need be) and write its ``study.json``."""
     make_out_dir(out)
-    write_json(out / "study.json", {
+    write_json(out / RECORD, {
         "mdcpp_sim": __version__,
         "study_file": str(study.path),
         "base_file": str(study.base_path),
