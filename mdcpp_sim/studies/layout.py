@@ -32,7 +32,7 @@ class Layout:
     swept: frozenset[str] = frozenset()  # arms crossed with the sweep
     sweep_key: str | None = None
     sweep_values: tuple[Any, ...] = ()
-    sweep_axis: str | None = None  # axis label of the sweep figure
+    sweep_axis: str | None = None  # axis label of the study's figure, with a sweep
     baseline: str | None = None
 
     def groups(self) -> list[tuple[str, str]]:

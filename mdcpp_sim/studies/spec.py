@@ -70,7 +70,7 @@ class SweepSpec(StrictModel):
 
     key: Annotated[str, Field(min_length=1)]
     values: Annotated[list[Any], Field(min_length=1)]
-    label: str | None = None  # axis label of the sweep figure (default: the key)
+    label: str | None = None  # axis label of the study's figure (default: the key)
 
     @model_validator(mode="after")
     def _distinct(self) -> SweepSpec:
