@@ -63,7 +63,7 @@ LIVE_WAIT_S = 60.0  # --live-wait without a number: how long to wait for a Foxgl
 def _wait(text: str) -> float:
     """``--live-wait S``: a positive, finite number of seconds."""
     return _positive(text, "the seconds to wait for a Foxglove client (--live-wait [S] "
-                           "takes a number, or none for 60)")
+                           f"takes a number, or none for {LIVE_WAIT_S:g})")
 
 
 def _speed(text: str) -> float:
