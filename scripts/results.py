@@ -257,6 +257,9 @@ def summary_table_of(page: Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run each study asked for (every shipped one by default) and write its page, then the
+    index and the results blocks of the docs; the exit status (2: an unknown study or bad
+    input)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--only", action="append", metavar="NAME",
                    help="only this study (its file's stem, e.g. paper_fig4); repeatable")

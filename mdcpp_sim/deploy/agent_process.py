@@ -182,6 +182,7 @@ class _Probe:
         return False
 
     def close(self) -> None:
+        """Stop probing (the agent joined, or gave up): the thread ends at its next wake."""
         self._stop.set()
 
 

@@ -74,6 +74,8 @@ class _Backlog:
         self._sent = 0  # _kept[:_sent] reached the subscribers there are now
 
     def log(self, message: Any, *, log_time: int | None = None) -> None:
+        """Keep ``message`` (a channel's ``log``, as the publisher calls it) and send it if
+        someone is subscribed."""
         self._kept.append((message, log_time))
         self.sync()
 

@@ -245,6 +245,7 @@ class PartitionNamer:
         self.count = 0  # re-partitions named so far
 
     def __call__(self, event: dict[str, Any]) -> str:
+        """The name of ``event``, the next ``partition`` event in trace order."""
         if event.get("initial"):
             return "first partition"
         self.count += 1

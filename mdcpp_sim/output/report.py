@@ -104,6 +104,9 @@ class _Robot:
                                     at if at is not None else last.position(t))
 
     def waypoints(self) -> list[tuple[float, Point]]:
+        """``(t, position)`` at its start (t = 0) and at the start and the end of each of its
+        parts, in time order: what ``robot_positions`` interpolates (linear within a part,
+        still between parts)."""
         out = [(0.0, self.start)]
         for p in self.parts:
             out += [(p.t0, p.start), (p.until, p.end)]
