@@ -121,33 +121,27 @@ def test_spawned_agents_lines_go_to_their_logs(tmp_path):
 
 @pytest.mark.processes
 @pytest.mark.slow
-def test_a_plain_agent_is_told_the_kernel_speaks_tls(certs, tmp_path):  # noqa: F811
-    """Robot 1 dials a TLS kernel's port over plain tcp/: it says so and exits 1 long before
-    its join timeout, naming the endpoint to dial."""
-    kernel = start_secure(tmp_path / "k", "lines-tls", certs, "--join-timeout", "60")
+@pytest.mark.parametrize(("kernel_tls", "said"), [
+    (True, "the kernel at tcp/127.0.0.1:{port} speaks TLS; this agent is plain (--insecure): "
+           "give --tls DIR (robot-1's certificate, from mdcpp certs) and --connect "
+           "tls/127.0.0.1:{port}"),
+    (False, "the kernel at tls/127.0.0.1:{port} speaks plain zenoh (it was run with "
+            "--insecure), not TLS; this agent uses TLS (--tls DIR): give --insecure and "
+            "--connect tcp/127.0.0.1:{port}"),
+], ids=["plain agent, TLS kernel", "TLS agent, plain kernel"])
+def test_an_agent_is_told_the_kernel_speaks_the_other_protocol(kernel_tls, said, certs,  # noqa: F811
+                                                               tmp_path):
+    """Robot 1 dials the kernel's port with the other protocol: it says so and exits 1 long
+    before its join timeout, naming the endpoint to dial."""
+    run_id = "lines-tls" if kernel_tls else "lines-plain"
+    kernel = start_secure(tmp_path / "k", run_id, certs if kernel_tls else None,
+                          "--join-timeout", "60")
     port = kernel.endpoint.rsplit(":", 1)[1]
-    team = agents(f"tcp/127.0.0.1:{port}", "lines-tls", None, (1,), "--join-timeout", "60")
+    team = agents(f"{'tcp' if kernel_tls else 'tls'}/127.0.0.1:{port}", run_id,
+                  None if kernel_tls else certs, (1,), "--join-timeout", "60")
     try:
         _, err = team[0].communicate(timeout=50)
     finally:
         stop_all([kernel.proc, *team])
     assert team[0].returncode == 1
-    assert err == (f"mdcpp agent: error: robot 1: the kernel at tcp/127.0.0.1:{port} speaks "
-                   f"TLS; this agent is plain (--insecure): give --tls DIR (robot-1's "
-                   f"certificate, from mdcpp certs) and --connect tls/127.0.0.1:{port}\n")
-
-
-@pytest.mark.processes
-@pytest.mark.slow
-def test_a_tls_agent_is_told_the_kernel_is_plain(certs, tmp_path):  # noqa: F811
-    kernel = start_external(tmp_path / "k", "lines-plain", "--join-timeout", "60")
-    port = kernel.endpoint.rsplit(":", 1)[1]
-    team = agents(f"tls/127.0.0.1:{port}", "lines-plain", certs, (1,), "--join-timeout", "60")
-    try:
-        _, err = team[0].communicate(timeout=50)
-    finally:
-        stop_all([kernel.proc, *team])
-    assert team[0].returncode == 1
-    assert err == (f"mdcpp agent: error: robot 1: the kernel at tls/127.0.0.1:{port} speaks "
-                   f"plain zenoh (it was run with --insecure), not TLS; this agent uses TLS "
-                   f"(--tls DIR): give --insecure and --connect tcp/127.0.0.1:{port}\n")
+    assert err == f"mdcpp agent: error: robot 1: {said.format(port=port)}\n"
