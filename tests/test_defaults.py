@@ -19,7 +19,7 @@ from conftest import TABLE1
 
 import mdcpp_sim
 from mdcpp_sim.errors import ScenarioError
-from mdcpp_sim.runner.runs import note_failures
+from mdcpp_sim.runner.runs import load, note_failures
 from mdcpp_sim.scenario import Scenario, validate_scenario
 from mdcpp_sim.scenario.loading import read_yaml
 
@@ -56,8 +56,31 @@ def test_auto_is_chosen_from_the_scenario_and_written_as_chosen(range_m, events,
         assert (sc.algorithm.failures, sc.algorithm.idle) == (failures, idle)
         section = sc.to_dict()["algorithm"]
         assert (section["failures"], section["idle"]) == (failures, idle)
-        assert validate_scenario(sc.to_dict(), "<again>") == sc  # resolving again: no change
+        again = validate_scenario(sc.to_dict(), "<again>")
+        assert again.to_dict() == sc.to_dict()  # resolving again: no change
         assert Scenario(**three(range_m, events, **written)) == sc  # constructed, not loaded
+
+
+@pytest.mark.parametrize(("change", "failures", "idle"), [
+    (["comm.range=80"], "ignore", "rendezvous"),
+    (["events=[{t: 800, robot: 2, do: fail}]"], "reclaim", "wait"),
+])
+def test_auto_is_chosen_again_for_a_validated_scenario_changed_by_overrides(change, failures,
+                                                                           idle, tmp_path):
+    """A Scenario object changed by overrides chooses as the same data as a mapping does, and
+    result.json records what it chose; a value written in the scenario stays as written."""
+    sc = validate_scenario(three())
+    assert (sc.algorithm.failures, sc.algorithm.idle) == ("ignore", "wait")
+    for source in (sc, three()):
+        changed = load(source, overrides=change)
+        assert (changed.algorithm.failures, changed.algorithm.idle) == (failures, idle)
+        assert load(changed, seed=5).algorithm == changed.algorithm
+    r = mdcpp_sim.run(sc, overrides=change, out=tmp_path / "run", figures=False, report=False)
+    written = json.loads((tmp_path / "run" / "result.json").read_text())["config"]["algorithm"]
+    assert (written["failures"], written["idle"]) == (failures, idle) == (
+        r.result["config"]["algorithm"]["failures"], r.result["config"]["algorithm"]["idle"])
+    kept = validate_scenario(three(failures="ignore", idle="wait"))
+    assert load(kept, overrides=change).algorithm == kept.algorithm
 
 
 @pytest.mark.parametrize("written", [{"failures": "ignore"}, {"idle": "wait"},
@@ -126,9 +149,28 @@ def test_options_that_auto_leaves_idle_are_refused_saying_what_auto_chose():
     assert validate_scenario(three(30.0, heartbeat_s=5.0)).algorithm.heartbeat_s == 5.0
 
 
+def test_an_event_at_or_after_the_end_of_the_run_is_no_failure():
+    for t in (100, 5000):  # limits.max_time_s: 100
+        late = {**FAIL, "t": t}
+        sc = validate_scenario(three(events=[late]) | {"limits": {"max_time_s": 100}})
+        assert not sc.facts().robot_fails and sc.robots_lost() == []
+        assert sc.algorithm.failures == "ignore"
+    sc = validate_scenario(three(events=[{**FAIL, "t": 99.5}]) | {"limits": {"max_time_s": 100}})
+    assert sc.robots_lost() == [2] and sc.algorithm.failures == "reclaim"
+    pause = {**PAUSE, "t": 100, "until": 400}  # would begin as the run ends
+    assert not validate_scenario(three(events=[pause]) | {"limits": {"max_time_s": 100}}
+                                 ).facts().robot_pauses
+
+
 def test_the_note_on_failures_is_said_only_when_the_team_keeps_a_silent_robots_cells():
     said: list[str] = []
     note_failures(validate_scenario(three(events=[FAIL])), said.append)
     assert said == []
+    note_failures(validate_scenario(three(events=[PAUSE])), said.append)  # it resumes
+    assert said == []
+    to_the_end = {**FOR_GOOD, "robot": 2, "until": 1000}
+    note_failures(validate_scenario(three(events=[PAUSE, to_the_end], failures="ignore")
+                                    | {"limits": {"max_time_s": 1000}}), said.append)
+    assert len(said) == 1 and said.pop().startswith("note: robot 2 fails (events) and")
     note_failures(validate_scenario(three(events=[FAIL], failures="ignore")), said.append)
     assert len(said) == 1 and said[0].endswith("set algorithm.failures: reclaim")

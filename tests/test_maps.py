@@ -3,6 +3,7 @@ shipped maps that never enter an obstacle and cover every free cell once."""
 
 from __future__ import annotations
 
+import copy
 import itertools
 import json
 import math
@@ -229,6 +230,21 @@ def bad(tmp_path: Path, grid: dict, **changes) -> str:
     with pytest.raises(ScenarioError) as e:
         load_scenario(map_scenario(tmp_path, grid, **changes))
     return str(e.value)
+
+
+@pytest.mark.parametrize(("override", "said"), [
+    ("robots.team[0].start=[0.0,0.0]", "robots.team[0].start: (0.0, 0.0) in the map's frame "
+     "(frame: map) is inside a blocked cell (grid.blocked holds the cells of grid.map.file "
+     "maps/turtlebot3_world.yaml)"),
+    ("grid.map.occupied_fraction=3", "grid.map.occupied_fraction: must be < 1.0 (got 3)"),
+    ("grid.map=5", "grid.map: must be a mapping (got 5)"),
+    ("grid.origin=[0,0]", "grid.origin: with a grid.map, the grid's corner in the map's frame "
+     "is grid.map.origin (by default the map's own origin)"),
+])
+def test_a_bad_set_on_a_map_scenario_is_blamed_on_the_set(override, said, capsys):
+    code = main(["validate", str(ROOT / "scenarios" / "maps_turtlebot3.yaml"), "--set",
+                 override])
+    assert (code, capsys.readouterr().err) == (2, f"mdcpp: error: --set {override}: {said}\n")
 
 
 def test_enclosed_pocket_start_in_obstacle_and_bad_files(tmp_path, capsys):
@@ -492,6 +508,13 @@ def test_validate_and_run_print_the_cells_and_warn_of_a_lost_wall(tmp_path, caps
     # a grid without a map prints no map line
     assert main(["validate", str(ROOT / "scenarios" / "paper_fig3.yaml")]) == 0
     assert "map:" not in capsys.readouterr().out
+    # a map frame of the scenario's own (grid.origin) without a map file: no map line either
+    plain = map_scenario(tmp_path, {"nx": 4, "ny": 4, "cell": 10.0, "origin": [5.0, 5.0]},
+                         robots={"start": [0.0, 0.0], "team": TABLE1[:2]})
+    assert main(["validate", str(plain)]) == 0
+    assert main(["run", str(plain), "--no-figures", "--no-report", "--out",
+                 str(tmp_path / "c")]) == 0
+    assert "map:" not in capsys.readouterr().out
 
 
 def test_polygon_cells_touching_an_obstacle_are_blocked_by_default(tmp_path):
@@ -527,7 +550,8 @@ def test_positions_in_the_map_frame_are_moved_into_the_grids(tmp_path):
     assert sc.events[0].start == (0.0, 0.0) and sc.robots.start == (0.0, 0.0)
     data = sc.to_dict()
     assert "frame" not in data and data["grid"]["origin"] == [-1.0, -2.0]
-    assert validate_scenario(json.loads(json.dumps(data)), "<again>") == sc
+    again = validate_scenario(json.loads(json.dumps(data)), "<again>")
+    assert again.to_dict() == data and (sc.map_file, again.map_file) == ("m.yaml", None)
     r, trace = run(sc)
     assert r["config"]["grid"]["origin"] == [-1.0, -2.0]
     first = next(e for e in trace if e["type"] == "move" and e["robot"] == 1)
@@ -545,6 +569,19 @@ def test_positions_in_the_map_frame_are_moved_into_the_grids(tmp_path):
     msg = bad(tmp_path, grid, frame="map", events=[{**events[0], "start": [0.25, 2.5]}],
               robots={"jitter": 0.0, "team": team})
     assert "events[0].start: (0.25, 2.5) in the map's frame (frame: map) is outside" in msg
+
+
+def test_moving_positions_into_the_grid_s_frame_leaves_the_data_given_as_it_was():
+    """Validating one ``frame: map`` dict twice gives one scenario: the first moved no start
+    of the caller's (robots without a ``start`` of their own, so its team is copied)."""
+    team = [{**TABLE1[0], "start": [115.0, 205.0]}, TABLE1[1]]
+    data = scenario_dict(frame="map", robots={"team": team})
+    data["grid"] |= {"origin": [100.0, 200.0]}
+    given = copy.deepcopy(data)
+    first = validate_scenario(data)
+    assert data == given
+    assert first.robots.team[0].start == (15.0, 5.0)
+    assert validate_scenario(data).to_dict() == first.to_dict()
 
 
 def test_the_map_frame_without_a_map_and_a_corner_given_twice(tmp_path):

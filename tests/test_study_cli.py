@@ -78,9 +78,31 @@ def test_a_bad_set_names_the_set_and_the_arm(override, said, tmp_path, capsys):
     assert (code, err) == (2, f"mdcpp: error: {path}: arms[0] (S): --set {override}: {said}\n")
 
 
+def test_a_set_of_the_seed_is_refused_pointing_to_seed(tmp_path, capsys):
+    code, _, err = run_cli(["study", str(write_study(tmp_path)), "--set", "seed=5"], capsys)
+    assert (code, err) == (2, "mdcpp: error: --set seed=5: a study's run seeds derive from the "
+                              "study seed (each trial's): give --seed N to change it\n")
+
+
+def test_a_set_of_an_algorithm_option_reaches_each_arm_s_algorithm(tmp_path, capsys):
+    """The base runs sweeping; the arms run MDCPP: the option reaches them. An arm whose
+    algorithm has no such option refuses it, naming the arm."""
+    mdcpp = [{"label": "M", "algorithm": "mdcpp"},
+             {"label": "N", "algorithm": "mdcpp", "set": ["comm.range=30"]}]
+    plan = make_plan(load_study(write_study(tmp_path, arms=mdcpp, baseline="M"),
+                                overrides=["algorithm.idle=seek"]), 1)
+    assert [t.scenario["algorithm"]["idle"] for t in plan] == ["seek", "seek"]
+    path = write_study(tmp_path, arms=[*ARMS, *mdcpp])
+    code, _, err = run_cli(["study", str(path), "--set", "algorithm.idle=seek"], capsys)
+    assert (code, err) == (2, f"mdcpp: error: {path}: arms[0] (S): --set algorithm.idle=seek: "
+                              f"algorithm.idle: unknown key: not an option of sweeping "
+                              f"(mdcpp algorithms sweeping lists its options; --algorithm "
+                              f"sweeping runs it with its defaults)\n")
+
+
 def test_a_negative_seed_is_refused(tmp_path, capsys):
     code, _, err = run_cli(["study", str(write_study(tmp_path)), "--seed", "-1"], capsys)
-    assert (code, err) == (2, "mdcpp: error: --seed -1: a study seed is a whole number >= 0\n")
+    assert (code, err) == (2, "mdcpp: error: --seed -1: seed: must be >= 0 (got -1)\n")
 
 
 def test_set_and_seed_reach_every_run_after_the_file_s_set(tmp_path):
@@ -162,6 +184,32 @@ def test_the_figure_page_and_table_show_an_arm_and_its_change_alike(tmp_path):
         rgb = tuple(round(0.45 * int(colour[i:i + 2], 16) + 0.55 * 255) for i in (1, 3, 5))
         assert any(all(abs(a - b) <= 1 for a, b in zip(px, rgb, strict=True)) for px in seen), \
             colour
+
+
+def test_an_edited_summary_gives_a_page_of_what_is_well_formed(tmp_path, capsys):
+    """``mdcpp report STUDY_DIR`` trusts nothing in summary.json: an interval that is not
+    numbers is left out, overrides that are not a list of strings are none, a group that is not
+    a map is dropped, and the page's groups and their changes stay aligned."""
+    rows = _rows({"B": [100.0, 120.0], "A1": [50.0, 60.0]})
+    study = load_study(write_study(tmp_path, name="two", baseline="B", arms=[
+        {"label": "B", "algorithm": "sweeping"}, {"label": "A1", "algorithm": "mdcpp"}]))
+    summary = summarise(rows, study.layout(), "two", 2, seed=3, overrides=[])
+    summary["groups"][1]["reduction_vs_baseline"]["ci95"] = ["a", "b"]
+    summary["groups"].insert(0, "not a group")
+    summary["overrides"] = 5
+    (tmp_path / "summary.json").write_text(json.dumps(summary), encoding="utf-8")
+    with (tmp_path / "runs.csv").open("w", encoding="utf-8", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    code, _, err = run_cli(["report", str(tmp_path)], capsys)
+    assert (code, err) == (0, "")
+    page = study_report_data(json.loads((tmp_path / "summary.json").read_text()), rows,
+                             tmp_path)
+    assert [g["arm"] for g in page["summary"]["groups"]] == ["B", "A1"]
+    assert page["changes"] == ["-", "-50.0 %"]
+    assert page["caption"] == "Study two: 2 trials per arm, study seed 3, no --set."
+    assert change_text({"reduction": 10**400}) == "-"
 
 
 # --- a real study: what it records, --quiet, resume and --force ------------------------------

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from mdcpp_sim.api.grid import Cell, Grid, Point
+from mdcpp_sim.api.grid import Cell, Grid, Point, is_point
 from mdcpp_sim.errors import InputError
 from mdcpp_sim.kernel.agent_events import EventCheck, Refused
 from mdcpp_sim.output.records import check_result
@@ -148,8 +148,9 @@ def _time(x: object) -> bool:
 
 
 def _point(p: object) -> bool:
-    return (isinstance(p, list) and len(p) == 2
-            and all(_num(v, -MAX_COORD_M, MAX_COORD_M) for v in p))
+    """A point the tools can draw: :func:`~mdcpp_sim.api.grid.is_point` within
+    ``MAX_COORD_M``."""
+    return is_point(p, MAX_COORD_M)
 
 
 def _pair(c: object) -> bool:
@@ -367,6 +368,15 @@ class _EventChecks:
         elif kind == "failed":
             if not (isinstance(e.get("reason", ""), str) and len(e.get("reason", "")) <= MAX_TEXT):
                 return f"{where} 'reason' is not a string"
+        elif kind == "paused":
+            if not _num(e.get("until"), e["t"]):
+                return f"{where} 'until' is not a time from its 't' on"
+        elif kind == "slowed":
+            if not (_num(e.get("factor")) and e["factor"] > 0):
+                return f"{where} 'factor' is not a number > 0"
+        elif kind == "joined":
+            if not _point(e.get("at")):
+                return f"{where} 'at' is not a point [x, y]"
         return None
 
 

@@ -56,7 +56,6 @@ from mdcpp_sim.scenario import (
     validate_scenario,
 )
 from mdcpp_sim.scenario.budget import DEFAULT_BUDGET, Budget
-from mdcpp_sim.scenario.schema import GridConfig
 
 ScenarioSource = str | os.PathLike | Mapping[str, Any] | Scenario
 """A scenario file, a scenario as plain data, or a validated :class:`Scenario`."""
@@ -71,13 +70,15 @@ def say_on_stderr(text: str) -> None:
 class RunResult:
     """What a run produced: ``result`` is what ``result.json`` holds (also when no folder was
     written), ``timing`` what ``timing.json`` holds, ``out`` the folder of its records (None:
-    none), ``events`` its trace as it happened, if kept in memory."""
+    none), ``events`` its trace as it happened, if kept in memory, ``scenario`` the validated
+    scenario it ran."""
 
     result: dict[str, Any]
     timing: dict[str, Any]
     out: Path | None
     events: list[dict[str, Any]] | None = None
     outcome: Any = field(default=None, repr=False)  # the kernel's RunOutcome: world, bodies
+    scenario: Scenario | None = field(default=None, repr=False)  # the validated scenario run
 
     @property
     def completed(self) -> bool:
@@ -100,10 +101,11 @@ def load(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | 
          say: Say | None = None) -> Scenario:
     """The validated scenario of a file, plain data or a :class:`Scenario`, with
     ``algorithm`` (``--algorithm``: another algorithm with its defaults), ``overrides``
-    (``--set``) and ``seed`` applied, refused if a run of it would be over ``budget``
-    (:mod:`mdcpp_sim.scenario.budget`; None: no budget); problems are
-    :class:`~mdcpp_sim.errors.InputError`\\ s naming the file (``<scenario>`` for data) and the
-    field. ``say`` is told what a map file holds that the user should know (obstacles it
+    (``--set``) and ``seed`` applied (to a :class:`Scenario`'s options as given: each
+    ``auto`` is chosen again for the changed scenario), refused if a run of it would be over
+    ``budget`` (:mod:`mdcpp_sim.scenario.budget`; None: no budget); problems are
+    :class:`~mdcpp_sim.errors.InputError`\\ s naming the file (``<scenario>`` for data) and
+    the field. ``say`` is told what a map file holds that the user should know (obstacles it
     leaves out)."""
     if isinstance(scenario, str | os.PathLike):
         return load_scenario(scenario, list(overrides), seed=seed, algorithm=algorithm,
@@ -113,7 +115,7 @@ def load(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | 
             if budget is not None:  # checked as data: the model's own checks are cheap
                 validate_scenario(scenario.to_dict(), "<scenario>", budget)
             return scenario
-        data = scenario.to_dict()
+        data = scenario.to_dict(as_given=True)  # its auto options chosen again, for the change
     elif isinstance(scenario, Mapping):
         data = copy.deepcopy(dict(scenario))
     else:
@@ -134,26 +136,27 @@ def check(sc: Scenario, deployment: Deployment, say: Say) -> None:
         warn_if_exposed(sc.comm.zenoh, say)
 
 
-def map_line(grid: GridConfig) -> str | None:
-    """``map: F free, B blocked cells (of N)`` for a grid read from a map (it has a map frame,
-    ``grid.origin``), None for any other grid: what ``mdcpp validate`` and ``mdcpp run`` print
-    of a map."""
-    if grid.origin is None:
+def map_line(sc: Scenario) -> str | None:
+    """``map: F free, B blocked cells (of N)`` for a scenario whose grid was read from a map
+    file (:attr:`Scenario.map_file`), None for any other (one with a ``grid.origin`` of its
+    own too): what ``mdcpp validate`` and ``mdcpp run`` print of a map."""
+    if sc.map_file is None:
         return None
+    grid = sc.grid
     total, blocked = grid.nx * grid.ny, len(grid.blocked_cells())
     return f"map: {total - blocked} free, {blocked} blocked cells (of {total})"
 
 
 def note_failures(sc: Scenario, say: Say) -> None:
-    """Robots that fail or pause, with options under which the team does not take their cells
-    over though the algorithm could: say so, and how (not an error: the paper's model, and a
-    valid study)."""
+    """Robots that fail for good (:meth:`Scenario.robots_lost`: a pause that ends is no
+    failure), with options under which the team does not take their cells over though the
+    algorithm could: say so, and how (not an error: the paper's model, and a valid study)."""
     algorithm = algorithm_spec(sc.algorithm.name)
-    silent = sorted({e.robot for e in sc.events if e.do in ("fail", "pause")})
-    if (silent and algorithm.failure_hint
+    lost = sc.robots_lost()
+    if (lost and algorithm.failure_hint
             and algorithm.on_failure(sc.algorithm) is OnFailure.ORPHAN):
-        who = (f"robots {', '.join(map(str, silent))} fail or pause" if len(silent) > 1
-               else f"robot {silent[0]} fails or pauses")
+        who = (f"robots {', '.join(map(str, lost))} fail" if len(lost) > 1
+               else f"robot {lost[0]} fails")
         say(f"note: {who} (events) and the team will not take over their cells with these "
             f"{algorithm.name} options (a failure that leaves cells stops the run "
             f"incomplete); {algorithm.failure_hint}")
@@ -344,7 +347,7 @@ def _finish(sim: Any, out: Path | None, trace: TraceWriter | None, views: list,
         raise stopped
     if out is not None:
         _pictures(out, outcome, figures, snapshots, animate, report)
-    return RunResult(r, outcome.timing, out, events, outcome)
+    return RunResult(r, outcome.timing, out, events, outcome, sim.scenario)
 
 
 def _failed(out: Path, e: RunError, *, partial: bool) -> RunError:

@@ -8,21 +8,19 @@ field path, e.g. ``scenarios/x.yaml: robots.team[2].v_det: must be > 0``.
 from __future__ import annotations
 
 import copy
-import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from mdcpp_sim.errors import ScenarioError
+from mdcpp_sim.api.grid import is_point
+from mdcpp_sim.errors import Problem, ScenarioError
 from mdcpp_sim.scenario.budget import DEFAULT_BUDGET, Budget
 from mdcpp_sim.scenario.maps import map_config, resolve_map
 from mdcpp_sim.scenario.overrides import apply_overrides, blame_overrides, switch_algorithm
 from mdcpp_sim.scenario.schema import Scenario
 from mdcpp_sim.scenario.validation import check_numbers, load_yaml, validate, yaml_problem
-
-FLOAT_MAX = sys.float_info.max
 
 
 def read_yaml(path: str | Path) -> dict[str, Any]:
@@ -84,16 +82,19 @@ def validate_scenario(data: dict[str, Any], source: str = "<scenario>",
     check_numbers(data, source)  # with their whole field path, before the map's own checks
     cfg = map_config(grid["map"], source)
     if "origin" in grid:
-        raise ScenarioError(f"{source}: grid.origin: with a grid.map, the grid's corner in the "
-                            "map's frame is grid.map.origin (by default the map's own origin)")
+        raise ScenarioError.of([Problem(source, "grid.origin", "with a grid.map, the grid's "
+                                        "corner in the map's frame is grid.map.origin (by "
+                                        "default the map's own origin)")])
     bare = {**data, "grid": {k: v for k, v in grid.items() if k != "map"}}
     first = validate(Scenario, bare, source, context={"budget": budget, "map": True})
     resolved, frame = in_grid_frame(resolve_map(bare, first, cfg, source, budget, say))
     try:
-        return validate(Scenario, resolved, source, context={"frame": frame})
+        return validate(Scenario, resolved, source,
+                        context={"frame": frame, "map_file": cfg.file})
     except ScenarioError as e:
-        raise ScenarioError(f"{e} (grid.blocked holds the cells of grid.map.file {cfg.file})"
-                            ) from None
+        note = f" (grid.blocked holds the cells of grid.map.file {cfg.file})"
+        raise ScenarioError.of([Problem(p.source, p.path, p.what + note) for p in e.problems]
+                               ) from None
 
 
 def in_grid_frame(data: Any) -> tuple[Any, str]:
@@ -108,11 +109,11 @@ def in_grid_frame(data: Any) -> tuple[Any, str]:
         return data, "grid"
     grid, robots = data.get("grid"), data.get("robots")
     origin = grid.get("origin") if isinstance(grid, dict) else None
-    if not _is_point(origin):
+    if not is_point(origin):
         return data, "map"
 
     def moved(p: Any) -> Any:
-        return [p[0] - origin[0], p[1] - origin[1]] if _is_point(p) else p
+        return [p[0] - origin[0], p[1] - origin[1]] if is_point(p) else p
 
     def with_start(item: Any) -> Any:
         if isinstance(item, dict) and "start" in item:
@@ -121,19 +122,12 @@ def in_grid_frame(data: Any) -> tuple[Any, str]:
 
     out = {**data, "frame": "grid"}
     if isinstance(robots, dict):
-        out["robots"] = with_start(robots)
+        out["robots"] = dict(with_start(robots))  # a copy: the caller's team stays as given
         if isinstance(robots.get("team"), list):
             out["robots"]["team"] = [with_start(r) for r in robots["team"]]
     if isinstance(data.get("events"), list):
         out["events"] = [with_start(e) for e in data["events"]]
     return out, "map"
-
-
-def _is_point(p: Any) -> bool:
-    """Two finite numbers (the schema reports anything else)."""
-    return (isinstance(p, list | tuple) and len(p) == 2
-            and all(isinstance(v, int | float) and not isinstance(v, bool)
-                    and -FLOAT_MAX <= v <= FLOAT_MAX for v in p))
 
 
 def load_scenario(

@@ -15,6 +15,7 @@ from typing import Annotated, Any, Literal
 from pydantic import (
     BeforeValidator,
     Field,
+    PrivateAttr,
     SerializeAsAny,
     SerializerFunctionWrapHandler,
     ValidationInfo,
@@ -307,7 +308,7 @@ class CommConfig(StrictModel):
             return v
         try:
             x = float(v) if isinstance(v, int | float | str) else math.nan
-        except ValueError:
+        except (ValueError, OverflowError):  # not a number; an integer beyond any float
             x = math.nan
         if not (x > 0 and math.isfinite(x)):
             raise ValueError(f"must be a positive number of metres or 'unlimited' (got {v!r})")
@@ -363,6 +364,9 @@ class Scenario(StrictModel):
     algorithm: AlgorithmSection
     limits: LimitsConfig = LimitsConfig()
     events: list[TeamEvent] = Field(default_factory=list)  # scheduled team events
+    # the algorithm section as given, before resolve: what a changed copy resolves again
+    _given_algorithm: AlgorithmParams | None = PrivateAttr(None)
+    _map_file: str | None = PrivateAttr(None)  # the grid.map file its cells were read from
 
     @model_validator(mode="after")
     def _algorithm_defaults(self) -> Scenario:
@@ -371,21 +375,34 @@ class Scenario(StrictModel):
         what the agents receive and ``result.json`` records. Runs first of the validators
         after the fields (pydantic runs them in the order they are defined). Set in place, as
         a frozen dataclass's ``__post_init__`` does, so that ``Scenario(...)`` resolves them
-        too (pydantic cannot replace the instance ``__init__`` makes)."""
+        too (pydantic cannot replace the instance ``__init__`` makes). The section as given
+        is kept for :meth:`to_dict` ``(as_given=True)``."""
+        self._given_algorithm = self.algorithm
         resolved = self.algorithm.resolve(self.facts())
         if resolved != self.algorithm:
             object.__setattr__(self, "algorithm", resolved)
         return self
 
     def facts(self) -> ScenarioFacts:
-        """What this scenario says that an algorithm's defaults may depend on: a pause that
-        lasts to the end of the run (``until`` at or after ``limits.max_time_s``) is a robot
-        that fails, one that ends is a pause."""
+        """What this scenario says that an algorithm's defaults may depend on: which robots
+        fail (:meth:`robots_lost`), and whether one pauses and resumes within the run."""
         end = self.limits.max_time_s
-        for_good = [e.do == "fail" or (e.do == "pause" and e.until is not None and e.until >= end)
-                    for e in self.events if e.do in ("fail", "pause")]
-        return ScenarioFacts(comm_range_m=self.comm.range_m, robot_fails=any(for_good),
-                             robot_pauses=not all(for_good))
+        return ScenarioFacts(comm_range_m=self.comm.range_m, robot_fails=bool(self.robots_lost()),
+                             robot_pauses=any(e.do == "pause" and e.t < end
+                                              and not self._for_good(e) for e in self.events))
+
+    def robots_lost(self) -> list[int]:
+        """The robots that stop for good within the run, in id order: a ``fail``, or a
+        ``pause`` that lasts to the end of the run (``until`` at or after
+        ``limits.max_time_s``), at a time before that end (an event at or after it never
+        happens)."""
+        end = self.limits.max_time_s
+        return sorted({e.robot for e in self.events if e.t < end and self._for_good(e)})
+
+    def _for_good(self, e: TeamEvent) -> bool:
+        """Whether team event ``e``, if it happens, stops its robot to the end of the run."""
+        return e.do == "fail" or (e.do == "pause" and e.until is not None
+                                  and e.until >= self.limits.max_time_s)
 
     @model_validator(mode="after")
     def _cross_checks(self, info: ValidationInfo) -> Scenario:
@@ -393,8 +410,11 @@ class Scenario(StrictModel):
         against the run budget (``context["budget"]``, if given) before anything of its size
         is built; with ``context["map"]`` (a map's cells are still to come) the reach of the
         free cells, and positions in the map's frame, are left for the check with them;
-        ``context["frame"]`` is the frame the positions were read in, for the errors."""
+        ``context["frame"]`` is the frame the positions were read in, for the errors;
+        ``context["map_file"]`` the map file ``grid.blocked`` holds the cells of
+        (:attr:`map_file`)."""
         context = info.context or {}
+        self._map_file = context.get("map_file")
         if not re.match(NAME_PATTERN, self.name):
             raise FieldError("name", f"{self.name!r}: use 1-80 letters, digits, '.', '_' and '-', "
                                      "starting with a letter or digit (it names the run's folder)")
@@ -486,14 +506,27 @@ class Scenario(StrictModel):
                              f"{len(self.robots.team)} robots, {targets} targets, algorithm "
                              f"{self.algorithm.name}: {why}")
 
+    @property
+    def map_file(self) -> str | None:
+        """The ``grid.map`` file whose cells ``grid.blocked`` holds, as the scenario named it,
+        when it was validated from one (:func:`~mdcpp_sim.scenario.validate_scenario`); None
+        for any other grid, one with a ``grid.origin`` of its own too."""
+        return self._map_file
+
     def grid_model(self) -> Grid:
         """The grid the run is on, with its blocked cells."""
         g = self.grid
         return Grid(g.nx, g.ny, g.cell, g.blocked_cells())
 
-    def to_dict(self) -> dict[str, Any]:
-        """The resolved scenario as plain data."""
-        return self.model_dump(mode="json", by_alias=True)
+    def to_dict(self, *, as_given: bool = False) -> dict[str, Any]:
+        """The resolved scenario as plain data. ``as_given``: with the algorithm section as it
+        was given, its scenario-dependent defaults (``auto``) not yet chosen: the data to
+        change (an override, a seed) and validate again, so that they are chosen for the
+        changed scenario."""
+        data = self.model_dump(mode="json", by_alias=True)
+        if as_given and self._given_algorithm is not None:
+            data["algorithm"] = self._given_algorithm.model_dump(mode="json", by_alias=True)
+        return data
 
     def meaning(self) -> dict[str, Any]:
         """What determines a run's result: the resolved scenario without ``comm.zenoh``, which

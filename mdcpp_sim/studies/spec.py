@@ -21,7 +21,7 @@ from typing import Annotated, Any
 
 from pydantic import Field, field_validator, model_validator
 
-from mdcpp_sim.errors import InputError, ScenarioError
+from mdcpp_sim.errors import ScenarioError
 from mdcpp_sim.scenario import (
     AlgorithmUnavailable,
     FieldError,
@@ -36,9 +36,9 @@ from mdcpp_sim.scenario.budget import DEFAULT_BUDGET, Budget
 from mdcpp_sim.scenario.loading import refuse_other_kind
 from mdcpp_sim.scenario.overrides import (
     blame_overrides,
-    overlaps,
     parse_override,
     switch_algorithm,
+    within,
 )
 from mdcpp_sim.scenario.validation import fmt_path
 from mdcpp_sim.studies.layout import Layout, sweep_label
@@ -70,7 +70,7 @@ class SweepSpec(StrictModel):
 
     key: Annotated[str, Field(min_length=1)]
     values: Annotated[list[Any], Field(min_length=1)]
-    label: str | None = None  # axis label of the sweep figure (default: the key)
+    label: str | None = None  # axis label of the study's figure (default: the key)
 
     @model_validator(mode="after")
     def _distinct(self) -> SweepSpec:
@@ -166,10 +166,9 @@ def load_study(path: str | Path, budget: Budget | None = DEFAULT_BUDGET,
     data = read_yaml(path)
     refuse_other_kind(data, path, "study")
     spec = validate(StudySpec, data, str(path))
-    if seed is not None:
-        if seed < 0:
-            raise InputError(f"--seed {seed}: a study seed is a whole number >= 0")
-        spec = spec.model_copy(update={"seed": seed})
+    if seed is not None:  # validated as the file's seed is
+        spec = validate(StudySpec, {**spec.model_dump(by_alias=True), "seed": seed},
+                        f"--seed {seed}")
     base_path = Path(path).parent / spec.base
     if not base_path.is_file():
         raise ScenarioError(f"{path}: base: no scenario file {base_path}")
@@ -186,23 +185,27 @@ def load_study(path: str | Path, budget: Budget | None = DEFAULT_BUDGET,
 def check_overrides(spec: StudySpec, overrides: Sequence[str], source: str) -> None:
     """Refuse a ``--set`` of a field that an arm's ``set``, an arm's ``algorithm``
     (``algorithm.name``) or the sweep sets too, or that holds or is inside one: what the arms
-    and the sweep vary is the study, and one of the two would be silently lost. The file's
-    own ``set`` is overridden (it is applied before)."""
-    varied: list[tuple[tuple[str | int, ...], str]] = [(("algorithm", "name"),
-                                                        "every arm's algorithm sets")]
+    and the sweep vary is the study, and one of the two would be silently lost; and one of
+    ``seed``, which every run takes from its trial (``--seed`` sets the study seed). The
+    file's own ``set`` is overridden (it is applied before)."""
+    varied: list[tuple[str, str]] = [("algorithm.name", "every arm's algorithm sets")]
     texts = [(t, f"arms[{k}] ({arm.label}) sets") for k, arm in enumerate(spec.arms)
              for t in arm.overrides]
     if spec.sweep is not None:
         texts.append((f"{spec.sweep.key}=0", "the sweep varies"))
     for text, who in texts:
         with contextlib.suppress(ScenarioError):  # a malformed one: the arm's check says so
-            varied.append((tuple(parse_override(text)[0]), who))
+            varied.append((fmt_path(parse_override(text)[0]), who))
     for text in overrides:
         path = parse_override(text)[0]
+        key = fmt_path(path)
+        if path[0] == "seed":
+            raise ScenarioError(f"--set {text}: a study's run seeds derive from the study seed "
+                                f"(each trial's): give --seed N to change it")
         for field, who in varied:
-            if overlaps(path, field):
+            if within(key, field) or within(field, key):  # one is, or holds, the other
                 raise ScenarioError(
-                    f"--set {text}: {source}: {who} {fmt_path(field)}; a --set may not change "
+                    f"--set {text}: {source}: {who} {field}; a --set may not change "
                     f"what the arms or the sweep vary (edit the study file, or a copy of it)")
 
 
@@ -212,10 +215,10 @@ def arm_values(spec: StudySpec, arm: ArmSpec) -> list[Any]:
 
 
 def study_scenario(study: Study, arm: ArmSpec, value: Any, seed: int) -> dict[str, Any]:
-    """The validated scenario data of one run: the base, the study's overrides and the
-    command line's, the arm's algorithm
-    (:func:`~mdcpp_sim.scenario.overrides.switch_algorithm`) and overrides, the sweep value
-    (None: no sweep) and the run seed."""
+    """The validated scenario data of one run: the base, the study's overrides, the arm's
+    algorithm (:func:`~mdcpp_sim.scenario.overrides.switch_algorithm`), the command line's
+    overrides (after the switch, so that a ``--set algorithm.<option>`` reaches every arm's
+    algorithm), the arm's overrides, the sweep value (None: no sweep) and the run seed."""
     spec = study.spec
     k = spec.arms.index(arm)
     data = copy.deepcopy(study.base_data)
@@ -228,8 +231,8 @@ def study_scenario(study: Study, arm: ArmSpec, value: Any, seed: int) -> dict[st
         where += f" at sweep value {sweep_label(value)}"
     try:
         apply_overrides(data, spec.overrides)
-        ours = apply_overrides(data, study.overrides)
         switch_algorithm(data, arm.algorithm)
+        ours = apply_overrides(data, study.overrides)
         apply_overrides(data, texts)
         data["seed"] = seed
         try:
