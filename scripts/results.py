@@ -134,7 +134,7 @@ def cost_table(rows: list[dict[str, str]]) -> str:
         rounds, moving = mean(rs, "rounds"), mean(rs, "rounds_moving_cells")
         moved = mean(rs, "cells_moved")
         done = sum(r["completed"] == "true" for r in rs)
-        cells = [arm, *([value] if swept else []), f"{done}/{len(rs)}",
+        cells = [arm, *([value or "-"] if swept else []), f"{done}/{len(rs)}",
                  "-" if rounds is None else f"{_f(rounds)} ({_f(moving or 0)})",
                  "-" if moved is None else _f(moved),
                  _f(mean(rs, "messages_sent") or 0), _f(mean(rs, "messages_dropped") or 0)]
