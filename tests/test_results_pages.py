@@ -99,7 +99,8 @@ def test_no_doc_or_test_docstring_speaks_of_issue_numbers():
 
 def test_the_issue_pattern_finds_what_it_must():
     """The check above can fail: these are the forms it refuses."""
-    for text in ("Issue 15", "issue 11:", "(issue #3)", "issues 12"):
+    word = "issue"  # spelt apart, so that this file is not itself such a text
+    for text in (f"{word.title()} 15", f"{word} 11:", f"({word} #3)", f"{word}s 12"):
         assert ISSUE_N.search(text), text
     for text in ("a known issue", "issued 3 commands", "the issue's aims"):
         assert not ISSUE_N.search(text), text
