@@ -584,6 +584,18 @@ def test_moving_positions_into_the_grid_s_frame_leaves_the_data_given_as_it_was(
     assert validate_scenario(data).to_dict() == first.to_dict()
 
 
+def test_positions_written_as_text_are_moved_into_the_grid_s_frame_too():
+    """A start or corner in the map's frame written as text that is a number (read as a
+    number, as in every number field) is moved like the number: never taken as given in the
+    grid's frame, and never a message about calling validate_scenario."""
+    for start, origin in ((["115", "205.0"], [100.0, 200.0]), ([115.0, 205.0], ["100", "200"])):
+        data = scenario_dict(frame="map", robots={"start": start, "team": TABLE1[:2]})
+        data["grid"] |= {"origin": origin}
+        sc = validate_scenario(data)
+        assert sc.robots.start == (15.0, 5.0)
+        assert sc.grid.origin == (100.0, 200.0)
+
+
 def test_the_map_frame_without_a_map_and_a_corner_given_twice(tmp_path):
     grid = {"nx": 4, "ny": 4, "cell": 10.0}
     msg = bad(tmp_path, grid, frame="map")

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from pydantic import TypeAdapter, ValidationError
 
 from mdcpp_sim.api.grid import is_point
 from mdcpp_sim.errors import Problem, ScenarioError
@@ -108,12 +109,13 @@ def in_grid_frame(data: Any) -> tuple[Any, str]:
     if not isinstance(data, dict) or data.get("frame") != "map":
         return data, "grid"
     grid, robots = data.get("grid"), data.get("robots")
-    origin = grid.get("origin") if isinstance(grid, dict) else None
-    if not is_point(origin):
+    origin = as_point(grid.get("origin") if isinstance(grid, dict) else None)
+    if origin is None:
         return data, "map"
 
     def moved(p: Any) -> Any:
-        return [p[0] - origin[0], p[1] - origin[1]] if is_point(p) else p
+        q = as_point(p)
+        return p if q is None else [q[0] - origin[0], q[1] - origin[1]]
 
     def with_start(item: Any) -> Any:
         if isinstance(item, dict) and "start" in item:
@@ -128,6 +130,22 @@ def in_grid_frame(data: Any) -> tuple[Any, str]:
     if isinstance(data.get("events"), list):
         out["events"] = [with_start(e) for e in data["events"]]
     return out, "map"
+
+
+_POINT = TypeAdapter(tuple[float, float])
+
+
+def as_point(p: Any) -> tuple[float, float] | None:
+    """``p`` as the schema reads a point (numbers, or text that is one, as for every number
+    field), or None if the schema would refuse it (a boolean, not two finite numbers): so a
+    position written ``["1", "1"]`` is moved into the grid's frame like ``[1, 1]``."""
+    if isinstance(p, list | tuple) and any(isinstance(v, bool) for v in p):
+        return None
+    try:
+        q = _POINT.validate_python(p)
+    except ValidationError:
+        return None
+    return q if is_point(q) else None
 
 
 def load_scenario(
