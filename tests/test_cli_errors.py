@@ -397,8 +397,16 @@ def test_a_seed_no_deployment_can_send_is_exit_2_before_spawning(tmp_path, capsy
     out = tmp_path / "o"
     code, _, err = run_cli(["run", str(write(tmp_path, scenario_dict())), "--agents", "spawn",
                             "--seed", str(10**23), "--out", str(out)], capsys)
-    assert_clean_failure(code, err, 2, "seed: must be <= 9223372036854775807")
+    assert_clean_failure(code, err, 2, f"--seed {10**23}: seed: must be <= 9223372036854775807")
     assert not out.exists()
+
+
+@pytest.mark.parametrize("command", ["run", "validate"])
+def test_a_bad_seed_names_the_seed_option_not_the_file(tmp_path, capsys, command):
+    path = write(tmp_path, scenario_dict())
+    code, _, err = run_cli([command, str(path), "--seed", "-5", "--out", str(tmp_path / "o")]
+                           if command == "run" else [command, str(path), "--seed", "-5"], capsys)
+    assert_clean_failure(code, err, 2, "mdcpp: error: --seed -5: seed: must be >= 0 (got -5)")
 
 
 def test_a_study_arm_is_spelt_set_only(tmp_path, capsys):

@@ -169,7 +169,8 @@ def scenario_with(data: dict[str, Any], source: str, overrides: Sequence[str] = 
                   say: Callable[[str], None] | None = None) -> Scenario:
     """``data`` (changed in place) with ``algorithm``, then ``overrides``, then ``seed``
     applied, validated as :func:`validate_scenario` does; a problem in a field an override
-    set names that ``--set``, not ``source`` (:func:`blame_overrides`)."""
+    set names that ``--set``, not ``source`` (:func:`blame_overrides`), and one in the seed
+    given names that ``--seed``."""
     if algorithm is not None:
         switch_algorithm(data, algorithm)
     applied = apply_overrides(data, overrides)
@@ -178,4 +179,8 @@ def scenario_with(data: dict[str, Any], source: str, overrides: Sequence[str] = 
     try:
         return validate_scenario(data, source, budget, say)
     except ScenarioError as e:
-        raise blame_overrides(e, applied) from None
+        e = blame_overrides(e, applied)
+        if seed is None:
+            raise e from None
+        raise ScenarioError.of([Problem(f"--seed {seed}", p.path, p.what) if p.path == "seed"
+                                else p for p in e.problems]) from None
