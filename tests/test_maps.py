@@ -247,6 +247,20 @@ def test_a_bad_set_on_a_map_scenario_is_blamed_on_the_set(override, said, capsys
     assert (code, capsys.readouterr().err) == (2, f"mdcpp: error: --set {override}: {said}\n")
 
 
+def test_a_set_that_makes_a_map_section_is_blamed_for_what_it_lacks(tmp_path, capsys):
+    """A ``--set grid.map.<field>`` on a scenario without a map makes the ``grid.map`` whose
+    missing ``file`` is refused: that ``--set`` is named; a file's own map without a ``file``
+    is still the file's."""
+    override = "grid.map.occupied_fraction=0.3"
+    code = main(["validate", str(ROOT / "scenarios" / "paper_fig3.yaml"), "--set", override])
+    assert (code, capsys.readouterr().err) == (
+        2, f"mdcpp: error: --set {override}: grid.map.file: required key is missing\n")
+    path = map_scenario(tmp_path, {"nx": 4, "ny": 4, "cell": 10.0, "map": {"origin": [0, 0]}})
+    code = main(["validate", str(path), "--set", override])
+    assert (code, capsys.readouterr().err) == (
+        2, f"mdcpp: error: {path}: grid.map.file: required key is missing\n")
+
+
 def test_enclosed_pocket_start_in_obstacle_and_bad_files(tmp_path, capsys):
     pocket = {"nx": 4, "ny": 4, "cell": 10.0, "blocked": [
         {"from": [2, 2], "to": [3, 2]}, [2, 3]]}  # cell (3, 3) is walled in (corners not cut)

@@ -53,9 +53,12 @@ def parse_override(text: str) -> tuple[list[str | int], Any]:
     return path, value
 
 
-def apply_override(data: dict[str, Any], path: list[str | int], value: Any) -> None:
-    """Set ``data[path] = value`` in place, creating mappings on the way."""
+def apply_override(data: dict[str, Any], path: list[str | int], value: Any
+                   ) -> tuple[str | int, ...]:
+    """Set ``data[path] = value`` in place, creating mappings on the way; returns the path
+    of the outermost mapping it created (empty: none)."""
     node: Any = data
+    made: tuple[str | int, ...] = ()
     for depth, key in enumerate(path[:-1]):
         nxt = path[depth + 1]
         if isinstance(key, int):
@@ -71,6 +74,7 @@ def apply_override(data: dict[str, Any], path: list[str | int], value: Any) -> N
                 )
             if key not in node or node[key] is None:
                 node[key] = [] if isinstance(nxt, int) else {}
+                made = made or tuple(path[: depth + 1])
             node = node[key]
     last = path[-1]
     if isinstance(last, int):
@@ -82,6 +86,7 @@ def apply_override(data: dict[str, Any], path: list[str | int], value: Any) -> N
         if not isinstance(node, dict):
             raise ScenarioError(f"--set {fmt_path(path)}: parent is not a mapping")
         node[last] = value
+    return made
 
 
 def _size(node: Any, where: str) -> str:
@@ -97,6 +102,10 @@ class Override:
 
     text: str
     path: tuple[str | int, ...]
+    made: tuple[str | int, ...] = ()
+    """The outermost mapping the override created (``grid.map`` for ``--set
+    grid.map.occupied_fraction=0`` on a file without a map): a problem inside it (its
+    missing ``file``) is the override's too."""
 
     @property
     def field(self) -> str:
@@ -109,8 +118,8 @@ def apply_overrides(data: dict[str, Any], texts: Sequence[str]) -> list[Override
     done = []
     for text in texts:
         key_path, value = parse_override(text)
-        apply_override(data, key_path, value)
-        done.append(Override(text, tuple(key_path)))
+        made = apply_override(data, key_path, value)
+        done.append(Override(text, tuple(key_path), made))
     return done
 
 
@@ -122,7 +131,8 @@ def blame_overrides(e: ScenarioError, overrides: Sequence[Override]) -> Scenario
         return e
     out = []
     for p in e.problems:
-        by = next((o for o in reversed(overrides) if within(p.path, o.field)), None)
+        by = next((o for o in reversed(overrides) if within(p.path, o.field)
+                   or (o.made and within(p.path, fmt_path(o.made)))), None)
         out.append(p if by is None else Problem(f"--set {by.text}", p.path, p.what))
     return ScenarioError.of(out)
 
