@@ -353,3 +353,19 @@ def test_force_removes_a_link_not_what_it_points_to(earlier_run, tmp_path, capsy
     assert theirs.read_text(encoding="utf-8") == "keep me\n"
     assert not (out / "trace.jsonl").is_symlink() and (out / "trace.jsonl").is_file()
     assert (out / "notes.md").read_text(encoding="utf-8") == "mine\n"
+
+
+@pytest.mark.parametrize("force", [[], ["--force"]])
+@pytest.mark.parametrize("kind", ["file", "dangling link"])
+def test_an_out_that_is_not_a_folder_is_refused_with_or_without_force(tmp_path, capsys, kind,
+                                                                      force):
+    study = write_study(tmp_path / "s")
+    out = tmp_path / "o"
+    if kind == "file":
+        out.write_text("mine", encoding="utf-8")
+    else:
+        out.symlink_to(tmp_path / "nowhere")
+    code, err = run_cli(["study", str(study), "--out", str(out), "--workers", "1", "--quiet",
+                         *force], capsys)
+    assert the_error(code, err) == f"--out {out}: not a folder"
+    assert out.is_symlink() or out.read_text(encoding="utf-8") == "mine"

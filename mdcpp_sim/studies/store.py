@@ -378,9 +378,12 @@ def check_folder(out: Path, name: str) -> None:
     """Refuse, before anything is written, an out folder the study ``name`` cannot resume:
     one holding a run's records (:data:`~mdcpp_sim.runner.folders.RUN_MARKERS`), or where a
     file the study writes is a folder, a symbolic link or a device (a rename over it would
-    fail, or write somewhere else). Every such file is named, not only the first."""
+    fail, or write somewhere else), or an ``out`` that is not a folder. Every such file is
+    named, not only the first."""
+    if os.path.lexists(out) and not out.is_dir():
+        raise InputError(f"--out {out}: not a folder")
     if not out.is_dir():
-        return  # nothing there yet, or not a folder (make_out_dir says so)
+        return  # nothing there yet
     found = [name for name in RUN_MARKERS if os.path.lexists(out / name)]
     if found:
         raise InputError(f"--out {out}: holds a run's records ({', '.join(found)}), not a "
