@@ -268,13 +268,20 @@ def main(argv: list[str] | None = None) -> int:
                    help="where the pages go (default docs/results)")
     args = p.parse_args(argv)
     studies = study_files()
-    names = args.only or list(studies)
+    names = list(dict.fromkeys(args.only or studies))  # a study named twice runs once
     unknown = [n for n in names if n not in studies]
-    if unknown:
-        print(f"results: no study {', '.join(unknown)} (there are: {', '.join(studies)})",
-              file=sys.stderr)
+    bad = ([f"no study {', '.join(unknown)} (there are: {', '.join(studies)})"] if unknown
+           else [f"--{k} {v}: must be >= 1" for k, v in (("trials", args.trials),
+                                                       ("workers", args.workers))
+                 if v is not None and v < 1])
+    if not bad:
+        try:
+            args.out.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            bad = [f"--out {args.out}: cannot make the folder: {e.strerror or e}"]
+    if bad:  # before any study runs
+        print(f"results: {bad[0]}", file=sys.stderr)
         return 2
-    args.out.mkdir(parents=True, exist_ok=True)
     sha, host = commit(), machine()
     for k, name in enumerate(names, 1):
         path = studies[name]

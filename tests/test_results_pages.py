@@ -126,3 +126,35 @@ def test_the_generator_writes_a_stamped_page_with_the_study_table(tmp_path):
     bad = subprocess.run([sys.executable, str(ROOT / "scripts" / "results.py"), "--only",
                           "no_such_study", "--out", str(out)], capture_output=True, text=True)
     assert bad.returncode == 2 and bad.stderr.startswith("results: no study no_such_study")
+
+
+@pytest.mark.parametrize(("args", "said"), [
+    (["--trials", "0"], "results: --trials 0: must be >= 1"),
+    (["--only", "beyond", "--workers", "0"], "results: --workers 0: must be >= 1"),
+    (["--only", "nope", "--trials", "0"], "results: no study nope (there are: beyond,"),
+])
+def test_bad_generator_input_is_one_line_before_any_study_runs(tmp_path, capsys, args, said):
+    out = tmp_path / "pages"
+    assert _generator().main([*args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(said) and err.count("\n") == 1, err
+    assert not out.exists()
+    (tmp_path / "file").write_text("")
+    assert _generator().main(["--only", "beyond", "--out", str(tmp_path / "file")]) == 2
+    assert capsys.readouterr().err.startswith(f"results: --out {tmp_path / 'file'}: cannot make")
+
+
+def test_a_study_named_twice_runs_once(tmp_path, capsys, monkeypatch):
+    from mdcpp_sim.errors import InputError
+
+    gen = _generator()
+    asked = []
+
+    def study(path, **_):
+        asked.append(Path(path).stem)
+        raise InputError("stopped here")
+
+    monkeypatch.setattr(gen.mdcpp_sim, "study", study)
+    assert gen.main(["--only", "beyond", "--only", "beyond", "--out", str(tmp_path)]) == 2
+    assert asked == ["beyond"]
+    assert capsys.readouterr().err == "results [1/1] beyond\nresults: stopped here\n"
