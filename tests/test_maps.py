@@ -613,7 +613,7 @@ def test_positions_written_as_text_are_moved_into_the_grid_s_frame_too():
 def test_the_map_frame_without_a_map_and_a_corner_given_twice(tmp_path):
     grid = {"nx": 4, "ny": 4, "cell": 10.0}
     msg = bad(tmp_path, grid, frame="map")
-    assert "s.yaml: frame: frame: map gives positions in the map's frame: it needs a grid.map"\
+    assert "s.yaml: frame: map gives positions in the map's frame: it needs a grid.map"\
         in msg
     # grid.origin alone is a map frame without a map file: starts and blocked cells both
     sc = load_scenario(map_scenario(tmp_path, {**grid, "origin": [100.0, 200.0],

@@ -453,9 +453,9 @@ class Scenario(StrictModel):
             raise FieldError("targets.random.clusters",
                              f"{self.targets.random.clusters} > {nx * ny} cells in the grid")
         if self.frame == "map" and not context.get("map"):
-            raise FieldError("frame", "frame: map gives positions in the map's frame: it needs "
+            raise FieldError("frame", "map gives positions in the map's frame: it needs "
                              "a grid.map, or grid.origin (the grid's corner in that frame)"
-                             if self.grid.origin is None else "frame: map: validate the "
+                             if self.grid.origin is None else "map: validate the "
                              "scenario with validate_scenario, which moves its positions into "
                              "the grid's frame")
         frame = Positions((nx * c, ny * c), self.grid.origin if context.get("frame") == "map"
