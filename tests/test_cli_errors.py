@@ -454,9 +454,17 @@ def test_closing_a_remote_team_admits_no_latecomer():
 # --- SIGTERM is cleaned up like Ctrl-C ------------------------------------------------------
 
 
+MDCPP_CATCHING_SIGINT = [
+    sys.executable, "-c", "import runpy, signal; "
+    "signal.signal(signal.SIGINT, signal.default_int_handler); "
+    "runpy.run_module('mdcpp_sim.cli', run_name='__main__', alter_sys=True)"]
+"""``python -m mdcpp_sim.cli`` with Ctrl-C raising KeyboardInterrupt even where this test runs
+with SIGINT ignored (a shell's background job: Python keeps an ignored SIGINT ignored)."""
+
+
 def start_run(tmp_path: Path, data: dict, *args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "mdcpp_sim.cli", "run",
-                             str(write(tmp_path, data)), "--no-figures", *args],
+    return subprocess.Popen([*MDCPP_CATCHING_SIGINT, "run", str(write(tmp_path, data)),
+                             "--no-figures", *args],
                             stderr=subprocess.PIPE, text=True, cwd=tmp_path)
 
 
