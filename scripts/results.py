@@ -149,9 +149,13 @@ def invariants(rows: list[dict[str, str]]) -> str:
     errors = sum(bool(r["error"]) for r in rows)
     twice = sum(int(r["double_covered_cells"] or 0) for r in rows)
     viol = sum(int(r["ownership_violations"] or 0) for r in rows)
-    return (f"Over the {n} runs: {done} completed, {errors} ended in an error, {twice} cells "
-            f"were covered twice, and {viol} cells were in hand-over beyond the bound "
+    return (f"Over the {n} runs: {done} completed, {errors} ended in an error, "
+            f"{_cells(twice)} covered twice, and {_cells(viol)} in hand-over beyond the bound "
             f"(ownership violations; `docs/model.md`).")
+
+
+def _cells(n: int) -> str:
+    return "1 cell was" if n == 1 else f"{n} cells were"
 
 
 def write_page(name: str, path: Path, folder: Path, rows: list[dict[str, str]], stamp: Stamp,
