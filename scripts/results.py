@@ -170,10 +170,11 @@ def write_page(name: str, path: Path, folder: Path, rows: list[dict[str, str]], 
         shutil.copyfile(fig, pages / dest)
         shown.append(dest)
     rel = os.path.relpath(path, pages)
-    fewer = "" if stamp.trials == _file_trials(path) else " (fewer than the study file's)"
+    study = yaml.safe_load(path.read_text())
+    fewer = "" if stamp.trials == int(study["trials"]) else " (fewer than the study file's)"
     lines = [
         GENERATED, "",
-        f"# {yaml.safe_load(path.read_text())['name']}", "",
+        f"# {study['name']}", "",
         description(path), "",
         "| made by | |", "| --- | --- |",
         f"| command | `{stamp.command}` |",
@@ -195,10 +196,6 @@ def write_page(name: str, path: Path, folder: Path, rows: list[dict[str, str]], 
     page = pages / f"{name}.md"
     page.write_text("\n".join(lines))
     return page
-
-
-def _file_trials(path: Path) -> int:
-    return int(yaml.safe_load(path.read_text())["trials"])
 
 
 def read_stamp(page: Path) -> dict[str, str]:
