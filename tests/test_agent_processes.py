@@ -340,6 +340,34 @@ def test_an_agent_that_leaves_while_the_team_joins_ends_the_wait_at_once(how, tm
             stop_all([kernel.proc, *agents])
 
 
+def test_an_agent_whose_kernel_leaves_before_welcoming_it_gives_up_at_once(tmp_path):
+    """A stand-in kernel declares the presence token and hears the agent's joins but never
+    welcomes it, then closes (as a kernel frozen or killed between its welcome and the agent's
+    receipt): the agent exits 1 with the kernel lost, not after its 600 s join timeout."""
+    run_id = "gone-while-joining"
+    keys = KeySpace(run_id)
+    joined = threading.Event()
+    stand_in = open_session(ZenohConfig(listen=["tcp/127.0.0.1:0"]))
+    try:
+        token = stand_in.liveliness().declare_token(keys.kernel_present)  # noqa: F841
+        stand_in.declare_subscriber(keys.host_up(1), lambda sample: (
+            msgpack.unpackb(sample.payload.to_bytes()).get("kind") == "join" and joined.set()))
+        [agent] = start_agents(listen_endpoints(stand_in)[0], run_id, ids=(1,),
+                               extra=("--join-timeout", "600"))
+        try:
+            assert joined.wait(timeout=60), "the agent never said join"
+            stand_in.close()
+            # an upper bound, not a timing check: the join timeout is 600 s
+            assert agent.wait(timeout=60) == 1
+            err = agent.stderr.read()
+            assert f"robot 1: lost the kernel while joining run {run_id}" in err, err
+            assert "Traceback" not in err, err
+        finally:
+            stop_all([agent])
+    finally:
+        stand_in.close()
+
+
 def test_a_second_agent_for_one_robot_is_refused(tmp_path):
     run_id, out = "dup", tmp_path / "o"
     kernel = start_external(out, run_id)

@@ -96,7 +96,7 @@ def serve_agent(robot_id: int, run_id: str, zenoh_cfg: ZenohConfig, *,
         watch = session.liveliness().declare_subscriber(  # noqa: F841
             keys.kernel_present, on_kernel, history=True)
         host, welcome = _join(up, inbox, robot_id, token_value, tag, join_timeout, session,
-                              run_id, ignored, _no_answer_hint(zenoh_cfg), probe)
+                              run_id, ignored, _no_answer_hint(zenoh_cfg), probe, kernel_gone)
         probe.close()
         up.put(msgpack.packb({"kind": "ready", "token": token_value}))
         print(f"robot {robot_id} joined run {run_id} ({_kernel_at(zenoh_cfg)})", flush=True)
@@ -188,11 +188,13 @@ class _Probe:
 
 def _join(up: zenoh.Publisher, inbox: queue.SimpleQueue[bytes], robot_id: int, token: str,
           tag: str, timeout: float, session: zenoh.Session, run_id: str, ignored: Ignored,
-          hint: str, probe: _Probe) -> tuple[AgentHost, Down]:
+          hint: str, probe: _Probe, kernel_gone: threading.Event) -> tuple[AgentHost, Down]:
     """Say join until the kernel answers (it may not be listening yet) with a welcome whose
     scenario this process can run; the host built from it, and the welcome. A refuse for this
     join is an :class:`InputError`; a kernel that speaks the other protocol (``probe``) a
-    :class:`SetupError`; anything else is ignored and counted."""
+    :class:`SetupError`; a kernel whose presence token came and went before its welcome
+    arrived (it closed, crashed or froze while this agent joined) a :class:`RunError`; anything
+    else is ignored and counted."""
     deadline = time.monotonic() + timeout
     hello = msgpack.packb({"kind": "join", "pid": os.getpid(), "host": socket.gethostname(),
                            "token": token, "alive": tag})
@@ -200,6 +202,8 @@ def _join(up: zenoh.Publisher, inbox: queue.SimpleQueue[bytes], robot_id: int, t
     while time.monotonic() < deadline:
         if probe.mismatch is not None:
             raise SetupError(probe.mismatch)
+        if kernel_gone.is_set():
+            raise RunError(f"robot {robot_id}: lost the kernel while joining run {run_id}")
         up.put(hello)
         msg = _next_down(inbox, ignored)
         if msg is None:
