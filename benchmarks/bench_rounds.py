@@ -1,28 +1,41 @@
 """The cost of Algorithm 2's rounds against the size of the component, for both protocols.
 
-Run by hand: ``python benchmarks/bench_rounds.py [--sizes 2,4,8,16,32] [--seeds N]``.
+Run by hand: ``python benchmarks/bench_rounds.py [--sizes 2,4,8,16,32,64] [--seeds N]
+[--protocols pooled,flood,pairwise] [--write docs/benchmarks/rounds.md]``.
 
 Each size ``n`` is one component: ``n`` robots (Table 1's four kinds in turn) on a square field
 of about 25 cells per robot (10 m cells), 25 % of them targets, unlimited range (every robot
 hears every other), the default latency, robots waiting when idle. ``pooled`` rounds span the
-component (``max_hops: unlimited``; with unlimited range one hop already does); ``pairwise``
+component (``max_hops: unlimited``, ``relaying: pruned``: the defaults); ``flood`` is pooled
+rounds with ``relaying: flood`` (every free robot passes each discover on); ``pairwise``
 exchanges are two neighbours at a time. Per size and protocol, medians over the seeds:
 
 - rounds per run: committed rounds (a pairwise exchange is one), and how many moved a cell;
 - messages per round: every publication of the run (``messages.sent``, incl. the rounds that
-  aborted or found nobody) over the committed rounds;
+  aborted or found nobody) over the committed rounds, and the copies the router delivered
+  (``messages.copies``: a broadcast is one copy per robot in range) over the same rounds;
+- relayed discovers per round (``relay:discover`` publications);
 - wall ms per round: the run's whole wall time (kernel, bodies, every agent) over the committed
   rounds: an upper bound on what a round costs, comparable between the protocols;
 - swap evaluations per round (``algorithm.robots[*].swap_pairs`` summed), and the share of them the
   robot that computed most did (pooled: the leaders; pairwise: the smaller ids).
+
+``--write PATH`` also writes the table as a page stamped with the command, commit, date and
+machine (``docs/benchmarks/rounds.md`` is made so).
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime
 import math
+import os
+import platform
 import statistics
+import subprocess
+import sys
 import time
+from pathlib import Path
 from typing import Any
 
 from mdcpp_sim.kernel.simulation import Simulation
@@ -36,8 +49,14 @@ KINDS = [
 ]
 
 
+PROTOCOLS = {"pooled": {"protocol": "pooled"},
+             "flood": {"protocol": "pooled", "relaying": "flood"},
+             "pairwise": {"protocol": "pairwise"}}
+
+
 def scenario(n: int, protocol: str, seed: int) -> dict[str, Any]:
     side = max(4, math.ceil(math.sqrt(25 * n)))
+    options = PROTOCOLS[protocol]
     return {
         "name": f"rounds-{n}", "seed": seed,
         "grid": {"nx": side, "ny": side, "cell": 10.0},
@@ -45,7 +64,8 @@ def scenario(n: int, protocol: str, seed: int) -> dict[str, Any]:
         "robots": {"start": [0.0, 0.0], "jitter": 0.5,
                    "team": [{"id": k + 1, **KINDS[k % 4]} for k in range(n)]},
         "comm": {"range": "unlimited"},
-        "algorithm": {"name": "mdcpp", "protocol": protocol, "max_hops": "unlimited"},
+        "algorithm": {"name": "mdcpp", **options,
+                      **({"max_hops": "unlimited"} if protocol != "pairwise" else {})},
     }
 
 
@@ -55,31 +75,67 @@ def one(n: int, protocol: str, seed: int) -> dict[str, float]:
     with Simulation(sc) as sim:
         r = sim.run().result
     wall = time.perf_counter() - t0
-    assert r["completed"] and r["invariants"] == {"double_covered_cells": 0,
-                                                  "ownership_violations": 0}, r["reason"]
+    inv = r["invariants"]
+    assert r["completed"] and inv["double_covered_cells"] == inv["ownership_violations"] == 0, (
+        r["reason"], inv)
     rounds = max(1, r["algorithm"]["rounds"])
     swaps = [x["swap_pairs"] for x in r["algorithm"]["robots"]]
     return {"rounds": r["algorithm"]["rounds"], "moving": r["algorithm"]["rounds_moving_cells"],
-            "msgs": r["messages"]["sent"] / rounds, "wall_ms": 1000 * wall / rounds,
+            "msgs": r["messages"]["sent"] / rounds, "copies": r["messages"]["copies"] / rounds,
+            "relays": r["messages"]["by_kind"].get("relay:discover", {"sent": 0})["sent"]
+            / rounds, "wall_ms": 1000 * wall / rounds,
             "swaps": sum(swaps) / rounds, "top": max(swaps) / max(1, sum(swaps)),
             "time": r["coverage_time_s"]}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--sizes", default="2,4,8,16,32")
+    ap.add_argument("--sizes", default="2,4,8,16,32,64")
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--protocols", default="pooled,flood,pairwise")
+    ap.add_argument("--write", type=Path, metavar="PATH",
+                    help="also write the table as a stamped Markdown page")
     args = ap.parse_args()
-    print("| robots | protocol | coverage time (s) | rounds per run (moving cells) | messages "
-          "per round | wall ms per round | swap evaluations per round | most by one robot |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    protocols = args.protocols.split(",")
+    if unknown := [p for p in protocols if p not in PROTOCOLS]:
+        ap.error(f"--protocols: unknown {', '.join(unknown)} (known: {', '.join(PROTOCOLS)})")
+    t0 = time.perf_counter()
+    lines = ["| robots | protocol | coverage time (s) | rounds per run (moving cells) | messages "
+             "per round | copies per round | relayed discovers per round | wall ms per round "
+             "| swap evaluations per round | most by one robot |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    print(*lines, sep="\n")
     for n in (int(s) for s in args.sizes.split(",")):
-        for protocol in ("pooled", "pairwise"):
+        for protocol in protocols:
             rs = [one(n, protocol, seed) for seed in range(args.seeds)]
             med = {k: statistics.median(r[k] for r in rs) for k in rs[0]}
-            print(f"| {n} | {protocol} | {med['time']:.0f} | {med['rounds']:.0f} "
-                  f"({med['moving']:.0f}) | {med['msgs']:.1f} | {med['wall_ms']:.1f} | "
-                  f"{med['swaps']:.1f} | {100 * med['top']:.0f} % |", flush=True)
+            lines.append(
+                f"| {n} | {protocol} | {med['time']:.0f} | {med['rounds']:.0f} "
+                f"({med['moving']:.0f}) | {med['msgs']:.1f} | {med['copies']:.1f} | "
+                f"{med['relays']:.1f} | {med['wall_ms']:.1f} | {med['swaps']:.1f} | "
+                f"{100 * med['top']:.0f} % |")
+            print(lines[-1], flush=True)
+    if args.write:
+        write_page(args.write, lines, time.perf_counter() - t0)
+
+
+def write_page(path: Path, table: list[str], wall_s: float) -> None:
+    """The table as a page stamped with what made it (the command, commit, date, machine)."""
+    root = Path(__file__).resolve().parents[1]
+    commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+                            capture_output=True, text=True).stdout.strip() or "unknown"
+    command = " ".join(["python", "benchmarks/bench_rounds.py", *sys.argv[1:]])
+    machine = (f"{os.cpu_count()} cores, {platform.processor() or platform.machine()}, "
+               f"{platform.system()} {platform.release()}, Python {platform.python_version()}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join([
+        "# Round cost against the size of the component", "",
+        "<!-- made by benchmarks/bench_rounds.py: change the code and run it again -->", "",
+        f"Made by `{command}` at commit `{commit}` on {datetime.date.today()} ({machine}), in "
+        f"{wall_s:.0f} s. Medians over the seeds; what each column means: "
+        "[the benchmark's docstring](../../benchmarks/bench_rounds.py) and "
+        "[algorithms](../algorithms.md), \"Round cost against the size of the component\".", "",
+        *table, ""]), encoding="utf-8")
 
 
 if __name__ == "__main__":

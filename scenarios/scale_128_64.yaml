@@ -79,8 +79,4 @@ comm:
   range: unlimited
   latency: {model: constant, value: 0.05}
   loss: {model: bernoulli, p: 0.0}
-# max_hops: 1: with unlimited range every free robot is one hop from every trigger, so relaying
-# adds nothing but cost; with the default (unlimited) each of the 63 free robots passes every
-# discover on, and the 128x128/64 run takes 287 s wall instead of 42 s (coverage 7514 s
-# against 7638 s; docs/protocol.md, "Multi-hop rounds").
-algorithm: {name: mdcpp, n0: 2, max_hops: 1}
+algorithm: {name: mdcpp}         # every option at its default

@@ -311,3 +311,98 @@ def test_a_robot_that_knows_answers_a_passed_on_status_back_along_its_path():
     answers = [e[2:] for e in log if e[0] == "send" and e[3] == "outcome"]
     assert answers == [(3, "outcome", {"rid": rid, "verdict": "commit", "path": [2, 3, 4]})]
     assert not [e for e in log if e[0] == "broadcast" and e[2] == RELAY + "status"]
+
+
+# --- relaying that prunes (docs/protocol.md, "Relaying that prunes") --------------------------
+
+
+def relayed_discovers(log: list) -> list[dict]:
+    return [e[3] for e in log if e[0] == "broadcast" and e[2] == RELAY + "discover"]
+
+
+@pytest.mark.parametrize("reached,dense,passed_on", [
+    ([1, 3, 4], 1, []),  # everyone it heard (1 and 4) has had a copy: nothing to pass on
+    ([1, 3], 1, [[1, 2, 3, 4]]),  # robot 4 has not: passed on, saying 2 and 4 have it now
+    # below dense_neighbours it floods, whatever it heard
+    ([1, 3, 4], 8, [[2, 4], [1, 2, 3, 4]]),
+])
+def test_a_robot_passes_a_discover_on_only_to_reach_a_teammate_it_heard(reached, dense,
+                                                                       passed_on):
+    """Robot 2 hears robot 4's discover at 6 s (passed on only if it floods: it heard nobody
+    but its sender), then robot 1's at 7 s, whose ``reached`` says who had a copy."""
+    log = drive_robot_2([(6.0, 4, "discover", {"rid": [4, 1]}),
+                         (7.0, 1, "discover", {"rid": [1, 1], "reached": reached})],
+                        until=8.0, dense_neighbours=dense)
+    assert [d["reached"] for d in relayed_discovers(log)] == passed_on
+    if passed_on:
+        assert relayed_discovers(log)[-1] == {"rid": [1, 1], "path": [1, 2],
+                                              "reached": passed_on[-1]}
+    heres = [e[2:] for e in log if e[0] == "send" and e[3] == "here"]
+    assert [(dst, body["rid"]) for dst, _, body in heres] == [(4, [4, 1]), (1, [1, 1])]
+
+
+@pytest.mark.parametrize("memory,passed_on", [(10.0, []), (60.0, [[1, 2, 4]])])
+def test_neighbours_heard_longer_ago_than_the_memory_do_not_count(memory, passed_on):
+    """Robot 4 was heard at 6 s; at 30 s robot 1's copy says only robot 1 has it: with a 60 s
+    memory robot 2 passes it on for robot 4, with a 10 s memory it knows of nobody to reach."""
+    log = drive_robot_2([(6.0, 4, "discover", {"rid": [4, 1]}),
+                         (30.0, 1, "discover", {"rid": [1, 1], "reached": [1]})],
+                        until=31.0, dense_neighbours=1, neighbour_memory_s=memory)
+    assert [d["reached"] for d in relayed_discovers(log)] == passed_on
+
+
+def test_relaying_flood_passes_every_discover_on_without_reached():
+    log = drive_robot_2([(6.0, 4, "discover", {"rid": [4, 1]}),
+                         (7.0, 1, "discover", {"rid": [1, 1], "reached": [1, 3, 4]})],
+                        until=8.0, relaying="flood")
+    assert relayed_discovers(log) == [{"rid": [4, 1], "path": [4, 2]},
+                                      {"rid": [1, 1], "path": [1, 2]}]
+
+
+def full_mesh(n: int, **algorithm: Any) -> tuple[dict, list[dict]]:
+    """``n`` robots (Table 1's kinds in turn) on 10 x 10 cells, all in one another's range."""
+    data = small(2)
+    data["robots"]["team"] = [dict(TABLE1[k % 4], id=k + 1) for k in range(n)]
+    data["algorithm"].update(algorithm)
+    return run(data)
+
+
+def test_robots_that_all_hear_each_other_relay_little_and_route_directly():
+    """Twelve robots in one another's range: with relaying flood every free robot passes each
+    discover on and most round messages go the tree's way (leader, trigger, member); pruned,
+    a robot that has heard at least dense_neighbours teammates passes one on only for a
+    teammate the copy has not reached, and a leader sends straight to members it has heard."""
+    flood, flood_trace = full_mesh(12, relaying="flood")
+    pruned, trace = full_mesh(12)
+    for r, t in ((flood, flood_trace), (pruned, trace)):
+        assert_complete_and_safe(r, t)
+    f, p = flood["messages"]["by_kind"], pruned["messages"]["by_kind"]
+    assert f[RELAY + "discover"]["sent"] > 5 * f["discover"]["sent"]
+    assert p[RELAY + "discover"]["sent"] < p["discover"]["sent"]
+    assert p.get(RELAY + "lock", {"sent": 0})["sent"] < p["lock"]["sent"] / 4
+    assert pruned["messages"]["copies"] < flood["messages"]["copies"] / 2
+    # the same partitions' quality: every round still pools its members' cells
+    assert pruned["algorithm"]["rounds"] > 0
+
+
+@pytest.mark.parametrize("sets,why", [
+    ({"max_hops": 1, "relaying": "flood"}, "algorithm.relaying: 'flood' is only used with "
+     "algorithm.max_hops > 1"),
+    ({"relaying": "flood", "neighbour_memory_s": 5.0}, "algorithm.neighbour_memory_s: 5 is "
+     "only used with algorithm.relaying: pruned"),
+    ({"protocol": "pairwise", "dense_neighbours": 3}, "algorithm.dense_neighbours: 3 is only "
+     "used with algorithm.relaying: pruned"),
+    ({"dense_neighbours": 0}, "algorithm.dense_neighbours"),
+])
+def test_relaying_options_where_nothing_reads_them_name_the_setting(sets, why):
+    data = small(0)
+    data["algorithm"].update(sets)
+    with pytest.raises(Exception) as err:
+        validate_scenario(data)
+    assert why in str(err.value)
+
+
+def test_a_malformed_reached_is_refused():
+    with pytest.raises(Malformed, match="'reached' must be distinct teammates' ids"):
+        read(_msg(1, "discover", {"rid": [1, 1], "reached": [1, 1]}), Grid(4, 4, 10.0),
+             frozenset({1, 2, 3, 4}), 3)

@@ -24,7 +24,7 @@ from agents.mdcpp.policies.failures import Beacons, NoBeacons, Reclaim
 from agents.mdcpp.policies.formation import Pairwise, Pooled
 from agents.mdcpp.policies.idle import Meet, Seek, Wait
 from agents.mdcpp.policies.paces import Measured
-from agents.mdcpp.policies.relaying import MultiHop, OneHop
+from agents.mdcpp.policies.relaying import MultiHop, Neighbours, OneHop
 from agents.mdcpp.policies.trigger import PredictedGap, Starve
 from agents.mdcpp.protocol.backoff import Backoff
 from agents.mdcpp.protocol.latency import LatencyEstimate
@@ -154,6 +154,7 @@ class MdcppAgent:
                                      why=str(e)[:_WHY_MAX])
             return
         self.parts.latency.observe(self.ctx.clock.now - msg.sent_at)
+        self.parts.relay.heard(msg.src)  # who put it on the air (a relay, for a relayed one)
         if checked.forward is not None:
             # a multi-hop round's message for another robot: pass it on, whatever this robot's
             # own state (a relay never blocks and changes nothing of its own)
@@ -187,7 +188,9 @@ def choose_policies(parts: Parts, p: MdcppParams, member: Member) -> None:
     parts.control = (PeriodicControl(p.control_hz) if p.control == "periodic"
                      else EventControl())
     parts.formation = Pairwise() if p.protocol == "pairwise" else Pooled()
-    parts.relay = MultiHop(s.max_hops) if s.multihop else OneHop()
+    parts.relay = OneHop() if not s.multihop else MultiHop(s.max_hops, None if (
+        s.neighbour_memory_s is None) else Neighbours(
+        parts.ctx.clock, s.neighbour_memory_s, s.dense_neighbours))
     parts.balance = (PredictedShares(parts, member.estimate) if p.balance == "predicted"
                      else CountShares())
     parts.trigger = PredictedGap(parts, member.estimate) if p.trigger == "predicted" else Starve()

@@ -79,8 +79,19 @@ class MdcppParams(AlgorithmParams):
         "unlimited", description="how many hops a round's discover travels from its trigger; "
         "robots relay round messages for each other, so a round spans the free robots of the "
         "trigger's component of the communication graph (docs/protocol.md, \"Multi-hop "
-        "rounds\"); 1 is the one-hop protocol (no relaying): use it for large teams that all "
-        "hear each other, where relaying only costs")
+        "rounds\"); 1 is the one-hop protocol (no relaying)")
+    relaying: Literal["pruned", "flood"] = Field(
+        "pruned", description="with max_hops > 1, which free robots pass a discover on: "
+        "pruned, only a robot that heard a teammate within neighbour_memory_s that the copy "
+        "does not say was reached (so robots that all hear each other relay little); flood, "
+        "every one, once (docs/protocol.md, \"Relaying that prunes\")")
+    neighbour_memory_s: PosFloat = Field(
+        60.0, description="relaying: pruned: how long a teammate heard directly counts as in "
+        "reach, both for a robot's own relay decision and for the reached list its copy carries")
+    dense_neighbours: Annotated[int, Field(ge=1, le=INT_MAX)] = Field(
+        8, description="relaying: pruned: a robot that heard fewer teammates than this within "
+        "neighbour_memory_s passes every discover on and routes along the discovery tree, as "
+        "with flood (among few robots a flood costs little, and little traffic tells little)")
     protocol: Literal["pooled", "pairwise"] = Field(
         "pooled", description="how a round re-partitions: pooled (the smallest id of the "
         "round's members pools their cells, deals them and swaps every pair to a fixpoint) or "
@@ -163,6 +174,12 @@ class MdcppParams(AlgorithmParams):
         idle_unless = (
             ("max_hops", self.protocol == "pooled", (), "algorithm.protocol: pooled (a "
              "pairwise exchange is between two neighbours)"),
+            ("relaying", self.protocol == "pooled" and self.max_hops != 1, (),
+             "algorithm.max_hops > 1 and protocol: pooled (relays)"),
+            *((name, self.protocol == "pooled" and self.max_hops != 1
+               and self.relaying == "pruned", (),
+               "algorithm.relaying: pruned, max_hops > 1 and protocol: pooled")
+              for name in ("neighbour_memory_s", "dense_neighbours")),
             ("heartbeat_s", beacons, ("failures", "idle"),
              "beacons: algorithm.failures: reclaim or idle: rendezvous"),
             ("presume_s", may_be("failures", "reclaim"), ("failures",),

@@ -29,6 +29,8 @@ class Settings:
     control: str  # ``event`` or ``periodic``
     control_hz: float | None  # the rate of ``periodic`` control
     max_hops: float  # how far a round's discover travels (1: no relaying; inf: unlimited)
+    neighbour_memory_s: float | None  # relaying: pruned: how long one heard counts (None: flood)
+    dense_neighbours: int  # relaying: pruned: recent neighbours below which a robot floods
     protocol: str  # ``pooled`` rounds over a component, or ``pairwise`` exchanges
     failures: str  # ``ignore`` (the paper's) or ``reclaim`` a presumed-dead robot's cells
     heartbeat_s: float  # how often a robot beacons (``alive``) when beacons are on
@@ -89,6 +91,9 @@ class Settings:
             control=str(p.control),
             control_hz=p.control_hz,
             max_hops=math.inf if p.max_hops == "unlimited" else int(p.max_hops),
+            neighbour_memory_s=(float(p.neighbour_memory_s) if p.relaying == "pruned"
+                                else None),
+            dense_neighbours=int(p.dense_neighbours),
             protocol=str(p.protocol),
             failures=str(p.failures),
             heartbeat_s=float(p.heartbeat_s),

@@ -6,16 +6,56 @@ rounds"): a ``discover`` floods the free robots of the trigger's component, each
 once up to ``max_hops`` hops, its ``here`` travelling back along the chain it came by; the
 trigger listens while robots still answer; the discovery tree gives the routes of the round's
 messages; a late outcome's ``status`` is numbered and passed on once by robots that do not know.
+With ``algorithm.relaying: pruned`` a robot passes a ``discover`` on only if it has heard, within
+``algorithm.neighbour_memory_s``, a teammate that the copy does not say was reached already
+(:class:`Neighbours`; "Relaying that prunes").
 """
 
 from __future__ import annotations
 
 from agents.mdcpp.protocol.messages import DISCOVER, HERE, STATUS, Outbox, RoundId, RoundMessage
 from agents.mdcpp.protocol.rounds import Decision, Discovery, Lock
+from mdcpp_sim.api.robot import Clock
+
+
+class Neighbours:
+    """The teammates a robot has heard directly (the robot that put a message on the air, not
+    its origin), each with when it was last heard: those heard within ``memory_s`` count as in
+    reach of this robot's broadcasts."""
+
+    def __init__(self, clock: Clock, memory_s: float, dense: int) -> None:
+        self._clock, self._memory_s, self._dense = clock, memory_s, dense
+        self._last: dict[int, float] = {}
+
+    def heard(self, robot: int) -> None:
+        self._last[robot] = self._clock.now
+
+    def recent(self) -> set[int]:
+        """The teammates heard within the memory, up to now."""
+        since = self._clock.now - self._memory_s
+        return {r for r, t in self._last.items() if t >= since}
+
+    def dense(self, recent: set[int]) -> bool:
+        """Are ``recent`` (this robot's recent neighbours) enough to prune by? Below
+        ``algorithm.dense_neighbours`` a robot floods: little traffic tells it little (a
+        teammate it has not heard may be next to it, or was busy at the first copy), and a
+        flood among few robots costs little."""
+        return len(recent) >= self._dense
 
 
 class OneHop:
     """No relays: every message of a round goes straight to its destination."""
+
+    def heard(self, robot: int) -> None:
+        """``robot`` put a message on the air that this robot received."""
+
+    def discover_fields(self, me: int) -> dict:
+        """A trigger's ``discover``'s fields about relaying."""
+        return {}
+
+    def shortcut(self, path: list[int]) -> list[int]:
+        """The route to take for ``path`` (this robot first) in the discovery tree."""
+        return path
 
     def fresh_discover(self, me: int, msg: RoundMessage) -> bool:
         """Is this ``discover`` one to answer (not a copy already answered)?"""
@@ -50,12 +90,36 @@ class OneHop:
 
 
 class MultiHop(OneHop):
-    """Relays up to ``max_hops`` hops from the robot that sent a message first."""
+    """Relays up to ``max_hops`` hops from the robot that sent a message first; with
+    ``neighbours`` (``relaying: pruned``) only a ``discover`` that may reach a robot it has not
+    reached yet."""
 
-    def __init__(self, max_hops: float) -> None:
+    def __init__(self, max_hops: float, neighbours: Neighbours | None = None) -> None:
         self.max_hops = max_hops
+        self.neighbours = neighbours
         self._seen: set[RoundId] = set()  # the discovers this robot has answered
         self._passed: set[tuple[RoundId, int, int]] = set()  # statuses passed on
+
+    def heard(self, robot: int) -> None:
+        if self.neighbours is not None:
+            self.neighbours.heard(robot)
+
+    def discover_fields(self, me: int) -> dict:
+        """Pruned: ``reached``, the trigger and the teammates it heard recently."""
+        if self.neighbours is None:
+            return {}
+        return {"reached": sorted(self.neighbours.recent() | {me})}
+
+    def shortcut(self, path: list[int]) -> list[int]:
+        """Pruned: from the last robot of ``path`` this robot heard recently on (its tree
+        route to a teammate it hears itself is the direct link)."""
+        if self.neighbours is None or len(path) <= 2:
+            return path
+        recent = self.neighbours.recent()
+        if not self.neighbours.dense(recent):
+            return path
+        k = next((k for k in range(len(path) - 1, 1, -1) if path[k] in recent), 1)
+        return [path[0], *path[k:]]
 
     def fresh_discover(self, me: int, msg: RoundMessage) -> bool:
         """Only the first copy of a ``discover`` is answered (its sender is this robot's
@@ -70,8 +134,16 @@ class MultiHop(OneHop):
         chain = [*(msg.path or (msg.src,)), me]  # the trigger ... this robot
         outbox.route(round_id, chain[::-1])
         outbox.send(round_id[0], HERE, round_id, **empty)
-        if len(chain) - 1 < self.max_hops:
-            outbox.rebroadcast(DISCOVER, round_id, chain, **({"empty": True} if msg.empty else {}))
+        if len(chain) - 1 >= self.max_hops:
+            return
+        extra = {"empty": True} if msg.empty else {}
+        if self.neighbours is not None:
+            reached = set(msg.reached) | set(chain)
+            mine = self.neighbours.recent()
+            if self.neighbours.dense(mine) and mine <= reached:
+                return  # everyone this robot hears has had a copy: passing it on adds nobody
+            extra["reached"] = sorted(reached | mine)
+        outbox.rebroadcast(DISCOVER, round_id, chain, **extra)
 
     def keep_listening(self, d: Discovery) -> bool:
         """Robots still answering: the wave may not have reached the far end yet."""

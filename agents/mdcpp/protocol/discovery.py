@@ -52,7 +52,8 @@ class Trigger:
         self.rounds.counter += 1
         round_id = (self.id, self.rounds.counter)
         self.rounds.discovery = Discovery(round_id)
-        self.outbox.broadcast(DISCOVER, round_id, **self._empty())
+        self.outbox.broadcast(DISCOVER, round_id, **self._empty(),
+                              **self.parts.relay.discover_fields(self.id))
         self.parts.after(r.latency.timeout(), DISCOVERY_ENDS, round_id)
 
     def end_discovery(self, round_id: RoundId) -> None:
@@ -88,7 +89,8 @@ class Trigger:
         else:
             d.called = leader
             if tree:
-                self.outbox.route(round_id, tree_path(tree, self.id, leader))
+                self.outbox.route(round_id, self.parts.relay.shortcut(
+                    tree_path(tree, self.id, leader)))
             extra = {"tree": sorted([m, p] for m, p in tree.items())} if tree else {}
             self.outbox.send(leader, CALL, round_id, members=members, **extra)
             wait = 3 * self.parts.latency.timeout() * self.outbox.hops(round_id, leader)

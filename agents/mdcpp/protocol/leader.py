@@ -79,7 +79,8 @@ class Leader:
         self.parts.formation.joined(self.rounds, members)
         for m in members:
             if m != self.id:
-                path = tree_path(tree, self.id, m) if tree else [self.id, m]
+                path = self.parts.relay.shortcut(tree_path(tree, self.id, m)) if tree else [
+                    self.id, m]
                 self.outbox.route(round_id, path)
                 lead.hops[m] = len(path) - 1
         self.member.take_lock(round_id, self.id, 0)

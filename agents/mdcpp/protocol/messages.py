@@ -105,6 +105,7 @@ class DiscoverMsg(RoundMessage):
     """Trigger -> all: who can hear me and is free?"""
 
     empty: bool = False  # the sender has nothing a round could deal ("Nothing to deal")
+    reached: tuple[int, ...] = ()  # relaying: pruned: the robots that have had a copy
 
 
 @kind(HERE)
@@ -244,7 +245,7 @@ FLOODED = tuple(k for k, cls in KINDS.items() if cls.FLOODED)
 """Broadcasts that robots pass on in multi-hop rounds, each copy at most once."""
 
 OPTIONAL = ("path", "tree", "n", "claims", "views", "tombs", "done", "leg", "seen", "ask",
-            "mates", "estimate", "empty")
+            "mates", "estimate", "empty", "reached")
 """Fields any body may carry, only in multi-hop rounds (``algorithm.max_hops`` > 1): ``path``,
 the ids a message travels through, origin first (on ``relay:discover``: the trigger to the relay
 that re-broadcast it); ``tree`` (``call``), each member's parent in the discovery tree; ``n``
@@ -273,7 +274,11 @@ current leg's and ``reserve`` more) and all its cells (simulated times), its est
 (s/m, each > 0) and its estimated share of cells holding targets (0 to 1). A malformed
 ``estimate`` is dropped (the message reads as if it had none), never an error. ``empty``
 (``discover``, ``here``; ``true``): the sender has nothing a round could deal, neither a
-swappable cell nor a presumption to reclaim (``docs/protocol.md``, "Nothing to deal")."""
+swappable cell nor a presumption to reclaim (``docs/protocol.md``, "Nothing to deal").
+``reached`` (``discover``, with ``algorithm.relaying: pruned``): distinct teammates' ids, the
+trigger, the relays on its ``path`` and the teammates each of them heard within
+``algorithm.neighbour_memory_s`` when it sent its copy (``docs/protocol.md``, "Relaying that
+prunes")."""
 
 
 class Malformed(ValueError):
@@ -358,11 +363,14 @@ def _round_id(value: Any) -> RoundId:
     return (value[0], value[1])
 
 
-def _members(value: Any, grid: Grid, team: frozenset[int]) -> tuple[int, ...]:
-    if not (isinstance(value, list | tuple) and value and all(map(_int, value))
-            and all(m in team for m in value) and len(set(value)) == len(value)):
-        raise Malformed(f"'members' must be distinct teammates' ids, got {value!r}")
-    return tuple(value)
+def _ids(name: str) -> Callable[[Any, Grid, frozenset[int]], tuple[int, ...]]:
+    """The reader of a non-empty list of distinct teammates' ids."""
+    def read(value: Any, grid: Grid, team: frozenset[int]) -> tuple[int, ...]:
+        if not (isinstance(value, list | tuple) and value and all(map(_int, value))
+                and all(m in team for m in value) and len(set(value)) == len(value)):
+            raise Malformed(f"{name!r} must be distinct teammates' ids, got {value!r}")
+        return tuple(value)
+    return read
 
 
 def _position(value: Any, grid: Grid, team: frozenset[int]) -> Point:
@@ -525,7 +533,7 @@ def _estimate(value: Any, grid: Grid, team: frozenset[int]) -> Estimate | None:
 
 
 READERS: dict[str, Callable[[Any, Grid, frozenset[int]], Any]] = {
-    "members": _members,
+    "members": _ids("members"),
     "position": _position,
     "alpha": _alpha,
     "cells": _cells,
@@ -546,6 +554,7 @@ READERS: dict[str, Callable[[Any, Grid, frozenset[int]], Any]] = {
     "mates": _mates,
     "estimate": _estimate,
     "empty": _true("empty"),
+    "reached": _ids("reached"),
 }
 """Each body field's reader: the field as sent -> its checked value, or :class:`Malformed`."""
 
