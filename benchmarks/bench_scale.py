@@ -1,5 +1,5 @@
 """How `mdcpp run` scales: wall time, peak memory and simulated seconds per wall second, whole
-process, from 16x16 cells with 4 robots to 128x128 with 64 and 300x300 with 2.
+process, from 16x16 cells with 4 robots to 128x128 with 64, 256x256 with 256 and 300x300 with 2.
 
 CPU time (user + system, all threads) is reported beside wall time: on a machine shared with
 other work the wall time is inflated, the CPU time much less.
@@ -18,9 +18,11 @@ system time (``os.wait4``). A run
 still going after ``--timeout`` seconds is interrupted (SIGINT, then SIGKILL) and reported as
 "not finished in N s" with the cells covered so far, counted from its trace.
 
-Writes ``scale.csv`` and ``scale.png`` (wall time against cells, log-log, per algorithm) in
-``--out`` and prints the table as Markdown, with each algorithm's fitted growth exponent
-(the slope of log wall time against log cells over the runs that finished).
+Writes ``scale.csv`` and ``scale.png`` (wall time against cells and against robots, log-log,
+per algorithm) in ``--out`` and prints the table as Markdown, with the messages each run sent
+(publications, and the copies the router delivered: a broadcast is one copy per robot in range)
+and each algorithm's fitted growth exponent (the slope of log wall time against log cells over
+the runs that finished).
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "scenarios" / "scale_128_64.yaml"
-SIZES = "16x16/4,32x32/8,64x64/16,128x128/32,128x128/64,300x300/2"
+SIZES = "16x16/4,32x32/8,64x64/16,128x128/32,128x128/64,256x256/256,300x300/2"
 
 
 @dataclass
@@ -62,6 +64,8 @@ class Row:
     sim_per_wall: float
     cells_covered: int
     completed: bool
+    messages: int  # publications (result.json messages.sent); 0 for an interrupted run
+    copies: int  # copies the router delivered (messages.copies)
 
 
 def parse_size(text: str) -> tuple[int, int, int]:
@@ -136,15 +140,16 @@ def measure(size: str, algorithm: str, timeout: float, tmp: Path) -> Row:
     out = tmp / f"run-{nx}x{ny}-{robots}-{algorithm}"
     finished, wall, cpu, peak = run_case(path, algorithm, out, timeout)
     covered, t = covered_so_far(out / "trace.jsonl")
-    completed = False
-    if finished and (out / "result.json").exists():
+    completed, messages, copies = False, 0, 0
+    if (out / "result.json").exists():  # an interrupted run writes its result too
         r = json.loads((out / "result.json").read_text())
         completed = bool(r["completed"])
         t = float(r["coverage_time_s"] if completed else r["end_time_s"])
         covered = int(r["cells_covered"])
+        messages, copies = int(r["messages"]["sent"]), int(r["messages"]["copies"])
     return Row(size, nx * ny, robots, algorithm, finished, round(wall, 2), round(cpu, 2),
                round(peak, 1),
-               round(t, 1), round(t / wall, 1), covered, completed)
+               round(t, 1), round(t / wall, 1), covered, completed, messages, copies)
 
 
 def growth_exponent(rows: list[Row]) -> float | None:
@@ -159,13 +164,15 @@ def growth_exponent(rows: list[Row]) -> float | None:
 
 def markdown(rows: list[Row], timeout: float) -> str:
     lines = ["| cells | robots | algorithm | wall (s) | CPU (s) | peak memory (MiB) "
-             "| simulated/wall | cells covered |", "|---|---|---|---|---|---|---|---|"]
+             "| simulated/wall | cells covered | messages | copies |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         wall = f"{r.wall_s:.1f}" if r.finished else f"not finished in {timeout:.0f} s"
         cover = f"{r.cells_covered} / {r.cells}" + ("" if r.completed or not r.finished
                                                      else " (incomplete)")
         lines.append(f"| {r.size.split('/')[0]} | {r.robots} | {r.algorithm} | {wall} "
-                     f"| {r.cpu_s:.1f} | {r.peak_mib:.0f} | {r.sim_per_wall:.0f} | {cover} |")
+                     f"| {r.cpu_s:.1f} | {r.peak_mib:.0f} | {r.sim_per_wall:.0f} | {cover} "
+                     f"| {r.messages:,} | {r.copies:,} |")
     for alg in dict.fromkeys(r.algorithm for r in rows):
         k = growth_exponent([r for r in rows if r.algorithm == alg])
         fitted = "n/a (fewer than two finished sizes)" if k is None else f"cells^{k:.2f}"
@@ -174,30 +181,36 @@ def markdown(rows: list[Row], timeout: float) -> str:
 
 
 def plot(rows: list[Row], path: Path, timeout: float) -> None:
-    """Wall time against cells, log-log; an unfinished run is an open marker at the timeout."""
+    """Wall time against cells and against robots, log-log; an unfinished run is an open
+    marker at the timeout."""
     from mdcpp_sim.output.figures import plt, robot_colour, save_png
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=100)
-    for k, alg in enumerate(dict.fromkeys(r.algorithm for r in rows)):
-        mine = [r for r in rows if r.algorithm == alg]
-        colour = robot_colour(k)
-        done = [r for r in mine if r.finished]
-        ax.plot([r.cells for r in done], [r.wall_s for r in done], "o-", color=colour,
-                label=alg)
-        cut = [r for r in mine if not r.finished]
-        if cut:
-            ax.plot([r.cells for r in cut], [r.wall_s for r in cut], "^", mfc="none",
-                    color=colour, ms=9, label=f"{alg}: not finished in {timeout:.0f} s")
-        for r in mine:
-            ax.annotate(f"{r.robots}", (r.cells, r.wall_s), textcoords="offset points",
-                        xytext=(4, -10), fontsize=7, color=colour)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("cells")
-    ax.set_ylabel("wall time, whole process (s)")
-    ax.set_title("mdcpp run at scale (numbers: robots)", fontsize=10)
-    ax.grid(True, which="both", lw=0.3, color="#cccccc")
-    ax.legend(fontsize=8, frameon=False)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4), dpi=100, sharey=True)
+    for ax, x, other, label in ((axes[0], "cells", "robots", "cells"),
+                                (axes[1], "robots", "cells", "robots")):
+        for k, alg in enumerate(dict.fromkeys(r.algorithm for r in rows)):
+            mine = [r for r in rows if r.algorithm == alg]
+            colour = robot_colour(k)
+            done = [r for r in mine if r.finished]
+            ax.plot([getattr(r, x) for r in done], [r.wall_s for r in done], "o-",
+                    color=colour, label=alg)
+            cut = [r for r in mine if not r.finished]
+            if cut:
+                ax.plot([getattr(r, x) for r in cut], [r.wall_s for r in cut], "^",
+                        mfc="none", color=colour, ms=9,
+                        label=f"{alg}: not finished in {timeout:.0f} s")
+            for r in mine:
+                ax.annotate(f"{getattr(r, other)}", (getattr(r, x), r.wall_s),
+                            textcoords="offset points", xytext=(4, -10), fontsize=7,
+                            color=colour)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(label)
+        ax.set_title(f"against {label} (numbers: {other})", fontsize=10)
+        ax.grid(True, which="both", lw=0.3, color="#cccccc")
+    axes[0].set_ylabel("wall time, whole process (s)")
+    axes[0].legend(fontsize=8, frameon=False)
+    fig.suptitle("mdcpp run at scale", fontsize=11)
     fig.tight_layout()
     save_png(fig, path)
 
