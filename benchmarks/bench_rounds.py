@@ -27,16 +27,13 @@ machine (``docs/benchmarks/rounds.md`` is made so).
 from __future__ import annotations
 
 import argparse
-import datetime
 import math
-import os
-import platform
 import statistics
-import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Any
+
+from page import write_page
 
 from mdcpp_sim.kernel.simulation import Simulation
 from mdcpp_sim.scenario import validate_scenario
@@ -116,26 +113,11 @@ def main() -> None:
                 f"{100 * med['top']:.0f} % |")
             print(lines[-1], flush=True)
     if args.write:
-        write_page(args.write, lines, time.perf_counter() - t0)
-
-
-def write_page(path: Path, table: list[str], wall_s: float) -> None:
-    """The table as a page stamped with what made it (the command, commit, date, machine)."""
-    root = Path(__file__).resolve().parents[1]
-    commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
-                            capture_output=True, text=True).stdout.strip() or "unknown"
-    command = " ".join(["python", "benchmarks/bench_rounds.py", *sys.argv[1:]])
-    machine = (f"{os.cpu_count()} cores, {platform.processor() or platform.machine()}, "
-               f"{platform.system()} {platform.release()}, Python {platform.python_version()}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join([
-        "# Round cost against the size of the component", "",
-        "<!-- made by benchmarks/bench_rounds.py: change the code and run it again -->", "",
-        f"Made by `{command}` at commit `{commit}` on {datetime.date.today()} ({machine}), in "
-        f"{wall_s:.0f} s. Medians over the seeds; what each column means: "
-        "[the benchmark's docstring](../../benchmarks/bench_rounds.py) and "
-        "[algorithms](../algorithms.md), \"Round cost against the size of the component\".", "",
-        *table, ""]), encoding="utf-8")
+        write_page(args.write, "Round cost against the size of the component",
+                   "Medians over the seeds; what each column means: [the benchmark's "
+                   "docstring](../../benchmarks/bench_rounds.py) and "
+                   "[algorithms](../algorithms.md), \"Round cost against the size of the "
+                   "component\".", lines, time.perf_counter() - t0)
 
 
 if __name__ == "__main__":

@@ -42,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from page import write_page
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "scenarios" / "scale_128_64.yaml"
@@ -222,6 +223,9 @@ def main() -> None:
     p.add_argument("--timeout", type=float, default=60.0, help="seconds per run (default 60)")
     p.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "scale",
                    help="folder for scale.csv and scale.png")
+    p.add_argument("--write", type=Path, metavar="PATH",
+                   help="also write the table and the plot as a stamped Markdown page "
+                        "(docs/benchmarks/scale.md is made so)")
     args = p.parse_args()
     if not args.timeout > 0 or math.isinf(args.timeout):
         raise SystemExit("--timeout: give a positive number of seconds")
@@ -230,6 +234,7 @@ def main() -> None:
         parse_size(s)
     args.out.mkdir(parents=True, exist_ok=True)
     rows: list[Row] = []
+    t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="bench-scale-") as tmp:
         for size in sizes:
             for alg in args.algorithms.split(","):
@@ -241,6 +246,17 @@ def main() -> None:
         w.writerows(asdict(r) for r in rows)
     plot(rows, args.out / "scale.png", args.timeout)
     print(markdown(rows, args.timeout))
+    if args.write:
+        figure = args.write.with_suffix(".png")
+        figure.parent.mkdir(parents=True, exist_ok=True)
+        plot(rows, figure, args.timeout)
+        write_page(args.write, "How mdcpp run scales",
+                   "One whole process per case (`mdcpp run --no-figures --no-report`); what "
+                   "each column means: [the benchmark's docstring](../../benchmarks/"
+                   "bench_scale.py) and [algorithms](../algorithms.md), \"Performance\".",
+                   [*markdown(rows, args.timeout).splitlines(), "",
+                    f"![wall time against cells and robots]({figure.name})"],
+                   time.perf_counter() - t0)
 
 
 if __name__ == "__main__":

@@ -241,7 +241,8 @@ def test_a_relayed_message_names_its_origin_and_next_hop():
 def drive_robot_2(inject: list[tuple[float, int, str, dict]], until: float,
                   **params: Any) -> list:
     """Robot 2 of a four-robot team (Table 1's) on a 6 x 6 grid, with ``(t, src, kind, body)``
-    messages delivered at given times; returns everything it did, in order."""
+    messages delivered at given times (a discover or status as a broadcast); returns everything
+    it did, in order."""
     import simpy
     from test_mdcpp_agent import GRID, Body, Radio, Telemetry, options
 
@@ -263,8 +264,9 @@ def drive_robot_2(inject: list[tuple[float, int, str, dict]], until: float,
     def injector() -> Any:
         for t, src, kind, body in sorted(inject, key=lambda x: x[0]):
             yield env.timeout(t - env.now)
-            radio.deliver(Message(src=src, dst=2, seq=0, sent_at=t - 0.05, kind=kind,
-                                  body=body))
+            broadcast = kind.removeprefix(RELAY) in ("discover", "status")
+            radio.deliver(Message(src=src, dst=None if broadcast else 2, seq=0,
+                                  sent_at=t - 0.05, kind=kind, body=body))
 
     env.process(injector())
     env.run(until=until)
@@ -339,6 +341,15 @@ def test_a_robot_passes_a_discover_on_only_to_reach_a_teammate_it_heard(reached,
                                               "reached": passed_on[-1]}
     heres = [e[2:] for e in log if e[0] == "send" and e[3] == "here"]
     assert [(dst, body["rid"]) for dst, _, body in heres] == [(4, [4, 1]), (1, [1, 1])]
+
+
+def test_a_teammate_heard_only_by_unicast_is_no_reason_to_pass_a_discover_on():
+    """Robot 4's ``here`` reached robot 2 alone: robots in range of robot 1 may never have heard
+    robot 4, so robot 2 cannot tell from it whether robot 1's copy reached it."""
+    log = drive_robot_2([(6.0, 4, "here", {"rid": [2, 9]}),
+                         (7.0, 1, "discover", {"rid": [1, 1], "reached": [1, 3]})],
+                        until=8.0, dense_neighbours=1)
+    assert relayed_discovers(log) == []
 
 
 @pytest.mark.parametrize("memory,passed_on", [(10.0, []), (60.0, [[1, 2, 4]])])

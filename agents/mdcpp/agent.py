@@ -154,7 +154,7 @@ class MdcppAgent:
                                      why=str(e)[:_WHY_MAX])
             return
         self.parts.latency.observe(self.ctx.clock.now - msg.sent_at)
-        self.parts.relay.heard(msg.src)  # who put it on the air (a relay, for a relayed one)
+        self.parts.relay.heard(msg.src, msg.dst is None)  # who put it on the air (a relay's)
         if checked.forward is not None:
             # a multi-hop round's message for another robot: pass it on, whatever this robot's
             # own state (a relay never blocks and changes nothing of its own)

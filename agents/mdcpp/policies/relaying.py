@@ -21,19 +21,25 @@ from mdcpp_sim.api.robot import Clock
 class Neighbours:
     """The teammates a robot has heard directly (the robot that put a message on the air, not
     its origin), each with when it was last heard: those heard within ``memory_s`` count as in
-    reach of this robot's broadcasts."""
+    reach. Broadcasts are kept apart: what robots in one another's range all heard alike, so a
+    relay decision compares like with like (a unicast tells only its receiver of its sender)."""
 
     def __init__(self, clock: Clock, memory_s: float, dense: int) -> None:
         self._clock, self._memory_s, self._dense = clock, memory_s, dense
-        self._last: dict[int, float] = {}
+        self._any: dict[int, float] = {}  # any message
+        self._broadcast: dict[int, float] = {}  # broadcasts only
 
-    def heard(self, robot: int) -> None:
-        self._last[robot] = self._clock.now
+    def heard(self, robot: int, broadcast: bool) -> None:
+        self._any[robot] = self._clock.now
+        if broadcast:
+            self._broadcast[robot] = self._clock.now
 
-    def recent(self) -> set[int]:
-        """The teammates heard within the memory, up to now."""
+    def recent(self, broadcasts: bool = True) -> set[int]:
+        """The teammates heard within the memory, up to now: by their broadcasts, or by any
+        message (``broadcasts`` False: whom this robot can reach directly)."""
         since = self._clock.now - self._memory_s
-        return {r for r, t in self._last.items() if t >= since}
+        last = self._broadcast if broadcasts else self._any
+        return {r for r, t in last.items() if t >= since}
 
     def dense(self, recent: set[int]) -> bool:
         """Are ``recent`` (this robot's recent neighbours) enough to prune by? Below
@@ -46,8 +52,9 @@ class Neighbours:
 class OneHop:
     """No relays: every message of a round goes straight to its destination."""
 
-    def heard(self, robot: int) -> None:
-        """``robot`` put a message on the air that this robot received."""
+    def heard(self, robot: int, broadcast: bool) -> None:
+        """``robot`` put a message on the air that this robot received (to all in range, or to
+        this robot)."""
 
     def discover_fields(self, me: int) -> dict:
         """A trigger's ``discover``'s fields about relaying."""
@@ -100,9 +107,9 @@ class MultiHop(OneHop):
         self._seen: set[RoundId] = set()  # the discovers this robot has answered
         self._passed: set[tuple[RoundId, int, int]] = set()  # statuses passed on
 
-    def heard(self, robot: int) -> None:
+    def heard(self, robot: int, broadcast: bool) -> None:
         if self.neighbours is not None:
-            self.neighbours.heard(robot)
+            self.neighbours.heard(robot, broadcast)
 
     def discover_fields(self, me: int) -> dict:
         """Pruned: ``reached``, the trigger and the teammates it heard recently."""
@@ -115,9 +122,9 @@ class MultiHop(OneHop):
         route to a teammate it hears itself is the direct link)."""
         if self.neighbours is None or len(path) <= 2:
             return path
-        recent = self.neighbours.recent()
-        if not self.neighbours.dense(recent):
+        if not self.neighbours.dense(self.neighbours.recent()):
             return path
+        recent = self.neighbours.recent(broadcasts=False)
         k = next((k for k in range(len(path) - 1, 1, -1) if path[k] in recent), 1)
         return [path[0], *path[k:]]
 

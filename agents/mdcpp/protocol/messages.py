@@ -366,8 +366,9 @@ def _round_id(value: Any) -> RoundId:
 def _ids(name: str) -> Callable[[Any, Grid, frozenset[int]], tuple[int, ...]]:
     """The reader of a non-empty list of distinct teammates' ids."""
     def read(value: Any, grid: Grid, team: frozenset[int]) -> tuple[int, ...]:
-        if not (isinstance(value, list | tuple) and value and all(map(_int, value))
-                and all(m in team for m in value) and len(set(value)) == len(value)):
+        # whole sets at once: a reached list may name a few hundred teammates
+        if not (isinstance(value, list | tuple) and value and {type(m) for m in value} == {int}
+                and team.issuperset(value) and len(set(value)) == len(value)):
             raise Malformed(f"{name!r} must be distinct teammates' ids, got {value!r}")
         return tuple(value)
     return read
