@@ -363,7 +363,13 @@ class HostRadio:
         self._team = frozenset(team)
         self._session, self._keys = session, keys
         self._seq = 0
-        self._publishers: dict[int | None, zenoh.Publisher] = {}
+        # broadcasts through one declared publisher; unicasts through session.put on the
+        # destination's key: a declared publisher per destination costs every robot one per
+        # teammate, and zenoh declares each in time growing with those already declared (at
+        # 256 robots, 65,000 publishers took minutes to declare and a minute to undeclare)
+        self._broadcaster = session.declare_publisher(keys.radio(robot_id, None),
+                                                      congestion_control=BLOCK)
+        self._unicast_keys: dict[int, str] = {}
         self._mailbox = Mailbox(env)
         self._copies: dict[tuple[int, int], Message] = {}  # arrived, not due yet: by (src, seq)
         self._delivered: set[tuple[int, int]] = set()  # the last RECENT copies handed over
@@ -392,11 +398,13 @@ class HostRadio:
     def _publish(self, dst: int | None, kind: str, body: Any) -> None:
         payload = pack(self.id, dst, self._seq, self._env.now, kind, body)
         self._seq += 1
-        pub = self._publishers.get(dst)
-        if pub is None:
-            pub = self._publishers[dst] = self._session.declare_publisher(
-                self._keys.radio(self.id, dst), congestion_control=BLOCK)
-        pub.put(payload)
+        if dst is None:
+            self._broadcaster.put(payload)
+            return
+        key = self._unicast_keys.get(dst)
+        if key is None:
+            key = self._unicast_keys[dst] = self._keys.radio(self.id, dst)
+        self._session.put(key, payload, congestion_control=BLOCK)
 
     def gather(self, due: Sequence[tuple[int, int]], t: float) -> None:
         """Wait until the copies due at ``t`` (``(src, seq)`` pairs) have arrived; raises
@@ -452,8 +460,7 @@ class HostRadio:
 
     def close(self) -> None:
         self._subscriber.undeclare()
-        for pub in self._publishers.values():
-            pub.undeclare()
+        self._broadcaster.undeclare()
 
 
 # --- the host --------------------------------------------------------------------------------
