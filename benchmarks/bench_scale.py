@@ -206,6 +206,7 @@ def plot(rows: list[Row], path: Path, timeout: float) -> None:
                             color=colour)
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.margins(x=0.12)  # room for the labels of the largest case
         ax.set_xlabel(label)
         ax.set_title(f"against {label} (numbers: {other})", fontsize=10)
         ax.grid(True, which="both", lw=0.3, color="#cccccc")

@@ -86,8 +86,9 @@ class MdcppParams(AlgorithmParams):
         "does not say was reached (so robots that all hear each other relay little); flood, "
         "every one, once (docs/protocol.md, \"Relaying that prunes\")")
     neighbour_memory_s: PosFloat = Field(
-        60.0, description="relaying: pruned: how long a teammate heard directly counts as in "
-        "reach, both for a robot's own relay decision and for the reached list its copy carries")
+        60.0, description="relaying: pruned: how long a teammate whose broadcast a robot heard "
+        "counts as in reach, both for its own relay decision and for the reached list its copy "
+        "carries")
     dense_neighbours: Annotated[int, Field(ge=1, le=INT_MAX)] = Field(
         8, description="relaying: pruned: a robot that heard fewer teammates than this within "
         "neighbour_memory_s passes every discover on and routes along the discovery tree, as "
