@@ -428,7 +428,7 @@ def test_closing_a_remote_team_admits_no_latecomer():
     from mdcpp_sim.comm.zenoh_session import listen_endpoints, open_session
     from mdcpp_sim.deploy.agent_process import agent_zenoh_config, serve_agent
     from mdcpp_sim.deploy.remote_team import RemoteTeam
-    from mdcpp_sim.errors import TeamError
+    from mdcpp_sim.errors import RunError, TeamError
     from mdcpp_sim.scenario import ZenohConfig
 
     agent_failed: list[BaseException] = []
@@ -437,7 +437,7 @@ def test_closing_a_remote_team_admits_no_latecomer():
         try:
             serve_agent(1, "close-test", agent_zenoh_config(ZenohConfig(), endpoints),
                         join_timeout=4.0)
-        except TeamError as e:  # nobody welcomes it: it gives up after its join timeout
+        except (TeamError, RunError) as e:  # nobody welcomes it: it gives up
             agent_failed.append(e)
 
     with open_session(ZenohConfig()) as session:
@@ -448,7 +448,11 @@ def test_closing_a_remote_team_admits_no_latecomer():
         thread.join()
     assert "close" not in [entry.name for entry in e.traceback]  # the first error, not one
     # raised again while closing
-    assert [str(x) for x in agent_failed] == ["robot 1: no kernel answered within 4 s"]
+    # unwelcomed, it saw the kernel's presence token go (or, had its liveliness subscription
+    # come after the token went, waited out its join timeout)
+    assert [str(x) for x in agent_failed] in (
+        ["robot 1: lost the kernel while joining run close-test"],
+        ["robot 1: no kernel answered within 4 s"])
 
 
 # --- SIGTERM is cleaned up like Ctrl-C ------------------------------------------------------
