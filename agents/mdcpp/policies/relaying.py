@@ -6,9 +6,9 @@ rounds"): a ``discover`` floods the free robots of the trigger's component, each
 once up to ``max_hops`` hops, its ``here`` travelling back along the chain it came by; the
 trigger listens while robots still answer; the discovery tree gives the routes of the round's
 messages; a late outcome's ``status`` is numbered and passed on once by robots that do not know.
-With ``algorithm.relaying: pruned`` a robot passes a ``discover`` on only if it has heard, within
-``algorithm.neighbour_memory_s``, a teammate that the copy does not say was reached already
-(:class:`Neighbours`; "Relaying that prunes").
+With ``algorithm.relaying: pruned`` a robot that has heard at least ``dense_neighbours``
+teammates' broadcasts within ``neighbour_memory_s`` passes a ``discover`` on only if one of them
+is not in the copy's ``reached`` list (:class:`Neighbours`; "Relaying that prunes").
 """
 
 from __future__ import annotations
