@@ -65,7 +65,7 @@ class Row:
     sim_per_wall: float
     cells_covered: int
     completed: bool
-    messages: int  # publications (result.json messages.sent); 0 for an interrupted run
+    messages: int  # publications (result.json messages.sent); 0 if the run wrote no result
     copies: int  # copies the router delivered (messages.copies)
 
 
@@ -187,8 +187,7 @@ def plot(rows: list[Row], path: Path, timeout: float) -> None:
     from mdcpp_sim.output.figures import plt, robot_colour, save_png
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.4), dpi=100, sharey=True)
-    for ax, x, other, label in ((axes[0], "cells", "robots", "cells"),
-                                (axes[1], "robots", "cells", "robots")):
+    for ax, x, other in ((axes[0], "cells", "robots"), (axes[1], "robots", "cells")):
         for k, alg in enumerate(dict.fromkeys(r.algorithm for r in rows)):
             mine = [r for r in rows if r.algorithm == alg]
             colour = robot_colour(k)
@@ -207,8 +206,8 @@ def plot(rows: list[Row], path: Path, timeout: float) -> None:
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.margins(x=0.12)  # room for the labels of the largest case
-        ax.set_xlabel(label)
-        ax.set_title(f"against {label} (numbers: {other})", fontsize=10)
+        ax.set_xlabel(x)
+        ax.set_title(f"against {x} (numbers: {other})", fontsize=10)
         ax.grid(True, which="both", lw=0.3, color="#cccccc")
     axes[0].set_ylabel("wall time, whole process (s)")
     axes[0].legend(fontsize=8, frameon=False)

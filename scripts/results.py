@@ -85,12 +85,13 @@ def description(path: Path) -> str:
     return " ".join(t for t in lines if t).strip()
 
 
-def commit() -> str:
-    """The checkout's commit, and whether code differs from it (results pages aside)."""
+def commit(pages: str = "docs/results") -> str:
+    """The checkout's commit, and whether code differs from it (the folder of the pages being
+    made, ``pages``, aside)."""
     try:
         head = subprocess.run(["git", "rev-parse", "--short=10", "HEAD"], cwd=ROOT, text=True,
                               capture_output=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", ".", ":!docs/results"],
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", ".", f":!{pages}"],
                                cwd=ROOT, text=True, capture_output=True, check=True).stdout
     except (OSError, subprocess.CalledProcessError):
         return "unknown (not a git checkout)"

@@ -188,9 +188,13 @@ def choose_policies(parts: Parts, p: MdcppParams, member: Member) -> None:
     parts.control = (PeriodicControl(p.control_hz) if p.control == "periodic"
                      else EventControl())
     parts.formation = Pairwise() if p.protocol == "pairwise" else Pooled()
-    parts.relay = OneHop() if not s.multihop else MultiHop(s.max_hops, None if (
-        s.neighbour_memory_s is None) else Neighbours(
-        parts.ctx.clock, s.neighbour_memory_s, s.dense_neighbours))
+    if not s.multihop:
+        parts.relay = OneHop()
+    elif s.neighbour_memory_s is None:  # relaying: flood
+        parts.relay = MultiHop(s.max_hops)
+    else:
+        parts.relay = MultiHop(s.max_hops, Neighbours(parts.ctx.clock, s.neighbour_memory_s,
+                                                      s.dense_neighbours))
     parts.balance = (PredictedShares(parts, member.estimate) if p.balance == "predicted"
                      else CountShares())
     parts.trigger = PredictedGap(parts, member.estimate) if p.trigger == "predicted" else Starve()
