@@ -16,7 +16,7 @@ For Python users, two calls (imported on first use, so that ``import mdcpp_sim``
 
 __version__ = "0.1.0"
 
-RESULT_SCHEMA = 2
+RESULT_SCHEMA = 3
 """The version of ``result.json``'s layout, its ``schema_version`` (``docs/records.md`` says
 what each version changed)."""
 

@@ -1,4 +1,4 @@
-"""The fluid lower bound (docs/model.md, "The lower bound") against hand-solved cases."""
+"""The fluid lower bound (docs/model.md, "The fluid bound") against hand-solved cases."""
 
 from __future__ import annotations
 
@@ -126,6 +126,6 @@ def test_a_run_with_tiny_jitter_keeps_its_result():
     def bound(jitter: float) -> float:
         data = scenario_dict()
         data["robots"] = {"start": [0.0, 0.0], "jitter": jitter, "team": TABLE1[:2]}
-        return run_dict(data).result["lower_bound_s"]
+        return run_dict(data).result["fluid_bound_s"]
 
     assert bound(1e-17) == bound(0.0)

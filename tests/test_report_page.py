@@ -394,7 +394,8 @@ def test_the_study_page_does_not_depend_on_the_order_workers_finished_in(tmp_pat
     def row(arm: str, trial: int) -> dict[str, str]:
         return {"arm": arm, "sweep_value": "", "trial": str(trial), "seed": str(100 + trial),
                 "completed": "true", "coverage_time_s": str(1000.0 + trial),
-                "total_distance_m": "1.0", "ratio_to_lower_bound": "1.5", "rounds": "3",
+                "total_distance_m": "1.0", "ratio_to_fluid_bound": "1.5",
+                "ratio_to_blind_bound": "1.2", "rounds": "3",
                 "cells_moved": "4", "messages_sent": "5", "error": ""}
 
     rows = [row("mdcpp", 1), row("sweeping", 0), row("mdcpp", 0), row("sweeping", 1)]
@@ -417,7 +418,8 @@ def _hand_result(nx: int, ny: int, ids: list[int], algorithm: str = "sweeping",
             "algorithm": {"name": algorithm}, "scenario": "hand", "seed": 0,
             "completed": False, "reason": "interrupted", "coverage_time_s": None,
             "end_time_s": end, "cells_total": nx * ny, "cells_covered": 0, "target_cells": 0,
-            "total_distance_m": 0.0, "lower_bound_s": 1.0, "ratio_to_lower_bound": None,
+            "total_distance_m": 0.0, "fluid_bound_s": 1.0, "ratio_to_fluid_bound": None,
+            "blind_bound_s": 2.0, "ratio_to_blind_bound": None,
             "messages": {}, "failures": [], "targets": [],
             "invariants": {"double_covered_cells": 0, "ownership_violations": 0}}
 

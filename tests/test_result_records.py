@@ -114,17 +114,26 @@ def test_one_run_can_beat_the_lower_bound_on_the_expected_time():
     trace: list[dict] = []
     r = run_dict(data, trace).result
     assert r["completed"] is True
-    assert r["lower_bound_s"] == pytest.approx(bound, abs=1e-6)
+    assert r["fluid_bound_s"] == pytest.approx(bound, abs=1e-6)
     sensing = sum(e["until"] - e["t"] for e in trace
                   if e["type"] == "move" and e["mode"] in ("detect", "interact"))
     assert sensing < r["coverage_time_s"] < bound
-    assert r["ratio_to_lower_bound"] == pytest.approx(0.908, abs=1e-3)
-    # Without jitter every part takes its mean time: sensing alone is the bound, and travel
-    # comes on top, so no run can be below it.
+    assert r["ratio_to_fluid_bound"] == pytest.approx(0.908, abs=1e-3)
+    # The blind bound adds the transits: 15 of half a cell (5 m at 5 m/s) and the first leg's
+    # sqrt(50) - 5 m from (0, 0) to the first centroid, each stretched by ln 3; one robot has no
+    # one to share the targets with, so no other term.
+    assert r["blind_bound_s"] == pytest.approx(bound + math.log(3) * (14 + math.sqrt(2)),
+                                               abs=1e-6)
+    # Without jitter every part takes its mean time: sensing alone is the fluid bound, and
+    # travel comes on top, so no run can be below it; a boustrophedon moves only to side
+    # neighbours, so its time is the blind bound exactly.
     data["robots"]["jitter"] = 0.0
     r0 = run_dict(data).result
-    assert r0["lower_bound_s"] == pytest.approx(5 * (14 / 0.6 + 2 / 0.08), abs=1e-6)
-    assert r0["coverage_time_s"] > r0["lower_bound_s"]
+    assert r0["fluid_bound_s"] == pytest.approx(5 * (14 / 0.6 + 2 / 0.08), abs=1e-6)
+    assert r0["coverage_time_s"] > r0["fluid_bound_s"]
+    assert r0["blind_bound_s"] == pytest.approx(5 * (14 / 0.6 + 2 / 0.08) + 14 + math.sqrt(2),
+                                                abs=1e-6)
+    assert r0["coverage_time_s"] == pytest.approx(r0["blind_bound_s"], abs=1e-6)
 
 
 def test_trace_lines_are_what_json_dumps_writes(tmp_path):

@@ -31,6 +31,7 @@ from fuzz_targets import (
 from hypothesis import given, settings
 from test_report_page import CHROMIUM, playwright_or_skip
 
+from mdcpp_sim import RESULT_SCHEMA
 from mdcpp_sim.output.replay import team_event_line
 from mdcpp_sim.output.run_folder import MAX_RESULT_BYTES, blocked_mask
 from mdcpp_sim.runner import run
@@ -263,7 +264,8 @@ RESULT_EDITS = [
     ("algorithm.robots", lambda r: r["algorithm"].update(robots={}),
      "algorithm.robots: must be a list"),
     ("completed", lambda r: r.update(completed="yes"), "completed: must be true or false"),
-    ("schema_version", lambda r: r.update(schema_version=3), "not a result.json mdcpp wrote"),
+    ("schema_version", lambda r: r.update(schema_version=RESULT_SCHEMA + 1),
+     "not a result.json mdcpp wrote"),
 ]
 
 

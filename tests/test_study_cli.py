@@ -153,8 +153,9 @@ def _rows(times: dict[str, list[float]]) -> list[dict[str, str]]:
             r = dict.fromkeys(study_columns(["sweeping", "mdcpp"]), "0")
             r.update(schema_version=str(RUNS_SCHEMA), arm=arm, sweep_value="", trial=str(k),
                      seed=str(k), algorithm=algorithm[arm], completed="true", reason="",
-                     coverage_time_s=repr(t), total_distance_m="100.0", lower_bound_s="50.0",
-                     error="", ratio_to_lower_bound="", targets_sha="t", wall_s="0.1")
+                     coverage_time_s=repr(t), total_distance_m="100.0", fluid_bound_s="50.0",
+                     blind_bound_s="60.0", error="", ratio_to_fluid_bound="",
+                     ratio_to_blind_bound="", targets_sha="t", wall_s="0.1")
             out.append(r)
     return out
 

@@ -17,14 +17,15 @@ T_975_DF3 = 3.182446305284263  # Student's t, 97.5 % quantile, 3 degrees of free
 
 
 def row(arm: str, trial: int, time: float | None, dist: float = 100.0, lb: float = 50.0,
-        error: str = "", value: str = "") -> dict[str, str]:
+        error: str = "", value: str = "", blind: float = 70.0) -> dict[str, str]:
     r = dict.fromkeys(COLUMNS, "0")
     r.update(schema_version=str(RUNS_SCHEMA), arm=arm, sweep_value=value, trial=str(trial),
              seed=str(trial), error=error,
              algorithm="x", reason="" if time is not None else "time limit",
              completed="true" if time is not None else "false",
              coverage_time_s="" if time is None else repr(time), total_distance_m=repr(dist),
-             lower_bound_s=repr(lb), targets_sha="t", ratio_to_lower_bound="", wall_s="0.1")
+             fluid_bound_s=repr(lb), blind_bound_s=repr(blind), targets_sha="t",
+             ratio_to_fluid_bound="", ratio_to_blind_bound="", wall_s="0.1")
     return r
 
 
@@ -65,8 +66,13 @@ def test_summary_matches_hand_computation(rows):
     assert ct["ci95"] == pytest.approx([83.25 - half, 83.25 + half])
     assert a["total_distance_m"]["mean"] == pytest.approx(315.0)
     assert b["coverage_time_s"]["mean"] == pytest.approx(120.0)  # all 5 baseline runs
-    # ratios 70/50, 84/50, 88/50, 91/50 = 1.4, 1.68, 1.76, 1.82
-    assert a["ratio_to_lower_bound_mean"] == pytest.approx(1.665)
+    # ratios 70/50, 84/50, 88/50, 91/50 = 1.4, 1.68, 1.76, 1.82: mean 1.665, and its interval
+    # is the times' over 50 (the bound is the same in every run)
+    fluid = a["ratio_to_fluid_bound"]
+    assert fluid["mean"] == pytest.approx(1.665)
+    assert fluid["ci95"] == pytest.approx([(83.25 - half) / 50, (83.25 + half) / 50])
+    # over the blind bound, 70 s: 1, 1.2, 1.257..., 1.3
+    assert a["ratio_to_blind_bound"]["mean"] == pytest.approx(83.25 / 70)
     # counts are over the 5 runs of A with a result (the incomplete one too, not the failed)
     assert a["totals"]["ownership_violations"] == 4
     assert a["means"]["rounds"] == pytest.approx((4 + 0 + 0 + 0 + 8) / 5)

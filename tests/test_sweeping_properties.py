@@ -50,6 +50,6 @@ def test_fig3_sweeping_covers_every_cell_once(seed):
     last = max(e["t"] for e in trace if e["type"] == "covered")
     assert r["coverage_time_s"] == round(last, 9)
     assert sum(x["cells_covered"] for x in r["robots"]) == 400
-    assert r["coverage_time_s"] >= r["lower_bound_s"]
+    assert r["coverage_time_s"] >= r["fluid_bound_s"]
     for x in r["robots"]:
         assert x["busy_time_s"] + x["idle_time_s"] == pytest.approx(r["coverage_time_s"])

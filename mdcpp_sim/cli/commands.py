@@ -68,11 +68,12 @@ def cmd_run(args: argparse.Namespace) -> int:
 def summary_line(r: dict, out: Path) -> str:
     head = f"{r['scenario']} {r['algorithm']['name']} seed={r['seed']}:"
     if r["completed"]:
-        ratio = r["ratio_to_lower_bound"]
+        bounds = "; ".join(f"{b} bound {r[f'{b}_bound_s']:.1f} s, x{r[f'ratio_to_{b}_bound']:.2f}"
+                           for b in ("blind", "fluid"))
         return (
             f"{head} covered {r['cells_covered']}/{r['cells_total']} cells in "
-            f"{r['coverage_time_s']:.1f} s (expected-time lower bound {r['lower_bound_s']:.1f} s, "
-            f"x{ratio:.2f}), distance {r['total_distance_m']:.0f} m -> {out}"
+            f"{r['coverage_time_s']:.1f} s ({bounds}), distance {r['total_distance_m']:.0f} m "
+            f"-> {out}"
         )
     return (
         f"{head} INCOMPLETE: {r['cells_covered']}/{r['cells_total']} cells covered by "

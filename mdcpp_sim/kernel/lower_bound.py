@@ -1,7 +1,8 @@
-"""The fluid lower bound on the expected coverage time (docs/model.md, "The lower bound").
+"""Two lower bounds on the expected coverage time (docs/model.md, "The lower bounds").
 
-Ignore travel; split the detect-only cells and the target cells among the robots fractionally
-so that the last robot finishes as early as possible. Robot i covers a cell of mode m in
+**The fluid bound** (:func:`fluid_lower_bound`). Ignore travel; split the detect-only cells and
+the target cells among the robots fractionally so that the last robot finishes as early as
+possible. Robot i covers a cell of mode m in
 ``(c/2) / v_m,i * E[1/f]``. The bound is the optimum of the linear program
 
     minimise T  subject to  a_i x_i + b_i y_i <= T,  sum x_i = N_det,  sum y_i = N_int,  x, y >= 0
@@ -14,9 +15,18 @@ fast (one robot on few cells, say); with jitter 0 it bounds every run.
 The LP is solved exactly, in rational arithmetic on the float ``a_i``, ``b_i``, and rounded
 once: at the optimum every robot works until ``T``, the robots relatively fastest at detecting
 (smallest ``a_i / b_i``) detect only, the others interact only, and one robot in between splits
-its time (``docs/model.md``, "The lower bound"). This is the optimum HiGHS finds (within its
+its time (``docs/model.md``, "The fluid bound"). This is the optimum HiGHS finds (within its
 rounding, about 1e-14 relative; ``tests/test_lower_bound.py``), without importing an LP solver
 on every run.
+
+**The blind bound** (:func:`blind_lower_bound`). A robot cannot tell a target cell from an
+empty one before it senses it, and every cell after its first costs a robot at least the
+transit of half a cell. Robot i's expected time per cell is then
+``e_i = tau_i + a_i + q (b_i - a_i)`` (``q`` the share of target cells, ``tau_i`` the transit),
+and the team covers the ``N`` cells no sooner, in expectation, than ``N / sum_i 1/e_i``, less
+three small terms the derivation names: the first leg (from the start, not a neighbouring
+cell), the drift of ``q`` while cells are sensed (an urn: what is left holds more or fewer
+targets than ``q``), and a cell a failing robot leaves half-sensed.
 """
 
 from __future__ import annotations
@@ -24,6 +34,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from fractions import Fraction
 
+import numpy as np
+
+from mdcpp_sim.api.grid import Grid
 from mdcpp_sim.api.robot import RobotSpec
 from mdcpp_sim.kernel.motion import mean_inverse_factor
 
@@ -64,3 +77,58 @@ def _optimum(a: list[Fraction], b: list[Fraction], x: Fraction, y: Fraction) -> 
             return x / (detect + theta / a[k])  # theta >= 0: the robot before had theta > 1
         detect += 1 / a[k]
     raise AssertionError("unreachable: with every robot detecting, theta <= 1")
+
+
+def blind_lower_bound(team: Sequence[RobotSpec], grid: Grid, target_cells: int, jitter: float,
+                      failures: int = 0) -> float:
+    """The least expected time in which ``team`` can cover ``grid``'s free cells, of which
+    ``target_cells`` hold targets, when no robot knows which before it senses them
+    (docs/model.md, "The blind bound"; exact for a uniform layout). ``failures``: the robots
+    that fail during the run (each may leave one cell half-sensed)."""
+    n = grid.n_cells
+    if n == 0:
+        return 0.0
+    mu = mean_inverse_factor(jitter)
+    half = grid.cell / 2
+    q = target_cells / n
+    tau = [half * mu / r.v_max for r in team]
+    a = [half * mu / r.v_det for r in team]
+    b = [half * mu / r.v_int for r in team]
+    e = [t + x + q * (y - x) for t, x, y in zip(tau, a, b, strict=True)]
+    s = sum(1 / v for v in e)
+    w = [1 / (v * s) for v in e]  # the weights that make every robot's share of N equal in time
+    first = _first_transits(team, grid, mu)
+    head_start = sum(wi * max(0.0, t - f) for wi, t, f in zip(w, tau, first, strict=True))
+    gamma = [wi * (y - x) for wi, x, y in zip(w, a, b, strict=True)]
+    drift = (max(gamma) - min(gamma)) / 2 * urn_drift(n, target_cells)
+    cut = failures * max(wi * (t + max(x, y)) for wi, t, x, y in zip(w, tau, a, b, strict=True))
+    return max(0.0, n / s - head_start - drift - cut)
+
+
+def urn_drift(n: int, k: int) -> float:
+    """An upper bound on ``sum_m E|p_m - k/n|`` over the ``n`` cells sensed one after another,
+    ``p_m`` the share of targets among the cells left after ``m`` of ``k`` in ``n`` were sensed
+    at random: each term is at most its standard deviation,
+    ``sqrt(q (1 - q) m / ((n - 1)(n - m)))`` (the hypergeometric's variance)."""
+    if n < 2 or k in (0, n):
+        return 0.0
+    q = k / n
+    m = np.arange(n, dtype=float)
+    return float(np.sqrt(q * (1 - q) * m / ((n - 1) * (n - m))).sum())
+
+
+def _first_transits(team: Sequence[RobotSpec], grid: Grid, mu: float) -> list[float]:
+    """Each robot's least expected transit to its first cell: from its start to the nearest
+    free centroid (a path on a map is no shorter), less the half cell of the in-cell part."""
+    centroids: np.ndarray | None = None
+    near: dict[tuple[float, float], float] = {}
+    out = []
+    for r in team:
+        d = near.get(r.start)
+        if d is None:
+            if centroids is None:
+                centroids = grid.centroids()
+            d = near[r.start] = float(np.hypot(centroids[:, 0] - r.start[0],
+                                               centroids[:, 1] - r.start[1]).min())
+        out.append(max(0.0, d - grid.cell / 2) * mu / r.v_max)
+    return out

@@ -48,7 +48,7 @@ from mdcpp_sim.deploy.stepping import Report, advance, no_rejections, task_info
 from mdcpp_sim.errors import BusError, RunError, WriteError
 from mdcpp_sim.kernel.agent_events import EventCheck, Refused
 from mdcpp_sim.kernel.body import KernelBody
-from mdcpp_sim.kernel.lower_bound import fluid_lower_bound
+from mdcpp_sim.kernel.lower_bound import blind_lower_bound, fluid_lower_bound
 from mdcpp_sim.kernel.targets import make_targets
 from mdcpp_sim.kernel.team_events import TeamEvents
 from mdcpp_sim.kernel.world import TraceSink, World
@@ -387,8 +387,10 @@ class Simulation(AbstractContextManager):
         coverage_time = w.last_covered_at if completed else None
         w.ledger.finish(end, w.covered)
         n_targets = len(self.targets)
-        bound = fluid_lower_bound(self.task.team, self.grid.cell, self.grid.n_cells - n_targets,
+        fluid = fluid_lower_bound(self.task.team, self.grid.cell, self.grid.n_cells - n_targets,
                                   n_targets, sc.robots.jitter)
+        blind = blind_lower_bound(self.task.team, self.grid, n_targets, sc.robots.jitter,
+                                  failures=len(sc.robots_lost()))
         robots = []
         for s in self.task.team:
             b = self.bodies[s.id]
@@ -419,9 +421,12 @@ class Simulation(AbstractContextManager):
             "targets": [list(c) for c in sorted(self.targets, key=lambda c: (c[1], c[0]))],
             "total_distance_m": round_record(sum(b.distance_at(end)
                                                  for b in self.bodies.values())),
-            "lower_bound_s": round_record(bound),
-            "ratio_to_lower_bound": (round_record(coverage_time / bound)
-                                     if coverage_time and bound else None),
+            "fluid_bound_s": round_record(fluid),
+            "ratio_to_fluid_bound": (round_record(coverage_time / fluid)
+                                     if coverage_time and fluid else None),
+            "blind_bound_s": round_record(blind),
+            "ratio_to_blind_bound": (round_record(coverage_time / blind)
+                                     if coverage_time and blind else None),
             "robots": robots,
             "invariants": {
                 "double_covered_cells": w.double_covered,

@@ -457,8 +457,10 @@ def _folder(run_dir: Path, r: dict[str, Any], f: _Fields) -> RunFolder:
             ("cells_covered", _int, "a count", False),
             ("target_cells", _int, "a count", True),
             ("total_distance_m", _num, "a number", False),
-            ("lower_bound_s", _num, "a number", True),
-            ("ratio_to_lower_bound", _num, "a number", True)):
+            ("fluid_bound_s", _num, "a number", True),
+            ("ratio_to_fluid_bound", _num, "a number", True),
+            ("blind_bound_s", _num, "a number", True),
+            ("ratio_to_blind_bound", _num, "a number", True)):
         f.need(r, "", key, ok, what, optional)
     targets = f.need(r, "", "targets", lambda x: isinstance(x, list) and all(map(in_grid, x)),
                      "a list of cells of the grid")

@@ -5,8 +5,9 @@ Per arm (and sweep value), over the runs that covered every cell:
 - coverage time and total distance: mean, sample standard deviation (n - 1), median, first and
   third quartiles (numpy's default linear interpolation), min, max, and a 95 % t-interval of the
   mean, ``mean +- t(0.975, n-1) * sd / sqrt(n)``;
-- the mean ratio of coverage time to the lower bound on the expected coverage time (the mean of
-  the per-run ratios; one run can be below 1, the mean over many should not be);
+- for each of the two lower bounds on the expected coverage time (:data:`BOUNDS`,
+  docs/model.md, "The lower bounds"), the mean of the per-run ratios of coverage time to the
+  bound and its 95 % t-interval (one run can be below 1, the mean over many should not be);
 - against the study's baseline arm, paired by trial (common random numbers make trial k of two
   arms a matched pair): over the trials K where both runs completed, ``d_k = T_base,k - T_arm,k``,
   ``reduction = mean(d) / mean(T_base over K)`` and its 95 % interval
@@ -46,13 +47,17 @@ class Group:
     failed: int = 0  # runs that raised
     time: dict[int, float] = field(default_factory=dict)
     distance: dict[int, float] = field(default_factory=dict)
-    ratio: dict[int, float] = field(default_factory=dict)
+    ratios: dict[str, dict[int, float]] = field(  # per bound: coverage time over it
+        default_factory=lambda: {b: {} for b in BOUNDS})
     counts: dict[str, list[float]] = field(default_factory=dict)
 
     @property
     def completed(self) -> int:
         return len(self.time)
 
+
+BOUNDS = ("fluid", "blind")
+"""The lower bounds a run's result gives (``<name>_bound_s``), in the order the tables show them."""
 
 COUNTED = ("messages_sent", "messages_delivered", "messages_dropped", "ownership_violations",
            "double_covered_cells")
@@ -75,11 +80,12 @@ def collect(rows: Iterable[Mapping[str, str]], layout: Layout) -> dict[tuple[str
                 g.counts.setdefault(c, []).append(v)
         if row["completed"] != "true":
             continue
-        t, lb = float(row["coverage_time_s"]), _num(row.get("lower_bound_s"))
+        t = float(row["coverage_time_s"])
         g.time[trial] = t
         g.distance[trial] = float(row["total_distance_m"])
-        if lb:
-            g.ratio[trial] = t / lb
+        for bound in BOUNDS:
+            if lb := _num(row.get(f"{bound}_bound_s")):
+                g.ratios[bound][trial] = t / lb
     return groups
 
 
@@ -111,6 +117,12 @@ def describe(values: Sequence[float]) -> dict[str, Any] | None:
         "q3": r(q3), "min": r(float(x.min())), "max": r(float(x.max())),
         "ci95": [r(mean - half), r(mean + half)] if half is not None else None,
     }
+
+
+def _mean_ci(values: Sequence[float]) -> dict[str, Any] | None:
+    """The mean of ``values`` and its t-interval (None without values; no interval from one)."""
+    d = describe(values)
+    return None if d is None else {"mean": d["mean"], "ci95": d["ci95"]}
 
 
 def paired_reduction(base: Mapping[int, float], arm: Mapping[int, float],
@@ -152,8 +164,7 @@ def summarise(rows: Iterable[Mapping[str, str]], layout: Layout, name: str, tria
             "failed": g.failed,
             "coverage_time_s": describe(list(g.time.values())),
             "total_distance_m": describe(list(g.distance.values())),
-            "ratio_to_lower_bound_mean": round_record(float(np.mean(list(g.ratio.values()))))
-            if g.ratio else None,
+            **{f"ratio_to_{b}_bound": _mean_ci(list(g.ratios[b].values())) for b in BOUNDS},
             "reduction_vs_baseline": red,
             "means": {c: round_record(float(np.mean(v))) for c, v in g.counts.items()},
             "totals": {c: int(sum(v)) for c, v in g.counts.items()
@@ -181,7 +192,7 @@ def markdown_table(summary: Mapping[str, Any]) -> str:
     sweep = summary.get("sweep")
     head = ["arm"] + (["value"] if sweep else []) + [
         "completed", "coverage time mean +- std (s)", "change of mean time vs baseline [95% CI]",
-        "total distance mean (m)", "ratio to lower bound (expected time)"]
+        "total distance mean (m)", *(f"ratio to {b} bound [95% CI]" for b in BOUNDS)]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for g in summary["groups"]:
         ct, dist = g["coverage_time_s"], g["total_distance_m"]
@@ -193,10 +204,17 @@ def markdown_table(summary: Mapping[str, Any]) -> str:
         cells = [g["arm"]] + ([_value_text(g["sweep_value"])] if sweep else []) + [
             f"{g['completed']}/{g['n']}", time_txt, red_txt,
             "-" if dist is None else f"{dist['mean']:.0f}",
-            "-" if g["ratio_to_lower_bound_mean"] is None
-            else f"{g['ratio_to_lower_bound_mean']:.2f}"]
+            *(ratio_text(g[f"ratio_to_{b}_bound"]) for b in BOUNDS)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n\n" + caption(summary) + "\n"
+
+
+def ratio_text(ratio: Mapping[str, Any] | None) -> str:
+    """A mean ratio to a bound as the tables show it: ``1.36 [1.34, 1.38]``."""
+    if ratio is None:
+        return "-"
+    ci = ratio["ci95"]
+    return f"{ratio['mean']:.2f}" + ("" if ci is None else f" [{ci[0]:.2f}, {ci[1]:.2f}]")
 
 
 def _value_text(v: Any) -> str:

@@ -33,14 +33,15 @@ from mdcpp_sim.scenario import algorithm_spec
 from mdcpp_sim.studies.layout import figure_name
 from mdcpp_sim.studies.spec import NAME, Study
 
-RUNS_SCHEMA = 2
+RUNS_SCHEMA = 3
 """The version of ``runs.csv``'s layout, each row's ``schema_version`` (``docs/records.md``)."""
 
 KEY_COLUMNS = ("schema_version", "arm", "sweep_value", "trial", "seed", "algorithm",
                "completed", "reason")
 KERNEL_FIGURES: dict[str, type] = {
     "coverage_time_s": float, "end_time_s": float, "total_distance_m": float,
-    "lower_bound_s": float, "ratio_to_lower_bound": float, "messages_sent": int,
+    "fluid_bound_s": float, "ratio_to_fluid_bound": float, "blind_bound_s": float,
+    "ratio_to_blind_bound": float, "messages_sent": int,
     "messages_delivered": int, "messages_dropped": int, "ownership_violations": int,
     "double_covered_cells": int, "cells_covered": int, "cells_total": int,
 }

@@ -48,8 +48,9 @@ def result_row(r: dict[str, Any]) -> dict[str, Any]:
     return {
         "completed": r["completed"], "reason": r["reason"],
         "coverage_time_s": r["coverage_time_s"], "end_time_s": r["end_time_s"],
-        "total_distance_m": r["total_distance_m"], "lower_bound_s": r["lower_bound_s"],
-        "ratio_to_lower_bound": r["ratio_to_lower_bound"],
+        "total_distance_m": r["total_distance_m"],
+        **{k: r[k] for k in ("fluid_bound_s", "ratio_to_fluid_bound", "blind_bound_s",
+                             "ratio_to_blind_bound")},
         "messages_sent": msgs.get("sent", 0), "messages_delivered": msgs.get("delivered", 0),
         "messages_dropped": sum((msgs.get("dropped") or {}).values()),
         "ownership_violations": r["invariants"]["ownership_violations"],
