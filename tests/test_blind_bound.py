@@ -195,26 +195,24 @@ def test_knowing_the_layout_beats_the_blind_bound_and_only_then():
 
 # --- the shipped arms over 100 seeds ------------------------------------------------------------
 
-ARMS = [
-    ("paper_fig4_base.yaml", []),
-    ("paper_fig4_base.yaml", ["algorithm.name=sweeping"]),
-    ("paper_fig4_base.yaml", ["comm.range=80", "algorithm.idle=rendezvous"]),
-    ("beyond_hetero_base.yaml", []),
-    ("beyond_hetero_base.yaml", ["algorithm.balance=predicted"]),
-    ("maps_field.yaml", []),
+ARMS = [  # the arms nearest the bound (the bound study's table has every arm's ratio)
+    ("paper_fig4_base.yaml", None, []),
+    ("paper_fig4_base.yaml", "sweeping", []),
+    ("beyond_hetero_base.yaml", None, ["algorithm.balance=predicted"]),
+    ("maps_field.yaml", None, []),
 ]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("scenario,overrides", ARMS)
-def test_no_shipped_arm_beats_the_blind_bound_over_100_seeds(scenario, overrides):
+@pytest.mark.parametrize("scenario,algorithm,overrides", ARMS)
+def test_no_shipped_arm_beats_the_blind_bound_over_100_seeds(scenario, algorithm, overrides):
     from mdcpp_sim.runner import run
 
     ratios = []
     for seed in range(100):
-        r = run(str(ROOT / "scenarios" / scenario), seed=seed, overrides=overrides,
-                keep_trace=False, say=lambda text: None).result
+        r = run(str(ROOT / "scenarios" / scenario), seed=seed, algorithm=algorithm,
+                overrides=overrides, keep_trace=False, say=lambda text: None).result
         assert r["completed"], (seed, r["reason"])
-        assert r["blind_bound_s"] >= r["fluid_bound_s"]
+        assert r["blind_bound_s"] > r["fluid_bound_s"]
         ratios.append(r["ratio_to_blind_bound"])
     assert sum(ratios) / len(ratios) > 1.0

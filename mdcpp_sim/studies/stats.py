@@ -56,7 +56,7 @@ class Group:
         return len(self.time)
 
 
-BOUNDS = ("fluid", "blind")
+BOUNDS = ("blind", "fluid")
 """The lower bounds a run's result gives (``<name>_bound_s``), in the order the tables show them."""
 
 COUNTED = ("messages_sent", "messages_delivered", "messages_dropped", "ownership_violations",
