@@ -1,11 +1,11 @@
 # How close MDCPP comes to the blind lower bound (docs/model.md, "The lower bounds"): the paper's
 # MDCPP and predicted-finish balance (algorithm.balance: predicted) on three teams and fields,
-# at unlimited range and at 80 m with the recommended idle mode (idle robots rendezvous):
-# - Fig4: the Fig. 4 base (Table 1's team, 100 clustered target cells);
-# - Hetero: the same field with the strongly heterogeneous team of beyond_hetero_base.yaml;
-# - Map: Table 1's team on the field map (maps_field.yaml: 311 free cells, 80 target cells
-#   drawn uniformly, where the blind bound holds for every policy).
-# Each arm's mean ratio to both bounds, with its 95 % interval, is in the summary's table.
+# at unlimited range and at 80 m with the recommended idle mode (idle robots rendezvous). Fig4
+# is the Fig. 4 base (Table 1's team, 100 clustered target cells); Hetero the same field with
+# the strongly heterogeneous team of beyond_hetero_base.yaml; Map Table 1's team on the field
+# map of maps_field.yaml (311 free cells, 80 target cells drawn uniformly, where the blind bound
+# holds for every policy). The summary's table gives each arm's mean ratio to both bounds, with
+# its 95 % interval.
 #   mdcpp study scenarios/bound.yaml   -> runs/study-bound/
 name: bound
 base: paper_fig4_base.yaml
