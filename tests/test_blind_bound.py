@@ -55,10 +55,10 @@ def test_unlike_robots_pay_for_the_urn_and_failures_for_a_draw():
         main - drift - 2 * cut, rel=1e-12)
 
 
-def test_the_urn_term_bounds_the_exact_mean_drift():
+def test_the_urn_term_is_the_mean_drift():
     # sum over m of E|p_m - q|, p_m the share of targets left after m of k in n were drawn,
-    # exactly (the hypergeometric's law), is below the bound of standard deviations, and both are
-    # 0 without uncertainty
+    # from the hypergeometric's law term by term; below the sum of standard deviations; 0
+    # without uncertainty
     def exact(n: int, k: int) -> float:
         q, total = k / n, 0.0
         for m in range(n):
@@ -67,10 +67,13 @@ def test_the_urn_term_bounds_the_exact_mean_drift():
                 total += p * abs((k - h) / (n - m) - q)
         return total
 
-    for n, k in [(4, 1), (4, 2), (16, 3), (40, 10), (100, 30)]:
-        assert 0 < exact(n, k) <= urn_drift(n, k) <= 1.2 * exact(n, k) + 1
+    for n, k in [(4, 1), (4, 2), (16, 3), (40, 10), (100, 30), (400, 100)]:
+        assert urn_drift(n, k) == pytest.approx(exact(n, k), rel=1e-9)
+        q = k / n
+        sd = sum(math.sqrt(q * (1 - q) * m / ((n - 1) * (n - m))) for m in range(n))
+        assert urn_drift(n, k) < sd
     assert urn_drift(10, 0) == urn_drift(10, 10) == urn_drift(1, 1) == 0.0
-    # the last draw is known exactly: sqrt(q (1 - q)) for m = n - 1, here 1/2 at q = 1/2
+    # 1 of 2: the second draw is known, 1/2 away from q = 1/2
     assert urn_drift(2, 1) == pytest.approx(0.5)
 
 
@@ -186,7 +189,7 @@ def test_knowing_the_layout_beats_the_blind_bound_and_only_then():
     clairvoyant = best_policy(grid, SPECIALISTS, 2, clairvoyant=True)
     blind_best = best_policy(grid, SPECIALISTS, 2)
     assert fluid == pytest.approx(10.0)
-    assert (clairvoyant, blind, blind_best) == pytest.approx((13.44, 30.88, 48.16), abs=0.01)
+    assert (clairvoyant, blind, blind_best) == pytest.approx((13.44, 33.15, 48.16), abs=0.01)
     # with nothing to learn (no targets, or every cell one), knowing the layout is no help
     for k in (0, 4):
         assert bounds(grid, SPECIALISTS, k)[1] <= best_policy(grid, SPECIALISTS, k,

@@ -26,11 +26,13 @@ transit of half a cell. Robot i's expected time per cell is then
 and the team covers the ``N`` cells no sooner, in expectation, than ``N / sum_i 1/e_i``, less
 three small terms the derivation names: the first leg (from the start, not a neighbouring
 cell), the drift of ``q`` while cells are sensed (an urn: what is left holds more or fewer
-targets than ``q``), and a cell a failing robot leaves half-sensed.
+targets than ``q``, which a policy could exploit), and a cell a failing robot leaves
+half-sensed.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from fractions import Fraction
 
@@ -106,15 +108,24 @@ def blind_lower_bound(team: Sequence[RobotSpec], grid: Grid, target_cells: int, 
 
 
 def urn_drift(n: int, k: int) -> float:
-    """An upper bound on ``sum_m E|p_m - k/n|`` over the ``n`` cells sensed one after another,
-    ``p_m`` the share of targets among the cells left after ``m`` of ``k`` in ``n`` were sensed
-    at random: each term is at most its standard deviation,
-    ``sqrt(q (1 - q) m / ((n - 1)(n - m)))`` (the hypergeometric's variance)."""
+    """``sum_m E|p_m - k/n|`` over the ``n`` cells sensed one after another, ``p_m`` the share of
+    targets among the cells left after ``m`` of ``k`` in ``n`` were sensed at random.
+
+    ``p_m - q = -(H_m - m q) / (n - m)`` with ``H_m`` hypergeometric (``m`` draws of ``k`` in
+    ``n``), whose mean absolute deviation has a closed form, ``2 v (n - k - m + v) / n`` times
+    ``P(H_m = v)``, ``v = floor(m q) + 1`` (the binomial's, de Moivre's, carried over)."""
     if n < 2 or k in (0, n):
         return 0.0
-    q = k / n
-    m = np.arange(n, dtype=float)
-    return float(np.sqrt(q * (1 - q) * m / ((n - 1) * (n - m))).sum())
+    lg = [math.lgamma(x + 1) for x in range(n + 1)]  # log x!
+    total = 0.0
+    for m in range(1, n):
+        v = m * k // n + 1
+        if v > min(k, m):
+            continue
+        log_p = lg[k] - lg[v] - lg[k - v] + lg[n - k] - lg[m - v] - lg[n - k - m + v] \
+            - lg[n] + lg[m] + lg[n - m]
+        total += 2 * v * (n - k - m + v) / n * math.exp(log_p) / (n - m)
+    return total
 
 
 def _first_transits(team: Sequence[RobotSpec], grid: Grid, mu: float) -> list[float]:
