@@ -120,11 +120,15 @@ CASES = [
 ]
 
 
-def finishes(now: float, ests: list[Estimate], pooled: list[int], shares: list[int]
-             ) -> list[float]:
+def finishes(now: float, ests: list[Estimate], pooled: list[int], shares: list[int],
+             margin: float = 0.0) -> list[float]:
+    """Each member's planned finish: its expected finish, and ``margin`` standard deviations
+    of its cells' times (a cell holds targets with the pool's share, or not)."""
     n = sum(pooled)
     share = sum(m * e.targets for m, e in zip(pooled, ests, strict=True)) / n
+    sd = HALF * math.sqrt(share * (1 - share))
     return [max(now, e.kept) + s * e.per_cell_s(HALF, share)
+            + margin * sd * abs(e.paces[2] - e.paces[1]) * math.sqrt(s)
             for e, s in zip(ests, shares, strict=True)]
 
 
@@ -140,25 +144,44 @@ def estimates_of(case) -> list[Estimate]:
     return [Estimate(k, k, p, s) for k, p, s in zip(kept, paces, share, strict=True)]
 
 
+@pytest.mark.parametrize("margin", [0.0, 2.0])
 @pytest.mark.parametrize("case", CASES)
-def test_predicted_capacities_spread_no_more_than_counts_and_minimise_the_latest(case):
-    """The spread of predicted finish times under ``predicted`` is no larger than under
-    ``count`` (alpha 1 each), the latest finish is the least over every split of the pool
-    (brute force), and the split is one-cell balanced (capacity.predicted_shares)."""
+def test_predicted_capacities_minimise_the_latest_planned_finish(case, margin):
+    """The latest planned finish (expected, plus ``margin`` standard deviations) is the least
+    over every split of the pool (brute force), the split is one-cell balanced
+    (capacity.predicted_shares), and with no margin the spread of expected finishes is no
+    larger than under ``count`` (alpha 1 each)."""
     ests, pooled = estimates_of(case), case[3]
     n, now = sum(pooled), 100.0
-    shares = predicted_capacities(now, HALF, pooled, ests, ests)
+    shares = predicted_capacities(now, HALF, pooled, ests, ests, margin)
     assert sum(shares) == n
-    f_pred = finishes(now, ests, pooled, shares)
-    f_count = finishes(now, ests, pooled, capacity_shares([1.0] * len(ests), n))
-    assert max(f_pred) - min(f_pred) <= max(f_count) - min(f_count)
-    best = min(max(finishes(now, ests, pooled, s)) for s in compositions(n, len(ests)))
+    f_pred = finishes(now, ests, pooled, shares, margin)
+    best = min(max(finishes(now, ests, pooled, s, margin)) for s in compositions(n, len(ests)))
     assert max(f_pred) == pytest.approx(best, rel=1e-12)
-    share = sum(m * e.targets for m, e in zip(pooled, ests, strict=True)) / n
-    per = [e.per_cell_s(HALF, share) for e in ests]
     for k, j in product(range(len(ests)), repeat=2):
         if shares[k] > 0 and k != j:
-            assert f_pred[k] <= max(now, ests[j].kept) + (shares[j] + 1) * per[j] + 1e-9
+            more = [*shares]
+            more[j] += 1
+            assert f_pred[k] <= finishes(now, ests, pooled, more, margin)[j] + 1e-9
+    if margin == 0:
+        f_count = finishes(now, ests, pooled, capacity_shares([1.0] * len(ests), n))
+        assert max(f_pred) - min(f_pred) <= max(f_count) - min(f_count)
+
+
+def test_the_margin_gives_the_last_cells_to_the_sure_member():
+    # two members alike on average, 30 s a cell at a target share of 1/4; member 1 always 30 s
+    # (detects and interacts alike), member 2 10 s or 90 s (a target); two cells: one each
+    # without a margin, both to member 1 with one (30 s + 30 s against 30 s give or take 35 s)
+    sure = Estimate(100.0, 100.0, (0.0, 6.0, 6.0), 0.25)
+    risky = Estimate(100.0, 100.0, (0.0, 2.0, 18.0), 0.25)
+    assert sure.per_cell_s(HALF, 0.25) == risky.per_cell_s(HALF, 0.25) == pytest.approx(30.0)
+    pair = [sure, risky]
+    assert predicted_capacities(100.0, HALF, [1, 1], pair, pair, 0.0) == [1, 1]
+    assert predicted_capacities(100.0, HALF, [1, 1], pair, pair, 2.0) == [2, 0]
+    # with many cells the margin (a square root) matters less than the mean: 40 cells split
+    # nearly evenly, fewer to the risky member
+    shares = predicted_capacities(100.0, HALF, [20, 20], pair, pair, 2.0)
+    assert shares[0] > shares[1] >= 15
 
 
 def test_predicted_shares_ties_go_to_the_lower_index():
@@ -167,6 +190,10 @@ def test_predicted_shares_ties_go_to_the_lower_index():
     assert predicted_shares([], [], 0) == []
     with pytest.raises(ValueError):
         predicted_shares([0.0], [0.0], 1)
+    with pytest.raises(ValueError):
+        predicted_shares([0.0], [1.0], 1, [-1.0])
+    # a spread plans each robot's n-th cell spread * sqrt(n) later: 1 + 3 = 4 against 2
+    assert predicted_shares([0.0, 0.0], [1.0, 2.0], 1, [3.0, 0.0]) == [0, 1]
 
 
 def pair_stable(grid: Grid, parts: list[list], keys: list) -> bool:
@@ -191,7 +218,7 @@ def test_a_predicted_round_is_pairwise_stable_inside_its_capacities(case):
     rng = np.random.default_rng(7)
     cells = [tuple(int(v) for v in c) for c in rng.permutation(
         [(i, j) for i in range(12) for j in range(12)])[:sum(pooled)]]
-    shares = predicted_capacities(100.0, HALF, pooled, ests, ests)
+    shares = predicted_capacities(100.0, HALF, pooled, ests, ests, 2.0)
     keys = [(15.0 + 20 * k, 10.0 + 25 * (k % 2)) for k in range(len(ests))]
     parts = swap_until_stable(grid, random_deal(cells, [1.0] * len(ests), rng, shares), keys)
     assert [len(p) for p in parts] == shares
@@ -203,8 +230,8 @@ def test_a_member_without_an_estimate_counts_at_its_prior():
     ests = estimates_of(CASES[0])
     prior = Estimate(100.0, 100.0, ests[1].paces, 0.25)
     with_none = predicted_capacities(100.0, HALF, CASES[0][3], [ests[0], None, *ests[2:]],
-                                     [ests[0], prior, *ests[2:]])
-    assert with_none == predicted_capacities(100.0, HALF, CASES[0][3], ests, ests)
+                                     [ests[0], prior, *ests[2:]], 2.0)
+    assert with_none == predicted_capacities(100.0, HALF, CASES[0][3], ests, ests, 2.0)
 
 
 # ---- the estimate a locked carries --------------------------------------------------------

@@ -121,6 +121,12 @@ class MdcppParams(AlgorithmParams):
         "(count, the paper's), or so that the members' predicted finish times come out as "
         "equal as whole cells allow (predicted; docs/algorithms.md, \"Balance by predicted "
         "finish time\"); predicted needs protocol: pooled")
+    balance_margin: NonNegFloat = Field(
+        2.0, description="balance: predicted: how many standard deviations of a member's "
+        "finish time a round plans for (the spread of its cells' times, a target cell or not), "
+        "so that the last cells go to members whose time is sure rather than to a slow "
+        "interactor that may meet targets; 0 balances the expected finish times "
+        "(docs/algorithms.md, \"Balance by predicted finish time\")")
     trigger: Literal["starve", "predicted"] = Field(
         "starve", description="beyond the paper: rounds start when a robot is short of cells "
         "(starve, the paper's n0 rule), or also when it predicts it will be done "
@@ -189,6 +195,7 @@ class MdcppParams(AlgorithmParams):
              "algorithm.failures: reclaim"),
             *((name, self.trigger == "predicted", (), "algorithm.trigger: predicted")
               for name in ("trigger_gap_s", "trigger_rearm_s", "trigger_interval_s", "eta_s")),
+            ("balance_margin", self.balance == "predicted", (), "algorithm.balance: predicted"),
         )
         for name, applies, settings, needs in idle_unless:
             value = getattr(self, name)

@@ -37,6 +37,7 @@ class Settings:
     presume_s: float  # silence before a teammate in reach may be presumed dead
     unreported_cells: float  # covers no teammate holds before a robot must be heard (reclaim)
     balance: str  # a round's capacities: by alpha (count) or by predicted finish
+    balance_margin: float  # balance: predicted: standard deviations of a finish planned for
     trigger: str  # start rounds when short of cells (starve), or also on a gap
     trigger_gap_s: float  # trigger: predicted: a neighbour's finish this far off
     trigger_rearm_s: float  # ... fires again only once every gap fell below this
@@ -101,6 +102,7 @@ class Settings:
             unreported_cells=(math.inf if p.unreported_cells == "unlimited"
                               else int(p.unreported_cells)),
             balance=str(p.balance),
+            balance_margin=float(p.balance_margin),
             trigger=str(p.trigger),
             trigger_gap_s=float(p.trigger_gap_s),
             trigger_rearm_s=float(p.trigger_rearm_s),

@@ -44,38 +44,47 @@ def capacity_shares(alphas: Sequence[float], n_cells: int) -> list[int]:
     return shares
 
 
-def predicted_shares(kept: Sequence[float], per_cell: Sequence[float], n_cells: int) -> list[int]:
+def predicted_shares(kept: Sequence[float], per_cell: Sequence[float], n_cells: int,
+                     spread: Sequence[float] | None = None) -> list[int]:
     """Integer shares of ``n_cells`` that minimise the latest predicted finish time.
 
     Robot ``k`` finishes what it keeps at ``kept[k]`` and then takes ``per_cell[k]`` seconds a
-    cell, so with ``n_k`` cells it finishes at ``F_k = kept[k] + n_k per_cell[k]``. Cells are
-    given one at a time, each to the robot that would finish it earliest
-    (``kept[k] + (n_k + 1) per_cell[k]`` least; ties to the lower index, i.e. the lower robot
-    id). For identical unit jobs on machines with ready times and speeds this greedy order is
-    optimal for the latest finish (an exchange argument: any assignment's ``m``-th earliest
-    cell completion is no earlier than the greedy's), and it leaves the shares *one-cell
-    balanced*: for every ``k`` with ``n_k > 0`` and every ``j``,
-    ``F_k <= kept[j] + (n_j + 1) per_cell[j]`` (moving a cell from ``k`` to ``j`` would not
+    cell, so with ``n_k`` cells it finishes at ``F_k = kept[k] + n_k per_cell[k]``, planned
+    ``spread[k] sqrt(n_k)`` later (a margin of standard deviations of ``n_k`` cells' times;
+    none without ``spread``). Cells are given one at a time, each to the robot that would
+    finish it earliest (``F_k`` with ``n_k + 1`` cells least; ties to the lower index, i.e. the
+    lower robot id). Each robot's planned finish grows with its cells, so this greedy order is
+    optimal for the latest planned finish (an exchange argument: any assignment's ``m``-th
+    earliest cell completion is no earlier than the greedy's), and it leaves the shares
+    *one-cell balanced*: for every ``k`` with ``n_k > 0`` and every ``j``, ``F_k`` is no
+    later than ``F_j`` with ``n_j + 1`` cells (moving a cell from ``k`` to ``j`` would not
     lower the later of their finishes).
     """
     if n_cells < 0:
         raise ValueError(f"n_cells must be >= 0, got {n_cells}")
-    if len(kept) != len(per_cell):
-        raise ValueError("one kept time per per-cell time is needed")
+    spread = [0.0] * len(per_cell) if spread is None else list(spread)
+    if not len(kept) == len(per_cell) == len(spread):
+        raise ValueError("one kept time and one spread per per-cell time are needed")
     if not per_cell:
         if n_cells:
             raise ValueError("cannot deal cells to no robots")
         return []
-    for x in (*kept, *per_cell):
+    for x in (*kept, *per_cell, *spread):
         if not math.isfinite(x):
-            raise ValueError(f"times must be finite, got {list(kept)}, {list(per_cell)}")
-    if any(e <= 0 for e in per_cell):
-        raise ValueError(f"per-cell times must be > 0, got {list(per_cell)}")
+            raise ValueError(f"times must be finite, got {list(kept)}, {list(per_cell)}, "
+                             f"{spread}")
+    if any(e <= 0 for e in per_cell) or any(s < 0 for s in spread):
+        raise ValueError(f"per-cell times must be > 0 and spreads >= 0, got {list(per_cell)}, "
+                         f"{spread}")
+
+    def finish(i: int, n: int) -> float:
+        return kept[i] + n * per_cell[i] + spread[i] * math.sqrt(n)
+
     shares = [0] * len(per_cell)
-    heap = [(k0 + e, i) for i, (k0, e) in enumerate(zip(kept, per_cell, strict=True))]
+    heap = [(finish(i, 1), i) for i in range(len(per_cell))]
     heapq.heapify(heap)
     for _ in range(n_cells):
         _, i = heapq.heappop(heap)
         shares[i] += 1
-        heapq.heappush(heap, (kept[i] + (shares[i] + 1) * per_cell[i], i))
+        heapq.heappush(heap, (finish(i, shares[i] + 1), i))
     return shares

@@ -9,6 +9,7 @@ cells allow, from each member's online estimates, which its ``locked`` carries
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
@@ -53,12 +54,13 @@ class PredictedShares(CountShares):
                                    (1 / spec.v_max, 1 / spec.v_det, 1 / spec.v_int), 0.5))
         return {"shares": predicted_capacities(ctx.clock.now, ctx.task.grid.cell / 2,
                                                [len(offers[i][2]) for i in ids],
-                                               [estimates.get(i) for i in ids], priors)}
+                                               [estimates.get(i) for i in ids], priors,
+                                               self.parts.settings.balance_margin)}
 
 
 def predicted_capacities(now: float, half_cell: float, pooled: Sequence[int],
-                         estimates: Sequence[Estimate | None], priors: Sequence[Estimate]
-                         ) -> list[int]:
+                         estimates: Sequence[Estimate | None], priors: Sequence[Estimate],
+                         margin: float) -> list[int]:
     """``balance: predicted``: each member's capacity of the ``sum(pooled)`` cells dealt, so
     that the members' predicted finish times come out as equal as whole cells allow
     (``docs/algorithms.md``, "Balance by predicted finish time"). A member ``k`` that sent no
@@ -66,13 +68,17 @@ def predicted_capacities(now: float, half_cell: float, pooled: Sequence[int],
     now. Every pooled cell holds targets with the pool's expected share, the members'
     estimates weighted by the cells each pooled; member ``k`` then takes
     ``half_cell * (pace_T + (1 - share) pace_D + share pace_I)`` a cell (a side-neighbour leg),
-    after ``max(now, kept_k)``."""
+    after ``max(now, kept_k)``, give or take ``half_cell |pace_I - pace_D| sqrt(share (1 -
+    share))`` (whether the cell holds targets), of which it plans for ``margin`` standard
+    deviations of its cells' sum."""
     est = [e if e is not None else p for e, p in zip(estimates, priors, strict=True)]
     n = sum(pooled)
     share = (sum(m * e.targets for m, e in zip(pooled, est, strict=True)) / n if n
              else sum(e.targets for e in est) / len(est))
+    spread = margin * half_cell * math.sqrt(share * (1 - share))
     return predicted_shares([max(now, e.kept) for e in est],
-                            [e.per_cell_s(half_cell, share) for e in est], n)
+                            [e.per_cell_s(half_cell, share) for e in est], n,
+                            [spread * abs(e.paces[2] - e.paces[1]) for e in est])
 
 
 def _fields(wire: dict) -> dict:
