@@ -272,6 +272,11 @@ def build_parser() -> argparse.ArgumentParser:
     mcap.add_argument("run_dir", metavar="RUN_DIR", type=Path,
                       help="a folder mdcpp run wrote (trace.jsonl, result.json)")
 
+    bag = sub.add_parser("ros2-bag", help="make a run folder's ROS 2 bag (ros2_bag/, for ros2 bag "
+                                          "play, RViz 2 and Foxglove) from its records")
+    bag.add_argument("run_dir", metavar="RUN_DIR", type=Path,
+                     help="a folder mdcpp run wrote (trace.jsonl, result.json)")
+
     algorithms = sub.add_parser("algorithms", help="list the installed algorithms, with each "
                                                    "one's options and defaults")
     algorithms.add_argument("name", nargs="?", type=_algorithm, help="only this algorithm")

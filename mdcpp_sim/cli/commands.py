@@ -182,6 +182,17 @@ def cmd_mcap(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_ros2_bag(args: argparse.Namespace) -> int:
+    """``mdcpp ros2-bag RUN_DIR``: write the folder's ROS 2 bag from its records."""
+    from mdcpp_sim.output.ros2_bag import write_ros2_bag
+
+    if not args.run_dir.is_dir():
+        raise InputError(f"{args.run_dir}: no such folder")
+    print(f"mdcpp ros2-bag: wrote {write_ros2_bag(args.run_dir)} (ros2 bag play it; "
+          f"docs/ros2.md)")
+    return EXIT_OK
+
+
 def cmd_algorithms(args: argparse.Namespace) -> int:
     """``mdcpp algorithms``: each installed algorithm, where it comes from, and its options."""
     from mdcpp_sim.scenario.algorithms import options, origin
@@ -220,4 +231,5 @@ def markdown(name: str, summary: str, rows: list) -> str:
 
 COMMANDS = {"run": cmd_run, "validate": cmd_validate, "study": cmd_study, "agent": cmd_agent,
             "certs": cmd_certs, "report": cmd_report, "mcap": cmd_mcap,
+            "ros2-bag": cmd_ros2_bag,
             "algorithms": cmd_algorithms}

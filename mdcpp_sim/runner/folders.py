@@ -74,17 +74,21 @@ def missing_folders(path: Path) -> list[Path]:
     return missing
 
 
-RECORD_PATTERNS = ("result.json", "timing.json", "error.txt", "trace.jsonl", "run.mcap",
-                   "coverage.png", "coverage.gif", "report.html", "partitions", "agent-*.log",
-                   "*.part", "*.part.png", "*.part.gif")
-"""What ``mdcpp run`` writes into its folder: what ``--force`` clears before a new run (files
-only, and the ``partitions`` folder of the PNGs it wrote)."""
+PARTITIONS, BAG = "partitions", "ros2_bag"
+RECORD_FOLDERS = {PARTITIONS: ("partition_*.png", "partition_*.part.png"),
+                  BAG: ("metadata.yaml", "ros2_bag_*.mcap")}
+"""The folders a run's tools write into its folder (the partition maps, ``mdcpp ros2-bag``'s
+bag), and what each writes in it."""
 
-PARTITIONS, PARTITION_PATTERNS = "partitions", ("partition_*.png", "partition_*.part.png")
-"""The one folder a run writes, and what it writes in it."""
+RECORD_PATTERNS = ("result.json", "timing.json", "error.txt", "trace.jsonl", "run.mcap",
+                   "coverage.png", "coverage.gif", "report.html", *RECORD_FOLDERS,
+                   "agent-*.log", "*.part", "*.part.png", "*.part.gif")
+"""What ``mdcpp run`` and the tools on its folder write into it: what ``--force`` clears
+before a new run (files only, and the folders of :data:`RECORD_FOLDERS` with what they
+wrote)."""
 
 RUN_MARKERS = ("result.json", "timing.json", "trace.jsonl", "trace.jsonl.part", "run.mcap",
-               "coverage.png", "coverage.gif", PARTITIONS)
+               "coverage.png", "coverage.gif", *RECORD_FOLDERS)
 """What only a run writes: a folder holding any of them is a run's (a study refuses it)."""
 
 STUDY_MARKERS = ("study.json", "runs.csv", "runs.rejected.csv", "summary.json", "summary.md")
@@ -129,16 +133,16 @@ def make_out_dir(out: Path) -> list[Path]:
 def clear_records(out: Path) -> None:
     """Remove what an earlier run wrote into ``out`` (:data:`RECORD_PATTERNS`): files (and
     symbolic links, not what they point to) of those names, empty folders of those names, and
-    ``partitions`` if it holds only a run's partition maps. Anything else under those names (a
-    folder ``result.json`` with files in it, a ``partitions`` with other files) is the user's:
-    refused, before anything is removed."""
+    each of :data:`RECORD_FOLDERS` if it holds only what the tools write there. Anything else
+    under those names (a folder ``result.json`` with files in it, a ``partitions`` with other
+    files) is the user's: refused, before anything is removed."""
     doomed: list[Path] = []
     for pattern in RECORD_PATTERNS:
         for path in sorted(out.glob(pattern)):
             if path.is_symlink() or path.is_file():
                 doomed.append(path)
-            elif path.name == PARTITIONS and path.is_dir():
-                doomed.extend(_partition_maps(out, path))
+            elif path.name in RECORD_FOLDERS and path.is_dir() and not path.is_symlink():
+                doomed.extend(_folder_records(out, path))
                 doomed.append(path)
             elif path.is_dir() and not any(path.iterdir()):
                 doomed.append(path)  # empty: in the way, and nothing of the user's
@@ -157,12 +161,12 @@ def clear_records(out: Path) -> None:
                              f"{e.strerror or e}") from None
 
 
-def _partition_maps(out: Path, folder: Path) -> list[Path]:
-    """The partition maps in a run's ``partitions`` folder, or an :class:`InputError` if it
-    holds anything else."""
+def _folder_records(out: Path, folder: Path) -> list[Path]:
+    """What the tools wrote in ``folder``, one of :data:`RECORD_FOLDERS`, or an
+    :class:`InputError` if it holds anything else."""
     maps, other = [], []
     for path in sorted(folder.iterdir()):
-        ours = any(path.match(p) for p in PARTITION_PATTERNS)
+        ours = any(path.match(p) for p in RECORD_FOLDERS[folder.name])
         (maps if ours and (path.is_symlink() or path.is_file()) else other).append(path)
     if other:
         raise InputError(f"--out {out}: --force removes only the files a run writes, and "
