@@ -4,6 +4,7 @@ library) against the run's own records."""
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import pytest
@@ -153,3 +154,24 @@ def test_force_replaces_a_bag_with_the_run_and_keeps_other_files(tmp_path):
     with pytest.raises(InputError, match="ros2_bag holds others"):
         run(data, out=out, force=True, figures=False, report=False, say=lambda text: None)
     assert (out / "result.json").exists() and (out / "ros2_bag" / "notes.txt").exists()
+
+
+def test_run_ros2_bag_writes_the_bag_of_the_run(tmp_path, paper_run):
+    out = tmp_path / "run"
+    code, err = run_cli(["run", str(Path(__file__).resolve().parents[1] / "scenarios"
+                                    / "paper_fig3.yaml"), "--out", str(out), "--no-figures",
+                         "--no-report", "--quiet", "--ros2-bag"])
+    assert code == 0, err
+    bag = {p.name: p.read_bytes() for p in (out / "ros2_bag").iterdir()}
+    assert bag == {p.name: p.read_bytes() for p in (paper_run / "ros2_bag").iterdir()}
+
+
+def test_without_the_extra_nothing_runs_and_the_error_names_it(tmp_path, monkeypatch, paper_run):
+    monkeypatch.setitem(sys.modules, "mcap_ros2.writer", None)  # as if not installed
+    code, err = run_cli(["ros2-bag", str(paper_run)])
+    assert code == 2 and "install mdcpp-sim's ros2 extra" in err
+    out = tmp_path / "run"
+    code, err = run_cli(["run", str(Path(__file__).resolve().parents[1] / "scenarios"
+                                    / "paper_fig3.yaml"), "--out", str(out), "--ros2-bag"])
+    assert code == 2 and err.startswith("mdcpp: error: --ros2-bag needs mcap-ros2-support")
+    assert not out.exists()

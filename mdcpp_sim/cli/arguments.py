@@ -172,6 +172,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--mcap", action="store_true",
                      help="also write run.mcap, the run for Foxglove (needs the viz extra; "
                           "docs/foxglove.md)")
+    run.add_argument("--ros2-bag", action="store_true",
+                     help="also write ros2_bag/, the run as a ROS 2 bag (needs the ros2 extra; "
+                          "docs/ros2.md)")
     run.add_argument("--live", action="store_true",
                      help="serve the run live over the Foxglove WebSocket protocol, paced to "
                           "--speed times real time (needs the viz extra)")

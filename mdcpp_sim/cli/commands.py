@@ -49,6 +49,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     """``mdcpp run``: the run API (:func:`mdcpp_sim.runner.runs.run`), then its summary line."""
     if args.snapshots != "all" and not args.snapshots.isdigit():
         raise InputError(f"--snapshots {args.snapshots!r}: give a count or 'all'")
+    if args.ros2_bag:
+        from mdcpp_sim.output.ros2_bag import require_writer
+
+        require_writer("--ros2-bag")  # before the run, not after it
     r = run(args.scenario, seed=args.seed, algorithm=args.algorithm, overrides=args.overrides,
             out=args.out, force=args.force, runs_root=None if args.out else RUNS_ROOT,
             agents=_deployment(args), figures=not args.no_figures,
@@ -62,6 +66,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(summary_line(r.result, r.out))
     if not args.no_report:
         print(f"report: {r.out / 'report.html'}")
+    if args.ros2_bag:
+        from mdcpp_sim.output.ros2_bag import write_ros2_bag
+
+        print(f"ros2 bag: {write_ros2_bag(r.out)}")
     return EXIT_OK if r.completed else EXIT_FAILED
 
 
