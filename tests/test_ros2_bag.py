@@ -65,6 +65,7 @@ def test_the_paper_run_as_a_bag(paper_run):
     robots = [r["id"] for r in result["robots"]]
     assert types == {"/map": "nav_msgs/msg/OccupancyGrid",
                      "/mdcpp/coverage": "nav_msgs/msg/OccupancyGrid",
+                     "/mdcpp/ownership": "nav_msgs/msg/OccupancyGrid",
                      "/rosout": "rcl_interfaces/msg/Log", "/clock": "rosgraph_msgs/msg/Clock",
                      **{f"/robot_{i}/pose": "geometry_msgs/msg/PoseStamped" for i in robots}}
     # the map: 20 x 20 cells of 10 m, none blocked, at the grid's corner
@@ -79,6 +80,22 @@ def test_the_paper_run_as_a_bag(paper_run):
     grids = [m.data.tolist() for _, m in topics["/mdcpp/coverage"]]
     assert grids[0] == [0] * 400 and grids[-1] == [100] * 400
     assert all(sum(a) <= sum(b) for a, b in zip(grids, grids[1:], strict=False))
+    # ownership: after the last partition, each cell's owner as the trace's partitions say
+    # (robot k of the team in id order is 1 + k), one grid a partition and one at the start
+    owner: dict[tuple[int, int], int] = {}
+    partitions = 0
+    for line in (paper_run / "trace.jsonl").read_text().splitlines():
+        e = json.loads(line)
+        if e["type"] == "partition":
+            partitions += 1
+            shares = [(int(r), c) for r, cells in e["cells"].items() for c in cells]
+            shares += [(int(r), g) for r, g in (e.get("goals") or {}).items()]
+            for r, (i, j) in shares:
+                owner[(i, j)] = r
+    ownership = topics["/mdcpp/ownership"]
+    assert len(ownership) == 1 + partitions and ownership[0][1].data.tolist() == [0] * 400
+    assert ownership[-1][1].data.tolist() == [robots.index(owner[(k % 20, k // 20)]) + 1
+                                              for k in range(400)]
     # every robot's last pose is where the trace leaves it; poses at least once a second
     final = last_positions(paper_run)
     for robot_id in robots:

@@ -11,6 +11,9 @@ one. The topics (``docs/ros2.md``, "Topics"):
 - ``/mdcpp/coverage`` (``nav_msgs/OccupancyGrid``): covered 100, not yet 0, blocked -1; at the
   start, as cells are covered (every cell up to 400 cells, about 400 grids on larger ones) and
   at the end;
+- ``/mdcpp/ownership`` (``nav_msgs/OccupancyGrid``): each cell's owner as the algorithm's
+  partitions give it, ``1 + (k mod 100)`` for the team's ``k``-th robot in id order, 0 none,
+  blocked -1; at the start and after each partition;
 - ``/robot_K/pose`` (``geometry_msgs/PoseStamped``): at each leg part's start, every
   :data:`~mdcpp_sim.output.viz.POSE_STEP_S` along it and at its end, heading along the part;
 - ``/rosout`` (``rcl_interfaces/Log``): the run's start, each partition and team event the run
@@ -40,7 +43,8 @@ from mdcpp_sim.output.viz import GRID_COVER_STEPS, POSE_STEP_S, ns, summary_text
 BAG = "ros2_bag"
 """The bag's folder inside the run folder."""
 FRAME = "map"
-CLOCK, MAP, COVERAGE, LOG = "/clock", "/map", "/mdcpp/coverage", "/rosout"
+CLOCK, MAP, LOG = "/clock", "/map", "/rosout"
+COVERAGE, OWNERSHIP = "/mdcpp/coverage", "/mdcpp/ownership"
 NODE = "mdcpp"
 """The ``name`` of every ``/rosout`` line."""
 _FOREVER = {"sec": 9223372036, "nsec": 854775807}  # rmw's infinite duration
@@ -138,12 +142,15 @@ class _Bag:
         self.since_grid = 0
         self.step = max(1, math.ceil(g.n_cells / GRID_COVER_STEPS))
         self.name = PartitionNamer(folder.algorithm)
+        self.rank = {robot_id: k for k, robot_id in enumerate(sorted(self.start))}
+        self.ownership = [-1 if v < 0 else 0 for v in self.coverage]
         self.title = f"{config['name']} - {folder.algorithm} - seed {config['seed']}"
 
     def begin(self, targets: int) -> None:
         blocked = [100 if v < 0 else 0 for v in self.coverage]
         self.w.put(MAP, msgs.OCCUPANCY_GRID, 0.0, self._grid(0.0, blocked), _LATCHED)
         self._coverage(0.0)
+        self._ownership(0.0)
         self._log(0.0, msgs.INFO, f"{self.title}: {self.grid.n_cells} cells, {targets} with "
                   f"targets, robots {', '.join(map(str, sorted(self.start)))}")
         for robot_id in sorted(self.start):
@@ -153,7 +160,7 @@ class _Bag:
         kind = event.get("type")
         if kind in Replay.KERNEL_EVENTS:
             self.until(self.replay.time_of(event))
-        self.replay.apply(event)
+        moved = self.replay.apply(event)
         t = self.replay.time_of(event)
         if kind == "move":
             robot_id = int(event["robot"])
@@ -171,6 +178,11 @@ class _Bag:
                 if self.since_grid >= self.step:
                     self._coverage(t)
         elif kind == PARTITION:
+            for m in moved:
+                k = self.rank.get(m.after)
+                self.ownership[m.cell[1] * self.grid.nx + m.cell[0]] = \
+                    0 if k is None else 1 + k % 100
+            self._ownership(t)
             self._log(t, msgs.INFO, f"{self.name(event)}: "
                       f"{sum(len(c) for c in event.get('cells', {}).values())} cells dealt")
         elif kind in TEAM_EVENTS:
@@ -228,6 +240,9 @@ class _Bag:
     def _coverage(self, t: float) -> None:
         self.since_grid = 0
         self.w.put(COVERAGE, msgs.OCCUPANCY_GRID, t, self._grid(t, list(self.coverage)))
+
+    def _ownership(self, t: float) -> None:
+        self.w.put(OWNERSHIP, msgs.OCCUPANCY_GRID, t, self._grid(t, list(self.ownership)))
 
     def _log(self, t: float, level: int, text: str) -> None:
         self.w.put(LOG, msgs.LOG, t, {"stamp": _stamp(t), "level": level, "name": NODE,
