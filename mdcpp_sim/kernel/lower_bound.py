@@ -86,7 +86,8 @@ def blind_lower_bound(team: Sequence[RobotSpec], grid: Grid, target_cells: int, 
     """The least expected time in which ``team`` can cover ``grid``'s free cells, of which
     ``target_cells`` hold targets, when no robot knows which before it senses them
     (docs/model.md, "The blind bound"; exact for a uniform layout). ``failures``: the robots
-    that fail during the run (each may leave one cell half-sensed)."""
+    that failed during the run or were paused at its end (each may leave one cell
+    half-sensed)."""
     n = grid.n_cells
     if n == 0:
         return 0.0

@@ -389,8 +389,12 @@ class Simulation(AbstractContextManager):
         n_targets = len(self.targets)
         fluid = fluid_lower_bound(self.task.team, self.grid.cell, self.grid.n_cells - n_targets,
                                   n_targets, sc.robots.jitter)
+        # robots whose part under way may have been left unfinished: failed (an event, or an
+        # agent lost), or paused when the run ended
+        lost = {f["robot"] for f in self.failures} | {
+            e.robot for e in sc.events if e.do == "pause" and e.t < end <= e.until}
         blind = blind_lower_bound(self.task.team, self.grid, n_targets, sc.robots.jitter,
-                                  failures=len(sc.robots_lost()))
+                                  failures=len(lost))
         robots = []
         for s in self.task.team:
             b = self.bodies[s.id]
