@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -204,6 +204,12 @@ def labeller(algorithm: str) -> Callable[[dict[str, Any]], str | None]:
     if spec is None:
         return lambda e: None
     return lambda e: _guarded(spec.label, e)
+
+
+def start_line(title: str, cells: int, targets: int, robots: Iterable[int]) -> str:
+    """The first log line of a run's views: what it is and what it has to cover."""
+    return (f"{title}: {cells} cells, {targets} with targets, robots "
+            f"{', '.join(map(str, robots))}")
 
 
 def team_event_line(event: dict[str, Any], t: float) -> str | None:

@@ -36,7 +36,14 @@ import yaml
 from mdcpp_sim.api.algorithm import PARTITION
 from mdcpp_sim.errors import InputError, WriteError
 from mdcpp_sim.output import ros2_msgs as msgs
-from mdcpp_sim.output.replay import TEAM_EVENTS, Motion, PartitionNamer, Replay, team_event_line
+from mdcpp_sim.output.replay import (
+    TEAM_EVENTS,
+    Motion,
+    PartitionNamer,
+    Replay,
+    start_line,
+    team_event_line,
+)
 from mdcpp_sim.output.run_folder import RunFolder, read_run_folder, warn_on_stderr, within_memory
 from mdcpp_sim.output.viz import GRID_COVER_STEPS, POSE_STEP_S, ns, summary_text
 
@@ -151,8 +158,8 @@ class _Bag:
         self.w.put(MAP, msgs.OCCUPANCY_GRID, 0.0, self._grid(0.0, blocked), _LATCHED)
         self._coverage(0.0)
         self._ownership(0.0)
-        self._log(0.0, msgs.INFO, f"{self.title}: {self.grid.n_cells} cells, {targets} with "
-                  f"targets, robots {', '.join(map(str, sorted(self.start)))}")
+        self._log(0.0, msgs.INFO, start_line(self.title, self.grid.n_cells, targets,
+                                             sorted(self.start)))
         for robot_id in sorted(self.start):
             self._pose(robot_id, 0.0, self.start[robot_id])
 

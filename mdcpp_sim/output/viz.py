@@ -34,6 +34,7 @@ from mdcpp_sim.output.replay import (
     Replay,
     cells_to_cover,
     log_line,
+    start_line,
     team_event_line,
 )
 from mdcpp_sim.output.run_folder import read_run_folder, warn_on_stderr, within_memory
@@ -179,9 +180,8 @@ class RunPublisher:
         """Publish what one trace event changed (the first call publishes the scene at t=0)."""
         if not self._started:
             self.publish_state(0.0)
-            self._log(0.0, "run", "Info", f"{self.setup.title}: {self.setup.n_cells} cells, "
-                      f"{len(self.setup.targets)} with targets, robots "
-                      f"{', '.join(map(str, self.setup.robots))}")
+            self._log(0.0, "run", "Info", start_line(self.setup.title, self.setup.n_cells,
+                                                     len(self.setup.targets), self.setup.robots))
             self._started = True
         kind = event.get("type")
         if kind in Replay.KERNEL_EVENTS:
