@@ -192,3 +192,20 @@ def test_without_the_extra_nothing_runs_and_the_error_names_it(tmp_path, monkeyp
                                     / "paper_fig3.yaml"), "--out", str(out), "--ros2-bag"])
     assert code == 2 and err.startswith("mdcpp: error: --ros2-bag needs mcap-ros2-support")
     assert not out.exists()
+
+
+def test_a_bag_folder_that_is_not_a_bag_is_refused_and_kept(paper_run, tmp_path):
+    import shutil
+
+    run_dir = tmp_path / "copy"
+    shutil.copytree(paper_run, run_dir, ignore=shutil.ignore_patterns("ros2_bag"))
+    (run_dir / "ros2_bag").mkdir()
+    (run_dir / "ros2_bag" / "notes.txt").write_text("mine")
+    code, err = run_cli(["ros2-bag", str(run_dir)])
+    assert code == 2 and "holds more than a bag (notes.txt)" in err
+    assert [p.name for p in (run_dir / "ros2_bag").iterdir()] == ["notes.txt"]
+    shutil.rmtree(run_dir / "ros2_bag")
+    (run_dir / "ros2_bag").symlink_to(tmp_path)
+    code, err = run_cli(["ros2-bag", str(run_dir)])
+    assert code == 2 and "not a bag's folder (a file or a link)" in err
+    assert (run_dir / "ros2_bag").is_symlink() and not (run_dir / "ros2_bag.part").exists()

@@ -21,6 +21,9 @@ from typing import IO, Any, NoReturn
 from mdcpp_sim import RESULT_SCHEMA
 from mdcpp_sim.errors import InputError, WriteError
 
+ROS2_BAG, ROS2_BAG_FILES = "ros2_bag", ("metadata.yaml", "ros2_bag_*.mcap")
+"""The folder ``mdcpp ros2-bag`` writes into a run's folder, and what it writes there."""
+
 
 class AtomicFile:
     """A file written under a temporary name, ``<name><suffix>``, then renamed into place.

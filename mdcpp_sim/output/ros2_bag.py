@@ -36,6 +36,7 @@ import yaml
 from mdcpp_sim.api.algorithm import PARTITION
 from mdcpp_sim.errors import InputError, WriteError
 from mdcpp_sim.output import ros2_msgs as msgs
+from mdcpp_sim.output.records import ROS2_BAG, ROS2_BAG_FILES
 from mdcpp_sim.output.replay import (
     TEAM_EVENTS,
     Motion,
@@ -47,8 +48,6 @@ from mdcpp_sim.output.replay import (
 from mdcpp_sim.output.run_folder import RunFolder, read_run_folder, warn_on_stderr, within_memory
 from mdcpp_sim.output.viz import GRID_COVER_STEPS, POSE_STEP_S, ns, summary_text
 
-BAG = "ros2_bag"
-"""The bag's folder inside the run folder."""
 FRAME = "map"
 CLOCK, MAP, LOG = "/clock", "/map", "/rosout"
 COVERAGE, OWNERSHIP = "/mdcpp/coverage", "/mdcpp/ownership"
@@ -287,15 +286,29 @@ def _metadata(w: _Writer, mcap_name: str) -> dict:
     }}
 
 
+def _check_replaceable(target: Path) -> None:
+    """An earlier bag may be replaced; anything else there is the user's: an
+    :class:`InputError`, before anything is written."""
+    if target.is_symlink() or (target.exists() and not target.is_dir()):
+        raise InputError(f"{target}: not a bag's folder (a file or a link): move it away")
+    if target.is_dir():
+        other = sorted(p.name for p in target.iterdir()
+                       if not (p.is_file() and any(p.match(f) for f in ROS2_BAG_FILES)))
+        if other:
+            raise InputError(f"{target}: holds more than a bag ({', '.join(other[:3])}"
+                             f"{', ...' if len(other) > 3 else ''}): move it away")
+
+
 def write_ros2_bag(run_dir: Path, say: Callable[[str], None] = warn_on_stderr) -> Path:
     """``mdcpp ros2-bag RUN_DIR``: ``RUN_DIR/ros2_bag/`` from the folder's records, made in
     ``ros2_bag.part/`` and renamed into place (an earlier bag is replaced); returns its path.
     ``say`` is told of the trace lines skipped, in one line."""
     require_writer("mdcpp ros2-bag")
-    target, tmp = run_dir / BAG, run_dir / f"{BAG}.part"
-    mcap_name = f"{BAG}_0.mcap"
+    target, tmp = run_dir / ROS2_BAG, run_dir / f"{ROS2_BAG}.part"
+    mcap_name = f"{ROS2_BAG}_0.mcap"
     with within_memory(run_dir):
         folder = read_run_folder(run_dir)
+        _check_replaceable(target)
         try:
             shutil.rmtree(tmp, ignore_errors=True)
             tmp.mkdir()

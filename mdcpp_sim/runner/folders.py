@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from mdcpp_sim.errors import InputError, WriteError
+from mdcpp_sim.output.records import ROS2_BAG, ROS2_BAG_FILES
 from mdcpp_sim.scenario import Scenario
 
 DISK_ERRORS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO})
@@ -74,9 +75,9 @@ def missing_folders(path: Path) -> list[Path]:
     return missing
 
 
-PARTITIONS, BAG = "partitions", "ros2_bag"
+PARTITIONS = "partitions"
 RECORD_FOLDERS = {PARTITIONS: ("partition_*.png", "partition_*.part.png"),
-                  BAG: ("metadata.yaml", "ros2_bag_*.mcap")}
+                  ROS2_BAG: ROS2_BAG_FILES}
 """The folders a run's tools write into its folder (the partition maps, ``mdcpp ros2-bag``'s
 bag), and what each writes in it."""
 
