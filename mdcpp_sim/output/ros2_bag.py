@@ -184,10 +184,10 @@ class _Bag:
                 if self.since_grid >= self.step:
                     self._coverage(t)
         elif kind == PARTITION:
-            for m in moved:
-                k = self.rank.get(m.after)
-                self.ownership[m.cell[1] * self.grid.nx + m.cell[0]] = \
-                    0 if k is None else 1 + k % 100
+            for change in moved:
+                k = self.rank.get(change.after)
+                i, j = change.cell
+                self.ownership[j * self.grid.nx + i] = 0 if k is None else 1 + k % 100
             self._ownership(t)
             self._log(t, msgs.INFO, f"{self.name(event)}: "
                       f"{sum(len(c) for c in event.get('cells', {}).values())} cells dealt")
