@@ -65,7 +65,7 @@ def write_arms_figure(path: Path, summary: Mapping[str, Any],
                     ax.annotate(change_text(red, interval=False), (x, top), ha="center",
                                 va="bottom", fontsize=8, xytext=(0, 3),
                                 textcoords="offset points")
-        ax.set_xticks(xs, arms, rotation=20)
+        _arm_ticks(ax, xs, arms)
         ax.set_ylabel(label)
         ax.set_ylim(bottom=0)
         ax.grid(axis="y", alpha=0.3)
@@ -75,6 +75,15 @@ def write_arms_figure(path: Path, summary: Mapping[str, Any],
                  fontsize=10)
     fig.tight_layout()
     save_png(fig, path)
+
+
+def _arm_ticks(ax: Any, xs: list[int], arms: list[str]) -> None:
+    """The arms' names under their bars: slanted a little, or, when there are many or long
+    ones that would run into each other, steeply and ending at their bar."""
+    if len(arms) * max(map(len, arms), default=0) > 80:
+        ax.set_xticks(xs, arms, rotation=40, ha="right", rotation_mode="anchor")
+    else:
+        ax.set_xticks(xs, arms, rotation=20)
 
 
 def _numeric(values: Sequence[Any]) -> bool:
