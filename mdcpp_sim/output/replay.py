@@ -58,6 +58,21 @@ class Motion:
         return (self.start[0] + s * (self.end[0] - self.start[0]),
                 self.start[1] + s * (self.end[1] - self.start[1]))
 
+    def steps(self, k: int, step: float, t: float, inclusive: bool
+              ) -> tuple[list[float], int | None]:
+        """The times of the part's poses from its ``k``-th on (every ``step`` after ``t0``, and
+        ``until``) before ``t`` (or up to it, ``inclusive``), and the next one's index (None
+        once the pose at ``until`` is among them)."""
+        times: list[float] = []
+        at = min(self.t0 + k * step, self.until)
+        while at < t or (inclusive and at == t):
+            times.append(at)
+            if at == self.until:
+                return times, None
+            k += 1
+            at = min(self.t0 + k * step, self.until)
+        return times, k
+
 
 @dataclass(frozen=True)
 class Moved:

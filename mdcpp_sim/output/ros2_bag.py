@@ -175,7 +175,9 @@ class _Bag:
                 self.heading[robot_id] = math.atan2(m.end[1] - m.start[1],
                                                     m.end[0] - m.start[0])
             self._pose(robot_id, t, m.start)
-            self.parts[robot_id] = (m, 1)
+            self.parts.pop(robot_id, None)  # a part it had not finished ends here
+            if m.until > t:  # a part of no duration has its one pose at its start
+                self.parts[robot_id] = (m, 1)
         elif kind == "covered":
             i, j = (int(c) for c in event["cell"])
             if self.coverage[j * self.grid.nx + i] == 0:
@@ -200,13 +202,10 @@ class _Bag:
         """Every pose along a part and every clock tick due by ``t``, in time order."""
         due: list[tuple[float, int, Any]] = []
         for robot_id, (m, k) in sorted(self.parts.items()):
-            while (at := min(m.t0 + k * POSE_STEP_S, m.until)) <= t:
-                if at > m.t0:  # a part of no duration had its one pose at its start
-                    due.append((at, robot_id, m.position(at)))
-                if at >= m.until:
-                    del self.parts[robot_id]
-                    break
-                k += 1
+            times, k = m.steps(k, POSE_STEP_S, t, inclusive=True)
+            due += [(at, robot_id, m.position(at)) for at in times]
+            if k is None:
+                del self.parts[robot_id]
             else:
                 self.parts[robot_id] = (m, k)
         while self.next_clock <= t:

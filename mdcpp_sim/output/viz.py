@@ -250,15 +250,12 @@ class RunPublisher:
         including it with ``inclusive``) not yet written: every :data:`POSE_STEP_S` after the
         part's start, and its end."""
         for robot_id in sorted(self._pose_at):
-            motion, k = self.replay.motion[robot_id], self._pose_at[robot_id]
-            at = min(motion.t0 + k * POSE_STEP_S, motion.until)
-            while at < t or (inclusive and at == t):
+            times, k = self.replay.motion[robot_id].steps(self._pose_at[robot_id], POSE_STEP_S,
+                                                          t, inclusive)
+            for at in times:
                 self._publish_pose(robot_id, at)
-                if at == motion.until:
-                    del self._pose_at[robot_id]
-                    break
-                k += 1
-                at = min(motion.t0 + k * POSE_STEP_S, motion.until)
+            if k is None:
+                del self._pose_at[robot_id]
             else:
                 self._pose_at[robot_id] = k
 
