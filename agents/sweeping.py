@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from mdcpp_sim.api.algorithm import AlgorithmSpec
+from mdcpp_sim.api.algorithm import PLAN, AlgorithmSpec
 from mdcpp_sim.api.grid import Cell, Grid
 from mdcpp_sim.api.params import AlgorithmParams
 from mdcpp_sim.api.robot import AgentProcess, RobotContext
@@ -84,6 +84,10 @@ class SweepingAgent:
 
     def run(self) -> AgentProcess:
         self.ctx.telemetry.owned(self.path)  # covered cells leave the claim as they are covered
+        if self.path:
+            x, y = self.ctx.body.position()
+            self.ctx.telemetry.trace(PLAN, start=[float(x), float(y)],
+                                     cells=[[i, j] for i, j in self.path])
         for cell in self.path:
             yield self.ctx.body.cover(cell)
 

@@ -42,6 +42,8 @@ TAKEN = [
     ("search_end", {"why": "cells"}),
     ("partition", PARTITION),
     ("partition", INITIAL),
+    ("plan", {"start": [5.0, 5.0], "cells": [[1, 0], [2, 0]]}),
+    ("plan", {"start": [0, 0], "cells": []}),
 ]
 
 
@@ -86,6 +88,11 @@ REFUSED = {
     "a goal off the grid": ("partition", _with(INITIAL, goals={"1": [9, 9]}), "'goals' must"),
     "a position of one": ("partition", _with(PARTITION, positions={"1": [5.0]}),
                           "'positions' must"),
+    "a plan through a blocked cell": ("plan", {"start": [0.0, 0.0], "cells": [[3, 2]]},
+                                      "a plan's 'cells' must be free cells"),
+    "a plan of no cells": ("plan", {"start": [0.0, 0.0]}, "a plan's 'cells' must be"),
+    "a plan from nowhere": ("plan", {"cells": [[0, 0]]}, "a plan's 'start' must be"),
+    "a plan from a bool": ("plan", {"start": [True, 0.0], "cells": []}, "'start' must be"),
 }
 
 

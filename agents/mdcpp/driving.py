@@ -17,6 +17,7 @@ from agents.mdcpp.policies.idle import Wait
 from agents.mdcpp.policies.paces import Measured, Unmeasured
 from agents.mdcpp.policies.rendezvous import IdleLog
 from agents.mdcpp.settings import Settings
+from mdcpp_sim.api.algorithm import PLAN
 from mdcpp_sim.api.grid import Cell, Point
 from mdcpp_sim.api.paths import along, paths_of
 from mdcpp_sim.api.robot import RobotContext
@@ -75,7 +76,11 @@ class Driver:
         else:
             start = self.ctx.body.position()
         rest = self.owned - {self.leg_cell}
-        self.plan = deque(plan_path(self.grid, start, rest, improve=self.two_opt))
+        plan = plan_path(self.grid, start, rest, improve=self.two_opt)
+        if plan != list(self.plan):  # a viewer draws the path: say when it changes
+            self.ctx.telemetry.trace(PLAN, start=[float(start[0]), float(start[1])],
+                                     cells=[[int(i), int(j)] for i, j in plan])
+        self.plan = deque(plan)
 
     def start_leg(self, cell: Cell) -> None:
         """Drive to ``cell`` and cover it."""

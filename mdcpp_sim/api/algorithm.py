@@ -53,7 +53,12 @@ SEARCH_START, SEARCH_END = "search_start", "search_end"
 """Standard trace events: a robot starts moving to find work (``mode``: how), and stops
 (``why``). Viewers mark the robot while it searches."""
 
-STANDARD_EVENTS = (PARTITION, SEARCH_START, SEARCH_END)
+PLAN = "plan"
+"""A standard trace event: the robot's path is now ``cells`` (``[[i, j], ...]``, in the order it
+will cover them), from ``start`` (``[x, y]``: where the leg under way ends, or where the robot is).
+Written when the path changes; the ROS 2 views publish it as the robot's ``plan``."""
+
+STANDARD_EVENTS = (PARTITION, SEARCH_START, SEARCH_END, PLAN)
 """The trace event kinds of the platform that an agent may write."""
 
 

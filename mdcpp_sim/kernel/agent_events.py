@@ -7,8 +7,9 @@ process or sends it over the network: its kind is one its algorithm declares
 (:attr:`~mdcpp_sim.api.algorithm.AlgorithmSpec.events`) or a standard one
 (:data:`~mdcpp_sim.api.algorithm.STANDARD_EVENTS`); its fields are plain JSON (strings, finite
 numbers, booleans, null, lists and maps with string keys) of bounded depth and size; and a
-``partition`` names members of the team and free cells of the grid. An event that fails is
-refused: the kernel drops it and counts it (``kernel.rejected.malformed``).
+``partition`` names members of the team and free cells of the grid, a ``plan`` free cells and
+a point. An event that fails is refused: the kernel drops it and counts it
+(``kernel.rejected.malformed``).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import math
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from mdcpp_sim.api.algorithm import PARTITION, STANDARD_EVENTS
+from mdcpp_sim.api.algorithm import PARTITION, PLAN, STANDARD_EVENTS
 from mdcpp_sim.api.grid import Grid
 
 MAX_DEPTH = 8
@@ -61,6 +62,8 @@ class EventCheck:
         _plain(fields, 0, [self.max_items], "fields")
         if kind == PARTITION:
             self._partition(fields)
+        elif kind == PLAN:
+            self._plan(fields)
 
     def _partition(self, e: Mapping[str, Any]) -> None:
         members = e.get("members")
@@ -84,6 +87,13 @@ class EventCheck:
         if not (isinstance(positions, Mapping) and set(positions) <= ids
                 and all(_point(p) for p in positions.values())):
             raise Refused("a partition's 'positions' must map its members' ids to [x, y]")
+
+    def _plan(self, e: Mapping[str, Any]) -> None:
+        cells = e.get("cells")
+        if not (isinstance(cells, list) and all(self._cell(c) for c in cells)):
+            raise Refused("a plan's 'cells' must be free cells of the grid")
+        if not _point(e.get("start")):
+            raise Refused("a plan's 'start' must be [x, y]")
 
     def _cell(self, c: object) -> bool:
         return (isinstance(c, list) and len(c) == 2 and _int(c[0]) and _int(c[1])

@@ -16,7 +16,7 @@ from pydantic import Field
 
 from agents.mdcpp.planning.offline import first_partition, offline_plan
 from agents.mdcpp.planning.tour import plan_path
-from mdcpp_sim.api.algorithm import AlgorithmSpec, EventKind
+from mdcpp_sim.api.algorithm import PLAN, AlgorithmSpec, EventKind
 from mdcpp_sim.api.params import AlgorithmParams
 from mdcpp_sim.api.robot import AgentProcess, RobotContext
 
@@ -49,9 +49,10 @@ class StaticAgent:
             return
         rest = set(shares[me]) - {goal}
         ctx.telemetry.owned(rest | {goal})  # covered cells leave the claim as they are covered
-        yield ctx.body.cover(goal)
-        tour = plan_path(task.grid, task.grid.centroid(goal), rest,
-                         improve=task.params.tour == "two_opt")
+        tour = [goal] + plan_path(task.grid, task.grid.centroid(goal), rest,
+                                  improve=task.params.tour == "two_opt")
+        x, y = ctx.body.position()
+        ctx.telemetry.trace(PLAN, start=[float(x), float(y)], cells=[[i, j] for i, j in tour])
         for cell in tour:
             yield ctx.body.cover(cell)
 
