@@ -678,3 +678,19 @@ def test_a_problem_of_the_file_still_names_the_file_beside_a_set(tmp_path, capsy
         f"mdcpp: error: {path}: grid.nx: must be a whole number (got 'wide')",
         "--set comm.range=-3: comm.range: must be a positive number of metres or 'unlimited' "
         "(got -3)"]
+
+
+def test_ros2_wait_needs_ros2_and_speed_max_is_for_ros2_alone(capsys):
+    paper = str(ROOT / "scenarios" / "paper_fig3.yaml")
+    assert main(["run", paper, "--ros2-wait", "5"]) == 2
+    assert "--ros2-wait is an option of the ROS 2 topics: add --ros2" in capsys.readouterr().err
+    assert main(["run", paper, "--live", "--speed", "max"]) == 2
+    assert "--speed max: the live view needs a pace (max is for --ros2" in capsys.readouterr().err
+    assert main(["run", paper, "--speed", "5"]) == 2
+    assert "--speed is an option of the live views: add --live or --ros2" in (
+        capsys.readouterr().err)
+    with pytest.raises(SystemExit) as e:
+        main(["run", paper, "--ros2", "--speed", "fast"])
+    assert e.value.code == 2
+    assert "give a positive number (simulated seconds per wall second), or max" in (
+        capsys.readouterr().err)

@@ -286,7 +286,7 @@ def test_without_the_viz_extra_mcap_and_live_are_bad_input(tmp_path, monkeypatch
     assert "viz extra" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("args", [["--speed", "5"], ["--live-wait"], ["--live-port", "9000"],
+@pytest.mark.parametrize("args", [["--live-wait"], ["--live-port", "9000"],
                                   ["--live-host", "0.0.0.0"]])
 def test_live_options_need_live(tmp_path, capsys, args):
     path = tmp_path / "s.yaml"

@@ -4,12 +4,14 @@ library) against the run's own records."""
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
 import pytest
 from conftest import TABLE1, scenario_dict
 from fuzz_targets import run_cli
+from ros2_checks import check_paper_run, expected_types, last_positions, trace_of
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
@@ -27,7 +29,9 @@ def read_bag(bag: Path) -> tuple[dict[str, str], dict[str, list[tuple[int, objec
         qos = {c.topic: c.ext.offered_qos_profiles for c in r.connections}
         for conn, t, raw in r.messages():
             out.setdefault(conn.topic, []).append((t, TYPES.deserialize_cdr(raw, conn.msgtype)))
-    assert qos["/map"][0].durability.name == "TRANSIENT_LOCAL"
+    latched = {"/map", "/mdcpp/coverage", "/mdcpp/ownership"} | {
+        t for t in qos if t.endswith("/plan")}
+    assert {t for t, q in qos.items() if q[0].durability.name == "TRANSIENT_LOCAL"} == latched
     return types, out
 
 
@@ -41,79 +45,34 @@ def paper_run(tmp_path_factory) -> Path:
     return out
 
 
-def last_positions(run_dir: Path) -> dict[int, tuple[float, float]]:
-    """Each robot's position at the end of the run, from trace.jsonl: its last part's end, or
-    where it was at the run's end if the part was still going."""
-    end = json.loads((run_dir / "result.json").read_text())["end_time_s"]
-    last: dict[int, dict] = {}
-    for line in (run_dir / "trace.jsonl").read_text().splitlines():
-        e = json.loads(line)
-        if e["type"] == "move":
-            last[e["robot"]] = e
-    out = {}
-    for robot_id, e in last.items():
-        span = e["until"] - e["t"]
-        s = 1.0 if span <= 0 else min(1.0, (end - e["t"]) / span)
-        out[robot_id] = (e["from"][0] + s * (e["to"][0] - e["from"][0]),
-                         e["from"][1] + s * (e["to"][1] - e["from"][1]))
-    return out
-
-
 def test_the_paper_run_as_a_bag(paper_run):
     result = json.loads((paper_run / "result.json").read_text())
     types, topics = read_bag(paper_run / "ros2_bag")
     robots = [r["id"] for r in result["robots"]]
-    assert types == {"/map": "nav_msgs/msg/OccupancyGrid",
-                     "/mdcpp/coverage": "nav_msgs/msg/OccupancyGrid",
-                     "/mdcpp/ownership": "nav_msgs/msg/OccupancyGrid",
-                     "/rosout": "rcl_interfaces/msg/Log", "/clock": "rosgraph_msgs/msg/Clock",
-                     **{f"/robot_{i}/pose": "geometry_msgs/msg/PoseStamped" for i in robots}}
-    # the map: 20 x 20 cells of 10 m, none blocked, at the grid's corner
-    [(t0, grid)] = topics["/map"]
-    assert t0 == 0 and (grid.info.width, grid.info.height, grid.info.resolution) == (20, 20, 10.0)
-    assert grid.data.tolist() == [0] * 400 and grid.header.frame_id == "map"
-    # the clock: every second, monotone, ending at the coverage time
+    assert types == expected_types(robots)
+    check_paper_run(paper_run, topics)
+    # the bag holds all of it: the clock from 0 every second, the grids from the start
     ticks = [m.clock.sec + m.clock.nanosec * 1e-9 for _, m in topics["/clock"]]
-    assert ticks == sorted(ticks) and ticks[:3] == [0.0, 1.0, 2.0]
-    assert ticks[-1] == pytest.approx(result["coverage_time_s"], abs=1e-9)
-    # coverage ends with every cell covered; it never uncovers one
-    grids = [m.data.tolist() for _, m in topics["/mdcpp/coverage"]]
-    assert grids[0] == [0] * 400 and grids[-1] == [100] * 400
-    assert all(sum(a) <= sum(b) for a, b in zip(grids, grids[1:], strict=False))
-    # ownership: after the last partition, each cell's owner as the trace's partitions say
-    # (robot k of the team in id order is 1 + k), one grid a partition and one at the start
-    owner: dict[tuple[int, int], int] = {}
-    partitions = 0
-    for line in (paper_run / "trace.jsonl").read_text().splitlines():
-        e = json.loads(line)
-        if e["type"] == "partition":
-            partitions += 1
-            shares = [(int(r), c) for r, cells in e["cells"].items() for c in cells]
-            shares += [(int(r), g) for r, g in (e.get("goals") or {}).items()]
-            for r, (i, j) in shares:
-                owner[(i, j)] = r
+    assert ticks[:3] == [0.0, 1.0, 2.0]
+    assert topics["/mdcpp/coverage"][0][1].data.tolist() == [0] * 400
+    partitions = sum(e["type"] == "partition" for e in trace_of(paper_run))
     ownership = topics["/mdcpp/ownership"]
     assert len(ownership) == 1 + partitions and ownership[0][1].data.tolist() == [0] * 400
-    assert ownership[-1][1].data.tolist() == [robots.index(owner[(k % 20, k // 20)]) + 1
-                                              for k in range(400)]
-    # every robot's last pose is where the trace leaves it; poses at least once a second
-    final = last_positions(paper_run)
+    plans = sum(e["type"] == "plan" for e in trace_of(paper_run))
+    assert sum(len(topics[f"/robot_{r}/plan"]) for r in robots) == plans
+    # poses at least once a second while moving
     for robot_id in robots:
-        poses = topics[f"/robot_{robot_id}/pose"]
-        p = poses[-1][1].pose.position
-        assert (p.x, p.y) == pytest.approx(final[robot_id], abs=1e-9)
-        stamps = [t for t, _ in poses]
+        stamps = [t for t, _ in topics[f"/robot_{robot_id}/pose"]]
         assert stamps == sorted(stamps)
         assert max(b - a for a, b in zip(stamps, stamps[1:], strict=False)) <= 1e9 + 1
-        q = poses[-1][1].pose.orientation
-        assert q.x ** 2 + q.y ** 2 + q.z ** 2 + q.w ** 2 == pytest.approx(1.0)
-    # the log: the start first, the summary last
     lines = [m.msg for _, m in topics["/rosout"]]
     assert lines[0].startswith("paper-fig3 - mdcpp - seed 7: 400 cells, 100 with targets")
-    assert lines[-1].startswith("covered 400/400 cells in 2677.9 s")
     # header stamps are the bag's timestamps
     for name, msgs in topics.items():
-        if name != "/clock":
+        if name == "/mdcpp/markers":
+            assert all(t == m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                       for t, array in msgs for m in array.markers)
+        elif name != "/clock":
             assert all(t == m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
                        if hasattr(m, "header") else t == m.stamp.sec * 10**9 + m.stamp.nanosec
                        for t, m in msgs)
@@ -209,3 +168,30 @@ def test_a_bag_folder_that_is_not_a_bag_is_refused_and_kept(paper_run, tmp_path)
     code, err = run_cli(["ros2-bag", str(run_dir)])
     assert code == 2 and "not a bag's folder (a file or a link)" in err
     assert (run_dir / "ros2_bag").is_symlink() and not (run_dir / "ros2_bag.part").exists()
+
+
+def test_links_are_the_pairs_in_range(tmp_path):
+    """At 80 m, every second's links are the pairs of robots within 80 m of each other, from the
+    spheres' own positions; the last ones from where the trace leaves the robots."""
+    out = tmp_path / "run"
+    run(str(Path(__file__).resolve().parents[1] / "scenarios" / "paper_fig3.yaml"), out=out,
+        overrides=["comm.range=80"], figures=False, report=False, say=lambda text: None)
+    assert run_cli(["ros2-bag", str(out)])[0] == 0
+    _, topics = read_bag(out / "ros2_bag")
+    counts = set()
+    for _, array in topics["/mdcpp/markers"]:
+        by = {m.ns: m for m in array.markers}
+        if "robots" not in by:
+            continue
+        where = [(p.x, p.y) for p in by["robots"].points]
+        want = {frozenset((a, b)) for n, a in enumerate(where) for b in where[n + 1:]
+                if math.dist(a, b) <= 80.0}
+        pts = [(p.x, p.y) for p in by["links"].points]
+        got = {frozenset((pts[k], pts[k + 1])) for k in range(0, len(pts), 2)}
+        assert got == want
+        counts.add(len(got))
+    assert 0 in counts and max(counts) > 1  # the range mattered
+    final = last_positions(out)
+    last = [(p.x, p.y) for p in topics["/mdcpp/markers"][-1][1].markers[0].points]
+    assert [c for r in sorted(final) for c in final[r]] == pytest.approx(
+        [c for p in last for c in p], abs=1e-9)

@@ -66,9 +66,17 @@ def _wait(text: str) -> float:
                            f"takes a number, or none for {LIVE_WAIT_S:g})")
 
 
+def _ros2_wait(text: str) -> float:
+    """``--ros2-wait S``: a positive, finite number of seconds."""
+    return _positive(text, "the seconds to wait for ROS 2 subscribers (--ros2-wait [S] takes "
+                           f"a number, or none for {LIVE_WAIT_S:g})")
+
+
 def _speed(text: str) -> float:
-    """``--speed``: a positive, finite factor of real time."""
-    return _positive(text, "a positive number (simulated seconds per wall second)")
+    """``--speed``: a positive, finite factor of real time, or ``max`` (infinite: unpaced)."""
+    if text == "max":
+        return math.inf
+    return _positive(text, "a positive number (simulated seconds per wall second), or max")
 
 
 def _factor(text: str) -> float:
@@ -178,8 +186,15 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--live", action="store_true",
                      help="serve the run live over the Foxglove WebSocket protocol, paced to "
                           "--speed times real time (needs the viz extra)")
+    run.add_argument("--ros2", action="store_true",
+                     help="publish the run's ROS 2 topics as it goes (for RViz 2), paced to "
+                          "--speed times real time (needs the ros2 extra; docs/ros2.md)")
+    run.add_argument("--ros2-wait", nargs="?", const=LIVE_WAIT_S, type=_ros2_wait, metavar="S",
+                     help="with --ros2: start once every topic has a subscriber, or after S "
+                          "seconds (default 60), with a warning")
     run.add_argument("--speed", type=_speed, metavar="X",
-                     help="with --live: simulated seconds per wall second (default 10)")
+                     help="with --live or --ros2: simulated seconds per wall second (default "
+                          "10); with --ros2, max runs as fast as it can (follow /clock)")
     run.add_argument("--live-host", default="127.0.0.1", metavar="HOST",
                      help="with --live: the address to serve on (default 127.0.0.1; 0.0.0.0 "
                           "for every interface, to watch from another machine)")

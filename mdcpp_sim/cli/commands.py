@@ -8,7 +8,7 @@ import textwrap
 from pathlib import Path
 
 from mdcpp_sim.errors import InputError
-from mdcpp_sim.runner import Deployment, Live, load, run
+from mdcpp_sim.runner import Deployment, Live, Ros2, load, run
 from mdcpp_sim.runner.deployment import check_client, check_file
 from mdcpp_sim.runner.runs import check, map_line, say_on_stderr
 from mdcpp_sim.scenario import AlgorithmUnavailable, ZenohConfig, algorithm_spec, installed
@@ -36,12 +36,22 @@ def _live(args: argparse.Namespace) -> Live | None:
     if args.live:
         return Live(10.0 if args.speed is None else args.speed, args.live_host,
                     args.live_port, args.live_wait)
-    given = [name for name, value in (("--speed", args.speed),
-                                      ("--live-wait", args.live_wait is not None),
+    given = [name for name, value in (("--live-wait", args.live_wait is not None),
              ("--live-port", args.live_port != 8765),
              ("--live-host", args.live_host != "127.0.0.1")) if value]
+    if args.speed is not None and not args.ros2:
+        raise InputError("--speed is an option of the live views: add --live or --ros2")
     if given:
         raise InputError(f"{given[0]} is an option of the live view: add --live")
+    return None
+
+
+def _ros2(args: argparse.Namespace) -> Ros2 | None:
+    """``--ros2`` and ``--ros2-wait`` (which means nothing without it: an error)."""
+    if args.ros2:
+        return Ros2(10.0 if args.speed is None else args.speed, args.ros2_wait)
+    if args.ros2_wait is not None:
+        raise InputError("--ros2-wait is an option of the ROS 2 topics: add --ros2")
     return None
 
 
@@ -58,6 +68,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             agents=_deployment(args), figures=not args.no_figures,
             snapshots=None if args.snapshots == "all" else int(args.snapshots),
             animate=args.animate, report=not args.no_report, mcap=args.mcap, live=_live(args),
+            ros2=_ros2(args),
             progress=not args.quiet and sys.stderr.isatty(), freeze_imports=True,
             budget=_budget(args))
     line = None if args.quiet or r.scenario is None else map_line(r.scenario)

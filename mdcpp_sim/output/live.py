@@ -4,10 +4,11 @@
 the kernel calls it with each event as the run goes (the one place where anything watches a run,
 ``Simulation(trace=...)``). Before it lets an event of the kernel's clock through (a leg part
 starting, a cell covered, a robot lost) it waits until the wall clock has caught up with that
-simulated time at ``speed`` times real time, then publishes the event's messages, the same
-channels as ``run.mcap`` (:class:`~mdcpp_sim.output.viz.RunPublisher`), on Foxglove's WebSocket
-server (``foxglove-sdk``). While it waits it moves the robots along their leg parts about ten
-times a wall second and broadcasts the simulated time.
+simulated time at ``speed`` times real time (:class:`~mdcpp_sim.output.pacing.Pacer`), then
+publishes the event's messages, the same channels as ``run.mcap``
+(:class:`~mdcpp_sim.output.viz.RunPublisher`), on Foxglove's WebSocket server
+(``foxglove-sdk``). While it waits it moves the robots along their leg parts about ten times a
+wall second and broadcasts the simulated time.
 
 Pacing only delays: the kernel steps the same events in the same order, so ``result.json`` is
 the same as without ``--live`` (agents, local or across a LAN, are stepped in simulated time
@@ -26,10 +27,10 @@ from collections.abc import Callable
 from typing import Any
 
 from mdcpp_sim.errors import SetupError
+from mdcpp_sim.output.pacing import Pacer
 from mdcpp_sim.output.replay import Replay
 from mdcpp_sim.output.viz import RunPublisher, RunSetup, ns, require_sdk
 
-TICK_S = 0.1  # wall seconds between the robots' positions while the view waits
 LINGER_S = 2.0
 """Wall seconds the server stays up after the run's last message while a client is still
 subscribed: the SDK sends on its own thread and has no flush, so stopping at once could cut off
@@ -118,11 +119,10 @@ class LiveView:
             raise SetupError(f"--live-port {port}: cannot serve the live view on {host}: "
                              f"{e}") from None
         self.url = f"ws://{host}:{self.server.port}"
-        self._wall0: float | None = None
-        self._shown = 0.0  # the simulated time the view has reached
+        self._pacer = Pacer(speed)
 
     def __call__(self, event: dict[str, Any]) -> None:
-        if self._wall0 is None:
+        if self._pacer.wall0 is None:
             self._start()
         if event.get("type") in Replay.KERNEL_EVENTS:
             self.pace(self.publisher.replay.time_of(event))
@@ -140,30 +140,28 @@ class LiveView:
                               f"(--live-wait): the run starts; a client that connects later "
                               f"is sent the scene as it is then, and every /log line")
                     break
-        self._wall0 = time.monotonic()
+        self._pacer.start()
 
     def pace(self, t: float) -> None:
         """Return once the wall clock has reached simulated time ``t`` (at :attr:`speed`),
         moving the robots and the clock of the view meanwhile."""
-        if self._wall0 is None:
+        if self._pacer.wall0 is None:
             self._start()
-        due = self._wall0 + t / self.speed
-        while True:
-            if self._listener.resend.is_set():
-                self._listener.resend.clear()
-                self.publisher.publish_state(self._shown)
-            for backlog in self._backlogs:
-                backlog.sync()
-            now = time.monotonic()
-            if now >= due:
-                break
-            time.sleep(min(TICK_S, due - now))
-            self._shown = max(self._shown, min(t, (time.monotonic() - self._wall0) * self.speed))
-            self.publisher.poses_until(self._shown)
-            self.publisher.publish_robots(self._shown)
-            self.server.broadcast_time(ns(self._shown))
-        self._shown = max(self._shown, t)
-        self.server.broadcast_time(ns(self._shown))
+        self._sync()
+        for shown in self._pacer.ticks(t):
+            self.publisher.poses_until(shown)
+            self.publisher.publish_robots(shown)
+            self.server.broadcast_time(ns(shown))
+            self._sync()
+        self.server.broadcast_time(ns(self._pacer.shown))
+
+    def _sync(self) -> None:
+        """Send a client that joined the whole scene, and every client the backlogs."""
+        if self._listener.resend.is_set():
+            self._listener.resend.clear()
+            self.publisher.publish_state(self._pacer.shown)
+        for backlog in self._backlogs:
+            backlog.sync()
 
     def finish(self, end: float, summary: str) -> None:
         """The run ended at ``end``: wait for it, then the last grid and log line."""

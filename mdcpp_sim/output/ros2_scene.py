@@ -16,10 +16,11 @@ the grid's frame moved by ``grid.origin`` when the scenario has one. The topics
 - ``/mdcpp/ownership`` (``nav_msgs/OccupancyGrid``, latched): each cell's owner as the
   algorithm's partitions give it, ``1 + (k mod 100)`` for the team's ``k``-th robot in id
   order, 0 none, blocked -1; at the start and after each partition;
-- ``/mdcpp/markers`` (``visualization_msgs/MarkerArray``): each robot (a sphere in its colour,
-  grey once failed, and its name), the radio links in range between robots (lines), every
-  simulated second; each robot's owned cells not yet covered (one cube list a robot) whenever
-  ownership or the coverage grid is published;
+- ``/mdcpp/markers`` (``visualization_msgs/MarkerArray``): the robots (namespace ``robots``: one
+  sphere list, each robot in its colour, grey once failed) and, at a limited range or with
+  walls that block, the radio links between them (``links``: one line list), every simulated
+  second; after each partition, each member's cells not yet covered (``cells``: one cube list a
+  robot, its id the robot's);
 - ``/robot_K/pose`` (``geometry_msgs/PoseStamped``): at each leg part's start, every
   :data:`~mdcpp_sim.output.viz.POSE_STEP_S` along it and at its end, heading along the part;
 - ``/robot_K/plan`` (``nav_msgs/Path``, latched): the robot's path each time it changes (the
@@ -36,6 +37,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from mdcpp_sim.api.algorithm import PARTITION, PLAN
@@ -53,6 +55,8 @@ from mdcpp_sim.output.replay import (
 )
 from mdcpp_sim.output.viz import GRID_COVER_STEPS, POSE_STEP_S, ns
 
+RVIZ_CONFIG = Path(__file__).with_name("mdcpp.rviz")
+"""An RViz 2 configuration that shows these topics (docs/ros2.md, "RViz 2")."""
 FRAME = "map"
 CLOCK, MAP, LOG = "/clock", "/map", "/rosout"
 COVERAGE, OWNERSHIP, MARKERS = "/mdcpp/coverage", "/mdcpp/ownership", "/mdcpp/markers"
@@ -85,11 +89,14 @@ def plan_topic(robot_id: int) -> str:
     return f"/robot_{robot_id}/plan"
 
 
-def topics(robots: Iterable[int]) -> list[str]:
-    """Every topic a run of team ``robots`` publishes."""
+def topics(robots: Iterable[int]) -> dict[str, tuple[str, Qos]]:
+    """Every topic a run of team ``robots`` publishes: its message type and QoS."""
     team = sorted(robots)
-    return ([CLOCK, MAP, COVERAGE, OWNERSHIP, MARKERS, LOG] + [pose_topic(r) for r in team]
-            + [plan_topic(r) for r in team])
+    return {CLOCK: (msgs.CLOCK, STREAM), MAP: (msgs.OCCUPANCY_GRID, LATCHED),
+            COVERAGE: (msgs.OCCUPANCY_GRID, LATCHED), OWNERSHIP: (msgs.OCCUPANCY_GRID, LATCHED),
+            MARKERS: (msgs.MARKER_ARRAY, STREAM), LOG: (msgs.LOG, STREAM),
+            **{pose_topic(r): (msgs.POSE_STAMPED, STREAM) for r in team},
+            **{plan_topic(r): (msgs.PATH, LATCHED) for r in team}}
 
 
 def stamp(t: float) -> dict[str, int]:
@@ -138,6 +145,7 @@ class Ros2Scene:
     def __init__(self, setup: SceneSetup, sink: Sink) -> None:
         g = setup.grid
         self.setup, self.grid, self.put = setup, g, sink
+        self.topics = topics(setup.start)
         self.origin = setup.origin
         self.replay = Replay()
         self.robots = tuple(sorted(setup.start))
@@ -154,11 +162,12 @@ class Ros2Scene:
         self.colour = {robot_id: tuple(c / 255 for c in rgb(robot_colour(k)))
                        for k, robot_id in enumerate(self.robots)}
         self.line_free = paths_of(g).line_free if setup.walls and g.blocked else None
+        self.links = math.isfinite(setup.range_m) or self.line_free is not None
 
     def begin(self) -> None:
         """The scene at t = 0: the map, the grids, the start line, each robot where it is."""
         blocked = [100 if v < 0 else 0 for v in self.coverage]
-        self.put(MAP, msgs.OCCUPANCY_GRID, 0.0, self._grid(0.0, blocked), LATCHED)
+        self._emit(MAP, 0.0, self._grid(0.0, blocked))
         self._coverage(0.0)
         self._ownership(0.0)
         s = self.setup
@@ -196,9 +205,14 @@ class Ros2Scene:
                 i, j = change.cell
                 self.ownership[j * self.grid.nx + i] = 0 if k is None else 1 + k % 100
             self._ownership(t)
+            owned = {int(r): [(int(i), int(j)) for i, j in cells]
+                     for r, cells in event.get("cells", {}).items()}
+            for r, goal in (event.get("goals", {}) if event.get("initial") else {}).items():
+                owned.setdefault(int(r), []).append((int(goal[0]), int(goal[1])))
+            self._cells(t, owned)
             self._log(t, msgs.INFO, f"{self.name(event)}: "
                       f"{sum(len(c) for c in event.get('cells', {}).values())} cells dealt")
-        elif kind == PLAN:
+        elif kind == PLAN and int(event["robot"]) in self.colour:
             self._plan(int(event["robot"]), t, event["start"], event["cells"])
         elif kind in TEAM_EVENTS:
             line = team_event_line(event, t)
@@ -223,7 +237,7 @@ class Ros2Scene:
             self.next_clock += 1
         for at, robot_id, p in sorted(due, key=lambda d: (d[0], d[1])):
             if robot_id < 0:
-                self.put(CLOCK, msgs.CLOCK, at, {"clock": stamp(at)}, STREAM)
+                self._emit(CLOCK, at, {"clock": stamp(at)})
                 if at > 0:  # t = 0's are begin()'s
                     self._robots(at)
             else:
@@ -233,12 +247,16 @@ class Ros2Scene:
         """The run ended at ``t``: what is due by then, the last clock, grid, markers and the
         summary line."""
         self.until(t)
-        self.put(CLOCK, msgs.CLOCK, t, {"clock": stamp(t)}, STREAM)
+        self._emit(CLOCK, t, {"clock": stamp(t)})
         self._coverage(t)
         self._robots(t)
         self._log(t, msgs.INFO, summary)
 
     # --- messages ---------------------------------------------------------------------------
+
+    def _emit(self, topic: str, t: float, message: dict) -> None:
+        msgtype, qos = self.topics[topic]
+        self.put(topic, msgtype, t, message, qos)
 
     def _header(self, t: float) -> dict:
         return {"stamp": stamp(t), "frame_id": FRAME}
@@ -249,17 +267,15 @@ class Ros2Scene:
                                 "w": math.cos(yaw / 2)}}
 
     def _pose(self, robot_id: int, t: float, p: Point) -> None:
-        self.put(pose_topic(robot_id), msgs.POSE_STAMPED, t, {
-            "header": self._header(t), "pose": self._pose_of(p, self.heading.get(robot_id, 0.0))},
-            STREAM)
+        self._emit(pose_topic(robot_id), t, {
+            "header": self._header(t), "pose": self._pose_of(p, self.heading.get(robot_id, 0.0))})
 
     def _plan(self, robot_id: int, t: float, start: Any, cells: list) -> None:
         points = [(float(start[0]), float(start[1]))]
         points += [self.grid.centroid((int(i), int(j))) for i, j in cells]
-        self.put(plan_topic(robot_id), msgs.PATH, t, {
+        self._emit(plan_topic(robot_id), t, {
             "header": self._header(t),
-            "poses": [{"header": self._header(t), "pose": self._pose_of(p)} for p in points]},
-            LATCHED)
+            "poses": [{"header": self._header(t), "pose": self._pose_of(p)} for p in points]})
 
     def _grid(self, t: float, data: list[int]) -> dict:
         g = self.grid
@@ -270,71 +286,66 @@ class Ros2Scene:
 
     def _coverage(self, t: float) -> None:
         self.since_grid = 0
-        self.put(COVERAGE, msgs.OCCUPANCY_GRID, t, self._grid(t, list(self.coverage)), LATCHED)
-        self._cells(t)
+        self._emit(COVERAGE, t, self._grid(t, list(self.coverage)))
 
     def _ownership(self, t: float) -> None:
-        self.put(OWNERSHIP, msgs.OCCUPANCY_GRID, t, self._grid(t, list(self.ownership)),
-                 LATCHED)
-        self._cells(t)
+        self._emit(OWNERSHIP, t, self._grid(t, list(self.ownership)))
 
     def _log(self, t: float, level: int, text: str) -> None:
-        self.put(LOG, msgs.LOG, t, {"stamp": stamp(t), "level": level, "name": NODE,
-                                    "msg": text, "file": "", "function": "", "line": 0}, STREAM)
+        self._emit(LOG, t, {"stamp": stamp(t), "level": level, "name": NODE, "msg": text,
+                            "file": "", "function": "", "line": 0})
 
     # --- markers ----------------------------------------------------------------------------
 
     def _marker(self, t: float, space: str, marker_id: int, kind: int, rgba: tuple, *,
                 scale: tuple[float, float, float], at: Point = (0.0, 0.0), z: float = 0.0,
-                points: list[dict] | None = None, text: str = "") -> dict:
+                points: list[dict] | None = None, colors: list[dict] | None = None) -> dict:
         return {"header": self._header(t), "ns": space, "id": marker_id, "type": kind,
                 "action": msgs.MARKER_ADD, "pose": self._pose_of(at, z=z),
                 "scale": dict(zip("xyz", scale, strict=True)),
                 "color": dict(zip("rgba", rgba, strict=True)),
                 "lifetime": {"sec": 0, "nanosec": 0}, "frame_locked": False,
-                "points": points or [], "colors": [], "texture_resource": "",
+                "points": points or [], "colors": colors or [], "texture_resource": "",
                 "texture": {"header": {"stamp": stamp(0.0), "frame_id": ""}, "format": "",
                             "data": b""},
-                "uv_coordinates": [], "text": text, "mesh_resource": "",
+                "uv_coordinates": [], "text": "", "mesh_resource": "",
                 "mesh_file": {"filename": "", "data": b""}, "mesh_use_embedded_materials": False}
 
     def _robots(self, t: float) -> None:
-        """The robots' and the links' markers at ``t``."""
+        """The robots' marker (one sphere list, grey once failed) and, at a limited range or
+        with walls, the links' (one line list) at ``t``."""
         c = self.grid.cell
         where = {r: self.replay.position(r, t, self.setup.start[r]) for r in self.robots}
-        markers = []
-        for robot_id in self.robots:
-            rgb_ = FAILED_RGB if robot_id in self.replay.failed else self.colour[robot_id]
-            markers.append(self._marker(t, "robots", robot_id, msgs.MARKER_SPHERE, (*rgb_, 1.0),
-                                        scale=(0.6 * c,) * 3, at=where[robot_id], z=0.3 * c))
-            markers.append(self._marker(
-                t, "names", robot_id, msgs.MARKER_TEXT, (1.0, 1.0, 1.0, 1.0),
-                scale=(0.0, 0.0, 0.5 * c), at=where[robot_id], z=0.9 * c,
-                text=f"robot {robot_id}" + (" (failed)" if robot_id in self.replay.failed
-                                            else "")))
-        points = []
-        alive = [r for r in self.robots if r not in self.replay.failed]
-        for n, a in enumerate(alive):
-            for b in alive[n + 1:]:
-                if self._linked(where[a], where[b]):
-                    points += [self._point(where[a], 0.3 * c), self._point(where[b], 0.3 * c)]
-        markers.append(self._marker(t, "links", 0, msgs.MARKER_LINE_LIST, (0.2, 0.2, 0.2, 0.6),
-                                    scale=(0.05 * c, 0.0, 0.0), points=points))
-        self.put(MARKERS, msgs.MARKER_ARRAY, t, {"markers": markers}, STREAM)
+        colours = [FAILED_RGB if r in self.replay.failed else self.colour[r] for r in self.robots]
+        markers = [self._marker(t, "robots", 0, msgs.MARKER_SPHERE_LIST, (1.0, 1.0, 1.0, 1.0),
+                                scale=(0.6 * c,) * 3,
+                                points=[self._point(where[r], 0.3 * c) for r in self.robots],
+                                colors=[dict(zip("rgba", (*rgb_, 1.0), strict=True))
+                                        for rgb_ in colours])]
+        if self.links:
+            points = []
+            alive = [r for r in self.robots if r not in self.replay.failed]
+            for n, a in enumerate(alive):
+                for b in alive[n + 1:]:
+                    if self._linked(where[a], where[b]):
+                        points += [self._point(where[a], 0.3 * c),
+                                   self._point(where[b], 0.3 * c)]
+            markers.append(self._marker(t, "links", 0, msgs.MARKER_LINE_LIST,
+                                        (0.2, 0.2, 0.2, 0.6), scale=(0.05 * c, 0.0, 0.0),
+                                        points=points))
+        self._emit(MARKERS, t, {"markers": markers})
 
-    def _cells(self, t: float) -> None:
-        """Each robot's owned cells not yet covered, one cube list a robot."""
-        owned: dict[int, list[Cell]] = {r: [] for r in self.robots}
-        for cell, robot_id in sorted(self.replay.owner.items()):
-            if robot_id in owned and cell not in self.replay.covered_by:
-                owned[robot_id].append(cell)
+    def _cells(self, t: float, owned: dict[int, list[Cell]]) -> None:
+        """The cells ``owned`` (robot -> cells) not yet covered: one cube list a robot."""
         c = self.grid.cell
         markers = [self._marker(t, "cells", robot_id, msgs.MARKER_CUBE_LIST,
                                 (*self.colour[robot_id], 0.35), scale=(0.9 * c, 0.9 * c, 0.02 * c),
                                 points=[self._point(self.grid.centroid(cell), 0.0)
-                                        for cell in cells])
-                   for robot_id, cells in owned.items()]
-        self.put(MARKERS, msgs.MARKER_ARRAY, t, {"markers": markers}, STREAM)
+                                        for cell in sorted(set(cells))
+                                        if cell not in self.replay.covered_by])
+                   for robot_id, cells in sorted(owned.items()) if robot_id in self.colour]
+        if markers:
+            self._emit(MARKERS, t, {"markers": markers})
 
     def _point(self, p: Point, z: float) -> dict:
         return {"x": self.origin[0] + p[0], "y": self.origin[1] + p[1], "z": z}

@@ -8,6 +8,6 @@ and below the studies and the command line.
 
 from mdcpp_sim.runner.deployment import Deployment
 from mdcpp_sim.runner.runs import RunResult, load, run
-from mdcpp_sim.runner.views import Live
+from mdcpp_sim.runner.views import Live, Ros2
 
-__all__ = ["Deployment", "Live", "RunResult", "load", "run"]
+__all__ = ["Deployment", "Live", "Ros2", "RunResult", "load", "run"]

@@ -47,7 +47,7 @@ from mdcpp_sim.runner.folders import (
     missing_folders,
     remove_empty,
 )
-from mdcpp_sim.runner.views import Live, open_views, require_views
+from mdcpp_sim.runner.views import Live, Ros2, Views, open_views
 from mdcpp_sim.scenario import (
     Scenario,
     algorithm_spec,
@@ -167,8 +167,8 @@ def run(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | N
         force: bool = False, runs_root: str | os.PathLike | None = None,
         agents: str | Deployment = "inprocess", figures: bool = True,
         snapshots: int | None = 24, animate: bool = False, report: bool = True,
-        mcap: bool = False, live: Live | None = None, progress: bool = False,
-        keep_trace: bool | None = None, say: Say = say_on_stderr,
+        mcap: bool = False, live: Live | None = None, ros2: Ros2 | None = None,
+        progress: bool = False, keep_trace: bool | None = None, say: Say = say_on_stderr,
         freeze_imports: bool = False, budget: Budget | None = DEFAULT_BUDGET) -> RunResult:
     """Run one scenario (a file, plain data or a :class:`Scenario`; ``seed``, ``algorithm``
     and ``overrides`` as :func:`load` applies them) and return what it produced.
@@ -182,8 +182,9 @@ def run(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | N
     figures (``snapshots`` partition maps, None: all), ``coverage.gif`` with ``animate``,
     ``report.html``, ``run.mcap`` with ``mcap``. ``agents`` says where the agents run
     (:class:`~mdcpp_sim.runner.deployment.Deployment`); ``live`` serves the run live as it
-    goes; ``progress`` draws a progress line on a terminal's stderr; ``say`` is told what the
-    user should know (notes, warnings, waits). ``freeze_imports``: move every object alive once
+    goes, ``ros2`` publishes its ROS 2 topics as it goes; ``progress`` draws a progress line
+    on a terminal's stderr; ``say`` is told what the user should know (notes, warnings,
+    waits). ``freeze_imports``: move every object alive once
     the run's modules are loaded out of the cyclic collector's reach (``gc.freeze``; the
     command line's choice, a short-lived process's). ``budget``: a run estimated over it is
     refused before anything is written (:mod:`mdcpp_sim.scenario.budget`; ``--budget-factor``
@@ -196,7 +197,7 @@ def run(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | N
             deployment = secured(deployment, sc, certs)
         return _prepare(scenario, sc, deployment, out, force, runs_root, overrides,
                         figures=figures, snapshots=snapshots, animate=animate, report=report,
-                        mcap=mcap, live=live, progress=progress, keep_trace=keep_trace,
+                        views=Views(mcap, live, ros2), progress=progress, keep_trace=keep_trace,
                         say=say, freeze_imports=freeze_imports)
 
 
@@ -216,16 +217,16 @@ def secured(deployment: Deployment, sc: Scenario, certs: contextlib.ExitStack) -
 def _prepare(scenario: ScenarioSource, sc: Scenario, deployment: Deployment,
              out: str | os.PathLike | None, force: bool, runs_root: str | os.PathLike | None,
              overrides: Sequence[str], *, figures: bool, snapshots: int | None,
-             animate: bool, report: bool, mcap: bool, live: Live | None, progress: bool,
+             animate: bool, report: bool, views: Views, progress: bool,
              keep_trace: bool | None, say: Say, freeze_imports: bool) -> RunResult:
     """:func:`run` once the deployment is settled: its checks, its folder, then the run."""
     sc = deployed(sc, deployment)
     check(sc, deployment, say)
-    require_views(mcap, live)
+    views.require()
     if snapshots is not None and snapshots < 0:
         raise InputError(f"snapshots {snapshots}: give a count >= 0 or all")
-    if (mcap or deployment.agents == "spawn") and out is None and runs_root is None:
-        needs = "run.mcap needs" if mcap else "spawned agents' logs need"
+    if (views.mcap or deployment.agents == "spawn") and out is None and runs_root is None:
+        needs = "run.mcap needs" if views.mcap else "spawned agents' logs need"
         raise InputError(f"{needs} an out folder (--out)")
     if out is not None:
         folder: Path | None = Path(out)
@@ -240,13 +241,13 @@ def _prepare(scenario: ScenarioSource, sc: Scenario, deployment: Deployment,
     keep = keep_trace if keep_trace is not None else folder is None
     with _scenario_file(scenario, sc) as scenario_file:
         return _run(sc, deployment, folder, made, keep, scenario_file, figures=figures,
-                    snapshots=snapshots, animate=animate, report=report, mcap=mcap, live=live,
+                    snapshots=snapshots, animate=animate, report=report, asked=views,
                     progress=progress, say=say, freeze=freeze_imports)
 
 
 def _run(sc: Scenario, deployment: Deployment, out: Path | None, made: list[Path], keep: bool,
          scenario_file: Callable[[], str], *, figures: bool, snapshots: int | None,
-         animate: bool, report: bool, mcap: bool, live: Live | None, progress: bool,
+         animate: bool, report: bool, asked: Views, progress: bool,
          say: Say, freeze: bool) -> RunResult:
     from mdcpp_sim.kernel.simulation import Simulation
 
@@ -279,7 +280,7 @@ def _run(sc: Scenario, deployment: Deployment, out: Path | None, made: list[Path
                                            say))
         with contextlib.ExitStack() as opening:
             opening.callback(sim.close)
-            views = open_views(sc, sim.targets, out, mcap, live, say)
+            views = open_views(sc, sim.targets, out, asked, say)
             opening.pop_all()
     except BaseException:
         for view in views:

@@ -1,0 +1,194 @@
+"""``mdcpp run --ros2``: the run's ROS 2 topics, published by an ``rclpy`` node as it goes.
+
+:class:`Ros2View` is a trace sink, like ``run.mcap``'s recorder and the live Foxglove view: the
+kernel calls it with each event as the run goes. It turns them into the topics of
+:mod:`mdcpp_sim.output.ros2_scene` (the same messages as the run's ROS 2 bag) and publishes
+each on a publisher of the node ``mdcpp``, in the ROS domain and discovery range the
+environment gives (``ROS_DOMAIN_ID``, ``ROS_AUTOMATIC_DISCOVERY_RANGE``: ``docs/ros2.md``).
+Paced (``speed``: simulated seconds per wall second) it waits before each kernel event until
+the wall clock has caught up, publishing the clock and the robots meanwhile; unpaced it
+publishes as fast as the run goes, and subscribers follow ``/clock`` (``use_sim_time``).
+
+Pacing only delays, and nothing comes back from ROS: ``result.json`` is the same as without
+``--ros2``. At the end the node waits (at most :data:`FLUSH_S`) until every subscriber has
+acknowledged what it was sent, so a subscriber gets each topic's last message.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from collections.abc import Callable
+from typing import Any
+
+from mdcpp_sim.errors import InputError, SetupError
+from mdcpp_sim.output.pacing import Pacer
+from mdcpp_sim.output.replay import Replay
+from mdcpp_sim.output.ros2_scene import NODE, Qos, Ros2Scene, SceneSetup, topics
+
+FLUSH_S = 10.0
+"""Wall seconds the node waits at the end for its subscribers' acknowledgements."""
+WAIT_POLL_S = 0.05
+"""How often the node looks for its subscribers while it waits for them."""
+
+
+def require_rclpy(option: str) -> None:
+    """Raise an :class:`InputError` naming ``option`` and the ``ros2`` extra if ``rclpy`` (and
+    the message packages) cannot be imported."""
+    try:
+        import nav_msgs.msg  # noqa: F401
+        import rclpy  # noqa: F401
+        import rosgraph_msgs.msg  # noqa: F401
+        import visualization_msgs.msg  # noqa: F401
+    except ImportError as e:
+        raise InputError(f"{option} needs rclpy and the ROS 2 message packages, which are not "
+                         f"installed ({e.name or e}): install mdcpp-sim's ros2 extra (pip "
+                         f"install -e '.[ros2]')") from None
+
+
+class _Messages:
+    """ROS 2 message objects made from the scene's dicts of their fields, each type's class
+    and its fields' looked up once."""
+
+    def __init__(self) -> None:
+        self._classes: dict[str, type] = {}
+        self._fields: dict[type, list[tuple[str, type | None, bool]]] = {}
+
+    def cls(self, msgtype: str) -> type:
+        """The class of ``pkg/msg/Name``."""
+        found = self._classes.get(msgtype)
+        if found is None:
+            pkg, sub, name = msgtype.split("/")
+            found = self._classes[msgtype] = getattr(importlib.import_module(f"{pkg}.{sub}"),
+                                                     name)
+        return found
+
+    def make(self, cls: type, data: dict) -> Any:
+        """A ``cls`` with the fields ``data`` gives (nested messages as dicts, sequences of
+        them as lists of dicts)."""
+        msg = cls()
+        for name, nested, many in self._layout(cls):
+            value = data[name]
+            if nested is not None:
+                value = [self.make(nested, v) for v in value] if many else self.make(nested,
+                                                                                    value)
+            setattr(msg, name, value)
+        return msg
+
+    def _layout(self, cls: type) -> list[tuple[str, type | None, bool]]:
+        """Each field of ``cls``: its name, its message class if it holds messages, and
+        whether it is a sequence of them."""
+        layout = self._fields.get(cls)
+        if layout is None:
+            from rosidl_parser.definition import AbstractNestedType, NamespacedType
+
+            layout = []
+            for name, slot in zip(cls.get_fields_and_field_types(), cls.SLOT_TYPES,
+                                  strict=True):
+                many = isinstance(slot, AbstractNestedType)
+                inner = slot.value_type if many else slot
+                nested = (self.cls("/".join([*inner.namespaces, inner.name]))
+                          if isinstance(inner, NamespacedType) else None)
+                layout.append((name, nested, many))
+            self._fields[cls] = layout
+        return layout
+
+
+class Ros2View:
+    """The run's topics from a node of its own (module doc). ``speed`` None: unpaced. With
+    ``wait`` (seconds), the run's first message waits until every topic has a subscriber, or
+    ``wait`` seconds (``say`` is told which topics had none)."""
+
+    def __init__(self, setup: SceneSetup, speed: float | None, wait: float | None = None,
+                 say: Callable[[str], None] = print) -> None:
+        require_rclpy("--ros2")
+        import rclpy
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
+
+        self._profile = lambda q: QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=q.depth,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=(DurabilityPolicy.TRANSIENT_LOCAL if q.latched
+                        else DurabilityPolicy.VOLATILE))
+        self._context = rclpy.Context()
+        try:
+            # the run's own handlers stay: Ctrl-C interrupts the run as without --ros2
+            rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
+            self.node = rclpy.create_node(NODE, context=self._context)
+        except Exception as e:  # rclpy's own errors (a bad ROS_DOMAIN_ID, no middleware)
+            self._context.try_shutdown()
+            raise SetupError(f"--ros2: cannot start a ROS 2 node: {e}") from None
+        self._messages = _Messages()
+        self._publishers: dict[str, Any] = {}
+        self.scene = Ros2Scene(setup, self._put)
+        for topic, (msgtype, qos) in topics(setup.start).items():  # now: subscribers match
+            self._publisher(topic, msgtype, qos)  # before the run's first message
+        self._pacer = None if speed is None else Pacer(speed)
+        self._wait, self._say = wait, say
+        self._started = False
+
+    def _publisher(self, topic: str, msgtype: str, qos: Qos) -> Any:
+        pub = self._publishers.get(topic)
+        if pub is None:
+            pub = self._publishers[topic] = self.node.create_publisher(
+                self._messages.cls(msgtype), topic, self._profile(qos))
+        return pub
+
+    def _put(self, topic: str, msgtype: str, t: float, message: dict, qos: Qos) -> None:
+        self._publisher(topic, msgtype, qos).publish(
+            self._messages.make(self._messages.cls(msgtype), message))
+
+    def __call__(self, event: dict[str, Any]) -> None:
+        if not self._started:
+            self._start()
+        if self._pacer is not None and event.get("type") in Replay.KERNEL_EVENTS:
+            self.pace(self.scene.replay.time_of(event))
+        self.scene(event)
+
+    def _start(self) -> None:
+        """Wait for the subscribers if asked, then the scene at t = 0."""
+        self._started = True
+        if self._wait is not None:
+            deadline = time.monotonic() + self._wait
+            while (missing := [t for t, p in self._publishers.items()
+                               if not p.get_subscription_count()]):
+                if time.monotonic() >= deadline:
+                    self._say(f"warning: no ROS 2 subscriber of {', '.join(missing[:3])}"
+                              f"{', ...' if len(missing) > 3 else ''} within {self._wait:g} s "
+                              f"(--ros2-wait): the run starts")
+                    break
+                time.sleep(WAIT_POLL_S)
+        if self._pacer is not None:
+            self._pacer.start()
+        self.scene.begin()
+
+    def pace(self, t: float) -> None:
+        """Return once the wall clock has reached simulated time ``t``, publishing the clock,
+        the poses and the robots' markers due meanwhile."""
+        assert self._pacer is not None
+        for shown in self._pacer.ticks(t):
+            self.scene.until(shown)
+
+    def finish(self, end: float, summary: str) -> None:
+        """The run ended at ``end``: wait for it, then the last messages."""
+        if not self._started:
+            self._start()
+        if self._pacer is not None:
+            self.pace(end)
+        self.scene.end(end, summary)
+
+    def close(self, keep: bool = True) -> None:
+        """Destroy the node (idempotent): after a run that ended (``keep``), once every
+        subscriber has acknowledged what it was sent (at most :data:`FLUSH_S`); at once after
+        a failure or an interrupt."""
+        if self._context.ok():
+            if keep:
+                from rclpy.duration import Duration
+
+                deadline = time.monotonic() + FLUSH_S
+                for pub in self._publishers.values():
+                    left = max(0.0, deadline - time.monotonic())
+                    pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+            self.node.destroy_node()
+            self._context.try_shutdown()
