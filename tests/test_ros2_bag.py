@@ -195,3 +195,28 @@ def test_links_are_the_pairs_in_range(tmp_path):
     last = [(p.x, p.y) for p in topics["/mdcpp/markers"][-1][1].markers[0].points]
     assert [c for r in sorted(final) for c in final[r]] == pytest.approx(
         [c for p in last for c in p], abs=1e-9)
+
+
+def test_the_shipped_rviz_config_shows_the_paper_team_s_topics_as_they_are_offered():
+    """``mdcpp.rviz`` parses, is in the frame ``map``, and subscribes only to topics a run of
+    the paper's team publishes, each with a QoS its publisher offers; every topic a display
+    can show has one."""
+    import yaml
+
+    from mdcpp_sim.output.ros2_scene import RVIZ_CONFIG, topics
+
+    config = yaml.safe_load(RVIZ_CONFIG.read_text())
+    manager = config["Visualization Manager"]
+    assert manager["Global Options"]["Fixed Frame"] == "map"
+    published = topics([1, 2, 3, 4])
+    shown = {}
+    for display in manager["Displays"]:
+        assert display["Class"].startswith("rviz_default_plugins/")
+        if "Topic" in display:
+            t = display["Topic"]
+            shown[t["Value"]] = t
+    assert set(shown) == set(published) - {"/clock", "/rosout"}
+    for name, t in shown.items():
+        _, qos = published[name]
+        assert t["Durability Policy"] == ("Transient Local" if qos.latched else "Volatile"), name
+        assert t["Reliability Policy"] == "Reliable" and t["History Policy"] == "Keep Last"
