@@ -1,7 +1,7 @@
 # The protocols of Algorithm 2 side by side on the paper's Fig. 4 batch (the 100 trials of
 # paper_fig4.yaml, robots waiting when idle; docs/protocol.md, "Pairwise exchanges"): at each
 # range, pooled rounds over the trigger's component (max_hops: unlimited), the paper's literal
-# pairwise exchanges, and one-hop pooled rounds (max_hops: 1, the protocol before multi-hop).
+# pairwise exchanges, and one-hop pooled rounds (max_hops: 1, rounds among the robots in range).
 #   mdcpp study scenarios/paper_fig4_protocols.yaml --workers 1  -> runs/study-paper-fig4-protocols/
 name: paper-fig4-protocols
 base: paper_fig4_base.yaml       # relative to this file

@@ -1,8 +1,8 @@
 """Code cites the project's own docs, and every citation resolves.
 
-The code used to cite "MODEL.md section N", a file outside the repository; it now cites
-``docs/model.md`` (and the other pages) by file and heading, and a moved or renamed module, page
-or heading must not leave a dangling reference behind.
+The code cites ``docs/model.md`` (and the other pages) by file and heading, never a file outside
+the repository; a moved or renamed module, page or heading must not leave a dangling reference
+behind.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Inputs that used to be coerced, crash, hang or blow up are exit 2 naming the field.
+"""Inputs a parser could coerce, crash, hang or blow up on are exit 2 naming the field.
 
 Each case goes through the real command line (:func:`mdcpp_sim.cli.main`) with ``validate``;
 a case that is refused there is refused by ``run`` too, before anything is written.
@@ -216,8 +216,7 @@ ZENOH_REFUSED = {
 
 @pytest.mark.parametrize("override,expected", ZENOH_REFUSED.values(), ids=ZENOH_REFUSED.keys())
 def test_validate_refuses_zenoh_settings_that_run_refuses(tmp_path, capsys, override, expected):
-    """The same exit 2 and message from validate and from run (which writes nothing); validate
-    used to accept all but the missing file."""
+    """The same exit 2 and message from validate and from run (which writes nothing)."""
     p, out = _scenario(tmp_path), tmp_path / "o"
     code, err = _validate([str(p), "--set", override], capsys)
     assert code == 2 and expected in err, err

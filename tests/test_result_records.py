@@ -70,9 +70,8 @@ def test_rounds_count_the_cells_that_change_owner():
     # MDCPP, two robots on 4 x 4 cells, jitter 0. The first partition gives robot 2 the bottom
     # half but (1, 0), its goal; robot 1, left with fewer than n0 = 2 cells beyond its leg, starts
     # a round at 48.1 s: robot 2 pools (1,1), (2,0), (2,1), (3,0), (3,1) and robot 1 gets three
-    # of them. In the one round after, each member gets back only cells it already had; the
-    # nine rounds that followed it before "Nothing to deal" (docs/protocol.md) pooled nothing
-    # and are no longer held.
+    # of them. In the one round after, each member gets back only cells it already had; rounds
+    # that would pool nothing are not held ("Nothing to deal", docs/protocol.md).
     trace: list[dict] = []
     r = run_dict(scenario_dict(algorithm={"name": "mdcpp", "max_hops": 1}), trace).result
     assert r["completed"] is True

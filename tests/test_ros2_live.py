@@ -13,6 +13,8 @@ import msgpack
 import pytest
 
 pytest.importorskip("rclpy", reason="--ros2 needs rclpy: the ros2 extra is not installed")
+pytestmark = [pytest.mark.slow, pytest.mark.processes,
+              pytest.mark.filterwarnings("ignore::DeprecationWarning:lark")]  # rclpy's parser
 
 from fuzz_targets import run_cli  # noqa: E402
 from ros2_checks import check_paper_run, expected_types  # noqa: E402

@@ -130,7 +130,7 @@ def check(sc: Scenario, deployment: Deployment, say: Say) -> None:
     zenoh configuration (built, not opened), and what the user should know: robots that fail
     under options that leave their cells to nobody, plain mode exposed to a network."""
     check_zenoh(sc.comm.zenoh)
-    note_failures(sc, say)
+    note_failures(sc, say, processes=deployment.agents != "inprocess")
     warn_if_insecure(deployment, say)
     if deployment.agents == "external":
         warn_if_exposed(sc.comm.zenoh, say)
@@ -147,19 +147,26 @@ def map_line(sc: Scenario) -> str | None:
     return f"map: {total - blocked} free, {blocked} blocked cells (of {total})"
 
 
-def note_failures(sc: Scenario, say: Say) -> None:
+def note_failures(sc: Scenario, say: Say, processes: bool = False) -> None:
     """Robots that fail for good (:meth:`Scenario.robots_lost`: a pause that ends is no
-    failure), with options under which the team does not take their cells over though the
-    algorithm could: say so, and how (not an error: the paper's model, and a valid study)."""
+    failure), or agents in processes of their own (``processes``: a process can die), with
+    options under which the team does not take their cells over though the algorithm could:
+    say so, and how (not an error: the paper's model, and a valid study; the options do not
+    change with where agents run, so that the result does not)."""
     algorithm = algorithm_spec(sc.algorithm.name)
+    if not (algorithm.failure_hint and algorithm.on_failure(sc.algorithm) is OnFailure.ORPHAN):
+        return
     lost = sc.robots_lost()
-    if (lost and algorithm.failure_hint
-            and algorithm.on_failure(sc.algorithm) is OnFailure.ORPHAN):
+    if lost:
         who = (f"robots {', '.join(map(str, lost))} fail" if len(lost) > 1
                else f"robot {lost[0]} fails")
         say(f"note: {who} (events) and the team will not take over their cells with these "
             f"{algorithm.name} options (a failure that leaves cells stops the run "
             f"incomplete); {algorithm.failure_hint}")
+    elif processes:
+        say(f"note: the agents run as processes, and if one is lost the team will not take "
+            f"over its cells with these {algorithm.name} options (the run stops there, "
+            f"incomplete); where agents may be lost, {algorithm.failure_hint}")
 
 
 def run(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | None = None,
