@@ -21,7 +21,8 @@ from mdcpp_sim.output.viz import summary_text
 
 TOPICS = {"/cells": "foxglove.SceneUpdate", "/robots": "foxglove.SceneUpdate",
           "/grid": "foxglove.Grid", "/log": "foxglove.Log", "/coverage": "mdcpp.Coverage",
-          "/robot/1/pose": "foxglove.PoseInFrame", "/robot/2/pose": "foxglove.PoseInFrame"}
+          "/tf": "foxglove.FrameTransform", "/robot/1/pose": "foxglove.PoseInFrame",
+          "/robot/2/pose": "foxglove.PoseInFrame"}
 HANG_GUARD_S = 120  # only against a hang: the test waits for messages, not for time
 
 

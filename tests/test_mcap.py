@@ -101,6 +101,7 @@ def test_run_mcap_has_the_trace_event_by_event(tmp_path, algorithm):
         "/grid": ("foxglove.Grid", "protobuf"),
         "/log": ("foxglove.Log", "protobuf"),
         "/coverage": ("mdcpp.Coverage", "json"),
+        "/tf": ("foxglove.FrameTransform", "protobuf"),
         **{f"/robot/{k}/pose": ("foxglove.PoseInFrame", "protobuf") for k in robots}}
     count = Counter(topic for topic, _, _ in messages)
     kinds = Counter(e["type"] for e in trace)
@@ -393,3 +394,15 @@ def test_the_shipped_layout_shows_exactly_the_published_topics():
             node["second"])
 
     assert sorted(placed(layout["layout"])) == sorted(layout["configById"])
+
+
+def test_tf_places_the_grid_in_the_map_frame(tmp_path):
+    """One transform, map -> world, at t = 0: the grid's corner at grid.origin."""
+    data = mdcpp_scenario()
+    data["grid"] = {**data["grid"], "origin": [-12.5, 40.0]}
+    out = run_with_mcap(tmp_path, data)
+    _, messages = read_mcap(out / "run.mcap")
+    [(t, tf)] = [(t, m) for topic, t, m in messages if topic == "/tf"]
+    assert t == 0 and (tf.parent_frame_id, tf.child_frame_id) == ("map", "world")
+    assert (tf.translation.x, tf.translation.y, tf.translation.z) == (-12.5, 40.0, 0.0)
+    assert tf.rotation.w == 1.0

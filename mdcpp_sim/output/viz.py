@@ -40,7 +40,11 @@ from mdcpp_sim.output.replay import (
 from mdcpp_sim.output.run_folder import read_run_folder, warn_on_stderr, within_memory
 
 WORLD = "world"  # the frame every message is in: metres, origin at the grid's lower-left corner
-CELLS, ROBOTS, GRID, LOG, COVERAGE = "/cells", "/robots", "/grid", "/log", "/coverage"
+MAP = "map"
+"""The map's frame (``docs/scenario.md``, "The map's frame"): ``/tf``'s one transform puts
+``world``'s origin at ``grid.origin`` in it (at its own origin without one)."""
+CELLS, ROBOTS, GRID, LOG, COVERAGE, TF = ("/cells", "/robots", "/grid", "/log", "/coverage",
+                                         "/tf")
 """Every run's topics, besides one ``/robot/K/pose`` per robot (:func:`pose_topic`): the MCAP
 file and the live view publish exactly these (:class:`RunPublisher`, docs/foxglove.md,
 "Channels")."""
@@ -101,6 +105,7 @@ class RunSetup:
     start: dict[int, Point]
     title: str
     algorithm: str = ""
+    origin: tuple[float, float] = (0.0, 0.0)  # grid.origin: the grid's corner in the map frame
 
     @classmethod
     def from_config(cls, config: dict[str, Any], targets: Iterable[Any]) -> RunSetup:
@@ -110,10 +115,12 @@ class RunSetup:
         team = robots["team"]
         start = {int(r["id"]): tuple(r.get("start") or robots["start"]) for r in team}
         name = config["algorithm"]["name"]
+        origin = g.get("origin") or (0.0, 0.0)
         return cls(int(g["nx"]), int(g["ny"]), float(g["cell"]),
                    frozenset((int(c[0]), int(c[1])) for c in targets),
                    tuple(sorted(start)), start,
-                   f"{config['name']} - {name} - seed {config['seed']}", name)
+                   f"{config['name']} - {name} - seed {config['seed']}", name,
+                   (float(origin[0]), float(origin[1])))
 
     @property
     def n_cells(self) -> int:
@@ -137,9 +144,10 @@ class RunPublisher:
     Channels: ``/cells`` and ``/robots`` (``foxglove.SceneUpdate``: one entity per cell, one
     per robot), ``/grid`` (``foxglove.Grid``: owner, covered_by, covered), ``/log``
     (``foxglove.Log``: the run's start, each partition, failure, double cover, the events the
-    algorithm logs, and its end), ``/coverage`` (JSON, :data:`COVERAGE_SCHEMA`) and
+    algorithm logs, and its end), ``/coverage`` (JSON, :data:`COVERAGE_SCHEMA`),
     ``/robot/K/pose`` (``foxglove.PoseInFrame``: at each leg part's start, every
-    :data:`POSE_STEP_S` along it, at its end).
+    :data:`POSE_STEP_S` along it, at its end) and ``/tf`` (``foxglove.FrameTransform``: the
+    frame ``world`` in the map's, with the scene).
 
     A pose along a leg part is written once the kernel's clock has passed its time (the next
     kernel event, or :meth:`poses_until`), so that every channel's messages stay in time order
@@ -160,6 +168,7 @@ class RunPublisher:
         self.grid_channel = ch.GridChannel(GRID, **kw)
         self.log_channel = ch.LogChannel(LOG, **kw)
         self.coverage_channel = foxglove.Channel(COVERAGE, schema=COVERAGE_SCHEMA, **kw)
+        self.tf_channel = ch.FrameTransformChannel(TF, **kw)
         self.pose_channels = {robot_id: ch.PoseInFrameChannel(pose_topic(robot_id), **kw)
                               for robot_id in setup.robots}
         self._pose_at: dict[int, int] = {}  # robot -> the step of its next pose along its part
@@ -238,7 +247,11 @@ class RunPublisher:
     def publish_state(self, t: float) -> None:
         """Every cell, every robot and the grid as they are: the scene at the start, and what
         a viewer who joins late is sent."""
-        s = self.setup
+        s, m = self.setup, self.m
+        self.tf_channel.log(m.FrameTransform(
+            timestamp=self._stamp(t), parent_frame_id=MAP, child_frame_id=WORLD,
+            translation=m.Vector3(x=s.origin[0], y=s.origin[1], z=0.0),
+            rotation=m.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)), log_time=ns(t))
         self._publish_cells([(i, j) for j in range(s.ny) for i in range(s.nx)], t)
         for robot_id in s.robots:
             self._publish_robot(robot_id, t)
