@@ -283,6 +283,11 @@ def test_failures_reclaims_and_the_cells_of_a_selected_partition_in_chromium(fai
         assert "failed" not in at(95.0, 3) and "failed" not in at(0.0, 3)
         assert at(105.0, 3).startswith("failed at 100.0 s") and "failed" in at(end, 3)
         assert at(200.0, 2).startswith("paused") and not at(320.0, 2).startswith("paused")
+        # its idle time stops with its failure: at the end it is 100 s less its busy time
+        at(end, 3)
+        busy = next(r["busy_time_s"] for r in result["robots"] if r["id"] == 3)
+        shown = page.locator("#robots tr[data-robot='3'] td").nth(4).inner_text().strip()
+        assert shown == f"{busy:.0f} / {100.0 - busy:.0f}"
         # every failure, presumption, reclaim and hand-back is a mark on the timeline
         for kind in ("failed", "paused", "presumed", "reclaimed", "hand_back"):
             marks = page.locator(f".event-mark[data-kind='{kind}']")
