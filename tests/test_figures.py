@@ -114,3 +114,19 @@ def test_every_colour_a_map_draws_is_kept_exactly():
     colours = np.array(canvas.palette.getpalette(), dtype=np.uint8).reshape(1, -1, 3)
     img = Image.fromarray(colours).quantize(palette=canvas.palette, dither=Image.Dither.NONE)
     assert (np.asarray(img.convert("RGB")) == colours).all()
+
+
+@pytest.mark.parametrize("title", ["a title", "paper-fig3 - mdcpp - seed 7: round 3.1, leader 1 "
+                                   "(92 cells moved) at t = 1010.7 s, members 1, 2, 3, 4"])
+def test_a_title_is_whole_inside_the_image(tmp_path, title):
+    """Centred over the plot when it fits there, moved right when half of it would not; either
+    way its first and last letters are inside the band, clear of the edges."""
+    canvas = MapCanvas(Grid(4, 4, 10.0), frozenset(), [1])
+    canvas.render(tmp_path / "map.png", {1: [(0, 0)]}, {}, title, {})
+    with Image.open(tmp_path / "map.png") as f:
+        mid = canvas.y0 // 2  # the title's line (the band's lower part holds a tick label)
+        band = np.asarray(f.convert("L"))[mid - 9: mid + 9]
+    ink = np.flatnonzero((band < 128).any(axis=0))
+    assert ink[0] >= 3 and ink[-1] <= figures.SIZE[0] - 4
+    if title == "a title":  # short: centred over the plot
+        assert abs((ink[0] + ink[-1]) / 2 - (canvas.x0 + canvas.pw / 2)) < 3

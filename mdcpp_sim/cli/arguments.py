@@ -63,13 +63,13 @@ LIVE_WAIT_S = 60.0  # --live-wait without a number: how long to wait for a Foxgl
 def _wait(text: str) -> float:
     """``--live-wait S``: a positive, finite number of seconds."""
     return _positive(text, "the seconds to wait for a Foxglove client (--live-wait [S] "
-                           f"takes a number, or none for {LIVE_WAIT_S:g})")
+                           f"takes a positive number, or none for {LIVE_WAIT_S:g})")
 
 
 def _ros2_wait(text: str) -> float:
     """``--ros2-wait S``: a positive, finite number of seconds."""
     return _positive(text, "the seconds to wait for ROS 2 subscribers (--ros2-wait [S] takes "
-                           f"a number, or none for {LIVE_WAIT_S:g})")
+                           f"a positive number, or none for {LIVE_WAIT_S:g})")
 
 
 def _speed(text: str) -> float:

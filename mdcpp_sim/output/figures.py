@@ -262,13 +262,16 @@ class MapCanvas:
 
     def _title(self, pixels: np.ndarray, title: str) -> None:
         """Write ``title`` (anti-aliased, in the palette's greys) into the white band above the
-        plot of ``pixels``; too long to centre, it starts at the left edge."""
+        plot of ``pixels``: centred over the plot, moved right as far as it must to start
+        inside the image; too long for the image, it starts at the left edge."""
         band = Image.new("L", (SIZE[0], self.y0), 0)
         d, text = ImageDraw.Draw(band), font(15)
-        if d.textlength(title, font=text) > SIZE[0] - 8:
+        width = d.textlength(title, font=text)
+        if width > SIZE[0] - 8:
             d.text((4, self.y0 / 2), title, fill=255, font=text, anchor="lm")
         else:
-            d.text((self.x0 + self.pw / 2, self.y0 / 2), title, fill=255, font=text, anchor="mm")
+            centre = min(max(self.x0 + self.pw / 2, 4 + width / 2), SIZE[0] - 4 - width / 2)
+            d.text((centre, self.y0 / 2), title, fill=255, font=text, anchor="mm")
         ink = np.asarray(band)
         on = ink > 0
         pixels[: self.y0][on] = self.grey[255 - ink[on]]
