@@ -56,7 +56,6 @@ class _Writer:
         self._mcap = Writer(stream, compression=CompressionType.NONE)
         self._mcap.start(profile="ros2", library="mdcpp-sim")
         self._schemas: dict[str, int] = {}
-        self._encoders: dict[str, Callable[[dict], bytes]] = {}
         self._channels: dict[str, int] = {}
         self.topics: dict[str, tuple[str, dict]] = {}  # topic -> type, QoS, in first use order
         self.counts: dict[str, int] = {}
@@ -71,15 +70,12 @@ class _Writer:
         at = ns(t)
         self.end_ns = max(self.end_ns, at)
         self._mcap.add_message(channel, log_time=at, publish_time=at,
-                               sequence=self.counts[topic], data=self._encoders[msgtype](message))
+                               sequence=self.counts[topic], data=msgs.encoder(msgtype)(message))
 
     def _channel(self, topic: str, msgtype: str, qos: dict) -> int:
-        from mcap_ros2.writer import serialize_dynamic
-
         if msgtype not in self._schemas:
-            text = msgs.definition(msgtype)
-            self._schemas[msgtype] = self._mcap.register_schema(msgtype, "ros2msg", text.encode())
-            self._encoders[msgtype] = serialize_dynamic(msgtype, text)[msgtype]
+            self._schemas[msgtype] = self._mcap.register_schema(
+                msgtype, "ros2msg", msgs.definition(msgtype).encode())
         self.topics[topic] = (msgtype, qos)
         return self._mcap.register_channel(
             topic, "cdr", self._schemas[msgtype],

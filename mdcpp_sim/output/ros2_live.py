@@ -2,8 +2,9 @@
 
 :class:`Ros2View` is a trace sink, like ``run.mcap``'s recorder and the live Foxglove view: the
 kernel calls it with each event as the run goes. It turns them into the topics of
-:mod:`mdcpp_sim.output.ros2_scene` (the same messages as the run's ROS 2 bag) and publishes
-each on a publisher of the node ``mdcpp``, in the ROS domain and discovery range the
+:mod:`mdcpp_sim.output.ros2_scene` (the same messages, byte for byte, as the run's ROS 2
+bag: :func:`~mdcpp_sim.output.ros2_msgs.encoder`) and publishes each on a publisher of the node
+``mdcpp``, in the ROS domain and discovery range the
 environment gives (``ROS_DOMAIN_ID``, ``ROS_AUTOMATIC_DISCOVERY_RANGE``: ``docs/ros2.md``).
 Paced (``speed``: simulated seconds per wall second) it waits before each kernel event until
 the wall clock has caught up, publishing the clock and the robots meanwhile; unpaced it
@@ -22,6 +23,7 @@ from collections.abc import Callable
 from typing import Any
 
 from mdcpp_sim.errors import InputError, SetupError
+from mdcpp_sim.output import ros2_msgs as msgs
 from mdcpp_sim.output.pacing import Pacer
 from mdcpp_sim.output.replay import Replay
 from mdcpp_sim.output.ros2_scene import NODE, Qos, Ros2Scene, SceneSetup, topics
@@ -33,65 +35,25 @@ WAIT_POLL_S = 0.05
 
 
 def require_rclpy(option: str) -> None:
-    """Raise an :class:`InputError` naming ``option`` and the ``ros2`` extra if ``rclpy`` (and
-    the message packages) cannot be imported."""
+    """Raise an :class:`InputError` naming ``option`` and the ``ros2`` extra if ``rclpy``, the
+    message packages or the CDR encoder cannot be imported."""
     try:
+        import mcap_ros2.writer  # noqa: F401
         import nav_msgs.msg  # noqa: F401
         import rclpy  # noqa: F401
         import rosgraph_msgs.msg  # noqa: F401
         import visualization_msgs.msg  # noqa: F401
     except ImportError as e:
-        raise InputError(f"{option} needs rclpy and the ROS 2 message packages, which are not "
+        raise InputError(f"{option} needs rclpy, the ROS 2 message packages and "
+                         f"mcap-ros2-support, which are not "
                          f"installed ({e.name or e}): install mdcpp-sim's ros2 extra (pip "
                          f"install -e '.[ros2]')") from None
 
 
-class _Messages:
-    """ROS 2 message objects made from the scene's dicts of their fields, each type's class
-    and its fields' looked up once."""
-
-    def __init__(self) -> None:
-        self._classes: dict[str, type] = {}
-        self._fields: dict[type, list[tuple[str, type | None, bool]]] = {}
-
-    def cls(self, msgtype: str) -> type:
-        """The class of ``pkg/msg/Name``."""
-        found = self._classes.get(msgtype)
-        if found is None:
-            pkg, sub, name = msgtype.split("/")
-            found = self._classes[msgtype] = getattr(importlib.import_module(f"{pkg}.{sub}"),
-                                                     name)
-        return found
-
-    def make(self, cls: type, data: dict) -> Any:
-        """A ``cls`` with the fields ``data`` gives (nested messages as dicts, sequences of
-        them as lists of dicts)."""
-        msg = cls()
-        for name, nested, many in self._layout(cls):
-            value = data[name]
-            if nested is not None:
-                value = [self.make(nested, v) for v in value] if many else self.make(nested,
-                                                                                    value)
-            setattr(msg, name, value)
-        return msg
-
-    def _layout(self, cls: type) -> list[tuple[str, type | None, bool]]:
-        """Each field of ``cls``: its name, its message class if it holds messages, and
-        whether it is a sequence of them."""
-        layout = self._fields.get(cls)
-        if layout is None:
-            from rosidl_parser.definition import AbstractNestedType, NamespacedType
-
-            layout = []
-            for name, slot in zip(cls.get_fields_and_field_types(), cls.SLOT_TYPES,
-                                  strict=True):
-                many = isinstance(slot, AbstractNestedType)
-                inner = slot.value_type if many else slot
-                nested = (self.cls("/".join([*inner.namespaces, inner.name]))
-                          if isinstance(inner, NamespacedType) else None)
-                layout.append((name, nested, many))
-            self._fields[cls] = layout
-        return layout
+def _message_class(msgtype: str) -> type:
+    """The ``rclpy`` class of ``pkg/msg/Name`` (a publisher's type)."""
+    pkg, sub, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{sub}"), name)
 
 
 class Ros2View:
@@ -119,7 +81,6 @@ class Ros2View:
         except Exception as e:  # rclpy's own errors (a bad ROS_DOMAIN_ID, no middleware)
             self._context.try_shutdown()
             raise SetupError(f"--ros2: cannot start a ROS 2 node: {e}") from None
-        self._messages = _Messages()
         self._publishers: dict[str, Any] = {}
         self.scene = Ros2Scene(setup, self._put)
         for topic, (msgtype, qos) in topics(setup.start).items():  # now: subscribers match
@@ -132,12 +93,13 @@ class Ros2View:
         pub = self._publishers.get(topic)
         if pub is None:
             pub = self._publishers[topic] = self.node.create_publisher(
-                self._messages.cls(msgtype), topic, self._profile(qos))
+                _message_class(msgtype), topic, self._profile(qos))
         return pub
 
     def _put(self, topic: str, msgtype: str, t: float, message: dict, qos: Qos) -> None:
-        self._publisher(topic, msgtype, qos).publish(
-            self._messages.make(self._messages.cls(msgtype), message))
+        """One message (a :data:`~mdcpp_sim.output.ros2_scene.Sink`), published as the CDR
+        bytes a bag stores."""
+        self._publisher(topic, msgtype, qos).publish(msgs.encoder(msgtype)(message))
 
     def __call__(self, event: dict[str, Any]) -> None:
         if not self._started:

@@ -1,10 +1,13 @@
 """The ROS 2 message definitions the ROS 2 topics of a run use (``docs/ros2.md``), as the
 concatenated ``.msg`` text ROS 2 tools store beside each schema (the type, then each type it
-uses after a ``MSG:`` line), written out here so that writing a bag needs no ROS installation.
-They are the standard definitions (kilted); ``tests/test_ros2_bag.py`` reads the bag with
-``rosbags``' own copy of them."""
+uses after a ``MSG:`` line), written out here so that writing a bag needs no ROS installation;
+and their CDR encoders (:func:`encoder`), for the bag and for ``--ros2`` alike. They are the
+standard definitions (kilted); the tests decode both with ``rosbags``' own copy of them."""
 
 from __future__ import annotations
+
+import functools
+from collections.abc import Callable
 
 _RULE = "=" * 80
 
@@ -90,3 +93,13 @@ def definition(msgtype: str) -> str:
     short = f"{pkg}/{name}"
     parts = [_DEFS[short]] + [f"{_RULE}\nMSG: {n}\n{_DEFS[n]}" for n in _closure(short)]
     return "".join(parts)
+
+
+@functools.cache
+def encoder(msgtype: str) -> Callable[[dict], bytes]:
+    """What turns a ``msgtype`` message (a dict of its fields) into its CDR bytes, as rmw
+    serialises it (the encapsulation header first): what a bag stores and ``--ros2``
+    publishes."""
+    from mcap_ros2.writer import serialize_dynamic
+
+    return serialize_dynamic(msgtype, definition(msgtype))[msgtype]
