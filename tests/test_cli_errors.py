@@ -494,7 +494,7 @@ def test_a_signal_mid_run_keeps_its_records_so_far(sig, status, word, tmp_path):
                         targets={"random": {"count": 40000}})  # minutes of work
     proc = start_run(tmp_path, big, "--out", str(out))
     part = out / "trace.jsonl.part"
-    while not (part.exists() and part.stat().st_size > 0):  # the run has written events
+    while not (part.exists() and b'"type":"covered"' in part.read_bytes()):  # a cell is done
         assert proc.poll() is None, proc.stderr.read()
         time.sleep(0.05)
     proc.send_signal(sig)

@@ -178,12 +178,12 @@ def test_the_note_on_failures_is_said_only_when_the_team_keeps_a_silent_robots_c
 
 def test_agents_as_processes_are_told_that_a_lost_one_leaves_its_cells():
     """The defaults do not change with where agents run (the same result wherever they do), so
-    agents in processes of their own get ``failures: ignore`` and a note saying so, unless the
-    scenario chose ``reclaim`` (or a failure event made ``auto`` choose it)."""
+    agents in processes the user starts get ``failures: ignore`` and a note saying so, unless
+    the scenario chose ``reclaim`` (or a failure event made ``auto`` choose it)."""
     said: list[str] = []
     note_failures(validate_scenario(three()), said.append, processes=True)
-    assert len(said) == 1 and said.pop().startswith("note: the agents run as processes, and if "
-                                                    "one is lost the team will not take over")
+    assert len(said) == 1 and said.pop().startswith("note: the agents are processes you start "
+                                                    "(--agents external), and if one is lost")
     note_failures(validate_scenario(three()), said.append)
     note_failures(validate_scenario(three(failures="reclaim")), said.append, processes=True)
     note_failures(validate_scenario(three(events=[FAIL])), said.append, processes=True)

@@ -130,7 +130,7 @@ def check(sc: Scenario, deployment: Deployment, say: Say) -> None:
     zenoh configuration (built, not opened), and what the user should know: robots that fail
     under options that leave their cells to nobody, plain mode exposed to a network."""
     check_zenoh(sc.comm.zenoh)
-    note_failures(sc, say, processes=deployment.agents != "inprocess")
+    note_failures(sc, say, processes=deployment.agents == "external")
     warn_if_insecure(deployment, say)
     if deployment.agents == "external":
         warn_if_exposed(sc.comm.zenoh, say)
@@ -149,7 +149,7 @@ def map_line(sc: Scenario) -> str | None:
 
 def note_failures(sc: Scenario, say: Say, processes: bool = False) -> None:
     """Robots that fail for good (:meth:`Scenario.robots_lost`: a pause that ends is no
-    failure), or agents in processes of their own (``processes``: a process can die), with
+    failure), or agents in processes the user starts (``processes``: one can be lost), with
     options under which the team does not take their cells over though the algorithm could:
     say so, and how (not an error: the paper's model, and a valid study; the options do not
     change with where agents run, so that the result does not)."""
@@ -164,9 +164,9 @@ def note_failures(sc: Scenario, say: Say, processes: bool = False) -> None:
             f"{algorithm.name} options (a failure that leaves cells stops the run "
             f"incomplete); {algorithm.failure_hint}")
     elif processes:
-        say(f"note: the agents run as processes, and if one is lost the team will not take "
-            f"over its cells with these {algorithm.name} options (the run stops there, "
-            f"incomplete); where agents may be lost, {algorithm.failure_hint}")
+        say(f"note: the agents are processes you start (--agents external), and if one is lost "
+            f"the team will not take over its cells with these {algorithm.name} options (the "
+            f"run stops there, incomplete); where agents may be lost, {algorithm.failure_hint}")
 
 
 def run(scenario: ScenarioSource, *, seed: int | None = None, algorithm: str | None = None,
