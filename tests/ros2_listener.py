@@ -1,10 +1,10 @@
 """A ROS 2 node of its own process for the tests of ``mdcpp run --ros2``: it subscribes to the
 topics it is given and keeps every message as the bytes that came (``raw``), until the
-publisher of ``/clock`` has come and gone; then it writes them to a msgpack file,
-``{topic: [cdr bytes, ...]}``, for the test to decode with ``rosbags``.
+publishers of ``/clock`` (or of the topic given third) have come and all gone; then it writes
+them to a msgpack file, ``{topic: [cdr bytes, ...]}``, for the test to decode with ``rosbags``.
 
-Usage: ``python ros2_listener.py TOPICS.json OUT.msgpack``, TOPICS a map of topic to
-``[type, latched]``. It prints ``listening`` once its subscriptions exist."""
+Usage: ``python ros2_listener.py TOPICS.json OUT.msgpack [UNTIL_GONE]``, TOPICS a map of topic
+to ``[type, latched]``. It prints ``listening`` once its subscriptions exist."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 IDLE_S = 0.5  # once the publisher has gone: what is left is local, taken within this
 
 
-def main(topics_file: str, out_file: str) -> int:
+def main(topics_file: str, out_file: str, until_gone: str = "/clock") -> int:
     topics = json.loads(open(topics_file).read())
     rclpy.init()
     node = rclpy.create_node("mdcpp_test_listener")
@@ -36,7 +36,7 @@ def main(topics_file: str, out_file: str) -> int:
     seen = False
     while True:
         rclpy.spin_once(node, timeout_sec=0.05)
-        publishers = node.count_publishers("/clock")
+        publishers = node.count_publishers(until_gone)
         seen = seen or publishers > 0
         if seen and not publishers:
             break
@@ -53,4 +53,4 @@ def main(topics_file: str, out_file: str) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1], sys.argv[2]))
+    sys.exit(main(*sys.argv[1:]))

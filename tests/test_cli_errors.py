@@ -694,3 +694,26 @@ def test_ros2_wait_needs_ros2_and_speed_max_is_for_ros2_alone(capsys):
     assert e.value.code == 2
     assert "give a positive number (simulated seconds per wall second), or max" in (
         capsys.readouterr().err)
+
+
+def test_ros2_bodies_refused_before_the_run_saying_why(tmp_path, capsys):
+    """What a ROS 2 body cannot be is one line, exit 2, nothing written (none of it needs a
+    ROS 2 installation: the checks come first)."""
+    paper = str(ROOT / "scenarios" / "paper_fig3.yaml")
+    out = tmp_path / "o"
+    cases = [
+        (["--time-scale", "5"], "--time-scale is for ROS 2 robots: add --ros2-body"),
+        (["--ros2-body", "9=/robot_9"], "--ros2-body 9=...: the team has no robot 9"),
+        (["--ros2-body", "1=/a", "--ros2-body", "1=/b"], "each robot and each namespace once"),
+        (["--ros2-body", "2=/r", "--set", "grid.blocked=[[19, 0]]"],
+         "a ROS 2 robot drives straight, so its grid must have no blocked cells"),
+        (["--ros2-body", "2=/r", "--set", "events=[{t: 5, robot: 2, do: pause, until: 9}]"],
+         "--ros2-body 2=...: the kernel cannot pause a ROS 2 robot"),
+    ]
+    for args, why in cases:
+        assert main(["run", paper, "--out", str(out), "--quiet", *args]) == 2, args
+        assert why in capsys.readouterr().err, args
+        assert not out.exists()
+    with pytest.raises(SystemExit) as e:
+        main(["run", paper, "--ros2-body", "robot_1"])
+    assert e.value.code == 2 and "give K=NAMESPACE" in capsys.readouterr().err

@@ -79,6 +79,22 @@ def _speed(text: str) -> float:
     return _positive(text, "a positive number (simulated seconds per wall second), or max")
 
 
+def _ros2_body(text: str) -> tuple[int, str]:
+    """``--ros2-body K=NAMESPACE``: a robot id and a ROS namespace."""
+    robot, sep, ns = text.partition("=")
+    parts = ns.strip("/").split("/")
+    if not (sep and robot.isdigit() and ns.startswith("/")
+            and all(p and p.replace("_", "a").isalnum() for p in parts)):
+        raise argparse.ArgumentTypeError(f"{text!r}: give K=NAMESPACE, a robot id and a ROS "
+                                         f"namespace (e.g. 1=/robot_1)")
+    return int(robot), "/" + "/".join(parts)
+
+
+def _time_scale(text: str) -> float:
+    """``--time-scale``: a positive, finite factor of real time."""
+    return _positive(text, "a positive number (simulated seconds per wall second)")
+
+
 def _factor(text: str) -> float:
     """``--budget-factor``: a positive, finite factor of the run budget."""
     return _positive(text, "a positive number (the factor of the run budget)")
@@ -204,6 +220,14 @@ def build_parser() -> argparse.ArgumentParser:
                      help="with --live: start the clock once a Foxglove client has "
                           "subscribed, or after S seconds without one (default 60), with a "
                           "warning")
+    run.add_argument("--ros2-body", action="append", default=[], metavar="K=NAMESPACE",
+                     type=_ros2_body,
+                     help="robot K's body is the ROS 2 robot at NAMESPACE (goals on "
+                          "NAMESPACE/goal_pose, odometry on NAMESPACE/odom): the run's clock is "
+                          "then the wall's (needs the ros2 extra; docs/ros2.md)")
+    run.add_argument("--time-scale", type=_time_scale, metavar="X",
+                     help="with --ros2-body: simulated seconds per wall second (default 1; "
+                          "the robots' own --time-scale)")
     run.add_argument("--agents", choices=AGENTS, default="inprocess",
                      help="where the robots' agents run: in this process (default), in local "
                           "subprocesses, or in processes you start (docs/agents.md)")
@@ -294,6 +318,17 @@ def build_parser() -> argparse.ArgumentParser:
                                           "play, RViz 2 and Foxglove) from its records")
     bag.add_argument("run_dir", metavar="RUN_DIR", type=Path,
                      help="a folder mdcpp run wrote (trace.jsonl, result.json)")
+
+    robot = sub.add_parser("ros2-robot", help="a small kinematic ROS 2 robot, for --ros2-body "
+                                              "(docs/ros2.md)")
+    robot.add_argument("--namespace", required=True, metavar="NS",
+                       help="its ROS namespace: goals on NS/goal_pose, odometry on NS/odom")
+    robot.add_argument("--speed", type=_time_scale, default=1.0, metavar="V",
+                       help="metres per simulated second (default 1)")
+    robot.add_argument("--start", type=float, nargs=2, default=(0.0, 0.0), metavar=("X", "Y"),
+                       help="where it starts, in frame map (the scenario's start of its robot)")
+    robot.add_argument("--time-scale", type=_time_scale, default=1.0, metavar="X",
+                       help="simulated seconds per wall second, as the run's (default 1)")
 
     algorithms = sub.add_parser("algorithms", help="list the installed algorithms, with each "
                                                    "one's options and defaults")

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import textwrap
 from pathlib import Path
 
 from mdcpp_sim.errors import InputError
+from mdcpp_sim.kernel.ros2_body import RealRobots
 from mdcpp_sim.runner import Deployment, Live, Ros2, load, run
 from mdcpp_sim.runner.deployment import check_client, check_file
 from mdcpp_sim.runner.runs import check, map_line, say_on_stderr
@@ -21,7 +23,22 @@ RUNS_ROOT = Path("runs")  # where a run without --out gets a fresh folder
 def _deployment(args: argparse.Namespace) -> Deployment:
     return Deployment(agents=args.agents, listen=tuple(args.listen), run_id=args.run_id,
                       join_timeout_s=args.join_timeout, zenoh_config=args.zenoh_config,
-                      tls=args.tls, insecure=args.insecure)
+                      tls=args.tls, insecure=args.insecure, real=_real(args))
+
+
+def _real(args: argparse.Namespace) -> RealRobots | None:
+    """``--ros2-body`` and ``--time-scale`` (which means nothing without it: an error)."""
+    bodies = getattr(args, "ros2_body", [])
+    if not bodies:
+        if getattr(args, "time_scale", None) is not None:
+            raise InputError("--time-scale is for ROS 2 robots: add --ros2-body K=NAMESPACE")
+        return None
+    namespaces: dict[int, str] = {}
+    for robot, ns in bodies:
+        if robot in namespaces or ns in namespaces.values():
+            raise InputError(f"--ros2-body {robot}={ns}: each robot and each namespace once")
+        namespaces[robot] = ns
+    return RealRobots(namespaces, 1.0 if args.time_scale is None else args.time_scale)
 
 
 def _budget(args: argparse.Namespace) -> Budget | None:
@@ -212,6 +229,15 @@ def cmd_ros2_bag(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_ros2_robot(args: argparse.Namespace) -> int:
+    """``mdcpp ros2-robot``: a kinematic ROS 2 robot, until interrupted."""
+    from mdcpp_sim.deploy.ros2_robot import run_robot
+
+    if not all(math.isfinite(v) for v in args.start):
+        raise InputError(f"--start {args.start[0]} {args.start[1]}: give finite coordinates")
+    return run_robot(args.namespace, args.speed, tuple(args.start), args.time_scale)
+
+
 def cmd_algorithms(args: argparse.Namespace) -> int:
     """``mdcpp algorithms``: each installed algorithm, where it comes from, and its options."""
     from mdcpp_sim.scenario.algorithms import options, origin
@@ -250,5 +276,5 @@ def markdown(name: str, summary: str, rows: list) -> str:
 
 COMMANDS = {"run": cmd_run, "validate": cmd_validate, "study": cmd_study, "agent": cmd_agent,
             "certs": cmd_certs, "report": cmd_report, "mcap": cmd_mcap,
-            "ros2-bag": cmd_ros2_bag,
+            "ros2-bag": cmd_ros2_bag, "ros2-robot": cmd_ros2_robot,
             "algorithms": cmd_algorithms}

@@ -30,6 +30,7 @@ from mdcpp_sim.api.grid import Cell
 from mdcpp_sim.api.motion import LegPart
 from mdcpp_sim.api.paths import paths_of
 from mdcpp_sim.api.random_streams import RandomStreams
+from mdcpp_sim.api.robot import RobotSpec
 from mdcpp_sim.comm.bus import Bus
 from mdcpp_sim.comm.keys import new_run_id
 from mdcpp_sim.deploy.local_team import TeamFactory, local_team
@@ -45,10 +46,12 @@ from mdcpp_sim.deploy.records import (
     Trace,
 )
 from mdcpp_sim.deploy.stepping import Report, advance, no_rejections, task_info
-from mdcpp_sim.errors import BusError, RunError, WriteError
+from mdcpp_sim.errors import BusError, InputError, RunError, WriteError
 from mdcpp_sim.kernel.agent_events import EventCheck, Refused
 from mdcpp_sim.kernel.body import KernelBody
 from mdcpp_sim.kernel.lower_bound import blind_lower_bound, fluid_lower_bound
+from mdcpp_sim.kernel.pacing import Pacer
+from mdcpp_sim.kernel.ros2_body import RealRobots, Ros2Body, Ros2Link
 from mdcpp_sim.kernel.targets import make_targets
 from mdcpp_sim.kernel.team_events import TeamEvents
 from mdcpp_sim.kernel.world import TraceSink, World
@@ -81,13 +84,15 @@ class Simulation(AbstractContextManager):
 
     ``team`` says where the agents run (default
     :func:`~mdcpp_sim.deploy.local_team.local_team`); it is called once the bus
-    is open, with this simulation. If construction fails, whatever it opened is closed before
-    the error propagates; after construction, :meth:`close` (or leaving a ``with`` block, or
-    :meth:`run`) closes the team and the bus.
+    is open, with this simulation. ``real``: the robots whose bodies are ROS 2 robots
+    (:mod:`mdcpp_sim.kernel.ros2_body`); the clock then runs in real time. If construction
+    fails, whatever it opened is closed before the error propagates; after construction,
+    :meth:`close` (or leaving a ``with`` block, or :meth:`run`) closes the team and the bus.
     """
 
     def __init__(self, scenario: Scenario, trace: TraceSink | None = None,
-                 run_id: str | None = None, team: TeamFactory = local_team) -> None:
+                 run_id: str | None = None, team: TeamFactory = local_team,
+                 real: RealRobots | None = None) -> None:
         t0 = time.perf_counter()
         self.scenario = scenario
         self.run_id = run_id or new_run_id()
@@ -103,12 +108,10 @@ class Simulation(AbstractContextManager):
         self.world = World(self.grid, self.targets, scenario.limits.handover_bound_s, trace,
                            self.reporter, self.view)
         jitter = scenario.robots.jitter
+        self.real = real
+        self.link = None if real is None else self._real_robots(real)
         self.bodies = {
-            s.id: KernelBody(self.env, s, self.world, s.start, jitter,
-                             self.streams.get(f"jitter/{s.id}/transit"),
-                             self.streams.get(f"jitter/{s.id}/in_cell"),
-                             self.streams.get(f"jitter/{s.id}/reposition"))
-            for s in self.task.team
+            s.id: self._body(s, jitter) for s in self.task.team
         }
         self.failures: list[dict[str, Any]] = []
         self.ending: tuple[float, str | None] | None = None
@@ -127,6 +130,10 @@ class Simulation(AbstractContextManager):
             body.on_part = self._part_listener(robot_id)
         bodies, ids = self.bodies, sorted(self.bodies)
         with ExitStack() as opening:  # if the team cannot be made, the bus is closed
+            if self.link is not None:
+                opening.callback(self.link.close)
+                self.link.wait_for_odometry({r: self.bodies[r].position()
+                                             for r in self.link.namespaces}, self.grid.cell / 2)
             self.bus = Bus(self.env, scenario.comm, self.streams, self.run_id,
                            lambda robot_id: bodies[robot_id].position(), ids, self._on_due,
                            walls=(paths_of(self.grid).line_free  # docs/bus.md, "The router"
@@ -149,6 +156,34 @@ class Simulation(AbstractContextManager):
     def close(self) -> None:
         """Close the team, then the bus and its zenoh session (idempotent)."""
         self._resources.close()
+
+    def _body(self, s: RobotSpec, jitter: float) -> KernelBody:
+        """Robot ``s``'s body: the kernel's, or a ROS 2 robot's."""
+        streams = (self.streams.get(f"jitter/{s.id}/transit"),
+                   self.streams.get(f"jitter/{s.id}/in_cell"),
+                   self.streams.get(f"jitter/{s.id}/reposition"))
+        if self.link is not None and s.id in self.link.namespaces:
+            return Ros2Body(self.env, s, self.world, s.start, 0.0, *streams, link=self.link,
+                            fail=self.fail)
+        return KernelBody(self.env, s, self.world, s.start, jitter, *streams)
+
+    def _real_robots(self, real: RealRobots) -> Ros2Link:
+        """The scenario checked for ROS 2 bodies, and the kernel's node for them."""
+        team = {s.id for s in self.task.team}
+        if not set(real.namespaces) <= team:
+            stranger = min(set(real.namespaces) - team)
+            raise InputError(f"--ros2-body {stranger}=...: the team has no robot {stranger}")
+        if self.grid.blocked:
+            raise InputError("--ros2-body: a ROS 2 robot drives straight, so its grid must "
+                             "have no blocked cells")
+        for e in self.scenario.events:
+            if e.robot in real.namespaces and e.do in ("pause", "slow", "join"):
+                raise InputError(f"--ros2-body {e.robot}=...: the kernel cannot {e.do} a ROS 2 "
+                                 f"robot (events: {e.do} at t={e.t:g} s)")
+        if not real.time_scale > 0 or math.isinf(real.time_scale):
+            raise InputError(f"--time-scale {real.time_scale}: give a positive number")
+        origin = tuple(self.scenario.grid.origin or (0.0, 0.0))
+        return Ros2Link(real.namespaces, origin)
 
     # --- what the hosts are told ------------------------------------------------------------
 
@@ -282,6 +317,7 @@ class Simulation(AbstractContextManager):
         covered, n_cells = world.covered, self.grid.n_cells  # all covered: len(covered) == n
         team_step, team_failures, apply = self.team.step, self.team.failures, self._apply
         settle, inf = self.bus.settle, math.inf
+        pacer = None if self.real is None else Pacer(self.real.time_scale)
         while len(covered) != n_cells:
             t = env.now if pending else min(peek(), min(next_at.values(), default=inf),
                                             events.next_t)
@@ -292,6 +328,9 @@ class Simulation(AbstractContextManager):
                 env.run(until=limit)
                 return f"time limit of {limit:g} s reached"
             if t > env.now:
+                if pacer is not None:  # real robots: the clock is the wall's
+                    for _ in pacer.ticks(t):
+                        pass
                 advance(env, t)  # t is at most the kernel's next event
             while peek() <= t:
                 step_env()

@@ -4,7 +4,7 @@
 the kernel calls it with each event as the run goes (the one place where anything watches a run,
 ``Simulation(trace=...)``). Before it lets an event of the kernel's clock through (a leg part
 starting, a cell covered, a robot lost) it waits until the wall clock has caught up with that
-simulated time at ``speed`` times real time (:class:`~mdcpp_sim.output.pacing.Pacer`), then
+simulated time at ``speed`` times real time (:class:`~mdcpp_sim.kernel.pacing.Pacer`), then
 publishes the event's messages, the same channels as ``run.mcap``
 (:class:`~mdcpp_sim.output.viz.RunPublisher`), on Foxglove's WebSocket server
 (``foxglove-sdk``). While it waits it moves the robots along their leg parts about ten times a
@@ -27,7 +27,7 @@ from collections.abc import Callable
 from typing import Any
 
 from mdcpp_sim.errors import SetupError
-from mdcpp_sim.output.pacing import Pacer
+from mdcpp_sim.kernel.pacing import Pacer
 from mdcpp_sim.output.replay import Replay
 from mdcpp_sim.output.viz import RunPublisher, RunSetup, ns, require_sdk
 

@@ -23,8 +23,8 @@ from collections.abc import Callable
 from typing import Any
 
 from mdcpp_sim.errors import InputError, SetupError
+from mdcpp_sim.kernel.pacing import Pacer
 from mdcpp_sim.output import ros2_msgs as msgs
-from mdcpp_sim.output.pacing import Pacer
 from mdcpp_sim.output.replay import Replay
 from mdcpp_sim.output.ros2_scene import NODE, Qos, Ros2Scene, SceneSetup, topics
 

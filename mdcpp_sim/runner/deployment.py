@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Literal
 
 from mdcpp_sim.errors import InputError
+from mdcpp_sim.kernel.ros2_body import RealRobots
 from mdcpp_sim.scenario import Scenario, ZenohConfig
 
 Say = Callable[[str], None]
@@ -26,7 +27,8 @@ AGENTS = ("inprocess", "spawn", "external")
 
 @dataclass(frozen=True)
 class Deployment:
-    """Where the agents run, and the zenoh settings of this deployment (``docs/agents.md``)."""
+    """Where the agents run, and the zenoh settings of this deployment (``docs/agents.md``);
+    and which robots' bodies are ROS 2 robots (``docs/ros2.md``, "ROS 2 robots")."""
 
     agents: Literal["inprocess", "spawn", "external"] = "inprocess"
     listen: tuple[str, ...] = ()  # endpoints the kernel listens on (comm.zenoh.listen)
@@ -35,6 +37,7 @@ class Deployment:
     zenoh_config: str | None = None  # a zenoh JSON5 file (comm.zenoh.config_file)
     tls: str | None = None  # secure LAN mode: a folder made by mdcpp certs (comm.zenoh.tls)
     insecure: bool = False  # agents in processes, in plain: the user's explicit choice
+    real: RealRobots | None = None  # robots whose bodies are ROS 2 robots (--ros2-body)
 
     def __post_init__(self) -> None:
         if self.agents not in AGENTS:

@@ -284,7 +284,7 @@ def _run(sc: Scenario, deployment: Deployment, out: Path | None, made: list[Path
     try:
         sim = Simulation(sc, trace=watch, run_id=deployment.run_id,
                          team=team_factory(deployment, sc, scenario_file, out or Path("."),
-                                           say))
+                                           say), real=deployment.real)
         with contextlib.ExitStack() as opening:
             opening.callback(sim.close)
             views = open_views(sc, sim.targets, out, asked, say)

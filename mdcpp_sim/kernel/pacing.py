@@ -1,11 +1,11 @@
-"""Simulated time paced to the wall clock, for the views that show a run as it goes
-(``--live``, ``--ros2``).
+"""Simulated time paced to the wall clock: for a run whose robots are real (ROS 2 bodies,
+``--time-scale``) and for the views that show a run as it goes (``--live``, ``--ros2``).
 
-A view calls :meth:`Pacer.ticks` before it lets a kernel event at simulated time ``t`` through:
-it sleeps until the wall clock has reached ``t`` at ``speed`` times real time, and every
-:data:`TICK_S` wall seconds meanwhile it hands the view the simulated time reached, so that the
-view moves its robots and its clock between events. Pacing only delays: the kernel steps the
-same events in the same order, and agents never see the wall clock.
+The kernel, or a view, calls :meth:`Pacer.ticks` before it lets events at simulated time ``t``
+happen: it sleeps until the wall clock has reached ``t`` at ``speed`` times real time, and every
+:data:`TICK_S` wall seconds meanwhile it hands the caller the simulated time reached, so that a
+view moves its robots and its clock between events. A view's pacing only delays: the kernel
+steps the same events in the same order, and agents never see the wall clock.
 """
 
 from __future__ import annotations
