@@ -61,6 +61,8 @@ def reference(tmp_path: Path, name: str, *args: str) -> bytes:
     # defaults chosen from the scenario (failures: reclaim, idle: rendezvous), not deployment
     ("4", ["--set", "algorithm={name: mdcpp}", "--set", "comm.range=120",
            "--set", "events=[{t: 800, robot: 2, do: fail}]"]),
+    # a paused robot stands still: a part of speed 0 reaches its host like any other
+    ("5", ["--set", "events=[{t: 300, robot: 2, do: pause, until: 600}]"]),
 ])
 def test_spawned_agents_give_the_in_process_result(seed, extra, tmp_path):
     inproc = reference(tmp_path, "in", "--seed", seed, *LOSSY, *extra)

@@ -68,12 +68,13 @@ def robots(processes: list, env: dict[str, str], scale: float, start=(0.0, 0.0))
         assert p.stdout.readline().startswith(f"ros2 robot /robot_{k}: at")
 
 
-def run(tmp_path: Path, env: dict[str, str], scale: float) -> subprocess.Popen:
+def run(tmp_path: Path, env: dict[str, str], scale: float, agents: str = "inprocess"
+        ) -> subprocess.Popen:
     path = tmp_path / "s.yaml"
     path.write_text(yaml.safe_dump(SCENARIO))
     return mdcpp("run", str(path), "--out", str(tmp_path / "run"), "--no-figures",
                  "--no-report", "--quiet", "--ros2-body", "1=/robot_1", "--ros2-body",
-                 "2=/robot_2", "--time-scale", str(scale), env=env)
+                 "2=/robot_2", "--time-scale", str(scale), "--agents", agents, env=env)
 
 
 def trace(tmp_path: Path) -> list[dict]:
@@ -84,8 +85,10 @@ def centre(cell: list[int]) -> tuple[float, float]:
     return ((cell[0] + 0.5) * CELL, (cell[1] + 0.5) * CELL)
 
 
+@pytest.mark.parametrize("agents", ["inprocess", "spawn"])
 def test_a_team_of_ros2_robots_covers_every_cell_once_where_their_odometry_went(
-        tmp_path, ros_env, processes):
+        tmp_path, ros_env, processes, agents):
+    """The same agents, in the kernel's process or in their own, drive ROS 2 robots."""
     spec = tmp_path / "topics.json"
     spec.write_text(json.dumps({f"/robot_{k}/odom": ["nav_msgs/msg/Odometry", False]
                                 for k in (1, 2)}))
@@ -95,7 +98,7 @@ def test_a_team_of_ros2_robots_covers_every_cell_once_where_their_odometry_went(
     processes.append(listener)
     assert listener.stdout.readline().strip() == "listening"
     robots(processes, ros_env, scale=20.0)
-    r = run(tmp_path, ros_env, scale=20.0)
+    r = run(tmp_path, ros_env, scale=20.0, agents=agents)
     assert r.wait(timeout=HANG_GUARD_S) == 0, r.stderr.read()
     result = json.loads((tmp_path / "run" / "result.json").read_text())
     assert result["completed"] and result["invariants"]["double_covered_cells"] == 0

@@ -172,7 +172,7 @@ def read_input(item: object) -> Input | None:
     if kind == PartStarted.KIND and len(args) == 6:
         mode, start, end, speed, duration, t0 = args
         if (isinstance(mode, str) and is_point(start) and is_point(end)
-                and is_num(speed) and math.isfinite(speed) and speed > 0
+                and is_num(speed) and math.isfinite(speed) and speed >= 0
                 and is_time(duration) and is_time(t0)):
             return PartStarted(LegPart(mode, (start[0], start[1]), (end[0], end[1]), speed,
                                        duration), t0)
