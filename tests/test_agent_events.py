@@ -141,7 +141,8 @@ def run(tamper: Callable[[Simulation], LocalTeam] | None
     return result, trace, sim
 
 
-@pytest.mark.parametrize("remote", [False, True], ids=["inprocess", "wire"])
+@pytest.mark.parametrize("remote", [False, pytest.param(True, marks=pytest.mark.slow)],
+                         ids=["inprocess", "wire"])
 def test_forged_trace_events_change_nothing_but_the_count(remote):
     plain, plain_trace, _ = run(None)
     teams: list[ForgingTeam] = []
@@ -161,7 +162,8 @@ IMPOSSIBLE = [Owned(((0, 20),), ()), Cover((20, 0)), Cover((2**62, 0)), Move((-1
 points outside the grid (the host would have refused the call; these came past it)."""
 
 
-@pytest.mark.parametrize("remote", [False, True], ids=["inprocess", "wire"])
+@pytest.mark.parametrize("remote", [False, pytest.param(True, marks=pytest.mark.slow)],
+                         ids=["inprocess", "wire"])
 def test_impossible_commands_are_refused_and_counted_and_change_nothing(remote):
     plain, plain_trace, _ = run(None)
     teams: list[ForgingTeam] = []

@@ -119,6 +119,7 @@ class SlowInbox:
         return held.pop(random.randrange(len(held)))
 
 
+@pytest.mark.slow
 def test_results_do_not_depend_on_zenoh_thread_timing(tmp_path, capsys, monkeypatch):
     lossy = ["--set", "comm.loss={model: bernoulli, p: 0.2}",
              "--set", "comm.latency={model: exponential, min: 0.01, mean: 0.1}"]

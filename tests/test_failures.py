@@ -225,6 +225,7 @@ def test_one_robot_fails_at_900_s_and_the_others_cover_its_cells_once():
     assert result["algorithm"]["hand_backs"] == [] and result["invariants"]["double_covered"] == []
 
 
+@pytest.mark.slow
 def test_the_coverage_figure_frames_the_reclaimed_cells(tmp_path):
     data = paper([{"t": 900, "robot": 3, "do": "fail"}], failures="reclaim")
     (tmp_path / "s.yaml").write_text(yaml.safe_dump(data))
@@ -299,6 +300,7 @@ def test_a_blackout_of_one_robot_is_handled_as_a_pause():
     assert silent and max(silent) < 400 + 30 + 60  # the leg under way then may be long
 
 
+@pytest.mark.slow
 def test_a_short_pause_is_not_a_failure():
     result, trace = run(paper([{"t": 400, "robot": 2, "do": "pause", "until": 440}],
                               failures="reclaim"))
@@ -392,6 +394,7 @@ def test_asking_for_witnesses_costs_beacons_not_cells_in_full_range():
         plain["messages"]["by_kind"]["alive"]["sent"] + 300)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algorithm", [{"protocol": "pairwise"}, {"max_hops": 1}])
 def test_reclaim_works_under_either_protocol_and_one_hop_rounds(algorithm):
     result, trace = run(paper([{"t": 900, "robot": 3, "do": "fail"}], failures="reclaim",
@@ -514,6 +517,7 @@ def test_a_silent_robots_claims_are_dormant_until_it_is_heard_again(released_at,
     assert ledger.violations == violations
 
 
+@pytest.mark.slow
 def test_a_joiner_with_beacons_on_is_heard_and_covers_cells():
     data = paper([{"t": 1500, "robot": 5, "do": "join", "start": [0.0, 0.0]}],
                  failures="reclaim")

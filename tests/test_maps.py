@@ -382,6 +382,7 @@ def test_swap_until_stable_on_a_map_brute_force():
     assert [len(p) for p in out] == [20, 20, 20]
 
 
+@pytest.mark.slow
 def test_walls_block_the_radio_and_are_counted():
     sc = load_scenario(ROOT / "scenarios" / "maps_office.yaml",
                        ["comm.walls=block", "comm.range=100"])

@@ -102,6 +102,7 @@ def test_another_algorithms_options_are_named_as_such(tmp_path, capsys):
                  "sweeping"]) == 0
 
 
+@pytest.mark.slow
 def test_a_third_party_plugin_registers_through_its_entry_point(tmp_path):
     """A package the project knows nothing of, found on the path with its metadata: listed by
     ``mdcpp algorithms``, validated by its own model, run to the end."""

@@ -132,6 +132,7 @@ def test_force_replaces_a_bag_with_the_run_and_keeps_other_files(tmp_path):
     assert (out / "result.json").exists() and (out / "ros2_bag" / "notes.txt").exists()
 
 
+@pytest.mark.slow
 def test_run_ros2_bag_writes_the_bag_of_the_run(tmp_path, paper_run):
     out = tmp_path / "run"
     code, err = run_cli(["run", str(Path(__file__).resolve().parents[1] / "scenarios"
@@ -170,6 +171,7 @@ def test_a_bag_folder_that_is_not_a_bag_is_refused_and_kept(paper_run, tmp_path)
     assert (run_dir / "ros2_bag").is_symlink() and not (run_dir / "ros2_bag.part").exists()
 
 
+@pytest.mark.slow
 def test_links_are_the_pairs_in_range(tmp_path):
     """At 80 m, every second's links are the pairs of robots within 80 m of each other, from the
     spheres' own positions; the last ones from where the trace leaves the robots."""

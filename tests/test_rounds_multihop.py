@@ -378,6 +378,7 @@ def full_mesh(n: int, **algorithm: Any) -> tuple[dict, list[dict]]:
     return run(data)
 
 
+@pytest.mark.slow
 def test_robots_that_all_hear_each_other_relay_little_and_route_directly():
     """Twelve robots in one another's range: with relaying flood every free robot passes each
     discover on and most round messages go the tree's way (leader, trigger, member); pruned,
