@@ -4,7 +4,8 @@ publishers of ``/clock`` (or of the topic given third) have come and all gone; t
 them to a msgpack file, ``{topic: [cdr bytes, ...]}``, for the test to decode with ``rosbags``.
 
 Usage: ``python ros2_listener.py TOPICS.json OUT.msgpack [UNTIL_GONE]``, TOPICS a map of topic
-to ``[type, latched]``. It prints ``listening`` once its subscriptions exist."""
+to ``[type, latched]``. It prints ``listening`` once its subscriptions exist, and ``heard
+TOPIC`` at a topic's first message."""
 
 from __future__ import annotations
 
@@ -19,6 +20,15 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 IDLE_S = 0.5  # once the publisher has gone: what is left is local, taken within this
 
 
+def _keep(topic: str, kept: list[bytes]):  # noqa: ANN202
+    """A callback keeping each message of ``topic``; it prints ``heard TOPIC`` at the first."""
+    def keep(message: bytes) -> None:
+        if not kept:
+            print(f"heard {topic}", flush=True)
+        kept.append(message)
+    return keep
+
+
 def main(topics_file: str, out_file: str, until_gone: str = "/clock") -> int:
     topics = json.loads(open(topics_file).read())
     rclpy.init()
@@ -31,7 +41,7 @@ def main(topics_file: str, out_file: str, until_gone: str = "/clock") -> int:
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
                                      else DurabilityPolicy.VOLATILE))
-        node.create_subscription(cls, topic, got[topic].append, qos, raw=True)
+        node.create_subscription(cls, topic, _keep(topic, got[topic]), qos, raw=True)
     print("listening", flush=True)
     seen = False
     while True:

@@ -98,6 +98,9 @@ def test_a_team_of_ros2_robots_covers_every_cell_once_where_their_odometry_went(
     processes.append(listener)
     assert listener.stdout.readline().strip() == "listening"
     robots(processes, ros_env, scale=20.0)
+    # the run starts once the listener hears both robots (they publish as they stand)
+    assert sorted(listener.stdout.readline().strip() for _ in range(2)) == [
+        "heard /robot_1/odom", "heard /robot_2/odom"]
     r = run(tmp_path, ros_env, scale=20.0, agents=agents)
     assert r.wait(timeout=HANG_GUARD_S) == 0, r.stderr.read()
     result = json.loads((tmp_path / "run" / "result.json").read_text())

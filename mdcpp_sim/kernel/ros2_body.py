@@ -173,28 +173,46 @@ class Ros2Body(KernelBody):
 
     def _drive(self, goal: Point, at_goal: str) -> Generator[simpy.Event, Any, None]:
         """Send ``goal`` and follow the odometry until the robot is there (a last part of no
-        length, mode ``at_goal``, says so to the trace and the agent's host), or has failed."""
+        length, mode ``at_goal``, says so to the trace and the agent's host), or has failed;
+        the robot is busy all the while."""
         self.link.send_goal(self.id, goal)
-        while self.alive:
-            yield self.env.timeout(POLL_S)
-            self.link.spin()
-            if not self.alive:
-                return
-            if self.link.silent_for(self.id) > SILENT_S:
-                self._fail(self.id, f"its ROS 2 robot {self.link.namespaces[self.id]} sent no "
-                                    f"odometry for {SILENT_S:g} s")
-                return
-            where, _ = self.link.odometry[self.id]
-            if where != self._pos:
-                self._step(TRANSIT, where)
-                self.busy_time += POLL_S
-            if distance(self._pos, goal) <= AT_GOAL_M:
-                self._step(at_goal, self._pos)
-                return
+        started = changed = self.env.now
+        try:
+            while self.alive:
+                yield self.env.timeout(POLL_S)
+                self.link.spin()
+                if not self.alive:
+                    return
+                if self.link.silent_for(self.id) > SILENT_S:
+                    self._fail(self.id, f"its ROS 2 robot {self.link.namespaces[self.id]} sent "
+                                        f"no odometry for {SILENT_S:g} s")
+                    return
+                where, _ = self.link.odometry[self.id]
+                if where != self._pos:
+                    self._moved(where, goal, self.env.now - changed)
+                    changed = self.env.now
+                if distance(where, goal) <= AT_GOAL_M:
+                    self._tell(LegPart(at_goal, where, where, 0.0, 0.0))
+                    return
+        finally:
+            self.busy_time += self.env.now - started
 
-    def _step(self, mode: str, where: Point) -> None:
-        """The robot is at ``where`` now: a part of no duration from where it was (a ``move``
-        event; the agent's host mirrors it)."""
-        part = LegPart(mode, self._pos, where, 0.0, 0.0)
-        self._start(part)
-        self._finish(part)
+    def _moved(self, where: Point, goal: Point, since: float) -> None:
+        """The odometry puts the robot at ``where`` now, ``since`` seconds after it last moved:
+        its position and distance, and for the trace and the agent's host a part on from there
+        as it went meanwhile (towards ``goal``, not past it), which the next change replaces."""
+        step = distance(self._pos, where)
+        self.distance += step
+        left = distance(where, goal)
+        ahead = min(step, left)
+        end = where if ahead <= 0 else (where[0] + (goal[0] - where[0]) * ahead / left,
+                                        where[1] + (goal[1] - where[1]) * ahead / left)
+        self._pos = where
+        self.waypoints.append((self.env.now, where))
+        self._tell(LegPart(TRANSIT, where, end, step / since, since))
+
+    def _tell(self, part: LegPart) -> None:
+        """A part for the trace and the agent's host (the body's position is the odometry's)."""
+        if self.on_part is not None:
+            self.on_part(part, self.env.now)
+        self._emit(part)

@@ -68,11 +68,6 @@ class Ros2View:
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
 
-        self._profile = lambda q: QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=q.depth,
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=(DurabilityPolicy.TRANSIENT_LOCAL if q.latched
-                        else DurabilityPolicy.VOLATILE))
         self._context = rclpy.Context()
         try:
             # the run's own handlers stay: Ctrl-C interrupts the run as without --ros2
@@ -81,25 +76,22 @@ class Ros2View:
         except Exception as e:  # rclpy's own errors (a bad ROS_DOMAIN_ID, no middleware)
             self._context.try_shutdown()
             raise SetupError(f"--ros2: cannot start a ROS 2 node: {e}") from None
-        self._publishers: dict[str, Any] = {}
+        self._publishers = {  # declared now: subscribers match before the first message
+            topic: self.node.create_publisher(_message_class(msgtype), topic, QoSProfile(
+                history=HistoryPolicy.KEEP_LAST, depth=qos.depth,
+                reliability=ReliabilityPolicy.RELIABLE,
+                durability=(DurabilityPolicy.TRANSIENT_LOCAL if qos.latched
+                            else DurabilityPolicy.VOLATILE)))
+            for topic, (msgtype, qos) in topics(setup.start).items()}
         self.scene = Ros2Scene(setup, self._put)
-        for topic, (msgtype, qos) in topics(setup.start).items():  # now: subscribers match
-            self._publisher(topic, msgtype, qos)  # before the run's first message
         self._pacer = None if speed is None else Pacer(speed)
         self._wait, self._say = wait, say
         self._started = False
 
-    def _publisher(self, topic: str, msgtype: str, qos: Qos) -> Any:
-        pub = self._publishers.get(topic)
-        if pub is None:
-            pub = self._publishers[topic] = self.node.create_publisher(
-                _message_class(msgtype), topic, self._profile(qos))
-        return pub
-
     def _put(self, topic: str, msgtype: str, t: float, message: dict, qos: Qos) -> None:
         """One message (a :data:`~mdcpp_sim.output.ros2_scene.Sink`), published as the CDR
         bytes a bag stores."""
-        self._publisher(topic, msgtype, qos).publish(msgs.encoder(msgtype)(message))
+        self._publishers[topic].publish(msgs.encoder(msgtype)(message))
 
     def __call__(self, event: dict[str, Any]) -> None:
         if not self._started:
