@@ -159,3 +159,21 @@ def test_a_robot_that_is_not_where_the_scenario_starts_it_is_a_setup_error(
     assert "--ros2-body 1=/robot_1: its odometry puts it at (7, 3), but robot 1 starts at " \
            "(0, 0) in frame map: start the robot there" in err
     assert "Traceback" not in err
+
+
+def test_odometry_far_off_the_field_or_not_a_number_is_not_heard(tmp_path, ros_env, processes):
+    """A third node floods robot 2's odometry topic with positions that are no robot's: the run
+    goes on from the robot's own, and its records stay finite."""
+    robots(processes, ros_env, scale=20.0)
+    forger = subprocess.Popen([sys.executable, str(ROOT / "tests" / "ros2_forger.py"),
+                               "/robot_2/odom"], env=ros_env, stdout=subprocess.PIPE, text=True)
+    processes.append(forger)
+    assert forger.stdout.readline().strip() == "forging"
+    r = run(tmp_path, ros_env, scale=20.0)
+    assert r.wait(timeout=HANG_GUARD_S) == 0, r.stderr.read()
+    result = json.loads((tmp_path / "run" / "result.json").read_text())
+    assert result["completed"] and result["failures"] == []
+    assert all(0 < rb["distance_m"] < 1e4 for rb in result["robots"])
+    for e in trace(tmp_path):
+        if e["type"] == "move":
+            assert all(-CELL <= v <= 5 * CELL for v in e["from"] + e["to"]), e

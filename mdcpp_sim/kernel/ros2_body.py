@@ -49,6 +49,9 @@ SILENT_S = 2.0
 """Wall seconds without odometry after which a ROS 2 robot has failed."""
 ODOMETRY_WAIT_S = 30.0
 """Wall seconds a run waits for every ROS 2 robot's first odometry."""
+OFF_FIELD_CELLS = 1.0
+"""Odometry more than this many cells outside the field is not a robot's position: it is not
+heard (a robot that sends only such is silent, and fails)."""
 SPIN_MOST = 1000
 """The most messages one :meth:`Ros2Link.spin` takes."""
 AT_GOAL_M = 1e-6
@@ -59,7 +62,8 @@ class Ros2Link:
     """The kernel's node for its ROS 2 bodies (``mdcpp_bodies``): for each robot, a goal
     publisher and its latest odometry (in the grid's frame), taken when :meth:`spin` is called."""
 
-    def __init__(self, namespaces: Mapping[int, str], origin: tuple[float, float]) -> None:
+    def __init__(self, namespaces: Mapping[int, str], origin: tuple[float, float],
+                 size: tuple[float, float], cell: float) -> None:
         try:
             import rclpy
             from geometry_msgs.msg import PoseStamped
@@ -72,7 +76,7 @@ class Ros2Link:
                              f"mdcpp-sim's ros2 extra (pip install -e '.[ros2]')") from None
         self._pose_cls = PoseStamped
         self.namespaces = dict(namespaces)
-        self.origin = origin
+        self.origin, self.size, self.cell = origin, size, cell
         self._context = rclpy.Context()
         rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("mdcpp_bodies", context=self._context)
@@ -92,9 +96,15 @@ class Ros2Link:
             self._heard_count += 1
             p = msg.pose.pose.position
             where = (p.x - self.origin[0], p.y - self.origin[1])
-            if math.isfinite(where[0]) and math.isfinite(where[1]):  # a robot's word, checked
+            if self._on_field(where):  # a robot's word, checked: else it is not heard
                 self.odometry[robot_id] = (where, time.monotonic())
         return heard
+
+    def _on_field(self, p: Point) -> bool:
+        """Whether ``p`` (grid frame) is within :data:`OFF_FIELD_CELLS` cells of the field."""
+        (w, h), m = self.size, OFF_FIELD_CELLS * self.cell
+        return (math.isfinite(p[0]) and math.isfinite(p[1])
+                and -m <= p[0] <= w + m and -m <= p[1] <= h + m)
 
     def spin(self) -> None:
         """Take the messages that have arrived (without waiting): one callback a call of the

@@ -183,7 +183,8 @@ class Simulation(AbstractContextManager):
         if not real.time_scale > 0 or math.isinf(real.time_scale):
             raise InputError(f"--time-scale {real.time_scale}: give a positive number")
         origin = tuple(self.scenario.grid.origin or (0.0, 0.0))
-        return Ros2Link(real.namespaces, origin)
+        g = self.grid
+        return Ros2Link(real.namespaces, origin, (g.nx * g.cell, g.ny * g.cell), g.cell)
 
     # --- what the hosts are told ------------------------------------------------------------
 
