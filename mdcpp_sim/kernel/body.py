@@ -221,6 +221,10 @@ class KernelBody:
         yield from self._run(part)
         if not self.alive:  # it failed: the body stops where it is, covering nothing
             return None
+        return self._covered(cell, targets)
+
+    def _covered(self, cell: Cell, targets: bool) -> CoverResult:
+        """The leg's in-cell part has ended now: the cell is covered, and counted."""
         now = self.env.now
         self.world.cover(self.id, cell, now)
         self.cells_covered += 1

@@ -171,11 +171,7 @@ class Ros2Body(KernelBody):
         yield from self._drive(self.world.grid.centroid(cell), INTERACT if targets else DETECT)
         if not self.alive:
             return None
-        now = self.env.now
-        self.world.cover(self.id, cell, now)
-        self.cells_covered += 1
-        self.target_cells_covered += int(targets)
-        return CoverResult(cell=cell, targets=targets, t=now)
+        return self._covered(cell, targets)
 
     def _reposition(self, point: Point) -> Generator[simpy.Event, Any, float]:
         yield from self._drive(point, TRANSIT)
