@@ -412,6 +412,71 @@ def test_a_team_of_two_survives_the_failure_of_one():
     assert reclaimed_of(trace, 2) == owners_at(trace, 2, 900.0)
 
 
+def pair(seed: int, events: list[dict[str, Any]], **algorithm: Any) -> dict[str, Any]:
+    """Two robots starting side by side on 4 x 4 cells of 5 m, with ``failures: reclaim``."""
+    return {"name": "pair", "seed": seed, "grid": {"nx": 4, "ny": 4, "cell": 5.0},
+            "targets": {"cells": [[0, 0], [3, 3]]},
+            "robots": {"start": [0.0, 0.0], "jitter": 0.0, "team": [
+                {"id": 1, "alpha": 1.0, "v_max": 3.0, "v_det": 1.0, "v_int": 0.10},
+                {"id": 2, "alpha": 1.0, "v_max": 2.0, "v_det": 0.8, "v_int": 0.12}]},
+            "algorithm": {"name": "mdcpp", "failures": "reclaim", **algorithm},
+            "events": events}
+
+
+def check_survivor_covers_all_once(result: dict[str, Any], trace: list[dict[str, Any]],
+                                   survivor: int, dead: list[int], t: float) -> list[dict]:
+    """Every cell once, the dead robots' cells left at ``t`` reclaimed and covered by the
+    survivor, on the documented evidence; returns the ``presumed`` events."""
+    assert result["completed"] and result["cells_covered"] == 16
+    assert result["invariants"] == {"double_covered_cells": 0, "ownership_violations": 0,
+                                    "double_covered": []}
+    covered = [tuple(e["cell"]) for e in trace if e["type"] == "covered"]
+    assert len(covered) == len(set(covered)) == 16
+    presumed = [e for e in trace if e["type"] == "presumed"]
+    assert sorted((e["robot"], e["dead"]) for e in presumed) == [(survivor, d) for d in dead]
+    by = {tuple(e["cell"]): e["robot"] for e in trace if e["type"] == "covered"}
+    for d in dead:
+        assert reclaimed_of(trace, d) >= owners_at(trace, d, t)
+        assert all(by[c] == survivor for c in reclaimed_of(trace, d))
+    for e in presumed:  # within reach, or beyond it once alone: silent ALONE x presume_s
+        if e.get("alone"):
+            assert e["farthest"] > e["reach"] and e["t"] >= e["last_heard_t"] + ALONE * 60.0
+        else:
+            assert e["farthest"] <= e["reach"] and "alone" not in e
+    return presumed
+
+
+@pytest.mark.parametrize("unreported", [1, "unlimited"])
+def test_a_pair_whose_second_fails_early_completes(unreported):
+    """The two start side by side; robot 2 fails before robot 1 has heard it from farther than
+    a few metres, so robot 1's reach (grown only by hearing someone) can never cover where it
+    could be: it presumes it once alone on the evidence it has (silent ``ALONE x presume_s``,
+    at its last position), and reclaims. Failing later, robot 2 is presumed within reach.
+    These runs went on to the time limit, the survivor never presuming."""
+    alone = set()
+    for seed in (1, 2):
+        for t in (1, 5, 13, 20, 30):
+            result, trace = run(pair(seed, [{"t": t, "robot": 2, "do": "fail"}],
+                                     unreported_cells=unreported))
+            presumed = check_survivor_covers_all_once(result, trace, 1, [2], t)
+            assert reclaimed_of(trace, 2), (seed, t)
+            alone |= {t for e in presumed if e.get("alone")}
+            evidence = result["algorithm"]["presumptions"][0]["evidence"]
+            assert evidence.get("alone", False) == bool(presumed[0].get("alone")), (seed, t)
+    assert alone == {1, 5, 13}  # later, robot 1 had heard robot 2 far enough off
+
+
+def test_the_last_of_three_whose_teammates_fail_early_completes():
+    """The same with a third robot failing too: the survivor hears nobody, so it presumes
+    nobody until alone on the evidence it has; then both, beyond its short reach."""
+    data = pair(1, [{"t": 5, "robot": 2, "do": "fail"}, {"t": 5, "robot": 3, "do": "fail"}])
+    data["robots"]["team"].append({"id": 3, "alpha": 1.0, "v_max": 2.5, "v_det": 0.9,
+                                   "v_int": 0.11})
+    result, trace = run(data)
+    presumed = check_survivor_covers_all_once(result, trace, 1, [2, 3], 5.0)
+    assert all(e.get("alone") for e in presumed)
+
+
 def at_300(robots: list[int], do: str = "fail") -> list[dict[str, Any]]:
     return [{"t": 300, "robot": k, "do": do} | ({"until": 1e9} if do == "pause" else {})
             for k in robots]

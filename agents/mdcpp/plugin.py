@@ -61,7 +61,8 @@ EVENTS = {
     "search_end": EventKind("the robot stops moving to find work (why: cells, waits, nobody)"),
     "presumed": EventKind(
         "failures: reclaim: the robot presumed teammate dead dead (version, stage, cells, and "
-        "the evidence: last_heard_t, last_position, at, distance, farthest, reach, pings)",
+        "the evidence: last_heard_t, last_position, at, distance, farthest, reach, pings, and "
+        "alone: true when the teammate could be beyond reach)",
         level="warning",
         log=lambda e: (f"robot {e.get('robot')} presumed robot {e.get('dead')} dead (silent "
                        f"since t={e.get('last_heard_t', 0):.1f} s, {e.get('pings')} pings "

@@ -149,6 +149,8 @@ class MdcppReport:
         if kind == "presumed":
             evidence = {k: e.get(k) for k in ("last_heard_t", "last_position", "at", "distance",
                                               "farthest", "reach", "pings")}
+            if e.get("alone"):  # presumed beyond its reach, alone on the evidence it had
+                evidence["alone"] = True
             self.presumptions.append({"t": t, "by": by, "robot": e.get("dead"),
                                       "version": e.get("version"), "stage": e.get("stage"),
                                       "evidence": evidence})

@@ -11,8 +11,11 @@ one robot's side of it:
   position and the first cells of its last tour it could have reached since: a covering robot
   stays on its own cells) within ``reach`` of ``j``, and :data:`PINGS` direct ``ping`` messages,
   a timeout apart, unanswered; never while ``j`` itself has heard nobody for the suspend time
-  (it may be the one cut off), until it is :data:`ALONE` (silent that long, and it has been at
-  every teammate's last position meanwhile). Being out of range is therefore never failure;
+  (it may be the one cut off, in a team of three or more), until it is :data:`ALONE` (silent
+  that long, and it has been at every teammate's last position meanwhile). Being out of range
+  is therefore never failure, but for a robot alone on the evidence it has: its ``reach`` grows
+  only by hearing someone, so without this a survivor that heard its teammates only near by
+  (a team of two whose other robot fails early) could never judge them;
 - **reclaim, in two stages**: after ``presume_s`` of silence the tour from index
   :meth:`Beacons.prefix` on (stage 1: the cells ``i`` cannot have reached before it suspended,
   below), after ``2 x presume_s`` all of it (stage 2). The presumer asks for a round; its
@@ -58,8 +61,9 @@ teammate) starts no leg until it hears anyone."""
 
 ALONE = 10
 """A robot that has heard nobody for this many ``presume_s``, and has been at the last position
-of every teammate it should hear meanwhile, is alone on the evidence it has: it presumes them
-(a radio blackout of its own that long is taken for the failure of everyone else)."""
+of every teammate it should hear meanwhile, is alone on the evidence it has: it presumes them,
+wherever they could be (a radio blackout of its own that long is taken for the failure of
+everyone else)."""
 
 
 @dataclass
@@ -316,12 +320,18 @@ class Beacons(NoBeacons):
         nobody else to tell its teammate's failure from its own isolation), until it is
         :data:`ALONE`: silent ``ALONE x presume_s``, and it has been at the last position of
         every teammate it should hear since it last heard anyone."""
-        last, presume = self.mates.last_heard_any, self.parts.settings.presume_s
-        silent = self.parts.ctx.clock.now - last
-        if len(self.specs) <= 2 or silent < SUSPEND * presume:
+        silent = self.parts.ctx.clock.now - self.mates.last_heard_any
+        if len(self.specs) <= 2 or silent < SUSPEND * self.parts.settings.presume_s:
             return False
+        return not self._alone()
+
+    def _alone(self) -> bool:
+        """Is this robot :data:`ALONE` on the evidence it has: silent ``ALONE x presume_s``, and
+        at the last position of every teammate it should hear since it last heard anyone?"""
+        last = self.mates.last_heard_any
         since, visited = self._visited
-        return silent < ALONE * presume or since != last or bool(self._awaited() - visited)
+        return (self.parts.ctx.clock.now - last >= ALONE * self.parts.settings.presume_s
+                and since == last and not self._awaited() - visited)
 
     def _awaited(self) -> set[int]:
         """The teammates it should hear: heard once, not presumed dead, their cells (but the
@@ -483,11 +493,23 @@ class Beacons(NoBeacons):
                             h.position[1] + f * (k.position[1] - h.position[1])))
         return pts
 
+    def _farthest(self, robot: int, now: float) -> float:
+        """The distance from this robot to the farthest point where ``robot`` could be."""
+        here = self.parts.ctx.body.position()
+        return max(math.dist(here, p) for p in self._could_be(robot, now))
+
     def _in_reach(self, robot: int, now: float) -> float | None:
         """The farthest point where ``robot`` could be, if it is within reach; else None."""
-        here = self.parts.ctx.body.position()
-        far = max(math.dist(here, p) for p in self._could_be(robot, now))
+        far = self._farthest(robot, now)
         return far if far <= self.mates.reach else None
+
+    def _judgeable(self, robot: int, now: float) -> float | None:
+        """The farthest point where ``robot`` could be, if this robot should hear it there:
+        within reach, or anywhere once this robot is :data:`ALONE` (its reach grows only by
+        hearing someone: a survivor that heard its teammates only near by could else never
+        judge them); else None."""
+        far = self._farthest(robot, now)
+        return far if far <= self.mates.reach or self._alone() else None
 
     def _stage(self, robot: int, now: float) -> int:
         """The stage a presumption of ``robot`` would have now (0: none yet): 1 after
@@ -509,7 +531,7 @@ class Beacons(NoBeacons):
         if robot not in self._pinging:
             return  # it answered (or said anything)
         now = self.parts.ctx.clock.now
-        far = self._in_reach(robot, now)
+        far = self._judgeable(robot, now)
         if far is None or self.cut_off():
             del self._pinging[robot]  # out of reach now, or cut off: no evidence
             return
@@ -530,6 +552,8 @@ class Beacons(NoBeacons):
                     "last_position": list(h.position), "at": list(here),
                     "distance": math.dist(here, h.position), "farthest": far,
                     "reach": self.mates.reach, "pings": PINGS}
+        if far > self.mates.reach:  # it could be out of reach: on being alone (ALONE)
+            evidence["alone"] = True
         p = Presumed(robot, h.version, stage, self.mates.tour_of(h), now, evidence)
         if self._settled(p):
             return  # reclaimed while it pinged (another robot's round)
@@ -575,21 +599,27 @@ class Reclaim(Beacons):
     def listen_for_silent(self) -> bool:
         """A robot with nothing to cover goes and listens for a teammate silent for
         ``presume_s`` whose cells it cannot yet presume reclaimable (it is out of reach of
-        where that teammate could be): a hop towards the middle of those points. Returns
-        whether it moved."""
+        where that teammate could be): a hop towards the middle of those points; there, if it
+        has heard nobody for ``SUSPEND x presume_s``, on to that teammate's last position
+        once in the silence (being :data:`ALONE` needs it). Returns whether it moved."""
         d, now = self.parts.driver, self.parts.ctx.clock.now
         if not d.idle():
             return False
+        self._note_visits()
+        lonely = now - self.mates.last_heard_any >= SUSPEND * self.parts.settings.presume_s
         for robot, h in sorted(self.mates.heard.items()):
             if (robot in self.presumed or not h.tour or self.mates.reclaimed(robot, h.version)
                     or self.mates.silent_for(robot, now) < self.parts.settings.presume_s
-                    or self._in_reach(robot, now) is not None):
+                    or self._judgeable(robot, now) is not None):
                 continue
             pts = self._could_be(robot, now)
             mid = (sum(p[0] for p in pts) / len(pts), sum(p[1] for p in pts) / len(pts))
-            if d.arrived(mid):
+            if not d.arrived(mid):
+                d.hop_towards(mid)
+            elif lonely and robot not in self._visited[1]:
+                d.hop_towards(h.position)
+            else:
                 continue
-            d.hop_towards(mid)
             return True
         return False
 
@@ -603,7 +633,7 @@ class Reclaim(Beacons):
             p = self.presumed.get(robot)
             stage = self._stage(robot, now)
             if (robot in self._pinging or stage == 0 or (p is not None and p.stage >= stage)
-                    or self._in_reach(robot, now) is None):
+                    or self._judgeable(robot, now) is None):
                 continue
             self._pinging[robot] = 0
             self._ping(robot, stage)
