@@ -1,22 +1,27 @@
-"""A ROS 2 node of its own process for the tests of ROS 2 bodies: it publishes forged odometry on
-a topic, as fast as it can, until killed: far off the field and not a number, in turn.
+"""A ROS 2 node of its own process for the tests of ROS 2 bodies: it publishes forged messages
+on a topic, as fast as it can.
 
-Usage: ``python ros2_forger.py TOPIC``. It prints ``forging`` once its publisher exists."""
+- ``python ros2_forger.py odom TOPIC``: odometry far off the field and not a number, in turn,
+  until killed;
+- ``python ros2_forger.py goal TOPIC X Y SECONDS``: the goal (X, Y) (``nan`` allowed), for
+  SECONDS once a subscriber has matched, then it exits.
+
+It prints ``forging`` once its publisher exists."""
 
 from __future__ import annotations
 
 import math
 import sys
+import time
 
 import rclpy
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 
 FORGED = [(1e308, 1e308), (math.nan, 0.0), (-5e3, 2.0), (math.inf, -math.inf)]
 
 
-def main(topic: str) -> int:
-    rclpy.init()
-    node = rclpy.create_node("mdcpp_test_forger")
+def odometry(node, topic: str) -> None:  # noqa: ANN001
     pub = node.create_publisher(Odometry, topic, 10)
     print("forging", flush=True)
     k = 0
@@ -29,5 +34,31 @@ def main(topic: str) -> int:
         rclpy.spin_once(node, timeout_sec=0.001)
 
 
+def goal(node, topic: str, x: float, y: float, seconds: float) -> None:  # noqa: ANN001
+    pub = node.create_publisher(PoseStamped, topic, 10)
+    print("forging", flush=True)
+    while not pub.get_subscription_count():
+        rclpy.spin_once(node, timeout_sec=0.01)
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        m = PoseStamped()
+        m.header.frame_id = "map"
+        m.pose.position.x, m.pose.position.y = x, y
+        pub.publish(m)
+        rclpy.spin_once(node, timeout_sec=0.005)
+
+
+def main(kind: str, topic: str, *args: str) -> int:
+    rclpy.init()
+    node = rclpy.create_node("mdcpp_test_forger")
+    if kind == "odom":
+        odometry(node, topic)
+    else:
+        goal(node, topic, *map(float, args))
+    node.destroy_node()
+    rclpy.shutdown()
+    return 0
+
+
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1]))
+    sys.exit(main(*sys.argv[1:]))

@@ -709,6 +709,9 @@ def test_ros2_bodies_refused_before_the_run_saying_why(tmp_path, capsys):
          "a ROS 2 robot drives straight, so its grid must have no blocked cells"),
         (["--ros2-body", "2=/r", "--set", "events=[{t: 5, robot: 2, do: pause, until: 9}]"],
          "--ros2-body 2=...: the kernel cannot pause a ROS 2 robot"),
+        (["--ros2-tolerance", "0.1"], "--ros2-tolerance is for ROS 2 robots: add --ros2-body"),
+        (["--ros2-body", "2=/r", "--ros2", "--speed", "5"],
+         "--speed: with --ros2-body the run, and its views, go at --time-scale"),
     ]
     for args, why in cases:
         assert main(["run", paper, "--out", str(out), "--quiet", *args]) == 2, args
@@ -717,3 +720,4 @@ def test_ros2_bodies_refused_before_the_run_saying_why(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         main(["run", paper, "--ros2-body", "robot_1"])
     assert e.value.code == 2 and "give K=NAMESPACE" in capsys.readouterr().err
+

@@ -6,6 +6,7 @@ from __future__ import annotations
 import base64
 import json
 import re
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -14,6 +15,7 @@ import pytest
 import yaml
 from conftest import scenario_dict
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from test_cli_errors import MDCPP_CATCHING_SIGINT
 from websockets.sync.client import connect
 
 from mdcpp_sim.cli import main
@@ -200,3 +202,37 @@ def test_agents_in_other_processes_watched_live_give_the_same_records(tmp_path):
     assert done.returncode == 0, done.stderr
     for name in ("result.json", "run.mcap"):
         assert (live / name).read_bytes() == (plain / name).read_bytes(), name
+
+
+def test_one_ctrl_c_ends_a_run_watched_at_a_slow_pace_at_once(tmp_path):
+    """At a thousandth of real time the first event after t = 0 is hours away: once the view's
+    clock moves towards it, one Ctrl-C stops the run there, and the view ends without waiting
+    for the time reached."""
+    out = tmp_path / "slow"
+    proc = subprocess.Popen(
+        [*MDCPP_CATCHING_SIGINT, "run", str(scenario(tmp_path)), "--out", str(out),
+         "--no-figures", "--live", "--live-port", "0", "--live-wait", "--speed", "0.001"],
+        stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        url = re.search(r"live view on (ws://127\.0\.0\.1:\d+)", proc.stderr.readline()).group(1)
+        with connect(url, subprotocols=["foxglove.sdk.v1"], open_timeout=HANG_GUARD_S) as ws:
+            json.loads(ws.recv(timeout=HANG_GUARD_S))  # serverInfo
+            msg = json.loads(ws.recv(timeout=HANG_GUARD_S))
+            while msg["op"] != "advertise":
+                msg = json.loads(ws.recv(timeout=HANG_GUARD_S))
+            ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                {"id": 0, "channelId": msg["channels"][0]["id"]}]}))
+            while True:  # the view's clock, past t = 0: it waits for the next event
+                data = ws.recv(timeout=HANG_GUARD_S)
+                if isinstance(data, bytes) and data[0] == 2 and int.from_bytes(data[1:9],
+                                                                               "little") > 0:
+                    break
+            proc.send_signal(signal.SIGINT)
+            assert proc.wait(timeout=HANG_GUARD_S) == 130, proc.stderr.read()
+    finally:
+        proc.kill()
+        proc.wait()
+        proc.stdout.close()
+    assert proc.stderr.read().endswith("mdcpp: interrupted\n")
+    proc.stderr.close()
+    assert json.loads((out / "result.json").read_text())["reason"] == "interrupted"

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -222,3 +224,65 @@ def test_the_shipped_rviz_config_shows_the_paper_team_s_topics_as_they_are_offer
         _, qos = published[name]
         assert t["Durability Policy"] == ("Transient Local" if qos.latched else "Volatile"), name
         assert t["Reliability Policy"] == "Reliable" and t["History Policy"] == "Keep Last"
+
+
+def small_run(tmp_path: Path) -> Path:
+    out = tmp_path / "run"
+    run(scenario_dict(seed=1), out=out, figures=False, report=False, say=lambda text: None)
+    return out
+
+
+def clock_of(topics: dict) -> list[float]:
+    return [m.clock.sec + m.clock.nanosec * 1e-9 for _, m in topics["/clock"]]
+
+
+def test_an_event_after_the_runs_end_is_skipped_and_the_clock_ends_at_the_end(tmp_path):
+    out = small_run(tmp_path)
+    end = json.loads((out / "result.json").read_text())["end_time_s"]
+    with (out / "trace.jsonl").open("a") as f:
+        f.write(json.dumps({"t": 2**32 - 1, "type": "covered", "robot": 1, "cell": [0, 0],
+                            "targets": False}) + "\n")
+    code, err = run_cli(["ros2-bag", str(out)])
+    assert code == 0 and f"a 'covered' event after the run's end (t={end:g} s)" in err
+    ticks = clock_of(read_bag(out / "ros2_bag")[1])
+    assert ticks == [*map(float, range(math.floor(end) + 1)), pytest.approx(end, abs=1e-9)]
+
+
+@pytest.mark.slow
+def test_a_run_longer_than_max_ticks_seconds_ticks_fewer_times(tmp_path):
+    """A run that went on to 250,000 s (as one stalled until its time limit does) ticks every
+    3 s: 83,334 ticks and the end's, never a message a second held in memory."""
+    from mdcpp_sim.output.ros2_scene import MAX_TICKS
+
+    out = small_run(tmp_path)
+    result = json.loads((out / "result.json").read_text())
+    result["end_time_s"] = 250_000.0
+    (out / "result.json").write_text(json.dumps(result))
+    assert run_cli(["ros2-bag", str(out)])[0] == 0
+    _, topics = read_bag(out / "ros2_bag")
+    ticks = clock_of(topics)
+    assert MAX_TICKS == 100_000 and len(ticks) == 83_334 + 1
+    assert ticks[:3] == [0.0, 3.0, 6.0] and ticks[-2:] == [249_999.0, 250_000.0]
+    assert len(topics["/mdcpp/markers"]) < 83_334 + 100  # the robots' at each tick, and cells
+
+
+@pytest.mark.parametrize("left", ["fifo", "link", "file", "folder"])
+def test_what_a_killed_write_left_is_replaced_never_opened_or_followed(tmp_path, left):
+    out = small_run(tmp_path)
+    part, elsewhere = out / "ros2_bag.part", tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "keep").write_text("mine")
+    if left == "fifo":
+        os.mkfifo(part)
+    elif left == "link":
+        part.symlink_to(elsewhere)
+    elif left == "file":
+        part.write_text("half")
+    else:
+        part.mkdir()
+        os.mkfifo(part / "ros2_bag_0.mcap")
+    r = subprocess.run([sys.executable, "-m", "mdcpp_sim.cli", "ros2-bag", str(out)],
+                       capture_output=True, text=True, timeout=60)  # a FIFO opened: a hang
+    assert r.returncode == 0, r.stderr
+    assert not part.exists() and not part.is_symlink() and (out / "ros2_bag").is_dir()
+    assert [p.name for p in elsewhere.iterdir()] == ["keep"]

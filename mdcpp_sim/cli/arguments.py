@@ -13,6 +13,7 @@ from pathlib import Path
 
 from mdcpp_sim import __version__
 from mdcpp_sim.comm.keys import check_run_id
+from mdcpp_sim.comm.ros2_node import namespace_problem
 from mdcpp_sim.runner.deployment import AGENTS
 from mdcpp_sim.scenario import ROBOT_ID_MAX, AlgorithmUnavailable, algorithm_spec
 from mdcpp_sim.scenario.schema import endpoint_problem
@@ -82,12 +83,27 @@ def _speed(text: str) -> float:
 def _ros2_body(text: str) -> tuple[int, str]:
     """``--ros2-body K=NAMESPACE``: a robot id and a ROS namespace."""
     robot, sep, ns = text.partition("=")
-    parts = ns.strip("/").split("/")
-    if not (sep and robot.isdigit() and ns.startswith("/")
-            and all(p and p.replace("_", "a").isalnum() for p in parts)):
-        raise argparse.ArgumentTypeError(f"{text!r}: give K=NAMESPACE, a robot id and a ROS "
-                                         f"namespace (e.g. 1=/robot_1)")
-    return int(robot), "/" + "/".join(parts)
+    ns = ns.rstrip("/")
+    if not (sep and robot.isascii() and robot.isdigit() and namespace_problem(ns) is None):
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: give K=NAMESPACE, a robot id and a ROS namespace (e.g. 1=/robot_1: "
+            f"'/'-parted names of ASCII letters, digits and '_', none starting with a digit)")
+    return int(robot), ns
+
+
+def _metres(text: str) -> float:
+    """``--ros2-tolerance``: a positive, finite number of metres."""
+    return _positive(text, "a positive number of metres")
+
+
+def _metres_or_zero(text: str) -> float:
+    """``--goal-tolerance``: a finite number of metres, 0 or more."""
+    try:
+        if float(text) == 0:
+            return 0.0
+    except ValueError:
+        pass
+    return _positive(text, "a number of metres, 0 or more")
 
 
 def _time_scale(text: str) -> float:
@@ -228,6 +244,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--time-scale", type=_time_scale, metavar="X",
                      help="with --ros2-body: simulated seconds per wall second (default 1; "
                           "the robots' own --time-scale)")
+    run.add_argument("--ros2-tolerance", type=_metres, metavar="M",
+                     help="with --ros2-body: how near (m) a robot's odometry must come to a "
+                          "waypoint to be there (default a twentieth of a cell)")
     run.add_argument("--agents", choices=AGENTS, default="inprocess",
                      help="where the robots' agents run: in this process (default), in local "
                           "subprocesses, or in processes you start (docs/agents.md)")
@@ -329,6 +348,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="where it starts, in frame map (the scenario's start of its robot)")
     robot.add_argument("--time-scale", type=_time_scale, default=1.0, metavar="X",
                        help="simulated seconds per wall second, as the run's (default 1)")
+    robot.add_argument("--goal-tolerance", type=_metres_or_zero, default=0.0, metavar="M",
+                       help="stop once within M metres of a goal, as nav2 does (default 0: at "
+                            "the goal)")
 
     algorithms = sub.add_parser("algorithms", help="list the installed algorithms, with each "
                                                    "one's options and defaults")

@@ -20,25 +20,31 @@ EXIT_OK, EXIT_FAILED = 0, 1
 RUNS_ROOT = Path("runs")  # where a run without --out gets a fresh folder
 
 
-def _deployment(args: argparse.Namespace) -> Deployment:
+def _deployment(args: argparse.Namespace, real: RealRobots | None) -> Deployment:
     return Deployment(agents=args.agents, listen=tuple(args.listen), run_id=args.run_id,
                       join_timeout_s=args.join_timeout, zenoh_config=args.zenoh_config,
-                      tls=args.tls, insecure=args.insecure, real=_real(args))
+                      tls=args.tls, insecure=args.insecure, real=real)
 
 
 def _real(args: argparse.Namespace) -> RealRobots | None:
-    """``--ros2-body`` and ``--time-scale`` (which means nothing without it: an error)."""
+    """``--ros2-body``, ``--time-scale`` and ``--ros2-tolerance`` (which mean nothing without
+    it: an error)."""
     bodies = getattr(args, "ros2_body", [])
     if not bodies:
-        if getattr(args, "time_scale", None) is not None:
-            raise InputError("--time-scale is for ROS 2 robots: add --ros2-body K=NAMESPACE")
+        for option, value in (("--time-scale", getattr(args, "time_scale", None)),
+                              ("--ros2-tolerance", getattr(args, "ros2_tolerance", None))):
+            if value is not None:
+                raise InputError(f"{option} is for ROS 2 robots: add --ros2-body K=NAMESPACE")
         return None
+    if args.speed is not None:
+        raise InputError("--speed: with --ros2-body the run, and its views, go at --time-scale")
     namespaces: dict[int, str] = {}
     for robot, ns in bodies:
         if robot in namespaces or ns in namespaces.values():
             raise InputError(f"--ros2-body {robot}={ns}: each robot and each namespace once")
         namespaces[robot] = ns
-    return RealRobots(namespaces, 1.0 if args.time_scale is None else args.time_scale)
+    return RealRobots(namespaces, 1.0 if args.time_scale is None else args.time_scale,
+                      args.ros2_tolerance)
 
 
 def _budget(args: argparse.Namespace) -> Budget | None:
@@ -48,11 +54,17 @@ def _budget(args: argparse.Namespace) -> Budget | None:
     return DEFAULT_BUDGET if args.budget_factor is None else Budget.scaled(args.budget_factor)
 
 
-def _live(args: argparse.Namespace) -> Live | None:
+def _speed(args: argparse.Namespace, real: RealRobots | None) -> float:
+    """A live view's pace: ``--speed`` (10 by default), or the ROS 2 robots' time scale."""
+    if real is not None:
+        return real.time_scale
+    return 10.0 if args.speed is None else args.speed
+
+
+def _live(args: argparse.Namespace, real: RealRobots | None) -> Live | None:
     """``--live`` and its options (which mean nothing without it: an error)."""
     if args.live:
-        return Live(10.0 if args.speed is None else args.speed, args.live_host,
-                    args.live_port, args.live_wait)
+        return Live(_speed(args, real), args.live_host, args.live_port, args.live_wait)
     given = [name for name, value in (("--live-wait", args.live_wait is not None),
              ("--live-port", args.live_port != 8765),
              ("--live-host", args.live_host != "127.0.0.1")) if value]
@@ -63,10 +75,10 @@ def _live(args: argparse.Namespace) -> Live | None:
     return None
 
 
-def _ros2(args: argparse.Namespace) -> Ros2 | None:
+def _ros2(args: argparse.Namespace, real: RealRobots | None) -> Ros2 | None:
     """``--ros2`` and ``--ros2-wait`` (which means nothing without it: an error)."""
     if args.ros2:
-        return Ros2(10.0 if args.speed is None else args.speed, args.ros2_wait)
+        return Ros2(_speed(args, real), args.ros2_wait)
     if args.ros2_wait is not None:
         raise InputError("--ros2-wait is an option of the ROS 2 topics: add --ros2")
     return None
@@ -80,12 +92,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         from mdcpp_sim.output.ros2_bag import require_writer
 
         require_writer("--ros2-bag")  # before the run, not after it
+    real = _real(args)
     r = run(args.scenario, seed=args.seed, algorithm=args.algorithm, overrides=args.overrides,
             out=args.out, force=args.force, runs_root=None if args.out else RUNS_ROOT,
-            agents=_deployment(args), figures=not args.no_figures,
+            agents=_deployment(args, real), figures=not args.no_figures,
             snapshots=None if args.snapshots == "all" else int(args.snapshots),
-            animate=args.animate, report=not args.no_report, mcap=args.mcap, live=_live(args),
-            ros2=_ros2(args),
+            animate=args.animate, report=not args.no_report, mcap=args.mcap,
+            live=_live(args, real), ros2=_ros2(args, real),
             progress=not args.quiet and sys.stderr.isatty(), freeze_imports=True,
             budget=_budget(args))
     line = None if args.quiet or r.scenario is None else map_line(r.scenario)
@@ -235,7 +248,8 @@ def cmd_ros2_robot(args: argparse.Namespace) -> int:
 
     if not all(math.isfinite(v) for v in args.start):
         raise InputError(f"--start {args.start[0]} {args.start[1]}: give finite coordinates")
-    return run_robot(args.namespace, args.speed, tuple(args.start), args.time_scale)
+    return run_robot(args.namespace, args.speed, tuple(args.start), args.time_scale,
+                     args.goal_tolerance)
 
 
 def cmd_algorithms(args: argparse.Namespace) -> int:

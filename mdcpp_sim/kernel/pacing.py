@@ -26,6 +26,15 @@ class Pacer:
         self.wall0: float | None = None
         self.shown = 0.0
         """The simulated time the view has reached."""
+        self.behind_s = 0.0
+        """The most wall seconds a :meth:`ticks` started after its time was due: how far the
+        caller fell behind the wall clock."""
+
+    def reached(self) -> float:
+        """The simulated time the wall clock has reached (0 before :meth:`start`)."""
+        if self.wall0 is None:
+            return 0.0
+        return (time.monotonic() - self.wall0) * self.speed
 
     def start(self) -> None:
         """Simulated time 0 is now."""
@@ -38,6 +47,7 @@ class Pacer:
             self.start()
         assert self.wall0 is not None
         due = self.wall0 + t / self.speed
+        self.behind_s = max(self.behind_s, time.monotonic() - due)
         while (now := time.monotonic()) < due:
             time.sleep(min(TICK_S, due - now))
             self.shown = max(self.shown, min(t, (time.monotonic() - self.wall0) * self.speed))

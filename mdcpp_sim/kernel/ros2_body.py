@@ -8,9 +8,18 @@ as a ``geometry_msgs/PoseStamped`` goal on ``<namespace>/goal_pose`` (the nav2 c
 frame ``map``) and follows ``<namespace>/odom`` (``nav_msgs/Odometry``) every :data:`POLL_S`
 simulated seconds: where the odometry puts the robot is where its body is (the router's
 position too, for the radio's range), each change a ``move`` event in the trace, and a cell is
-covered once the odometry has reached its centre. The kernel's clock then runs in real time
-(:class:`~mdcpp_sim.kernel.pacing.Pacer`, at ``time_scale``), and a robot whose odometry is
-silent for :data:`SILENT_S` wall seconds while it drives has failed, as any robot that fails.
+covered once the odometry has come within the arrival tolerance of its centre
+(:attr:`RealRobots.at_goal_m`). The kernel's clock then runs in real time
+(:class:`~mdcpp_sim.kernel.pacing.Pacer`, at ``time_scale``), and each look is at the simulated
+time the wall clock has reached, so that a kernel that falls behind the wall records the robots'
+times as they were (it looks less often).
+
+The goal is sent again every :data:`GOAL_RESEND_S` wall seconds until the robot is within the
+arrival tolerance of it (a robot restarted, or sent elsewhere by another node, gets it again).
+A robot has failed, as any robot that fails, when while it drives its odometry is silent for
+:data:`SILENT_S` wall seconds, it comes no nearer its waypoint for :data:`STUCK_S` simulated
+seconds, or another node publishes on its odometry topic too (which of them is the robot is
+unknown: the first one heard is taken for it meanwhile; a run does not start so).
 
 The robot's own speed sets how long its legs take (targets do not slow a robot the kernel does
 not drive); a ROS 2 body has no jitter, pauses or slow-downs, and drives straight (open grids
@@ -30,6 +39,7 @@ import simpy
 from mdcpp_sim.api.grid import Cell, Point, distance
 from mdcpp_sim.api.motion import LegPart
 from mdcpp_sim.api.robot import CoverResult
+from mdcpp_sim.comm.ros2_node import GOAL_TOPIC, ODOM_TOPIC, robot_namespace_problem, start_node
 from mdcpp_sim.errors import InputError, SetupError
 from mdcpp_sim.kernel.body import KernelBody
 from mdcpp_sim.kernel.motion import DETECT, INTERACT, TRANSIT
@@ -37,11 +47,14 @@ from mdcpp_sim.kernel.motion import DETECT, INTERACT, TRANSIT
 
 @dataclass(frozen=True)
 class RealRobots:
-    """The robots whose bodies are ROS 2 robots, by id: each one's ROS namespace; and how many
-    simulated seconds pass per wall second (the robots' own clock runs as fast)."""
+    """The robots whose bodies are ROS 2 robots, by id: each one's ROS namespace; how many
+    simulated seconds pass per wall second (the robots' own clock runs as fast); and how near
+    (metres) a robot's odometry must come to a waypoint for it to be there (None:
+    :data:`AT_GOAL_CELLS` of a cell)."""
 
     namespaces: Mapping[int, str]
     time_scale: float = 1.0
+    at_goal_m: float | None = None
 
 POLL_S = 0.1
 """Simulated seconds between two looks at a ROS 2 body's odometry."""
@@ -54,49 +67,70 @@ OFF_FIELD_CELLS = 1.0
 heard (a robot that sends only such is silent, and fails)."""
 SPIN_MOST = 1000
 """The most messages one :meth:`Ros2Link.spin` takes."""
-AT_GOAL_M = 1e-6
-"""How close (metres) the odometry must come to a waypoint for the robot to be there."""
-
-
+ODOMETRY_DEPTH = 10
+"""How many odometry messages a robot's subscription keeps between two looks: the latest (a
+deeper queue would be read late after the kernel left it alone)."""
+AT_GOAL_CELLS = 0.05
+"""The default arrival tolerance, in cells (0.25 m on 5 m cells: nav2's default goal
+tolerance)."""
+GOAL_RESEND_S = 1.0
+"""Wall seconds between two sends of a goal the robot has not reached."""
+STUCK_S = 60.0
+"""Simulated seconds a driving robot may come no nearer its waypoint (by a tenth of the
+arrival tolerance) before it has failed."""
+SETTLE_S = 0.5
+"""Wall seconds a run listens on once every robot's first odometry came, before it starts: a
+second publisher of a robot's odometry is heard meanwhile."""
 class Ros2Link:
     """The kernel's node for its ROS 2 bodies (``mdcpp_bodies``): for each robot, a goal
-    publisher and its latest odometry (in the grid's frame), taken when :meth:`spin` is called."""
+    publisher and its latest odometry (in the grid's frame), taken when :meth:`spin` is called;
+    ``reached`` gives the simulated time the wall clock has reached (the kernel's pacer)."""
 
-    def __init__(self, namespaces: Mapping[int, str], origin: tuple[float, float],
-                 size: tuple[float, float], cell: float) -> None:
+    def __init__(self, real: RealRobots, origin: tuple[float, float],
+                 size: tuple[float, float], cell: float, reached: Callable[[], float]) -> None:
         try:
-            import rclpy
             from geometry_msgs.msg import PoseStamped
             from nav_msgs.msg import Odometry
-            from rclpy.executors import SingleThreadedExecutor
             from rclpy.qos import QoSProfile, ReliabilityPolicy
-            from rclpy.signals import SignalHandlerOptions
         except ImportError as e:
             raise InputError(f"--ros2-body needs rclpy (not installed: {e.name or e}): install "
                              f"mdcpp-sim's ros2 extra (pip install -e '.[ros2]')") from None
+        self.namespaces = dict(real.namespaces)
+        for robot_id, ns in self.namespaces.items():
+            why = robot_namespace_problem(ns)
+            if why:
+                raise InputError(f"--ros2-body {robot_id}={ns}: {why}")
         self._pose_cls = PoseStamped
-        self.namespaces = dict(namespaces)
         self.origin, self.size, self.cell = origin, size, cell
-        self._context = rclpy.Context()
-        rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("mdcpp_bodies", context=self._context)
-        self._executor = SingleThreadedExecutor(context=self._context)
-        self._executor.add_node(self.node)
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.at_goal_m = AT_GOAL_CELLS * cell if real.at_goal_m is None else real.at_goal_m
+        self.reached = reached
+        self._context, self.node, self._executor = start_node("--ros2-body", "mdcpp_bodies")
         self.odometry: dict[int, tuple[Point, float]] = {}  # robot -> (where, wall time heard)
         self._heard_count = 0
-        self._goals = {}
+        self._publishers = {}
+        self._goals: dict[int, tuple[Point, float]] = {}  # robot -> its goal, wall time sent
+        # robot -> the publishers heard on its odometry topic, the first one's taken for it
+        self.sources: dict[int, list[bytes]] = {robot_id: [] for robot_id in self.namespaces}
+        qos = QoSProfile(depth=ODOMETRY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
         for robot_id, ns in self.namespaces.items():
-            self._goals[robot_id] = self.node.create_publisher(PoseStamped, f"{ns}/goal_pose",
-                                                               qos)
-            self.node.create_subscription(Odometry, f"{ns}/odom", self._heard(robot_id), qos)
+            self._publishers[robot_id] = self.node.create_publisher(
+                PoseStamped, f"{ns}/{GOAL_TOPIC}", qos)
+            self.node.create_subscription(Odometry, f"{ns}/{ODOM_TOPIC}",
+                                          self._heard(robot_id), qos)
 
-    def _heard(self, robot_id: int) -> Callable[[Any], None]:
-        def heard(msg: Any) -> None:
+    def _heard(self, robot_id: int) -> Callable[[Any, Any], None]:
+        sources = self.sources[robot_id]
+
+        def heard(msg: Any, info: Any) -> None:
             self._heard_count += 1
+            gid = bytes((info.get("publisher_gid") or {}).get("data", b""))
+            if gid not in sources:
+                sources.append(gid)
             p = msg.pose.pose.position
             where = (p.x - self.origin[0], p.y - self.origin[1])
-            if self._on_field(where):  # a robot's word, checked: else it is not heard
+            # a robot's word, checked: another publisher's, or a place off the field, is not
+            # heard
+            if gid == sources[0] and self._on_field(where):
                 self.odometry[robot_id] = (where, time.monotonic())
         return heard
 
@@ -108,19 +142,32 @@ class Ros2Link:
 
     def spin(self) -> None:
         """Take the messages that have arrived (without waiting): one callback a call of the
-        executor, until a call takes none."""
+        executor, until a call takes none; then send again each goal not sent for
+        :data:`GOAL_RESEND_S`."""
         for _ in range(SPIN_MOST):
             before = self._heard_count
             self._executor.spin_once(timeout_sec=0)
             if self._heard_count == before:
-                return
+                break
+        now = time.monotonic()
+        for robot_id, (goal, sent) in list(self._goals.items()):
+            if now - sent >= GOAL_RESEND_S:
+                self._send(robot_id, goal)
 
     def wait_for_odometry(self, starts: Mapping[int, Point], tolerance: float) -> None:
-        """Return once every robot has sent its odometry, each where the scenario starts it;
-        else a :class:`SetupError` naming the robot and what to start."""
+        """Return once every robot has sent its odometry (and :data:`SETTLE_S` later), from one
+        node, each where the scenario starts it; else a :class:`SetupError` naming the robot
+        and what to start or stop."""
         deadline = time.monotonic() + ODOMETRY_WAIT_S
-        while set(self.odometry) != set(self.namespaces):
-            if time.monotonic() > deadline:
+        settled = math.inf
+        while time.monotonic() < settled:
+            for robot_id, sources in self.sources.items():
+                if len(sources) > 1:
+                    raise SetupError(f"--ros2-body {robot_id}={self.namespaces[robot_id]}: "
+                                     f"{self._shared(robot_id)}: stop all but the robot's")
+            if settled == math.inf and set(self.odometry) == set(self.namespaces):
+                settled = time.monotonic() + SETTLE_S
+            elif settled == math.inf and time.monotonic() > deadline:
                 missing = sorted(set(self.namespaces) - set(self.odometry))
                 k = missing[0]
                 raise SetupError(f"--ros2-body {k}={self.namespaces[k]}: no odometry on "
@@ -129,27 +176,45 @@ class Ros2Link:
                                  f"this ROS domain?)")
             self._executor.spin_once(timeout_sec=0.05)
         for robot_id, start in starts.items():
+            ns = self.namespaces[robot_id]
             (x, y), _ = self.odometry[robot_id]
             if math.dist((x, y), start) > tolerance:
                 ox, oy = self.origin
-                raise SetupError(f"--ros2-body {robot_id}={self.namespaces[robot_id]}: its "
-                                 f"odometry puts it at ({x + ox:g}, {y + oy:g}), but robot "
-                                 f"{robot_id} starts at ({start[0] + ox:g}, {start[1] + oy:g}) "
-                                 f"in frame map: start the robot there")
+                raise SetupError(f"--ros2-body {robot_id}={ns}: its odometry puts it at "
+                                 f"({x + ox:g}, {y + oy:g}), but robot {robot_id} starts at "
+                                 f"({start[0] + ox:g}, {start[1] + oy:g}) in frame map: start "
+                                 f"the robot there")
 
-    def send_goal(self, robot_id: int, point: Point) -> None:
-        """Send robot ``robot_id`` its next waypoint (in the grid's frame)."""
+    def drive(self, robot_id: int, point: Point | None) -> None:
+        """Robot ``robot_id``'s waypoint (grid frame) is ``point`` from now, sent now and again
+        every :data:`GOAL_RESEND_S` (None: none, it has arrived or failed)."""
+        if point is None:
+            self._goals.pop(robot_id, None)
+        else:
+            self._send(robot_id, point)
+
+    def _send(self, robot_id: int, point: Point) -> None:
         goal = self._pose_cls()
         goal.header.frame_id = "map"
         goal.header.stamp = self.node.get_clock().now().to_msg()
         goal.pose.position.x = point[0] + self.origin[0]
         goal.pose.position.y = point[1] + self.origin[1]
         goal.pose.orientation.w = 1.0
-        self._goals[robot_id].publish(goal)
+        self._publishers[robot_id].publish(goal)
+        self._goals[robot_id] = (point, time.monotonic())
 
-    def silent_for(self, robot_id: int) -> float:
-        """Wall seconds since robot ``robot_id``'s last odometry."""
-        return time.monotonic() - self.odometry[robot_id][1]
+    def trouble(self, robot_id: int) -> str | None:
+        """Why robot ``robot_id`` cannot be followed any longer (None: it can): its odometry
+        published by another node too, or silent for :data:`SILENT_S`."""
+        if len(self.sources[robot_id]) > 1:
+            return f"{self._shared(robot_id)}: which is the robot is unknown"
+        if time.monotonic() - self.odometry[robot_id][1] > SILENT_S:
+            return (f"its ROS 2 robot {self.namespaces[robot_id]} sent no odometry for "
+                    f"{SILENT_S:g} s")
+        return None
+
+    def _shared(self, robot_id: int) -> str:
+        return f"{len(self.sources[robot_id])} nodes publish {self.namespaces[robot_id]}/odom"
 
     def close(self) -> None:
         if self._context.ok():
@@ -180,27 +245,38 @@ class Ros2Body(KernelBody):
     def _drive(self, goal: Point, at_goal: str) -> Generator[simpy.Event, Any, None]:
         """Send ``goal`` and follow the odometry until the robot is there (a last part of no
         length, mode ``at_goal``, says so to the trace and the agent's host), or has failed;
-        the robot is busy all the while."""
-        self.link.send_goal(self.id, goal)
-        started = changed = self.env.now
+        the robot is busy all the while. Each look is :data:`POLL_S` after the last, or at the
+        simulated time the wall clock has reached if that is later."""
+        link = self.link
+        link.drive(self.id, goal)
+        started = changed = nearer_at = self.env.now
+        nearest = distance(self._pos, goal)
         try:
             while self.alive:
-                yield self.env.timeout(POLL_S)
-                self.link.spin()
+                yield self.env.timeout(max(POLL_S, link.reached() - self.env.now))
+                link.spin()
                 if not self.alive:
                     return
-                if self.link.silent_for(self.id) > SILENT_S:
-                    self._fail(self.id, f"its ROS 2 robot {self.link.namespaces[self.id]} sent "
-                                        f"no odometry for {SILENT_S:g} s")
+                why = link.trouble(self.id)
+                if why is None and self.env.now - nearer_at > STUCK_S:
+                    why = (f"its ROS 2 robot {link.namespaces[self.id]} came no nearer its "
+                           f"waypoint ({goal[0] + link.origin[0]:g}, "
+                           f"{goal[1] + link.origin[1]:g}) for {STUCK_S:g} s")
+                if why is not None:
+                    self._fail(self.id, why)
                     return
-                where, _ = self.link.odometry[self.id]
+                where, _ = link.odometry[self.id]
                 if where != self._pos:
                     self._moved(where, goal, self.env.now - changed)
                     changed = self.env.now
-                if distance(where, goal) <= AT_GOAL_M:
+                left = distance(where, goal)
+                if left <= link.at_goal_m:
                     self._tell(LegPart(at_goal, where, where, 0.0, 0.0))
                     return
+                if left < nearest - link.at_goal_m / 10:
+                    nearest, nearer_at = left, self.env.now
         finally:
+            link.drive(self.id, None)
             self.busy_time += self.env.now - started
 
     def _moved(self, where: Point, goal: Point, since: float) -> None:

@@ -109,6 +109,8 @@ class Simulation(AbstractContextManager):
                            self.reporter, self.view)
         jitter = scenario.robots.jitter
         self.real = real
+        self.pacer = None if real is None else Pacer(real.time_scale)
+        """Real robots' clock: the wall's, at the time scale."""
         self.link = None if real is None else self._real_robots(real)
         self.bodies = {
             s.id: self._body(s, jitter) for s in self.task.team
@@ -182,9 +184,13 @@ class Simulation(AbstractContextManager):
                                  f"robot (events: {e.do} at t={e.t:g} s)")
         if not real.time_scale > 0 or math.isinf(real.time_scale):
             raise InputError(f"--time-scale {real.time_scale}: give a positive number")
+        if real.at_goal_m is not None and not 0 < real.at_goal_m < math.inf:
+            raise InputError(f"--ros2-tolerance {real.at_goal_m}: give a positive number of "
+                             f"metres")
+        assert self.pacer is not None
         origin = tuple(self.scenario.grid.origin or (0.0, 0.0))
         g = self.grid
-        return Ros2Link(real.namespaces, origin, (g.nx * g.cell, g.ny * g.cell), g.cell)
+        return Ros2Link(real, origin, (g.nx * g.cell, g.ny * g.cell), g.cell, self.pacer.reached)
 
     # --- what the hosts are told ------------------------------------------------------------
 
@@ -298,6 +304,8 @@ class Simulation(AbstractContextManager):
             "steps": self._steps,
             "zenoh": self.scenario.comm.zenoh.model_dump(mode="json"),
         }
+        if self.pacer is not None:  # real robots: how far the kernel fell behind their clock
+            timing["behind_wall_s"] = max(0.0, self.pacer.behind_s)
         return RunOutcome(result=result, timing=timing, world=self.world, bodies=self.bodies,
                           stopped=stopped)
 
@@ -318,7 +326,7 @@ class Simulation(AbstractContextManager):
         covered, n_cells = world.covered, self.grid.n_cells  # all covered: len(covered) == n
         team_step, team_failures, apply = self.team.step, self.team.failures, self._apply
         settle, inf = self.bus.settle, math.inf
-        pacer = None if self.real is None else Pacer(self.real.time_scale)
+        pacer = self.pacer
         while len(covered) != n_cells:
             t = env.now if pending else min(peek(), min(next_at.values(), default=inf),
                                             events.next_t)

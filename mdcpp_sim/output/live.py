@@ -163,9 +163,11 @@ class LiveView:
         for backlog in self._backlogs:
             backlog.sync()
 
-    def finish(self, end: float, summary: str) -> None:
-        """The run ended at ``end``: wait for it, then the last grid and log line."""
-        self.pace(end)
+    def finish(self, end: float, summary: str, paced: bool = True) -> None:
+        """The run ended at ``end``: wait for it (if ``paced``: not after a Ctrl-C), then the
+        last grid and log line."""
+        if paced:
+            self.pace(end)
         self.publisher.finish(end, summary)
 
     def close(self, keep: bool = True) -> None:

@@ -129,6 +129,15 @@ def _check_replaceable(target: Path) -> None:
                              f"{', ...' if len(other) > 3 else ''}): move it away")
 
 
+def _remove(path: Path) -> None:
+    """Remove what is at ``path``, if anything: a folder's tree, or a file, link or FIFO itself
+    (never opened, never followed)."""
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path)
+    elif path.is_symlink() or path.exists():
+        path.unlink()
+
+
 def write_ros2_bag(run_dir: Path, say: Callable[[str], None] = warn_on_stderr) -> Path:
     """``mdcpp ros2-bag RUN_DIR``: ``RUN_DIR/ros2_bag/`` from the folder's records, made in
     ``ros2_bag.part/`` and renamed into place (an earlier bag is replaced); returns its path.
@@ -140,17 +149,18 @@ def write_ros2_bag(run_dir: Path, say: Callable[[str], None] = warn_on_stderr) -
         folder = read_run_folder(run_dir)
         _check_replaceable(target)
         try:
-            shutil.rmtree(tmp, ignore_errors=True)
+            _remove(tmp)
             tmp.mkdir()
             with open(tmp / mcap_name, "wb") as stream:
                 w = _Writer(stream)
+                end = float(folder.result["end_time_s"])
                 scene = Ros2Scene(SceneSetup.from_config(
-                    folder.result["config"], folder.grid, folder.start, len(folder.targets)),
-                    w.put)
+                    folder.result["config"], folder.grid, folder.start, len(folder.targets)
+                ).ticking_until(end), w.put)
                 scene.begin()
                 for event in folder.events():
                     scene(event)
-                scene.end(float(folder.result["end_time_s"]), summary_text(folder.result))
+                scene.end(end, summary_text(folder.result))
                 w.finish()
             (tmp / "metadata.yaml").write_text(yaml.dump(_metadata(w, mcap_name),
                                                          Dumper=_Plain, sort_keys=False))
@@ -158,9 +168,13 @@ def write_ros2_bag(run_dir: Path, say: Callable[[str], None] = warn_on_stderr) -
                 shutil.rmtree(target)
             tmp.rename(target)
         except BaseException as e:  # nothing half-made is left: no ros2_bag.part
-            shutil.rmtree(tmp, ignore_errors=True)
+            try:
+                _remove(tmp)
+            except OSError:
+                pass
             if isinstance(e, OSError):
-                raise WriteError(f"cannot write {target}: {e.strerror or e}") from None
+                where = e.filename or target
+                raise WriteError(f"cannot write {where}: {e.strerror or e}") from None
             raise
     warning = folder.warning()
     if warning:

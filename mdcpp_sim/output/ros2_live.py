@@ -22,7 +22,8 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from mdcpp_sim.errors import InputError, SetupError
+from mdcpp_sim.comm.ros2_node import start_node
+from mdcpp_sim.errors import InputError
 from mdcpp_sim.kernel.pacing import Pacer
 from mdcpp_sim.output import ros2_msgs as msgs
 from mdcpp_sim.output.replay import Replay
@@ -64,18 +65,10 @@ class Ros2View:
     def __init__(self, setup: SceneSetup, speed: float | None, wait: float | None = None,
                  say: Callable[[str], None] = print) -> None:
         require_rclpy("--ros2")
-        import rclpy
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-        from rclpy.signals import SignalHandlerOptions
 
-        self._context = rclpy.Context()
-        try:
-            # the run's own handlers stay: Ctrl-C interrupts the run as without --ros2
-            rclpy.init(context=self._context, signal_handler_options=SignalHandlerOptions.NO)
-            self.node = rclpy.create_node(NODE, context=self._context)
-        except Exception as e:  # rclpy's own errors (a bad ROS_DOMAIN_ID, no middleware)
-            self._context.try_shutdown()
-            raise SetupError(f"--ros2: cannot start a ROS 2 node: {e}") from None
+        # the run's own signal handlers stay: Ctrl-C interrupts the run as without --ros2
+        self._context, self.node, _ = start_node("--ros2", NODE)
         self._publishers = {  # declared now: subscribers match before the first message
             topic: self.node.create_publisher(_message_class(msgtype), topic, QoSProfile(
                 history=HistoryPolicy.KEEP_LAST, depth=qos.depth,
@@ -124,11 +117,12 @@ class Ros2View:
         for shown in self._pacer.ticks(t):
             self.scene.until(shown)
 
-    def finish(self, end: float, summary: str) -> None:
-        """The run ended at ``end``: wait for it, then the last messages."""
+    def finish(self, end: float, summary: str, paced: bool = True) -> None:
+        """The run ended at ``end``: wait for it (if ``paced``: not after a Ctrl-C), then the
+        last messages."""
         if not self._started:
             self._start()
-        if self._pacer is not None:
+        if self._pacer is not None and paced:
             self.pace(end)
         self.scene.end(end, summary)
 

@@ -8,7 +8,8 @@ Timestamps are simulated seconds since the run's start; every message is in the 
 the grid's frame moved by ``grid.origin`` when the scenario has one. The topics
 (``docs/ros2.md``, "Topics"):
 
-- ``/clock`` (``rosgraph_msgs/Clock``): every simulated second, and at the end;
+- ``/clock`` (``rosgraph_msgs/Clock``): every simulated second (every ``tick_s``: in the bag of
+  a run longer than :data:`MAX_TICKS` seconds, fewer), and at the end;
 - ``/map`` (``nav_msgs/OccupancyGrid``, latched): the grid, blocked cells 100, free 0;
 - ``/mdcpp/coverage`` (``nav_msgs/OccupancyGrid``, latched): covered 100, not yet 0, blocked
   -1; at the start, as cells are covered (every cell up to 400 cells, about 400 grids on larger
@@ -18,8 +19,8 @@ the grid's frame moved by ``grid.origin`` when the scenario has one. The topics
   order, 0 none, blocked -1; at the start and after each partition;
 - ``/mdcpp/markers`` (``visualization_msgs/MarkerArray``): the robots (namespace ``robots``: one
   sphere list, each robot in its colour, grey once failed) and, at a limited range or with
-  walls that block, the radio links between them (``links``: one line list), every simulated
-  second; after each partition, each member's cells not yet covered (``cells``: one cube list a
+  walls that block, the radio links between them (``links``: one line list), at every clock
+  tick; after each partition, each member's cells not yet covered (``cells``: one cube list a
   robot, its id the robot's);
 - ``/robot_K/pose`` (``geometry_msgs/PoseStamped``): at each leg part's start, every
   :data:`~mdcpp_sim.output.viz.POSE_STEP_S` along it and at its end, heading along the part;
@@ -36,7 +37,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -62,6 +63,9 @@ CLOCK, MAP, LOG = "/clock", "/map", "/rosout"
 COVERAGE, OWNERSHIP, MARKERS = "/mdcpp/coverage", "/mdcpp/ownership", "/mdcpp/markers"
 NODE = "mdcpp"
 """The node's name: every ``/rosout`` line's ``name``, and the live node's."""
+MAX_TICKS = 100_000
+"""The most clock ticks (with the robots' markers) a bag of a run holds: a run longer than this
+many seconds ticks every ``ceil(end / MAX_TICKS)`` s."""
 FAILED_RGB = (0.5, 0.5, 0.5)
 """A failed robot's marker colour."""
 
@@ -122,6 +126,11 @@ class SceneSetup:
     targets: int
     range_m: float  # math.inf: unlimited
     walls: bool  # comm.walls: block (a link needs a free line of sight)
+    tick_s: int = 1  # simulated seconds between two clock ticks
+
+    def ticking_until(self, end: float) -> SceneSetup:
+        """This setup for a run that ends at ``end``: at most :data:`MAX_TICKS` clock ticks."""
+        return replace(self, tick_s=max(1, math.ceil(end / MAX_TICKS)))
 
     @classmethod
     def from_config(cls, config: dict[str, Any], grid: Grid, start: dict[int, Point],
@@ -223,25 +232,29 @@ class Ros2Scene:
 
     def until(self, t: float) -> None:
         """Every pose along a part and every clock tick (with the robots' markers) due by
-        ``t``, in time order."""
-        due: list[tuple[float, int, Any]] = []
+        ``t``, in time order, a tick at a time (however far ``t`` is)."""
+        while self.next_clock <= t:
+            at = float(self.next_clock)
+            self._poses_until(at, inclusive=False)
+            self._emit(CLOCK, at, {"clock": stamp(at)})
+            if at > 0:  # t = 0's are begin()'s
+                self._robots(at)
+            self.next_clock += self.setup.tick_s
+        self._poses_until(t, inclusive=True)
+
+    def _poses_until(self, t: float, inclusive: bool) -> None:
+        """The poses along the robots' parts due before ``t`` (or by it, ``inclusive``), in
+        time order, robots in id order at one time."""
+        due: list[tuple[float, int, Point]] = []
         for robot_id, (m, k) in sorted(self.parts.items()):
-            times, k = m.steps(k, POSE_STEP_S, t, inclusive=True)
+            times, k = m.steps(k, POSE_STEP_S, t, inclusive)
             due += [(at, robot_id, m.position(at)) for at in times]
             if k is None:
                 del self.parts[robot_id]
             else:
                 self.parts[robot_id] = (m, k)
-        while self.next_clock <= t:
-            due.append((float(self.next_clock), -1, None))
-            self.next_clock += 1
         for at, robot_id, p in sorted(due, key=lambda d: (d[0], d[1])):
-            if robot_id < 0:
-                self._emit(CLOCK, at, {"clock": stamp(at)})
-                if at > 0:  # t = 0's are begin()'s
-                    self._robots(at)
-            else:
-                self._pose(robot_id, at, p)
+            self._pose(robot_id, at, p)
 
     def end(self, t: float, summary: str) -> None:
         """The run ended at ``t``: what is due by then, the last clock, grid, markers and the

@@ -9,7 +9,8 @@ read of the type they read it as; anything else is an :class:`~mdcpp_sim.errors.
 naming the file and the field. :meth:`RunFolder.events` streams ``trace.jsonl``'s events, each
 line at most :meth:`RunFolder.max_line` bytes (read in bounded pieces, never whole), and keeps an
 event only if it is one the run could have written: the kernel's events with their fields of
-their types, robots of the team, cells of the grid and times from 0 to :data:`MAX_TIME_S`; an
+their types, robots of the team, cells of the grid and times from 0 to the run's end (at most
+:data:`MAX_TIME_S`); an
 agent's event as the kernel checks it when the run writes it
 (:class:`~mdcpp_sim.kernel.agent_events.EventCheck`). A line that fails is skipped and counted,
 and :meth:`RunFolder.warning` says so in one line.
@@ -48,6 +49,9 @@ MAX_ROBOT_ID = 999_999_999
 """The largest robot id (the scenario's own limit)."""
 MAX_TIME_S = 2.0**32 - 1
 """The latest simulated time the tools take (``run.mcap`` stamps times in 32-bit seconds)."""
+END_SLACK_S = 1e-6
+"""How much later than ``result.json``'s ``end_time_s`` (rounded to 9 decimals) an event may
+be."""
 MAX_COORD_M = 1e12
 """The largest coordinate magnitude the tools take (a grid is at most 1e10 m wide)."""
 MAX_TEXT = 4096
@@ -315,6 +319,7 @@ class _EventChecks:
         except AlgorithmUnavailable:  # an algorithm not installed here: any kind it names
             kinds, self.declared = (), False
         self.agent = EventCheck(kinds, folder.grid, folder.team)
+        self.end = float(folder.result["end_time_s"])
 
     def __call__(self, e: Any) -> str | None:
         if not isinstance(e, dict):
@@ -324,6 +329,8 @@ class _EventChecks:
             return "no 'type'"
         if not _time(e.get("t")):
             return f"a {kind[:40]!r} event's 't' is not a time from 0 to {MAX_TIME_S:.0f} s"
+        if e["t"] > self.end + END_SLACK_S:
+            return f"a {kind[:40]!r} event after the run's end (t={self.end:g} s)"
         if "robot" in e or kind != "messages":
             if not (_int(e.get("robot")) and e["robot"] in self.team):
                 return f"a {kind[:40]!r} event's 'robot' is not a robot of the team"

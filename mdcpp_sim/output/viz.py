@@ -433,7 +433,9 @@ class McapRecorder:
     def __call__(self, event: dict[str, Any]) -> None:
         self.publisher(event)
 
-    def finish(self, end: float, summary: str) -> None:
+    def finish(self, end: float, summary: str, paced: bool = True) -> None:
+        """The run ended at ``end``: the last grid and the ``summary`` line (a file is not
+        paced)."""
         self.publisher.finish(end, summary)
 
     def close(self, keep: bool = True) -> None:

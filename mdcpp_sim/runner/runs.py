@@ -319,8 +319,9 @@ def _finish(sim: Any, out: Path | None, trace: TraceWriter | None, views: list,
     try:
         with sim:
             outcome = sim.run(keep_partial=True)
+        paced = not isinstance(outcome.stopped, KeyboardInterrupt)  # Ctrl-C: not paced on
         for view in views:
-            view.finish(outcome.result["end_time_s"], summary_text(outcome.result))
+            view.finish(outcome.result["end_time_s"], summary_text(outcome.result), paced)
     except WriteError:
         raise
     except RunError as e:  # outside the run's steps (closing the team), or no result to write
@@ -339,6 +340,8 @@ def _finish(sim: Any, out: Path | None, trace: TraceWriter | None, views: list,
     if sim.refused:
         say(f"the kernel refused {sim.refused} command(s) or trace event(s) from the agents "
             f"(kernel.rejected.malformed), e.g. {sim.refusals[0]}")
+    if sim.real is not None:
+        _say_if_behind(outcome.timing["behind_wall_s"], sim.real.time_scale, say)
     r = outcome.result
     if out is not None:
         write_json(out / "result.json", r)
@@ -356,6 +359,19 @@ def _finish(sim: Any, out: Path | None, trace: TraceWriter | None, views: list,
     if out is not None:
         _pictures(out, outcome, figures, snapshots, animate, report)
     return RunResult(r, outcome.timing, out, events, outcome, sim.scenario)
+
+
+BEHIND_S = 1.0
+"""Simulated seconds a run with ROS 2 robots may fall behind their clock unsaid."""
+
+
+def _say_if_behind(wall_s: float, scale: float, say: Say) -> None:
+    """A warning if the kernel fell more than :data:`BEHIND_S` behind the ROS 2 robots' clock:
+    the agents then decided later than the robots moved."""
+    if wall_s * scale > BEHIND_S:
+        say(f"warning: the kernel fell up to {wall_s:.2f} wall s ({wall_s * scale:.1f} "
+            f"simulated s) behind the ROS 2 robots at --time-scale {scale:g}: the agents "
+            f"decided that much after the robots moved; a smaller --time-scale keeps up")
 
 
 def _failed(out: Path, e: RunError, *, partial: bool) -> RunError:
