@@ -54,7 +54,7 @@ from mdcpp_sim.output.replay import (
     start_line,
     team_event_line,
 )
-from mdcpp_sim.output.viz import GRID_COVER_STEPS, POSE_STEP_S, ns
+from mdcpp_sim.output.viz import GRID_COVER_STEPS, POSE_STEP_S, ns, run_title
 
 RVIZ_CONFIG = Path(__file__).with_name("mdcpp.rviz")
 """An RViz 2 configuration that shows these topics (docs/ros2.md, "RViz 2")."""
@@ -140,10 +140,9 @@ class SceneSetup:
         comm = config.get("comm", {})
         r = comm.get("range", "unlimited")
         range_m = math.inf if r in (None, "unlimited") else float(r)
-        name = config["algorithm"]["name"]
         return cls(grid, tuple(config["grid"].get("origin") or (0.0, 0.0)), dict(start),
-                   f"{config['name']} - {name} - seed {config['seed']}", name, targets,
-                   range_m, comm.get("walls") == "block")
+                   run_title(config), config["algorithm"]["name"], targets, range_m,
+                   comm.get("walls") == "block")
 
 
 class Ros2Scene:

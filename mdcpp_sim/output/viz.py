@@ -111,20 +111,29 @@ class RunSetup:
     def from_config(cls, config: dict[str, Any], targets: Iterable[Any]) -> RunSetup:
         """From a resolved scenario (``result.json``'s ``config``, or ``Scenario.meaning()``)
         and the run's target cells (``result.json``'s ``targets``)."""
-        g, robots = config["grid"], config["robots"]
-        team = robots["team"]
-        start = {int(r["id"]): tuple(r.get("start") or robots["start"]) for r in team}
-        name = config["algorithm"]["name"]
+        g = config["grid"]
+        start = robot_starts(config)
         origin = g.get("origin") or (0.0, 0.0)
         return cls(int(g["nx"]), int(g["ny"]), float(g["cell"]),
                    frozenset((int(c[0]), int(c[1])) for c in targets),
-                   tuple(sorted(start)), start,
-                   f"{config['name']} - {name} - seed {config['seed']}", name,
+                   tuple(sorted(start)), start, run_title(config), config["algorithm"]["name"],
                    (float(origin[0]), float(origin[1])))
 
     @property
     def n_cells(self) -> int:
         return self.nx * self.ny
+
+
+def run_title(config: dict[str, Any]) -> str:
+    """A run's title in every view: its scenario, algorithm and seed (a resolved scenario:
+    ``result.json``'s ``config``, or ``Scenario.meaning()``)."""
+    return f"{config['name']} - {config['algorithm']['name']} - seed {config['seed']}"
+
+
+def robot_starts(config: dict[str, Any]) -> dict[int, tuple]:
+    """Where each robot of a resolved scenario starts: its own start, or the team's."""
+    robots = config["robots"]
+    return {int(r["id"]): tuple(r.get("start") or robots["start"]) for r in robots["team"]}
 
 
 def _u16(robot_id: int) -> int:

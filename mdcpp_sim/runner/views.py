@@ -94,11 +94,10 @@ def _ros2_view(sc: Scenario, targets: frozenset, ros2: Ros2, say: Say) -> object
 
     from mdcpp_sim.output.ros2_live import Ros2View
     from mdcpp_sim.output.ros2_scene import RVIZ_CONFIG, SceneSetup
+    from mdcpp_sim.output.viz import robot_starts
 
     config = sc.meaning()
-    team = config["robots"]["team"]
-    start = {int(r["id"]): tuple(r.get("start") or config["robots"]["start"]) for r in team}
-    setup = SceneSetup.from_config(config, sc.grid_model(), start, len(targets))
+    setup = SceneSetup.from_config(config, sc.grid_model(), robot_starts(config), len(targets))
     paced = ros2.speed != float("inf")
     view = Ros2View(setup, ros2.speed if paced else None, ros2.wait, say)
     pace = f"at {ros2.speed:g} x real time" if paced else "as fast as it runs (follow /clock)"
