@@ -1,8 +1,9 @@
 """A ROS 2 node of its own process for the tests of ROS 2 bodies: it publishes forged messages
 on a topic, as fast as it can.
 
-- ``python ros2_forger.py odom TOPIC``: odometry far off the field and not a number, in turn,
-  until killed;
+- ``python ros2_forger.py odom TOPIC [later]``: odometry far off the field and not a number, in
+  turn, until killed (``later``: from when a line comes on stdin, its publisher discovered
+  meanwhile);
 - ``python ros2_forger.py goal TOPIC X Y SECONDS``: the goal (X, Y) (``nan`` allowed), for
   SECONDS once a subscriber has matched, then it exits.
 
@@ -21,9 +22,11 @@ from nav_msgs.msg import Odometry
 FORGED = [(1e308, 1e308), (math.nan, 0.0), (-5e3, 2.0), (math.inf, -math.inf)]
 
 
-def odometry(node, topic: str) -> None:  # noqa: ANN001
+def odometry(node, topic: str, later: bool) -> None:  # noqa: ANN001
     pub = node.create_publisher(Odometry, topic, 10)
     print("forging", flush=True)
+    if later:
+        sys.stdin.readline()
     k = 0
     while True:
         m = Odometry()
@@ -52,7 +55,7 @@ def main(kind: str, topic: str, *args: str) -> int:
     rclpy.init()
     node = rclpy.create_node("mdcpp_test_forger")
     if kind == "odom":
-        odometry(node, topic)
+        odometry(node, topic, args == ("later",))
     else:
         goal(node, topic, *map(float, args))
     node.destroy_node()

@@ -87,7 +87,7 @@ def run(processes: list, tmp_path: Path, env: dict[str, str], scale: float, *mor
 def forger(processes: list, env: dict[str, str], *args: str) -> subprocess.Popen:
     """A third node forging messages (tests/ros2_forger.py), once its publisher exists."""
     p = subprocess.Popen([sys.executable, str(ROOT / "tests" / "ros2_forger.py"), *args],
-                         env=env, stdout=subprocess.PIPE, text=True)
+                         env=env, stdout=subprocess.PIPE, stdin=subprocess.PIPE, text=True)
     processes.append(p)
     assert p.stdout.readline().strip() == "forging"
     return p
@@ -187,9 +187,11 @@ def test_a_robot_whose_odometry_another_node_publishes_too_fails(tmp_path, ros_e
     robot's: which node is the robot is unknown, so it fails, its cells are taken over and
     the records stay finite (what the flood sent meanwhile was not heard)."""
     robots(processes, ros_env, scale=20.0)
+    flood = forger(processes, ros_env, "odom", "/robot_2/odom", "later")
     r = run(processes, tmp_path, ros_env, 20.0)
     wait_in_trace(tmp_path, r, b'"type":"covered","robot":2')
-    forger(processes, ros_env, "odom", "/robot_2/odom")
+    flood.stdin.write("go\n")  # robot 2 has cells left: it fails on its next look
+    flood.stdin.flush()
     result = completed(tmp_path, r)
     [failure] = result["failures"]
     assert failure["robot"] == 2
