@@ -710,6 +710,8 @@ def test_ros2_bodies_refused_before_the_run_saying_why(tmp_path, capsys):
         (["--ros2-body", "2=/r", "--set", "events=[{t: 5, robot: 2, do: pause, until: 9}]"],
          "--ros2-body 2=...: the kernel cannot pause a ROS 2 robot"),
         (["--ros2-tolerance", "0.1"], "--ros2-tolerance is for ROS 2 robots: add --ros2-body"),
+        (["--ros2-body", "2=/r", "--ros2-tolerance", "5.1"],
+         "--ros2-tolerance 5.1: give a positive number of metres, at most half a cell (5 m"),
         (["--ros2-body", "2=/r", "--ros2", "--speed", "5"],
          "--speed: with --ros2-body the run, and its views, go at --time-scale"),
     ]

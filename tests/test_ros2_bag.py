@@ -248,6 +248,18 @@ def test_an_event_after_the_runs_end_is_skipped_and_the_clock_ends_at_the_end(tm
     assert ticks == [*map(float, range(math.floor(end) + 1)), pytest.approx(end, abs=1e-9)]
 
 
+def test_a_run_ending_past_ros2_time_is_one_line(tmp_path):
+    out = small_run(tmp_path)
+    result = json.loads((out / "result.json").read_text())
+    result["end_time_s"] = 2.0**31
+    (out / "result.json").write_text(json.dumps(result))
+    code, err = run_cli(["ros2-bag", str(out)])
+    assert (code, err) == (2, f"mdcpp: error: {out / 'result.json'}: end_time_s: a ROS 2 bag's "
+                              f"times end before 2147483648 s (builtin_interfaces/Time's "
+                              f"seconds are 32-bit)\n")
+    assert not (out / "ros2_bag").exists() and not (out / "ros2_bag.part").exists()
+
+
 @pytest.mark.slow
 def test_a_run_longer_than_max_ticks_seconds_ticks_fewer_times(tmp_path):
     """A run that went on to 250,000 s (as one stalled until its time limit does) ticks every

@@ -177,8 +177,8 @@ def test_a_robot_that_is_not_where_the_scenario_starts_it_is_a_setup_error(
     r = run(processes, tmp_path, ros_env, scale=1.0)
     assert r.wait(timeout=HANG_GUARD_S) == 1
     err = r.stderr.read()
-    assert "--ros2-body 1=/robot_1: its odometry puts it at (7, 3), but robot 1 starts at " \
-           "(0, 0) in frame map: start the robot there" in err
+    assert "--ros2-body 1=/robot_1: its odometry puts it at (7.000, 3.000), but robot 1 starts " \
+           "at (0.000, 0.000) in frame map: start the robot there" in err
     assert "Traceback" not in err
 
 
@@ -195,7 +195,7 @@ def test_a_robot_whose_odometry_another_node_publishes_too_fails(tmp_path, ros_e
     result = completed(tmp_path, r)
     [failure] = result["failures"]
     assert failure["robot"] == 2
-    assert failure["reason"] == "2 nodes publish /robot_2/odom: which is the robot is unknown"
+    assert failure["reason"] == "two nodes publish /robot_2/odom: which is the robot is unknown"
     assert all(0 < rb["distance_m"] < 1e4 for rb in result["robots"])
     for e in trace(tmp_path):
         if e["type"] == "move":
@@ -210,8 +210,8 @@ def test_a_run_does_not_start_while_another_node_publishes_a_robots_odometry(
     assert r.wait(timeout=HANG_GUARD_S) == 1
     err = r.stderr.read()
     assert err.strip().splitlines() == [
-        "mdcpp: error: --ros2-body 2=/robot_2: 2 nodes publish /robot_2/odom: stop all but the "
-        "robot's"]
+        "mdcpp: error: --ros2-body 2=/robot_2: two nodes publish /robot_2/odom: stop all but "
+        "the robot's"]
 
 
 def test_a_robot_sent_elsewhere_by_another_node_is_sent_its_goal_again(
@@ -280,7 +280,7 @@ def test_a_namespace_ros_refuses_is_one_line(tmp_path, ros_env, args, said):
     assert "Traceback" not in r.stderr and not (tmp_path / "runs").exists()
 
 
-@pytest.mark.parametrize("domain", ["abc", "999", "-1"])
+@pytest.mark.parametrize("domain", ["abc", "999", "-1", "0170"])
 @pytest.mark.parametrize("command", ["run", "ros2-robot"])
 def test_a_domain_id_that_is_not_one_is_one_line_and_leaves_nothing(
         tmp_path, ros_env, domain, command):
@@ -294,6 +294,6 @@ def test_a_domain_id_that_is_not_one_is_one_line_and_leaves_nothing(
     assert r.returncode == 1, r.stderr
     assert r.stderr.strip().splitlines() == [
         f"mdcpp: error: {'--ros2-body' if command == 'run' else 'mdcpp ros2-robot'}: "
-        f"ROS_DOMAIN_ID={domain!r} is not a ROS domain id: give a number from 0 to 232, or "
-        f"unset it (domain 0)"]
+        f"ROS_DOMAIN_ID={domain!r} is not a ROS domain id: give a number from 0 to 232 without "
+        f"leading zeros, or unset it (domain 0)"]
     assert not (tmp_path / "run").exists()

@@ -41,7 +41,7 @@ def robot_namespace_problem(ns: str) -> str | None:
         for topic in (GOAL_TOPIC, ODOM_TOPIC):
             validate_full_topic_name(f"{ns}/{topic}")
     except InvalidTopicNameException as e:
-        return str(e).splitlines()[0].removeprefix("Invalid topic name: ")
+        return str(e).splitlines()[0].removeprefix("Invalid topic name: ").rstrip(":")
     return None
 
 
@@ -59,9 +59,11 @@ def start_node(option: str, name: str, namespace: str | None = None) -> tuple[An
     from rclpy.signals import SignalHandlerOptions
 
     domain = os.environ.get("ROS_DOMAIN_ID", "").strip()
-    if domain and not (domain.isascii() and domain.isdigit() and int(domain) <= MAX_DOMAIN_ID):
+    if domain and not (domain.isascii() and domain.isdigit() and int(domain) <= MAX_DOMAIN_ID
+                       and (domain == "0" or not domain.startswith("0"))):  # rcl: 0170 is octal
         raise SetupError(f"{option}: ROS_DOMAIN_ID={domain[:20]!r} is not a ROS domain id: "
-                         f"give a number from 0 to {MAX_DOMAIN_ID}, or unset it (domain 0)")
+                         f"give a number from 0 to {MAX_DOMAIN_ID} without leading zeros, or "
+                         f"unset it (domain 0)")
     context = rclpy.Context()
     try:
         rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)

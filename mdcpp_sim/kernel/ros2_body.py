@@ -78,9 +78,16 @@ GOAL_RESEND_S = 1.0
 STUCK_S = 60.0
 """Simulated seconds a driving robot may come no nearer its waypoint (by a tenth of the
 arrival tolerance) before it has failed."""
-SETTLE_S = 0.5
+SETTLE_S = 2.0
 """Wall seconds a run listens on once every robot's first odometry came, before it starts: a
-second publisher of a robot's odometry is heard meanwhile."""
+second publisher of a robot's odometry is heard meanwhile (if discovered by then)."""
+SHARED_S = 0.5
+"""Two publishers of a robot's odometry heard within this many wall seconds of each other are
+two nodes at once (a robot restarted is one after the other)."""
+LATE_LOOK_S = 0.5
+"""A look at the odometry this many wall seconds after the last (the kernel stalled) first
+waits up to :data:`CATCH_UP_S` for what the middleware holds."""
+CATCH_UP_S = 0.1
 class Ros2Link:
     """The kernel's node for its ROS 2 bodies (``mdcpp_bodies``): for each robot, a goal
     publisher and its latest odometry (in the grid's frame), taken when :meth:`spin` is called;
@@ -109,8 +116,11 @@ class Ros2Link:
         self._heard_count = 0
         self._publishers = {}
         self._goals: dict[int, tuple[Point, float]] = {}  # robot -> its goal, wall time sent
-        # robot -> the publishers heard on its odometry topic, the first one's taken for it
-        self.sources: dict[int, list[bytes]] = {robot_id: [] for robot_id in self.namespaces}
+        # robot -> the publisher taken for it, and when each publisher was last heard
+        self._source: dict[int, bytes] = {}
+        self._last_from: dict[int, dict[bytes, float]] = {r: {} for r in self.namespaces}
+        self.shared: set[int] = set()  # robots whose odometry two nodes published at once
+        self._looked = time.monotonic()
         qos = QoSProfile(depth=ODOMETRY_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
         for robot_id, ns in self.namespaces.items():
             self._publishers[robot_id] = self.node.create_publisher(
@@ -119,19 +129,23 @@ class Ros2Link:
                                           self._heard(robot_id), qos)
 
     def _heard(self, robot_id: int) -> Callable[[Any, Any], None]:
-        sources = self.sources[robot_id]
+        last_from = self._last_from[robot_id]
 
         def heard(msg: Any, info: Any) -> None:
             self._heard_count += 1
+            now = time.monotonic()
             gid = bytes((info.get("publisher_gid") or {}).get("data", b""))
-            if gid not in sources:
-                sources.append(gid)
+            last_from[gid] = now
+            source = self._source.get(robot_id)
+            if source != gid:
+                if source is not None and now - last_from[source] < SHARED_S:
+                    self.shared.add(robot_id)  # two at once: which is the robot is unknown
+                    return
+                self._source[robot_id] = gid  # the first, or one after the last (restarted)
             p = msg.pose.pose.position
             where = (p.x - self.origin[0], p.y - self.origin[1])
-            # a robot's word, checked: another publisher's, or a place off the field, is not
-            # heard
-            if gid == sources[0] and self._on_field(where):
-                self.odometry[robot_id] = (where, time.monotonic())
+            if self._on_field(where):  # a robot's word, checked: else it is not heard
+                self.odometry[robot_id] = (where, now)
         return heard
 
     def _on_field(self, p: Point) -> bool:
@@ -141,15 +155,17 @@ class Ros2Link:
                 and -m <= p[0] <= w + m and -m <= p[1] <= h + m)
 
     def spin(self) -> None:
-        """Take the messages that have arrived (without waiting): one callback a call of the
-        executor, until a call takes none; then send again each goal not sent for
-        :data:`GOAL_RESEND_S`."""
+        """Take the messages that have arrived: one callback a call of the executor, until a
+        call takes none (waiting up to :data:`CATCH_UP_S` for the first after a late look);
+        then send again each goal not sent for :data:`GOAL_RESEND_S`."""
+        wait = CATCH_UP_S if time.monotonic() - self._looked > LATE_LOOK_S else 0.0
         for _ in range(SPIN_MOST):
             before = self._heard_count
-            self._executor.spin_once(timeout_sec=0)
+            self._executor.spin_once(timeout_sec=wait)
             if self._heard_count == before:
                 break
-        now = time.monotonic()
+            wait = 0.0
+        now = self._looked = time.monotonic()
         for robot_id, (goal, sent) in list(self._goals.items()):
             if now - sent >= GOAL_RESEND_S:
                 self._send(robot_id, goal)
@@ -161,10 +177,10 @@ class Ros2Link:
         deadline = time.monotonic() + ODOMETRY_WAIT_S
         settled = math.inf
         while time.monotonic() < settled:
-            for robot_id, sources in self.sources.items():
-                if len(sources) > 1:
-                    raise SetupError(f"--ros2-body {robot_id}={self.namespaces[robot_id]}: "
-                                     f"{self._shared(robot_id)}: stop all but the robot's")
+            for robot_id in sorted(self.shared):
+                ns = self.namespaces[robot_id]
+                raise SetupError(f"--ros2-body {robot_id}={ns}: two nodes publish {ns}/odom: "
+                                 f"stop all but the robot's")
             if settled == math.inf and set(self.odometry) == set(self.namespaces):
                 settled = time.monotonic() + SETTLE_S
             elif settled == math.inf and time.monotonic() > deadline:
@@ -177,13 +193,15 @@ class Ros2Link:
             self._executor.spin_once(timeout_sec=0.05)
         for robot_id, start in starts.items():
             ns = self.namespaces[robot_id]
-            (x, y), _ = self.odometry[robot_id]
-            if math.dist((x, y), start) > tolerance:
-                ox, oy = self.origin
+            where, _ = self.odometry[robot_id]
+            if math.dist(where, start) > tolerance:
                 raise SetupError(f"--ros2-body {robot_id}={ns}: its odometry puts it at "
-                                 f"({x + ox:g}, {y + oy:g}), but robot {robot_id} starts at "
-                                 f"({start[0] + ox:g}, {start[1] + oy:g}) in frame map: start "
-                                 f"the robot there")
+                                 f"{self.in_map(where)}, but robot {robot_id} starts at "
+                                 f"{self.in_map(start)} in frame map: start the robot there")
+
+    def in_map(self, p: Point) -> str:
+        """Point ``p`` (grid frame) in frame ``map``, to a millimetre, for a message."""
+        return f"({p[0] + self.origin[0]:.3f}, {p[1] + self.origin[1]:.3f})"
 
     def drive(self, robot_id: int, point: Point | None) -> None:
         """Robot ``robot_id``'s waypoint (grid frame) is ``point`` from now, sent now and again
@@ -206,15 +224,13 @@ class Ros2Link:
     def trouble(self, robot_id: int) -> str | None:
         """Why robot ``robot_id`` cannot be followed any longer (None: it can): its odometry
         published by another node too, or silent for :data:`SILENT_S`."""
-        if len(self.sources[robot_id]) > 1:
-            return f"{self._shared(robot_id)}: which is the robot is unknown"
+        if robot_id in self.shared:
+            return (f"two nodes publish {self.namespaces[robot_id]}/odom: which is the robot "
+                    f"is unknown")
         if time.monotonic() - self.odometry[robot_id][1] > SILENT_S:
             return (f"its ROS 2 robot {self.namespaces[robot_id]} sent no odometry for "
                     f"{SILENT_S:g} s")
         return None
-
-    def _shared(self, robot_id: int) -> str:
-        return f"{len(self.sources[robot_id])} nodes publish {self.namespaces[robot_id]}/odom"
 
     def close(self) -> None:
         if self._context.ok():
@@ -253,15 +269,13 @@ class Ros2Body(KernelBody):
         nearest = distance(self._pos, goal)
         try:
             while self.alive:
-                yield self.env.timeout(max(POLL_S, link.reached() - self.env.now))
+                yield self.env.timeout(POLL_S)
+                while link.reached() - self.env.now > POLL_S:  # late (the kernel stalled):
+                    yield self.env.timeout(link.reached() - self.env.now)  # look at the wall's
                 link.spin()
                 if not self.alive:
                     return
                 why = link.trouble(self.id)
-                if why is None and self.env.now - nearer_at > STUCK_S:
-                    why = (f"its ROS 2 robot {link.namespaces[self.id]} came no nearer its "
-                           f"waypoint ({goal[0] + link.origin[0]:g}, "
-                           f"{goal[1] + link.origin[1]:g}) for {STUCK_S:g} s")
                 if why is not None:
                     self._fail(self.id, why)
                     return
@@ -275,6 +289,11 @@ class Ros2Body(KernelBody):
                     return
                 if left < nearest - link.at_goal_m / 10:
                     nearest, nearer_at = left, self.env.now
+                elif self.env.now - nearer_at > STUCK_S:
+                    self._fail(self.id, f"its ROS 2 robot {link.namespaces[self.id]} came no "
+                                        f"nearer its waypoint {link.in_map(goal)} for "
+                                        f"{STUCK_S:g} s")
+                    return
         finally:
             link.drive(self.id, None)
             self.busy_time += self.env.now - started

@@ -184,9 +184,11 @@ class Simulation(AbstractContextManager):
                                  f"robot (events: {e.do} at t={e.t:g} s)")
         if not real.time_scale > 0 or math.isinf(real.time_scale):
             raise InputError(f"--time-scale {real.time_scale}: give a positive number")
-        if real.at_goal_m is not None and not 0 < real.at_goal_m < math.inf:
-            raise InputError(f"--ros2-tolerance {real.at_goal_m}: give a positive number of "
-                             f"metres")
+        half = self.grid.cell / 2
+        if real.at_goal_m is not None and not 0 < real.at_goal_m <= half:
+            raise InputError(f"--ros2-tolerance {real.at_goal_m:g}: give a positive number of "
+                             f"metres, at most half a cell ({half:g} m: a robot within it of "
+                             f"a cell's centre is in the cell)")
         assert self.pacer is not None
         origin = tuple(self.scenario.grid.origin or (0.0, 0.0))
         g = self.grid

@@ -25,6 +25,8 @@ from mdcpp_sim.output.run_folder import read_run_folder, warn_on_stderr, within_
 from mdcpp_sim.output.viz import ns, summary_text
 
 _FOREVER = {"sec": 9223372036, "nsec": 854775807}  # rmw's infinite duration
+MAX_BAG_TIME_S = 2.0**31
+"""A bag's times are before this many seconds (a ROS 2 time's seconds are a 32-bit integer)."""
 
 
 def bag_qos(qos: Qos) -> dict:
@@ -147,6 +149,10 @@ def write_ros2_bag(run_dir: Path, say: Callable[[str], None] = warn_on_stderr) -
     mcap_name = f"{ROS2_BAG}_0.mcap"
     with within_memory(run_dir):
         folder = read_run_folder(run_dir)
+        if float(folder.result["end_time_s"]) >= MAX_BAG_TIME_S:
+            raise InputError(f"{run_dir / 'result.json'}: end_time_s: a ROS 2 bag's times end "
+                             f"before {MAX_BAG_TIME_S:.0f} s (builtin_interfaces/Time's seconds "
+                             f"are 32-bit)")
         _check_replaceable(target)
         try:
             _remove(tmp)
