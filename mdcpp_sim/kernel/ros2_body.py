@@ -18,8 +18,9 @@ The goal is sent again every :data:`GOAL_RESEND_S` wall seconds until the robot 
 arrival tolerance of it (a robot restarted, or sent elsewhere by another node, gets it again).
 A robot has failed, as any robot that fails, when while it drives its odometry is silent for
 :data:`SILENT_S` wall seconds, it comes no nearer its waypoint for :data:`STUCK_S` simulated
-seconds, or another node publishes on its odometry topic too (which of them is the robot is
-unknown: the first one heard is taken for it meanwhile; a run does not start so).
+seconds, or two nodes publish on its odometry topic at once (which of them is the robot is
+unknown: only the one taken for it is heard meanwhile; a run does not start so). A robot node
+restarted, one publisher after the other, is the robot still.
 
 The robot's own speed sets how long its legs take (targets do not slow a robot the kernel does
 not drive); a ROS 2 body has no jitter, pauses or slow-downs, and drives straight (open grids
@@ -56,6 +57,7 @@ class RealRobots:
     time_scale: float = 1.0
     at_goal_m: float | None = None
 
+
 POLL_S = 0.1
 """Simulated seconds between two looks at a ROS 2 body's odometry."""
 SILENT_S = 2.0
@@ -88,6 +90,9 @@ LATE_LOOK_S = 0.5
 """A look at the odometry this many wall seconds after the last (the kernel stalled) first
 waits up to :data:`CATCH_UP_S` for what the middleware holds."""
 CATCH_UP_S = 0.1
+"""Wall seconds a late look waits for the first odometry message."""
+
+
 class Ros2Link:
     """The kernel's node for its ROS 2 bodies (``mdcpp_bodies``): for each robot, a goal
     publisher and its latest odometry (in the grid's frame), taken when :meth:`spin` is called;
