@@ -182,7 +182,8 @@ class Ros2Link:
         deadline = time.monotonic() + ODOMETRY_WAIT_S
         settled = math.inf
         while time.monotonic() < settled:
-            for robot_id in sorted(self.shared):
+            if self.shared:
+                robot_id = min(self.shared)
                 ns = self.namespaces[robot_id]
                 raise SetupError(f"--ros2-body {robot_id}={ns}: two nodes publish {ns}/odom: "
                                  f"stop all but the robot's")

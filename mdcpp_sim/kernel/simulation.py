@@ -111,7 +111,7 @@ class Simulation(AbstractContextManager):
         self.real = real
         self.pacer = None if real is None else Pacer(real.time_scale)
         """Real robots' clock: the wall's, at the time scale."""
-        self.link = None if real is None else self._real_robots(real)
+        self.link = None if real is None else self._real_robots(real, self.pacer)
         self.bodies = {
             s.id: self._body(s, jitter) for s in self.task.team
         }
@@ -169,7 +169,7 @@ class Simulation(AbstractContextManager):
                             fail=self.fail)
         return KernelBody(self.env, s, self.world, s.start, jitter, *streams)
 
-    def _real_robots(self, real: RealRobots) -> Ros2Link:
+    def _real_robots(self, real: RealRobots, pacer: Pacer) -> Ros2Link:
         """The scenario checked for ROS 2 bodies, and the kernel's node for them."""
         team = {s.id for s in self.task.team}
         if not set(real.namespaces) <= team:
@@ -189,10 +189,9 @@ class Simulation(AbstractContextManager):
             raise InputError(f"--ros2-tolerance {real.at_goal_m:g}: give a positive number of "
                              f"metres, at most half a cell ({half:g} m: a robot within it of "
                              f"a cell's centre is in the cell)")
-        assert self.pacer is not None
         origin = tuple(self.scenario.grid.origin or (0.0, 0.0))
         g = self.grid
-        return Ros2Link(real, origin, (g.nx * g.cell, g.ny * g.cell), g.cell, self.pacer.reached)
+        return Ros2Link(real, origin, (g.nx * g.cell, g.ny * g.cell), g.cell, pacer.reached)
 
     # --- what the hosts are told ------------------------------------------------------------
 
